@@ -1,0 +1,3 @@
+from apf_robot.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,362 @@
+"""The ``apf-robot`` command line.
+
+Exit codes: 0 success, 2 bad input or usage (a one-line message, no traceback), 1 anything
+else, 130 when interrupted. Set ``APF_ROBOT_DEBUG=1`` to see the traceback of an internal
+error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import traceback
+from collections.abc import Sequence
+
+import numpy as np
+
+from apf_robot import __version__
+from apf_robot.experiments import converged_trial, run_waterflow, table1
+from apf_robot.field import potential
+from apf_robot.model import maze_model, shortest_path_length, state_cell
+from apf_robot.results import OutputError, check_writable, header, write_json
+from apf_robot.world import World, WorldError, bundled_worlds, load_world
+
+PROG = "apf-robot"
+
+
+class UsageError(ValueError):
+    """Bad command-line usage; the message is shown as one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line instead of usage + message
+        raise UsageError(f"{self.prog}: {message} (see '{self.prog} --help')")
+
+
+def _whole(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+    return parse
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got '{text}'")
+    return value
+
+
+# ---------------------------------------------------------------------------- world figures
+
+
+def world_figures(world: World) -> dict:
+    """What ``apf-robot info`` reports; positions are 0-based ``[row, col]``."""
+    model = maze_model(world)
+    rep = model.repulsive_sources
+    figures = {
+        "world": world.name,
+        "world_file": world.source,
+        "description": world.description,
+        "rows": world.shape[0],
+        "cols": world.shape[1],
+        "states": model.n_states,
+        "has_key": world.has_key,
+        "start": list(world.start),
+        "goal": list(world.goal),
+        "key": list(world.key) if world.key else None,
+        "doors": [list(d) for d in world.doors],
+        "attractive_sources": int(model.attractive_sources.size),
+        "repulsive_sources": int(rep.size),
+        "optimal_steps": shortest_path_length(model),
+        "parameters": world.params,
+    }
+    if world.has_key:
+        keyed = model.coords[rep, 2].astype(int)
+        figures["repulsive_sources_by_key"] = {
+            "0": int((keyed == 0).sum()), "1": int((keyed == 1).sum())}
+    return figures
+
+
+def cmd_info(args) -> int:
+    figures = world_figures(load_world(args.world))
+    if args.json:
+        print(json.dumps(_json_ready(figures), indent=2))
+        return 0
+    f = figures
+    print(f"{f['world']}: {f['description']}" if f["description"] else f["world"])
+    print(f"  file            {f['world_file']}")
+    print(f"  size            {f['rows']} rows x {f['cols']} columns, {f['states']} states"
+          + (" (row, col, has_key)" if f["has_key"] else " (row, col)"))
+    print(f"  sources         {f['attractive_sources']} attractive, "
+          f"{f['repulsive_sources']} repulsive"
+          + (f" ({f['repulsive_sources_by_key']['1']} with the key, "
+             f"{f['repulsive_sources_by_key']['0']} without)" if f["has_key"] else ""))
+    print(f"  optimal path    {f['optimal_steps']} steps (breadth-first search)")
+    p = f["parameters"]
+    print(f"  parameters      rho0 {p['field']['rho0']}, d {p['field']['quadratic_radius']}, "
+          f"fill speed {p['planner']['fill_speed']}, rewards {p['rewards']['goal']} / "
+          f"{p['rewards']['obstacle']}")
+    return 0
+
+
+def _json_ready(document):
+    from apf_robot.results import _plain
+    return _plain(document)
+
+
+# ------------------------------------------------------------------------------- grid runs
+
+
+def _parameters(world: World, args) -> dict:
+    return {
+        "rho0": world.param("field", "rho0"),
+        "quadratic_radius": world.param("field", "quadratic_radius"),
+        "fill_speed": world.param("planner", "fill_speed"),
+        "rewards": dict(world.params["rewards"]),
+        "max_steps": args.max_steps,
+    }
+
+
+def _apply_overrides(world: World, args) -> World:
+    over: dict[str, dict[str, float]] = {}
+    if getattr(args, "rho0", None) is not None:
+        over["field"] = {"rho0": args.rho0}
+    if getattr(args, "fill_speed", None) is not None:
+        over["planner"] = {"fill_speed": args.fill_speed}
+    return world.with_params(**over) if over else world
+
+
+def _progress_bar(total: int, quiet: bool, desc: str):
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, unit="trial", leave=False,
+                disable=quiet or not sys.stderr.isatty())
+
+
+def grid_run(world: World, *, trials: int, seed: int, max_steps: int, quiet: bool = True,
+             record_paths: bool = False):
+    """One grid simulation of ``trials`` trials; returns (model, result, optimal)."""
+    model = maze_model(world)
+    field = potential(model, world.param("field", "rho0"),
+                      world.param("field", "quadratic_radius"))
+    optimal = shortest_path_length(model)
+    with _progress_bar(trials, quiet, world.name) as bar:
+        result = run_waterflow(model, field, simulations=1, trials=trials, max_steps=max_steps,
+                               seed=seed, fill_speed=world.param("planner", "fill_speed"),
+                               record_paths=record_paths, progress=bar.update)
+    return model, result, optimal
+
+
+def run_document(world: World, args, result, optimal) -> dict:
+    doc = header(world, "grid", args.seed, _parameters(world, args))
+    doc["optimal_steps"] = optimal
+    doc["trials"] = [
+        {"trial": t + 1, "steps": int(result.steps[0, t]), "outcome": outcome,
+         "collisions": int(result.collisions[0, t]), "raised": int(result.raised[0, t])}
+        for t, outcome in enumerate(result.outcomes(0))
+    ]
+    doc["converged_trial"] = converged_trial(result.steps[0], result.reached[0], optimal)
+    doc["decisions"] = result.decisions
+    return doc
+
+
+def print_run_summary(doc: dict) -> None:
+    trials = doc["trials"]
+    steps = [t["steps"] for t in trials]
+    longest = int(np.argmax(steps))
+    reached = sum(t["outcome"] == "reached" for t in trials)
+    print(f"{doc['world']} ({doc['mode']}, seed {doc['seed']}): {len(trials)} trials, "
+          f"{reached} reached the goal; optimal path {doc['optimal_steps']} steps")
+    print(f"  trial 1         {steps[0]} steps ({trials[0]['outcome']})")
+    print(f"  longest         trial {longest + 1}, {steps[longest]} steps")
+    print(f"  last            trial {len(trials)}, {steps[-1]} steps ({trials[-1]['outcome']})")
+    conv = doc["converged_trial"]
+    print("  converged       " + (
+        f"every trial from {conv} on takes the optimal {doc['optimal_steps']} steps"
+        if conv else "not yet: the last trial is not optimal, or a later one was not"))
+
+
+def cmd_run(args) -> int:
+    world = _apply_overrides(load_world(args.world), args)
+    if args.out:
+        check_writable(args.out)
+    _, result, optimal = grid_run(world, trials=args.trials, seed=args.seed,
+                                  max_steps=args.max_steps, quiet=args.quiet)
+    doc = run_document(world, args, result, optimal)
+    if args.out:
+        write_json(args.out, doc)
+    if not args.quiet:
+        print_run_summary(doc)
+        if args.out:
+            print(f"  results         {args.out}")
+    return 0
+
+
+# --------------------------------------------------------------------------------- table 1
+
+
+def format_table1(rows: list[dict]) -> str:
+    """Table 1 as Markdown; published rows are marked as such."""
+
+    def num(x, pct=False):
+        if x is None:
+            return "n/a"
+        return f"{x:.0f}" if float(x).is_integer() or abs(x) >= 100 else f"{x:.1f}"
+
+    lines = ["| Method | Step limit | L1 | P1 (%) | L2 | P2 (%) | Source |",
+             "|---|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        src = "published in the paper" if r["published"] else "computed here"
+        lines.append(f"| {r['method']} | {r['step_limit']} | {num(r['L1'])} | {num(r['P1'])} "
+                     f"| {num(r['L2'])} | {num(r['P2'])} | {src} |")
+    return "\n".join(lines)
+
+
+def cmd_table1(args) -> int:
+    world = load_world(args.world)
+    if args.out:
+        check_writable(args.out)
+    model = maze_model(world)
+    field = potential(model, world.param("field", "rho0"),
+                      world.param("field", "quadratic_radius"))
+    optimal = shortest_path_length(model)
+    with _progress_bar(args.simulations * (args.trials + 1), args.quiet, "table 1") as bar:
+        rows, _ = table1(model, field, simulations=args.simulations, trials=args.trials,
+                         max_steps=args.max_steps, test_step_limit=args.test_step_limit,
+                         seed=args.seed, fill_speed=world.param("planner", "fill_speed"),
+                         optimal=optimal, progress=bar.update)
+    if args.out:
+        doc = header(world, "grid", args.seed, _parameters(world, args))
+        doc.update(simulations=args.simulations, learning_trials=args.trials,
+                   test_step_limit=args.test_step_limit, optimal_steps=optimal, rows=rows)
+        write_json(args.out, doc)
+    if not args.quiet:
+        print(f"Table 1 on {world.name}: {args.simulations} simulations, seed {args.seed}, "
+              f"optimal path {optimal} steps")
+        print(format_table1(rows))
+    return 0
+
+
+# ------------------------------------------------------------------------------------ demo
+
+
+def draw_path(world: World, path: np.ndarray) -> str:
+    """The maze as text with a path drawn on it: ``o`` without the key, ``*`` with it."""
+    pic = world.cells.copy()
+    r, c, k = state_cell(world, path)
+    for rr, cc, kk in zip(r, c, k, strict=True):
+        if pic[rr, cc] == ".":
+            pic[rr, cc] = "*" if kk else "o"
+    return "\n".join("".join(row) for row in pic)
+
+
+def cmd_demo(args) -> int:
+    world = load_world(args.world)
+    figures = world_figures(world)
+    print(f"{world.name}: {figures['rows']}x{figures['cols']} maze, {figures['states']} states, "
+          f"{figures['repulsive_sources']} repulsive sources, "
+          f"optimal path {figures['optimal_steps']} steps")
+    print(f"Learning on the grid with virtual water flow ({args.trials} trials, "
+          f"seed {args.seed}) ...")
+    args.max_steps = 10000
+    _, result, optimal = grid_run(world, trials=args.trials, seed=args.seed,
+                                  max_steps=args.max_steps, quiet=args.quiet,
+                                  record_paths=True)
+    doc = run_document(world, args, result, optimal)
+    print_run_summary(doc)
+    print(f"\nThe learned path (trial {args.trials}; o before the key, * after it):")
+    print(draw_path(world, result.paths[0][-1]))
+    return 0
+
+
+def cmd_worlds(args) -> int:
+    for name, path in bundled_worlds().items():
+        w = load_world(path)
+        print(f"{name:14s} {w.shape[0]}x{w.shape[1]}  {w.description}")
+    return 0
+
+
+# ------------------------------------------------------------------------------ the parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description="Reinforcement-learning navigation with an artificial "
+                "potential field and virtual water flow.")
+    p.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def world_arg(sp):
+        sp.add_argument("world", metavar="WORLD",
+                        help="a world file (.toml) or the name of a bundled world")
+
+    demo = sub.add_parser("demo", help="learn the bundled key-and-door maze and show the result")
+    demo.add_argument("--world", default="key_door", help=argparse.SUPPRESS)
+    demo.add_argument("--trials", type=_whole(1), default=80)
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--quiet", action="store_true", help="no progress bar")
+    demo.set_defaults(func=cmd_demo)
+
+    info = sub.add_parser("info", help="print a world's figures")
+    world_arg(info)
+    info.add_argument("--json", action="store_true", help="as JSON")
+    info.set_defaults(func=cmd_info)
+
+    run = sub.add_parser("run", help="one simulation of N trials")
+    world_arg(run)
+    run.add_argument("--mode", choices=["grid"], default="grid")
+    run.add_argument("--trials", type=_whole(1), default=100)
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--max-steps", type=_whole(1), default=10000,
+                     help="step limit of each trial (default 10000)")
+    run.add_argument("--fill-speed", type=_positive_float, help="v in eq. 8 (world's value)")
+    run.add_argument("--rho0", type=_positive_float, help="influence distance (world's value)")
+    run.add_argument("--out", metavar="FILE.json", help="write the results as JSON")
+    run.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    run.set_defaults(func=cmd_run)
+
+    t1 = sub.add_parser("table1", help="the paper's Table 1 on a world")
+    world_arg(t1)
+    t1.add_argument("--simulations", type=_whole(1), default=100)
+    t1.add_argument("--trials", type=_whole(1), default=100, help="learning trials")
+    t1.add_argument("--test-step-limit", type=_whole(1), default=100)
+    t1.add_argument("--max-steps", type=_whole(1), default=10000,
+                    help="step limit of each learning trial")
+    t1.add_argument("--seed", type=int, default=0)
+    t1.add_argument("--out", metavar="FILE.json")
+    t1.add_argument("--quiet", action="store_true")
+    t1.set_defaults(func=cmd_table1)
+
+    worlds = sub.add_parser("worlds", help="list the bundled worlds")
+    worlds.set_defaults(func=cmd_worlds)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args) or 0)
+    except (UsageError, WorldError, OutputError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:  # noqa: BLE001 - the last line of defence: one line, exit 1
+        if os.environ.get("APF_ROBOT_DEBUG"):
+            traceback.print_exc()
+        print(f"{PROG}: internal error: {type(exc).__name__}: {exc} "
+              "(set APF_ROBOT_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 1

@@ -1,0 +1,243 @@
+"""Grid experiments: batches of simulations run in lockstep over numpy arrays.
+
+A *simulation* is a sequence of *trials* that share one learned field (raised potentials
+persist from trial to trial); simulations are independent and each starts from the
+untouched field. A trial starts at the model's start state and ends at a terminal state
+(outcome ``reached``) or after its step limit (outcome ``step_limit``).
+
+All simulations of a batch advance one decision per loop iteration; a simulation that
+finishes a trial starts its next one at once, so the batch stays full. Each simulation
+draws its tie-breaking numbers from its own stream (:mod:`apf_robot.seeding`), so results
+do not depend on the batch size.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from apf_robot import seeding
+from apf_robot.model import TabularModel
+from apf_robot.planner import DecisionStream, WaterFlowPlanner
+
+REACHED, STEP_LIMIT = "reached", "step_limit"
+
+
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    """Per-trial results of a batch: arrays of shape ``(simulations, trials)``.
+
+    ``paths[i][t]`` (when recorded) is the state sequence of trial ``t`` of simulation
+    ``i``, start state included, so it has ``steps + 1`` entries. ``fields`` is the learned
+    field of each simulation at the end, ``(simulations, n_states)``.
+    """
+
+    steps: np.ndarray
+    reached: np.ndarray
+    collisions: np.ndarray
+    raised: np.ndarray
+    fields: np.ndarray | None
+    paths: list[list[np.ndarray]] | None
+    decisions: int
+
+    def outcomes(self, sim: int) -> list[str]:
+        return [REACHED if r else STEP_LIMIT for r in self.reached[sim]]
+
+
+def converged_trial(steps: np.ndarray, reached: np.ndarray, optimal: int | None) -> int | None:
+    """The first trial (1-based) from which every later trial reached the goal in ``optimal``
+    steps, or None. ``steps`` and ``reached`` are one simulation's ``(trials,)`` arrays."""
+    if optimal is None:
+        return None
+    good = reached & (steps == optimal)
+    if not good[-1]:
+        return None
+    bad = np.flatnonzero(~good)
+    return int(bad[-1]) + 2 if bad.size else 1
+
+
+def _lockstep(
+    model: TabularModel,
+    simulations: int,
+    step_limits: np.ndarray,
+    rngs: list[np.random.Generator],
+    decide: Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray,
+                                                                   np.ndarray]],
+    record_paths: bool,
+    progress: Callable[[int], None] | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list | None, int]:
+    trials = len(step_limits)
+    steps = np.zeros((simulations, trials), dtype=np.int64)
+    reached = np.zeros((simulations, trials), dtype=bool)
+    collisions = np.zeros((simulations, trials), dtype=np.int64)
+    raised = np.zeros((simulations, trials), dtype=np.int64)
+    state = np.full(simulations, model.start, dtype=np.int64)
+    trial = np.zeros(simulations, dtype=np.int64)
+    count = np.zeros(simulations, dtype=np.int64)
+    hits = np.zeros(simulations, dtype=np.int64)
+    lifts = np.zeros(simulations, dtype=np.int64)
+    active = np.arange(simulations)
+    stream = DecisionStream(rngs)
+    log: list[tuple[np.ndarray, np.ndarray]] = []
+    decisions = 0
+    while active.size:
+        u = stream.take(active)
+        nxt, collided, lifted = decide(active, state[active], u)
+        decisions += active.size
+        if record_paths:
+            log.append((active, nxt))
+        state[active] = nxt
+        count[active] += 1
+        hits[active] += collided
+        lifts[active] += lifted
+        goal = model.terminal[nxt]
+        done = goal | (count[active] >= step_limits[trial[active]])
+        if done.any():
+            fin = active[done]
+            t = trial[fin]
+            steps[fin, t] = count[fin]
+            reached[fin, t] = goal[done]
+            collisions[fin, t] = hits[fin]
+            raised[fin, t] = lifts[fin]
+            state[fin] = model.start
+            count[fin] = hits[fin] = lifts[fin] = 0
+            trial[fin] += 1
+            if progress is not None:
+                progress(int(fin.size))
+            active = active[trial[active] < trials]
+    paths = _split_paths(log, steps, model.start) if record_paths else None
+    return steps, reached, collisions, raised, paths, decisions
+
+
+def _split_paths(log, steps: np.ndarray, start: int) -> list[list[np.ndarray]]:
+    sims = np.concatenate([a for a, _ in log]) if log else np.zeros(0, np.int64)
+    states = np.concatenate([s for _, s in log]) if log else np.zeros(0, np.int64)
+    order = np.argsort(sims, kind="stable")
+    per_sim = np.split(states[order], np.cumsum(np.bincount(sims, minlength=len(steps)))[:-1])
+    out = []
+    for i, seq in enumerate(per_sim):
+        cuts = np.cumsum(steps[i])[:-1]
+        out.append([np.concatenate([[start], part]) for part in np.split(seq, cuts)])
+    return out
+
+
+def _limits(trials: int, max_steps: int, test_step_limit: int | None) -> np.ndarray:
+    limits = np.full(trials + (test_step_limit is not None), max_steps, dtype=np.int64)
+    if test_step_limit is not None:
+        limits[-1] = test_step_limit
+    return limits
+
+
+def run_waterflow(
+    model: TabularModel,
+    field: np.ndarray,
+    *,
+    simulations: int,
+    trials: int,
+    max_steps: int,
+    seed: int,
+    fill_speed: float,
+    test_step_limit: int | None = None,
+    record_paths: bool = False,
+    progress: Callable[[int], None] | None = None,
+) -> BatchResult:
+    """``simulations`` water-flow simulations of ``trials`` trials each, in lockstep.
+
+    ``field`` is the initial potential ``(n_states,)`` (or ``(simulations, n_states)`` to
+    start each simulation from its own learned field). With ``test_step_limit``, one extra
+    trial under that limit follows the learning trials (the paper's Table 1 test trial).
+    """
+    planner = WaterFlowPlanner.from_model(model, fill_speed)
+    fields = np.array(np.broadcast_to(field, (simulations, model.n_states)), dtype=float)
+
+    def decide(rows, state, u):
+        d = planner.decide(fields, rows, state, u)
+        return d.next_state, model.blocked[state, d.action], d.raised
+
+    rngs = seeding.streams(seed, simulations, seeding.PLANNER)
+    limits = _limits(trials, max_steps, test_step_limit)
+    steps, reached, collisions, raised, paths, n = _lockstep(
+        model, simulations, limits, rngs, decide, record_paths, progress)
+    return BatchResult(steps, reached, collisions, raised, fields, paths, n)
+
+
+def run_random_walk(
+    model: TabularModel, *, simulations: int, trials: int = 1, max_steps: int, seed: int,
+    record_paths: bool = False,
+) -> BatchResult:
+    """A uniform random walk: each step one of the actions, blocked ones included (they leave
+    the agent in place and count as collisions)."""
+
+    def decide(rows, state, u):
+        action = np.minimum((u * model.n_actions).astype(np.int64), model.n_actions - 1)
+        return (model.next_state[state, action], model.blocked[state, action],
+                np.zeros(len(state), dtype=bool))
+
+    rngs = seeding.streams(seed, simulations, seeding.RANDOM_WALK)
+    limits = _limits(trials, max_steps, None)
+    steps, reached, collisions, raised, paths, n = _lockstep(
+        model, simulations, limits, rngs, decide, record_paths, None)
+    return BatchResult(steps, reached, collisions, raised, None, paths, n)
+
+
+# The paper's Table 1 (100 simulations each), quoted for comparison. Never computed here.
+PUBLISHED_TABLE1 = (
+    {"method": "Random (paper)", "step_limit": 10000, "L1": 9310, "P1": 19, "L2": 6370, "P2": 0},
+    {"method": "HQ-learning, 3 agents (paper)", "step_limit": 1000,
+     "L1": 224, "P1": 85, "L2": 87, "P2": 8},
+    {"method": "HQ-learning, 4 agents (paper)", "step_limit": 1000,
+     "L1": 126, "P1": 96, "L2": 90, "P2": 9},
+    {"method": "HQ-learning, 6 agents (paper)", "step_limit": 1000,
+     "L1": 127, "P1": 96, "L2": 91, "P2": 8},
+    {"method": "HQ-learning, 8 agents (paper)", "step_limit": 1000,
+     "L1": 101, "P1": 99, "L2": 92, "P2": 6},
+    {"method": "APF + water flow (paper)", "step_limit": 100,
+     "L1": 83, "P1": 100, "L2": 83, "P2": 100},
+)
+
+
+def table1_row(method: str, step_limit: int, steps: np.ndarray, reached: np.ndarray,
+               optimal: int | None) -> dict:
+    """Table 1's figures for one method from its test trials (one per simulation).
+
+    L1: mean steps of the test trial (a failed trial counts its step limit); P1: % of test
+    trials that reach the goal; L2: mean steps of those that do (None if none does); P2: % of
+    test trials that reach it in the optimal number of steps.
+    """
+    hit = steps[reached]
+    return {
+        "method": method,
+        "step_limit": int(step_limit),
+        "L1": float(steps.mean()),
+        "P1": 100.0 * float(reached.mean()),
+        "L2": float(hit.mean()) if hit.size else None,
+        "P2": 100.0 * float((reached & (steps == optimal)).mean()),
+        "published": False,
+    }
+
+
+def table1(model: TabularModel, field: np.ndarray, *, simulations: int, trials: int,
+           max_steps: int, test_step_limit: int, seed: int, fill_speed: float,
+           optimal: int | None, random_step_limit: int = 10000,
+           progress: Callable[[int], None] | None = None) -> tuple[list[dict], BatchResult]:
+    """The paper's Table 1 on ``model``: computed rows, then the published ones.
+
+    Random walk: one trial of at most ``random_step_limit`` steps per simulation. This method:
+    ``trials`` learning trials (each at most ``max_steps``), then one test trial under
+    ``test_step_limit``, per simulation.
+    """
+    walk = run_random_walk(model, simulations=simulations, max_steps=random_step_limit,
+                           seed=seed)
+    flow = run_waterflow(model, field, simulations=simulations, trials=trials,
+                         max_steps=max_steps, seed=seed, fill_speed=fill_speed,
+                         test_step_limit=test_step_limit, progress=progress)
+    rows = [
+        table1_row("Random walk", random_step_limit, walk.steps[:, 0], walk.reached[:, 0],
+                   optimal),
+        table1_row(f"APF + water flow ({trials} learning trials)", test_step_limit,
+                   flow.steps[:, -1], flow.reached[:, -1], optimal),
+    ]
+    rows += [dict(r, published=True) for r in PUBLISHED_TABLE1]
+    return rows, flow

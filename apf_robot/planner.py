@@ -1,0 +1,121 @@
+"""The virtual water-flow planner (paper, section 2.4, eq. 8).
+
+The planner knows a neighbour table and a field, nothing else: not the grid, not the robot.
+Each decision, for an agent at state ``s`` with field ``U``:
+
+1. its neighbours are the states its actions lead to; a blocked action's neighbour counts as
+   ``+inf`` (so it never walks into an obstacle);
+2. if ``U(s) < min U(s')`` and ``s`` is not terminal, ``s`` is a local minimum and is raised
+   (eq. 8)::
+
+       U(s) = m + (v - 1) |U(s)|   if m == 0
+       U(s) = m + (v - 1) |m|      otherwise,       with m = min U(s')
+
+   ``v > 1`` fills, ``v < 1`` releases; with ``v = 2`` and positive potentials this doubles
+   the lowest neighbour;
+3. it moves to the neighbour of lowest potential. **Ties** (values within a relative
+   ``1e-12`` of the minimum, so that rounding does not decide between mirror-image states)
+   are broken uniformly at random: the decision takes one uniform number ``u`` in [0, 1) and
+   picks tie number ``floor(u * n_ties)`` in action order. The paper is silent on ties.
+
+Raised potentials live in the ``U`` array the caller passes and keeps: they persist across
+the trials of one simulation; a new simulation starts from a fresh copy of the field.
+
+Everything is vectorised over a batch of agents, each with its own row of ``U``; a single
+agent is a batch of one, so grid and robot runs share exactly the same arithmetic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from apf_robot.model import TabularModel
+
+TIE_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Decisions:
+    """The outcome of one decision for each agent of a batch (all arrays ``(B,)``)."""
+
+    next_state: np.ndarray  # int, where each agent goes
+    action: np.ndarray  # int, the action taken (index into the model's actions)
+    raised: np.ndarray  # bool, whether the current state was a local minimum and was raised
+    old_value: np.ndarray  # float, U(s) before the decision
+    new_value: np.ndarray  # float, U(s) after it (== old_value where not raised)
+
+
+@dataclass(frozen=True, eq=False)
+class WaterFlowPlanner:
+    """The water-flow rule over a neighbour table.
+
+    Attributes:
+        next_state: ``(n, A)`` int, the neighbour reached by each action.
+        blocked: ``(n, A)`` bool, actions that hit an obstacle (their neighbour is ``+inf``).
+        terminal: ``(n,)`` bool, goal states (never raised).
+        fill_speed: ``v`` in eq. 8.
+    """
+
+    next_state: np.ndarray
+    blocked: np.ndarray
+    terminal: np.ndarray
+    fill_speed: float = 2.0
+
+    @classmethod
+    def from_model(cls, model: TabularModel, fill_speed: float = 2.0) -> WaterFlowPlanner:
+        return cls(model.next_state, model.blocked, model.terminal, float(fill_speed))
+
+    def decide(self, field: np.ndarray, rows: np.ndarray, state: np.ndarray,
+               u: np.ndarray) -> Decisions:
+        """One decision for agents ``rows`` of ``field`` (shape ``(B_total, n)``), in place.
+
+        ``state`` and ``u`` are ``(B,)``: each agent's current state and its uniform draw
+        for tie-breaking. Raised potentials are written into ``field``.
+        """
+        nbr = self.next_state[state]  # (B, A)
+        vals = field[rows[:, None], nbr]
+        vals[self.blocked[state]] = np.inf
+        m = vals.min(axis=1)
+        cur = field[rows, state]
+
+        local = (cur < m) & ~self.terminal[state] & np.isfinite(m)
+        v = self.fill_speed
+        raised_to = np.where(m == 0, m + (v - 1) * np.abs(cur), m + (v - 1) * np.abs(m))
+        new = np.where(local, raised_to, cur)
+        field[rows[local], state[local]] = new[local]
+
+        # ties within a relative tolerance; an agent with no open move stays put
+        tie = vals <= m[:, None] + TIE_RTOL * np.abs(m[:, None])
+        n_ties = tie.sum(axis=1)
+        pick = np.minimum((u * n_ties).astype(np.int64), n_ties - 1)
+        action = np.argmax(tie & (np.cumsum(tie, axis=1) == pick[:, None] + 1), axis=1)
+        stuck = ~np.isfinite(m)
+        next_state = np.where(stuck, state, nbr[np.arange(len(state)), action])
+        return Decisions(next_state, action, local, cur, new)
+
+
+class DecisionStream:
+    """One uniform [0, 1) number per decision for each of ``B`` agents, each from its own
+    :class:`numpy.random.Generator`.
+
+    Numbers are drawn in blocks, which gives exactly the same sequence as drawing them one by
+    one: agent ``i``'s ``k``-th decision uses the ``k``-th number of its generator whether it
+    runs in a batch on the grid or alone on the robot.
+    """
+
+    def __init__(self, generators: list[np.random.Generator], block: int = 4096):
+        self._gens = generators
+        self._block = block
+        self._buf = np.stack([g.random(block) for g in generators])
+        self._pos = np.zeros(len(generators), dtype=np.int64)
+
+    def take(self, agents: np.ndarray) -> np.ndarray:
+        """The next number for each agent in ``agents`` (indices, no repeats)."""
+        out = self._buf[agents, self._pos[agents]]
+        self._pos[agents] += 1
+        for i in agents[self._pos[agents] == self._block]:
+            self._buf[i] = self._gens[i].random(self._block)
+            self._pos[i] = 0
+        return out

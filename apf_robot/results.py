@@ -1,0 +1,82 @@
+"""Result documents: what a run writes with ``--out``, and how it is written.
+
+Files are written atomically (a temporary file beside the target, then a rename), so an
+interrupted or failed run never leaves half a file behind.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from apf_robot import __version__
+
+
+class OutputError(ValueError):
+    """An output path cannot be written; ``str(err)`` is a one-line, user-facing message."""
+
+
+def check_writable(path: str | Path, *, force: bool = True) -> Path:
+    """Fail early, before any work, if ``path`` cannot be written."""
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f"{p}: the folder {parent} does not exist; create it or pick another")
+    if p.is_dir():
+        raise OutputError(f"{p}: is a folder; give a file name")
+    if not os.access(parent, os.W_OK):
+        raise OutputError(f"{p}: the folder {parent} is not writable")
+    if p.exists() and not force:
+        raise OutputError(f"{p}: exists already; pass --force to overwrite it")
+    return p
+
+
+def _plain(value: Any) -> Any:
+    """JSON-ready copies: numpy scalars to Python, infinities to the strings "inf"/"-inf"."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return value
+
+
+def write_json(path: str | Path, document: dict[str, Any]) -> None:
+    """Write ``document`` as JSON at ``path``, atomically."""
+    write_atomic(path, (json.dumps(_plain(document), indent=2) + "\n").encode())
+
+
+def write_atomic(path: str | Path, data: bytes) -> None:
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", prefix=f".{p.name}.",
+                               suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def header(world, mode: str, seed: int, parameters: dict[str, Any]) -> dict[str, Any]:
+    """The fields every result document starts with."""
+    return {
+        "world": world.name,
+        "world_file": world.source,
+        "mode": mode,
+        "seed": seed,
+        "parameters": parameters,
+        "apf_robot_version": __version__,
+    }

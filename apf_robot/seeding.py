@@ -1,0 +1,25 @@
+"""One seed per run; every random stream derives from it by a fixed spawn key.
+
+Simulation ``i`` of a run seeded ``seed`` owns the streams ``(i, purpose)``. The keys are
+explicit (not the order of ``spawn`` calls), so a stream is the same whichever mode, batch
+size or code path asks for it: the planner of simulation 3 draws the same numbers in a grid
+batch of 100 and in a lone robot run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+PLANNER = 0  # tie-breaking in the water-flow planner
+RANDOM_WALK = 1  # the random-walk baseline's actions
+PHYSICS = 2  # anything a physics or noise model may draw
+
+
+def stream(seed: int, simulation: int, purpose: int) -> np.random.Generator:
+    """The generator of ``purpose`` for simulation ``simulation`` (0-based) of run ``seed``."""
+    ss = np.random.SeedSequence(seed, spawn_key=(simulation, purpose))
+    return np.random.Generator(np.random.PCG64(ss))
+
+
+def streams(seed: int, simulations: int, purpose: int) -> list[np.random.Generator]:
+    return [stream(seed, i, purpose) for i in range(simulations)]

@@ -1,0 +1,340 @@
+"""World files: parsing and validation.
+
+A world is a TOML file whose only required key is ``map``, a picture of the maze::
+
+    name = "tiny"                     # optional, defaults to the file stem
+    description = "..."               # optional
+    map = \"\"\"
+    #####
+    #S.G#
+    #####
+    \"\"\"
+    [rewards]                         # optional; defaults are the paper's
+    goal = 10.0
+    obstacle = -1.0
+    [field]                           # optional
+    rho0 = 3.0                        # influence distance of repulsive sources (eq. 6)
+    quadratic_radius = inf            # d in eq. 5; the paper uses +infinity
+    [planner]                         # optional
+    fill_speed = 2.0                  # v in eq. 8
+
+Map legend: ``#`` wall, ``.`` free, ``S`` start (exactly one), ``G`` goal (exactly one),
+``K`` key (at most one), ``D`` door cell (any number, only with a key). Cells outside the
+map count as walls. Rows and columns are 0-based in the API and 1-based in error messages
+(the way an editor counts lines).
+
+Every problem is reported as a :class:`WorldError` whose message is one line naming the
+file, what is wrong, where, and how to fix it. Nothing here evaluates the file's content.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+WALL, FREE, START, GOAL, KEY, DOOR = "#", ".", "S", "G", "K", "D"
+LEGEND = WALL + FREE + START + GOAL + KEY + DOOR
+
+BUNDLED_DIR_CANDIDATES = (
+    Path(__file__).resolve().parent / "worlds",  # installed wheel (force-included)
+    Path(__file__).resolve().parent.parent / "worlds",  # source checkout / editable install
+)
+
+
+class WorldError(ValueError):
+    """A world file is unreadable or invalid. ``str(err)`` is a one-line, user-facing message."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One scalar parameter of a world-file table."""
+
+    default: float
+    check: Callable[[float], bool]
+    rule: str  # what ``check`` demands, in words, for the error message
+    allow_inf: bool = False
+
+
+def _positive(x: float) -> bool:
+    return x > 0
+
+
+def _negative(x: float) -> bool:
+    return x < 0
+
+
+def _non_negative(x: float) -> bool:
+    return x >= 0
+
+
+# The schema of the optional tables. Later subsystems (the robot, recordings) add theirs here,
+# so unknown keys are caught in one place and get a suggestion.
+TABLES: dict[str, dict[str, Param]] = {
+    "rewards": {
+        "goal": Param(10.0, _positive, "> 0 (the goal attracts)"),
+        "obstacle": Param(-1.0, _negative, "< 0 (obstacles repel)"),
+    },
+    "field": {
+        "rho0": Param(3.0, _positive, "> 0"),
+        "quadratic_radius": Param(math.inf, _positive, "> 0 (inf allowed)", allow_inf=True),
+    },
+    "planner": {
+        "fill_speed": Param(2.0, _positive, "> 0"),
+    },
+}
+TOP_LEVEL_STRINGS = ("name", "description", "map")
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """A parsed, validated world.
+
+    ``cells`` is the map as a ``(rows, cols)`` array of single-character strings (the legend
+    above). Positions are ``(row, col)`` tuples, 0-based. ``params[table][key]`` holds every
+    parameter of :data:`TABLES`, defaults filled in.
+    """
+
+    name: str
+    description: str
+    cells: np.ndarray
+    start: tuple[int, int]
+    goal: tuple[int, int]
+    key: tuple[int, int] | None
+    doors: tuple[tuple[int, int], ...]
+    params: dict[str, dict[str, float]] = field(repr=False)
+    source: str = "<string>"
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.cells.shape  # type: ignore[return-value]
+
+    @property
+    def has_key(self) -> bool:
+        return self.key is not None
+
+    @property
+    def walls(self) -> np.ndarray:
+        """``(rows, cols)`` bool, True on wall cells."""
+        return self.cells == WALL
+
+    @property
+    def door_mask(self) -> np.ndarray:
+        """``(rows, cols)`` bool, True on door cells."""
+        return self.cells == DOOR
+
+    def param(self, table: str, key: str) -> float:
+        return self.params[table][key]
+
+    def with_params(self, **overrides: dict[str, float]) -> World:
+        """A copy with some parameters replaced: ``world.with_params(field={"rho0": 2.0})``."""
+        params = {t: dict(v) for t, v in self.params.items()}
+        for table, values in overrides.items():
+            for key, value in values.items():
+                params[table][key] = _check_param(self.source, table, key, value)
+        return World(
+            self.name, self.description, self.cells, self.start, self.goal, self.key,
+            self.doors, params, self.source,
+        )
+
+
+def bundled_worlds() -> dict[str, Path]:
+    """The world files shipped with the package, by name (file stem)."""
+    for folder in BUNDLED_DIR_CANDIDATES:
+        if folder.is_dir():
+            return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+    return {}
+
+
+def resolve_world(spec: str | Path) -> Path:
+    """A path to a world file: ``spec`` itself if it exists, else a bundled world's name."""
+    path = Path(spec)
+    if path.exists():
+        return path
+    bundled = bundled_worlds()
+    if str(spec) in bundled:
+        return bundled[str(spec)]
+    hint = _suggest(str(spec), bundled) or (
+        f"bundled worlds are: {', '.join(bundled)}" if bundled else "give a path to a .toml file"
+    )
+    raise WorldError(f"{spec}: no such file or bundled world; {hint}")
+
+
+def load_world(spec: str | Path) -> World:
+    """Read and validate a world file (a path, or the name of a bundled world)."""
+    path = resolve_world(spec)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise WorldError(f"{path}: cannot read the file ({reason})") from None
+    return parse_world(text, source=str(path), default_name=path.stem)
+
+
+def parse_world(text: str, source: str = "<string>", default_name: str = "world") -> World:
+    """Validate the TOML text of a world; ``source`` names it in error messages."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise WorldError(f"{source}: not valid TOML: {exc}") from None
+
+    for key, value in data.items():
+        if key in TABLES:
+            if not isinstance(value, dict):
+                raise WorldError(f"{source}: '{key}' must be a table, written [{key}]")
+        elif key not in TOP_LEVEL_STRINGS:
+            valid = list(TOP_LEVEL_STRINGS) + list(TABLES)
+            hint = _suggest(key, valid) or f"valid names are: {', '.join(valid)}"
+            raise WorldError(f"{source}: unknown top-level key '{key}'; {hint}")
+
+    if "map" not in data:
+        raise WorldError(f'{source}: missing the required key \'map\'; add map = """...""" ')
+    for key in TOP_LEVEL_STRINGS:
+        if key in data and not isinstance(data[key], str):
+            raise WorldError(
+                f"{source}: '{key}' must be a string, not {type(data[key]).__name__}"
+            )
+
+    params = {
+        table: _parse_table(source, table, data.get(table, {})) for table in TABLES
+    }
+    cells, marks = _parse_map(source, data["map"])
+    world = World(
+        name=data.get("name", default_name),
+        description=data.get("description", ""),
+        cells=cells,
+        start=marks[START][0],
+        goal=marks[GOAL][0],
+        key=marks[KEY][0] if marks[KEY] else None,
+        doors=tuple(marks[DOOR]),
+        params=params,
+        source=source,
+    )
+    _check_reachable(world)
+    return world
+
+
+def _suggest(word: str, valid) -> str:
+    close = difflib.get_close_matches(word, list(valid), n=1, cutoff=0.6)
+    return f"did you mean '{close[0]}'?" if close else ""
+
+
+def _parse_table(source: str, table: str, values: dict[str, Any]) -> dict[str, float]:
+    schema = TABLES[table]
+    out = {key: p.default for key, p in schema.items()}
+    for key, value in values.items():
+        if key not in schema:
+            hint = _suggest(key, schema) or f"valid keys are: {', '.join(schema)}"
+            raise WorldError(f"{source}: unknown key '{key}' in [{table}]; {hint}")
+        out[key] = _check_param(source, table, key, value)
+    return out
+
+
+def _check_param(source: str, table: str, key: str, value: Any) -> float:
+    p = TABLES[table][key]
+    where = f"{source}: [{table}] {key}"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise WorldError(f"{where} must be a number, not {type(value).__name__} ({value!r})")
+    x = float(value)
+    if math.isnan(x) or (math.isinf(x) and not p.allow_inf):
+        raise WorldError(f"{where} must be a finite number, got {value!r}")
+    if not p.check(x):
+        raise WorldError(f"{where} must be {p.rule}, got {value!r}")
+    return x
+
+
+def _parse_map(source: str, text: str) -> tuple[np.ndarray, dict[str, list[tuple[int, int]]]]:
+    lines = text.split("\n")
+    # A multi-line TOML string usually ends with a newline and may be indented by nothing;
+    # blank lines at either end are layout, blank lines inside are ragged rows.
+    while lines and lines[0].strip() == "":
+        lines.pop(0)
+    while lines and lines[-1].strip() == "":
+        lines.pop()
+    if not lines:
+        raise WorldError(f"{source}: the map is empty; draw at least one row of cells")
+    width = len(lines[0])
+    for r, line in enumerate(lines):
+        if len(line) != width:
+            raise WorldError(
+                f"{source}: map row {r + 1} has {len(line)} cells but row 1 has {width}; "
+                "all rows must have the same length"
+            )
+        for c, ch in enumerate(line):
+            if ch not in LEGEND:
+                shown = {"\t": "a tab", " ": "a space"}.get(ch, repr(ch))
+                raise WorldError(
+                    f"{source}: map row {r + 1}, column {c + 1}: unknown cell {shown}; "
+                    f"use one of {' '.join(LEGEND)}"
+                )
+    cells = np.array([list(line) for line in lines], dtype="<U1")
+    marks = {ch: [(int(r), int(c)) for r, c in np.argwhere(cells == ch)] for ch in LEGEND}
+    for ch, what in ((START, "start"), (GOAL, "goal")):
+        n = len(marks[ch])
+        if n != 1:
+            where = "" if n == 0 else " (at " + _cells_text(marks[ch]) + ")"
+            raise WorldError(
+                f"{source}: the map needs exactly one '{ch}' ({what}), found {n}{where}"
+            )
+    if len(marks[KEY]) > 1:
+        raise WorldError(
+            f"{source}: the map may hold at most one 'K' (key), found {len(marks[KEY])} "
+            f"(at {_cells_text(marks[KEY])})"
+        )
+    if marks[DOOR] and not marks[KEY]:
+        raise WorldError(
+            f"{source}: the map has door cells 'D' (first at {_cells_text(marks[DOOR][:1])}) "
+            "but no key 'K'; add a key or turn the doors into walls"
+        )
+    return cells, marks
+
+
+def _cells_text(cells: list[tuple[int, int]]) -> str:
+    return ", ".join(f"row {r + 1} column {c + 1}" for r, c in cells[:3]) + (
+        ", ..." if len(cells) > 3 else ""
+    )
+
+
+def reachable_cells(passable: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
+    """Cells reachable from ``origin`` by 4-connected moves over ``passable`` (bool array)."""
+    rows, cols = passable.shape
+    seen = np.zeros_like(passable, dtype=bool)
+    seen[origin] = True
+    queue = deque([origin])
+    while queue:
+        r, c = queue.popleft()
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            nr, nc = r + dr, c + dc
+            if 0 <= nr < rows and 0 <= nc < cols and passable[nr, nc] and not seen[nr, nc]:
+                seen[nr, nc] = True
+                queue.append((nr, nc))
+    return seen
+
+
+def _check_reachable(world: World) -> None:
+    src = world.source
+    closed = ~world.walls & ~world.door_mask
+    if world.key is None:
+        if not reachable_cells(closed, world.start)[world.goal]:
+            raise WorldError(
+                f"{src}: the goal at {_cells_text([world.goal])} cannot be reached from the "
+                "start; open a path through the walls"
+            )
+        return
+    if not reachable_cells(closed, world.start)[world.key]:
+        raise WorldError(
+            f"{src}: the key at {_cells_text([world.key])} cannot be reached from the start "
+            "without passing a door; open a path to it"
+        )
+    if not reachable_cells(~world.walls, world.key)[world.goal]:
+        raise WorldError(
+            f"{src}: the goal at {_cells_text([world.goal])} cannot be reached from the key; "
+            "open a path (doors count as open once the key is held)"
+        )

@@ -71,10 +71,6 @@ def _negative(x: float) -> bool:
     return x < 0
 
 
-def _non_negative(x: float) -> bool:
-    return x >= 0
-
-
 # The schema of the optional tables. Later subsystems (the robot, recordings) add theirs here,
 # so unknown keys are caught in one place and get a suggestion.
 TABLES: dict[str, dict[str, Param]] = {
@@ -260,13 +256,8 @@ def _parse_map(source: str, text: str) -> tuple[np.ndarray, dict[str, list[tuple
         lines.pop()
     if not lines:
         raise WorldError(f"{source}: the map is empty; draw at least one row of cells")
-    width = len(lines[0])
+    # unknown characters first: a stray tab also makes its row look ragged
     for r, line in enumerate(lines):
-        if len(line) != width:
-            raise WorldError(
-                f"{source}: map row {r + 1} has {len(line)} cells but row 1 has {width}; "
-                "all rows must have the same length"
-            )
         for c, ch in enumerate(line):
             if ch not in LEGEND:
                 shown = {"\t": "a tab", " ": "a space"}.get(ch, repr(ch))
@@ -274,6 +265,13 @@ def _parse_map(source: str, text: str) -> tuple[np.ndarray, dict[str, list[tuple
                     f"{source}: map row {r + 1}, column {c + 1}: unknown cell {shown}; "
                     f"use one of {' '.join(LEGEND)}"
                 )
+    width = len(lines[0])
+    for r, line in enumerate(lines):
+        if len(line) != width:
+            raise WorldError(
+                f"{source}: map row {r + 1} has {len(line)} cells but row 1 has {width}; "
+                "all rows must have the same length"
+            )
     cells = np.array([list(line) for line in lines], dtype="<U1")
     marks = {ch: [(int(r), int(c)) for r, c in np.argwhere(cells == ch)] for ch in LEGEND}
     for ch, what in ((START, "start"), (GOAL, "goal")):

@@ -1,0 +1,56 @@
+"""Benchmark: planner decisions per second of the lockstep grid runner on key_door.
+
+Reports the batch runner against a baseline measured in the same run: the same planner
+driven one simulation at a time (batch of one), so the figure is a ratio that survives a
+noisy, shared machine. The issue's floor is 1,000,000 decisions per second across a batch.
+
+    python scripts/bench_grid.py [--simulations 100] [--trials 30] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from apf_robot.experiments import run_waterflow
+from apf_robot.field import potential
+from apf_robot.model import maze_model
+from apf_robot.world import load_world
+
+
+def rate(model, field, simulations, trials, seed):
+    t = time.perf_counter()
+    res = run_waterflow(model, field, simulations=simulations, trials=trials,
+                        max_steps=10000, seed=seed, fill_speed=2.0)
+    return res.decisions / (time.perf_counter() - t), res.decisions
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--simulations", type=int, default=100)
+    ap.add_argument("--trials", type=int, default=30)
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    model = maze_model(load_world("key_door"))
+    field = potential(model)
+    t = time.perf_counter()
+    for _ in range(20):
+        potential(model)
+    field_ms = (time.perf_counter() - t) / 20 * 1e3
+    t = time.perf_counter()
+    potential(model, direct=True)
+    direct_ms = (time.perf_counter() - t) * 1e3
+    best_batch = max(rate(model, field, a.simulations, a.trials, s)[0] for s in range(a.repeat))
+    best_one = max(rate(model, field, 1, a.trials, s)[0] for s in range(a.repeat))
+    print(f"field (eqs. 5-7) on key_door:  {field_ms:.2f} ms  (plain per-source sum "
+          f"{direct_ms:.1f} ms, {direct_ms / field_ms:.0f}x slower)")
+    print(f"one simulation at a time:      {best_one / 1e6:.3f} M decisions/s  (baseline)")
+    print(f"batch of {a.simulations:<4d}                 {best_batch / 1e6:.3f} M decisions/s"
+          f"  ({best_batch / best_one:.0f}x the baseline)")
+    print("floor asked by the issue:      1.000 M decisions/s -> "
+          + ("met" if best_batch >= 1e6 else "NOT met"))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

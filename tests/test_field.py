@@ -1,0 +1,116 @@
+"""The transform (eqs. 5-7) against hand-computed values and the plain per-source sum."""
+
+import math
+
+import numpy as np
+import pytest
+from helpers import world_from
+
+from apf_robot.field import (
+    attractive_potential,
+    potential,
+    repulsive_potential,
+    repulsive_potential_direct,
+)
+from apf_robot.model import maze_model, state_index
+from apf_robot.world import load_world
+
+TINY = """
+#####
+#S.G#
+#####
+"""
+
+
+def firas(rho, rho0=3.0, k=1.0):
+    return 0.5 * k * (1 / rho - 1 / rho0) ** 2 if rho <= rho0 else 0.0
+
+
+def test_tiny_world_by_hand():
+    w = world_from(TINY)
+    m = maze_model(w)
+    u = potential(m, rho0=3.0)
+    # walls of a 3x5 map; the goal at (1, 3) with gain 10
+    walls = [(r, c) for r in range(3) for c in range(5) if (r, c) not in ((1, 1), (1, 2),
+                                                                          (1, 3))]
+
+    def by_hand(r, c):
+        att = 0.5 * 10 * ((r - 1) ** 2 + (c - 3) ** 2)
+        rep = sum(firas(math.hypot(r - wr, c - wc)) for wr, wc in walls)
+        return att + rep
+
+    for cell in ((1, 1), (1, 2), (1, 3)):
+        assert u[state_index(w, *cell)] == pytest.approx(by_hand(*cell), rel=1e-12)
+    # two spot values written out in full: S at (1,1) is 2 cells from the goal
+    # walls seen from (1,1): three at 1, four at sqrt 2, two at sqrt 5, (1,4) at exactly
+    # rho0 = 3 (contributes 0) and two at sqrt 10 (beyond rho0)
+    rep_s = 3 * firas(1) + 4 * firas(math.sqrt(2)) + 2 * firas(math.sqrt(5))
+    assert u[state_index(w, 1, 1)] == pytest.approx(20.0 + rep_s, rel=1e-12)
+    assert np.isinf(u[state_index(w, 0, 0)])
+
+
+def test_key_plane_distance_includes_has_key():
+    w = world_from("""
+    #######
+    #S.K..#
+    ###D###
+    #....G#
+    #######
+    """)
+    m = maze_model(w)
+    u_att = attractive_potential(m.coords, m.coords[m.attractive_sources], np.array([10.0]))
+    goal = np.array([3, 5, 1])
+    for s in (state_index(w, 1, 1, 0), state_index(w, 1, 1, 1)):
+        d2 = ((m.coords[s] - goal) ** 2).sum()
+        assert u_att[s] == pytest.approx(5.0 * d2)
+    # the keyless plane sees the goal one unit further away: 5 * (4 + 16 + 1)
+    assert u_att[state_index(w, 1, 1, 0)] == pytest.approx(105.0)
+
+
+def test_quadratic_radius_both_branches():
+    coords = np.array([[0.0], [1.0], [2.0], [5.0]])
+    u = attractive_potential(coords, np.array([[0.0]]), np.array([4.0]), quadratic_radius=2.0)
+    # rho <= d: 1/2 k rho^2; rho > d: d k rho (eq. 5 as printed)
+    assert u.tolist() == [0.0, 2.0, 8.0, 2.0 * 4.0 * 5.0]
+
+
+def test_obstacle_states_are_infinite():
+    m = maze_model(load_world("key_door"))
+    u = potential(m)
+    assert np.all(np.isinf(u[m.obstacle]))
+    assert np.all(np.isfinite(u[~m.obstacle]))
+
+
+@pytest.mark.parametrize("world", ["key_door", "u_trap", "open_room"])
+@pytest.mark.parametrize("rho0", [1.0, 2.5, 3.0, 4.2])
+def test_fast_repulsive_sum_equals_plain_sum(world, rho0):
+    m = maze_model(load_world(world))
+    rep = m.repulsive_sources
+    gains = np.abs(m.reward[rep])
+    fast = repulsive_potential(m.coords, m.coords[rep], gains, rho0)
+    plain = repulsive_potential_direct(m.coords, m.coords[rep], gains, rho0)
+    assert np.array_equal(np.isinf(fast), np.isinf(plain))
+    fin = np.isfinite(plain)
+    np.testing.assert_allclose(fast[fin], plain[fin], rtol=1e-12, atol=0)
+
+
+def test_fast_sum_on_random_lattice_with_mixed_gains():
+    rng = np.random.default_rng(5)
+    coords = np.stack(np.meshgrid(np.arange(9), np.arange(7), np.arange(3), indexing="ij"),
+                      -1).reshape(-1, 3).astype(float)
+    src = coords[rng.choice(len(coords), 25, replace=False)]
+    gains = rng.uniform(0.1, 5.0, 25)
+    fast = repulsive_potential(coords, src, gains, 2.7)
+    plain = repulsive_potential_direct(coords, src, gains, 2.7)
+    fin = np.isfinite(plain)
+    np.testing.assert_allclose(fast[fin], plain[fin], rtol=1e-12)
+    assert np.array_equal(np.isinf(fast), np.isinf(plain))
+
+
+def test_off_lattice_coordinates_fall_back_to_plain_sum():
+    coords = np.array([[0.0, 0.0], [0.5, 0.25], [3.0, 1.0]])
+    src = np.array([[0.0, 1.0]])
+    u = repulsive_potential(coords, src, np.array([2.0]), 3.0)
+    expect = [firas(1.0, 3.0, 2.0), firas(math.hypot(0.5, 0.75), 3.0, 2.0),
+              firas(math.hypot(3.0, 0.0), 3.0, 2.0)]
+    np.testing.assert_allclose(u, expect, rtol=1e-12)

@@ -21,7 +21,14 @@ from apf_robot import __version__
 from apf_robot.experiments import converged_trial, run_waterflow, table1
 from apf_robot.field import potential
 from apf_robot.model import maze_model, shortest_path_length, state_cell
-from apf_robot.results import OutputError, check_writable, header, write_json
+from apf_robot.results import (
+    OutputError,
+    check_writable,
+    header,
+    load_field,
+    save_field,
+    write_json,
+)
 from apf_robot.world import World, WorldError, bundled_worlds, load_world
 
 PROG = "apf-robot"
@@ -144,18 +151,53 @@ def _progress_bar(total: int, quiet: bool, desc: str):
                 disable=quiet or not sys.stderr.isatty())
 
 
+def world_field(world: World, model) -> np.ndarray:
+    return potential(model, world.param("field", "rho0"), world.param("field", "quadratic_radius"))
+
+
 def grid_run(world: World, *, trials: int, seed: int, max_steps: int, quiet: bool = True,
-             record_paths: bool = False):
+             record_paths: bool = False, field: np.ndarray | None = None):
     """One grid simulation of ``trials`` trials; returns (model, result, optimal)."""
     model = maze_model(world)
-    field = potential(model, world.param("field", "rho0"),
-                      world.param("field", "quadratic_radius"))
+    field = world_field(world, model) if field is None else field
     optimal = shortest_path_length(model)
     with _progress_bar(trials, quiet, world.name) as bar:
         result = run_waterflow(model, field, simulations=1, trials=trials, max_steps=max_steps,
                                seed=seed, fill_speed=world.param("planner", "fill_speed"),
                                record_paths=record_paths, progress=bar.update)
     return model, result, optimal
+
+
+def continuous_document(world: World, args, run, optimal) -> dict:
+    doc = header(world, "continuous", args.seed, _parameters(world, args))
+    doc["parameters"]["continuous"] = dict(world.params["continuous"])
+    doc["parameters"]["robot"] = dict(world.params["robot"])
+    doc["optimal_steps"] = optimal
+    doc["trials"] = [
+        {"trial": i + 1, "steps": t.steps, "outcome": t.outcome, "collisions": t.collisions,
+         "deviations": t.deviations, "sim_time_s": round(t.sim_time_s, 4),
+         "path_length_m": round(t.path_length_m, 4)}
+        for i, t in enumerate(run.trials)
+    ]
+    steps = np.array([t.steps for t in run.trials])
+    reached = np.array([t.outcome == "reached" for t in run.trials])
+    doc["converged_trial"] = converged_trial(steps, reached, optimal)
+    doc["decisions"] = int(steps.sum())
+    doc["wall_time_s"] = round(run.wall_time_s, 4)
+    doc["real_time_factor"] = round(run.real_time_factor, 1)
+    return doc
+
+
+def continuous_run(world: World, *, trials: int, seed: int, max_steps: int, quiet: bool,
+                   field: np.ndarray | None = None, record_poses: bool = False):
+    from apf_robot.continuous import run_continuous
+
+    model = maze_model(world)
+    field = world_field(world, model) if field is None else field
+    with _progress_bar(trials, quiet, f"{world.name} (robot)") as bar:
+        run = run_continuous(world, field, trials=trials, max_steps=max_steps, seed=seed,
+                             model=model, record_poses=record_poses, progress=bar.update)
+    return model, run, shortest_path_length(model)
 
 
 def run_document(world: World, args, result, optimal) -> dict:
@@ -189,18 +231,116 @@ def print_run_summary(doc: dict) -> None:
 
 def cmd_run(args) -> int:
     world = _apply_overrides(load_world(args.world), args)
+    for path in (args.out, args.save_field):
+        if path:
+            check_writable(path)
+    start = load_field(args.load_field, world) if args.load_field else None
+    if args.mode == "grid":
+        _, result, optimal = grid_run(world, trials=args.trials, seed=args.seed,
+                                      max_steps=args.max_steps, quiet=args.quiet, field=start)
+        doc = run_document(world, args, result, optimal)
+        learned = result.fields[0]
+    else:
+        _, run, optimal = continuous_run(world, trials=args.trials, seed=args.seed,
+                                         max_steps=args.max_steps, quiet=args.quiet,
+                                         field=start)
+        doc = continuous_document(world, args, run, optimal)
+        learned = run.field
+    doc["parameters"]["load_field"] = args.load_field
+    if args.out:
+        write_json(args.out, doc)
+    if args.save_field:
+        save_field(args.save_field, world, learned)
+    if not args.quiet:
+        print_run_summary(doc)
+        if args.mode == "continuous":
+            print(f"  robot           {doc['real_time_factor']:.0f}x real time "
+                  f"({sum(t['sim_time_s'] for t in doc['trials']):.0f} s simulated in "
+                  f"{doc['wall_time_s']:.1f} s)")
+        for label, path in (("results", args.out), ("field", args.save_field)):
+            if path:
+                print(f"  {label:15s} {path}")
+    return 0
+
+
+def compare_document(world: World, args, grid, cont, transfer, optimal) -> dict:
+    """Grid and robot runs side by side, and how far their planner decisions agree."""
+    grid_doc = run_document(world, args, grid, optimal)
+    cont_doc = continuous_document(world, args, cont, optimal)
+    same = total = 0
+    first = None
+    for t, trial in enumerate(cont.trials):
+        path = grid.paths[0][t]
+        g = list(zip(path[:-1].tolist(), path[1:].tolist(), strict=True))
+        c = trial.decisions
+        total += max(len(g), len(c))
+        for k, (gd, cd) in enumerate(zip(g, c, strict=False)):
+            if gd == cd:
+                same += 1
+            elif first is None:
+                r, col, key = state_cell(world, cd[0])
+                first = {"trial": t + 1, "step": k + 1,
+                         "robot_state": [int(r), int(col), int(key)],
+                         "reason": "the robot was not where the grid agent was (a deviation)"
+                         if gd[0] != cd[0] else
+                         "same state, different choice (the fields or draws had parted)"}
+    agreement = {"decisions_compared": total, "same": same,
+                 "fraction": same / total if total else 1.0, "first_divergence": first}
+    t = transfer.trials[0]
+    transfer_doc = {"learned_on": "grid", "learning_trials": args.trials, "steps": t.steps,
+                    "outcome": t.outcome, "optimal_steps": optimal,
+                    "collisions": t.collisions, "deviations": t.deviations,
+                    "sim_time_s": round(t.sim_time_s, 4),
+                    "path_length_m": round(t.path_length_m, 4)}
+    return {**header(world, "compare", args.seed, _parameters(world, args)),
+            "grid": grid_doc, "continuous": cont_doc, "transfer": transfer_doc,
+            "agreement": agreement}
+
+
+def cmd_compare(args) -> int:
+    from apf_robot.continuous import run_continuous
+
+    world = load_world(args.world)
     if args.out:
         check_writable(args.out)
-    _, result, optimal = grid_run(world, trials=args.trials, seed=args.seed,
-                                  max_steps=args.max_steps, quiet=args.quiet)
-    doc = run_document(world, args, result, optimal)
+    model, grid, optimal = grid_run(world, trials=args.trials, seed=args.seed,
+                                    max_steps=args.max_steps, quiet=args.quiet,
+                                    record_paths=True)
+    _, cont, _ = continuous_run(world, trials=args.trials, seed=args.seed,
+                                max_steps=args.max_steps, quiet=args.quiet)
+    transfer = run_continuous(world, grid.fields[0], trials=1, max_steps=args.max_steps,
+                              seed=args.seed, model=model)
+    doc = compare_document(world, args, grid, cont, transfer, optimal)
     if args.out:
         write_json(args.out, doc)
     if not args.quiet:
-        print_run_summary(doc)
-        if args.out:
-            print(f"  results         {args.out}")
+        print_compare(doc)
     return 0
+
+
+def print_compare(doc: dict) -> None:
+    cell = doc["continuous"]["parameters"]["continuous"]["cell_size"]
+    print(f"{doc['world']}, seed {doc['seed']}: grid against robot (cell {cell} m), "
+          f"optimal {doc['grid']['optimal_steps']} steps")
+    print(f"{'trial':>5} | {'grid steps':>10} {'outcome':<10} | {'robot steps':>11} "
+          f"{'outcome':<10} {'path m':>8} {'steps x cell':>12} {'hits':>4} {'dev':>4} "
+          f"{'sim s':>8}")
+    for g, c in zip(doc["grid"]["trials"], doc["continuous"]["trials"], strict=True):
+        print(f"{g['trial']:>5} | {g['steps']:>10} {g['outcome']:<10} | {c['steps']:>11} "
+              f"{c['outcome']:<10} {c['path_length_m']:>8.1f} {c['steps'] * cell:>12.1f} "
+              f"{c['collisions']:>4} {c['deviations']:>4} {c['sim_time_s']:>8.0f}")
+    a = doc["agreement"]
+    print(f"converged: grid at trial {doc['grid']['converged_trial']}, robot at trial "
+          f"{doc['continuous']['converged_trial']}")
+    print(f"same planner decisions: {a['same']} of {a['decisions_compared']} "
+          f"({100 * a['fraction']:.1f} %)")
+    if a["first_divergence"]:
+        f = a["first_divergence"]
+        print(f"first divergence: trial {f['trial']}, step {f['step']}, robot at "
+              f"{f['robot_state']}: {f['reason']}")
+    t = doc["transfer"]
+    print(f"transfer: the grid-learned field on the robot: {t['steps']} steps ({t['outcome']}), "
+          f"{t['path_length_m']:.1f} m, {t['collisions']} hits, {t['sim_time_s']:.0f} s")
 
 
 # --------------------------------------------------------------------------------- table 1
@@ -277,6 +417,18 @@ def cmd_demo(args) -> int:
     print_run_summary(doc)
     print(f"\nThe learned path (trial {args.trials}; o before the key, * after it):")
     print(draw_path(world, result.paths[0][-1]))
+
+    from apf_robot.continuous import run_continuous
+
+    print("\nThe simulated robot (a TurtleBot3 Burger-sized differential drive) drives the "
+          "learned field once ...")
+    run = run_continuous(world, result.fields[0], trials=1, max_steps=args.max_steps,
+                         seed=args.seed)
+    t = run.trials[0]
+    print(f"  {t.outcome} in {t.steps} planner steps (optimal {optimal}), "
+          f"{t.path_length_m:.1f} m in {t.sim_time_s:.0f} s of simulated time, "
+          f"{t.collisions} wall contacts, {t.deviations} deviations; "
+          f"{run.real_time_factor:.0f}x real time")
     return 0
 
 
@@ -314,7 +466,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="one simulation of N trials")
     world_arg(run)
-    run.add_argument("--mode", choices=["grid"], default="grid")
+    run.add_argument("--mode", choices=["grid", "continuous"], default="grid",
+                     help="grid: the tabular model; continuous: the simulated robot")
     run.add_argument("--trials", type=_whole(1), default=100)
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--max-steps", type=_whole(1), default=10000,
@@ -322,8 +475,19 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--fill-speed", type=_positive_float, help="v in eq. 8 (world's value)")
     run.add_argument("--rho0", type=_positive_float, help="influence distance (world's value)")
     run.add_argument("--out", metavar="FILE.json", help="write the results as JSON")
+    run.add_argument("--save-field", metavar="FILE.npz", help="store the learned potential")
+    run.add_argument("--load-field", metavar="FILE.npz", help="start from a stored potential")
     run.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     run.set_defaults(func=cmd_run)
+
+    cmp_ = sub.add_parser("compare", help="the same seed on the grid and on the robot")
+    world_arg(cmp_)
+    cmp_.add_argument("--trials", type=_whole(1), default=10)
+    cmp_.add_argument("--seed", type=int, default=0)
+    cmp_.add_argument("--max-steps", type=_whole(1), default=10000)
+    cmp_.add_argument("--out", metavar="FILE.json")
+    cmp_.add_argument("--quiet", action="store_true")
+    cmp_.set_defaults(func=cmd_compare)
 
     t1 = sub.add_parser("table1", help="the paper's Table 1 on a world")
     world_arg(t1)

@@ -71,6 +71,10 @@ def _negative(x: float) -> bool:
     return x < 0
 
 
+def _non_negative(x: float) -> bool:
+    return x >= 0
+
+
 # The schema of the optional tables. Later subsystems (the robot, recordings) add theirs here,
 # so unknown keys are caught in one place and get a suggestion.
 TABLES: dict[str, dict[str, Param]] = {
@@ -84,6 +88,21 @@ TABLES: dict[str, dict[str, Param]] = {
     },
     "planner": {
         "fill_speed": Param(2.0, _positive, "> 0"),
+    },
+    # continuous execution (apf_robot.continuous); lengths in metres, times in seconds
+    "continuous": {
+        "cell_size": Param(0.5, _positive, "> 0 (metres per cell)"),
+        "hysteresis": Param(0.05, _non_negative, ">= 0 (metres)"),
+        "stuck_time_s": Param(60.0, _positive, "> 0 (seconds)"),
+        "time_limit_s": Param(20000.0, _positive, "> 0 (seconds)"),
+    },
+    # the robot; defaults are a TurtleBot3 Burger's
+    "robot": {
+        "radius": Param(0.105, _positive, "> 0 (metres)"),
+        "wheel_separation": Param(0.160, _positive, "> 0 (metres)"),
+        "max_speed": Param(0.22, _non_negative, ">= 0 (m/s)"),
+        "max_turn_rate": Param(2.84, _non_negative, ">= 0 (rad/s)"),
+        "mass": Param(1.0, _positive, "> 0 (kg)"),
     },
 }
 TOP_LEVEL_STRINGS = ("name", "description", "map")
@@ -201,6 +220,7 @@ def parse_world(text: str, source: str = "<string>", default_name: str = "world"
     params = {
         table: _parse_table(source, table, data.get(table, {})) for table in TABLES
     }
+    _check_robot_fits(source, params)
     cells, marks = _parse_map(source, data["map"])
     world = World(
         name=data.get("name", default_name),
@@ -215,6 +235,20 @@ def parse_world(text: str, source: str = "<string>", default_name: str = "world"
     )
     _check_reachable(world)
     return world
+
+
+def _check_robot_fits(source: str, params: dict[str, dict[str, float]]) -> None:
+    half = params["continuous"]["cell_size"] / 2
+    if params["robot"]["radius"] >= half:
+        raise WorldError(
+            f"{source}: [robot] radius {params['robot']['radius']} m does not fit a "
+            f"{2 * half} m cell; make it smaller than {half} or raise [continuous] cell_size"
+        )
+    if params["continuous"]["hysteresis"] >= half:
+        raise WorldError(
+            f"{source}: [continuous] hysteresis must be below half a cell ({half} m), got "
+            f"{params['continuous']['hysteresis']}"
+        )
 
 
 def _suggest(word: str, valid) -> str:

@@ -1,0 +1,167 @@
+"""Continuous execution: the water-flow planner driving the simulated robot.
+
+The loop is closed. The discretizer reports the robot's state; the planner, unchanged,
+chooses the next state; that cell's centre becomes the controller's waypoint. When the
+discretizer reports a new cell, the planner decides again *from the reported state*, even
+if the robot ended up somewhere other than where it was sent (counted as a ``deviation``).
+A trial's ``steps`` counts planner decisions, as on the grid.
+
+The planner of simulation ``i`` draws its tie-breaking numbers from the same stream as the
+grid runner's simulation ``i`` (:mod:`apf_robot.seeding`), one per decision. So a continuous
+run makes exactly the grid run's decisions for the same seed whenever the robot lands where
+it was sent.
+
+Every trial is bounded by a limit on planner steps, a limit on simulated time, and a stuck
+detector (no cell change for ``stuck_time_s``). Outcomes: ``reached``, ``step_limit``,
+``time_limit``, ``stuck``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from apf_robot import seeding
+from apf_robot.control import ControllerParams, wheel_speeds
+from apf_robot.discretize import Discretizer
+from apf_robot.geometry import build
+from apf_robot.model import TabularModel, maze_model, state_cell
+from apf_robot.physics import Physics, RobotParams
+from apf_robot.planner import WaterFlowPlanner
+from apf_robot.world import World
+
+REACHED, STEP_LIMIT, TIME_LIMIT, STUCK = "reached", "step_limit", "time_limit", "stuck"
+
+
+@dataclass(frozen=True)
+class ContinuousParams:
+    """How the continuous world is simulated. Times in seconds, lengths in metres."""
+
+    cell_size: float = 0.5
+    physics_dt: float = 1 / 60  # the fixed physics step
+    control_substeps: int = 3  # physics steps per control step: control at 20 Hz
+    hysteresis: float = 0.05  # how deep inside a new cell the centre must be
+    stuck_time_s: float = 60.0  # no cell change for this long ends the trial
+    time_limit_s: float = 20000.0  # simulated time per trial
+    pose_period_s: float = 0.2  # recorded poses are decimated to this period (5 Hz)
+
+    @classmethod
+    def from_world(cls, world: World) -> ContinuousParams:
+        return cls(**world.params["continuous"])
+
+
+def robot_from_world(world: World) -> RobotParams:
+    return RobotParams(**world.params["robot"])
+
+
+@dataclass(eq=False)
+class ContinuousTrial:
+    """One trial on the robot. ``decisions`` holds ``(from_state, planned_state)`` pairs;
+    ``poses`` (when recorded) is ``(k, 4)``: time, x, y, heading."""
+
+    steps: int
+    outcome: str
+    collisions: int
+    deviations: int
+    sim_time_s: float
+    path_length_m: float
+    decisions: list[tuple[int, int]] = field(repr=False)
+    poses: np.ndarray | None = field(default=None, repr=False)
+
+
+@dataclass(eq=False)
+class ContinuousRun:
+    trials: list[ContinuousTrial]
+    field: np.ndarray  # the learned field at the end, (n_states,)
+    wall_time_s: float
+
+    @property
+    def sim_time_s(self) -> float:
+        return sum(t.sim_time_s for t in self.trials)
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+
+def run_continuous(world: World, field: np.ndarray, *, trials: int, max_steps: int, seed: int,
+                   simulation: int = 0, params: ContinuousParams | None = None,
+                   robot: RobotParams | None = None, controller: ControllerParams | None = None,
+                   model: TabularModel | None = None, record_poses: bool = False,
+                   progress: Callable[[int], None] | None = None) -> ContinuousRun:
+    """``trials`` trials of simulation ``simulation`` of run ``seed`` on the robot."""
+    params = params or ContinuousParams.from_world(world)
+    robot = robot or robot_from_world(world)
+    controller = controller or ControllerParams()
+    model = model or maze_model(world)
+    planner = WaterFlowPlanner.from_model(model, world.param("planner", "fill_speed"))
+    cworld = build(world, params.cell_size)
+    frame = cworld.frame
+    learned = np.array(field, dtype=float).reshape(1, -1)
+    rng = seeding.stream(seed, simulation, seeding.PLANNER)
+    row0 = np.zeros(1, dtype=np.int64)
+
+    def decide(state: int) -> int:
+        d = planner.decide(learned, row0, np.array([state]), np.array([rng.random()]))
+        return int(d.next_state[0])
+
+    def centre(state: int) -> tuple[float, float]:
+        r, c, _ = state_cell(world, state)
+        return frame.centre(int(r), int(c))
+
+    out = []
+    t_wall = time.perf_counter()
+    sub_dt = params.physics_dt * params.control_substeps
+    for _ in range(trials):
+        x0, y0 = frame.centre(*world.start)
+        phys = Physics(cworld, robot, (x0, y0, 0.0), params.physics_dt)
+        disc = Discretizer(frame, world.shape, world.key, params.hysteresis, x0, y0)
+        state = disc.state
+        planned = decide(state)
+        log = [(state, planned)]
+        waypoint = centre(planned)
+        steps, deviations = 1, 0
+        t, last_change, length = 0.0, 0.0, 0.0
+        poses, next_pose = [], 0.0
+        x, y, heading = phys.pose
+        outcome = None
+        while outcome is None:
+            left, right = wheel_speeds((x, y, heading), waypoint, robot, controller)
+            phys.step(left, right, params.control_substeps)
+            t += sub_dt
+            nx, ny, heading = phys.pose
+            length += math.hypot(nx - x, ny - y)
+            x, y = nx, ny
+            if record_poses and t >= next_pose:
+                poses.append((t, x, y, heading))
+                next_pose += params.pose_period_s
+            if disc.update(x, y):
+                last_change = t
+                if disc.has_key:
+                    phys.open_door()
+                new = disc.state
+                if new != planned:
+                    deviations += 1
+                state = new
+                if model.terminal[state]:
+                    outcome = REACHED
+                elif steps >= max_steps:
+                    outcome = STEP_LIMIT
+                else:
+                    planned = decide(state)
+                    log.append((state, planned))
+                    waypoint = centre(planned)
+                    steps += 1
+            elif t - last_change > params.stuck_time_s:
+                outcome = STUCK
+            elif t >= params.time_limit_s:
+                outcome = TIME_LIMIT
+        out.append(ContinuousTrial(steps, outcome, phys.collisions, deviations, t, length, log,
+                                   np.array(poses) if record_poses else None))
+        if progress is not None:
+            progress(1)
+    return ContinuousRun(out, learned[0].copy(), time.perf_counter() - t_wall)

@@ -1,0 +1,77 @@
+"""The continuous world built from a map (shapely): walls, door, key, goal and start.
+
+Walls are the union of their cells (``shapely.union_all``), simplified so that collinear
+vertices go; door cells form a separate geometry so the door can open; the key, goal and
+start cells are regions. A one-cell frame of walls surrounds the map, because cells outside
+the map count as walls. Coordinates follow :mod:`apf_robot.frame`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from apf_robot.frame import Frame
+from apf_robot.world import World
+
+Segment = tuple[tuple[float, float], tuple[float, float]]
+
+
+@dataclass(frozen=True, eq=False)
+class ContinuousWorld:
+    """Shapely geometry of a world, in metres."""
+
+    frame: Frame
+    walls: shapely.Geometry  # the wall cells, merged
+    outside: shapely.Geometry  # the frame of walls around the map
+    door: shapely.Geometry  # the door cells, merged (empty without doors)
+    start: shapely.Geometry
+    goal: shapely.Geometry
+    key: shapely.Geometry | None
+    size: tuple[float, float]  # (width, height) of the map
+
+    def wall_segments(self) -> list[Segment]:
+        """Every edge of the walls' and the frame's rings, in a fixed order."""
+        return _segments(shapely.union_all([self.walls, self.outside]))
+
+    def door_segments(self) -> list[Segment]:
+        return _segments(self.door)
+
+
+def _cells(frame: Frame, mask: np.ndarray) -> shapely.Geometry:
+    rows, cols = np.nonzero(mask)
+    s = frame.cell_size
+    boxes = shapely.box(cols * s, rows * s, (cols + 1) * s, (rows + 1) * s)
+    return shapely.union_all(boxes).simplify(0) if len(boxes) else shapely.Polygon()
+
+
+def _segments(geom: shapely.Geometry) -> list[Segment]:
+    out: list[Segment] = []
+    polys = getattr(geom, "geoms", [geom])
+    for poly in polys:
+        if poly.is_empty:
+            continue
+        poly = shapely.orient_polygons(poly)  # a fixed orientation, so a fixed order
+        for ring in (poly.exterior, *poly.interiors):
+            pts = np.asarray(ring.coords)
+            out += [((float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
+                    for a, b in zip(pts[:-1], pts[1:], strict=True)]
+    return out
+
+
+def build(world: World, cell_size: float) -> ContinuousWorld:
+    """The continuous world of ``world`` with square cells of ``cell_size`` metres."""
+    frame = Frame(cell_size)
+    rows, cols = world.shape
+    w, h = cols * cell_size, rows * cell_size
+    outside = shapely.box(-cell_size, -cell_size, w + cell_size, h + cell_size).difference(
+        shapely.box(0, 0, w, h))
+
+    def region(cell):
+        return shapely.box(*frame.bounds(*cell)) if cell is not None else None
+
+    return ContinuousWorld(frame, _cells(frame, world.walls), outside,
+                           _cells(frame, world.door_mask), region(world.start),
+                           region(world.goal), region(world.key), (w, h))

@@ -1,0 +1,126 @@
+"""Top-down rigid-body physics of a differential-drive robot (pymunk 7).
+
+No gravity; metre units (``collision_slop`` 0.01 m); a fixed step. Walls are static
+segments built in a fixed order from the shapely rings; the door's segments are kept apart
+so they can be removed when the robot takes the key.
+
+The robot is a dynamic disc driven through a kinematic *control body*, pymunk's own
+top-down pattern (``examples/tank.py``): a ``PivotJoint`` (no bias, a force cap standing for
+floor friction) makes the disc follow the control body's velocity, a ``GearJoint`` its
+turn rate. Each step the control body gets the differential drive's (v, omega) along the
+disc's heading. Wall contacts stay hard because the disc itself is dynamic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pymunk
+
+from apf_robot.geometry import ContinuousWorld
+
+ROBOT, WALL, DOOR = 1, 2, 3
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """A differential-drive robot. Defaults: a TurtleBot3 Burger (ROBOTIS data sheet)."""
+
+    radius: float = 0.105  # m
+    wheel_separation: float = 0.160  # m
+    max_speed: float = 0.22  # m/s, the fastest a wheel's rim moves
+    max_turn_rate: float = 2.84  # rad/s
+    mass: float = 1.0  # kg
+
+
+class Physics:
+    """One pymunk space holding the walls, the door and the robot.
+
+    ``collisions`` counts new robot-obstacle contacts (each a hit, the obstacle reward of the
+    RL model). All units SI: metres, seconds, radians.
+    """
+
+    def __init__(self, world: ContinuousWorld, robot: RobotParams, pose: tuple[float, float,
+                                                                                float],
+                 dt: float = 1 / 60):
+        self.dt = dt
+        self.robot = robot
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.collision_slop = 0.01
+        space.iterations = 20
+        for a, b in world.wall_segments():
+            seg = pymunk.Segment(space.static_body, a, b, 0.0)
+            seg.collision_type = WALL
+            seg.friction = 0.0
+            space.add(seg)
+        self.door_shapes = []
+        for a, b in world.door_segments():
+            seg = pymunk.Segment(space.static_body, a, b, 0.0)
+            seg.collision_type = DOOR
+            seg.friction = 0.0
+            self.door_shapes.append(seg)
+        space.add(*self.door_shapes)
+        self.door_open = False
+
+        body = pymunk.Body(robot.mass, pymunk.moment_for_circle(robot.mass, 0, robot.radius))
+        body.position = pose[0], pose[1]
+        body.angle = pose[2]
+        disc = pymunk.Circle(body, robot.radius)
+        disc.collision_type = ROBOT
+        disc.friction = 0.0
+        control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        control.position = body.position
+        control.angle = body.angle  # the gear joint holds their angle difference at 0
+        pivot = pymunk.PivotJoint(control, body, (0, 0), (0, 0))
+        pivot.max_bias = 0.0
+        pivot.max_force = 20.0 * robot.mass  # N: friction-like cap on the drive force
+        gear = pymunk.GearJoint(control, body, 0.0, 1.0)
+        gear.error_bias = 0.0
+        gear.max_bias = robot.max_turn_rate
+        gear.max_force = 5.0 * robot.mass  # N m
+        space.add(body, disc, control, pivot, gear)
+        self.space, self.body, self.control = space, body, control
+
+        self.collisions = 0
+        self._contacts = 0
+
+        def begin(arbiter, space, data):
+            if self._contacts == 0:
+                self.collisions += 1
+            self._contacts += 1
+
+        def separate(arbiter, space, data):
+            self._contacts = max(0, self._contacts - 1)
+
+        for other in (WALL, DOOR):
+            space.on_collision(ROBOT, other, begin=begin, separate=separate)
+
+    def open_door(self) -> None:
+        if not self.door_open and self.door_shapes:
+            self.space.remove(*self.door_shapes)
+        self.door_open = True
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """``(x, y, heading)`` in metres and radians."""
+        p = self.body.position
+        return p.x, p.y, self.body.angle
+
+    def step(self, left: float, right: float, substeps: int = 1) -> None:
+        """Advance ``substeps`` fixed steps with wheel rim speeds ``left``, ``right`` (m/s),
+        each clipped to the robot's limit."""
+        lim = self.robot.max_speed
+        left = min(max(left, -lim), lim)
+        right = min(max(right, -lim), lim)
+        v = 0.5 * (left + right)
+        omega = (right - left) / self.robot.wheel_separation
+        tr = self.robot.max_turn_rate
+        omega = min(max(omega, -tr), tr)
+        body, control = self.body, self.control
+        for _ in range(substeps):
+            a = body.angle
+            control.velocity = (v * math.cos(a), v * math.sin(a))
+            control.angular_velocity = omega
+            self.space.step(self.dt)

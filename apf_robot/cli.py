@@ -26,6 +26,7 @@ from apf_robot.results import (
     check_writable,
     header,
     load_field,
+    plain,
     save_field,
     write_json,
 )
@@ -99,7 +100,7 @@ def world_figures(world: World) -> dict:
 def cmd_info(args) -> int:
     figures = world_figures(load_world(args.world))
     if args.json:
-        print(json.dumps(_json_ready(figures), indent=2))
+        print(json.dumps(plain(figures), indent=2))
         return 0
     f = figures
     print(f"{f['world']}: {f['description']}" if f["description"] else f["world"])
@@ -116,11 +117,6 @@ def cmd_info(args) -> int:
           f"fill speed {p['planner']['fill_speed']}, rewards {p['rewards']['goal']} / "
           f"{p['rewards']['obstacle']}")
     return 0
-
-
-def _json_ready(document):
-    from apf_robot.results import _plain
-    return _plain(document)
 
 
 # ------------------------------------------------------------------------------- grid runs
@@ -368,8 +364,7 @@ def cmd_table1(args) -> int:
     if args.out:
         check_writable(args.out)
     model = maze_model(world)
-    field = potential(model, world.param("field", "rho0"),
-                      world.param("field", "quadratic_radius"))
+    field = world_field(world, model)
     optimal = shortest_path_length(model)
     with _progress_bar(args.simulations * (args.trials + 1), args.quiet, "table 1") as bar:
         rows, _ = table1(model, field, simulations=args.simulations, trials=args.trials,

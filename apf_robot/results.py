@@ -37,14 +37,14 @@ def check_writable(path: str | Path, *, force: bool = True) -> Path:
     return p
 
 
-def _plain(value: Any) -> Any:
+def plain(value: Any) -> Any:
     """JSON-ready copies: numpy scalars to Python, infinities to the strings "inf"/"-inf"."""
     if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
+        return [plain(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
+        return plain(value.tolist())
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and math.isinf(value):
@@ -54,7 +54,7 @@ def _plain(value: Any) -> Any:
 
 def write_json(path: str | Path, document: dict[str, Any]) -> None:
     """Write ``document`` as JSON at ``path``, atomically."""
-    write_atomic(path, (json.dumps(_plain(document), indent=2) + "\n").encode())
+    write_atomic(path, (json.dumps(plain(document), indent=2) + "\n").encode())
 
 
 def write_atomic(path: str | Path, data: bytes) -> None:

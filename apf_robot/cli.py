@@ -8,6 +8,7 @@ error.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -151,8 +152,29 @@ def world_field(world: World, model) -> np.ndarray:
     return potential(model, world.param("field", "rho0"), world.param("field", "quadratic_radius"))
 
 
+def recorder(args, world: World, mode: str, field: np.ndarray | None = None):
+    """A :class:`~apf_robot.recording.Recorder` when ``--record`` was given, else a no-op.
+
+    rerun is imported only here, so runs without ``--record`` never load it.
+    """
+    path = getattr(args, "record", None)
+    if not path:
+        return contextlib.nullcontext(None)
+    check_writable(path, force=args.force)
+    from apf_robot.frame import Frame
+    from apf_robot.recording import Recorder
+
+    model = maze_model(world)
+    field = world_field(world, model) if field is None else field
+    continuous = mode == "continuous"
+    frame = Frame(world.param("continuous", "cell_size") if continuous else 1.0)
+    meta = {"world": world.name, "world_file": world.source, "mode": mode, "seed": args.seed,
+            "trials": args.trials, "parameters": world.params}
+    return Recorder(path, world, frame, meta, field, continuous=continuous)
+
+
 def grid_run(world: World, *, trials: int, seed: int, max_steps: int, quiet: bool = True,
-             record_paths: bool = False, field: np.ndarray | None = None):
+             record_paths: bool = False, field: np.ndarray | None = None, observer=None):
     """One grid simulation of ``trials`` trials; returns (model, result, optimal)."""
     model = maze_model(world)
     field = world_field(world, model) if field is None else field
@@ -160,7 +182,8 @@ def grid_run(world: World, *, trials: int, seed: int, max_steps: int, quiet: boo
     with _progress_bar(trials, quiet, world.name) as bar:
         result = run_waterflow(model, field, simulations=1, trials=trials, max_steps=max_steps,
                                seed=seed, fill_speed=world.param("planner", "fill_speed"),
-                               record_paths=record_paths, progress=bar.update)
+                               record_paths=record_paths, progress=bar.update,
+                               observer=observer)
     return model, result, optimal
 
 
@@ -185,14 +208,16 @@ def continuous_document(world: World, args, run, optimal) -> dict:
 
 
 def continuous_run(world: World, *, trials: int, seed: int, max_steps: int, quiet: bool,
-                   field: np.ndarray | None = None, record_poses: bool = False):
+                   field: np.ndarray | None = None, record_poses: bool = False,
+                   observer=None):
     from apf_robot.continuous import run_continuous
 
     model = maze_model(world)
     field = world_field(world, model) if field is None else field
     with _progress_bar(trials, quiet, f"{world.name} (robot)") as bar:
         run = run_continuous(world, field, trials=trials, max_steps=max_steps, seed=seed,
-                             model=model, record_poses=record_poses, progress=bar.update)
+                             model=model, record_poses=record_poses, progress=bar.update,
+                             observer=observer)
     return model, run, shortest_path_length(model)
 
 
@@ -231,17 +256,19 @@ def cmd_run(args) -> int:
         if path:
             check_writable(path)
     start = load_field(args.load_field, world) if args.load_field else None
-    if args.mode == "grid":
-        _, result, optimal = grid_run(world, trials=args.trials, seed=args.seed,
-                                      max_steps=args.max_steps, quiet=args.quiet, field=start)
-        doc = run_document(world, args, result, optimal)
-        learned = result.fields[0]
-    else:
-        _, run, optimal = continuous_run(world, trials=args.trials, seed=args.seed,
-                                         max_steps=args.max_steps, quiet=args.quiet,
-                                         field=start)
-        doc = continuous_document(world, args, run, optimal)
-        learned = run.field
+    with recorder(args, world, args.mode, start) as rec:
+        if args.mode == "grid":
+            _, result, optimal = grid_run(world, trials=args.trials, seed=args.seed,
+                                          max_steps=args.max_steps, quiet=args.quiet,
+                                          field=start, observer=rec)
+            doc = run_document(world, args, result, optimal)
+            learned = result.fields[0]
+        else:
+            _, run, optimal = continuous_run(world, trials=args.trials, seed=args.seed,
+                                             max_steps=args.max_steps, quiet=args.quiet,
+                                             field=start, observer=rec)
+            doc = continuous_document(world, args, run, optimal)
+            learned = run.field
     doc["parameters"]["load_field"] = args.load_field
     if args.out:
         write_json(args.out, doc)
@@ -253,7 +280,8 @@ def cmd_run(args) -> int:
             print(f"  robot           {doc['real_time_factor']:.0f}x real time "
                   f"({sum(t['sim_time_s'] for t in doc['trials']):.0f} s simulated in "
                   f"{doc['wall_time_s']:.1f} s)")
-        for label, path in (("results", args.out), ("field", args.save_field)):
+        for label, path in (("results", args.out), ("field", args.save_field),
+                            ("recording", args.record)):
             if path:
                 print(f"  {label:15s} {path}")
     return 0
@@ -302,8 +330,12 @@ def cmd_compare(args) -> int:
     model, grid, optimal = grid_run(world, trials=args.trials, seed=args.seed,
                                     max_steps=args.max_steps, quiet=args.quiet,
                                     record_paths=True)
-    _, cont, _ = continuous_run(world, trials=args.trials, seed=args.seed,
-                                max_steps=args.max_steps, quiet=args.quiet)
+    with recorder(args, world, "continuous") as rec:
+        _, cont, _ = continuous_run(world, trials=args.trials, seed=args.seed,
+                                    max_steps=args.max_steps, quiet=args.quiet, observer=rec)
+        if rec is not None:  # the grid run beside the robot's, per trial
+            rec.series("grid/steps", grid.steps[0])
+            rec.series("grid/collisions", grid.collisions[0])
     transfer = run_continuous(world, grid.fields[0], trials=1, max_steps=args.max_steps,
                               seed=args.seed, model=model)
     doc = compare_document(world, args, grid, cont, transfer, optimal)
@@ -405,9 +437,10 @@ def cmd_demo(args) -> int:
     print(f"Learning on the grid with virtual water flow ({args.trials} trials, "
           f"seed {args.seed}) ...")
     args.max_steps = 10000
-    _, result, optimal = grid_run(world, trials=args.trials, seed=args.seed,
-                                  max_steps=args.max_steps, quiet=args.quiet,
-                                  record_paths=True)
+    with recorder(args, world, "grid") as rec:
+        _, result, optimal = grid_run(world, trials=args.trials, seed=args.seed,
+                                      max_steps=args.max_steps, quiet=args.quiet,
+                                      record_paths=True, observer=rec)
     doc = run_document(world, args, result, optimal)
     print_run_summary(doc)
     print(f"\nThe learned path (trial {args.trials}; o before the key, * after it):")
@@ -424,6 +457,9 @@ def cmd_demo(args) -> int:
           f"{t.path_length_m:.1f} m in {t.sim_time_s:.0f} s of simulated time, "
           f"{t.collisions} wall contacts, {t.deviations} deviations; "
           f"{run.real_time_factor:.0f}x real time")
+    if args.record:
+        print(f"\nRecording of the grid learning: {args.record} (play it with: rerun "
+              f"{args.record})")
     return 0
 
 
@@ -443,6 +479,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
+    def record_args(sp):
+        sp.add_argument("--record", metavar="FILE.rrd",
+                        help="write a rerun recording (play it back with: rerun FILE.rrd)")
+        sp.add_argument("--force", action="store_true", help="overwrite an existing recording")
+
     def world_arg(sp):
         sp.add_argument("world", metavar="WORLD",
                         help="a world file (.toml) or the name of a bundled world")
@@ -452,6 +493,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--trials", type=_whole(1), default=80)
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--quiet", action="store_true", help="no progress bar")
+    record_args(demo)
     demo.set_defaults(func=cmd_demo)
 
     info = sub.add_parser("info", help="print a world's figures")
@@ -473,6 +515,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--save-field", metavar="FILE.npz", help="store the learned potential")
     run.add_argument("--load-field", metavar="FILE.npz", help="start from a stored potential")
     run.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    record_args(run)
     run.set_defaults(func=cmd_run)
 
     cmp_ = sub.add_parser("compare", help="the same seed on the grid and on the robot")
@@ -482,6 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--max-steps", type=_whole(1), default=10000)
     cmp_.add_argument("--out", metavar="FILE.json")
     cmp_.add_argument("--quiet", action="store_true")
+    record_args(cmp_)
     cmp_.set_defaults(func=cmd_compare)
 
     t1 = sub.add_parser("table1", help="the paper's Table 1 on a world")

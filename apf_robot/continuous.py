@@ -92,8 +92,13 @@ def run_continuous(world: World, field: np.ndarray, *, trials: int, max_steps: i
                    simulation: int = 0, params: ContinuousParams | None = None,
                    robot: RobotParams | None = None, controller: ControllerParams | None = None,
                    model: TabularModel | None = None, record_poses: bool = False,
-                   progress: Callable[[int], None] | None = None) -> ContinuousRun:
-    """``trials`` trials of simulation ``simulation`` of run ``seed`` on the robot."""
+                   progress: Callable[[int], None] | None = None,
+                   observer=None) -> ContinuousRun:
+    """``trials`` trials of simulation ``simulation`` of run ``seed`` on the robot.
+
+    ``observer`` (e.g. a :class:`apf_robot.recording.Recorder`) is told of every decision,
+    decimated poses, events and each trial's end; it does not change the results.
+    """
     params = params or ContinuousParams.from_world(world)
     robot = robot or robot_from_world(world)
     controller = controller or ControllerParams()
@@ -105,8 +110,14 @@ def run_continuous(world: World, field: np.ndarray, *, trials: int, max_steps: i
     rng = seeding.stream(seed, simulation, seeding.PLANNER)
     row0 = np.zeros(1, dtype=np.int64)
 
+    lifted = [0]
+
     def decide(state: int) -> int:
         d = planner.decide(learned, row0, np.array([state]), np.array([rng.random()]))
+        lifted[0] += int(d.raised[0])
+        if observer is not None:
+            observer.decision(state, int(d.next_state[0]), bool(d.raised[0]),
+                              float(d.old_value[0]), float(d.new_value[0]), learned[0])
         return int(d.next_state[0])
 
     def centre(state: int) -> tuple[float, float]:
@@ -121,6 +132,9 @@ def run_continuous(world: World, field: np.ndarray, *, trials: int, max_steps: i
         phys = Physics(cworld, robot, (x0, y0, 0.0), params.physics_dt)
         disc = Discretizer(frame, world.shape, world.key, params.hysteresis, x0, y0)
         state = disc.state
+        lifted[0] = 0
+        hits = 0
+        watch = record_poses or observer is not None
         planned = decide(state)
         log = [(state, planned)]
         waypoint = centre(planned)
@@ -136,13 +150,20 @@ def run_continuous(world: World, field: np.ndarray, *, trials: int, max_steps: i
             nx, ny, heading = phys.pose
             length += math.hypot(nx - x, ny - y)
             x, y = nx, ny
-            if record_poses and t >= next_pose:
+            if watch and t >= next_pose:
                 poses.append((t, x, y, heading))
+                if observer is not None:
+                    observer.pose(t, x, y, heading)
                 next_pose += params.pose_period_s
+            if observer is not None and phys.collisions != hits:
+                hits = phys.collisions
+                observer.note(f"collision at x {x:.2f} m, y {y:.2f} m", t)
             if disc.update(x, y):
                 last_change = t
-                if disc.has_key:
+                if disc.has_key and not phys.door_open:
                     phys.open_door()
+                    if observer is not None:
+                        observer.note("key taken; the door opens", t)
                 new = disc.state
                 if new != planned:
                     deviations += 1
@@ -162,6 +183,8 @@ def run_continuous(world: World, field: np.ndarray, *, trials: int, max_steps: i
                 outcome = TIME_LIMIT
         out.append(ContinuousTrial(steps, outcome, phys.collisions, deviations, t, length, log,
                                    np.array(poses) if record_poses else None))
+        if observer is not None:
+            observer.trial_end(steps, outcome, phys.collisions, lifted[0], learned[0], t)
         if progress is not None:
             progress(1)
     return ContinuousRun(out, learned[0].copy(), time.perf_counter() - t_wall)

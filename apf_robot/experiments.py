@@ -67,6 +67,7 @@ def _lockstep(
                                                                    np.ndarray]],
     record_paths: bool,
     progress: Callable[[int], None] | None,
+    on_trial_end: Callable[[int, int, int, bool, int, int], None] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list | None, int]:
     trials = len(step_limits)
     steps = np.zeros((simulations, trials), dtype=np.int64)
@@ -101,6 +102,10 @@ def _lockstep(
             reached[fin, t] = goal[done]
             collisions[fin, t] = hits[fin]
             raised[fin, t] = lifts[fin]
+            if on_trial_end is not None:
+                for i, ti in zip(fin.tolist(), t.tolist(), strict=True):
+                    on_trial_end(i, ti, int(steps[i, ti]), bool(reached[i, ti]),
+                                 int(collisions[i, ti]), int(raised[i, ti]))
             state[fin] = model.start
             count[fin] = hits[fin] = lifts[fin] = 0
             trial[fin] += 1
@@ -142,24 +147,37 @@ def run_waterflow(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
+    observer=None,
 ) -> BatchResult:
     """``simulations`` water-flow simulations of ``trials`` trials each, in lockstep.
 
     ``field`` is the initial potential ``(n_states,)`` (or ``(simulations, n_states)`` to
     start each simulation from its own learned field). With ``test_step_limit``, one extra
     trial under that limit follows the learning trials (the paper's Table 1 test trial).
+    ``observer`` (one simulation only; e.g. a :class:`apf_robot.recording.Recorder`) is told
+    of every decision and every trial's end; it does not change the results.
     """
+    if observer is not None and simulations != 1:
+        raise ValueError("an observer follows one simulation; run simulations=1")
     planner = WaterFlowPlanner.from_model(model, fill_speed)
     fields = np.array(np.broadcast_to(field, (simulations, model.n_states)), dtype=float)
 
     def decide(rows, state, u):
         d = planner.decide(fields, rows, state, u)
+        if observer is not None:
+            observer.decision(int(state[0]), int(d.next_state[0]), bool(d.raised[0]),
+                              float(d.old_value[0]), float(d.new_value[0]), fields[0])
         return d.next_state, model.blocked[state, d.action], d.raised
+
+    def trial_end(sim, trial, steps, reached, collisions, raised):
+        observer.trial_end(steps, REACHED if reached else STEP_LIMIT, collisions, raised,
+                           fields[0])
 
     rngs = seeding.streams(seed, simulations, seeding.PLANNER)
     limits = _limits(trials, max_steps, test_step_limit)
     steps, reached, collisions, raised, paths, n = _lockstep(
-        model, simulations, limits, rngs, decide, record_paths, progress)
+        model, simulations, limits, rngs, decide, record_paths, progress,
+        trial_end if observer is not None else None)
     return BatchResult(steps, reached, collisions, raised, fields, paths, n)
 
 

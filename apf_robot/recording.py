@@ -1,0 +1,281 @@
+"""Rerun recordings of runs, for playback with ``rerun FILE.rrd``.
+
+Imported only when a run is recorded. Entity paths (stable):
+
+- ``world/walls``, ``world/door``, ``world/start``, ``world/key``, ``world/goal``,
+  ``world/grid`` (static): the map, in world coordinates (cells for grid runs, metres for
+  continuous runs, via :class:`apf_robot.frame.Frame`);
+- ``world/agent`` (the agent's cell centre or the robot's position), ``world/heading``
+  (continuous), ``world/waypoint`` (the state the planner chose), ``world/trajectory``
+  (one line strip per trial, logged at the trial's end);
+- ``field/plane_0``, ``field/plane_1``: the potential as colour images, ``log10 U`` over a
+  colour range fixed per run, obstacles (``+inf``) dark grey; ``field/surface``: a Mesh3D
+  height surface of ``log10 U`` clipped at the top of that range. Logged at the start, at
+  the end of each trial, and while water fills (at most once per 250 decisions);
+- ``events``: local minima filled (state, old and new U; at most 20 per trial are logged
+  one by one, the rest are counted), key taken, door opened, collision, trial outcome;
+- ``stats/steps``, ``stats/collisions``, ``stats/raised``: one value per trial;
+- ``meta/run`` (static): the apf-robot and rerun-sdk versions, the seed and parameters.
+
+Timelines: ``trial`` and ``step`` (sequences; ``step`` counts decisions across the run),
+and ``sim_time`` (duration) for continuous runs. Robot poses are decimated to the runner's
+``pose_period_s`` (5 Hz by default) and sent in batches with ``send_columns``.
+
+The file is written to a temporary name beside the target and renamed when the recording is
+closed (flushed, with its footer): on success, on an error and on Ctrl-C alike.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from apf_robot import __version__
+from apf_robot.frame import Frame
+from apf_robot.model import as_planes, state_cell
+from apf_robot.world import World
+
+FIELD_EVERY = 250  # decisions between field snapshots while water fills
+EVENTS_PER_TRIAL = 20
+DECADES_ABOVE = 12.0  # the colour range spans this many decades above the start's minimum
+
+# a small viridis-like ramp, so recordings need no plotting library
+_RAMP = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]],
+                 dtype=float)
+
+
+def blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(rrb.Spatial2DView(origin="world", name="maze"),
+                         rrb.Spatial2DView(origin="field", contents=["field/plane_0",
+                                                                     "field/plane_1"],
+                                           name="potential")),
+            rrb.Vertical(rrb.Spatial3DView(origin="field/surface", name="surface"),
+                         rrb.TimeSeriesView(origin="stats", name="per trial"),
+                         rrb.TextLogView(origin="events", name="events")),
+        ),
+        collapse_panels=True,
+    )
+
+
+class Recorder:
+    """Records one simulation (grid or continuous) to ``path``; use as a context manager."""
+
+    def __init__(self, path: str | Path, world: World, frame: Frame, meta: dict,
+                 field: np.ndarray, *, continuous: bool = False):
+        self.path = Path(path)
+        self.world, self.frame, self.continuous = world, frame, continuous
+        self.tmp = self.path.with_name(f".{self.path.name}.partial")
+        self.rec = rr.RecordingStream("apf_robot", recording_id=f"{world.name}-{meta['seed']}")
+        self.rec.save(self.tmp, default_blueprint=blueprint())
+        try:
+            self._begin(world, meta, field)
+        except BaseException:
+            self.rec.disconnect()
+            self.rec = None
+            self.tmp.unlink(missing_ok=True)
+            raise
+
+    def _begin(self, world: World, meta: dict, field: np.ndarray) -> None:
+        finite = field[np.isfinite(field) & (field > 0)]
+        self.lo = float(np.log10(finite.min())) if finite.size else 0.0
+        self.hi = self.lo + DECADES_ABOVE
+        self.step = 0
+        self.sim_time = 0.0
+        self.trial = 0
+        self._since_field = 0
+        self._trial_events = 0
+        self._buf: list[tuple] = []
+        self._path: list = [self.frame.centre(*world.start)]
+        self._plane = world.shape[0] * world.shape[1] if world.has_key else 1 << 62
+        meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
+        self.rec.log("meta/run", rr.TextDocument(json.dumps(meta, indent=2, default=str),
+                                                 media_type="text/markdown"), static=True)
+        self._static_world()
+        self._time()
+        self.log_field(field)
+
+    # --------------------------------------------------------------------- lifecycle
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            self.event(f"run ended early: {exc_type.__name__}", "ERROR")
+        self.close()
+
+    def close(self) -> None:
+        if self.rec is None:
+            return
+        self._flush_positions()
+        self.rec.disconnect()  # flushes and writes the footer
+        self.rec = None
+        os.replace(self.tmp, self.path)
+
+    # ---------------------------------------------------------------------- logging
+
+    def _time(self) -> None:
+        self.rec.set_time("trial", sequence=self.trial + 1)
+        self.rec.set_time("step", sequence=self.step)
+        if self.continuous:
+            self.rec.set_time("sim_time", duration=self.sim_time)
+
+    def _centre(self, state: int) -> tuple[float, float]:
+        # plain integer arithmetic: this runs once per decision
+        rows, cols = self.world.shape
+        r, c = divmod(state % (rows * cols), cols)
+        return self.frame.centre(r, c)
+
+    def _boxes(self, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r, c = np.nonzero(mask)
+        s = self.frame.cell_size
+        return np.stack([c * s, r * s], 1).astype(float), np.full((r.size, 2), s)
+
+    def _static_world(self) -> None:
+        w, s = self.world, self.frame.cell_size
+        mins, sizes = self._boxes(w.walls)
+        self.rec.log("world/walls", rr.Boxes2D(mins=mins, sizes=sizes, colors=[40, 40, 40]),
+                     static=True)
+        if w.doors:
+            mins, sizes = self._boxes(w.door_mask)
+            self.rec.log("world/door", rr.Boxes2D(mins=mins, sizes=sizes,
+                                                  colors=[150, 150, 150]),
+                         static=True)
+        for name, cell, colour in (("start", w.start, [31, 119, 180]),
+                                   ("key", w.key, [212, 160, 23]),
+                                   ("goal", w.goal, [44, 160, 44])):
+            if cell is not None:
+                self.rec.log(f"world/{name}", rr.Boxes2D(
+                    mins=[[cell[1] * s, cell[0] * s]], sizes=[[s, s]], colors=[colour],
+                    labels=[name[0].upper()]), static=True)
+        rows, cols = w.shape
+        lines = [[[0, r * s], [cols * s, r * s]] for r in range(rows + 1)]
+        lines += [[[c * s, 0], [c * s, rows * s]] for c in range(cols + 1)]
+        self.rec.log("world/grid", rr.LineStrips2D(lines, colors=[220, 220, 220],
+                                                   radii=0.01 * s), static=True)
+
+    def _colours(self, plane: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.clip((np.log10(np.maximum(plane, 1e-300)) - self.lo) / (self.hi - self.lo),
+                        0, 1)
+        x = t * (len(_RAMP) - 1)
+        i = np.minimum(x.astype(int), len(_RAMP) - 2)
+        f = (x - i)[..., None]
+        rgb = _RAMP[i] * (1 - f) + _RAMP[i + 1] * f
+        rgb[~np.isfinite(plane)] = (25, 25, 25)
+        return rgb.astype(np.uint8)
+
+    def log_field(self, field: np.ndarray) -> None:
+        planes = as_planes(self.world, field)
+        rows, cols = self.world.shape
+        verts, colours, tris = [], [], []
+        r, c = np.indices((rows, cols))
+        quad = (r[:-1, :-1] * cols + c[:-1, :-1]).ravel()
+        top = DECADES_ABOVE
+        for k, plane in enumerate(planes):
+            self.rec.log(f"field/plane_{k}", rr.Image(self._colours(plane)))
+            with np.errstate(divide="ignore"):
+                h = np.log10(np.maximum(plane, 1e-300)) - self.lo
+            h = np.clip(np.where(np.isfinite(plane), h, top), 0, top)
+            base = k * rows * cols
+            verts.append(np.stack([c.ravel() + k * (cols + 1), r.ravel(), h.ravel()], 1))
+            colours.append(self._colours(plane).reshape(-1, 3))
+            q = quad + base
+            tris += [np.stack([q, q + 1, q + cols], 1), np.stack([q + 1, q + cols + 1,
+                                                                  q + cols], 1)]
+        self.rec.log("field/surface", rr.Mesh3D(
+            vertex_positions=np.concatenate(verts).astype(np.float32),
+            vertex_colors=np.concatenate(colours), triangle_indices=np.concatenate(tris)))
+        self._since_field = 0
+
+    def series(self, name: str, values) -> None:
+        """A per-trial series logged after the fact (``compare``'s grid run, say)."""
+        for i, v in enumerate(values):
+            self.rec.set_time("trial", sequence=i + 1)
+            self.rec.log(f"stats/{name}", rr.Scalars(float(v)))
+
+    def event(self, text: str, level: str = "INFO") -> None:
+        self.rec.log("events", rr.TextLog(text, level=level))
+
+    # ------------------------------------------------------------- run callbacks
+
+    def decision(self, state: int, planned: int, raised: bool, old: float, new: float,
+                 field: np.ndarray) -> None:
+        """One planner decision (grid and continuous)."""
+        self.step += 1
+        if not self.continuous and planned >= self._plane and state < self._plane:
+            self._time()
+            self.event("key taken; the door opens")
+        if not self.continuous:
+            xy = self._centre(planned)
+            self._buf.append((self.step, *xy))
+            self._path.append(xy)
+        if raised:
+            self._trial_events += 1
+            if self._trial_events <= EVENTS_PER_TRIAL:
+                self._time()
+                r, c, k = state_cell(self.world, state)
+                self.event(f"local minimum filled at (row {r}, col {c}, has_key {k}): "
+                           f"U {old:.4g} -> {new:.4g}")
+            self._since_field += 1
+            if self._since_field >= FIELD_EVERY:
+                self._time()
+                self.log_field(field)
+        if self.continuous:
+            self._time()
+            self.rec.log("world/waypoint", rr.Points2D([self._centre(planned)], radii=0.06,
+                                                       colors=[214, 39, 40]))
+
+    def pose(self, t: float, x: float, y: float, heading: float) -> None:
+        """A decimated robot pose, ``t`` seconds into the current trial."""
+        self._buf.append((self.sim_time + t, x, y, heading))
+        self._path.append((x, y))
+
+    def note(self, text: str, t: float | None = None) -> None:
+        if t is not None and self.continuous:
+            self.rec.set_time("sim_time", duration=self.sim_time + t)
+        self.event(text)
+
+    def _flush_positions(self) -> None:
+        if not self._buf:
+            return
+        a = np.array(self._buf, dtype=float)
+        self._buf = []
+        if self.continuous:
+            idx = [rr.TimeColumn("sim_time", duration=a[:, 0])]
+            self.rec.send_columns("world/agent", indexes=idx,
+                                  columns=rr.Points2D.columns(positions=a[:, 1:3]))
+            tips = 0.2 * np.stack([np.cos(a[:, 3]), np.sin(a[:, 3])], 1)
+            self.rec.send_columns("world/heading", indexes=idx, columns=rr.Arrows2D.columns(
+                origins=a[:, 1:3], vectors=tips))
+        else:
+            idx = [rr.TimeColumn("step", sequence=a[:, 0].astype(np.int64))]
+            self.rec.send_columns("world/agent", indexes=idx,
+                                  columns=rr.Points2D.columns(positions=a[:, 1:3]))
+
+    def trial_end(self, steps: int, outcome: str, collisions: int, raised: int,
+                  field: np.ndarray, sim_time: float = 0.0) -> None:
+        self._flush_positions()
+        self.sim_time += sim_time
+        self._time()
+        self.rec.log("world/trajectory", rr.LineStrips2D([np.array(self._path, dtype=float)],
+                                                          radii=0.03 * self.frame.cell_size))
+        self._path = [self.frame.centre(*self.world.start)]
+        extra = (f", {self._trial_events - EVENTS_PER_TRIAL} more fills not listed"
+                 if self._trial_events > EVENTS_PER_TRIAL else "")
+        self.event(f"trial {self.trial + 1}: {outcome} after {steps} steps, "
+                   f"{collisions} collisions, {raised} local minima filled{extra}",
+                   "INFO" if outcome == "reached" else "WARN")
+        self.rec.log("stats/steps", rr.Scalars(float(steps)))
+        self.rec.log("stats/collisions", rr.Scalars(float(collisions)))
+        self.rec.log("stats/raised", rr.Scalars(float(raised)))
+        self.log_field(field)
+        self.trial += 1
+        self._trial_events = 0

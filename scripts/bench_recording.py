@@ -1,0 +1,60 @@
+"""Benchmark: the cost of recording a run with rerun, against the same run unrecorded.
+
+Both measured in the same process and run (the import of rerun excluded: it is paid once).
+The issue's ceiling is 1.5x for a recorded run.
+
+    python scripts/bench_recording.py [--trials 60] [--mode grid|continuous]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from apf_robot.continuous import run_continuous
+from apf_robot.experiments import run_waterflow
+from apf_robot.field import potential
+from apf_robot.frame import Frame
+from apf_robot.model import maze_model
+from apf_robot.recording import Recorder
+from apf_robot.world import load_world
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=60)
+    ap.add_argument("--mode", choices=["grid", "continuous"], default="grid")
+    a = ap.parse_args()
+    world = load_world("key_door")
+    model = maze_model(world)
+    field = potential(model)
+    cont = a.mode == "continuous"
+
+    def once(observer):
+        if cont:
+            run_continuous(world, field, trials=a.trials, max_steps=10000, seed=0, model=model,
+                           observer=observer)
+        else:
+            run_waterflow(model, field, simulations=1, trials=a.trials, max_steps=10000,
+                          seed=0, fill_speed=2.0, observer=observer)
+
+    t = time.perf_counter()
+    once(None)
+    plain = time.perf_counter() - t
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.rrd"
+        t = time.perf_counter()
+        frame = Frame(world.param("continuous", "cell_size") if cont else 1.0)
+        with Recorder(path, world, frame, {"seed": 0}, field, continuous=cont) as rec:
+            once(rec)
+        recorded = time.perf_counter() - t
+        size = path.stat().st_size
+    print(f"{a.mode}, {a.trials} trials of key_door: unrecorded {plain:.2f} s, recorded "
+          f"{recorded:.2f} s -> {recorded / plain:.2f}x (ceiling 1.5x); file {size / 1e6:.1f} MB")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

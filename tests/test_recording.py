@@ -1,0 +1,130 @@
+"""Rerun recordings, read back with rerun's own reader."""
+
+import json
+from collections import defaultdict
+
+import pytest
+
+rr = pytest.importorskip("rerun")
+from rerun.chunk import RrdReader  # noqa: E402
+
+from apf_robot.cli import main  # noqa: E402
+from apf_robot.experiments import run_waterflow  # noqa: E402
+from apf_robot.field import potential  # noqa: E402
+from apf_robot.frame import Frame  # noqa: E402
+from apf_robot.model import maze_model  # noqa: E402
+from apf_robot.recording import Recorder  # noqa: E402
+from apf_robot.world import load_world  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def strict():
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(False)
+
+
+def read(path):
+    rows, timelines, batches = defaultdict(int), defaultdict(set), defaultdict(list)
+    for chunk in RrdReader(str(path)).stream():
+        name = str(chunk.entity_path)
+        rows[name] += chunk.num_rows
+        timelines[name] |= set(chunk.timeline_names)
+        batches[name].append(chunk.to_record_batch())
+    return rows, timelines, batches
+
+
+def column(batches, name):
+    out = []
+    for b in batches:
+        if name in b.schema.names:
+            out += b.column(name).to_pylist()
+    return out
+
+
+def test_grid_recording(tmp_path, capsys):
+    rrd, out = tmp_path / "g.rrd", tmp_path / "g.json"
+    assert main(["run", "u_trap", "--trials", "4", "--seed", "1", "--record", str(rrd),
+                 "--out", str(out), "--quiet"]) == 0
+    rows, timelines, batches = read(rrd)
+    for path in ("/world/walls", "/world/start", "/world/goal", "/world/grid",
+                 "/world/agent", "/world/trajectory", "/field/plane_0", "/field/surface",
+                 "/events", "/stats/steps", "/meta/run"):
+        assert rows[path] > 0, path
+    assert rows["/world/trajectory"] == 4  # one strip per trial
+    steps = [v[0] for v in column(batches["/stats/steps"], "Scalars:scalars")]
+    doc = json.loads(out.read_text())
+    assert steps == [t["steps"] for t in doc["trials"]]
+    fmt = column(batches["/field/plane_0"], "Image:format")[0][0]
+    assert (fmt["height"], fmt["width"]) == (15, 22)  # the world's shape
+    assert {"trial", "step"} <= timelines["/stats/steps"]
+    assert rows["/world/agent"] == sum(steps)
+    meta = column(batches["/meta/run"], "TextDocument:text")[0][0]
+    assert '"seed": 1' in meta and "rerun_sdk_version" in meta
+
+
+def test_continuous_recording_has_poses_and_sim_time(tmp_path, capsys):
+    rrd = tmp_path / "c.rrd"
+    assert main(["run", "key_door", "--mode", "continuous", "--trials", "1", "--record",
+                 str(rrd), "--quiet"]) == 0
+    rows, timelines, batches = read(rrd)
+    assert rows["/world/heading"] > 0 and rows["/world/waypoint"] > 0
+    assert rows["/field/plane_1"] > 0 and rows["/world/door"] == 1
+    assert "sim_time" in timelines["/world/agent"]
+    texts = [t[0] for t in column(batches["/events"], "TextLog:text")]
+    assert any("key taken" in t for t in texts)
+    assert any(t.startswith("trial 1: reached") for t in texts)
+
+
+def test_an_existing_recording_is_not_overwritten(tmp_path, capsys):
+    rrd = tmp_path / "x.rrd"
+    rrd.write_bytes(b"keep")
+    assert main(["run", "u_trap", "--trials", "1", "--record", str(rrd), "--quiet"]) == 2
+    assert rrd.read_bytes() == b"keep"
+    assert main(["run", "u_trap", "--trials", "1", "--record", str(rrd), "--force",
+                 "--quiet"]) == 0
+    assert read(rrd)[0]["/world/trajectory"] == 1
+
+
+class Boom(Exception):
+    pass
+
+
+def test_an_interrupted_run_leaves_a_readable_file(tmp_path):
+    world = load_world("u_trap")
+    model = maze_model(world)
+    field = potential(model)
+    rrd = tmp_path / "cut.rrd"
+    with pytest.raises(Boom):
+        with Recorder(rrd, world, Frame(1.0), {"seed": 0}, field) as rec:
+            seen = [0]
+            original = rec.decision
+
+            def decision(*args):
+                original(*args)
+                seen[0] += 1
+                if seen[0] == 200:  # mid-trial
+                    raise Boom
+
+            rec.decision = decision
+            run_waterflow(model, field, simulations=1, trials=5, max_steps=10000, seed=0,
+                          fill_speed=2.0, observer=rec)
+    rows, _, batches = read(rrd)
+    plain = run_waterflow(model, field, simulations=1, trials=5, max_steps=10000, seed=0,
+                          fill_speed=2.0)
+    finished = int((plain.steps[0].cumsum() < 200).sum())  # trials done before decision 200
+    assert 0 < finished < 5
+    assert rows["/world/trajectory"] == finished and rows["/world/agent"] > 0
+    texts = [t[0] for t in column(batches["/events"], "TextLog:text")]
+    assert any("ended early: Boom" in t for t in texts)
+    assert not list(tmp_path.glob(".*partial"))
+
+
+def test_without_record_rerun_is_not_imported():
+    import subprocess
+    import sys
+
+    code = ("import sys; from apf_robot.cli import main; main(['run', 'u_trap', '--trials', "
+            "'2', '--quiet']); print('rerun' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.stdout.strip() == "False"

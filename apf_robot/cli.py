@@ -152,7 +152,16 @@ def world_field(world: World, model) -> np.ndarray:
     return potential(model, world.param("field", "rho0"), world.param("field", "quadratic_radius"))
 
 
-def recorder(args, world: World, mode: str, field: np.ndarray | None = None):
+def prepare(world: World, field: np.ndarray | None = None):
+    """The model, the starting field (the world's own unless one is given) and the BFS
+    optimum of a world: built once per command and handed to runs and recorders."""
+    model = maze_model(world)
+    if field is None:
+        field = world_field(world, model)
+    return model, field, shortest_path_length(model)
+
+
+def recorder(args, world: World, mode: str, field: np.ndarray):
     """A :class:`~apf_robot.recording.Recorder` when ``--record`` was given, else a no-op.
 
     rerun is imported only here, so runs without ``--record`` never load it.
@@ -164,8 +173,6 @@ def recorder(args, world: World, mode: str, field: np.ndarray | None = None):
     from apf_robot.frame import Frame
     from apf_robot.recording import Recorder
 
-    model = maze_model(world)
-    field = world_field(world, model) if field is None else field
     continuous = mode == "continuous"
     frame = Frame(world.param("continuous", "cell_size") if continuous else 1.0)
     meta = {"world": world.name, "world_file": world.source, "mode": mode, "seed": args.seed,
@@ -173,18 +180,15 @@ def recorder(args, world: World, mode: str, field: np.ndarray | None = None):
     return Recorder(path, world, frame, meta, field, continuous=continuous)
 
 
-def grid_run(world: World, *, trials: int, seed: int, max_steps: int, quiet: bool = True,
-             record_paths: bool = False, field: np.ndarray | None = None, observer=None):
-    """One grid simulation of ``trials`` trials; returns (model, result, optimal)."""
-    model = maze_model(world)
-    field = world_field(world, model) if field is None else field
-    optimal = shortest_path_length(model)
+def grid_run(world: World, model, field: np.ndarray, *, trials: int, seed: int,
+             max_steps: int, quiet: bool = True, record_paths: bool = False, observer=None):
+    """One grid simulation of ``trials`` trials from ``field``."""
     with _progress_bar(trials, quiet, world.name) as bar:
         result = run_waterflow(model, field, simulations=1, trials=trials, max_steps=max_steps,
                                seed=seed, fill_speed=world.param("planner", "fill_speed"),
                                record_paths=record_paths, progress=bar.update,
                                observer=observer)
-    return model, result, optimal
+    return result
 
 
 def continuous_document(world: World, args, run, optimal) -> dict:
@@ -207,18 +211,15 @@ def continuous_document(world: World, args, run, optimal) -> dict:
     return doc
 
 
-def continuous_run(world: World, *, trials: int, seed: int, max_steps: int, quiet: bool,
-                   field: np.ndarray | None = None, record_poses: bool = False,
-                   observer=None):
+def continuous_run(world: World, model, field: np.ndarray, *, trials: int, seed: int,
+                   max_steps: int, quiet: bool, observer=None):
+    """One robot simulation of ``trials`` trials from ``field``."""
     from apf_robot.continuous import run_continuous
 
-    model = maze_model(world)
-    field = world_field(world, model) if field is None else field
     with _progress_bar(trials, quiet, f"{world.name} (robot)") as bar:
         run = run_continuous(world, field, trials=trials, max_steps=max_steps, seed=seed,
-                             model=model, record_poses=record_poses, progress=bar.update,
-                             observer=observer)
-    return model, run, shortest_path_length(model)
+                             model=model, progress=bar.update, observer=observer)
+    return run
 
 
 def run_document(world: World, args, result, optimal) -> dict:
@@ -255,18 +256,17 @@ def cmd_run(args) -> int:
     for path in (args.out, args.save_field):
         if path:
             check_writable(path)
-    start = load_field(args.load_field, world) if args.load_field else None
+    model, start, optimal = prepare(
+        world, load_field(args.load_field, world) if args.load_field else None)
     with recorder(args, world, args.mode, start) as rec:
         if args.mode == "grid":
-            _, result, optimal = grid_run(world, trials=args.trials, seed=args.seed,
-                                          max_steps=args.max_steps, quiet=args.quiet,
-                                          field=start, observer=rec)
+            result = grid_run(world, model, start, trials=args.trials, seed=args.seed,
+                              max_steps=args.max_steps, quiet=args.quiet, observer=rec)
             doc = run_document(world, args, result, optimal)
             learned = result.fields[0]
         else:
-            _, run, optimal = continuous_run(world, trials=args.trials, seed=args.seed,
-                                             max_steps=args.max_steps, quiet=args.quiet,
-                                             field=start, observer=rec)
+            run = continuous_run(world, model, start, trials=args.trials, seed=args.seed,
+                                 max_steps=args.max_steps, quiet=args.quiet, observer=rec)
             doc = continuous_document(world, args, run, optimal)
             learned = run.field
     doc["parameters"]["load_field"] = args.load_field
@@ -327,12 +327,12 @@ def cmd_compare(args) -> int:
     world = load_world(args.world)
     if args.out:
         check_writable(args.out)
-    model, grid, optimal = grid_run(world, trials=args.trials, seed=args.seed,
-                                    max_steps=args.max_steps, quiet=args.quiet,
-                                    record_paths=True)
-    with recorder(args, world, "continuous") as rec:
-        _, cont, _ = continuous_run(world, trials=args.trials, seed=args.seed,
-                                    max_steps=args.max_steps, quiet=args.quiet, observer=rec)
+    model, field, optimal = prepare(world)
+    grid = grid_run(world, model, field, trials=args.trials, seed=args.seed,
+                    max_steps=args.max_steps, quiet=args.quiet, record_paths=True)
+    with recorder(args, world, "continuous", field) as rec:
+        cont = continuous_run(world, model, field, trials=args.trials, seed=args.seed,
+                              max_steps=args.max_steps, quiet=args.quiet, observer=rec)
         if rec is not None:  # the grid run beside the robot's, per trial
             rec.series("grid/steps", grid.steps[0])
             rec.series("grid/collisions", grid.collisions[0])
@@ -395,9 +395,7 @@ def cmd_table1(args) -> int:
     world = load_world(args.world)
     if args.out:
         check_writable(args.out)
-    model = maze_model(world)
-    field = world_field(world, model)
-    optimal = shortest_path_length(model)
+    model, field, optimal = prepare(world)
     with _progress_bar(args.simulations * (args.trials + 1), args.quiet, "table 1") as bar:
         rows, _ = table1(model, field, simulations=args.simulations, trials=args.trials,
                          max_steps=args.max_steps, test_step_limit=args.test_step_limit,
@@ -437,10 +435,11 @@ def cmd_demo(args) -> int:
     print(f"Learning on the grid with virtual water flow ({args.trials} trials, "
           f"seed {args.seed}) ...")
     args.max_steps = 10000
-    with recorder(args, world, "grid") as rec:
-        _, result, optimal = grid_run(world, trials=args.trials, seed=args.seed,
-                                      max_steps=args.max_steps, quiet=args.quiet,
-                                      record_paths=True, observer=rec)
+    model, field, optimal = prepare(world)
+    with recorder(args, world, "grid", field) as rec:
+        result = grid_run(world, model, field, trials=args.trials, seed=args.seed,
+                          max_steps=args.max_steps, quiet=args.quiet, record_paths=True,
+                          observer=rec)
     doc = run_document(world, args, result, optimal)
     print_run_summary(doc)
     print(f"\nThe learned path (trial {args.trials}; o before the key, * after it):")
@@ -451,7 +450,7 @@ def cmd_demo(args) -> int:
     print("\nThe simulated robot (a TurtleBot3 Burger-sized differential drive) drives the "
           "learned field once ...")
     run = run_continuous(world, result.fields[0], trials=1, max_steps=args.max_steps,
-                         seed=args.seed)
+                         seed=args.seed, model=model)
     t = run.trials[0]
     print(f"  {t.outcome} in {t.steps} planner steps (optimal {optimal}), "
           f"{t.path_length_m:.1f} m in {t.sim_time_s:.0f} s of simulated time, "

@@ -239,7 +239,8 @@ def table1_row(method: str, step_limit: int, steps: np.ndarray, reached: np.ndar
 def table1(model: TabularModel, field: np.ndarray, *, simulations: int, trials: int,
            max_steps: int, test_step_limit: int, seed: int, fill_speed: float,
            optimal: int | None, random_step_limit: int = 10000,
-           progress: Callable[[int], None] | None = None) -> tuple[list[dict], BatchResult]:
+           progress: Callable[[int], None] | None = None,
+           record_paths: bool = False) -> tuple[list[dict], BatchResult]:
     """The paper's Table 1 on ``model``: computed rows, then the published ones.
 
     Random walk: one trial of at most ``random_step_limit`` steps per simulation. This method:
@@ -250,7 +251,8 @@ def table1(model: TabularModel, field: np.ndarray, *, simulations: int, trials: 
                            seed=seed)
     flow = run_waterflow(model, field, simulations=simulations, trials=trials,
                          max_steps=max_steps, seed=seed, fill_speed=fill_speed,
-                         test_step_limit=test_step_limit, progress=progress)
+                         test_step_limit=test_step_limit, progress=progress,
+                         record_paths=record_paths)
     rows = [
         table1_row("Random walk", random_step_limit, walk.steps[:, 0], walk.reached[:, 0],
                    optimal),

@@ -74,14 +74,8 @@ def main() -> int:
     optimal = shortest_path_length(model)
     rows, flow = table1(model, field, simulations=a.simulations, trials=a.trials,
                         max_steps=10000, test_step_limit=100, seed=a.seed,
-                        fill_speed=world.param("planner", "fill_speed"), optimal=optimal)
-    # the paths of simulation 1 come from a rerun that records them (same seed, same stream)
-    from apf_robot.experiments import run_waterflow
-
-    sim1 = run_waterflow(model, field, simulations=1, trials=a.trials, max_steps=10000,
-                         seed=a.seed, fill_speed=world.param("planner", "fill_speed"),
-                         record_paths=True)
-    assert np.array_equal(sim1.steps[0], flow.steps[0, :a.trials])
+                        fill_speed=world.param("planner", "fill_speed"), optimal=optimal,
+                        record_paths=True)
     steps = flow.steps[:, :a.trials]
     reached = flow.reached[:, :a.trials]
     s1 = steps[0]
@@ -98,7 +92,7 @@ def main() -> int:
         if t is None:
             continue
         fig, ax = plt.subplots(figsize=(4.6, 4.4))
-        draw_maze(ax, world, sim1.paths[0][t], f"{what}: {s1[t]} steps")
+        draw_maze(ax, world, flow.paths[0][t], f"{what}: {s1[t]} steps")
         fig.tight_layout()
         fig.savefig(a.out / f"{name}.png", dpi=130)
         plt.close(fig)

@@ -167,6 +167,14 @@ def recorder(args, world: World, mode: str, field: np.ndarray):
     rerun is imported only here, so runs without ``--record`` never load it.
     """
     path = getattr(args, "record", None)
+    if getattr(args, "spawn", False):
+        if not path:
+            raise UsageError(f"{PROG}: --spawn goes with --record FILE.rrd (the file is kept "
+                             "as well as the live view)")
+        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise UsageError(f"{PROG}: --spawn needs a screen (neither DISPLAY nor "
+                             "WAYLAND_DISPLAY is set); record without it and play the file "
+                             "later with: rerun FILE.rrd")
     if not path:
         return contextlib.nullcontext(None)
     check_writable(path, force=args.force)
@@ -177,7 +185,8 @@ def recorder(args, world: World, mode: str, field: np.ndarray):
     frame = Frame(world.param("continuous", "cell_size") if continuous else 1.0)
     meta = {"world": world.name, "world_file": world.source, "mode": mode, "seed": args.seed,
             "trials": args.trials, "parameters": world.params}
-    return Recorder(path, world, frame, meta, field, continuous=continuous)
+    return Recorder(path, world, frame, meta, field, continuous=continuous,
+                    spawn=getattr(args, "spawn", False))
 
 
 def grid_run(world: World, model, field: np.ndarray, *, trials: int, seed: int,
@@ -482,6 +491,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--record", metavar="FILE.rrd",
                         help="write a rerun recording (play it back with: rerun FILE.rrd)")
         sp.add_argument("--force", action="store_true", help="overwrite an existing recording")
+        sp.add_argument("--spawn", action="store_true",
+                        help="also open a live rerun viewer (needs a screen; with --record)")
 
     def world_arg(sp):
         sp.add_argument("world", metavar="WORLD",

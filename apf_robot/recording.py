@@ -17,6 +17,9 @@ Imported only when a run is recorded. Entity paths (stable):
 - ``stats/steps``, ``stats/collisions``, ``stats/raised``: one value per trial;
 - ``meta/run`` (static): the apf-robot and rerun-sdk versions, the seed and parameters.
 
+With ``spawn=True`` a native rerun viewer is started and fed live from the same stream as
+the file (it needs a screen; the CLI checks for one first).
+
 Timelines: ``trial`` and ``step`` (sequences; ``step`` counts decisions across the run),
 and ``sim_time`` (duration) for continuous runs. Robot poses are decimated to the runner's
 ``pose_period_s`` (5 Hz by default) and sent in batches with ``send_columns``.
@@ -49,13 +52,17 @@ _RAMP = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [25
                  dtype=float)
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(has_key: bool) -> rrb.Blueprint:
+    """The maze above the field (one view per key plane: two images at the same place
+    would hide each other); the surface, the per-trial series and the events beside them."""
+    planes = [rrb.Spatial2DView(origin="field/plane_0",
+                                name="potential, no key" if has_key else "potential")]
+    if has_key:
+        planes.append(rrb.Spatial2DView(origin="field/plane_1", name="potential, with key"))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(rrb.Spatial2DView(origin="world", name="maze"),
-                         rrb.Spatial2DView(origin="field", contents=["field/plane_0",
-                                                                     "field/plane_1"],
-                                           name="potential")),
+                         rrb.Horizontal(*planes)),
             rrb.Vertical(rrb.Spatial3DView(origin="field/surface", name="surface"),
                          rrb.TimeSeriesView(origin="stats", name="per trial"),
                          rrb.TextLogView(origin="events", name="events")),
@@ -68,12 +75,17 @@ class Recorder:
     """Records one simulation (grid or continuous) to ``path``; use as a context manager."""
 
     def __init__(self, path: str | Path, world: World, frame: Frame, meta: dict,
-                 field: np.ndarray, *, continuous: bool = False):
+                 field: np.ndarray, *, continuous: bool = False, spawn: bool = False):
         self.path = Path(path)
         self.world, self.frame, self.continuous = world, frame, continuous
         self.tmp = self.path.with_name(f".{self.path.name}.partial")
         self.rec = rr.RecordingStream("apf_robot", recording_id=f"{world.name}-{meta['seed']}")
-        self.rec.save(self.tmp, default_blueprint=blueprint())
+        if spawn:  # a live native viewer as well as the file, from the same stream
+            self.rec.spawn(connect=False)
+            self.rec.set_sinks(rr.FileSink(self.tmp), rr.GrpcSink(),
+                               default_blueprint=blueprint(world.has_key))
+        else:
+            self.rec.save(self.tmp, default_blueprint=blueprint(world.has_key))
         try:
             self._begin(world, meta, field)
         except BaseException:

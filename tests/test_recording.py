@@ -128,3 +128,15 @@ def test_without_record_rerun_is_not_imported():
             "'2', '--quiet']); print('rerun' in sys.modules)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.stdout.strip() == "False"
+
+
+def test_spawn_needs_a_record_file_and_a_screen(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    rrd = tmp_path / "s.rrd"
+    assert main(["run", "u_trap", "--trials", "1", "--spawn", "--quiet"]) == 2
+    assert "--spawn goes with --record" in capsys.readouterr().err
+    assert main(["run", "u_trap", "--trials", "1", "--spawn", "--record", str(rrd)]) == 2
+    err = capsys.readouterr().err
+    assert "needs a screen" in err and len(err.strip().splitlines()) == 1
+    assert not rrd.exists()

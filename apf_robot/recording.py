@@ -14,7 +14,8 @@ Imported only when a run is recorded. Entity paths (stable):
   the end of each trial, and while water fills (at most once per 250 decisions);
 - ``events``: local minima filled (state, old and new U; at most 20 per trial are logged
   one by one, the rest are counted), key taken, door opened, collision, trial outcome;
-- ``stats/steps``, ``stats/collisions``, ``stats/raised``: one value per trial;
+- ``stats/steps``, ``stats/collisions``, ``stats/raised`` (minima filled in the trial),
+  ``stats/raised_states`` (states standing above the untouched field): one value per trial;
 - ``meta/run`` (static): the apf-robot and rerun-sdk versions, the seed and parameters.
 
 With ``spawn=True`` a native rerun viewer is started and fed live from the same stream as
@@ -95,6 +96,7 @@ class Recorder:
             raise
 
     def _begin(self, world: World, meta: dict, field: np.ndarray) -> None:
+        self._untouched = np.array(field, dtype=float)
         finite = field[np.isfinite(field) & (field > 0)]
         self.lo = float(np.log10(finite.min())) if finite.size else 0.0
         self.hi = self.lo + DECADES_ABOVE
@@ -288,6 +290,8 @@ class Recorder:
         self.rec.log("stats/steps", rr.Scalars(float(steps)))
         self.rec.log("stats/collisions", rr.Scalars(float(collisions)))
         self.rec.log("stats/raised", rr.Scalars(float(raised)))
+        self.rec.log("stats/raised_states",
+                     rr.Scalars(float(np.count_nonzero(field != self._untouched))))
         self.log_field(field)
         self.trial += 1
         self._trial_events = 0

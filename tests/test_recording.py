@@ -59,6 +59,16 @@ def test_grid_recording(tmp_path, capsys):
     assert (fmt["height"], fmt["width"]) == (15, 22)  # the world's shape
     assert {"trial", "step"} <= timelines["/stats/steps"]
     assert rows["/world/agent"] == sum(steps)
+    # raised states: counted independently from a run with the same seed
+    m = maze_model(load_world("u_trap"))
+    u = potential(m)
+    raised_states = []
+    for t in range(1, 5):
+        r = run_waterflow(m, u, simulations=1, trials=t, max_steps=10000, seed=1,
+                          fill_speed=2.0)
+        raised_states.append(int((r.fields[0] != u).sum()))
+    got = [v[0] for v in column(batches["/stats/raised_states"], "Scalars:scalars")]
+    assert got == raised_states and raised_states[0] > 0
     meta = column(batches["/meta/run"], "TextDocument:text")[0][0]
     assert '"seed": 1' in meta and "rerun_sdk_version" in meta
 

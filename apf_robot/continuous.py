@@ -112,12 +112,12 @@ def run_continuous(world: World, field: np.ndarray, *, trials: int, max_steps: i
 
     lifted = [0]
 
-    def decide(state: int) -> int:
+    def decide(state: int, t: float) -> int:
         d = planner.decide(learned, row0, np.array([state]), np.array([rng.random()]))
         lifted[0] += int(d.raised[0])
         if observer is not None:
             observer.decision(state, int(d.next_state[0]), bool(d.raised[0]),
-                              float(d.old_value[0]), float(d.new_value[0]), learned[0])
+                              float(d.old_value[0]), float(d.new_value[0]), learned[0], t)
         return int(d.next_state[0])
 
     def centre(state: int) -> tuple[float, float]:
@@ -135,7 +135,7 @@ def run_continuous(world: World, field: np.ndarray, *, trials: int, max_steps: i
         lifted[0] = 0
         hits = 0
         watch = record_poses or observer is not None
-        planned = decide(state)
+        planned = decide(state, 0.0)
         log = [(state, planned)]
         waypoint = centre(planned)
         steps, deviations = 1, 0
@@ -173,7 +173,7 @@ def run_continuous(world: World, field: np.ndarray, *, trials: int, max_steps: i
                 elif steps >= max_steps:
                     outcome = STEP_LIMIT
                 else:
-                    planned = decide(state)
+                    planned = decide(state, t)
                     log.append((state, planned))
                     waypoint = centre(planned)
                     steps += 1

@@ -106,6 +106,8 @@ class Recorder:
         self._since_field = 0
         self._trial_events = 0
         self._buf: list[tuple] = []
+        self._events: list[tuple] = []
+        self._waypoints: list[tuple] = []
         self._path: list = [self.frame.centre(*world.start)]
         self._plane = world.shape[0] * world.shape[1] if world.has_key else 1 << 62
         meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
@@ -221,43 +223,65 @@ class Recorder:
     # ------------------------------------------------------------- run callbacks
 
     def decision(self, state: int, planned: int, raised: bool, old: float, new: float,
-                 field: np.ndarray) -> None:
-        """One planner decision (grid and continuous)."""
+                 field: np.ndarray, t: float = 0.0) -> None:
+        """One planner decision (grid and continuous); ``t``: seconds into the trial."""
         self.step += 1
-        if not self.continuous and planned >= self._plane and state < self._plane:
-            self._time()
-            self.event("key taken; the door opens")
-        if not self.continuous:
-            xy = self._centre(planned)
+        xy = self._centre(planned)
+        if self.continuous:
+            self._waypoints.append((self.step, self.sim_time + t, *xy))
+        else:
             self._buf.append((self.step, *xy))
             self._path.append(xy)
+            if planned >= self._plane and state < self._plane:
+                self._later("key taken; the door opens")
         if raised:
             self._trial_events += 1
             if self._trial_events <= EVENTS_PER_TRIAL:
-                self._time()
                 r, c, k = state_cell(self.world, state)
-                self.event(f"local minimum filled at (row {r}, col {c}, has_key {k}): "
-                           f"U {old:.4g} -> {new:.4g}")
+                self._later(f"local minimum filled at (row {r}, col {c}, has_key {k}): "
+                            f"U {old:.4g} -> {new:.4g}", t=t)
             self._since_field += 1
             if self._since_field >= FIELD_EVERY:
-                self._time()
+                self.step_time(t)
                 self.log_field(field)
+
+    def step_time(self, t: float = 0.0) -> None:
+        """Set the timelines to now (``t`` seconds into the current trial)."""
+        self._time()
         if self.continuous:
-            self._time()
-            self.rec.log("world/waypoint", rr.Points2D([self._centre(planned)], radii=0.06,
-                                                       colors=[214, 39, 40]))
+            self.rec.set_time("sim_time", duration=self.sim_time + t)
+
+    def _later(self, text: str, level: str = "INFO", t: float = 0.0) -> None:
+        # in-trial events are sent in one batch per trial: a log call each costs ~70 us
+        self._events.append((self.step, self.sim_time + t, text, level))
 
     def pose(self, t: float, x: float, y: float, heading: float) -> None:
         """A decimated robot pose, ``t`` seconds into the current trial."""
         self._buf.append((self.sim_time + t, x, y, heading))
         self._path.append((x, y))
 
-    def note(self, text: str, t: float | None = None) -> None:
-        if t is not None and self.continuous:
-            self.rec.set_time("sim_time", duration=self.sim_time + t)
-        self.event(text)
+    def note(self, text: str, t: float = 0.0) -> None:
+        """An event ``t`` seconds into the current trial (key taken, collision, ...)."""
+        self._later(text, t=t)
 
     def _flush_positions(self) -> None:
+        trial = self.trial + 1
+        if self._events:
+            ev, self._events = self._events, []
+            idx = [rr.TimeColumn("trial", sequence=[trial] * len(ev)),
+                   rr.TimeColumn("step", sequence=[e[0] for e in ev])]
+            if self.continuous:
+                idx.append(rr.TimeColumn("sim_time", duration=[e[1] for e in ev]))
+            self.rec.send_columns("events", indexes=idx, columns=rr.TextLog.columns(
+                text=[e[2] for e in ev], level=[e[3] for e in ev]))
+        if self._waypoints:
+            w = np.array(self._waypoints, dtype=float)
+            self._waypoints = []
+            self.rec.send_columns("world/waypoint", indexes=[
+                rr.TimeColumn("trial", sequence=np.full(len(w), trial)),
+                rr.TimeColumn("step", sequence=w[:, 0].astype(np.int64)),
+                rr.TimeColumn("sim_time", duration=w[:, 1])],
+                columns=rr.Points2D.columns(positions=w[:, 2:4]))
         if not self._buf:
             return
         a = np.array(self._buf, dtype=float)

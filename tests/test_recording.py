@@ -84,6 +84,13 @@ def test_continuous_recording_has_poses_and_sim_time(tmp_path, capsys):
     texts = [t[0] for t in column(batches["/events"], "TextLog:text")]
     assert any("key taken" in t for t in texts)
     assert any(t.startswith("trial 1: reached") for t in texts)
+    # waypoints are stamped with the time of their decision, not the trial's start
+    times = []
+    for b in batches["/world/waypoint"]:
+        times += b.column("sim_time").cast("int64").to_pylist()
+    assert len(times) == rows["/world/waypoint"] > 80
+    assert times == sorted(times) and len(set(times)) == len(times)
+    assert times[-1] > 100e9  # over 100 s (nanoseconds) into the 187 s trial
 
 
 def test_an_existing_recording_is_not_overwritten(tmp_path, capsys):

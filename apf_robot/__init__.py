@@ -15,7 +15,11 @@ The public API (``from apf_robot import ...``):
 - ``run_robot``, ``RobotRun``: drive or learn on the simulated robot;
 - ``compare``, ``Comparison``: both with one seed, and how far their decisions agree;
 - ``from_gymnasium``: a Gymnasium toy-text environment as a ``TabularModel`` (needs the
-  ``gym`` extra).
+  ``gym`` extra; gymnasium is imported on first use of the name, never by ``import apf_robot``).
+
+The Gymnasium environments ``apf_robot/Maze-v0`` and ``apf_robot/Robot-v0`` are registered by
+``import apf_robot.gym``, or named with their module in Gymnasium's own way:
+``gymnasium.make("apf_robot.gym:apf_robot/Maze-v0")``.
 
 The package: :mod:`apf_robot.method` (the method, nothing else), :mod:`apf_robot.maze`
 (world files and the maze model), :mod:`apf_robot.grid` (grid experiments),
@@ -23,15 +27,14 @@ The package: :mod:`apf_robot.method` (the method, nothing else), :mod:`apf_robot
 recordings), :mod:`apf_robot.gym` (Gymnasium both ways), :mod:`apf_robot.cli`.
 """
 
-__version__ = "0.2.0"
-
-from apf_robot.maze.model import maze_model  # noqa: E402
-from apf_robot.maze.world import World, WorldError, load_world  # noqa: E402
-from apf_robot.method.field import potential  # noqa: E402
-from apf_robot.method.model import TabularModel, shortest_path_length  # noqa: E402
-from apf_robot.method.planner import WaterFlowPlanner  # noqa: E402
-from apf_robot.method.space import StateSpace  # noqa: E402
-from apf_robot.runs import (  # noqa: E402
+from apf_robot._version import __version__ as __version__
+from apf_robot.maze.model import maze_model
+from apf_robot.maze.world import World, WorldError, load_world
+from apf_robot.method.field import potential
+from apf_robot.method.model import TabularModel, shortest_path_length
+from apf_robot.method.planner import WaterFlowPlanner
+from apf_robot.method.space import StateSpace
+from apf_robot.runs import (
     Comparison,
     GridRun,
     RobotRun,
@@ -40,19 +43,24 @@ from apf_robot.runs import (  # noqa: E402
     run_robot,
 )
 
-try:  # the gym extra: register our environments with gymnasium when it is installed
-    import gymnasium as _gymnasium  # noqa: F401
-except ImportError:
+# Names whose modules import an optional library (gymnasium): resolved on first use, so that
+# ``import apf_robot`` (and every CLI call) loads none of the extras.
+_LAZY = {"from_gymnasium": "apf_robot.gym"}
 
-    def from_gymnasium(env):
-        """A Gymnasium toy-text environment as a ``TabularModel`` (needs the ``gym`` extra)."""
-        raise ImportError("from_gymnasium needs gymnasium: pip install 'apf-robot[gym]'")
 
-else:
-    from apf_robot.gym import from_gymnasium
-    from apf_robot.gym import register as _register_gym
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        import importlib
 
-    _register_gym()
+        try:
+            module = importlib.import_module(_LAZY[name])
+        except ImportError as err:
+            if err.name != "gymnasium":
+                raise
+            raise ImportError(f"{name} needs gymnasium: pip install 'apf-robot[gym]'") from err
+        return getattr(module, name)
+    raise AttributeError(f"module 'apf_robot' has no attribute {name!r}")
+
 
 __all__ = [
     "Comparison",

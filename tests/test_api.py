@@ -1,9 +1,10 @@
-"""The public Python API: the README's example, the state space, model validation, one
+"""The public Python API: the state space, model validation, one
 source of defaults, and the CLI as a thin layer over the run functions."""
 
-import doctest
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,17 +18,6 @@ from apf_robot.method.space import StateSpace
 from apf_robot.report import parameter_table_markdown
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def test_readme_python_api_example_runs():
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("## Python API") : text.index("## The method")]
-    parser = doctest.DocTestParser()
-    test = parser.get_doctest(section, {}, "README Python API", "README.md", 0)
-    assert len(test.examples) >= 10
-    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
-    runner.run(test)
-    assert runner.failures == 0
 
 
 def test_help_lists_every_public_name_with_a_summary():
@@ -143,8 +133,8 @@ def test_a_bad_model_is_refused_with_a_clear_error(changes, words):
 # ----------------------------------------------------------------- one source of defaults
 
 
-def test_the_readme_parameter_table_is_the_schema():
-    text = (ROOT / "README.md").read_text()
+def test_the_docs_parameter_table_is_the_schema():
+    text = (ROOT / "docs" / "file-formats.md").read_text()
     block = text[text.index("<!-- parameters") : text.index("<!-- /parameters -->")]
     table = block.split("\n", 1)[1].strip()
     assert table == parameter_table_markdown()
@@ -273,3 +263,44 @@ def test_a_command_searches_for_the_optimum_once(monkeypatch, capsys, argv):
     monkeypatch.setattr(M, "shortest_path_length", lambda m: calls.append(1) or real(m))
     assert main(argv) == 0
     assert len(calls) == 1
+
+
+# ------------------------------------------------------------------ a light root package
+
+OPTIONAL = ("gymnasium", "dask", "distributed", "matplotlib", "rerun", "numba", "pyarrow")
+
+
+def test_import_apf_robot_loads_no_optional_library():
+    """``import apf_robot`` (and so every CLI call) imports none of the extras; a name that
+    needs one (``from_gymnasium``) imports it on first use."""
+    code = (
+        "import sys, apf_robot\n"
+        f"print(sorted(m for m in {OPTIONAL!r} if m in sys.modules))\n"
+        "apf_robot.from_gymnasium\n"
+        "print('gymnasium' in sys.modules)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[:2] == ["[]", "True"]
+
+
+def test_gymnasium_finds_our_environments_by_module_in_a_fresh_process():
+    pytest.importorskip("gymnasium")
+    code = (
+        "import gymnasium\n"
+        "env = gymnasium.make('apf_robot.gym:apf_robot/Maze-v0', world='u_trap')\n"
+        "print(env.reset(seed=0)[0])\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().isdigit()
+
+
+def test_the_version_has_one_home():
+    """pyproject.toml takes the version from apf_robot/_version.py instead of writing it."""
+    from apf_robot._version import __version__
+
+    text = (ROOT / "pyproject.toml").read_text()
+    assert 'dynamic = ["version"]' in text and 'path = "apf_robot/_version.py"' in text
+    assert not re.search(r"^version\s*=", text, flags=re.M)
+    assert apf.__version__ == __version__

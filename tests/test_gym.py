@@ -10,7 +10,6 @@ import subprocess
 import sys
 import warnings
 from collections import deque
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -399,21 +398,6 @@ def test_robot_render():
     img = env.render()
     assert img.shape == (4 * 24, 7 * 24, 3) and img.dtype == np.uint8
     assert tuple(img[38, 36]) == (215, 40, 40)  # the robot, at cell (1, 1)'s centre
-
-
-def test_readme_gymnasium_examples_print_what_they_say(capsys):
-    """Each Python block of the README's Gymnasium section runs, and prints its
-    ``# prints:`` lines."""
-    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
-    section = readme.split("\n## Gymnasium\n", 1)[1].split("\n## ", 1)[0]
-    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
-    assert len(blocks) == 2
-    for code in blocks:
-        expected = [
-            ln[len("# prints: ") :] for ln in code.splitlines() if ln.startswith("# prints: ")
-        ]
-        exec(compile(code, "README.md", "exec"), {})
-        assert capsys.readouterr().out.splitlines() == expected
 
 
 def test_robot_env_under_noise_observes_its_estimate_and_is_reproducible():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from apf_robot import __version__
+from apf_robot._version import __version__
 from apf_robot.errors import InputError, closest, suggest
 from apf_robot.params import NOISE_LEVELS, check
 

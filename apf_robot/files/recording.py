@@ -44,7 +44,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from apf_robot import __version__
+from apf_robot._version import __version__
 from apf_robot.files.results import OutputError, default_mode
 from apf_robot.maze.model import maze_space
 from apf_robot.maze.world import World

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from apf_robot import __version__
+from apf_robot._version import __version__
 from apf_robot.errors import InputError
 
 

@@ -184,7 +184,7 @@ def baselines_document(
     world: str, seed: int, simulations: int, trials: int, optimal: int | None, rows: list[dict]
 ) -> dict[str, Any]:
     """The ``apf-robot baselines --out`` document."""
-    from apf_robot import __version__
+    from apf_robot._version import __version__
 
     return {
         "world": world,

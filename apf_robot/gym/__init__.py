@@ -3,8 +3,10 @@
 - :func:`from_gymnasium`: a deterministic grid toy-text environment (FrozenLake, CliffWalking)
   as a :class:`~apf_robot.method.model.TabularModel` (:mod:`apf_robot.gym.adapter`);
 - ``apf_robot/Maze-v0`` and ``apf_robot/Robot-v0``: our worlds as environments
-  (:mod:`apf_robot.gym.envs`), made known to ``gymnasium.make`` by :func:`register`, which
-  ``import apf_robot`` calls when gymnasium is installed.
+  (:mod:`apf_robot.gym.envs`), made known to ``gymnasium.make`` when this package is imported
+  (``import apf_robot.gym``, or ``gymnasium.make("apf_robot.gym:apf_robot/Maze-v0")``, which
+  imports it). Gymnasium 1.x has no plugin entry point, and ``import apf_robot`` imports no
+  optional library, so registration waits for this import.
 """
 
 from __future__ import annotations
@@ -32,5 +34,7 @@ def register() -> None:
                 kwargs={"world": "key_door"},
             )
 
+
+register()
 
 __all__ = ["MAZE_ID", "ROBOT_ID", "from_gymnasium", "register"]

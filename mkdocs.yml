@@ -1,0 +1,45 @@
+site_name: apf-robot
+site_description: Reinforcement-learning navigation with an artificial potential field and virtual water flow, on a grid and on a simulated differential-drive robot.
+docs_dir: docs
+strict: true
+exclude_docs: |
+  generated/
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+markdown_extensions:
+  - admonition
+  - attr_list
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: [docs]
+      check_paths: true
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            filters: ["!^_"]
+nav:
+  - Getting started: index.md
+  - The method and the paper: method.md
+  - Reproduced numbers: reproduction.md
+  - Against the baselines: baselines.md
+  - Gymnasium: gymnasium.md
+  - World files and result documents: file-formats.md
+  - Recordings: recordings.md
+  - Python API: python-api.md
+  - API reference: api.md
+  - Developing: development.md

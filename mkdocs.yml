@@ -43,3 +43,8 @@ nav:
   - Python API: python-api.md
   - API reference: api.md
   - Developing: development.md
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn

@@ -304,3 +304,52 @@ def test_the_version_has_one_home():
     assert 'dynamic = ["version"]' in text and 'path = "apf_robot/_version.py"' in text
     assert not re.search(r"^version\s*=", text, flags=re.M)
     assert apf.__version__ == __version__
+
+
+def module_imports() -> dict[str, set[str]]:
+    """Each module of the package -> the package modules it imports at module level (imports
+    inside functions are deliberate late imports and are left out)."""
+    import ast
+
+    pkg = ROOT / "apf_robot"
+    names = {
+        ".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__"): p
+        for p in pkg.rglob("*.py")
+    }
+    graph: dict[str, set[str]] = {}
+    for mod, path in names.items():
+        deps: set[str] = set()
+        for node in ast.parse(path.read_text()).body:  # module level only
+            if isinstance(node, ast.Import):
+                found = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                # `from pkg import sub` needs the submodule; `from pkg import name`, the
+                # module that defines the name
+                subs = [f"{node.module}.{a.name}" for a in node.names]
+                found = [s if s in names else node.module for s in subs]
+            else:
+                continue
+            deps |= {f for f in found if f in names and f != mod}
+        graph[mod] = deps
+    return graph
+
+
+def test_no_module_level_import_cycle():
+    graph = module_imports()
+    assert "apf_robot.runs" in graph["apf_robot"]  # the walk sees real imports
+    state: dict[str, int] = {}
+
+    def visit(mod: str, path: list[str]) -> None:
+        state[mod] = 1
+        for dep in sorted(graph[mod]):
+            if dep == "apf_robot":
+                raise AssertionError(f"{mod} imports the package root: " + " -> ".join(path))
+            if state.get(dep) == 1:
+                raise AssertionError("import cycle: " + " -> ".join([*path, dep]))
+            if dep not in state:
+                visit(dep, [*path, dep])
+        state[mod] = 2
+
+    for mod in sorted(graph):
+        if mod not in state:
+            visit(mod, [mod])

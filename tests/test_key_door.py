@@ -11,8 +11,9 @@ import pytest
 
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.grid.table1 import table1
+from apf_robot.maze.components import reachable_cells
 from apf_robot.maze.model import maze_model
-from apf_robot.maze.world import load_world, reachable_cells
+from apf_robot.maze.world import load_world
 from apf_robot.method.field import potential
 from apf_robot.method.model import shortest_path_length
 from apf_robot.outcomes import converged_trial

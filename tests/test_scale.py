@@ -13,9 +13,10 @@ from helpers import world_from
 
 from apf_robot.grid import runner
 from apf_robot.grid.runner import run_waterflow
+from apf_robot.maze.components import connected_components
 from apf_robot.maze.generate import maze_cells, maze_text, maze_world
 from apf_robot.maze.model import ACTION_DELTAS, maze_model
-from apf_robot.maze.world import connected_components, load_world, parse_world
+from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method import field as F
 from apf_robot.method import model as M
 from apf_robot.method.field import potential
@@ -26,7 +27,7 @@ from apf_robot.method.planner import WaterFlowPlanner
 
 def original_generate(rows, cols, seed, loops):
     """scripts/generate_maze.py as it was (commit 1d358b0), cell by cell: the reference."""
-    from apf_robot.maze.world import reachable_cells
+    from apf_robot.maze.components import reachable_cells
 
     rng = np.random.default_rng(seed)
     cells = np.full((rows, cols), "#", dtype="<U1")
@@ -548,7 +549,7 @@ TOML_CASES = [
 def test_toml_reading_is_tomllibs(text):
     import tomllib
 
-    from apf_robot.maze.world import toml_loads
+    from apf_robot.maze.toml_cut import toml_loads
 
     try:
         want = tomllib.loads(text)
@@ -564,7 +565,8 @@ def test_toml_reading_of_the_bundled_and_a_big_world():
     import tomllib
 
     from apf_robot.maze.generate import maze_world_text
-    from apf_robot.maze.world import _cut_map, bundled_worlds, toml_loads
+    from apf_robot.maze.toml_cut import _cut_map, toml_loads
+    from apf_robot.maze.world import bundled_worlds
 
     texts = [p.read_text() for p in bundled_worlds().values()]
     texts.append(maze_world_text(301, 301, seed=3))

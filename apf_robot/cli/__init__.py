@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 from apf_robot.cli.parser import PROG, build_parser
 from apf_robot.errors import InputError
-from apf_robot.maze.world import shown
+from apf_robot.errors import one_line as shown
 
 __all__ = ["main"]
 

@@ -11,11 +11,12 @@ import sys
 
 from apf_robot import report
 from apf_robot.cli.parser import PROG, UsageError
+from apf_robot.errors import one_line as shown
 from apf_robot.files.fields import load_field, save_field
 from apf_robot.files.results import check_distinct, check_writable, header, plain, write_json
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
-from apf_robot.maze.world import World, bundled_worlds, load_world, shown
+from apf_robot.maze.world import World, bundled_worlds, load_world
 from apf_robot.runs import (
     compare,
     grid_parameters,

@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from apf_robot.maze.world import DOOR, FREE, GOAL, KEY, START, WALL, connected_components
+from apf_robot.maze.components import connected_components
+from apf_robot.maze.world import DOOR, FREE, GOAL, KEY, START, WALL
 
 MIN_SIZE = 5
 

@@ -33,7 +33,6 @@ file, what is wrong, where, and how to fix it. Nothing here evaluates the file's
 from __future__ import annotations
 
 import os
-import re
 import stat
 import tomllib
 from dataclasses import dataclass, field
@@ -44,6 +43,8 @@ import numpy as np
 
 from apf_robot import params as P
 from apf_robot.errors import InputError, one_line, suggest
+from apf_robot.maze.components import reachable_cells
+from apf_robot.maze.toml_cut import toml_loads
 from apf_robot.params import TABLES
 
 WALL, FREE, START, GOAL, KEY, DOOR = "#", ".", "S", "G", "K", "D"
@@ -147,7 +148,7 @@ def resolve_world(spec: str | Path) -> Path:
     hint = suggest(str(spec), bundled) or (
         f"bundled worlds are: {', '.join(bundled)}" if bundled else "give a path to a .toml file"
     )
-    raise WorldError(f"{shown(spec)}: no such file or bundled world; {hint}")
+    raise WorldError(f"{one_line(str(spec))}: no such file or bundled world; {hint}")
 
 
 MAX_WORLD_BYTES = 64 * 1024 * 1024  # 64 MB: a 4000x4000 map is 16 MB
@@ -160,7 +161,7 @@ def load_world(spec: str | Path) -> World:
     folder is refused before it is opened); a UTF-8 byte-order mark is skipped.
     """
     path = resolve_world(spec)
-    source = shown(path)
+    source = one_line(str(path))
     try:
         st = os.stat(path)
         if not stat.S_ISREG(st.st_mode):
@@ -180,12 +181,6 @@ def load_world(spec: str | Path) -> World:
     if len(raw) > MAX_WORLD_BYTES:
         raise WorldError(f"{source}: is larger than {MAX_WORLD_BYTES // 1_000_000} MB")
     return parse_world(text, source=source, default_name=path.stem)
-
-
-def shown(path: str | Path) -> str:
-    """A path as it appears in one-line messages: control characters (a newline in a file
-    name, say) escaped, so a message stays one line."""
-    return one_line(str(path))
 
 
 def parse_world(text: str, source: str = "<string>", default_name: str = "world") -> World:
@@ -234,51 +229,6 @@ def parse_world(text: str, source: str = "<string>", default_name: str = "world"
     )
     _check_reachable(world)
     return world
-
-
-_MAP_OPEN = re.compile(r'^[ \t]*map[ \t]*=[ \t]*"""', re.MULTILINE)
-_TABLE_LINE = re.compile(r"^[ \t]*\[", re.MULTILINE)
-_NOT_IN_BASIC = re.compile(r"[\x00-\x08\x0b-\x1f\x7f\\]")  # controls but tab/newline; \
-
-
-def toml_loads(text: str) -> dict[str, Any]:
-    """``tomllib.loads(text)``, faster for a world with a large map.
-
-    tomllib reads a basic string (``\"\"\"...\"\"\"``) one character at a time in Python,
-    about 0.1 s per million cells. When the file's first triple quote opens a top-level
-    ``map = \"\"\"`` whose picture holds no escapes, quotes or control characters, the
-    picture is cut out and tomllib parses the rest with blank lines in its place (so error
-    positions do not move); the picture is then put back as it was. Anything else goes to
-    tomllib as it is.
-    """
-    src = text.replace("\r\n", "\n")  # as tomllib does first
-    cut = _cut_map(src)
-    if cut is None:
-        return tomllib.loads(text)
-    rest, picture = cut
-    data = tomllib.loads(rest)
-    data["map"] = picture
-    return data
-
-
-def _cut_map(src: str) -> tuple[str, str] | None:
-    quotes = [i for i in (src.find('"""'), src.find("'''")) if i >= 0]
-    m = _MAP_OPEN.search(src)
-    if m is None or not quotes or m.end() - 3 != min(quotes):
-        return None  # a triple quote before the map's: it may open a string, keep out
-    if _TABLE_LINE.search(src, 0, m.start()):
-        return None  # the key would belong to a table
-    start = m.end()
-    end = src.find('"""', start)
-    if end < 0 or src.startswith('"', end + 3):
-        return None  # unterminated, or quotes that end the picture itself
-    picture = src[start:end]
-    if _NOT_IN_BASIC.search(picture):
-        return None
-    last = picture.rsplit("\n", 1)[-1]
-    blank = "\n" * picture.count("\n") + " " * len(last)
-    # tomllib drops a newline right after the opening quotes; so does the picture
-    return src[:start] + blank + src[end:], picture[1:] if picture.startswith("\n") else picture
 
 
 def _check_robot_fits(source: str, params: dict[str, dict[str, float]]) -> None:
@@ -387,58 +337,6 @@ def _cells_text(cells: list[tuple[int, int]]) -> str:
     return ", ".join(f"row {r + 1} column {c + 1}" for r, c in cells[:3]) + (
         ", ..." if len(cells) > 3 else ""
     )
-
-
-def connected_components(passable: np.ndarray) -> np.ndarray:
-    """Label the 4-connected regions of ``passable`` (a ``(rows, cols)`` bool array).
-
-    Returns ``(rows, cols)`` int: ``-1`` off ``passable``, else a label shared by exactly the
-    cells of one region. Vectorised: each row's runs of passable cells are nodes, joined
-    where runs of neighbouring rows overlap; labels then shrink to the smallest run of each
-    region by hooking and pointer jumping (a handful of rounds of array operations, where a
-    breadth-first search would visit every cell from Python).
-    """
-    passable = np.asarray(passable, dtype=bool)
-    rows, cols = passable.shape
-    left = np.zeros_like(passable)
-    left[:, 1:] = passable[:, :-1]
-    run = np.cumsum((passable & ~left).ravel(), dtype=np.int64).reshape(rows, cols) - 1
-    n_runs = int(run[-1, -1]) + 1 if run.size else 0
-    if n_runs == 0:
-        return np.full(passable.shape, -1, dtype=np.int64)
-    # one edge per overlap of two runs in neighbouring rows: at its first column
-    both = passable[:-1] & passable[1:]
-    before = np.zeros_like(both)
-    before[:, 1:] = both[:, :-1]
-    r, c = np.nonzero(both & ~before)
-    dtype = np.int32 if n_runs < 2**31 else np.int64
-    u, v = run[r, c].astype(dtype), run[r + 1, c].astype(dtype)
-    label = np.arange(n_runs, dtype=dtype)
-    while u.size:
-        lu, lv = label[u], label[v]
-        cross = lu != lv
-        if not cross.any():
-            break
-        u, v, lu, lv = u[cross], v[cross], lu[cross], lv[cross]
-        # hook the larger root under the smaller (any writer wins: each points lower), then
-        # jump pointers until every run points at its root
-        label[np.maximum(lu, lv)] = np.minimum(lu, lv)
-        while True:
-            nxt = label[label]
-            if np.array_equal(nxt, label):
-                break
-            label = nxt
-    return np.where(passable, label[np.where(passable, run, 0)], -1).astype(np.int64)
-
-
-def reachable_cells(passable: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
-    """Cells reachable from ``origin`` by 4-connected moves over ``passable`` (bool array)."""
-    labels = connected_components(passable)
-    if labels[origin] < 0:
-        out = np.zeros(labels.shape, dtype=bool)
-        out[origin] = True  # the origin itself, as a search from it would mark it
-        return out
-    return labels == labels[origin]
 
 
 def _check_reachable(world: World) -> None:

@@ -1,0 +1,57 @@
+"""Connected regions of a grid of passable cells (a vectorised union-find over row runs)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def connected_components(passable: np.ndarray) -> np.ndarray:
+    """Label the 4-connected regions of ``passable`` (a ``(rows, cols)`` bool array).
+
+    Returns ``(rows, cols)`` int: ``-1`` off ``passable``, else a label shared by exactly the
+    cells of one region. Vectorised: each row's runs of passable cells are nodes, joined
+    where runs of neighbouring rows overlap; labels then shrink to the smallest run of each
+    region by hooking and pointer jumping (a handful of rounds of array operations, where a
+    breadth-first search would visit every cell from Python).
+    """
+    passable = np.asarray(passable, dtype=bool)
+    rows, cols = passable.shape
+    left = np.zeros_like(passable)
+    left[:, 1:] = passable[:, :-1]
+    run = np.cumsum((passable & ~left).ravel(), dtype=np.int64).reshape(rows, cols) - 1
+    n_runs = int(run[-1, -1]) + 1 if run.size else 0
+    if n_runs == 0:
+        return np.full(passable.shape, -1, dtype=np.int64)
+    # one edge per overlap of two runs in neighbouring rows: at its first column
+    both = passable[:-1] & passable[1:]
+    before = np.zeros_like(both)
+    before[:, 1:] = both[:, :-1]
+    r, c = np.nonzero(both & ~before)
+    dtype = np.int32 if n_runs < 2**31 else np.int64
+    u, v = run[r, c].astype(dtype), run[r + 1, c].astype(dtype)
+    label = np.arange(n_runs, dtype=dtype)
+    while u.size:
+        lu, lv = label[u], label[v]
+        cross = lu != lv
+        if not cross.any():
+            break
+        u, v, lu, lv = u[cross], v[cross], lu[cross], lv[cross]
+        # hook the larger root under the smaller (any writer wins: each points lower), then
+        # jump pointers until every run points at its root
+        label[np.maximum(lu, lv)] = np.minimum(lu, lv)
+        while True:
+            nxt = label[label]
+            if np.array_equal(nxt, label):
+                break
+            label = nxt
+    return np.where(passable, label[np.where(passable, run, 0)], -1).astype(np.int64)
+
+
+def reachable_cells(passable: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
+    """Cells reachable from ``origin`` by 4-connected moves over ``passable`` (bool array)."""
+    labels = connected_components(passable)
+    if labels[origin] < 0:
+        out = np.zeros(labels.shape, dtype=bool)
+        out[origin] = True  # the origin itself, as a search from it would mark it
+        return out
+    return labels == labels[origin]

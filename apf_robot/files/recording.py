@@ -195,13 +195,40 @@ class Recorder:
         s = self.frame.cell_size
         return np.stack([c * s, r * s], 1).astype(float), np.full((r.size, 2), s)
 
+    def _static_map(self) -> None:
+        """An occupancy world: the map image itself (scaled to metres) and the wall polygons
+        the robot drives in, instead of wall cells."""
+        occ = self.world.occupancy
+        assert occ is not None
+        res = occ.resolution
+        self.rec.log(
+            "world/map", rr.Transform3D(scale=[res, res, 1.0]), rr.Image(occ.pixels), static=True
+        )
+        strips = [np.asarray(ring.coords) for ring in _rings(occ.walls)]
+        if strips:
+            self.rec.log(
+                "world/walls",
+                rr.LineStrips2D(strips, colors=[40, 40, 40], radii=res / 2),
+                static=True,
+            )
+        if occ.door is not None:
+            x0, y0, x1, y1 = occ.door.bounds
+            self.rec.log(
+                "world/door",
+                rr.Boxes2D(mins=[[x0, y0]], sizes=[[x1 - x0, y1 - y0]], colors=[150, 150, 150]),
+                static=True,
+            )
+
     def _static_world(self) -> None:
         w, s = self.world, self.frame.cell_size
-        mins, sizes = self._boxes(w.walls)
-        self.rec.log(
-            "world/walls", rr.Boxes2D(mins=mins, sizes=sizes, colors=[40, 40, 40]), static=True
-        )
-        if w.doors:
+        if w.occupancy is not None:
+            self._static_map()
+        else:
+            mins, sizes = self._boxes(w.walls)
+            self.rec.log(
+                "world/walls", rr.Boxes2D(mins=mins, sizes=sizes, colors=[40, 40, 40]), static=True
+            )
+        if w.doors and w.occupancy is None:
             mins, sizes = self._boxes(w.door_mask)
             self.rec.log(
                 "world/door",
@@ -224,6 +251,8 @@ class Recorder:
                     ),
                     static=True,
                 )
+        if w.occupancy is not None:
+            return  # no grid lines over a map: its lattice may have millions of cells
         rows, cols = w.shape
         lines = [[[0, r * s], [cols * s, r * s]] for r in range(rows + 1)]
         lines += [[[c * s, 0], [c * s, rows * s]] for c in range(cols + 1)]
@@ -449,3 +478,13 @@ class Recorder:
         self.log_field(field)
         self.trial += 1
         self._trial_events = 0
+
+
+def _rings(geom) -> list:
+    """Every ring of a (multi)polygon, exterior and interiors."""
+    out = []
+    for poly in getattr(geom, "geoms", [geom]):
+        if poly.is_empty or poly.geom_type != "Polygon":
+            continue
+        out += [poly.exterior, *poly.interiors]
+    return out

@@ -5,8 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 
-def connected_components(passable: np.ndarray) -> np.ndarray:
+def connected_components(
+    passable: np.ndarray,
+    cuts: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """Label the 4-connected regions of ``passable`` (a ``(rows, cols)`` bool array).
+
+    ``cuts``, optional: ``(cut_right, cut_down)``, bool ``(rows, cols - 1)`` and
+    ``(rows - 1, cols)``: moves that are closed although both cells are passable
+    (``cut_right[r, c]`` between ``(r, c)`` and ``(r, c + 1)``; an occupancy map's lattice).
 
     Returns ``(rows, cols)`` int: ``-1`` off ``passable``, else a label shared by exactly the
     cells of one region. Vectorised: each row's runs of passable cells are nodes, joined
@@ -18,6 +25,8 @@ def connected_components(passable: np.ndarray) -> np.ndarray:
     rows, cols = passable.shape
     left = np.zeros_like(passable)
     left[:, 1:] = passable[:, :-1]
+    if cuts is not None:
+        left[:, 1:] &= ~cuts[0]
     run = np.cumsum((passable & ~left).ravel(), dtype=np.int64).reshape(rows, cols) - 1
     n_runs = int(run[-1, -1]) + 1 if run.size else 0
     if n_runs == 0:
@@ -26,6 +35,9 @@ def connected_components(passable: np.ndarray) -> np.ndarray:
     both = passable[:-1] & passable[1:]
     before = np.zeros_like(both)
     before[:, 1:] = both[:, :-1]
+    if cuts is not None:  # runs may change inside an overlap: an edge wherever they do
+        both &= ~cuts[1]
+        before[:, 1:] = both[:, :-1] & ~cuts[0][:-1] & ~cuts[0][1:]
     r, c = np.nonzero(both & ~before)
     dtype = np.int32 if n_runs < 2**31 else np.int64
     u, v = run[r, c].astype(dtype), run[r + 1, c].astype(dtype)
@@ -47,9 +59,14 @@ def connected_components(passable: np.ndarray) -> np.ndarray:
     return np.where(passable, label[np.where(passable, run, 0)], -1).astype(np.int64)
 
 
-def reachable_cells(passable: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
-    """Cells reachable from ``origin`` by 4-connected moves over ``passable`` (bool array)."""
-    labels = connected_components(passable)
+def reachable_cells(
+    passable: np.ndarray,
+    origin: tuple[int, int],
+    cuts: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
+    """Cells reachable from ``origin`` by 4-connected moves over ``passable`` (bool array),
+    none crossing ``cuts`` (see :func:`connected_components`)."""
+    labels = connected_components(passable, cuts)
     if labels[origin] < 0:
         out = np.zeros(labels.shape, dtype=bool)
         out[origin] = True  # the origin itself, as a search from it would mark it

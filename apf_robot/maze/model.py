@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import numpy as np
+import shapely
 
 from apf_robot.maze.world import World
 from apf_robot.method.model import TabularModel
@@ -64,6 +65,8 @@ def maze_model(world: World) -> TabularModel:
         block = ~inside.ravel()
         block |= obstacle[target]
         block |= obstacle
+        if world.occupancy is not None:  # moves that lose the inflated clearance
+            block |= _cut(world, a, planes).ravel()
         next_state[:, a] = np.where(block, own.ravel(), target)
         blocked[:, a] = block
 
@@ -90,6 +93,27 @@ def maze_model(world: World) -> TabularModel:
     )
 
 
+def _cut(world: World, action: int, planes: int) -> np.ndarray:
+    """``(planes, rows, cols)`` bool: action ``action`` from each cell crosses a cut of the
+    occupancy lattice (the door shut on plane 0, open on the key plane)."""
+    rows, cols = world.shape
+    occ = world.occupancy
+    assert occ is not None
+    out = np.zeros((planes, rows, cols), dtype=bool)
+    for p in range(planes):
+        right, down = occ.cuts_open if p == planes - 1 and world.has_key else occ.cuts_closed
+        dr, dc = ACTION_DELTAS[action]
+        if dc == 1:
+            out[p, :, :-1] = right
+        elif dc == -1:
+            out[p, :, 1:] = right
+        elif dr == 1:
+            out[p, :-1, :] = down
+        else:
+            out[p, 1:, :] = down
+    return out
+
+
 def figures(world: World, model: TabularModel | None = None) -> dict:
     """What ``apf-robot info`` reports about a world; positions are 0-based ``[row, col]``."""
     model = model or maze_model(world)
@@ -111,6 +135,22 @@ def figures(world: World, model: TabularModel | None = None) -> dict:
         "optimal_steps": model.optimal_steps,
         "parameters": world.params,
     }
+    if world.occupancy is not None:
+        occ = world.occupancy
+        h, w = occ.obstacle.shape
+        out["occupancy"] = {
+            "image": occ.image,
+            "pixels": [w, h],
+            "resolution_m": occ.resolution,
+            "origin": list(occ.origin),
+            "mode": occ.mode,
+            "obstacle_pixels": int(occ.obstacle.sum()),
+            "cell_m": occ.cell,
+            "inflation_m": occ.inflation,
+            "clearance_m": occ.clearance,
+            "cut_moves": int(occ.cuts_closed[0].sum() + occ.cuts_closed[1].sum()),
+            "wall_vertices": int(shapely.get_num_coordinates(occ.walls)),
+        }
     if world.has_key:
         _, _, keyed = model.space.cell(rep)
         out["repulsive_sources_by_key"] = {

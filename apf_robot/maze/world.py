@@ -37,7 +37,7 @@ import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -46,6 +46,9 @@ from apf_robot.errors import InputError, one_line, suggest
 from apf_robot.maze.components import reachable_cells
 from apf_robot.maze.toml_cut import toml_loads
 from apf_robot.params import TABLES
+
+if TYPE_CHECKING:
+    from apf_robot.maze.occupancy import OccupancyMap
 
 WALL, FREE, START, GOAL, KEY, DOOR = "#", ".", "S", "G", "K", "D"
 LEGEND = WALL + FREE + START + GOAL + KEY + DOOR
@@ -62,6 +65,7 @@ class WorldError(InputError):
 
 
 TOP_LEVEL_STRINGS = ("name", "description", "map")
+OCCUPANCY = "occupancy"  # the table of a world made from an occupancy map
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +87,7 @@ class World:
     doors: tuple[tuple[int, int], ...]
     params: dict[str, dict[str, float]] = field(repr=False)
     source: str = "<string>"
+    occupancy: OccupancyMap | None = field(default=None, repr=False)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -116,6 +121,14 @@ class World:
             for key, value in values.items():
                 params[table][key] = _check_param(self.source, table, key, value)
         _check_robot_fits(self.source, params)
+        if self.occupancy is not None and (
+            params["continuous"]["cell_size"] != self.params["continuous"]["cell_size"]
+            or params["robot"]["radius"] != self.params["robot"]["radius"]
+        ):
+            raise WorldError(
+                f"{self.source}: the planning cells of an occupancy map are fixed when it is "
+                "loaded; set [occupancy] cell and [robot] radius in the world file instead"
+            )
         return World(
             self.name,
             self.description,
@@ -126,6 +139,7 @@ class World:
             self.doors,
             params,
             self.source,
+            self.occupancy,
         )
 
 
@@ -180,11 +194,20 @@ def load_world(spec: str | Path) -> World:
         raise WorldError(f"{source}: cannot read the file ({reason})") from None
     if len(raw) > MAX_WORLD_BYTES:
         raise WorldError(f"{source}: is larger than {MAX_WORLD_BYTES // 1_000_000} MB")
-    return parse_world(text, source=source, default_name=path.stem)
+    return parse_world(text, source=source, default_name=path.stem, folder=path.parent)
 
 
-def parse_world(text: str, source: str = "<string>", default_name: str = "world") -> World:
-    """Validate the TOML text of a world; ``source`` names it in error messages."""
+def parse_world(
+    text: str,
+    source: str = "<string>",
+    default_name: str = "world",
+    folder: str | Path | None = None,
+) -> World:
+    """Validate the TOML text of a world; ``source`` names it in error messages.
+
+    ``folder`` (default: the current one) resolves the relative paths of an ``[occupancy]``
+    table (see :mod:`apf_robot.maze.occupancy`).
+    """
     text = text.removeprefix("\ufeff")  # a byte-order mark, as some editors write
     try:
         data = toml_loads(text)
@@ -202,11 +225,13 @@ def parse_world(text: str, source: str = "<string>", default_name: str = "world"
         if key in TABLES:
             if not isinstance(value, dict):
                 raise WorldError(f"{source}: '{key}' must be a table, written [{key}]")
-        elif key not in TOP_LEVEL_STRINGS:
-            valid = list(TOP_LEVEL_STRINGS) + list(TABLES)
+        elif key not in TOP_LEVEL_STRINGS and key != OCCUPANCY:
+            valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY]
             hint = suggest(key, valid, f"valid names are: {', '.join(valid)}")
             raise WorldError(f"{source}: unknown top-level key '{key}'; {hint}")
 
+    if OCCUPANCY in data:
+        return _occupancy_world(data, source, default_name, folder)
     if "map" not in data:
         raise WorldError(f'{source}: missing the required key \'map\'; add map = """...""" ')
     for key in TOP_LEVEL_STRINGS:
@@ -226,6 +251,51 @@ def parse_world(text: str, source: str = "<string>", default_name: str = "world"
         doors=tuple(marks[DOOR]),
         params=params,
         source=source,
+    )
+    _check_reachable(world)
+    return world
+
+
+def _occupancy_world(
+    data: dict[str, Any], source: str, default_name: str, folder: str | Path | None
+) -> World:
+    from apf_robot.maze.occupancy import load_occupancy
+
+    if "map" in data:
+        raise WorldError(f"{source}: a world has either 'map' or [occupancy], not both")
+    if "cell_size" in data.get("continuous", {}):
+        raise WorldError(
+            f"{source}: an occupancy world's planning cell is [occupancy] cell, not "
+            "[continuous] cell_size; move it there"
+        )
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise WorldError(f"{source}: '{key}' must be a string, not {type(data[key]).__name__}")
+    params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
+    cont, robot = params["continuous"], params["robot"]
+    half = max(
+        robot["radius"], cont["hysteresis"], cont["hysteresis"] + params["controller"]["tolerance"]
+    )
+    lat = load_occupancy(
+        data[OCCUPANCY],
+        source,
+        Path(folder) if folder is not None else Path("."),
+        robot["radius"],
+        half,
+    )
+    cont["cell_size"] = lat.occupancy.cell
+    _check_robot_fits(source, params)
+    world = World(
+        name=data.get("name", default_name),
+        description=data.get("description", ""),
+        cells=lat.cells,
+        start=lat.start,
+        goal=lat.goal,
+        key=lat.key,
+        doors=lat.doors,
+        params=params,
+        source=source,
+        occupancy=lat.occupancy,
     )
     _check_reachable(world)
     return world
@@ -342,19 +412,21 @@ def _cells_text(cells: list[tuple[int, int]]) -> str:
 def _check_reachable(world: World) -> None:
     src = world.source
     closed = ~world.walls & ~world.door_mask
+    occ = world.occupancy
+    shut, opened = (occ.cuts_closed, occ.cuts_open) if occ is not None else (None, None)
     if world.key is None:
-        if not reachable_cells(closed, world.start)[world.goal]:
+        if not reachable_cells(closed, world.start, shut)[world.goal]:
             raise WorldError(
                 f"{src}: the goal at {_cells_text([world.goal])} cannot be reached from the "
                 "start; open a path through the walls"
             )
         return
-    if not reachable_cells(closed, world.start)[world.key]:
+    if not reachable_cells(closed, world.start, shut)[world.key]:
         raise WorldError(
             f"{src}: the key at {_cells_text([world.key])} cannot be reached from the start "
             "without passing a door; open a path to it"
         )
-    if not reachable_cells(~world.walls, world.key)[world.goal]:
+    if not reachable_cells(~world.walls, world.key, opened)[world.goal]:
         raise WorldError(
             f"{src}: the goal at {_cells_text([world.goal])} cannot be reached from the key; "
             "open a path (doors count as open once the key is held)"

@@ -64,8 +64,14 @@ def _segments(geom: shapely.Geometry) -> list[Segment]:
 
 
 def build(world: World, cell_size: float) -> ContinuousWorld:
-    """The continuous world of ``world`` with square cells of ``cell_size`` metres."""
+    """The continuous world of ``world`` with square cells of ``cell_size`` metres.
+
+    A world made from an occupancy map drives in the map's own obstacle polygons (see
+    :mod:`apf_robot.maze.occupancy`), framed by the image's edges, with its door rectangle.
+    """
     frame = Frame(cell_size)
+    if world.occupancy is not None:
+        return _from_map(world, frame)
     rows, cols = world.shape
     w, h = cols * cell_size, rows * cell_size
     outside = shapely.box(-cell_size, -cell_size, w + cell_size, h + cell_size).difference(
@@ -80,6 +86,29 @@ def build(world: World, cell_size: float) -> ContinuousWorld:
         _cells(frame, world.walls),
         outside,
         _cells(frame, world.door_mask),
+        region(world.start),
+        region(world.goal),
+        region(world.key),
+        (w, h),
+    )
+
+
+def _from_map(world: World, frame: Frame) -> ContinuousWorld:
+    occ = world.occupancy
+    assert occ is not None
+    w, h = occ.size
+    pad = max(frame.cell_size, 1.0)
+    outside = shapely.box(-pad, -pad, w + pad, h + pad).difference(shapely.box(0, 0, w, h))
+
+    def region(cell):
+        return shapely.box(*frame.bounds(*cell)) if cell is not None else None
+
+    door = occ.door if occ.door is not None else shapely.Polygon()
+    return ContinuousWorld(
+        frame,
+        occ.walls,
+        outside,
+        door,
         region(world.start),
         region(world.goal),
         region(world.key),

@@ -48,7 +48,8 @@ from typing import Any
 
 import numpy as np
 
-from apf_robot.errors import BudgetError, InputError, memory_budget, one_line, size
+from apf_robot.errors import BudgetError, memory_budget, one_line, size
+from apf_robot.maze.world import WorldError
 
 MODES = ("trinary", "scale", "raw")
 MAP_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
@@ -64,7 +65,7 @@ BYTES_PER_BOX = 400
 MAX_LATTICE_CELLS = 20_000_000
 
 
-class MapError(InputError):
+class MapError(WorldError):
     """A bad occupancy map or ``[occupancy]`` table; one line naming file, place and fix."""
 
 
@@ -253,22 +254,24 @@ def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.nda
                 raise MapError(f"{shown}: the map image is empty ({w}x{h}); {fix}")
             Image.MAX_IMAGE_PIXELS = None  # our own budget above decides
             mode = im.mode
-            if mode in ("1", "L", "P", "I", "I;16", "F"):
-                im = im.convert("L") if mode in ("1", "P") else im
+            if mode in ("I", "I;16", "I;16B", "I;16L", "F"):
+                raise MapError(
+                    f"{shown}: a {mode} image ({'float' if mode == 'F' else '16- or 32-bit'} "
+                    "grey) is not an 8-bit map; save it with 8 bits per channel, as "
+                    "map_saver does"
+                )
+            img: Image.Image = im
             if mode == "P":
-                im = im.convert("RGBA" if "transparency" in im.info else "RGB")
-            elif mode in ("LA", "La", "PA"):
-                im = im.convert("LA")
-            elif mode not in ("L", "RGB", "RGBA", "I", "I;16", "F", "1"):
-                im = im.convert("RGBA" if "A" in mode else "RGB")
-            arr = np.asarray(im)
+                img = im.convert("RGBA" if "transparency" in im.info else "RGB")
+            elif mode == "1":
+                img = im.convert("L")
+            elif mode not in ("L", "LA", "RGB", "RGBA"):
+                img = im.convert("RGBA" if "A" in mode else "RGB")
+            arr = np.asarray(img)
     except (BudgetError, MapError):
         raise
     except (OSError, UnidentifiedImageError, ValueError, SyntaxError) as exc:
         raise MapError(f"{shown}: cannot read the map image ({exc}); {fix}") from None
-    if arr.dtype != np.uint8:  # 16-bit or float grey: map_server's SDL reads 8 bits
-        arr = np.clip(arr.astype(np.float64) * (255.0 / max(float(arr.max()), 1.0)), 0, 255)
-        arr = arr.astype(np.uint8)
     if arr.ndim == 2:
         arr = arr[:, :, None]
     n = arr.shape[2]
@@ -277,7 +280,6 @@ def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.nda
     avg = n if (mode == "trinary" or not has_alpha) else n - 1
     # color_sum is an int in map_server; the mean is a double
     mean = arr[:, :, :avg].sum(axis=2, dtype=np.int64) / float(avg)
-    alpha = arr[:, :, n - 1] if has_alpha else np.full(arr.shape[:2], 255, np.uint8)
     if settings["negate"]:
         mean = 255.0 - mean
     pixels = np.clip(np.rint(mean), 0, 255).astype(np.uint8)
@@ -285,9 +287,9 @@ def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.nda
         free = mean == 0
     else:
         occ = (255.0 - mean) / 255.0
-        free = ~(occ > settings["occupied_thresh"]) & (occ < settings["free_thresh"])
+        free = occ < settings["free_thresh"]  # occupied and unknown/cost pixels are not
         del occ
-    del mean, alpha
+    del mean
     return pixels, ~free
 
 

@@ -205,8 +205,9 @@ def parse_world(
 ) -> World:
     """Validate the TOML text of a world; ``source`` names it in error messages.
 
-    ``folder`` (default: the current one) resolves the relative paths of an ``[occupancy]``
-    table (see :mod:`apf_robot.maze.occupancy`).
+    ``folder`` resolves the relative paths of an ``[occupancy]`` table (see
+    :mod:`apf_robot.maze.occupancy`); by default the folder of ``source`` when ``source``
+    names a file (as a sweep's workers pass it), else the current folder.
     """
     text = text.removeprefix("\ufeff")  # a byte-order mark, as some editors write
     try:
@@ -284,7 +285,7 @@ def _occupancy_world(
         half,
     )
     cont["cell_size"] = lat.occupancy.cell
-    _check_robot_fits(source, params)
+    _check_robot_fits(source, params, "[occupancy] cell")
     world = World(
         name=data.get("name", default_name),
         description=data.get("description", ""),
@@ -301,12 +302,14 @@ def _occupancy_world(
     return world
 
 
-def _check_robot_fits(source: str, params: dict[str, dict[str, float]]) -> None:
+def _check_robot_fits(
+    source: str, params: dict[str, dict[str, float]], cell: str = "[continuous] cell_size"
+) -> None:
     half = params["continuous"]["cell_size"] / 2
     if params["robot"]["radius"] >= half:
         raise WorldError(
             f"{source}: [robot] radius {params['robot']['radius']} m does not fit a "
-            f"{2 * half} m cell; make it smaller than {half} or raise [continuous] cell_size"
+            f"{2 * half} m cell; make it smaller than {half} or raise {cell}"
         )
     if params["continuous"]["hysteresis"] >= half:
         raise WorldError(
@@ -321,7 +324,7 @@ def _check_robot_fits(source: str, params: dict[str, dict[str, float]]) -> None:
         raise WorldError(
             f"{source}: [continuous] hysteresis ({hyst} m) plus [controller] tolerance "
             f"({tol} m) must be below half a cell ({half:g} m), or the robot stops before its "
-            "state changes; lower them or raise [continuous] cell_size"
+            f"state changes; lower them or raise {cell}"
         )
 
 

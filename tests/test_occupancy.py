@@ -1,0 +1,504 @@
+"""Occupancy maps as worlds: ROS map_server maps the test writes, IR-sim's cave.png.
+
+Expected values come from map_server's documented formula worked by hand, from shapely
+distances to the exact pixel squares, and from a breadth-first search written here.
+"""
+
+import importlib.metadata
+import json
+import math
+import os
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+
+from apf_robot.cli import main
+from apf_robot.maze.model import ACTIONS, maze_model
+from apf_robot.maze.occupancy import MapError, inflate, map_settings, read_image, read_yaml
+from apf_robot.maze.world import WorldError, load_world
+
+pytest.importorskip("PIL")
+pytest.importorskip("yaml")
+
+
+def write_pgm(path: Path, pixels: np.ndarray) -> Path:
+    """A binary PGM (P5), written byte by byte as map_saver writes it."""
+    h, w = pixels.shape
+    path.write_bytes(f"P5\n{w} {h}\n255\n".encode() + pixels.astype(np.uint8).tobytes())
+    return path
+
+
+def write_ros_map(folder: Path, pixels, name="office", **yaml_keys) -> Path:
+    write_pgm(folder / f"{name}.pgm", pixels)
+    keys = {
+        "image": f"{name}.pgm",
+        "resolution": 0.05,
+        "origin": "[0.0, 0.0, 0.0]",
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
+    keys.update(yaml_keys)
+    text = "".join(f"{k}: {v}\n" for k, v in keys.items())
+    (folder / f"{name}.yaml").write_text(text)
+    return folder / f"{name}.yaml"
+
+
+def write_world(folder: Path, table: str, name="w") -> Path:
+    path = folder / f"{name}.toml"
+    path.write_text(f'name = "{name}"\n[occupancy]\n{table}\n')
+    return path
+
+
+def room(h=40, w=60) -> np.ndarray:
+    """A free room (254) with a wall (0) round it, in map_saver's values."""
+    a = np.full((h, w), 254, np.uint8)
+    a[[0, -1], :] = 0
+    a[:, [0, -1]] = 0
+    return a
+
+
+def run_cli(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# ------------------------------------------------------------------ reading as map_server
+
+
+def test_map_saver_values_read_as_map_server_reads_them(tmp_path):
+    # map_saver writes 254 free, 0 occupied, 205 unknown. occ = (255 - p) / 255:
+    # 206 -> 0.1922 < 0.196 free; 205 -> 0.19608 > 0.196 not free (unknown); 89 -> 0.651
+    # > 0.65 occupied; 90 -> 0.647: neither (unknown in trinary, a cost in scale)
+    a = room()
+    a[10, 10:16] = [254, 206, 205, 0, 89, 90]
+    yaml_path = write_ros_map(tmp_path, a)
+    world = write_world(tmp_path, 'yaml = "office.yaml"\nstart = [0.5, 0.5]\ngoal = [2.5, 1.5]')
+    occ = load_world(world).occupancy
+    assert occ.obstacle[10, 10:16].tolist() == [False, False, True, True, True, True]
+    assert occ.obstacle.sum() == 4 + 2 * 40 + 2 * 60 - 4
+    # negate: 255 - p, so 254 (occ 0.996) is occupied and 0 (occ 0) free
+    write_ros_map(tmp_path, a, negate=1)
+    _, obstacle = read_map(yaml_path)
+    assert obstacle[10, 10] and not obstacle[0, 0] and obstacle[10, 11]
+    # raw: the value itself; only 0 is free
+    write_ros_map(tmp_path, a, mode="raw")
+    _, obstacle = read_map(yaml_path)
+    assert obstacle[10, 10] and not obstacle[0, 0] and not obstacle[10, 13]
+
+
+def test_the_free_threshold_is_strict(tmp_path):
+    # p = 204: occ = 51 / 255 = 0.2 exactly; map_server's test is occ < free_thresh
+    a = room()
+    a[5, 5] = 204
+    yaml_path = write_ros_map(tmp_path, a, free_thresh=0.2)
+    assert read_map(yaml_path)[1][5, 5]
+    write_ros_map(tmp_path, a, free_thresh=0.2001)
+    assert not read_map(yaml_path)[1][5, 5]
+
+
+def read_map(yaml_path):
+    settings = map_settings("t", read_yaml(yaml_path, "t"), False)
+    return read_image(yaml_path.parent / settings["image"], "t", settings)
+
+
+def test_trinary_averages_alpha_in_and_scale_leaves_it_out(tmp_path):
+    from PIL import Image
+
+    rgba = np.zeros((12, 12, 4), np.uint8)
+    rgba[...] = (254, 254, 254, 255)
+    rgba[5, 5] = (254, 254, 254, 0)  # transparent white
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "a.png")
+    table = {"image": "a.png", "resolution": 0.05, "origin": [0, 0, 0], "mode": "trinary"}
+    # trinary: mean of 4 channels = (3 * 254 + 0) / 4 = 190.5, occ = 0.2529 > 0.196: not free
+    _, obstacle = read_image(tmp_path / "a.png", "t", map_settings("t", table, True))
+    assert obstacle[5, 5] and not obstacle[4, 4]
+    # scale: mean of the 3 colour channels = 254, occ 0.0039: free
+    table["mode"] = "scale"
+    _, obstacle = read_image(tmp_path / "a.png", "t", map_settings("t", table, True))
+    assert not obstacle[5, 5]
+
+
+def test_map_frame_to_lattice_by_hand(tmp_path):
+    a = room(40, 60)  # 3.0 m x 2.0 m at 0.05 m
+    write_ros_map(tmp_path, a, origin="[-1.0, -0.5, 0.0]")
+    # cell 0.2 m (4 pixels). start (-0.55, 1.05): internal x = 0.45, y = 2.0 - 1.55 = 0.45 ->
+    # cell (2, 2); goal (1.55, -0.15): x = 2.55, y = 2.0 - 0.35 = 1.65 -> cell (8, 12)
+    w = write_world(
+        tmp_path, 'yaml = "office.yaml"\nstart = [-0.55, 1.05]\ngoal = [1.55, -0.15]\ncell = 0.2'
+    )
+    w.write_text(w.read_text().replace("[occupancy]", "[robot]\nradius = 0.05\n[occupancy]"))
+    world = load_world(w)
+    assert world.start == (2, 2) and world.goal == (8, 12)
+    assert world.shape == (10, 15)
+    occ = world.occupancy
+    for p in [(-0.55, 1.05), (1.55, -0.15), (0.0, 0.0)]:
+        assert np.allclose(occ.to_map(*occ.to_internal(*p)), p)
+
+
+def test_a_rotated_origin_turns_the_map_frame(tmp_path):
+    a = room(40, 40)
+    write_ros_map(tmp_path, a, origin=f"[1.0, 2.0, {math.pi / 2}]")
+    w = write_world(tmp_path, 'yaml = "office.yaml"\nstart = [0.5, 2.5]\ngoal = [-0.5, 3.5]')
+    occ = load_world(w).occupancy
+    # yaw 90 degrees: the image's +u (columns) is the map's +y, its +v (up) the map's -x.
+    # map (0.5, 2.5) is u = 0.5, v = 0.5: internal (0.5, 2.0 - 0.5)
+    assert np.allclose(occ.to_internal(0.5, 2.5), (0.5, 1.5))
+
+
+# --------------------------------------------------------------------------- inflation
+
+
+def pixel_union(obstacle: np.ndarray, res: float):
+    r, c = np.nonzero(obstacle)
+    boxes = shapely.box(c * res, r * res, (c + 1) * res, (r + 1) * res)
+    h, w = obstacle.shape
+    outside = shapely.box(-1, -1, w * res + 1, h * res + 1).difference(
+        shapely.box(0, 0, w * res, h * res)
+    )
+    return shapely.union_all([*boxes, outside])
+
+
+@pytest.mark.parametrize("k, clearance_px", [(4, 3.1), (5, 2.2), (3, 1.45)])
+def test_inflation_matches_shapely_distances_to_the_pixel_squares(k, clearance_px):
+    rng = np.random.default_rng(k)
+    obstacle = rng.random((37, 41)) < 0.03
+    blocked, right, down = inflate(obstacle, k, clearance_px)
+    union = pixel_union(obstacle, 1.0)
+    rows, cols = blocked.shape
+    assert (rows, cols) == (-(-37 // k), -(-41 // k))
+    centre = [shapely.Point((c + 0.5) * k, (r + 0.5) * k) for r in range(rows) for c in range(cols)]
+    want = shapely.distance(centre, union).reshape(rows, cols) <= clearance_px
+    assert np.array_equal(blocked, want)
+    seg = [
+        shapely.LineString([((c + 0.5) * k, (r + 0.5) * k), ((c + 1.5) * k, (r + 0.5) * k)])
+        for r in range(rows)
+        for c in range(cols - 1)
+    ]
+    want = shapely.distance(seg, union).reshape(rows, cols - 1) <= clearance_px
+    assert np.array_equal(right, want)
+    seg = [
+        shapely.LineString([((c + 0.5) * k, (r + 0.5) * k), ((c + 0.5) * k, (r + 1.5) * k)])
+        for r in range(rows - 1)
+        for c in range(cols)
+    ]
+    want = shapely.distance(seg, union).reshape(rows - 1, cols) <= clearance_px
+    assert np.array_equal(down, want)
+
+
+def test_a_move_that_loses_the_clearance_is_blocked_in_the_model(tmp_path):
+    # cells of 8 pixels (0.4 m); clearance 0.155 m = 3.1 px. One obstacle pixel between the
+    # centres of cells (1, 1) and (1, 2), 2 px above their joining line: both centres are
+    # sqrt(4^2 + 2^2) > 3.1 px from it (pixel square at x 15..16, y 9..10 vs centres (12, 12),
+    # (20, 12)), but the segment passes 2 px from it
+    a = np.full((24, 32), 254, np.uint8)
+    a[9, 15] = 0
+    write_pgm(tmp_path / "m.pgm", a)
+    w = write_world(
+        tmp_path,
+        'image = "m.pgm"\nresolution = 0.05\norigin = [0.0, 0.0, 0.0]\n'
+        "start = [0.6, 0.6]\ngoal = [1.0, 0.6]\ncell = 0.4",
+    )
+    world = load_world(w)
+    assert world.start == (1, 1) and world.goal == (1, 2)
+    assert world.cells[1, 1] == "S" and world.cells[1, 2] == "G"  # both free
+    model = maze_model(world)
+    right = ACTIONS.index("right")
+    assert model.blocked[model.start, right]
+    assert model.optimal_steps == bfs(world)
+    assert model.optimal_steps > 1
+
+
+def test_a_goal_reachable_only_across_a_cut_move_is_refused(tmp_path):
+    # a wall of obstacle pixels splits the map but for a gap of 4 pixels (0.2 m), narrower
+    # than the inflated robot (2 * 0.155 m): no open move crosses it
+    a = np.full((24, 48), 254, np.uint8)
+    a[:, 24] = 0
+    a[10:14, 24] = 254
+    write_pgm(tmp_path / "m.pgm", a)
+    table = 'image = "m.pgm"\nresolution = 0.05\norigin = [0.0, 0.0, 0.0]\ncell = 0.4\n'
+    w = write_world(tmp_path, table + "start = [0.2, 0.6]\ngoal = [2.2, 0.6]")
+    with pytest.raises(WorldError, match="cannot be reached from the start"):
+        load_world(w)
+    a[6:18, 24] = 254  # a gap of 0.6 m: open
+    write_pgm(tmp_path / "m.pgm", a)
+    assert load_world(w).goal == (1, 5)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_connected_components_with_cuts_match_a_breadth_first_search(seed):
+    from apf_robot.maze.components import connected_components
+
+    rng = np.random.default_rng(seed)
+    rows, cols = 9, 11
+    passable = rng.random((rows, cols)) < 0.8
+    right = rng.random((rows, cols - 1)) < 0.3
+    down = rng.random((rows - 1, cols)) < 0.3
+    labels = connected_components(passable, (right, down))
+    for start in zip(*np.nonzero(passable), strict=True):
+        seen = {start}
+        todo = deque([start])
+        while todo:
+            r, c = todo.popleft()
+            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                nr, nc = r + dr, c + dc
+                if not (0 <= nr < rows and 0 <= nc < cols) or not passable[nr, nc]:
+                    continue
+                if dc and right[r, min(c, nc)] or dr and down[min(r, nr), c]:
+                    continue
+                if (nr, nc) not in seen:
+                    seen.add((nr, nc))
+                    todo.append((nr, nc))
+        same = {tuple(x) for x in np.argwhere(labels == labels[start])}
+        assert same == seen
+
+
+def bfs(world) -> int | None:
+    """Shortest path on the lattice, by moves that are not cut (keyless worlds)."""
+    right, down = world.occupancy.cuts_closed
+    free = world.cells != "#"
+    rows, cols = world.shape
+    seen = {world.start: 0}
+    todo = deque([world.start])
+    while todo:
+        r, c = todo.popleft()
+        if (r, c) == world.goal:
+            return seen[(r, c)]
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            nr, nc = r + dr, c + dc
+            if not (0 <= nr < rows and 0 <= nc < cols) or not free[nr, nc]:
+                continue
+            if dc and right[r, min(c, nc)] or dr and down[min(r, nr), c]:
+                continue
+            if (nr, nc) not in seen:
+                seen[(nr, nc)] = seen[(r, c)] + 1
+                todo.append((nr, nc))
+    return None
+
+
+def test_a_start_that_is_not_free_names_the_nearest_free_point(tmp_path):
+    a = room(40, 60)
+    write_ros_map(tmp_path, a)
+    w = write_world(tmp_path, 'yaml = "office.yaml"\nstart = [0.02, 1.0]\ngoal = [2.5, 1.5]')
+    with pytest.raises(MapError) as err:
+        load_world(w)
+    msg = str(err.value)
+    assert "start [0.02, 1]" in msg and "not free after inflation" in msg
+    world = load_world(
+        write_world(tmp_path, 'yaml = "office.yaml"\nstart = [1, 1]\ngoal = [2.5, 1.5]', "ok")
+    )
+    # independently: free cells' centres in the map frame, the one nearest (0.02, 1.0)
+    s = world.occupancy.cell
+    fr, fc = np.nonzero(world.cells != "#")
+    xs, ys = (fc + 0.5) * s, 2.0 - (fr + 0.5) * s
+    i = np.argmin((xs - 0.02) ** 2 + (ys - 1.0) ** 2)
+    assert f"[{xs[i]:.3f}, {ys[i]:.3f}]" in msg
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+BAD = [
+    # (files to write: name -> bytes or None for a folder, [occupancy] table, words)
+    ({}, 'yaml = "none.yaml"\nstart = [1, 1]\ngoal = [2, 1]', ["none.yaml", "cannot read"]),
+    (
+        {"m.yaml": b"image: m.pgm\nresolution: [0.05\n"},
+        'yaml = "m.yaml"\nstart = [1, 1]\ngoal = [2, 1]',
+        ["m.yaml", "not valid YAML at line"],
+    ),
+    (
+        {
+            "m.yaml": b"image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\n"
+            b"occupied_thresh: 0.2\nfree_thresh: 0.5\n"
+        },
+        'yaml = "m.yaml"\nstart = [1, 1]\ngoal = [2, 1]',
+        ["m.yaml", "free_thresh (0.5) must be below occupied_thresh (0.2)"],
+    ),
+    (
+        {"m.yaml": b"image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n"},
+        'yaml = "m.yaml"\nstart = [1, 1]\ngoal = [2, 1]',
+        ["m.yaml", "missing the required key 'negate'"],
+    ),
+    (
+        {
+            "m.yaml": b"image: gone.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\n"
+            b"occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+        },
+        'yaml = "m.yaml"\nstart = [1, 1]\ngoal = [2, 1]',
+        ["gone.pgm", "m.yaml 'image'", "cannot read the map image"],
+    ),
+    (
+        {"m.png": b"not a picture at all"},
+        'image = "m.png"\nresolution = 0.05\norigin = [0, 0, 0]\nstart = [1, 1]\ngoal = [2, 1]',
+        ["m.png", "cannot read the map image"],
+    ),
+    (
+        {"m.png": None},
+        'image = "m.png"\nresolution = 0.05\norigin = [0, 0, 0]\nstart = [1, 1]\ngoal = [2, 1]',
+        ["m.png", "is a folder"],
+    ),
+    (
+        {},
+        'image = "m.png"\nresolution = -1\norigin = [0, 0, 0]\nstart = [1, 1]\ngoal = [2, 1]',
+        ["[occupancy]", "'resolution' must be in (0, 100]"],
+    ),
+    (
+        {},
+        'image = "m.png"\nresolution = 0.05\norigin = [0, 0]\nstart = [1, 1]\ngoal = [2, 1]',
+        ["'origin' must be 3 finite numbers [x, y, yaw]"],
+    ),
+    (
+        {},
+        'image = "m.png"\nresolution = 0.05\norigin = [0, 0, 0]\nstart = [1, 1]\ngoal = [2, 1]'
+        "\ncell = 0.33",
+        ["'cell' (0.33 m) must be a whole number of pixels", "use 0.3 or 0.35"],
+    ),
+    ({}, 'imag = "m.png"', ["unknown key 'imag'", "did you mean 'image'?"]),
+    ({}, 'image = "m.png"\nyaml = "m.yaml"', ["exactly one of 'yaml'"]),
+]
+
+
+@pytest.mark.parametrize("files, table, words", BAD)
+def test_bad_map_input_exits_2_with_one_line(tmp_path, capsys, files, table, words):
+    for name, data in files.items():
+        if data is None:
+            (tmp_path / name).mkdir()
+        else:
+            (tmp_path / name).write_bytes(data)
+    world = write_world(tmp_path, table)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code, out, err = run_cli(capsys, "info", world)
+    assert code == 2 and out == ""
+    line = err.strip()
+    assert "\n" not in line and "Traceback" not in line
+    for word in words:
+        assert word in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+
+
+def test_a_fifo_as_the_map_image_is_refused_before_it_is_opened(tmp_path, capsys):
+    os.mkfifo(tmp_path / "m.pgm")
+    world = write_world(
+        tmp_path,
+        'image = "m.pgm"\nresolution = 0.05\norigin = [0, 0, 0]\nstart = [1, 1]\ngoal = [2, 1]',
+    )
+    code, _, err = run_cli(capsys, "info", world)
+    assert code == 2 and "m.pgm" in err and "not a regular file" in err
+
+
+def test_a_4000_pixel_map_over_the_budget_is_refused_with_the_figure(tmp_path, capsys, monkeypatch):
+    from PIL import Image
+
+    Image.fromarray(np.full((4000, 4000), 254, np.uint8)).save(tmp_path / "big.png")
+    world = write_world(
+        tmp_path,
+        'image = "big.png"\nresolution = 0.05\norigin = [0, 0, 0]\nstart = [1, 1]\ngoal = [2, 1]',
+    )
+    monkeypatch.setenv("APF_ROBOT_MEMORY_GB", "0.5")
+    code, _, err = run_cli(capsys, "info", world)
+    assert code == 2
+    assert "a 4000x4000 map needs about 768 MB" in err and "500 MB" in err
+
+
+# ------------------------------------------------------------------ IR-sim's cave.png
+
+
+def cave_png() -> Path:
+    """IR-sim's cave.png, found through the installed distribution (irsim not imported)."""
+    try:
+        dist = importlib.metadata.distribution("ir-sim")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("ir-sim is not installed (it is in the test extra)")
+    path = Path(dist.locate_file("irsim/world/map/cave.png"))
+    assert path.is_file()
+    return path
+
+
+def cave_world(tmp_path: Path, start="[5.0, 8.0]", goal="[10.0, 24.0]") -> Path:
+    path = tmp_path / "cave.toml"
+    path.write_text(
+        'name = "cave"\n[occupancy]\n'
+        f'image = "{cave_png()}"\nresolution = 0.1\norigin = [0.0, 0.0, 0.0]\n'
+        f"start = {start}\ngoal = {goal}\n"
+    )
+    return path
+
+
+def test_cave_walls_are_the_pixels_within_the_stated_tolerance(tmp_path):
+    world = load_world(cave_world(tmp_path))
+    occ = world.occupancy
+    assert occ.obstacle.shape == (500, 500) and occ.resolution == 0.1
+    exact = pixel_union(occ.obstacle, 0.1).difference(
+        shapely.box(-1, -1, 51, 51).difference(shapely.box(0, 0, 50, 50))
+    )
+    assert shapely.hausdorff_distance(exact, occ.walls) <= 0.5 * 0.1 + 1e-9
+    assert abs(occ.walls.area - exact.area) < 0.02 * exact.area
+    # default cell from the robot: 2 * (0.105 + 0.05) = 0.31 m, rounded up to whole pixels
+    assert occ.cell == pytest.approx(0.4)
+
+
+def test_a_robot_driving_a_learned_field_on_the_cave_never_touches_a_wall(tmp_path):
+    from apf_robot import run_grid, run_robot
+
+    world = load_world(cave_world(tmp_path))
+    grid = run_grid(world, trials=10, seed=0)
+    robot = run_robot(world, trials=1, seed=0, field=grid.fields[0], record_poses=True)
+    trial = robot.trials[0]
+    assert trial.outcome == "reached"
+    assert trial.collisions == 0
+    # independently: every recorded pose keeps the robot's disc off the obstacle pixels
+    occ = world.occupancy
+    exact = pixel_union(occ.obstacle, occ.resolution)
+    xy = trial.poses[:, 1:3]
+    d = shapely.distance(shapely.points(xy), exact)
+    assert d.min() > world.param("robot", "radius")
+    # and it went where it was sent: the last pose is in the goal cell, in map metres
+    gx, gy = occ.to_map(*xy[-1])
+    assert math.hypot(gx - 10.0, gy - 24.0) < occ.cell
+
+
+def test_every_command_takes_an_occupancy_world(tmp_path, capsys):
+    world = cave_world(tmp_path)
+    code, out, _ = run_cli(capsys, "info", world)
+    assert code == 0 and "125 rows x 125 columns" in out
+    code, out, _ = run_cli(
+        capsys, "run", world, "--trials", "3", "--quiet", "--out", tmp_path / "g.json"
+    )
+    assert code == 0
+    doc = json.loads((tmp_path / "g.json").read_text())
+    assert doc["optimal_steps"] == bfs(load_world(world))
+    code, _, _ = run_cli(
+        capsys,
+        "run",
+        world,
+        "--mode",
+        "continuous",
+        "--trials",
+        "1",
+        "--quiet",
+        "--out",
+        tmp_path / "c.json",
+    )
+    assert code == 0
+    assert json.loads((tmp_path / "c.json").read_text())["trials"][0]["outcome"] == "reached"
+    code, out, _ = run_cli(capsys, "compare", world, "--trials", "1")
+    assert code == 0 and "same planner decisions" in out
+    code, out, _ = run_cli(capsys, "table1", world, "--simulations", "2", "--trials", "3")
+    assert code == 0
+    code, out, _ = run_cli(
+        capsys,
+        "baselines",
+        world,
+        "--simulations",
+        "1",
+        "--trials",
+        "2",
+        "--quiet",
+        "--out",
+        tmp_path / "b.json",
+    )
+    assert code == 0 and (tmp_path / "b.json").is_file()

@@ -15,7 +15,10 @@ The public API (``from apf_robot import ...``):
 - ``run_robot``, ``RobotRun``: drive or learn on the simulated robot;
 - ``compare``, ``Comparison``: both with one seed, and how far their decisions agree;
 - ``from_gymnasium``: a Gymnasium toy-text environment as a ``TabularModel`` (needs the
-  ``gym`` extra).
+  ``gym`` extra);
+- ``from_minigrid``, ``minigrid_replay``, ``MinigridReplay``: a MiniGrid environment as a
+  ``World``, and a learned path played back in MiniGrid (the ``minigrid`` extra; gymnasium
+  and minigrid are imported when they are called).
 
 The package: :mod:`apf_robot.method` (the method, nothing else), :mod:`apf_robot.maze`
 (world files and the maze model), :mod:`apf_robot.grid` (grid experiments),
@@ -54,6 +57,30 @@ else:
 
     _register_gym()
 
+
+def from_minigrid(env):
+    """A MiniGrid environment, after ``env.reset(seed=...)``, as a ``World``
+    (:func:`apf_robot.gym.minigrid.from_minigrid`; the ``minigrid`` extra)."""
+    from apf_robot.gym.minigrid import from_minigrid as impl
+
+    return impl(env)
+
+
+def minigrid_replay(env, run):
+    """Play ``run``'s last trial in MiniGrid (:func:`apf_robot.gym.minigrid.minigrid_replay`)."""
+    from apf_robot.gym.minigrid import minigrid_replay as impl
+
+    return impl(env, run)
+
+
+def __getattr__(name: str):
+    if name == "MinigridReplay":  # the result type, without importing gymnasium early
+        from apf_robot.gym.minigrid import MinigridReplay
+
+        return MinigridReplay
+    raise AttributeError(f"module 'apf_robot' has no attribute {name!r}")
+
+
 __all__ = [
     "Comparison",
     "GridRun",
@@ -65,6 +92,9 @@ __all__ = [
     "WorldError",
     "compare",
     "from_gymnasium",
+    "from_minigrid",
+    "minigrid_replay",
+    "MinigridReplay",
     "load_world",
     "maze_model",
     "potential",

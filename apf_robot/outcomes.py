@@ -4,7 +4,11 @@
 - ``step_limit``: the trial's limit on decisions ran out;
 - ``time_limit``: (robot) the limit on simulated time ran out;
 - ``stuck``: (robot) no cell change for ``stuck_time_s``, after any recoveries;
-- ``local_minimum``: (plain potential-field descent) stopped at the first local minimum.
+- ``local_minimum``: (plain potential-field descent) stopped at the first local minimum;
+- ``failed``: (MiniGrid) the episode ended in a punishing terminal state, lava. The grid model
+  blocks every move into lava (a repulsive source, as walls are), so a learner on the grid
+  never ends a trial this way; a path played back in MiniGrid can
+  (:func:`apf_robot.gym.minigrid.minigrid_replay`).
 """
 
 from __future__ import annotations
@@ -16,7 +20,8 @@ STEP_LIMIT = "step_limit"
 TIME_LIMIT = "time_limit"
 STUCK = "stuck"
 LOCAL_MINIMUM = "local_minimum"
-OUTCOMES = (REACHED, STEP_LIMIT, TIME_LIMIT, STUCK, LOCAL_MINIMUM)
+FAILED = "failed"
+OUTCOMES = (REACHED, STEP_LIMIT, TIME_LIMIT, STUCK, LOCAL_MINIMUM, FAILED)
 
 
 def converged_trial(steps: np.ndarray, reached: np.ndarray, optimal: int | None) -> int | None:

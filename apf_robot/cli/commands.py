@@ -420,3 +420,27 @@ def cmd_sweep(args) -> int:
             print(f"  {task.label()}: {err}", file=sys.stderr)
         return 1
     return 0
+
+
+def cmd_minigrid(args) -> int:
+    check_outputs(args, "out")
+    try:
+        import gymnasium  # noqa: F401
+        import minigrid  # noqa: F401
+    except ImportError as exc:
+        raise UsageError(
+            f"minigrid needs gymnasium and minigrid ({exc}); pip install 'apf-robot[minigrid]'"
+        ) from None
+    from apf_robot.gym.minigrid import minigrid_table, table_markdown
+
+    doc = minigrid_table(args.env_id, args.seeds, trials=args.trials, max_steps=args.max_steps)
+    if args.out:
+        write_json(args.out, doc)
+    say(
+        f"{args.env_id}: {len(args.seeds)} seed(s), {args.trials} trials each; the last trial "
+        "played in MiniGrid"
+    )
+    say(table_markdown(doc))
+    if args.out:
+        say(f"  {'results':15s} {args.out}")
+    return 0

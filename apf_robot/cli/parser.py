@@ -116,6 +116,21 @@ def setting_value(table: str, key: str):
     return parse
 
 
+def seed_list(text: str) -> list[int]:
+    """Seeds as ``0-9`` (both ends included) or ``0,3,5``; at most 10,000 of them."""
+    out: list[int] = []
+    for part in text.split(","):
+        lo, sep, hi = part.strip().partition("-")
+        a = SEED(lo)
+        b = SEED(hi) if sep else a
+        if b < a or b - a >= 10_000:
+            raise argparse.ArgumentTypeError(f"a seed range runs low-high, got '{part.strip()}'")
+        out += range(a, b + 1)
+    if len(out) > 10_000 or len(set(out)) != len(out):
+        raise argparse.ArgumentTypeError(f"give at most 10,000 distinct seeds, got '{text[:30]}'")
+    return out
+
+
 def levels(text: str) -> list[str]:
     names = [n.strip() for n in text.split(",") if n.strip()]
     for n in names:
@@ -304,6 +319,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--quiet", action="store_true", help="no progress bar or task lines (failures still)"
     )
     sweep.set_defaults(func=c.cmd_sweep)
+
+    mg = sub.add_parser(
+        "minigrid", help="a MiniGrid env learned, played back in MiniGrid, beside the baselines"
+    )
+    mg.add_argument("env_id", metavar="ENV_ID", help="a MiniGrid id, e.g. MiniGrid-DoorKey-8x8-v0")
+    mg.add_argument(
+        "--seeds", type=seed_list, default=[0], help="seeds, as 0-9 or 0,3,5 (default: 0)"
+    )
+    mg.add_argument("--trials", type=TRIALS, default=100, help="trials of each learner")
+    mg.add_argument("--max-steps", type=STEPS, default=10000, help="step limit of each trial")
+    mg.add_argument("--out", metavar="FILE.json", help="write the table as JSON")
+    mg.set_defaults(func=c.cmd_minigrid)
 
     worlds = sub.add_parser("worlds", help="list the bundled worlds")
     worlds.set_defaults(func=c.cmd_worlds)

@@ -88,6 +88,7 @@ class World:
     params: dict[str, dict[str, float]] = field(repr=False)
     source: str = "<string>"
     occupancy: OccupancyMap | None = field(default=None, repr=False)
+    lava: tuple[tuple[int, int], ...] = ()  # MiniGrid lava: wall cells that end an episode
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -104,8 +105,13 @@ class World:
 
     @property
     def door_mask(self) -> np.ndarray:
-        """``(rows, cols)`` bool, True on door cells."""
-        return self.cells == DOOR
+        """``(rows, cols)`` bool, True on door cells (``doors``; a goal may be one, as in
+        MiniGrid's Unlock, where the goal is to open the door)."""
+        mask = np.zeros(self.cells.shape, dtype=bool)
+        if self.doors:
+            r, c = np.array(self.doors).T
+            mask[r, c] = True
+        return mask
 
     def param(self, table: str, key: str) -> float:
         return self.params[table][key]
@@ -140,6 +146,7 @@ class World:
             params,
             self.source,
             self.occupancy,
+            self.lava,
         )
 
 
@@ -410,6 +417,13 @@ def _cells_text(cells: list[tuple[int, int]]) -> str:
     return ", ".join(f"row {r + 1} column {c + 1}" for r, c in cells[:3]) + (
         ", ..." if len(cells) > 3 else ""
     )
+
+
+def check_world(world: World) -> None:
+    """The checks of a parsed world, for a world built in code (from MiniGrid, say): the
+    robot fits its cells, and the key and the goal can be reached. WorldError if not."""
+    _check_robot_fits(world.source, world.params)
+    _check_reachable(world)
 
 
 def _check_reachable(world: World) -> None:

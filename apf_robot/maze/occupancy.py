@@ -572,7 +572,7 @@ def _partial(ipath, pixels, obstacle, settings, k, clearance, inflation) -> Occu
         obstacle=obstacle,
         resolution=settings["resolution"],
         origin=settings["origin"],
-        cell=k * settings["resolution"],
+        cell=round(k * settings["resolution"], 12),
         k=k,
         clearance=clearance,
         inflation=inflation,

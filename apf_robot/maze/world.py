@@ -426,6 +426,16 @@ def check_world(world: World) -> None:
     _check_reachable(world)
 
 
+def _at(world: World, cell: tuple[int, int]) -> str:
+    """Where a cell is, for messages: its row and column, or on an occupancy map the map-frame
+    point of its centre."""
+    occ = world.occupancy
+    if occ is None:
+        return _cells_text([cell])
+    x, y = occ.to_map((cell[1] + 0.5) * occ.cell, (cell[0] + 0.5) * occ.cell)
+    return f"[{x:.2f}, {y:.2f}] (map frame, metres)"
+
+
 def _check_reachable(world: World) -> None:
     src = world.source
     closed = ~world.walls & ~world.door_mask
@@ -434,17 +444,17 @@ def _check_reachable(world: World) -> None:
     if world.key is None:
         if not reachable_cells(closed, world.start, shut)[world.goal]:
             raise WorldError(
-                f"{src}: the goal at {_cells_text([world.goal])} cannot be reached from the "
+                f"{src}: the goal at {_at(world, world.goal)} cannot be reached from the "
                 "start; open a path through the walls"
             )
         return
     if not reachable_cells(closed, world.start, shut)[world.key]:
         raise WorldError(
-            f"{src}: the key at {_cells_text([world.key])} cannot be reached from the start "
+            f"{src}: the key at {_at(world, world.key)} cannot be reached from the start "
             "without passing a door; open a path to it"
         )
     if not reachable_cells(~world.walls, world.key, opened)[world.goal]:
         raise WorldError(
-            f"{src}: the goal at {_cells_text([world.goal])} cannot be reached from the key; "
+            f"{src}: the goal at {_at(world, world.goal)} cannot be reached from the key; "
             "open a path (doors count as open once the key is held)"
         )

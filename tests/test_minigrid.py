@@ -196,3 +196,15 @@ def test_minigrid_command_bad_input_exits_2(capsys, argv, words):
     code = main(argv)
     err = capsys.readouterr().err
     assert code == 2 and words in err and err.count("\n") == 1
+
+
+def test_unlocks_goal_is_its_door_and_needs_the_key():
+    env = env_at("MiniGrid-Unlock-v0", 0)
+    world = from_minigrid(env)
+    u = env.unwrapped
+    door = (int(u.door.cur_pos[1]), int(u.door.cur_pos[0]))
+    assert world.goal == door and world.doors == (door,)
+    model = maze_model(world)
+    space = model.space
+    assert model.obstacle[space.index(*door, 0)]  # not enterable without the key
+    assert model.terminal[space.index(*door, 1)]

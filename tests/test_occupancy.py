@@ -502,3 +502,79 @@ def test_every_command_takes_an_occupancy_world(tmp_path, capsys):
         tmp_path / "b.json",
     )
     assert code == 0 and (tmp_path / "b.json").is_file()
+
+
+def test_info_json_and_study_take_an_occupancy_world(tmp_path, capsys):
+    world = cave_world(tmp_path)
+    code, out, _ = run_cli(capsys, "info", world, "--json")
+    assert code == 0
+    occ = json.loads(out)["occupancy"]
+    assert occ["pixels"] == [500, 500] and occ["cell_m"] == 0.4
+    assert occ["obstacle_pixels"] == int((load_world(world).occupancy.obstacle).sum())
+    code, _, _ = run_cli(
+        capsys,
+        "study",
+        world,
+        "--levels",
+        "none",
+        "--trials",
+        "2",
+        "--simulations",
+        "1",
+        "--transfer-trials",
+        "1",
+        "--out-dir",
+        tmp_path / "st",
+        "--quiet",
+    )
+    assert code == 0 and (tmp_path / "st" / "study.json").is_file()
+
+
+def test_a_world_parsed_from_text_resolves_paths_against_its_source_file(tmp_path, monkeypatch):
+    # a sweep's workers parse the world's text with source = its path: the image must still
+    # be found next to the world file, whatever the worker's current folder
+    from apf_robot.maze.world import parse_world
+
+    a = room()
+    write_ros_map(tmp_path, a)
+    w = write_world(tmp_path, 'yaml = "office.yaml"\nstart = [0.5, 0.5]\ngoal = [2.5, 1.5]')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    world = parse_world(w.read_text(), source=str(w))
+    assert world.occupancy.image == str(tmp_path / "office.pgm")
+
+
+def test_a_recording_shows_the_map_image_in_metres(tmp_path, capsys):
+    rr = pytest.importorskip("rerun")
+    from rerun.chunk import RrdReader
+
+    world = cave_world(tmp_path)
+    rrd = tmp_path / "c.rrd"
+    code, _, _ = run_cli(
+        capsys,
+        "run",
+        world,
+        "--mode",
+        "continuous",
+        "--trials",
+        "1",
+        "--quiet",
+        "--record",
+        rrd,
+    )
+    assert code == 0
+    found = {}
+    for chunk in RrdReader(str(rrd)).stream():
+        if str(chunk.entity_path) not in ("/world/map", "/world/walls"):
+            continue
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if ":" in name:  # component columns, not the time columns
+                found.setdefault(str(chunk.entity_path), {})[name] = batch.column(name).to_pylist()
+    image = found["/world/map"]
+    assert image["Transform3D:scale"][0][0] == pytest.approx([0.1, 0.1, 1.0])
+    fmt = image["Image:format"][0][0]
+    assert (fmt["width"], fmt["height"]) == (500, 500)
+    assert "LineStrips2D:strips" in found["/world/walls"]
+    assert rr is not None

@@ -267,9 +267,9 @@ def _cells_of(run: Any) -> list[tuple[int, int]]:
     if hasattr(run, "result"):
         if paths is None:
             raise ValueError("the run has no recorded paths; run_grid(..., record_paths=True)")
-        space = run.model.space
-        return [tuple(int(v) for v in space.cell(int(s))[:2]) for s in paths[0][-1]]
-    return [tuple(int(v) for v in c[:2]) for c in run]
+        r, c, _ = run.model.space.cell(np.asarray(paths[0][-1]))
+        return list(zip(r.tolist(), c.tolist(), strict=True))
+    return [(int(cell[0]), int(cell[1])) for cell in run]
 
 
 def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
@@ -327,7 +327,7 @@ def minigrid_table(
     import minigrid  # noqa: F401  (registers the MiniGrid ids)
 
     from apf_robot.grid.baselines import run_lrta_star, run_q_learning
-    from apf_robot.maze.model import maze_model
+    from apf_robot.maze.model import maze_model, maze_space
     from apf_robot.outcomes import converged_trial
     from apf_robot.runs import run_grid
 
@@ -346,18 +346,31 @@ def minigrid_table(
         model = maze_model(world)
         optimal = model.optimal_steps
         grid = run_grid(world, trials=trials, seed=seed, max_steps=max_steps, record_paths=True)
-        common = {"simulations": 1, "trials": trials, "max_steps": max_steps, "seed": seed}
+        space = maze_space(world)
         results = {
             "waterflow": grid.result,
             "lrta_star_manhattan": run_lrta_star(
-                model, heuristic="manhattan", record_paths=True, **common
+                model,
+                heuristic="manhattan",
+                simulations=1,
+                trials=trials,
+                max_steps=max_steps,
+                seed=seed,
+                record_paths=True,
             ),
-            "q_learning": run_q_learning(model, record_paths=True, **common),
+            "q_learning": run_q_learning(
+                model,
+                simulations=1,
+                trials=trials,
+                max_steps=max_steps,
+                seed=seed,
+                record_paths=True,
+            ),
         }
         for learner, res in results.items():
             assert res.paths is not None
             states = res.paths[0][-1]
-            r, c, _ = model.space.cell(np.asarray(states))
+            r, c, _ = space.cell(np.asarray(states))
             replay_env = gymnasium.make(env_id)
             replay_env.reset(seed=seed)
             rep = minigrid_replay(replay_env, list(zip(r.tolist(), c.tolist(), strict=True)))
@@ -371,7 +384,7 @@ def minigrid_table(
                     "env_steps": rep.env_steps,
                     "outcome": rep.outcome,
                     "trials_to_settle": converged_trial(res.steps[0], res.reached[0], optimal),
-                    "learning_env_steps": learning_env_steps(layout, model.space, res.paths[0]),
+                    "learning_env_steps": learning_env_steps(layout, space, res.paths[0]),
                     "optimal_moves": optimal,
                 }
             )

@@ -284,13 +284,9 @@ def _occupancy_world(
     half = max(
         robot["radius"], cont["hysteresis"], cont["hysteresis"] + params["controller"]["tolerance"]
     )
-    lat = load_occupancy(
-        data[OCCUPANCY],
-        source,
-        Path(folder) if folder is not None else Path("."),
-        robot["radius"],
-        half,
-    )
+    if folder is None:  # a sweep's workers pass the world file's path as the source
+        folder = Path(source).parent if Path(source).is_file() else Path(".")
+    lat = load_occupancy(data[OCCUPANCY], source, Path(folder), robot["radius"], half)
     cont["cell_size"] = lat.occupancy.cell
     _check_robot_fits(source, params, "[occupancy] cell")
     world = World(

@@ -578,3 +578,20 @@ def test_a_recording_shows_the_map_image_in_metres(tmp_path, capsys):
     assert (fmt["width"], fmt["height"]) == (500, 500)
     assert "LineStrips2D:strips" in found["/world/walls"]
     assert rr is not None
+
+
+def test_a_lattice_too_large_is_refused_from_the_header(tmp_path, capsys):
+    from PIL import Image
+
+    Image.fromarray(np.full((5000, 5000), 254, np.uint8)).save(tmp_path / "big.png")
+    world = tmp_path / "w.toml"
+    world.write_text(
+        "[robot]\nradius = 0.01\n[continuous]\nhysteresis = 0.005\n"
+        "[controller]\ntolerance = 0.005\n[occupancy]\n"
+        'image = "big.png"\nresolution = 0.05\norigin = [0, 0, 0]\n'
+        "start = [1, 1]\ngoal = [2, 1]\ncell = 0.05\n"
+    )
+    code, _, err = run_cli(capsys, "info", world)
+    assert code == 2
+    assert "a 5000x5000 map in cells of 0.05 m is 25000000 planning cells" in err
+    assert "raise 'cell'" in err

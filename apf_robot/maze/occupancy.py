@@ -229,6 +229,19 @@ def map_settings(source: str, data: dict[str, Any], defaults: bool) -> dict[str,
     return out
 
 
+def image_size(path: Path, where: str) -> tuple[int, int]:
+    """``(width, height)`` of an image from its header; MapError if it is not one."""
+    from PIL import Image, UnidentifiedImageError
+
+    fix = "give a PGM or PNG occupancy image"
+    _regular_file(path, "map image", where, fix)
+    try:
+        with Image.open(path) as im:
+            return im.size
+    except (OSError, UnidentifiedImageError, ValueError, SyntaxError) as exc:
+        raise MapError(f"{one_line(str(path))}: cannot read the map image ({exc}); {fix}") from None
+
+
 def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     """``(pixels, obstacle)`` of an image as map_server reads it (see the module docstring).
 
@@ -482,14 +495,15 @@ def load_occupancy(
             )
     else:
         k = default_cell(res, robot_radius, inflation, half_rule)
-    pixels, obstacle = read_image(ipath, iwhere, settings)
-    h, w = obstacle.shape
+    w, h = image_size(ipath, iwhere)  # the header only: refuse a huge lattice before reading
     rows, cols = -(-h // k), -(-w // k)
-    if rows * cols > MAX_LATTICE_CELLS:
+    n_cells = math.prod((rows, cols))
+    if n_cells > MAX_LATTICE_CELLS:
         raise BudgetError(
-            f"{where} a {w}x{h} map in cells of {k * res:g} m is {rows * cols} planning "
+            f"{where} a {w}x{h} map in cells of {k * res:g} m is {n_cells} planning "
             f"cells, more than {MAX_LATTICE_CELLS}; raise 'cell'"
         )
+    pixels, obstacle = read_image(ipath, iwhere, settings)
     clearance = robot_radius + inflation
     om = _partial(ipath, pixels, obstacle, settings, k, clearance, inflation)
     door_rect = None

@@ -595,3 +595,21 @@ def test_a_lattice_too_large_is_refused_from_the_header(tmp_path, capsys):
     assert code == 2
     assert "a 5000x5000 map in cells of 0.05 m is 25000000 planning cells" in err
     assert "raise 'cell'" in err
+
+
+def test_a_sweep_takes_an_occupancy_world(tmp_path, capsys):
+    pytest.importorskip("dask")
+    pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    cave_world(tmp_path)
+    spec = tmp_path / "s.toml"
+    spec.write_text(
+        'worlds = ["cave.toml"]\nmodes = ["grid"]\nseeds = [0]\nsimulations = 1\ntrials = 3\n'
+        '[parameters]\n"planner.fill_speed" = [2.0, 3.0]\n'
+    )
+    out = tmp_path / "s.parquet"
+    code, _, err = run_cli(capsys, "sweep", spec, "--out", out, "--workers", "1", "--quiet")
+    assert code == 0, err
+    table = pq.read_table(out).to_pylist()
+    assert len(table) == 6 and {r["world"] for r in table} == {"cave"}

@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import numpy as np
-import shapely
 
 from apf_robot.maze.world import World
 from apf_robot.method.model import TabularModel
@@ -136,6 +135,8 @@ def figures(world: World, model: TabularModel | None = None) -> dict:
         "parameters": world.params,
     }
     if world.occupancy is not None:
+        import shapely  # only for a map's walls: the root import stays light
+
         occ = world.occupancy
         h, w = occ.obstacle.shape
         out["occupancy"] = {

@@ -257,16 +257,19 @@ def test_connected_components_with_cuts_match_a_breadth_first_search(seed):
         assert same == seen
 
 
-def bfs(world) -> int | None:
-    """Shortest path on the lattice, by moves that are not cut (keyless worlds)."""
-    right, down = world.occupancy.cuts_closed
-    free = world.cells != "#"
+def bfs(world, start=None, goal=None, door_open=False) -> int | None:
+    """Shortest path on the lattice, by moves that are not cut; door cells closed unless
+    ``door_open``."""
+    occ = world.occupancy
+    right, down = occ.cuts_open if door_open else occ.cuts_closed
+    free = (world.cells != "#") & (door_open | ~world.door_mask)
     rows, cols = world.shape
-    seen = {world.start: 0}
-    todo = deque([world.start])
+    start, goal = start or world.start, goal or world.goal
+    seen = {start: 0}
+    todo = deque([start])
     while todo:
         r, c = todo.popleft()
-        if (r, c) == world.goal:
+        if (r, c) == goal:
             return seen[(r, c)]
         for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
             nr, nc = r + dr, c + dc
@@ -278,6 +281,55 @@ def bfs(world) -> int | None:
                 seen[(nr, nc)] = seen[(r, c)] + 1
                 todo.append((nr, nc))
     return None
+
+
+def test_a_door_rectangle_shuts_until_the_key_is_held(tmp_path):
+    # a room 3 m x 2 m split by a wall at x = 1.5 m with a 0.6 m gap at y 0.7..1.3 m; the
+    # door rectangle fills the gap; the key is in the west half
+    a = room(40, 60)
+    a[1:-1, 30:32] = 0
+    a[14:26, 30:32] = 254
+    write_ros_map(tmp_path, a)
+    table = 'yaml = "office.yaml"\nstart = [0.4, 1.6]\ngoal = [2.6, 1.6]\n'
+    w = write_world(tmp_path, table + "key = [0.4, 0.3]\ndoor = [1.45, 0.6, 1.65, 1.4]")
+    world = load_world(w)
+    assert world.doors and all(world.cells[d] == "D" for d in world.doors)
+    assert bfs(world) is None  # shut: no way from the start to the goal
+    legs = bfs(world, goal=world.key), bfs(world, start=world.key, door_open=True)
+    assert maze_model(world).optimal_steps == legs[0] + legs[1]
+    # the model blocks exactly the cut moves: shut on the keyless plane, open with the key
+    model = maze_model(world)
+    space, right = model.space, ACTIONS.index("right")
+    for plane, (cut, _) in enumerate((world.occupancy.cuts_closed, world.occupancy.cuts_open)):
+        for r, c in zip(
+            *np.nonzero(~model.obstacle.reshape(space.shape)[plane, :, :-1]), strict=True
+        ):
+            s0, s1 = space.index(r, c, plane), space.index(r, c + 1, plane)
+            if not model.obstacle[s1]:
+                assert model.blocked[s0, right] == cut[r, c]
+    assert (world.occupancy.cuts_closed[0] != world.occupancy.cuts_open[0]).any()
+    # without the door the goal is nearer than by way of the key
+    plain = load_world(write_world(tmp_path, table, "plain"))
+    assert maze_model(plain).optimal_steps < legs[0] + legs[1]
+
+
+def test_a_door_that_only_cuts_a_move_cuts_it_until_the_key_is_held(tmp_path):
+    # cells of 7 pixels; clearance 3.1 px. A one-pixel door (x 13..14, y 7..8 px from the top)
+    # is 3.54 px from the centres of cells (1, 1) and (1, 2), (10.5, 10.5) and (17.5, 10.5),
+    # and 2.5 px from the segment between them
+    a = room(40, 60)
+    write_ros_map(tmp_path, a)
+    w = write_world(
+        tmp_path,
+        'yaml = "office.yaml"\nstart = [0.5, 0.5]\ngoal = [2.5, 1.5]\nkey = [2.5, 0.3]\n'
+        "door = [0.655, 1.605, 0.695, 1.645]",
+    )
+    world = load_world(w)
+    assert world.doors == () and world.cells[1, 1] == "." and world.cells[1, 2] == "."
+    model = maze_model(world)
+    space, right = model.space, ACTIONS.index("right")
+    assert model.blocked[space.index(1, 1, 0), right]
+    assert not model.blocked[space.index(1, 1, 1), right]
 
 
 def test_a_start_that_is_not_free_names_the_nearest_free_point(tmp_path):
@@ -439,6 +491,11 @@ def test_cave_walls_are_the_pixels_within_the_stated_tolerance(tmp_path):
     assert abs(occ.walls.area - exact.area) < 0.02 * exact.area
     # default cell from the robot: 2 * (0.105 + 0.05) = 0.31 m, rounded up to whole pixels
     assert occ.cell == pytest.approx(0.4)
+    # and the robot's physics gets these walls, not the lattice's cells
+    from apf_robot.robot.geometry import build
+
+    walls = build(world, occ.cell).walls
+    assert walls.area == pytest.approx(occ.obstacle.sum() * 0.1 * 0.1, rel=0.02)
 
 
 def test_a_robot_driving_a_learned_field_on_the_cave_never_touches_a_wall(tmp_path):

@@ -208,3 +208,16 @@ def test_unlocks_goal_is_its_door_and_needs_the_key():
     space = model.space
     assert model.obstacle[space.index(*door, 0)]  # not enterable without the key
     assert model.terminal[space.index(*door, 1)]
+
+
+def test_learning_env_steps_count_turns_toggles_and_a_bump_as_minigrid_actions():
+    from apf_robot.gym.minigrid import _read, learning_env_steps
+    from apf_robot.maze.model import maze_space
+
+    env = env_at("MiniGrid-Empty-5x5-v0", 0)
+    world, layout = _read(env)
+    assert env.unwrapped.agent_dir == 0  # facing +x (right)
+    space = maze_space(world)
+    # right (forward: 1), a bump (1), down (turn right + forward: 2)
+    path = [space.index(1, 1), space.index(1, 2), space.index(1, 2), space.index(2, 2)]
+    assert learning_env_steps(layout, space, [np.array(path)]) == 4

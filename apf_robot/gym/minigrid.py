@@ -299,11 +299,19 @@ def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
 
 def learning_env_steps(layout: Layout, space: Any, paths: Sequence[np.ndarray]) -> int:
     """MiniGrid actions that the trials' state paths translate to (turns, pickups, toggles and
-    moves; each trial an episode from the reset state, not cut at MiniGrid's ``max_steps``)."""
+    moves; each trial an episode from the reset state, not cut at MiniGrid's ``max_steps``).
+
+    A blocked move (a learner bumping into a wall: Q-learning does, the method and LRTA* do
+    not) repeats the state; the path does not say which way it bumped, so it counts one
+    action, the ``forward`` into the wall, without the turns before it: for a learner that
+    bumps, the figure is a lower bound.
+    """
     total = 0
     for states in paths:
-        r, c, _ = space.cell(np.asarray(states))
+        states = np.asarray(states)
+        r, c, _ = space.cell(states)
         total += len(plan_actions(layout, list(zip(r.tolist(), c.tolist(), strict=True))))
+        total += int((states[1:] == states[:-1]).sum())
     return total
 
 

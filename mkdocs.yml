@@ -38,6 +38,8 @@ nav:
   - Reproduced numbers: reproduction.md
   - Against the baselines: baselines.md
   - Gymnasium: gymnasium.md
+  - Worlds from maps: worlds-from-maps.md
+  - MiniGrid: minigrid.md
   - World files and result documents: file-formats.md
   - Recordings: recordings.md
   - Python API: python-api.md

@@ -20,6 +20,9 @@ The public API (``from apf_robot import ...``):
 The Gymnasium environments ``apf_robot/Maze-v0`` and ``apf_robot/Robot-v0`` are registered by
 ``import apf_robot.gym``, or named with their module in Gymnasium's own way:
 ``gymnasium.make("apf_robot.gym:apf_robot/Maze-v0")``.
+- ``from_minigrid``, ``minigrid_replay``, ``MinigridReplay``: a MiniGrid environment as a
+  ``World``, and a learned path played back in MiniGrid (the ``minigrid`` extra; gymnasium
+  and minigrid are imported on first use of the names).
 
 The package: :mod:`apf_robot.method` (the method, nothing else), :mod:`apf_robot.maze`
 (world files and the maze model), :mod:`apf_robot.grid` (grid experiments),
@@ -43,21 +46,27 @@ from apf_robot.runs import (
     run_robot,
 )
 
-# Names whose modules import an optional library (gymnasium): resolved on first use, so that
-# ``import apf_robot`` (and every CLI call) loads none of the extras.
-_LAZY = {"from_gymnasium": "apf_robot.gym"}
+# Names whose modules import an optional library (gymnasium, minigrid): resolved on first
+# use, so that ``import apf_robot`` (and every CLI call) loads none of the extras.
+_LAZY = {
+    "from_gymnasium": ("apf_robot.gym", "gym"),
+    "from_minigrid": ("apf_robot.gym.minigrid", "minigrid"),
+    "minigrid_replay": ("apf_robot.gym.minigrid", "minigrid"),
+    "MinigridReplay": ("apf_robot.gym.minigrid", "minigrid"),
+}
 
 
 def __getattr__(name: str) -> object:
     if name in _LAZY:
         import importlib
 
+        module_name, extra = _LAZY[name]
         try:
-            module = importlib.import_module(_LAZY[name])
+            module = importlib.import_module(module_name)
         except ImportError as err:
-            if err.name != "gymnasium":
+            if err.name not in ("gymnasium", "minigrid"):
                 raise
-            raise ImportError(f"{name} needs gymnasium: pip install 'apf-robot[gym]'") from err
+            raise ImportError(f"{name} needs {err.name}: pip install 'apf-robot[{extra}]'") from err
         return getattr(module, name)
     raise AttributeError(f"module 'apf_robot' has no attribute {name!r}")
 
@@ -73,6 +82,9 @@ __all__ = [
     "WorldError",
     "compare",
     "from_gymnasium",
+    "from_minigrid",
+    "minigrid_replay",
+    "MinigridReplay",
     "load_world",
     "maze_model",
     "potential",

@@ -11,11 +11,12 @@ import sys
 
 from apf_robot import report
 from apf_robot.cli.parser import PROG, UsageError
+from apf_robot.errors import one_line as shown
 from apf_robot.files.fields import load_field, save_field
 from apf_robot.files.results import check_distinct, check_writable, header, plain, write_json
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
-from apf_robot.maze.world import World, bundled_worlds, load_world, shown
+from apf_robot.maze.world import World, bundled_worlds, load_world
 from apf_robot.runs import (
     compare,
     grid_parameters,
@@ -418,4 +419,28 @@ def cmd_sweep(args) -> int:
         for task, err in rep.failed:
             print(f"  {task.label()}: {err}", file=sys.stderr)
         return 1
+    return 0
+
+
+def cmd_minigrid(args) -> int:
+    check_outputs(args, "out")
+    try:
+        import gymnasium  # noqa: F401
+        import minigrid  # noqa: F401
+    except ImportError as exc:
+        raise UsageError(
+            f"minigrid needs gymnasium and minigrid ({exc}); pip install 'apf-robot[minigrid]'"
+        ) from None
+    from apf_robot.gym.minigrid import minigrid_table, table_markdown
+
+    doc = minigrid_table(args.env_id, args.seeds, trials=args.trials, max_steps=args.max_steps)
+    if args.out:
+        write_json(args.out, doc)
+    say(
+        f"{args.env_id}: {len(args.seeds)} seed(s), {args.trials} trials each; the last trial "
+        "played in MiniGrid"
+    )
+    say(table_markdown(doc))
+    if args.out:
+        say(f"  {'results':15s} {args.out}")
     return 0

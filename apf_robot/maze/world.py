@@ -33,18 +33,22 @@ file, what is wrong, where, and how to fix it. Nothing here evaluates the file's
 from __future__ import annotations
 
 import os
-import re
 import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from apf_robot import params as P
 from apf_robot.errors import InputError, one_line, suggest
+from apf_robot.maze.components import reachable_cells
+from apf_robot.maze.toml_cut import toml_loads
 from apf_robot.params import TABLES
+
+if TYPE_CHECKING:
+    from apf_robot.maze.occupancy import OccupancyMap
 
 WALL, FREE, START, GOAL, KEY, DOOR = "#", ".", "S", "G", "K", "D"
 LEGEND = WALL + FREE + START + GOAL + KEY + DOOR
@@ -61,6 +65,7 @@ class WorldError(InputError):
 
 
 TOP_LEVEL_STRINGS = ("name", "description", "map")
+OCCUPANCY = "occupancy"  # the table of a world made from an occupancy map
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,6 +87,8 @@ class World:
     doors: tuple[tuple[int, int], ...]
     params: dict[str, dict[str, float]] = field(repr=False)
     source: str = "<string>"
+    occupancy: OccupancyMap | None = field(default=None, repr=False)
+    lava: tuple[tuple[int, int], ...] = ()  # MiniGrid lava: wall cells that end an episode
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -98,8 +105,13 @@ class World:
 
     @property
     def door_mask(self) -> np.ndarray:
-        """``(rows, cols)`` bool, True on door cells."""
-        return self.cells == DOOR
+        """``(rows, cols)`` bool, True on door cells (``doors``; a goal may be one, as in
+        MiniGrid's Unlock, where the goal is to open the door)."""
+        mask = np.zeros(self.cells.shape, dtype=bool)
+        if self.doors:
+            r, c = np.array(self.doors).T
+            mask[r, c] = True
+        return mask
 
     def param(self, table: str, key: str) -> float:
         return self.params[table][key]
@@ -115,6 +127,14 @@ class World:
             for key, value in values.items():
                 params[table][key] = _check_param(self.source, table, key, value)
         _check_robot_fits(self.source, params)
+        if self.occupancy is not None and (
+            params["continuous"]["cell_size"] != self.params["continuous"]["cell_size"]
+            or params["robot"]["radius"] != self.params["robot"]["radius"]
+        ):
+            raise WorldError(
+                f"{self.source}: the planning cells of an occupancy map are fixed when it is "
+                "loaded; set [occupancy] cell and [robot] radius in the world file instead"
+            )
         return World(
             self.name,
             self.description,
@@ -125,6 +145,8 @@ class World:
             self.doors,
             params,
             self.source,
+            self.occupancy,
+            self.lava,
         )
 
 
@@ -147,7 +169,7 @@ def resolve_world(spec: str | Path) -> Path:
     hint = suggest(str(spec), bundled) or (
         f"bundled worlds are: {', '.join(bundled)}" if bundled else "give a path to a .toml file"
     )
-    raise WorldError(f"{shown(spec)}: no such file or bundled world; {hint}")
+    raise WorldError(f"{one_line(str(spec))}: no such file or bundled world; {hint}")
 
 
 MAX_WORLD_BYTES = 64 * 1024 * 1024  # 64 MB: a 4000x4000 map is 16 MB
@@ -160,7 +182,7 @@ def load_world(spec: str | Path) -> World:
     folder is refused before it is opened); a UTF-8 byte-order mark is skipped.
     """
     path = resolve_world(spec)
-    source = shown(path)
+    source = one_line(str(path))
     try:
         st = os.stat(path)
         if not stat.S_ISREG(st.st_mode):
@@ -179,17 +201,21 @@ def load_world(spec: str | Path) -> World:
         raise WorldError(f"{source}: cannot read the file ({reason})") from None
     if len(raw) > MAX_WORLD_BYTES:
         raise WorldError(f"{source}: is larger than {MAX_WORLD_BYTES // 1_000_000} MB")
-    return parse_world(text, source=source, default_name=path.stem)
+    return parse_world(text, source=source, default_name=path.stem, folder=path.parent)
 
 
-def shown(path: str | Path) -> str:
-    """A path as it appears in one-line messages: control characters (a newline in a file
-    name, say) escaped, so a message stays one line."""
-    return one_line(str(path))
+def parse_world(
+    text: str,
+    source: str = "<string>",
+    default_name: str = "world",
+    folder: str | Path | None = None,
+) -> World:
+    """Validate the TOML text of a world; ``source`` names it in error messages.
 
-
-def parse_world(text: str, source: str = "<string>", default_name: str = "world") -> World:
-    """Validate the TOML text of a world; ``source`` names it in error messages."""
+    ``folder`` resolves the relative paths of an ``[occupancy]`` table (see
+    :mod:`apf_robot.maze.occupancy`); by default the folder of ``source`` when ``source``
+    names a file (as a sweep's workers pass it), else the current folder.
+    """
     text = text.removeprefix("\ufeff")  # a byte-order mark, as some editors write
     try:
         data = toml_loads(text)
@@ -207,11 +233,13 @@ def parse_world(text: str, source: str = "<string>", default_name: str = "world"
         if key in TABLES:
             if not isinstance(value, dict):
                 raise WorldError(f"{source}: '{key}' must be a table, written [{key}]")
-        elif key not in TOP_LEVEL_STRINGS:
-            valid = list(TOP_LEVEL_STRINGS) + list(TABLES)
+        elif key not in TOP_LEVEL_STRINGS and key != OCCUPANCY:
+            valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY]
             hint = suggest(key, valid, f"valid names are: {', '.join(valid)}")
             raise WorldError(f"{source}: unknown top-level key '{key}'; {hint}")
 
+    if OCCUPANCY in data:
+        return _occupancy_world(data, source, default_name, folder)
     if "map" not in data:
         raise WorldError(f'{source}: missing the required key \'map\'; add map = """...""" ')
     for key in TOP_LEVEL_STRINGS:
@@ -236,57 +264,55 @@ def parse_world(text: str, source: str = "<string>", default_name: str = "world"
     return world
 
 
-_MAP_OPEN = re.compile(r'^[ \t]*map[ \t]*=[ \t]*"""', re.MULTILINE)
-_TABLE_LINE = re.compile(r"^[ \t]*\[", re.MULTILINE)
-_NOT_IN_BASIC = re.compile(r"[\x00-\x08\x0b-\x1f\x7f\\]")  # controls but tab/newline; \
+def _occupancy_world(
+    data: dict[str, Any], source: str, default_name: str, folder: str | Path | None
+) -> World:
+    from apf_robot.maze.occupancy import load_occupancy
+
+    if "map" in data:
+        raise WorldError(f"{source}: a world has either 'map' or [occupancy], not both")
+    if "cell_size" in data.get("continuous", {}):
+        raise WorldError(
+            f"{source}: an occupancy world's planning cell is [occupancy] cell, not "
+            "[continuous] cell_size; move it there"
+        )
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise WorldError(f"{source}: '{key}' must be a string, not {type(data[key]).__name__}")
+    params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
+    cont, robot = params["continuous"], params["robot"]
+    half = max(
+        robot["radius"], cont["hysteresis"], cont["hysteresis"] + params["controller"]["tolerance"]
+    )
+    if folder is None:  # a sweep's workers pass the world file's path as the source
+        folder = Path(source).parent if Path(source).is_file() else Path(".")
+    lat = load_occupancy(data[OCCUPANCY], source, Path(folder), robot["radius"], half)
+    cont["cell_size"] = lat.occupancy.cell
+    _check_robot_fits(source, params, "[occupancy] cell")
+    world = World(
+        name=data.get("name", default_name),
+        description=data.get("description", ""),
+        cells=lat.cells,
+        start=lat.start,
+        goal=lat.goal,
+        key=lat.key,
+        doors=lat.doors,
+        params=params,
+        source=source,
+        occupancy=lat.occupancy,
+    )
+    _check_reachable(world)
+    return world
 
 
-def toml_loads(text: str) -> dict[str, Any]:
-    """``tomllib.loads(text)``, faster for a world with a large map.
-
-    tomllib reads a basic string (``\"\"\"...\"\"\"``) one character at a time in Python,
-    about 0.1 s per million cells. When the file's first triple quote opens a top-level
-    ``map = \"\"\"`` whose picture holds no escapes, quotes or control characters, the
-    picture is cut out and tomllib parses the rest with blank lines in its place (so error
-    positions do not move); the picture is then put back as it was. Anything else goes to
-    tomllib as it is.
-    """
-    src = text.replace("\r\n", "\n")  # as tomllib does first
-    cut = _cut_map(src)
-    if cut is None:
-        return tomllib.loads(text)
-    rest, picture = cut
-    data = tomllib.loads(rest)
-    data["map"] = picture
-    return data
-
-
-def _cut_map(src: str) -> tuple[str, str] | None:
-    quotes = [i for i in (src.find('"""'), src.find("'''")) if i >= 0]
-    m = _MAP_OPEN.search(src)
-    if m is None or not quotes or m.end() - 3 != min(quotes):
-        return None  # a triple quote before the map's: it may open a string, keep out
-    if _TABLE_LINE.search(src, 0, m.start()):
-        return None  # the key would belong to a table
-    start = m.end()
-    end = src.find('"""', start)
-    if end < 0 or src.startswith('"', end + 3):
-        return None  # unterminated, or quotes that end the picture itself
-    picture = src[start:end]
-    if _NOT_IN_BASIC.search(picture):
-        return None
-    last = picture.rsplit("\n", 1)[-1]
-    blank = "\n" * picture.count("\n") + " " * len(last)
-    # tomllib drops a newline right after the opening quotes; so does the picture
-    return src[:start] + blank + src[end:], picture[1:] if picture.startswith("\n") else picture
-
-
-def _check_robot_fits(source: str, params: dict[str, dict[str, float]]) -> None:
+def _check_robot_fits(
+    source: str, params: dict[str, dict[str, float]], cell: str = "[continuous] cell_size"
+) -> None:
     half = params["continuous"]["cell_size"] / 2
     if params["robot"]["radius"] >= half:
         raise WorldError(
             f"{source}: [robot] radius {params['robot']['radius']} m does not fit a "
-            f"{2 * half} m cell; make it smaller than {half} or raise [continuous] cell_size"
+            f"{2 * half} m cell; make it smaller than {half} or raise {cell}"
         )
     if params["continuous"]["hysteresis"] >= half:
         raise WorldError(
@@ -301,7 +327,7 @@ def _check_robot_fits(source: str, params: dict[str, dict[str, float]]) -> None:
         raise WorldError(
             f"{source}: [continuous] hysteresis ({hyst} m) plus [controller] tolerance "
             f"({tol} m) must be below half a cell ({half:g} m), or the robot stops before its "
-            "state changes; lower them or raise [continuous] cell_size"
+            f"state changes; lower them or raise {cell}"
         )
 
 
@@ -389,75 +415,42 @@ def _cells_text(cells: list[tuple[int, int]]) -> str:
     )
 
 
-def connected_components(passable: np.ndarray) -> np.ndarray:
-    """Label the 4-connected regions of ``passable`` (a ``(rows, cols)`` bool array).
-
-    Returns ``(rows, cols)`` int: ``-1`` off ``passable``, else a label shared by exactly the
-    cells of one region. Vectorised: each row's runs of passable cells are nodes, joined
-    where runs of neighbouring rows overlap; labels then shrink to the smallest run of each
-    region by hooking and pointer jumping (a handful of rounds of array operations, where a
-    breadth-first search would visit every cell from Python).
-    """
-    passable = np.asarray(passable, dtype=bool)
-    rows, cols = passable.shape
-    left = np.zeros_like(passable)
-    left[:, 1:] = passable[:, :-1]
-    run = np.cumsum((passable & ~left).ravel(), dtype=np.int64).reshape(rows, cols) - 1
-    n_runs = int(run[-1, -1]) + 1 if run.size else 0
-    if n_runs == 0:
-        return np.full(passable.shape, -1, dtype=np.int64)
-    # one edge per overlap of two runs in neighbouring rows: at its first column
-    both = passable[:-1] & passable[1:]
-    before = np.zeros_like(both)
-    before[:, 1:] = both[:, :-1]
-    r, c = np.nonzero(both & ~before)
-    dtype = np.int32 if n_runs < 2**31 else np.int64
-    u, v = run[r, c].astype(dtype), run[r + 1, c].astype(dtype)
-    label = np.arange(n_runs, dtype=dtype)
-    while u.size:
-        lu, lv = label[u], label[v]
-        cross = lu != lv
-        if not cross.any():
-            break
-        u, v, lu, lv = u[cross], v[cross], lu[cross], lv[cross]
-        # hook the larger root under the smaller (any writer wins: each points lower), then
-        # jump pointers until every run points at its root
-        label[np.maximum(lu, lv)] = np.minimum(lu, lv)
-        while True:
-            nxt = label[label]
-            if np.array_equal(nxt, label):
-                break
-            label = nxt
-    return np.where(passable, label[np.where(passable, run, 0)], -1).astype(np.int64)
+def check_world(world: World) -> None:
+    """The checks of a parsed world, for a world built in code (from MiniGrid, say): the
+    robot fits its cells, and the key and the goal can be reached. WorldError if not."""
+    _check_robot_fits(world.source, world.params)
+    _check_reachable(world)
 
 
-def reachable_cells(passable: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
-    """Cells reachable from ``origin`` by 4-connected moves over ``passable`` (bool array)."""
-    labels = connected_components(passable)
-    if labels[origin] < 0:
-        out = np.zeros(labels.shape, dtype=bool)
-        out[origin] = True  # the origin itself, as a search from it would mark it
-        return out
-    return labels == labels[origin]
+def _at(world: World, cell: tuple[int, int]) -> str:
+    """Where a cell is, for messages: its row and column, or on an occupancy map the map-frame
+    point of its centre."""
+    occ = world.occupancy
+    if occ is None:
+        return _cells_text([cell])
+    x, y = occ.to_map((cell[1] + 0.5) * occ.cell, (cell[0] + 0.5) * occ.cell)
+    return f"[{x:.2f}, {y:.2f}] (map frame, metres)"
 
 
 def _check_reachable(world: World) -> None:
     src = world.source
     closed = ~world.walls & ~world.door_mask
+    occ = world.occupancy
+    shut, opened = (occ.cuts_closed, occ.cuts_open) if occ is not None else (None, None)
     if world.key is None:
-        if not reachable_cells(closed, world.start)[world.goal]:
+        if not reachable_cells(closed, world.start, shut)[world.goal]:
             raise WorldError(
-                f"{src}: the goal at {_cells_text([world.goal])} cannot be reached from the "
+                f"{src}: the goal at {_at(world, world.goal)} cannot be reached from the "
                 "start; open a path through the walls"
             )
         return
-    if not reachable_cells(closed, world.start)[world.key]:
+    if not reachable_cells(closed, world.start, shut)[world.key]:
         raise WorldError(
-            f"{src}: the key at {_cells_text([world.key])} cannot be reached from the start "
+            f"{src}: the key at {_at(world, world.key)} cannot be reached from the start "
             "without passing a door; open a path to it"
         )
-    if not reachable_cells(~world.walls, world.key)[world.goal]:
+    if not reachable_cells(~world.walls, world.key, opened)[world.goal]:
         raise WorldError(
-            f"{src}: the goal at {_cells_text([world.goal])} cannot be reached from the key; "
+            f"{src}: the goal at {_at(world, world.goal)} cannot be reached from the key; "
             "open a path (doors count as open once the key is held)"
         )

@@ -1,12 +1,20 @@
-"""The one kind of error a user sees: bad input, told in one line.
+"""The two kinds of error a user sees, each told in one line.
 
-Every error that a user's input causes (a world file, a field file, an output path, a
-command-line value, a run too large for the memory budget) is an :class:`InputError`, whose
-``str()`` is one line naming the file or option, the place and the fix. The command line
-prints it and exits with status 2; anything else is an internal error (status 1).
+- :class:`InputError`: bad input, found before any work. Every error that a user's input
+  causes (a world file, a field file, a sweep spec, an output path, a command-line value, an
+  environment variable, a run too large for the memory budget) is one, whose ``str()`` is one
+  line naming the file or option, the place and the fix. The command line prints it and
+  exits with status 2.
+- :class:`Fault`: something failed after the work started (a full disk, a lost cluster):
+  one line naming what failed, and nothing left that could be mistaken for a result. The
+  command line prints it and exits with status 1.
+
+Anything else is an internal error (status 1, "internal error: ...").
 """
 
 from __future__ import annotations
+
+import re
 
 
 def one_line(text: str) -> str:
@@ -33,9 +41,28 @@ def suggest(word: str, valid, otherwise: str = "") -> str:
     return f"did you mean '{close}'?" if close else otherwise
 
 
+_QUOTED_CHAR = re.compile(r"'([^\x00-\x7f])'")
+
+
+def code_points(text: str) -> str:
+    """A single quoted character outside ASCII followed by its code point: ``'\u0405'`` is
+    shown ``'Ѕ' (U+0405)``, so a look-alike (a Cyrillic Ѕ, a fullwidth Ｇ, a lone
+    combining accent) can be told from the letter it imitates."""
+    return _QUOTED_CHAR.sub(lambda m: f"'{m.group(1)}' (U+{ord(m.group(1)):04X})", text)
+
+
 class InputError(ValueError):
     """Bad input; ``str(err)`` is a one-line, user-facing message: whatever the message
-    quotes (a key, a file name from the input) is escaped to keep it one line."""
+    quotes (a key, a file name from the input) is escaped to keep it one line, and a quoted
+    non-ASCII character is followed by its code point (:func:`code_points`)."""
+
+    def __init__(self, message: str = ""):
+        super().__init__(code_points(one_line(message)))
+
+
+class Fault(RuntimeError):
+    """A failure after the work started (a full disk, a lost cluster); ``str(err)`` is one
+    line naming what failed. Nothing half-written is left behind."""
 
     def __init__(self, message: str = ""):
         super().__init__(one_line(message))
@@ -45,15 +72,31 @@ class BudgetError(InputError):
     """A run would need more memory than the budget allows (see :func:`memory_budget`)."""
 
 
+MEMORY_GB_DEFAULT = 8.0
+MEMORY_GB_RANGE = (0.001, 1e6)  # 1 MB to 1 PB
+
+
 def memory_budget() -> int:
-    """Bytes a run may allocate for its batch: ``APF_ROBOT_MEMORY_GB`` (default 8 GB)."""
+    """Bytes a run may allocate: ``APF_ROBOT_MEMORY_GB`` (a number of gigabytes, 10^9
+    bytes; default 8). A value that is not a finite number in
+    :data:`MEMORY_GB_RANGE` (``nan``, ``inf``, ``16GB``, ``0``) is an :class:`InputError`."""
+    import math
     import os
 
+    text = os.environ.get("APF_ROBOT_MEMORY_GB")
+    if text is None:
+        return int(MEMORY_GB_DEFAULT * 1e9)
+    lo, hi = MEMORY_GB_RANGE
     try:
-        gb = float(os.environ.get("APF_ROBOT_MEMORY_GB", "8"))
+        gb = float(text)
     except ValueError:
-        gb = 8.0
-    return int(max(gb, 0.001) * 1e9)
+        gb = math.nan
+    if not (math.isfinite(gb) and lo <= gb <= hi):
+        raise InputError(
+            f"APF_ROBOT_MEMORY_GB={text[:40]!r}: must be a number of gigabytes between {lo:g} "
+            f"and {hi:g}, e.g. APF_ROBOT_MEMORY_GB=4 (no unit)"
+        )
+    return int(gb * 1e9)
 
 
 def size(n: float) -> str:

@@ -6,8 +6,15 @@ command line prints them, and scripts write them into ``docs/``.
 
 from __future__ import annotations
 
+import math
+import os
+import sys
+import threading
+import time
+
 import numpy as np
 
+from apf_robot.errors import InputError
 from apf_robot.maze.world import World
 from apf_robot.method.space import StateSpace
 
@@ -40,6 +47,26 @@ def info_text(f: dict) -> str:
     return "\n".join(lines)
 
 
+SETTLED_TRIALS = 5
+"""How many optimal trials in a row, up to the last, a run needs before a summary calls it
+settled: a last trial alone that takes the optimal steps is not convergence."""
+
+
+def settled_text(conv: int | None, n: int, optimal) -> str:
+    """A run's convergence in words: settled only when the last :data:`SETTLED_TRIALS`
+    trials (or more) all take the optimal ``optimal`` steps (``conv``: the first trial of
+    that run of optimal trials, or None; ``n``: the number of trials)."""
+    if conv is None:
+        return f"not settled within {n} trials"
+    run = n - conv + 1
+    if run >= SETTLED_TRIALS:
+        return f"every trial from {conv} on takes the optimal {optimal} steps ({run} trials)"
+    return (
+        f"not settled: only the last {run} trial(s) take the optimal {optimal} steps; "
+        f"settled needs {SETTLED_TRIALS} in a row"
+    )
+
+
 def run_summary(doc: dict) -> str:
     """A run document (grid or robot, one simulation) in five lines."""
     trials = doc["trials"]
@@ -56,7 +83,7 @@ def run_summary(doc: dict) -> str:
             f"  last            trial {len(trials)}, {steps[-1]} steps ({trials[-1]['outcome']})",
             "  converged       "
             + (
-                f"every trial from {conv} on takes the optimal {doc['optimal_steps']} steps"
+                settled_text(conv, len(trials), doc["optimal_steps"])
                 if conv
                 else f"not settled within {len(trials)} trials: the last took {steps[-1]} "
                 f"steps (optimal {doc['optimal_steps']})"
@@ -97,7 +124,11 @@ def compare_text(doc: dict) -> str:
     n = len(doc["grid"]["trials"])
 
     def settled(t):
-        return f"trial {t}" if t is not None else f"never within {n} trials"
+        if t is not None and n - t + 1 >= SETTLED_TRIALS:
+            return f"trial {t}"
+        if t is not None:
+            return f"not settled (only the last {n - t + 1} of {n} trials optimal)"
+        return f"never within {n} trials"
 
     lines.append(
         f"converged: grid {settled(doc['grid']['converged_trial'])}, robot "
@@ -236,3 +267,67 @@ def baselines_markdown(doc: dict) -> str:
             + f" | {100 * m['settled_share']:.0f} % | {rate(m['decisions_per_s'])} |"
         )
     return "\n".join(lines)
+
+
+PROGRESS_S = 10.0  # seconds between progress lines when stderr is not a terminal
+
+
+def progress_period() -> float:
+    """Seconds between progress lines: ``APF_ROBOT_PROGRESS_S`` (default
+    :data:`PROGRESS_S`), a finite number > 0."""
+    text = os.environ.get("APF_ROBOT_PROGRESS_S")
+    if text is None:
+        return PROGRESS_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0 < value <= 86400):
+        raise InputError(
+            f"APF_ROBOT_PROGRESS_S={text[:40]!r}: must be a number of seconds in (0, 86400]"
+        )
+    return value
+
+
+class ProgressLines:
+    """Progress for a stderr that is not a terminal (a log file, a pipe, a CI job): one
+    line every :func:`progress_period` seconds, at a steady pace whether or not anything
+    finished meanwhile, and one at the end. ``update(n)`` counts ``n`` more units done;
+    use as a context manager."""
+
+    disable = False
+
+    def __init__(self, total: int, desc: str, unit: str = "trial", stream=None):
+        self.total, self.desc, self.unit = total, desc, unit
+        self.stream = stream or sys.stderr
+        self.period = progress_period()
+        self.n = 0
+        self.t0 = time.monotonic()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def line(self) -> str:
+        pct = 100 * self.n / self.total if self.total else 100.0
+        return (
+            f"{self.desc}: {self.n:,}/{self.total:,} {self.unit}s ({pct:.0f} %), "
+            f"{time.monotonic() - self.t0:.0f} s"
+        )
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.period):
+            print(self.line(), file=self.stream, flush=True)
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+
+    def close(self) -> None:
+        if not self._stop.is_set():
+            self._stop.set()
+            self._thread.join()
+
+    def __enter__(self) -> ProgressLines:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from apf_robot import params as P
+from apf_robot.budget import check_world
 from apf_robot.errors import suggest
 from apf_robot.files.fields import load_field
 from apf_robot.files.results import header
@@ -68,7 +69,9 @@ def world_field(world: World, model: TabularModel) -> np.ndarray:
 
 def prepare(world: World, field: np.ndarray | None = None):
     """The model, the starting field (the world's own unless one is given) and the BFS
-    optimum of a world: built once and handed to runs and recorders."""
+    optimum of a world: built once and handed to runs and recorders. A world too large for
+    the memory budget is refused before its model is built (:mod:`apf_robot.budget`)."""
+    check_world(world)
     model = maze_model(world)
     if field is None:
         field = world_field(world, model)
@@ -95,6 +98,12 @@ def _start_field(field, name: str, model: TabularModel, default: Callable[[], np
     if field is None:
         return default(), None
     if isinstance(field, str | Path):
+        if model.space is None:
+            raise ValueError(
+                f"field={str(field)!r}: a field file is read against a model's state space, and "
+                f"the model {model.name!r} has none (it is not a grid); pass the field as an "
+                "array of shape (n_states,)"
+            )
         return load_field(field, name, model.space), str(field)
     arr = np.asarray(field, dtype=float)
     if arr.shape not in ((model.n_states,),):
@@ -202,7 +211,9 @@ def run_grid(
         world = world_or_model if isinstance(world_or_model, World) else load_world(world_or_model)
         world = _with_overrides(world, overrides, GRID_TABLES)
         fp, pp = world.table("field"), world.table("planner")
-        model = model or maze_model(world)
+        if model is None:
+            check_world(world, simulations, trials)
+            model = maze_model(world)
         name, source = world.name, world.source
 
         def default():
@@ -344,7 +355,9 @@ def run_robot(
     world = world if isinstance(world, World) else load_world(world)
     world = _with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
     world, level = with_noise(world, noise)
-    model = model or maze_model(world)
+    if model is None:
+        check_world(world)
+        model = maze_model(world)
     start, field_file = _start_field(field, world.name, model, lambda: world_field(world, model))
     run = run_continuous(
         world,

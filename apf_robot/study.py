@@ -152,6 +152,14 @@ class Study:
         return doc
 
 
+def _worker_ignores_sigint() -> None:
+    """Ctrl-C reaches every process of the terminal's group: the workers leave it to the
+    main process, which stops them, so no worker prints a traceback."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def study(
     world: World,
     *,
@@ -224,7 +232,7 @@ def study(
         for task in tasks:
             done(task, _robot_task(*args(task)))
     else:
-        pool = ProcessPoolExecutor(max_workers=workers)
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_ignores_sigint)
         try:
             futures = {pool.submit(_robot_task, *args(task)): task for task in tasks}
             for fut in as_completed(futures):

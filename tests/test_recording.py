@@ -1,5 +1,6 @@
 """Rerun recordings, read back with rerun's own reader."""
 
+import stat
 import json
 from collections import defaultdict
 
@@ -133,11 +134,15 @@ def test_continuous_recording_has_poses_and_sim_time(tmp_path, capsys):
     assert times[-1] > 100e9  # over 100 s (nanoseconds) into the 187 s trial
 
 
-def test_an_existing_recording_is_not_overwritten(tmp_path, capsys):
+def test_an_existing_recording_is_replaced_like_every_output(tmp_path, capsys):
+    """One overwrite rule (docs/promises.md): an existing output is replaced, atomically,
+    keeping its permission bits; --force is still accepted and changes nothing."""
     rrd = tmp_path / "x.rrd"
-    rrd.write_bytes(b"keep")
-    assert main(["run", "u_trap", "--trials", "1", "--record", str(rrd), "--quiet"]) == 2
-    assert rrd.read_bytes() == b"keep"
+    rrd.write_bytes(b"old")
+    rrd.chmod(0o600)
+    assert main(["run", "u_trap", "--trials", "1", "--record", str(rrd), "--quiet"]) == 0
+    assert read(rrd)[0]["/world/trajectory"] == 1
+    assert stat.S_IMODE(rrd.stat().st_mode) == 0o600
     assert main(["run", "u_trap", "--trials", "1", "--record", str(rrd), "--force", "--quiet"]) == 0
     assert read(rrd)[0]["/world/trajectory"] == 1
 

@@ -4,18 +4,29 @@ write files, print :mod:`apf_robot.report` text. Nothing here computes a result.
 from __future__ import annotations
 
 import contextlib
+import errno
 import importlib.util
 import json
 import os
 import sys
+from pathlib import Path
 
 from apf_robot import report
+from apf_robot.budget import check_baselines, check_world
 from apf_robot.cli.parser import PROG, UsageError
 from apf_robot.files.fields import load_field, save_field
-from apf_robot.files.results import check_distinct, check_writable, header, plain, write_json
+from apf_robot.files.results import (
+    check_distinct,
+    check_not_input,
+    check_writable,
+    header,
+    output_set,
+    plain,
+    write_json,
+)
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
-from apf_robot.maze.world import World, bundled_worlds, load_world, shown
+from apf_robot.maze.world import World, WorldError, bundled_worlds, load_world, resolve_world, shown
 from apf_robot.runs import (
     compare,
     grid_parameters,
@@ -33,27 +44,46 @@ def say(text: str = "", **kwargs) -> None:
     print("\n".join(shown(line) for line in str(text).split("\n")), **kwargs)
 
 
-def progress_bar(total: int, quiet: bool, desc: str):
+def progress_bar(total: int, quiet: bool, desc: str, unit: str = "trial"):
+    """A progress bar on a terminal; elsewhere (a log file, a pipe) one line on stderr at a
+    steady pace (:class:`apf_robot.report.ProgressLines`); nothing with ``quiet``."""
     from tqdm import tqdm
 
-    return tqdm(
-        total=total,
-        desc=shown(desc),
-        unit="trial",
-        leave=False,
-        disable=quiet or not sys.stderr.isatty(),
-    )
+    if not quiet and not sys.stderr.isatty():
+        return report.ProgressLines(total, f"{PROG}: {shown(desc)}", unit)
+    return tqdm(total=total, desc=shown(desc), unit=unit, leave=False, disable=quiet)
 
 
-def check_outputs(args, *names: str) -> None:
+def input_file(spec: str | None) -> str | None:
+    """The file an input argument names (a world's path, or a bundled world's file), for
+    the check that no output is an input; a symbolic link loop is refused here."""
+    if not spec:
+        return None
+    if os.path.islink(spec):
+        try:
+            os.stat(spec)
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise UsageError(
+                    f"{shown(spec)}: is a symbolic link loop; point it at a file"
+                ) from None
+    try:
+        return str(resolve_world(spec))
+    except WorldError:
+        return None  # reported when the world is read
+
+
+def check_outputs(args, *names: str, inputs: dict[str, str | None] | None = None) -> None:
     """Every output the command will write, checked before any work: non-empty, distinct,
-    regular files or absent, in folders where a file can be created; and the recorder
-    available if one is asked for."""
+    none of them an input (``inputs``: what each input is called, and its path), regular
+    files or absent, in folders where a file can be created; and the recorder available if
+    one is asked for."""
     paths = {n: getattr(args, n, None) for n in names}
     for name, path in paths.items():
         if path is not None and str(path) == "":
             raise UsageError(f"--{name.replace('_', '-')} needs a file name, got ''")
     check_distinct(*paths.values())
+    check_not_input({f"--{n.replace('_', '-')}": p for n, p in paths.items()}, inputs or {})
     for name, path in paths.items():
         if path and name != "record":
             check_writable(path)
@@ -74,7 +104,7 @@ def check_outputs(args, *names: str) -> None:
             raise UsageError(
                 "--record needs rerun-sdk, which is not installed: pip install 'apf-robot[record]'"
             )
-        check_writable(record, force=args.force)
+        check_writable(record)
 
 
 def recorder(args, world: World, mode: str, field):
@@ -111,7 +141,8 @@ def cmd_run(args) -> int:
     robot = args.mode == "continuous"
     if args.noise is not None and not robot:
         raise UsageError("--noise is for the robot; add --mode continuous")
-    check_outputs(args, "out", "save_field", "record")
+    inputs = {"the world file": input_file(args.world), "--load-field": args.load_field}
+    check_outputs(args, "out", "save_field", "record", inputs=inputs)
     world = override(load_world(args.world), rho0=args.rho0, fill_speed=args.fill_speed)
     space = maze_space(world)
     start = load_field(args.load_field, world.name, space) if args.load_field else None
@@ -133,11 +164,12 @@ def cmd_run(args) -> int:
         )
         run = run_robot(world, noise=args.noise, **kw) if robot else run_grid(world, **kw)
     doc = run.to_dict()
-    if args.out:
-        write_json(args.out, doc)
-    if args.save_field:
-        learned = run.field if robot else run.fields[0]
-        save_field(args.save_field, world.name, space, learned)
+    with output_set():  # the results and the field: both or neither
+        if args.out:
+            write_json(args.out, doc)
+        if args.save_field:
+            learned = run.field if robot else run.fields[0]
+            save_field(args.save_field, world.name, space, learned)
     if not args.quiet:
         say(report.run_summary(doc))
         if robot:
@@ -153,7 +185,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    check_outputs(args, "out", "record")
+    check_outputs(args, "out", "record", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
     model, start, _ = prepare(world)
     with (
@@ -183,8 +215,9 @@ def cmd_compare(args) -> int:
 
 
 def cmd_table1(args) -> int:
-    check_outputs(args, "out")
+    check_outputs(args, "out", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
+    check_world(world, args.simulations, args.trials + 1)
     model, field, optimal = prepare(world)
     runs = 4 if args.baselines else 1
     with progress_bar(runs * args.simulations * (args.trials + 1), args.quiet, "table 1") as bar:
@@ -224,7 +257,7 @@ def cmd_table1(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    check_outputs(args, "record")
+    check_outputs(args, "record", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
     model, start, optimal = prepare(world)
     f = figures(world, model)
@@ -278,8 +311,6 @@ def cmd_worlds(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from pathlib import Path
-
     from apf_robot.plots import have_matplotlib, study_figure
     from apf_robot.study import study
 
@@ -296,10 +327,15 @@ def cmd_study(args) -> int:
             raise UsageError(f"--out-dir {out} is not a folder")
         for name in ("study.json", "study.png"):
             check_writable(out / name, create_parent=True)
+        check_not_input(
+            {"--out-dir": out / "study.json", "--out-dir ": out / "study.png"},
+            {"the world file": input_file(args.world)},
+        )
     world = load_world(args.world)
+    check_world(world, args.simulations, args.trials)
     total = 2 * args.simulations * len(args.levels)
-    with progress_bar(total, args.quiet, "study") as bar:
-        tty = not bar.disable
+    with progress_bar(total, args.quiet, "study", unit="simulation") as bar:
+        tty = not isinstance(bar, report.ProgressLines) and not bar.disable
 
         def progress(level, done, per_level):
             bar.update(1)
@@ -325,8 +361,9 @@ def cmd_study(args) -> int:
     doc = result.to_dict()
     if out is not None:
         out.mkdir(exist_ok=True)
-        write_json(out / "study.json", doc)
-        study_figure(doc, out / "study.png")
+        with output_set():  # study.json and study.png: both or neither
+            write_json(out / "study.json", doc)
+            study_figure(doc, out / "study.png")
     if not args.quiet:
         say(report.study_text(doc))
         if out is not None:
@@ -338,14 +375,18 @@ def cmd_baselines(args) -> int:
     from apf_robot.grid.compare_learners import baselines_document, learner_row, run_baselines
     from apf_robot.plots import have_matplotlib, learning_curves
 
-    check_outputs(args, "out", "plot")
+    check_outputs(args, "out", "plot", inputs={"the world file": input_file(args.world)})
+    if args.plot and Path(args.plot).suffix.lower() != ".png":
+        raise UsageError(f"--plot {args.plot}: the plot is a PNG; give a name ending .png")
     if args.plot and not have_matplotlib():
         raise UsageError(
             "--plot needs matplotlib, which comes with the 'figures' extra: "
             "pip install 'apf-robot[figures]'"
         )
     world = load_world(args.world)
+    check_world(world, args.simulations, args.trials)
     model, field, optimal = prepare(world)
+    check_baselines(model.n_states, len(model.action_names), args.simulations, args.trials)
     fp = world.table("field")
     total = 5 * args.simulations * args.trials
     with progress_bar(total, args.quiet, "baselines") as bar:
@@ -363,16 +404,17 @@ def cmd_baselines(args) -> int:
         )
     rows = [learner_row(r, optimal) for r in runs]
     doc = baselines_document(world.name, args.seed, args.simulations, args.trials, optimal, rows)
-    if args.out:
-        write_json(args.out, doc)
-    if args.plot:
-        learning_curves(
-            args.plot,
-            {r.method: r.steps for r in runs if r.method != "optimal"},
-            {r.method: float(r.reached.mean()) for r in runs},
-            optimal,
-            f"{world.name}: steps per trial, {args.simulations} simulations, seed {args.seed}",
-        )
+    with output_set():  # the table and the plot: both or neither
+        if args.out:
+            write_json(args.out, doc)
+        if args.plot:
+            learning_curves(
+                args.plot,
+                {r.method: r.steps for r in runs if r.method != "optimal"},
+                {r.method: float(r.reached.mean()) for r in runs},
+                optimal,
+                f"{world.name}: steps per trial, {args.simulations} simulations, seed {args.seed}",
+            )
     if not args.quiet:
         say(
             f"{world.name}: {args.simulations} simulations of {args.trials} trials, seed "

@@ -30,25 +30,37 @@ and ``sim_time`` (duration) for continuous runs. Robot poses are decimated to th
 ``pose_period_s`` (5 Hz by default) and sent in batches with ``send_columns``.
 
 The file is written to a temporary name beside the target and renamed when the recording is
-closed (flushed, with its footer): on success, on an error and on Ctrl-C alike.
+closed (flushed, with its footer): on success, on an error and on Ctrl-C alike. Before the
+rename the file is read back: a recording that rerun could not finish (a full disk: no
+footer, a cut message) or that did not close within :data:`CLOSE_TIMEOUT_S` is a
+:class:`~apf_robot.files.results.WriteError` naming the file, and nothing is kept. rerun's
+own log lines are off (``RUST_LOG=off``, unless ``RUST_LOG`` is set) so that its coloured
+errors do not land on stderr: the one-line error says what failed.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import stat
 import tempfile
+import threading
+import warnings
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
-from apf_robot import __version__
-from apf_robot.files.results import OutputError, default_mode
-from apf_robot.maze.model import maze_space
-from apf_robot.maze.world import World
-from apf_robot.robot.frame import Frame
+os.environ.setdefault("RUST_LOG", "off")  # before rerun starts its logger: see the docstring
+import rerun as rr  # noqa: E402
+import rerun.blueprint as rrb  # noqa: E402
+
+from apf_robot import __version__  # noqa: E402
+from apf_robot.files.results import WriteError, default_mode, target_of, temp_prefix  # noqa: E402
+from apf_robot.maze.model import maze_space  # noqa: E402
+from apf_robot.maze.world import World  # noqa: E402
+from apf_robot.robot.frame import Frame  # noqa: E402
+
+CLOSE_TIMEOUT_S = 60.0  # rerun's writer blocks for ever once a write has failed
 
 FIELD_EVERY = 250  # filled minima between field snapshots while water fills
 EVENTS_PER_TRIAL = 20
@@ -59,6 +71,26 @@ DECADES_ABOVE = 12.0  # the colour range spans this many decades above the start
 _RAMP = np.array(
     [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=float
 )
+
+
+def _unfinished(path: Path) -> str | None:
+    """Why the recording at ``path`` is not a whole one (empty, no footer, a message cut
+    short), or None: the file is read back as rerun reads it."""
+    from rerun.chunk import RrdReader
+
+    if path.stat().st_size == 0:
+        return "the file is empty"
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            reader = RrdReader(str(path))
+            for _ in reader.stream():
+                pass
+    except Exception:  # noqa: BLE001 - any failure to read back is the same verdict
+        return "it is cut short"
+    if any("no footer" in str(w.message) for w in caught):
+        return "it has no footer"
+    return None
 
 
 def blueprint(has_key: bool) -> rrb.Blueprint:
@@ -99,28 +131,38 @@ class Recorder:
         spawn: bool = False,
     ):
         self.path = Path(path)
+        self.target = target_of(path)  # through a symbolic link: its target is replaced
         self.world, self.frame, self.continuous = world, frame, continuous
         self.space = maze_space(world)
-        # a unique name: two runs recording to the same file never share a partial one
-        fd, tmp = tempfile.mkstemp(
-            dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".partial"
-        )
-        os.close(fd)
-        self.tmp = Path(tmp)
-        self.rec = rr.RecordingStream("apf_robot", recording_id=f"{world.name}-{meta['seed']}")
-        if spawn:  # a live native viewer as well as the file, from the same stream
-            self.rec.spawn(connect=False)
-            self.rec.set_sinks(
-                rr.FileSink(self.tmp), rr.GrpcSink(), default_blueprint=blueprint(world.has_key)
-            )
-        else:
-            self.rec.save(self.tmp, default_blueprint=blueprint(world.has_key))
+        self.rec = None
+        self.tmp = None
         try:
+            self.mode = stat.S_IMODE(os.stat(self.target).st_mode)  # kept when replacing
+        except OSError:
+            self.mode = default_mode()
+        try:
+            # a unique name: two runs recording to the same file never share a partial one
+            fd, tmp = tempfile.mkstemp(
+                dir=self.target.parent, prefix=temp_prefix(self.target.name), suffix=".partial"
+            )
+            self.tmp = Path(tmp)
+            os.close(fd)
+            rec = rr.RecordingStream("apf_robot", recording_id=f"{world.name}-{meta['seed']}")
+            self.rec = rec
+            if spawn:  # a live native viewer as well as the file, from the same stream
+                rec.spawn(connect=False)
+                rec.set_sinks(
+                    rr.FileSink(self.tmp), rr.GrpcSink(), default_blueprint=blueprint(world.has_key)
+                )
+            else:
+                rec.save(self.tmp, default_blueprint=blueprint(world.has_key))
             self._begin(world, meta, field)
         except BaseException:
-            self.rec.disconnect()
+            if self.rec is not None:
+                self._disconnect(self.rec)
             self.rec = None
-            self.tmp.unlink(missing_ok=True)
+            if self.tmp is not None:
+                self.tmp.unlink(missing_ok=True)
             raise
 
     def _begin(self, world: World, meta: dict, field: np.ndarray) -> None:
@@ -164,19 +206,44 @@ class Recorder:
             return
         try:
             self._flush_positions()
-            self.rec.disconnect()  # flushes and writes the footer
-            self.rec = None
-            if self.tmp.stat().st_size == 0:  # rerun's writer failed (a full disk, say)
-                raise OutputError(
-                    f"{self.path}: the recording could not be written (is the "
-                    "disk full?); nothing was kept"
+            rec, self.rec = self.rec, None
+            if not self._disconnect(rec):  # flushes and writes the footer
+                raise WriteError(
+                    f"{self.path}: the recording was not finished within {CLOSE_TIMEOUT_S:g} s "
+                    "(is the disk full?); nothing was kept"
                 )
-            os.chmod(self.tmp, default_mode())
-            os.replace(self.tmp, self.path)
+            problem = _unfinished(self.tmp)
+            if problem:
+                raise WriteError(
+                    f"{self.path}: the recording could not be written ({problem}; is the disk "
+                    "full?); nothing was kept"
+                )
+            os.chmod(self.tmp, self.mode)
+            os.replace(self.tmp, self.target)
         except BaseException:
             self.rec = None
             self.tmp.unlink(missing_ok=True)
             raise
+
+    @staticmethod
+    def _disconnect(rec) -> bool:
+        """Close ``rec`` (flush, footer) within :data:`CLOSE_TIMEOUT_S`; False if it hangs
+        (rerun's file writer never returns once a write has failed)."""
+        done = threading.Event()
+
+        def stop() -> None:
+            try:
+                rec.disconnect()
+            finally:
+                done.set()
+
+        threading.Thread(target=stop, daemon=True).start()
+        if done.wait(CLOSE_TIMEOUT_S):
+            return True
+        import atexit
+
+        atexit.unregister(rr.rerun_shutdown)  # it would wait for the same writer at exit
+        return False
 
     # ---------------------------------------------------------------------- logging
 

@@ -1,0 +1,59 @@
+"""Memory estimates, checked against the budget before anything large is allocated.
+
+The budget is ``APF_ROBOT_MEMORY_GB`` (:func:`apf_robot.errors.memory_budget`, default 8 GB).
+A world's model (:func:`apf_robot.maze.model.maze_model`), its untouched field and its BFS
+optimum take about :data:`MODEL_BYTES_PER_STATE` bytes per state at their peak (measured:
+134 bytes per state for a 1000x1000 world with a key, 110 without; the figure keeps a
+margin), and a batch of simulations adds :func:`apf_robot.grid.runner.batch_bytes`. A run
+that would need more is refused (:class:`~apf_robot.errors.BudgetError`, exit 2) with the
+figure, before the model is built.
+"""
+
+from __future__ import annotations
+
+from apf_robot.errors import BudgetError, memory_budget, size
+
+MODEL_BYTES_PER_STATE = 160
+
+
+def model_bytes(n_states: int) -> int:
+    """About how many bytes building a world's model, field and optimum takes at its peak."""
+    return n_states * MODEL_BYTES_PER_STATE
+
+
+def run_bytes(n_states: int, simulations: int = 1, trials: int = 1) -> int:
+    """The model's bytes and those of a batch of ``simulations`` x ``trials``."""
+    from apf_robot.grid.runner import batch_bytes
+
+    return model_bytes(n_states) + batch_bytes(n_states, simulations, trials)
+
+
+def check_world(world, simulations: int = 1, trials: int = 1, where: str | None = None) -> None:
+    """Refuse, before its model is built, a run on ``world`` (a :class:`World`) that would
+    need more memory than the budget: the model, the field and a batch of ``simulations``
+    simulations of ``trials`` trials. ``where`` names the input in the message (default:
+    the world's file)."""
+    from apf_robot.maze.model import maze_space
+
+    rows, cols = world.shape
+    n = maze_space(world).n  # the numbering alone: nothing is allocated
+    need = run_bytes(n, simulations, trials)
+    budget = memory_budget()
+    if need > budget:
+        keyed = " with a key" if world.has_key else ""
+        batch = f", {simulations:,} simulation(s) of {trials:,} trial(s)" if simulations > 1 else ""
+        raise BudgetError(
+            f"{where or world.source}: a {rows}x{cols} world{keyed} has {n:,} states; its "
+            f"model and field{batch} need about {size(need)}, more than the {size(budget)} "
+            "budget; use a smaller world or fewer simulations (or raise APF_ROBOT_MEMORY_GB)"
+        )
+
+
+def check_baselines(n_states: int, n_actions: int, simulations: int, trials: int) -> None:
+    """Refuse, before any method runs, a ``baselines`` batch that one of its methods could
+    not fit in the budget: the method's fields, Q-learning's Q table (``n_states`` x
+    ``n_actions`` values per simulation) and LRTA*'s h table."""
+    from apf_robot.grid.runner import check_budget
+
+    check_budget(n_states, simulations, trials)  # the method, LRTA*, plain descent
+    check_budget(n_states * n_actions, simulations, trials)  # Q-learning

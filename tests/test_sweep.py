@@ -63,7 +63,7 @@ def serial(spec):
 BAD_SPECS = [
     ('seed = [0]\nworlds = ["u_trap"]\nseeds = [0]\ntrials = 1', "unknown key 'seed'"),
     ('worlds = ["u_trap"]\ntrials = 1', "missing the required key 'seeds'"),
-    ('worlds = ["u_trap"]\nseeds = [0]\ntrials = 0', "'trials' must be a whole number >= 1"),
+    ('worlds = ["u_trap"]\nseeds = [0]\ntrials = 0', "'trials' must be a whole number in [1, 1,000,000], got 0"),
     ('worlds = ["u_trap"]\nseeds = [0, 0]\ntrials = 1', "'seeds' lists 0 twice"),
     ('worlds = ["u_trap"]\nseeds = [-1]\ntrials = 1', "seeds: -1 is not a whole number"),
     ('worlds = ["u_trp"]\nseeds = [0]\ntrials = 1', "did you mean 'u_trap'?"),
@@ -243,7 +243,9 @@ def test_a_failing_task_is_reported_and_the_rest_go_on(tmp_path, cluster, capsys
     assert rep.done == 2 and len(rep.failed) == 1
     assert rep.failed[0][0] is bad and "rho0 must be in (0, 100]" in rep.failed[0][1]
     assert "FAILED broken grid seed=7" in err and "WorldError" in err
-    assert {r["seed"] for r in rows_of(out)} == {0, 1}
+    # an incomplete sweep writes no output: its finished tasks wait in the parts folder
+    assert not out.exists() and "2 of 3 tasks are stored in" in err
+    assert {r["seed"] for r in rows_of(tmp_path / "r.parquet.parts")} == {0, 1}
 
 
 def test_an_output_of_another_sweep_is_refused(tmp_path, cluster, capsys):

@@ -428,29 +428,30 @@ def cmd_baselines(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from pathlib import Path
-
-    check_outputs(args, "out")
+    if args.out == "":
+        raise UsageError("--out needs a file name, got ''")
     try:
-        from apf_robot.sweep import SpecError, SweepError, load_spec, run_sweep
+        from apf_robot.sweep import load_spec, run_sweep
+        from apf_robot.sweep.cluster import scheduler_host
     except ImportError as exc:
         raise UsageError(
             f"sweep needs dask and pyarrow ({exc}); pip install 'apf-robot[sweep]'"
         ) from None
-    try:
-        spec = load_spec(args.spec)
-    except SpecError as exc:
-        raise UsageError(str(exc)) from None
+    if args.scheduler is not None:
+        scheduler_host(args.scheduler)
+    input_file(args.spec)  # a symbolic link loop
+    spec = load_spec(args.spec)
     out = args.out or str(Path(args.spec).with_suffix(".parquet"))
-    try:
-        rep = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, quiet=args.quiet)
-    except SweepError as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 1
+    inputs = {"the spec": args.spec}
+    inputs.update({f"the world {t.world.name}": t.world.source for t in spec.tasks})
+    check_not_input({"--out": out, "--out (its parts folder)": out + ".parts"}, inputs)
+    check_writable(out)
+    rep = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, quiet=args.quiet)
     if not args.quiet:
+        where = f"{rep.rows} rows in {out}" if rep.complete else f"{rep.rows} rows stored"
         print(
             f"{rep.done} task(s) run, {rep.skipped} already done, {len(rep.failed)} failed, "
-            f"of {rep.total}; {rep.rows} rows in {out} ({rep.seconds:.1f} s)"
+            f"of {rep.total}; {where} ({rep.seconds:.1f} s)"
         )
     if rep.failed:
         print(

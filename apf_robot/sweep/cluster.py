@@ -4,14 +4,20 @@ This is the only module that imports dask. Tasks go to the scheduler as they are
 rows are stored as each one finishes (:class:`~apf_robot.sweep.store.Store`), a task that
 fails is reported with its parameters and error while the others go on, and a worker that
 dies mid-task is the scheduler's business: it runs the task again elsewhere. Everything is
-bounded: connecting and starting workers time out, and a sweep whose cluster has had no
-worker for ``no_worker_timeout`` seconds stops (what finished is kept).
+bounded: a scheduler address is checked (its form, exit 2) and tried (a refused or silent
+port fails at once, before anything is written), starting workers times out, and a sweep
+whose cluster has had no worker for ``no_worker_timeout`` seconds stops (what finished is
+kept). The output is written only when every task has its rows
+(:class:`~apf_robot.sweep.store.Store`); an interrupted sweep (Ctrl-C, SIGTERM) or one with
+failed tasks keeps its parts for the next run and says how many tasks are stored.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import re
+import socket
 import sys
 import threading
 import time
@@ -19,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from apf_robot.errors import Fault, InputError
 from apf_robot.sweep.spec import Spec, Task
 from apf_robot.sweep.store import Store
 from apf_robot.sweep.tasks import run_task
@@ -26,8 +33,42 @@ from apf_robot.sweep.tasks import run_task
 POLL_S = 2.0  # how often a sweep that sees no task finish checks that workers remain
 
 
-class SweepError(RuntimeError):
-    """The sweep could not run (no cluster, no workers); one line."""
+class SweepError(Fault):
+    """The sweep could not run (no cluster, no workers): a fault after the start, one line."""
+
+
+_ADDRESS = re.compile(r"^(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9._-]+):(\d{1,5})$")
+
+
+def scheduler_host(address: str) -> tuple[str, int] | None:
+    """``(host, port)`` of a scheduler address (``tcp://host:8786``, ``tls://...``,
+    ``host:8786``; None for an in-process ``inproc://`` one); anything else is an
+    :class:`~apf_robot.errors.InputError`."""
+    if address.startswith("inproc://") and len(address) > len("inproc://"):
+        return None
+    m = _ADDRESS.match(address)
+    if not m or not 0 < int(m.group(3)) < 65536:
+        raise InputError(
+            f"--scheduler {address[:80]!r}: not a scheduler address; give tcp://HOST:PORT, "
+            "e.g. tcp://127.0.0.1:8786 (what 'dask scheduler' prints)"
+        )
+    return m.group(2).strip("[]"), int(m.group(3))
+
+
+def _reachable(address: str, timeout: float) -> None:
+    """Fail fast, before anything is written, when nothing listens at ``address``."""
+    where = scheduler_host(address)
+    if where is None:
+        return
+    host, port = where
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise SweepError(
+            f"cannot reach the scheduler at {address} ({exc.strerror or type(exc).__name__}); "
+            "start one with: dask scheduler (nothing was written)"
+        ) from None
 
 
 @dataclass
@@ -40,6 +81,8 @@ class SweepReport:
     failed: list[tuple[Task, str]] = field(default_factory=list)
     rows: int = 0
     seconds: float = 0.0
+    complete: bool = False  # every task has its rows, and they are in the output
+    stored: int = 0  # tasks whose rows are stored (in the output or as parts)
 
 
 def run_sweep(
@@ -65,20 +108,42 @@ def run_sweep(
     """
     stream = stream or sys.stderr
     t0 = time.perf_counter()
+    if scheduler is not None:
+        scheduler_host(scheduler)  # its form, before anything is read or written
     store = Store(out, spec)
+    for note in store.notes:
+        print(f"resuming: {note}", file=stream)
     done_ids = store.finished()
     todo = [t for t in spec.tasks if t.id not in done_ids]
     report = SweepReport(total=len(spec.tasks), skipped=len(spec.tasks) - len(todo))
     if not quiet and report.skipped:
         print(f"resuming: {report.skipped} of {report.total} tasks already done", file=stream)
+    if todo and scheduler:
+        _reachable(scheduler, min(connect_timeout, 10.0))
+    stopped = False
     try:
         if todo:
             _run(
                 todo, store, report, scheduler, workers, quiet, stream,
                 connect_timeout, start_timeout, no_worker_timeout, on_task,
             )  # fmt: skip
+    except BaseException:
+        stopped = True
+        raise
     finally:
-        report.rows = store.consolidate()
+        report.stored = len(store.finished())
+        if store.complete():
+            report.rows = store.consolidate()
+            report.complete = True
+        else:
+            report.rows = store.rows()
+            if stopped or report.failed:
+                print(
+                    f"{report.stored} of {report.total} tasks are stored in {store.parts}; "
+                    f"{store.out} is not written until every task is done: rerun the same "
+                    "command to resume",
+                    file=stream,
+                )
         report.seconds = time.perf_counter() - t0
     return report
 
@@ -112,11 +177,21 @@ def _run(todo, store, report, scheduler, workers, quiet, stream, connect_timeout
                 client.submit(_timed, t, key=f"apf-robot-sweep-{t.id}", pure=False): t for t in todo
             }
             last_worker = time.monotonic()
+            from apf_robot.report import progress_period
+
+            period, last_line = progress_period(), time.monotonic()
             try:
                 while pending:
+                    now = time.monotonic()
+                    if bar is None and not quiet and now - last_line >= period:
+                        n = report.skipped + report.done + len(report.failed)
+                        print(f"[{n}/{report.total}] {len(pending)} task(s) to go", file=stream)
+                        last_line = now
                     try:
                         finished, _ = wait(
-                            list(pending), timeout=POLL_S, return_when="FIRST_COMPLETED"
+                            list(pending),
+                            timeout=min(POLL_S, period),
+                            return_when="FIRST_COMPLETED",
                         )
                     except TimeoutError:  # nothing finished for a while: is anyone working?
                         finished = set()
@@ -129,7 +204,7 @@ def _run(todo, store, report, scheduler, workers, quiet, stream, connect_timeout
                                 f"{len(pending)} task(s) left undone (rerun to resume)"
                             )
                         continue
-                    last_worker = time.monotonic()
+                    last_worker = last_line = time.monotonic()
                     for fut in finished:
                         task = pending.pop(fut)
                         _finish(fut, task, store, report, bar, quiet, stream, on_task)

@@ -14,8 +14,16 @@
 A task is one (world, mode, parameter combination, seed); the sweep runs the Cartesian
 product. Everything is checked here, before any work: an unknown key (with a suggestion), a
 value of the wrong type or out of its range (:func:`apf_robot.params.check`), an unknown
-world, a parameter no swept mode uses, a repeated value. Every problem is a
-:class:`SpecError` whose message is one line naming the file, the key and the fix.
+world, a parameter no swept mode uses, a repeated value (``[2, 2.0]`` and ``[0.0, -0.0]``
+are repeats), a count out of range (seeds up to 2^63 - 1, simulations and trials up to
+10^6, ``max_steps`` up to 10^9, as on the command line), a sweep of more than
+:data:`MAX_TASKS` tasks (counted before any is built), a task too large for the memory
+budget (:mod:`apf_robot.budget`). The spec and the worlds it lists are read as world files
+are: regular files only (a FIFO or a device is refused before it is opened), the spec at
+most :data:`MAX_SPEC_BYTES`, each world at most
+:data:`~apf_robot.maze.world.MAX_WORLD_BYTES`. Every problem is a :class:`SpecError` (an
+:class:`~apf_robot.errors.InputError`) whose message is one line naming the file, the key
+and the fix.
 
 Parameters are generic: any ``table.key`` of :data:`apf_robot.params.TABLES` may be swept,
 so a table added there is sweepable with no change here. A top-level list of named noise
@@ -26,17 +34,29 @@ levels (``noise = ["none", "low"]``) is accepted only where :mod:`apf_robot.para
 from __future__ import annotations
 
 import dataclasses
+import errno
 import hashlib
 import itertools
 import json
+import math
+import os
+import stat
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from apf_robot import params as P
-from apf_robot.errors import suggest
-from apf_robot.maze.world import World, WorldError, parse_world, resolve_world
+from apf_robot.budget import check_world
+from apf_robot.errors import InputError, size, suggest
+from apf_robot.maze.world import (
+    MAX_WORLD_BYTES,
+    World,
+    WorldError,
+    bundled_worlds,
+    parse_world,
+    shown,
+)
 
 MODES = ("grid", "continuous")
 TOP_LEVEL = (
@@ -50,10 +70,42 @@ TOP_LEVEL = (
     "noise",
 )
 MAX_TASKS = 1_000_000
+MAX_SPEC_BYTES = 1_000_000  # 1 MB: a spec is a few lines
+MAX_SEED = 2**63 - 1
+MAX_COUNT = 10**6  # simulations, trials
+MAX_STEPS = 10**9
 
 
-class SpecError(ValueError):
+class SpecError(InputError):
     """A sweep specification is unreadable or invalid; ``str(err)`` is one line."""
+
+
+def read_regular(path: Path, limit: int, what: str) -> str:
+    """The UTF-8 text of ``path``, which must be a regular file of at most ``limit`` bytes
+    (checked before it is opened: a FIFO would block, ``/dev/zero`` never ends)."""
+    where = shown(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise SpecError(f"{where}: no such file") from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise SpecError(f"{where}: is a symbolic link loop; point it at a file") from None
+        raise SpecError(f"{where}: cannot read the file ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise SpecError(f"{where}: cannot read the file ({kind}); give a {what}")
+    if st.st_size > limit:
+        raise SpecError(f"{where}: is {size(st.st_size)}; a {what} is at most {size(limit)}")
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(limit + 1)
+        if len(raw) > limit:
+            raise SpecError(f"{where}: is larger than {size(limit)}; a {what} is at most that")
+        return raw.decode("utf-8").removeprefix("\ufeff")
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise SpecError(f"{where}: cannot read the file ({reason})") from None
 
 
 @dataclass(frozen=True)
@@ -129,21 +181,38 @@ def _suggest(word: str, valid) -> str:
     return suggest(word, valid, f"valid: {', '.join(valid)}")
 
 
-def _whole(path, key: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        _fail(path, f"'{key}' must be a whole number >= {minimum}, got {value!r}")
+def _whole(path, key: str, value: Any, minimum: int, maximum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not minimum <= value <= maximum:
+        _fail(
+            path,
+            f"'{key}' must be a whole number in [{minimum}, {maximum:,}], got {str(value)[:40]}",
+        )
     return value
+
+
+def _same(v: Any) -> Any:
+    """What makes two spec values the same: numbers by value (``2`` is ``2.0``, ``-0.0``
+    is ``0.0``), anything else by type and text."""
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        f = float(v) if not isinstance(v, int) or abs(v) < 2**53 else v
+        return (
+            ("number", 0.0 if f == 0 else f)
+            if not (isinstance(f, float) and math.isnan(f))
+            else ("nan",)
+        )
+    return (type(v).__name__, repr(v))
 
 
 def _list(path, key: str, value: Any) -> list:
     if not isinstance(value, list) or not value:
         _fail(path, f"'{key}' must be a non-empty list, e.g. {key} = [...], got {value!r}")
-    seen = set()
+    seen: dict[Any, Any] = {}
     for v in value:
-        marker = (type(v).__name__, repr(v))
+        marker = _same(v)
         if marker in seen:
-            _fail(path, f"'{key}' lists {v!r} twice; each value once")
-        seen.add(marker)
+            again = "" if repr(seen[marker]) == repr(v) else f" (as {seen[marker]!r} and {v!r})"
+            _fail(path, f"'{key}' lists {v!r} twice{again}; each value once")
+        seen[marker] = v
     return value
 
 
@@ -156,12 +225,7 @@ def _mode_tables() -> dict[str, tuple[str, ...]]:
 def load_spec(path: str | Path) -> Spec:
     """Read and validate a sweep specification (see the module docstring)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-        _fail(path, f"cannot read the file ({reason})")
-    return parse_spec(text, path)
+    return parse_spec(read_regular(path, MAX_SPEC_BYTES, "sweep spec (.toml)"), path)
 
 
 def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
@@ -171,6 +235,10 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         _fail(path, f"not valid TOML: {exc}")
+    except ValueError as exc:  # an integer of more than 4300 digits, say
+        _fail(path, f"a value cannot be read ({exc})")
+    except RecursionError:
+        _fail(path, "arrays or tables nested too deeply; a spec needs no nesting")
     levels = getattr(P, "NOISE_LEVELS", None)
     for key in data:
         if key not in TOP_LEVEL:
@@ -191,11 +259,11 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
             _fail(path, f"modes: unknown mode {m!r}; use {' or '.join(MODES)}")
     seeds = _list(path, "seeds", data["seeds"])
     for s in seeds:
-        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-            _fail(path, f"seeds: {s!r} is not a whole number >= 0")
-    simulations = _whole(path, "simulations", data.get("simulations", 1), 1)
-    trials = _whole(path, "trials", data["trials"], 1)
-    max_steps = _whole(path, "max_steps", data.get("max_steps", 10000), 1)
+        if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s <= MAX_SEED:
+            _fail(path, f"seeds: {str(s)[:40]} is not a whole number in [0, 2**63 - 1]")
+    simulations = _whole(path, "simulations", data.get("simulations", 1), 1, MAX_COUNT)
+    trials = _whole(path, "trials", data["trials"], 1, MAX_COUNT)
+    max_steps = _whole(path, "max_steps", data.get("max_steps", 10000), 1, MAX_STEPS)
 
     loaded = [_world(path, i, w) for i, w in enumerate(_list(path, "worlds", data["worlds"]))]
     worlds = [w for w, _ in loaded]
@@ -234,15 +302,23 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
     if "noise" in data:
         noise_levels = _list(path, "noise", data["noise"])
         for level in noise_levels:
+            if not isinstance(level, str):
+                _fail(path, f"noise: {level!r} is not a level's name; use {', '.join(levels)}")
             if level not in levels:
                 _fail(path, f"noise: unknown level {level!r}; {_suggest(str(level), levels)}")
             _check_level(path, level, levels[level])
 
     names_ = list(swept)
-    combos = list(itertools.product(*swept.values())) if swept else [()]
-    total = len(worlds) * len(modes) * len(combos) * len(noise_levels) * len(seeds)
+    n_combos = math.prod(len(v) for v in swept.values())  # counted before any is built
+    total = len(worlds) * len(modes) * n_combos * len(noise_levels) * len(seeds)
     if total > MAX_TASKS:
         _fail(path, f"the sweep has {total:,} tasks, more than {MAX_TASKS:,}; split it")
+    combos = list(itertools.product(*swept.values())) if swept else [()]
+    for world, parsed in loaded:
+        try:
+            check_world(parsed, simulations, trials, where=f"{path}: worlds: {world.source}")
+        except InputError as exc:
+            raise SpecError(str(exc)) from None
     tasks = []
     for world, parsed in loaded:
         _check_combinations(path, parsed, names_, combos)
@@ -270,14 +346,20 @@ def _world(path, i: int, spec: Any) -> tuple[WorldSource, World]:
     if not isinstance(spec, str) or not spec:
         _fail(path, f"worlds[{i}] must be a bundled world's name or a path, got {spec!r}")
     candidate = Path(path).parent / spec if not Path(spec).is_absolute() else Path(spec)
+    if os.path.lexists(candidate):
+        where = candidate
+    elif os.path.lexists(spec):
+        where = Path(spec)
+    elif spec in bundled_worlds():
+        where = bundled_worlds()[spec]
+    else:
+        hint = suggest(spec, bundled_worlds(), "give a path (relative to the spec) or a name")
+        _fail(path, f"worlds[{i}]: {spec!r} is no file and no bundled world; {hint}")
     try:
-        where = candidate if candidate.is_file() else resolve_world(spec)
-        text = where.read_text(encoding="utf-8")
+        text = read_regular(where, MAX_WORLD_BYTES, "world file (.toml)")
         world = parse_world(text, source=str(where), default_name=where.stem)
-    except WorldError as exc:
+    except (SpecError, WorldError) as exc:
         _fail(path, f"worlds[{i}]: {exc}")
-    except (OSError, UnicodeDecodeError) as exc:
-        _fail(path, f"worlds[{i}]: cannot read {spec} ({exc})")
     return WorldSource(world.name, str(where), text), world
 
 

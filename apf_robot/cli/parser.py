@@ -127,7 +127,72 @@ def levels(text: str) -> list[str]:
     return names
 
 
+# -------------------------------------------------------------- options shared by commands
+
+
+def _world(sp) -> None:
+    sp.add_argument(
+        "world", metavar="WORLD", help="a world file (.toml) or the name of a bundled world"
+    )
+
+
+def _seed(sp) -> None:
+    sp.add_argument("--seed", type=SEED, default=0, help="the run's one seed")
+
+
+def _trials(sp, default: int, help: str) -> None:
+    sp.add_argument("--trials", type=TRIALS, default=default, help=help)
+
+
+def _simulations(sp, default: int, help: str = "independent simulations") -> None:
+    sp.add_argument("--simulations", type=SIMULATIONS, default=default, help=help)
+
+
+def _max_steps(sp, help: str = "step limit of each trial") -> None:
+    sp.add_argument("--max-steps", type=STEPS, default=10000, help=help)
+
+
+def _out(sp, help: str) -> None:
+    sp.add_argument("--out", metavar="FILE.json", help=help)
+
+
+def _quiet(sp, help: str = "no progress bar, no table") -> None:
+    sp.add_argument("--quiet", action="store_true", help=help)
+
+
+def _workers(sp, help: str) -> None:
+    sp.add_argument("--workers", type=WORKERS, help=help)
+
+
+def _noise(sp) -> None:
+    sp.add_argument(
+        "--noise",
+        choices=list(NOISE_LEVELS),
+        help="an imperfect robot: a named noise level (default: the world's "
+        "own [noise] table, none unless it has one)",
+    )
+
+
+def _record(sp) -> None:
+    sp.add_argument(
+        "--record",
+        metavar="FILE.rrd",
+        help="write a rerun recording (play it back with: rerun FILE.rrd)",
+    )
+    sp.add_argument(
+        "--force",
+        action="store_true",
+        help="no longer needed: every output is replaced (accepted for old scripts)",
+    )
+    sp.add_argument(
+        "--spawn",
+        action="store_true",
+        help="also open a live rerun viewer (needs a screen; with --record)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command; each shared option is defined once, above."""
     from apf_robot.cli import commands as c
 
     p = _Parser(
@@ -138,56 +203,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def record_args(sp):
-        sp.add_argument(
-            "--record",
-            metavar="FILE.rrd",
-            help="write a rerun recording (play it back with: rerun FILE.rrd)",
-        )
-        sp.add_argument("--force", action="store_true", help="overwrite an existing recording")
-        sp.add_argument(
-            "--spawn",
-            action="store_true",
-            help="also open a live rerun viewer (needs a screen; with --record)",
-        )
-
-    def noise_arg(sp):
-        sp.add_argument(
-            "--noise",
-            choices=list(NOISE_LEVELS),
-            help="an imperfect robot: a named noise level (default: the world's "
-            "own [noise] table, none unless it has one)",
-        )
-
-    def world_arg(sp):
-        sp.add_argument(
-            "world", metavar="WORLD", help="a world file (.toml) or the name of a bundled world"
-        )
-
     demo = sub.add_parser("demo", help="learn the bundled key-and-door maze and show the result")
     demo.add_argument("--world", default="key_door", help=argparse.SUPPRESS)
-    demo.add_argument("--trials", type=TRIALS, default=80, help="learning trials")
-    demo.add_argument("--seed", type=SEED, default=0, help="the run's one seed")
-    demo.add_argument("--quiet", action="store_true", help="no progress bar")
-    record_args(demo)
+    _trials(demo, 80, "learning trials")
+    _seed(demo)
+    _quiet(demo, "no progress bar")
+    _record(demo)
     demo.set_defaults(func=c.cmd_demo)
 
     info = sub.add_parser("info", help="print a world's figures")
-    world_arg(info)
+    _world(info)
     info.add_argument("--json", action="store_true", help="as JSON")
     info.set_defaults(func=c.cmd_info)
 
     run = sub.add_parser("run", help="one simulation of N trials")
-    world_arg(run)
+    _world(run)
     run.add_argument(
         "--mode",
         choices=["grid", "continuous"],
         default="grid",
         help="grid: the tabular model; continuous: the simulated robot",
     )
-    run.add_argument("--trials", type=TRIALS, default=100, help="trials of the simulation")
-    run.add_argument("--seed", type=SEED, default=0, help="the run's one seed")
-    run.add_argument("--max-steps", type=STEPS, default=10000, help="step limit of each trial")
+    _trials(run, 100, "trials of the simulation")
+    _seed(run)
+    _max_steps(run)
     run.add_argument(
         "--fill-speed",
         type=setting_value("planner", "fill_speed"),
@@ -198,38 +237,36 @@ def build_parser() -> argparse.ArgumentParser:
         type=setting_value("field", "rho0"),
         help="influence distance (default: the world's value)",
     )
-    run.add_argument("--out", metavar="FILE.json", help="write the results as JSON")
+    _out(run, "write the results as JSON")
     run.add_argument("--save-field", metavar="FILE.npz", help="store the learned potential")
     run.add_argument("--load-field", metavar="FILE.npz", help="start from a stored potential")
-    run.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    noise_arg(run)
-    record_args(run)
+    _quiet(run, "no progress bar, no summary")
+    _noise(run)
+    _record(run)
     run.set_defaults(func=c.cmd_run)
 
     cmp_ = sub.add_parser("compare", help="the same seed on the grid and on the robot")
-    world_arg(cmp_)
-    cmp_.add_argument("--trials", type=TRIALS, default=10, help="learning trials, grid and robot")
-    cmp_.add_argument("--seed", type=SEED, default=0, help="the run's one seed")
-    cmp_.add_argument("--max-steps", type=STEPS, default=10000, help="step limit of each trial")
-    cmp_.add_argument("--out", metavar="FILE.json", help="write the comparison as JSON")
-    cmp_.add_argument("--quiet", action="store_true", help="no progress bar, no table")
-    noise_arg(cmp_)
-    record_args(cmp_)
+    _world(cmp_)
+    _trials(cmp_, 10, "learning trials, grid and robot")
+    _seed(cmp_)
+    _max_steps(cmp_)
+    _out(cmp_, "write the comparison as JSON")
+    _quiet(cmp_)
+    _noise(cmp_)
+    _record(cmp_)
     cmp_.set_defaults(func=c.cmd_compare)
 
     t1 = sub.add_parser("table1", help="the paper's Table 1 on a world")
-    world_arg(t1)
-    t1.add_argument("--simulations", type=SIMULATIONS, default=100, help="independent simulations")
-    t1.add_argument("--trials", type=TRIALS, default=100, help="learning trials")
+    _world(t1)
+    _simulations(t1, 100)
+    _trials(t1, 100, "learning trials")
     t1.add_argument(
         "--test-step-limit", type=STEPS, default=100, help="step limit of the test trial"
     )
-    t1.add_argument(
-        "--max-steps", type=STEPS, default=10000, help="step limit of each learning trial"
-    )
-    t1.add_argument("--seed", type=SEED, default=0, help="the run's one seed")
-    t1.add_argument("--out", metavar="FILE.json", help="write the table as JSON")
-    t1.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    _max_steps(t1, "step limit of each learning trial")
+    _seed(t1)
+    _out(t1, "write the table as JSON")
+    _quiet(t1)
     t1.add_argument(
         "--baselines",
         action="store_true",
@@ -238,50 +275,43 @@ def build_parser() -> argparse.ArgumentParser:
     t1.set_defaults(func=c.cmd_table1)
 
     st = sub.add_parser("study", help="the method on an imperfect robot, level by level")
-    world_arg(st)
+    _world(st)
     st.add_argument(
         "--levels",
         type=levels,
         default=list(NOISE_LEVELS),
         help="comma-separated noise levels (default: " + ",".join(NOISE_LEVELS) + ")",
     )
-    st.add_argument(
-        "--trials",
-        type=TRIALS,
-        default=100,
-        help="learning trials, on the robot and on the grid",
-    )
-    st.add_argument(
-        "--simulations", type=SIMULATIONS, default=10, help="independent simulations per level"
-    )
+    _trials(st, 100, "learning trials, on the robot and on the grid")
+    _simulations(st, 10, "independent simulations per level")
     st.add_argument(
         "--transfer-trials",
         type=TRIALS,
         default=50,
         help="trials driving each grid-learned field",
     )
-    st.add_argument("--seed", type=SEED, default=0, help="the run's one seed")
-    st.add_argument("--max-steps", type=STEPS, default=10000, help="step limit of each trial")
-    st.add_argument("--workers", type=WORKERS, help="processes (default: one per core)")
+    _seed(st)
+    _max_steps(st)
+    _workers(st, "processes (default: one per core)")
     st.add_argument(
         "--out-dir", metavar="DIR", help="write DIR/study.json and DIR/study.png (DIR is created)"
     )
-    st.add_argument("--quiet", action="store_true", help="no progress, no table")
+    _quiet(st, "no progress, no table")
     st.set_defaults(func=c.cmd_study)
 
     bl = sub.add_parser(
         "baselines", help="the method against Q-learning, LRTA*, plain descent, random walk"
     )
-    world_arg(bl)
-    bl.add_argument("--simulations", type=SIMULATIONS, default=100, help="independent simulations")
-    bl.add_argument("--trials", type=TRIALS, default=100, help="trials of each simulation")
-    bl.add_argument("--seed", type=SEED, default=0, help="the run's one seed")
-    bl.add_argument("--max-steps", type=STEPS, default=10000, help="step limit of each trial")
-    bl.add_argument("--out", metavar="FILE.json", help="write the table as JSON")
+    _world(bl)
+    _simulations(bl, 100)
+    _trials(bl, 100, "trials of each simulation")
+    _seed(bl)
+    _max_steps(bl)
+    _out(bl, "write the table as JSON")
     bl.add_argument(
         "--plot", metavar="FILE.png", help="draw the learning curves (needs matplotlib)"
     )
-    bl.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    _quiet(bl)
     bl.set_defaults(func=c.cmd_baselines)
 
     sweep = sub.add_parser(
@@ -297,12 +327,8 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument(
         "--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786"
     )
-    where.add_argument(
-        "--workers", type=WORKERS, help="local worker processes (default: one per core)"
-    )
-    sweep.add_argument(
-        "--quiet", action="store_true", help="no progress bar or task lines (failures still)"
-    )
+    _workers(where, "local worker processes (default: one per core)")
+    _quiet(sweep, "no progress bar or task lines (failures still)")
     sweep.set_defaults(func=c.cmd_sweep)
 
     worlds = sub.add_parser("worlds", help="list the bundled worlds")

@@ -154,10 +154,14 @@ class Study:
 
 def _worker_ignores_sigint() -> None:
     """Ctrl-C reaches every process of the terminal's group: the workers leave it to the
-    main process, which stops them, so no worker prints a traceback."""
+    main process, which stops them, so no worker prints a traceback. The handlers a forked
+    worker inherits for SIGTERM and SIGHUP (the CLI's) are reset, so that stopping a worker
+    ends it."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
 
 
 def study(

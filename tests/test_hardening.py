@@ -413,6 +413,9 @@ def test_a_signal_leaves_a_verified_recording(tmp_path, sig, code):
         ],
         stderr=subprocess.PIPE,
         text=True,
+        # a child inherits an ignored SIGINT (pytest run as a background job): reset it, or
+        # the child, rightly, keeps ignoring Ctrl-C
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 60
     while not list(tmp_path.glob(".s.rrd.*partial")) and time.monotonic() < deadline:

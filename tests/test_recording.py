@@ -1,7 +1,7 @@
 """Rerun recordings, read back with rerun's own reader."""
 
-import stat
 import json
+import stat
 from collections import defaultdict
 
 import numpy as np

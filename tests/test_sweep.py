@@ -63,7 +63,10 @@ def serial(spec):
 BAD_SPECS = [
     ('seed = [0]\nworlds = ["u_trap"]\nseeds = [0]\ntrials = 1', "unknown key 'seed'"),
     ('worlds = ["u_trap"]\ntrials = 1', "missing the required key 'seeds'"),
-    ('worlds = ["u_trap"]\nseeds = [0]\ntrials = 0', "'trials' must be a whole number in [1, 1,000,000], got 0"),
+    (
+        'worlds = ["u_trap"]\nseeds = [0]\ntrials = 0',
+        "'trials' must be a whole number in [1, 1,000,000], got 0",
+    ),
     ('worlds = ["u_trap"]\nseeds = [0, 0]\ntrials = 1', "'seeds' lists 0 twice"),
     ('worlds = ["u_trap"]\nseeds = [-1]\ntrials = 1', "seeds: -1 is not a whole number"),
     ('worlds = ["u_trp"]\nseeds = [0]\ntrials = 1', "did you mean 'u_trap'?"),

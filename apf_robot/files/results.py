@@ -120,6 +120,13 @@ def check_writable(path: str | Path, *, force: bool = True, create_parent: bool 
     if str(path) == "":
         raise OutputError("an output path is empty; give a file name")
     p = Path(path)
+    for name, folder in ((p.name, p.parent), (target_of(p).name, target_of(p).parent)):
+        name_max = _name_max(folder if folder.is_dir() else Path("."))
+        if len(os.fsencode(name)) > name_max:
+            raise OutputError(
+                f"{p}: the name is {len(os.fsencode(name))} bytes; file names are at most "
+                f"{name_max} bytes here"
+            )
     _stat_or_none(p, p)  # a symbolic link loop, an unreadable folder
     target = target_of(p)
     if p.is_symlink() and not target.parent.is_dir():
@@ -128,12 +135,6 @@ def check_writable(path: str | Path, *, force: bool = True, create_parent: bool 
             "or give another name"
         )
     parent = target.parent
-    name_max = _name_max(parent if parent.is_dir() else Path("."))
-    if len(os.fsencode(target.name)) > name_max:
-        raise OutputError(
-            f"{p}: the name is {len(os.fsencode(target.name))} bytes; file names are at most "
-            f"{name_max} bytes here"
-        )
     if create_parent and not parent.exists():
         grand = parent.parent
         if grand.is_dir():

@@ -95,13 +95,14 @@ def read_regular(path: Path, limit: int, what: str) -> str:
     if not stat.S_ISREG(st.st_mode):
         kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
         raise SpecError(f"{where}: cannot read the file ({kind}); give a {what}")
+    most = f"{limit // 1_000_000} MB"  # as the world-file message words it
     if st.st_size > limit:
-        raise SpecError(f"{where}: is {size(st.st_size)}; a {what} is at most {size(limit)}")
+        raise SpecError(f"{where}: is {size(st.st_size)}; a {what} is at most {most}")
     try:
         with open(path, "rb") as fh:
             raw = fh.read(limit + 1)
         if len(raw) > limit:
-            raise SpecError(f"{where}: is larger than {size(limit)}; a {what} is at most that")
+            raise SpecError(f"{where}: is larger than {most}; a {what} is at most {most}")
         return raw.decode("utf-8").removeprefix("\ufeff")
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)

@@ -261,6 +261,10 @@ def test_a_corrupt_part_is_dropped_and_its_task_redone(tmp_path, capsys, cluster
     foreign.write_bytes(b"not mine")
     addr = cluster.scheduler_address
     capsys.readouterr()
+    assert Store(out, spec).notes == [f"{bad}: dropped (it cannot be read: ArrowInvalid); its "
+                                      "task runs again"]  # fmt: skip
+    assert foreign.read_bytes() == b"not mine"  # not this spec's: neither used nor deleted
+    bad.write_bytes(b"PAR1 this is no parquet file")
     assert main(["sweep", str(spec_path), "--out", str(out), "--scheduler", addr]) == 0
     captured = capsys.readouterr()
     assert f"{bad}: dropped (it cannot be read" in captured.err
@@ -530,6 +534,21 @@ def test_a_full_disk_does_not_keep_a_cut_recording(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_cut_recording_is_told_from_a_whole_one(tmp_path):
+    pytest.importorskip("rerun")
+    from apf_robot.files.recording import _unfinished
+
+    rrd = tmp_path / "whole.rrd"
+    assert main(["run", "u_trap", "--trials", "2", "--record", str(rrd), "--quiet"]) == 0
+    assert _unfinished(rrd) is None
+    data = rrd.read_bytes()
+    for name, cut, why in (("half", len(data) // 2, "it is cut short"),
+                           ("footless", len(data) - 10, "it has no footer"),
+                           ("empty", 0, "the file is empty")):  # fmt: skip
+        (tmp_path / name).write_bytes(data[:cut])
+        assert _unfinished(tmp_path / name) == why, name
+
+
 @pytest.mark.slow
 def test_two_sigterms_5_ms_apart_keep_a_whole_recording(tmp_path):
     pytest.importorskip("rerun")
@@ -672,12 +691,25 @@ def test_ctrl_c_during_study_with_workers_prints_no_worker_tracebacks(tmp_path):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
         start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
-    time.sleep(8)  # the grid part done, the workers busy
+
+    def workers():
+        kids = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+        return [int(k) for k in kids.read_text().split()] if kids.exists() else []
+
+    deadline = time.monotonic() + 60
+    while len(workers()) < 2 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert len(workers()) >= 2, proc.communicate()
+    time.sleep(1.0)
+    for pid in workers():  # a worker alone gets SIGINT: it leaves it to the main process
+        os.kill(pid, signal.SIGINT)
+    time.sleep(1.0)
     assert proc.poll() is None, proc.communicate()
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.strip().splitlines()[-1] == "apf-robot: interrupted", err
 
 
 # ------------------------------------------------------------------- a newcomer's trial

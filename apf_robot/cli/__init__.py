@@ -19,6 +19,7 @@ import signal
 import sys
 import traceback
 from collections.abc import Sequence
+from typing import Any
 
 from apf_robot.cli.parser import PROG, build_parser
 from apf_robot.errors import Fault, InputError, memory_budget
@@ -59,7 +60,7 @@ def _raise_interrupt(signum, frame):
 def main(argv: Sequence[str] | None = None) -> int:
     global _stopping
     _stopping = False
-    previous = {}
+    previous: dict[signal.Signals, Any] = {}
     handlers = {signal.SIGTERM: _raise_terminated, signal.SIGHUP: _raise_terminated}
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         handlers[signal.SIGINT] = _raise_interrupt  # not when the parent ignores SIGINT
@@ -74,10 +75,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         progress_period()  # and a bad APF_ROBOT_PROGRESS_S
         return int(args.func(args) or 0)
     except InputError as exc:
-        print(f"{PROG}: error: {shown(exc)}", file=sys.stderr)
+        print(f"{PROG}: error: {shown(str(exc))}", file=sys.stderr)
         return 2
     except Fault as exc:
-        print(f"{PROG}: error: {shown(exc)}", file=sys.stderr)
+        print(f"{PROG}: error: {shown(str(exc))}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
@@ -91,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if os.environ.get("APF_ROBOT_DEBUG"):
             traceback.print_exc()
         print(
-            f"{PROG}: internal error: {type(exc).__name__}: {shown(exc)} "
+            f"{PROG}: internal error: {type(exc).__name__}: {shown(str(exc))} "
             "(set APF_ROBOT_DEBUG=1 for the traceback)",
             file=sys.stderr,
         )

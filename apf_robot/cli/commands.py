@@ -384,8 +384,7 @@ def cmd_baselines(args) -> int:
             "pip install 'apf-robot[figures]'"
         )
     world = load_world(args.world)
-    check_world(world, args.simulations, args.trials)
-    model, field, optimal = prepare(world)
+    model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
     check_baselines(model.n_states, len(model.action_names), args.simulations, args.trials)
     fp = world.table("field")
     total = 5 * args.simulations * args.trials

@@ -134,8 +134,8 @@ class Recorder:
         self.target = target_of(path)  # through a symbolic link: its target is replaced
         self.world, self.frame, self.continuous = world, frame, continuous
         self.space = maze_space(world)
-        self.rec = None
-        self.tmp = None
+        self.rec: rr.RecordingStream | None = None
+        tmp: str | None = None
         try:
             self.mode = stat.S_IMODE(os.stat(self.target).st_mode)  # kept when replacing
         except OSError:
@@ -161,8 +161,8 @@ class Recorder:
             if self.rec is not None:
                 self._disconnect(self.rec)
             self.rec = None
-            if self.tmp is not None:
-                self.tmp.unlink(missing_ok=True)
+            if tmp is not None:
+                Path(tmp).unlink(missing_ok=True)
             raise
 
     def _begin(self, world: World, meta: dict, field: np.ndarray) -> None:

@@ -31,7 +31,7 @@ import os
 import stat
 import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -207,7 +207,9 @@ def same_file(a: str | Path, b: str | Path) -> bool:
     return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
 
 
-def check_not_input(outputs: dict[str, str | Path | None], inputs: dict[str, str | Path | None]):
+def check_not_input(
+    outputs: Mapping[str, str | Path | None], inputs: Mapping[str, str | Path | None]
+) -> None:
     """Refuse an output that is one of the inputs (``{"--out": path}`` against
     ``{"the world": path}``): writing it would destroy the input."""
     for oname, out in outputs.items():

@@ -195,12 +195,7 @@ def _same(v: Any) -> Any:
     """What makes two spec values the same: numbers by value (``2`` is ``2.0``, ``-0.0``
     is ``0.0``), anything else by type and text."""
     if isinstance(v, int | float) and not isinstance(v, bool):
-        f = float(v) if not isinstance(v, int) or abs(v) < 2**53 else v
-        return (
-            ("number", 0.0 if f == 0 else f)
-            if not (isinstance(f, float) and math.isnan(f))
-            else ("nan",)
-        )
+        return ("number", v)  # 2 == 2.0 and -0.0 == 0.0, with equal hashes
     return (type(v).__name__, repr(v))
 
 
@@ -301,6 +296,7 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
 
     noise_levels: list[str | None] = [None]
     if "noise" in data:
+        assert levels is not None  # refused above otherwise
         noise_levels = _list(path, "noise", data["noise"])
         for level in noise_levels:
             if not isinstance(level, str):

@@ -20,6 +20,7 @@ from __future__ import annotations
 import io
 import shutil
 from pathlib import Path
+from typing import Any
 
 from apf_robot.files.results import OutputError, check_writable, write_atomic
 from apf_robot.sweep.spec import Spec, Task
@@ -121,14 +122,14 @@ class Store:
             table = table.filter(pc.is_in(table.column("task"), _pa().array(keep, _pa().string())))
         return table
 
-    def _read_parts(self) -> dict[str, object]:
+    def _read_parts(self) -> dict[str, Any]:
         """Every whole part of a task of this spec that the output does not hold, by task
         id; a part that cannot be read, or whose rows are not whole, is deleted (its task
         runs again). Parts of tasks not in this spec are left alone and not used."""
         import pyarrow.parquet as pq
 
         have = set() if self._earlier is None else set(self._earlier.column("task").to_pylist())
-        parts: dict[str, object] = {}
+        parts: dict[str, Any] = {}
         if not self.parts.is_dir():
             return parts
         for p in sorted(self.parts.glob("*.parquet")):

@@ -4,8 +4,11 @@ Exit codes: 0 success; 2 bad input or usage (one line naming the file or option,
 and the fix; no traceback; nothing written); 1 a fault after the start (a full disk, a lost
 cluster: one line naming what failed) or an internal error; 130 on Ctrl-C, 143 on SIGTERM,
 129 on SIGHUP (a recording is closed with its footer first, and no output is half-written).
-Once one of those signals has arrived, further ones are noted and ignored, so a second
-Ctrl-C or SIGTERM cannot interrupt the cleanup the first one started. A SIGINT that the
+A signal that arrives while a recording is being closed or a set of outputs renamed into
+place is held until that finishes (:func:`apf_robot.errors.shielded`), so a second Ctrl-C
+or SIGTERM cannot cut the cleanup the first one started short; a signal whose exception was
+swallowed on its way (raised inside a garbage-collector hook) is raised again between
+trials. A SIGINT that the
 parent process ignores (a background job) stays ignored.
 Set ``APF_ROBOT_DEBUG=1`` to see the traceback of an internal error. The commands
 (:mod:`apf_robot.cli.commands`) only read arguments, call :mod:`apf_robot.runs`, write files
@@ -22,7 +25,14 @@ from collections.abc import Sequence
 from typing import Any
 
 from apf_robot.cli.parser import PROG, build_parser
-from apf_robot.errors import Fault, InputError, memory_budget
+from apf_robot.errors import (
+    Fault,
+    InputError,
+    held_signal,
+    memory_budget,
+    pending_signal,
+    signal_handled,
+)
 from apf_robot.maze.world import shown
 from apf_robot.report import progress_period
 
@@ -38,28 +48,31 @@ class Terminated(BaseException):
         self.signum = signum
 
 
-_stopping = False  # a stopping signal has arrived: later ones must not cut the cleanup short
+def stop_exception(signum: int) -> BaseException:
+    """What a stopping signal raises: KeyboardInterrupt for SIGINT, else :class:`Terminated`."""
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
 
 
 def _raise_terminated(signum, frame):
-    global _stopping
-    if _stopping:
-        return
-    _stopping = True
-    raise Terminated(signum)
+    # inside cleanup that must finish (a recording's close) the signal is held, and raised
+    # when the cleanup ends, unless the first signal's exception is already on its way
+    if not held_signal(signum):
+        raise stop_exception(signum)
 
 
-def _raise_interrupt(signum, frame):
-    global _stopping
-    if _stopping:
-        return
-    _stopping = True
-    raise KeyboardInterrupt
+_raise_interrupt = _raise_terminated
+
+
+def check_signals() -> None:
+    """Raise a stopping signal again if its exception was swallowed on the way (raised in a
+    garbage-collector hook, say): called between trials by the progress callbacks."""
+    signum = pending_signal()
+    if signum is not None:
+        raise stop_exception(signum)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    global _stopping
-    _stopping = False
+    signal_handled()
     previous: dict[signal.Signals, Any] = {}
     handlers = {signal.SIGTERM: _raise_terminated, signal.SIGHUP: _raise_terminated}
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
@@ -98,5 +111,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 1
     finally:
+        signal_handled()
         for sig, handler in previous.items():
             signal.signal(sig, handler)

@@ -44,14 +44,38 @@ def say(text: str = "", **kwargs) -> None:
     print("\n".join(shown(line) for line in str(text).split("\n")), **kwargs)
 
 
+class _Checked:
+    """A progress display whose ``update`` first raises a stopping signal that was lost on
+    its way (:func:`apf_robot.cli.check_signals`)."""
+
+    def __init__(self, bar):
+        self.bar = bar
+
+    def update(self, n: int = 1) -> None:
+        from apf_robot.cli import check_signals
+
+        check_signals()
+        self.bar.update(n)
+
+    def __getattr__(self, name):
+        return getattr(self.bar, name)
+
+    def __enter__(self):
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        return self.bar.__exit__(*exc)
+
+
 def progress_bar(total: int, quiet: bool, desc: str, unit: str = "trial"):
     """A progress bar on a terminal; elsewhere (a log file, a pipe) one line on stderr at a
     steady pace (:class:`apf_robot.report.ProgressLines`); nothing with ``quiet``."""
     from tqdm import tqdm
 
     if not quiet and not sys.stderr.isatty():
-        return report.ProgressLines(total, f"{PROG}: {shown(desc)}", unit)
-    return tqdm(total=total, desc=shown(desc), unit=unit, leave=False, disable=quiet)
+        return _Checked(report.ProgressLines(total, f"{PROG}: {shown(desc)}", unit))
+    return _Checked(tqdm(total=total, desc=shown(desc), unit=unit, leave=False, disable=quiet))
 
 
 def input_file(spec: str | None) -> str | None:
@@ -335,7 +359,7 @@ def cmd_study(args) -> int:
     check_world(world, args.simulations, args.trials)
     total = 2 * args.simulations * len(args.levels)
     with progress_bar(total, args.quiet, "study", unit="simulation") as bar:
-        tty = not isinstance(bar, report.ProgressLines) and not bar.disable
+        tty = not isinstance(bar.bar, report.ProgressLines) and not bar.disable
 
         def progress(level, done, per_level):
             bar.update(1)

@@ -55,6 +55,7 @@ import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 
 from apf_robot import __version__  # noqa: E402
+from apf_robot.errors import shielded  # noqa: E402
 from apf_robot.files.results import WriteError, default_mode, target_of, temp_prefix  # noqa: E402
 from apf_robot.maze.model import maze_space  # noqa: E402
 from apf_robot.maze.world import World  # noqa: E402
@@ -204,6 +205,11 @@ class Recorder:
     def close(self) -> None:
         if self.rec is None:
             return
+        with shielded():  # a second signal waits until the file is whole or gone
+            self._close()
+
+    def _close(self) -> None:
+        assert self.rec is not None
         try:
             self._flush_positions()
             rec, self.rec = self.rec, None

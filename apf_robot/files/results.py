@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from apf_robot import __version__
-from apf_robot.errors import Fault, InputError, one_line
+from apf_robot.errors import Fault, InputError, one_line, shielded
 
 
 class OutputError(InputError):
@@ -241,9 +241,10 @@ def output_set() -> Iterator[None]:
     _staged.files = []
     try:
         yield
-        for tmp, target in _staged.files:
-            os.replace(tmp, target)
-            _fsync_dir(target.parent)
+        with shielded():  # renamed together: a signal waits until all are in place
+            for tmp, target in _staged.files:
+                os.replace(tmp, target)
+                _fsync_dir(target.parent)
     finally:
         for tmp, _ in _staged.files:
             Path(tmp).unlink(missing_ok=True)

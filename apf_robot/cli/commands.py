@@ -156,7 +156,9 @@ def recorder(args, world: World, mode: str, field):
 
 
 def cmd_info(args) -> int:
-    f = figures(load_world(args.world))
+    world = load_world(args.world)
+    check_world(world)  # info builds the model too
+    f = figures(world)
     say(json.dumps(plain(f), indent=2) if args.json else report.info_text(f))
     return 0
 

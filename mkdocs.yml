@@ -42,6 +42,8 @@ nav:
   - MiniGrid: minigrid.md
   - World files and result documents: file-formats.md
   - Recordings: recordings.md
+  - Sweeps and clusters: sweeps.md
+  - Inputs, outputs and promises: promises.md
   - Python API: python-api.md
   - API reference: api.md
   - Developing: development.md

@@ -1,8 +1,15 @@
 """The ``apf-robot`` command line: :func:`main` runs it.
 
 Exit codes: 0 success; 2 bad input or usage (one line naming the file or option, the place
-and the fix; no traceback; nothing written); 1 anything else; 130 on Ctrl-C, 143 on SIGTERM,
+and the fix; no traceback; nothing written); 1 a fault after the start (a full disk, a lost
+cluster: one line naming what failed) or an internal error; 130 on Ctrl-C, 143 on SIGTERM,
 129 on SIGHUP (a recording is closed with its footer first, and no output is half-written).
+A signal that arrives while a recording is being closed or a set of outputs renamed into
+place is held until that finishes (:func:`apf_robot.errors.shielded`), so a second Ctrl-C
+or SIGTERM cannot cut the cleanup the first one started short; a signal whose exception was
+swallowed on its way (raised inside a garbage-collector hook) is raised again between
+trials. A SIGINT that the
+parent process ignores (a background job) stays ignored.
 Set ``APF_ROBOT_DEBUG=1`` to see the traceback of an internal error. The commands
 (:mod:`apf_robot.cli.commands`) only read arguments, call :mod:`apf_robot.runs`, write files
 and print (:mod:`apf_robot.report`).
@@ -15,10 +22,19 @@ import signal
 import sys
 import traceback
 from collections.abc import Sequence
+from typing import Any
 
 from apf_robot.cli.parser import PROG, build_parser
-from apf_robot.errors import InputError
+from apf_robot.errors import (
+    Fault,
+    InputError,
+    held_signal,
+    memory_budget,
+    pending_signal,
+    signal_handled,
+)
 from apf_robot.errors import one_line as shown
+from apf_robot.report import progress_period
 
 __all__ = ["main"]
 
@@ -32,23 +48,51 @@ class Terminated(BaseException):
         self.signum = signum
 
 
+def stop_exception(signum: int) -> BaseException:
+    """What a stopping signal raises: KeyboardInterrupt for SIGINT, else :class:`Terminated`."""
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
+
+
 def _raise_terminated(signum, frame):
-    raise Terminated(signum)
+    # inside cleanup that must finish (a recording's close) the signal is held, and raised
+    # when the cleanup ends, unless the first signal's exception is already on its way
+    if not held_signal(signum):
+        raise stop_exception(signum)
+
+
+_raise_interrupt = _raise_terminated
+
+
+def check_signals() -> None:
+    """Raise a stopping signal again if its exception was swallowed on the way (raised in a
+    garbage-collector hook, say): called between trials by the progress callbacks."""
+    signum = pending_signal()
+    if signum is not None:
+        raise stop_exception(signum)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    previous = {}
-    for sig in (signal.SIGTERM, signal.SIGHUP):
+    signal_handled()
+    previous: dict[signal.Signals, Any] = {}
+    handlers = {signal.SIGTERM: _raise_terminated, signal.SIGHUP: _raise_terminated}
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        handlers[signal.SIGINT] = _raise_interrupt  # not when the parent ignores SIGINT
+    for sig, handler in handlers.items():
         try:
-            previous[sig] = signal.signal(sig, _raise_terminated)
+            previous[sig] = signal.signal(sig, handler)
         except ValueError:  # not the main thread: leave signals alone
             pass
     try:
         args = build_parser().parse_args(argv)
+        memory_budget()  # a bad APF_ROBOT_MEMORY_GB is refused before any work
+        progress_period()  # and a bad APF_ROBOT_PROGRESS_S
         return int(args.func(args) or 0)
     except InputError as exc:
-        print(f"{PROG}: error: {shown(exc)}", file=sys.stderr)
+        print(f"{PROG}: error: {shown(str(exc))}", file=sys.stderr)
         return 2
+    except Fault as exc:
+        print(f"{PROG}: error: {shown(str(exc))}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
@@ -61,11 +105,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if os.environ.get("APF_ROBOT_DEBUG"):
             traceback.print_exc()
         print(
-            f"{PROG}: internal error: {type(exc).__name__}: {shown(exc)} "
+            f"{PROG}: internal error: {type(exc).__name__}: {shown(str(exc))} "
             "(set APF_ROBOT_DEBUG=1 for the traceback)",
             file=sys.stderr,
         )
         return 1
     finally:
+        signal_handled()
         for sig, handler in previous.items():
             signal.signal(sig, handler)

@@ -49,13 +49,13 @@ from typing import Any
 from apf_robot import params as P
 from apf_robot.budget import check_world
 from apf_robot.errors import InputError, size, suggest
+from apf_robot.errors import one_line as shown
 from apf_robot.maze.world import (
     MAX_WORLD_BYTES,
     World,
     WorldError,
     bundled_worlds,
     parse_world,
-    shown,
 )
 
 MODES = ("grid", "continuous")

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 rr = pytest.importorskip("rerun")
+import reference_grid  # noqa: E402
 from rerun.chunk import RrdReader  # noqa: E402
 
 from apf_robot.cli import main  # noqa: E402
@@ -254,8 +255,10 @@ def test_a_recorded_run_makes_the_unrecorded_runs_decisions(tmp_path):
     kw = dict(simulations=1, trials=12, max_steps=10000, seed=3, fill_speed=2.0, record_paths=True)
     with Recorder(tmp_path / "r.rrd", world, Frame(1.0), {"seed": 3}, field) as rec:
         recorded = run_waterflow(model, field, observer=rec, **kw)
-    for single in (False, None):
-        plain = run_waterflow(model, field, single=single, **kw)
+    for plain in (
+        run_waterflow(model, field, **kw),
+        reference_grid.run_waterflow(model, field, **kw),  # today's float64 lockstep path
+    ):
         assert np.array_equal(recorded.steps, plain.steps)
         assert np.array_equal(recorded.collisions, plain.collisions)
         assert np.array_equal(recorded.raised, plain.raised)

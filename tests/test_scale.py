@@ -9,9 +9,10 @@ from collections import deque
 
 import numpy as np
 import pytest
+import reference_grid
 from helpers import world_from
 
-from apf_robot.grid import runner
+from apf_robot.grid import kernels, runner
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.generate import maze_cells, maze_text, maze_world
 from apf_robot.maze.model import ACTION_DELTAS, maze_model
@@ -409,14 +410,14 @@ _REFERENCE: dict = {}
 
 
 def run_both(world, seed, single, **kw):
-    """The lockstep batch path's run (the reference, computed once per setting) and the
-    ``single`` path's."""
+    """Today's (70ae5e6) float64 lockstep batch path's run (the reference, computed once
+    per setting; tests/reference_grid.py) and the ``single`` path's."""
     m = maze_model(load_world(world))
     field = potential(m)
     kw = dict(simulations=1, trials=12, max_steps=3000, seed=seed, fill_speed=2.0) | kw
     key = (world, tuple(sorted(kw.items())))
     if key not in _REFERENCE:
-        _REFERENCE[key] = run_waterflow(m, field, single=False, record_paths=True, **kw)
+        _REFERENCE[key] = reference_grid.run_waterflow(m, field, record_paths=True, **kw)
     b = run_waterflow(m, field, single=single, record_paths=True, **kw)
     return _REFERENCE[key], b
 
@@ -431,7 +432,7 @@ def assert_same_run(a, b):
 
 
 MODES = ["python", pytest.param("jit", marks=pytest.mark.skipif(
-    runner._compiled_block() is None, reason="numba is not installed"))]  # fmt: skip
+    not kernels.have_numba(), reason="numba is not installed"))]  # fmt: skip
 
 
 @pytest.mark.parametrize("single", MODES)
@@ -469,14 +470,14 @@ def stuck_model():
 def test_a_stuck_agent_hits_a_wall_every_step(single):
     m = stuck_model()
     kw = dict(simulations=1, trials=3, max_steps=7, seed=0, fill_speed=2.0)
-    a = run_waterflow(m, potential(m), single=False, **kw)
+    a = reference_grid.run_waterflow(m, potential(m), **kw)
     b = run_waterflow(m, potential(m), single=single, **kw)
     assert b.steps.tolist() == [[7, 7, 7]] and b.collisions.tolist() == [[7, 7, 7]]
     assert np.array_equal(a.collisions, b.collisions) and np.array_equal(a.steps, b.steps)
 
 
 def test_switching_to_the_kernel_mid_run_changes_nothing(monkeypatch):
-    if runner._compiled_block() is None:
+    if not kernels.have_numba():
         pytest.skip("numba is not installed")
     monkeypatch.setattr(runner, "JIT_AFTER", 1000)
     monkeypatch.setattr(runner, "PY_BLOCK", 333)
@@ -495,15 +496,16 @@ def test_single_simulation_reports_progress_per_trial():
     assert sum(seen) == 7
 
 
-def test_the_fast_path_is_what_a_lone_run_uses(monkeypatch):
-    calls = []
-    real = runner._single
-    monkeypatch.setattr(runner, "_single", lambda *a, **k: calls.append(1) or real(*a, **k))
+def test_a_simulation_learns_the_same_alone_and_in_any_batch():
+    # each simulation draws from its own stream and reads only its own row, so batch size
+    # and the cores it runs on change nothing
     m = maze_model(load_world("u_trap"))
-    run_waterflow(m, potential(m), simulations=1, trials=2, max_steps=100, seed=0, fill_speed=2)
-    assert calls == [1]
-    run_waterflow(m, potential(m), simulations=2, trials=2, max_steps=100, seed=0, fill_speed=2)
-    assert calls == [1]  # batches stay on the lockstep path
+    kw = dict(trials=3, max_steps=400, seed=4, fill_speed=2.0, record_paths=True)
+    batch = run_waterflow(m, potential(m), simulations=5, **kw)
+    for i in (0, 3):
+        alone = reference_grid.run_waterflow(m, potential(m), simulations=i + 1, **kw)
+        assert np.array_equal(batch.steps[i], alone.steps[i])
+        assert np.array_equal(batch.fields[i], alone.fields[i])
 
 
 @pytest.mark.slow

@@ -1,7 +1,8 @@
 """The method's peers on the grid: Q-learning, LRTA* and plain potential-field descent.
 
-Each learner runs a batch of simulations in lockstep through the same engine as the method
-(:func:`apf_robot.grid.runner._lockstep`), with the same trials and step limits, and
+Each learner runs a batch of simulations through the same engine as the method
+(:func:`apf_robot.grid.runner.run_kernel`: one compiled loop per simulation, spread over the
+cores, from :mod:`apf_robot.grid.kernels`), with the same trials and step limits, and
 returns the same :class:`~apf_robot.grid.runner.BatchResult`. A simulation is a sequence
 of trials that share what the learner has learned (a Q table, a heuristic table);
 simulations are independent and each starts from scratch. Every decision takes exactly one
@@ -16,9 +17,9 @@ simulation's results do not depend on the batch it runs in.
   flow, as classical potential-field planners do; a trial ends at the first strict local
   minimum (outcome ``local_minimum``).
 
-**Ties** are broken like the water-flow planner's (:mod:`apf_robot.method.planner`): the
-candidates within a relative ``1e-12`` of the best, tie number ``floor(u * n_ties)`` in
-action order, with ``u`` the decision's uniform number.
+**Ties** are broken by the water-flow planner's one rule (:mod:`apf_robot.method.planner`:
+``tie_threshold`` and ``tie_pick``): the candidates within a relative ``1e-12`` of the best,
+tie number ``floor(u * n_ties)`` in action order, with ``u`` the decision's uniform number.
 """
 
 from __future__ import annotations
@@ -28,26 +29,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from apf_robot.grid.runner import BatchResult, _limits, _lockstep, check_budget
+from apf_robot.grid.runner import BatchResult, Tables, check_budget, run_kernel, step_limits
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
-from apf_robot.method.planner import TIE_RTOL
 
 # the table's two rows use "manhattan" and "zero"; "manhattan_route" is the stronger variant
 HEURISTICS = ("manhattan", "zero", "manhattan_route")
-
-
-def _pick(best: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Column of tie number ``floor(u * n_ties)`` (0-based, in column order) among the True
-    entries of each row of ``best`` ``(B, A)``; every row needs one True entry."""
-    rank = best.cumsum(axis=1)  # the first column whose rank exceeds the pick is a tie
-    n_ties = rank[:, -1]
-    pick = np.minimum((u * n_ties).astype(np.int64), n_ties - 1)
-    return (rank > pick[:, None]).argmax(axis=1)
-
-
-def _near_min(vals: np.ndarray, m: np.ndarray) -> np.ndarray:
-    return vals <= m[:, None] + TIE_RTOL * np.abs(m[:, None])
 
 
 def _move_cost(model: TabularModel) -> np.ndarray:
@@ -127,6 +114,7 @@ def run_q_learning(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
+    jit: bool | None = None,
 ) -> BatchResult:
     """Tabular Q-learning, ``simulations`` of ``trials`` trials each (plus a greedy test
     trial under ``test_step_limit`` when given).
@@ -141,53 +129,38 @@ def run_q_learning(
     n, n_a = model.n_states, model.n_actions
     check_budget(n * n_a, simulations, trials + (test_step_limit is not None))  # the Q table
     q0 = float(max(model.reward.max(), 0.0)) if params.optimistic else 0.0
-    q = np.full((simulations, n, n_a), q0)
-    flat = q.reshape(-1)
+    q = np.full((simulations, n * n_a), q0)
     r_blocked = blocked_reward(model)
     cont = np.where(model.terminal, 0.0, params.gamma)  # no future beyond the goal
-    eps, alpha = params.epsilon, params.alpha
-    acts = np.arange(n_a)
-    trial_of = np.zeros(simulations, dtype=np.int64)
-
-    succ = model.next_state.reshape(-1)
-    hit_of = model.blocked.reshape(-1)
     # the reward of each (state, action): the blocked-move reward, or R of the state entered
     reward_of = np.where(model.blocked, r_blocked, model.reward[model.next_state]).reshape(-1)
-    no = np.zeros(simulations, dtype=bool)
-
-    def decide(rows, state, u):
-        base = (rows * n + state) * n_a
-        vals = flat[base[:, None] + acts]  # (B, A)
-        m = vals.max(axis=1)
-        best = vals >= m[:, None] - TIE_RTOL * np.abs(m[:, None])
-        if eps > 0:
-            e = eps if test_step_limit is None else np.where(trial_of[rows] == trials, 0.0, eps)
-            explore = u < e
-            rand = np.minimum((u / np.where(explore, e, 1.0) * n_a).astype(np.int64), n_a - 1)
-            action = np.where(explore, rand, _pick(best, (u - e) / (1 - e)))
-        else:
-            action = _pick(best, u)
-        sa = state * n_a + action
-        nxt = succ[sa]
-        future = flat[((rows * n + nxt) * n_a)[:, None] + acts].max(axis=1)
-        i = base + action
-        flat[i] += alpha * (reward_of[sa] + cont[nxt] * future - flat[i])
-        return nxt, hit_of[sa], no[: len(state)]
-
-    def trial_end(sim, *_):
-        trial_of[sim] += 1
-
-    rngs = seeding.streams(seed, simulations, seeding.Q_LEARNING)
-    limits = _limits(trials, max_steps, test_step_limit)
-    steps, reached, collisions, raised, paths, d = _lockstep(
-        model,
-        simulations,
+    limits = step_limits(trials, max_steps, test_step_limit)
+    # with a test trial, it (trial number `trials`) is greedy
+    greedy_trial = trials if test_step_limit is not None else len(limits) + 1
+    before = (
+        np.ascontiguousarray(model.next_state).reshape(-1),
+        np.ascontiguousarray(model.blocked).reshape(-1),
+        np.ascontiguousarray(model.terminal),
+        q,
+        reward_of,
+        cont,
+        n_a,
+        int(model.start),
         limits,
-        rngs,
-        decide,
-        record_paths,
-        progress,
-        trial_end if (test_step_limit is not None and eps > 0) else None,
+        float(params.alpha),
+        float(params.epsilon),
+        greedy_trial,
+    )
+    rngs = seeding.streams(seed, simulations, seeding.Q_LEARNING)
+    steps, reached, collisions, raised, _, paths, d = run_kernel(
+        model,
+        Tables("q_many", before, scratch=n_a),
+        simulations=simulations,
+        limits=limits,
+        rngs=rngs,
+        record_paths=record_paths,
+        progress=progress,
+        jit=jit,
     )
     return BatchResult(steps, reached, collisions, raised, None, paths, d)
 
@@ -258,6 +231,7 @@ def run_lrta_star(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
+    jit: bool | None = None,
 ) -> BatchResult:
     """LRTA* (Korf 1990) with unit costs, ``simulations`` of ``trials`` trials each.
 
@@ -269,27 +243,26 @@ def run_lrta_star(
     n, n_a = model.n_states, model.n_actions
     check_budget(n, simulations, trials + (test_step_limit is not None))  # the h table
     h = np.array(np.broadcast_to(initial_heuristic(model, heuristic), (simulations, n)))
-    flat = h.reshape(-1)
-    cost = _move_cost(model)
-    succ = model.next_state.reshape(-1)
-    no = np.zeros(simulations, dtype=bool)
-
-    def decide(rows, state, u):
-        f = flat[(rows * n)[:, None] + model.next_state[state]] + cost[state]  # (B, A)
-        m = f.min(axis=1)
-        at = rows * n + state
-        cur = flat[at]
-        lift = (m > cur) & np.isfinite(m)
-        flat[at] = np.where(lift, m, cur)
-        # h and f are whole numbers: exact ties are the planner's ties. With every action
-        # blocked all of them tie and a blocked action's successor is the state itself.
-        action = _pick(f == m[:, None], u)
-        return succ[state * n_a + action], no[: len(state)], lift
-
+    limits = step_limits(trials, max_steps, test_step_limit)
+    before = (
+        np.ascontiguousarray(model.next_state).reshape(-1),
+        _move_cost(model).reshape(-1),
+        np.ascontiguousarray(model.terminal),
+        h,
+        n_a,
+        int(model.start),
+        limits,
+    )
     rngs = seeding.streams(seed, simulations, seeding.LRTA_STAR)
-    limits = _limits(trials, max_steps, test_step_limit)
-    steps, reached, collisions, raised, paths, d = _lockstep(
-        model, simulations, limits, rngs, decide, record_paths, progress
+    steps, reached, collisions, raised, _, paths, d = run_kernel(
+        model,
+        Tables("lrta_many", before, scratch=n_a),
+        simulations=simulations,
+        limits=limits,
+        rngs=rngs,
+        record_paths=record_paths,
+        progress=progress,
+        jit=jit,
     )
     return BatchResult(steps, reached, collisions, raised, None, paths, d)
 
@@ -307,6 +280,7 @@ def run_plain_apf(
     seed: int,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
+    jit: bool | None = None,
 ) -> BatchResult:
     """Steepest descent on the fixed potential ``field`` ``(n_states,)``: no water, no memory.
 
@@ -323,30 +297,31 @@ def run_plain_apf(
     u_field = np.asarray(field, dtype=float)
     if u_field.shape != (model.n_states,):
         raise ValueError(f"field must have shape ({model.n_states},), got {u_field.shape}")
-    stopped = np.zeros((simulations, trials), dtype=bool)
 
     # a blocked action's neighbour is +inf (as in the planner); precomputed per state
     nbr_u = np.where(model.blocked, np.inf, u_field[model.next_state])
     low = nbr_u.min(axis=1)
     pit = ((u_field < low) & ~model.terminal) | ~np.isfinite(low)  # strict local minima
-    succ = model.next_state.reshape(-1)
-    n_a = model.n_actions
-    no = np.zeros(simulations, dtype=bool)
-
-    def decide(rows, state, u):
-        vals = nbr_u[state]
-        action = _pick(_near_min(vals, low[state]), u)
-        stop = pit[state]
-        return (
-            np.where(stop, state, succ[state * n_a + action]),
-            no[: len(state)],
-            no[: len(state)],
-            stop,
-        )
-
+    limits = step_limits(trials, max_steps)
+    before = (
+        np.ascontiguousarray(model.next_state).reshape(-1),
+        np.ascontiguousarray(model.terminal),
+        np.ascontiguousarray(nbr_u).reshape(-1),
+        low,
+        pit,
+        model.n_actions,
+        int(model.start),
+        limits,
+    )
     rngs = seeding.streams(seed, simulations, seeding.PLANNER)
-    limits = _limits(trials, max_steps, None)
-    steps, reached, collisions, raised, paths, d = _lockstep(
-        model, simulations, limits, rngs, decide, record_paths, progress, stopped=stopped
+    steps, reached, collisions, raised, stopped, paths, d = run_kernel(
+        model,
+        Tables("plain_descent_many", before),
+        simulations=simulations,
+        limits=limits,
+        rngs=rngs,
+        record_paths=record_paths,
+        progress=progress,
+        jit=jit,
     )
     return BatchResult(steps, reached, collisions, raised, None, paths, d, stopped)

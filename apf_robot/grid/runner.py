@@ -1,45 +1,52 @@
-"""Grid experiments: batches of simulations run in lockstep over numpy arrays.
+"""Grid experiments: simulations of any learner, each a compiled loop, spread over the cores.
 
-A *simulation* is a sequence of *trials* that share one learned field (raised potentials
-persist from trial to trial); simulations are independent and each starts from the
-untouched field. A trial starts at the model's start state and ends at a terminal state
-(outcome ``reached``) or after its step limit (outcome ``step_limit``).
+A *simulation* is a sequence of *trials* that share one learned table (raised potentials, a
+Q table, a heuristic) from trial to trial; simulations are independent and each starts
+from the untouched table. A trial starts at the model's start state and ends at a terminal
+state (outcome ``reached``) or after its step limit (outcome ``step_limit``).
 
-All simulations of a batch advance one decision per loop iteration; a simulation that
-finishes a trial starts its next one at once, so the batch stays full. Each simulation
-draws its tie-breaking numbers from its own stream (:mod:`apf_robot.method.seeding`), so results
-do not depend on the batch size.
+Every learner is one scalar loop per simulation (:mod:`apf_robot.grid.kernels`), run on
+blocks of uniform numbers drawn from the simulation's own stream
+(:mod:`apf_robot.method.seeding`): decision ``k`` of simulation ``i`` takes number ``k`` of
+stream ``i``, whatever the batch, so results do not depend on the batch size, the order or
+the core count. With numba installed the loops are compiled and a batch's simulations run
+over ``prange`` on every core; without it (or for short runs, which would not repay the
+compilation) the same loops run in plain Python, decision for decision the same. A run
+starts in Python and compiles once it has made ``JIT_AFTER`` decisions (numba caches the
+compilation on disk: a few seconds the first time, a fraction of one after).
 
-A lone water-flow simulation (``run``, the sweep, any large world) takes another path with
-the same results: :func:`_single` walks it with the planner's scalar rule
-(:func:`apf_robot.method.planner.decide_flat`) in blocks of draws, in plain Python at first
-and, once a run has made ``JIT_AFTER`` decisions, compiled by numba when it is installed
-(the compilation, cached on disk, costs about a second the first time and a fraction of
-one after: short runs never pay it).
+The water-flow method's potentials are :class:`~apf_robot.method.potentials.Potentials`
+(a mantissa and an integer exponent), which never overflow; a NaN met in a run stops it
+with :class:`~apf_robot.method.potentials.PotentialError` naming the simulation, the trial
+and the state.
 """
 
 from __future__ import annotations
 
-import hashlib
-import types
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from apf_robot.errors import BudgetError, memory_budget, size
-from apf_robot.method import planner as _planner
+from apf_robot.grid import kernels as K
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
-from apf_robot.method.planner import DecisionStream, WaterFlowPlanner, decide_flat
+from apf_robot.method.planner import (
+    FILL_SPEED,
+    NAN_NEIGHBOUR,
+    DecisionStream,
+    decide_scaled,
+)
+from apf_robot.method.potentials import PotentialError, Potentials, RangeError, check_start
 from apf_robot.outcomes import LOCAL_MINIMUM, REACHED, STEP_LIMIT
 
-# A lone simulation switches from plain Python to the compiled kernel after this many
-# decisions (about half a second of Python), so that only runs that repay it compile.
+# A run switches from plain Python to the compiled kernels after this many decisions
+# (about half a second of Python), so that only runs that repay the compilation compile.
 JIT_AFTER = 200_000
-PY_BLOCK = 4096  # draws per block in Python (progress is reported between blocks)
-JIT_BLOCK = 1 << 16  # and compiled
+PY_BLOCK = 4096  # draws per simulation per block in Python (progress is told between blocks)
+JIT_BLOCK = 1 << 16  # and compiled, for one simulation
+JIT_BATCH_BLOCK = 1 << 13  # and compiled, per simulation of a batch
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,18 +54,27 @@ class BatchResult:
     """Per-trial results of a batch: arrays of shape ``(simulations, trials)``.
 
     ``paths[i][t]`` (when recorded) is the state sequence of trial ``t`` of simulation
-    ``i``, start state included, so it has ``steps + 1`` entries. ``fields`` is the learned
-    field of each simulation at the end, ``(simulations, n_states)``.
+    ``i``, start state included, so it has ``steps + 1`` entries. ``potentials`` is the
+    learned field of each simulation at the end, ``(simulations, n_states)``, as
+    overflow-free :class:`Potentials` (None for the baselines); :attr:`fields` gives it as
+    float64.
     """
 
     steps: np.ndarray
     reached: np.ndarray
     collisions: np.ndarray
     raised: np.ndarray
-    fields: np.ndarray | None
+    potentials: Potentials | None
     paths: list[list[np.ndarray]] | None
     decisions: int
     stopped: np.ndarray | None = None  # (simulations, trials) bool: ended at a local minimum
+
+    @property
+    def fields(self) -> np.ndarray | None:
+        """The learned fields as float64 ``(simulations, n_states)``, exactly;
+        :class:`~apf_robot.method.potentials.RangeError` when a potential exceeds float64
+        (use :attr:`potentials` then)."""
+        return None if self.potentials is None else self.potentials.to_float()
 
     def outcomes(self, sim: int) -> list[str]:
         stop = self.stopped[sim] if self.stopped is not None else np.zeros_like(self.reached[sim])
@@ -66,87 +82,6 @@ class BatchResult:
             REACHED if r else LOCAL_MINIMUM if s else STEP_LIMIT
             for r, s in zip(self.reached[sim], stop, strict=True)
         ]
-
-
-def _lockstep(
-    model: TabularModel,
-    simulations: int,
-    step_limits: np.ndarray,
-    rngs: list[np.random.Generator],
-    decide: Callable[
-        [np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]
-    ],
-    record_paths: bool,
-    progress: Callable[[int], None] | None,
-    on_trial_end: Callable[[int, int, int, bool, int, int], None] | None = None,
-    stopped: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list | None, int]:
-    """Advance every simulation one ``decide`` per iteration until all trials are done.
-
-    ``stopped``: a ``(simulations, trials)`` bool array to fill in; when given, ``decide``
-    returns a fourth array, True for an agent that ends its trial where it stands (a stop is
-    a decision but not a step, and the trial has not reached the goal).
-    """
-    trials = len(step_limits)
-    steps = np.zeros((simulations, trials), dtype=np.int64)
-    reached = np.zeros((simulations, trials), dtype=bool)
-    collisions = np.zeros((simulations, trials), dtype=np.int64)
-    raised = np.zeros((simulations, trials), dtype=np.int64)
-    state = np.full(simulations, model.start, dtype=np.int64)
-    trial = np.zeros(simulations, dtype=np.int64)
-    count = np.zeros(simulations, dtype=np.int64)
-    hits = np.zeros(simulations, dtype=np.int64)
-    lifts = np.zeros(simulations, dtype=np.int64)
-    active = np.arange(simulations)
-    stream = DecisionStream(rngs)
-    log: list[tuple[np.ndarray, np.ndarray]] = []
-    decisions = 0
-    while active.size:
-        u = stream.take(active)
-        if stopped is None:
-            nxt, collided, lifted = decide(active, state[active], u)
-            moved = 1
-        else:
-            nxt, collided, lifted, stop = decide(active, state[active], u)
-            moved = ~stop
-        decisions += active.size
-        if record_paths:
-            log.append((active, nxt) if stopped is None else (active[moved], nxt[moved]))
-        state[active] = nxt
-        count[active] += moved
-        hits[active] += collided
-        lifts[active] += lifted
-        goal = model.terminal[nxt]
-        done = goal | (count[active] >= step_limits[trial[active]])
-        if stopped is not None:
-            done |= stop
-        if done.any():
-            fin = active[done]
-            t = trial[fin]
-            if stopped is not None:
-                stopped[fin, t] = stop[done]
-            steps[fin, t] = count[fin]
-            reached[fin, t] = goal[done]
-            collisions[fin, t] = hits[fin]
-            raised[fin, t] = lifts[fin]
-            if on_trial_end is not None:
-                for i, ti in zip(fin.tolist(), t.tolist(), strict=True):
-                    on_trial_end(
-                        i,
-                        ti,
-                        int(steps[i, ti]),
-                        bool(reached[i, ti]),
-                        int(collisions[i, ti]),
-                        int(raised[i, ti]),
-                    )
-            state[fin] = model.start
-            count[fin] = hits[fin] = lifts[fin] = 0
-            trial[fin] += 1
-            if progress is not None:
-                progress(int(fin.size))
-            active = active[trial[active] < trials]
-    paths = _split_paths(log, steps, model.start) if record_paths else None
-    return steps, reached, collisions, raised, paths, decisions
 
 
 def batch_bytes(n_states: int, simulations: int, trials: int, fields: bool = True) -> int:
@@ -171,18 +106,6 @@ def check_budget(n_states: int, simulations: int, trials: int, fields: bool = Tr
         )
 
 
-def _split_paths(log, steps: np.ndarray, start: int) -> list[list[np.ndarray]]:
-    sims = np.concatenate([a for a, _ in log]) if log else np.zeros(0, np.int64)
-    states = np.concatenate([s for _, s in log]) if log else np.zeros(0, np.int64)
-    order = np.argsort(sims, kind="stable")
-    per_sim = np.split(states[order], np.cumsum(np.bincount(sims, minlength=len(steps)))[:-1])
-    out = []
-    for i, seq in enumerate(per_sim):
-        cuts = np.cumsum(steps[i])[:-1]
-        out.append([np.concatenate([[start], part]) for part in np.split(seq, cuts)])
-    return out
-
-
 def _limits(trials: int, max_steps: int, test_step_limit: int | None) -> np.ndarray:
     limits = np.full(trials + (test_step_limit is not None), max_steps, dtype=np.int64)
     if test_step_limit is not None:
@@ -190,253 +113,277 @@ def _limits(trials: int, max_steps: int, test_step_limit: int | None) -> np.ndar
     return limits
 
 
+def step_limits(trials: int, max_steps: int, test_step_limit: int | None = None) -> np.ndarray:
+    """The step limit of each trial ``(trials (+ 1),)``: ``max_steps``, and
+    ``test_step_limit`` for one extra test trial when given (Table 1's protocol)."""
+    return _limits(trials, max_steps, test_step_limit)
+
+
+@dataclass
+class Tables:
+    """What a learner's kernel reads and learns: ``shared`` (the model's tables, read only)
+    come before ``learned`` (one row per simulation, learned in place) in the kernel's
+    arguments, then ``scalars``; ``scratch`` is the width of a per-simulation scratch row
+    (0 for none)."""
+
+    kernel: str  # one of apf_robot.grid.kernels.MANY
+    before: tuple  # arguments before the per-simulation ones
+    scratch: int = 0
+
+
+def run_kernel(
+    model: TabularModel,
+    tables: Tables,
+    *,
+    simulations: int,
+    limits: np.ndarray,
+    rngs: list[np.random.Generator],
+    record_paths: bool = False,
+    progress: Callable[[int], None] | None = None,
+    jit: bool | None = None,
+    parallel: bool = True,
+    what: str = "",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list | None, int]:
+    """Run ``simulations`` of one learner's kernel to the end of their trials: the public
+    seam every grid learner runs through (the method and its baselines alike).
+
+    Each simulation draws blocks of uniform numbers from its own generator in ``rngs`` and
+    its kernel uses one per decision. ``jit``: None compiles after :data:`JIT_AFTER`
+    decisions when numba is installed, True from the start (numba required), False never.
+    ``parallel`` spreads a batch over the cores (compiled only). Returns ``(steps,
+    reached, collisions, raised, stopped, paths, decisions)``, the first five
+    ``(simulations, trials)``.
+    """
+    trials = len(limits)
+    limits = np.ascontiguousarray(limits, dtype=np.int64)
+    st = np.zeros((simulations, K.ST_SIZE), dtype=np.int64)
+    st[:, 0] = model.start
+    out = np.zeros((simulations, K.OUT_ROWS * trials), dtype=np.int64)
+    scratch = np.zeros((simulations, max(tables.scratch, 1)))
+    kernel = None
+    if jit:
+        if not K.have_numba():
+            raise RuntimeError("jit=True needs numba (pip install numba)")
+        kernel = K.compiled(tables.kernel, parallel)
+    py_kernel = getattr(K, tables.kernel)
+    logs: list[list[np.ndarray]] = [[] for _ in range(simulations)]
+    decisions = 0
+    finished = 0
+    while True:
+        rows = np.flatnonzero((st[:, 1] < trials) & (st[:, 5] == 0))
+        if rows.size == 0:
+            break
+        if kernel is None:
+            block = PY_BLOCK
+        else:
+            block = JIT_BLOCK if rows.size == 1 else JIT_BATCH_BLOCK
+        us = np.empty((rows.size, block))
+        for j, i in enumerate(rows):
+            us[j] = rngs[i].random(block)
+        path = np.empty((rows.size, block), dtype=np.int64)
+        used = np.zeros(rows.size, dtype=np.int64)
+        args = (*tables.before, rows, us, st, out, path, used)
+        if tables.scratch:
+            args += (scratch,)
+        if kernel is not None:
+            kernel(*args)
+        else:
+            py_kernel(*_views(args))
+        decisions += int(used.sum())
+        if record_paths:
+            for j, i in enumerate(rows):
+                part = path[j, : used[j]]
+                logs[i].append(part[part >= 0])
+        bad = np.flatnonzero(st[:, 5] != 0)
+        if bad.size:
+            _stop(model, int(bad[0]), st[bad[0]], what)
+        done = int((st[:, 1]).sum())
+        if progress is not None and done > finished:
+            progress(done - finished)
+        finished = done
+        if kernel is None and jit is None and decisions >= JIT_AFTER and K.have_numba():
+            kernel = K.compiled(tables.kernel, parallel)
+    res = out.reshape(simulations, K.OUT_ROWS, trials)
+    steps, reached = res[:, 0].copy(), res[:, 1].astype(bool)
+    collisions, raised, stopped = res[:, 2].copy(), res[:, 3].copy(), res[:, 4].astype(bool)
+    paths = None
+    if record_paths:
+        paths = []
+        for i in range(simulations):
+            seq = np.concatenate(logs[i]) if logs[i] else np.zeros(0, np.int64)
+            cuts = np.cumsum(steps[i])[:-1]
+            paths.append([np.concatenate([[model.start], p]) for p in np.split(seq, cuts)])
+    return steps, reached, collisions, raised, stopped, paths, decisions
+
+
+def _stop(model: TabularModel, sim: int, st: np.ndarray, what: str) -> None:
+    status, trial, state = int(st[5]), int(st[1]) + 1, int(st[6])
+    cause = (
+        "a neighbour's potential is NaN"
+        if status == NAN_NEIGHBOUR
+        else "its raised potential is not finite"
+    )
+    raise PotentialError(
+        f"{what or model.name}: simulation {sim + 1}, trial {trial}, at {_describe(model, state)}: "
+        f"{cause}; the run stops (check the starting field)"
+    )
+
+
+def _describe(model: TabularModel, state: int) -> str:
+    coords = ", ".join(
+        f"{n} {v:g}" for n, v in zip(model.coord_names, model.coords[state], strict=True)
+    )
+    return f"state {state} ({coords})"
+
+
+def start_potentials(field, simulations: int, n_states: int) -> Potentials:
+    """``(simulations, n_states)`` Potentials from a starting field: float64 ``(n,)`` or
+    ``(simulations, n)``, or Potentials of either shape (copied: the caller's is kept)."""
+    if isinstance(field, Potentials):
+        mant = np.array(np.broadcast_to(field.mantissa, (simulations, n_states)), dtype=float)
+        expo = np.array(np.broadcast_to(field.exponent, (simulations, n_states)), dtype=np.int64)
+        check_start(mant)
+        return Potentials(mant, expo)
+    arr = np.asarray(field, dtype=float)
+    check_start(arr)
+    return Potentials.from_float(np.broadcast_to(arr, (simulations, n_states)))
+
+
 def run_waterflow(
     model: TabularModel,
-    field: np.ndarray,
+    field,
     *,
     simulations: int,
     trials: int,
     max_steps: int,
     seed: int,
-    fill_speed: float,
+    fill_speed: float = FILL_SPEED,
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
     observer=None,
     single: bool | str | None = None,
+    parallel: bool = True,
 ) -> BatchResult:
-    """``simulations`` water-flow simulations of ``trials`` trials each, in lockstep.
+    """``simulations`` water-flow simulations of ``trials`` trials each.
 
     ``field`` is the initial potential ``(n_states,)`` (or ``(simulations, n_states)`` to
-    start each simulation from its own learned field). With ``test_step_limit``, one extra
+    start each simulation from its own learned field), float64 or
+    :class:`~apf_robot.method.potentials.Potentials`. With ``test_step_limit``, one extra
     trial under that limit follows the learning trials (the paper's Table 1 test trial).
-    ``observer`` (one simulation only; e.g. a :class:`apf_robot.files.recording.Recorder`) is told
-    of every decision and every trial's end; it does not change the results.
+    ``observer`` (one simulation only; e.g. a :class:`apf_robot.files.recording.Recorder`)
+    is told of every decision and every trial's end; it does not change the results.
 
-    One simulation runs on the scalar path, the same results faster: :func:`_single`
-    without an observer, :func:`_observed` (decision by decision) with one. ``single``
-    chooses for benchmarks and tests: None (automatic), False (the lockstep batch path),
-    ``"python"`` or ``"jit"`` (the scalar path, never or always compiled).
+    ``single`` chooses the path for benchmarks and tests: None (automatic), ``"python"``
+    or ``"jit"`` (never or always compiled); False is accepted for the former lockstep path
+    and means automatic. ``parallel=False`` keeps a compiled batch on one core.
     """
     if observer is not None and simulations != 1:
         raise ValueError("an observer follows one simulation; run simulations=1")
-    check_budget(model.n_states, simulations, trials + (test_step_limit is not None))
-    planner = WaterFlowPlanner.from_model(model, fill_speed)
-    fields = np.array(np.broadcast_to(field, (simulations, model.n_states)), dtype=float)
-    rngs = seeding.streams(seed, simulations, seeding.PLANNER)
-    limits = _limits(trials, max_steps, test_step_limit)
     if single not in (None, False, "python", "jit"):
         raise ValueError(f"single must be None, False, 'python' or 'jit', not {single!r}")
-    if simulations == 1 and observer is not None and single is not False:
+    check_budget(model.n_states, simulations, trials + (test_step_limit is not None))
+    pots = start_potentials(field, simulations, model.n_states)
+    rngs = seeding.streams(seed, simulations, seeding.PLANNER)
+    limits = _limits(trials, max_steps, test_step_limit)
+    if observer is not None:
         steps, reached, collisions, raised, paths, n = _observed(
-            model, fields[0], limits, rngs[0], planner, record_paths, progress, observer
+            model, pots, limits, rngs[0], float(fill_speed), record_paths, progress, observer
         )
-        return BatchResult(steps, reached, collisions, raised, fields, paths, n)
-    if simulations == 1 and observer is None and single is not False:
-        jit = {None: None, "python": False, "jit": True}[single]
-        steps, reached, collisions, raised, paths, n = _single(
-            model, fields[0], limits, rngs[0], float(fill_speed), record_paths, progress, jit
-        )
-        return BatchResult(steps, reached, collisions, raised, fields, paths, n)
-
-    def decide(rows, state, u):
-        d = planner.decide(fields, rows, state, u)
-        if observer is not None:
-            observer.decision(
-                int(state[0]),
-                int(d.next_state[0]),
-                bool(d.raised[0]),
-                float(d.old_value[0]),
-                float(d.new_value[0]),
-                fields[0],
-            )
-        return d.next_state, model.blocked[state, d.action], d.raised
-
-    def trial_end(sim, trial, steps, reached, collisions, raised):
-        observer.trial_end(steps, REACHED if reached else STEP_LIMIT, collisions, raised, fields[0])
-
-    steps, reached, collisions, raised, paths, n = _lockstep(
-        model,
-        simulations,
-        limits,
-        rngs,
-        decide,
-        record_paths,
-        progress,
-        trial_end if observer is not None else None,
-    )
-    return BatchResult(steps, reached, collisions, raised, fields, paths, n)
-
-
-def _run_block(nxt, blk, terminal, field, n_actions, start, limits, fill_speed, us, st, out, path):
-    """Decisions of one simulation, one per draw in ``us``, until the draws or the trials
-    run out; returns how many draws it used. Plain scalar code that also compiles with
-    numba (then ``decide_flat`` is the compiled rule).
-
-    ``st`` (int64 ``(5,)``) carries state, trial, decisions in the trial, collisions and
-    raises in the trial from block to block; ``out`` (int64 ``(4, trials)``) receives each
-    finished trial's steps, reached (0/1), collisions and raises; ``path`` (``(len(us),)``)
-    the state after each decision.
-    """
-    s, trial, count, hits, lifts = st[0], st[1], st[2], st[3], st[4]
-    trials = len(limits)
-    k = 0
-    while k < len(us) and trial < trials:
-        nx, action, up, _, _ = decide_flat(
-            nxt, blk, terminal, field, n_actions, s, us[k], fill_speed
-        )
-        path[k] = nx
-        k += 1
-        if blk[s * n_actions + action]:
-            hits += 1
-        if up:
-            lifts += 1
-        count += 1
-        s = nx
-        goal = terminal[nx]
-        if goal or count >= limits[trial]:
-            out[0 * trials + trial] = count
-            out[1 * trials + trial] = 1 if goal else 0
-            out[2 * trials + trial] = hits
-            out[3 * trials + trial] = lifts
-            s, count, hits, lifts = start, 0, 0, 0
-            trial += 1
-    st[0], st[1], st[2], st[3], st[4] = s, trial, count, hits, lifts
-    return k
-
-
-_KERNEL: list = []  # the compiled _run_block, once built
-
-
-def _compiled_block():
-    """``_run_block`` compiled by numba (None when numba is not installed).
-
-    numba's disk cache only notices changes to the file of the function it compiles, and
-    this kernel has the planner's rule compiled into it; so its cache key (its name) carries
-    a hash of planner.py, and a changed rule can never run from a stale cache.
-    """
-    if not _KERNEL:
-        try:
-            import numba
-        except ImportError:
-            _KERNEL.append(None)
-            return None
-        rule = numba.njit(cache=True)(decide_flat)
-        tag = hashlib.sha1(Path(_planner.__file__).read_bytes()).hexdigest()[:12]
-        fn = types.FunctionType(
-            _run_block.__code__, dict(_run_block.__globals__, decide_flat=rule), "_run_block"
-        )
-        fn.__qualname__ = f"_run_block_{tag}"
-        fn.__module__ = _run_block.__module__
-        _KERNEL.append(numba.njit(cache=True)(fn))
-    return _KERNEL[0]
-
-
-def _single(
-    model: TabularModel,
-    field: np.ndarray,
-    step_limits: np.ndarray,
-    rng: np.random.Generator,
-    fill_speed: float,
-    record_paths: bool,
-    progress: Callable[[int], None] | None,
-    jit: bool | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list | None, int]:
-    """One water-flow simulation, the results of ``_lockstep`` for a batch of one.
-
-    ``field`` (``(n,)`` float64, C-contiguous) is learned in place. ``jit``: None switches
-    to the compiled kernel after ``JIT_AFTER`` decisions if numba is installed; True
-    compiles from the first decision (numba required), False never.
-    """
-    trials = len(step_limits)
+        return BatchResult(steps, reached, collisions, raised, pots, paths, n)
+    jit = {None: None, False: None, "python": False, "jit": True}[single]
     nxt = np.ascontiguousarray(model.next_state).reshape(-1)
     blk = np.ascontiguousarray(model.blocked).reshape(-1)
     terminal = np.ascontiguousarray(model.terminal)
-    n_actions = model.n_actions
-    limits = np.ascontiguousarray(step_limits, dtype=np.int64)
-    st = np.array([model.start, 0, 0, 0, 0], dtype=np.int64)
-    out = np.zeros(4 * trials, dtype=np.int64)
-    kernel = None
-    if jit:
-        kernel = _compiled_block()
-        if kernel is None:
-            raise RuntimeError("jit=True needs numba (pip install numba)")
-    views = tuple(memoryview(a) for a in (nxt, blk, terminal, field, limits, st, out))
-    log: list[np.ndarray] = []
-    decisions = 0
-    while st[1] < trials:
-        block = JIT_BLOCK if kernel is not None else PY_BLOCK
-        us = rng.random(block)
-        path = np.empty(block, dtype=np.int64)
-        done_before = int(st[1])
-        if kernel is not None:
-            k = kernel(
-                nxt, blk, terminal, field, n_actions, model.start, limits, fill_speed,
-                us, st, out, path,
-            )  # fmt: skip
-        else:
-            v_nxt, v_blk, v_term, v_field, v_limits, v_st, v_out = views
-            k = _run_block(
-                v_nxt, v_blk, v_term, v_field, n_actions, int(model.start), v_limits,
-                fill_speed, memoryview(us), v_st, v_out, memoryview(path),
-            )  # fmt: skip
-        decisions += k
-        if record_paths:
-            log.append(path[:k].copy())
-        if progress is not None and st[1] > done_before:
-            progress(int(st[1]) - done_before)
-        if kernel is None and jit is None and decisions >= JIT_AFTER:
-            kernel = _compiled_block()
-    res = out.reshape(4, trials)
-    steps, reached = res[0].copy(), res[1].astype(bool)
-    collisions, raised = res[2].copy(), res[3].copy()
-    paths = None
-    if record_paths:
-        seq = np.concatenate(log) if log else np.zeros(0, np.int64)
-        cuts = np.cumsum(steps)[:-1]
-        paths = [[np.concatenate([[model.start], part]) for part in np.split(seq, cuts)]]
-    return (
-        steps[None],
-        reached[None],
-        collisions[None],
-        raised[None],
-        paths,
-        decisions,
+    before = (
+        nxt, blk, terminal, pots.mantissa, pots.exponent, model.n_actions, int(model.start),
+        limits, float(fill_speed),
+    )  # fmt: skip
+    steps, reached, collisions, raised, _, paths, n = run_kernel(
+        model,
+        Tables("waterflow_many", before),
+        simulations=simulations,
+        limits=limits,
+        rngs=rngs,
+        record_paths=record_paths,
+        progress=progress,
+        jit=jit,
+        parallel=parallel,
     )
+    return BatchResult(steps, reached, collisions, raised, pots, paths, n)
 
 
-def _observed(model, field, step_limits, rng, planner, record_paths, progress, observer):
+def _views(args: tuple) -> tuple:
+    """The arguments with 1-D arrays as memoryviews and 2-D ones as lists of row
+    memoryviews: plain Python indexes these several times faster than numpy arrays. The
+    kernels run on them unchanged; the compiled ones take the arrays themselves."""
+    out = []
+    for a in args:
+        if isinstance(a, np.ndarray) and a.ndim == 1:
+            out.append(memoryview(a))
+        elif isinstance(a, np.ndarray) and a.ndim == 2:
+            out.append([memoryview(row) for row in a])
+        else:
+            out.append(a)
+    return tuple(out)
+
+
+def _observed(model, pots, step_limits, rng, fill_speed, record_paths, progress, observer):
     """One simulation decision by decision with the planner's scalar rule, telling
     ``observer`` of each decision and each trial's end (a recording, say). It draws the
     same numbers as the other paths (one uniform per decision from ``rng``), so it makes
-    the same decisions."""
+    the same decisions. The observer sees float64 potentials: a raised potential beyond
+    float64 stops the recording with :class:`RangeError` (never a silent ``inf``)."""
     trials = len(step_limits)
     steps = np.zeros(trials, dtype=np.int64)
     reached = np.zeros(trials, dtype=bool)
     collisions = np.zeros(trials, dtype=np.int64)
     raised = np.zeros(trials, dtype=np.int64)
-    blocked, terminal = model.blocked, model.terminal
+    row = pots[0]
+    shown = row.to_float()  # what the observer sees, kept equal to the potentials
+    nxt = memoryview(np.ascontiguousarray(model.next_state).reshape(-1))
+    blk = memoryview(np.ascontiguousarray(model.blocked).reshape(-1))
+    terminal = memoryview(np.ascontiguousarray(model.terminal))
+    mant, expo = memoryview(row.mantissa), memoryview(row.exponent)
+    n_actions = model.n_actions
     log: list[list[int]] = []
     us, pos, decisions = rng.random(DecisionStream.BLOCK), 0, 0
     for t in range(trials):
-        state, count, hits, lifts, path = model.start, 0, 0, 0, []
+        state, count, hits, lifts, path = int(model.start), 0, 0, 0, []
         limit = int(step_limits[t])
         while True:
             if pos == len(us):
                 us, pos = rng.random(DecisionStream.BLOCK), 0
-            nxt, action, up, old, new = planner.decide_one(field, state, us[pos])
+            old = float(shown[state])
+            nx, action, up, status = decide_scaled(
+                nxt, blk, terminal, mant, expo, n_actions, state, float(us[pos]), fill_speed
+            )
+            if status:
+                st = np.array([state, t, 0, 0, 0, status, state])
+                _stop(model, 0, st, "")
             pos += 1
-            observer.decision(state, nxt, up, old, new, field)
-            hits += bool(blocked[state, action])
+            new = old
+            if up:
+                value = row[state : state + 1]
+                if not value.fits_float().all():
+                    raise RangeError(
+                        f"{model.name}: trial {t + 1}, at {_describe(model, state)}: the "
+                        f"potential passes float64's range (2^{value.max_log2():.0f}), which "
+                        "a recording shows; record a shorter run or run without --record"
+                    )
+                new = float(value.to_float()[0])
+                shown[state] = new
+            observer.decision(state, nx, up, old, new, shown)
+            hits += bool(blk[state * n_actions + action])
             lifts += up
             count += 1
-            path.append(nxt)
-            state = nxt
+            path.append(nx)
+            state = nx
             if terminal[state] or count >= limit:
                 break
         decisions += count
         steps[t], reached[t], collisions[t], raised[t] = count, terminal[state], hits, lifts
-        observer.trial_end(count, REACHED if reached[t] else STEP_LIMIT, hits, lifts, field)
+        observer.trial_end(count, REACHED if reached[t] else STEP_LIMIT, hits, lifts, shown)
         log.append(path)
         if progress is not None:
             progress(1)
@@ -455,22 +402,29 @@ def run_random_walk(
     seed: int,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
+    jit: bool | None = None,
 ) -> BatchResult:
     """A uniform random walk: each step one of the actions, blocked ones included (they leave
     the agent in place and count as collisions)."""
-
-    def decide(rows, state, u):
-        action = np.minimum((u * model.n_actions).astype(np.int64), model.n_actions - 1)
-        return (
-            model.next_state[state, action],
-            model.blocked[state, action],
-            np.zeros(len(state), dtype=bool),
-        )
-
     check_budget(model.n_states, simulations, trials, fields=False)
     rngs = seeding.streams(seed, simulations, seeding.RANDOM_WALK)
     limits = _limits(trials, max_steps, None)
-    steps, reached, collisions, raised, paths, n = _lockstep(
-        model, simulations, limits, rngs, decide, record_paths, progress
+    before = (
+        np.ascontiguousarray(model.next_state).reshape(-1),
+        np.ascontiguousarray(model.blocked).reshape(-1),
+        np.ascontiguousarray(model.terminal),
+        model.n_actions,
+        int(model.start),
+        limits,
+    )
+    steps, reached, collisions, raised, _, paths, n = run_kernel(
+        model,
+        Tables("random_walk_many", before),
+        simulations=simulations,
+        limits=limits,
+        rngs=rngs,
+        record_paths=record_paths,
+        progress=progress,
+        jit=jit,
     )
     return BatchResult(steps, reached, collisions, raised, None, paths, n)

@@ -41,9 +41,49 @@ from functools import cached_property
 
 import numpy as np
 
+from apf_robot import params as P
 from apf_robot.method.model import TabularModel
+from apf_robot.method.potentials import less, normalise, scaled
 
 TIE_RTOL = 1e-12
+FILL_SPEED = P.PlannerParams().fill_speed  # the default v, from its one home
+
+
+# ----------------------------------------------------------------------- the one tie rule
+# Every learner breaks ties this way (the water-flow planner, plain descent, Q-learning on
+# its negated values, LRTA*): the candidates within a relative TIE_RTOL of the best, then
+# tie number floor(u * n_ties) in action order, u the decision's uniform number. The paper
+# is silent on ties. Scalar forms (compiled by numba in the grid's kernels) and batch forms
+# (numpy, (B, A)) of the same operations.
+
+
+def tie_threshold(m: float) -> float:
+    """The largest value that ties with the minimum ``m`` (``m`` itself when infinite is
+    ``+inf``: every candidate ties)."""
+    return m + TIE_RTOL * abs(m)
+
+
+def tie_pick(u: float, n_ties: int) -> int:
+    """Which tie (0-based, in action order) draw ``u`` in [0, 1) picks among ``n_ties``."""
+    pick = int(u * n_ties)
+    if pick > n_ties - 1:
+        pick = n_ties - 1
+    return pick
+
+
+def near_min(vals: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``(B, A)`` bool: :func:`tie_threshold` for a batch (``vals`` ``(B, A)``, ``m``
+    ``(B,)``)."""
+    return vals <= m[:, None] + TIE_RTOL * np.abs(m[:, None])
+
+
+def pick_ties(tie: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``(B,)``: :func:`tie_pick` for a batch: the column of tie number ``floor(u * n)``
+    among the True entries of each row of ``tie`` (column 0 for a row without one)."""
+    rank = tie.cumsum(axis=1)
+    n_ties = rank[:, -1]
+    pick = np.minimum((u * n_ties).astype(np.int64), n_ties - 1)
+    return np.argmax(tie & (rank == pick[:, None] + 1), axis=1)
 
 
 @dataclass(frozen=True)
@@ -71,10 +111,10 @@ class WaterFlowPlanner:
     next_state: np.ndarray
     blocked: np.ndarray
     terminal: np.ndarray
-    fill_speed: float = 2.0
+    fill_speed: float = FILL_SPEED
 
     @classmethod
-    def from_model(cls, model: TabularModel, fill_speed: float = 2.0) -> WaterFlowPlanner:
+    def from_model(cls, model: TabularModel, fill_speed: float = FILL_SPEED) -> WaterFlowPlanner:
         return cls(model.next_state, model.blocked, model.terminal, float(fill_speed))
 
     def decide(
@@ -98,10 +138,7 @@ class WaterFlowPlanner:
         field[rows[local], state[local]] = new[local]
 
         # ties within a relative tolerance; an agent with no open move stays put
-        tie = vals <= m[:, None] + TIE_RTOL * np.abs(m[:, None])
-        n_ties = tie.sum(axis=1)
-        pick = np.minimum((u * n_ties).astype(np.int64), n_ties - 1)
-        action = np.argmax(tie & (np.cumsum(tie, axis=1) == pick[:, None] + 1), axis=1)
+        action = pick_ties(near_min(vals, m), u)
         stuck = ~np.isfinite(m)
         next_state = np.where(stuck, state, nbr[np.arange(len(state)), action])
         return Decisions(next_state, action, local, cur, new)
@@ -159,7 +196,7 @@ def decide_flat(nxt, blk, terminal, field, n_actions, s, u, fill_speed):
         m = math.nan
     cur = field[s]
     # ties, read before any raise is written (as the batch rule reads all values first)
-    thr = m + TIE_RTOL * abs(m)
+    thr = tie_threshold(m)
     n_ties = 0
     for k in range(base, base + n_actions):
         val = math.inf if blk[k] else field[nxt[k]]
@@ -167,9 +204,7 @@ def decide_flat(nxt, blk, terminal, field, n_actions, s, u, fill_speed):
             n_ties += 1
     action = 0
     if n_ties > 0:
-        pick = int(u * n_ties)
-        if pick > n_ties - 1:
-            pick = n_ties - 1
+        pick = tie_pick(u, n_ties)
         seen = 0
         for a in range(n_actions):
             k = base + a
@@ -190,6 +225,70 @@ def decide_flat(nxt, blk, terminal, field, n_actions, s, u, fill_speed):
         field[s] = new
     next_state = nxt[base + action] if finite else s
     return next_state, action, raised, cur, new
+
+
+# status codes of decide_scaled
+OK = 0
+NAN_NEIGHBOUR = 1  # a neighbour's potential is NaN
+NOT_FINITE = 2  # a raised potential came out non-finite
+
+
+def decide_scaled(nxt, blk, terminal, mant, expo, n_actions, s, u, fill_speed):
+    """:func:`decide_flat` on overflow-free potentials ``mant x 2^(512 expo)``
+    (:mod:`apf_robot.method.potentials`): the same decisions, tie for tie and draw for
+    draw, wherever float64 stays finite (the proof is in that module), and correct beyond.
+
+    ``mant`` (float64) and ``expo`` (int64) are the agent's ``(n,)`` potentials, raised in
+    place. Returns ``(next_state, action, raised, status)``: ``status`` is :data:`OK`, or
+    :data:`NAN_NEIGHBOUR` / :data:`NOT_FINITE`, after which the run must stop (nothing is
+    written and the agent stays).
+    """
+    base = s * n_actions
+    fm = math.inf
+    em = 0
+    for k in range(base, base + n_actions):
+        if not blk[k]:
+            t = nxt[k]
+            f = mant[t]
+            if f != f:
+                return s, 0, False, NAN_NEIGHBOUR
+            if less(f, expo[t], fm, em):
+                fm = f
+                em = expo[t]
+    # ties at the minimum's scale, read before any raise is written
+    thr = tie_threshold(fm)
+    n_ties = 0
+    for k in range(base, base + n_actions):
+        val = math.inf if blk[k] else scaled(mant[nxt[k]], expo[nxt[k]] - em)
+        if val <= thr:
+            n_ties += 1
+    action = 0
+    if n_ties > 0:
+        pick = tie_pick(u, n_ties)
+        seen = 0
+        for a in range(n_actions):
+            k = base + a
+            val = math.inf if blk[k] else scaled(mant[nxt[k]], expo[nxt[k]] - em)
+            if val <= thr:
+                if seen == pick:
+                    action = a
+                    break
+                seen += 1
+    finite = math.isfinite(fm)
+    fc = mant[s]
+    ec = expo[s]
+    raised = finite and less(fc, ec, fm, em) and not terminal[s]
+    if raised:
+        if fm == 0:
+            y, e = normalise(fm + (fill_speed - 1) * abs(fc), ec)
+        else:
+            y, e = normalise(fm + (fill_speed - 1) * abs(fm), em)
+        if not math.isfinite(y):
+            return s, action, False, NOT_FINITE
+        mant[s] = y
+        expo[s] = e
+    next_state = nxt[base + action] if finite else s
+    return next_state, action, raised, OK
 
 
 class DecisionStream:

@@ -1,0 +1,354 @@
+"""Every grid learner as one plain scalar loop per simulation, compiled by numba when it is
+installed, the same loop in plain Python otherwise.
+
+A *block* function advances one simulation by one decision per uniform number in ``us``
+until the numbers or the simulation's trials run out, and returns how many it used. Its
+state between blocks lives in ``st`` (int64, :data:`ST_SIZE`): the agent's state, its trial,
+the decisions (steps) of the trial so far, its collisions and raises, then a status and the
+state where a run stopped (:data:`apf_robot.method.planner.OK` while all is well).
+``out`` (int64 ``(OUT_ROWS * trials,)``) receives each finished trial's steps, reached
+(0/1), collisions, raises and stopped (0/1, plain descent's local minima); ``path`` the state
+after each decision (``-1`` for a stop, which is a decision but not a step).
+
+A *many* function runs the blocks of several simulations, one per row of its 2-D
+arguments, over ``prange`` (numba spreads them over the cores; in plain Python it is
+``range``). The rows are independent: simulation ``i`` reads only row ``i`` and the model's
+shared tables, so the order, the batch and the core count never change a result. Each
+decision takes the next number of its simulation's own stream, as the lockstep batches
+did, so results are the same as theirs, seed for seed.
+
+The tie rule, the water-flow rule and the overflow-free potentials are the ones in
+:mod:`apf_robot.method.planner` and :mod:`apf_robot.method.potentials`, compiled into the
+kernels (see :func:`compiled`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import types
+from pathlib import Path
+
+from apf_robot.method import planner as _planner
+from apf_robot.method import potentials as _potentials
+from apf_robot.method.planner import OK, decide_scaled, tie_pick, tie_threshold
+
+ST_SIZE = 7  # state, trial, count, hits, lifts, status, state where it stopped
+OUT_ROWS = 5  # steps, reached, collisions, raised, stopped
+
+prange = range  # numba's prange in the compiled copies
+
+
+def _finish(st, out, trials, count, hits, lifts, goal, stop):
+    t = st[1]
+    out[0 * trials + t] = count
+    out[1 * trials + t] = 1 if goal else 0
+    out[2 * trials + t] = hits
+    out[3 * trials + t] = lifts
+    out[4 * trials + t] = 1 if stop else 0
+
+
+def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, us, st, out, path):
+    """The water-flow method (eq. 8) on overflow-free potentials ``mant``/``expo``."""
+    s, count, hits, lifts = st[0], st[2], st[3], st[4]
+    trials = len(limits)
+    k = 0
+    while k < len(us) and st[1] < trials:
+        nx, action, up, status = decide_scaled(
+            nxt, blk, terminal, mant, expo, n_actions, s, us[k], v
+        )
+        if status != OK:
+            st[5] = status
+            st[6] = s
+            break
+        path[k] = nx
+        k += 1
+        if blk[s * n_actions + action]:
+            hits += 1
+        if up:
+            lifts += 1
+        count += 1
+        s = nx
+        goal = terminal[nx]
+        if goal or count >= limits[st[1]]:
+            _finish(st, out, trials, count, hits, lifts, goal, False)
+            s, count, hits, lifts = start, 0, 0, 0
+            st[1] += 1
+    st[0], st[2], st[3], st[4] = s, count, hits, lifts
+    return k
+
+
+def random_walk_block(nxt, blk, terminal, n_actions, start, limits, us, st, out, path):
+    """A uniform random walk: action ``floor(u A)``, blocked ones included (a collision)."""
+    s, count, hits = st[0], st[2], st[3]
+    trials = len(limits)
+    k = 0
+    while k < len(us) and st[1] < trials:
+        action = int(us[k] * n_actions)
+        if action > n_actions - 1:
+            action = n_actions - 1
+        nx = nxt[s * n_actions + action]
+        path[k] = nx
+        k += 1
+        if blk[s * n_actions + action]:
+            hits += 1
+        count += 1
+        s = nx
+        goal = terminal[nx]
+        if goal or count >= limits[st[1]]:
+            _finish(st, out, trials, count, hits, 0, goal, False)
+            s, count, hits = start, 0, 0
+            st[1] += 1
+    st[0], st[2], st[3] = s, count, hits
+    return k
+
+
+def _argmin_ties(vals, base, n_actions, m, u):
+    """The action the tie rule picks among ``vals[base:base + A]`` with minimum ``m``."""
+    thr = tie_threshold(m)
+    n_ties = 0
+    for a in range(n_actions):
+        if vals[base + a] <= thr:
+            n_ties += 1
+    if n_ties == 0:
+        return 0
+    pick = tie_pick(u, n_ties)
+    seen = 0
+    for a in range(n_actions):
+        if vals[base + a] <= thr:
+            if seen == pick:
+                return a
+            seen += 1
+    return 0
+
+
+def plain_descent_block(nxt, terminal, nbr_u, low, pit, n_actions, start, limits, us, st, out,
+                        path):  # fmt: skip
+    """Steepest descent on a fixed field: ``nbr_u`` ``(n * A,)`` the neighbours' potentials
+    (``+inf`` when blocked), ``low`` their minimum, ``pit`` the strict local minima (where a
+    trial ends, as a decision that is not a step)."""
+    s, count = st[0], st[2]
+    trials = len(limits)
+    k = 0
+    while k < len(us) and st[1] < trials:
+        base = s * n_actions
+        action = _argmin_ties(nbr_u, base, n_actions, low[s], us[k])
+        k += 1
+        if pit[s]:
+            path[k - 1] = -1
+            _finish(st, out, trials, count, 0, 0, False, True)
+            s, count = start, 0
+            st[1] += 1
+            continue
+        nx = nxt[base + action]
+        path[k - 1] = nx
+        count += 1
+        s = nx
+        goal = terminal[nx]
+        if goal or count >= limits[st[1]]:
+            _finish(st, out, trials, count, 0, 0, goal, False)
+            s, count = start, 0
+            st[1] += 1
+    st[0], st[2] = s, count
+    return k
+
+
+def lrta_block(nxt, cost, terminal, h, n_actions, start, limits, us, st, out, path, f):
+    """LRTA* with unit costs on heuristic table ``h`` (learned in place); ``cost`` ``(n * A,)``
+    is 1 or ``+inf`` (blocked), ``f`` an ``(A,)`` scratch row."""
+    s, count, lifts = st[0], st[2], st[4]
+    trials = len(limits)
+    k = 0
+    while k < len(us) and st[1] < trials:
+        base = s * n_actions
+        m = math.inf
+        for a in range(n_actions):
+            f[a] = h[nxt[base + a]] + cost[base + a]
+            if f[a] < m:
+                m = f[a]
+        cur = h[s]
+        up = m > cur and math.isfinite(m)
+        if up:
+            h[s] = m
+            lifts += 1
+        action = _argmin_ties(f, 0, n_actions, m, us[k])
+        nx = nxt[base + action]
+        path[k] = nx
+        k += 1
+        count += 1
+        s = nx
+        goal = terminal[nx]
+        if goal or count >= limits[st[1]]:
+            _finish(st, out, trials, count, 0, lifts, goal, False)
+            s, count, lifts = start, 0, 0
+            st[1] += 1
+    st[0], st[2], st[4] = s, count, lifts
+    return k
+
+
+def q_block(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, alpha, eps,
+            greedy_trial, us, st, out, path, negq):  # fmt: skip
+    """Tabular Q-learning, epsilon-greedy, on table ``q`` ``(n * A,)`` (learned in place);
+    trial ``greedy_trial`` (the test trial) and later ones are greedy. Ties between greedy
+    actions are the tie rule on the negated values (``negq``, an ``(A,)`` scratch row):
+    ``-Q <= -max + 1e-12 |max|`` is exactly ``Q >= max - 1e-12 |max|``."""
+    s, count, hits = st[0], st[2], st[3]
+    trials = len(limits)
+    k = 0
+    while k < len(us) and st[1] < trials:
+        u = us[k]
+        base = s * n_actions
+        m = -math.inf
+        for a in range(n_actions):
+            if q[base + a] > m:
+                m = q[base + a]
+        e = eps if st[1] < greedy_trial else 0.0
+        if eps > 0:
+            if u < e:
+                action = int(u / e * n_actions)
+                if action > n_actions - 1:
+                    action = n_actions - 1
+            else:
+                for a in range(n_actions):
+                    negq[a] = -q[base + a]
+                action = _argmin_ties(negq, 0, n_actions, -m, (u - e) / (1 - e))
+        else:
+            for a in range(n_actions):
+                negq[a] = -q[base + a]
+            action = _argmin_ties(negq, 0, n_actions, -m, u)
+        sa = base + action
+        nx = nxt[sa]
+        fut = -math.inf
+        for a in range(n_actions):
+            if q[nx * n_actions + a] > fut:
+                fut = q[nx * n_actions + a]
+        q[sa] += alpha * (reward_of[sa] + cont[nx] * fut - q[sa])
+        path[k] = nx
+        k += 1
+        if blk[sa]:
+            hits += 1
+        count += 1
+        s = nx
+        goal = terminal[nx]
+        if goal or count >= limits[st[1]]:
+            _finish(st, out, trials, count, hits, 0, goal, False)
+            s, count, hits = start, 0, 0
+            st[1] += 1
+    st[0], st[2], st[3] = s, count, hits
+    return k
+
+
+# ------------------------------------------------------------- several simulations at once
+# Row j of the 2-D arguments belongs to simulation rows[j]; used[j] receives its count.
+
+
+def waterflow_many(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, rows, us, st,
+                   out, path, used):  # fmt: skip
+    for j in prange(len(rows)):
+        i = rows[j]
+        used[j] = waterflow_block(
+            nxt, blk, terminal, mant[i], expo[i], n_actions, start, limits, v, us[j], st[i],
+            out[i], path[j],
+        )  # fmt: skip
+
+
+def random_walk_many(nxt, blk, terminal, n_actions, start, limits, rows, us, st, out, path, used):
+    for j in prange(len(rows)):
+        i = rows[j]
+        used[j] = random_walk_block(
+            nxt, blk, terminal, n_actions, start, limits, us[j], st[i], out[i], path[j]
+        )
+
+
+def plain_descent_many(nxt, terminal, nbr_u, low, pit, n_actions, start, limits, rows, us, st,
+                       out, path, used):  # fmt: skip
+    for j in prange(len(rows)):
+        i = rows[j]
+        used[j] = plain_descent_block(
+            nxt, terminal, nbr_u, low, pit, n_actions, start, limits, us[j], st[i], out[i],
+            path[j],
+        )  # fmt: skip
+
+
+def lrta_many(nxt, cost, terminal, h, n_actions, start, limits, rows, us, st, out, path, used,
+              scratch):  # fmt: skip
+    for j in prange(len(rows)):
+        i = rows[j]
+        used[j] = lrta_block(
+            nxt, cost, terminal, h[i], n_actions, start, limits, us[j], st[i], out[i], path[j],
+            scratch[j],
+        )  # fmt: skip
+
+
+def q_many(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, alpha, eps,
+           greedy_trial, rows, us, st, out, path, used, scratch):  # fmt: skip
+    for j in prange(len(rows)):
+        i = rows[j]
+        used[j] = q_block(
+            nxt, blk, terminal, q[i], reward_of, cont, n_actions, start, limits, alpha, eps,
+            greedy_trial, us[j], st[i], out[i], path[j], scratch[j],
+        )  # fmt: skip
+
+
+MANY = ("waterflow_many", "random_walk_many", "plain_descent_many", "lrta_many", "q_many")
+
+# The scalar functions each kernel calls, by module: compiled into the kernels.
+_HELPERS = (
+    (_potentials, ("normalise", "scaled", "less")),
+    (_planner, ("tie_threshold", "tie_pick", "decide_scaled")),
+)
+_BLOCKS = (
+    "_finish",
+    "_argmin_ties",
+    "waterflow_block",
+    "random_walk_block",
+    "plain_descent_block",
+    "lrta_block",
+    "q_block",
+)
+
+_COMPILED: dict[str, object] = {}
+
+
+def have_numba() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def compiled(name: str, parallel: bool = True):
+    """The numba-compiled copy of kernel ``name`` (one of :data:`MANY`); ``parallel``
+    spreads its simulations over the cores. ImportError without numba.
+
+    numba's disk cache notices changes only in the file of the function it compiles, and
+    these kernels have the planner's rule and the potentials compiled into them; so every
+    compiled function's cache key (its name) carries a hash of all three files, and a
+    changed rule can never run from a stale cache.
+    """
+    key = f"{name}/{parallel}"
+    if key in _COMPILED:
+        return _COMPILED[key]
+    import numba
+
+    files = (_planner.__file__, _potentials.__file__, __file__)
+    tag = hashlib.sha1(b"".join(Path(f).read_bytes() for f in files)).hexdigest()[:12]
+    env: dict[str, object] = {}
+
+    def jit(fn, par=False):
+        glob = dict(fn.__globals__, **env)
+        if par:
+            glob["prange"] = numba.prange
+        copy = types.FunctionType(fn.__code__, glob, fn.__name__)
+        copy.__qualname__ = f"{fn.__name__}_{tag}{'_par' if par else ''}"
+        copy.__module__ = fn.__module__
+        return numba.njit(cache=True, parallel=par)(copy)
+
+    for module, names in _HELPERS:
+        for n in names:
+            env[n] = jit(getattr(module, n))
+    for n in _BLOCKS:
+        env[n] = jit(globals()[n])
+    _COMPILED[key] = jit(globals()[name], par=parallel)
+    return _COMPILED[key]

@@ -19,13 +19,14 @@ import numpy as np
 
 from apf_robot import params as P
 from apf_robot.errors import suggest
-from apf_robot.files.fields import load_field
+from apf_robot.files.fields import load_field, world_identity
 from apf_robot.files.results import header
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
+from apf_robot.method.potentials import Potentials
 from apf_robot.outcomes import REACHED, converged_trial
 
 GRID_TABLES = ("rewards", "field", "planner")
@@ -90,12 +91,25 @@ def grid_parameters(
     return out
 
 
-def _start_field(field, name: str, model: TabularModel, default: Callable[[], np.ndarray]):
-    """``(array, file)``: a given array, a field file's contents, or the default field."""
+def _start_field(
+    field,
+    name: str,
+    model: TabularModel,
+    default: Callable[[], np.ndarray],
+    identity: str | None = None,
+    exact: bool = True,
+):
+    """``(field, file)``: a given array or Potentials, a field file's contents (checked
+    against the world's ``identity``), or the default field. ``exact=False`` (the robot,
+    which plans in float64) gives float64, refusing potentials beyond its range."""
     if field is None:
         return default(), None
     if isinstance(field, str | Path):
-        return load_field(field, name, model.space), str(field)
+        field = load_field(field, name, model.space, identity)
+    if isinstance(field, Potentials):
+        if field.shape != (model.n_states,):
+            raise ValueError(f"field must have shape ({model.n_states},), got {field.shape}")
+        return (field if exact else field.to_float()), field.source
     arr = np.asarray(field, dtype=float)
     if arr.shape not in ((model.n_states,),):
         raise ValueError(f"field must have shape ({model.n_states},), got {arr.shape}")
@@ -208,7 +222,8 @@ def run_grid(
         def default():
             return world_field(world, model)
 
-    start, field_file = _start_field(field, name, model, default)
+    identity = world_identity(world.cells) if world is not None else None
+    start, field_file = _start_field(field, name, model, default, identity)
     result = run_waterflow(
         model,
         start,
@@ -345,7 +360,14 @@ def run_robot(
     world = _with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
     world, level = with_noise(world, noise)
     model = model or maze_model(world)
-    start, field_file = _start_field(field, world.name, model, lambda: world_field(world, model))
+    start, field_file = _start_field(
+        field,
+        world.name,
+        model,
+        lambda: world_field(world, model),
+        world_identity(world.cells),
+        exact=False,
+    )
     run = run_continuous(
         world,
         start,

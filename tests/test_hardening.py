@@ -208,7 +208,8 @@ BAD_FIELDS = [
         lambda p: field_file(p, **good(field=np.array([None] * 330, dtype=object))),
         "Python objects",
     ),
-    ("NaN", lambda p: field_file(p, **good(field=np.full(330, np.nan))), "NaN"),
+    # "holds NaN at", not "NaN": the temporary path holds the test id, NaN included
+    ("NaN", lambda p: field_file(p, **good(field=np.full(330, np.nan))), "holds NaN at"),
     ("all inf", lambda p: field_file(p, **good(field=np.full(330, np.inf))), "no finite value"),
     ("wrong length", lambda p: field_file(p, **good(field=np.ones(329))), "holds 329 values"),
     (

@@ -11,11 +11,12 @@ import sys
 
 from apf_robot import report
 from apf_robot.cli.parser import PROG, UsageError
-from apf_robot.files.fields import load_field, save_field
+from apf_robot.files.fields import load_field, save_field, world_identity
 from apf_robot.files.results import check_distinct, check_writable, header, plain, write_json
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, bundled_worlds, load_world, shown
+from apf_robot.method.potentials import Potentials
 from apf_robot.runs import (
     compare,
     grid_parameters,
@@ -114,12 +115,14 @@ def cmd_run(args) -> int:
     check_outputs(args, "out", "save_field", "record")
     world = override(load_world(args.world), rho0=args.rho0, fill_speed=args.fill_speed)
     space = maze_space(world)
-    start = load_field(args.load_field, world.name, space) if args.load_field else None
+    identity = world_identity(world.cells)
+    start = load_field(args.load_field, world.name, space, identity) if args.load_field else None
     model, start, _ = prepare(world, start)
-    field = args.load_field or start
+    field = start  # the field file is read once, here
+    shown = start.to_float() if isinstance(start, Potentials) and args.record else start
     desc = f"{world.name} (robot)" if robot else world.name
     with (
-        recorder(args, with_noise(world, args.noise)[0], args.mode, start) as rec,
+        recorder(args, with_noise(world, args.noise)[0], args.mode, shown) as rec,
         progress_bar(args.trials, args.quiet, desc) as bar,
     ):
         kw = dict(
@@ -136,8 +139,8 @@ def cmd_run(args) -> int:
     if args.out:
         write_json(args.out, doc)
     if args.save_field:
-        learned = run.field if robot else run.fields[0]
-        save_field(args.save_field, world.name, space, learned)
+        learned = run.field if robot else run.result.potentials[0]
+        save_field(args.save_field, world.name, space, learned, identity)
     if not args.quiet:
         say(report.run_summary(doc))
         if robot:

@@ -1,16 +1,32 @@
-"""Field files: a learned potential stored as ``.npz``, with the shape of its state space.
+"""Field files: a learned potential stored as ``.npz``, with the world it was learned on.
 
-A field file holds ``field`` (``(n,)`` float), ``shape`` (``(planes, rows, cols)``) and
-``world`` (the name of the world it was learned on). It is checked against the world it is
-loaded for, and read defensively: only a regular file of at most :data:`MAX_FILE_BYTES`,
-an archive holding exactly those three arrays, each no larger *as declared in the archive*
-than the world needs (checked before anything is decompressed), a float field of the right
-length with no NaN and at least one finite value. Anything else is one :class:`OutputError`.
+Format version 2 (written by ``--save-field`` since 0.3) holds six arrays:
+
+- ``version``: int64 ``(1,)``, ``2``;
+- ``mantissa``: float64 ``(n,)`` and ``exponent``: int64 ``(n,)``, the overflow-free
+  potentials ``mantissa x 2^(512 exponent)`` in canonical form
+  (:mod:`apf_robot.method.potentials`; a field that fits float64 has exponents 0, 1, 2);
+- ``shape``: int64 ``(3,)``, the state space's ``(planes, rows, cols)``;
+- ``world``: the world's name (for messages);
+- ``identity``: the SHA-256 of the world's map (:func:`world_identity`), so that a field
+  learned on another world of the same shape is refused; empty for a bare model.
+
+Version 1 (0.2.x: ``field`` float64, ``shape``, ``world``) still loads: its float64 field
+is converted exactly at load time; it carries no identity, so only its shape is checked.
+
+A file is read defensively: only a regular file of at most :data:`MAX_FILE_BYTES`; an
+archive of at most a handful of members, stored or deflated, none encrypted, holding exactly
+one version's arrays; each array's ``.npy`` header (dtype and shape) read and checked
+against what the world needs before anything else of it is decompressed; a field of the
+right length with no NaN and at least one finite value. Anything else is one
+:class:`FieldFileError` (an :class:`~apf_robot.errors.InputError`: the CLI exits 2).
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
+import math
 import os
 import stat
 import zipfile
@@ -19,92 +35,242 @@ from pathlib import Path
 
 import numpy as np
 
-from apf_robot.files.results import OutputError, write_atomic
+from apf_robot.errors import InputError
+from apf_robot.files.results import write_atomic
+from apf_robot.method.potentials import Potentials
 from apf_robot.method.space import StateSpace
 
-MAX_FILE_BYTES = 1 << 30  # 1 GiB: a 2-million-state field is 16 MB
-MEMBERS = ("field.npy", "shape.npy", "world.npy")
+MAX_FILE_BYTES = 1 << 30  # 1 GiB: a 2-million-state field is 32 MB
+VERSION = 2
+MEMBERS = {
+    2: ("version.npy", "mantissa.npy", "exponent.npy", "shape.npy", "world.npy", "identity.npy"),
+    1: ("field.npy", "shape.npy", "world.npy"),
+}
 HEADER = 4096  # room for an .npy header
+NAME_BYTES = 4 * 1024  # a world's name, as numpy stores it (4 bytes a character)
 
 
-def save_field(path: str | Path, name: str, space: StateSpace, field: np.ndarray) -> None:
-    """Store a learned potential ``(n_states,)`` with its world's name and shape."""
+class FieldFileError(InputError):
+    """A field file cannot be used: unreadable, damaged, crafted, or of another world."""
+
+
+def world_identity(cells: np.ndarray) -> str:
+    """The SHA-256 (hex) of a world's map: its ``(rows, cols)`` cells, so walls, start,
+    goal, key and doors. Two worlds share it only when their maps are the same."""
+    rows = ["".join(str(c) for c in row) for row in np.asarray(cells)]
+    text = f"{len(rows)}x{len(rows[0]) if rows else 0}\n" + "\n".join(rows)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def save_field(
+    path: str | Path,
+    name: str,
+    space: StateSpace,
+    field: Potentials | np.ndarray,
+    identity: str = "",
+) -> None:
+    """Store a learned potential ``(n_states,)`` (float64 or :class:`Potentials`) with its
+    world's name, shape and identity, in format :data:`VERSION`."""
+    pots = field if isinstance(field, Potentials) else Potentials.from_float(field)
     buf = io.BytesIO()
     np.savez(
-        buf, field=np.asarray(field, dtype=float), shape=np.array(space.shape), world=np.array(name)
+        buf,
+        version=np.array([VERSION], dtype=np.int64),
+        mantissa=np.asarray(pots.mantissa, dtype=np.float64),
+        exponent=np.asarray(pots.exponent, dtype=np.int64),
+        shape=np.array(space.shape, dtype=np.int64),
+        world=np.array(name),
+        identity=np.array(identity),
     )
     write_atomic(path, buf.getvalue())
 
 
-def _bad(path, why: str) -> OutputError:
-    return OutputError(f"{path}: not a field file written by --save-field ({why})")
+def _bad(path, why: str) -> FieldFileError:
+    return FieldFileError(f"{path}: not a field file written by --save-field ({why})")
 
 
-def load_field(path: str | Path, name: str, space: StateSpace) -> np.ndarray:
-    """A field saved by :func:`save_field`, checked against ``space`` (world ``name``)."""
+def _expected(n: int) -> dict[str, tuple[str, tuple[int, ...] | None, int]]:
+    """Each member's dtype kind(s), shape (None: checked later) and byte limit."""
+    return {
+        "version.npy": ("iu", (1,), 8),
+        "mantissa.npy": ("f", None, n * 8),
+        "exponent.npy": ("iu", None, n * 8),
+        "field.npy": ("f", None, n * 8),
+        "shape.npy": ("iu", None, 3 * 8),
+        "world.npy": ("U", None, NAME_BYTES),
+        "identity.npy": ("U", None, NAME_BYTES),
+    }
+
+
+def load_field(
+    path: str | Path, name: str, space: StateSpace, identity: str | None = None
+) -> Potentials:
+    """A field saved by :func:`save_field` (either version), checked against ``space`` and,
+    when both the file and the caller give one, the world's ``identity``
+    (:func:`world_identity`). Returns its :class:`Potentials`, with ``source`` the path."""
     p = Path(path)
     try:
         st = os.stat(p)
     except FileNotFoundError:
-        raise OutputError(f"{p}: no such field file") from None
+        raise FieldFileError(f"{p}: no such field file") from None
     except OSError as exc:
-        raise OutputError(f"{p}: cannot read the field file ({exc.strerror})") from None
+        raise FieldFileError(f"{p}: cannot read the field file ({exc.strerror})") from None
     if not stat.S_ISREG(st.st_mode):
-        raise OutputError(f"{p}: is not a regular file; give a field file from --save-field")
+        raise FieldFileError(f"{p}: is not a regular file; give a field file from --save-field")
     if st.st_size > MAX_FILE_BYTES:
-        raise OutputError(
-            f"{p}: is {st.st_size / 1e9:.1f} GB; field files are at most "
-            f"{MAX_FILE_BYTES / 1e9:.1f} GB"
+        raise FieldFileError(
+            f"{p}: is {st.st_size / 2**30:.1f} GB; field files are at most "
+            f"{MAX_FILE_BYTES / 2**30:.0f} GB"
         )
-    allowed = {
-        "field.npy": space.n * 8 + HEADER,
-        "shape.npy": 3 * 8 + HEADER,
-        "world.npy": 4 * 1024 + HEADER,
-    }
     try:
         with zipfile.ZipFile(p) as zf:
-            infos = {i.filename: i for i in zf.infolist()}
-            if sorted(infos) != sorted(MEMBERS):
-                held = ", ".join(sorted(infos)) or "nothing"
-                raise _bad(p, f"it holds {held}; a field file holds field, shape and world")
-            arrays = {}
-            for member in ("shape.npy", "world.npy", "field.npy"):
-                if member == "field.npy":  # a field of another world is named as such
-                    _check_shape(p, arrays["shape"], name, space)
-                if infos[member].file_size > allowed[member]:
-                    raise _bad(
-                        p,
-                        f"its {member} declares {infos[member].file_size} bytes, "
-                        f"more than a field of {name} can need",
-                    )
-                arrays[member[:-4]] = _read(zf, member, allowed[member], p)
-    except OutputError:
+            arrays = _read_members(zf, p, name, space)
+    except FieldFileError:
         raise
-    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError) as exc:
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, OverflowError) as exc:
         why = (
             "an array it holds cannot be read"
-            if isinstance(exc, ValueError)
+            if isinstance(exc, ValueError | OverflowError)
             else "a damaged or truncated archive"
         )
         raise _bad(p, why) from None
-    field = arrays["field"]
-    if field.dtype.kind != "f" or field.ndim != 1:
-        raise _bad(
-            p, f"its field is {field.dtype} of shape {field.shape}, not a 1-D array of real numbers"
-        )
+    if "field" in arrays:  # version 1 (0.2.x): float64, converted exactly
+        values = arrays["field"]
+        _check_values(p, values, name, space, "field")
+        pots = Potentials.from_float(values.astype(np.float64))
+    else:
+        version = int(arrays["version"][0])
+        if version != VERSION:
+            raise FieldFileError(
+                f"{p}: is a field file of format version {version}; this apf-robot reads "
+                f"versions 1 and {VERSION} (upgrade apf-robot, or learn the field again)"
+            )
+        mant, expo = arrays["mantissa"], arrays["exponent"]
+        _check_values(p, mant, name, space, "mantissa")
+        if expo.shape != mant.shape:
+            raise _bad(p, f"its exponent holds {expo.size} values, its mantissa {mant.size}")
+        pots = Potentials(mant.astype(np.float64), expo.astype(np.int64))
+        if not _canonical(pots):
+            raise _bad(p, "its mantissas and exponents are not in canonical form")
+        stored = str(arrays["identity"][()])
+        if identity and stored and stored != identity:
+            raise FieldFileError(
+                f"{p}: the field was learned on another world of the same size "
+                f"('{arrays['world'][()]}', another map); learn it on {name}"
+            )
+    return Potentials(pots.mantissa, pots.exponent, source=str(p))
+
+
+def _read_members(zf: zipfile.ZipFile, p: Path, name: str, space: StateSpace) -> dict:
+    infos = zf.infolist()
+    if len(infos) > 2 * len(MEMBERS[2]):
+        raise _bad(p, f"it holds {len(infos):,} members; a field file holds at most six")
+    by_name = {i.filename: i for i in infos}
+    version = next((v for v, names in MEMBERS.items() if sorted(by_name) == sorted(names)), None)
+    if version is None:
+        held = ", ".join(sorted(by_name)) or "nothing"
+        raise _bad(p, f"it holds {held}; a field file holds {', '.join(MEMBERS[VERSION])}")
+    for info in infos:
+        if info.flag_bits & 0x1:
+            raise _bad(p, f"its {info.filename} is encrypted; field files are never encrypted")
+        if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+            raise _bad(
+                p,
+                f"its {info.filename} uses compression method {info.compress_type}; "
+                "field files are stored or deflated",
+            )
+    expected = _expected(space.n)
+    arrays: dict[str, np.ndarray] = {}
+    order = ["shape.npy"] + [m for m in MEMBERS[version] if m != "shape.npy"]
+    for member in order:
+        kinds, shape, limit = expected[member]
+        try:
+            dtype, declared = _header(zf, member, p)
+        except (ValueError, OverflowError, EOFError, SyntaxError):
+            if by_name[member].file_size > limit + HEADER:
+                raise _bad(
+                    p,
+                    f"its {member} declares {by_name[member].file_size} bytes, "
+                    f"more than a field of {name} can need",
+                ) from None
+            raise
+        if dtype.hasobject:
+            raise _bad(p, f"its {member} holds Python objects")
+        if dtype.kind not in kinds and member == "shape.npy":
+            raise _bad(p, "its shape is not three whole numbers (planes, rows, cols)")
+        if dtype.kind not in kinds:
+            what = "real numbers" if kinds == "f" else "whole numbers" if kinds == "iu" else "text"
+            raise _bad(
+                p,
+                f"its {member[:-4]} is {dtype} of shape {declared}, not a 1-D array of {what}"
+                + (" (field files hold float64)" if dtype.kind == "f" else ""),
+            )
+        if kinds == "f" and dtype.itemsize != 8:
+            raise _bad(p, f"its {member[:-4]} is {dtype}; field files hold float64")
+        if shape is not None and declared != shape:
+            raise _bad(p, f"its {member} has shape {declared}, not {shape}")
+        if math.prod(declared) * dtype.itemsize > limit + HEADER:
+            raise _bad(
+                p, f"its {member} declares a {_short(declared)} array, more than {name} can need"
+            )
+        if by_name[member].file_size > limit + HEADER:
+            raise _bad(
+                p,
+                f"its {member} declares {by_name[member].file_size} bytes, "
+                f"more than a field of {name} can need",
+            )
+        with zf.open(member) as fh:
+            arrays[member[:-4]] = np.lib.format.read_array(fh, allow_pickle=False)
+        if member == "shape.npy":  # a field of another world is named as such
+            _check_shape(p, arrays["shape"], name, space)
+    return arrays
+
+
+def _short(shape: tuple) -> str:
+    text = str(shape)
+    return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
+
+
+def _header(zf: zipfile.ZipFile, member: str, p: Path) -> tuple[np.dtype, tuple[int, ...]]:
+    """An ``.npy`` member's dtype and shape, read from its header alone."""
+    fmt = np.lib.format
+    with zf.open(member) as fh:
+        version = fmt.read_magic(fh)
+        reader = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+        shape, _, dtype = reader(fh)
+    if not all(isinstance(d, int) and d >= 0 for d in shape):
+        raise _bad(p, f"its {member} declares the shape {_short(shape)}")
+    if len(shape) != 1 and member not in ("world.npy", "identity.npy"):
+        raise _bad(p, f"its {member[:-4]} is {dtype} of shape {_short(shape)}, not a 1-D array")
+    return dtype, tuple(shape)
+
+
+def _check_values(p: Path, values: np.ndarray, name: str, space: StateSpace, what: str) -> None:
     planes, rows, cols = space.shape
-    if field.shape != (space.n,):
-        raise OutputError(
-            f"{p}: holds {field.size} values, but {name} has {space.n} states "
+    if values.shape != (space.n,):
+        raise FieldFileError(
+            f"{p}: holds {values.size} values, but {name} has {space.n} states "
             f"({planes} plane(s) of {rows}x{cols}); the file is damaged"
         )
-    if np.isnan(field).any():
-        raise OutputError(
-            f"{p}: the field holds NaN at {int(np.isnan(field).sum())} state(s); learn it again"
+    nan = np.isnan(values)
+    if nan.any():
+        raise FieldFileError(
+            f"{p}: the field holds NaN at {int(nan.sum())} state(s); learn it again"
         )
-    if not np.isfinite(field).any():
-        raise OutputError(f"{p}: the field has no finite value; learn it again")
-    return field.astype(float)
+    if not np.isfinite(values).any():
+        raise FieldFileError(f"{p}: the field has no finite value; learn it again")
+    if (values == -np.inf).any():
+        raise FieldFileError(f"{p}: the field holds -inf; learn it again")
+
+
+def _canonical(pots: Potentials) -> bool:
+    """Whether stored potentials are in the canonical form the planner relies on."""
+    f, e = pots.mantissa, pots.exponent
+    a = np.abs(f)
+    finite = np.isfinite(f)
+    low = (e == 0) & ((a < 2.0**256) | ~finite)
+    high = (e > 0) & finite & (a >= 2.0**-256) & (a < 2.0**256)
+    return bool((low | high).all())
 
 
 def _check_shape(p: Path, shape: np.ndarray, name: str, space: StateSpace) -> None:
@@ -113,23 +279,7 @@ def _check_shape(p: Path, shape: np.ndarray, name: str, space: StateSpace) -> No
     s = tuple(int(v) for v in shape)
     planes, rows, cols = space.shape
     if s != space.shape:
-        raise OutputError(
+        raise FieldFileError(
             f"{p}: the field is for a {s[1]}x{s[2]} world with {s[0]} key plane(s); {name} "
             f"is {rows}x{cols} with {planes}; learn it on this world"
         )
-
-
-def _read(zf: zipfile.ZipFile, member: str, limit: int, path: Path) -> np.ndarray:
-    """One array of the archive; its header's shape and dtype are checked against ``limit``
-    bytes before numpy allocates anything for it."""
-    fmt = np.lib.format
-    with zf.open(member) as fh:
-        version = fmt.read_magic(fh)
-        reader = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
-        shape, _, dtype = reader(fh)
-    if dtype.hasobject:
-        raise _bad(path, f"its {member} holds Python objects")
-    if int(np.prod(shape, dtype=np.float64)) * dtype.itemsize > limit:
-        raise _bad(path, f"its {member} declares a {shape} array, more than the world needs")
-    with zf.open(member) as fh:
-        return fmt.read_array(fh, allow_pickle=False)

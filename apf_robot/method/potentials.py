@@ -124,6 +124,7 @@ class Potentials:
 
     mantissa: np.ndarray  # float64
     exponent: np.ndarray  # int64
+    source: str | None = None  # the field file they were read from, if any
 
     @classmethod
     def from_float(cls, values: np.ndarray) -> Potentials:

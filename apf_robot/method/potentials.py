@@ -96,7 +96,7 @@ def normalise(y: float, e: int) -> tuple[float, int]:
 def scaled(f: float, d: int) -> float:
     """``f x 2^(WINDOW d)`` for a canonical mantissa ``f``: exact for ``|d| <= 1``, and
     ``+-inf`` / ``+-0`` beyond, where only its order relative to the tie threshold counts."""
-    if d == 0:
+    if d == 0 or not math.isfinite(f):
         return f
     if d == 1:
         return f * UP

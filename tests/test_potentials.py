@@ -1,0 +1,408 @@
+"""Overflow-free potentials (issue 18 items 1, 2 and 4).
+
+The oracle is today's code (commit 70ae5e6, kept in tests/reference_grid.py): the float64
+water-flow rule in numpy, run in lockstep. Wherever its field stays finite, the new planner
+(mantissa + exponent, one compiled or plain-Python loop per simulation) must make the same
+decisions, tie for tie, with the same draws; beyond, it must go on where float64 gave +inf.
+Exactness is checked against Python's exact rationals (fractions.Fraction), independent of
+the code under test.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+import reference_grid as R
+
+from apf_robot.grid import baselines as B
+from apf_robot.grid import kernels, runner
+from apf_robot.grid.runner import Tables, run_kernel, run_waterflow
+from apf_robot.maze.generate import maze_world
+from apf_robot.maze.model import maze_model
+from apf_robot.maze.world import load_world, parse_world
+from apf_robot.method import seeding
+from apf_robot.method.field import potential
+from apf_robot.method.planner import decide_flat, decide_scaled
+from apf_robot.method.potentials import (
+    WINDOW,
+    PotentialError,
+    Potentials,
+    RangeError,
+    less,
+    normalise,
+    scaled,
+)
+
+HAVE_NUMBA = kernels.have_numba()
+needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed")
+
+
+def exact(f: float, e: int) -> Fraction:
+    return Fraction(f) * Fraction(2) ** (WINDOW * e)
+
+
+def serpentine(length: int, runs: int) -> str:
+    """A 1-cell corridor of ``runs`` runs of ``length`` cells (like worlds/serpentine.toml);
+    its optimum is ``runs * length - 1 + runs - 1`` steps."""
+    rows = ["#" * (length + 2)]
+    for r in range(runs):
+        line = ["#"] + ["."] * length + ["#"]
+        if r == 0:
+            line[1] = "S"
+        if r == runs - 1:
+            line[length if r % 2 == 0 else 1] = "G"
+        rows.append("".join(line))
+        if r < runs - 1:
+            wall = ["#"] * (length + 2)
+            wall[length if r % 2 == 0 else 1] = "."
+            rows.append("".join(wall))
+    rows.append("#" * (length + 2))
+    return 'map = """\n' + "\n".join(rows) + '\n"""\n'
+
+
+# ------------------------------------------------------------------- the representation
+
+
+def random_canonical(rng, n):
+    f = rng.uniform(-1, 1, n) * 2.0 ** rng.integers(-300, 300, n)
+    e = rng.integers(0, 4, n)
+    out = [normalise(float(a), int(b)) for a, b in zip(f, e, strict=True)]
+    return [a for a, _ in out], [b for _, b in out]
+
+
+def test_normalise_is_exact_and_canonical():
+    rng = np.random.default_rng(0)
+    for y in rng.uniform(-1, 1, 300) * 2.0 ** rng.integers(-1000, 1000, 300):
+        for e in (0, 1, 7):
+            f, k = normalise(float(y), e)
+            assert exact(f, k) == exact(float(y), e)
+            assert (k == 0 and (abs(f) < 2.0**256)) or 2.0**-256 <= abs(f) < 2.0**256
+            assert k >= 0
+
+
+def test_less_is_the_exact_order():
+    rng = np.random.default_rng(1)
+    f, e = random_canonical(rng, 400)
+    f += [0.0, math.inf, -math.inf]
+    e += [0, 0, 0]
+    for i in range(len(f)):
+        for j in rng.integers(0, len(f), 20):
+            a = exact(f[i], e[i]) if math.isfinite(f[i]) else f[i]
+            b = exact(f[j], e[j]) if math.isfinite(f[j]) else f[j]
+            assert less(f[i], e[i], f[j], e[j]) == (a < b), (f[i], e[i], f[j], e[j])
+
+
+def test_scaled_is_exact_one_window_away_and_ordered_beyond():
+    rng = np.random.default_rng(2)
+    f, e = random_canonical(rng, 300)
+    for a, k in zip(f, e, strict=True):
+        if k == 0 and abs(a) < 2.0**-256:
+            continue
+        assert Fraction(scaled(a, 0)) == Fraction(a)
+        assert Fraction(scaled(a, 1)) == Fraction(a) * 2**512
+        assert Fraction(scaled(a, -1)) == Fraction(a) / 2**512
+        assert abs(scaled(a, 2)) == math.inf and scaled(a, -2) == 0.0
+
+
+def test_float64_converts_exactly_both_ways():
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1, 1, 2000) * 2.0 ** rng.integers(-1074, 1024, 2000)
+    x = np.concatenate([x, [0.0, np.inf, -np.inf, 2.0**1023 * 1.999, 2.0**256, 2.0**768]])
+    p = Potentials.from_float(x)
+    for v, f, k in zip(x, p.mantissa, p.exponent, strict=True):
+        if math.isfinite(v):
+            assert exact(float(f), int(k)) == Fraction(v)
+    assert np.array_equal(p.to_float(), x)
+    assert p.fits_float().all()
+
+
+def test_too_large_for_float64_is_an_error_not_inf():
+    p = Potentials(np.array([1.0, 3.0]), np.array([0, 5]))
+    assert not p.fits_float()[1]
+    with pytest.raises(RangeError, match=r"exceed float64 \(up to 2\^2562"):
+        p.to_float()
+    assert p.log2()[1] == pytest.approx(math.log2(3) + 2560)
+
+
+# ------------------------------------------------ one decision: the proof, checked by cases
+
+
+def random_decisions(rng, count, spread):
+    """Random neighbourhoods of float64 potentials, with exact ties, near-ties, values at
+    the window boundaries (2^256, 2^768), zeros, negatives and blocked actions."""
+    for _ in range(count):
+        n_actions = int(rng.integers(1, 6))
+        n = n_actions + 1
+        base = 2.0 ** float(rng.integers(-spread, spread))
+        kind = rng.integers(0, 4, n)
+        vals = np.where(
+            kind == 0,
+            base,  # exact ties
+            np.where(
+                kind == 1,
+                base * (1 + rng.uniform(-3e-12, 3e-12, n)),  # around the tie window
+                base * 2.0 ** rng.uniform(-4, 4, n),
+            ),
+        )
+        vals[rng.random(n) < 0.1] = 0.0
+        vals[rng.random(n) < 0.05] *= -1
+        vals[rng.random(n) < 0.1] = np.inf
+        vals[rng.random(n) < 0.1] = rng.choice([2.0**256, 2.0**768, 2.0**256 * (1 - 2**-53)])
+        nxt = np.arange(1, n_actions + 1, dtype=np.int64)
+        blk = rng.random(n_actions) < 0.2
+        terminal = np.array([rng.random() < 0.1] + [False] * n_actions)
+        yield nxt, blk, terminal, vals, float(rng.random()), float(rng.choice([2.0, 1.5, 3, 0.9]))
+
+
+@pytest.mark.parametrize("spread", [8, 300, 1020])
+def test_one_decision_is_float64s_wherever_float64_is_finite(spread):
+    rng = np.random.default_rng(spread)
+    checked = 0
+    for nxt, blk, terminal, vals, u, v in random_decisions(rng, 3000, spread):
+        field = vals.copy()
+        want = decide_flat(nxt, blk, terminal, field, len(nxt), 0, u, v)
+        if not math.isfinite(want[4]) and math.isfinite(want[3]):
+            continue  # float64 overflowed in this very raise
+        p = Potentials.from_float(vals)
+        got = decide_scaled(nxt, blk, terminal, p.mantissa, p.exponent, len(nxt), 0, u, v)
+        assert got[:3] == want[:3], (vals, u, v)
+        assert got[3] == 0
+        assert np.array_equal(p.to_float(), field)  # the raised value, bit for bit
+        checked += 1
+    assert checked > 2500
+
+
+def test_the_tie_window_keeps_its_meaning_at_any_size():
+    # neighbours m, m (1 + 0.5e-12) tie and m (1 + 2e-12) does not, at 2^3 and at 2^25603
+    nxt, blk, term = np.array([1, 2, 3]), np.zeros(3, bool), np.zeros(4, bool)
+    for e in (0, 50):
+        m = 1.5
+        f = np.array([9.0, m * (1 + 2e-12), m, m * (1 + 0.5e-12)])
+        e_arr = np.full(4, e)
+        e_arr[0] = e + 1  # the agent's own state is far higher: no raise
+        picks = {
+            decide_scaled(nxt, blk, term, f.copy(), e_arr, 3, 0, u, 2.0)[1] for u in (0.1, 0.9)
+        }
+        assert picks == {1, 2}
+
+
+def test_a_raise_beyond_float64_is_exact():
+    # the minimum at 1.5 x 2^(512 x 3): doubled exactly, however large
+    nxt, blk, term = np.array([1]), np.zeros(1, bool), np.zeros(2, bool)
+    f, e = np.array([1.0, 1.5]), np.array([0, 3])
+    _, _, raised, status = decide_scaled(nxt, blk, term, f, e, 1, 0, 0.5, 2.0)
+    assert raised and status == 0
+    assert exact(f[0], int(e[0])) == 3 * Fraction(2) ** 1536
+
+
+# ------------------------------------------------------------------------- whole runs
+
+
+def worlds():
+    out = {name: load_world(name) for name in ("key_door", "u_trap", "open_room", "serpentine")}
+    out["big_maze"] = load_world("big_maze")
+    out["maze 21x21 perfect"] = maze_world(21, 21, seed=3, loops=0)
+    out["maze 25x31 loops"] = maze_world(25, 31, seed=11, loops=6)
+    out["serpentine 40x11"] = parse_world(serpentine(40, 11), source="serpentine 40x11")
+    return out
+
+
+WORLDS = worlds()
+
+
+def gym_models():
+    gym = pytest.importorskip("gymnasium")
+    from apf_robot.gym import from_gymnasium
+
+    return {
+        "FrozenLake 4x4": from_gymnasium(
+            gym.make("FrozenLake-v1", map_name="4x4", is_slippery=False)
+        ),
+        "FrozenLake 8x8": from_gymnasium(
+            gym.make("FrozenLake-v1", map_name="8x8", is_slippery=False)
+        ),
+        "CliffWalking": from_gymnasium(gym.make("CliffWalking-v1")),
+    }
+
+
+def assert_same(a, b, what):
+    for name in ("steps", "reached", "collisions", "raised"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), (what, name)
+    assert a.decisions == b.decisions, what
+    for pa, pb in zip(a.paths, b.paths, strict=True):
+        for x, y in zip(pa, pb, strict=True):
+            assert np.array_equal(x, y), what
+
+
+def model_of(name):
+    if name in WORLDS:
+        m = maze_model(WORLDS[name])
+    else:
+        m = gym_models()[name]
+    return m, potential(m)
+
+
+SIZES = {"serpentine 40x11": (1, 6, 1000), "big_maze": (1, 2, 2000)}
+FILLS = {"key_door", "u_trap", "serpentine", "big_maze", "serpentine 40x11", "CliffWalking"}
+
+
+@pytest.mark.parametrize("name", [*WORLDS, "FrozenLake 4x4", "FrozenLake 8x8", "CliffWalking"])
+def test_identical_decisions_to_todays_float64_planner(name):
+    """Seeds 0-9 (two simulations each), every bundled world, generated mazes, a
+    serpentine, Gymnasium's models: the same steps, paths, raises and learned field."""
+    m, f = model_of(name)
+    sims, trials, max_steps = SIZES.get(name, (2, 4, 1000))
+    raised = 0
+    for seed in range(10):
+        kw = dict(simulations=sims, trials=trials, max_steps=max_steps, seed=seed)
+        kw |= dict(fill_speed=2.0, record_paths=True)
+        ref = R.run_waterflow(m, f, **kw)
+        assert np.isfinite(ref.fields[~np.isinf(np.broadcast_to(f, ref.fields.shape))]).all()
+        new = run_waterflow(m, f, single="python", **kw)
+        assert_same(new, ref, (name, seed))
+        assert np.array_equal(new.fields, ref.fields), (name, seed)
+        raised += ref.raised.sum()
+    assert raised > 0 or name not in FILLS  # long enough to fill local minima
+
+
+@needs_numba
+@pytest.mark.parametrize("name", ["key_door", "maze 25x31 loops", "CliffWalking"])
+def test_compiled_batches_are_the_plain_python_loops_bit_for_bit(name):
+    m, f = model_of(name)
+    kw = dict(simulations=4, trials=8, max_steps=2000, seed=5, fill_speed=2.0, record_paths=True)
+    py = run_waterflow(m, f, single="python", **kw)
+    for parallel in (True, False):
+        jit = run_waterflow(m, f, single="jit", parallel=parallel, **kw)
+        assert_same(jit, py, (name, parallel))
+        assert py.potentials.equal(jit.potentials)
+
+
+def overflowing():
+    """A 20x7 serpentine with v = 1000: every fill multiplies by about 2^10, so float64
+    gives out (2^1024) before the field settles (the new one peaks near 2^1147)."""
+    m = maze_model(parse_world(serpentine(20, 7), source="s"))
+    return m, potential(m)
+
+
+@functools.cache
+def overflow_reference(trials):
+    m, f = overflowing()
+    return R.run_waterflow(m, f, trials=trials, **OVERFLOW_KW)
+
+
+OVERFLOW_KW = dict(simulations=1, max_steps=400, seed=0, fill_speed=1000.0, record_paths=True)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+@pytest.mark.parametrize("jit", [False, pytest.param(True, marks=needs_numba)])
+def test_same_decisions_until_float64_overflows_then_it_goes_on(jit):
+    m, f = overflowing()
+    kw = OVERFLOW_KW
+    trials = 90
+    ref = overflow_reference(trials)
+    new = run_waterflow(m, f, trials=trials, single="jit" if jit else "python", **kw)
+    differ = [t for t in range(trials) if not np.array_equal(new.paths[0][t], ref.paths[0][t])]
+    assert differ, "float64 should have parted from the exact planner"
+    d = differ[0]  # 0-based: trials 0 .. d-1 are identical, path for path
+    assert np.array_equal(new.steps[0, :d], ref.steps[0, :d])
+    # and they part only in the trial where float64 overflows: its field is finite before
+    before = overflow_reference(d).fields[0]
+    upto = overflow_reference(d + 1).fields[0]
+    open_ = ~np.isinf(f)
+    assert np.isfinite(before[open_]).all() and np.isinf(upto[open_]).any()
+    # float64 is then stuck on +inf cells; the new planner keeps learning and settles
+    pots = new.potentials[0]
+    assert pots.max_log2() > 1024 and np.isfinite(pots.log2()[open_]).all()
+    assert new.reached[0, -10:].all() and (new.steps[0, -10:] == m.optimal_steps).all()
+    assert not (ref.steps[0, -10:] == m.optimal_steps).all()
+    with pytest.raises(RangeError):
+        new.fields  # noqa: B018 - asking for float64 is an error, never a silent inf
+
+
+# ----------------------------------------------------------------- never silent (item 2)
+
+
+def test_a_nan_in_the_starting_field_is_refused_before_the_run():
+    m, f = model_of("key_door")
+    f = f.copy()
+    f[100] = np.nan
+    with pytest.raises(PotentialError, match="NaN or -inf at 1 place"):
+        run_waterflow(m, f, simulations=1, trials=1, max_steps=10, seed=0)
+
+
+@pytest.mark.parametrize("jit", [False, pytest.param(True, marks=needs_numba)])
+def test_a_nan_met_in_a_run_stops_it_naming_simulation_trial_and_state(jit):
+    # bypass the start check: a NaN two cells from the start on u_trap's corridor
+    m, f = model_of("u_trap")
+    pots = Potentials.from_float(np.broadcast_to(f, (2, m.n_states)))
+    nbr = int(m.next_state[m.start][~m.blocked[m.start]][0])
+    pots.mantissa[1, nbr] = np.nan
+    before = (
+        np.ascontiguousarray(m.next_state).reshape(-1),
+        np.ascontiguousarray(m.blocked).reshape(-1),
+        m.terminal,
+        pots.mantissa,
+        pots.exponent,
+        m.n_actions,
+        int(m.start),
+        runner.step_limits(3, 100),
+        2.0,
+    )
+    with pytest.raises(PotentialError) as err:
+        run_kernel(
+            m,
+            Tables("waterflow_many", before),
+            simulations=2,
+            limits=runner.step_limits(3, 100),
+            rngs=seeding.streams(0, 2, seeding.PLANNER),
+            jit=jit,
+        )
+    msg = str(err.value)
+    assert "simulation 2, trial 1" in msg and f"state {m.start} (row " in msg and "NaN" in msg
+
+
+# ------------------------------------------------------ every learner compiled (item 4)
+
+LEARNERS = {
+    "random walk": lambda m, f, **kw: runner.run_random_walk(m, **kw),
+    "plain descent": lambda m, f, **kw: B.run_plain_apf(m, f, **kw),
+    "lrta manhattan": lambda m, f, **kw: B.run_lrta_star(m, heuristic="manhattan", **kw),
+    "lrta zero": lambda m, f, **kw: B.run_lrta_star(m, heuristic="zero", **kw),
+    "lrta route": lambda m, f, **kw: B.run_lrta_star(m, heuristic="manhattan_route", **kw),
+    "q": lambda m, f, **kw: B.run_q_learning(m, **kw),
+    "q eps": lambda m, f, **kw: B.run_q_learning(
+        m, params=B.QLearningParams(epsilon=0.1, alpha=0.5), **kw
+    ),
+}
+REF = {
+    "random walk": lambda m, f, **kw: R.run_random_walk(m, **kw),
+    "plain descent": lambda m, f, **kw: R.run_plain_apf(m, f, **kw),
+    "lrta manhattan": lambda m, f, **kw: R.run_lrta_star(m, heuristic="manhattan", **kw),
+    "lrta zero": lambda m, f, **kw: R.run_lrta_star(m, heuristic="zero", **kw),
+    "lrta route": lambda m, f, **kw: R.run_lrta_star(m, heuristic="manhattan_route", **kw),
+    "q": lambda m, f, **kw: R.run_q_learning(m, params=B.QLearningParams(), **kw),
+    "q eps": lambda m, f, **kw: R.run_q_learning(
+        m, params=B.QLearningParams(epsilon=0.1, alpha=0.5), **kw
+    ),
+}
+TEST_TRIAL = {"lrta manhattan", "lrta zero", "lrta route", "q", "q eps"}
+JITS = [False, pytest.param(True, marks=needs_numba)]
+
+
+@pytest.mark.parametrize("jit", JITS)
+@pytest.mark.parametrize("learner", LEARNERS)
+@pytest.mark.parametrize("name", ["key_door", "maze 21x21 perfect", "FrozenLake 8x8"])
+def test_every_learner_makes_todays_decisions(name, learner, jit):
+    m, f = model_of(name)
+    kw = dict(simulations=3, trials=4, max_steps=1500, seed=7, record_paths=True)
+    if learner in TEST_TRIAL:
+        kw["test_step_limit"] = 200
+    ref = REF[learner](m, f, **kw)
+    new = LEARNERS[learner](m, f, jit=jit, **kw)
+    assert_same(new, ref, (name, learner))
+    if ref.stopped is not None:
+        assert np.array_equal(new.stopped, ref.stopped)

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from apf_robot.grid.runner import JIT_AFTER, _compiled_block, run_waterflow
+from apf_robot.grid.runner import JIT_AFTER, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
 from apf_robot.method import seeding

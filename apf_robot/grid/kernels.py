@@ -5,10 +5,11 @@ A *block* function advances one simulation by one decision per uniform number in
 until the numbers or the simulation's trials run out, and returns how many it used. Its
 state between blocks lives in ``st`` (int64, :data:`ST_SIZE`): the agent's state, its trial,
 the decisions (steps) of the trial so far, its collisions and raises, then a status and the
-state where a run stopped (:data:`apf_robot.method.planner.OK` while all is well).
+state where a run stopped (:data:`apf_robot.method.planner.OK` while all is well), and
+whether to record the path (1) or not (0: ``path`` may then have a single column).
 ``out`` (int64 ``(OUT_ROWS * trials,)``) receives each finished trial's steps, reached
-(0/1), collisions, raises and stopped (0/1, plain descent's local minima); ``path`` the state
-after each decision (``-1`` for a stop, which is a decision but not a step).
+(0/1), collisions, raises and stopped (0/1, plain descent's local minima); ``path``, when
+recorded, the state after each decision (``-1`` for a stop, a decision but not a step).
 
 A *many* function runs the blocks of several simulations, one per row of its 2-D
 arguments, over ``prange`` (numba spreads them over the cores; in plain Python it is
@@ -33,7 +34,7 @@ from apf_robot.method import planner as _planner
 from apf_robot.method import potentials as _potentials
 from apf_robot.method.planner import OK, decide_scaled, tie_pick, tie_threshold
 
-ST_SIZE = 7  # state, trial, count, hits, lifts, status, state where it stopped
+ST_SIZE = 8  # state, trial, count, hits, lifts, status, state where it stopped, record
 OUT_ROWS = 5  # steps, reached, collisions, raised, stopped
 
 prange = range  # numba's prange in the compiled copies
@@ -61,7 +62,8 @@ def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v,
             st[5] = status
             st[6] = s
             break
-        path[k] = nx
+        if st[7]:
+            path[k] = nx
         k += 1
         if blk[s * n_actions + action]:
             hits += 1
@@ -88,7 +90,8 @@ def random_walk_block(nxt, blk, terminal, n_actions, start, limits, us, st, out,
         if action > n_actions - 1:
             action = n_actions - 1
         nx = nxt[s * n_actions + action]
-        path[k] = nx
+        if st[7]:
+            path[k] = nx
         k += 1
         if blk[s * n_actions + action]:
             hits += 1
@@ -135,13 +138,15 @@ def plain_descent_block(nxt, terminal, nbr_u, low, pit, n_actions, start, limits
         action = _argmin_ties(nbr_u, base, n_actions, low[s], us[k])
         k += 1
         if pit[s]:
-            path[k - 1] = -1
+            if st[7]:
+                path[k - 1] = -1
             _finish(st, out, trials, count, 0, 0, False, True)
             s, count = start, 0
             st[1] += 1
             continue
         nx = nxt[base + action]
-        path[k - 1] = nx
+        if st[7]:
+            path[k - 1] = nx
         count += 1
         s = nx
         goal = terminal[nx]
@@ -173,7 +178,8 @@ def lrta_block(nxt, cost, terminal, h, n_actions, start, limits, us, st, out, pa
             lifts += 1
         action = _argmin_ties(f, 0, n_actions, m, us[k])
         nx = nxt[base + action]
-        path[k] = nx
+        if st[7]:
+            path[k] = nx
         k += 1
         count += 1
         s = nx
@@ -223,7 +229,8 @@ def q_block(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, al
             if q[nx * n_actions + a] > fut:
                 fut = q[nx * n_actions + a]
         q[sa] += alpha * (reward_of[sa] + cont[nx] * fut - q[sa])
-        path[k] = nx
+        if st[7]:
+            path[k] = nx
         k += 1
         if blk[sa]:
             hits += 1

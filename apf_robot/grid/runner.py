@@ -158,6 +158,7 @@ def run_kernel(
     limits = np.ascontiguousarray(limits, dtype=np.int64)
     st = np.zeros((simulations, K.ST_SIZE), dtype=np.int64)
     st[:, 0] = model.start
+    st[:, 7] = 1 if record_paths else 0
     out = np.zeros((simulations, K.OUT_ROWS * trials), dtype=np.int64)
     scratch = np.zeros((simulations, max(tables.scratch, 1)))
     kernel = None
@@ -169,18 +170,20 @@ def run_kernel(
     logs: list[list[np.ndarray]] = [[] for _ in range(simulations)]
     decisions = 0
     finished = 0
+    rounds = 0
     while True:
         rows = np.flatnonzero((st[:, 1] < trials) & (st[:, 5] == 0))
         if rows.size == 0:
             break
         if kernel is None:
             block = PY_BLOCK
-        else:
-            block = JIT_BLOCK if rows.size == 1 else JIT_BATCH_BLOCK
+        else:  # growing blocks: a short run draws few numbers it will not use
+            block = min(JIT_BLOCK if rows.size == 1 else JIT_BATCH_BLOCK, PY_BLOCK << rounds)
+        rounds += 1
         us = np.empty((rows.size, block))
         for j, i in enumerate(rows):
-            us[j] = rngs[i].random(block)
-        path = np.empty((rows.size, block), dtype=np.int64)
+            rngs[i].random(out=us[j])
+        path = np.empty((rows.size, block if record_paths else 1), dtype=np.int64)
         used = np.zeros(rows.size, dtype=np.int64)
         args = (*tables.before, rows, us, st, out, path, used)
         if tables.scratch:

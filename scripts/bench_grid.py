@@ -1,21 +1,21 @@
-"""Benchmark: planner decisions per second on key_door, batched and one simulation alone.
+"""Benchmark: decisions per second of every grid learner on key_door, against baselines
+measured in the same run (the machine may be shared: only ratios and ranges mean much).
 
-Every figure is a ratio against a baseline measured in the same run, so it survives a
-noisy, shared machine:
-
-- batches: the lockstep runner with a batch of ``--simulations`` against the same planner
-  driven one simulation at a time through the batch code (a batch of one). The issue's
-  floor is 1,000,000 decisions per second across a batch.
-- one simulation: the runner's scalar path (plain Python, then numba-compiled) against a
-  plain-Python loop of the same rule written below (lists, no numpy), which must make the
-  same decisions (checked). The issue asks for at least 10x that loop. The compiled
-  kernel's one-off cost (numba's import and loading the cached kernel, in a fresh process)
-  is reported too: a run switches to it only after ``JIT_AFTER`` decisions.
+- the plain-Python loop of the water-flow rule written below (lists, no numpy; it must
+  make the runner's decisions, checked) is the baseline of the method's rows: a batch of
+  ``--simulations`` compiled over every core, the same on one core, the numba-free path
+  (the same loops in plain Python), and one simulation alone;
+- every baseline learner's batch, compiled (Q-learning, both LRTA* heuristics, plain
+  descent, the random walk);
+- with ``--baseline REV``: ``table1 key_door`` and ``baselines key_door`` (their defaults:
+  100 simulations of 100 trials) timed under this tree and under a git worktree of ``REV``
+  (made in a temporary folder if needed), alternately, in fresh processes: the whole
+  command, and the command after its imports (``main()`` alone).
 
     python scripts/bench_grid.py [--simulations 100] [--trials 30] [--repeat 3]
+                                 [--baseline 70ae5e6]
 
-The baseline learners (Q-learning, LRTA* with both heuristics, plain descent) get a row
-each, measured the same way: their batch against themselves one simulation at a time.
+Each figure is the range over ``--repeat`` runs (seeds 0, 1, ...).
 """
 
 from __future__ import annotations
@@ -25,33 +25,21 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from apf_robot.grid.runner import JIT_AFTER, run_waterflow
+from apf_robot.grid import baselines as B
+from apf_robot.grid import kernels
+from apf_robot.grid.runner import run_random_walk, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
 from apf_robot.method import seeding
 from apf_robot.method.field import potential
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def rate(model, field, simulations, trials, seed, single=None):
-    t = time.perf_counter()
-    res = run_waterflow(
-        model,
-        field,
-        simulations=simulations,
-        trials=trials,
-        max_steps=10000,
-        seed=seed,
-        fill_speed=2.0,
-        single=single,
-    )
-    return res.decisions / (time.perf_counter() - t), res
 
 
 def plain_loop(model, field, trials, seed, max_steps=10000, fill_speed=2.0):
@@ -84,62 +72,135 @@ def plain_loop(model, field, trials, seed, max_steps=10000, fill_speed=2.0):
     return decisions, steps, np.array(u_field)
 
 
-STARTUP = """
+def timed(fn):
+    t = time.perf_counter()
+    res = fn()
+    return res.decisions / (time.perf_counter() - t), res
+
+
+def span(values, scale=1e6, fmt=".2f") -> str:
+    lo, hi = min(values) / scale, max(values) / scale
+    return f"{lo:{fmt}}-{hi:{fmt}}"
+
+
+def bench_method(model, field, sims: int, trials: int, repeat: int) -> None:
+    kw = dict(trials=trials, max_steps=10000, fill_speed=2.0)
+    have = kernels.have_numba()
+    paths = {
+        f"batch of {sims}, compiled, every core": dict(simulations=sims, single="jit"),
+        f"batch of {sims}, compiled, one core": dict(
+            simulations=sims, single="jit", parallel=False
+        ),
+        f"batch of {sims}, plain-Python kernels": dict(simulations=sims, single="python"),
+        "one simulation, compiled": dict(simulations=1, single="jit"),
+        "one simulation, plain-Python kernel": dict(simulations=1, single="python"),
+    }
+    if not have:
+        paths = {k: v for k, v in paths.items() if v["single"] != "jit"}
+    for p in paths.values():  # load (or compile) every kernel once
+        run_waterflow(model, field, seed=0, **(kw | p | dict(trials=1)))
+    plain, rates, same = [], {k: [] for k in paths}, True
+    ratios: dict[str, list[float]] = {k: [] for k in paths}
+    for seed in range(repeat):
+        t = time.perf_counter()
+        n, steps, learned = plain_loop(model, field, trials, seed)
+        plain.append(n / (time.perf_counter() - t))
+        for name, p in paths.items():
+            r, res = timed(lambda p=p, s=seed: run_waterflow(model, field, seed=s, **(kw | p)))
+            rates[name].append(r)
+            ratios[name].append(r / plain[-1])
+            if p["simulations"] == 1:
+                same &= steps == res.steps[0].tolist() and np.array_equal(learned, res.fields[0])
+    print(f"plain-Python loop, one simulation   {span(plain, fmt='.3f')} M decisions/s (baseline)")
+    for name in paths:
+        print(
+            f"{name:36s}{span(rates[name])} M decisions/s, "
+            f"{span(ratios[name], 1, '.1f')}x the plain loop"
+        )
+    print(f"the plain loop makes the runner's decisions: {'yes' if same else 'NO'}")
+
+
+def bench_learners(model, field, sims: int, trials: int, repeat: int) -> None:
+    print(f"\nbaseline learners, batch of {sims} x {trials} trials, compiled, every core:")
+    jit = True if kernels.have_numba() else False
+    kw = dict(simulations=sims, trials=trials, max_steps=10000, jit=jit)
+    runs = {
+        "q_learning": lambda s: B.run_q_learning(model, seed=s, **kw),
+        "lrta_star_manhattan": lambda s: B.run_lrta_star(
+            model, heuristic="manhattan", seed=s, **kw
+        ),
+        "lrta_star_zero": lambda s: B.run_lrta_star(model, heuristic="zero", seed=s, **kw),
+        "plain_apf": lambda s: B.run_plain_apf(model, field, seed=s, **kw),
+        "random_walk": lambda s: run_random_walk(model, seed=s, **(kw | dict(trials=1))),
+    }
+    for name, run in runs.items():
+        run(0)  # load the kernel
+        rates = [timed(lambda s=s, run=run: run(s))[0] for s in range(repeat)]
+        print(f"  {name:22s}{span(rates)} M decisions/s")
+
+
+CHILD = """
 import sys, time
-t = time.perf_counter()
-from apf_robot.grid.runner import _compiled_block
-_compiled_block()
-print(time.perf_counter() - t)
+t0 = time.perf_counter()
+from apf_robot.cli import main
+t1 = time.perf_counter()
+main(sys.argv[1:] + ["--quiet"])
+t2 = time.perf_counter()
+main(sys.argv[1:] + ["--quiet"])
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2)
 """
 
 
-def kernel_startup() -> float:
-    """Seconds to import numba and load the cached kernel in a fresh process."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    run = [sys.executable, "-c", STARTUP]
-    subprocess.run(run, check=True, capture_output=True, env=env, timeout=300)  # fill the cache
-    out = subprocess.run(run, check=True, capture_output=True, text=True, env=env, timeout=300)
-    return float(out.stdout.split()[-1])
-
-
-# ------------------------------------------------------------------ the baseline learners
-
-
-def _learner_runs(model, field):
-    """Each baseline learner as ``(name, run(simulations, trials, seed) -> BatchResult)``."""
-    from apf_robot.grid import baselines as B
-
-    return [
-        ("q_learning", lambda s, t, seed: B.run_q_learning(
-            model, simulations=s, trials=t, max_steps=10000, seed=seed)),
-        ("lrta_star_manhattan", lambda s, t, seed: B.run_lrta_star(
-            model, heuristic="manhattan", simulations=s, trials=t, max_steps=10000, seed=seed)),
-        ("lrta_star_zero", lambda s, t, seed: B.run_lrta_star(
-            model, heuristic="zero", simulations=s, trials=t, max_steps=10000, seed=seed)),
-        ("plain_apf", lambda s, t, seed: B.run_plain_apf(
-            model, field, simulations=s, trials=t, max_steps=10000, seed=seed)),
-    ]  # fmt: skip
-
-
-def bench_learners(model, field, simulations: int, trials: int, repeat: int) -> None:
-    """Decisions per second of each baseline learner: a batch of ``simulations`` against the
-    same learner one simulation at a time, in this run; best and range over ``repeat``."""
-    print(f"\nbaseline learners on key_door ({trials} trials; best of {repeat}, range):")
-    for name, run in _learner_runs(model, field):
-        rates = {}
-        for sims in (1, simulations):
-            rates[sims] = []
-            for seed in range(repeat):
-                t = time.perf_counter()
-                res = run(sims, trials, seed)
-                rates[sims].append(res.decisions / (time.perf_counter() - t))
-        one, batch = max(rates[1]), max(rates[simulations])
-        print(
-            f"  {name:20s} one at a time {one / 1e6:.3f} M/s ({min(rates[1]) / 1e6:.3f}-"
-            f"{one / 1e6:.3f}); batch of {simulations} {batch / 1e6:.3f} M/s "
-            f"({min(rates[simulations]) / 1e6:.3f}-{batch / 1e6:.3f}), "
-            f"{batch / one:.0f}x; 1 M floor " + ("met" if batch >= 1e6 else "NOT met")
+def worktree(rev: str) -> Path:
+    """A checkout of ``rev``: an existing ``/tmp/base`` at that commit, or a new worktree."""
+    want = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", rev], capture_output=True, text=True, check=True
+    ).stdout.strip()
+    for cand in (Path("/tmp/base"),):
+        head = subprocess.run(
+            ["git", "-C", str(cand), "rev-parse", "HEAD"], capture_output=True, text=True
         )
+        if head.returncode == 0 and head.stdout.strip() == want:
+            return cand
+    path = Path(tempfile.mkdtemp(prefix="apf-base-")) / "tree"
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", str(path), want], check=True)
+    return path
+
+
+def command_time(tree: Path, argv: list[str]) -> tuple[float, float, float]:
+    """Seconds: the whole command in a fresh process (imports included), the command
+    after its imports, and the same command again in that process (kernels loaded)."""
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    t = time.perf_counter()
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, *argv],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tempfile.gettempdir(),
+        timeout=1800,
+        check=True,
+    )
+    imports, first, again = (float(v) for v in out.stdout.split()[-3:])
+    return imports + first + (time.perf_counter() - t - imports - first - again), first, again
+
+
+def bench_baseline(rev: str, repeat: int) -> None:
+    base = worktree(rev)
+    print(f"\ncommands, this tree against {rev} ({base}), {repeat} alternating runs each:")
+    for argv in (["table1", "key_door"], ["baselines", "key_door"]):
+        old, new = [], []
+        for _ in range(repeat):
+            old.append(command_time(base, argv))
+            new.append(command_time(ROOT, argv))
+        print(f"  {' '.join(argv)}:")
+        for k, what in enumerate(("whole command", "after its imports", "run again, warm")):
+            ratio = [o[k] / n[k] for o, n in zip(old, new, strict=True)]
+            print(
+                f"    {what:18s} {rev} {span([o[k] for o in old], 1)} s, this tree "
+                f"{span([n[k] for n in new], 1)} s: {span(ratio, 1, '.1f')}x faster"
+            )
 
 
 def main() -> int:
@@ -147,71 +208,19 @@ def main() -> int:
     ap.add_argument("--simulations", type=int, default=100)
     ap.add_argument("--trials", type=int, default=30)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--baseline", metavar="REV", help="also time the commands against REV")
     a = ap.parse_args()
     model = maze_model(load_world("key_door"))
     field = potential(model)
-    t = time.perf_counter()
-    for _ in range(20):
-        potential(model)
-    field_ms = (time.perf_counter() - t) / 20 * 1e3
-    t = time.perf_counter()
-    potential(model, direct=True)
-    direct_ms = (time.perf_counter() - t) * 1e3
-    print(f"{os.cpu_count()} cores; key_door, {a.trials} trials per simulation, best of {a.repeat}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
-        f"field (eqs. 5-7) on key_door:  {field_ms:.2f} ms  (plain per-source sum "
-        f"{direct_ms:.1f} ms, {direct_ms / field_ms:.0f}x slower)"
+        f"{os.cpu_count()} cores (load average {load:.1f} at the start); key_door, "
+        f"{a.trials} trials per simulation; ranges over {a.repeat} runs"
     )
-
-    # batches
-    best_batch = max(rate(model, field, a.simulations, a.trials, s)[0] for s in range(a.repeat))
-    best_one = max(rate(model, field, 1, a.trials, s, single=False)[0] for s in range(a.repeat))
-    print(f"batch code, one simulation:    {best_one / 1e6:.3f} M decisions/s  (baseline)")
-    print(
-        f"batch of {a.simulations:<4d}                 {best_batch / 1e6:.3f} M decisions/s"
-        f"  ({best_batch / best_one:.0f}x the baseline)"
-    )
-
-    # one simulation alone
-    plain, same = [], True
-    for s in range(a.repeat):
-        t = time.perf_counter()
-        n, steps, learned = plain_loop(model, field, a.trials, s)
-        plain.append(n / (time.perf_counter() - t))
-        ref = rate(model, field, 1, a.trials, s, single="python")[1]
-        same &= steps == ref.steps[0].tolist() and np.array_equal(learned, ref.fields[0])
-    best_plain = max(plain)
-    best_py = max(rate(model, field, 1, a.trials, s, single="python")[0] for s in range(a.repeat))
-    print(f"plain-Python loop, one sim:    {best_plain / 1e6:.3f} M decisions/s  (baseline)")
-    print(
-        f"scalar path, Python:           {best_py / 1e6:.3f} M decisions/s"
-        f"  ({best_py / best_plain:.1f}x the baseline)"
-    )
-    jit_ok = _compiled_block() is not None
-    if jit_ok:
-        rate(model, field, 1, 1, 0, single="jit")  # compile or load once
-        best_jit = max(rate(model, field, 1, a.trials, s, single="jit")[0] for s in range(a.repeat))
-        long = rate(model, field, 1, 10 * a.trials, 0, single="jit")[0]
-        print(
-            f"scalar path, compiled:         {best_jit / 1e6:.3f} M decisions/s"
-            f"  ({best_jit / best_plain:.0f}x the baseline; {long / 1e6:.1f} M/s over "
-            f"{10 * a.trials} trials)"
-        )
-        print(
-            f"compiled kernel's one-off cost: {kernel_startup():.2f} s (numba import and the "
-            f"cached kernel, fresh process); runs switch to it after {JIT_AFTER:,} decisions"
-        )
-    else:
-        best_jit = 0.0
-        print("scalar path, compiled:         numba is not installed (pip install numba)")
-    print(f"plain loop makes the same decisions as the runner: {'yes' if same else 'NO'}")
-    print(
-        "floors asked by the issue:     batch >= 1.000 M decisions/s -> "
-        + ("met" if best_batch >= 1e6 else "NOT met")
-        + "; one simulation >= 10x the plain loop -> "
-        + ("met" if best_jit >= 10 * best_plain else "NOT met")
-    )
+    bench_method(model, field, a.simulations, a.trials, a.repeat)
     bench_learners(model, field, a.simulations, a.trials, a.repeat)
+    if a.baseline:
+        bench_baseline(a.baseline, a.repeat)
     return 0
 
 

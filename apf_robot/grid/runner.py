@@ -42,9 +42,10 @@ from apf_robot.method.potentials import PotentialError, Potentials, RangeError, 
 from apf_robot.outcomes import LOCAL_MINIMUM, REACHED, STEP_LIMIT
 
 # A run switches from plain Python to the compiled kernels after this many decisions
-# (about half a second of Python), so that only runs that repay the compilation compile.
-JIT_AFTER = 200_000
-PY_BLOCK = 4096  # draws per simulation per block in Python (progress is told between blocks)
+# (about 0.1 s of Python): short runs (a demo, a test) never import numba (0.6 s) nor load
+# the cached kernels; long ones lose little.
+JIT_AFTER = 20_000
+PY_BLOCK = 4096  # draws per round in Python, shared by the simulations (progress between)
 JIT_BLOCK = 1 << 16  # and compiled, for one simulation
 JIT_BATCH_BLOCK = 1 << 13  # and compiled, per simulation of a batch
 
@@ -162,6 +163,7 @@ def run_kernel(
     out = np.zeros((simulations, K.OUT_ROWS * trials), dtype=np.int64)
     scratch = np.zeros((simulations, max(tables.scratch, 1)))
     kernel = None
+    parallel = parallel and simulations > 1  # one simulation: no threads to wake
     if jit:
         if not K.have_numba():
             raise RuntimeError("jit=True needs numba (pip install numba)")
@@ -176,7 +178,7 @@ def run_kernel(
         if rows.size == 0:
             break
         if kernel is None:
-            block = PY_BLOCK
+            block = max(16, PY_BLOCK // rows.size)
         else:  # growing blocks: a short run draws few numbers it will not use
             block = min(JIT_BLOCK if rows.size == 1 else JIT_BATCH_BLOCK, PY_BLOCK << rounds)
         rounds += 1

@@ -22,7 +22,12 @@ import math
 
 import numpy as np
 
+from apf_robot import params as P
 from apf_robot.method.model import TabularModel
+
+# the defaults, from their one home
+RHO0 = P.FieldParams().rho0
+QUADRATIC_RADIUS = P.FieldParams().quadratic_radius
 
 
 def attractive_potential(
@@ -242,7 +247,10 @@ def _scatter(icoords, isrc, gains, lo, shape, offsets, weights) -> np.ndarray:
 
 
 def potential(
-    model: TabularModel, rho0: float = 3.0, quadratic_radius: float = math.inf, direct: bool = False
+    model: TabularModel,
+    rho0: float = RHO0,
+    quadratic_radius: float = QUADRATIC_RADIUS,
+    direct: bool = False,
 ) -> np.ndarray:
     """The global potential U(s) (eq. 7) of every state of ``model``, shape ``(n_states,)``.
 

@@ -214,9 +214,9 @@ def run_kernel(
     paths = None
     if record_paths:
         paths = []
-        for i in range(simulations):
-            seq = np.concatenate(logs[i]) if logs[i] else np.zeros(0, np.int64)
-            cuts = np.cumsum(steps[i])[:-1]
+        for sim in range(simulations):
+            seq: np.ndarray = np.concatenate(logs[sim]) if logs[sim] else np.zeros(0, np.int64)
+            cuts = np.cumsum(steps[sim])[:-1]
             paths.append([np.concatenate([[model.start], p]) for p in np.split(seq, cuts)])
     return steps, reached, collisions, raised, stopped, paths, decisions
 
@@ -322,12 +322,12 @@ def _views(args: tuple) -> tuple:
     """The arguments with 1-D arrays as memoryviews and 2-D ones as lists of row
     memoryviews: plain Python indexes these several times faster than numpy arrays. The
     kernels run on them unchanged; the compiled ones take the arrays themselves."""
-    out = []
+    out: list[object] = []
     for a in args:
         if isinstance(a, np.ndarray) and a.ndim == 1:
-            out.append(memoryview(a))
+            out.append(memoryview(a))  # type: ignore[arg-type]
         elif isinstance(a, np.ndarray) and a.ndim == 2:
-            out.append([memoryview(row) for row in a])
+            out.append([memoryview(row) for row in a])  # type: ignore[arg-type]
         else:
             out.append(a)
     return tuple(out)

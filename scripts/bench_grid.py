@@ -152,8 +152,9 @@ print(t1 - t0, t2 - t1, t3 - t2)
 """
 
 
-def worktree(rev: str) -> Path:
-    """A checkout of ``rev``: an existing ``/tmp/base`` at that commit, or a new worktree."""
+def worktree(rev: str) -> tuple[Path, bool]:
+    """A checkout of ``rev``: an existing ``/tmp/base`` at that commit, or a new worktree
+    (then True: :func:`bench_baseline` removes it when done)."""
     want = subprocess.run(
         ["git", "-C", str(ROOT), "rev-parse", rev], capture_output=True, text=True, check=True
     ).stdout.strip()
@@ -161,11 +162,15 @@ def worktree(rev: str) -> Path:
         head = subprocess.run(
             ["git", "-C", str(cand), "rev-parse", "HEAD"], capture_output=True, text=True
         )
-        if head.returncode == 0 and head.stdout.strip() == want:
-            return cand
+        if head.returncode == 0 and head.stdout.strip() == want and (cand / ".git").exists():
+            return cand, False
     path = Path(tempfile.mkdtemp(prefix="apf-base-")) / "tree"
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", str(path), want], check=True)
-    return path
+    subprocess.run(
+        ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), want],
+        check=True,
+        capture_output=True,
+    )
+    return path, True
 
 
 def command_time(tree: Path, argv: list[str]) -> tuple[float, float, float]:
@@ -187,7 +192,17 @@ def command_time(tree: Path, argv: list[str]) -> tuple[float, float, float]:
 
 
 def bench_baseline(rev: str, repeat: int) -> None:
-    base = worktree(rev)
+    base, made = worktree(rev)
+    try:
+        _bench_commands(base, rev, repeat)
+    finally:
+        if made:
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], check=True
+            )
+
+
+def _bench_commands(base: Path, rev: str, repeat: int) -> None:
     print(f"\ncommands, this tree against {rev} ({base}), {repeat} alternating runs each:")
     for argv in (["table1", "key_door"], ["baselines", "key_door"]):
         old, new = [], []

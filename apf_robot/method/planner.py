@@ -21,16 +21,18 @@ Each decision, for an agent at state ``s`` with field ``U``:
 Raised potentials live in the ``U`` array the caller passes and keeps: they persist across
 the trials of one simulation; a new simulation starts from a fresh copy of the field.
 
-Two implementations of the one rule, tested equal decision for decision:
+Three implementations of the one rule (and the one tie rule, :func:`tie_threshold` and
+:func:`tie_pick`), tested equal decision for decision:
 
-- :meth:`WaterFlowPlanner.decide`, vectorised over a batch of agents, each with its own
-  row of ``U`` (the lockstep grid batches);
-- :func:`decide_flat`, one agent on flat tables with plain scalar code, which numpy's
-  per-call cost would otherwise make ten times slower than plain Python for one agent.
-  :meth:`WaterFlowPlanner.decide_one` calls it in Python (the robot); the grid's single
-  simulations compile it with numba when a run is long enough to repay the compilation
-  (:mod:`apf_robot.grid.runner`). Its float operations are the batch rule's, one for one, so
-  both make the same decisions with the same draws.
+- :func:`decide_scaled`, one agent on overflow-free potentials (a float64 mantissa and an
+  integer exponent, :mod:`apf_robot.method.potentials`): what the grid runs, compiled by
+  numba or in plain Python (:mod:`apf_robot.grid.kernels`). Wherever float64 stays finite
+  it makes float64's decisions bit for bit (the proof is in that module); beyond, it goes
+  on where float64 would give ``+inf``;
+- :func:`decide_flat`, the same rule on a float64 field with plain scalar code:
+  :meth:`WaterFlowPlanner.decide_one` calls it (the robot, which plans in float64);
+- :meth:`WaterFlowPlanner.decide`, float64 and vectorised over a batch of agents, each
+  with its own row of ``U``. Its float operations are the scalar rule's, one for one.
 """
 
 from __future__ import annotations

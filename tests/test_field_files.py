@@ -186,3 +186,17 @@ def test_the_world_identity_is_the_map():
     twin = parse_world(f'name = "twin"\nmap = """\n{picture}\n"""\n[field]\nrho0 = 2.0\n', "t")
     assert world_identity(twin.cells) == ID
     assert maze_model(twin).n_states == SPACE.n
+
+
+@pytest.mark.parametrize("flags", [["--record", "r.rrd"], ["--mode", "continuous"]])
+def test_a_field_beyond_float64_is_refused_where_float64_is_needed(tmp_path, capsys, flags):
+    # the grid learns it exactly; a recording and the robot show or plan in float64
+    expo = np.zeros(SPACE.n, dtype=np.int64)
+    expo[40] = 3
+    path = v2(tmp_path / "f.npz", exponent=expo)
+    flags = [str(tmp_path / f) if f.endswith(".rrd") else f for f in flags]
+    refused(
+        capsys, tmp_path, "run", "u_trap", "--load-field", path, *flags,
+        words="the field reaches 2^1536, beyond float64",
+    )  # fmt: skip
+    assert main(["run", "u_trap", "--trials", "1", "--load-field", str(path), "--quiet"]) == 0

@@ -16,7 +16,7 @@ from apf_robot.files.results import check_distinct, check_writable, header, plai
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, bundled_worlds, load_world, shown
-from apf_robot.method.potentials import Potentials
+from apf_robot.method.potentials import Potentials, RangeError
 from apf_robot.runs import (
     compare,
     grid_parameters,
@@ -119,7 +119,15 @@ def cmd_run(args) -> int:
     start = load_field(args.load_field, world.name, space, identity) if args.load_field else None
     model, start, _ = prepare(world, start)
     field = start  # the field file is read once, here
-    shown = start.to_float() if isinstance(start, Potentials) and args.record else start
+    shown = start
+    if isinstance(start, Potentials) and (args.record or robot):
+        if not start.fits_float().all():
+            raise RangeError(
+                f"{args.load_field}: the field reaches 2^{start.max_log2():.0f}, beyond float64, "
+                f"which {'a recording' if args.record else 'the robot'} uses; run it on the "
+                f"grid without --record"
+            )
+        shown = start.to_float()
     desc = f"{world.name} (robot)" if robot else world.name
     with (
         recorder(args, with_noise(world, args.noise)[0], args.mode, shown) as rec,

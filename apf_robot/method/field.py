@@ -129,7 +129,52 @@ def repulsive_potential(
     strides = _box_strides(icoords, lo, shape) if dense else None
     if strides is None:
         return _scatter(icoords, isrc, gains, lo, shape, offsets, weights)
+    if len(isrc) <= SPARSE_SHIFT_FRACTION * n:
+        return _offset_scatter(isrc - lo, gains, shape, strides, offsets, weights)
     return _shifted(isrc - lo, gains, shape, strides, offsets, weights)
+
+
+# Up to this fraction of sources per state, the box is filled offset by offset from the
+# sources alone (O(sources x offsets)) rather than by shifted adds of the whole grid
+# (O(states x offsets)): see scripts/bench_scale.py.
+SPARSE_SHIFT_FRACTION = 0.25
+
+
+def _offset_scatter(rel_src, gains, shape, strides, offsets, weights) -> np.ndarray:
+    """The repulsive sum over the box, one offset at a time from the sources only.
+
+    Offsets are taken in the order of :func:`_shifted` (decreasing offset index in state
+    order, so increasing source index at every state), and within one offset every source
+    reaches a different state, so a plain fancy-indexed add is exact: each state receives
+    the same products ``gain x weight`` in the same order as the shifted adds and the
+    plain per-source sum. Offsets of weight 0 add nothing and are skipped.
+    """
+    n = int(np.prod(shape))
+    u = np.zeros(n)
+    at = rel_src @ strides
+    dims = len(shape)
+    # along each axis, the sources whose coordinate + o stays inside, per distinct o
+    fits: dict[tuple[int, int], np.ndarray] = {}
+    order = [k for k in np.argsort(-(offsets @ strides), kind="stable") if weights[k] != 0]
+    for k in order:
+        off = offsets[k]
+        ok = None
+        for j in range(dims):
+            o = int(off[j])
+            if o == 0:
+                continue
+            key = (j, o)
+            if key not in fits:
+                c = rel_src[:, j]
+                fits[key] = (c + o >= 0) & (c + o < shape[j])
+            ok = fits[key] if ok is None else ok & fits[key]
+        shift = int(off @ strides)
+        if ok is None or ok.all():
+            u[at + shift] += gains * weights[k]
+        else:
+            u[at[ok] + shift] += gains[ok] * weights[k]
+    u[at] = np.inf  # a source's own state: rho = 0, so FIRAS is +inf there
+    return u
 
 
 def _box_strides(icoords: np.ndarray, lo: np.ndarray, shape: np.ndarray) -> np.ndarray | None:

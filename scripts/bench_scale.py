@@ -15,7 +15,11 @@ in a fresh Python process per repeat so that the memory figure is that of a real
 - ``info``: ``figures`` (what ``apf-robot info`` prints: the BFS optimum included), timed
   after the peak memory was read.
 
-    python scripts/bench_scale.py [--sizes 200 500 1000] [--repeat 3]
+    python scripts/bench_scale.py [--sizes 200 500 1000] [--repeat 3] [--pillars 0.08]
+
+With ``--pillars FRAC`` the worlds are keyed N x N rooms with a fraction FRAC of random
+pillars instead (1000 x 1000 at 0.08: about 168,000 repulsive sources, the issue's dense
+world).
 
 The issue's targets for 1000 x 1000: load + model + field <= 1 s and peak <= 400 MB.
 """
@@ -74,6 +78,20 @@ print(json.dumps(dict(load=t_load, model=t_model, field=t_field, info=t_info, cp
 """
 
 
+def pillars_text(n: int, frac: float, seed: int = 1) -> str:
+    """A keyed n x n room with a fraction ``frac`` of random pillars (S, K, G kept clear)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    c = np.where(rng.random((n, n)) < frac, "#", ".")
+    c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = "#"
+    for (r, q), ch in (((1, 1), "S"), ((n // 2, n // 2), "K"), ((n - 2, n - 2), "G")):
+        c[r - 1 : r + 2, q - 1 : q + 2] = "."
+        c[r, q] = ch
+    body = "\n".join("".join(row) for row in c)
+    return f'name = "pillars{n}"\nmap = """\n{body}\n"""\n'
+
+
 def measure(path: Path, tree: Path = ROOT) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     out = subprocess.run(
@@ -96,6 +114,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[200, 500, 1000])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--pillars", type=float, help="rooms with this fraction of random pillars")
     ap.add_argument(
         "--baseline",
         metavar="REV",
@@ -124,7 +143,10 @@ def main() -> int:
         for n in a.sizes:
             path = Path(tmp) / f"maze{n}.toml"
             t = time.perf_counter()
-            path.write_text(maze_world_text(n, n, seed=7, loops=12, name=f"maze{n}"))
+            if a.pillars is None:
+                path.write_text(maze_world_text(n, n, seed=7, loops=12, name=f"maze{n}"))
+            else:
+                path.write_text(pillars_text(n, a.pillars))
             gen = time.perf_counter() - t
             runs = [measure(path) for _ in range(a.repeat)]
             for r in runs:

@@ -25,6 +25,7 @@ kernels (see :func:`compiled`).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import types
@@ -317,12 +318,12 @@ _BLOCKS = (
 _COMPILED: dict[str, object] = {}
 
 
+@functools.cache
 def have_numba() -> bool:
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    """Whether numba can be imported (asked once: a failed import is not cached by Python)."""
+    import importlib.util
+
+    return importlib.util.find_spec("numba") is not None
 
 
 def compiled(name: str, parallel: bool = True):

@@ -37,10 +37,12 @@ nav:
   - The method and the paper: method.md
   - Reproduced numbers: reproduction.md
   - Against the baselines: baselines.md
+  - Speed and scale: speed.md
   - Gymnasium: gymnasium.md
   - Worlds from maps: worlds-from-maps.md
   - MiniGrid: minigrid.md
   - World files and result documents: file-formats.md
+  - Field files and the overflow-free field: field-representation.md
   - Recordings: recordings.md
   - Sweeps and clusters: sweeps.md
   - Inputs, outputs and promises: promises.md

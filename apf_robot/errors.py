@@ -99,6 +99,16 @@ def memory_budget() -> int:
     return int(gb * 1e9)
 
 
+def limit(n: int) -> str:
+    """A size limit as the docs state it: binary units for the power-of-two limits
+    (``64 MiB``, ``1 GiB``), decimal ones otherwise (``1 MB``), so that a message and the
+    docs never round the same limit differently."""
+    for unit, scale in (("GiB", 1 << 30), ("MiB", 1 << 20)):
+        if n >= scale and n % scale == 0:
+            return f"{n // scale} {unit}"
+    return size(n)
+
+
 def size(n: float) -> str:
     """A byte count for people: ``3.2 GB``, ``41 MB``."""
     for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):

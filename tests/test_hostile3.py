@@ -105,7 +105,7 @@ def test_the_world_size_limit_holds_in_a_spec(tmp_path, capsys):
     assert big.stat().st_size > MAX_WORLD_BYTES
     spec = spec_file(tmp_path, 'worlds = ["big.toml"]\nseeds = [0]\ntrials = 1')
     refused(capsys, tmp_path, "sweep", spec, "--out", tmp_path / "r.parquet",
-            words="is 73 MB; a world file (.toml) is at most 67 MB")  # fmt: skip
+            words="is 73 MB; a world file (.toml) is at most 64 MiB")  # fmt: skip
     huge_spec = tmp_path / "huge.toml"
     with open(huge_spec, "wb") as fh:
         fh.truncate(2_000_000)

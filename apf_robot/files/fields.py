@@ -35,7 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from apf_robot.errors import InputError
+from apf_robot.errors import InputError, size
+from apf_robot.errors import limit as size_limit
 from apf_robot.files.results import write_atomic
 from apf_robot.method.potentials import Potentials
 from apf_robot.method.space import StateSpace
@@ -119,8 +120,7 @@ def load_field(
         raise FieldFileError(f"{p}: is not a regular file; give a field file from --save-field")
     if st.st_size > MAX_FILE_BYTES:
         raise FieldFileError(
-            f"{p}: is {st.st_size / 2**30:.1f} GB; field files are at most "
-            f"{MAX_FILE_BYTES / 2**30:.0f} GB"
+            f"{p}: is {size(st.st_size)}; field files are at most {size_limit(MAX_FILE_BYTES)}"
         )
     try:
         with zipfile.ZipFile(p) as zf:

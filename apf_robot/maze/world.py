@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from apf_robot import params as P
-from apf_robot.errors import InputError, one_line, suggest
+from apf_robot.errors import InputError, limit, one_line, size, suggest
 from apf_robot.maze.components import reachable_cells
 from apf_robot.maze.toml_cut import toml_loads
 from apf_robot.params import TABLES
@@ -190,8 +190,7 @@ def load_world(spec: str | Path) -> World:
             raise WorldError(f"{source}: cannot read the file ({kind}); give a .toml file")
         if st.st_size > MAX_WORLD_BYTES:
             raise WorldError(
-                f"{source}: is {st.st_size / 1e6:.0f} MB; world files are at most "
-                f"{MAX_WORLD_BYTES // 1_000_000} MB"
+                f"{source}: is {size(st.st_size)}; world files are at most {limit(MAX_WORLD_BYTES)}"
             )
         with open(path, "rb") as fh:
             raw = fh.read(MAX_WORLD_BYTES + 1)

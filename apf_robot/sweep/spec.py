@@ -49,6 +49,7 @@ from typing import Any
 from apf_robot import params as P
 from apf_robot.budget import check_world
 from apf_robot.errors import InputError, size, suggest
+from apf_robot.errors import limit as limit_text
 from apf_robot.errors import one_line as shown
 from apf_robot.maze.world import (
     MAX_WORLD_BYTES,
@@ -95,7 +96,7 @@ def read_regular(path: Path, limit: int, what: str) -> str:
     if not stat.S_ISREG(st.st_mode):
         kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
         raise SpecError(f"{where}: cannot read the file ({kind}); give a {what}")
-    most = f"{limit // 1_000_000} MB"  # as the world-file message words it
+    most = limit_text(limit)  # as the world-file message words it
     if st.st_size > limit:
         raise SpecError(f"{where}: is {size(st.st_size)}; a {what} is at most {most}")
     try:

@@ -46,7 +46,7 @@ def attractive_potential(
 def _squared_distance(coords: np.ndarray, src: np.ndarray) -> np.ndarray:
     """``((coords - src) ** 2).sum(axis=1)``, one coordinate at a time: the same additions in
     the same order, with ``(n,)`` temporaries instead of ``(n, d)`` ones."""
-    d2 = (coords[:, 0] - src[0]) ** 2
+    d2: np.ndarray = (coords[:, 0] - src[0]) ** 2
     for j in range(1, coords.shape[1]):
         d2 += (coords[:, j] - src[j]) ** 2
     return d2
@@ -78,7 +78,8 @@ def lattice_offsets(dims: int, rho0: float, extent: np.ndarray) -> np.ndarray:
     axes = [np.arange(-m, m + 1) for m in reach]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dims)
     norm2 = (grid**2).sum(axis=1)
-    return grid[(norm2 > 0) & (norm2 <= rho0 * rho0 * (1 + 1e-12))]
+    within: np.ndarray = grid[(norm2 > 0) & (norm2 <= rho0 * rho0 * (1 + 1e-12))]
+    return within
 
 
 # Above this many sources per state the shifted adds beat the scatter (measured with
@@ -140,7 +141,14 @@ def repulsive_potential(
 SPARSE_SHIFT_FRACTION = 0.25
 
 
-def _offset_scatter(rel_src, gains, shape, strides, offsets, weights) -> np.ndarray:
+def _offset_scatter(
+    rel_src: np.ndarray,
+    gains: np.ndarray,
+    shape: tuple[int, ...],
+    strides: np.ndarray,
+    offsets: np.ndarray,
+    weights: np.ndarray,
+) -> np.ndarray:
     """The repulsive sum over the box, one offset at a time from the sources only.
 
     Offsets are taken in the order of :func:`_shifted` (decreasing offset index in state
@@ -202,7 +210,14 @@ def _box_strides(icoords: np.ndarray, lo: np.ndarray, shape: np.ndarray) -> np.n
     return None
 
 
-def _shifted(rel_src, gains, shape, strides, offsets, weights) -> np.ndarray:
+def _shifted(
+    rel_src: np.ndarray,
+    gains: np.ndarray,
+    shape: tuple[int, ...],
+    strides: np.ndarray,
+    offsets: np.ndarray,
+    weights: np.ndarray,
+) -> np.ndarray:
     """The repulsive sum as shifted adds over the box (state order: ``rel @ strides``).
 
     The box is swept in blocks along its largest slow axis, every offset applied to a block
@@ -231,7 +246,8 @@ def _shifted(rel_src, gains, shape, strides, offsets, weights) -> np.ndarray:
         b1 = min(b0 + step, box[ax])
         s0, s1 = max(b0 - halo, 0), min(b1 + halo, box[ax])
         part = g[(slice(None),) * ax + (slice(s0, s1),)]
-        products, cached = {}, 0
+        products: dict[object, np.ndarray] = {}
+        cached = 0
         for k in ks:
             dst, src = [], []
             for i, (o, m) in enumerate(zip(offs[k], box, strict=True)):
@@ -259,7 +275,15 @@ def _shifted(rel_src, gains, shape, strides, offsets, weights) -> np.ndarray:
     return u
 
 
-def _scatter(icoords, isrc, gains, lo, shape, offsets, weights) -> np.ndarray:
+def _scatter(
+    icoords: np.ndarray,
+    isrc: np.ndarray,
+    gains: np.ndarray,
+    lo: np.ndarray,
+    shape: tuple[int, ...],
+    offsets: np.ndarray,
+    weights: np.ndarray,
+) -> np.ndarray:
     """The repulsive sum as a scatter of every (source, offset) pair.
 
     Sources are taken in chunks of about :data:`SCATTER_BYTES` of temporaries, so a large

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import NoReturn
 
 import numpy as np
 
@@ -48,8 +49,8 @@ class TabularModel:
     space: StateSpace | None = None
     name: str = "model"
 
-    def __post_init__(self):
-        def fail(what):
+    def __post_init__(self) -> None:
+        def fail(what: str) -> NoReturn:
             raise ValueError(f"TabularModel: {what}")
 
         for attr in ("coords", "next_state", "blocked", "reward", "obstacle", "terminal"):
@@ -102,11 +103,11 @@ class TabularModel:
 
     @property
     def n_states(self) -> int:
-        return self.coords.shape[0]
+        return int(self.coords.shape[0])
 
     @property
     def n_actions(self) -> int:
-        return self.next_state.shape[1]
+        return int(self.next_state.shape[1])
 
     @functools.cached_property
     def optimal_steps(self) -> int | None:
@@ -135,8 +136,8 @@ def shortest_path_length(model: TabularModel) -> int | None:
     n, n_actions = model.next_state.shape
     nxt = np.ascontiguousarray(model.next_state)
     blk = np.ascontiguousarray(model.blocked)
-    nxt_flat, blk_flat = memoryview(nxt.reshape(-1)), memoryview(blk.reshape(-1))
-    terminal = memoryview(np.ascontiguousarray(model.terminal))
+    nxt_flat, blk_flat = nxt.reshape(-1).data, blk.reshape(-1).data  # memoryviews
+    terminal = np.ascontiguousarray(model.terminal).data
     seen_bytes = bytearray(n)
     seen = np.frombuffer(seen_bytes, dtype=bool)  # the same memory, as an array
     seen_bytes[model.start] = 1

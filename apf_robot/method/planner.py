@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -76,7 +77,8 @@ def tie_pick(u: float, n_ties: int) -> int:
 def near_min(vals: np.ndarray, m: np.ndarray) -> np.ndarray:
     """``(B, A)`` bool: :func:`tie_threshold` for a batch (``vals`` ``(B, A)``, ``m``
     ``(B,)``)."""
-    return vals <= m[:, None] + TIE_RTOL * np.abs(m[:, None])
+    near: np.ndarray = vals <= m[:, None] + TIE_RTOL * np.abs(m[:, None])
+    return near
 
 
 def pick_ties(tie: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -85,7 +87,8 @@ def pick_ties(tie: np.ndarray, u: np.ndarray) -> np.ndarray:
     rank = tie.cumsum(axis=1)
     n_ties = rank[:, -1]
     pick = np.minimum((u * n_ties).astype(np.int64), n_ties - 1)
-    return np.argmax(tie & (rank == pick[:, None] + 1), axis=1)
+    col: np.ndarray = np.argmax(tie & (rank == pick[:, None] + 1), axis=1)
+    return col
 
 
 @dataclass(frozen=True)
@@ -151,9 +154,9 @@ class WaterFlowPlanner:
         blk = np.ascontiguousarray(self.blocked)
         terminal = np.ascontiguousarray(self.terminal)
         return (
-            memoryview(nxt.reshape(-1)),
-            memoryview(blk.reshape(-1)),
-            memoryview(terminal),
+            nxt.reshape(-1).data,  # memoryviews of the arrays
+            blk.reshape(-1).data,
+            terminal.data,
             nxt.shape[1],
         )
 
@@ -169,11 +172,20 @@ class WaterFlowPlanner:
         """
         nxt, blk, terminal, n_actions = self._flat
         return decide_flat(
-            nxt, blk, terminal, memoryview(field), n_actions, int(state), float(u), self.fill_speed
+            nxt, blk, terminal, field.data, n_actions, int(state), float(u), self.fill_speed
         )
 
 
-def decide_flat(nxt, blk, terminal, field, n_actions, s, u, fill_speed):
+def decide_flat(  # memoryviews in plain Python, arrays when numba compiles it
+    nxt: Any,
+    blk: Any,
+    terminal: Any,
+    field: Any,
+    n_actions: int,
+    s: int,
+    u: float,
+    fill_speed: float,
+) -> tuple[int, int, bool, float, float]:
     """One water-flow decision for one agent at state ``s``, with draw ``u``.
 
     ``nxt`` and ``blk`` are the neighbour table and blocked flags flattened to ``(n * A,)``
@@ -235,7 +247,17 @@ NAN_NEIGHBOUR = 1  # a neighbour's potential is NaN
 NOT_FINITE = 2  # a raised potential came out non-finite
 
 
-def decide_scaled(nxt, blk, terminal, mant, expo, n_actions, s, u, fill_speed):
+def decide_scaled(  # memoryviews in plain Python, arrays when numba compiles it
+    nxt: Any,
+    blk: Any,
+    terminal: Any,
+    mant: Any,
+    expo: Any,
+    n_actions: int,
+    s: int,
+    u: float,
+    fill_speed: float,
+) -> tuple[int, int, bool, int]:
     """:func:`decide_flat` on overflow-free potentials ``mant x 2^(512 expo)``
     (:mod:`apf_robot.method.potentials`): the same decisions, tie for tie and draw for
     draw, wherever float64 stays finite (the proof is in that module), and correct beyond.
@@ -312,7 +334,7 @@ class DecisionStream:
 
     def take(self, agents: np.ndarray) -> np.ndarray:
         """The next number for each agent in ``agents`` (indices, no repeats)."""
-        out = self._buf[agents, self._pos[agents]]
+        out: np.ndarray = self._buf[agents, self._pos[agents]]
         self._pos[agents] += 1
         for i in agents[self._pos[agents] == self._block]:
             self._buf[i] = self._gens[i].random(self._block)

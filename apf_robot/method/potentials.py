@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -137,7 +138,7 @@ class Potentials:
             e[big] += 1
         return cls(f, e)
 
-    def __getitem__(self, index) -> Potentials:
+    def __getitem__(self, index: Any) -> Potentials:
         return Potentials(self.mantissa[index], self.exponent[index])
 
     @property
@@ -150,7 +151,8 @@ class Potentials:
     def fits_float(self) -> np.ndarray:
         """Where the value is a float64 (finite values below ``2^1024``, and infinities)."""
         e, f = self.exponent, np.abs(self.mantissa)
-        return (e <= 1) | ((e == 2) & (f < 1.0))
+        fits: np.ndarray = (e <= 1) | ((e == 2) & (f < 1.0))
+        return fits
 
     def to_float(self) -> np.ndarray:
         """The float64 values, exactly; :class:`RangeError` if some exceed float64."""
@@ -169,7 +171,8 @@ class Potentials:
         """``log2 |U|`` as float64 (``-inf`` at 0, ``+inf`` at an obstacle): finite for any
         finite potential, however large."""
         with np.errstate(divide="ignore"):
-            return np.log2(np.abs(self.mantissa)) + WINDOW * self.exponent
+            out: np.ndarray = np.log2(np.abs(self.mantissa)) + WINDOW * self.exponent
+        return out
 
     def max_log2(self) -> float:
         """``log2`` of the largest finite potential (``-inf`` when there is none)."""

@@ -13,6 +13,7 @@ when there is more than one plane; they are what the field measures distances be
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +27,7 @@ class StateSpace:
     planes: int = 1
     plane_name: str = "has_key"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("rows", "cols", "planes"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
@@ -47,7 +48,7 @@ class StateSpace:
         """The coordinate names, in the order of :meth:`coords`' columns."""
         return ("row", "col", self.plane_name) if self.planes > 1 else ("row", "col")
 
-    def index(self, row, col, plane=0):
+    def index(self, row: Any, col: Any, plane: Any = 0) -> Any:
         """The state index of a cell (and plane); scalars give an ``int``, arrays an array.
 
         Out-of-range coordinates raise ``ValueError``.
@@ -70,7 +71,7 @@ class StateSpace:
         s = (p * self.rows + r) * self.cols + c
         return int(s) if s.ndim == 0 else s.astype(np.int64)
 
-    def cell(self, state):
+    def cell(self, state: Any) -> Any:
         """``(row, col, plane)`` of a state index, or of an array of them.
 
         A plain ``int`` is answered with plain integer arithmetic (this runs once per
@@ -81,8 +82,8 @@ class StateSpace:
             r, c = divmod(rc, self.cols)
             return r, c, plane
         s = np.asarray(state)
-        rc = s % (self.rows * self.cols)
-        return rc // self.cols, rc % self.cols, s // (self.rows * self.cols)
+        rcs = s % (self.rows * self.cols)
+        return rcs // self.cols, rcs % self.cols, s // (self.rows * self.cols)
 
     def all_cells(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(row, col, plane)`` of every state, each ``(n,)`` in index order."""

@@ -325,9 +325,9 @@ def _views(args: tuple) -> tuple:
     out: list[object] = []
     for a in args:
         if isinstance(a, np.ndarray) and a.ndim == 1:
-            out.append(memoryview(a))  # type: ignore[arg-type]
+            out.append(a.data)  # a memoryview
         elif isinstance(a, np.ndarray) and a.ndim == 2:
-            out.append([memoryview(row) for row in a])  # type: ignore[arg-type]
+            out.append([row.data for row in a])
         else:
             out.append(a)
     return tuple(out)

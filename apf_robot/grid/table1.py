@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -128,7 +129,7 @@ def table1(
         ),
     ]
     if baselines:
-        protocol = dict(
+        protocol: dict[str, Any] = dict(
             simulations=simulations,
             trials=trials,
             max_steps=max_steps,

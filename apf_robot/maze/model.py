@@ -51,7 +51,7 @@ def maze_model(world: World) -> TabularModel:
         # moves that stay on the map: from src cells to dst cells
         src = (slice(max(-dr, 0), rows - max(dr, 0)), slice(max(-dc, 0), cols - max(dc, 0)))
         dst = (slice(max(dr, 0), rows + min(dr, 0)), slice(max(dc, 0), cols + min(dc, 0)))
-        target = own.copy()
+        target: np.ndarray = own.copy()
         target[:, src[0], src[1]] = own[:, dst[0], dst[1]]
         inside = np.zeros(space.shape, dtype=bool)
         inside[:, src[0], src[1]] = True
@@ -153,6 +153,7 @@ def figures(world: World, model: TabularModel | None = None) -> dict:
             "wall_vertices": int(shapely.get_num_coordinates(occ.walls)),
         }
     if world.has_key:
+        assert model.space is not None  # a world's model always has its grid
         _, _, keyed = model.space.cell(rep)
         out["repulsive_sources_by_key"] = {
             "0": int((keyed == 0).sum()),

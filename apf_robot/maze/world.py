@@ -92,7 +92,7 @@ class World:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.cells.shape  # type: ignore[return-value]
+        return self.cells.shape
 
     @property
     def has_key(self) -> bool:

@@ -84,7 +84,7 @@ class SpecError(InputError):
 def read_regular(path: Path, limit: int, what: str) -> str:
     """The UTF-8 text of ``path``, which must be a regular file of at most ``limit`` bytes
     (checked before it is opened: a FIFO would block, ``/dev/zero`` never ends)."""
-    where = shown(path)
+    where = shown(str(path))
     try:
         st = os.stat(path)
     except FileNotFoundError:
@@ -295,7 +295,7 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
             )
         swept[name] = checked
 
-    noise_levels: list[str | None] = [None]
+    noise_levels: list[Any] = [None]  # names once checked below
     if "noise" in data:
         assert levels is not None  # refused above otherwise
         noise_levels = _list(path, "noise", data["noise"])

@@ -5,10 +5,11 @@
 - ``time_limit``: (robot) the limit on simulated time ran out;
 - ``stuck``: (robot) no cell change for ``stuck_time_s``, after any recoveries;
 - ``local_minimum``: (plain potential-field descent) stopped at the first local minimum;
-- ``failed``: (MiniGrid) the episode ended in a punishing terminal state, lava. The grid model
-  blocks every move into lava (a repulsive source, as walls are), so a learner on the grid
-  never ends a trial this way; a path played back in MiniGrid can
-  (:func:`apf_robot.gym.minigrid.minigrid_replay`).
+- ``failed``: the trial entered a punishing terminal state, a model's ``failure`` state
+  (MiniGrid's lava, :attr:`apf_robot.method.model.TabularModel.failure`): a learner that
+  steps in (Q-learning while it learns, a random walk) ends the trial there; a path played
+  back in MiniGrid ends the same way (:func:`apf_robot.gym.minigrid.minigrid_replay`).
+  :func:`converged_trial` counts it as not reached.
 """
 
 from __future__ import annotations

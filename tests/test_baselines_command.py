@@ -150,7 +150,12 @@ def test_rows_of_every_method(tmp_path, capsys):
         assert m["steps_at"]["45"] is None  # only 12 trials
         assert sum(m["outcomes"].values()) == 4 * 12
     by = {m["method"]: m for m in doc["methods"]}
-    assert by["plain_apf"]["outcomes"] == {"reached": 0, "step_limit": 0, "local_minimum": 48}
+    assert by["plain_apf"]["outcomes"] == {
+        "reached": 0,
+        "step_limit": 0,
+        "local_minimum": 48,
+        "failed": 0,
+    }
     assert by["plain_apf"]["first_trial_steps"] == 15  # the cup's bottom, straight ahead
     assert by["optimal"]["first_trial_steps"] == 29 and by["optimal"]["settled_trial"] == 1
     assert by["optimal"]["decisions_per_s"] is None

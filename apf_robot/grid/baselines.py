@@ -131,7 +131,8 @@ def run_q_learning(
     q0 = float(max(model.reward.max(), 0.0)) if params.optimistic else 0.0
     q = np.full((simulations, n * n_a), q0)
     r_blocked = blocked_reward(model)
-    cont = np.where(model.terminal, 0.0, params.gamma)  # no future beyond the goal
+    # no future beyond the goal, nor beyond a failure state (the trial ends there too)
+    cont = np.where(model.terminal | model.failure, 0.0, params.gamma)
     # the reward of each (state, action): the blocked-move reward, or R of the state entered
     reward_of = np.where(model.blocked, r_blocked, model.reward[model.next_state]).reshape(-1)
     limits = step_limits(trials, max_steps, test_step_limit)
@@ -140,7 +141,7 @@ def run_q_learning(
     before = (
         np.ascontiguousarray(model.next_state).reshape(-1),
         np.ascontiguousarray(model.blocked).reshape(-1),
-        np.ascontiguousarray(model.terminal),
+        model.ends,
         q,
         reward_of,
         cont,
@@ -152,7 +153,7 @@ def run_q_learning(
         greedy_trial,
     )
     rngs = seeding.streams(seed, simulations, seeding.Q_LEARNING)
-    steps, reached, collisions, raised, _, paths, d = run_kernel(
+    steps, reached, collisions, raised, _, failed, paths, d = run_kernel(
         model,
         Tables("q_many", before, scratch=n_a),
         simulations=simulations,
@@ -162,7 +163,7 @@ def run_q_learning(
         progress=progress,
         jit=jit,
     )
-    return BatchResult(steps, reached, collisions, raised, None, paths, d)
+    return BatchResult(steps, reached, collisions, raised, None, paths, d, None, failed)
 
 
 def q_learning_parameters(params: QLearningParams) -> dict:
@@ -244,17 +245,22 @@ def run_lrta_star(
     check_budget(n, simulations, trials + (test_step_limit is not None))  # the h table
     h = np.array(np.broadcast_to(initial_heuristic(model, heuristic), (simulations, n)))
     limits = step_limits(trials, max_steps, test_step_limit)
+    # LRTA* knows the model: a move into a failure state is a blocked one (cost +inf, the
+    # agent stays), as if h were +inf there; so it never enters one (all False: unchanged)
+    into_failure = model.failure[model.next_state]
+    nxt = np.where(into_failure, np.arange(n)[:, None], model.next_state)
+    nxt = nxt.astype(model.next_state.dtype)
     before = (
-        np.ascontiguousarray(model.next_state).reshape(-1),
-        _move_cost(model).reshape(-1),
-        np.ascontiguousarray(model.terminal),
+        np.ascontiguousarray(nxt).reshape(-1),
+        np.where(into_failure, np.inf, _move_cost(model)).reshape(-1),
+        model.ends,
         h,
         n_a,
         int(model.start),
         limits,
     )
     rngs = seeding.streams(seed, simulations, seeding.LRTA_STAR)
-    steps, reached, collisions, raised, _, paths, d = run_kernel(
+    steps, reached, collisions, raised, _, failed, paths, d = run_kernel(
         model,
         Tables("lrta_many", before, scratch=n_a),
         simulations=simulations,
@@ -264,7 +270,7 @@ def run_lrta_star(
         progress=progress,
         jit=jit,
     )
-    return BatchResult(steps, reached, collisions, raised, None, paths, d)
+    return BatchResult(steps, reached, collisions, raised, None, paths, d, None, failed)
 
 
 # ------------------------------------------------------------------------ plain descent
@@ -305,7 +311,7 @@ def run_plain_apf(
     limits = step_limits(trials, max_steps)
     before = (
         np.ascontiguousarray(model.next_state).reshape(-1),
-        np.ascontiguousarray(model.terminal),
+        model.ends,
         np.ascontiguousarray(nbr_u).reshape(-1),
         low,
         pit,
@@ -314,7 +320,7 @@ def run_plain_apf(
         limits,
     )
     rngs = seeding.streams(seed, simulations, seeding.PLANNER)
-    steps, reached, collisions, raised, stopped, paths, d = run_kernel(
+    steps, reached, collisions, raised, stopped, failed, paths, d = run_kernel(
         model,
         Tables("plain_descent_many", before),
         simulations=simulations,
@@ -324,4 +330,4 @@ def run_plain_apf(
         progress=progress,
         jit=jit,
     )
-    return BatchResult(steps, reached, collisions, raised, None, paths, d, stopped)
+    return BatchResult(steps, reached, collisions, raised, None, paths, d, stopped, failed)

@@ -29,7 +29,7 @@ from apf_robot.grid.baselines import (
 )
 from apf_robot.grid.runner import BatchResult, run_random_walk, run_waterflow
 from apf_robot.method.model import TabularModel
-from apf_robot.outcomes import LOCAL_MINIMUM, REACHED, STEP_LIMIT, converged_trial
+from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT, converged_trial
 
 METHODS = (
     "waterflow",
@@ -41,12 +41,13 @@ METHODS = (
     "optimal",
 )
 STEPS_AT = (10, 45, 100)  # the trials whose median steps each row reports
-GRID_OUTCOMES = (REACHED, STEP_LIMIT, LOCAL_MINIMUM)
+GRID_OUTCOMES = (REACHED, STEP_LIMIT, LOCAL_MINIMUM, FAILED)
 
 
 @dataclass(frozen=True, eq=False)
 class LearnerRun:
-    """One method's batch: ``steps``/``reached``/``stopped`` are ``(simulations, trials)``.
+    """One method's batch: ``steps``/``reached``/``stopped``/``failed`` are
+    ``(simulations, trials)``.
 
     ``seconds`` is the wall time of the batch (None for the optimum, which is computed, not
     run); ``decisions`` the number of decisions it made.
@@ -59,6 +60,7 @@ class LearnerRun:
     stopped: np.ndarray
     decisions: int
     seconds: float | None
+    failed: np.ndarray | None = None  # entered a failure state (None: never)
 
     @classmethod
     def of(cls, method: str, parameters: dict, result: BatchResult, seconds: float):
@@ -71,6 +73,7 @@ class LearnerRun:
             stopped,
             result.decisions,
             seconds,
+            result.failed,
         )
 
 
@@ -161,10 +164,12 @@ def learner_row(run: LearnerRun, optimal: int | None) -> dict[str, Any]:
     """One entry of the document's ``methods`` list (see the ``baselines`` command)."""
     settled = settled_trials(run, optimal)
     trials = run.steps.shape[1]
+    failed = run.failed if run.failed is not None else np.zeros_like(run.reached)
     counts = {
         REACHED: int(run.reached.sum()),
-        STEP_LIMIT: int((~run.reached & ~run.stopped).sum()),
+        STEP_LIMIT: int((~run.reached & ~run.stopped & ~failed).sum()),
         LOCAL_MINIMUM: int(run.stopped.sum()),
+        FAILED: int(failed.sum()),
     }
     return {
         "method": run.method,

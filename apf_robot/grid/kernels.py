@@ -8,7 +8,8 @@ the decisions (steps) of the trial so far, its collisions and raises, then a sta
 state where a run stopped (:data:`apf_robot.method.planner.OK` while all is well), and
 whether to record the path (1) or not (0: ``path`` may then have a single column).
 ``out`` (int64 ``(OUT_ROWS * trials,)``) receives each finished trial's steps, reached
-(0/1), collisions, raises and stopped (0/1, plain descent's local minima); ``path``, when
+(0/1), collisions, raises and how it stopped short (0 it did not, 1 plain descent's local
+minimum, 2 it entered a failure state: outcome ``failed``); ``path``, when
 recorded, the state after each decision (``-1`` for a stop, a decision but not a step).
 
 A *many* function runs the blocks of several simulations, one per row of its 2-D
@@ -17,6 +18,10 @@ arguments, over ``prange`` (numba spreads them over the cores; in plain Python i
 shared tables, so the order, the batch and the core count never change a result. Each
 decision takes the next number of its simulation's own stream, as the lockstep batches
 did, so results are the same as theirs, seed for seed.
+
+Every kernel reads ``terminal`` as :attr:`TabularModel.ends
+<apf_robot.method.model.TabularModel.ends>` (int8: 0 go on, 1 a goal, 2 a failure state;
+a bool goal mask reads the same): entering a state with a nonzero entry ends the trial.
 
 The tie rule, the water-flow rule and the overflow-free potentials are the ones in
 :mod:`apf_robot.method.planner` and :mod:`apf_robot.method.potentials`, compiled into the
@@ -36,18 +41,20 @@ from apf_robot.method import potentials as _potentials
 from apf_robot.method.planner import OK, decide_scaled, tie_pick, tie_threshold
 
 ST_SIZE = 8  # state, trial, count, hits, lifts, status, state where it stopped, record
-OUT_ROWS = 5  # steps, reached, collisions, raised, stopped
+OUT_ROWS = 5  # steps, reached, collisions, raised, stopped (1 local minimum, 2 failed)
 
 prange = range  # numba's prange in the compiled copies
 
 
-def _finish(st, out, trials, count, hits, lifts, goal, stop):
+def _finish(st, out, trials, count, hits, lifts, end, stop):
+    """Write trial ``st[1]``'s results; ``end`` is ``ends`` of the state it ended in (1 a
+    goal, 2 a failure state), ``stop`` whether plain descent stopped at a local minimum."""
     t = st[1]
     out[0 * trials + t] = count
-    out[1 * trials + t] = 1 if goal else 0
+    out[1 * trials + t] = 1 if end == 1 else 0
     out[2 * trials + t] = hits
     out[3 * trials + t] = lifts
-    out[4 * trials + t] = 1 if stop else 0
+    out[4 * trials + t] = 1 if stop else (2 if end == 2 else 0)
 
 
 def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, us, st, out, path):
@@ -72,9 +79,9 @@ def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v,
             lifts += 1
         count += 1
         s = nx
-        goal = terminal[nx]
-        if goal or count >= limits[st[1]]:
-            _finish(st, out, trials, count, hits, lifts, goal, False)
+        end = terminal[nx]
+        if end != 0 or count >= limits[st[1]]:
+            _finish(st, out, trials, count, hits, lifts, end, False)
             s, count, hits, lifts = start, 0, 0, 0
             st[1] += 1
     st[0], st[2], st[3], st[4] = s, count, hits, lifts
@@ -98,9 +105,9 @@ def random_walk_block(nxt, blk, terminal, n_actions, start, limits, us, st, out,
             hits += 1
         count += 1
         s = nx
-        goal = terminal[nx]
-        if goal or count >= limits[st[1]]:
-            _finish(st, out, trials, count, hits, 0, goal, False)
+        end = terminal[nx]
+        if end != 0 or count >= limits[st[1]]:
+            _finish(st, out, trials, count, hits, 0, end, False)
             s, count, hits = start, 0, 0
             st[1] += 1
     st[0], st[2], st[3] = s, count, hits
@@ -141,7 +148,7 @@ def plain_descent_block(nxt, terminal, nbr_u, low, pit, n_actions, start, limits
         if pit[s]:
             if st[7]:
                 path[k - 1] = -1
-            _finish(st, out, trials, count, 0, 0, False, True)
+            _finish(st, out, trials, count, 0, 0, 0, True)
             s, count = start, 0
             st[1] += 1
             continue
@@ -150,9 +157,9 @@ def plain_descent_block(nxt, terminal, nbr_u, low, pit, n_actions, start, limits
             path[k - 1] = nx
         count += 1
         s = nx
-        goal = terminal[nx]
-        if goal or count >= limits[st[1]]:
-            _finish(st, out, trials, count, 0, 0, goal, False)
+        end = terminal[nx]
+        if end != 0 or count >= limits[st[1]]:
+            _finish(st, out, trials, count, 0, 0, end, False)
             s, count = start, 0
             st[1] += 1
     st[0], st[2] = s, count
@@ -184,9 +191,9 @@ def lrta_block(nxt, cost, terminal, h, n_actions, start, limits, us, st, out, pa
         k += 1
         count += 1
         s = nx
-        goal = terminal[nx]
-        if goal or count >= limits[st[1]]:
-            _finish(st, out, trials, count, 0, lifts, goal, False)
+        end = terminal[nx]
+        if end != 0 or count >= limits[st[1]]:
+            _finish(st, out, trials, count, 0, lifts, end, False)
             s, count, lifts = start, 0, 0
             st[1] += 1
     st[0], st[2], st[4] = s, count, lifts
@@ -237,9 +244,9 @@ def q_block(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, al
             hits += 1
         count += 1
         s = nx
-        goal = terminal[nx]
-        if goal or count >= limits[st[1]]:
-            _finish(st, out, trials, count, hits, 0, goal, False)
+        end = terminal[nx]
+        if end != 0 or count >= limits[st[1]]:
+            _finish(st, out, trials, count, hits, 0, end, False)
             s, count, hits = start, 0, 0
             st[1] += 1
     st[0], st[2], st[3] = s, count, hits

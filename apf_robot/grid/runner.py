@@ -39,7 +39,7 @@ from apf_robot.method.planner import (
     decide_scaled,
 )
 from apf_robot.method.potentials import PotentialError, Potentials, RangeError, check_start
-from apf_robot.outcomes import LOCAL_MINIMUM, REACHED, STEP_LIMIT
+from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT
 
 # A run switches from plain Python to the compiled kernels after this many decisions
 # (about 0.1 s of Python): short runs (a demo, a test) never import numba (0.6 s) nor load
@@ -69,6 +69,7 @@ class BatchResult:
     paths: list[list[np.ndarray]] | None
     decisions: int
     stopped: np.ndarray | None = None  # (simulations, trials) bool: ended at a local minimum
+    failed: np.ndarray | None = None  # (simulations, trials) bool: entered a failure state
 
     @property
     def fields(self) -> np.ndarray | None:
@@ -78,10 +79,14 @@ class BatchResult:
         return None if self.potentials is None else self.potentials.to_float()
 
     def outcomes(self, sim: int) -> list[str]:
-        stop = self.stopped[sim] if self.stopped is not None else np.zeros_like(self.reached[sim])
+        """Simulation ``sim``'s trial outcomes: ``reached``, ``local_minimum``, ``failed``
+        (it entered a failure state) or ``step_limit``."""
+        none = np.zeros_like(self.reached[sim])
+        stop = self.stopped[sim] if self.stopped is not None else none
+        fail = self.failed[sim] if self.failed is not None else none
         return [
-            REACHED if r else LOCAL_MINIMUM if s else STEP_LIMIT
-            for r, s in zip(self.reached[sim], stop, strict=True)
+            REACHED if r else LOCAL_MINIMUM if s else FAILED if f else STEP_LIMIT
+            for r, s, f in zip(self.reached[sim], stop, fail, strict=True)
         ]
 
 
@@ -144,7 +149,9 @@ def run_kernel(
     jit: bool | None = None,
     parallel: bool = True,
     what: str = "",
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list | None, int]:
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list | None, int
+]:
     """Run ``simulations`` of one learner's kernel to the end of their trials: the public
     seam every grid learner runs through (the method and its baselines alike).
 
@@ -152,8 +159,9 @@ def run_kernel(
     its kernel uses one per decision. ``jit``: None compiles after :data:`JIT_AFTER`
     decisions when numba is installed, True from the start (numba required), False never.
     ``parallel`` spreads a batch over the cores (compiled only). Returns ``(steps,
-    reached, collisions, raised, stopped, paths, decisions)``, the first five
-    ``(simulations, trials)``.
+    reached, collisions, raised, stopped, failed, paths, decisions)``, the first six
+    ``(simulations, trials)`` (``stopped``: plain descent's local minima; ``failed``: trials
+    that entered a failure state).
     """
     trials = len(limits)
     limits = np.ascontiguousarray(limits, dtype=np.int64)
@@ -210,7 +218,8 @@ def run_kernel(
             kernel = K.compiled(tables.kernel, parallel)
     res = out.reshape(simulations, K.OUT_ROWS, trials)
     steps, reached = res[:, 0].copy(), res[:, 1].astype(bool)
-    collisions, raised, stopped = res[:, 2].copy(), res[:, 3].copy(), res[:, 4].astype(bool)
+    collisions, raised = res[:, 2].copy(), res[:, 3].copy()
+    stopped, failed = res[:, 4] == 1, res[:, 4] == 2
     paths = None
     if record_paths:
         paths = []
@@ -218,7 +227,7 @@ def run_kernel(
             seq: np.ndarray = np.concatenate(logs[sim]) if logs[sim] else np.zeros(0, np.int64)
             cuts = np.cumsum(steps[sim])[:-1]
             paths.append([np.concatenate([[model.start], p]) for p in np.split(seq, cuts)])
-    return steps, reached, collisions, raised, stopped, paths, decisions
+    return steps, reached, collisions, raised, stopped, failed, paths, decisions
 
 
 def _stop(model: TabularModel, sim: int, st: np.ndarray, what: str) -> None:
@@ -292,19 +301,19 @@ def run_waterflow(
     rngs = seeding.streams(seed, simulations, seeding.PLANNER)
     limits = _limits(trials, max_steps, test_step_limit)
     if observer is not None:
-        steps, reached, collisions, raised, paths, n = _observed(
+        steps, reached, collisions, raised, failed, paths, n = _observed(
             model, pots, limits, rngs[0], float(fill_speed), record_paths, progress, observer
         )
-        return BatchResult(steps, reached, collisions, raised, pots, paths, n)
+        return BatchResult(steps, reached, collisions, raised, pots, paths, n, None, failed)
     jit = {None: None, False: None, "python": False, "jit": True}[single]
     nxt = np.ascontiguousarray(model.next_state).reshape(-1)
     blk = np.ascontiguousarray(model.blocked).reshape(-1)
-    terminal = np.ascontiguousarray(model.terminal)
+    terminal = model.ends
     before = (
         nxt, blk, terminal, pots.mantissa, pots.exponent, model.n_actions, int(model.start),
         limits, float(fill_speed),
     )  # fmt: skip
-    steps, reached, collisions, raised, _, paths, n = run_kernel(
+    steps, reached, collisions, raised, _, failed, paths, n = run_kernel(
         model,
         Tables("waterflow_many", before),
         simulations=simulations,
@@ -315,7 +324,7 @@ def run_waterflow(
         jit=jit,
         parallel=parallel,
     )
-    return BatchResult(steps, reached, collisions, raised, pots, paths, n)
+    return BatchResult(steps, reached, collisions, raised, pots, paths, n, None, failed)
 
 
 def _views(args: tuple) -> tuple:
@@ -344,11 +353,12 @@ def _observed(model, pots, step_limits, rng, fill_speed, record_paths, progress,
     reached = np.zeros(trials, dtype=bool)
     collisions = np.zeros(trials, dtype=np.int64)
     raised = np.zeros(trials, dtype=np.int64)
+    failed = np.zeros(trials, dtype=bool)
     row = pots[0]
     shown = row.to_float()  # what the observer sees, kept equal to the potentials
     nxt = memoryview(np.ascontiguousarray(model.next_state).reshape(-1))
     blk = memoryview(np.ascontiguousarray(model.blocked).reshape(-1))
-    terminal = memoryview(np.ascontiguousarray(model.terminal))
+    terminal = memoryview(model.ends)
     mant, expo = memoryview(row.mantissa), memoryview(row.exponent)
     n_actions = model.n_actions
     log: list[list[int]] = []
@@ -387,15 +397,18 @@ def _observed(model, pots, step_limits, rng, fill_speed, record_paths, progress,
             if terminal[state] or count >= limit:
                 break
         decisions += count
-        steps[t], reached[t], collisions[t], raised[t] = count, terminal[state], hits, lifts
-        observer.trial_end(count, REACHED if reached[t] else STEP_LIMIT, hits, lifts, shown)
+        steps[t], reached[t], collisions[t], raised[t] = count, terminal[state] == 1, hits, lifts
+        failed[t] = terminal[state] == 2
+        outcome = REACHED if reached[t] else FAILED if failed[t] else STEP_LIMIT
+        observer.trial_end(count, outcome, hits, lifts, shown)
         log.append(path)
         if progress is not None:
             progress(1)
     paths = None
     if record_paths:
         paths = [[np.array([model.start, *p], dtype=np.int64) for p in log]]
-    return steps[None], reached[None], collisions[None], raised[None], paths, decisions
+    out = steps[None], reached[None], collisions[None], raised[None], failed[None]
+    return (*out, paths, decisions)
 
 
 def run_random_walk(
@@ -417,12 +430,12 @@ def run_random_walk(
     before = (
         np.ascontiguousarray(model.next_state).reshape(-1),
         np.ascontiguousarray(model.blocked).reshape(-1),
-        np.ascontiguousarray(model.terminal),
+        model.ends,
         model.n_actions,
         int(model.start),
         limits,
     )
-    steps, reached, collisions, raised, _, paths, n = run_kernel(
+    steps, reached, collisions, raised, _, failed, paths, n = run_kernel(
         model,
         Tables("random_walk_many", before),
         simulations=simulations,
@@ -432,4 +445,4 @@ def run_random_walk(
         progress=progress,
         jit=jit,
     )
-    return BatchResult(steps, reached, collisions, raised, None, paths, n)
+    return BatchResult(steps, reached, collisions, raised, None, paths, n, None, failed)

@@ -7,9 +7,14 @@ path played back in MiniGrid itself (the ``minigrid`` extra; imported only when 
 - ``Wall`` -> wall; ``Goal`` -> the goal; the agent's position -> the start;
 - one ``Key`` with the one locked ``Door`` it opens -> the key and a door cell;
 - closed or open unlocked doors -> free cells (MiniGrid opens them with one ``toggle``);
-- ``Lava`` -> a repulsive source, as walls are: the model blocks every move into it (the
-  obstacle reward), so the method never enters it. The cells are kept in ``World.lava``;
-  a replay that enters lava ends as ``failed`` (MiniGrid ends the episode, reward 0).
+- ``Lava`` -> a punishing terminal state: a repulsive source with the obstacle reward, as
+  walls are, but moves into it are not blocked; a trial that enters it ends with outcome
+  ``failed`` (:attr:`TabularModel.failure <apf_robot.method.model.TabularModel.failure>`).
+  The cells are kept in ``World.lava`` (``World.cells`` keeps them as walls, for pictures
+  and the robot, which must not drive over lava). The method never enters lava (its
+  potential is ``+inf``), LRTA* never does (it treats the move as blocked), Q-learning does
+  while it learns. A replay that enters lava ends as ``failed`` (MiniGrid ends the episode,
+  reward 0).
 - Unlock: the goal is the locked door (the mission is to open it); KeyCorridor: the goal is
   the ball behind the locked door (the mission is to pick it up).
 
@@ -329,7 +334,9 @@ def minigrid_table(
     Rows: ``env``, ``seed``, ``learner``, ``success``, ``reward``, ``env_steps`` (of the
     replay), ``outcome``, ``trials_to_settle`` (the first trial from which every trial took
     the optimal number of moves, None if never), ``learning_env_steps`` (MiniGrid actions of
-    all the trials, see :func:`learning_env_steps`), ``optimal_moves``.
+    all the trials, see :func:`learning_env_steps`), ``failed_trials`` (learning trials that
+    ended in lava, outcome ``failed``: Q-learning's, which learns where lava is by entering
+    it; the method and LRTA* never enter lava), ``optimal_moves``.
     """
     import gymnasium
     import minigrid  # noqa: F401  (registers the MiniGrid ids)
@@ -393,6 +400,7 @@ def minigrid_table(
                     "outcome": rep.outcome,
                     "trials_to_settle": converged_trial(res.steps[0], res.reached[0], optimal),
                     "learning_env_steps": learning_env_steps(layout, space, res.paths[0]),
+                    "failed_trials": int(res.failed[0].sum()) if res.failed is not None else 0,
                     "optimal_moves": optimal,
                 }
             )
@@ -403,26 +411,28 @@ def table_markdown(doc: dict[str, Any]) -> str:
     """The document as a markdown table, the three learners side by side per seed."""
     lines = [
         "| env | seed | learner | success | reward | env steps | settled at trial "
-        "| env steps learning |",
-        "|---|---:|---|---|---:|---:|---:|---:|",
+        "| env steps learning | failed trials |",
+        "|---|---:|---|---|---:|---:|---:|---:|---:|",
     ]
     for r in doc["rows"]:
         settle = r["trials_to_settle"] if r["trials_to_settle"] is not None else "never"
         lines.append(
             f"| {r['env']} | {r['seed']} | {r['learner']} | "
             f"{'yes' if r['success'] else 'no (' + r['outcome'] + ')'} | {r['reward']:.3f} | "
-            f"{r['env_steps']} | {settle} | {r['learning_env_steps']:,} |"
+            f"{r['env_steps']} | {settle} | {r['learning_env_steps']:,} | "
+            f"{r.get('failed_trials', 0)} |"
         )
     return "\n".join(lines)
 
 
 def summary_markdown(docs: Sequence[dict[str, Any]]) -> str:
     """One row per env and learner: successes, median reward, median trials to settle (over the
-    seeds that settled), how many settled, median env steps while learning."""
+    seeds that settled), how many settled, median env steps while learning, and the learning
+    trials that ended in lava (``failed``), summed over the seeds."""
     lines = [
         "| env | learner | success in MiniGrid | median reward | settled | median trial settled "
-        "| median env steps learning |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| median env steps learning | failed trials |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for doc in docs:
         for learner in LEARNERS:
@@ -434,6 +444,7 @@ def summary_markdown(docs: Sequence[dict[str, Any]]) -> str:
             lines.append(
                 f"| {doc['env']} | {learner} | {sum(r['success'] for r in rows)}/{len(rows)} | "
                 f"{np.median([r['reward'] for r in rows]):.3f} | {len(settled)}/{len(rows)} | "
-                f"{med} | {np.median([r['learning_env_steps'] for r in rows]):,.0f} |"
+                f"{med} | {np.median([r['learning_env_steps'] for r in rows]):,.0f} | "
+                f"{sum(r.get('failed_trials', 0) for r in rows)} |"
             )
     return "\n".join(lines)

@@ -7,7 +7,11 @@
   is (the action is *blocked*) and earns the obstacle reward;
 - entering the key cell sets ``has_key``; the goal counts only with the key;
 - rewards per state: the goal reward on goal states, the obstacle reward on wall states
-  (and on door states without the key), 0 elsewhere.
+  (and on door states without the key), 0 elsewhere;
+- lava cells (``World.lava``, from MiniGrid; the world's ``cells`` keep them as walls, which
+  is what a picture or the robot sees) are *failure* states on every plane: not blocked, a
+  repulsive source with the obstacle reward, and a trial that enters one ends ``failed``
+  (:attr:`~apf_robot.method.model.TabularModel.failure`).
 """
 
 from __future__ import annotations
@@ -40,9 +44,14 @@ def maze_model(world: World) -> TabularModel:
     n = space.n
     itype = np.int32 if n < 2**31 else np.int64
 
-    obstacle = np.repeat(world.walls[None], planes, axis=0)
+    lava = np.zeros(world.shape, dtype=bool)
+    if world.lava:
+        lr, lc = np.array(world.lava).T
+        lava[lr, lc] = True
+    obstacle = np.repeat((world.walls & ~lava)[None], planes, axis=0)
     obstacle[0] |= world.door_mask  # doors block only the keyless plane
     obstacle = obstacle.ravel()
+    failure = np.repeat(lava[None], planes, axis=0).ravel()
     own = np.arange(n, dtype=itype).reshape(space.shape)
 
     next_state = np.empty((n, len(ACTIONS)), dtype=itype)
@@ -73,7 +82,7 @@ def maze_model(world: World) -> TabularModel:
     terminal = np.zeros(n, dtype=bool)
     terminal[space.index(*world.goal, goal_plane)] = True
     reward = np.zeros(n)
-    reward[obstacle] = world.param("rewards", "obstacle")
+    reward[obstacle | failure] = world.param("rewards", "obstacle")
     reward[terminal] = world.param("rewards", "goal")
 
     start = space.index(*world.start)
@@ -89,6 +98,7 @@ def maze_model(world: World) -> TabularModel:
         space.names,
         space,
         world.name,
+        failure,
     )
 
 

@@ -28,12 +28,21 @@ class TabularModel:
         reward: ``(n,)`` float, finite; R(s), the reward for being in (entering) state s.
         obstacle: ``(n,)`` bool, states the agent can never occupy.
         terminal: ``(n,)`` bool, states that end a trial successfully (goals).
-        start: the index of the start state (neither an obstacle nor terminal).
+        start: the index of the start state (neither an obstacle, terminal nor a failure).
         action_names: ``A`` labels for the columns of ``next_state``.
         coord_names: ``d`` labels for the columns of ``coords``.
         space: the :class:`StateSpace` that numbers the states, when they lie on a grid
             (every maze and Gymnasium model); None for a model with no grid layout.
         name: what the model is of (a world's name, a Gymnasium id), for result documents.
+        failure: ``(n,)`` bool or None (all False), punishing terminal states (MiniGrid's
+            lava): a trial that enters one ends there with outcome ``failed``
+            (:data:`apf_robot.outcomes.FAILED`). Moves into them are not blocked; give them a
+            negative reward (the obstacle reward) and the field makes each a repulsive
+            source, ``+inf`` at the state itself, so the water-flow planner never steps in
+            (it moves only to a neighbour of finite potential). Q-learning can step in (the
+            obstacle reward, no future); LRTA*, which knows the model, treats such a move as
+            blocked; a random walk enters and fails. Disjoint from ``terminal`` and
+            ``obstacle``; never the start.
     """
 
     coords: np.ndarray
@@ -47,6 +56,7 @@ class TabularModel:
     coord_names: tuple[str, ...] = ("row", "col")
     space: StateSpace | None = None
     name: str = "model"
+    failure: np.ndarray | None = None
 
     def __post_init__(self):
         def fail(what):
@@ -87,12 +97,24 @@ class TabularModel:
             a = getattr(self, attr)
             if a.shape != (n,) or a.dtype != bool:
                 fail(f"{attr} must be a bool array of shape ({n},), got {a.dtype} {a.shape}")
+        if self.failure is None:
+            object.__setattr__(self, "failure", np.zeros(n, dtype=bool))
+        f = self.failure
+        if not isinstance(f, np.ndarray) or f.shape != (n,) or f.dtype != bool:
+            got = f"{f.dtype} {f.shape}" if isinstance(f, np.ndarray) else type(f).__name__
+            fail(f"failure must be a bool array of shape ({n},), got {got}")
+        for attr, what in (("terminal", "terminal"), ("obstacle", "an obstacle")):
+            both = np.flatnonzero(f & getattr(self, attr))
+            if both.size:
+                fail(f"state {int(both[0])} is both {what} and a failure state")
         if isinstance(self.start, bool) or not isinstance(self.start, int | np.integer):
             fail(f"start must be an integer state index, got {self.start!r}")
         if not 0 <= self.start < n:
             fail(f"start {self.start} is outside [0, {n})")
         if self.obstacle[self.start] or self.terminal[self.start]:
             fail(f"start {self.start} is an obstacle or a terminal state")
+        if f[self.start]:
+            fail(f"start {self.start} is a failure state")
         if len(self.action_names) != n_actions:
             fail(f"{len(self.action_names)} action names for {n_actions} actions")
         if len(self.coord_names) != d:
@@ -113,6 +135,14 @@ class TabularModel:
         """:func:`shortest_path_length` of the model, computed once (the model is immutable)."""
         return shortest_path_length(self)
 
+    @functools.cached_property
+    def ends(self) -> np.ndarray:
+        """``(n,)`` int8, how entering each state ends a trial, as the grid kernels read it:
+        0 it goes on, 1 a terminal state (``reached``), 2 a failure state (``failed``)."""
+        assert self.failure is not None
+        ends = self.terminal.astype(np.int8) + 2 * self.failure.astype(np.int8)
+        return np.ascontiguousarray(ends)
+
     @property
     def attractive_sources(self) -> np.ndarray:
         """Indices of states with positive reward (Definition 1)."""
@@ -126,6 +156,7 @@ class TabularModel:
 
 def shortest_path_length(model: TabularModel) -> int | None:
     """Fewest actions from the start to a terminal state (breadth-first search), or None.
+    Paths through failure states do not count (a trial ends in one).
 
     Uses only the transition table, so it is independent of the field and the planner.
     Level by level: a wide frontier (an open room) is expanded with array operations, a
@@ -140,6 +171,8 @@ def shortest_path_length(model: TabularModel) -> int | None:
     seen_bytes = bytearray(n)
     seen = np.frombuffer(seen_bytes, dtype=bool)  # the same memory, as an array
     seen_bytes[model.start] = 1
+    assert model.failure is not None
+    seen[model.failure] = True  # a trial that enters a failure state ends there: no way on
     frontier: list[int] | np.ndarray = [int(model.start)]
     depth = 0
     while len(frontier):

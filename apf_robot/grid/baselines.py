@@ -10,9 +10,11 @@ uniform number from the simulation's own stream (:mod:`apf_robot.method.seeding`
 simulation's results do not depend on the batch it runs in.
 
 - :func:`run_q_learning`: tabular Q-learning (Watkins 1989), epsilon-greedy, model-free: it
-  finds walls by bumping into them (the obstacle reward, the agent stays);
+  finds walls by bumping into them (the obstacle reward, the agent stays) and failure states
+  (lava) by entering them (the trial ends ``failed``);
 - :func:`run_lrta_star`: Korf's (1990) Learning Real-Time A* with unit costs. It knows the
   transition table (it looks one step ahead, as LRTA* does) and learns a heuristic table;
+  it treats a move into a failure state as blocked, so it never enters one;
 - :func:`run_plain_apf`: steepest descent on the untouched field (eqs. 5-7) without water
   flow, as classical potential-field planners do; a trial ends at the first strict local
   minimum (outcome ``local_minimum``).
@@ -122,7 +124,9 @@ def run_q_learning(
     The reward of a move is :func:`blocked_reward` when it is blocked (the agent stays),
     ``R(s')`` otherwise (the goal reward on entering the goal, 0 elsewhere). Update:
     ``Q(s, a) += alpha (r + gamma max_a' Q(s', a') - Q(s, a))``, with no future at the
-    goal. The Q table is ``(simulations, n_states, n_actions)`` and lives for a simulation.
+    goal. A move into a failure state earns that state's reward (the obstacle reward, in a
+    maze) and ends the trial ``failed``, with no future (terminal: no bootstrap). The Q table
+    is ``(simulations, n_states, n_actions)`` and lives for a simulation.
     ``params`` defaults to :class:`QLearningParams` ``()``.
     """
     params = params or QLearningParams()
@@ -132,7 +136,7 @@ def run_q_learning(
     q = np.full((simulations, n * n_a), q0)
     r_blocked = blocked_reward(model)
     # no future beyond the goal, nor beyond a failure state (the trial ends there too)
-    cont = np.where(model.terminal | model.failure, 0.0, params.gamma)
+    cont = np.where(model.ends != 0, 0.0, params.gamma)
     # the reward of each (state, action): the blocked-move reward, or R of the state entered
     reward_of = np.where(model.blocked, r_blocked, model.reward[model.next_state]).reshape(-1)
     limits = step_limits(trials, max_steps, test_step_limit)
@@ -239,7 +243,9 @@ def run_lrta_star(
     Each decision at ``s``: ``f(s') = 1 + h(s')`` over the successors of its open actions,
     ``h(s) <- max(h(s), min f)``, and a move to a successor of least ``f``. ``h`` starts as
     :func:`initial_heuristic` and persists across the trials of a simulation. ``raised``
-    counts the decisions that increased ``h``; blocked actions are never taken.
+    counts the decisions that increased ``h``; blocked actions are never taken. LRTA* knows
+    the model, so a move into a failure state counts as blocked (cost ``+inf``, as if ``h``
+    were ``+inf`` there): it never enters one, and stays put when every move is closed.
     """
     n, n_a = model.n_states, model.n_actions
     check_budget(n, simulations, trials + (test_step_limit is not None))  # the h table
@@ -247,7 +253,7 @@ def run_lrta_star(
     limits = step_limits(trials, max_steps, test_step_limit)
     # LRTA* knows the model: a move into a failure state is a blocked one (cost +inf, the
     # agent stays), as if h were +inf there; so it never enters one (all False: unchanged)
-    into_failure = model.failure[model.next_state]
+    into_failure = model.ends[model.next_state] == 2
     nxt = np.where(into_failure, np.arange(n)[:, None], model.next_state)
     nxt = nxt.astype(model.next_state.dtype)
     before = (
@@ -294,7 +300,9 @@ def run_plain_apf(
     ``+inf``; ties as the planner breaks them), unless the current state lies strictly below
     all its neighbours and is not the goal: then the trial ends there, outcome
     ``local_minimum`` (that decision is not a step). A plateau (a neighbour as low as the
-    state) is walked on, and may run to the step limit. It is the water-flow planner with
+    state) is walked on, and may run to the step limit. A failure state is entered only if
+    ``field`` is finite there and it is the lowest neighbour (the method's field is ``+inf``
+    on it); the trial then ends ``failed``. It is the water-flow planner with
     the fill replaced by a stop, and draws from the planner's stream
     (:data:`apf_robot.method.seeding.PLANNER`): with the same seed, its first trial follows
     the method's first trial exactly up to the method's first filled minimum.

@@ -3,7 +3,9 @@
 A *simulation* is a sequence of *trials* that share one learned table (raised potentials, a
 Q table, a heuristic) from trial to trial; simulations are independent and each starts
 from the untouched table. A trial starts at the model's start state and ends at a terminal
-state (outcome ``reached``) or after its step limit (outcome ``step_limit``).
+state (outcome ``reached``), in a failure state (``failed``, the model's
+:attr:`~apf_robot.method.model.TabularModel.failure`), or after its step limit (outcome
+``step_limit``).
 
 Every learner is one scalar loop per simulation (:mod:`apf_robot.grid.kernels`), run on
 blocks of uniform numbers drawn from the simulation's own stream
@@ -288,6 +290,11 @@ def run_waterflow(
     ``observer`` (one simulation only; e.g. a :class:`apf_robot.files.recording.Recorder`)
     is told of every decision and every trial's end; it does not change the results.
 
+    A failure state is never entered on the field :func:`~apf_robot.method.field.potential`
+    builds (a repulsive source is ``+inf`` there, and the planner moves only to a neighbour
+    of finite potential, staying put when there is none); on a field that is finite there
+    the planner may enter it, and the trial ends ``failed``.
+
     ``single`` chooses the path for benchmarks and tests: None (automatic), ``"python"``
     or ``"jit"`` (never or always compiled); False is accepted for the former lockstep path
     and means automatic. ``parallel=False`` keeps a compiled batch on one core.
@@ -423,7 +430,8 @@ def run_random_walk(
     jit: bool | None = None,
 ) -> BatchResult:
     """A uniform random walk: each step one of the actions, blocked ones included (they leave
-    the agent in place and count as collisions)."""
+    the agent in place and count as collisions). It enters failure states, and such a trial
+    ends ``failed``."""
     check_budget(model.n_states, simulations, trials, fields=False)
     rngs = seeding.streams(seed, simulations, seeding.RANDOM_WALK)
     limits = _limits(trials, max_steps, None)

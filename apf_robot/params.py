@@ -32,8 +32,11 @@ class Setting:
     doc: str = ""
     allow_inf: bool = False
     integer: bool = False
+    choices: tuple[str, ...] = ()  # a word-valued key: one of these (lo, hi unused)
 
-    def admits(self, x: float) -> bool:
+    def admits(self, x: Any) -> bool:
+        if self.choices:
+            return isinstance(x, str) and x in self.choices
         if math.isinf(x):
             return self.allow_inf and x > 0 and self.hi == math.inf
         if self.integer and not float(x).is_integer():
@@ -45,6 +48,8 @@ class Setting:
     @property
     def rule(self) -> str:
         """The range in words, for messages and the README."""
+        if self.choices:
+            return "one of " + ", ".join(f'"{c}"' for c in self.choices)
         left = "(" if self.lo_open else "["
         closed = self.allow_inf if self.hi == math.inf else not self.hi_open
         hi = "inf" if self.hi == math.inf else _num(self.hi)
@@ -67,9 +72,15 @@ def setting(
     doc: str = "",
     allow_inf: bool = False,
     integer: bool = False,
-):
+) -> Any:
     """A dataclass field that is also a world-file key."""
     meta = Setting(lo, hi, lo_open, hi_open, unit, doc, allow_inf, integer)
+    return field(default=default, metadata={"setting": meta})
+
+
+def choice(default: str, choices: tuple[str, ...], *, doc: str = "") -> Any:
+    """A dataclass field that is also a word-valued world-file key (``kind = "ekf"``)."""
+    meta = Setting(0.0, 0.0, doc=doc, choices=choices)
     return field(default=default, metadata={"setting": meta})
 
 
@@ -126,25 +137,8 @@ class ContinuousParams:
     hysteresis: float = setting(
         0.05, 0, 10, unit="m", doc="how far inside a new cell the state changes (< cell/2)"
     )
-    stuck_time_s: float = setting(
-        60.0,
-        0,
-        3600,
-        lo_open=True,
-        unit="s",
-        doc="no cell change for this long ends a trial as stuck",
-    )
     time_limit_s: float = setting(
         20000.0, 0, 1e6, lo_open=True, unit="s", doc="simulated time per trial"
-    )
-    estimate_gain: float = setting(
-        0.3,
-        0,
-        1,
-        lo_open=True,
-        doc="weight of each pose "
-        "measurement in the robot's estimate (with [noise] pose "
-        "or heading; 1 trusts it alone)",
     )
     physics_dt: float = 1 / 60  # the fixed physics step
     control_substeps: int = 3  # physics steps per control step: control at 20 Hz
@@ -155,15 +149,13 @@ class ContinuousParams:
 class RobotParams:
     """A differential-drive robot. Defaults: a TurtleBot3 Burger (ROBOTIS data sheet)."""
 
-    radius: float = setting(
-        0.105, 0, 10, lo_open=True, unit="m", doc="the robot's disc (below half a cell)"
-    )
-    wheel_separation: float = setting(
-        0.160, 0, 10, lo_open=True, unit="m", doc="distance between the wheels"
-    )
+    # Lower bounds keep what pymunk derives valid: the moment of inertia m r^2 / 2, the
+    # drive's force caps (20 m N, 5 m N m) and the anti-tunnelling substeps (r / 2 per step).
+    radius: float = setting(0.105, 0.005, 10, unit="m", doc="the robot's disc (below half a cell)")
+    wheel_separation: float = setting(0.160, 0.005, 10, unit="m", doc="distance between the wheels")
     max_speed: float = setting(0.22, 0, 10, unit="m/s", doc="fastest a wheel's rim moves")
     max_turn_rate: float = setting(2.84, 0, 100, unit="rad/s", doc="fastest turn")
-    mass: float = setting(1.0, 0, 1e4, lo_open=True, unit="kg", doc="the robot's mass")
+    mass: float = setting(1.0, 0.01, 1e4, unit="kg", doc="the robot's mass")
 
 
 @dataclass(frozen=True)
@@ -193,11 +185,15 @@ class ControllerParams:
 class RecoveryParams:
     """What the robot does when it makes no progress (:mod:`apf_robot.robot.recovery`).
 
-    After ``after_s`` without a cell change, or ``contact_s`` pressed against a wall, it backs
-    up ``backup_m``, turns towards its waypoint and tries again, at most ``max_tries`` times
-    between two cell changes; then the trial ends as ``stuck``.
+    After ``after_s`` without a cell change, or ``contact_s`` pressed against a wall, a
+    recovery runs; each one escalates: wait, back up, rotate towards the waypoint, re-plan from
+    the believed cell, then round again. Time beyond ``after_s`` without a cell change is
+    *stalled*; a trial ends ``stuck`` only when its stalled time reaches ``budget_s``.
     """
 
+    enabled: int = setting(
+        1, 0, 1, integer=True, doc="1 runs recoveries; 0 only waits (until the budget is spent)"
+    )
     after_s: float = setting(
         10.0, 0, 3600, lo_open=True, unit="s", doc="no cell change for this long starts a recovery"
     )
@@ -209,9 +205,49 @@ class RecoveryParams:
         unit="s",
         doc="pressed against a wall this long starts a recovery",
     )
-    backup_m: float = setting(0.15, 0, 10, unit="m", doc="how far a recovery backs up")
-    max_tries: int = setting(
-        3, 0, 100, integer=True, doc="recoveries allowed between two cell changes"
+    wait_s: float = setting(2.0, 0, 60, unit="s", doc="how long the wait phase stands still")
+    backup_m: float = setting(0.15, 0, 10, unit="m", doc="how far the back-up phase backs up")
+    budget_s: float = setting(
+        600.0,
+        0,
+        1e6,
+        lo_open=True,
+        unit="s",
+        doc="stalled time (beyond after_s without a cell change) per trial before it is stuck",
+    )
+
+
+@dataclass(frozen=True)
+class EstimatorParams:
+    """How the robot estimates its pose from odometry and noisy pose measurements
+    (:mod:`apf_robot.robot.estimate`; used only when ``[noise] pose`` or ``heading`` is on)."""
+
+    kind: str = choice(
+        "ekf",
+        ("ekf", "constant_gain"),
+        doc="an EKF on (x, y, heading) with the velocity motion model, or the constant-gain filter",
+    )
+    gain: float = setting(
+        0.3,
+        0,
+        1,
+        lo_open=True,
+        doc="constant_gain only: weight of each pose measurement (1 trusts it alone)",
+    )
+    confidence_m: float = setting(
+        0.1,
+        0,
+        100,
+        lo_open=True,
+        unit="m",
+        doc="ekf only: a cell change (so the key, the goal) counts only while the position std "
+        "is at most this",
+    )
+    slip: float = setting(
+        0.05,
+        0,
+        1,
+        doc="ekf only: relative std of the true motion against the odometry's (wheel slip)",
     )
 
 
@@ -273,6 +309,17 @@ NOISE_LEVELS: dict[str, NoiseParams] = {
 }
 
 
+def parse_levels(text: str) -> list[str]:
+    """Comma-separated noise levels (``"none,high,high*2"``), each checked by
+    :func:`noise_level`; ``ValueError`` (one line) if one is bad or repeated."""
+    names = [n.strip().replace(" ", "") for n in text.split(",") if n.strip()]
+    for n in names:
+        noise_level(n)
+    if not names or len(set(names)) != len(names):
+        raise ValueError(f"give distinct levels, e.g. {','.join(NOISE_LEVELS)},high*2,high*4")
+    return names
+
+
 # The world-file tables, in the order they are documented and written.
 TABLES: dict[str, type] = {
     "rewards": Rewards,
@@ -282,6 +329,7 @@ TABLES: dict[str, type] = {
     "robot": RobotParams,
     "controller": ControllerParams,
     "recovery": RecoveryParams,
+    "estimator": EstimatorParams,
     "noise": NoiseParams,
 }
 
@@ -300,10 +348,42 @@ def defaults(table: str) -> dict[str, float]:
     return {k: d for k, (d, _) in settings(TABLES[table]).items()}
 
 
-def build(cls: type, values: dict[str, Any]):
+def build(cls: type, values: dict[str, Any]) -> Any:
     """An instance of ``cls`` from a world-file table's (validated) values."""
     keys = settings(cls)
     return cls(**{k: int(v) if keys[k][1].integer else v for k, v in values.items() if k in keys})
+
+
+def noise_level(name: str) -> NoiseParams:
+    """A named noise level, or a scaled one: ``"high"``, ``"high*4"``, ``"medium*0.5"``.
+
+    ``LEVEL*K`` multiplies every key of ``LEVEL`` by ``K`` (a finite number >= 0) and clips
+    each to its range (``high*16`` has ``pose = 1``, the top of ``[noise] pose``).
+
+    Raises:
+        ValueError: one line, for an unknown level or a bad factor.
+    """
+    base, star, factor = name.partition("*")
+    base = base.strip()
+    if base not in NOISE_LEVELS:
+        hint = suggest(base, NOISE_LEVELS, "levels are " + ", ".join(NOISE_LEVELS))
+        raise ValueError(f"unknown noise level '{base}'; {hint}; scale one as 'high*4'")
+    level = NOISE_LEVELS[base]
+    if not star:
+        return level
+    try:
+        k = float(factor)
+    except ValueError:
+        k = math.nan
+    if not math.isfinite(k) or k < 0:
+        raise ValueError(
+            f"noise level '{name}': the factor after '*' must be a finite number >= 0, "
+            f"got '{factor.strip()}'"
+        )
+    values = {}
+    for key, (_, rule) in settings(NoiseParams).items():
+        values[key] = float(min(max(getattr(level, key) * k, rule.lo), rule.hi))
+    return NoiseParams(**values)
 
 
 def check(table: str, key: str, value: Any) -> float:
@@ -317,6 +397,11 @@ def check(table: str, key: str, value: Any) -> float:
         raise ValueError(f"unknown key '{key}' in [{table}]; {hint}")
     _, rule = schema[key]
     where = f"[{table}] {key}"
+    if rule.choices:
+        if not isinstance(value, str) or value not in rule.choices:
+            shown = repr(value) if len(repr(value)) <= 30 else type(value).__name__
+            raise ValueError(f"{where} must be {rule.rule}, got {shown}")
+        return value  # type: ignore[return-value]
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"{where} must be a number, not {type(value).__name__} ({value!r})")
     try:

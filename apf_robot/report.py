@@ -157,18 +157,24 @@ def draw_path(world: World, space: StateSpace, path: np.ndarray) -> str:
     return "\n".join("".join(row) for row in pic)
 
 
-def parameter_table_markdown() -> str:
-    """Every world-file key with its default, unit and range, from :mod:`apf_robot.params`.
+def parameter_table_markdown(tables: tuple[str, ...] | None = None) -> str:
+    """Every world-file key (of ``tables``, default all) with its default, unit and range,
+    from :mod:`apf_robot.params`.
 
-    The README carries this table between ``<!-- parameters -->`` markers; a test keeps the
-    two equal, so the documentation cannot drift from the code.
+    The docs carry this table between ``<!-- parameters [TABLE ...] -->`` markers; a test
+    keeps the two equal, so the documentation cannot drift from the code.
     """
     from apf_robot import params as P
 
     lines = ["| table | key | default | unit | allowed | meaning |", "|---|---|---:|---|---|---|"]
     for table, cls in P.TABLES.items():
+        if tables is not None and table not in tables:
+            continue
         for key, (default, s) in P.settings(cls).items():
-            shown = "inf" if default == float("inf") else f"{default:g}"
+            if isinstance(default, str):
+                shown = f'"{default}"'
+            else:
+                shown = "inf" if default == float("inf") else f"{default:g}"
             lines.append(f"| `[{table}]` | `{key}` | {shown} | {s.unit} | {s.rule} | {s.doc} |")
     return "\n".join(lines)
 

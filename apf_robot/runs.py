@@ -27,9 +27,10 @@ from apf_robot.maze.world import World, load_world
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
 from apf_robot.outcomes import REACHED, converged_trial
+from apf_robot.robot.trial import robot_counts
 
 GRID_TABLES = ("rewards", "field", "planner")
-ROBOT_TABLES = ("continuous", "robot", "controller", "recovery", "noise")
+ROBOT_TABLES = ("continuous", "robot", "controller", "recovery", "estimator", "noise")
 
 
 def override(world: World, **overrides) -> World:
@@ -276,41 +277,34 @@ class RobotRun:
 
 
 def trial_dict(i: int, t) -> dict[str, Any]:
-    """One robot trial as it appears in result documents."""
-    return {
-        "trial": i + 1,
-        "steps": t.steps,
-        "outcome": t.outcome,
-        "collisions": t.collisions,
-        "deviations": t.deviations,
-        "sim_time_s": round(t.sim_time_s, 4),
-        "path_length_m": round(t.path_length_m, 4),
-        "raised": t.raised,
-        "misreports": t.misreports,
-        "pushes": t.pushes,
-        "recoveries": t.recoveries,
-    }
+    """Robot trial ``i`` (0-based) as it appears in result documents."""
+    return {"trial": i + 1, **t.to_dict()}
 
 
-def with_noise(world: World, noise) -> tuple[World, str | None]:
-    """``world`` with its ``[noise]`` table replaced, and the level's name.
+def with_noise(
+    world: World, noise, keys: dict[str, float] | None = None
+) -> tuple[World, str | None]:
+    """``world`` with its ``[noise]`` table set, and the level's name: the one way a noise
+    level is applied (``run``, ``compare``, ``study`` and sweep tasks).
 
     ``noise``: None (keep the world's own table), a level name from
-    :data:`apf_robot.params.NOISE_LEVELS` (``"none"``, ``"low"``, ``"medium"``, ``"high"``),
-    a :class:`~apf_robot.params.NoiseParams`, or a dict of ``[noise]`` keys.
+    :data:`apf_robot.params.NOISE_LEVELS` (``"none"``, ``"low"``, ``"medium"``, ``"high"``) or
+    a scaled one (``"high*4"``, :func:`apf_robot.params.noise_level`), a
+    :class:`~apf_robot.params.NoiseParams`, or a dict of ``[noise]`` keys (the others 0). A
+    level *replaces* the whole table; then ``keys`` (single ``[noise]`` keys, as a sweep
+    gives them) override single values.
     """
     if noise is None:
-        return world, None
-    if isinstance(noise, str):
-        if noise not in P.NOISE_LEVELS:
-            hint = suggest(noise, P.NOISE_LEVELS, ", ".join(P.NOISE_LEVELS))
-            raise ValueError(f"unknown noise level '{noise}'; {hint}")
-        values, level = dataclasses.asdict(P.NOISE_LEVELS[noise]), noise
+        values, level = dict(world.params["noise"]), None
+    elif isinstance(noise, str):
+        values, level = dataclasses.asdict(P.noise_level(noise)), noise
     elif isinstance(noise, P.NoiseParams):
         values, level = dataclasses.asdict(noise), None
     else:
         values, level = {**P.defaults("noise"), **dict(noise)}, None
-    return world.with_params(noise=values), level
+    if noise is None and not keys:
+        return world, None
+    return world.with_params(noise={**values, **(keys or {})}), level
 
 
 def run_robot(
@@ -336,8 +330,9 @@ def run_robot(
     ``"medium"``, ...), a :class:`~apf_robot.params.NoiseParams` or a dict; by default the
     world's ``[noise]`` table (none). ``noise_seed`` (default ``seed``) seeds the noise alone.
     ``overrides``: any key of the ``[field]``, ``[planner]``, ``[continuous]``, ``[robot]``,
-    ``[controller]`` or ``[recovery]`` tables. Simulation ``simulation`` of run ``seed``
-    makes the grid's decisions for the same seed wherever the robot lands where it was sent.
+    ``[controller]``, ``[recovery]`` or ``[estimator]`` tables (``kind="constant_gain"``).
+    Simulation ``simulation`` of run ``seed`` makes the grid's decisions for the same seed
+    wherever the robot lands where it was sent.
     """
     from apf_robot.robot.loop import run_continuous
 
@@ -398,14 +393,6 @@ def decision_agreement(paths: list[np.ndarray], trials, space) -> dict[str, Any]
     }
 
 
-COUNTS = ("collisions", "deviations", "misreports", "pushes", "recoveries")
-
-
-def robot_counts(trials) -> dict[str, int]:
-    """The per-trial counts of robot trials, summed."""
-    return {k: int(sum(getattr(t, k) for t in trials)) for k in COUNTS}
-
-
 # -------------------------------------------------------------------------- comparisons
 
 
@@ -433,16 +420,8 @@ class Comparison:
         transfer = {
             "learned_on": "grid",
             "learning_trials": self.learning_trials,
-            "steps": t.steps,
-            "outcome": t.outcome,
             "optimal_steps": self.grid.optimal_steps,
-            "collisions": t.collisions,
-            "deviations": t.deviations,
-            "sim_time_s": round(t.sim_time_s, 4),
-            "path_length_m": round(t.path_length_m, 4),
-            "misreports": t.misreports,
-            "pushes": t.pushes,
-            "recoveries": t.recoveries,
+            **t.to_dict(),
         }
         params = {k: v for k, v in self.grid.parameters.items() if k != "load_field"}
         grid_doc = self.grid.to_dict()

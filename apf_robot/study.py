@@ -32,7 +32,8 @@ from apf_robot.files.results import header
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.world import World
 from apf_robot.outcomes import OUTCOMES, REACHED
-from apf_robot.runs import COUNTS, decision_agreement, prepare
+from apf_robot.robot.trial import robot_counts
+from apf_robot.runs import decision_agreement, prepare
 
 LEVELS = tuple(P.NOISE_LEVELS)
 WITHIN = 0.10  # "within 10 % of the optimum"
@@ -77,7 +78,7 @@ def _summary(
     reached = np.array([[t.outcome == REACHED for t in trials] for trials in trials_by_sim])
     outcomes = [t.outcome for trials in trials_by_sim for t in trials]
     n_trials = steps.size
-    counts = {k: int(sum(getattr(t, k) for tr in trials_by_sim for t in tr)) for k in COUNTS}
+    counts = robot_counts([t for tr in trials_by_sim for t in tr])
     agree = [
         decision_agreement(grid_paths[i], trials, space) for i, trials in enumerate(trials_by_sim)
     ]
@@ -89,7 +90,7 @@ def _summary(
         "outcomes": {o: outcomes.count(o) for o in OUTCOMES if o in outcomes},
         "steps": {"median": med.tolist(), "q1": q1.tolist(), "q3": q3.tolist()},
         "counts": counts,
-        "per_trial": {k: v / n_trials for k, v in counts.items()},
+        "per_trial": {k: v / n_trials for k, v in counts.items() if k != "max_penetration_m"},
         "decisions": int(steps.sum()),
         "agreement": {
             "same": same,
@@ -136,7 +137,15 @@ class Study:
                 "max_steps": self.max_steps,
                 **{
                     t: dict(self.world.params[t])
-                    for t in ("field", "planner", "continuous", "robot", "controller", "recovery")
+                    for t in (
+                        "field",
+                        "planner",
+                        "continuous",
+                        "robot",
+                        "controller",
+                        "recovery",
+                        "estimator",
+                    )
                 },
             },
         )
@@ -155,7 +164,7 @@ class Study:
 def study(
     world: World,
     *,
-    levels: tuple[str, ...] = LEVELS,
+    levels: tuple[str, ...] = LEVELS,  # names or scaled names ("high*4")
     trials: int = 100,
     simulations: int = 10,
     transfer_trials: int = 50,
@@ -201,7 +210,7 @@ def study(
     workers = max(1, min(workers or os.cpu_count() or 1, len(tasks)))
 
     def args(task: _Task):
-        noise = P.NOISE_LEVELS[task.level]
+        noise = P.noise_level(task.level)
         if task.kind == "learning":
             return (world, start, noise, trials, seed, task.simulation, max_steps)
         return (
@@ -238,7 +247,7 @@ def study(
 
     out = []
     for level in levels:
-        entry: dict[str, Any] = {"level": level, "noise": dataclasses.asdict(P.NOISE_LEVELS[level])}
+        entry: dict[str, Any] = {"level": level, "noise": dataclasses.asdict(P.noise_level(level))}
         for kind, paths in (("learning", grid.paths), ("transfer", grid_transfer.paths)):
             by_sim = [results[_Task(level, kind, i)] for i in range(simulations)]
             entry[kind] = _summary(by_sim, paths, model.space, optimal)

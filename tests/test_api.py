@@ -143,11 +143,30 @@ def test_a_bad_model_is_refused_with_a_clear_error(changes, words):
 # ----------------------------------------------------------------- one source of defaults
 
 
-def test_the_readme_parameter_table_is_the_schema():
-    text = (ROOT / "README.md").read_text()
-    block = text[text.index("<!-- parameters") : text.index("<!-- /parameters -->")]
-    table = block.split("\n", 1)[1].strip()
-    assert table == parameter_table_markdown()
+def _parameter_blocks(text: str) -> list[tuple[tuple[str, ...] | None, str]]:
+    """Each ``<!-- parameters [TABLE ...] -->`` block of a page: its tables and its text."""
+    out = []
+    for m in re.finditer(r"<!-- parameters([^>]*)-->\n(.*?)<!-- /parameters -->", text, re.S):
+        names = tuple(m.group(1).split())
+        out.append((names or None, m.group(2).strip()))
+    return out
+
+
+def test_the_documented_parameter_tables_are_the_schema():
+    # the robot's tables live on docs/robot.md; the README's block (the lead's, being moved
+    # into the docs site) is checked for the tables the docs do not carry yet
+    seen: set[str] = set()
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        for tables, block in _parameter_blocks(page.read_text()):
+            assert block == parameter_table_markdown(tables), page.name
+            seen |= set(tables or P.TABLES)
+    assert {"continuous", "robot", "recovery", "estimator", "noise"} <= seen
+    rest = tuple(t for t in P.TABLES if t not in seen)
+    readme = _parameter_blocks((ROOT / "README.md").read_text())
+    if rest and readme:
+        rows = readme[0][1].splitlines()
+        want = parameter_table_markdown(rest).splitlines()
+        assert want[2:] == [r for r in rows[2:] if r.split(" | ")[0][4:-2] in rest]
 
 
 def test_defaults_of_a_bare_world_are_the_dataclass_defaults():

@@ -173,12 +173,13 @@ def test_a_robot_that_cannot_move_ends_stuck(make_world):
     #S..G#
     ######
     """,
-        "[robot]\nmax_speed = 0\n[continuous]\nstuck_time_s = 5\n",
+        "[robot]\nmax_speed = 0\n[recovery]\nafter_s = 1\nbudget_s = 4\n",
     )
     w = load_world(path)
     run = run_continuous(w, potential(maze_model(w)), trials=2, max_steps=1000, seed=0)
     assert [t.outcome for t in run.trials] == ["stuck", "stuck"]
-    assert all(5 <= t.sim_time_s < 6 for t in run.trials)
+    # stalled from after_s (1 s) on; the 4 s budget is spent at 5 s, within one 0.05 s tick
+    assert all(5 <= t.sim_time_s < 5.06 for t in run.trials)
 
 
 def test_time_limit(make_world):

@@ -56,7 +56,9 @@ BAD_WORLD_TEXTS = [
     ("huge integer", OK + "[field]\nrho0 = " + "9" * 400, "400-digit integer"),
     ("rho0 1e19", OK + "[field]\nrho0 = 1e19", "[field] rho0 must be in (0, 100]"),
     ("cell_size 1e308", OK + "[continuous]\ncell_size = 1e308", "cell_size must be in"),
-    ("mass 1e308", OK + "[robot]\nmass = 1e308", "[robot] mass must be in (0, 10000]"),
+    ("mass 1e308", OK + "[robot]\nmass = 1e308", "[robot] mass must be in [0.01, 10000]"),
+    ("mass 5e-324", OK + "[robot]\nmass = 5e-324", "[robot] mass must be in [0.01, 10000]"),
+    ("radius 1e-300", OK + "[robot]\nradius = 1e-300", "[robot] radius must be in [0.005, 10]"),
     ("goal 1e308", OK + "[rewards]\ngoal = 1e308", "[rewards] goal must be in (0, 1e+06]"),
     (
         "hysteresis near half a cell",
@@ -69,9 +71,9 @@ BAD_WORLD_TEXTS = [
         "plus [controller] tolerance",
     ),
     (
-        "unbounded stuck time",
-        OK + "[robot]\nmax_speed = 0\n[continuous]\nstuck_time_s = 1e308\ntime_limit_s = 1e308",
-        "[continuous] stuck_time_s must be in (0, 3600]",
+        "unbounded recovery budget",
+        OK + "[robot]\nmax_speed = 0\n[recovery]\nbudget_s = 1e308\n",
+        "[recovery] budget_s must be in (0, 1e+06]",
     ),
 ]
 
@@ -259,7 +261,7 @@ BAD_ARGS = [
     (["sweep", "scripts/sweep_example.toml", "--out", ""], "--out needs a file name"),
     (["table1", "u_trap", "--simulations", "100000000", "--trials", "1"], "1,000,000"),
     (["table1", "key_door", "--simulations", "1000000", "--trials", "1"], "GB budget"),
-    (["run", "u_trap", "--mode", "continuous", "--noise", "loud"], "invalid choice"),
+    (["run", "u_trap", "--mode", "continuous", "--noise", "loud"], "unknown noise level 'loud'"),
     (["study", "u_trap", "--levels", "low,meduim"], "did you mean 'medium'?"),
     (["run", "u_trap", "--spawn"], "--spawn goes with --record"),
 ]

@@ -20,7 +20,6 @@ from apf_robot.robot.frame import Frame
 from apf_robot.robot.geometry import build
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.physics import Physics
-from apf_robot.robot.recovery import Recovery
 from apf_robot.runs import run_robot
 
 # ------------------------------------------------------------- the noise model's definitions
@@ -160,34 +159,20 @@ def test_pushes_are_counted_and_move_the_robot_off_its_line():
 # ------------------------------------------------------------------------------ recovery
 
 
-def test_recovery_state_machine_backs_up_then_turns():
-    robot = RobotParams()
-    rec = Recovery(RecoveryParams(), robot)
-    assert rec.due(10.0, None) and not rec.due(5.0, None)
-    assert rec.due(3.0, pressed_since=0.5)  # pressed for 2.5 s >= contact_s
-    rec.start(10.0, 1.0, 1.0)
-    left, right = rec.command(10.0, (1.0, 1.0, 0.0), (3.0, 1.0))
-    assert left == right == -0.5 * robot.max_speed  # backing straight
-    # backed far enough: now it turns towards a waypoint behind it (+pi off)
-    left, right = rec.command(11.0, (1.0 - 0.16, 1.0, 0.0), (0.0, 1.0))
-    assert left == -right and left != 0
-    # facing it: the recovery ends and hands back control
-    assert rec.command(12.0, (0.84, 1.0, math.pi), (0.0, 1.0)) == (0.0, 0.0)
-    assert not rec.active and rec.count == 1 and rec.tries == 1
-    rec.progress(13.0)
-    assert rec.tries == 0 and rec.count == 1
-
-
 def test_recovery_fires_on_a_robot_pinned_against_a_wall(monkeypatch, make_world):
     # a faulty controller that always drives straight ahead pins the robot to the wall in
-    # front of it; the recovery backs it off, it drives back in, until the tries are spent
-    path = make_world("""
+    # front of it; the recoveries climb the ladder (wait, back up, rotate, re-plan) and
+    # round again, until the trial's recovery budget is spent
+    path = make_world(
+        """
     #####
     #S..#
     #...#
     #..G#
     #####
-    """)
+    """,
+        "[recovery]\nbudget_s = 40\n",
+    )
     w = load_world(path)
     steer = loop.wheel_speeds  # the faulty controller always heads for a point due east
     monkeypatch.setattr(
@@ -195,14 +180,13 @@ def test_recovery_fires_on_a_robot_pinned_against_a_wall(monkeypatch, make_world
     )
     r = run_robot(w, trials=1, seed=0, record_poses=True)
     t = r.trials[0]
-    p = RecoveryParams()
-    assert t.outcome == STUCK and t.recoveries == p.max_tries
-    assert t.collisions >= 1
-    # bounded: each try is at most contact_s pressed + the capped back-up and turn
-    backup = 2 * p.backup_m / (0.5 * 0.22)
-    turn = math.pi / 2.84 + 1
-    bound = (p.max_tries + 1) * (p.contact_s + backup + turn) + 1
-    assert t.sim_time_s < bound
+    p = RecoveryParams(budget_s=40)
+    assert t.outcome == STUCK and t.recoveries >= 4 and t.collisions >= 1
+    # stuck once the stalled time (beyond after_s since the last cell change) reaches 40 s:
+    # the last cell change comes within the first few seconds
+    assert p.after_s + p.budget_s <= t.sim_time_s < p.after_s + p.budget_s + 10
+    # pressed against the wall, the disc overlaps it by pymunk's slop, not more than 1 cm
+    assert 0 < t.max_penetration_m <= 0.01
     # and it really backed off the wall: x fell by about backup_m after the first contact
     x = t.poses[:, 1]
     face = 4 * 0.5 - 0.105  # the wall at column 4, minus the radius
@@ -229,22 +213,25 @@ def test_recovery_rescues_a_robot_that_only_drives_straight(monkeypatch, make_wo
     assert t.recoveries == 0 and t.outcome == STUCK
 
 
-def test_a_robot_that_cannot_move_spends_its_recoveries_then_ends_stuck(make_world):
+def test_a_robot_that_cannot_move_spends_its_budget_then_ends_stuck(make_world):
     path = make_world(
         """
     ######
     #S..G#
     ######
     """,
-        "[robot]\nmax_speed = 0\n[recovery]\nafter_s = 4\nmax_tries = 2\n",
+        "[robot]\nmax_speed = 0\n[recovery]\nafter_s = 4\nbudget_s = 10\n",
     )
     w = load_world(path)
-    r = run_robot(w, trials=1, seed=0)
-    t = r.trials[0]
+    t = run_robot(w, trials=1, seed=0).trials[0]
+    # at 4 s a wait (2 s, to 6 s), at 10 s a back-up (capped at 0 s: it cannot move); the
+    # stalled time (from 4 s on) reaches the 10 s budget at 14 s, within one 0.05 s tick
     assert (t.outcome, t.recoveries) == (STUCK, 2)
-    # 4 s, a try, 4 s, a try, 4 s: each try's back-up and turn are capped (a few seconds
-    # here, since a robot that cannot move never backs its 0.15 m), so far below 60 s
-    assert 12 <= t.sim_time_s < 30
+    assert 14 - 1e-6 <= t.sim_time_s < 14.06
+    # with recoveries off the robot only waits: stuck at the same time, no recovery
+    off = load_world(path).with_params(recovery={"enabled": 0})
+    t = run_robot(off, trials=1, seed=0).trials[0]
+    assert (t.outcome, t.recoveries) == (STUCK, 0) and 14 - 1e-6 <= t.sim_time_s < 14.06
 
 
 # ------------------------------------------------------------------ zero noise, determinism
@@ -415,7 +402,11 @@ def test_noise_is_for_the_robot_only(capsys):
     err = capsys.readouterr().err
     assert "--noise is for the robot" in err and len(err.strip().splitlines()) == 1
     assert main(["run", "u_trap", "--mode", "continuous", "--noise", "loud"]) == 2
-    assert "invalid choice: 'loud'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "unknown noise level 'loud'" in err and len(err.strip().splitlines()) == 1
+    assert main(["run", "u_trap", "--mode", "continuous", "--noise", "high*x"]) == 2
+    err = capsys.readouterr().err
+    assert "the factor after '*' must be a finite number >= 0, got 'x'" in err
 
 
 def test_compare_under_noise_adds_its_counts(tmp_path, capsys):
@@ -430,7 +421,7 @@ def test_compare_under_noise_adds_its_counts(tmp_path, capsys):
                 "--seed",
                 "1",
                 "--noise",
-                "high",
+                "high*4",
                 "--out",
                 str(out),
                 "--quiet",
@@ -440,7 +431,7 @@ def test_compare_under_noise_adds_its_counts(tmp_path, capsys):
     )
     doc = json.loads(out.read_text())
     n = doc["noise"]
-    assert n["level"] == "high" and n["parameters"]["pose"] == NOISE_LEVELS["high"].pose
+    assert n["level"] == "high*4" and n["parameters"]["pose"] == 4 * NOISE_LEVELS["high"].pose
     trials = doc["continuous"]["trials"]
     for key in ("deviations", "misreports", "collisions", "pushes", "recoveries"):
         assert n["learning"][key] == sum(t[key] for t in trials), key

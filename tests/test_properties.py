@@ -174,7 +174,10 @@ def load_text(text: str, source: str = SOURCE):
 def admissible(value, rule: P.Setting) -> bool:
     """Whether a world-file value is allowed, written from the README's rules (not from
     ``Setting.admits``): a number, not a bool; finite (``+inf`` only where the range is
-    open to infinity and allows it); whole where the key wants a whole number; in range."""
+    open to infinity and allows it); whole where the key wants a whole number; in range.
+    A word-valued key (``[estimator] kind``) takes exactly one of its words."""
+    if rule.choices:
+        return isinstance(value, str) and value in rule.choices
     if isinstance(value, bool) or not isinstance(value, int | float):
         return False
     if isinstance(value, int) and abs(value) > 10**308:
@@ -194,6 +197,9 @@ def admissible(value, rule: P.Setting) -> bool:
 def value_for(rule: P.Setting, clean: bool):
     """Values for a key: inside its range when ``clean``, else mostly near or inside it,
     and some of anything."""
+    if rule.choices:
+        words = st.sampled_from(rule.choices)
+        return words if clean else st.one_of(words, edge_values(rule), values)
     lo, hi = rule.lo, rule.hi
     inside = (
         st.integers(math.ceil(lo), math.floor(min(hi, 1e6)))
@@ -212,6 +218,8 @@ def value_for(rule: P.Setting, clean: bool):
 
 def edge_values(rule: P.Setting):
     """The ends of a key's range and their nearest neighbours on either side."""
+    if rule.choices:
+        return st.sampled_from([*rule.choices, "", rule.choices[0].upper(), 0.0])
     lo, hi = rule.lo, rule.hi
     near = [lo, hi, -lo, 2 * hi, math.inf, -math.inf]
     for x in (lo, hi):
@@ -281,7 +289,8 @@ def test_parameter_tables_are_accepted_exactly_when_every_value_is_in_range(tabl
     if world is not None:
         for name, body in tables.items():
             for key, value in body.items():
-                assert world.params[name][key] == float(value)  # read back as given
+                given = value if isinstance(value, str) else float(value)
+                assert world.params[name][key] == given  # read back as given
 
 
 @FAST
@@ -375,13 +384,13 @@ def test_nesting_1000_deep_raises_one_world_error(kind, where):
     load_text(text)
 
 
-@pytest.mark.parametrize("where", ["name", "[field] rho0", "[recovery] max_tries"])
+@pytest.mark.parametrize("where", ["name", "[field] rho0", "[recovery] enabled"])
 def test_an_integer_of_5000_digits_raises_one_world_error(where):
     big = "9" * 5000
     text = {
         "name": f"name = {big}\n" + MAP,
         "[field] rho0": MAP + f"[field]\nrho0 = {big}\n",
-        "[recovery] max_tries": MAP + f"[recovery]\nmax_tries = {big}\n",
+        "[recovery] enabled": MAP + f"[recovery]\nenabled = {big}\n",
     }[where]
     load_text(text)
 

@@ -7,7 +7,7 @@ import sys
 
 from apf_robot import __version__
 from apf_robot.errors import InputError, closest, suggest
-from apf_robot.params import NOISE_LEVELS, check
+from apf_robot.params import NOISE_LEVELS, check, noise_level, parse_levels
 
 PROG = "apf-robot"
 
@@ -117,14 +117,18 @@ def setting_value(table: str, key: str):
 
 
 def levels(text: str) -> list[str]:
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    for n in names:
-        if n not in NOISE_LEVELS:
-            hint = suggest(n, NOISE_LEVELS, "use " + ",".join(NOISE_LEVELS))
-            raise argparse.ArgumentTypeError(f"unknown noise level '{n}'; {hint}")
-    if not names or len(set(names)) != len(names):
-        raise argparse.ArgumentTypeError(f"give distinct levels, e.g. {','.join(NOISE_LEVELS)}")
-    return names
+    try:
+        return parse_levels(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def level(text: str) -> str:
+    try:
+        noise_level(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -154,9 +158,11 @@ def build_parser() -> argparse.ArgumentParser:
     def noise_arg(sp):
         sp.add_argument(
             "--noise",
-            choices=list(NOISE_LEVELS),
-            help="an imperfect robot: a named noise level (default: the world's "
-            "own [noise] table, none unless it has one)",
+            type=level,
+            help="an imperfect robot: a named noise level, "
+            + ", ".join(NOISE_LEVELS)
+            + ", or one scaled as high*4 (default: the world's own [noise] table, none "
+            "unless it has one)",
         )
 
     def world_arg(sp):
@@ -243,7 +249,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--levels",
         type=levels,
         default=list(NOISE_LEVELS),
-        help="comma-separated noise levels (default: " + ",".join(NOISE_LEVELS) + ")",
+        help="comma-separated noise levels, scaled ones as high*4 (default: "
+        + ",".join(NOISE_LEVELS)
+        + ")",
     )
     st.add_argument(
         "--trials",

@@ -2,16 +2,19 @@
 
 A :class:`Body` is one trial's (or episode's) robot: the pymunk physics driven by the
 wheel speeds its noise (:mod:`apf_robot.robot.noise`) turns the commanded ones into, the
-pushes it receives, and the pose it believes (:mod:`apf_robot.robot.estimate`; the true
-pose when its sensing is noiseless). The closed loop (:mod:`apf_robot.robot.loop`) and the
+pushes it receives, and the pose it believes (:mod:`apf_robot.robot.estimate`, fed with
+the wheels' odometry and the pose measurements; the true pose when its sensing is
+noiseless). The closed loop (:mod:`apf_robot.robot.loop`) and the
 ``Robot-v0`` environment both step the robot through it, so they cannot disagree on what
 noise does.
 """
 
 from __future__ import annotations
 
-from apf_robot.params import ContinuousParams, RobotParams
-from apf_robot.robot.estimate import PoseEstimate
+import math
+
+from apf_robot.params import ContinuousParams, EstimatorParams, RobotParams
+from apf_robot.robot.estimate import make_estimate
 from apf_robot.robot.geometry import ContinuousWorld
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.physics import Physics, drive
@@ -31,13 +34,18 @@ class Body:
         params: ContinuousParams,
         noise: Noise,
         pose: tuple[float, float, float],
+        estimator: EstimatorParams | None = None,
     ):
         self.phys = Physics(cworld, robot, pose, params.physics_dt)
         self.robot, self.noise = robot, noise
         self.substeps = params.control_substeps
         self.dt = params.physics_dt * params.control_substeps
         noise.start_trial()
-        self.estimate = PoseEstimate(*pose, params.estimate_gain) if noise.sensing_on else None
+        self.estimate = (
+            make_estimate(pose, estimator or EstimatorParams(), robot, noise.params)
+            if noise.sensing_on
+            else None
+        )
         self.true = self.seen = self.phys.pose
 
     def tick(self, left: float, right: float, t: float):
@@ -45,14 +53,26 @@ class Body:
         clock at its end (s), for the pushes due by then. Returns the impulses ``(jx, jy)``
         (N s) of the pushes it received."""
         phys, noise = self.phys, self.noise
-        phys.step(*noise.wheels(left, right), self.substeps)
+        wheels = noise.wheels(left, right)
+        phys.step(*wheels, self.substeps)
         pushes = noise.pushes(t) if noise.pushes_on else ()
         for jx, jy in pushes:
             phys.push(jx, jy)
+            if self.estimate is not None:
+                self.estimate.pushed(math.hypot(jx, jy))
         x, y, heading = self.true = phys.pose
-        if self.estimate is not None:  # predicted from the command, not the noisy wheels
-            v, omega = drive(left, right, self.robot)
-            self.seen = self.estimate.update(v, omega, self.dt, noise.measure(x, y, heading))
+        est = self.estimate
+        if est is not None:  # the EKF predicts from the wheels' odometry, the old filter
+            # from the command
+            v, omega = drive(*(wheels if est.odometry else (left, right)), self.robot)
+            z = noise.measure(x, y, heading)
+            self.seen = est.update(v, omega, self.dt, z, phys.in_contact)
         else:
             self.seen = self.true
         return pushes
+
+    def relocate(self, x: float, y: float) -> None:
+        """Put the believed position at ``(x, y)`` (m): a localisation failure's repair."""
+        if self.estimate is not None:
+            self.estimate.relocate(x, y)
+            self.seen = (x, y, self.seen[2])

@@ -2,7 +2,8 @@
 
 The reported cell changes only once the robot's centre lies inside the new cell by at least
 ``margin`` metres, so a robot on a cell border does not flicker between two states. The
-key is held from the moment the reported cell is the key cell.
+key is held from the moment the reported cell is the key cell. A position off the map is
+never reported (the loop counts it as a localisation failure before it gets here).
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ class Discretizer:
         """Feed a position (metres); True when the reported cell changed."""
         cell = self.frame.cell(x, y)
         if cell == self.cell or self.frame.depth_inside(x, y, *cell) < self.margin:
+            return False
+        if not (0 <= cell[0] < self.space.rows and 0 <= cell[1] < self.space.cols):
             return False
         self.cell = cell
         if cell == self.key:

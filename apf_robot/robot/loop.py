@@ -14,14 +14,21 @@ it was sent.
 The robot may be imperfect (:mod:`apf_robot.robot.noise`): its wheels do not turn as
 commanded, it sees its pose only through noisy measurements (:mod:`apf_robot.robot.estimate`
 makes the estimate that the controller and the discretizer use), and people push it. The
-planner still decides from the reported state. Per trial the loop counts ``deviations``
-(the reported cell is not the planned one), ``misreports`` (a reported cell change, that is
-a decision or the arrival at the goal, at which the robot's true centre lies in another
-cell), ``pushes`` and ``recoveries`` (:mod:`apf_robot.robot.recovery`).
+planner still decides from the reported state. Per trial the loop counts (see
+:class:`~apf_robot.robot.trial.ContinuousTrial`) ``deviations``, ``misreports`` (a reported
+cell change at which the robot's true centre lies in another cell), ``pushes``,
+``recoveries`` (:mod:`apf_robot.robot.recovery`) and ``localization_failures``.
 
-Every trial is bounded by a limit on planner steps, a limit on simulated time, and a stuck
-detector (no cell change for ``stuck_time_s``, or no progress after ``max_tries``
-recoveries). Outcomes: ``reached``, ``step_limit``, ``time_limit``, ``stuck``.
+**Localisation failures.** When the estimate leaves the free space (off the map, inside a
+wall or a closed door), the loop never turns it into a state: it counts a failure (once per
+excursion), puts the estimate's position back at the nearest point of the reported cell
+(widening the EKF's covariance), and keeps the reported cell. **Uncertainty.** With the EKF
+a cell change (and so the key and the goal) is reported only while the estimate's position
+standard deviation is at most ``[estimator] confidence_m``.
+
+Every trial is bounded by a limit on planner steps, a limit on simulated time, and the
+recovery budget (``stuck`` when the trial's stalled time reaches ``[recovery] budget_s``).
+Outcomes: ``reached``, ``step_limit``, ``time_limit``, ``stuck``.
 """
 
 from __future__ import annotations
@@ -29,7 +36,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -38,10 +45,12 @@ from apf_robot.maze.world import World
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
 from apf_robot.method.planner import WaterFlowPlanner
+from apf_robot.observer import Observer
 from apf_robot.outcomes import REACHED, STEP_LIMIT, STUCK, TIME_LIMIT
 from apf_robot.params import (
     ContinuousParams,
     ControllerParams,
+    EstimatorParams,
     NoiseParams,
     RecoveryParams,
     RobotParams,
@@ -52,27 +61,9 @@ from apf_robot.robot.discretize import Discretizer
 from apf_robot.robot.geometry import build
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.recovery import Recovery
+from apf_robot.robot.trial import COUNTS, MAXIMA, ContinuousTrial
 
-
-@dataclass(eq=False)
-class ContinuousTrial:
-    """One trial on the robot. ``decisions`` holds ``(from_state, planned_state)`` pairs;
-    ``poses`` (when recorded) is ``(k, 4)``: time, x, y, heading of the true pose, and
-    ``estimates`` the same for the pose the robot believed (None without pose noise)."""
-
-    steps: int
-    outcome: str
-    collisions: int
-    deviations: int
-    sim_time_s: float
-    path_length_m: float
-    decisions: list[tuple[int, int]] = field(repr=False)
-    poses: np.ndarray | None = field(default=None, repr=False)
-    raised: int = 0
-    misreports: int = 0
-    pushes: int = 0
-    recoveries: int = 0
-    estimates: np.ndarray | None = field(default=None, repr=False)
+__all__ = ["ContinuousRun", "ContinuousTrial", "run_continuous"]
 
 
 @dataclass(eq=False)
@@ -103,11 +94,12 @@ def run_continuous(
     controller: ControllerParams | None = None,
     recovery: RecoveryParams | None = None,
     noise: NoiseParams | None = None,
+    estimator: EstimatorParams | None = None,
     noise_seed: int | None = None,
     model: TabularModel | None = None,
     record_poses: bool = False,
     progress: Callable[[int], None] | None = None,
-    observer=None,
+    observer: Observer | None = None,
 ) -> ContinuousRun:
     """``trials`` trials of simulation ``simulation`` of run ``seed`` on the robot.
 
@@ -127,6 +119,7 @@ def run_continuous(
         controller=controller or world.table("controller"),
         recovery=recovery or world.table("recovery"),
         noise=noise or world.table("noise"),
+        estimator=estimator or world.table("estimator"),
         noise_seed=seed if noise_seed is None else noise_seed,
         model=model or maze_model(world),
         record_poses=record_poses,
@@ -141,31 +134,61 @@ def run_continuous(
     return ContinuousRun(out, loop.learned[0].copy(), time.perf_counter() - t_wall)
 
 
+class _Trial:
+    """What changes during one trial: the robot, its reported state and its counts."""
+
+    __slots__ = (
+        "body", "disc", "rec", "state", "planned", "waypoint", "log", "steps", "t",
+        "length", "hits", "pressed_since", "outcome", "poses", "seen", "next_pose",
+        "lost", "counts", "x", "y", "heading", "ex", "ey", "eh", "max_penetration_m",
+    )  # fmt: skip
+
+    def __init__(self, body: Body, disc: Discretizer, rec: Recovery):
+        self.body, self.disc, self.rec = body, disc, rec
+        self.state = disc.state
+        self.planned = self.state
+        self.waypoint = (0.0, 0.0)
+        self.log: list[tuple[int, int]] = []
+        self.steps, self.t, self.length, self.hits = 0, 0.0, 0.0, 0
+        self.pressed_since: float | None = None
+        self.outcome: str | None = None
+        self.poses: list[tuple[float, float, float, float]] = []
+        self.seen: list[tuple[float, float, float, float]] = []
+        self.next_pose = 0.0
+        self.lost = False  # the estimate is outside the free space now
+        self.counts = dict.fromkeys(("deviations", "misreports", "pushes"), 0)
+        self.counts["localization_failures"] = 0
+        self.x, self.y, self.heading = body.true
+        self.ex, self.ey, self.eh = body.seen
+        self.max_penetration_m = 0.0
+
+
 class _Loop:
     """What stays fixed across the trials of one simulation: the world, the planner with its
     learned field and random stream, the noise and its streams."""
 
     def __init__(
         self,
-        world,
-        field,
+        world: World,
+        field: np.ndarray,
         *,
-        max_steps,
-        seed,
-        simulation,
-        params,
-        robot,
-        controller,
-        recovery,
-        noise,
-        noise_seed,
-        model,
-        record_poses,
-        observer,
+        max_steps: int,
+        seed: int,
+        simulation: int,
+        params: ContinuousParams,
+        robot: RobotParams,
+        controller: ControllerParams,
+        recovery: RecoveryParams,
+        noise: NoiseParams,
+        estimator: EstimatorParams,
+        noise_seed: int,
+        model: TabularModel,
+        record_poses: bool,
+        observer: Observer | None,
     ):
         self.world, self.model, self.space = world, model, model.space
         self.params, self.robot, self.controller = params, robot, controller
-        self.recovery_params = recovery
+        self.recovery_params, self.estimator = recovery, estimator
         self.max_steps = max_steps
         self.planner = WaterFlowPlanner.from_model(model, world.param("planner", "fill_speed"))
         self.cworld = build(world, params.cell_size)
@@ -174,7 +197,17 @@ class _Loop:
         self.rng = seeding.stream(seed, simulation, seeding.PLANNER)
         self.noise = Noise(noise, noise_seed, simulation)
         self.record_poses, self.observer = record_poses, observer
+        self.watch = record_poses or observer is not None
+        self.sub_dt = params.physics_dt * params.control_substeps
         self.lifted = 0
+        # free cells as nested lists (fast to index per tick): with the door shut, and open
+        self.free_shut = (~(world.walls | world.door_mask)).tolist()
+        self.free_open = (~world.walls).tolist()
+        self.rows, self.cols = world.shape
+        # gate cell changes on the EKF's uncertainty (the constant-gain filter has none)
+        self.confidence = estimator.confidence_m
+
+    # ------------------------------------------------------------------ decisions
 
     def decide(self, state: int, t: float) -> int:
         nxt, _, raised, old, new = self.planner.decide_one(
@@ -189,140 +222,196 @@ class _Loop:
         r, c, _ = self.space.cell(state)
         return self.frame.centre(r, c)
 
+    def _plan(self, tr: _Trial) -> None:
+        """A planner decision from the reported state: the next waypoint."""
+        tr.planned = self.decide(tr.state, tr.t)
+        tr.log.append((tr.state, tr.planned))
+        tr.waypoint = self.centre(tr.planned)
+        tr.steps += 1
+
+    def note(self, text: str, t: float, kind: str | None = None) -> None:
+        if self.observer is not None:
+            self.observer.note(text, t, kind=kind)
+
+    # ------------------------------------------------------------------ one trial
+
     def trial(self) -> ContinuousTrial:
-        world, frame, params, robot, ctl = (
-            self.world,
-            self.frame,
-            self.params,
-            self.robot,
-            self.controller,
-        )
-        observer, noise, terminal = self.observer, self.noise, self.model.terminal
-        sub_dt = params.physics_dt * params.control_substeps
-        x0, y0 = frame.centre(*world.start)
-        body = Body(self.cworld, robot, params, noise, (x0, y0, 0.0))
-        phys = body.phys
-        disc = Discretizer(frame, self.space, world.key, params.hysteresis, x0, y0)
-        rec = Recovery(self.recovery_params, robot)
-        sensing = noise.sensing_on
-        state = disc.state
+        """Run one trial to its outcome."""
+        frame, params = self.frame, self.params
+        x0, y0 = frame.centre(*self.world.start)
+        body = Body(self.cworld, self.robot, params, self.noise, (x0, y0, 0.0), self.estimator)
+        disc = Discretizer(frame, self.space, self.world.key, params.hysteresis, x0, y0)
+        tr = _Trial(body, disc, Recovery(self.recovery_params, self.robot))
         self.lifted = 0
-        hits = 0
-        watch = self.record_poses or observer is not None
-        planned = self.decide(state, 0.0)
-        log = [(state, planned)]
-        waypoint = self.centre(planned)
-        steps, deviations, misreports, pushes = 1, 0, 0, 0
-        t, last_change, length = 0.0, 0.0, 0.0
-        poses, seen, next_pose = [], [], 0.0
-        x, y, heading = body.true
-        ex, ey, eh = body.seen
-        pressed_since = None
-        outcome = None
-        while outcome is None:
-            if rec.active:
-                left, right = rec.command(t, (ex, ey, eh), waypoint)
+        self._plan(tr)
+        while tr.outcome is None:
+            self._tick(tr)
+            if self._reported_change(tr):
+                self._cell_change(tr)
             else:
-                left, right = wheel_speeds((ex, ey, eh), waypoint, robot, ctl)
-            t += sub_dt
-            for _ in body.tick(left, right, t):
-                pushes += 1
-                if observer is not None:
-                    observer.note(
-                        f"push of {noise.params.push_impulse:g} N s at x {x:.2f} m, y {y:.2f} m",
-                        t,
-                        kind="push",
-                    )
-            nx, ny, heading = body.true
-            length += math.hypot(nx - x, ny - y)
-            x, y = nx, ny
-            ex, ey, eh = body.seen
-            if watch and t >= next_pose:
-                poses.append((t, x, y, heading))
-                if sensing:
-                    seen.append((t, ex, ey, eh))
-                if observer is not None:
-                    observer.pose(t, x, y, heading, (ex, ey, eh) if sensing else None)
-                next_pose += params.pose_period_s
-            if phys.collisions != hits:
-                hits = phys.collisions
-                if observer is not None:
-                    observer.note(f"collision at x {x:.2f} m, y {y:.2f} m", t)
-            if phys.in_contact:
-                if pressed_since is None:
-                    pressed_since = t
-            else:
-                pressed_since = None
-            if disc.update(ex, ey):
-                last_change = t
-                rec.progress(t)
-                true_cell = frame.cell(x, y)
-                if true_cell != disc.cell:
-                    misreports += 1
-                    if observer is not None:
-                        observer.note(
-                            f"misreport: reported cell {disc.cell}, the robot is in {true_cell}",
-                            t,
-                            kind="misreport",
-                        )
-                if disc.has_key and not phys.door_open:
-                    phys.open_door()
-                    if observer is not None:
-                        observer.note("key taken; the door opens", t)
-                new = disc.state
-                if new != planned:
-                    deviations += 1
-                state = new
-                if terminal[state]:
-                    outcome = REACHED
-                elif steps >= self.max_steps:
-                    outcome = STEP_LIMIT
+                self._no_change(tr)
+        return self._finish(tr)
+
+    def _tick(self, tr: _Trial) -> None:
+        """One control step: command the wheels, move, sense; pushes, poses, contacts."""
+        body, rec, phys = tr.body, tr.rec, tr.body.phys
+        pose = (tr.ex, tr.ey, tr.eh)
+        if rec.active:
+            left, right = rec.command(tr.t, pose, tr.waypoint)
+        else:
+            left, right = wheel_speeds(pose, tr.waypoint, self.robot, self.controller)
+        tr.t += self.sub_dt
+        t = tr.t
+        for _ in body.tick(left, right, t):
+            tr.counts["pushes"] += 1
+            self.note(
+                f"push of {self.noise.params.push_impulse:g} N s at x {tr.x:.2f} m, y {tr.y:.2f} m",
+                t,
+                kind="push",
+            )
+        nx, ny, tr.heading = body.true
+        tr.length += math.hypot(nx - tr.x, ny - tr.y)
+        tr.x, tr.y = nx, ny
+        tr.ex, tr.ey, tr.eh = body.seen
+        if not self._free(nx, ny, phys.door_open):  # never expected: the true disc tunnelled
+            tr.max_penetration_m = max(tr.max_penetration_m, self._depth_in_wall(nx, ny))
+        if not self._free(tr.ex, tr.ey, phys.door_open):
+            self._relocalise(tr)
+        elif tr.lost:
+            tr.lost = False
+        if self.watch and t >= tr.next_pose:
+            self._watch(tr)
+        if phys.collisions != tr.hits:
+            tr.hits = phys.collisions
+            self.note(f"collision at x {nx:.2f} m, y {ny:.2f} m", t)
+        if phys.in_contact:
+            if tr.pressed_since is None:
+                tr.pressed_since = t
+        else:
+            tr.pressed_since = None
+
+    def _watch(self, tr: _Trial) -> None:
+        t, sensing = tr.t, self.noise.sensing_on
+        tr.poses.append((t, tr.x, tr.y, tr.heading))
+        if sensing:
+            tr.seen.append((t, tr.ex, tr.ey, tr.eh))
+        if self.observer is not None:
+            self.observer.pose(
+                t, tr.x, tr.y, tr.heading, (tr.ex, tr.ey, tr.eh) if sensing else None
+            )
+        tr.next_pose += self.params.pose_period_s
+
+    def _free(self, x: float, y: float, door_open: bool) -> bool:
+        """Whether a point lies in a free cell of the map (not a wall, not a shut door)."""
+        r, c = self.frame.cell(x, y)
+        if not (0 <= r < self.rows and 0 <= c < self.cols):
+            return False
+        return (self.free_open if door_open else self.free_shut)[r][c]
+
+    def _depth_in_wall(self, x: float, y: float) -> float:
+        """How deep the true disc overlaps the walls when its centre is inside one (m)."""
+        r, c = self.frame.cell(x, y)
+        rows, cols, s = self.rows, self.cols, self.frame.cell_size
+        if 0 <= r < rows and 0 <= c < cols:
+            return self.robot.radius + max(0.0, self.frame.depth_inside(x, y, r, c))
+        outside = max(-x, x - cols * s, -y, y - rows * s, 0.0)
+        return self.robot.radius + outside
+
+    def _relocalise(self, tr: _Trial) -> None:
+        """The estimate left the free space: count it, put it back into the reported cell."""
+        x0, y0, x1, y1 = self.frame.bounds(*tr.disc.cell)
+        m = min(self.params.hysteresis, 0.25 * self.frame.cell_size)
+        cx = min(max(tr.ex, x0 + m), x1 - m)
+        cy = min(max(tr.ey, y0 + m), y1 - m)
+        if not tr.lost:
+            tr.lost = True
+            tr.counts["localization_failures"] += 1
+            self.note(
+                f"localisation failure: estimate at x {tr.ex:.2f} m, y {tr.ey:.2f} m is not "
+                f"free space; put back into cell {tr.disc.cell}",
+                tr.t,
+                kind="localization",
+            )
+        tr.body.relocate(cx, cy)
+        tr.ex, tr.ey = cx, cy
+
+    def _reported_change(self, tr: _Trial) -> bool:
+        """Whether the discretizer reports a new cell now (only while the estimate is
+        confident enough)."""
+        est = tr.body.estimate
+        if est is not None and est.std_m is not None and est.std_m > self.confidence:
+            return False
+        return tr.disc.update(tr.ex, tr.ey)
+
+    def _cell_change(self, tr: _Trial) -> None:
+        """A new reported cell: the key, the goal, the step limit, or the next decision."""
+        t, disc, phys = tr.t, tr.disc, tr.body.phys
+        tr.rec.progress(t)
+        true_cell = self.frame.cell(tr.x, tr.y)
+        if true_cell != disc.cell:
+            tr.counts["misreports"] += 1
+            self.note(
+                f"misreport: reported cell {disc.cell}, the robot is in {true_cell}",
+                t,
+                kind="misreport",
+            )
+        if disc.has_key and not phys.door_open:
+            phys.open_door()
+            self.note("key taken; the door opens", t)
+        new = disc.state
+        if new != tr.planned:
+            tr.counts["deviations"] += 1
+        tr.state = new
+        if self.model.terminal[new]:
+            tr.outcome = REACHED
+        elif tr.steps >= self.max_steps:
+            tr.outcome = STEP_LIMIT
+        else:
+            self._plan(tr)
+
+    def _no_change(self, tr: _Trial) -> None:
+        """No new cell: the time limit, the recovery budget, or a recovery due."""
+        t, rec = tr.t, tr.rec
+        if rec.spent(t):
+            tr.outcome = STUCK
+        elif t >= self.params.time_limit_s:
+            tr.outcome = TIME_LIMIT
+        elif why := rec.due(t, tr.pressed_since):
+            what = rec.start(t, tr.ex, tr.ey)
+            self.note(f"recovery {rec.count}: {why}; {what}", t, kind="recovery")
+            if what == "re-plan":
+                if tr.steps >= self.max_steps:
+                    tr.outcome = STEP_LIMIT
                 else:
-                    planned = self.decide(state, t)
-                    log.append((state, planned))
-                    waypoint = self.centre(planned)
-                    steps += 1
-            elif t - last_change > params.stuck_time_s:
-                outcome = STUCK
-            elif t >= params.time_limit_s:
-                outcome = TIME_LIMIT
-            elif why := rec.due(t, pressed_since):
-                if rec.exhausted:
-                    outcome = STUCK
-                else:
-                    rec.start(t, ex, ey)
-                    if observer is not None:
-                        observer.note(
-                            f"recovery {rec.count}: {why}; backing up", t, kind="recovery"
-                        )
+                    self._plan(tr)
+
+    def _finish(self, tr: _Trial) -> ContinuousTrial:
+        phys, sensing = tr.body.phys, self.noise.sensing_on
+        assert tr.outcome is not None
         trial = ContinuousTrial(
-            steps,
-            outcome,
-            phys.collisions,
-            deviations,
-            t,
-            length,
-            log,
-            np.array(poses) if self.record_poses else None,
+            steps=tr.steps,
+            outcome=tr.outcome,
+            collisions=phys.collisions,
+            sim_time_s=tr.t,
+            path_length_m=tr.length,
             raised=self.lifted,
-            misreports=misreports,
-            pushes=pushes,
-            recoveries=rec.count,
-            estimates=np.array(seen) if self.record_poses and sensing else None,
+            recoveries=tr.rec.count,
+            speed_clips=phys.speed_clips,
+            max_penetration_m=max(tr.max_penetration_m, phys.max_penetration_m),
+            decisions=tr.log,
+            poses=np.array(tr.poses) if self.record_poses else None,
+            estimates=np.array(tr.seen) if self.record_poses and sensing else None,
+            **tr.counts,
         )
-        if observer is not None:
-            observer.trial_end(
-                steps,
-                outcome,
+        if self.observer is not None:
+            record = trial.to_dict()
+            self.observer.trial_end(
+                tr.steps,
+                tr.outcome,
                 phys.collisions,
                 self.lifted,
                 self.learned[0],
-                t,
-                counts={
-                    "deviations": deviations,
-                    "misreports": misreports,
-                    "pushes": pushes,
-                    "recoveries": rec.count,
-                },
+                tr.t,
+                counts={k: record[k] for k in COUNTS + MAXIMA if k != "collisions"},
             )
         return trial

@@ -9,6 +9,14 @@ top-down pattern (``examples/tank.py``): a ``PivotJoint`` (no bias, a force cap 
 floor friction) makes the disc follow the control body's velocity, a ``GearJoint`` its
 turn rate. Each step the control body gets the differential drive's (v, omega) along the
 disc's heading. Wall contacts stay hard because the disc itself is dynamic.
+
+**No tunnelling.** pymunk detects a contact only once the shapes overlap, so a disc that
+moves far in one step (a violent push) can sink deep into a wall or cross it. Each physics
+step is therefore split into as many equal substeps as it takes for the disc to move at most
+:data:`TRAVEL` (and half its radius) per substep, up to :data:`MAX_SPLIT`; a disc faster than
+that many substeps can resolve is slowed to that speed (19 m/s for the default robot), and
+each such clip is counted in ``speed_clips``. ``max_penetration_m`` is the deepest overlap
+of the disc with a wall or the door that pymunk reported (its contact depth).
 """
 
 from __future__ import annotations
@@ -21,6 +29,9 @@ from apf_robot.params import RobotParams
 from apf_robot.robot.geometry import ContinuousWorld
 
 ROBOT, WALL, DOOR = 1, 2, 3
+SLOP = 0.004  # m: the overlap pymunk leaves uncorrected (a resting contact's depth)
+TRAVEL = 0.005  # m: the farthest the disc moves in one (sub)step
+MAX_SPLIT = 64  # substeps per physics step at most
 
 
 class Physics:
@@ -41,7 +52,7 @@ class Physics:
         self.robot = robot
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
-        space.collision_slop = 0.01
+        space.collision_slop = SLOP
         space.iterations = 20
         for a, b in world.wall_segments():
             seg = pymunk.Segment(space.static_body, a, b, 0.0)
@@ -78,17 +89,25 @@ class Physics:
 
         self.collisions = 0
         self._contacts = 0
+        self.max_penetration_m = 0.0
+        self.speed_clips = 0
+        self.travel = min(TRAVEL, 0.5 * robot.radius)
 
         def begin(arbiter, space, data):
             if self._contacts == 0:
                 self.collisions += 1
             self._contacts += 1
 
+        def pre_solve(arbiter, space, data):
+            for p in arbiter.contact_point_set.points:
+                if -p.distance > self.max_penetration_m:
+                    self.max_penetration_m = -p.distance
+
         def separate(arbiter, space, data):
             self._contacts = max(0, self._contacts - 1)
 
         for other in (WALL, DOOR):
-            space.on_collision(ROBOT, other, begin=begin, separate=separate)
+            space.on_collision(ROBOT, other, begin=begin, pre_solve=pre_solve, separate=separate)
 
     def open_door(self) -> None:
         if not self.door_open and self.door_shapes:
@@ -114,12 +133,33 @@ class Physics:
         """Advance ``substeps`` fixed steps with wheel rim speeds ``left``, ``right`` (m/s),
         each clipped to the robot's limit."""
         v, omega = drive(left, right, self.robot)
-        body, control = self.body, self.control
+        body, control, dt, travel = self.body, self.control, self.dt, self.travel
         for _ in range(substeps):
             a = body.angle
             control.velocity = (v * math.cos(a), v * math.sin(a))
             control.angular_velocity = omega
-            self.space.step(self.dt)
+            vx, vy = body.velocity
+            fast = max(math.hypot(vx, vy), abs(v)) * dt
+            if fast <= travel:
+                self.space.step(dt)
+                continue
+            n = math.ceil(fast / travel)
+            if n > MAX_SPLIT:
+                self._clip(MAX_SPLIT * travel / dt)
+                n = MAX_SPLIT
+            for _ in range(n):
+                self.space.step(dt / n)
+                vx, vy = body.velocity
+                if math.hypot(vx, vy) * dt > MAX_SPLIT * travel:
+                    self._clip(MAX_SPLIT * travel / dt)
+
+    def _clip(self, top: float) -> None:
+        """Slow the disc to ``top`` m/s (faster than its substeps resolve): counted."""
+        vx, vy = self.body.velocity
+        speed = math.hypot(vx, vy)
+        if speed > top:
+            self.body.velocity = (vx * top / speed, vy * top / speed)
+            self.speed_clips += 1
 
 
 def drive(left: float, right: float, robot: RobotParams) -> tuple[float, float]:

@@ -8,17 +8,18 @@ whenever it runs: every random stream derives from the task's seed
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
-from apf_robot import params as P
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, parse_world
+from apf_robot.robot.trial import FIELDS, KINDS
 from apf_robot.sweep.spec import Task
 
 # The columns every sweep table has, in order, with their Arrow types; one column per swept
 # parameter (float64, under its table.key name) follows, and ``noise`` (string) when swept.
-# The robot's counts are null on grid rows.
+# The robot's columns are its trial record's (apf_robot.robot.trial), null on grid rows.
+_SHARED = ("steps", "outcome", "collisions")
+ROBOT = tuple(k for k in FIELDS if k not in _SHARED)
 COLUMNS = (
     ("task", "string"),
     ("world", "string"),
@@ -30,29 +31,26 @@ COLUMNS = (
     ("outcome", "string"),
     ("converged_trial", "int64"),
     ("collisions", "int64"),
-    # the robot's (continuous tasks; null on grid rows)
-    ("deviations", "int64"),
-    ("misreports", "int64"),
-    ("pushes", "int64"),
-    ("recoveries", "int64"),
-    ("sim_time_s", "float64"),
-    ("path_length_m", "float64"),
+    *((k, KINDS[k]) for k in ROBOT),
 )
-ROBOT = ("deviations", "misreports", "pushes", "recoveries", "sim_time_s", "path_length_m")
 
 
 def task_world(task: Task) -> World:
-    """The task's world with its parameter values (and noise level) applied."""
+    """The task's world with its parameter values (and noise level) applied: the level
+    replaces the ``[noise]`` table, swept ``noise.*`` keys then override single values
+    (:func:`apf_robot.runs.with_noise`)."""
+    from apf_robot.runs import with_noise
+
     world = parse_world(task.world.text, source=task.world.source)
     by_table: dict[str, dict[str, float]] = {}
     for name, value in task.params:
         table, _, key = name.partition(".")
         by_table.setdefault(table, {})[key] = value
-    if task.noise is not None:
-        # a named level is a set of [noise] values (apf_robot.params.NOISE_LEVELS)
-        for key, value in dataclasses.asdict(P.NOISE_LEVELS[task.noise]).items():
-            by_table.setdefault("noise", {}).setdefault(key, value)
-    return world.with_params(**by_table) if by_table else world
+    noise_keys = by_table.pop("noise", None)
+    if by_table:
+        world = world.with_params(**by_table)
+    world, _ = with_noise(world, task.noise, noise_keys)
+    return world
 
 
 def run_task(task: Task) -> list[dict[str, Any]]:
@@ -72,16 +70,11 @@ def run_task(task: Task) -> list[dict[str, Any]]:
 
     def add(sim: int, steps, outcomes, collisions, converged, robot=None) -> None:
         for t, (n, outcome, hits) in enumerate(zip(steps, outcomes, collisions, strict=True)):
-            extra = (
-                {k: None for k in ROBOT}
-                if robot is None
-                else {
-                    k: round(getattr(robot[t], k), 4)
-                    if k.endswith(("_s", "_m"))
-                    else int(getattr(robot[t], k))
-                    for k in ROBOT
-                }
-            )
+            if robot is None:
+                extra = dict.fromkeys(ROBOT)
+            else:
+                record = robot[t].to_dict()
+                extra = {k: record[k] for k in ROBOT}
             rows.append(
                 {
                     **base,

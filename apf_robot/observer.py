@@ -1,0 +1,55 @@
+"""What a run tells whoever watches it: the one observer protocol of both runners.
+
+The grid runner (:mod:`apf_robot.grid.runner`) and the robot's loop
+(:mod:`apf_robot.robot.loop`) call the same four methods; a recording
+(:class:`apf_robot.files.recording.Recorder`) implements them. The grid has no clock, so it
+leaves ``t`` and ``sim_time`` at 0 and never calls :meth:`Observer.pose` or
+:meth:`Observer.note`. An observer never changes a run's results.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+
+class Observer(Protocol):
+    def decision(
+        self,
+        state: int,
+        planned: int,
+        raised: bool,
+        old: float,
+        new: float,
+        field: np.ndarray,
+        t: float = 0.0,
+    ) -> None:
+        """One planner decision from ``state`` to ``planned``; ``raised`` when it filled a
+        local minimum (the field at ``state`` went from ``old`` to ``new``); ``t`` is the
+        trial's clock (s)."""
+
+    def pose(
+        self,
+        t: float,
+        x: float,
+        y: float,
+        heading: float,
+        estimate: tuple[float, float, float] | None = None,
+    ) -> None:
+        """The robot's true pose (m, rad) at ``t`` and, under pose noise, its estimate."""
+
+    def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
+        """An event in words (a push, a collision, a recovery...)."""
+
+    def trial_end(
+        self,
+        steps: int,
+        outcome: str,
+        collisions: int,
+        raised: int,
+        field: np.ndarray,
+        sim_time: float = 0.0,
+        counts: dict[str, float] | None = None,
+    ) -> None:
+        """A trial's end; ``counts`` (robot runs) are its per-trial counts."""

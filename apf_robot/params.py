@@ -235,7 +235,7 @@ class EstimatorParams:
         doc="constant_gain only: weight of each pose measurement (1 trusts it alone)",
     )
     confidence_m: float = setting(
-        0.1,
+        0.2,
         0,
         100,
         lo_open=True,

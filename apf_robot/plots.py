@@ -65,57 +65,95 @@ def learning_curves(
     write_atomic(path, buf.getvalue())
 
 
+STYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)), (0, (1, 1)))
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+EXTRA = ("#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
+
+
+def _level_colours(names: list[str]) -> list[str]:
+    """A colour per level: the named levels' own, then distinct ones for scaled levels."""
+    out, spare = [], iter(EXTRA * 4)
+    for n in names:
+        out.append(COLOURS[n] if n in COLOURS else next(spare))
+    return out
+
+
 def study_figure(doc: dict, path: str | Path) -> None:
-    """``study.png``: learning curves, transfer, counts and agreement per noise level."""
+    """``study.png``: learning curves, transfer, counts and agreement per noise level.
+
+    Levels whose curves coincide (none, low and medium on ``key_door``) stay visible: each
+    level has its own line style and markers at staggered trials, and the lines are drawn
+    widest first. The legend sits below the panels, never over data; both step panels
+    share one logarithmic axis, the counts panel is symmetric-log, the shares 0-100 %.
+    """
     from matplotlib import ticker
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     levels = doc["levels"]
     optimal = doc["optimal_steps"]
-    fig = Figure(figsize=(11, 7.5))
+    fig = Figure(figsize=(11, 8.2))
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 2)
     names = [lv["level"] for lv in levels]
-    colour = [COLOURS.get(n, "#7f7f7f") for n in names]
+    colour = _level_colours(names)
+    n_lv = len(levels)
+    handles: dict[str, object] = {}
 
     for ax, kind, title in (
         (axes[0, 0], "learning", "learning on the robot from scratch"),
         (axes[0, 1], "transfer", "driving the grid-learned field"),
     ):
-        for lv, c in zip(levels, colour, strict=True):
+        for i, (lv, c) in enumerate(zip(levels, colour, strict=True)):
             s = lv[kind]["steps"]
-            x = np.arange(1, len(s["median"]) + 1)
-            ax.fill_between(x, s["q1"], s["q3"], color=c, alpha=0.18, lw=0)
-            ax.plot(x, s["median"], color=c, lw=1.4, label=f"{lv['level']}")
+            n = len(s["median"])
+            x = np.arange(1, n + 1)
+            ax.fill_between(x, s["q1"], s["q3"], color=c, alpha=0.12, lw=0)
+            every = max(1, n // 8)
+            (line,) = ax.plot(
+                x,
+                s["median"],
+                color=c,
+                lw=1.2 + 1.6 * (n_lv - 1 - i) / max(1, n_lv - 1),  # widest first, underneath
+                ls=STYLES[i % len(STYLES)],
+                marker=MARKERS[i % len(MARKERS)],
+                ms=4,
+                markevery=(i * every // max(1, n_lv) % every, every),
+                zorder=2 + i,
+            )
+            handles.setdefault(lv["level"], line)
         if kind == "learning":
             g = doc["grid"]["learning_steps"]["median"]
-            ax.plot(
-                np.arange(1, len(g) + 1), g, color="k", lw=0.9, ls=":", label="grid (same seeds)"
-            )
+            (line,) = ax.plot(np.arange(1, len(g) + 1), g, color="k", lw=0.9, ls=":", zorder=9)
+            handles.setdefault("grid (same seeds)", line)
         if optimal is not None:
-            ax.axhline(optimal, color="k", ls="--", lw=0.8, label=f"optimal ({optimal})")
-        if kind == "learning":  # early trials are orders of magnitude longer
-            ax.set_yscale("log")
-            ax.yaxis.set_major_formatter(ticker.ScalarFormatter())
-            ax.yaxis.set_minor_formatter(ticker.NullFormatter())
+            line = ax.axhline(optimal, color="k", ls="--", lw=0.8, zorder=1)
+            handles.setdefault(f"optimal ({optimal})", line)
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(ticker.ScalarFormatter())
+        ax.yaxis.set_minor_formatter(ticker.NullFormatter())
         ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))
         ax.set_xlabel("trial")
         ax.set_ylabel("planner steps (median, quartiles)")
         ax.set_title(f"{title}, {doc['simulations']} simulations", fontsize=10)
-        ax.legend(fontsize=7, ncol=2)
+    lo = min(a.get_ylim()[0] for a in axes[0])
+    hi = max(a.get_ylim()[1] for a in axes[0])
+    for a in axes[0]:  # one scale for both step panels
+        a.set_ylim(lo, hi)
 
     ax = axes[1, 0]
     keys = ("deviations", "misreports", "collisions", "recoveries", "pushes")
-    width = 0.8 / len(levels)
+    keys += tuple(k for k in ("localization_failures",) if k in levels[0]["transfer"]["per_trial"])
+    width = 0.8 / n_lv
     x = np.arange(len(keys))
     for i, (lv, c) in enumerate(zip(levels, colour, strict=True)):
         per = lv["transfer"]["per_trial"]
-        ax.bar(x + i * width, [per[k] for k in keys], width, color=c, label=lv["level"])
-    ax.set_xticks(x + width * (len(levels) - 1) / 2, keys)
-    ax.set_ylabel("per transfer trial (mean)")
+        ax.bar(x + i * width, [per[k] for k in keys], width, color=c, hatch=None)
+    ax.set_xticks(x + width * (n_lv - 1) / 2, [k.replace("_", "\n") for k in keys], fontsize=8)
+    ax.set_yscale("symlog", linthresh=0.1)
+    ax.set_ylim(0, None)
+    ax.set_ylabel("per transfer trial (mean, symmetric log)")
     ax.set_title("what went wrong while driving the grid-learned field", fontsize=10)
-    ax.legend(fontsize=7)
 
     ax = axes[1, 1]
     groups = (
@@ -127,17 +165,24 @@ def study_figure(doc: dict, path: str | Path) -> None:
     x = np.arange(len(groups))
     for i, (lv, c) in enumerate(zip(levels, colour, strict=True)):
         vals = [lv[k][f] if f == "success_rate" else lv[k][f]["fraction"] for k, f, _ in groups]
-        ax.bar(x + i * width, [100 * v for v in vals], width, color=c, label=lv["level"])
-    ax.set_xticks(x + width * (len(levels) - 1) / 2, [g[2] for g in groups], fontsize=8)
+        ax.bar(x + i * width, [100 * v for v in vals], width, color=c)
+    ax.set_xticks(x + width * (n_lv - 1) / 2, [g[2] for g in groups], fontsize=8)
     ax.set_ylabel("%")
-    ax.set_ylim(0, 125)
+    ax.set_ylim(0, 100)
     ax.set_title("success and agreement with the grid", fontsize=10)
-    ax.legend(fontsize=7, loc="upper center", ncol=len(levels))
 
+    fig.legend(
+        list(handles.values()),
+        list(handles),
+        loc="lower center",
+        ncol=min(len(handles), 8),
+        fontsize=8,
+        frameon=False,
+    )
     fig.suptitle(
         f"{doc['world']}: the method on an imperfect robot (seed {doc['seed']})", fontsize=11
     )
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120)
     write_atomic(path, buf.getvalue())

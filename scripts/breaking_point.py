@@ -28,7 +28,7 @@ from apf_robot.robot.loop import run_continuous
 
 
 def drive(args):
-    world_name, k, kind, recovery, seed, trials = args
+    world_name, k, kind, recovery, seed, trials, confidence = args
     world = load_world(world_name)
     model = maze_model(world)
     field = run_waterflow(
@@ -48,7 +48,7 @@ def drive(args):
         seed=seed,
         model=model,
         noise=noise_level(f"high*{k:g}"),
-        estimator=EstimatorParams(kind=kind),
+        estimator=EstimatorParams(kind=kind, confidence_m=confidence),
         recovery=RecoveryParams(enabled=recovery),
     )
     return (k, kind, recovery), run.trials, model.optimal_steps, run.wall_time_s
@@ -63,12 +63,15 @@ def main() -> int:
     ap.add_argument("--kinds", default="ekf,constant_gain")
     ap.add_argument("--recovery", default="1,0")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument(
+        "--confidence", type=float, default=EstimatorParams().confidence_m, help="confidence_m"
+    )
     a = ap.parse_args()
     scales = [float(x) for x in a.scales.split(",")]
     kinds = a.kinds.split(",")
     recs = [int(x) for x in a.recovery.split(",")]
     jobs = [
-        (a.world, k, kind, r, seed, a.trials)
+        (a.world, k, kind, r, seed, a.trials, a.confidence)
         for k, kind, r, seed in itertools.product(scales, kinds, recs, range(a.seeds))
     ]
     t0 = time.perf_counter()
@@ -87,7 +90,7 @@ def main() -> int:
     for k, kind, r in itertools.product(scales, kinds, recs):
         ts = results[(k, kind, r)]
         hit = [t.steps - optimal for t in ts if t.outcome == REACHED]
-        extra = f"+{sum(hit) / len(hit):,.0f}" if hit else "-"
+        extra = f"{sum(hit) / len(hit):+,.0f}" if hit else "-"
         n = len(ts)
         print(
             f"| {k:g} | {kind} | {'on' if r else 'off'} | {100 * len(hit) / n:.0f} % | {extra} "

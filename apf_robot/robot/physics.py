@@ -12,11 +12,13 @@ disc's heading. Wall contacts stay hard because the disc itself is dynamic.
 
 **No tunnelling.** pymunk detects a contact only once the shapes overlap, so a disc that
 moves far in one step (a violent push) can sink deep into a wall or cross it. Each physics
-step is therefore split into as many equal substeps as it takes for the disc to move at most
-:data:`TRAVEL` (and half its radius) per substep, up to :data:`MAX_SPLIT`; a disc faster than
-that many substeps can resolve is slowed to that speed (19 m/s for the default robot), and
-each such clip is counted in ``speed_clips``. ``max_penetration_m`` is the deepest overlap
-of the disc with a wall or the door that pymunk reported (its contact depth).
+step is therefore split into substeps, each sized from the disc's speed before it (the
+contact solver can change the speed within a step), so that the disc moves at most
+:data:`TRAVEL` (and half its radius) per substep, with at most :data:`MAX_SPLIT` substeps'
+worth per step; a disc faster than that resolves (23 m/s for the default robot) is slowed
+to that speed, and each such clip is counted in ``speed_clips``. ``max_penetration_m`` is
+the deepest overlap of the disc with a wall or the door that pymunk reported (its contact
+depth).
 """
 
 from __future__ import annotations
@@ -29,9 +31,9 @@ from apf_robot.params import RobotParams
 from apf_robot.robot.geometry import ContinuousWorld
 
 ROBOT, WALL, DOOR = 1, 2, 3
-SLOP = 0.004  # m: the overlap pymunk leaves uncorrected (a resting contact's depth)
-TRAVEL = 0.005  # m: the farthest the disc moves in one (sub)step
-MAX_SPLIT = 64  # substeps per physics step at most
+SLOP = 0.002  # m: the overlap pymunk leaves uncorrected (a resting contact's depth)
+TRAVEL = 0.003  # m: the farthest the disc moves in one (sub)step
+MAX_SPLIT = 128  # substeps per physics step at most
 
 
 class Physics:
@@ -134,24 +136,30 @@ class Physics:
         each clipped to the robot's limit."""
         v, omega = drive(left, right, self.robot)
         body, control, dt, travel = self.body, self.control, self.dt, self.travel
+        top = MAX_SPLIT * travel / dt  # m/s: the fastest the substeps resolve
         for _ in range(substeps):
             a = body.angle
             control.velocity = (v * math.cos(a), v * math.sin(a))
             control.angular_velocity = omega
             vx, vy = body.velocity
-            fast = max(math.hypot(vx, vy), abs(v)) * dt
-            if fast <= travel:
+            if max(math.hypot(vx, vy), abs(v)) * dt <= travel:  # the usual case: one step
                 self.space.step(dt)
                 continue
-            n = math.ceil(fast / travel)
-            if n > MAX_SPLIT:
-                self._clip(MAX_SPLIT * travel / dt)
-                n = MAX_SPLIT
-            for _ in range(n):
-                self.space.step(dt / n)
+            # substeps sized from the speed before each one (the solver may change it)
+            rest = dt
+            while rest > 1e-12:
                 vx, vy = body.velocity
-                if math.hypot(vx, vy) * dt > MAX_SPLIT * travel:
-                    self._clip(MAX_SPLIT * travel / dt)
+                speed = math.hypot(vx, vy)
+                if speed > top:
+                    self._clip(top)
+                    speed = top
+                fastest = max(speed, abs(v))
+                if fastest * rest <= travel:
+                    h = rest
+                else:
+                    h = min(rest, max(travel / fastest, dt / MAX_SPLIT))
+                self.space.step(h)
+                rest -= h
 
     def _clip(self, top: float) -> None:
         """Slow the disc to ``top`` m/s (faster than its substeps resolve): counted."""

@@ -399,8 +399,8 @@ def check(table: str, key: str, value: Any) -> float:
     where = f"[{table}] {key}"
     if rule.choices:
         if not isinstance(value, str) or value not in rule.choices:
-            shown = repr(value) if len(repr(value)) <= 30 else type(value).__name__
-            raise ValueError(f"{where} must be {rule.rule}, got {shown}")
+            got = repr(value) if len(repr(value)) <= 30 else type(value).__name__
+            raise ValueError(f"{where} must be {rule.rule}, got {got}")
         return value  # type: ignore[return-value]
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"{where} must be a number, not {type(value).__name__} ({value!r})")

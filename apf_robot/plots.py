@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -98,7 +99,7 @@ def study_figure(doc: dict, path: str | Path) -> None:
     names = [lv["level"] for lv in levels]
     colour = _level_colours(names)
     n_lv = len(levels)
-    handles: dict[str, object] = {}
+    handles: dict[str, Any] = {}
 
     for ax, kind, title in (
         (axes[0, 0], "learning", "learning on the robot from scratch"),
@@ -142,7 +143,7 @@ def study_figure(doc: dict, path: str | Path) -> None:
         a.set_ylim(lo, hi)
 
     ax = axes[1, 0]
-    keys = ("deviations", "misreports", "collisions", "recoveries", "pushes")
+    keys: tuple[str, ...] = ("deviations", "misreports", "collisions", "recoveries", "pushes")
     keys += tuple(k for k in ("localization_failures",) if k in levels[0]["transfer"]["per_trial"])
     width = 0.8 / n_lv
     x = np.arange(len(keys))

@@ -407,7 +407,7 @@ class Recorder:
         raised: int,
         field: np.ndarray,
         sim_time: float = 0.0,
-        counts: dict[str, int] | None = None,
+        counts: dict[str, float] | None = None,
     ) -> None:
         """The end of a trial; ``counts`` (robot runs) are logged as per-trial series."""
         self._flush_positions()

@@ -33,6 +33,7 @@ from apf_robot.method import planner as _planner
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
 from apf_robot.method.planner import DecisionStream, WaterFlowPlanner, decide_flat
+from apf_robot.observer import Observer
 from apf_robot.outcomes import LOCAL_MINIMUM, REACHED, STEP_LIMIT
 
 # A lone simulation switches from plain Python to the compiled kernel after this many
@@ -202,7 +203,7 @@ def run_waterflow(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    observer=None,
+    observer: Observer | None = None,
     single: bool | str | None = None,
 ) -> BatchResult:
     """``simulations`` water-flow simulations of ``trials`` trials each, in lockstep.
@@ -405,7 +406,7 @@ def _single(
     )
 
 
-def _observed(model, field, step_limits, rng, planner, record_paths, progress, observer):
+def _observed(model, field, step_limits, rng, planner, record_paths, progress, observer: Observer):
     """One simulation decision by decision with the planner's scalar rule, telling
     ``observer`` of each decision and each trial's end (a recording, say). It draws the
     same numbers as the other paths (one uniform per decision from ``rng``), so it makes

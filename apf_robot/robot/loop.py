@@ -186,6 +186,8 @@ class _Loop:
         record_poses: bool,
         observer: Observer | None,
     ):
+        if model.space is None:
+            raise ValueError("the robot needs a model with a state space (maze_model(world))")
         self.world, self.model, self.space = world, model, model.space
         self.params, self.robot, self.controller = params, robot, controller
         self.recovery_params, self.estimator = recovery, estimator

@@ -74,7 +74,8 @@ RECORD = tuple(f for f in dataclasses.fields(ContinuousTrial) if f.metadata.get(
 FIELDS = tuple(f.name for f in RECORD)
 COUNTS = tuple(f.name for f in RECORD if f.metadata["agg"] == COUNT)
 MAXIMA = tuple(f.name for f in RECORD if f.metadata["agg"] == MAX)
-KINDS = {f.name: {"int": "int64", "float": "float64", "str": "string"}[f.type] for f in RECORD}
+_ARROW = {"int": "int64", "float": "float64", "str": "string"}
+KINDS = {f.name: _ARROW[str(f.type)] for f in RECORD}  # the sweep table's column types
 
 
 def robot_counts(trials) -> dict[str, float]:

@@ -184,6 +184,74 @@ def test_ekf_predicts_with_the_velocity_motion_model(v, w):
     assert ekf.std_m > 0  # the slip widened the covariance
 
 
+def _arc(state, u, dt):
+    """The velocity motion model, written again here: the pose after ``u = (v, w)``."""
+    x, y, h = state
+    v, w = u
+    if abs(w) < 1e-9:
+        return np.array([x + v * dt * math.cos(h), y + v * dt * math.sin(h), h])
+    return np.array(
+        [
+            x - v / w * math.sin(h) + v / w * math.sin(h + w * dt),
+            y + v / w * math.cos(h) - v / w * math.cos(h + w * dt),
+            h + w * dt,
+        ]
+    )
+
+
+def _jacobian(f, at, eps=1e-4):
+    at = np.asarray(at, dtype=float)
+    cols = []
+    for i in range(len(at)):
+        d = np.zeros_like(at)
+        d[i] = eps
+        cols.append((f(at + d) - f(at - d)) / (2 * eps))
+    return np.array(cols).T
+
+
+@pytest.mark.parametrize("v, w", [(0.2, 0.8), (0.15, -2.0), (0.2, 0.0)])
+def test_ekf_covariance_is_propagated_with_the_models_jacobians(v, w):
+    # P' = G P G^T + V M V^T with G, V the motion model's Jacobians (finite differences
+    # here) and M the wheel-slip variances of v = (l + r)/2, w = (r - l)/b
+    robot = RobotParams()
+    slip, dt, pose = 0.1, 0.5, (1.0, 2.0, 0.4)
+    ekf = EKF(*pose, robot, NoiseParams(pose=0.1), slip=slip)
+    p0 = np.array([[0.01, 0.002, 0.001], [0.002, 0.02, -0.003], [0.001, -0.003, 0.05]])
+    ekf.pxx, ekf.pxy, ekf.pxh, ekf.pyy, ekf.pyh, ekf.phh = p0[
+        [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]
+    ]
+    ekf.predict(v, w, dt)
+    g = _jacobian(lambda s: _arc(s, (v, w), dt), pose)
+    vj = _jacobian(lambda u: _arc(pose, u, dt), (v, w))
+    b = robot.wheel_separation
+    left, right = v - b * w / 2, v + b * w / 2
+    var_v = slip**2 * (left**2 + right**2) / 4
+    var_w = slip**2 * (left**2 + right**2) / b**2
+    want = g @ p0 @ g.T + vj @ np.diag([var_v, var_w]) @ vj.T
+    got = np.array(
+        [
+            [ekf.pxx, ekf.pxy, ekf.pxh],
+            [ekf.pxy, ekf.pyy, ekf.pyh],
+            [ekf.pxh, ekf.pyh, ekf.phh],
+        ]
+    )
+    assert got == pytest.approx(want, abs=1e-7)
+
+
+def test_the_ekf_predicts_from_the_wheels_odometry(make_world):
+    # wheels 40 % off their commands, a 2 cm position measurement: the EKF follows what the
+    # wheels did (odometry), so its estimate stays within about 8 mm (rms) of the truth;
+    # predicting from the commands instead, it would be 3.4 cm off (measured), the
+    # constant-gain filter 1 cm
+    path = make_world(ROOM, "[noise]\nwheel_speed = 0.4\npose = 0.02\nheading = 0.01\n")
+    errs = {}
+    for kind in ("ekf", "constant_gain"):
+        t = run_robot(path, trials=1, seed=0, record_poses=True, kind=kind).trials[0]
+        d = t.poses[:, 1:3] - t.estimates[:, 1:3]
+        errs[kind] = float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
+    assert errs["ekf"] < 0.015 and errs["ekf"] < 0.8 * errs["constant_gain"]
+
+
 def test_ekf_beats_the_constant_gain_filter_on_a_driving_robot():
     # exact odometry, noisy measurements (0.1 m): the constant-gain filter's error is
     # 0.1 sqrt(0.3 / 1.7) = 0.042 m (its formula); the EKF, trusting odometry, does far better

@@ -133,6 +133,11 @@ class EKF:
         """Predict with the odometry ``v`` (m/s), ``w`` (rad/s) over ``dt`` (s), then correct
         with the measurement ``z``; the new estimate. ``pressed``: the disc touches a wall,
         so the odometry's forward motion may not have happened."""
+        self.predict(v, w, dt, pressed)
+        return self.correct(z)
+
+    def predict(self, v: float, w: float, dt: float, pressed: bool = False) -> None:
+        """The velocity motion model's step: mean and covariance moved by ``(v, w)``."""
         h = self.heading
         if abs(w) > TINY_TURN:
             r = v / w
@@ -176,7 +181,14 @@ class EKF:
             nxx += q
             nyy += q
             self.slid, self.slide_v = d, max(0.0, self.slide_v - PUSH_DECEL * dt)
-        # correct: z = (x, y, h) + noise, H = I, S = P + R
+        self.x, self.y, self.heading = x, y, h2
+        self.pxx, self.pxy, self.pxh, self.pyy, self.pyh, self.phh = nxx, nxy, nxh, nyy, nyh, nhh
+
+    def correct(self, z: tuple[float, float, float]) -> tuple[float, float, float]:
+        """The measurement update with ``z = (x, y, heading)``, ``H = I``; the new estimate."""
+        x, y, h2 = self.x, self.y, self.heading
+        nxx, nxy, nxh, nyy, nyh, nhh = self.pxx, self.pxy, self.pxh, self.pyy, self.pyh, self.phh
+        # S = P + R
         s11, s12, s13 = nxx + self.rxy, nxy, nxh
         s22, s23, s33 = nyy + self.rxy, nyh, nhh + self.rh
         # S^-1 by cofactors (S symmetric positive definite)

@@ -13,6 +13,8 @@ recoveries, localisation failures and speed clips per trial, and the deepest wal
 from __future__ import annotations
 
 import argparse
+import collections
+import dataclasses
 import itertools
 import os
 import time
@@ -28,7 +30,7 @@ from apf_robot.robot.loop import run_continuous
 
 
 def drive(args):
-    world_name, k, kind, recovery, seed, trials, confidence = args
+    world_name, k, kind, recovery, seed, trials, confidence, limit = args
     world = load_world(world_name)
     model = maze_model(world)
     field = run_waterflow(
@@ -50,6 +52,7 @@ def drive(args):
         noise=noise_level(f"high*{k:g}"),
         estimator=EstimatorParams(kind=kind, confidence_m=confidence),
         recovery=RecoveryParams(enabled=recovery),
+        params=dataclasses.replace(world.table("continuous"), time_limit_s=limit),
     )
     return (k, kind, recovery), run.trials, model.optimal_steps, run.wall_time_s
 
@@ -63,6 +66,7 @@ def main() -> int:
     ap.add_argument("--kinds", default="ekf,constant_gain")
     ap.add_argument("--recovery", default="1,0")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--time-limit", type=float, default=3000.0, help="simulated s per trial")
     ap.add_argument(
         "--confidence", type=float, default=EstimatorParams().confidence_m, help="confidence_m"
     )
@@ -71,34 +75,41 @@ def main() -> int:
     kinds = a.kinds.split(",")
     recs = [int(x) for x in a.recovery.split(",")]
     jobs = [
-        (a.world, k, kind, r, seed, a.trials, a.confidence)
+        (a.world, k, kind, r, seed, a.trials, a.confidence, a.time_limit)
         for k, kind, r, seed in itertools.product(scales, kinds, recs, range(a.seeds))
     ]
     t0 = time.perf_counter()
-    results: dict = {}
-    optimal = 0
-    with ProcessPoolExecutor(max_workers=a.workers) as pool:
-        for key, trials, opt, _ in pool.map(drive, jobs):
-            results.setdefault(key, []).extend(trials)
-            optimal = opt
-    print(f"{a.world}, {a.seeds} seeds x {a.trials} trials per row, {os.cpu_count()} cores")
+    print(
+        f"{a.world}, {a.seeds} seeds x {a.trials} trials per row, trials capped at "
+        f"{a.time_limit:g} s simulated, {os.cpu_count()} cores",
+        flush=True,
+    )
     print(
         "| k x high | estimator | recovery | reached | extra steps | recoveries/trial "
-        "| loc. failures/trial | speed clips/trial | max penetration (m) |"
+        "| loc. failures/trial | speed clips/trial | max penetration (m) | outcomes |"
     )
-    print("|---:|---|---|---:|---:|---:|---:|---:|---:|")
-    for k, kind, r in itertools.product(scales, kinds, recs):
-        ts = results[(k, kind, r)]
-        hit = [t.steps - optimal for t in ts if t.outcome == REACHED]
-        extra = f"{sum(hit) / len(hit):+,.0f}" if hit else "-"
-        n = len(ts)
-        print(
-            f"| {k:g} | {kind} | {'on' if r else 'off'} | {100 * len(hit) / n:.0f} % | {extra} "
-            f"| {sum(t.recoveries for t in ts) / n:.1f} "
-            f"| {sum(t.localization_failures for t in ts) / n:.1f} "
-            f"| {sum(t.speed_clips for t in ts) / n:.1f} "
-            f"| {max(t.max_penetration_m for t in ts):.4f} |"
-        )
+    print("|---:|---|---|---:|---:|---:|---:|---:|---:|---|", flush=True)
+    results: dict = {}
+    with ProcessPoolExecutor(max_workers=a.workers) as pool:
+        for key, trials, optimal, _ in pool.map(drive, jobs):
+            results.setdefault(key, []).extend(trials)
+            if len(results[key]) < a.seeds * a.trials:
+                continue
+            k, kind, r = key
+            ts = results[key]
+            hit = [t.steps - optimal for t in ts if t.outcome == REACHED]
+            extra = f"{sum(hit) / len(hit):+,.0f}" if hit else "-"
+            n = len(ts)
+            outcomes = collections.Counter(t.outcome for t in ts)
+            print(
+                f"| {k:g} | {kind} | {'on' if r else 'off'} | {100 * len(hit) / n:.0f} % "
+                f"| {extra} | {sum(t.recoveries for t in ts) / n:.1f} "
+                f"| {sum(t.localization_failures for t in ts) / n:.1f} "
+                f"| {sum(t.speed_clips for t in ts) / n:.1f} "
+                f"| {max(t.max_penetration_m for t in ts):.4f} "
+                f"| {', '.join(f'{o} {c}' for o, c in sorted(outcomes.items()))} |",
+                flush=True,
+            )
     print(f"wall time {time.perf_counter() - t0:.0f} s")
     return 0
 

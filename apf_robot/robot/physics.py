@@ -12,11 +12,12 @@ disc's heading. Wall contacts stay hard because the disc itself is dynamic.
 
 **No tunnelling.** pymunk detects a contact only once the shapes overlap, so a disc that
 moves far in one step (a violent push) can sink deep into a wall or cross it. Each physics
-step is therefore split into substeps, each sized from the disc's speed before it (the
-contact solver can change the speed within a step), so that the disc moves at most
-:data:`TRAVEL` (and half its radius) per substep, with at most :data:`MAX_SPLIT` substeps'
-worth per step; a disc faster than that resolves (23 m/s for the default robot) is slowed
-to that speed, and each such clip is counted in ``speed_clips``. ``max_penetration_m`` is
+step is therefore split into equal substeps, as many as it takes for the disc to move at
+most :data:`TRAVEL` (and half its radius) per substep at its speed when the step begins, up
+to :data:`MAX_SPLIT`. A disc faster than that resolves (23 m/s for the default robot), or
+one the contact solver speeds up within a step beyond what its substeps resolve (a kick
+seen when a squeezed disc is solved in very short substeps), is slowed to that speed; each
+such clip is counted in ``speed_clips``. ``max_penetration_m`` is
 the deepest overlap of the disc with a wall or the door that pymunk reported (its contact
 depth).
 """
@@ -145,21 +146,19 @@ class Physics:
             if max(math.hypot(vx, vy), abs(v)) * dt <= travel:  # the usual case: one step
                 self.space.step(dt)
                 continue
-            # substeps sized from the speed before each one (the solver may change it)
-            rest = dt
-            while rest > 1e-12:
-                vx, vy = body.velocity
-                speed = math.hypot(vx, vy)
-                if speed > top:
-                    self._clip(top)
-                    speed = top
-                fastest = max(speed, abs(v))
-                if fastest * rest <= travel:
-                    h = rest
-                else:
-                    h = min(rest, max(travel / fastest, dt / MAX_SPLIT))
+            # equal substeps sized from the speed now; should the solver speed the disc up
+            # beyond what they resolve, it is slowed back (counted)
+            n = math.ceil(max(math.hypot(vx, vy), abs(v)) * dt / travel)
+            if n > MAX_SPLIT:
+                self._clip(top)
+                n = MAX_SPLIT
+            h = dt / n
+            limit = travel / h
+            for _ in range(n):
                 self.space.step(h)
-                rest -= h
+                vx, vy = body.velocity
+                if vx * vx + vy * vy > limit * limit:
+                    self._clip(limit)
 
     def _clip(self, top: float) -> None:
         """Slow the disc to ``top`` m/s (faster than its substeps resolve): counted."""

@@ -152,7 +152,8 @@ def study_figure(doc: dict, path: str | Path) -> None:
         ax.bar(x + i * width, [per[k] for k in keys], width, color=c, hatch=None)
     ax.set_xticks(x + width * (n_lv - 1) / 2, [k.replace("_", "\n") for k in keys], fontsize=8)
     ax.set_yscale("symlog", linthresh=0.1)
-    ax.set_ylim(0, None)
+    top = max(lv["transfer"]["per_trial"][k] for lv in levels for k in keys)
+    ax.set_ylim(0, max(1.0, 2.0 * top))  # room above the tallest bar
     ax.set_ylabel("per transfer trial (mean, symmetric log)")
     ax.set_title("what went wrong while driving the grid-learned field", fontsize=10)
 

@@ -431,7 +431,7 @@ def test_robot_env_under_noise_observes_its_estimate_and_is_reproducible():
         rollouts.append(np.array(seen))
     assert np.array_equal(rollouts[0], rollouts[1])  # same seed, same noisy rollout
     gap = np.hypot(*(rollouts[0][:, :2] - rollouts[0][:, 2:]).T)
-    assert 0.005 < np.median(gap) < 0.1  # the observation is the estimate, not the truth
+    assert 0.0005 < np.median(gap) < 0.1  # the observation is the EKF's estimate, not the truth
     other, _ = env.reset(seed=12)
     for _ in range(200):
         other, *_ = env.step(np.array([0.2, 0.2], dtype=np.float32))

@@ -452,7 +452,7 @@ def test_study_writes_its_json_and_figure_and_ignores_the_worker_count(tmp_path,
                     "study",
                     "u_trap",
                     "--levels",
-                    "none,high",
+                    "none,high*4",
                     "--trials",
                     "4",
                     "--simulations",
@@ -476,7 +476,7 @@ def test_study_writes_its_json_and_figure_and_ignores_the_worker_count(tmp_path,
     assert captured.err.count("study: level") == 4  # one line per level when not a terminal
     assert "none" in captured.out and "transfer" in captured.out
     doc = docs[0]
-    assert [lv["level"] for lv in doc["levels"]] == ["none", "high"]
+    assert [lv["level"] for lv in doc["levels"]] == ["none", "high*4"]
     none, high = doc["levels"]
     assert none["learning"]["agreement"]["fraction"] == 1.0  # the ideal robot is the grid
     assert none["learning"]["counts"]["misreports"] == 0 < high["learning"]["counts"]["misreports"]

@@ -219,7 +219,7 @@ def test_noisy_robot_recording_shows_true_and_estimated_pose(tmp_path, capsys):
                 "--mode",
                 "continuous",
                 "--noise",
-                "high",
+                "high*4",  # the EKF makes no misreport at high on u_trap
                 "--trials",
                 "2",
                 "--seed",

@@ -12,9 +12,10 @@ disc's heading. Wall contacts stay hard because the disc itself is dynamic.
 
 **No tunnelling.** pymunk detects a contact only once the shapes overlap, so a disc that
 moves far in one step (a violent push) can sink deep into a wall or cross it. Each physics
-step is therefore split into equal substeps, as many as it takes for the disc to move at
-most :data:`TRAVEL` (and half its radius) per substep at its speed when the step begins, up
-to :data:`MAX_SPLIT`. A disc faster than that resolves (23 m/s for the default robot), or
+step in which the disc would move more than :data:`SPLIT_ABOVE` (so not at the robot's own
+top speed) is split into equal substeps, as many as it takes for the disc to move at most
+:data:`TRAVEL` (and half its radius) per substep at its speed when the step begins, up to
+:data:`MAX_SPLIT`. A disc faster than that resolves (23 m/s for the default robot), or
 one the contact solver speeds up within a step beyond what its substeps resolve (a kick
 seen when a squeezed disc is solved in very short substeps), is slowed to that speed; each
 such clip is counted in ``speed_clips``. ``max_penetration_m`` is
@@ -33,7 +34,8 @@ from apf_robot.robot.geometry import ContinuousWorld
 
 ROBOT, WALL, DOOR = 1, 2, 3
 SLOP = 0.002  # m: the overlap pymunk leaves uncorrected (a resting contact's depth)
-TRAVEL = 0.003  # m: the farthest the disc moves in one (sub)step
+TRAVEL = 0.003  # m: the farthest the disc moves in one substep of a split step
+SPLIT_ABOVE = 0.004  # m: a step is split when the disc would move farther (0.22 m/s: 3.7 mm)
 MAX_SPLIT = 128  # substeps per physics step at most
 
 
@@ -95,6 +97,7 @@ class Physics:
         self.max_penetration_m = 0.0
         self.speed_clips = 0
         self.travel = min(TRAVEL, 0.5 * robot.radius)
+        self.split_above = min(SPLIT_ABOVE, 0.5 * robot.radius)
 
         def begin(arbiter, space, data):
             if self._contacts == 0:
@@ -143,7 +146,7 @@ class Physics:
             control.velocity = (v * math.cos(a), v * math.sin(a))
             control.angular_velocity = omega
             vx, vy = body.velocity
-            if max(math.hypot(vx, vy), abs(v)) * dt <= travel:  # the usual case: one step
+            if max(math.hypot(vx, vy), abs(v)) * dt <= self.split_above:  # the usual case
                 self.space.step(dt)
                 continue
             # equal substeps sized from the speed now; should the solver speed the disc up

@@ -38,6 +38,7 @@ nav:
   - Reproduced numbers: reproduction.md
   - Against the baselines: baselines.md
   - Speed and scale: speed.md
+  - The robot and noise: robot.md
   - Gymnasium: gymnasium.md
   - Worlds from maps: worlds-from-maps.md
   - MiniGrid: minigrid.md

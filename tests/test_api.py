@@ -133,11 +133,23 @@ def test_a_bad_model_is_refused_with_a_clear_error(changes, words):
 # ----------------------------------------------------------------- one source of defaults
 
 
-def test_the_docs_parameter_table_is_the_schema():
-    text = (ROOT / "docs" / "file-formats.md").read_text()
-    block = text[text.index("<!-- parameters") : text.index("<!-- /parameters -->")]
-    table = block.split("\n", 1)[1].strip()
-    assert table == parameter_table_markdown()
+def _parameter_blocks(text: str) -> list[tuple[tuple[str, ...] | None, str]]:
+    """Each ``<!-- parameters [TABLE ...] -->`` block of a page: its tables and its text."""
+    out = []
+    for m in re.finditer(r"<!-- parameters([^>]*)-->\n(.*?)<!-- /parameters -->", text, re.S):
+        names = tuple(m.group(1).split())
+        out.append((names or None, m.group(2).strip()))
+    return out
+
+
+def test_the_documented_parameter_tables_are_the_schema():
+    """Every table of params.TABLES is documented once, in a block equal to the code's."""
+    seen: list[str] = []
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        for tables, block in _parameter_blocks(page.read_text()):
+            assert block == parameter_table_markdown(tables), page.name
+            seen += list(tables or P.TABLES)
+    assert sorted(seen) == sorted(P.TABLES)
 
 
 def test_defaults_of_a_bare_world_are_the_dataclass_defaults():

@@ -7,7 +7,7 @@ import sys
 
 from apf_robot._version import __version__
 from apf_robot.errors import InputError, closest, suggest
-from apf_robot.params import NOISE_LEVELS, check
+from apf_robot.params import NOISE_LEVELS, check, noise_level, parse_levels
 
 PROG = "apf-robot"
 
@@ -132,14 +132,18 @@ def seed_list(text: str) -> list[int]:
 
 
 def levels(text: str) -> list[str]:
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    for n in names:
-        if n not in NOISE_LEVELS:
-            hint = suggest(n, NOISE_LEVELS, "use " + ",".join(NOISE_LEVELS))
-            raise argparse.ArgumentTypeError(f"unknown noise level '{n}'; {hint}")
-    if not names or len(set(names)) != len(names):
-        raise argparse.ArgumentTypeError(f"give distinct levels, e.g. {','.join(NOISE_LEVELS)}")
-    return names
+    try:
+        return parse_levels(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def level(text: str) -> str:
+    try:
+        noise_level(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 # -------------------------------------------------------------- options shared by commands
@@ -182,9 +186,11 @@ def _workers(sp, help: str) -> None:
 def _noise(sp) -> None:
     sp.add_argument(
         "--noise",
-        choices=list(NOISE_LEVELS),
-        help="an imperfect robot: a named noise level (default: the world's "
-        "own [noise] table, none unless it has one)",
+        type=level,
+        help="an imperfect robot: a named noise level, "
+        + ", ".join(NOISE_LEVELS)
+        + ", or one scaled as high*4 (default: the world's own [noise] table, none "
+        "unless it has one)",
     )
 
 
@@ -295,7 +301,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--levels",
         type=levels,
         default=list(NOISE_LEVELS),
-        help="comma-separated noise levels (default: " + ",".join(NOISE_LEVELS) + ")",
+        help="comma-separated noise levels, scaled ones as high*4 (default: "
+        + ",".join(NOISE_LEVELS)
+        + ")",
     )
     _trials(st, 100, "learning trials, on the robot and on the grid")
     _simulations(st, 10, "independent simulations per level")

@@ -41,6 +41,7 @@ from apf_robot.method.planner import (
     decide_scaled,
 )
 from apf_robot.method.potentials import PotentialError, Potentials, RangeError, check_start
+from apf_robot.observer import Observer
 from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT
 
 # A run switches from plain Python to the compiled kernels after this many decisions
@@ -277,7 +278,7 @@ def run_waterflow(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    observer=None,
+    observer: Observer | None = None,
     single: bool | str | None = None,
     parallel: bool = True,
 ) -> BatchResult:
@@ -349,7 +350,16 @@ def _views(args: tuple) -> tuple:
     return tuple(out)
 
 
-def _observed(model, pots, step_limits, rng, fill_speed, record_paths, progress, observer):
+def _observed(
+    model: TabularModel,
+    pots: Potentials,
+    step_limits: np.ndarray,
+    rng: np.random.Generator,
+    fill_speed: float,
+    record_paths: bool,
+    progress: Callable[[int], None] | None,
+    observer: Observer,
+) -> tuple:
     """One simulation decision by decision with the planner's scalar rule, telling
     ``observer`` of each decision and each trial's end (a recording, say). It draws the
     same numbers as the other paths (one uniform per decision from ``rng``), so it makes

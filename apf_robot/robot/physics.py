@@ -9,6 +9,18 @@ top-down pattern (``examples/tank.py``): a ``PivotJoint`` (no bias, a force cap 
 floor friction) makes the disc follow the control body's velocity, a ``GearJoint`` its
 turn rate. Each step the control body gets the differential drive's (v, omega) along the
 disc's heading. Wall contacts stay hard because the disc itself is dynamic.
+
+**No tunnelling.** pymunk detects a contact only once the shapes overlap, so a disc that
+moves far in one step (a violent push) can sink deep into a wall or cross it. Each physics
+step in which the disc would move more than :data:`SPLIT_ABOVE` (so not at the robot's own
+top speed) is split into equal substeps, as many as it takes for the disc to move at most
+:data:`TRAVEL` (and half its radius) per substep at its speed when the step begins, up to
+:data:`MAX_SPLIT`. A disc faster than that resolves (23 m/s for the default robot), or
+one the contact solver speeds up within a step beyond what its substeps resolve (a kick
+seen when a squeezed disc is solved in very short substeps), is slowed to that speed; each
+such clip is counted in ``speed_clips``. ``max_penetration_m`` is
+the deepest overlap of the disc with a wall or the door that pymunk reported (its contact
+depth).
 """
 
 from __future__ import annotations
@@ -21,6 +33,10 @@ from apf_robot.params import RobotParams
 from apf_robot.robot.geometry import ContinuousWorld
 
 ROBOT, WALL, DOOR = 1, 2, 3
+SLOP = 0.002  # m: the overlap pymunk leaves uncorrected (a resting contact's depth)
+TRAVEL = 0.003  # m: the farthest the disc moves in one substep of a split step
+SPLIT_ABOVE = 0.004  # m: a step is split when the disc would move farther (0.22 m/s: 3.7 mm)
+MAX_SPLIT = 128  # substeps per physics step at most
 
 
 class Physics:
@@ -41,7 +57,7 @@ class Physics:
         self.robot = robot
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
-        space.collision_slop = 0.01
+        space.collision_slop = SLOP
         space.iterations = 20
         for a, b in world.wall_segments():
             seg = pymunk.Segment(space.static_body, a, b, 0.0)
@@ -78,17 +94,26 @@ class Physics:
 
         self.collisions = 0
         self._contacts = 0
+        self.max_penetration_m = 0.0
+        self.speed_clips = 0
+        self.travel = min(TRAVEL, 0.5 * robot.radius)
+        self.split_above = min(SPLIT_ABOVE, 0.5 * robot.radius)
 
         def begin(arbiter, space, data):
             if self._contacts == 0:
                 self.collisions += 1
             self._contacts += 1
 
+        def pre_solve(arbiter, space, data):
+            for p in arbiter.contact_point_set.points:
+                if -p.distance > self.max_penetration_m:
+                    self.max_penetration_m = -p.distance
+
         def separate(arbiter, space, data):
             self._contacts = max(0, self._contacts - 1)
 
         for other in (WALL, DOOR):
-            space.on_collision(ROBOT, other, begin=begin, separate=separate)
+            space.on_collision(ROBOT, other, begin=begin, pre_solve=pre_solve, separate=separate)
 
     def open_door(self) -> None:
         if not self.door_open and self.door_shapes:
@@ -114,12 +139,37 @@ class Physics:
         """Advance ``substeps`` fixed steps with wheel rim speeds ``left``, ``right`` (m/s),
         each clipped to the robot's limit."""
         v, omega = drive(left, right, self.robot)
-        body, control = self.body, self.control
+        body, control, dt, travel = self.body, self.control, self.dt, self.travel
+        top = MAX_SPLIT * travel / dt  # m/s: the fastest the substeps resolve
         for _ in range(substeps):
             a = body.angle
             control.velocity = (v * math.cos(a), v * math.sin(a))
             control.angular_velocity = omega
-            self.space.step(self.dt)
+            vx, vy = body.velocity
+            if max(math.hypot(vx, vy), abs(v)) * dt <= self.split_above:  # the usual case
+                self.space.step(dt)
+                continue
+            # equal substeps sized from the speed now; should the solver speed the disc up
+            # beyond what they resolve, it is slowed back (counted)
+            n = math.ceil(max(math.hypot(vx, vy), abs(v)) * dt / travel)
+            if n > MAX_SPLIT:
+                self._clip(top)
+                n = MAX_SPLIT
+            h = dt / n
+            limit = travel / h
+            for _ in range(n):
+                self.space.step(h)
+                vx, vy = body.velocity
+                if vx * vx + vy * vy > limit * limit:
+                    self._clip(limit)
+
+    def _clip(self, top: float) -> None:
+        """Slow the disc to ``top`` m/s (faster than its substeps resolve): counted."""
+        vx, vy = self.body.velocity
+        speed = math.hypot(vx, vy)
+        if speed > top:
+            self.body.velocity = (vx * top / speed, vy * top / speed)
+            self.speed_clips += 1
 
 
 def drive(left: float, right: float, robot: RobotParams) -> tuple[float, float]:

@@ -3,7 +3,7 @@
 - ``reached``: the goal (with the key, in a key world);
 - ``step_limit``: the trial's limit on decisions ran out;
 - ``time_limit``: (robot) the limit on simulated time ran out;
-- ``stuck``: (robot) no cell change for ``stuck_time_s``, after any recoveries;
+- ``stuck``: (robot) the trial's recovery time budget (``[recovery] budget_s``) is spent;
 - ``local_minimum``: (plain potential-field descent) stopped at the first local minimum;
 - ``failed``: the trial entered a punishing terminal state, a model's ``failure`` state
   (MiniGrid's lava, :attr:`apf_robot.method.model.TabularModel.failure`): a learner that

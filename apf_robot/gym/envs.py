@@ -115,7 +115,7 @@ class RobotEnv(gym.Env):
       closed door, 0 otherwise. Cells, the key and the goal are reported by the loop's
       discretizer (with its hysteresis); the door opens when the key is taken;
     - **truncation**: by ``max_episode_steps`` (20000 steps = 1000 s by default); the
-      world's ``time_limit_s`` and ``stuck_time_s`` are not applied;
+      world's ``time_limit_s`` and the recovery budget are not applied;
     - **start**: the start cell's centre, heading 0;
     - **noise** (``noise=``: a level name ``"low"``, ``"medium"``, ``"high"``, a
       :class:`~apf_robot.params.NoiseParams`, a dict, or None for the world's ``[noise]``

@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 from apf_robot.errors import suggest
 
@@ -337,7 +337,7 @@ TABLES: dict[str, type] = {
 def settings(cls: type) -> dict[str, tuple[float, Setting]]:
     """``{key: (default, setting)}`` of a table's world-file keys, in field order."""
     return {
-        f.name: (f.default, f.metadata["setting"])
+        f.name: (cast(float, f.default), f.metadata["setting"])
         for f in dataclasses.fields(cls)
         if "setting" in f.metadata
     }

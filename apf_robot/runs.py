@@ -69,7 +69,7 @@ def world_field(world: World, model: TabularModel) -> np.ndarray:
     return potential(model, f.rho0, f.quadratic_radius)
 
 
-def prepare(world: World, field: np.ndarray | None = None):
+def prepare(world: World, field: np.ndarray | Potentials | None = None):
     """The model, the starting field (the world's own unless one is given) and the BFS
     optimum of a world: built once and handed to runs and recorders. A world too large for
     the memory budget is refused before its model is built (:mod:`apf_robot.budget`)."""
@@ -148,7 +148,7 @@ class GridRun:
     @property
     def fields(self) -> np.ndarray:
         """The learned field of each simulation at the end, ``(simulations, n_states)``."""
-        return self.result.fields
+        return self.result.learned_fields()
 
     def converged_trial(self, simulation: int = 0) -> int | None:
         """The first trial (1-based) from which every trial takes the optimal steps."""
@@ -445,7 +445,7 @@ class Comparison:
     def agreement(self) -> dict[str, Any]:
         """How many planner decisions agree, trial by trial, and where they first part."""
         return decision_agreement(
-            self.grid.result.paths[0], self.robot.trials, self.grid.model.space
+            self.grid.result.recorded_paths()[0], self.robot.trials, self.grid.model.space
         )
 
     def to_dict(self) -> dict[str, Any]:

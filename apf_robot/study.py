@@ -227,7 +227,7 @@ def study(
             return (world, start, noise, trials, seed, task.simulation, max_steps)
         return (
             world,
-            grid.fields[task.simulation],
+            grid.learned_fields()[task.simulation],
             noise,
             transfer_trials,
             seed,
@@ -260,7 +260,10 @@ def study(
     out = []
     for level in levels:
         entry: dict[str, Any] = {"level": level, "noise": dataclasses.asdict(P.noise_level(level))}
-        for kind, paths in (("learning", grid.paths), ("transfer", grid_transfer.paths)):
+        for kind, paths in (
+            ("learning", grid.recorded_paths()),
+            ("transfer", grid_transfer.recorded_paths()),
+        ):
             by_sim = [results[_Task(level, kind, i)] for i in range(simulations)]
             entry[kind] = _summary(by_sim, paths, model.space, optimal)
         out.append(entry)

@@ -30,6 +30,7 @@ from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, WorldError, bundled_worlds, load_world, resolve_world
 from apf_robot.method.potentials import Potentials, RangeError
 from apf_robot.runs import (
+    RobotRun,
     compare,
     grid_parameters,
     override,
@@ -206,7 +207,7 @@ def cmd_run(args) -> int:
         if args.out:
             write_json(args.out, doc)
         if args.save_field:
-            learned = run.field if robot else run.result.potentials[0]
+            learned = run.field if isinstance(run, RobotRun) else run.result.learned()[0]
             save_field(args.save_field, world.name, space, learned, identity)
     if not args.quiet:
         say(report.run_summary(doc))
@@ -322,7 +323,7 @@ def cmd_demo(args) -> int:
         )
     say(report.run_summary(grid.to_dict()))
     say(f"\nThe learned path (trial {args.trials}; o before the key, * after it, + both):")
-    say(report.draw_path(world, model.space, grid.result.paths[0][-1]))
+    say(report.draw_path(world, model.space, grid.result.recorded_paths()[0][-1]))
 
     say(
         "\nThe simulated robot (a TurtleBot3 Burger-sized differential drive) drives the "

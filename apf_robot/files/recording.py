@@ -135,7 +135,7 @@ class Recorder:
         self.target = target_of(path)  # through a symbolic link: its target is replaced
         self.world, self.frame, self.continuous = world, frame, continuous
         self.space = maze_space(world)
-        self.rec: rr.RecordingStream | None = None
+        self._stream: rr.RecordingStream | None = None  # None once closed
         tmp: str | None = None
         try:
             self.mode = stat.S_IMODE(os.stat(self.target).st_mode)  # kept when replacing
@@ -149,7 +149,7 @@ class Recorder:
             self.tmp = Path(tmp)
             os.close(fd)
             rec = rr.RecordingStream("apf_robot", recording_id=f"{world.name}-{meta['seed']}")
-            self.rec = rec
+            self._stream = rec
             if spawn:  # a live native viewer as well as the file, from the same stream
                 rec.spawn(connect=False)
                 rec.set_sinks(
@@ -159,12 +159,19 @@ class Recorder:
                 rec.save(self.tmp, default_blueprint=blueprint(world.has_key))
             self._begin(world, meta, field)
         except BaseException:
-            if self.rec is not None:
-                self._disconnect(self.rec)
-            self.rec = None
+            if self._stream is not None:
+                self._disconnect(self._stream)
+            self._stream = None
             if tmp is not None:
                 Path(tmp).unlink(missing_ok=True)
             raise
+
+    @property
+    def rec(self) -> rr.RecordingStream:
+        """The open stream; logging to a closed recording is a bug, said as one."""
+        if self._stream is None:
+            raise RuntimeError("the recording is closed")
+        return self._stream
 
     def _begin(self, world: World, meta: dict, field: np.ndarray) -> None:
         self._untouched = np.array(field, dtype=float)
@@ -203,16 +210,16 @@ class Recorder:
         self.close()
 
     def close(self) -> None:
-        if self.rec is None:
+        if self._stream is None:
             return
         with shielded():  # a second signal waits until the file is whole or gone
             self._close()
 
     def _close(self) -> None:
-        assert self.rec is not None
+        assert self._stream is not None
         try:
             self._flush_positions()
-            rec, self.rec = self.rec, None
+            rec, self._stream = self._stream, None
             if not self._disconnect(rec):  # flushes and writes the footer
                 raise WriteError(
                     f"{self.path}: the recording was not finished within {CLOSE_TIMEOUT_S:g} s "
@@ -227,7 +234,7 @@ class Recorder:
             os.chmod(self.tmp, self.mode)
             os.replace(self.tmp, self.target)
         except BaseException:
-            self.rec = None
+            self._stream = None
             self.tmp.unlink(missing_ok=True)
             raise
 

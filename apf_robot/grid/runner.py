@@ -81,6 +81,26 @@ class BatchResult:
         (use :attr:`potentials` then)."""
         return None if self.potentials is None else self.potentials.to_float()
 
+    def learned_fields(self) -> np.ndarray:
+        """:attr:`fields` of a run that learns a field (the method's); ``ValueError`` for a
+        baseline, which keeps no potentials."""
+        if self.fields is None:
+            raise ValueError("this learner keeps no potential field (a baseline's result)")
+        return self.fields
+
+    def learned(self) -> Potentials:
+        """:attr:`potentials` of a run that learns a field; ``ValueError`` for a baseline."""
+        if self.potentials is None:
+            raise ValueError("this learner keeps no potential field (a baseline's result)")
+        return self.potentials
+
+    def recorded_paths(self) -> list[list[np.ndarray]]:
+        """:attr:`paths`; ``ValueError`` when the run did not record them
+        (``record_paths=True`` does)."""
+        if self.paths is None:
+            raise ValueError("the run recorded no paths; run it with record_paths=True")
+        return self.paths
+
     def outcomes(self, sim: int) -> list[str]:
         """Simulation ``sim``'s trial outcomes: ``reached``, ``local_minimum``, ``failed``
         (it entered a failure state) or ``step_limit``."""
@@ -373,10 +393,10 @@ def _observed(
     failed = np.zeros(trials, dtype=bool)
     row = pots[0]
     shown = row.to_float()  # what the observer sees, kept equal to the potentials
-    nxt = memoryview(np.ascontiguousarray(model.next_state).reshape(-1))
-    blk = memoryview(np.ascontiguousarray(model.blocked).reshape(-1))
-    terminal = memoryview(model.ends)
-    mant, expo = memoryview(row.mantissa), memoryview(row.exponent)
+    nxt = np.ascontiguousarray(model.next_state).reshape(-1).data  # memoryviews
+    blk = np.ascontiguousarray(model.blocked).reshape(-1).data
+    terminal = model.ends.data
+    mant, expo = row.mantissa.data, row.exponent.data
     n_actions = model.n_actions
     log: list[list[int]] = []
     us, pos, decisions = rng.random(DecisionStream.BLOCK), 0, 0

@@ -71,7 +71,7 @@ class MazeEnv(gym.Env):
         self._state = self.model.start
 
     def _info(self, blocked: bool) -> dict:
-        r, c, key = self.model.space.cell(self._state)
+        r, c, key = self.model.grid_space.cell(self._state)
         return {"cell": (int(r), int(c)), "has_key": bool(key), "blocked": blocked}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -150,11 +150,9 @@ class RobotEnv(gym.Env):
         self.action_space = spaces.Box(-lim, lim, shape=(2,), dtype=np.float32)
         w, h = self.cworld.size
         pi = np.float32(math.pi)
-        self.observation_space = spaces.Box(
-            np.array([0.0, 0.0, -pi, 0.0], dtype=np.float32),
-            np.array([w, h, pi, 1.0], dtype=np.float32),
-            dtype=np.float32,
-        )
+        self._low = np.array([0.0, 0.0, -pi, 0.0], dtype=np.float32)
+        self._high = np.array([w, h, pi, 1.0], dtype=np.float32)
+        self.observation_space = spaces.Box(self._low, self._high, dtype=np.float32)
         self._goal = float(self.world.param("rewards", "goal"))
         self._obstacle = float(self.world.param("rewards", "obstacle"))
         self._new_episode(0)
@@ -166,7 +164,7 @@ class RobotEnv(gym.Env):
         self.body = Body(self.cworld, self.robot, self.params, noise, (x0, y0, 0.0))
         self.physics = self.body.phys
         self.discretizer = Discretizer(
-            frame, self.model.space, self.world.key, self.params.hysteresis, x0, y0
+            frame, self.model.grid_space, self.world.key, self.params.hysteresis, x0, y0
         )
         self._hits = 0
         self._pushes = 0
@@ -176,7 +174,7 @@ class RobotEnv(gym.Env):
         x, y, heading = self.body.seen
         key = float(self.discretizer.has_key)
         obs = np.array([x, y, wrap(heading), key], dtype=np.float32)
-        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+        return np.clip(obs, self._low, self._high)
 
     def _info(self) -> dict:
         d = self.discretizer

@@ -163,8 +163,7 @@ def figures(world: World, model: TabularModel | None = None) -> dict:
             "wall_vertices": int(shapely.get_num_coordinates(occ.walls)),
         }
     if world.has_key:
-        assert model.space is not None  # a world's model always has its grid
-        _, _, keyed = model.space.cell(rep)
+        _, _, keyed = model.grid_space.cell(rep)
         out["repulsive_sources_by_key"] = {
             "0": int((keyed == 0).sum()),
             "1": int((keyed == 1).sum()),

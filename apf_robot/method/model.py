@@ -124,6 +124,15 @@ class TabularModel:
             fail(f"the state space numbers {self.space.n} states, the model has {n}")
 
     @property
+    def grid_space(self) -> StateSpace:
+        """:attr:`space`, for a model whose states lie on a grid; ``ValueError`` otherwise."""
+        if self.space is None:
+            raise ValueError(
+                f"the model {self.name!r} has no state space: its states are not on a grid"
+            )
+        return self.space
+
+    @property
     def n_states(self) -> int:
         return int(self.coords.shape[0])
 

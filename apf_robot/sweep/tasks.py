@@ -63,7 +63,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
 
     world = task_world(task)
     base = {"task": task.id, "world": task.world.name, "mode": task.mode, "seed": task.seed}
-    swept = dict(task.params)
+    swept: dict[str, Any] = dict(task.params)
     if task.noise is not None:
         swept["noise"] = task.noise
     rows: list[dict[str, Any]] = []
@@ -103,7 +103,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     else:
         model = maze_model(world)
         for sim in range(task.simulations):
-            run = run_robot(
+            robot = run_robot(
                 world,
                 trials=task.trials,
                 seed=task.seed,
@@ -111,13 +111,13 @@ def run_task(task: Task) -> list[dict[str, Any]]:
                 simulation=sim,
                 model=model,
             )
-            trials = run.trials
+            trials = robot.trials
             add(
                 sim,
                 [t.steps for t in trials],
                 [t.outcome for t in trials],
                 [t.collisions for t in trials],
-                run.converged_trial(),
+                robot.converged_trial(),
                 trials,
             )
     return rows

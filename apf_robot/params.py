@@ -290,6 +290,12 @@ class NoiseParams:
         return any(getattr(self, k) > 0 for k in settings(NoiseParams))
 
 
+# The step limit of a trial (planner decisions) when a run does not say: the one home of the
+# default that run_grid, run_robot, compare, study, the sweep, the CLI and Maze-v0 share. The
+# paper's random walk is held to 10,000 steps too; Table 1 keeps that constant as the paper's.
+TRIAL_STEPS = 10_000
+TRIAL_STEPS_MAX = 10**9  # the largest step limit a command or a spec accepts
+
 # Named noise levels for a TurtleBot3-class robot. The README says where each number comes
 # from; they were fixed before anything was measured with them and are not tuned.
 NOISE_LEVELS: dict[str, NoiseParams] = {

@@ -181,7 +181,7 @@ def study(
     simulations: int = 10,
     transfer_trials: int = 50,
     seed: int = 0,
-    max_steps: int = 10000,
+    max_steps: int = P.TRIAL_STEPS,
     workers: int | None = None,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> Study:

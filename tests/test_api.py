@@ -365,3 +365,23 @@ def test_no_module_level_import_cycle():
     for mod in sorted(graph):
         if mod not in state:
             visit(mod, [mod])
+
+
+def test_the_trial_step_limit_has_one_home():
+    """Every entry point's default step limit is params.TRIAL_STEPS, and nothing writes the
+    number again (the random walk's limit of Table 1 is the paper's own constant)."""
+    import inspect
+
+    from apf_robot.cli.parser import build_parser
+    from apf_robot.study import study
+
+    for fn in (apf.run_grid, apf.run_robot, apf.compare, study):
+        assert inspect.signature(fn).parameters["max_steps"].default == P.TRIAL_STEPS, fn
+    sub = build_parser()._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    for name in ("run", "compare", "study", "baselines", "table1"):
+        ns = sub[name].parse_args(["key_door"])
+        if hasattr(ns, "max_steps"):
+            assert ns.max_steps == P.TRIAL_STEPS, name
+    code = re.compile(r"max_steps[^\n]*=\s*10_?000\b|default=10_?000\b")
+    for path in (ROOT / "apf_robot").rglob("*.py"):
+        assert not code.search(path.read_text()), path

@@ -7,7 +7,14 @@ import sys
 
 from apf_robot._version import __version__
 from apf_robot.errors import InputError, closest, suggest
-from apf_robot.params import NOISE_LEVELS, check, noise_level, parse_levels
+from apf_robot.params import (
+    NOISE_LEVELS,
+    TRIAL_STEPS,
+    TRIAL_STEPS_MAX,
+    check,
+    noise_level,
+    parse_levels,
+)
 
 PROG = "apf-robot"
 
@@ -96,7 +103,7 @@ def whole(minimum: int, maximum: int = 10**9):
 SEED = whole(0, 2**63 - 1)
 TRIALS = whole(1, 10**6)
 SIMULATIONS = whole(1, 10**6)
-STEPS = whole(1, 10**9)
+STEPS = whole(1, TRIAL_STEPS_MAX)
 WORKERS = whole(1, 256)
 
 
@@ -168,7 +175,7 @@ def _simulations(sp, default: int, help: str = "independent simulations") -> Non
 
 
 def _max_steps(sp, help: str = "step limit of each trial") -> None:
-    sp.add_argument("--max-steps", type=STEPS, default=10000, help=help)
+    sp.add_argument("--max-steps", type=STEPS, default=TRIAL_STEPS, help=help)
 
 
 def _out(sp, help: str) -> None:
@@ -362,7 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--seeds", type=seed_list, default=[0], help="seeds, as 0-9 or 0,3,5 (default: 0)"
     )
     mg.add_argument("--trials", type=TRIALS, default=100, help="trials of each learner")
-    mg.add_argument("--max-steps", type=STEPS, default=10000, help="step limit of each trial")
+    _max_steps(mg)
     mg.add_argument("--out", metavar="FILE.json", help="write the table as JSON")
     mg.set_defaults(func=c.cmd_minigrid)
 

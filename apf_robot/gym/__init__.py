@@ -14,6 +14,7 @@ from __future__ import annotations
 import gymnasium
 
 from apf_robot.gym.adapter import from_gymnasium
+from apf_robot.params import TRIAL_STEPS
 
 MAZE_ID = "apf_robot/Maze-v0"
 ROBOT_ID = "apf_robot/Robot-v0"
@@ -22,7 +23,7 @@ ROBOT_ID = "apf_robot/Robot-v0"
 def register() -> None:
     """Register ``apf_robot/Maze-v0`` and ``apf_robot/Robot-v0``; calling it again is a no-op."""
     envs = (
-        (MAZE_ID, "apf_robot.gym.envs:MazeEnv", 10_000),
+        (MAZE_ID, "apf_robot.gym.envs:MazeEnv", TRIAL_STEPS),
         (ROBOT_ID, "apf_robot.gym.envs:RobotEnv", 20_000),  # 20000 x 0.05 s = 1000 s
     )
     for env_id, entry_point, steps in envs:

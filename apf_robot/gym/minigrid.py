@@ -39,6 +39,7 @@ import numpy as np
 from apf_robot.errors import InputError
 from apf_robot.maze.world import DOOR, FREE, GOAL, KEY, START, WALL, World
 from apf_robot.outcomes import FAILED, REACHED, STEP_LIMIT
+from apf_robot.params import TRIAL_STEPS
 
 # MiniGrid's action numbers (minigrid.core.actions.Actions) and directions (0 = +x, 1 = +y)
 LEFT, RIGHT, FORWARD, PICKUP, DROP, TOGGLE = 0, 1, 2, 3, 4, 5
@@ -324,7 +325,7 @@ LEARNERS = ("waterflow", "lrta_star_manhattan", "q_learning")
 
 
 def minigrid_table(
-    env_id: str, seeds: Sequence[int], *, trials: int = 100, max_steps: int = 10000
+    env_id: str, seeds: Sequence[int], *, trials: int = 100, max_steps: int = TRIAL_STEPS
 ) -> dict[str, Any]:
     """The ``apf-robot minigrid`` document: for each seed, the method and the LRTA* (Manhattan
     heuristic) and Q-learning baselines learn ``trials`` trials on ``from_minigrid`` of

@@ -7,7 +7,7 @@
     seeds = [0, 1, 2, 3]
     simulations = 1                   # independent simulations per task (default 1)
     trials = 50
-    max_steps = 10000                 # step limit of each trial (default 10000)
+    max_steps = 20000                 # step limit of each trial (default 10,000)
     [parameters]                      # any world-file parameter, by its table.key name
     "planner.fill_speed" = [1.5, 2.0, 3.0]
 
@@ -74,7 +74,7 @@ MAX_TASKS = 1_000_000
 MAX_SPEC_BYTES = 1_000_000  # 1 MB: a spec is a few lines
 MAX_SEED = 2**63 - 1
 MAX_COUNT = 10**6  # simulations, trials
-MAX_STEPS = 10**9
+MAX_STEPS = P.TRIAL_STEPS_MAX
 
 
 class SpecError(InputError):
@@ -260,7 +260,7 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
             _fail(path, f"seeds: {str(s)[:40]} is not a whole number in [0, 2**63 - 1]")
     simulations = _whole(path, "simulations", data.get("simulations", 1), 1, MAX_COUNT)
     trials = _whole(path, "trials", data["trials"], 1, MAX_COUNT)
-    max_steps = _whole(path, "max_steps", data.get("max_steps", 10000), 1, MAX_STEPS)
+    max_steps = _whole(path, "max_steps", data.get("max_steps", P.TRIAL_STEPS), 1, MAX_STEPS)
 
     loaded = [_world(path, i, w) for i, w in enumerate(_list(path, "worlds", data["worlds"]))]
     worlds = [w for w, _ in loaded]

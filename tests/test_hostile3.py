@@ -773,3 +773,20 @@ def test_every_bad_input_error_is_an_input_error():
         assert issubclass(cls, InputError), cls
     for cls in (SweepError, WriteError):  # faults after the start: exit 1, not 2
         assert issubclass(cls, Fault) and not issubclass(cls, InputError), cls
+
+
+def test_load_world_names_a_symlink_loop_and_a_dangling_link(tmp_path):
+    """From Python too, a loop is a loop and a dangling link says where it points (the CLI
+    checked this before the loader did)."""
+    from apf_robot import load_world
+    from apf_robot.errors import InputError
+
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.symlink_to(b)
+    b.symlink_to(a)
+    with pytest.raises(InputError, match="is a symbolic link loop"):
+        load_world(a)
+    gone = tmp_path / "gone.toml"
+    gone.symlink_to(tmp_path / "missing" / "w.toml")
+    with pytest.raises(InputError, match="symbolic link to a missing file"):
+        load_world(gone)

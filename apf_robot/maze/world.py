@@ -32,6 +32,7 @@ file, what is wrong, where, and how to fix it. Nothing here evaluates the file's
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 import tomllib
@@ -163,6 +164,22 @@ def resolve_world(spec: str | Path) -> Path:
     path = Path(spec)
     if path.exists():
         return path
+    if path.is_symlink():  # a link that leads nowhere: say so rather than "no such file"
+        try:
+            path.resolve(strict=True)
+        except RuntimeError:  # Python 3.11 raises RuntimeError on a loop
+            raise WorldError(
+                f"{one_line(str(spec))}: is a symbolic link loop; point it at a world file"
+            ) from None
+        except OSError as err:
+            if err.errno == errno.ELOOP:
+                raise WorldError(
+                    f"{one_line(str(spec))}: is a symbolic link loop; point it at a world file"
+                ) from None
+        raise WorldError(
+            f"{one_line(str(spec))}: is a symbolic link to a missing file "
+            f"({one_line(os.readlink(path))}); point it at a world file"
+        )
     bundled = bundled_worlds()
     if str(spec) in bundled:
         return bundled[str(spec)]

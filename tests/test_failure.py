@@ -280,3 +280,26 @@ def test_minigrid_lava_is_a_failure_state_and_q_learning_fails_in_it():
     assert by["q_learning"]["failed_trials"] > 0
     assert by["waterflow"]["failed_trials"] == 0 and by["lrta_star_manhattan"]["failed_trials"] == 0
     assert by["waterflow"]["success"]
+
+
+def test_maze_v0_ends_an_episode_that_enters_lava_with_the_obstacle_reward():
+    """Maze-v0 on a MiniGrid world: a step into lava terminates, pays the obstacle reward
+    and says failed (it walked on through lava before)."""
+    gymnasium = pytest.importorskip("gymnasium")
+    pytest.importorskip("minigrid")
+    from apf_robot import from_minigrid
+    from apf_robot.gym.envs import MazeEnv
+
+    mg = gymnasium.make("MiniGrid-LavaGapS5-v0")
+    mg.reset(seed=0)
+    env = MazeEnv(world=from_minigrid(mg))
+    m = env.model
+    into = m.failure[m.next_state] & ~m.failure[:, None] & ~m.blocked
+    s, a = (int(v) for v in np.argwhere(into)[0])
+    env.reset(seed=0)
+    env._state = s  # beside the lava
+    obs, reward, terminated, truncated, info = env.step(a)
+    assert m.failure[obs] and terminated and not truncated and info["failed"]
+    assert reward == float(env.world.param("rewards", "obstacle"))
+    _, info = env.reset(seed=0)
+    assert info["failed"] is False

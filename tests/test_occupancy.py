@@ -313,6 +313,19 @@ def test_a_door_rectangle_shuts_until_the_key_is_held(tmp_path):
     assert maze_model(plain).optimal_steps < legs[0] + legs[1]
 
 
+def test_a_door_that_shuts_nothing_is_refused(tmp_path):
+    """A door off the map (or inside a wall) would make the key open nothing, silently."""
+    a = room(40, 60)
+    a[1:-1, 30:32] = 0
+    a[14:26, 30:32] = 254
+    write_ros_map(tmp_path, a)
+    table = 'yaml = "office.yaml"\nstart = [0.4, 1.6]\ngoal = [0.4, 1.0]\nkey = [0.4, 0.3]\n'
+    with pytest.raises(MapError, match="shuts no free cell and cuts no move"):
+        load_world(write_world(tmp_path, table + "door = [50, 50, 51, 51]", "off"))
+    with pytest.raises(MapError, match="shuts no free cell"):  # inside the dividing wall
+        load_world(write_world(tmp_path, table + "door = [1.5, 0.1, 1.55, 0.5]", "wall"))
+
+
 def test_a_door_that_only_cuts_a_move_cuts_it_until_the_key_is_held(tmp_path):
     # cells of 7 pixels; clearance 3.1 px. A one-pixel door (x 13..14, y 7..8 px from the top)
     # is 3.54 px from the centres of cells (1, 1) and (1, 2), (10.5, 10.5) and (17.5, 10.5),

@@ -100,6 +100,19 @@ def input_file(spec: str | None) -> str | None:
         return None  # reported when the world is read
 
 
+def map_inputs(world: World) -> dict[str, str]:
+    """An occupancy world's map files (its YAML and image), as inputs no output may be."""
+    occ = world.occupancy
+    return {f"the map file {Path(f).name}": f for f in occ.files} if occ is not None else {}
+
+
+def check_map_outputs(args, world: World, *names: str) -> None:
+    """:func:`check_outputs`' rule for the inputs that are known only once the world is read:
+    an occupancy map's files (still before any work)."""
+    outputs = {f"--{n.replace('_', '-')}": getattr(args, n, None) for n in names}
+    check_not_input(outputs, map_inputs(world))
+
+
 def check_outputs(args, *names: str, inputs: dict[str, str | None] | None = None) -> None:
     """Every output the command will write, checked before any work: non-empty, distinct,
     none of them an input (``inputs``: what each input is called, and its path), regular
@@ -173,6 +186,7 @@ def cmd_run(args) -> int:
     inputs = {"the world file": input_file(args.world), "--load-field": args.load_field}
     check_outputs(args, "out", "save_field", "record", inputs=inputs)
     world = override(load_world(args.world), rho0=args.rho0, fill_speed=args.fill_speed)
+    check_map_outputs(args, world, "out", "save_field", "record")
     space = maze_space(world)
     identity = world_identity(world.cells)
     start = load_field(args.load_field, world.name, space, identity) if args.load_field else None
@@ -226,6 +240,7 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     check_outputs(args, "out", "record", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
+    check_map_outputs(args, world, "out", "record")
     model, start, _ = prepare(world)
     with (
         recorder(args, with_noise(world, args.noise)[0], "continuous", start) as rec,
@@ -256,6 +271,7 @@ def cmd_compare(args) -> int:
 def cmd_table1(args) -> int:
     check_outputs(args, "out", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
+    check_map_outputs(args, world, "out")
     check_world(world, args.simulations, args.trials + 1)
     model, field, optimal = prepare(world)
     runs = 4 if args.baselines else 1
@@ -371,6 +387,10 @@ def cmd_study(args) -> int:
             {"the world file": input_file(args.world)},
         )
     world = load_world(args.world)
+    if out is not None:
+        check_not_input(
+            {"--out-dir": out / "study.json", "--out-dir ": out / "study.png"}, map_inputs(world)
+        )
     check_world(world, args.simulations, args.trials)
     total = 2 * args.simulations * len(args.levels)
     with progress_bar(total, args.quiet, "study", unit="simulation") as bar:
@@ -423,6 +443,7 @@ def cmd_baselines(args) -> int:
             "pip install 'apf-robot[figures]'"
         )
     world = load_world(args.world)
+    check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
     check_baselines(model.n_states, len(model.action_names), args.simulations, args.trials)
     fp = world.table("field")
@@ -482,6 +503,8 @@ def cmd_sweep(args) -> int:
     out = args.out or str(Path(args.spec).with_suffix(".parquet"))
     inputs = {"the spec": args.spec}
     inputs.update({f"the world {t.world.name}": t.world.source for t in spec.tasks})
+    for t in spec.tasks:  # an occupancy world's map files are inputs too
+        inputs.update({f"the map file {Path(f).name}": f for f in t.world.map_files})
     check_not_input({"--out": out, "--out (its parts folder)": out + ".parts"}, inputs)
     check_writable(out)
     rep = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, quiet=args.quiet)

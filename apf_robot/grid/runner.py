@@ -429,7 +429,8 @@ def _observed(
             hits += bool(blk[state * n_actions + action])
             lifts += up
             count += 1
-            path.append(nx)
+            if record_paths:  # the paths only when asked: memory stays bounded by the run
+                path.append(nx)
             state = nx
             if terminal[state] or count >= limit:
                 break
@@ -438,7 +439,8 @@ def _observed(
         failed[t] = terminal[state] == 2
         outcome = REACHED if reached[t] else FAILED if failed[t] else STEP_LIMIT
         observer.trial_end(count, outcome, hits, lifts, shown)
-        log.append(path)
+        if record_paths:
+            log.append(path)
         if progress is not None:
             progress(1)
     paths = None

@@ -47,12 +47,15 @@ class MazeEnv(gym.Env):
       (row +1, row -1, column +1, column -1);
     - **reward**: the world's ``[rewards]``: ``goal`` on reaching the goal with the key (the
       episode then *terminates*), ``obstacle`` on a blocked move (into a wall, off the map,
-      into a door without the key; the agent stays), 0 otherwise;
+      into a door without the key; the agent stays), ``obstacle`` on entering a failure
+      state (MiniGrid's lava; the episode then *terminates*, ``info["failed"]``), 0
+      otherwise;
     - **truncation**: by ``max_episode_steps`` (``gymnasium.make``'s ``TimeLimit``; 10000 by
       default); the environment itself never truncates;
     - **start**: always the world's start cell; ``reset(seed=...)`` seeds ``np_random`` all
       the same (nothing in the maze is random);
-    - **info**: ``cell`` ``(row, col)``, ``has_key`` and ``blocked`` (the last move's).
+    - **info**: ``cell`` ``(row, col)``, ``has_key``, ``blocked`` (the last move's) and
+      ``failed`` (the agent entered a failure state).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8}
@@ -77,7 +80,9 @@ class MazeEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._state = self.model.start
-        return int(self._state), self._info(False)
+        info = self._info(False)
+        info["failed"] = False
+        return int(self._state), info
 
     def step(self, action):
         if not self.action_space.contains(action):
@@ -85,9 +90,12 @@ class MazeEnv(gym.Env):
         a = int(action)
         blocked = bool(self.model.blocked[self._state, a])
         self._state = int(self.model.next_state[self._state, a])
-        terminated = bool(self.model.terminal[self._state])
-        reward = self._goal if terminated else self._obstacle if blocked else 0.0
-        return int(self._state), reward, terminated, False, self._info(blocked)
+        goal = bool(self.model.terminal[self._state])
+        failed = bool(self.model.failure[self._state])  # a punishing end (lava)
+        reward = self._goal if goal else self._obstacle if blocked or failed else 0.0
+        info = self._info(blocked)
+        info["failed"] = failed
+        return int(self._state), reward, goal or failed, False, info
 
     def render(self):
         if self.render_mode != "rgb_array":

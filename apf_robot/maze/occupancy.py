@@ -88,6 +88,9 @@ class OccupancyMap:
         walls: shapely geometry of the obstacle pixels, internal frame (m).
         door: the door rectangle, internal frame, or None.
         mode, negate, occupied_thresh, free_thresh: as read.
+        files: the files the map was read from (the YAML, if any, and the image): inputs a
+            command must never overwrite, and part of a sweep task's identity.
+        digest: SHA-256 of those files' bytes, so that an edited map is a different world.
     """
 
     image: str
@@ -107,6 +110,8 @@ class OccupancyMap:
     negate: bool
     occupied_thresh: float
     free_thresh: float
+    files: tuple[str, ...] = ()
+    digest: str = ""
 
     @property
     def size(self) -> tuple[float, float]:
@@ -456,6 +461,7 @@ def load_occupancy(
             f"{where} needs exactly one of 'yaml' (a ROS map_server file) or 'image' "
             "(with resolution and origin)"
         )
+    ypath: Path | None = None
     if "yaml" in table:
         if not isinstance(table["yaml"], str) or not table["yaml"]:
             raise MapError(f"{where} 'yaml' must be a file name, not {table['yaml']!r}")
@@ -508,14 +514,24 @@ def load_occupancy(
     om = _partial(ipath, pixels, obstacle, settings, k, clearance, inflation)
     door_rect = None
     if door is not None:
-        (ax, ay), (bx, by) = om.to_internal(door[0], door[1]), om.to_internal(door[2], door[3])
-        door_rect = (min(ax, bx), min(ay, by), max(ax, bx), max(ay, by))
+        # all four corners: with a rotated origin two diagonal ones do not bound the rectangle
+        x0, y0, x1, y1 = door
+        xs, ys = zip(*(om.to_internal(x, y) for x in (x0, x1) for y in (y0, y1)), strict=True)
+        door_rect = (min(xs), min(ys), max(xs), max(ys))
     rp = clearance / res
     blocked_open, *cuts_open = inflate(obstacle, k, rp)
     if door_rect is not None:
         shut = obstacle | door_pixels(obstacle.shape, door_rect, res)
         blocked_shut, *cuts_shut = inflate(shut, k, rp)
         del shut
+        closes = (blocked_shut & ~blocked_open).any() or any(
+            (s & ~o).any() for s, o in zip(cuts_shut, cuts_open, strict=True)
+        )
+        if not closes:  # a key that opens nothing would be a silent no-op
+            raise MapError(
+                f"{where} 'door' {table['door']} shuts no free cell and cuts no move (is it "
+                "off the map or inside a wall?); place it across a passage the key opens"
+            )
     else:
         blocked_shut, cuts_shut = blocked_open, cuts_open
     cells = np.full((rows, cols), ".", dtype="<U1")
@@ -554,6 +570,7 @@ def load_occupancy(
     start = place("start", ~blocked_shut)
     key = place("key", ~blocked_shut) if "key" in points else None
     goal = place("goal", ~blocked_open if key is not None else ~blocked_shut)
+    files = tuple(str(p) for p in (ypath, ipath) if p is not None)
     om = OccupancyMap(
         **{
             **om.__dict__,
@@ -561,6 +578,8 @@ def load_occupancy(
             "cuts_open": tuple(cuts_open),
             "walls": polygons(obstacle, res, iwhere),
             "door": _box(door_rect),
+            "files": files,
+            "digest": _digest(files),
         },
     )
     cells[start], cells[goal] = "S", "G"
@@ -568,6 +587,20 @@ def load_occupancy(
         cells[key] = "K"
     doors = tuple((int(r), int(c)) for r, c in np.argwhere(cells == "D"))
     return Lattice(cells, start, goal, key, doors, om)
+
+
+def _digest(files: tuple[str, ...]) -> str:
+    """SHA-256 over the map's files, each prefixed by its length (read in blocks: the image
+    was already read whole, within the memory budget, so this is bounded too)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name in files:
+        with open(name, "rb") as fh:
+            h.update(str(os.fstat(fh.fileno()).st_size).encode() + b":")
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()
 
 
 def _box(rect):

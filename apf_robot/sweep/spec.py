@@ -112,15 +112,20 @@ def read_regular(path: Path, limit: int, what: str) -> str:
 
 @dataclass(frozen=True)
 class WorldSource:
-    """A world's file text, so that a task carries its world to any machine."""
+    """A world's file text, so that a task carries its world to any machine. An occupancy
+    world's map files are not carried: a worker reads them at ``source``'s paths, and
+    ``map_digest`` (their SHA-256) makes an edited map a different task and lets the worker
+    refuse a map that differs from the one the sweep was given."""
 
     name: str
     source: str  # the path it was read from (for messages and the results)
     text: str
+    map_digest: str = ""
+    map_files: tuple[str, ...] = ()
 
     @property
     def digest(self) -> str:
-        return hashlib.sha1(self.text.encode()).hexdigest()[:16]
+        return hashlib.sha1((self.text + self.map_digest).encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -358,7 +363,10 @@ def _world(path, i: int, spec: Any) -> tuple[WorldSource, World]:
         world = parse_world(text, source=str(where), default_name=where.stem)
     except (SpecError, WorldError) as exc:
         _fail(path, f"worlds[{i}]: {exc}")
-    return WorldSource(world.name, str(where), text), world
+    occ = world.occupancy
+    if occ is None:
+        return WorldSource(world.name, str(where), text), world
+    return WorldSource(world.name, str(where), text, occ.digest, occ.files), world
 
 
 def _check_combinations(path, base: World, names: list[str], combos) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from apf_robot.errors import Fault
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, parse_world
 from apf_robot.robot.trial import FIELDS, KINDS
@@ -42,6 +43,12 @@ def task_world(task: Task) -> World:
     from apf_robot.runs import with_noise
 
     world = parse_world(task.world.text, source=task.world.source)
+    if world.occupancy is not None and world.occupancy.digest != task.world.map_digest:
+        files = ", ".join(world.occupancy.files)
+        raise Fault(
+            f"{task.world.source}: the map files this worker read ({files}) differ from "
+            "the ones the sweep was given; give every worker the same files"
+        )
     by_table: dict[str, dict[str, float]] = {}
     for name, value in task.params:
         table, _, key = name.partition(".")

@@ -683,3 +683,31 @@ def test_a_sweep_takes_an_occupancy_world(tmp_path, capsys):
     assert code == 0, err
     table = pq.read_table(out).to_pylist()
     assert len(table) == 6 and {r["world"] for r in table} == {"cave"}
+
+
+def test_no_output_may_overwrite_the_map_it_was_read_from(tmp_path, capsys):
+    write_ros_map(tmp_path, room())
+    w = write_world(tmp_path, 'yaml = "office.yaml"\nstart = [0.5, 0.5]\ngoal = [2.5, 1.5]')
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    for argv in (
+        ("run", w, "--trials", "1", "--quiet", "--out", tmp_path / "office.pgm"),
+        ("run", w, "--trials", "1", "--quiet", "--save-field", tmp_path / "office.yaml"),
+        ("baselines", w, "--simulations", "1", "--trials", "1", "--out", tmp_path / "office.yaml"),
+        ("table1", w, "--simulations", "1", "--trials", "1", "--out", tmp_path / "office.pgm"),
+    ):
+        code, _, err = run_cli(capsys, *argv)
+        assert code == 2 and "an output must never be an input" in err, argv
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_an_edited_map_is_a_new_sweep_task(tmp_path):
+    from apf_robot.sweep import load_spec
+
+    write_ros_map(tmp_path, room())
+    write_world(tmp_path, 'yaml = "office.yaml"\nstart = [0.5, 0.5]\ngoal = [2.5, 1.5]')
+    spec = tmp_path / "s.toml"
+    spec.write_text('worlds = ["w.toml"]\nseeds = [0]\ntrials = 1\n')
+    first = load_spec(spec).tasks[0]
+    assert first.world.map_files and first.world.map_digest
+    write_pgm(tmp_path / "office.pgm", room(40, 62))  # same YAML, another image
+    assert load_spec(spec).tasks[0].id != first.id

@@ -84,9 +84,7 @@ class BatchResult:
     def learned_fields(self) -> np.ndarray:
         """:attr:`fields` of a run that learns a field (the method's); ``ValueError`` for a
         baseline, which keeps no potentials."""
-        if self.fields is None:
-            raise ValueError("this learner keeps no potential field (a baseline's result)")
-        return self.fields
+        return self.learned().to_float()
 
     def learned(self) -> Potentials:
         """:attr:`potentials` of a run that learns a field; ``ValueError`` for a baseline."""

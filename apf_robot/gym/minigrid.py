@@ -95,6 +95,11 @@ def _env_name(env: Any) -> str:
 def _read(env: Any) -> tuple[World, Layout]:
     u = env.unwrapped
     name = _env_name(env)
+    if not hasattr(u, "agent_dir") or not hasattr(u, "put_obj"):  # MiniGridEnv's own
+        raise MinigridError(
+            f"{name}: is not a MiniGrid environment (no MiniGrid grid and agent); give a "
+            "MiniGrid env id such as MiniGrid-DoorKey-8x8-v0"
+        )
     if getattr(u, "grid", None) is None or getattr(u, "agent_pos", None) is None:
         raise MinigridError(f"{name}: the env has no grid yet; call env.reset(seed=...) first")
     if getattr(u, "step_count", 0) != 0:
@@ -361,7 +366,9 @@ def minigrid_table(
         world, layout = _read(env)
         model = maze_model(world)
         optimal = model.optimal_steps
-        grid = run_grid(world, trials=trials, seed=seed, max_steps=max_steps, record_paths=True)
+        grid = run_grid(
+            world, trials=trials, seed=seed, max_steps=max_steps, record_paths=True, model=model
+        )
         space = maze_space(world)
         results = {
             "waterflow": grid.result,

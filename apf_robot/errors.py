@@ -109,6 +109,17 @@ def limit(n: int) -> str:
     return size(n)
 
 
+def require(module: str, extra: str, what: str) -> None:
+    """Refuse, as bad input (exit 2), a use of an optional library that is not installed:
+    ``what`` needs ``module``, which the ``extra`` brings."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise InputError(
+            f"{what} needs {module}, which is not installed: pip install 'apf-robot[{extra}]'"
+        )
+
+
 def size(n: float) -> str:
     """A byte count for people: ``3.2 GB``, ``41 MB``."""
     for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):

@@ -790,3 +790,21 @@ def test_load_world_names_a_symlink_loop_and_a_dangling_link(tmp_path):
     gone.symlink_to(tmp_path / "missing" / "w.toml")
     with pytest.raises(InputError, match="symbolic link to a missing file"):
         load_world(gone)
+
+
+def test_a_missing_extra_is_named_with_its_pip_command(monkeypatch, tmp_path, capsys):
+    """Without pyarrow a sweep, without Pillow a map, is exit 2 and the extra to install
+    (they were internal errors)."""
+    import importlib.util
+
+    real = importlib.util.find_spec
+    gone = {"pyarrow", "PIL"}
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name in gone else real(name, *a)
+    )
+    assert main(["sweep", str(ROOT / "scripts" / "sweep_example.toml"), "--out",
+                 str(tmp_path / "r.parquet")]) == 2  # fmt: skip
+    assert "pip install 'apf-robot[sweep]'" in capsys.readouterr().err
+    assert main(["info", str(ROOT / "worlds" / "maps" / "office.toml")]) == 2
+    assert "pip install 'apf-robot[maps]'" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())

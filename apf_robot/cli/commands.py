@@ -15,6 +15,7 @@ from apf_robot import report
 from apf_robot.budget import check_baselines, check_world
 from apf_robot.cli.parser import PROG, UsageError
 from apf_robot.errors import one_line as shown
+from apf_robot.errors import require
 from apf_robot.files.fields import load_field, save_field, world_identity
 from apf_robot.files.results import (
     check_distinct,
@@ -496,6 +497,8 @@ def cmd_sweep(args) -> int:
         raise UsageError(
             f"sweep needs dask and pyarrow ({exc}); pip install 'apf-robot[sweep]'"
         ) from None
+    for module in ("dask", "distributed", "pyarrow"):  # imported only once tasks run
+        require(module, "sweep", "sweep")
     if args.scheduler is not None:
         scheduler_host(args.scheduler)
     input_file(args.spec)  # a symbolic link loop

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from apf_robot.errors import BudgetError, memory_budget, one_line, size
+from apf_robot.errors import BudgetError, memory_budget, one_line, require, size
 from apf_robot.maze.world import WorldError
 
 MODES = ("trinary", "scale", "raw")
@@ -158,6 +158,7 @@ def _regular_file(path: Path, what: str, where: str, fix: str, limit: int | None
 
 def read_yaml(path: Path, where: str) -> dict[str, Any]:
     """A map_server YAML file as a dict (``yaml.safe_load``); MapError if unreadable."""
+    require("yaml", "maps", f"{where}: reading a map's YAML")
     import yaml
 
     fix = "give a ROS map_server YAML file"
@@ -236,6 +237,7 @@ def map_settings(source: str, data: dict[str, Any], defaults: bool) -> dict[str,
 
 def image_size(path: Path, where: str) -> tuple[int, int]:
     """``(width, height)`` of an image from its header; MapError if it is not one."""
+    require("PIL", "maps", f"{where}: reading a map image")
     from PIL import Image, UnidentifiedImageError
 
     fix = "give a PGM or PNG occupancy image"

@@ -808,3 +808,22 @@ def test_a_missing_extra_is_named_with_its_pip_command(monkeypatch, tmp_path, ca
     assert main(["info", str(ROOT / "worlds" / "maps" / "office.toml")]) == 2
     assert "pip install 'apf-robot[maps]'" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+def test_a_stop_swallowed_by_a_finaliser_prints_no_traceback():
+    """A SIGTERM that lands in pymunk's ffi.gc callback is 'unraisable': Python would print
+    its traceback (seen once in a signal test). The CLI's hook keeps quiet about it, since
+    check_signals raises it again; other unraisable errors still reach Python's hook."""
+    import signal as sig
+    import types
+
+    from apf_robot.cli import Terminated, _quiet_unraisable
+
+    seen: list[object] = []
+    hook = _quiet_unraisable(seen.append)
+    stop = types.SimpleNamespace(exc_value=Terminated(sig.SIGTERM))
+    other = types.SimpleNamespace(exc_value=ValueError("x"))
+    hook(stop)
+    hook(types.SimpleNamespace(exc_value=KeyboardInterrupt()))
+    hook(other)
+    assert seen == [other]

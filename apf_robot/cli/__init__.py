@@ -71,8 +71,23 @@ def check_signals() -> None:
         raise stop_exception(signum)
 
 
+def _quiet_unraisable(default: Any) -> Any:
+    """An unraisable hook that says nothing of a stopping signal's exception swallowed in a
+    garbage-collector callback (pymunk's space finaliser, say): :func:`check_signals` raises
+    it again between trials, so the run still stops with its one line; anything else goes
+    to Python's own hook."""
+
+    def hook(unraisable: Any) -> None:
+        if not isinstance(unraisable.exc_value, Terminated | KeyboardInterrupt):
+            default(unraisable)
+
+    return hook
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     signal_handled()
+    unraisable = sys.unraisablehook
+    sys.unraisablehook = _quiet_unraisable(unraisable)
     previous: dict[signal.Signals, Any] = {}
     handlers = {signal.SIGTERM: _raise_terminated, signal.SIGHUP: _raise_terminated}
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
@@ -111,6 +126,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 1
     finally:
+        sys.unraisablehook = unraisable
         signal_handled()
         for sig, handler in previous.items():
             signal.signal(sig, handler)

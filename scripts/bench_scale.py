@@ -78,20 +78,6 @@ print(json.dumps(dict(load=t_load, model=t_model, field=t_field, info=t_info, cp
 """
 
 
-def pillars_text(n: int, frac: float, seed: int = 1) -> str:
-    """A keyed n x n room with a fraction ``frac`` of random pillars (S, K, G kept clear)."""
-    import numpy as np
-
-    rng = np.random.default_rng(seed)
-    c = np.where(rng.random((n, n)) < frac, "#", ".")
-    c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = "#"
-    for (r, q), ch in (((1, 1), "S"), ((n // 2, n // 2), "K"), ((n - 2, n - 2), "G")):
-        c[r - 1 : r + 2, q - 1 : q + 2] = "."
-        c[r, q] = ch
-    body = "\n".join("".join(row) for row in c)
-    return f'name = "pillars{n}"\nmap = """\n{body}\n"""\n'
-
-
 def measure(path: Path, tree: Path = ROOT) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     out = subprocess.run(
@@ -122,7 +108,7 @@ def main() -> int:
     )
     a = ap.parse_args()
     sys.path.insert(0, str(ROOT))
-    from apf_robot.maze.generate import maze_world_text
+    from apf_robot.maze.generate import maze_world_text, pillars_text
 
     print(f"{os.cpu_count()} cores; {a.repeat} fresh processes per size; times in s (min-max)")
     print(
@@ -146,7 +132,7 @@ def main() -> int:
             if a.pillars is None:
                 path.write_text(maze_world_text(n, n, seed=7, loops=12, name=f"maze{n}"))
             else:
-                path.write_text(pillars_text(n, a.pillars))
+                path.write_text(pillars_text(n, a.pillars, name=f"pillars{n}"))
             gen = time.perf_counter() - t
             runs = [measure(path) for _ in range(a.repeat)]
             for r in runs:

@@ -20,28 +20,10 @@ import time
 import numpy as np
 
 from apf_robot.grid.runner import run_waterflow
+from apf_robot.maze.generate import serpentine_text
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import parse_world
 from apf_robot.method.field import potential
-
-
-def serpentine(length: int, runs: int) -> str:
-    """The world file of a serpentine of ``runs`` runs of ``length`` cells: S at the top
-    left, G at the far end of the last run (``runs * length - 1 + runs - 1`` steps)."""
-    rows = ["#" * (length + 2)]
-    for r in range(runs):
-        line = ["#"] + ["."] * length + ["#"]
-        if r == 0:
-            line[1] = "S"
-        if r == runs - 1:
-            line[length if r % 2 == 0 else 1] = "G"
-        rows.append("".join(line))
-        if r < runs - 1:
-            wall = ["#"] * (length + 2)
-            wall[length if r % 2 == 0 else 1] = "."
-            rows.append("".join(wall))
-    rows.append("#" * (length + 2))
-    return f'name = "serpentine {length}x{runs}"\nmap = """\n' + "\n".join(rows) + '\n"""\n'
 
 
 def main() -> int:
@@ -55,7 +37,9 @@ def main() -> int:
     print("|---|---:|---:|---:|---:|---:|---:|")
     for size in a.sizes:
         length, runs = (int(v) for v in size.split("x"))
-        model = maze_model(parse_world(serpentine(length, runs), source=size))
+        model = maze_model(
+            parse_world(serpentine_text(length, runs, f"serpentine {length}x{runs}"), source=size)
+        )
         field = potential(model)
         t = time.perf_counter()
         res = run_waterflow(

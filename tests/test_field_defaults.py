@@ -8,6 +8,7 @@ import pytest
 
 from apf_robot import params as P
 from apf_robot.grid.runner import run_waterflow
+from apf_robot.maze.generate import pillars_text
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
 from apf_robot.method.field import potential
@@ -52,23 +53,12 @@ def test_the_defaults_come_from_params():
     assert np.array_equal(a.steps, b.steps) and a.potentials.equal(b.potentials)
 
 
-def pillars(n: int, frac: float, seed: int) -> str:
-    """A keyed n x n room with a fraction ``frac`` of random pillars."""
-    rng = np.random.default_rng(seed)
-    c = np.where(rng.random((n, n)) < frac, "#", ".")
-    c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = "#"
-    for (r, q), ch in (((1, 1), "S"), ((n // 2, n // 2), "K"), ((n - 2, n - 2), "G")):
-        c[r - 1 : r + 2, q - 1 : q + 2] = "."
-        c[r, q] = ch
-    return 'map = """\n' + "\n".join("".join(r) for r in c) + '\n"""\n'
-
-
 @pytest.mark.parametrize("frac, rho0", [(0.08, 3.0), (0.02, 4.5), (0.3, 2.0)])
 def test_the_local_field_is_the_plain_per_source_sum_bit_for_bit(monkeypatch, frac, rho0):
     from apf_robot.maze.world import parse_world
     from apf_robot.method import field as F
 
-    m = maze_model(parse_world(pillars(60, frac, 3), source="pillars"))
+    m = maze_model(parse_world(pillars_text(60, frac, 3), source="pillars"))
     rep = m.repulsive_sources
     args = (m.coords, m.coords[rep], np.abs(m.reward[rep]), rho0)
     direct = F.repulsive_potential_direct(*args)

@@ -21,7 +21,7 @@ import reference_grid as R
 from apf_robot.grid import baselines as B
 from apf_robot.grid import kernels, runner
 from apf_robot.grid.runner import Tables, run_kernel, run_waterflow
-from apf_robot.maze.generate import maze_world
+from apf_robot.maze.generate import maze_world, serpentine_text
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method import seeding
@@ -43,25 +43,6 @@ needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed"
 
 def exact(f: float, e: int) -> Fraction:
     return Fraction(f) * Fraction(2) ** (WINDOW * e)
-
-
-def serpentine(length: int, runs: int) -> str:
-    """A 1-cell corridor of ``runs`` runs of ``length`` cells (like worlds/serpentine.toml);
-    its optimum is ``runs * length - 1 + runs - 1`` steps."""
-    rows = ["#" * (length + 2)]
-    for r in range(runs):
-        line = ["#"] + ["."] * length + ["#"]
-        if r == 0:
-            line[1] = "S"
-        if r == runs - 1:
-            line[length if r % 2 == 0 else 1] = "G"
-        rows.append("".join(line))
-        if r < runs - 1:
-            wall = ["#"] * (length + 2)
-            wall[length if r % 2 == 0 else 1] = "."
-            rows.append("".join(wall))
-    rows.append("#" * (length + 2))
-    return 'map = """\n' + "\n".join(rows) + '\n"""\n'
 
 
 # ------------------------------------------------------------------- the representation
@@ -207,7 +188,7 @@ def worlds():
     out["big_maze"] = load_world("big_maze")
     out["maze 21x21 perfect"] = maze_world(21, 21, seed=3, loops=0)
     out["maze 25x31 loops"] = maze_world(25, 31, seed=11, loops=6)
-    out["serpentine 40x11"] = parse_world(serpentine(40, 11), source="serpentine 40x11")
+    out["serpentine 40x11"] = parse_world(serpentine_text(40, 11), source="serpentine 40x11")
     return out
 
 
@@ -284,7 +265,7 @@ def test_compiled_batches_are_the_plain_python_loops_bit_for_bit(name):
 def overflowing():
     """A 20x7 serpentine with v = 1000: every fill multiplies by about 2^10, so float64
     gives out (2^1024) before the field settles (the new one peaks near 2^1147)."""
-    m = maze_model(parse_world(serpentine(20, 7), source="s"))
+    m = maze_model(parse_world(serpentine_text(20, 7), source="s"))
     return m, potential(m)
 
 

@@ -191,3 +191,37 @@ def maze_world(rows: int, cols: int, seed: int = 7, loops: int = 12, name: str =
     from apf_robot.maze.world import parse_world
 
     return parse_world(maze_world_text(rows, cols, seed, loops, name), source=f"<{name}>")
+
+
+def serpentine_text(length: int, runs: int, name: str | None = None) -> str:
+    """The world file of a 1-cell-wide serpentine corridor of ``runs`` runs of ``length``
+    cells, like ``worlds/serpentine.toml``: S at the top left, G at the far end of the last
+    run, so the optimum is ``runs * length - 1 + runs - 1`` steps."""
+    rows = [WALL * (length + 2)]
+    for r in range(runs):
+        line = [WALL] + [FREE] * length + [WALL]
+        if r == 0:
+            line[1] = START
+        if r == runs - 1:
+            line[length if r % 2 == 0 else 1] = GOAL
+        rows.append("".join(line))
+        if r < runs - 1:
+            wall = [WALL] * (length + 2)
+            wall[length if r % 2 == 0 else 1] = FREE
+            rows.append("".join(wall))
+    rows.append(WALL * (length + 2))
+    head = f'name = "{name}"\n' if name else ""
+    return head + 'map = """\n' + "\n".join(rows) + '\n"""\n'
+
+
+def pillars_text(n: int, frac: float, seed: int = 1, name: str | None = None) -> str:
+    """The world file of a keyed ``n`` x ``n`` room with a fraction ``frac`` of random
+    pillars (the dense worlds of the field's benchmark); S, K and G are kept clear."""
+    rng = np.random.default_rng(seed)
+    c = np.where(rng.random((n, n)) < frac, WALL, FREE)
+    c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = WALL
+    for (r, q), ch in (((1, 1), START), ((n // 2, n // 2), KEY), ((n - 2, n - 2), GOAL)):
+        c[r - 1 : r + 2, q - 1 : q + 2] = FREE
+        c[r, q] = ch
+    head = f'name = "{name}"\n' if name else ""
+    return head + 'map = """\n' + "\n".join("".join(row) for row in c) + '\n"""\n'

@@ -696,17 +696,22 @@ def test_ctrl_c_during_study_with_workers_prints_no_worker_tracebacks(tmp_path):
         kids = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
         return [int(k) for k in kids.read_text().split()] if kids.exists() else []
 
-    deadline = time.monotonic() + 60
-    while len(workers()) < 2 and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert len(workers()) >= 2, proc.communicate()
-    time.sleep(1.0)
-    for pid in workers():  # a worker alone gets SIGINT: it leaves it to the main process
-        os.kill(pid, signal.SIGINT)
-    time.sleep(1.0)
-    assert proc.poll() is None, proc.communicate()
-    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
-    _, err = proc.communicate(timeout=60)
+    try:
+        deadline = time.monotonic() + 60
+        while len(workers()) < 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert len(workers()) >= 2
+        time.sleep(1.0)
+        for pid in workers():  # a worker alone gets SIGINT: it leaves it to the main process
+            os.kill(pid, signal.SIGINT)
+        time.sleep(1.0)
+        assert proc.poll() is None
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
+        _, err = proc.communicate(timeout=60)
+    finally:  # a failed check must not leave the study running (it did once, for hours)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert err.strip().splitlines()[-1] == "apf-robot: interrupted", err

@@ -103,13 +103,13 @@ def test_q_learning_failure_is_the_same_compiled_and_in_python():
 
 def test_q_learning_learns_the_obstacle_reward_with_no_future_at_a_failure_state(monkeypatch):
     seen = {}
-    real = baselines.run_kernel
+    real = baselines.run_batch
 
-    def spy(model, tables, **kw):
+    def spy(model, tables, *args, **kw):
         seen["q"] = tables.before[3]  # the Q table, learned in place
-        return real(model, tables, **kw)
+        return real(model, tables, *args, **kw)
 
-    monkeypatch.setattr(baselines, "run_kernel", spy)
+    monkeypatch.setattr(baselines, "run_batch", spy)
     m = q_corridor()
     bad = int(np.flatnonzero(m.failure)[0])
     run_q_learning(m, simulations=1, trials=1, max_steps=50, seed=0, jit=False)

@@ -1,7 +1,7 @@
 """The method's peers on the grid: Q-learning, LRTA* and plain potential-field descent.
 
 Each learner runs a batch of simulations through the same engine as the method
-(:func:`apf_robot.grid.runner.run_kernel`: one compiled loop per simulation, spread over the
+(:func:`apf_robot.grid.runner.run_batch`: one compiled loop per simulation, spread over the
 cores, from :mod:`apf_robot.grid.kernels`), with the same trials and step limits, and
 returns the same :class:`~apf_robot.grid.runner.BatchResult`. A simulation is a sequence
 of trials that share what the learner has learned (a Q table, a heuristic table);
@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from apf_robot.grid.runner import BatchResult, Tables, check_budget, run_kernel, step_limits
+from apf_robot.grid.runner import BatchResult, Tables, check_budget, run_batch, step_limits
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
 
@@ -157,7 +157,7 @@ def run_q_learning(
         greedy_trial,
     )
     rngs = seeding.streams(seed, simulations, seeding.Q_LEARNING)
-    steps, reached, collisions, raised, _, failed, paths, d = run_kernel(
+    return run_batch(
         model,
         Tables("q_many", before, scratch=n_a),
         simulations=simulations,
@@ -167,7 +167,6 @@ def run_q_learning(
         progress=progress,
         jit=jit,
     )
-    return BatchResult(steps, reached, collisions, raised, None, paths, d, None, failed)
 
 
 def q_learning_parameters(params: QLearningParams) -> dict:
@@ -266,7 +265,7 @@ def run_lrta_star(
         limits,
     )
     rngs = seeding.streams(seed, simulations, seeding.LRTA_STAR)
-    steps, reached, collisions, raised, _, failed, paths, d = run_kernel(
+    return run_batch(
         model,
         Tables("lrta_many", before, scratch=n_a),
         simulations=simulations,
@@ -276,7 +275,6 @@ def run_lrta_star(
         progress=progress,
         jit=jit,
     )
-    return BatchResult(steps, reached, collisions, raised, None, paths, d, None, failed)
 
 
 # ------------------------------------------------------------------------ plain descent
@@ -328,9 +326,10 @@ def run_plain_apf(
         limits,
     )
     rngs = seeding.streams(seed, simulations, seeding.PLANNER)
-    steps, reached, collisions, raised, stopped, failed, paths, d = run_kernel(
+    return run_batch(
         model,
         Tables("plain_descent_many", before),
+        stops=True,
         simulations=simulations,
         limits=limits,
         rngs=rngs,
@@ -338,4 +337,3 @@ def run_plain_apf(
         progress=progress,
         jit=jit,
     )
-    return BatchResult(steps, reached, collisions, raised, None, paths, d, stopped, failed)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -251,6 +252,24 @@ def run_kernel(
     return steps, reached, collisions, raised, stopped, failed, paths, decisions
 
 
+def run_batch(
+    model: TabularModel,
+    tables: Tables,
+    potentials: Potentials | None = None,
+    *,
+    stops: bool = False,
+    **kernel: Any,
+) -> BatchResult:
+    """:func:`run_kernel`'s results as a :class:`BatchResult`: what every learner returns.
+    ``potentials`` is the learned field (the method's; None for a baseline), ``stops``
+    keeps the local-minimum flags (plain descent's outcome)."""
+    steps, reached, collisions, raised, stopped, failed, paths, n = run_kernel(
+        model, tables, **kernel
+    )
+    kept = stopped if stops else None
+    return BatchResult(steps, reached, collisions, raised, potentials, paths, n, kept, failed)
+
+
 def _stop(model: TabularModel, sim: int, st: np.ndarray, what: str) -> None:
     status, trial, state = int(st[5]), int(st[1]) + 1, int(st[6])
     cause = (
@@ -339,9 +358,10 @@ def run_waterflow(
         nxt, blk, terminal, pots.mantissa, pots.exponent, model.n_actions, int(model.start),
         limits, float(fill_speed),
     )  # fmt: skip
-    steps, reached, collisions, raised, _, failed, paths, n = run_kernel(
+    return run_batch(
         model,
         Tables("waterflow_many", before),
+        pots,
         simulations=simulations,
         limits=limits,
         rngs=rngs,
@@ -350,7 +370,6 @@ def run_waterflow(
         jit=jit,
         parallel=parallel,
     )
-    return BatchResult(steps, reached, collisions, raised, pots, paths, n, None, failed)
 
 
 def _views(args: tuple) -> tuple:
@@ -473,7 +492,7 @@ def run_random_walk(
         int(model.start),
         limits,
     )
-    steps, reached, collisions, raised, _, failed, paths, n = run_kernel(
+    return run_batch(
         model,
         Tables("random_walk_many", before),
         simulations=simulations,
@@ -483,4 +502,3 @@ def run_random_walk(
         progress=progress,
         jit=jit,
     )
-    return BatchResult(steps, reached, collisions, raised, None, paths, n, None, failed)

@@ -18,26 +18,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import OK, listing
 
 from apf_robot.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 ENV = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-
-OK = '''map = """
-#####
-#S.G#
-#####
-"""
-'''
-
-
-def listing(folder: Path) -> dict:
-    out = {}
-    for p in sorted(folder.rglob("*")):
-        st = os.lstat(p)
-        out[str(p.relative_to(folder))] = (stat.S_IFMT(st.st_mode), st.st_size, st.st_mtime_ns)
-    return out
 
 
 def refused(capsys, folder: Path, *argv, words: str) -> str:

@@ -157,6 +157,51 @@ def test_one_decision_is_float64s_wherever_float64_is_finite(spread):
     assert checked > 2500
 
 
+def _one_kernel_decision(kernel, nxt, blk, terminal, mant, expo, u, v):
+    """One decision of the water-flow kernel at state 0 (a trial of one step): the next
+    state, whether it raised, whether the action was blocked, and its status."""
+    st = np.zeros(kernels.ST_SIZE, dtype=np.int64)
+    st[7] = 1
+    out = np.zeros(kernels.OUT_ROWS, dtype=np.int64)
+    path = np.full(1, -7, dtype=np.int64)
+    ends = np.asarray(terminal, dtype=np.int8)
+    args = (nxt, blk.astype(bool), ends, mant, expo, len(nxt), 0,
+            np.ones(1, dtype=np.int64), v, np.array([u]), st, out, path)  # fmt: skip
+    kernel(*(runner._views(args) if kernel is kernels.waterflow_block else args))
+    return int(path[0]), bool(out[3]), bool(out[2]), int(st[5])
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
+@pytest.mark.parametrize("spread", [8, 1020])
+def test_the_kernels_decision_is_the_planners(compiled, spread):
+    # the kernel writes decide_scaled's rule out for speed: the same next state, raise,
+    # collision, status and raised value, on fields with exponents, ties, inf and NaN
+    block = kernels.waterflow_block
+    if compiled:
+        block = kernels.compiled("waterflow_many", False).py_func.__globals__["waterflow_block"]
+    rng = np.random.default_rng(spread)
+    stops = 0
+    for nxt, blk, terminal, vals, u, v in random_decisions(rng, 1500, spread):
+        p = Potentials.from_float(vals)
+        p.exponent[rng.random(len(vals)) < 0.3] += int(rng.integers(1, 4))
+        p.mantissa[rng.random(len(vals)) < 0.02] = math.nan
+        p.exponent[~np.isfinite(p.mantissa)] = 0
+        p.exponent[p.mantissa == 0] = 0
+        want_f, want_e = p.mantissa.copy(), p.exponent.copy()
+        nx, action, raised, status = decide_scaled(
+            nxt, blk, terminal, want_f, want_e, len(nxt), 0, u, v
+        )
+        got_f, got_e = p.mantissa.copy(), p.exponent.copy()
+        got = _one_kernel_decision(block, nxt, blk, terminal, got_f, got_e, u, v)
+        assert got[3] == status, (vals, u, v)
+        if status:
+            stops += 1
+            continue
+        assert got[:3] == (nx, raised, bool(blk[action])), (vals, u, v)
+        assert np.array_equal(got_f, want_f, equal_nan=True) and np.array_equal(got_e, want_e)
+    assert stops > 10  # the NaN cases were met
+
+
 def test_the_tie_window_keeps_its_meaning_at_any_size():
     # neighbours m, m (1 + 0.5e-12) tie and m (1 + 2e-12) does not, at 2^3 and at 2^25603
     nxt, blk, term = np.array([1, 2, 3]), np.zeros(3, bool), np.zeros(4, bool)

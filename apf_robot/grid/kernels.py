@@ -38,7 +38,8 @@ from pathlib import Path
 
 from apf_robot.method import planner as _planner
 from apf_robot.method import potentials as _potentials
-from apf_robot.method.planner import OK, decide_scaled, tie_pick, tie_threshold
+from apf_robot.method.planner import NAN_NEIGHBOUR, NOT_FINITE, OK, tie_pick, tie_threshold
+from apf_robot.method.potentials import less, normalise, scaled
 
 ST_SIZE = 8  # state, trial, count, hits, lifts, status, state where it stopped, record
 OUT_ROWS = 5  # steps, reached, collisions, raised, stopped (1 local minimum, 2 failed)
@@ -58,33 +59,115 @@ def _finish(st, out, trials, count, hits, lifts, end, stop):
 
 
 def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, us, st, out, path):
-    """The water-flow method (eq. 8) on overflow-free potentials ``mant``/``expo``."""
-    s, count, hits, lifts = st[0], st[2], st[3], st[4]
+    """The water-flow method (eq. 8) on overflow-free potentials ``mant``/``expo``.
+
+    Each decision is :func:`apf_robot.method.planner.decide_scaled`'s, written out here
+    rather than called: compiled, the call (inlined or not) made a decision about twice as
+    slow (about 120 against 60 ns on ``key_door``, one core, thread CPU time), and this loop
+    is where the grid's time goes. Its scalar pieces are the planner's and the potentials'
+    own (:func:`~apf_robot.method.potentials.less`, ``scaled``, ``normalise``,
+    :func:`~apf_robot.method.planner.tie_threshold`, ``tie_pick``), and
+    ``tests/test_potentials.py`` checks this loop against ``decide_scaled`` decision by
+    decision on fields with ties, infinities, NaN and large exponents.
+    """
+    s, t, count, hits, lifts = st[0], st[1], st[2], st[3], st[4]
     trials = len(limits)
+    record = st[7] != 0
+    limit = limits[t] if t < trials else 0
     k = 0
-    while k < len(us) and st[1] < trials:
-        nx, action, up, status = decide_scaled(
-            nxt, blk, terminal, mant, expo, n_actions, s, us[k], v
-        )
-        if status != OK:
-            st[5] = status
-            st[6] = s
+    n_us = len(us)
+    while k < n_us and t < trials:
+        base = s * n_actions
+        # the lowest open neighbour, compared exactly as (exponent, mantissa)
+        fm = math.inf
+        em = 0
+        wide = False  # some open neighbour has a nonzero exponent
+        for a in range(n_actions):
+            if not blk[base + a]:
+                nb = nxt[base + a]
+                f = mant[nb]
+                if f != f:
+                    st[5] = NAN_NEIGHBOUR
+                    st[6] = s
+                    break
+                e = expo[nb]
+                if e != 0:
+                    wide = True
+                if e == em:
+                    if f < fm:
+                        fm = f
+                elif less(f, e, fm, em):
+                    fm = f
+                    em = e
+        if st[5] != OK:
             break
-        if st[7]:
+        # ties at the minimum's scale, read before any raise is written
+        thr = tie_threshold(fm)
+        n_ties = 0
+        for a in range(n_actions):
+            if blk[base + a]:
+                val = math.inf
+            elif wide:
+                nb = nxt[base + a]
+                val = scaled(mant[nb], expo[nb] - em)
+            else:  # every exponent is 0: the mantissas are the values
+                val = mant[nxt[base + a]]
+            if val <= thr:
+                n_ties += 1
+        action = 0
+        if n_ties > 0:
+            pick = tie_pick(us[k], n_ties)
+            seen = 0
+            for a in range(n_actions):
+                if blk[base + a]:
+                    val = math.inf
+                elif wide:
+                    nb = nxt[base + a]
+                    val = scaled(mant[nb], expo[nb] - em)
+                else:
+                    val = mant[nxt[base + a]]
+                if val <= thr:
+                    if seen == pick:
+                        action = a
+                        break
+                    seen += 1
+        # eq. 8: a local minimum is raised above its lowest neighbour
+        finite = math.isfinite(fm)
+        up = False
+        if finite and not terminal[s]:
+            fc = mant[s]
+            ec = expo[s]
+            if less(fc, ec, fm, em):
+                if fm == 0:
+                    y, e = normalise(fm + (v - 1) * abs(fc), ec)
+                else:
+                    y, e = normalise(fm + (v - 1) * abs(fm), em)
+                if not math.isfinite(y):
+                    st[5] = NOT_FINITE
+                    st[6] = s
+                    break
+                mant[s] = y
+                expo[s] = e
+                up = True
+        nx = nxt[base + action] if finite else s
+        if record:
             path[k] = nx
         k += 1
-        if blk[s * n_actions + action]:
+        if blk[base + action]:
             hits += 1
         if up:
             lifts += 1
         count += 1
         s = nx
         end = terminal[nx]
-        if end != 0 or count >= limits[st[1]]:
+        if end != 0 or count >= limit:
+            st[1] = t
             _finish(st, out, trials, count, hits, lifts, end, False)
             s, count, hits, lifts = start, 0, 0, 0
-            st[1] += 1
-    st[0], st[2], st[3], st[4] = s, count, hits, lifts
+            t += 1
+            if t < trials:
+                limit = limits[t]
+    st[0], st[1], st[2], st[3], st[4] = s, t, count, hits, lifts
     return k
 
 
@@ -310,7 +393,7 @@ MANY = ("waterflow_many", "random_walk_many", "plain_descent_many", "lrta_many",
 # The scalar functions each kernel calls, by module: compiled into the kernels.
 _HELPERS = (
     (_potentials, ("normalise", "scaled", "less")),
-    (_planner, ("tie_threshold", "tie_pick", "decide_scaled")),
+    (_planner, ("tie_threshold", "tie_pick")),
 )
 _BLOCKS = (
     "_finish",

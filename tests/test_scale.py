@@ -5,6 +5,8 @@ References written here: cell-by-cell loops (map parsing, the model), a breadth-
 (the generator), and the lockstep batch path (the single-simulation planner).
 """
 
+import subprocess
+import sys
 from collections import deque
 
 import numpy as np
@@ -483,8 +485,29 @@ def test_switching_to_the_kernel_mid_run_changes_nothing(monkeypatch):
     monkeypatch.setattr(runner, "JIT_AFTER", 1000)
     monkeypatch.setattr(runner, "PY_BLOCK", 333)
     monkeypatch.setattr(runner, "JIT_BLOCK", 777)
+    kernels.compiled("waterflow_many", False)  # loaded before the module's name is wrapped
+    monkeypatch.setattr(kernels, "numba_loaded", lambda: False)  # start in Python
+    calls = []
+    python_kernel = kernels.waterflow_many
+    monkeypatch.setattr(kernels, "waterflow_many", lambda *a: calls.append(1) or python_kernel(*a))
     a, b = run_both("key_door", 2, None)
     assert_same_run(a, b)
+    assert 0 < len(calls) < 20  # some rounds in Python, then the compiled kernel
+
+
+def test_a_run_is_compiled_from_the_start_once_numba_is_imported(monkeypatch):
+    if not kernels.have_numba():
+        pytest.skip("numba is not installed")
+    kernels.compiled("waterflow_many", True)  # numba is imported now
+    assert kernels.numba_loaded()
+
+    def python_kernel(*args):
+        raise AssertionError("the plain-Python kernel ran")
+
+    monkeypatch.setattr(kernels, "waterflow_many", python_kernel)
+    m = maze_model(load_world("u_trap"))
+    res = run_waterflow(m, potential(m), simulations=3, trials=2, max_steps=400, seed=0)
+    assert res.decisions > 0
 
 
 def test_single_simulation_reports_progress_per_trial():
@@ -575,3 +598,26 @@ def test_toml_reading_of_the_bundled_and_a_big_world():
     for text in texts:
         assert _cut_map(text) is not None  # the fast way is taken
         assert toml_loads(text) == tomllib.loads(text)
+
+
+def test_loading_the_kernels_skips_numbas_scipy_probe_and_leaves_scipy_usable():
+    # numba's first load imports scipy.linalg (0.3 s) only to probe for a BLAS; the kernels
+    # hide it for that one import, and scipy imports normally afterwards
+    if not kernels.have_numba():
+        pytest.skip("numba is not installed")
+    pytest.importorskip("scipy.linalg")
+    code = (
+        "import sys\n"
+        "from apf_robot.grid.runner import run_random_walk\n"
+        "from apf_robot.maze.model import maze_model\n"
+        "from apf_robot.maze.world import load_world\n"
+        "m = maze_model(load_world('u_trap'))\n"
+        "run_random_walk(m, simulations=1, max_steps=50, seed=0, jit=True)\n"
+        "print('scipy.linalg' in sys.modules, 'scipy.linalg.cython_blas' in sys.modules)\n"
+        "import scipy.linalg.cython_blas\n"
+        "print('ok')\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
+    )
+    assert out.stdout.split() == ["False", "False", "ok"]

@@ -33,6 +33,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import math
+import sys
 import types
 from pathlib import Path
 
@@ -416,6 +417,33 @@ def have_numba() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
+def numba_loaded() -> bool:
+    """Whether numba is imported in this process already (its start-up is then paid)."""
+    return "numba" in sys.modules
+
+
+def _import_numba() -> types.ModuleType:
+    """numba, imported without its BLAS probe.
+
+    numba's first compile or cache load imports ``numba.np.arraymath``, which imports
+    ``scipy.linalg`` (when SciPy is installed) only to choose how ``np.correlate`` and
+    ``np.convolve`` take inner products. These kernels use neither, and the probe costs a
+    fresh process about 0.3 s (measured on this project's 2-core machine), as much as a
+    whole ``table1`` run's learning. So when SciPy's linear algebra is not loaded yet, the
+    probe is answered "no BLAS" for that one import. The only effect on other numba code in
+    the process: those two functions take their inner products with numba's plain loop.
+    """
+    if "numba.np.arraymath" not in sys.modules and "scipy.linalg" not in sys.modules:
+        sys.modules["scipy.linalg.cython_blas"] = None  # type: ignore[assignment]
+        try:
+            import numba.np.arraymath  # noqa: F401
+        finally:
+            del sys.modules["scipy.linalg.cython_blas"]
+    import numba
+
+    return numba
+
+
 def compiled(name: str, parallel: bool = True):
     """The numba-compiled copy of kernel ``name`` (one of :data:`MANY`); ``parallel``
     spreads its simulations over the cores. ImportError without numba.
@@ -428,7 +456,7 @@ def compiled(name: str, parallel: bool = True):
     key = f"{name}/{parallel}"
     if key in _COMPILED:
         return _COMPILED[key]
-    import numba
+    numba = _import_numba()
 
     files = (_planner.__file__, _potentials.__file__, __file__)
     tag = hashlib.sha1(b"".join(Path(f).read_bytes() for f in files)).hexdigest()[:12]

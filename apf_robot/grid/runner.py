@@ -14,8 +14,9 @@ stream ``i``, whatever the batch, so results do not depend on the batch size, th
 the core count. With numba installed the loops are compiled and a batch's simulations run
 over ``prange`` on every core; without it (or for short runs, which would not repay the
 compilation) the same loops run in plain Python, decision for decision the same. A run
-starts in Python and compiles once it has made ``JIT_AFTER`` decisions (numba caches the
-compilation on disk: a few seconds the first time, a fraction of one after).
+starts in Python and compiles once it has made ``JIT_AFTER`` decisions, or at once when
+numba is imported in the process already (numba caches the compilation on disk: a few
+seconds the first time, a fraction of one after).
 
 The water-flow method's potentials are :class:`~apf_robot.method.potentials.Potentials`
 (a mantissa and an integer exponent), which never overflow; a NaN met in a run stops it
@@ -179,7 +180,8 @@ def run_kernel(
 
     Each simulation draws blocks of uniform numbers from its own generator in ``rngs`` and
     its kernel uses one per decision. ``jit``: None compiles after :data:`JIT_AFTER`
-    decisions when numba is installed, True from the start (numba required), False never.
+    decisions when numba is installed (from the start when numba is imported already),
+    True from the start (numba required), False never.
     ``parallel`` spreads a batch over the cores (compiled only). Returns ``(steps,
     reached, collisions, raised, stopped, failed, paths, decisions)``, the first six
     ``(simulations, trials)`` (``stopped``: plain descent's local minima; ``failed``: trials
@@ -197,6 +199,8 @@ def run_kernel(
     if jit:
         if not K.have_numba():
             raise RuntimeError("jit=True needs numba (pip install numba)")
+        kernel = K.compiled(tables.kernel, parallel)
+    elif jit is None and K.numba_loaded():  # its start-up is paid: no plain-Python warm-up
         kernel = K.compiled(tables.kernel, parallel)
     py_kernel = getattr(K, tables.kernel)
     logs: list[list[np.ndarray]] = [[] for _ in range(simulations)]

@@ -39,7 +39,7 @@ from pathlib import Path
 
 from apf_robot.method import planner as _planner
 from apf_robot.method import potentials as _potentials
-from apf_robot.method.planner import NAN_NEIGHBOUR, NOT_FINITE, OK, tie_pick, tie_threshold
+from apf_robot.method.planner import NAN_NEIGHBOUR, NOT_FINITE, OK, fill, tie_pick, tie_threshold
 from apf_robot.method.potentials import less, normalise, scaled
 
 ST_SIZE = 8  # state, trial, count, hits, lifts, status, state where it stopped, record
@@ -57,6 +57,17 @@ def _finish(st, out, trials, count, hits, lifts, end, stop):
     out[2 * trials + t] = hits
     out[3 * trials + t] = lifts
     out[4 * trials + t] = 1 if stop else (2 if end == 2 else 0)
+
+
+def _at_scale(nxt, blk, mant, expo, k, em, wide):
+    """Neighbour ``k``'s potential at the scale ``2^(-512 em)`` of the lowest one (``+inf``
+    when the action is blocked); ``wide`` False: every open neighbour's exponent is 0."""
+    if blk[k]:
+        return math.inf
+    nb = nxt[k]
+    if wide:
+        return scaled(mant[nb], expo[nb] - em)
+    return mant[nb]
 
 
 def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, us, st, out, path):
@@ -106,28 +117,14 @@ def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v,
         thr = tie_threshold(fm)
         n_ties = 0
         for a in range(n_actions):
-            if blk[base + a]:
-                val = math.inf
-            elif wide:
-                nb = nxt[base + a]
-                val = scaled(mant[nb], expo[nb] - em)
-            else:  # every exponent is 0: the mantissas are the values
-                val = mant[nxt[base + a]]
-            if val <= thr:
+            if _at_scale(nxt, blk, mant, expo, base + a, em, wide) <= thr:
                 n_ties += 1
         action = 0
         if n_ties > 0:
             pick = tie_pick(us[k], n_ties)
             seen = 0
             for a in range(n_actions):
-                if blk[base + a]:
-                    val = math.inf
-                elif wide:
-                    nb = nxt[base + a]
-                    val = scaled(mant[nb], expo[nb] - em)
-                else:
-                    val = mant[nxt[base + a]]
-                if val <= thr:
+                if _at_scale(nxt, blk, mant, expo, base + a, em, wide) <= thr:
                     if seen == pick:
                         action = a
                         break
@@ -139,10 +136,7 @@ def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v,
             fc = mant[s]
             ec = expo[s]
             if less(fc, ec, fm, em):
-                if fm == 0:
-                    y, e = normalise(fm + (v - 1) * abs(fc), ec)
-                else:
-                    y, e = normalise(fm + (v - 1) * abs(fm), em)
+                y, e = normalise(fill(fm, fc, v), ec if fm == 0 else em)
                 if not math.isfinite(y):
                     st[5] = NOT_FINITE
                     st[6] = s
@@ -394,10 +388,11 @@ MANY = ("waterflow_many", "random_walk_many", "plain_descent_many", "lrta_many",
 # The scalar functions each kernel calls, by module: compiled into the kernels.
 _HELPERS = (
     (_potentials, ("normalise", "scaled", "less")),
-    (_planner, ("tie_threshold", "tie_pick")),
+    (_planner, ("tie_threshold", "tie_pick", "fill")),
 )
 _BLOCKS = (
     "_finish",
+    "_at_scale",
     "_argmin_ties",
     "waterflow_block",
     "random_walk_block",

@@ -66,6 +66,15 @@ def tie_threshold(m: float) -> float:
     return m + TIE_RTOL * abs(m)
 
 
+def fill(m: float, cur: float, fill_speed: float) -> float:
+    """Eq. 8: the potential a local minimum ``cur`` is raised to, above its lowest
+    neighbour ``m``: ``m + (v - 1) |m|`` (``v |m|`` for a positive ``m``, as in the paper's
+    Fig. 2), or ``(v - 1) |cur|`` when ``m`` is 0, where the paper's product would not
+    move. Scalar code (compiled into the grid's kernels); on overflow-free potentials both
+    arguments are at the scale of the one the result is renormalised from."""
+    return m + (fill_speed - 1) * abs(cur if m == 0 else m)
+
+
 def tie_pick(u: float, n_ties: int) -> int:
     """Which tie (0-based, in action order) draw ``u`` in [0, 1) picks among ``n_ties``."""
     pick = int(u * n_ties)
@@ -232,10 +241,7 @@ def decide_flat(  # memoryviews in plain Python, arrays when numba compiles it
     raised = finite and cur < m and not terminal[s]
     new = cur
     if raised:
-        if m == 0:
-            new = m + (fill_speed - 1) * abs(cur)
-        else:
-            new = m + (fill_speed - 1) * abs(m)
+        new = fill(m, cur, fill_speed)
         field[s] = new
     next_state = nxt[base + action] if finite else s
     return next_state, action, raised, cur, new
@@ -303,10 +309,7 @@ def decide_scaled(  # memoryviews in plain Python, arrays when numba compiles it
     ec = expo[s]
     raised = finite and less(fc, ec, fm, em) and not terminal[s]
     if raised:
-        if fm == 0:
-            y, e = normalise(fm + (fill_speed - 1) * abs(fc), ec)
-        else:
-            y, e = normalise(fm + (fill_speed - 1) * abs(fm), em)
+        y, e = normalise(fill(fm, fc, fill_speed), ec if fm == 0 else em)
         if not math.isfinite(y):
             return s, action, False, NOT_FINITE
         mant[s] = y

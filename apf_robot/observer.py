@@ -5,13 +5,20 @@ The grid runner (:mod:`apf_robot.grid.runner`) and the robot's loop
 (:class:`apf_robot.files.recording.Recorder`) implements them. The grid has no clock, so it
 leaves ``t`` and ``sim_time`` at 0 and never calls :meth:`Observer.pose` or
 :meth:`Observer.note`. An observer never changes a run's results.
+
+Both runners keep their potentials overflow-free (:mod:`apf_robot.method.potentials`), and
+an observer is told them as they are: ``field`` is the runner's own ``(n_states,)``
+:class:`~apf_robot.method.potentials.Potentials` (raised in place: read it, never keep or
+change it), and a potential at one state (``old``, ``new``) is a float where float64 holds
+it and a one-value ``Potentials`` beyond (:func:`apf_robot.method.potentials.value`). A
+potential past ``2^1024`` is therefore something to show, never an error.
 """
 
 from __future__ import annotations
 
 from typing import Protocol
 
-import numpy as np
+from apf_robot.method.potentials import Potentials
 
 
 class Observer(Protocol):
@@ -20,9 +27,9 @@ class Observer(Protocol):
         state: int,
         planned: int,
         raised: bool,
-        old: float,
-        new: float,
-        field: np.ndarray,
+        old: float | Potentials,
+        new: float | Potentials,
+        field: Potentials,
         t: float = 0.0,
     ) -> None:
         """One planner decision from ``state`` to ``planned``; ``raised`` when it filled a
@@ -48,7 +55,7 @@ class Observer(Protocol):
         outcome: str,
         collisions: int,
         raised: int,
-        field: np.ndarray,
+        field: Potentials,
         sim_time: float = 0.0,
         counts: dict[str, float] | None = None,
     ) -> None:

@@ -101,11 +101,9 @@ def _start_field(
     model: TabularModel,
     default: Callable[[], np.ndarray],
     identity: str | None = None,
-    exact: bool = True,
 ):
     """``(field, file)``: a given array or Potentials, a field file's contents (checked
-    against the world's ``identity``), or the default field. ``exact=False`` (the robot,
-    which plans in float64) gives float64, refusing potentials beyond its range."""
+    against the world's ``identity``), or the default field."""
     if field is None:
         return default(), None
     if isinstance(field, str | Path):
@@ -119,7 +117,7 @@ def _start_field(
     if isinstance(field, Potentials):
         if field.shape != (model.n_states,):
             raise ValueError(f"field must have shape ({model.n_states},), got {field.shape}")
-        return (field if exact else field.to_float()), field.source
+        return field, field.source
     arr = np.asarray(field, dtype=float)
     if arr.shape not in ((model.n_states,),):
         raise ValueError(f"field must have shape ({model.n_states},), got {arr.shape}")
@@ -282,8 +280,15 @@ class RobotRun:
 
     @property
     def field(self) -> np.ndarray:
-        """The learned field at the end, ``(n_states,)``."""
+        """The learned field at the end as float64, ``(n_states,)``;
+        :class:`~apf_robot.method.potentials.RangeError` if it has grown beyond float64
+        (:attr:`potentials` holds it whatever its size)."""
         return self.run.field
+
+    @property
+    def potentials(self) -> Potentials:
+        """The learned field at the end, ``(n_states,)``, overflow-free."""
+        return self.run.potentials
 
     def converged_trial(self) -> int | None:
         steps = np.array([t.steps for t in self.run.trials])
@@ -338,7 +343,7 @@ def run_robot(
     *,
     trials: int,
     seed: int = 0,
-    field: np.ndarray | str | Path | None = None,
+    field: np.ndarray | Potentials | str | Path | None = None,
     noise=None,
     max_steps: int = P.TRIAL_STEPS,
     simulation: int = 0,
@@ -351,10 +356,13 @@ def run_robot(
 ) -> RobotRun:
     """Drive (and learn on) the simulated robot: ``trials`` trials of one simulation.
 
-    ``field``: the starting potential (a grid-learned one, say: ``run_grid(...).fields[0]``)
-    or a field file's path; by default the world's own. ``noise``: a level name (``"low"``,
-    ``"medium"``, ...), a :class:`~apf_robot.params.NoiseParams` or a dict; by default the
-    world's ``[noise]`` table (none). ``noise_seed`` (default ``seed``) seeds the noise alone.
+    ``field``: the starting potential, float64 or
+    :class:`~apf_robot.method.potentials.Potentials` of any size (a grid-learned one, say:
+    ``run_grid(...).result.learned()[0]``), or a field file's path; by default the world's
+    own. The robot plans on overflow-free potentials, as the grid does. ``noise``: a level
+    name (``"low"``, ``"medium"``, ...), a :class:`~apf_robot.params.NoiseParams` or a dict;
+    by default the world's ``[noise]`` table (none). ``noise_seed`` (default ``seed``)
+    seeds the noise alone.
     ``overrides``: any key of the ``[field]``, ``[planner]``, ``[continuous]``, ``[robot]``,
     ``[controller]``, ``[recovery]`` or ``[estimator]`` tables (``kind="constant_gain"``).
     Simulation ``simulation`` of run ``seed`` makes the grid's decisions for the same seed
@@ -374,7 +382,6 @@ def run_robot(
         model,
         lambda: world_field(world, model),
         world_identity(world.cells),
-        exact=False,
     )
     run = run_continuous(
         world,
@@ -528,7 +535,7 @@ def compare(
         trials=1,
         seed=seed,
         max_steps=max_steps,
-        field=grid.fields[0],
+        field=grid.result.learned()[0],
         noise=noise,
         model=model,
     )

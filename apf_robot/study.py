@@ -31,6 +31,7 @@ from apf_robot import params as P
 from apf_robot.files.results import header
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.world import World
+from apf_robot.method.potentials import Potentials
 from apf_robot.outcomes import OUTCOMES, REACHED
 from apf_robot.robot.trial import robot_counts
 from apf_robot.runs import decision_agreement, prepare
@@ -41,7 +42,7 @@ WITHIN = 0.10  # "within 10 % of the optimum"
 
 def _robot_task(
     world: World,
-    field: np.ndarray,
+    field: Potentials,
     noise: P.NoiseParams,
     trials: int,
     seed: int,
@@ -203,7 +204,7 @@ def study(
     )
     grid_transfer = run_waterflow(
         model,
-        grid.fields,
+        grid.learned(),  # overflow-free: a field beyond float64 transfers as it is
         simulations=simulations,
         trials=transfer_trials,
         max_steps=max_steps,
@@ -227,7 +228,7 @@ def study(
             return (world, start, noise, trials, seed, task.simulation, max_steps)
         return (
             world,
-            grid.learned_fields()[task.simulation],
+            grid.learned()[task.simulation],
             noise,
             transfer_trials,
             seed,

@@ -5,13 +5,16 @@ import math
 
 import numpy as np
 import pytest
+import reference_grid
 import shapely
 
 from apf_robot.cli import main
 from apf_robot.grid.runner import run_waterflow
+from apf_robot.maze.generate import serpentine_text
 from apf_robot.maze.model import maze_model
-from apf_robot.maze.world import load_world
+from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method.field import potential
+from apf_robot.method.potentials import RangeError
 from apf_robot.method.space import StateSpace
 from apf_robot.params import ControllerParams, RobotParams
 from apf_robot.robot.control import wheel_speeds, wrap
@@ -136,6 +139,30 @@ def test_small_world_reaches_goal_with_the_grid_decisions():
         assert trial.decisions == list(zip(path[:-1].tolist(), path[1:].tolist(), strict=True))
         assert trial.steps == grid.steps[0, t]
     assert np.array_equal(robot.field, grid.fields[0])
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+def test_the_robot_plans_beyond_float64_with_the_grids_decisions():
+    # a 20x7 serpentine with v = 1000 (every fill multiplies by about 2^10): after 50 grid
+    # trials its field peaks at 2^1018, and the next trials' fills pass float64's end
+    # (2^1024), where float64 turns states into +inf, that is, into obstacles. The robot,
+    # started from that field, must make the grid's decisions there and learn its field
+    world = parse_world(serpentine_text(20, 7) + "\n[planner]\nfill_speed = 1000.0\n", "s")
+    m = maze_model(world)
+    kw = dict(simulations=1, max_steps=400, seed=0, fill_speed=1000.0)
+    start = run_waterflow(m, potential(m), trials=50, **kw).learned()[0]
+    assert start.fits_float().all() and start.max_log2() < 1024
+    grid = run_waterflow(m, start, trials=2, record_paths=True, **kw)
+    float64 = reference_grid.run_waterflow(m, start.to_float(), trials=2, **kw).fields[0]
+    assert np.isinf(float64[np.isfinite(start.to_float())]).any()  # float64 gives out here
+    robot = run_continuous(world, start, trials=2, max_steps=400, seed=0, model=m)
+    for t, trial in enumerate(robot.trials):
+        assert trial.outcome == "reached"
+        path = grid.paths[0][t]
+        assert trial.decisions == list(zip(path[:-1].tolist(), path[1:].tolist(), strict=True))
+    assert robot.potentials.equal(grid.potentials[0]) and robot.potentials.max_log2() > 1024
+    with pytest.raises(RangeError):
+        _ = robot.field  # asked for as float64, it is an error, never a silent inf
 
 
 def test_grid_learned_field_drives_the_robot_optimally(key_door):

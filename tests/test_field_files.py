@@ -189,14 +189,19 @@ def test_the_world_identity_is_the_map():
 
 
 @pytest.mark.parametrize("flags", [["--record", "r.rrd"], ["--mode", "continuous"]])
-def test_a_field_beyond_float64_is_refused_where_float64_is_needed(tmp_path, capsys, flags):
-    # the grid learns it exactly; a recording and the robot show or plan in float64
+def test_a_field_beyond_float64_is_recorded_and_driven_as_it_is(tmp_path, capsys, flags):
+    # state 40 at 2^1536: the grid learns it exactly, a recording shows it and the robot
+    # plans on it (both hold potentials as mantissa and exponent); nothing is refused
     expo = np.zeros(SPACE.n, dtype=np.int64)
     expo[40] = 3
     path = v2(tmp_path / "f.npz", exponent=expo)
     flags = [str(tmp_path / f) if f.endswith(".rrd") else f for f in flags]
-    refused(
-        capsys, tmp_path, "run", "u_trap", "--load-field", path, *flags,
-        words="the field reaches 2^1536, beyond float64",
-    )  # fmt: skip
-    assert main(["run", "u_trap", "--trials", "1", "--load-field", str(path), "--quiet"]) == 0
+    out = tmp_path / "learned.npz"
+    argv = ["run", "u_trap", "--trials", "1", "--max-steps", "30", "--load-field", str(path)]
+    assert main([*argv, *flags, "--save-field", str(out), "--quiet"]) == 0, capsys.readouterr()
+    assert capsys.readouterr().err == ""
+    learned = load_field(out, "u_trap", SPACE, ID)
+    assert learned.exponent[40] == 3 and learned.mantissa[40] >= 1.0  # never lowered
+    assert (learned.exponent[np.arange(SPACE.n) != 40] == 0).all()
+    if "--record" in flags:
+        assert (tmp_path / "r.rrd").stat().st_size > 0

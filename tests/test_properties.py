@@ -547,13 +547,15 @@ def decode(state: int, rows: int, cols: int) -> tuple[int, int, int]:
 
 
 class FieldWatch:
-    """An observer that checks, decision by decision, that the field only rises."""
+    """An observer that checks, decision by decision, that the field only rises (it is
+    told the runner's Potentials: these fields stay within float64, so compared as floats)."""
 
     def __init__(self, field: np.ndarray):
         self.last = field.copy()
         self.decisions = self.raised = 0
 
     def decision(self, state, planned, raised, old, new, field):
+        field = field.to_float()
         self.decisions += 1
         changed = np.flatnonzero(field != self.last)
         if raised:
@@ -566,7 +568,7 @@ class FieldWatch:
         self.last = field.copy()
 
     def trial_end(self, steps, outcome, collisions, raised, field):
-        assert np.array_equal(field, self.last)
+        assert np.array_equal(field.to_float(), self.last)
 
 
 @SLOW

@@ -1,6 +1,7 @@
 """Rerun recordings, read back with rerun's own reader."""
 
 import json
+import math
 import stat
 from collections import defaultdict
 
@@ -270,3 +271,68 @@ def test_a_recorded_run_makes_the_unrecorded_runs_decisions(tmp_path):
         assert np.array_equal(recorded.fields, plain.fields)
         for a, b in zip(recorded.paths[0], plain.paths[0], strict=True):
             assert np.array_equal(a, b)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+def test_a_run_whose_potentials_pass_float64_is_recorded_to_its_end(tmp_path):
+    # a 20x7 serpentine with v = 1000: every fill multiplies by about 2^10, and the settled
+    # corridor passes 2^1024 around trial 50 (float64's run turns states into +inf there).
+    # The recording goes on to the end, the run learns what the unrecorded run learns, the
+    # potentials beyond float64 are drawn at the top of the colour range (not as obstacles,
+    # dark grey) and their values are written 2^x
+    from apf_robot.files.recording import _RAMP
+    from apf_robot.maze.generate import serpentine_text
+    from apf_robot.maze.world import parse_world
+
+    world = parse_world(serpentine_text(20, 7), source="s")
+    model = maze_model(world)
+    field = potential(model)
+    kw = dict(simulations=1, trials=60, max_steps=400, seed=0, fill_speed=1000.0)
+    path = tmp_path / "big.rrd"
+    with Recorder(path, world, Frame(1.0), {"seed": 0}, field) as rec:
+        recorded = run_waterflow(model, field, observer=rec, **kw)
+    plain = run_waterflow(model, field, **kw)
+    assert np.array_equal(recorded.steps, plain.steps)
+    assert recorded.potentials.equal(plain.potentials)
+    pots = plain.potentials[0]
+    big = ~pots.fits_float()
+    assert big.any() and pots.max_log2() > 1024
+    float64 = reference_grid.run_waterflow(model, field, **kw).fields[0]
+    assert np.isinf(float64[np.isfinite(field)]).any()  # float64 could not have held it
+
+    rows, _, batches = read(path)
+    steps = [v[0] for v in column(batches["/stats/steps"], "Scalars:scalars")]
+    assert steps == plain.steps[0].tolist()  # every trial, to the last
+    last = np.array(column(batches["/field/plane_0"], "Image:buffer")[-1], dtype=np.uint8)
+    image = last.reshape(*world.shape, 3)
+    for s in np.flatnonzero(big):
+        r, c = model.space.cell(s)[:2]
+        assert image[r, c].tolist() == _RAMP[-1].astype(np.uint8).tolist(), (r, c)
+    texts = [t for row in column(batches["/events"], "TextLog:text") for t in row]
+    beyond = [float(t.split("-> 2^")[1]) for t in texts if "-> 2^" in t]
+    assert beyond and all(1024 <= x <= pots.max_log2() + 0.05 for x in beyond)
+
+
+def test_potentials_beyond_float64_are_shown_by_their_logarithm():
+    from apf_robot.files.recording import log10_field, shown
+    from apf_robot.method.potentials import Potentials, value
+
+    # 1.5 x 2^1024 and 2^2000 (mantissa 2^-48, exponent 4: 2^(-48 + 2048)), beside float64
+    # values, a zero, a negative potential and an obstacle
+    pots = Potentials(
+        np.array([1.5, 2.0**-48, 3.0, 0.0, -2.0, np.inf]), np.array([2, 4, 0, 0, 0, 0])
+    )
+    got = log10_field(pots)
+    want = [
+        (1024 + math.log2(1.5)) * math.log10(2),
+        2000 * math.log10(2),
+        math.log10(3.0),
+        -300.0,
+        -300.0,
+        math.inf,
+    ]
+    assert got.tolist() == pytest.approx(want, rel=1e-15)
+    assert shown(value(1.5, 2)) == "2^1024.6"
+    assert shown(value(-1.5, 2)) == "-2^1024.6"
+    assert value(0.5, 2) == 2.0**1023 and shown(value(0.5, 2)) == "8.988e+307"
+    assert value(3.0, 1) == 3.0 * 2.0**512

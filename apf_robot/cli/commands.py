@@ -29,7 +29,6 @@ from apf_robot.files.results import (
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, WorldError, bundled_worlds, load_world, resolve_world
-from apf_robot.method.potentials import Potentials, RangeError
 from apf_robot.runs import (
     RobotRun,
     compare,
@@ -191,27 +190,17 @@ def cmd_run(args) -> int:
     space = maze_space(world)
     identity = world_identity(world.cells)
     start = load_field(args.load_field, world.name, space, identity) if args.load_field else None
-    model, start, _ = prepare(world, start)
-    field = start  # the field file is read once, here
-    drawn = start  # what a recording shows: float64
-    if isinstance(start, Potentials) and (args.record or robot):
-        if not start.fits_float().all():
-            raise RangeError(
-                f"{args.load_field}: the field reaches 2^{start.max_log2():.0f}, beyond float64, "
-                f"which {'a recording' if args.record else 'the robot'} uses; run it on the "
-                f"grid without --record"
-            )
-        drawn = start.to_float()
+    model, start, _ = prepare(world, start)  # the field file is read once, here
     desc = f"{world.name} (robot)" if robot else world.name
     with (
-        recorder(args, with_noise(world, args.noise)[0], args.mode, drawn) as rec,
+        recorder(args, with_noise(world, args.noise)[0], args.mode, start) as rec,
         progress_bar(args.trials, args.quiet, desc) as bar,
     ):
         kw = dict(
             trials=args.trials,
             seed=args.seed,
             max_steps=args.max_steps,
-            field=field,
+            field=start,
             progress=bar.update,
             observer=rec,
             model=model,
@@ -222,7 +211,7 @@ def cmd_run(args) -> int:
         if args.out:
             write_json(args.out, doc)
         if args.save_field:
-            learned = run.field if isinstance(run, RobotRun) else run.result.learned()[0]
+            learned = run.potentials if isinstance(run, RobotRun) else run.result.learned()[0]
             save_field(args.save_field, world.name, space, learned, identity)
     if not args.quiet:
         say(report.run_summary(doc))
@@ -346,7 +335,7 @@ def cmd_demo(args) -> int:
         "\nThe simulated robot (a TurtleBot3 Burger-sized differential drive) drives the "
         "learned field once ..."
     )
-    robot = run_robot(world, trials=1, seed=args.seed, field=grid.fields[0], model=model)
+    robot = run_robot(world, trials=1, seed=args.seed, field=grid.result.learned()[0], model=model)
     t = robot.trials[0]
     say(
         f"  {t.outcome} in {t.steps} planner steps (optimal {optimal}), "

@@ -12,10 +12,14 @@ Imported only when a run is recorded. Entity paths (stable):
 - ``field/plane_0``, ``field/plane_1``: the potential as colour images, ``log10 U`` over a
   colour range fixed per run, obstacles (``+inf``) dark grey; ``field/surface``: a Mesh3D
   height surface of ``log10 U`` clipped at the top of that range. Logged at the start, at
-  the end of each trial, and while water fills (at most once per 250 filled minima);
+  the end of each trial, and while water fills (at most once per 250 filled minima).
+  ``log10 U`` is computed from the runner's overflow-free potentials
+  (:mod:`apf_robot.method.potentials`), so a potential beyond float64 (``2^1024``, about
+  ``1.8e308``) is shown like any other, at the top of the range: recording never stops a
+  run, whatever the size of its potentials;
 - ``events``: local minima filled (state, old and new U; at most 20 per trial are logged
-  one by one, the rest are counted), key taken, door opened, collision, push, misreport,
-  recovery, trial outcome;
+  one by one, the rest are counted; a value beyond float64 is written ``2^1100.3``), key
+  taken, door opened, collision, push, misreport, recovery, trial outcome;
 - ``stats/steps``, ``stats/collisions``, ``stats/raised`` (minima filled in the trial),
   ``stats/raised_states`` (states standing above the untouched field), and for robot runs
   ``stats/deviations``, ``stats/misreports``, ``stats/pushes``, ``stats/recoveries``: one
@@ -59,6 +63,7 @@ from apf_robot.errors import shielded  # noqa: E402
 from apf_robot.files.results import WriteError, default_mode, target_of, temp_prefix  # noqa: E402
 from apf_robot.maze.model import maze_space  # noqa: E402
 from apf_robot.maze.world import World  # noqa: E402
+from apf_robot.method.potentials import Potentials, as_potentials  # noqa: E402
 from apf_robot.robot.frame import Frame  # noqa: E402
 
 CLOSE_TIMEOUT_S = 60.0  # rerun's writer blocks for ever once a write has failed
@@ -72,6 +77,40 @@ DECADES_ABOVE = 12.0  # the colour range spans this many decades above the start
 _RAMP = np.array(
     [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=float
 )
+
+
+LOG10_2 = float(np.log10(2.0))
+LOG10_FLOOR = -300.0  # log10 U shown for U <= 1e-300 (zero and negative potentials too)
+
+
+def log10_field(field: np.ndarray | Potentials) -> np.ndarray:
+    """``log10 U`` per state, for potentials of any size: float64 ``(n,)``, at least
+    :data:`LOG10_FLOOR` (``U <= 1e-300``, zero and negative ``U`` included), ``+inf`` at an
+    obstacle. Values float64 holds are taken as float64 (``log10 max(U, 1e-300)``, so a
+    field within float64 is drawn as it always was); beyond, from ``log2 U``, which
+    :meth:`Potentials.log2` gives for any size."""
+    pots = field if isinstance(field, Potentials) else None
+    if pots is not None:
+        fits = pots.fits_float()
+        if fits.all():
+            field = pots.to_float()
+        else:
+            out = np.full(pots.shape, LOG10_FLOOR)
+            big = ~fits & (pots.mantissa > 0)  # beyond float64: 2^1024 or more
+            out[big] = pots[big].log2() * LOG10_2
+            out[fits] = log10_field(pots[fits].to_float())
+            return out
+    with np.errstate(divide="ignore"):
+        values: np.ndarray = np.log10(np.maximum(np.asarray(field, dtype=float), 1e-300))
+    return values
+
+
+def shown(u: float | Potentials) -> str:
+    """One potential as an event writes it: ``%.4g``, or ``2^x`` beyond float64."""
+    if isinstance(u, Potentials):
+        sign = "-" if float(u.mantissa.reshape(-1)[0]) < 0 else ""
+        return f"{sign}2^{float(u.log2().reshape(-1)[0]):.1f}"
+    return f"{u:.4g}"
 
 
 def _unfinished(path: Path) -> str | None:
@@ -126,7 +165,7 @@ class Recorder:
         world: World,
         frame: Frame,
         meta: dict,
-        field: np.ndarray,
+        field: np.ndarray | Potentials,
         *,
         continuous: bool = False,
         spawn: bool = False,
@@ -173,10 +212,11 @@ class Recorder:
             raise RuntimeError("the recording is closed")
         return self._stream
 
-    def _begin(self, world: World, meta: dict, field: np.ndarray) -> None:
-        self._untouched = np.array(field, dtype=float)
-        finite = field[np.isfinite(field) & (field > 0)]
-        self.lo = float(np.log10(finite.min())) if finite.size else 0.0
+    def _begin(self, world: World, meta: dict, field: np.ndarray | Potentials) -> None:
+        self._untouched = as_potentials(field).copy()
+        lg = log10_field(field)
+        finite = lg[np.isfinite(lg) & (self._untouched.mantissa > 0)]
+        self.lo = float(finite.min()) if finite.size else 0.0
         self.hi = self.lo + DECADES_ABOVE
         self.step = 0
         self.sim_time = 0.0
@@ -343,8 +383,9 @@ class Recorder:
         )
 
     def _colours(self, plane: np.ndarray) -> np.ndarray:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.clip((np.log10(np.maximum(plane, 1e-300)) - self.lo) / (self.hi - self.lo), 0, 1)
+        """Colours of a plane of ``log10 U`` (:func:`log10_field`); obstacles dark grey."""
+        with np.errstate(invalid="ignore"):
+            t = np.clip((plane - self.lo) / (self.hi - self.lo), 0, 1)
         x = t * (len(_RAMP) - 1)
         i = np.minimum(x.astype(int), len(_RAMP) - 2)
         f = (x - i)[..., None]
@@ -352,8 +393,9 @@ class Recorder:
         rgb[~np.isfinite(plane)] = (25, 25, 25)
         return rgb.astype(np.uint8)
 
-    def log_field(self, field: np.ndarray) -> None:
-        planes = self.space.as_planes(field)
+    def log_field(self, field: np.ndarray | Potentials) -> None:
+        """The field's images and surface, now (float64 or overflow-free potentials)."""
+        planes = self.space.as_planes(log10_field(field))
         rows, cols = self.world.shape
         verts, colours, tris = [], [], []
         r, c = np.indices((rows, cols))
@@ -362,8 +404,7 @@ class Recorder:
         top = DECADES_ABOVE
         for k, plane in enumerate(planes):
             self.rec.log(f"field/plane_{k}", rr.Image(self._colours(plane)))
-            with np.errstate(divide="ignore"):
-                h = np.log10(np.maximum(plane, 1e-300)) - self.lo
+            h = plane - self.lo
             h = np.clip(np.where(np.isfinite(plane), h, top), 0, top)
             base = k * vertex.size
             verts.append(np.stack([c.ravel() + k * (cols + 1), r.ravel(), h.ravel()], 1))
@@ -399,9 +440,9 @@ class Recorder:
         state: int,
         planned: int,
         raised: bool,
-        old: float,
-        new: float,
-        field: np.ndarray,
+        old: float | Potentials,
+        new: float | Potentials,
+        field: np.ndarray | Potentials,
         t: float = 0.0,
     ) -> None:
         """One planner decision (grid and continuous); ``t``: seconds into the trial."""
@@ -420,7 +461,7 @@ class Recorder:
                 r, c, k = self.space.cell(state)
                 self._later(
                     f"local minimum filled at (row {r}, col {c}, has_key {k}): "
-                    f"U {old:.4g} -> {new:.4g}",
+                    f"U {shown(old)} -> {shown(new)}",
                     t=t,
                 )
             self._since_field += 1
@@ -514,7 +555,7 @@ class Recorder:
         outcome: str,
         collisions: int,
         raised: int,
-        field: np.ndarray,
+        field: np.ndarray | Potentials,
         sim_time: float = 0.0,
         counts: dict[str, float] | None = None,
     ) -> None:
@@ -552,9 +593,9 @@ class Recorder:
         self.rec.log("stats/steps", rr.Scalars(float(steps)))
         self.rec.log("stats/collisions", rr.Scalars(float(collisions)))
         self.rec.log("stats/raised", rr.Scalars(float(raised)))
-        self.rec.log(
-            "stats/raised_states", rr.Scalars(float(np.count_nonzero(field != self._untouched)))
-        )
+        now, then = as_potentials(field), self._untouched
+        changed = (now.mantissa != then.mantissa) | (now.exponent != then.exponent)
+        self.rec.log("stats/raised_states", rr.Scalars(float(np.count_nonzero(changed))))
         self.log_field(field)
         self.trial += 1
         self._trial_events = 0

@@ -41,7 +41,7 @@ from apf_robot.method.planner import (
     DecisionStream,
     decide_scaled,
 )
-from apf_robot.method.potentials import PotentialError, Potentials, RangeError, check_start
+from apf_robot.method.potentials import PotentialError, Potentials, check_start, value
 from apf_robot.observer import Observer
 from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT
 
@@ -400,16 +400,17 @@ def _observed(
     """One simulation decision by decision with the planner's scalar rule, telling
     ``observer`` of each decision and each trial's end (a recording, say). It draws the
     same numbers as the other paths (one uniform per decision from ``rng``), so it makes
-    the same decisions. The observer sees float64 potentials: a raised potential beyond
-    float64 stops the recording with :class:`RangeError` (never a silent ``inf``)."""
+    the same decisions. The observer sees the potentials themselves (the row's
+    :class:`Potentials`, raised in place), and each decision's old and new value as
+    :func:`~apf_robot.method.potentials.value` gives them: a potential beyond float64 is
+    shown, never an error or a silent ``inf``."""
     trials = len(step_limits)
     steps = np.zeros(trials, dtype=np.int64)
     reached = np.zeros(trials, dtype=bool)
     collisions = np.zeros(trials, dtype=np.int64)
     raised = np.zeros(trials, dtype=np.int64)
     failed = np.zeros(trials, dtype=bool)
-    row = pots[0]
-    shown = row.to_float()  # what the observer sees, kept equal to the potentials
+    row = pots[0]  # what the observer sees: the potentials themselves
     nxt = np.ascontiguousarray(model.next_state).reshape(-1).data  # memoryviews
     blk = np.ascontiguousarray(model.blocked).reshape(-1).data
     terminal = model.ends.data
@@ -423,7 +424,7 @@ def _observed(
         while True:
             if pos == len(us):
                 us, pos = rng.random(DecisionStream.BLOCK), 0
-            old = float(shown[state])
+            before = mant[state], expo[state]
             nx, action, up, status = decide_scaled(
                 nxt, blk, terminal, mant, expo, n_actions, state, float(us[pos]), fill_speed
             )
@@ -431,18 +432,9 @@ def _observed(
                 st = np.array([state, t, 0, 0, 0, status, state])
                 _stop(model, 0, st, "")
             pos += 1
-            new = old
-            if up:
-                value = row[state : state + 1]
-                if not value.fits_float().all():
-                    raise RangeError(
-                        f"{model.name}: trial {t + 1}, at {_describe(model, state)}: the "
-                        f"potential passes float64's range (2^{value.max_log2():.0f}), which "
-                        "a recording shows; record a shorter run or run without --record"
-                    )
-                new = float(value.to_float()[0])
-                shown[state] = new
-            observer.decision(state, nx, up, old, new, shown)
+            old = value(*before)
+            new = value(mant[state], expo[state]) if up else old
+            observer.decision(state, nx, up, old, new, row)
             hits += bool(blk[state * n_actions + action])
             lifts += up
             count += 1
@@ -455,7 +447,7 @@ def _observed(
         steps[t], reached[t], collisions[t], raised[t] = count, terminal[state] == 1, hits, lifts
         failed[t] = terminal[state] == 2
         outcome = REACHED if reached[t] else FAILED if failed[t] else STEP_LIMIT
-        observer.trial_end(count, outcome, hits, lifts, shown)
+        observer.trial_end(count, outcome, hits, lifts, row)
         if record_paths:
             log.append(path)
         if progress is not None:

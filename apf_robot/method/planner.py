@@ -28,9 +28,10 @@ Three implementations of the one rule (and the one tie rule, :func:`tie_threshol
   integer exponent, :mod:`apf_robot.method.potentials`): what the grid runs, compiled by
   numba or in plain Python (:mod:`apf_robot.grid.kernels`). Wherever float64 stays finite
   it makes float64's decisions bit for bit (the proof is in that module); beyond, it goes
-  on where float64 would give ``+inf``;
-- :func:`decide_flat`, the same rule on a float64 field with plain scalar code:
-  :meth:`WaterFlowPlanner.decide_one` calls it (the robot, which plans in float64);
+  on where float64 would give ``+inf``. :meth:`WaterFlowPlanner.decide_exact` calls it
+  for one agent outside the grid's kernels (the robot);
+- :func:`decide_flat`, the same rule on a float64 field with plain scalar code
+  (:meth:`WaterFlowPlanner.decide_one`);
 - :meth:`WaterFlowPlanner.decide`, float64 and vectorised over a batch of agents, each
   with its own row of ``U``. Its float operations are the scalar rule's, one for one.
 """
@@ -147,6 +148,20 @@ class WaterFlowPlanner:
         stuck = ~np.isfinite(m)
         next_state = np.where(stuck, state, nbr[np.arange(len(state)), action])
         return Decisions(next_state, action, local, cur, new)
+
+    def decide_exact(
+        self, mant: Any, expo: Any, state: int, u: float
+    ) -> tuple[int, int, bool, int]:
+        """:meth:`decide_one` on overflow-free potentials (:mod:`apf_robot.method.potentials`):
+        ``mant`` (float64) and ``expo`` (int64) are the agent's ``(n,)`` mantissas and
+        exponents (memoryviews of them are fastest), raised in place. Returns
+        :func:`decide_scaled`'s ``(next_state, action, raised, status)``: the decisions of
+        :meth:`decide_one` wherever float64 stays finite, and correct beyond. It costs what
+        :meth:`decide_one` costs (about 5 us in plain Python)."""
+        nxt, blk, terminal, n_actions = self._flat
+        return decide_scaled(
+            nxt, blk, terminal, mant, expo, n_actions, int(state), float(u), self.fill_speed
+        )
 
     @cached_property
     def _flat(self) -> tuple[memoryview, memoryview, memoryview, int]:

@@ -187,6 +187,26 @@ class Potentials:
         )
 
 
+def value(f: float, e: int) -> float | Potentials:
+    """The canonical potential ``f x 2^(WINDOW e)`` as a float when float64 holds it
+    (exactly), else as a one-value :class:`Potentials`: what an observer is told of the
+    potential at a state (:mod:`apf_robot.observer`). Plain scalar code, cheap enough for
+    every decision."""
+    if e == 0:
+        return f
+    if e == 1:
+        return f * UP
+    if e == 2 and abs(f) < 1.0:
+        return f * UP * UP
+    return Potentials(np.array([f], dtype=np.float64), np.array([e], dtype=np.int64))
+
+
+def as_potentials(field: np.ndarray | Potentials) -> Potentials:
+    """``field`` as :class:`Potentials`: itself if it is one, else the exact canonical form
+    of float64 values."""
+    return field if isinstance(field, Potentials) else Potentials.from_float(field)
+
+
 def check_start(values: np.ndarray, what: str = "the starting field") -> None:
     """Refuse a starting field holding NaN or ``-inf`` (no decision could be made on it)."""
     arr = np.asarray(values)

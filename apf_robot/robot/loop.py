@@ -44,7 +44,8 @@ from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
-from apf_robot.method.planner import WaterFlowPlanner
+from apf_robot.method.planner import NAN_NEIGHBOUR, OK, WaterFlowPlanner
+from apf_robot.method.potentials import PotentialError, Potentials, check_start, value
 from apf_robot.observer import Observer
 from apf_robot.outcomes import REACHED, STEP_LIMIT, STUCK, TIME_LIMIT
 from apf_robot.params import (
@@ -69,8 +70,15 @@ __all__ = ["ContinuousRun", "ContinuousTrial", "run_continuous"]
 @dataclass(eq=False)
 class ContinuousRun:
     trials: list[ContinuousTrial]
-    field: np.ndarray  # the learned field at the end, (n_states,)
+    potentials: Potentials  # the learned field at the end, (n_states,), overflow-free
     wall_time_s: float
+
+    @property
+    def field(self) -> np.ndarray:
+        """The learned field as float64 ``(n_states,)``;
+        :class:`~apf_robot.method.potentials.RangeError` if it has grown beyond float64
+        (keep :attr:`potentials` then)."""
+        return self.potentials.to_float()
 
     @property
     def sim_time_s(self) -> float:
@@ -83,7 +91,7 @@ class ContinuousRun:
 
 def run_continuous(
     world: World,
-    field: np.ndarray,
+    field: np.ndarray | Potentials,
     *,
     trials: int,
     max_steps: int,
@@ -103,6 +111,11 @@ def run_continuous(
 ) -> ContinuousRun:
     """``trials`` trials of simulation ``simulation`` of run ``seed`` on the robot.
 
+    ``field`` is the starting potential ``(n_states,)``, float64 or
+    :class:`~apf_robot.method.potentials.Potentials` (a grid-learned field beyond float64's
+    range, say): the planner raises it in overflow-free form, making float64's decisions
+    wherever float64 stays finite, so no size of potential stops a run. A NaN or ``-inf`` in
+    it is a :class:`~apf_robot.method.potentials.PotentialError` before the first trial.
     Parameters default to the world's tables. ``noise_seed`` (default ``seed``) seeds the
     noise alone, so two runs can share the planner's numbers and differ in their noise.
     ``observer`` (e.g. a :class:`apf_robot.files.recording.Recorder`) is told of every
@@ -131,7 +144,23 @@ def run_continuous(
         out.append(loop.trial())
         if progress is not None:
             progress(1)
-    return ContinuousRun(out, loop.learned[0].copy(), time.perf_counter() - t_wall)
+    return ContinuousRun(out, loop.learned.copy(), time.perf_counter() - t_wall)
+
+
+def _start(field: np.ndarray | Potentials, n_states: int) -> Potentials:
+    """The planner's own copy of a starting field, as ``(n_states,)`` Potentials; a NaN or
+    ``-inf`` in it is refused (no decision could be made on it)."""
+    if isinstance(field, Potentials):
+        pots = Potentials(
+            np.array(field.mantissa, dtype=np.float64).reshape(-1),
+            np.array(field.exponent, dtype=np.int64).reshape(-1),
+        )
+    else:
+        pots = Potentials.from_float(np.array(field, dtype=np.float64).reshape(-1))
+    if pots.shape != (n_states,):
+        raise ValueError(f"field must have {n_states} values (one per state), got {pots.shape}")
+    check_start(pots.mantissa)
+    return pots
 
 
 class _Trial:
@@ -170,7 +199,7 @@ class _Loop:
     def __init__(
         self,
         world: World,
-        field: np.ndarray,
+        field: np.ndarray | Potentials,
         *,
         max_steps: int,
         seed: int,
@@ -195,7 +224,9 @@ class _Loop:
         self.planner = WaterFlowPlanner.from_model(model, world.param("planner", "fill_speed"))
         self.cworld = build(world, params.cell_size)
         self.frame = self.cworld.frame
-        self.learned = np.array(field, dtype=float).reshape(1, -1)
+        self.learned = _start(field, model.n_states)
+        self._mant, self._expo = self.learned.mantissa.data, self.learned.exponent.data
+        self.trial_no = 0  # 1-based once a trial runs
         self.rng = seeding.stream(seed, simulation, seeding.PLANNER)
         self.noise = Noise(noise, noise_seed, simulation)
         self.record_poses, self.observer = record_poses, observer
@@ -212,12 +243,22 @@ class _Loop:
     # ------------------------------------------------------------------ decisions
 
     def decide(self, state: int, t: float) -> int:
-        nxt, _, raised, old, new = self.planner.decide_one(
-            self.learned[0], state, self.rng.random()
-        )
+        mant, expo = self._mant, self._expo
+        before = mant[state], expo[state]
+        nxt, _, raised, status = self.planner.decide_exact(mant, expo, state, self.rng.random())
+        if status != OK:
+            r, c, k = self.space.cell(state)
+            nan = status == NAN_NEIGHBOUR
+            cause = "a neighbour's potential is NaN" if nan else "its raise is not finite"
+            raise PotentialError(
+                f"{self.world.name}: trial {self.trial_no}, at state {state} (row {r}, col {c}, "
+                f"has_key {k}): {cause}; the run stops (check the starting field)"
+            )
         self.lifted += int(raised)
         if self.observer is not None:
-            self.observer.decision(state, nxt, raised, old, new, self.learned[0], t)
+            old = value(*before)
+            new = value(mant[state], expo[state]) if raised else old
+            self.observer.decision(state, nxt, raised, old, new, self.learned, t)
         return nxt
 
     def centre(self, state: int) -> tuple[float, float]:
@@ -245,6 +286,7 @@ class _Loop:
         disc = Discretizer(frame, self.space, self.world.key, params.hysteresis, x0, y0)
         tr = _Trial(body, disc, Recovery(self.recovery_params, self.robot))
         self.lifted = 0
+        self.trial_no += 1
         self._plan(tr)
         while tr.outcome is None:
             self._tick(tr)
@@ -412,7 +454,7 @@ class _Loop:
                 tr.outcome,
                 phys.collisions,
                 self.lifted,
-                self.learned[0],
+                self.learned,
                 tr.t,
                 counts={k: record[k] for k in COUNTS + MAXIMA if k != "collisions"},
             )

@@ -349,6 +349,23 @@ def test_a_world_too_large_for_the_budget_is_refused_before_its_model(
         assert "more than the 10 MB budget" in line and "APF_ROBOT_MEMORY_GB" in line
 
 
+def test_a_run_too_large_for_the_budget_is_refused_before_its_field_file_is_read(
+    tmp_path, capsys, monkeypatch
+):
+    # the world's size is known from the world: the budget is checked first, so a damaged
+    # (or huge) field file is never opened for a run that cannot fit
+    monkeypatch.setenv("APF_ROBOT_MEMORY_GB", "0.01")
+    world = big_world(tmp_path)
+    damaged = tmp_path / "f.npz"
+    damaged.write_bytes(b"not a zip archive")
+    for mode in ("grid", "continuous"):
+        line = refused(
+            capsys, tmp_path, "run", world, "--mode", mode, "--load-field", damaged,
+            words="a 300x300 world with a key has 180,000",
+        )  # fmt: skip
+        assert "more than the 10 MB budget" in line and "f.npz" not in line
+
+
 @pytest.mark.parametrize("value", ["nan", "inf", "16GB", "0", "-1", ""])
 def test_a_bad_memory_budget_exits_2(tmp_path, capsys, monkeypatch, value):
     monkeypatch.setenv("APF_ROBOT_MEMORY_GB", value)

@@ -260,6 +260,33 @@ def test_bad_arguments(tmp_path, capsys, monkeypatch, argv, words):
     assert not line.startswith("apf-robot: error: apf-robot")  # no doubled prefix
 
 
+# a mistyped option is matched against its own command's options only. The first four
+# are close to another command's option (table1's --simulations and --baselines, run's
+# --mode, study's --out-dir), which was suggested; the command has none like them, or (sweep)
+# one of its own
+MISTYPED_OPTIONS = [
+    (["run", "u_trap", "--simulation", "3"], None),
+    (["run", "u_trap", "--baseline"], None),
+    (["compare", "u_trap", "--mod", "continuous"], None),
+    (["sweep", "scripts/sweep_example.toml", "--out-dir", "x"], "--out"),
+    (["run", "u_trap", "--load-feild", "f.npz"], "--load-field"),
+    (["compare", "u_trap", "--trails", "3"], "--trials"),
+    (["study", "u_trap", "--transfer-trails", "3"], "--transfer-trials"),
+]
+
+
+@pytest.mark.parametrize("argv, want", MISTYPED_OPTIONS, ids=lambda a: str(a))
+def test_a_mistyped_option_is_matched_against_its_own_command_only(
+    tmp_path, capsys, monkeypatch, argv, want
+):
+    monkeypatch.chdir(tmp_path)
+    line = refused(capsys, tmp_path, *argv, words=f"unrecognized arguments: {argv[2]}")
+    if want is None:
+        assert "did you mean" not in line, line
+    else:
+        assert line.count("did you mean") == 1 and f"; did you mean {want}? (see" in line, line
+
+
 def test_help_shows_defaults(capsys):
     with pytest.raises(SystemExit):
         main(["run", "--help"])

@@ -43,21 +43,26 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
 
     def _options(self) -> list[str]:
-        out = []
+        """The long options a mistyped one is matched against: those of the command on the
+        command line (argparse reports an unknown option from the top parser, whichever
+        command it followed), or the top parser's own when no command is named. Never
+        another command's: ``run --simulation`` must not suggest ``table1``'s
+        ``--simulations``."""
+        parser: argparse.ArgumentParser = self
         for action in self._actions:
-            out += [o for o in action.option_strings if o.startswith("--")]
-            if isinstance(action, argparse._SubParsersAction):
-                for sub in action.choices.values():
-                    out += sub._options()
-        return sorted(set(out))
+            if isinstance(action, argparse._SubParsersAction) and self.command:
+                parser = action.choices[self.command]
+        return sorted({o for a in parser._actions for o in a.option_strings if o[:2] == "--"})
 
     def error(self, message: str):  # one line instead of usage + message
         hint = ""
         if message.startswith("unrecognized arguments:"):
             for token in message.split(":", 1)[1].split():
-                close = closest(token.split("=")[0], self._options())
+                # names without their dashes: a shared "--" would make "--mod" look like
+                # "--record"
+                close = closest(token.split("=")[0].lstrip("-"), [o[2:] for o in self._options()])
                 if token.startswith("-") and close:
-                    hint = f"; did you mean {close}?"
+                    hint = f"; did you mean --{close}?"
                     break
         elif "invalid choice:" in message:
             bad = message.split("invalid choice:", 1)[1].split("'")[1]

@@ -425,3 +425,45 @@ def test_robot_env_under_noise_observes_its_estimate_and_is_reproducible():
     for _ in range(5):
         obs, _, _, _, info = quiet.step(np.array([0.2, 0.2], dtype=np.float32))
     assert tuple(obs[:2]) == pytest.approx(info["true_pose"][:2], abs=1e-6)
+
+
+ROOM = """
+#######
+#S....#
+#....G#
+#######
+"""
+
+
+def test_robot_env_uses_the_worlds_estimator_table():
+    # the constant-gain filter with gain 1 trusts each measurement alone: standing still,
+    # the observation is the pose measurement itself, so its gap from the true pose has the
+    # world's [noise] pose std (0.05 m) per axis. The default estimator, the EKF, starts
+    # certain of its pose and, standing still, grows no uncertainty: it stays on the truth
+    world = world_from(
+        ROOM, '[noise]\npose = 0.05\n[estimator]\nkind = "constant_gain"\ngain = 1.0\n'
+    )
+    env = gym.make(ROBOT_ID, world=world)
+    env.reset(seed=3)
+    gaps = []
+    for _ in range(800):
+        obs, _, _, _, info = env.step(np.zeros(2, np.float32))
+        gaps.append(obs[:2] - np.array(info["true_pose"][:2]))
+    std = np.std(gaps, axis=0)
+    assert std == pytest.approx([0.05, 0.05], rel=0.1), std
+
+
+def test_robot_env_reports_a_cell_only_while_the_ekf_is_confident():
+    # [estimator] confidence_m = 1 mm: the EKF's position std (about the 0.05 m pose noise,
+    # shrinking only as fast as 0.05 / sqrt(measurements)) never gets there while the robot
+    # drives, so no cell change is reported although the robot crosses two cells
+    gated = "[noise]\npose = 0.05\n[estimator]\nconfidence_m = 0.001\n"
+    cells = {}
+    for name, extra in (("gated", gated), ("free", "[noise]\npose = 0.05\n")):
+        env = gym.make(ROBOT_ID, world=world_from(ROOM, extra))
+        env.reset(seed=0)
+        for _ in range(100):  # 5 s at 0.2 m/s: 1 m along the row, from x = 0.75 m
+            _, _, _, _, info = env.step(np.array([0.2, 0.2], np.float32))
+        cells[name] = info["cell"]
+        assert 1.5 < info["true_pose"][0] < 2.0  # truly in column 3 (0.5 m cells)
+    assert cells == {"gated": (1, 1), "free": (1, 3)}

@@ -132,7 +132,10 @@ class RobotEnv(gym.Env):
       its pose (:mod:`apf_robot.robot.estimate`), which the discretizer also uses, so the
       reported cell, key and goal are what the robot believes; ``info["true_pose"]`` is the
       truth. ``reset(seed=...)`` seeds the noise through ``np_random``: the same seed gives
-      the same rollout;
+      the same rollout. The estimator is the world's ``[estimator]`` table, as in the robot
+      loop: its ``kind`` and ``gain``, its ``slip``, and ``confidence_m`` (with the EKF a cell
+      change, so the key and the goal, is reported only while the estimate's position std is
+      at most that);
     - **info**: ``state`` (the planner's state index), ``cell``, ``has_key``, ``collisions``
       (so far this episode), ``pushes``, ``sim_time_s``, ``true_pose``.
     """
@@ -152,6 +155,7 @@ class RobotEnv(gym.Env):
         self.model = maze_model(self.world)
         self.params = self.world.table("continuous")
         self.robot = self.world.table("robot")
+        self.estimator = self.world.table("estimator")  # as the robot loop: the world's own
         self.cworld = build(self.world, self.params.cell_size)
         self.render_mode = render_mode
         lim = np.float32(self.robot.max_speed)
@@ -169,7 +173,7 @@ class RobotEnv(gym.Env):
         frame = self.cworld.frame
         x0, y0 = frame.centre(*self.world.start)
         noise = Noise(self.noise_params, noise_seed, 0)
-        self.body = Body(self.cworld, self.robot, self.params, noise, (x0, y0, 0.0))
+        self.body = Body(self.cworld, self.robot, self.params, noise, (x0, y0, 0.0), self.estimator)
         self.physics = self.body.phys
         self.discretizer = Discretizer(
             frame, self.model.grid_space, self.world.key, self.params.hysteresis, x0, y0
@@ -208,7 +212,9 @@ class RobotEnv(gym.Env):
         phys, disc, body = self.physics, self.discretizer, self.body
         self._steps += 1
         self._pushes += len(body.tick(float(a[0]), float(a[1]), self._steps * body.dt))
-        if disc.update(*body.seen[:2]) and disc.has_key and not phys.door_open:
+        est = body.estimate  # the EKF reports a cell change only while it is confident
+        confident = est is None or est.std_m is None or est.std_m <= self.estimator.confidence_m
+        if confident and disc.update(*body.seen[:2]) and disc.has_key and not phys.door_open:
             phys.open_door()
         new_hits = phys.collisions - self._hits
         self._hits = phys.collisions

@@ -135,7 +135,7 @@ def test_bounded_memory_paths_give_the_same_bits(monkeypatch, world, rho0):
     monkeypatch.setattr(F, "SCATTER_BYTES", 1)
     monkeypatch.setattr(F, "PRODUCTS_BYTES", 0)
     assert np.array_equal(repulsive_potential(m.coords, m.coords[rep], gains, rho0), default)
-    monkeypatch.setattr(F, "DENSE_FRACTION", 2.0)  # force the scatter: whole, then in chunks
+    monkeypatch.setattr(F, "_lattice_box", lambda coords: None)  # the scatter: whole, chunks
     monkeypatch.setattr(F, "SCATTER_BYTES", 1 << 40)
     whole = repulsive_potential(m.coords, m.coords[rep], gains, rho0)
     dims = m.coords.shape[1]

@@ -345,12 +345,16 @@ def test_shifted_adds_equal_the_scatter_to_the_last_bit(monkeypatch, world, rho0
     m = maze_model(w)
     rep = m.repulsive_sources
     args = (m.coords, m.coords[rep], np.abs(m.reward[rep]), rho0)
-    monkeypatch.setattr(F, "DENSE_FRACTION", 1e9)  # always scatter
-    scatter = F.repulsive_potential(*args)
-    monkeypatch.setattr(F, "DENSE_FRACTION", 0.0)  # always shifted adds
+    with monkeypatch.context() as mp:
+        mp.setattr(F, "_lattice_box", lambda coords: None)  # no box: the scatter
+        scatter = F.repulsive_potential(*args)
+    monkeypatch.setattr(F, "SPARSE_SHIFT_FRACTION", 0.0)  # always shifted adds
     monkeypatch.setattr(F, "BLOCK_BYTES", 4096)  # many blocks, even on a small world
     shifted = F.repulsive_potential(*args)
-    assert np.array_equal(scatter, shifted)
+    monkeypatch.setattr(F, "SPARSE_SHIFT_FRACTION", 1.0)  # always the offset scatter
+    monkeypatch.setattr(F, "SPREAD_BLOCK", 64)  # many blocks of sources
+    spread = F.repulsive_potential(*args)
+    assert np.array_equal(scatter, shifted) and np.array_equal(scatter, spread)
 
 
 def test_shifted_adds_in_other_axis_orders(monkeypatch):
@@ -360,12 +364,11 @@ def test_shifted_adds_in_other_axis_orders(monkeypatch):
     coords = grid.reshape(-1, 3).astype(float)  # first coordinate slowest
     src = coords[np.sort(rng.choice(len(coords), 60, replace=False))]
     gains = rng.uniform(0.5, 3.0, 60)
-    monkeypatch.setattr(F, "DENSE_FRACTION", 0.0)
-    fast = F.repulsive_potential(coords, src, gains, 2.3)
+    assert F._lattice_box(coords).order == (0, 1, 2)
     plain = F.repulsive_potential_direct(coords, src, gains, 2.3)
-    assert np.array_equal(np.isinf(fast), np.isinf(plain))
-    fin = np.isfinite(plain)
-    np.testing.assert_allclose(fast[fin], plain[fin], rtol=1e-12)
+    for fraction in (0.0, 1.0):  # the shifted adds, the offset scatter
+        monkeypatch.setattr(F, "SPARSE_SHIFT_FRACTION", fraction)
+        assert np.array_equal(F.repulsive_potential(coords, src, gains, 2.3), plain)
 
 
 # ------------------------------------------------------- the single-simulation planner

@@ -35,9 +35,12 @@ def maze_space(world: World) -> StateSpace:
 def maze_model(world: World) -> TabularModel:
     """The paper's RL model of a maze world (see the module docstring).
 
-    Built one action at a time over ``(planes, rows, cols)`` arrays of state indices, in
-    int32 when the states fit: a million-cell keyed world takes a fraction of a second and
-    about 30 bytes per state beyond the model itself.
+    Built one action at a time over ``(planes, rows, cols)`` arrays, in int32 when the
+    states fit: a move's target is its own state plus the move's index step, and it is
+    blocked by its own cell, the target cell or the map's edge, each read off a shifted
+    slice of the obstacle array (no gather of targets); only the cell next to the key
+    (whose move changes plane) is set apart. A million-cell keyed world takes a few tens of
+    milliseconds and about 30 bytes per state beyond the model itself.
     """
     space = maze_space(world)
     planes, rows, cols = space.shape
@@ -48,57 +51,54 @@ def maze_model(world: World) -> TabularModel:
     if world.lava:
         lr, lc = np.array(world.lava).T
         lava[lr, lc] = True
-    obstacle = np.repeat((world.walls & ~lava)[None], planes, axis=0)
-    obstacle[0] |= world.door_mask  # doors block only the keyless plane
-    obstacle = obstacle.ravel()
-    failure = np.repeat(lava[None], planes, axis=0).ravel()
+    obstacle3 = np.empty(space.shape, dtype=bool)
+    obstacle3[:] = world.walls & ~lava
+    obstacle3[0] |= world.door_mask  # doors block only the keyless plane
+    obstacle = obstacle3.reshape(-1)
+    failure = np.repeat(lava[None], planes, axis=0).reshape(-1)
     own = np.arange(n, dtype=itype).reshape(space.shape)
 
     next_state = np.empty((n, len(ACTIONS)), dtype=itype)
     blocked = np.empty((n, len(ACTIONS)), dtype=bool)
+    next4 = next_state.reshape(*space.shape, len(ACTIONS))
+    blocked4 = blocked.reshape(*space.shape, len(ACTIONS))
+    block = np.empty(space.shape, dtype=bool)  # buffers, reused by every action
+    step = np.empty(space.shape, dtype=itype)
     for a, (dr, dc) in enumerate(ACTION_DELTAS.tolist()):
-        # moves that stay on the map: from src cells to dst cells
+        # moves that stay on the map: from src cells to dst cells; the others are blocked
         src = (slice(max(-dr, 0), rows - max(dr, 0)), slice(max(-dc, 0), cols - max(dc, 0)))
         dst = (slice(max(dr, 0), rows + min(dr, 0)), slice(max(dc, 0), cols + min(dc, 0)))
-        target: np.ndarray = own.copy()
-        target[:, src[0], src[1]] = own[:, dst[0], dst[1]]
-        inside = np.zeros(space.shape, dtype=bool)
-        inside[:, src[0], src[1]] = True
-        if world.key is not None:  # entering the key cell picks the key up
+        block.fill(True)
+        np.logical_or(obstacle3[:, src[0], src[1]], obstacle3[:, dst[0], dst[1]],
+                      out=block[:, src[0], src[1]])  # fmt: skip
+        # the move into the key cell also changes plane: to the key plane's key cell
+        into_key = world.key is not None
+        if world.key is not None:
             kr, kc = world.key
             fr, fc = kr - dr, kc - dc
-            if 0 <= fr < rows and 0 <= fc < cols:
-                target[:, fr, fc] = own[planes - 1, kr, kc]
-        target = target.ravel()
-        block = ~inside.ravel()
-        block |= obstacle[target]
-        block |= obstacle
+            into_key = 0 <= fr < rows and 0 <= fc < cols
+            if into_key:
+                block[:, fr, fc] = obstacle3[:, fr, fc] | obstacle3[planes - 1, kr, kc]
         if world.occupancy is not None:  # moves that lose the inflated clearance
-            block |= _cut(world, a, planes).ravel()
-        next_state[:, a] = np.where(block, own.ravel(), target)
-        blocked[:, a] = block
+            block |= _cut(world, a, planes)
+        np.logical_not(block, out=blocked4[..., a])
+        np.multiply(blocked4[..., a], itype(space.step(dr, dc)), out=step)  # index steps
+        if into_key:
+            for p in range(planes):
+                if not block[p, fr, fc]:
+                    step[p, fr, fc] = space.index(kr, kc, planes - 1) - space.index(fr, fc, p)
+        np.add(own, step, out=next4[..., a])
+        blocked4[..., a] = block
 
     goal_plane = planes - 1
     terminal = np.zeros(n, dtype=bool)
     terminal[space.index(*world.goal, goal_plane)] = True
-    reward = np.zeros(n)
-    reward[obstacle | failure] = world.param("rewards", "obstacle")
+    reward = np.where(obstacle | failure, world.param("rewards", "obstacle"), 0.0)
     reward[terminal] = world.param("rewards", "goal")
 
     start = space.index(*world.start)
-    return TabularModel(
-        space.coords(),
-        next_state,
-        blocked,
-        reward,
-        obstacle,
-        terminal,
-        start,
-        ACTIONS,
-        space.names,
-        space,
-        world.name,
-        failure,
+    return TabularModel.on_space(
+        space, next_state, blocked, reward, obstacle, terminal, start, ACTIONS, world.name, failure
     )
 
 

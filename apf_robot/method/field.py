@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from apf_robot import params as P
 from apf_robot.method.model import TabularModel
+from apf_robot.method.space import StateSpace
 
 # the defaults, from their one home
 RHO0 = P.FieldParams().rho0
@@ -82,12 +84,124 @@ def lattice_offsets(dims: int, rho0: float, extent: np.ndarray) -> np.ndarray:
     return within
 
 
-# Above this many sources per state the shifted adds beat the scatter (measured with
-# scripts/bench_scale.py: the crossover is near 0.3 % sources on a 1000x1000 keyed box).
-DENSE_FRACTION = 0.005
 BLOCK_BYTES = 1 << 20
 SCATTER_BYTES = 64 << 20  # temporaries of one chunk of the scatter
 PRODUCTS_BYTES = 256 << 20  # products kept for reuse within a block of the shifted adds
+# Up to this fraction of sources per state, the box is filled offset by offset from the
+# sources alone (O(sources x offsets)) rather than by shifted adds of the whole grid
+# (O(states x offsets)). Measured here (CPU time, rho0 = 3, a keyed 1000x1000 box): 46 ms
+# against 154 ms at 8 % random sources, 72 against 127 at 30 %, 137 against 166 at 50 %,
+# 207 against 168 at 70 %; a generated maze (half walls): 100 against 130 ms.
+SPARSE_SHIFT_FRACTION = 0.6
+# States per block of sources of the offset scatter: every offset is applied to a block
+# before the next, so its targets stay in cache (2^16-2^17 measured best here, about twice
+# as fast as no blocks on the 8 % world).
+SPREAD_BLOCK = 1 << 17
+# the most coordinates up to which sums of squared lattice offsets stay exact in float64
+_EXACT = 2.0**52
+
+
+@dataclass(frozen=True)
+class _Box:
+    """States that are exactly the integer cells of their bounding box, numbered in C order
+    over some order of the coordinates (every :class:`~apf_robot.method.space.StateSpace`:
+    plane, row, col).
+
+    Attributes:
+        lo: ``(d,)`` float, the coordinates of state 0 (whole numbers).
+        shape: ``(d,)`` int64, the number of cells along each coordinate.
+        order: the coordinates from the slowest-varying to the fastest.
+        strides: ``(d,)`` int64, ``state == (coords - lo) @ strides``.
+    """
+
+    lo: np.ndarray
+    shape: np.ndarray
+    order: tuple[int, ...]
+    strides: np.ndarray
+
+    @property
+    def dims(self) -> tuple[int, ...]:
+        """The box's extents in state order (slowest first): ``(planes, rows, cols)``."""
+        return tuple(int(self.shape[j]) for j in self.order)
+
+    def axis(self, j: int) -> np.ndarray:
+        """The values of coordinate ``j``, float ``(shape[j],)``, shaped to broadcast along
+        its place in :attr:`dims`."""
+        where = [1] * len(self.order)
+        where[self.order.index(j)] = -1
+        values: np.ndarray = self.lo[j] + np.arange(int(self.shape[j]), dtype=float)
+        return values.reshape(where)
+
+    @classmethod
+    def of_space(cls, space: StateSpace) -> _Box:
+        """The box of a state space's coordinates (:meth:`StateSpace.coords`: row, col and
+        the plane when there are several; planes slowest, then rows, then columns)."""
+        d = len(space.names)
+        shape = np.array([space.rows, space.cols, space.planes][:d], dtype=np.int64)
+        steps = np.array([space.step(drow=1), space.step(dcol=1), space.step(dplane=1)][:d])
+        return cls(np.zeros(d), shape, (2, 0, 1) if d == 3 else (0, 1), steps)
+
+    def points(self, states: np.ndarray) -> np.ndarray:
+        """The coordinates ``(m, d)`` float of the states ``states`` ``(m,)``."""
+        cells = np.unravel_index(states, self.dims)
+        out = np.empty((len(states), len(self.order)))
+        for pos, j in enumerate(self.order):
+            out[:, j] = self.lo[j] + cells[pos]
+        return out
+
+    def index_of(self, points: np.ndarray) -> np.ndarray | None:
+        """The states ``(m,)`` int64 at ``points`` ``(m, d)``, or None when a point is not one
+        of the box's cells."""
+        rel = points - self.lo
+        with np.errstate(invalid="ignore"):
+            cells = rel.astype(np.int64)
+        if not (np.array_equal(cells, rel) and (cells >= 0).all() and (cells < self.shape).all()):
+            return None
+        at: np.ndarray = cells[:, 0] * self.strides[0]
+        for j in range(1, len(self.order)):
+            at += cells[:, j] * self.strides[j]
+        return at
+
+
+def _lattice_box(coords: np.ndarray) -> _Box | None:
+    """The :class:`_Box` of ``coords`` ``(n, d)`` float, or None when the states are not the
+    cells of a box in the C order of some order of the axes.
+
+    Cheap: the box is read off the first and last states, each candidate order is tried on a
+    sample of states first, and the survivor is checked one coordinate at a time through a
+    ``(box..., d)`` view (``n`` bools of temporaries, no ``(n, d)`` integer copy).
+    """
+    n, dims = coords.shape
+    lo, hi = coords[0], coords[-1]
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+        return None
+    if not (np.array_equal(lo, np.floor(lo)) and np.array_equal(hi, np.floor(hi))):
+        return None
+    if (np.abs(lo) > _EXACT).any() or (np.abs(hi) > _EXACT).any() or (hi < lo).any():
+        return None
+    shape = (hi - lo).astype(np.int64) + 1
+    if math.prod(int(m) for m in shape) != n:
+        return None
+    # the likeliest order first: the last coordinate (a plane flag) slowest
+    orders = [(dims - 1, *range(dims - 1)), tuple(range(dims))]
+    orders += [o for o in itertools.permutations(range(dims)) if o not in orders]
+    sample = np.unique(np.linspace(0, n - 1, min(n, 1001)).astype(np.int64))
+    for order in orders:
+        strides = np.zeros(dims, dtype=np.int64)
+        step = 1
+        for axis in reversed(order):
+            strides[axis] = step
+            step *= int(shape[axis])
+        box = _Box(lo.copy(), shape, tuple(order), strides)
+        cells = np.unravel_index(sample, box.dims)
+        if not all(
+            np.array_equal(coords[sample, j], lo[j] + cells[pos]) for pos, j in enumerate(order)
+        ):
+            continue
+        view = coords.reshape(*box.dims, dims)
+        if all((view[..., j] == box.axis(j)).all() for j in range(dims)):
+            return box
+    return None
 
 
 def repulsive_potential(
@@ -99,18 +213,40 @@ def repulsive_potential(
     within ``rho0`` of each source: O(sources x offsets) instead of O(states x sources).
     Off a lattice it falls back to :func:`repulsive_potential_direct`.
 
-    Two equivalent ways of spreading, chosen by cost: a scatter of every (source, offset)
-    pair (few sources), or, when the states fill their bounding box in index order (every
-    :class:`~apf_robot.method.space.StateSpace`), one shifted add of the whole source grid
-    per offset (many sources: O(offsets x states) with a handful of ``(n,)`` arrays, instead
-    of ``(sources, offsets, d)`` temporaries). Both add each state's contributions in the
-    same order (by source index), so they agree to the last bit.
+    Three equivalent ways of spreading, chosen by cost. When the states fill their bounding
+    box in index order (every :class:`~apf_robot.method.space.StateSpace`) and the sources
+    are distinct states in increasing order (as :func:`potential` passes them): each offset
+    added from the sources alone (few sources), or one shifted add of the whole source grid
+    per offset (many sources). Otherwise a scatter of every (source, offset) pair. All three
+    add each state's contributions in the order of the sources, as the plain sum does, so
+    they agree with it to the last bit.
+
+    Args:
+        coords: ``(n, d)`` float, the states' coordinates.
+        sources: ``(m, d)`` float, the sources' coordinates.
+        gains: ``(m,)`` float, each source's k_r = |R|.
+        rho0: the influence distance (state-space units).
+
+    Returns:
+        ``(n,)`` float, dimensionless; ``+inf`` at a source's own state.
     """
     coords = np.asarray(coords, dtype=float)
     n, dims = coords.shape
     if len(sources) == 0:
         return np.zeros(n)
     sources = np.asarray(sources, dtype=float)
+    gains = np.asarray(gains, dtype=float)
+    return _repulsive(coords, sources, gains, rho0, _lattice_box(coords))
+
+
+def _repulsive(
+    coords: np.ndarray, sources: np.ndarray, gains: np.ndarray, rho0: float, box: _Box | None
+) -> np.ndarray:
+    """:func:`repulsive_potential` with the states' box already found (or None)."""
+    n, dims = coords.shape
+    at = box.index_of(sources) if box is not None else None
+    if box is not None and at is not None and bool(np.all(at[1:] > at[:-1])):
+        return _repulsive_box(box, at, gains, rho0)
     with np.errstate(invalid="ignore"):
         icoords = coords.astype(np.int64)
         isrc = sources.astype(np.int64)
@@ -121,104 +257,95 @@ def repulsive_potential(
     shape = np.array([icoords[:, j].max() for j in range(dims)]) - lo + 1
     offsets = lattice_offsets(dims, rho0, shape - 1)
     weights = _firas(np.sqrt((offsets**2).sum(axis=1)).astype(float), np.ones(1), rho0)
-    gains = np.asarray(gains, dtype=float)
-
-    inside = all(
-        isrc[:, j].min() >= lo[j] and isrc[:, j].max() < lo[j] + shape[j] for j in range(dims)
-    )
-    dense = inside and len(isrc) > DENSE_FRACTION * n
-    strides = _box_strides(icoords, lo, shape) if dense else None
-    if strides is None:
-        return _scatter(icoords, isrc, gains, lo, shape, offsets, weights)
-    if len(isrc) <= SPARSE_SHIFT_FRACTION * n:
-        return _offset_scatter(isrc - lo, gains, shape, strides, offsets, weights)
-    return _shifted(isrc - lo, gains, shape, strides, offsets, weights)
+    return _scatter(icoords, isrc, gains, lo, shape, offsets, weights)
 
 
-# Up to this fraction of sources per state, the box is filled offset by offset from the
-# sources alone (O(sources x offsets)) rather than by shifted adds of the whole grid
-# (O(states x offsets)): see scripts/bench_scale.py.
-SPARSE_SHIFT_FRACTION = 0.25
+def _repulsive_box(box: _Box, at: np.ndarray, gains: np.ndarray, rho0: float) -> np.ndarray:
+    """The repulsive sum over a box's states from sources at the states ``at`` (``(m,)``
+    int64, strictly increasing), by the cheaper of the two ways of spreading."""
+    offsets = lattice_offsets(len(box.order), rho0, box.shape - 1)
+    weights = _firas(np.sqrt((offsets**2).sum(axis=1)).astype(float), np.ones(1), rho0)
+    if len(at) <= SPARSE_SHIFT_FRACTION * math.prod(box.dims):
+        return _offset_scatter(box, at, gains, offsets, weights)
+    return _shifted(at, gains, box.shape, box.strides, offsets, weights)
 
 
 def _offset_scatter(
-    rel_src: np.ndarray,
-    gains: np.ndarray,
-    shape: tuple[int, ...],
-    strides: np.ndarray,
-    offsets: np.ndarray,
-    weights: np.ndarray,
+    box: _Box, at: np.ndarray, gains: np.ndarray, offsets: np.ndarray, weights: np.ndarray
 ) -> np.ndarray:
     """The repulsive sum over the box, one offset at a time from the sources only.
 
-    Offsets are taken in the order of :func:`_shifted` (decreasing offset index in state
-    order, so increasing source index at every state), and within one offset every source
-    reaches a different state, so a plain fancy-indexed add is exact: each state receives
-    the same products ``gain x weight`` in the same order as the shifted adds and the
-    plain per-source sum. Offsets of weight 0 add nothing and are skipped.
+    ``at``: the sources' states, ``(m,)`` int64, strictly increasing. Offsets are taken in
+    decreasing order of their shift in state order (so at every state in increasing source
+    index, the plain sum's order), and within one offset every source reaches a different
+    state; ``np.add.at`` adds them one by one, so each state receives the same products
+    ``gain x weight`` in the same order as the plain per-source sum. Offsets of weight 0
+    add nothing and are skipped.
+
+    The box is padded by the reach of the offsets along every axis but the slowest, so a
+    source near an edge needs no mask: what lands in the padding is dropped at the end.
+    Along the slowest axis the sources that stay inside are a contiguous run of ``at``.
     """
-    n = int(np.prod(shape))
-    u = np.zeros(n)
-    at = rel_src @ strides
-    dims = len(shape)
-    # along each axis, the sources whose coordinate + o stays inside, per distinct o
-    fits: dict[tuple[int, int], np.ndarray] = {}
-    order = [k for k in np.argsort(-(offsets @ strides), kind="stable") if weights[k] != 0]
-    for k in order:
-        off = offsets[k]
-        ok = None
-        for j in range(dims):
-            o = int(off[j])
-            if o == 0:
+    dims = box.dims
+    order = box.order
+    offs = offsets[:, order]  # in state order
+    halo = [0] + [int(np.abs(offs[:, i]).max(initial=0)) for i in range(1, len(dims))]
+    padded = (dims[0],) + tuple(m + 2 * h for m, h in zip(dims[1:], halo[1:], strict=True))
+    pstrides = np.ones(len(dims), dtype=np.int64)
+    for i in range(len(dims) - 2, -1, -1):
+        pstrides[i] = pstrides[i + 1] * padded[i + 1]
+    cells = np.unravel_index(at, dims)
+    at_pad: np.ndarray = cells[0] * pstrides[0]
+    for i in range(1, len(dims)):
+        at_pad += (cells[i] + halo[i]) * pstrides[i]
+    del cells
+    u = np.zeros(math.prod(padded))
+    g0 = gains[0]
+    same_gain = bool((gains == g0).all())  # every maze: one product per offset
+    ks = [int(k) for k in np.argsort(-(offsets @ box.strides), kind="stable") if weights[k] != 0]
+    # the offsets come grouped by their slowest component (it dominates the shift); a
+    # group's sources are those that stay inside along the slowest axis: at[i0:i1]
+    slow = math.prod(dims[1:])  # states per step of the slowest axis
+    groups: list[tuple[int, int, int, list[tuple[int, int]]]] = []
+    for k in ks:
+        o0 = int(offs[k, 0])
+        shift = o0 * int(pstrides[0]) + int(offs[k, 1:] @ pstrides[1:])  # in the padding
+        if not groups or groups[-1][0] != o0:
+            i0, i1 = np.searchsorted(at, [max(-o0, 0) * slow, min(dims[0], dims[0] - o0) * slow])
+            groups.append((o0, int(i0), int(i1), []))
+        groups[-1][3].append((k, shift))
+    # the sources in blocks of consecutive states, every offset applied to a block before
+    # the next; a state still receives its contributions in increasing source index, as
+    # earlier blocks hold lower sources
+    edges = np.searchsorted(at, np.arange(0, math.prod(dims) + SPREAD_BLOCK, SPREAD_BLOCK))
+    for s0, s1 in zip(edges[:-1].tolist(), edges[1:].tolist(), strict=True):
+        for _, i0, i1, members in groups:
+            a0, a1 = max(s0, i0), min(s1, i1)
+            if a1 <= a0:
                 continue
-            key = (j, o)
-            if key not in fits:
-                c = rel_src[:, j]
-                fits[key] = (c + o >= 0) & (c + o < shape[j])
-            ok = fits[key] if ok is None else ok & fits[key]
-        shift = int(off @ strides)
-        if ok is None or ok.all():
-            u[at + shift] += gains * weights[k]
-        else:
-            u[at[ok] + shift] += gains[ok] * weights[k]
-    u[at] = np.inf  # a source's own state: rho = 0, so FIRAS is +inf there
-    return u
-
-
-def _box_strides(icoords: np.ndarray, lo: np.ndarray, shape: np.ndarray) -> np.ndarray | None:
-    """The strides ``(d,)`` with ``state == (coords - lo) @ strides`` for every state, when
-    the states are exactly the cells of their bounding box in C order over some order of the
-    axes (a :class:`~apf_robot.method.space.StateSpace`: plane, row, col); else None."""
-    n, dims = icoords.shape
-    if n != int(np.prod(shape)):
-        return None
-    # the likeliest order first: the last coordinate (a plane flag) slowest
-    orders = [(dims - 1, *range(dims - 1)), tuple(range(dims))]
-    orders += [o for o in itertools.permutations(range(dims)) if o not in orders]
-    index = np.arange(n)
-    for order in orders:
-        strides = np.zeros(dims, dtype=np.int64)
-        step = 1
-        for axis in reversed(order):
-            strides[axis] = step
-            step *= int(shape[axis])
-        flat = icoords[:, 0] * strides[0]
-        for j in range(1, dims):
-            flat += icoords[:, j] * strides[j]
-        if np.array_equal(flat - int(lo @ strides), index):
-            return strides
-    return None
+            base = min(shift for _, shift in members)
+            idx = at_pad[a0:a1] + base  # the targets of the group's lowest shift: >= 0
+            for k, shift in members:
+                view = u[shift - base :]  # so that view[idx] are the targets of shift
+                if same_gain:
+                    np.add.at(view, idx, g0 * weights[k])
+                else:
+                    np.add.at(view, idx, gains[a0:a1] * weights[k])
+    u[at_pad] = np.inf  # a source's own state: rho = 0, so FIRAS is +inf there
+    inner = (slice(None),) + tuple(slice(h, h + m) for h, m in zip(halo[1:], dims[1:], strict=True))
+    return u.reshape(padded)[inner].reshape(-1)
 
 
 def _shifted(
-    rel_src: np.ndarray,
+    at: np.ndarray,
     gains: np.ndarray,
-    shape: tuple[int, ...],
+    shape: np.ndarray,
     strides: np.ndarray,
     offsets: np.ndarray,
     weights: np.ndarray,
 ) -> np.ndarray:
-    """The repulsive sum as shifted adds over the box (state order: ``rel @ strides``).
+    """The repulsive sum as shifted adds over the box (``at``: the sources' states, distinct;
+    state order: ``(coords - lo) @ strides``).
 
     The box is swept in blocks along its largest slow axis, every offset applied to a block
     before the next, so a block's sums stay in cache. Within a block, ``gain x weight`` is
@@ -228,9 +355,8 @@ def _shifted(
     """
     order = np.argsort(strides)[::-1]  # axes from slowest to fastest: the state order
     box = tuple(int(shape[a]) for a in order)
-    at = rel_src @ strides
     g = np.zeros(int(np.prod(shape)))
-    np.add.at(g, at, gains)
+    g[at] = gains
     g = g.reshape(box)
     u = np.zeros(box)
     # a state's contributions must be added in increasing source index, as the scatter
@@ -324,15 +450,53 @@ def potential(
     """The global potential U(s) (eq. 7) of every state of ``model``, shape ``(n_states,)``.
 
     Obstacle states (and every repulsive source) get ``+inf``. ``direct=True`` uses the plain
-    per-source repulsive sum (slow; for checking).
+    per-source sums (slow; for checking). When the states are the cells of a box (every
+    maze) both sums are taken over the box's axes: the same operations on the same numbers,
+    so the same bits.
     """
     att = model.attractive_sources
     rep = model.repulsive_sources
-    u = attractive_potential(
-        model.coords, model.coords[att], np.abs(model.reward[att]), quadratic_radius
-    )
-    rep_fn = repulsive_potential_direct if direct else repulsive_potential
-    u += rep_fn(model.coords, model.coords[rep], np.abs(model.reward[rep]), rho0)
+    gains_att = np.abs(model.reward[att]).astype(float)
+    gains_rep = np.abs(model.reward[rep]).astype(float)
+    box = None
+    if model.coords_from_space and not direct:  # the coordinates need not even be made
+        box = _Box.of_space(model.grid_space)
+    elif not direct:
+        box = _lattice_box(np.asarray(model.coords, dtype=float))
+    if box is None:
+        coords = np.asarray(model.coords, dtype=float)
+        u = attractive_potential(coords, coords[att], gains_att, quadratic_radius)
+        rep_fn = repulsive_potential_direct if direct else repulsive_potential
+        u += rep_fn(coords, coords[rep], gains_rep, rho0)
+    else:
+        u = _attractive_box(box, box.points(att), gains_att, quadratic_radius)
+        if len(rep):  # adding zeros would change nothing
+            # the sources are states, and a box's states are its cells in index order:
+            # their indices are where they sit in the box
+            u += _repulsive_box(box, rep.astype(np.int64), gains_rep, rho0)
     u[model.obstacle] = np.inf
     u[rep] = np.inf
     return u
+
+
+def _attractive_box(
+    box: _Box, sources: np.ndarray, gains: np.ndarray, quadratic_radius: float
+) -> np.ndarray:
+    """:func:`attractive_potential` over a box's states: the squared distance is summed from
+    one ``(shape[j],)`` array per coordinate, broadcast, in the same order as
+    :func:`_squared_distance` (so each state gets the same additions of the same numbers),
+    and the rest is the same expression, in place."""
+    d = quadratic_radius
+    u = np.zeros(box.dims)
+    for src, k in zip(sources, gains, strict=True):
+        d2 = (box.axis(0) - src[0]) ** 2
+        for j in range(1, len(box.order)):
+            d2 = d2 + (box.axis(j) - src[j]) ** 2
+        rho = np.sqrt(np.broadcast_to(d2, box.dims))
+        if math.isinf(d):
+            quadratic = np.square(rho, out=rho)
+            u += np.multiply(0.5 * k, quadratic, out=quadratic)
+        else:
+            quadratic = 0.5 * k * rho**2
+            u += np.where(rho <= d, quadratic, d * k * rho)
+    return u.reshape(-1)

@@ -8,7 +8,7 @@ world files, :func:`apf_robot.gym.from_gymnasium` for Gymnasium's toy-text envir
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NoReturn
 
 import numpy as np
@@ -22,7 +22,10 @@ class TabularModel:
 
     Attributes (``n`` states, ``A`` actions, ``d`` coordinates):
         coords: ``(n, d)`` float, finite; each state's coordinates in state space. The field
-            measures Euclidean distances between these.
+            measures Euclidean distances between these. Given as None (see
+            :meth:`on_space`), they are the space's (:meth:`StateSpace.coords`), made only
+            when first read: a million-cell keyed world's are 48 MB that its field and its
+            runs never need.
         next_state: ``(n, A)`` integer in ``[0, n)``, the state each action leads to (the
             state itself when the action is blocked).
         blocked: ``(n, A)`` bool, True where the action runs into an obstacle.
@@ -58,24 +61,66 @@ class TabularModel:
     space: StateSpace | None = None
     name: str = "model"
     failure: np.ndarray | None = None
+    # True when ``coords`` are the space's own, made from it (given as None)
+    coords_from_space: bool = field(default=False, init=False, repr=False)
+
+    @classmethod
+    def on_space(
+        cls,
+        space: StateSpace,
+        next_state: np.ndarray,
+        blocked: np.ndarray,
+        reward: np.ndarray,
+        obstacle: np.ndarray,
+        terminal: np.ndarray,
+        start: int,
+        action_names: tuple[str, ...] = ("down", "up", "right", "left"),
+        name: str = "model",
+        failure: np.ndarray | None = None,
+    ) -> TabularModel:
+        """A model whose states are ``space``'s, with its coordinates and their names; the
+        coordinates are made when first read (see ``coords``)."""
+        return cls(
+            None,  # type: ignore[arg-type]  # the space's, made when first read
+            next_state,
+            blocked,
+            reward,
+            obstacle,
+            terminal,
+            start,
+            action_names,
+            space.names,
+            space,
+            name,
+            failure,
+        )
 
     def __post_init__(self) -> None:
         def fail(what: str) -> NoReturn:
             raise ValueError(f"TabularModel: {what}")
 
-        for attr in ("coords", "next_state", "blocked", "reward", "obstacle", "terminal"):
+        for attr in ("next_state", "blocked", "reward", "obstacle", "terminal"):
             if not isinstance(getattr(self, attr), np.ndarray):
                 fail(f"{attr} must be a numpy array, not {type(getattr(self, attr)).__name__}")
-        if self.coords.ndim != 2 or self.coords.dtype.kind not in "iuf":
-            fail(
-                f"coords must be a 2-D numeric array (n, d), got shape {self.coords.shape} "
-                f"of {self.coords.dtype}"
-            )
-        n, d = self.coords.shape
+        coords = self.__dict__["coords"]  # not the attribute: that would make them
+        if coords is None:
+            if self.space is None:
+                fail("coords may be left out (None) only for a model with a state space")
+            object.__setattr__(self, "coords_from_space", True)
+            n, d = self.space.n, len(self.space.names)
+        else:
+            if not isinstance(coords, np.ndarray):
+                fail(f"coords must be a numpy array, not {type(coords).__name__}")
+            if coords.ndim != 2 or coords.dtype.kind not in "iuf":
+                fail(
+                    f"coords must be a 2-D numeric array (n, d), got shape {coords.shape} "
+                    f"of {coords.dtype}"
+                )
+            n, d = coords.shape
+            if n >= 1 and not np.isfinite(coords).all():
+                fail("coords must be finite")
         if n < 1:
             fail("the model needs at least one state")
-        if not np.isfinite(self.coords).all():
-            fail("coords must be finite")
         if self.next_state.ndim != 2 or self.next_state.shape[0] != n:
             fail(f"next_state must have shape (n, A) = ({n}, A), got {self.next_state.shape}")
         if self.next_state.dtype.kind not in "iu":
@@ -134,7 +179,7 @@ class TabularModel:
 
     @property
     def n_states(self) -> int:
-        return int(self.coords.shape[0])
+        return int(self.next_state.shape[0])  # as many as coords has rows (checked)
 
     @property
     def n_actions(self) -> int:
@@ -162,6 +207,26 @@ class TabularModel:
     def repulsive_sources(self) -> np.ndarray:
         """Indices of states with negative reward (Definition 2)."""
         return np.flatnonzero(self.reward < 0)
+
+
+class _Coordinates:
+    """``TabularModel.coords``: stored as given, or when given as None the model's space's
+    coordinates, made on first read and kept (the instance's ``__dict__`` holds either;
+    pickles and copies carry it as it is)."""
+
+    def __get__(self, model: TabularModel | None, owner: type | None = None) -> np.ndarray:
+        if model is None:
+            raise AttributeError("coords")  # no class-level default
+        coords: np.ndarray | None = model.__dict__["coords"]
+        if coords is None:
+            coords = model.__dict__["coords"] = model.grid_space.coords()
+        return coords
+
+    def __set__(self, model: TabularModel, value: np.ndarray | None) -> None:
+        model.__dict__["coords"] = value  # the dataclass's __init__ sets the field here
+
+
+TabularModel.coords = _Coordinates()  # type: ignore[assignment]
 
 
 def shortest_path_length(model: TabularModel) -> int | None:

@@ -71,6 +71,12 @@ class StateSpace:
         s = (p * self.rows + r) * self.cols + c
         return int(s) if s.ndim == 0 else s.astype(np.int64)
 
+    def step(self, drow: int = 0, dcol: int = 0, dplane: int = 0) -> int:
+        """How much the state index changes with a move of ``drow`` rows, ``dcol`` columns
+        and ``dplane`` planes (the same from every cell where the move stays in the space:
+        the numbering is linear)."""
+        return (dplane * self.rows + drow) * self.cols + dcol
+
     def cell(self, state: Any) -> Any:
         """``(row, col, plane)`` of a state index, or of an array of them.
 

@@ -12,6 +12,7 @@ figure, before the model is built.
 from __future__ import annotations
 
 from apf_robot.errors import BudgetError, memory_budget, size
+from apf_robot.method.space import StateSpace
 
 MODEL_BYTES_PER_STATE = 160
 
@@ -33,17 +34,24 @@ def check_world(world, simulations: int = 1, trials: int = 1, where: str | None 
     need more memory than the budget: the model, the field and a batch of ``simulations``
     simulations of ``trials`` trials. ``where`` names the input in the message (default:
     the world's file)."""
-    from apf_robot.maze.model import maze_space
-
     rows, cols = world.shape
-    n = maze_space(world).n  # the numbering alone: nothing is allocated
+    check_states(where or world.source, rows, cols, world.has_key, simulations, trials)
+
+
+def check_states(
+    where: str, rows: int, cols: int, keyed: bool, simulations: int = 1, trials: int = 1
+) -> None:
+    """:func:`check_world` from a world's size alone (``rows`` x ``cols`` cells, times two
+    with a key, as :func:`apf_robot.maze.model.maze_space` numbers them): what a world file
+    is checked with as soon as its map's rows are known, before its cells are parsed."""
+    n = StateSpace(rows, cols, 2 if keyed else 1).n  # the numbering alone: nothing allocated
     need = run_bytes(n, simulations, trials)
     budget = memory_budget()
     if need > budget:
-        keyed = " with a key" if world.has_key else ""
+        with_key = " with a key" if keyed else ""
         batch = f", {simulations:,} simulation(s) of {trials:,} trial(s)" if simulations > 1 else ""
         raise BudgetError(
-            f"{where or world.source}: a {rows}x{cols} world{keyed} has {n:,} states; its "
+            f"{where}: a {rows}x{cols} world{with_key} has {n:,} states; its "
             f"model and field{batch} need about {size(need)}, more than the {size(budget)} "
             "budget; use a smaller world or fewer simulations (or raise APF_ROBOT_MEMORY_GB)"
         )

@@ -545,6 +545,7 @@ TOML_CASES = [
     'map = """\nS.G\n',  # unterminated
     'map = """\nS.G\n"""\n[field]\nrho0 = = 2\n',  # an error after the map: same position
     'map = """\nS.G\n""" x\n',  # junk after the closing quotes
+    'map = """\nS.G""" x\n',  # junk after quotes that close the picture's last row
     'map = """\nS.G\n"""\nmap = "again"\n',
     'description = """\nmap = """\nS.G\n"""\n',
 ]

@@ -16,21 +16,42 @@ def connected_components(
     (``cut_right[r, c]`` between ``(r, c)`` and ``(r, c + 1)``; an occupancy map's lattice).
 
     Returns ``(rows, cols)`` int: ``-1`` off ``passable``, else a label shared by exactly the
-    cells of one region. Vectorised: each row's runs of passable cells are nodes, joined
-    where runs of neighbouring rows overlap; labels then shrink to the smallest run of each
-    region by hooking and pointer jumping (a handful of rounds of array operations, where a
-    breadth-first search would visit every cell from Python).
+    cells of one region (see :func:`run_regions`).
+    """
+    passable = np.asarray(passable, dtype=bool)
+    run, root = run_regions(passable, cuts)
+    if root.size == 0:
+        return np.full(passable.shape, -1, dtype=np.int64)
+    return np.where(passable, root[np.where(passable, run, 0)], -1).astype(np.int64)
+
+
+def run_regions(
+    passable: np.ndarray, cuts: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The regions of ``passable`` (see :func:`connected_components`) as runs.
+
+    Each row's runs of passable cells are nodes, joined where runs of neighbouring rows
+    overlap; labels then shrink to the smallest run of each region by hooking and pointer
+    jumping (a handful of rounds of array operations, where a breadth-first search would
+    visit every cell from Python).
+
+    Returns:
+        ``(run, root)``: ``run`` ``(rows, cols)`` int32 or int64, the run of each passable
+        cell (meaningless elsewhere); ``root`` ``(runs,)``, the smallest run of each run's
+        region. Two passable cells are joined exactly when their runs have the same root.
     """
     passable = np.asarray(passable, dtype=bool)
     rows, cols = passable.shape
+    itype = np.int32 if passable.size < 2**31 else np.int64
     left = np.zeros_like(passable)
     left[:, 1:] = passable[:, :-1]
     if cuts is not None:
         left[:, 1:] &= ~cuts[0]
-    run = np.cumsum((passable & ~left).ravel(), dtype=np.int64).reshape(rows, cols) - 1
-    n_runs = int(run[-1, -1]) + 1 if run.size else 0
+    run = np.cumsum((passable & ~left).ravel(), dtype=itype)
+    np.subtract(run, 1, out=run)
+    n_runs = int(run[-1]) + 1 if run.size else 0
     if n_runs == 0:
-        return np.full(passable.shape, -1, dtype=np.int64)
+        return run.reshape(rows, cols), np.zeros(0, dtype=itype)
     # one edge per overlap of two runs in neighbouring rows: at its first column
     both = passable[:-1] & passable[1:]
     before = np.zeros_like(both)
@@ -38,10 +59,9 @@ def connected_components(
     if cuts is not None:  # runs may change inside an overlap: an edge wherever they do
         both &= ~cuts[1]
         before[:, 1:] = both[:, :-1] & ~cuts[0][:-1] & ~cuts[0][1:]
-    r, c = np.nonzero(both & ~before)
-    dtype = np.int32 if n_runs < 2**31 else np.int64
-    u, v = run[r, c].astype(dtype), run[r + 1, c].astype(dtype)
-    label = np.arange(n_runs, dtype=dtype)
+    at = np.flatnonzero(both & ~before)  # flat in (rows - 1, cols): the upper cell's index
+    u, v = run[at], run[at + cols]
+    label = np.arange(n_runs, dtype=itype)
     while u.size:
         lu, lv = label[u], label[v]
         cross = lu != lv
@@ -56,7 +76,26 @@ def connected_components(
             if np.array_equal(nxt, label):
                 break
             label = nxt
-    return np.where(passable, label[np.where(passable, run, 0)], -1).astype(np.int64)
+    return run.reshape(rows, cols), label
+
+
+def joined(
+    passable: np.ndarray,
+    pairs: list[tuple[tuple[int, int], tuple[int, int]]],
+    cuts: tuple[np.ndarray, np.ndarray] | None = None,
+) -> list[bool]:
+    """For each ``(origin, target)`` cell pair, whether ``target`` is in
+    :func:`reachable_cells` of ``origin``: the regions are labelled once for all pairs, and
+    no ``(rows, cols)`` label array is made."""
+    passable = np.asarray(passable, dtype=bool)
+    run, root = run_regions(passable, cuts)
+    out = []
+    for origin, target in pairs:
+        if not passable[origin] or not passable[target]:
+            out.append(origin == target)  # a search from a wall marks only its origin
+        else:
+            out.append(bool(root[run[origin]] == root[run[target]]))
+    return out
 
 
 def reachable_cells(

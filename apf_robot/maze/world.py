@@ -38,13 +38,14 @@ import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
 from apf_robot import params as P
+from apf_robot.budget import check_states
 from apf_robot.errors import InputError, limit, one_line, size, suggest
-from apf_robot.maze.components import reachable_cells
+from apf_robot.maze.components import joined
 from apf_robot.maze.toml_cut import toml_loads
 from apf_robot.params import TABLES
 
@@ -102,7 +103,7 @@ class World:
     @property
     def walls(self) -> np.ndarray:
         """``(rows, cols)`` bool, True on wall cells."""
-        return self.cells == WALL
+        return _cells_equal(self.cells, WALL)
 
     @property
     def door_mask(self) -> np.ndarray:
@@ -149,6 +150,16 @@ class World:
             self.occupancy,
             self.lava,
         )
+
+
+def _cells_equal(cells: np.ndarray, ch: str) -> np.ndarray:
+    """``cells == ch``, on the code points when the cells are single UTF-32 characters (an
+    integer comparison, many times faster than numpy's string one)."""
+    if cells.dtype.kind == "U" and cells.dtype.itemsize == 4:
+        codes = cells.view(cells.dtype.byteorder.replace("|", "=") + "u4")
+        return codes == ord(ch)
+    out: np.ndarray = cells == ch
+    return out
 
 
 def bundled_worlds() -> dict[str, Path]:
@@ -211,12 +222,13 @@ def load_world(spec: str | Path) -> World:
             )
         with open(path, "rb") as fh:
             raw = fh.read(MAX_WORLD_BYTES + 1)
+        if len(raw) > MAX_WORLD_BYTES:
+            raise WorldError(f"{source}: is larger than {MAX_WORLD_BYTES // 1_000_000} MB")
         text = raw.decode("utf-8")
+        del raw  # the bytes are not needed again: a large world's peak memory is its text
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         raise WorldError(f"{source}: cannot read the file ({reason})") from None
-    if len(raw) > MAX_WORLD_BYTES:
-        raise WorldError(f"{source}: is larger than {MAX_WORLD_BYTES // 1_000_000} MB")
     return parse_world(text, source=source, default_name=path.stem, folder=path.parent)
 
 
@@ -264,7 +276,11 @@ def parse_world(
 
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
     _check_robot_fits(source, params)
-    cells, marks = _parse_map(source, data["map"])
+    # the memory estimate needs only the map's size: a world too large for the budget is
+    # refused before its picture is split into rows or any array of its cells is built
+    rows, cols = _map_size(source, data["map"])
+    check_states(source, rows, cols, KEY in data["map"])
+    cells, marks = _parse_map(source, _map_lines(source, data["map"]))
     world = World(
         name=data.get("name", default_name),
         description=data.get("description", ""),
@@ -361,7 +377,8 @@ def _check_param(source: str, table: str, key: str, value: Any) -> float:
         raise WorldError(f"{source}: {exc}") from None
 
 
-def _parse_map(source: str, text: str) -> tuple[np.ndarray, dict[str, list[tuple[int, int]]]]:
+def _map_lines(source: str, text: str) -> list[str]:
+    """The rows of a map picture: its lines without the blank ones at either end."""
     lines = text.split("\n")
     # A multi-line TOML string usually ends with a newline and may be indented by nothing;
     # blank lines at either end are layout, blank lines inside are ragged rows.
@@ -372,39 +389,41 @@ def _parse_map(source: str, text: str) -> tuple[np.ndarray, dict[str, list[tuple
         hi -= 1
     if lo == hi:
         raise WorldError(f"{source}: the map is empty; draw at least one row of cells")
-    lines = lines[lo:hi]
-    # One code point per cell as uint32 (UTF-32): the checks below are vectorised over the
-    # whole picture, and the cells array is a view of the same buffer (a million-cell map
-    # parses in milliseconds).
+    return lines[lo:hi]
+
+
+def _map_size(source: str, text: str) -> tuple[int, int]:
+    """``(rows, cols)`` of a map picture as :func:`_map_lines` finds them (the number of rows,
+    the length of the first), without splitting the picture: a walk over the blank lines at
+    either end and one count of newlines."""
+    lo, hi = 0, len(text)
+    while lo < hi:  # blank lines at the top
+        nl = text.find("\n", lo, hi)
+        line_end = hi if nl < 0 else nl
+        if text[lo:line_end].strip() != "":
+            break
+        lo = line_end + 1
+    if lo >= hi:
+        raise WorldError(f"{source}: the map is empty; draw at least one row of cells")
+    while True:  # blank lines at the bottom (there is a row that is not blank)
+        nl = text.rfind("\n", lo, hi)
+        if text[max(nl + 1, lo) : hi].strip() != "":
+            break
+        hi = nl
+    first = text.find("\n", lo, hi)
+    cols = (hi if first < 0 else first) - lo
+    return text.count("\n", lo, hi) + 1, cols
+
+
+def _parse_map(
+    source: str, lines: list[str]
+) -> tuple[np.ndarray, dict[str, list[tuple[int, int]]]]:
+    """The cells and the marked cells (S, G, K, D) of a map's rows (:func:`_map_lines`)."""
     body = "\n".join(lines)
-    codes = np.frombuffer(body.encode("utf-32-le"), dtype=np.uint32)
-    newline = codes == ord("\n")
-    known = newline | np.isin(codes, _LEGEND_CODES)
-    # unknown characters first: a stray tab also makes its row look ragged
-    if not known.all():
-        i = int(np.argmin(known))
-        r = int(newline[:i].sum())
-        c = i - (body.rfind("\n", 0, i) + 1)
-        shown = {"\t": "a tab", " ": "a space"}.get(body[i], repr(body[i]))
-        raise WorldError(
-            f"{source}: map row {r + 1}, column {c + 1}: unknown cell {shown}; "
-            f"use one of {' '.join(LEGEND)}"
-        )
-    width = len(lines[0])
-    lengths = np.diff(np.concatenate([[-1], np.flatnonzero(newline), [codes.size]])) - 1
-    ragged = np.flatnonzero(lengths != width)
-    if ragged.size:
-        r = int(ragged[0])
-        raise WorldError(
-            f"{source}: map row {r + 1} has {int(lengths[r])} cells but row 1 has {width}; "
-            "all rows must have the same length"
-        )
-    grid = codes[~newline].reshape(len(lines), width)
-    cells = grid.view("<U1")
-    marks = {
-        ch: [(int(r), int(c)) for r, c in np.argwhere(grid == ord(ch))]
-        for ch in (START, GOAL, KEY, DOOR)
-    }
+    if body.isascii():
+        cells, marks = _ascii_map(source, body, len(lines), len(lines[0]))
+    else:
+        cells, marks = _unicode_map(source, body, lines)
     for ch, what in ((START, "start"), (GOAL, "goal")):
         n = len(marks[ch])
         if n != 1:
@@ -423,6 +442,83 @@ def _parse_map(source: str, text: str) -> tuple[np.ndarray, dict[str, list[tuple
             "but no key 'K'; add a key or turn the doors into walls"
         )
     return cells, marks
+
+
+_KNOWN_BYTES = np.zeros(256, dtype=bool)
+_KNOWN_BYTES[[ord(ch) for ch in LEGEND + "\n"]] = True
+
+
+def _ascii_map(
+    source: str, body: str, rows: int, width: int
+) -> tuple[np.ndarray, dict[str, list[tuple[int, int]]]]:
+    """The cells and marks of an ASCII picture (the usual case): one byte per cell, checked
+    with a table look-up, and the cells a reshaped view once every row has the same width
+    (a million-cell map parses in a few milliseconds)."""
+    codes = np.frombuffer(body.encode("ascii"), dtype=np.uint8)
+    known = _KNOWN_BYTES[codes]
+    if not known.all():
+        _unknown_cell(source, body, int(np.argmin(known)))
+    newline = np.flatnonzero(codes == ord("\n"))
+    lengths = np.diff(np.concatenate([[-1], newline, [codes.size]])) - 1
+    ragged = np.flatnonzero(lengths != width)
+    if ragged.size:
+        _ragged_row(source, int(ragged[0]), int(lengths[ragged[0]]), width)
+    lined = np.empty(rows * (width + 1), dtype=np.uint8)  # each row and its newline (the
+    lined[:-1] = codes  # last row has none: that byte is never read)
+    grid = lined.reshape(rows, width + 1)[:, :width]
+    cells = grid.astype("<u4").view("<U1")
+    # the few cells that are neither wall nor free, in reading order (as np.argwhere gives)
+    flat = np.flatnonzero((grid != ord(WALL)) & (grid != ord(FREE)))
+    r, c = np.divmod(flat, width)
+    kind = grid[r, c]
+    marks = {
+        ch: [(int(i), int(j)) for i, j in zip(r[kind == ord(ch)], c[kind == ord(ch)], strict=True)]
+        for ch in (START, GOAL, KEY, DOOR)
+    }
+    return cells, marks
+
+
+def _unicode_map(
+    source: str, body: str, lines: list[str]
+) -> tuple[np.ndarray, dict[str, list[tuple[int, int]]]]:
+    """The cells and marks of a picture with non-ASCII characters, one code point per cell
+    as uint32 (UTF-32); such a picture holds an unknown cell, found here."""
+    codes = np.frombuffer(body.encode("utf-32-le"), dtype=np.uint32)
+    newline = codes == ord("\n")
+    known = newline | np.isin(codes, _LEGEND_CODES)
+    # unknown characters first: a stray tab also makes its row look ragged
+    if not known.all():
+        _unknown_cell(source, body, int(np.argmin(known)))
+    width = len(lines[0])
+    lengths = np.diff(np.concatenate([[-1], np.flatnonzero(newline), [codes.size]])) - 1
+    ragged = np.flatnonzero(lengths != width)
+    if ragged.size:
+        _ragged_row(source, int(ragged[0]), int(lengths[ragged[0]]), width)
+    grid = codes[~newline].reshape(len(lines), width)
+    cells = grid.view("<U1")
+    marks = {
+        ch: [(int(r), int(c)) for r, c in np.argwhere(grid == ord(ch))]
+        for ch in (START, GOAL, KEY, DOOR)
+    }
+    return cells, marks
+
+
+def _unknown_cell(source: str, body: str, i: int) -> NoReturn:
+    """Refuse the picture ``body`` for its unknown character at index ``i``."""
+    r = body.count("\n", 0, i)
+    c = i - (body.rfind("\n", 0, i) + 1)
+    shown = {"\t": "a tab", " ": "a space"}.get(body[i], repr(body[i]))
+    raise WorldError(
+        f"{source}: map row {r + 1}, column {c + 1}: unknown cell {shown}; "
+        f"use one of {' '.join(LEGEND)}"
+    )
+
+
+def _ragged_row(source: str, r: int, length: int, width: int) -> NoReturn:
+    raise WorldError(
+        f"{source}: map row {r + 1} has {length} cells but row 1 has {width}; "
+        "all rows must have the same length"
+    )
 
 
 def _cells_text(cells: list[tuple[int, int]]) -> str:
@@ -450,22 +546,31 @@ def _at(world: World, cell: tuple[int, int]) -> str:
 
 def _check_reachable(world: World) -> None:
     src = world.source
-    closed = ~world.walls & ~world.door_mask
+    walls = world.walls
+    closed = ~walls
+    if world.doors:
+        closed &= ~world.door_mask
     occ = world.occupancy
     shut, opened = (occ.cuts_closed, occ.cuts_open) if occ is not None else (None, None)
     if world.key is None:
-        if not reachable_cells(closed, world.start, shut)[world.goal]:
+        if not joined(closed, [(world.start, world.goal)], shut)[0]:
             raise WorldError(
                 f"{src}: the goal at {_at(world, world.goal)} cannot be reached from the "
                 "start; open a path through the walls"
             )
         return
-    if not reachable_cells(closed, world.start, shut)[world.key]:
+    pairs = [(world.start, world.key), (world.key, world.goal)]
+    if not world.doors and shut is opened:  # the key opens nothing: one labelling
+        to_key, to_goal = joined(closed, pairs, shut)
+    else:
+        to_key = joined(closed, pairs[:1], shut)[0]
+        to_goal = to_key and joined(~walls, pairs[1:], opened)[0]
+    if not to_key:
         raise WorldError(
             f"{src}: the key at {_at(world, world.key)} cannot be reached from the start "
             "without passing a door; open a path to it"
         )
-    if not reachable_cells(~world.walls, world.key, opened)[world.goal]:
+    if not to_goal:
         raise WorldError(
             f"{src}: the goal at {_at(world, world.goal)} cannot be reached from the key; "
             "open a path (doors count as open once the key is held)"

@@ -16,12 +16,20 @@ in a fresh Python process per repeat so that the memory figure is that of a real
   after the peak memory was read.
 
     python scripts/bench_scale.py [--sizes 200 500 1000] [--repeat 3] [--pillars 0.08]
+                                  [--baseline REV]
 
 With ``--pillars FRAC`` the worlds are keyed N x N rooms with a fraction FRAC of random
 pillars instead (1000 x 1000 at 0.08: about 168,000 repulsive sources, the issue's dense
 world).
 
-The issue's targets for 1000 x 1000: load + model + field <= 1 s and peak <= 400 MB.
+With ``--baseline REV`` the code of git revision REV is timed on the same world in as many
+fresh processes, alternating with this tree's (so that other programs on the machine slow
+both alike), and the ratios REV / this tree are printed: of the best times and of the
+medians, per step and for the total.
+
+The targets for 1000 x 1000: load + model + field <= 1 s and peak <= 400 MB (issue 10);
+on the dense world, load + model + field <= 0.6 s and at least 2x faster than the code
+before issue 18's local field (``--pillars 0.08 --baseline 70ae5e6``).
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -96,6 +105,22 @@ def span(runs: list[dict], key: str) -> str:
     return f"{min(r[key] for r in runs):.3f}-{max(r[key] for r in runs):.3f}"
 
 
+def row(label: str, runs: list[dict], gen: str = "") -> str:
+    r0 = runs[0]
+    return (
+        f"{label:>10} {r0['states']:>9,} {r0['sources']:>9,} {span(runs, 'load'):>11} "
+        f"{span(runs, 'model'):>11} {span(runs, 'field'):>11} {span(runs, 'total'):>11} "
+        f"{span(runs, 'cpu'):>11} {max(r['peak_mb'] for r in runs):>8.0f} "
+        f"{max(r['added_mb'] for r in runs):>6.0f} {span(runs, 'info'):>11}{gen}"
+    )
+
+
+def finish(run: dict) -> dict:
+    run["total"] = run["load"] + run["model"] + run["field"]
+    run["added_mb"] = run["peak_mb"] - run["base_mb"]
+    return run
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[200, 500, 1000])
@@ -104,7 +129,7 @@ def main() -> int:
     ap.add_argument(
         "--baseline",
         metavar="REV",
-        help="also time this git revision's code once per size (e.g. 1d358b0, before issue 10)",
+        help="also time this git revision's code, as often, alternating (e.g. 70ae5e6)",
     )
     a = ap.parse_args()
     sys.path.insert(0, str(ROOT))
@@ -134,30 +159,22 @@ def main() -> int:
             else:
                 path.write_text(pillars_text(n, a.pillars, name=f"pillars{n}"))
             gen = time.perf_counter() - t
-            runs = [measure(path) for _ in range(a.repeat)]
-            for r in runs:
-                r["total"] = r["load"] + r["model"] + r["field"]
-                r["added_mb"] = r["peak_mb"] - r["base_mb"]
-
-            r0 = runs[0]
-            print(
-                f"{n:>4}x{n:<5} {r0['states']:>9,} {r0['sources']:>9,} {span(runs, 'load'):>11} "
-                f"{span(runs, 'model'):>11} {span(runs, 'field'):>11} {span(runs, 'total'):>11} "
-                f"{span(runs, 'cpu'):>11} {max(r['peak_mb'] for r in runs):>8.0f} "
-                f"{max(r['added_mb'] for r in runs):>6.0f}"
-                f" {span(runs, 'info'):>11}   (generated in {gen:.2f} s)"
-            )
+            runs, old_runs = [], []
+            for _ in range(a.repeat):  # alternating, so that both see the same load
+                runs.append(finish(measure(path)))
+                if old_tree is not None:
+                    old_runs.append(finish(measure(path, old_tree)))
+            print(row(f"{n:>4}x{n:<5}", runs, f"   (generated in {gen:.2f} s)"))
             if old_tree is not None:
-                o = measure(path, old_tree)
-                o["total"] = o["load"] + o["model"] + o["field"]
-                best = {k: min(r[k] for r in runs) for k in ("load", "model", "field", "total")}
-                print(
-                    f"{'':>10} {a.baseline} (same world, one process): "
-                    + ", ".join(f"{k} {o[k]:.2f} s ({o[k] / best[k]:.0f}x)" for k in best)
-                    + f", info {o['info']:.2f} s, peak {o['peak_mb']:.0f} MB "
-                    f"({o['peak_mb'] / max(r['peak_mb'] for r in runs):.1f}x)"
-                )
-    print("targets at 1000x1000: total <= 1 s, peak <= 400 MB")
+                print(row(a.baseline, old_runs))
+                steps = ("load", "model", "field", "total")
+                for what, pick in (("best", min), ("median", statistics.median)):
+                    ratios = ", ".join(
+                        f"{k} {pick(o[k] for o in old_runs) / pick(r[k] for r in runs):.1f}x"
+                        for k in steps
+                    )
+                    print(f"{'':>10} {a.baseline} / this tree, {what} times: {ratios}")
+    print("targets at 1000x1000: total <= 1 s, peak <= 400 MB; dense: total <= 0.6 s, >= 2x")
     return 0
 
 

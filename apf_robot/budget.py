@@ -3,10 +3,12 @@
 The budget is ``APF_ROBOT_MEMORY_GB`` (:func:`apf_robot.errors.memory_budget`, default 8 GB).
 A world's model (:func:`apf_robot.maze.model.maze_model`), its untouched field and its BFS
 optimum take about :data:`MODEL_BYTES_PER_STATE` bytes per state at their peak (measured:
-134 bytes per state for a 1000x1000 world with a key, 110 without; the figure keeps a
+76 bytes per state for a 1000x1000 maze with a key, 78 without, 64 for the keyed room with
+8 % pillars; up to 24 more once the states' coordinates are read; the figure keeps a
 margin), and a batch of simulations adds :func:`apf_robot.grid.runner.batch_bytes`. A run
 that would need more is refused (:class:`~apf_robot.errors.BudgetError`, exit 2) with the
-figure, before the model is built.
+figure, before the model is built; a world file, from its map's size, before its picture is
+parsed (:func:`check_states`).
 """
 
 from __future__ import annotations

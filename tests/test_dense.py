@@ -336,7 +336,12 @@ def test_a_world_too_large_for_the_budget_is_refused_before_its_map_is_parsed(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(path) in err[0] and "more than the 10 MB budget" in err[0]
     assert "APF_ROBOT_MEMORY_GB" in err[0] and listing(tmp_path) == before
-    # within the budget, the same map size is parsed (and a bad map still named)
+    # a sweep naming the world refuses it as its own bad input, naming both files
+    from apf_robot.sweep.spec import SpecError, parse_spec
+
+    with pytest.raises(SpecError, match=r"spec.toml: worlds\[0\]: .*huge.toml: a 4000x4000"):
+        parse_spec(f'worlds = ["{path}"]\nseeds = [0]\ntrials = 1\n', tmp_path / "spec.toml")
+    # within the budget, the same map size is parsed
     monkeypatch.setenv("APF_ROBOT_MEMORY_GB", "100")
     with pytest.raises(AssertionError, match="parsed before"):
         W.load_world(path)

@@ -48,7 +48,7 @@ from typing import Any
 
 from apf_robot import params as P
 from apf_robot.budget import check_world
-from apf_robot.errors import InputError, size, suggest
+from apf_robot.errors import BudgetError, InputError, size, suggest
 from apf_robot.errors import limit as limit_text
 from apf_robot.errors import one_line as shown
 from apf_robot.maze.world import (
@@ -361,7 +361,7 @@ def _world(path, i: int, spec: Any) -> tuple[WorldSource, World]:
     try:
         text = read_regular(where, MAX_WORLD_BYTES, "world file (.toml)")
         world = parse_world(text, source=str(where), default_name=where.stem)
-    except (SpecError, WorldError) as exc:
+    except (SpecError, WorldError, BudgetError) as exc:  # a world too large is refused here
         _fail(path, f"worlds[{i}]: {exc}")
     occ = world.occupancy
     if occ is None:

@@ -366,6 +366,24 @@ def test_a_run_too_large_for_the_budget_is_refused_before_its_field_file_is_read
         assert "more than the 10 MB budget" in line and "f.npz" not in line
 
 
+def test_a_run_whose_trials_exceed_the_budget_is_refused_before_its_field_file_is_read(
+    tmp_path, capsys, monkeypatch
+):
+    # docs/promises.md: "run --load-field FILE checks the budget before it reads the field
+    # file: a run that cannot fit is refused without opening it". A small world whose
+    # per-trial results (25 bytes a trial: 25 MB for 10^6 trials) exceed a 10 MB budget
+    # cannot fit either; the world file alone is within the budget, so the early check
+    # must count the run's trials (review: cmd_run checks 1 simulation of 1 trial)
+    monkeypatch.setenv("APF_ROBOT_MEMORY_GB", "0.01")
+    damaged = tmp_path / "f.npz"
+    damaged.write_bytes(b"not a zip archive")
+    line = refused(
+        capsys, tmp_path, "run", "u_trap", "--trials", "1000000", "--load-field", damaged,
+        words="more than the 10 MB budget",
+    )  # fmt: skip
+    assert "f.npz" not in line
+
+
 @pytest.mark.parametrize("value", ["nan", "inf", "16GB", "0", "-1", ""])
 def test_a_bad_memory_budget_exits_2(tmp_path, capsys, monkeypatch, value):
     monkeypatch.setenv("APF_ROBOT_MEMORY_GB", value)

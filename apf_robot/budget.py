@@ -51,7 +51,11 @@ def check_states(
     budget = memory_budget()
     if need > budget:
         with_key = " with a key" if keyed else ""
-        batch = f", {simulations:,} simulation(s) of {trials:,} trial(s)" if simulations > 1 else ""
+        batch = (
+            f", {simulations:,} simulation(s) of {trials:,} trial(s)"
+            if simulations * trials > 1
+            else ""
+        )
         raise BudgetError(
             f"{where}: a {rows}x{cols} world{with_key} has {n:,} states; its "
             f"model and field{batch} need about {size(need)}, more than the {size(budget)} "

@@ -42,7 +42,7 @@ WITHIN = 0.10  # "within 10 % of the optimum"
 
 def _robot_task(
     world: World,
-    field: Potentials,
+    field: Potentials | np.ndarray,
     noise: P.NoiseParams,
     trials: int,
     seed: int,

@@ -21,6 +21,7 @@ import pytest
 from helpers import OK, listing
 
 from apf_robot.cli import main
+from apf_robot.errors import InputError
 
 ROOT = Path(__file__).resolve().parent.parent
 ENV = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -853,3 +854,13 @@ def test_a_stop_swallowed_by_a_finaliser_prints_no_traceback():
     hook(types.SimpleNamespace(exc_value=KeyboardInterrupt()))
     hook(other)
     assert seen == [other]
+
+
+def test_a_budget_no_single_simulation_fits_does_not_advise_zero_simulations(monkeypatch):
+    from apf_robot.grid.runner import check_budget
+
+    monkeypatch.setenv("APF_ROBOT_MEMORY_GB", "0.01")
+    with pytest.raises(InputError) as err:
+        check_budget(100, 2, 10_000_000)
+    assert "at most 0" not in str(err.value)
+    assert "run fewer trials" in str(err.value)

@@ -604,14 +604,10 @@ def test_toml_reading_of_the_bundled_and_a_big_world():
         assert toml_loads(text) == tomllib.loads(text)
 
 
-def test_loading_the_kernels_skips_numbas_scipy_probe_and_leaves_scipy_usable():
-    # numba's first load imports scipy.linalg (0.3 s) only to probe for a BLAS; the kernels
-    # hide it for that one import, and scipy imports normally afterwards
-    if not kernels.have_numba():
-        pytest.skip("numba is not installed")
-    pytest.importorskip("scipy.linalg")
+def _scipy_after_a_kernel_load(prelude: str) -> list[str]:
     code = (
         "import sys\n"
+        f"{prelude}\n"
         "from apf_robot.grid.runner import run_random_walk\n"
         "from apf_robot.maze.model import maze_model\n"
         "from apf_robot.maze.world import load_world\n"
@@ -624,4 +620,21 @@ def test_loading_the_kernels_skips_numbas_scipy_probe_and_leaves_scipy_usable():
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
     )
-    assert out.stdout.split() == ["False", "False", "ok"]
+    return out.stdout.split()[-3:]
+
+
+def test_the_command_line_skips_numbas_scipy_probe_and_leaves_scipy_usable():
+    # numba's first load imports scipy.linalg (0.3 s) only to probe for a BLAS; a command
+    # hides it for that one import, and scipy imports normally afterwards
+    if not kernels.have_numba():
+        pytest.skip("numba is not installed")
+    pytest.importorskip("scipy.linalg")
+    prelude = "from apf_robot.cli import main; main(['info', 'u_trap'])"
+    assert _scipy_after_a_kernel_load(prelude) == ["False", "False", "ok"]
+
+
+def test_the_python_api_leaves_numbas_scipy_probe_alone():
+    if not kernels.have_numba():
+        pytest.skip("numba is not installed")
+    pytest.importorskip("scipy.linalg")
+    assert _scipy_after_a_kernel_load("") == ["True", "True", "ok"]

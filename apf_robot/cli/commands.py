@@ -187,7 +187,7 @@ def cmd_run(args) -> int:
     check_outputs(args, "out", "save_field", "record", inputs=inputs)
     world = override(load_world(args.world), rho0=args.rho0, fill_speed=args.fill_speed)
     check_map_outputs(args, world, "out", "save_field", "record")
-    check_world(world)  # the world's size alone: an over-budget run never reads its field file
+    check_world(world, 1, args.trials)  # before the field file: an over-budget run never reads it
     space = maze_space(world)
     identity = world_identity(world.cells)
     start = load_field(args.load_field, world.name, space, identity) if args.load_field else None

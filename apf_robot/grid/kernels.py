@@ -23,9 +23,11 @@ Every kernel reads ``terminal`` as :attr:`TabularModel.ends
 <apf_robot.method.model.TabularModel.ends>` (int8: 0 go on, 1 a goal, 2 a failure state;
 a bool goal mask reads the same): entering a state with a nonzero entry ends the trial.
 
-The tie rule, the water-flow rule and the overflow-free potentials are the ones in
+The tie rule, eq. 8's raise and the overflow-free potentials' arithmetic are the ones in
 :mod:`apf_robot.method.planner` and :mod:`apf_robot.method.potentials`, compiled into the
-kernels (see :func:`compiled`).
+kernels (see :func:`compiled`). The water-flow decision itself is
+:func:`~apf_robot.method.planner.decide_scaled`'s, written out in :func:`waterflow_block`
+for speed (its docstring says why, and which test holds them equal).
 """
 
 from __future__ import annotations
@@ -417,18 +419,39 @@ def numba_loaded() -> bool:
     return "numba" in sys.modules
 
 
+_SKIP_BLAS_PROBE = False
+
+
+def skip_blas_probe() -> None:
+    """Let this process's first numba load skip numba's BLAS probe (:func:`_import_numba`).
+
+    For a process that runs no numba code of its own: the command line calls it
+    (:func:`apf_robot.cli.main`); a program that imports apf-robot as a library does not
+    get it unless it asks."""
+    global _SKIP_BLAS_PROBE
+    _SKIP_BLAS_PROBE = True
+
+
 def _import_numba() -> types.ModuleType:
-    """numba, imported without its BLAS probe.
+    """numba, imported without its BLAS probe once :func:`skip_blas_probe` was called.
 
     numba's first compile or cache load imports ``numba.np.arraymath``, which imports
     ``scipy.linalg`` (when SciPy is installed) only to choose how ``np.correlate`` and
     ``np.convolve`` take inner products. These kernels use neither, and the probe costs a
-    fresh process about 0.3 s (measured on this project's 2-core machine), as much as a
-    whole ``table1`` run's learning. So when SciPy's linear algebra is not loaded yet, the
-    probe is answered "no BLAS" for that one import. The only effect on other numba code in
-    the process: those two functions take their inner products with numba's plain loop.
+    fresh process about 0.3 s (measured on this project's 2-core machine), a fifth of a
+    whole ``table1`` command. With the probe skipped, ``scipy.linalg.cython_blas`` is
+    hidden during that one import, so numba's answer is "no BLAS" for the rest of the
+    process: numba code of the same process would take those two functions' inner products
+    with numba's plain loop (last bits may differ from BLAS), and numba's disk cache would
+    keep such a compilation for later processes. Other threads importing SciPy in that
+    moment would fail. That is why only the command line, which runs nothing else, skips
+    it; the Python API leaves numba alone.
     """
-    if "numba.np.arraymath" not in sys.modules and "scipy.linalg" not in sys.modules:
+    if (
+        _SKIP_BLAS_PROBE
+        and "numba.np.arraymath" not in sys.modules
+        and "scipy.linalg" not in sys.modules
+    ):
         sys.modules["scipy.linalg.cython_blas"] = None  # type: ignore[assignment]
         try:
             import numba.np.arraymath  # noqa: F401

@@ -126,12 +126,17 @@ def check_budget(n_states: int, simulations: int, trials: int, fields: bool = Tr
     budget = memory_budget()
     if need > budget:
         per_sim = need / max(simulations, 1)
+        fit = int(budget // per_sim)
+        advice = (
+            f"run at most {fit:,} simulations at once"
+            if fit >= 1
+            else "run fewer trials (one simulation alone does not fit)"
+        )
         raise BudgetError(
             f"{simulations} simulations need about {size(need)} ({size(per_sim)} each: "
             f"{'a table of ' + str(n_states) + ' values, ' if fields else ''}"
             f"{trials} trial(s) of results and a block of random numbers), more than the "
-            f"{size(budget)} budget; run at most {int(budget // per_sim):,} simulations "
-            "at once (or raise APF_ROBOT_MEMORY_GB)"
+            f"{size(budget)} budget; {advice} (or raise APF_ROBOT_MEMORY_GB)"
         )
 
 

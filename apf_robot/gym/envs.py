@@ -24,6 +24,7 @@ from apf_robot.maze.world import World, load_world
 from apf_robot.robot.body import Body
 from apf_robot.robot.control import wrap
 from apf_robot.robot.discretize import Discretizer
+from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
 from apf_robot.robot.noise import Noise
 from apf_robot.runs import with_noise
@@ -212,9 +213,9 @@ class RobotEnv(gym.Env):
         phys, disc, body = self.physics, self.discretizer, self.body
         self._steps += 1
         self._pushes += len(body.tick(float(a[0]), float(a[1]), self._steps * body.dt))
-        est = body.estimate  # the EKF reports a cell change only while it is confident
-        confident = est is None or est.std_m is None or est.std_m <= self.estimator.confidence_m
-        if confident and disc.update(*body.seen[:2]) and disc.has_key and not phys.door_open:
+        # a cell change counts only while the estimate is confident (as in the robot's loop)
+        sure = confident(body.estimate, self.estimator.confidence_m)
+        if sure and disc.update(*body.seen[:2]) and disc.has_key and not phys.door_open:
             phys.open_door()
         new_hits = phys.collisions - self._hits
         self._hits = phys.collisions

@@ -22,18 +22,20 @@ Raised potentials live in the ``U`` array the caller passes and keeps: they pers
 the trials of one simulation; a new simulation starts from a fresh copy of the field.
 
 Three implementations of the one rule (and the one tie rule, :func:`tie_threshold` and
-:func:`tie_pick`), tested equal decision for decision:
+:func:`tie_pick`, and eq. 8's raise, :func:`fill`), tested equal decision for decision:
 
 - :func:`decide_scaled`, one agent on overflow-free potentials (a float64 mantissa and an
-  integer exponent, :mod:`apf_robot.method.potentials`): what the grid runs, compiled by
-  numba or in plain Python (:mod:`apf_robot.grid.kernels`). Wherever float64 stays finite
+  integer exponent, :mod:`apf_robot.method.potentials`). Wherever float64 stays finite
   it makes float64's decisions bit for bit (the proof is in that module); beyond, it goes
   on where float64 would give ``+inf``. :meth:`WaterFlowPlanner.decide_exact` calls it
-  for one agent outside the grid's kernels (the robot);
+  for one agent (the robot), and so does a recorded grid run. The grid's water-flow
+  kernel (:func:`apf_robot.grid.kernels.waterflow_block`) writes the same steps out
+  inline, for speed, and is tested against it decision by decision;
 - :func:`decide_flat`, the same rule on a float64 field with plain scalar code
   (:meth:`WaterFlowPlanner.decide_one`);
 - :meth:`WaterFlowPlanner.decide`, float64 and vectorised over a batch of agents, each
-  with its own row of ``U``. Its float operations are the scalar rule's, one for one.
+  with its own row of ``U``. Its float operations are the scalar rule's, one for one
+  (its raise is :func:`fill` written over arrays).
 """
 
 from __future__ import annotations
@@ -165,8 +167,9 @@ class WaterFlowPlanner:
         ``mant`` (float64) and ``expo`` (int64) are the agent's ``(n,)`` mantissas and
         exponents (memoryviews of them are fastest), raised in place. Returns
         :func:`decide_scaled`'s ``(next_state, action, raised, status)``: the decisions of
-        :meth:`decide_one` wherever float64 stays finite, and correct beyond. It costs what
-        :meth:`decide_one` costs (about 5 us in plain Python)."""
+        :meth:`decide_one` wherever float64 stays finite, and correct beyond. In plain Python
+        it costs about what :meth:`decide_one` costs (both about 3 us per call, measured on
+        this project's 2-core machine)."""
         nxt, blk, terminal, n_actions = self._flat
         return decide_scaled(
             nxt, blk, terminal, mant, expo, n_actions, int(state), float(u), self.fill_speed
@@ -188,7 +191,7 @@ class WaterFlowPlanner:
         self, field: np.ndarray, state: int, u: float
     ) -> tuple[int, int, bool, float, float]:
         """One decision for one agent: :meth:`decide` for a batch of one, without numpy's
-        per-call cost (about 1 us instead of 30 us).
+        per-call cost (a few microseconds instead of about 30).
 
         ``field`` is the agent's own ``(n,)`` float64 row (C-contiguous), raised in place;
         ``u`` its uniform draw. Returns ``(next_state, action, raised, old_value,

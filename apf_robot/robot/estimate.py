@@ -47,6 +47,15 @@ FLOOR = 1e-8  # m^2, rad^2: the smallest measurement variance (keeps S invertibl
 PUSH_DECEL = 20.0  # m/s^2: the drive's friction-like cap (physics.py: 20 m N)
 
 
+def confident(estimate: PoseEstimate | EKF | None, confidence_m: float) -> bool:
+    """Whether a cell change reported from ``estimate`` counts: with no estimator (the
+    ideal robot), with one that keeps no covariance (the constant-gain filter), or while
+    its position standard deviation (m) is at most ``confidence_m`` (``[estimator]
+    confidence_m``)."""
+    std = None if estimate is None else estimate.std_m
+    return std is None or std <= confidence_m
+
+
 class PoseEstimate:
     """The constant-gain estimate of the pose ``(x, y, heading)``, metres and radians."""
 

@@ -59,6 +59,7 @@ from apf_robot.params import (
 from apf_robot.robot.body import Body
 from apf_robot.robot.control import wheel_speeds
 from apf_robot.robot.discretize import Discretizer
+from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.recovery import Recovery
@@ -382,8 +383,7 @@ class _Loop:
     def _reported_change(self, tr: _Trial) -> bool:
         """Whether the discretizer reports a new cell now (only while the estimate is
         confident enough)."""
-        est = tr.body.estimate
-        if est is not None and est.std_m is not None and est.std_m > self.confidence:
+        if not confident(tr.body.estimate, self.confidence):
             return False
         return tr.disc.update(tr.ex, tr.ey)
 

@@ -432,3 +432,98 @@ def test_every_learner_makes_todays_decisions(name, learner, jit):
     assert_same(new, ref, (name, learner))
     if ref.stopped is not None:
         assert np.array_equal(new.stopped, ref.stopped)
+
+
+def _decide_scaled_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, us, st,
+                         out, path):  # fmt: skip
+    """The water-flow block as it was before the kernel wrote the decision out: a loop
+    calling decide_scaled, with the kernels' bookkeeping (the oracle for the next test)."""
+    s, count, hits, lifts = st[0], st[2], st[3], st[4]
+    trials = len(limits)
+    k = 0
+    while k < len(us) and st[1] < trials:
+        nx, action, up, status = decide_scaled(
+            nxt, blk, terminal, mant, expo, n_actions, s, us[k], v
+        )
+        if status != 0:
+            st[5], st[6] = status, s
+            break
+        if st[7]:
+            path[k] = nx
+        k += 1
+        hits += bool(blk[s * n_actions + action])
+        lifts += bool(up)
+        count += 1
+        s = nx
+        end = terminal[nx]
+        if end != 0 or count >= limits[st[1]]:
+            kernels._finish(st, out, trials, count, hits, lifts, end, False)
+            s, count, hits, lifts = start, 0, 0, 0
+            st[1] += 1
+    st[0], st[2], st[3], st[4] = s, count, hits, lifts
+    return k
+
+
+def _random_case(rng):
+    n, n_actions = int(rng.integers(2, 9)), int(rng.integers(1, 5))
+    nxt = rng.integers(0, n, size=n * n_actions).astype(np.int64)
+    blk = rng.random(n * n_actions) < 0.3
+    ends = np.zeros(n, dtype=np.int8)
+    ends[rng.random(n) < 0.15] = 1
+    ends[rng.random(n) < 0.1] = 2
+    ends[0] = 0
+    kind = rng.integers(0, 8, n)
+    wide = rng.normal(0, 1, n) * 10.0 ** rng.integers(-300, 300, n)
+    vals = np.select(
+        [kind == 0, kind == 1, kind == 2, kind == 3],
+        [0.0, -0.0, np.inf, rng.choice([1.0, 2.0, -1.0], n)],
+        wide,
+    )
+    if rng.random() < 0.05:
+        vals[rng.integers(0, n)] = math.nan
+    p = Potentials.from_float(vals)
+    lift = (rng.random(n) < 0.2) & np.isfinite(p.mantissa) & (np.abs(p.mantissa) >= 2.0**-256)
+    p.exponent[lift] += rng.integers(1, 4, int(lift.sum()))
+    return nxt, blk, ends, p, n_actions
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
+def test_the_kernel_runs_like_a_loop_of_decide_scaled_across_trials_and_blocks(compiled):
+    # several trials, numbers cut into random blocks (the state resumes between them),
+    # goals, failure states, NaN stops, signed zeros, exponents and other fill speeds
+    block = kernels.waterflow_block
+    if compiled:
+        block = kernels.compiled("waterflow_many", False).py_func.__globals__["waterflow_block"]
+    rng = np.random.default_rng(1)
+    stops = 0
+    for _ in range(800):
+        nxt, blk, ends, p, n_actions = _random_case(rng)
+        v = float(rng.choice([2.0, 0.5, 1.5, 1000.0, 1.0]))
+        trials = int(rng.integers(1, 5))
+        limits = rng.integers(1, 12, trials).astype(np.int64)
+        total = int(rng.integers(1, 60))
+        us = rng.random(total)
+        cuts = [*np.sort(rng.integers(0, total + 1, int(rng.integers(0, 5)))).tolist(), total]
+        runs = []
+        for impl in (_decide_scaled_block, block):
+            mant, expo = p.mantissa.copy(), p.exponent.copy()
+            st = np.zeros(kernels.ST_SIZE, np.int64)
+            st[7] = 1
+            out = np.zeros(kernels.OUT_ROWS * trials, np.int64)
+            paths, lo = [], 0
+            for hi in cuts:
+                if st[1] >= trials or st[5] != 0 or hi <= lo:
+                    continue
+                seg = us[lo:hi]
+                path = np.full(len(seg), -9, np.int64)
+                args = (nxt, blk, ends, mant, expo, n_actions, 0, limits, v, seg, st, out, path)
+                used = impl(*(runner._views(args) if not compiled else args))
+                paths.append(path[:used].tolist())
+                lo += used
+            runs.append((mant, expo, st, out, paths))
+        (ma, ea, sa, oa, pa), (mb, eb, sb, ob, pb) = runs
+        assert np.array_equal(ma, mb, equal_nan=True) and np.array_equal(ea, eb)
+        assert np.array_equal(np.signbit(ma), np.signbit(mb))
+        assert np.array_equal(sa, sb) and np.array_equal(oa, ob) and pa == pb
+        stops += sa[5] != 0
+    assert stops > 10

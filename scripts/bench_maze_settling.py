@@ -9,9 +9,16 @@ a trial that does not settle, what do the decisions do?
 maze, a tree, plus its key and door), each learned in one simulation until it settles
 (``--settle`` optimal trials in a row; the optimum is the model's breadth-first search, as
 ``apf-robot info`` reports it) or a trial or decision budget runs out. One row per maze and
-seed: the optimum, the trial the settled run starts at, the decisions up to there, the
-steps of trials 1, 2, 5, 10, 20, 50, 100 and 200, the largest potential (log2) and the
-seconds.
+seed: the optimum, the trials that reached the goal, the trial the settled run starts at,
+the decisions before it, the steps of trials 1, 2, 5, 10, 20, 50, 100 and 200, the largest
+potential (log2) and the seconds; then a summary per size (ranges over the runs) and the
+mean steps per trial over windows of trial / optimum. Variants of the rule, to see what
+the settling depends on: ``--fill-speed`` (``v``), ``--ties first|last`` (a fixed tie rule
+instead of the draws), ``--no-key`` (the key and door cells freed), ``--learner
+lrta_zero|lrta_route`` (the project's LRTA* baseline instead of the method).
+
+``summary``: the summary of ``table --json`` files, several runs together; ``--windows``
+adds each run's steps over windows of trials.
 
 ``trace``: one maze, trial by trial: the steps, the share of decisions that raise a
 potential (eq. 8), the distinct states raised and visited, the share of steps off every
@@ -26,9 +33,12 @@ state on its way is wrong), and the largest potential.
 raises, final potentials), on a few small mazes.
 
     python scripts/bench_maze_settling.py table [--sizes 21 41 81 161] [--maze-seeds 1 2 3]
-        [--seeds 0 1 2] [--loops 0] [--max-trials 20000] [--max-decisions 2e9]
+        [--seeds 0 1 2] [--loops 0] [--max-trials 20000] [--max-decisions 2e9] [--json FILE]
+        [--fill-speed V] [--ties random|first|last] [--no-key] [--learner waterflow]
     python scripts/bench_maze_settling.py trace [--size 1001] [--maze-seed 7] [--loops 12]
-        [--seed 0] [--trials 100] [--max-steps 200000000] [--json FILE]
+        [--seed 0] [--trials 100] [--max-steps 200000000] [--windows 10 20 50 100]
+        [--json FILE]
+    python scripts/bench_maze_settling.py summary FILE.json... [--windows 20 100 1000]
     python scripts/bench_maze_settling.py check
 
 Needs numba (the compiled kernel). Decisions and trial numbers are deterministic per seed;
@@ -50,7 +60,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from apf_robot.grid import kernels as K  # noqa: E402
 from apf_robot.grid.baselines import run_lrta_star  # noqa: E402
 from apf_robot.grid.runner import run_waterflow  # noqa: E402
-from apf_robot.maze.generate import maze_text, maze_world  # noqa: E402
+from apf_robot.maze.generate import MIN_SIZE, maze_text, maze_world  # noqa: E402
 from apf_robot.maze.model import maze_model  # noqa: E402
 from apf_robot.maze.world import DOOR, FREE, KEY, parse_world  # noqa: E402
 from apf_robot.method import seeding  # noqa: E402
@@ -239,16 +249,18 @@ def build(
 
 def settle_run(model, field, seed, a):
     """Learn until ``a.settle`` optimal trials in a row or a budget ends: ``(settled_at,
-    decisions_to_settle, steps, learner)``; ``settled_at`` is the first trial of the settled
-    run (1-based) or None. ``a.log_every`` > 0 prints progress to stderr."""
+    decisions_to_settle, steps, reached, learner)``; ``settled_at`` is the first trial of the
+    settled run (1-based) or None, ``reached`` how many trials reached the goal.
+    ``a.log_every`` > 0 prints progress to stderr."""
     opt = model.optimal_steps
     lr = Learner(model, field, seed, a.max_steps, a.fill_speed, tie_draw=TIES[a.ties])
     steps: list[int] = []
-    run, at, at_decisions = 0, None, 0
+    run, at, at_decisions, n_reached = 0, None, 0, 0
     t0 = time.perf_counter()
     while len(steps) < a.max_trials and lr.decisions < a.max_decisions:
         n, reached, _, _ = lr.trial()
         steps.append(n)
+        n_reached += reached
         if a.log_every and len(steps) % a.log_every == 0:
             last = steps[-a.log_every :]
             print(
@@ -267,13 +279,14 @@ def settle_run(model, field, seed, a):
                 break
         else:
             run = 0
-    return at, at_decisions, steps, lr
+    return at, at_decisions, steps, n_reached, lr
 
 
 def lrta_run(model, seed, a):
     """The project's LRTA* baseline (``a.learner``: ``lrta_zero`` or ``lrta_route``, its
     ``zero`` and ``manhattan_route`` heuristics) for ``a.max_trials`` trials (it cannot stop
-    early): ``(settled_at, decisions_to_settle, steps, decisions)`` as :func:`settle_run`."""
+    early): ``(settled_at, decisions_to_settle, steps, reached, decisions)`` as
+    :func:`settle_run`."""
     heuristic = {"lrta_zero": "zero", "lrta_route": "manhattan_route"}[a.learner]
     res = run_lrta_star(
         model, heuristic=heuristic, simulations=1, trials=a.max_trials, max_steps=a.max_steps,
@@ -281,55 +294,20 @@ def lrta_run(model, seed, a):
     )  # fmt: skip
     steps, ok = res.steps[0].tolist(), res.reached[0] & (res.steps[0] == model.optimal_steps)
     at = next((t + 1 for t in range(len(steps) - a.settle + 1) if ok[t : t + a.settle].all()), None)
-    return at, sum(steps[: at - 1]) if at else res.decisions, steps, res.decisions
+    dec = sum(steps[: at - 1]) if at else res.decisions
+    return at, dec, steps, int(res.reached[0].sum()), res.decisions
 
 
-def cmd_table(a) -> int:
-    cols = " | ".join(f"t{t}" for t in SHOWN)
-    print(
-        f"| size | loops | maze seed | seed | optimum | settles at | trials/optimum | "
-        f"decisions | {cols} | max log2 U | s |"
-    )
-    print("|" + "---:|" * (10 + len(SHOWN)))
-    rows = []
-    for size in a.sizes:
-        for loops in a.loops:
-            for ms in a.maze_seeds:
-                model, field = build(size, ms, loops, key=not a.no_key)
-                for seed in a.seeds:
-                    t0 = time.perf_counter()
-                    if a.learner == "waterflow":
-                        at, dec, steps, lr = settle_run(model, field, seed, a)
-                        mx, total = lr.potentials.max_log2(), lr.decisions
-                    else:  # LRTA*'s h is no potential: no largest potential to show
-                        at, dec, steps, total = lrta_run(model, seed, a)
-                        mx = math.nan
-                    secs = time.perf_counter() - t0
-                    opt = model.optimal_steps
-                    shown = [steps[t - 1] if t <= len(steps) else None for t in SHOWN]
-                    row = {
-                        "size": size, "loops": loops, "maze_seed": ms, "seed": seed,
-                        "learner": a.learner, "optimum": opt, "settled_at": at,
-                        "decisions": dec if at else total, "trials_run": len(steps),
-                        "steps": steps, "max_log2": round(mx, 1), "seconds": round(secs, 2),
-                    }  # fmt: skip
-                    rows.append(row)
-                    where = f"{at:,}" if at else f"not in {len(steps):,} trials"
-                    ratio = f"{at / opt:.2f}" if at else "-"
-                    dtxt = f"{row['decisions']:,}" if at else f">{row['decisions']:,}"
-                    cells = " | ".join("-" if s is None else f"{s:,}" for s in shown)
-                    print(
-                        f"| {size} | {loops} | {ms} | {seed} | {opt:,} | {where} | {ratio} | "
-                        f"{dtxt} | {cells} | {f'{mx:.0f}' if mx >= 0 else '-'} | {secs:.1f} |",
-                        flush=True,
-                    )
-    print()
+def summarise(rows: list[dict]) -> None:
+    """Per size: the ranges over the runs of trials and decisions to settle (per optimum and
+    optimum squared) and of the largest potential; then the mean steps per trial (per
+    optimum) in windows of trial / optimum (:data:`PHASES`)."""
     print(
         "| size | runs | optimum | settled | trials to settle / optimum | "
         "decisions to settle / optimum^2 | max log2 U / optimum |"
     )
     print("|---:|---:|---:|---:|---:|---:|---:|")
-    for size in a.sizes:
+    for size in sorted({r["size"] for r in rows}):
         rs = [r for r in rows if r["size"] == size]
         done = [r for r in rs if r["settled_at"]]
         opts = [r["optimum"] for r in rs]
@@ -347,7 +325,7 @@ def cmd_table(a) -> int:
     heads = " | ".join(f"{lo:g}-{hi:g}" for lo, hi in zip(PHASES, PHASES[1:], strict=False))
     print(f"mean steps / optimum, by trial / optimum:\n\n| size | runs | {heads} |")
     print("|---:|---:|" + "---:|" * (len(PHASES) - 1))
-    for size in a.sizes:
+    for size in sorted({r["size"] for r in rows}):
         rs = [r for r in rows if r["size"] == size]
         cells = []
         for lo, hi in zip(PHASES, PHASES[1:], strict=False):
@@ -359,6 +337,70 @@ def cmd_table(a) -> int:
             ]
             cells.append(f"{min(vals):.1f}-{max(vals):.1f}" if vals else "-")
         print(f"| {size} | {len(rs)} | " + " | ".join(cells) + " |")
+
+
+def cmd_summary(a) -> int:
+    rows = [r for f in a.files for r in json.loads(Path(f).read_text())]
+    summarise(rows)
+    for r in rows if a.windows else []:  # the steps of each run over windows of trials
+        print(f"\n{r['size']}x{r['size']}, maze seed {r['maze_seed']}, loops {r['loops']}, "
+              f"seed {r['seed']}:\n")  # fmt: skip
+        print("| trials | mean steps | mean / optimum | median | longest |")
+        print("|---|---:|---:|---:|---:|")
+        lo = 1
+        for hi in [w for w in a.windows if w <= len(r["steps"])]:
+            st = np.array(r["steps"][lo - 1 : hi])
+            print(
+                f"| {lo:,}-{hi:,} | {st.mean():,.0f} | {st.mean() / r['optimum']:.1f} | "
+                f"{np.median(st):,.0f} | {st.max():,} |"
+            )
+            lo = hi + 1
+    return 0
+
+
+def cmd_table(a) -> int:
+    cols = " | ".join(f"t{t}" for t in SHOWN)
+    print(
+        f"| size | loops | maze seed | seed | optimum | reached | settles at | trials/optimum | "
+        f"decisions | {cols} | max log2 U | s |"
+    )
+    print("|" + "---:|" * (11 + len(SHOWN)))
+    rows = []
+    for size in a.sizes:
+        for loops in a.loops:
+            for ms in a.maze_seeds:
+                model, field = build(size, ms, loops, key=not a.no_key)
+                for seed in a.seeds:
+                    t0 = time.perf_counter()
+                    if a.learner == "waterflow":
+                        at, dec, steps, reached, lr = settle_run(model, field, seed, a)
+                        mx, total = lr.potentials.max_log2(), lr.decisions
+                    else:  # LRTA*'s h is no potential: no largest potential to show
+                        at, dec, steps, reached, total = lrta_run(model, seed, a)
+                        mx = math.nan
+                    secs = time.perf_counter() - t0
+                    opt = model.optimal_steps
+                    shown = [steps[t - 1] if t <= len(steps) else None for t in SHOWN]
+                    row = {
+                        "size": size, "loops": loops, "maze_seed": ms, "seed": seed,
+                        "learner": a.learner, "optimum": opt, "settled_at": at,
+                        "decisions": dec if at else total, "trials_run": len(steps),
+                        "reached": reached,
+                        "steps": steps, "max_log2": round(mx, 1), "seconds": round(secs, 2),
+                    }  # fmt: skip
+                    rows.append(row)
+                    where = f"{at:,}" if at else f"not in {len(steps):,} trials"
+                    ratio = f"{at / opt:.2f}" if at else "-"
+                    dtxt = f"{row['decisions']:,}" if at else f">{row['decisions']:,}"
+                    cells = " | ".join("-" if s is None else f"{s:,}" for s in shown)
+                    print(
+                        f"| {size} | {loops} | {ms} | {seed} | {opt:,} | "
+                        f"{reached:,} of {len(steps):,} | {where} | {ratio} | "
+                        f"{dtxt} | {cells} | {f'{mx:.0f}' if mx >= 0 else '-'} | {secs:.1f} |",
+                        flush=True,
+                    )
+    print()
+    summarise(rows)
     if a.json:
         Path(a.json).write_text(json.dumps(rows) + "\n")
     return 0
@@ -442,7 +484,7 @@ def cmd_trace(a) -> int:
         off = sum(r["off_path_steps"] for r in seg)
         print(
             f"| {lo}-{hi} | {st.mean():,.0f} | {np.median(st):,.0f} | {st.min():,}-{st.max():,} "
-            f"| {st.mean() / opt:,.0f} | {sum(r['raises'] for r in seg) / st.sum():.2f} | "
+            f"| {st.mean() / opt:,.1f} | {sum(r['raises'] for r in seg) / st.sum():.2f} | "
             f"{off / st.sum():.2f} | "
             f"{sum(r['off_path_revisited'] for r in seg) / max(off, 1):.2f} | "
             f"{seg[-1]['wrong']:,} |"
@@ -509,6 +551,11 @@ def main() -> int:
     r.add_argument("--windows", type=int, nargs="+", default=[10, 20, 50, 100],
                    help="the last trial of each window of the summary")  # fmt: skip
     r.add_argument("--json", help="write the figures here (after every trial)")
+    m = sub.add_parser("summary", help="the summary tables of table runs' --json files")
+    m.add_argument("files", nargs="+")
+    m.add_argument(
+        "--windows", type=int, nargs="+", help="also each run's steps over windows of trials"
+    )
     sub.add_parser("check", help="the driver makes run_waterflow's decisions")
     a = ap.parse_args()
     if not K.have_numba():
@@ -517,7 +564,12 @@ def main() -> int:
     if a.cmd == "table" and not math.isfinite(a.max_decisions):
         print("bench_maze_settling.py: error: --max-decisions must be finite", file=sys.stderr)
         return 2
-    return {"table": cmd_table, "trace": cmd_trace, "check": cmd_check}[a.cmd](a)
+    sizes = a.sizes if a.cmd == "table" else [a.size] if a.cmd == "trace" else []
+    if any(n < MIN_SIZE for n in sizes):  # refused before any work
+        print(f"bench_maze_settling.py: error: sizes must be >= {MIN_SIZE}", file=sys.stderr)
+        return 2
+    commands = {"table": cmd_table, "trace": cmd_trace, "summary": cmd_summary}
+    return commands.get(a.cmd, cmd_check)(a)
 
 
 if __name__ == "__main__":

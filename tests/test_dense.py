@@ -13,11 +13,11 @@ from collections import deque
 
 import numpy as np
 import pytest
-from helpers import world_from
+from helpers import model_by_hand, world_from
 
 from apf_robot.maze import components
 from apf_robot.maze.generate import maze_world, pillars_text
-from apf_robot.maze.model import ACTION_DELTAS, maze_model
+from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import WorldError, load_world, parse_world
 from apf_robot.method import field as F
 from apf_robot.method.field import potential
@@ -164,47 +164,6 @@ def test_the_coordinates_of_a_space_model_are_made_once_when_read():
 
 
 # ----------------------------------------------------------------------------- the model
-
-
-def model_by_hand(world):
-    """The maze model, one cell and action at a time, from the rules of
-    :mod:`apf_robot.maze.model`'s docstring: lava is no obstacle, a move across a cut of
-    an occupancy lattice is blocked (the door's cuts shut on the keyless plane)."""
-    rows, cols = world.shape
-    planes = 2 if world.has_key else 1
-    n = planes * rows * cols
-    lava = set(world.lava)
-    occ = world.occupancy
-
-    def index(r, c, p):
-        return (p * rows + r) * cols + c
-
-    def obstacle(r, c, p):
-        wall = world.cells[r, c] == "#" and (r, c) not in lava
-        return wall or ((r, c) in world.doors and p == 0)
-
-    def cut(r, c, p, dr, dc):
-        if occ is None:
-            return False
-        right, down = occ.cuts_open if p == planes - 1 and world.has_key else occ.cuts_closed
-        if dc:
-            return bool(right[r, min(c, c + dc)])
-        return bool(down[min(r, r + dr), c])
-
-    nxt = np.zeros((n, 4), dtype=np.int64)
-    blocked = np.zeros((n, 4), dtype=bool)
-    for p in range(planes):
-        for r in range(rows):
-            for c in range(cols):
-                s = index(r, c, p)
-                for a, (dr, dc) in enumerate(ACTION_DELTAS.tolist()):
-                    tr, tc = r + dr, c + dc
-                    tp = planes - 1 if world.key is not None and (tr, tc) == world.key else p
-                    ok = 0 <= tr < rows and 0 <= tc < cols and not obstacle(r, c, p)
-                    ok = ok and not obstacle(tr, tc, tp) and not cut(r, c, p, dr, dc)
-                    nxt[s, a] = index(tr, tc, tp) if ok else s
-                    blocked[s, a] = not ok
-    return nxt, blocked
 
 
 @pytest.mark.parametrize("name", WORLDS)

@@ -12,13 +12,13 @@ from collections import deque
 import numpy as np
 import pytest
 import reference_grid
-from helpers import world_from
+from helpers import model_by_hand, world_from
 
 from apf_robot.grid import kernels, runner
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.components import connected_components
 from apf_robot.maze.generate import maze_cells, maze_text, maze_world
-from apf_robot.maze.model import ACTION_DELTAS, maze_model
+from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method import field as F
 from apf_robot.method import model as M
@@ -201,34 +201,6 @@ def test_connected_components_in_a_maze_and_when_nothing_is_passable():
 
 
 # ----------------------------------------------------------------------------- the model
-
-
-def model_by_hand(world):
-    """The maze model, one cell and action at a time (the module docstring's rules)."""
-    rows, cols = world.shape
-    planes = 2 if world.has_key else 1
-    n = planes * rows * cols
-
-    def index(r, c, p):
-        return (p * rows + r) * cols + c
-
-    def obstacle(r, c, p):
-        return world.cells[r, c] == "#" or (world.cells[r, c] == "D" and p == 0)
-
-    nxt = np.zeros((n, 4), dtype=np.int64)
-    blocked = np.zeros((n, 4), dtype=bool)
-    for p in range(planes):
-        for r in range(rows):
-            for c in range(cols):
-                s = index(r, c, p)
-                for a, (dr, dc) in enumerate(ACTION_DELTAS.tolist()):
-                    tr, tc = r + dr, c + dc
-                    tp = 1 if world.key is not None and (tr, tc) == world.key else p
-                    ok = 0 <= tr < rows and 0 <= tc < cols and not obstacle(r, c, p)
-                    ok = ok and not obstacle(tr, tc, tp)
-                    nxt[s, a] = index(tr, tc, tp) if ok else s
-                    blocked[s, a] = not ok
-    return nxt, blocked
 
 
 @pytest.mark.parametrize(

@@ -415,3 +415,30 @@ def test_sweep_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_clust
     keys = [(r["task"], r["simulation"], r["trial"]) for r in got]
     assert len(keys) == len(set(keys)) == 12 * 2 * 10  # every task's rows, exactly once
     assert got == serial(spec)  # and the same rows as a serial run, wherever they ran
+
+
+def test_a_task_the_scheduler_gave_up_on_is_reported_with_its_status_not_none():
+    # a future that ended without an exception (cancelled by the scheduler) once printed
+    # "FAILED ...: NoneType: None"
+    import io
+
+    from apf_robot.sweep import cluster
+
+    class Gone:
+        status = "cancelled"
+
+        def exception(self):
+            raise AssertionError("only an errored future has an exception to read")
+
+    class Report:
+        skipped = done = 0
+        total = 1
+        failed: list = []
+
+    text = 'worlds = ["u_trap"]\nmodes = ["grid"]\nseeds = [0]\ntrials = 2\n'
+    spec = parse_spec(text, Path("s.toml"))
+    task = spec.tasks[0]
+    out, report = io.StringIO(), Report()
+    cluster._finish(Gone(), task, None, report, None, False, out, None)
+    assert report.failed == [(task, "the scheduler reports the task cancelled")]
+    assert "NoneType" not in out.getvalue() and "cancelled" in out.getvalue()

@@ -206,6 +206,10 @@ def _run(todo, store, report, scheduler, workers, quiet, stream, connect_timeout
                         continue
                     last_worker = last_line = time.monotonic()
                     for fut in finished:
+                        if fut.status in ("lost", "pending"):
+                            # it finished on a worker that died before its result was read:
+                            # the scheduler computes it again, so it stays pending
+                            continue
                         task = pending.pop(fut)
                         _finish(fut, task, store, report, bar, quiet, stream, on_task)
                         fut.release()
@@ -240,8 +244,12 @@ def _finish(fut, task, store, report, bar, quiet, stream, on_task) -> None:
         elif not quiet:
             print(f"[{n}/{report.total}] done   {task.label()} ({secs:.1f} s)", file=stream)
     else:
-        exc = fut.exception()
-        err = f"{type(exc).__name__}: {exc}".strip().splitlines()[0]
+        exc = fut.exception() if fut.status == "error" else None
+        err = (
+            f"{type(exc).__name__}: {exc}".strip().splitlines()[0]
+            if exc is not None
+            else f"the scheduler reports the task {fut.status}"
+        )
         report.failed.append((task, err))
         status = "failed"
         line = f"[{n}/{report.total}] FAILED {task.label()}: {err}"

@@ -14,7 +14,7 @@ from apf_robot.maze.generate import serpentine_text
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method.field import potential
-from apf_robot.method.potentials import RangeError
+from apf_robot.method.potentials import PotentialError, Potentials, RangeError
 from apf_robot.method.space import StateSpace
 from apf_robot.params import ControllerParams, RobotParams
 from apf_robot.robot.control import wheel_speeds, wrap
@@ -291,3 +291,26 @@ def test_cli_compare(tmp_path, capsys):
     assert doc["agreement"]["fraction"] == 1.0
     assert doc["transfer"]["outcome"] == "reached" and doc["transfer"]["steps"] == 29
     assert "same planner decisions" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("bad", [math.nan, -math.inf])
+@pytest.mark.parametrize("as_potentials", [False, True])
+def test_the_robot_refuses_a_starting_field_no_decision_can_be_made_on(bad, as_potentials):
+    world = load_world("u_trap")
+    field = potential(maze_model(world))
+    field[3] = bad
+    given = Potentials.from_float(field) if as_potentials else field
+    with pytest.raises(PotentialError, match=r"NaN or -inf at 1 place"):
+        run_continuous(world, given, trials=1, max_steps=50, seed=0)
+
+
+def test_the_robot_learns_on_its_own_copy_of_the_starting_field():
+    world = load_world("u_trap")
+    field = potential(maze_model(world))
+    given = Potentials.from_float(field)
+    kept = given.copy()
+    run = run_continuous(world, given, trials=2, max_steps=400, seed=0)
+    assert given.equal(kept)  # the caller's field is untouched
+    assert not run.potentials.equal(kept)  # while the robot raised its own
+    with pytest.raises(ValueError, match="one per state"):
+        run_continuous(world, field[:-1], trials=1, max_steps=50, seed=0)

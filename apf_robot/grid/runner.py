@@ -38,11 +38,11 @@ from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
 from apf_robot.method.planner import (
     FILL_SPEED,
-    NAN_NEIGHBOUR,
     DecisionStream,
     decide_scaled,
+    stop_cause,
 )
-from apf_robot.method.potentials import PotentialError, Potentials, check_start, value
+from apf_robot.method.potentials import PotentialError, Potentials, start_potentials, value
 from apf_robot.observer import Observer
 from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT
 
@@ -281,11 +281,7 @@ def run_batch(
 
 def _stop(model: TabularModel, sim: int, st: np.ndarray, what: str) -> None:
     status, trial, state = int(st[5]), int(st[1]) + 1, int(st[6])
-    cause = (
-        "a neighbour's potential is NaN"
-        if status == NAN_NEIGHBOUR
-        else "its raised potential is not finite"
-    )
+    cause = stop_cause(status)
     raise PotentialError(
         f"{what or model.name}: simulation {sim + 1}, trial {trial}, at {_describe(model, state)}: "
         f"{cause}; the run stops (check the starting field)"
@@ -297,19 +293,6 @@ def _describe(model: TabularModel, state: int) -> str:
         f"{n} {v:g}" for n, v in zip(model.coord_names, model.coords[state], strict=True)
     )
     return f"state {state} ({coords})"
-
-
-def start_potentials(field, simulations: int, n_states: int) -> Potentials:
-    """``(simulations, n_states)`` Potentials from a starting field: float64 ``(n,)`` or
-    ``(simulations, n)``, or Potentials of either shape (copied: the caller's is kept)."""
-    if isinstance(field, Potentials):
-        mant = np.array(np.broadcast_to(field.mantissa, (simulations, n_states)), dtype=float)
-        expo = np.array(np.broadcast_to(field.exponent, (simulations, n_states)), dtype=np.int64)
-        check_start(mant)
-        return Potentials(mant, expo)
-    arr = np.asarray(field, dtype=float)
-    check_start(arr)
-    return Potentials.from_float(np.broadcast_to(arr, (simulations, n_states)))
 
 
 def run_waterflow(

@@ -271,6 +271,16 @@ NAN_NEIGHBOUR = 1  # a neighbour's potential is NaN
 NOT_FINITE = 2  # a raised potential came out non-finite
 
 
+def stop_cause(status: int) -> str:
+    """Why a decision stopped with ``status`` (:data:`NAN_NEIGHBOUR` or
+    :data:`NOT_FINITE`), as a run's error message says it."""
+    return (
+        "a neighbour's potential is NaN"
+        if status == NAN_NEIGHBOUR
+        else "its raised potential is not finite"
+    )
+
+
 def decide_scaled(  # memoryviews in plain Python, arrays when numba compiles it
     nxt: Any,
     blk: Any,

@@ -207,6 +207,19 @@ def as_potentials(field: np.ndarray | Potentials) -> Potentials:
     return field if isinstance(field, Potentials) else Potentials.from_float(field)
 
 
+def start_potentials(field: np.ndarray | Potentials, simulations: int, n_states: int) -> Potentials:
+    """``(simulations, n_states)`` Potentials from a starting field: float64 ``(n,)`` or
+    ``(simulations, n)``, or Potentials of either shape (copied: the caller's is kept)."""
+    if isinstance(field, Potentials):
+        mant = np.array(np.broadcast_to(field.mantissa, (simulations, n_states)), dtype=float)
+        expo = np.array(np.broadcast_to(field.exponent, (simulations, n_states)), dtype=np.int64)
+        check_start(mant)
+        return Potentials(mant, expo)
+    arr = np.asarray(field, dtype=float)
+    check_start(arr)
+    return Potentials.from_float(np.broadcast_to(arr, (simulations, n_states)))
+
+
 def check_start(values: np.ndarray, what: str = "the starting field") -> None:
     """Refuse a starting field holding NaN or ``-inf`` (no decision could be made on it)."""
     arr = np.asarray(values)

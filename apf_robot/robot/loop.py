@@ -44,8 +44,8 @@ from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
-from apf_robot.method.planner import NAN_NEIGHBOUR, OK, WaterFlowPlanner
-from apf_robot.method.potentials import PotentialError, Potentials, check_start, value
+from apf_robot.method.planner import OK, WaterFlowPlanner, stop_cause
+from apf_robot.method.potentials import PotentialError, Potentials, start_potentials, value
 from apf_robot.observer import Observer
 from apf_robot.outcomes import REACHED, STEP_LIMIT, STUCK, TIME_LIMIT
 from apf_robot.params import (
@@ -151,17 +151,14 @@ def run_continuous(
 def _start(field: np.ndarray | Potentials, n_states: int) -> Potentials:
     """The planner's own copy of a starting field, as ``(n_states,)`` Potentials; a NaN or
     ``-inf`` in it is refused (no decision could be made on it)."""
+    size = np.size(field.mantissa if isinstance(field, Potentials) else field)
+    if size != n_states:
+        raise ValueError(f"field must have {n_states} values (one per state), got ({size},)")
     if isinstance(field, Potentials):
-        pots = Potentials(
-            np.array(field.mantissa, dtype=np.float64).reshape(-1),
-            np.array(field.exponent, dtype=np.int64).reshape(-1),
-        )
+        field = Potentials(field.mantissa.reshape(-1), field.exponent.reshape(-1))
     else:
-        pots = Potentials.from_float(np.array(field, dtype=np.float64).reshape(-1))
-    if pots.shape != (n_states,):
-        raise ValueError(f"field must have {n_states} values (one per state), got {pots.shape}")
-    check_start(pots.mantissa)
-    return pots
+        field = np.asarray(field, dtype=np.float64).reshape(-1)
+    return start_potentials(field, 1, n_states)[0]
 
 
 class _Trial:
@@ -249,11 +246,9 @@ class _Loop:
         nxt, _, raised, status = self.planner.decide_exact(mant, expo, state, self.rng.random())
         if status != OK:
             r, c, k = self.space.cell(state)
-            nan = status == NAN_NEIGHBOUR
-            cause = "a neighbour's potential is NaN" if nan else "its raise is not finite"
             raise PotentialError(
                 f"{self.world.name}: trial {self.trial_no}, at state {state} (row {r}, col {c}, "
-                f"has_key {k}): {cause}; the run stops (check the starting field)"
+                f"has_key {k}): {stop_cause(status)}; the run stops (check the starting field)"
             )
         self.lifted += int(raised)
         if self.observer is not None:

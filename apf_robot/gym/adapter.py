@@ -186,16 +186,6 @@ def from_gymnasium(env) -> TabularModel:
     blocked = ~inside | obstacle[target] | obstacle[:, None]
     next_state = np.where(blocked, own, target)
     names = tuple(DIRECTIONS[tuple(d)] for d in deltas.tolist())
-    return TabularModel(
-        space.coords(),
-        next_state,
-        blocked,
-        reward,
-        obstacle,
-        terminal,
-        start,
-        names,
-        space.names,
-        space,
-        name,
+    return TabularModel.on_space(
+        space, next_state, blocked, reward, obstacle, terminal, start, names, name
     )

@@ -72,7 +72,7 @@ def maze_model(world: World) -> TabularModel:
         np.logical_or(obstacle3[:, src[0], src[1]], obstacle3[:, dst[0], dst[1]],
                       out=block[:, src[0], src[1]])  # fmt: skip
         # the move into the key cell also changes plane: to the key plane's key cell
-        into_key = world.key is not None
+        into_key = False
         if world.key is not None:
             kr, kc = world.key
             fr, fc = kr - dr, kc - dc

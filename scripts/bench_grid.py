@@ -3,8 +3,9 @@ measured in the same run (the machine may be shared: only ratios and ranges mean
 
 - the plain-Python loop of the water-flow rule written below (lists, no numpy; it must
   make the runner's decisions, checked) is the baseline of the method's rows: a batch of
-  ``--simulations`` compiled over every core, the same on one core, the numba-free path
-  (the same loops in plain Python), and one simulation alone;
+  ``--simulations`` compiled by numba over every core, the same on one core, the kernels
+  compiled ahead of time at install (one core), the numba-free path (the same loops in
+  plain Python), and one simulation alone;
 - every baseline learner's batch, compiled (Q-learning, both LRTA* heuristics, plain
   descent, the random walk);
 - with ``--baseline REV``: ``table1 key_door`` and ``baselines key_door`` (their defaults:
@@ -31,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from apf_robot.grid import aot
 from apf_robot.grid import baselines as B
 from apf_robot.grid import kernels
 from apf_robot.grid.runner import run_random_walk, run_waterflow
@@ -91,12 +93,17 @@ def bench_method(model, field, sims: int, trials: int, repeat: int) -> None:
         f"batch of {sims}, compiled, one core": dict(
             simulations=sims, single="jit", parallel=False
         ),
+        f"batch of {sims}, ahead of time, one core": dict(simulations=sims, single="aot"),
         f"batch of {sims}, plain-Python kernels": dict(simulations=sims, single="python"),
         "one simulation, compiled": dict(simulations=1, single="jit"),
+        "one simulation, ahead of time": dict(simulations=1, single="aot"),
         "one simulation, plain-Python kernel": dict(simulations=1, single="python"),
     }
     if not have:
         paths = {k: v for k, v in paths.items() if v["single"] != "jit"}
+    if aot.load() is None:
+        print("(no kernels compiled ahead of time for this source: pip install -e . builds them)")
+        paths = {k: v for k, v in paths.items() if v["single"] != "aot"}
     for p in paths.values():  # load (or compile) every kernel once
         run_waterflow(model, field, seed=0, **(kw | p | dict(trials=1)))
     plain, rates, same = [], {k: [] for k in paths}, True

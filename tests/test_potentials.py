@@ -39,6 +39,8 @@ from apf_robot.method.potentials import (
 
 HAVE_NUMBA = kernels.have_numba()
 needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed")
+# plain Python, numba's copies, and the ones compiled ahead of time at install
+JITS = [False, pytest.param(True, marks=needs_numba), pytest.param("aot", marks=needs_numba)]
 
 
 def exact(f: float, e: int) -> Fraction:
@@ -297,13 +299,14 @@ def test_identical_decisions_to_todays_float64_planner(name):
 
 @needs_numba
 @pytest.mark.parametrize("name", ["key_door", "maze 25x31 loops", "CliffWalking"])
-def test_compiled_batches_are_the_plain_python_loops_bit_for_bit(name):
+def test_compiled_batches_are_the_plain_python_loops_bit_for_bit(name, aot_built):
     m, f = model_of(name)
     kw = dict(simulations=4, trials=8, max_steps=2000, seed=5, fill_speed=2.0, record_paths=True)
     py = run_waterflow(m, f, single="python", **kw)
-    for parallel in (True, False):
-        jit = run_waterflow(m, f, single="jit", parallel=parallel, **kw)
-        assert_same(jit, py, (name, parallel))
+    for single, parallel in (("jit", True), ("jit", False), ("aot", True)):
+        jit = run_waterflow(m, f, single=single, parallel=parallel, **kw)
+        assert jit.engine == {"jit": "numba"}.get(single, single)
+        assert_same(jit, py, (name, single, parallel))
         assert py.potentials.equal(jit.potentials)
 
 
@@ -324,13 +327,16 @@ OVERFLOW_KW = dict(simulations=1, max_steps=400, seed=0, fill_speed=1000.0, reco
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered")
-@pytest.mark.parametrize("jit", [False, pytest.param(True, marks=needs_numba)])
-def test_same_decisions_until_float64_overflows_then_it_goes_on(jit):
+@pytest.mark.parametrize("jit", JITS)
+def test_same_decisions_until_float64_overflows_then_it_goes_on(jit, request):
+    if jit == "aot":
+        request.getfixturevalue("aot_built")
     m, f = overflowing()
     kw = OVERFLOW_KW
     trials = 90
     ref = overflow_reference(trials)
-    new = run_waterflow(m, f, trials=trials, single="jit" if jit else "python", **kw)
+    single = {False: "python", True: "jit"}.get(jit, jit)
+    new = run_waterflow(m, f, trials=trials, single=single, **kw)
     differ = [t for t in range(trials) if not np.array_equal(new.paths[0][t], ref.paths[0][t])]
     assert differ, "float64 should have parted from the exact planner"
     d = differ[0]  # 0-based: trials 0 .. d-1 are identical, path for path
@@ -416,13 +422,14 @@ REF = {
     ),
 }
 TEST_TRIAL = {"lrta manhattan", "lrta zero", "lrta route", "q", "q eps"}
-JITS = [False, pytest.param(True, marks=needs_numba)]
 
 
 @pytest.mark.parametrize("jit", JITS)
 @pytest.mark.parametrize("learner", LEARNERS)
 @pytest.mark.parametrize("name", ["key_door", "maze 21x21 perfect", "FrozenLake 8x8"])
-def test_every_learner_makes_todays_decisions(name, learner, jit):
+def test_every_learner_makes_todays_decisions(name, learner, jit, request):
+    if jit == "aot":
+        request.getfixturevalue("aot_built")
     m, f = model_of(name)
     kw = dict(simulations=3, trials=4, max_steps=1500, seed=7, record_paths=True)
     if learner in TEST_TRIAL:

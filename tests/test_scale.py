@@ -14,7 +14,7 @@ import pytest
 import reference_grid
 from helpers import model_by_hand, world_from
 
-from apf_robot.grid import kernels, runner
+from apf_robot.grid import aot, kernels, runner
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.components import connected_components
 from apf_robot.maze.generate import maze_cells, maze_text, maze_world
@@ -409,8 +409,16 @@ def assert_same_run(a, b):
         assert np.array_equal(pa, pb)
 
 
-MODES = ["python", pytest.param("jit", marks=pytest.mark.skipif(
-    not kernels.have_numba(), reason="numba is not installed"))]  # fmt: skip
+@pytest.fixture(autouse=True)
+def _aot_when_asked(request):
+    """A test run with ``single="aot"`` gets the ahead-of-time build (conftest.py)."""
+    callspec = getattr(request.node, "callspec", None)
+    if callspec is not None and callspec.params.get("single") == "aot":
+        request.getfixturevalue("aot_built")
+
+
+_NEEDS_NUMBA = pytest.mark.skipif(not kernels.have_numba(), reason="numba is not installed")
+MODES = ["python", pytest.param("jit", marks=_NEEDS_NUMBA), pytest.param("aot", marks=_NEEDS_NUMBA)]
 
 
 @pytest.mark.parametrize("single", MODES)
@@ -462,6 +470,7 @@ def test_switching_to_the_kernel_mid_run_changes_nothing(monkeypatch):
     monkeypatch.setattr(runner, "JIT_BLOCK", 777)
     kernels.compiled("waterflow_many", False)  # loaded before the module's name is wrapped
     monkeypatch.setattr(kernels, "numba_loaded", lambda: False)  # start in Python
+    monkeypatch.setattr(aot, "kernel", lambda *a: None)  # as without an ahead-of-time build
     calls = []
     python_kernel = kernels.waterflow_many
     monkeypatch.setattr(kernels, "waterflow_many", lambda *a: calls.append(1) or python_kernel(*a))

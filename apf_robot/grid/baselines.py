@@ -116,7 +116,7 @@ def run_q_learning(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | None = None,
+    jit: bool | str | None = None,
 ) -> BatchResult:
     """Tabular Q-learning, ``simulations`` of ``trials`` trials each (plus a greedy test
     trial under ``test_step_limit`` when given).
@@ -235,7 +235,7 @@ def run_lrta_star(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | None = None,
+    jit: bool | str | None = None,
 ) -> BatchResult:
     """LRTA* (Korf 1990) with unit costs, ``simulations`` of ``trials`` trials each.
 
@@ -248,7 +248,7 @@ def run_lrta_star(
     """
     n, n_a = model.n_states, model.n_actions
     check_budget(n, simulations, trials + (test_step_limit is not None))  # the h table
-    h = np.array(np.broadcast_to(initial_heuristic(model, heuristic), (simulations, n)))
+    h = np.array(np.broadcast_to(initial_heuristic(model, heuristic), (simulations, n)), order="C")
     limits = step_limits(trials, max_steps, test_step_limit)
     # LRTA* knows the model: a move into a failure state is a blocked one (cost +inf, the
     # agent stays), as if h were +inf there; so it never enters one (all False: unchanged)
@@ -290,7 +290,7 @@ def run_plain_apf(
     seed: int,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | None = None,
+    jit: bool | str | None = None,
 ) -> BatchResult:
     """Steepest descent on the fixed potential ``field`` ``(n_states,)``: no water, no memory.
 

@@ -38,6 +38,7 @@ import math
 import sys
 import types
 from pathlib import Path
+from typing import Any
 
 from apf_robot.method import planner as _planner
 from apf_robot.method import potentials as _potentials
@@ -462,22 +463,26 @@ def _import_numba() -> types.ModuleType:
     return numba
 
 
-def compiled(name: str, parallel: bool = True):
-    """The numba-compiled copy of kernel ``name`` (one of :data:`MANY`); ``parallel``
-    spreads its simulations over the cores. ImportError without numba.
+@functools.cache
+def source_tag() -> str:
+    """A hash of the source compiled into the kernels (this module, the planner and the
+    potentials): the name of every compiled copy carries it (:func:`numba_copies`,
+    :mod:`apf_robot.grid.aot`), so a changed rule never runs from a stale compilation."""
+    files = (_planner.__file__, _potentials.__file__, __file__)
+    return hashlib.sha1(b"".join(Path(f).read_bytes() for f in files)).hexdigest()[:12]
+
+
+def numba_copies(parallel: bool, cache: bool = True) -> dict[str, Any]:
+    """numba dispatchers of every kernel in :data:`MANY`, each calling numba copies of the
+    scalar functions it uses; ``parallel`` compiles the kernels' ``prange``, ``cache``
+    keeps compilations in numba's disk cache. ImportError without numba.
 
     numba's disk cache notices changes only in the file of the function it compiles, and
     these kernels have the planner's rule and the potentials compiled into them; so every
-    compiled function's cache key (its name) carries a hash of all three files, and a
-    changed rule can never run from a stale cache.
+    copy's cache key (its name) carries :func:`source_tag`.
     """
-    key = f"{name}/{parallel}"
-    if key in _COMPILED:
-        return _COMPILED[key]
     numba = _import_numba()
-
-    files = (_planner.__file__, _potentials.__file__, __file__)
-    tag = hashlib.sha1(b"".join(Path(f).read_bytes() for f in files)).hexdigest()[:12]
+    tag = source_tag()
     env: dict[str, object] = {}
 
     def jit(fn, par=False):
@@ -487,12 +492,22 @@ def compiled(name: str, parallel: bool = True):
         copy = types.FunctionType(fn.__code__, glob, fn.__name__)
         copy.__qualname__ = f"{fn.__name__}_{tag}{'_par' if par else ''}"
         copy.__module__ = fn.__module__
-        return numba.njit(cache=True, parallel=par)(copy)
+        return numba.njit(cache=cache, parallel=par)(copy)
 
     for module, names in _HELPERS:
         for n in names:
             env[n] = jit(getattr(module, n))
     for n in _BLOCKS:
         env[n] = jit(globals()[n])
-    _COMPILED[key] = jit(globals()[name], par=parallel)
+    return {n: jit(globals()[n], par=parallel) for n in MANY}
+
+
+def compiled(name: str, parallel: bool = True):
+    """The numba-compiled copy of kernel ``name`` (one of :data:`MANY`), from numba's disk
+    cache when it holds one (:func:`numba_copies`); ``parallel`` spreads its simulations
+    over the cores. ImportError without numba."""
+    key = f"{name}/{parallel}"
+    if key not in _COMPILED:
+        for n, dispatcher in numba_copies(parallel).items():
+            _COMPILED[f"{n}/{parallel}"] = dispatcher
     return _COMPILED[key]

@@ -11,12 +11,14 @@ Every learner is one scalar loop per simulation (:mod:`apf_robot.grid.kernels`),
 blocks of uniform numbers drawn from the simulation's own stream
 (:mod:`apf_robot.method.seeding`): decision ``k`` of simulation ``i`` takes number ``k`` of
 stream ``i``, whatever the batch, so results do not depend on the batch size, the order or
-the core count. With numba installed the loops are compiled and a batch's simulations run
-over ``prange`` on every core; without it (or for short runs, which would not repay the
-compilation) the same loops run in plain Python, decision for decision the same. A run
-starts in Python and compiles once it has made ``JIT_AFTER`` decisions, or at once when
-numba is imported in the process already (numba caches the compilation on disk: a few
-seconds the first time, a fraction of one after).
+the core count. The loops exist in three copies that make the same decisions, bit for bit:
+compiled ahead of time at install (:mod:`apf_robot.grid.aot`: one core, no numba start-up),
+compiled by numba (a batch's simulations over ``prange`` on every core; numba caches the
+compilation on disk, but its start-up costs a fresh process about 0.6 s), and plain Python.
+A run uses numba's copies when numba is imported in the process already; otherwise the
+ahead-of-time ones, and a batch on several cores moves to numba's after ``AOT_SWITCH``
+decisions; without those, plain Python, compiled by numba after ``JIT_AFTER`` decisions when
+numba is installed (:func:`run_kernel` says how to choose one).
 
 The water-flow method's potentials are :class:`~apf_robot.method.potentials.Potentials`
 (a mantissa and an integer exponent), which never overflow; a NaN met in a run stops it
@@ -26,6 +28,7 @@ and the state.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -53,6 +56,13 @@ JIT_AFTER = 20_000
 PY_BLOCK = 4096  # draws per round in Python, shared by the simulations (progress between)
 JIT_BLOCK = 1 << 16  # and compiled, for one simulation
 JIT_BATCH_BLOCK = 1 << 13  # and compiled, per simulation of a batch
+# A batch on the one-core ahead-of-time kernels (apf_robot.grid.aot) moves to numba's
+# parallel ones after this many decisions. On key_door, 2 cores, a decision takes about 65 ns
+# ahead of time and 45 ns on numba's two threads, whose start-up costs a fresh process about
+# 0.6 s: the switch pays for itself after about 30 M more decisions. Switching after 20 M
+# (about 1.3 s) costs a batch that ends just after it at most that start-up, and a long one
+# (a study, a big maze) little.
+AOT_SWITCH = 20_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +85,7 @@ class BatchResult:
     decisions: int
     stopped: np.ndarray | None = None  # (simulations, trials) bool: ended at a local minimum
     failed: np.ndarray | None = None  # (simulations, trials) bool: entered a failure state
+    engine: str = "python"  # the kernels' copy it ended on: "python", "aot" or "numba"
 
     @property
     def fields(self) -> np.ndarray | None:
@@ -174,23 +185,33 @@ def run_kernel(
     rngs: list[np.random.Generator],
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | None = None,
+    jit: bool | str | None = None,
     parallel: bool = True,
     what: str = "",
 ) -> tuple[
-    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list | None, int
-]:
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list | None, int,
+    str,
+]:  # fmt: skip
     """Run ``simulations`` of one learner's kernel to the end of their trials: the public
     seam every grid learner runs through (the method and its baselines alike).
 
     Each simulation draws blocks of uniform numbers from its own generator in ``rngs`` and
-    its kernel uses one per decision. ``jit``: None compiles after :data:`JIT_AFTER`
-    decisions when numba is installed (from the start when numba is imported already),
-    True from the start (numba required), False never.
-    ``parallel`` spreads a batch over the cores (compiled only). Returns ``(steps,
-    reached, collisions, raised, stopped, failed, paths, decisions)``, the first six
+    its kernel uses one per decision. Every copy of the kernels makes the same decisions
+    (tested bit for bit); ``jit`` chooses which runs:
+
+    - None (automatic): numba's copies when numba is imported in the process already;
+      otherwise the ahead-of-time copies built at install (:mod:`apf_robot.grid.aot`: no
+      numba start-up), moving to numba's parallel copies after :data:`AOT_SWITCH`
+      decisions of a batch on several cores; without those, plain Python, compiled by
+      numba after :data:`JIT_AFTER` decisions when numba is installed.
+    - True: numba's copies from the start (numba required); ``"aot"``: the ahead-of-time
+      copies throughout (RuntimeError when there are none); False: plain Python throughout.
+
+    ``parallel`` spreads a batch over the cores (numba's copies only). Returns ``(steps,
+    reached, collisions, raised, stopped, failed, paths, decisions, engine)``, the first six
     ``(simulations, trials)`` (``stopped``: plain descent's local minima; ``failed``: trials
-    that entered a failure state).
+    that entered a failure state); ``engine`` is the copy the run ended on (``"python"``,
+    ``"aot"`` or ``"numba"``).
     """
     trials = len(limits)
     limits = np.ascontiguousarray(limits, dtype=np.int64)
@@ -199,14 +220,27 @@ def run_kernel(
     st[:, 7] = 1 if record_paths else 0
     out = np.zeros((simulations, K.OUT_ROWS * trials), dtype=np.int64)
     scratch = np.zeros((simulations, max(tables.scratch, 1)))
+    from apf_robot.grid import aot  # here: `python -m apf_robot.grid.aot` imports this module
+
     kernel = None
     parallel = parallel and simulations > 1  # one simulation: no threads to wake
-    if jit:
+    engine = "python"
+    if jit is True:
         if not K.have_numba():
             raise RuntimeError("jit=True needs numba (pip install numba)")
-        kernel = K.compiled(tables.kernel, parallel)
+        kernel, engine = K.compiled(tables.kernel, parallel), "numba"
+    elif jit == "aot":
+        kernel, engine = aot.kernel(tables.kernel, tables.before), "aot"
+        if kernel is None:
+            raise RuntimeError(
+                f"jit='aot': no ahead-of-time kernel {tables.kernel} for this source and "
+                "these argument types (pip install -e . builds it; apf_robot.grid.aot)"
+            )
     elif jit is None and K.numba_loaded():  # its start-up is paid: no plain-Python warm-up
-        kernel = K.compiled(tables.kernel, parallel)
+        kernel, engine = K.compiled(tables.kernel, parallel), "numba"
+    elif jit is None:  # compiled at install, if it was: no numba start-up
+        kernel = aot.kernel(tables.kernel, tables.before)
+        engine = "python" if kernel is None else "aot"
     py_kernel = getattr(K, tables.kernel)
     logs: list[list[np.ndarray]] = [[] for _ in range(simulations)]
     decisions = 0
@@ -245,8 +279,8 @@ def run_kernel(
         if progress is not None and done > finished:
             progress(done - finished)
         finished = done
-        if kernel is None and jit is None and decisions >= JIT_AFTER and K.have_numba():
-            kernel = K.compiled(tables.kernel, parallel)
+        if jit is None and _switch(engine, decisions, parallel and rows.size > 1):
+            kernel, engine = K.compiled(tables.kernel, parallel), "numba"
     res = out.reshape(simulations, K.OUT_ROWS, trials)
     steps, reached = res[:, 0].copy(), res[:, 1].astype(bool)
     collisions, raised = res[:, 2].copy(), res[:, 3].copy()
@@ -258,7 +292,25 @@ def run_kernel(
             seq: np.ndarray = np.concatenate(logs[sim]) if logs[sim] else np.zeros(0, np.int64)
             cuts = np.cumsum(steps[sim])[:-1]
             paths.append([np.concatenate([[model.start], p]) for p in np.split(seq, cuts)])
-    return steps, reached, collisions, raised, stopped, failed, paths, decisions
+    return steps, reached, collisions, raised, stopped, failed, paths, decisions, engine
+
+
+def _switch(engine: str, decisions: int, spread: bool) -> bool:
+    """Whether a run on ``engine`` switches to numba's copies now: from Python after
+    :data:`JIT_AFTER` decisions; from the one-core ahead-of-time copies after
+    :data:`AOT_SWITCH` decisions when the batch could be ``spread`` over several cores."""
+    if engine == "python":
+        return decisions >= JIT_AFTER and K.have_numba()
+    if engine == "aot":
+        return spread and decisions >= AOT_SWITCH and _cores() > 1 and K.have_numba()
+    return False
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def run_batch(
@@ -272,11 +324,13 @@ def run_batch(
     """:func:`run_kernel`'s results as a :class:`BatchResult`: what every learner returns.
     ``potentials`` is the learned field (the method's; None for a baseline), ``stops``
     keeps the local-minimum flags (plain descent's outcome)."""
-    steps, reached, collisions, raised, stopped, failed, paths, n = run_kernel(
+    steps, reached, collisions, raised, stopped, failed, paths, n, engine = run_kernel(
         model, tables, **kernel
     )
     kept = stopped if stops else None
-    return BatchResult(steps, reached, collisions, raised, potentials, paths, n, kept, failed)
+    return BatchResult(
+        steps, reached, collisions, raised, potentials, paths, n, kept, failed, engine
+    )
 
 
 def _stop(model: TabularModel, sim: int, st: np.ndarray, what: str) -> None:
@@ -325,14 +379,15 @@ def run_waterflow(
     of finite potential, staying put when there is none); on a field that is finite there
     the planner may enter it, and the trial ends ``failed``.
 
-    ``single`` chooses the path for benchmarks and tests: None (automatic), ``"python"``
-    or ``"jit"`` (never or always compiled); False is accepted for the former lockstep path
-    and means automatic. ``parallel=False`` keeps a compiled batch on one core.
+    ``single`` chooses the kernels' copy for benchmarks and tests: None (automatic),
+    ``"python"``, ``"jit"`` (numba's) or ``"aot"`` (the one built at install), as
+    :func:`run_kernel`'s ``jit``; False is accepted for the former lockstep path and means
+    automatic. ``parallel=False`` keeps numba's copy of a batch on one core.
     """
     if observer is not None and simulations != 1:
         raise ValueError("an observer follows one simulation; run simulations=1")
-    if single not in (None, False, "python", "jit"):
-        raise ValueError(f"single must be None, False, 'python' or 'jit', not {single!r}")
+    if single not in (None, False, "python", "jit", "aot"):
+        raise ValueError(f"single must be None, False, 'python', 'jit' or 'aot', not {single!r}")
     check_budget(model.n_states, simulations, trials + (test_step_limit is not None))
     pots = start_potentials(field, simulations, model.n_states)
     rngs = seeding.streams(seed, simulations, seeding.PLANNER)
@@ -342,7 +397,7 @@ def run_waterflow(
             model, pots, limits, rngs[0], float(fill_speed), record_paths, progress, observer
         )
         return BatchResult(steps, reached, collisions, raised, pots, paths, n, None, failed)
-    jit = {None: None, False: None, "python": False, "jit": True}[single]
+    jit = {None: None, False: None, "python": False, "jit": True, "aot": "aot"}[single]
     nxt = np.ascontiguousarray(model.next_state).reshape(-1)
     blk = np.ascontiguousarray(model.blocked).reshape(-1)
     terminal = model.ends
@@ -460,7 +515,7 @@ def run_random_walk(
     seed: int,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | None = None,
+    jit: bool | str | None = None,
 ) -> BatchResult:
     """A uniform random walk: each step one of the actions, blocked ones included (they leave
     the agent in place and count as collisions). It enters failure states, and such a trial

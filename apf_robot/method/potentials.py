@@ -130,7 +130,7 @@ class Potentials:
     @classmethod
     def from_float(cls, values: np.ndarray) -> Potentials:
         """The exact canonical form of float64 ``values`` (any shape)."""
-        f = np.array(values, dtype=np.float64)
+        f = np.array(values, dtype=np.float64, order="C")  # a broadcast copies as F order
         e = np.zeros(f.shape, dtype=np.int64)
         for _ in range(2):  # float64 holds at most two windows above 2^256
             big = np.isfinite(f) & (np.abs(f) >= HI)
@@ -211,8 +211,11 @@ def start_potentials(field: np.ndarray | Potentials, simulations: int, n_states:
     """``(simulations, n_states)`` Potentials from a starting field: float64 ``(n,)`` or
     ``(simulations, n)``, or Potentials of either shape (copied: the caller's is kept)."""
     if isinstance(field, Potentials):
-        mant = np.array(np.broadcast_to(field.mantissa, (simulations, n_states)), dtype=float)
-        expo = np.array(np.broadcast_to(field.exponent, (simulations, n_states)), dtype=np.int64)
+        # order C: one simulation's row is contiguous (a broadcast would copy as F order)
+        mant = np.array(np.broadcast_to(field.mantissa, (simulations, n_states)), float, order="C")
+        expo = np.array(
+            np.broadcast_to(field.exponent, (simulations, n_states)), np.int64, order="C"
+        )
         check_start(mant)
         return Potentials(mant, expo)
     arr = np.asarray(field, dtype=float)

@@ -1,0 +1,204 @@
+"""The grid's kernels compiled ahead of time, at install, into an extension module that
+runs without importing numba.
+
+A fresh process that imports numba and loads its cached kernels pays about 0.6 s before
+its first decision (measured on this project's 2-core machine), several times what a
+short batch such as ``apf-robot table1 key_door`` spends learning. This module compiles
+the same kernels (:data:`apf_robot.grid.kernels.MANY`, from the same source, by numba's
+ahead-of-time compiler ``numba.pycc``) once, when the package is built
+(``hatch_build.py``), into ``apf_robot/grid/_aot_<tag>``, a module that needs only
+numpy at run time. ``<tag>`` is :func:`apf_robot.grid.kernels.source_tag`, the hash of
+the kernels' source: a module built from other source is never found, so a stale build
+can never run (the runs then use numba's just-in-time copies, or plain Python).
+
+The ahead-of-time copies run on one core (``numba.pycc`` has no ``prange``); each
+kernel exists for both index widths a model's ``next_state`` may have (int32, int64),
+named ``<kernel>_i4`` and ``<kernel>_i8``. :func:`kernel` checks every argument's type
+against :data:`SIGNATURES` before a call, and answers None when they do not match, so a
+call never fails inside the extension.
+
+Build it by hand with ``python -m apf_robot.grid.aot DIR`` (it needs numba and a C
+compiler); ``pip install`` does it when both are there, and goes on without it when not.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+import types
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from apf_robot.grid import kernels as K
+
+HERE = Path(__file__).parent  # where an install puts the module
+
+# Every kernel's leading arguments (a learner's Tables.before), in order: "X" the model's
+# index array (next_state, flat), a dtype code with ":1" or ":2" a C-contiguous array of that
+# many dimensions, a bare dtype code a scalar. run_kernel adds the tail (rows, us, st, out,
+# path, used) and, for the kernels in _SCRATCH, a scratch row.
+SIGNATURES: dict[str, tuple[str, ...]] = {
+    # nxt, blk, terminal, mant, expo, n_actions, start, limits, v
+    "waterflow_many": ("X", "b1:1", "i1:1", "f8:2", "i8:2", "i8", "i8", "i8:1", "f8"),
+    # nxt, blk, terminal, n_actions, start, limits
+    "random_walk_many": ("X", "b1:1", "i1:1", "i8", "i8", "i8:1"),
+    # nxt, terminal, nbr_u, low, pit, n_actions, start, limits
+    "plain_descent_many": ("X", "i1:1", "f8:1", "f8:1", "b1:1", "i8", "i8", "i8:1"),
+    # nxt, cost, terminal, h, n_actions, start, limits
+    "lrta_many": ("X", "f8:1", "i1:1", "f8:2", "i8", "i8", "i8:1"),
+    # nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, alpha, eps,
+    # greedy_trial
+    "q_many": ("X", "b1:1", "i1:1", "f8:2", "f8:1", "f8:1", "i8", "i8", "i8:1", "f8", "f8", "i8"),
+}
+_TAIL = ("i8:1", "f8:2", "i8:2", "i8:2", "i8:2", "i8:1")
+_SCRATCH = ("lrta_many", "q_many")
+INDEX_WIDTHS = ("i4", "i8")
+_DTYPES = {"b1": "bool", "i1": "int8", "i4": "int32", "i8": "int64", "f8": "float64"}
+
+
+def module_name() -> str:
+    """The extension module's name for this source: ``_aot_<source tag>``."""
+    return f"_aot_{K.source_tag()}"
+
+
+def _numba_signature(codes: tuple[str, ...], index: str) -> str:
+    def one(code: str) -> str:
+        dtype, _, ndim = code.replace("X", f"{index}:1").partition(":")
+        if not ndim:
+            return dtype
+        return f"{dtype}[{', '.join([':'] * (int(ndim) - 1) + ['::1'])}]"
+
+    return f"void({', '.join(one(c) for c in codes)})"
+
+
+def build(out_dir: str | Path) -> Path:
+    """Compile every kernel ahead of time into ``out_dir/<module_name()><suffix>`` and
+    return its path. Needs numba (``numba.pycc``) and a C compiler; about half a minute."""
+    import warnings
+
+    with warnings.catch_warnings():  # numba.pycc is "pending deprecation" since 0.57
+        warnings.simplefilter("ignore")
+        from numba.pycc import CC
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cc = CC(module_name())
+    cc.output_dir = str(out_dir)
+    cc.verbose = False
+    copies = K.numba_copies(parallel=False, cache=False)
+    for name, codes in SIGNATURES.items():
+        for index in INDEX_WIDTHS:
+            full = (*codes, *_TAIL, *(("f8:2",) if name in _SCRATCH else ()))
+            cc.export(f"{name}_{index}", _numba_signature(full, index))(copies[name].py_func)
+    cc.compile()
+    found = sorted(out_dir.glob(module_name() + ".*"))
+    if not found:
+        raise RuntimeError(f"numba.pycc wrote no module {module_name()} in {out_dir}")
+    return found[0]
+
+
+def refresh(directory: str | Path = HERE) -> Path:
+    """Make sure ``directory`` holds the module built from this source, as an editable
+    install does (``hatch_build.py``): build it unless it is there, and remove builds of
+    other source. Returns its path."""
+    directory = Path(directory)
+    for old in directory.glob("_aot_*"):
+        if not old.name.startswith(module_name() + "."):
+            old.unlink()
+    found = sorted(directory.glob(module_name() + ".*"))
+    built = found[0] if found else build(directory)
+    _LOADED.clear()
+    importlib.invalidate_caches()
+    return built
+
+
+_LOADED: dict[str, types.ModuleType | None] = {}
+
+
+def load(directory: str | Path | None = None) -> types.ModuleType | None:
+    """The extension module built from this source, or None when there is none: in
+    ``directory`` when given, else in this package (where an install puts it)."""
+    key = str(directory)
+    if key in _LOADED:
+        return _LOADED[key]
+    module: types.ModuleType | None = None
+    if directory is None:
+        try:
+            module = importlib.import_module(f"apf_robot.grid.{module_name()}")
+        except ImportError:
+            module = None
+    else:
+        found = sorted(Path(directory).glob(module_name() + ".*"))
+        if found:
+            spec = importlib.util.spec_from_file_location(module_name(), found[0])
+            if spec is not None and spec.loader is not None:
+                module = importlib.util.module_from_spec(spec)
+                spec.loader.exec_module(module)
+    _LOADED[key] = module
+    return module
+
+
+def _matches(code: str, arg: Any, index: str) -> bool:
+    """Whether ``arg`` is what the extension's argument ``code`` unboxes without a copy or a
+    conversion: a Python or numpy number of that kind, or a C-contiguous array of that
+    dtype and dimension."""
+    dtype, _, ndim = code.replace("X", f"{index}:1").partition(":")
+    if not ndim:
+        if dtype == "i8":
+            return isinstance(arg, int | np.integer) and not isinstance(arg, bool)
+        return isinstance(arg, float | np.floating)
+    return (
+        isinstance(arg, np.ndarray)
+        and arg.dtype == _DTYPES[dtype]
+        and arg.ndim == int(ndim)
+        and arg.flags.c_contiguous
+    )
+
+
+def kernel(name: str, before: tuple, module: types.ModuleType | None = None):
+    """The ahead-of-time copy of kernel ``name`` for leading arguments ``before`` (a
+    learner's :attr:`Tables.before <apf_robot.grid.runner.Tables>`), or None when there is
+    no module or an argument's type or layout differs from :data:`SIGNATURES` (the caller
+    then runs another copy). ``module`` defaults to :func:`load` ``()``."""
+    module = module if module is not None else load()
+    if module is None:
+        return None
+    codes = SIGNATURES[name]
+    if len(before) != len(codes):
+        return None
+    nxt_dtype = getattr(before[0], "dtype", None)
+    index = next((w for w in INDEX_WIDTHS if nxt_dtype == _DTYPES[w]), None)
+    if index is None or not all(_matches(c, a, index) for c, a in zip(codes, before, strict=True)):
+        return None
+    return getattr(module, f"{name}_{index}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m apf_robot.grid.aot [DIR | --check]``: build the module into DIR (default:
+    this package, as an editable install does); ``--check`` exits 1 when the package has
+    no module built from this source (CI runs it after the install)."""
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) > 1 or argv[:1] in (["-h"], ["--help"]):
+        print("usage: python -m apf_robot.grid.aot [DIR | --check]", file=sys.stderr)
+        return 2
+    if argv == ["--check"]:
+        module = load()
+        if module is None:
+            print(
+                f"apf_robot.grid.aot: no {module_name()} in {HERE}: the kernels were not "
+                "compiled ahead of time for this source (pip install -e . again, or "
+                "python -m apf_robot.grid.aot)",
+                file=sys.stderr,
+            )
+            return 1
+        print(module.__file__)
+        return 0
+    print(refresh(argv[0]) if argv else refresh())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,133 @@
+"""The kernels compiled ahead of time (apf_robot.grid.aot): when a run uses them, when it
+leaves them for numba's parallel copies, and that they are never used on arguments or
+source they were not built for. That they make the plain loops' decisions bit for bit is
+in tests/test_potentials.py (every learner, several worlds, both index widths)."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from apf_robot import load_world, maze_model, potential
+from apf_robot.grid import aot, runner
+from apf_robot.grid import kernels as K
+from apf_robot.grid.runner import run_waterflow
+from apf_robot.method.potentials import Potentials
+
+KW = dict(trials=6, max_steps=3000, seed=3, record_paths=False)
+
+
+@pytest.fixture(scope="module")
+def key_door():
+    m = maze_model(load_world("key_door"))
+    return m, potential(m)
+
+
+def test_a_fresh_process_runs_them_without_importing_numba(aot_built, key_door):
+    script = (
+        "import json, sys\n"
+        "from apf_robot import load_world, maze_model, potential\n"
+        "from apf_robot.grid.runner import run_waterflow\n"
+        "m = maze_model(load_world('key_door'))\n"
+        f"r = run_waterflow(m, potential(m), simulations=3, **{KW!r})\n"
+        "print(json.dumps([r.engine, 'numba' in sys.modules, r.steps.tolist()]))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=120
+    )
+    engine, numba_imported, steps = json.loads(out.stdout)
+    assert (engine, numba_imported) == ("aot", False)
+    m, f = key_door
+    assert steps == run_waterflow(m, f, simulations=3, single="python", **KW).steps.tolist()
+
+
+@pytest.fixture
+def numba_not_imported(monkeypatch):
+    """This process as a fresh one sees it: numba not imported yet (other tests import it)."""
+    monkeypatch.setattr(K, "numba_loaded", lambda: False)
+
+
+def test_a_long_batch_moves_to_numba_on_several_cores(
+    aot_built, key_door, numba_not_imported, monkeypatch
+):
+    m, f = key_door
+    ref = run_waterflow(m, f, simulations=4, single="python", **KW)
+    monkeypatch.setattr(runner, "AOT_SWITCH", 1000)
+    for cores, sims, engine in ((2, 4, "numba"), (1, 4, "aot"), (2, 1, "aot")):
+        monkeypatch.setattr(runner, "_cores", lambda c=cores: c)
+        r = run_waterflow(m, f, simulations=sims, **KW)
+        assert r.engine == engine, (cores, sims)
+        assert r.decisions > 2000  # more than one round
+        assert np.array_equal(r.steps, ref.steps[:sims])
+        assert r.potentials.equal(ref.potentials[:sims])
+    monkeypatch.setattr(runner, "AOT_SWITCH", 10**12)
+    monkeypatch.setattr(runner, "_cores", lambda: 2)
+    assert run_waterflow(m, f, simulations=4, **KW).engine == "aot"
+
+
+def _before(m, f, sims=2):
+    pots = Potentials.from_float(np.broadcast_to(f, (sims, m.n_states)))
+    nxt = np.ascontiguousarray(m.next_state).reshape(-1)
+    blk = np.ascontiguousarray(m.blocked).reshape(-1)
+    limits = runner.step_limits(2, 50)
+    return [nxt, blk, m.ends, pots.mantissa, pots.exponent, m.n_actions, int(m.start), limits, 2.0]
+
+
+def test_arguments_they_were_not_built_for_run_another_copy(aot_built, key_door):
+    m, f = key_door
+    good = _before(m, f)
+    assert aot.kernel("waterflow_many", tuple(good)) is aot_built.waterflow_many_i4
+    wide = [good[0].astype(np.int64), *good[1:]]
+    assert aot.kernel("waterflow_many", tuple(wide)) is aot_built.waterflow_many_i8
+    wrong = {
+        "an F-ordered field": (3, np.asfortranarray(good[3])),
+        "a float32 field": (3, good[3].astype(np.float32)),
+        "int16 indices": (0, good[0].astype(np.int16)),
+        "a strided mask": (1, np.repeat(good[1], 2)[::2]),
+        "a bool as the action count": (5, True),
+        "a float as the start": (6, float(good[6])),
+        "a list for the limits": (7, list(good[7])),
+    }
+    for what, (i, arg) in wrong.items():
+        args = list(good)
+        args[i] = arg
+        assert aot.kernel("waterflow_many", tuple(args)) is None, what
+    assert aot.kernel("waterflow_many", tuple(good[:-1])) is None  # an argument short
+    # a model with int16 indices runs on another copy, with the same decisions
+    m16 = maze_model(load_world("key_door"))
+    object.__setattr__(m16, "next_state", m16.next_state.astype(np.int16))
+    ref = run_waterflow(m, f, simulations=2, single="python", **KW)
+    r = run_waterflow(m16, f, simulations=2, **KW)
+    assert r.engine != "aot" and np.array_equal(r.steps, ref.steps)
+    with pytest.raises(RuntimeError, match="no ahead-of-time kernel waterflow_many"):
+        run_waterflow(m16, f, simulations=2, single="aot", **KW)
+
+
+def test_a_build_of_other_source_is_never_loaded_and_refresh_removes_it(aot_built, tmp_path):
+    built = aot_built.__file__
+    suffix = built[built.index(aot.module_name()) + len(aot.module_name()) :]
+    stale = tmp_path / f"_aot_000000000000{suffix}"
+    shutil.copy(built, stale)
+    assert aot.load(tmp_path) is None  # named for other source: not found
+    shutil.copy(built, tmp_path / f"{aot.module_name()}{suffix}")
+    aot._LOADED.clear()
+    assert aot.refresh(tmp_path).name == f"{aot.module_name()}{suffix}"  # no new build
+    assert not stale.exists()
+    assert aot.load(tmp_path) is not None
+
+
+def test_check_says_whether_the_install_built_them(aot_built, monkeypatch, capsys):
+    assert aot.main(["--check"]) == 0
+    assert capsys.readouterr().out.strip() == aot_built.__file__
+    monkeypatch.setattr(aot, "module_name", lambda: "_aot_000000000000")
+    aot._LOADED.clear()
+    try:
+        assert aot.main(["--check"]) == 1
+    finally:
+        aot._LOADED.clear()
+    err = capsys.readouterr().err
+    assert "no _aot_000000000000" in err and "pip install -e ." in err
+    assert aot.main(["a", "b"]) == 2

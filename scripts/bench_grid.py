@@ -32,9 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from apf_robot.grid import aot
+from apf_robot.grid import aot, kernels
 from apf_robot.grid import baselines as B
-from apf_robot.grid import kernels
 from apf_robot.grid.runner import run_random_walk, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
@@ -118,10 +117,12 @@ def bench_method(model, field, sims: int, trials: int, repeat: int) -> None:
             ratios[name].append(r / plain[-1])
             if p["simulations"] == 1:
                 same &= steps == res.steps[0].tolist() and np.array_equal(learned, res.fields[0])
-    print(f"plain-Python loop, one simulation   {span(plain, fmt='.3f')} M decisions/s (baseline)")
+    print(
+        f"plain-Python loop, one simulation       {span(plain, fmt='.3f')} M decisions/s (baseline)"
+    )
     for name in paths:
         print(
-            f"{name:36s}{span(rates[name])} M decisions/s, "
+            f"{name:40s}{span(rates[name])} M decisions/s, "
             f"{span(ratios[name], 1, '.1f')}x the plain loop"
         )
     print(f"the plain loop makes the runner's decisions: {'yes' if same else 'NO'}")

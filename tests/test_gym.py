@@ -467,3 +467,30 @@ def test_robot_env_reports_a_cell_only_while_the_ekf_is_confident():
         cells[name] = info["cell"]
         assert 1.5 < info["true_pose"][0] < 2.0  # truly in column 3 (0.5 m cells)
     assert cells == {"gated": (1, 1), "free": (1, 3)}
+
+
+def test_robot_env_puts_an_estimate_outside_the_free_space_back_into_its_cell():
+    # a constant-gain filter with gain 1 reports each pose measurement alone; with a 1 m
+    # pose std in a 0.5 m-cell room most measurements lie in a wall or off the map. As in
+    # the robot loop, such an estimate is put back into the reported cell and counted once
+    # per excursion: the observation and the reported cell are always free cells
+    world = world_from(
+        ROOM, '[noise]\npose = 1.0\n[estimator]\nkind = "constant_gain"\ngain = 1.0\n'
+    )
+    env = gym.make(ROBOT_ID, world=world)
+    env.reset(seed=5)
+    body = env.unwrapped.body
+    moved, now = [], [0]  # the steps at which the estimate was put back; the step
+    relocate = body.relocate
+    body.relocate = lambda x, y: moved.append(now[0]) or relocate(x, y)
+    s = env.unwrapped.params.cell_size
+    free = ~env.unwrapped.world.walls
+    rows, cols = free.shape
+    for now[0] in range(300):
+        obs, _, _, _, info = env.step(np.array([0.1, 0.1], np.float32))
+        r, c = int(np.floor(obs[1] / s)), int(np.floor(obs[0] / s))
+        assert 0 <= r < rows and 0 <= c < cols and free[r, c], (obs, info)
+        assert free[info["cell"]]
+    excursions = sum(1 for i, k in enumerate(moved) if i == 0 or moved[i - 1] != k - 1)
+    assert 20 < excursions < len(moved)  # many, and some last several steps
+    assert info["localization_failures"] == excursions

@@ -23,7 +23,7 @@ from apf_robot.maze.model import ACTIONS, maze_model
 from apf_robot.maze.world import World, load_world
 from apf_robot.robot.body import Body
 from apf_robot.robot.control import wrap
-from apf_robot.robot.discretize import Discretizer
+from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
 from apf_robot.robot.noise import Noise
@@ -137,8 +137,13 @@ class RobotEnv(gym.Env):
       loop: its ``kind`` and ``gain``, its ``slip``, and ``confidence_m`` (with the EKF a cell
       change, so the key and the goal, is reported only while the estimate's position std is
       at most that);
+    - **localisation failures**: as in the robot loop, an estimate that leaves the free
+      space (off the map, inside a wall or a closed door) is put back at the nearest point
+      of the reported cell (:class:`~apf_robot.robot.discretize.Relocaliser`), so the
+      observation and the reported cell never lie there; each excursion counts once;
     - **info**: ``state`` (the planner's state index), ``cell``, ``has_key``, ``collisions``
-      (so far this episode), ``pushes``, ``sim_time_s``, ``true_pose``.
+      (so far this episode), ``pushes``, ``localization_failures`` (so far this episode),
+      ``sim_time_s``, ``true_pose``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -179,9 +184,13 @@ class RobotEnv(gym.Env):
         self.discretizer = Discretizer(
             frame, self.model.grid_space, self.world.key, self.params.hysteresis, x0, y0
         )
+        self.relocaliser = Relocaliser(
+            FreeSpace(frame, self.world.walls, self.world.door_mask), self.params.hysteresis
+        )
         self._hits = 0
         self._pushes = 0
         self._steps = 0
+        self._failures = 0
 
     def _obs(self) -> np.ndarray:
         x, y, heading = self.body.seen
@@ -197,6 +206,7 @@ class RobotEnv(gym.Env):
             "has_key": bool(d.has_key),
             "collisions": int(self.physics.collisions),
             "pushes": self._pushes,
+            "localization_failures": self._failures,
             "sim_time_s": self._steps * self.params.physics_dt * self.params.control_substeps,
             "true_pose": tuple(float(v) for v in self.physics.pose),
         }
@@ -213,6 +223,10 @@ class RobotEnv(gym.Env):
         phys, disc, body = self.physics, self.discretizer, self.body
         self._steps += 1
         self._pushes += len(body.tick(float(a[0]), float(a[1]), self._steps * body.dt))
+        # an estimate outside the free space is put back into the reported cell (the loop's)
+        fix = self.relocaliser.check(body, disc.cell, phys.door_open)
+        if fix is not None and fix[2]:
+            self._failures += 1
         # a cell change counts only while the estimate is confident (as in the robot's loop)
         sure = confident(body.estimate, self.estimator.confidence_m)
         if sure and disc.update(*body.seen[:2]) and disc.has_key and not phys.door_open:

@@ -58,7 +58,7 @@ from apf_robot.params import (
 )
 from apf_robot.robot.body import Body
 from apf_robot.robot.control import wheel_speeds
-from apf_robot.robot.discretize import Discretizer
+from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
 from apf_robot.robot.noise import Noise
@@ -167,11 +167,11 @@ class _Trial:
     __slots__ = (
         "body", "disc", "rec", "state", "planned", "waypoint", "log", "steps", "t",
         "length", "hits", "pressed_since", "outcome", "poses", "seen", "next_pose",
-        "lost", "counts", "x", "y", "heading", "ex", "ey", "eh", "max_penetration_m",
+        "reloc", "counts", "x", "y", "heading", "ex", "ey", "eh", "max_penetration_m",
     )  # fmt: skip
 
-    def __init__(self, body: Body, disc: Discretizer, rec: Recovery):
-        self.body, self.disc, self.rec = body, disc, rec
+    def __init__(self, body: Body, disc: Discretizer, rec: Recovery, reloc: Relocaliser):
+        self.body, self.disc, self.rec, self.reloc = body, disc, rec, reloc
         self.state = disc.state
         self.planned = self.state
         self.waypoint = (0.0, 0.0)
@@ -182,7 +182,6 @@ class _Trial:
         self.poses: list[tuple[float, float, float, float]] = []
         self.seen: list[tuple[float, float, float, float]] = []
         self.next_pose = 0.0
-        self.lost = False  # the estimate is outside the free space now
         self.counts = dict.fromkeys(("deviations", "misreports", "pushes"), 0)
         self.counts["localization_failures"] = 0
         self.x, self.y, self.heading = body.true
@@ -231,9 +230,7 @@ class _Loop:
         self.watch = record_poses or observer is not None
         self.sub_dt = params.physics_dt * params.control_substeps
         self.lifted = 0
-        # free cells as nested lists (fast to index per tick): with the door shut, and open
-        self.free_shut = (~(world.walls | world.door_mask)).tolist()
-        self.free_open = (~world.walls).tolist()
+        self.free = FreeSpace(self.frame, world.walls, world.door_mask)
         self.rows, self.cols = world.shape
         # gate cell changes on the EKF's uncertainty (the constant-gain filter has none)
         self.confidence = estimator.confidence_m
@@ -280,7 +277,8 @@ class _Loop:
         x0, y0 = frame.centre(*self.world.start)
         body = Body(self.cworld, self.robot, params, self.noise, (x0, y0, 0.0), self.estimator)
         disc = Discretizer(frame, self.space, self.world.key, params.hysteresis, x0, y0)
-        tr = _Trial(body, disc, Recovery(self.recovery_params, self.robot))
+        reloc = Relocaliser(self.free, params.hysteresis)
+        tr = _Trial(body, disc, Recovery(self.recovery_params, self.robot), reloc)
         self.lifted = 0
         self.trial_no += 1
         self._plan(tr)
@@ -313,12 +311,19 @@ class _Loop:
         tr.length += math.hypot(nx - tr.x, ny - tr.y)
         tr.x, tr.y = nx, ny
         tr.ex, tr.ey, tr.eh = body.seen
-        if not self._free(nx, ny, phys.door_open):  # never expected: the true disc tunnelled
+        if not self.free.contains(nx, ny, phys.door_open):  # never expected: it tunnelled
             tr.max_penetration_m = max(tr.max_penetration_m, self._depth_in_wall(nx, ny))
-        if not self._free(tr.ex, tr.ey, phys.door_open):
-            self._relocalise(tr)
-        elif tr.lost:
-            tr.lost = False
+        fix = tr.reloc.check(body, tr.disc.cell, phys.door_open)
+        if fix is not None:
+            if fix[2]:
+                tr.counts["localization_failures"] += 1
+                self.note(
+                    f"localisation failure: estimate at x {tr.ex:.2f} m, y {tr.ey:.2f} m is "
+                    f"not free space; put back into cell {tr.disc.cell}",
+                    tr.t,
+                    kind="localization",
+                )
+            tr.ex, tr.ey = fix[0], fix[1]
         if self.watch and t >= tr.next_pose:
             self._watch(tr)
         if phys.collisions != tr.hits:
@@ -341,13 +346,6 @@ class _Loop:
             )
         tr.next_pose += self.params.pose_period_s
 
-    def _free(self, x: float, y: float, door_open: bool) -> bool:
-        """Whether a point lies in a free cell of the map (not a wall, not a shut door)."""
-        r, c = self.frame.cell(x, y)
-        if not (0 <= r < self.rows and 0 <= c < self.cols):
-            return False
-        return (self.free_open if door_open else self.free_shut)[r][c]
-
     def _depth_in_wall(self, x: float, y: float) -> float:
         """How deep the true disc overlaps the walls when its centre is inside one (m)."""
         r, c = self.frame.cell(x, y)
@@ -356,24 +354,6 @@ class _Loop:
             return self.robot.radius + max(0.0, self.frame.depth_inside(x, y, r, c))
         outside = max(-x, x - cols * s, -y, y - rows * s, 0.0)
         return self.robot.radius + outside
-
-    def _relocalise(self, tr: _Trial) -> None:
-        """The estimate left the free space: count it, put it back into the reported cell."""
-        x0, y0, x1, y1 = self.frame.bounds(*tr.disc.cell)
-        m = min(self.params.hysteresis, 0.25 * self.frame.cell_size)
-        cx = min(max(tr.ex, x0 + m), x1 - m)
-        cy = min(max(tr.ey, y0 + m), y1 - m)
-        if not tr.lost:
-            tr.lost = True
-            tr.counts["localization_failures"] += 1
-            self.note(
-                f"localisation failure: estimate at x {tr.ex:.2f} m, y {tr.ey:.2f} m is not "
-                f"free space; put back into cell {tr.disc.cell}",
-                tr.t,
-                kind="localization",
-            )
-        tr.body.relocate(cx, cy)
-        tr.ex, tr.ey = cx, cy
 
     def _reported_change(self, tr: _Trial) -> bool:
         """Whether the discretizer reports a new cell now (only while the estimate is

@@ -7,6 +7,7 @@ import json
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -131,3 +132,26 @@ def test_check_says_whether_the_install_built_them(aot_built, monkeypatch, capsy
     err = capsys.readouterr().err
     assert "no _aot_000000000000" in err and "pip install -e ." in err
     assert aot.main(["a", "b"]) == 2
+
+
+def test_only_this_interpreters_build_counts(aot_built, tmp_path, monkeypatch):
+    # a tree shared by several Pythons: another interpreter's build of the same source (a
+    # suffix this one does not import; here not even a module) sorts before this one's
+    name = aot.module_name()
+    own = aot_built.__file__[aot_built.__file__.index(name) + len(name) :]
+    foreign = tmp_path / f"{name}.cpython-0-foreign.so"
+    foreign.write_bytes(b"not this interpreter's module")
+    built = []
+
+    def build(directory):  # instead of 20 s of compiling: a copy of this interpreter's build
+        built.append(directory)
+        return Path(shutil.copy(aot_built.__file__, tmp_path / f"{name}{own}"))
+
+    monkeypatch.setattr(aot, "build", build)
+    assert aot.built_in(tmp_path) is None and aot.load(tmp_path) is None
+    aot._LOADED.clear()
+    assert aot.refresh(tmp_path) == tmp_path / f"{name}{own}"
+    assert built == [tmp_path]  # the foreign build did not stand in for this one's
+    assert foreign.exists()  # kept: it is the other interpreter's
+    assert aot.load(tmp_path).waterflow_many_i8 is not None
+    assert aot.refresh(tmp_path) == tmp_path / f"{name}{own}" and len(built) == 1

@@ -24,6 +24,7 @@ compiler); ``pip install`` does it when both are there, and goes on without it w
 from __future__ import annotations
 
 import importlib
+import importlib.machinery
 import importlib.util
 import sys
 import types
@@ -64,6 +65,17 @@ def module_name() -> str:
     return f"_aot_{K.source_tag()}"
 
 
+def built_in(directory: str | Path) -> Path | None:
+    """The module built from this source for this interpreter in ``directory``, or None.
+    Only this interpreter's extension suffixes count: a source tree shared by several
+    Pythons holds one build for each (``_aot_<tag>.cpython-312-…so`` beside ``-311-``)."""
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        path = Path(directory) / (module_name() + suffix)
+        if path.is_file():
+            return path
+    return None
+
+
 def _numba_signature(codes: tuple[str, ...], index: str) -> str:
     def one(code: str) -> str:
         dtype, _, ndim = code.replace("X", f"{index}:1").partition(":")
@@ -94,22 +106,21 @@ def build(out_dir: str | Path) -> Path:
             full = (*codes, *_TAIL, *(("f8:2",) if name in _SCRATCH else ()))
             cc.export(f"{name}_{index}", _numba_signature(full, index))(copies[name].py_func)
     cc.compile()
-    found = sorted(out_dir.glob(module_name() + ".*"))
-    if not found:
+    built = built_in(out_dir)
+    if built is None:
         raise RuntimeError(f"numba.pycc wrote no module {module_name()} in {out_dir}")
-    return found[0]
+    return built
 
 
 def refresh(directory: str | Path = HERE) -> Path:
     """Make sure ``directory`` holds the module built from this source, as an editable
-    install does (``hatch_build.py``): build it unless it is there, and remove builds of
-    other source. Returns its path."""
+    install does (``hatch_build.py``): build it unless it is there for this interpreter
+    (:func:`built_in`), and remove builds of other source. Returns its path."""
     directory = Path(directory)
     for old in directory.glob("_aot_*"):
         if not old.name.startswith(module_name() + "."):
             old.unlink()
-    found = sorted(directory.glob(module_name() + ".*"))
-    built = found[0] if found else build(directory)
+    built = built_in(directory) or build(directory)
     _LOADED.clear()
     importlib.invalidate_caches()
     return built
@@ -131,9 +142,9 @@ def load(directory: str | Path | None = None) -> types.ModuleType | None:
         except ImportError:
             module = None
     else:
-        found = sorted(Path(directory).glob(module_name() + ".*"))
-        if found:
-            spec = importlib.util.spec_from_file_location(module_name(), found[0])
+        found = built_in(directory)
+        if found is not None:
+            spec = importlib.util.spec_from_file_location(module_name(), found)
             if spec is not None and spec.loader is not None:
                 module = importlib.util.module_from_spec(spec)
                 spec.loader.exec_module(module)

@@ -120,6 +120,27 @@ def test_a_build_of_other_source_is_never_loaded_and_refresh_removes_it(aot_buil
     assert aot.load(tmp_path) is not None
 
 
+def test_a_build_for_other_argument_types_is_never_loaded(aot_built, monkeypatch):
+    # SIGNATURES (or the tail) edited, the kernels' source not: the module built before
+    # unboxes the former types, so it must not be found
+    name = aot.module_name()
+    v_int = (*aot.SIGNATURES["waterflow_many"][:-1], "i8")
+    for attr, value in (
+        ("SIGNATURES", dict(aot.SIGNATURES, waterflow_many=v_int)),
+        ("_TAIL", (*aot._TAIL[:-1], "i4:1")),
+    ):
+        with monkeypatch.context() as m:
+            m.setattr(aot, attr, value)
+            assert aot.module_name() != name, attr
+            aot._LOADED.clear()
+            try:
+                assert aot.load() is None, attr
+                assert aot.kernel("waterflow_many", ()) is None
+            finally:
+                aot._LOADED.clear()
+    assert aot.module_name() == name and aot.load() is aot_built
+
+
 def test_check_says_whether_the_install_built_them(aot_built, monkeypatch, capsys):
     assert aot.main(["--check"]) == 0
     assert capsys.readouterr().out.strip() == aot_built.__file__

@@ -7,9 +7,11 @@ short batch such as ``apf-robot table1 key_door`` spends learning. This module c
 the same kernels (:data:`apf_robot.grid.kernels.MANY`, from the same source, by numba's
 ahead-of-time compiler ``numba.pycc``) once, when the package is built
 (``hatch_build.py``), into ``apf_robot/grid/_aot_<tag>``, a module that needs only
-numpy at run time. ``<tag>`` is :func:`apf_robot.grid.kernels.source_tag`, the hash of
-the kernels' source: a module built from other source is never found, so a stale build
-can never run (the runs then use numba's just-in-time copies, or plain Python).
+numpy at run time. ``<tag>`` is a hash of the kernels' source
+(:func:`apf_robot.grid.kernels.source_tag`) and of the argument types each kernel is
+built for (:data:`SIGNATURES`): a module built from other source or for other types is
+never found, so a stale build can never run (the runs then use numba's just-in-time
+copies, or plain Python).
 
 The ahead-of-time copies run on one core (``numba.pycc`` has no ``prange``); each
 kernel exists for both index widths a model's ``next_state`` may have (int32, int64),
@@ -23,6 +25,7 @@ compiler); ``pip install`` does it when both are there, and goes on without it w
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import importlib.machinery
 import importlib.util
@@ -61,8 +64,24 @@ _DTYPES = {"b1": "bool", "i1": "int8", "i4": "int32", "i8": "int64", "f8": "floa
 
 
 def module_name() -> str:
-    """The extension module's name for this source: ``_aot_<source tag>``."""
-    return f"_aot_{K.source_tag()}"
+    """The extension module's name for this source and these signatures: ``_aot_`` and 12
+    hex digits of a hash of :func:`~apf_robot.grid.kernels.source_tag` and
+    :func:`exports` (an edit of :data:`SIGNATURES` alone must not find the former build,
+    whose functions unbox other types)."""
+    key = K.source_tag() + repr(sorted(exports().items()))
+    return f"_aot_{hashlib.sha1(key.encode()).hexdigest()[:12]}"
+
+
+def exports() -> dict[str, str]:
+    """Every function the module holds, ``<kernel>_<index width>``, with its numba
+    signature: :data:`SIGNATURES`, then the tail run_kernel adds (and a scratch row)."""
+    return {
+        f"{name}_{index}": _numba_signature(
+            (*codes, *_TAIL, *(("f8:2",) if name in _SCRATCH else ())), index
+        )
+        for name, codes in SIGNATURES.items()
+        for index in INDEX_WIDTHS
+    }
 
 
 def built_in(directory: str | Path) -> Path | None:
@@ -101,10 +120,8 @@ def build(out_dir: str | Path) -> Path:
     cc.output_dir = str(out_dir)
     cc.verbose = False
     copies = K.numba_copies(parallel=False, cache=False)
-    for name, codes in SIGNATURES.items():
-        for index in INDEX_WIDTHS:
-            full = (*codes, *_TAIL, *(("f8:2",) if name in _SCRATCH else ()))
-            cc.export(f"{name}_{index}", _numba_signature(full, index))(copies[name].py_func)
+    for export, signature in exports().items():
+        cc.export(export, signature)(copies[export.rsplit("_", 1)[0]].py_func)
     cc.compile()
     built = built_in(out_dir)
     if built is None:

@@ -466,8 +466,9 @@ def _import_numba() -> types.ModuleType:
 @functools.cache
 def source_tag() -> str:
     """A hash of the source compiled into the kernels (this module, the planner and the
-    potentials): the name of every compiled copy carries it (:func:`numba_copies`,
-    :mod:`apf_robot.grid.aot`), so a changed rule never runs from a stale compilation."""
+    potentials): the name of every compiled copy derives from it (:func:`numba_copies`,
+    :func:`apf_robot.grid.aot.module_name`), so a changed rule never runs from a stale
+    compilation."""
     files = (_planner.__file__, _potentials.__file__, __file__)
     return hashlib.sha1(b"".join(Path(f).read_bytes() for f in files)).hexdigest()[:12]
 

@@ -81,6 +81,8 @@ def test_arguments_they_were_not_built_for_run_another_copy(aot_built, key_door)
     m, f = key_door
     good = _before(m, f)
     assert aot.kernel("waterflow_many", tuple(good)) is aot_built.waterflow_many_i4
+    numpy_scalars = [*good[:6], np.int64(good[6]), good[7], np.float64(good[8])]
+    assert aot.kernel("waterflow_many", tuple(numpy_scalars)) is aot_built.waterflow_many_i4
     wide = [good[0].astype(np.int64), *good[1:]]
     assert aot.kernel("waterflow_many", tuple(wide)) is aot_built.waterflow_many_i8
     wrong = {
@@ -90,6 +92,10 @@ def test_arguments_they_were_not_built_for_run_another_copy(aot_built, key_door)
         "a strided mask": (1, np.repeat(good[1], 2)[::2]),
         "a bool as the action count": (5, True),
         "a float as the start": (6, float(good[6])),
+        "an int32 start": (6, np.int32(good[6])),
+        "a start beyond int64": (6, 2**63),
+        "a float32 fill speed": (8, np.float32(good[8])),
+        "a long double fill speed": (8, np.longdouble(good[8])),
         "a list for the limits": (7, list(good[7])),
     }
     for what, (i, arg) in wrong.items():

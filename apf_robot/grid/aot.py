@@ -171,13 +171,18 @@ def load(directory: str | Path | None = None) -> types.ModuleType | None:
 
 def _matches(code: str, arg: Any, index: str) -> bool:
     """Whether ``arg`` is what the extension's argument ``code`` unboxes without a copy or a
-    conversion: a Python or numpy number of that kind, or a C-contiguous array of that
-    dtype and dimension."""
+    conversion: a number of exactly that type (a Python int within int64 or an
+    ``np.int64``; a Python float or an ``np.float64``), or a C-contiguous array of that
+    dtype and dimension. A float32 or int32 scalar is refused: the extension would widen
+    it, where the plain-Python copy computes in its own width; a Python int beyond int64
+    would fail inside the call."""
     dtype, _, ndim = code.replace("X", f"{index}:1").partition(":")
     if not ndim:
         if dtype == "i8":
-            return isinstance(arg, int | np.integer) and not isinstance(arg, bool)
-        return isinstance(arg, float | np.floating)
+            if isinstance(arg, bool) or not isinstance(arg, int | np.int64):
+                return False
+            return -(2**63) <= int(arg) < 2**63
+        return isinstance(arg, float)  # np.float64 is a float; float32 is not
     return (
         isinstance(arg, np.ndarray)
         and arg.dtype == _DTYPES[dtype]

@@ -69,6 +69,23 @@ def test_a_long_batch_moves_to_numba_on_several_cores(
     assert run_waterflow(m, f, simulations=4, **KW).engine == "aot"
 
 
+def test_every_form_of_starting_field_runs_them(aot_built, key_door, numba_not_imported):
+    # a batch's copy of the field, made from any of these, has C-ordered rows (a copy of a
+    # broadcast is F-ordered, which the ahead-of-time copies refuse: numba's would run)
+    m, f = key_door
+    ref = run_waterflow(m, f, simulations=3, single="python", **KW)
+    forms = {
+        "float (n,)": f,
+        "float (simulations, n)": np.tile(f, (3, 1)),
+        "Potentials (n,)": Potentials.from_float(f),
+        "Potentials (simulations, n)": Potentials.from_float(np.tile(f, (3, 1))),
+    }
+    for what, field in forms.items():
+        r = run_waterflow(m, field, simulations=3, **KW)
+        assert r.engine == "aot", what
+        assert np.array_equal(r.steps, ref.steps) and r.potentials.equal(ref.potentials), what
+
+
 def _before(m, f, sims=2):
     pots = Potentials.from_float(np.broadcast_to(f, (sims, m.n_states)))
     nxt = np.ascontiguousarray(m.next_state).reshape(-1)

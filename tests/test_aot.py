@@ -86,6 +86,18 @@ def test_every_form_of_starting_field_runs_them(aot_built, key_door, numba_not_i
         assert np.array_equal(r.steps, ref.steps) and r.potentials.equal(ref.potentials), what
 
 
+def test_an_unknown_choice_of_copy_is_refused(key_door):
+    m, f = key_door
+    kw = dict(simulations=2, trials=2, max_steps=100, seed=0)
+    for bad in ("jit", "numba", "python"):  # run_waterflow's `single` words, not `jit`'s
+        with pytest.raises(ValueError, match="jit must be None, True, False or 'aot'"):
+            runner.run_random_walk(m, jit=bad, **kw)
+    # a numpy bool chooses as a bool does (it had silently run plain Python)
+    assert runner.run_random_walk(m, jit=np.False_, **kw).engine == "python"
+    if K.have_numba():
+        assert runner.run_random_walk(m, jit=np.True_, **kw).engine == "numba"
+
+
 def _before(m, f, sims=2):
     pots = Potentials.from_float(np.broadcast_to(f, (sims, m.n_states)))
     nxt = np.ascontiguousarray(m.next_state).reshape(-1)

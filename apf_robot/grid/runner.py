@@ -206,6 +206,7 @@ def run_kernel(
       numba after :data:`JIT_AFTER` decisions when numba is installed.
     - True: numba's copies from the start (numba required); ``"aot"``: the ahead-of-time
       copies throughout (RuntimeError when there are none); False: plain Python throughout.
+      Any other value is a ValueError (a numpy bool counts as a bool).
 
     ``parallel`` spreads a batch over the cores (numba's copies only). Returns ``(steps,
     reached, collisions, raised, stopped, failed, paths, decisions, engine)``, the first six
@@ -213,6 +214,10 @@ def run_kernel(
     that entered a failure state); ``engine`` is the copy the run ended on (``"python"``,
     ``"aot"`` or ``"numba"``).
     """
+    if jit is not None and not (isinstance(jit, str) and jit == "aot"):
+        if isinstance(jit, str) or jit not in (True, False):  # not a silent plain-Python run
+            raise ValueError(f"jit must be None, True, False or 'aot', not {jit!r}")
+        jit = bool(jit)  # a numpy bool, or 1, chooses as True does
     trials = len(limits)
     limits = np.ascontiguousarray(limits, dtype=np.int64)
     st = np.zeros((simulations, K.ST_SIZE), dtype=np.int64)

@@ -22,7 +22,11 @@ from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
 def _import_aot(root: Path) -> types.ModuleType:
     """apf_robot.grid.aot from the source tree, without running ``apf_robot/__init__.py``
-    (it imports the whole package, whose dependencies the build environment lacks)."""
+    (it imports the whole package, whose dependencies the build environment lacks). An
+    apf_robot imported in this process already (an installed one) is dropped first, or its
+    modules would stand in for the tree's; the caller puts it back."""
+    for name in [n for n in sys.modules if n.split(".")[0] == "apf_robot"]:
+        del sys.modules[name]
     package = types.ModuleType("apf_robot")
     package.__path__ = [str(root / "apf_robot")]
     sys.modules["apf_robot"] = package

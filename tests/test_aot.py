@@ -3,10 +3,12 @@ leaves them for numba's parallel copies, and that they are never used on argumen
 source they were not built for. That they make the plain loops' decisions bit for bit is
 in tests/test_potentials.py (every learner, several worlds, both index widths)."""
 
+import importlib.util
 import json
 import shutil
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +20,7 @@ from apf_robot.grid import kernels as K
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.method.potentials import Potentials
 
+ROOT = Path(__file__).resolve().parent.parent
 KW = dict(trials=6, max_steps=3000, seed=3, record_paths=False)
 
 
@@ -211,3 +214,34 @@ def test_only_this_interpreters_build_counts(aot_built, tmp_path, monkeypatch):
     assert foreign.exists()  # kept: it is the other interpreter's
     assert aot.load(tmp_path).waterflow_many_i8 is not None
     assert aot.refresh(tmp_path) == tmp_path / f"{name}{own}" and len(built) == 1
+
+
+def _hatch_build(monkeypatch):
+    """hatch_build.py's hook class, on a stand-in for hatchling's base class (the tests'
+    environment need not have hatchling; pip's build of the package runs the real one)."""
+    interface = types.ModuleType("hatchling.builders.hooks.plugin.interface")
+    interface.BuildHookInterface = type("BuildHookInterface", (), {})
+    for name in ("hatchling", "hatchling.builders", "hatchling.builders.hooks"):
+        monkeypatch.setitem(sys.modules, name, types.ModuleType(name))
+    monkeypatch.setitem(sys.modules, "hatchling.builders.hooks.plugin", interface)
+    monkeypatch.setitem(sys.modules, interface.__name__, interface)
+    spec = importlib.util.spec_from_file_location("hatch_build", ROOT / "hatch_build.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)  # not kept in sys.modules
+    return module.AheadOfTimeKernels
+
+
+def test_the_build_hook_builds_this_trees_source_and_restores_the_process(aot_built, monkeypatch):
+    hook = _hatch_build(monkeypatch)()
+    said = []
+    hook.target_name, hook.root = "wheel", str(ROOT)
+    hook.app = types.SimpleNamespace(display_info=said.append, display_warning=said.append)
+    # an apf_robot of other source imported in the building process already
+    other = types.ModuleType("apf_robot.grid.aot")
+    other.module_name = lambda: "_aot_000000000000"
+    monkeypatch.setitem(sys.modules, "apf_robot.grid.aot", other)
+    before = dict(sys.modules)
+    hook.initialize("editable", {})  # the tree's build is there (aot_built): no compiling
+    assert said == [f"apf-robot: kernels compiled ahead of time ({aot.module_name()})"]
+    now = {k: m for k, m in sys.modules.items() if k.split(".")[0] == "apf_robot"}
+    assert now == {k: m for k, m in before.items() if k.split(".")[0] == "apf_robot"}

@@ -3,10 +3,13 @@ leaves them for numba's parallel copies, and that they are never used on argumen
 source they were not built for. That they make the plain loops' decisions bit for bit is
 in tests/test_potentials.py (every learner, several worlds, both index widths)."""
 
+import importlib.util
 import json
 import shutil
 import subprocess
 import sys
+import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +20,7 @@ from apf_robot.grid import kernels as K
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.method.potentials import Potentials
 
+ROOT = Path(__file__).resolve().parent.parent
 KW = dict(trials=6, max_steps=3000, seed=3, record_paths=False)
 
 
@@ -68,6 +72,35 @@ def test_a_long_batch_moves_to_numba_on_several_cores(
     assert run_waterflow(m, f, simulations=4, **KW).engine == "aot"
 
 
+def test_every_form_of_starting_field_runs_them(aot_built, key_door, numba_not_imported):
+    # a batch's copy of the field, made from any of these, has C-ordered rows (a copy of a
+    # broadcast is F-ordered, which the ahead-of-time copies refuse: numba's would run)
+    m, f = key_door
+    ref = run_waterflow(m, f, simulations=3, single="python", **KW)
+    forms = {
+        "float (n,)": f,
+        "float (simulations, n)": np.tile(f, (3, 1)),
+        "Potentials (n,)": Potentials.from_float(f),
+        "Potentials (simulations, n)": Potentials.from_float(np.tile(f, (3, 1))),
+    }
+    for what, field in forms.items():
+        r = run_waterflow(m, field, simulations=3, **KW)
+        assert r.engine == "aot", what
+        assert np.array_equal(r.steps, ref.steps) and r.potentials.equal(ref.potentials), what
+
+
+def test_an_unknown_choice_of_copy_is_refused(key_door):
+    m, f = key_door
+    kw = dict(simulations=2, trials=2, max_steps=100, seed=0)
+    for bad in ("jit", "numba", "python"):  # run_waterflow's `single` words, not `jit`'s
+        with pytest.raises(ValueError, match="jit must be None, True, False or 'aot'"):
+            runner.run_random_walk(m, jit=bad, **kw)
+    # a numpy bool chooses as a bool does (it had silently run plain Python)
+    assert runner.run_random_walk(m, jit=np.False_, **kw).engine == "python"
+    if K.have_numba():
+        assert runner.run_random_walk(m, jit=np.True_, **kw).engine == "numba"
+
+
 def _before(m, f, sims=2):
     pots = Potentials.from_float(np.broadcast_to(f, (sims, m.n_states)))
     nxt = np.ascontiguousarray(m.next_state).reshape(-1)
@@ -80,6 +113,8 @@ def test_arguments_they_were_not_built_for_run_another_copy(aot_built, key_door)
     m, f = key_door
     good = _before(m, f)
     assert aot.kernel("waterflow_many", tuple(good)) is aot_built.waterflow_many_i4
+    numpy_scalars = [*good[:6], np.int64(good[6]), good[7], np.float64(good[8])]
+    assert aot.kernel("waterflow_many", tuple(numpy_scalars)) is aot_built.waterflow_many_i4
     wide = [good[0].astype(np.int64), *good[1:]]
     assert aot.kernel("waterflow_many", tuple(wide)) is aot_built.waterflow_many_i8
     wrong = {
@@ -89,6 +124,10 @@ def test_arguments_they_were_not_built_for_run_another_copy(aot_built, key_door)
         "a strided mask": (1, np.repeat(good[1], 2)[::2]),
         "a bool as the action count": (5, True),
         "a float as the start": (6, float(good[6])),
+        "an int32 start": (6, np.int32(good[6])),
+        "a start beyond int64": (6, 2**63),
+        "a float32 fill speed": (8, np.float32(good[8])),
+        "a long double fill speed": (8, np.longdouble(good[8])),
         "a list for the limits": (7, list(good[7])),
     }
     for what, (i, arg) in wrong.items():
@@ -119,6 +158,27 @@ def test_a_build_of_other_source_is_never_loaded_and_refresh_removes_it(aot_buil
     assert aot.load(tmp_path) is not None
 
 
+def test_a_build_for_other_argument_types_is_never_loaded(aot_built, monkeypatch):
+    # SIGNATURES (or the tail) edited, the kernels' source not: the module built before
+    # unboxes the former types, so it must not be found
+    name = aot.module_name()
+    v_int = (*aot.SIGNATURES["waterflow_many"][:-1], "i8")
+    for attr, value in (
+        ("SIGNATURES", dict(aot.SIGNATURES, waterflow_many=v_int)),
+        ("_TAIL", (*aot._TAIL[:-1], "i4:1")),
+    ):
+        with monkeypatch.context() as m:
+            m.setattr(aot, attr, value)
+            assert aot.module_name() != name, attr
+            aot._LOADED.clear()
+            try:
+                assert aot.load() is None, attr
+                assert aot.kernel("waterflow_many", ()) is None
+            finally:
+                aot._LOADED.clear()
+    assert aot.module_name() == name and aot.load() is aot_built
+
+
 def test_check_says_whether_the_install_built_them(aot_built, monkeypatch, capsys):
     assert aot.main(["--check"]) == 0
     assert capsys.readouterr().out.strip() == aot_built.__file__
@@ -131,3 +191,57 @@ def test_check_says_whether_the_install_built_them(aot_built, monkeypatch, capsy
     err = capsys.readouterr().err
     assert "no _aot_000000000000" in err and "pip install -e ." in err
     assert aot.main(["a", "b"]) == 2
+
+
+def test_only_this_interpreters_build_counts(aot_built, tmp_path, monkeypatch):
+    # a tree shared by several Pythons: another interpreter's build of the same source (a
+    # suffix this one does not import; here not even a module) sorts before this one's
+    name = aot.module_name()
+    own = aot_built.__file__[aot_built.__file__.index(name) + len(name) :]
+    foreign = tmp_path / f"{name}.cpython-0-foreign.so"
+    foreign.write_bytes(b"not this interpreter's module")
+    built = []
+
+    def build(directory):  # instead of 20 s of compiling: a copy of this interpreter's build
+        built.append(directory)
+        return Path(shutil.copy(aot_built.__file__, tmp_path / f"{name}{own}"))
+
+    monkeypatch.setattr(aot, "build", build)
+    assert aot.built_in(tmp_path) is None and aot.load(tmp_path) is None
+    aot._LOADED.clear()
+    assert aot.refresh(tmp_path) == tmp_path / f"{name}{own}"
+    assert built == [tmp_path]  # the foreign build did not stand in for this one's
+    assert foreign.exists()  # kept: it is the other interpreter's
+    assert aot.load(tmp_path).waterflow_many_i8 is not None
+    assert aot.refresh(tmp_path) == tmp_path / f"{name}{own}" and len(built) == 1
+
+
+def _hatch_build(monkeypatch):
+    """hatch_build.py's hook class, on a stand-in for hatchling's base class (the tests'
+    environment need not have hatchling; pip's build of the package runs the real one)."""
+    interface = types.ModuleType("hatchling.builders.hooks.plugin.interface")
+    interface.BuildHookInterface = type("BuildHookInterface", (), {})
+    for name in ("hatchling", "hatchling.builders", "hatchling.builders.hooks"):
+        monkeypatch.setitem(sys.modules, name, types.ModuleType(name))
+    monkeypatch.setitem(sys.modules, "hatchling.builders.hooks.plugin", interface)
+    monkeypatch.setitem(sys.modules, interface.__name__, interface)
+    spec = importlib.util.spec_from_file_location("hatch_build", ROOT / "hatch_build.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)  # not kept in sys.modules
+    return module.AheadOfTimeKernels
+
+
+def test_the_build_hook_builds_this_trees_source_and_restores_the_process(aot_built, monkeypatch):
+    hook = _hatch_build(monkeypatch)()
+    said = []
+    hook.target_name, hook.root = "wheel", str(ROOT)
+    hook.app = types.SimpleNamespace(display_info=said.append, display_warning=said.append)
+    # an apf_robot of other source imported in the building process already
+    other = types.ModuleType("apf_robot.grid.aot")
+    other.module_name = lambda: "_aot_000000000000"
+    monkeypatch.setitem(sys.modules, "apf_robot.grid.aot", other)
+    before = dict(sys.modules)
+    hook.initialize("editable", {})  # the tree's build is there (aot_built): no compiling
+    assert said == [f"apf-robot: kernels compiled ahead of time ({aot.module_name()})"]
+    now = {k: m for k, m in sys.modules.items() if k.split(".")[0] == "apf_robot"}
+    assert now == {k: m for k, m in before.items() if k.split(".")[0] == "apf_robot"}

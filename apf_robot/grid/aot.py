@@ -7,9 +7,11 @@ short batch such as ``apf-robot table1 key_door`` spends learning. This module c
 the same kernels (:data:`apf_robot.grid.kernels.MANY`, from the same source, by numba's
 ahead-of-time compiler ``numba.pycc``) once, when the package is built
 (``hatch_build.py``), into ``apf_robot/grid/_aot_<tag>``, a module that needs only
-numpy at run time. ``<tag>`` is :func:`apf_robot.grid.kernels.source_tag`, the hash of
-the kernels' source: a module built from other source is never found, so a stale build
-can never run (the runs then use numba's just-in-time copies, or plain Python).
+numpy at run time. ``<tag>`` is a hash of the kernels' source
+(:func:`apf_robot.grid.kernels.source_tag`) and of the argument types each kernel is
+built for (:data:`SIGNATURES`): a module built from other source or for other types is
+never found, so a stale build can never run (the runs then use numba's just-in-time
+copies, or plain Python).
 
 The ahead-of-time copies run on one core (``numba.pycc`` has no ``prange``); each
 kernel exists for both index widths a model's ``next_state`` may have (int32, int64),
@@ -23,7 +25,9 @@ compiler); ``pip install`` does it when both are there, and goes on without it w
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import importlib.machinery
 import importlib.util
 import sys
 import types
@@ -60,8 +64,35 @@ _DTYPES = {"b1": "bool", "i1": "int8", "i4": "int32", "i8": "int64", "f8": "floa
 
 
 def module_name() -> str:
-    """The extension module's name for this source: ``_aot_<source tag>``."""
-    return f"_aot_{K.source_tag()}"
+    """The extension module's name for this source and these signatures: ``_aot_`` and 12
+    hex digits of a hash of :func:`~apf_robot.grid.kernels.source_tag` and
+    :func:`exports` (an edit of :data:`SIGNATURES` alone must not find the former build,
+    whose functions unbox other types)."""
+    key = K.source_tag() + repr(sorted(exports().items()))
+    return f"_aot_{hashlib.sha1(key.encode()).hexdigest()[:12]}"
+
+
+def exports() -> dict[str, str]:
+    """Every function the module holds, ``<kernel>_<index width>``, with its numba
+    signature: :data:`SIGNATURES`, then the tail run_kernel adds (and a scratch row)."""
+    return {
+        f"{name}_{index}": _numba_signature(
+            (*codes, *_TAIL, *(("f8:2",) if name in _SCRATCH else ())), index
+        )
+        for name, codes in SIGNATURES.items()
+        for index in INDEX_WIDTHS
+    }
+
+
+def built_in(directory: str | Path) -> Path | None:
+    """The module built from this source for this interpreter in ``directory``, or None.
+    Only this interpreter's extension suffixes count: a source tree shared by several
+    Pythons holds one build for each (``_aot_<tag>.cpython-312-…so`` beside ``-311-``)."""
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        path = Path(directory) / (module_name() + suffix)
+        if path.is_file():
+            return path
+    return None
 
 
 def _numba_signature(codes: tuple[str, ...], index: str) -> str:
@@ -89,27 +120,24 @@ def build(out_dir: str | Path) -> Path:
     cc.output_dir = str(out_dir)
     cc.verbose = False
     copies = K.numba_copies(parallel=False, cache=False)
-    for name, codes in SIGNATURES.items():
-        for index in INDEX_WIDTHS:
-            full = (*codes, *_TAIL, *(("f8:2",) if name in _SCRATCH else ()))
-            cc.export(f"{name}_{index}", _numba_signature(full, index))(copies[name].py_func)
+    for export, signature in exports().items():
+        cc.export(export, signature)(copies[export.rsplit("_", 1)[0]].py_func)
     cc.compile()
-    found = sorted(out_dir.glob(module_name() + ".*"))
-    if not found:
+    built = built_in(out_dir)
+    if built is None:
         raise RuntimeError(f"numba.pycc wrote no module {module_name()} in {out_dir}")
-    return found[0]
+    return built
 
 
 def refresh(directory: str | Path = HERE) -> Path:
     """Make sure ``directory`` holds the module built from this source, as an editable
-    install does (``hatch_build.py``): build it unless it is there, and remove builds of
-    other source. Returns its path."""
+    install does (``hatch_build.py``): build it unless it is there for this interpreter
+    (:func:`built_in`), and remove builds of other source. Returns its path."""
     directory = Path(directory)
     for old in directory.glob("_aot_*"):
         if not old.name.startswith(module_name() + "."):
             old.unlink()
-    found = sorted(directory.glob(module_name() + ".*"))
-    built = found[0] if found else build(directory)
+    built = built_in(directory) or build(directory)
     _LOADED.clear()
     importlib.invalidate_caches()
     return built
@@ -131,9 +159,9 @@ def load(directory: str | Path | None = None) -> types.ModuleType | None:
         except ImportError:
             module = None
     else:
-        found = sorted(Path(directory).glob(module_name() + ".*"))
-        if found:
-            spec = importlib.util.spec_from_file_location(module_name(), found[0])
+        found = built_in(directory)
+        if found is not None:
+            spec = importlib.util.spec_from_file_location(module_name(), found)
             if spec is not None and spec.loader is not None:
                 module = importlib.util.module_from_spec(spec)
                 spec.loader.exec_module(module)
@@ -143,13 +171,18 @@ def load(directory: str | Path | None = None) -> types.ModuleType | None:
 
 def _matches(code: str, arg: Any, index: str) -> bool:
     """Whether ``arg`` is what the extension's argument ``code`` unboxes without a copy or a
-    conversion: a Python or numpy number of that kind, or a C-contiguous array of that
-    dtype and dimension."""
+    conversion: a number of exactly that type (a Python int within int64 or an
+    ``np.int64``; a Python float or an ``np.float64``), or a C-contiguous array of that
+    dtype and dimension. A float32 or int32 scalar is refused: the extension would widen
+    it, where the plain-Python copy computes in its own width; a Python int beyond int64
+    would fail inside the call."""
     dtype, _, ndim = code.replace("X", f"{index}:1").partition(":")
     if not ndim:
         if dtype == "i8":
-            return isinstance(arg, int | np.integer) and not isinstance(arg, bool)
-        return isinstance(arg, float | np.floating)
+            if isinstance(arg, bool) or not isinstance(arg, int | np.int64):
+                return False
+            return -(2**63) <= int(arg) < 2**63
+        return isinstance(arg, float)  # np.float64 is a float; float32 is not
     return (
         isinstance(arg, np.ndarray)
         and arg.dtype == _DTYPES[dtype]

@@ -245,3 +245,120 @@ def test_the_build_hook_builds_this_trees_source_and_restores_the_process(aot_bu
     assert said == [f"apf-robot: kernels compiled ahead of time ({aot.module_name()})"]
     now = {k: m for k, m in sys.modules.items() if k.split(".")[0] == "apf_robot"}
     assert now == {k: m for k, m in before.items() if k.split(".")[0] == "apf_robot"}
+
+
+def test_the_build_asks_for_numba_only_where_numba_has_wheels(monkeypatch):
+    hook_class = _hatch_build(monkeypatch)
+    hb = hook_class.initialize.__globals__  # hatch_build.py's namespace
+    monkeypatch.delenv("APF_ROBOT_AOT", raising=False)
+    hook = hook_class()
+    assert hook.dependencies() == hb["BUILD_REQUIRES"]  # this machine: glibc x86_64 CPython
+    assert any(r.startswith("numba") for r in hb["BUILD_REQUIRES"])
+    platforms = {  # (implementation, sys.platform, machine, libc): has wheels
+        ("CPython", "linux", "x86_64", "glibc"): True,
+        ("CPython", "linux", "aarch64", "glibc"): True,
+        ("CPython", "linux", "x86_64", ""): False,  # musl (Alpine): no libc_ver
+        ("CPython", "darwin", "arm64", ""): True,
+        ("CPython", "darwin", "x86_64", ""): False,
+        ("CPython", "win32", "AMD64", ""): True,
+        ("PyPy", "linux", "x86_64", "glibc"): False,
+        ("CPython", "freebsd14", "amd64", ""): False,
+    }
+    for (impl, plat, machine, libc), want in platforms.items():
+        monkeypatch.setattr(hb["platform"], "python_implementation", lambda i=impl: i)
+        monkeypatch.setattr(hb["platform"], "machine", lambda m=machine: m)
+        monkeypatch.setattr(hb["platform"], "libc_ver", lambda c=libc: (c, ""))
+        monkeypatch.setattr(hb["sys"], "platform", plat)
+        assert hb["numba_has_wheels"]() is want, (impl, plat, machine, libc)
+        assert (hook.dependencies() == hb["BUILD_REQUIRES"]) is want
+    monkeypatch.setattr(hb["sys"], "platform", "linux")
+    monkeypatch.setattr(hb["platform"], "python_implementation", lambda: "CPython")
+    monkeypatch.setattr(hb["platform"], "machine", lambda: "x86_64")
+    monkeypatch.setattr(hb["platform"], "libc_ver", lambda: ("glibc", "2.36"))
+    monkeypatch.setattr(hb["sys"], "version_info", (3, 16, 0))
+    assert not hb["numba_has_wheels"]()  # a Python newer than numba's wheels
+
+
+def test_APF_ROBOT_AOT_0_skips_the_compilation_and_other_values_are_refused(monkeypatch):
+    hook_class = _hatch_build(monkeypatch)
+    hook = hook_class()
+    said = []
+    hook.target_name, hook.root = "wheel", str(ROOT)
+    hook.app = types.SimpleNamespace(display_info=said.append, display_warning=said.append)
+    monkeypatch.setenv("APF_ROBOT_AOT", "0")
+    assert hook.dependencies() == []
+    data: dict = {"force_include": {}}
+    hook.initialize("standard", data)  # would take half a minute if it compiled
+    assert data == {"force_include": {}} and said == [
+        "apf-robot: APF_ROBOT_AOT=0: kernels not compiled ahead of time"
+    ]
+    for bad in ("yes", "2", ""):
+        monkeypatch.setenv("APF_ROBOT_AOT", bad)
+        with pytest.raises(ValueError, match=r"APF_ROBOT_AOT=.*must be 1 .* or 0") as err:
+            hook.dependencies()
+        assert "\n" not in str(err.value)
+
+
+def test_every_call_is_checked_whole_against_what_was_built(aot_built, key_door):
+    import inspect
+
+    for name in aot.SIGNATURES:  # one code per parameter of the kernel itself
+        assert len(aot.codes(name)) == len(inspect.signature(getattr(K, name)).parameters)
+    assert aot.codes("q_many")[-1] == "f8:2" and aot.codes("waterflow_many")[-1] == "i8:1"
+    m, f = key_door
+    before = _before(m, f)
+    rows = np.array([0, 1])
+    i8 = np.int64
+    tail = [rows, np.zeros((2, 4)), np.zeros((2, K.ST_SIZE), i8), np.zeros((2, 10), i8),
+            np.zeros((2, 4), i8), np.zeros(2, i8)]  # fmt: skip
+    aot.check_call("waterflow_many", (*before, *tail))  # as run_kernel builds them
+    bad = [
+        (13, np.zeros(4, np.int64)),  # a 1-D path
+        (10, np.zeros((2, 4), np.float32)),  # float32 draws
+        (10, np.zeros((2, 8))[:, ::2]),  # strided draws
+        (9, rows.astype(np.int32)),  # int32 rows
+    ]
+    for k, arg in bad:
+        args = [*before, *tail]
+        args[k] = arg
+        with pytest.raises(RuntimeError, match=f"argument {k} is"):
+            aot.check_call("waterflow_many", tuple(args))
+    with pytest.raises(RuntimeError, match="arguments, built ahead of time for"):
+        aot.check_call("waterflow_many", (*before, *tail, np.zeros((2, 1))))  # a scratch row
+
+
+def test_version_says_whether_the_kernels_were_compiled_ahead_of_time(
+    aot_built, monkeypatch, capsys
+):
+    from apf_robot import __version__
+    from apf_robot.cli import main
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    assert (
+        capsys.readouterr().out
+        == f"apf-robot {__version__} (grid kernels compiled ahead of time)\n"
+    )
+    monkeypatch.setattr(aot, "load", lambda: None)
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    out = capsys.readouterr().out
+    assert "not compiled ahead of time" in out and "pip install -e ." in out
+
+
+def test_building_without_numba_says_what_to_install(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "numba.pycc", None)  # import fails, as without numba
+    assert aot.main([]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pip install numba setuptools" in err
+
+
+def test_run_kernel_checks_every_ahead_of_time_call(aot_built, key_door, monkeypatch):
+    m, f = key_door
+    checked = []
+    check = aot.check_call
+    monkeypatch.setattr(aot, "check_call", lambda n, a: checked.append(n) or check(n, a))
+    r = run_waterflow(m, f, simulations=2, single="aot", **(KW | dict(trials=40)))
+    assert r.decisions > 2 * 8192  # more than one round (blocks of at most 8,192 each)
+    assert r.engine == "aot" and len(checked) >= 2 and set(checked) == {"waterflow_many"}

@@ -224,6 +224,24 @@ def _record(sp) -> None:
     )
 
 
+class _Version(argparse.Action):
+    """``--version``: the version and whether the grid's kernels were compiled ahead of time
+    for this source (asked only when the option is given)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from apf_robot.grid import aot
+
+        if aot.load() is not None:
+            how = "grid kernels compiled ahead of time"
+        else:
+            how = (
+                "grid kernels not compiled ahead of time for this source: runs use numba or "
+                "plain Python; pip install -e . compiles them"
+            )
+        print(f"{PROG} {__version__} ({how})")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every command; each shared option is defined once, above."""
     from apf_robot.cli import commands as c
@@ -233,7 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Reinforcement-learning navigation with an artificial "
         "potential field and virtual water flow.",
     )
-    p.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    p.add_argument(
+        "--version", action=_Version, nargs=0, help="the version, and how the grid's kernels run"
+    )
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     demo = sub.add_parser("demo", help="learn the bundled key-and-door maze and show the result")

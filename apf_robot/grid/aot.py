@@ -29,6 +29,7 @@ import hashlib
 import importlib
 import importlib.machinery
 import importlib.util
+import inspect
 import sys
 import types
 from pathlib import Path
@@ -43,7 +44,7 @@ HERE = Path(__file__).parent  # where an install puts the module
 # Every kernel's leading arguments (a learner's Tables.before), in order: "X" the model's
 # index array (next_state, flat), a dtype code with ":1" or ":2" a C-contiguous array of that
 # many dimensions, a bare dtype code a scalar. run_kernel adds the tail (rows, us, st, out,
-# path, used) and, for the kernels in _SCRATCH, a scratch row.
+# path, used) and, for a kernel that takes one, a scratch row (codes()).
 SIGNATURES: dict[str, tuple[str, ...]] = {
     # nxt, blk, terminal, mant, expo, n_actions, start, limits, v
     "waterflow_many": ("X", "b1:1", "i1:1", "f8:2", "i8:2", "i8", "i8", "i8:1", "f8"),
@@ -58,7 +59,6 @@ SIGNATURES: dict[str, tuple[str, ...]] = {
     "q_many": ("X", "b1:1", "i1:1", "f8:2", "f8:1", "f8:1", "i8", "i8", "i8:1", "f8", "f8", "i8"),
 }
 _TAIL = ("i8:1", "f8:2", "i8:2", "i8:2", "i8:2", "i8:1")
-_SCRATCH = ("lrta_many", "q_many")
 INDEX_WIDTHS = ("i4", "i8")
 _DTYPES = {"b1": "bool", "i1": "int8", "i4": "int32", "i8": "int64", "f8": "float64"}
 
@@ -72,14 +72,20 @@ def module_name() -> str:
     return f"_aot_{hashlib.sha1(key.encode()).hexdigest()[:12]}"
 
 
+def codes(name: str) -> tuple[str, ...]:
+    """All of kernel ``name``'s arguments: :data:`SIGNATURES`, the tail run_kernel adds,
+    and a scratch row for a kernel whose last parameter is ``scratch`` (the kernel's own
+    signature says so, as its learner's ``Tables(scratch=...)`` does)."""
+    params = list(inspect.signature(getattr(K, name)).parameters)
+    return (*SIGNATURES[name], *_TAIL, *(("f8:2",) if params[-1] == "scratch" else ()))
+
+
 def exports() -> dict[str, str]:
     """Every function the module holds, ``<kernel>_<index width>``, with its numba
-    signature: :data:`SIGNATURES`, then the tail run_kernel adds (and a scratch row)."""
+    signature (:func:`codes`)."""
     return {
-        f"{name}_{index}": _numba_signature(
-            (*codes, *_TAIL, *(("f8:2",) if name in _SCRATCH else ())), index
-        )
-        for name, codes in SIGNATURES.items()
+        f"{name}_{index}": _numba_signature(codes(name), index)
+        for name in SIGNATURES
         for index in INDEX_WIDTHS
     }
 
@@ -191,22 +197,42 @@ def _matches(code: str, arg: Any, index: str) -> bool:
     )
 
 
+def _index_width(nxt: Any) -> str | None:
+    dtype = getattr(nxt, "dtype", None)
+    return next((w for w in INDEX_WIDTHS if dtype == _DTYPES[w]), None)
+
+
 def kernel(name: str, before: tuple, module: types.ModuleType | None = None):
     """The ahead-of-time copy of kernel ``name`` for leading arguments ``before`` (a
     learner's :attr:`Tables.before <apf_robot.grid.runner.Tables>`), or None when there is
     no module or an argument's type or layout differs from :data:`SIGNATURES` (the caller
-    then runs another copy). ``module`` defaults to :func:`load` ``()``."""
+    then runs another copy). ``module`` defaults to :func:`load` ``()``. Each call's whole
+    argument list is checked again by :func:`check_call`."""
     module = module if module is not None else load()
     if module is None:
         return None
-    codes = SIGNATURES[name]
-    if len(before) != len(codes):
+    want = SIGNATURES[name]
+    index = _index_width(before[0]) if before else None
+    if index is None or len(before) != len(want):
         return None
-    nxt_dtype = getattr(before[0], "dtype", None)
-    index = next((w for w in INDEX_WIDTHS if nxt_dtype == _DTYPES[w]), None)
-    if index is None or not all(_matches(c, a, index) for c, a in zip(codes, before, strict=True)):
+    if not all(_matches(c, a, index) for c, a in zip(want, before, strict=True)):
         return None
     return getattr(module, f"{name}_{index}")
+
+
+def check_call(name: str, args: tuple) -> None:
+    """Refuse a call of kernel ``name``'s ahead-of-time copy whose arguments (all of them,
+    the tail run_kernel builds included) are not what it was built for: numba's unboxing
+    checks an array's item size only, so a wrong dimension or layout would read memory
+    wrongly, silently. RuntimeError: a bug in the caller, never a user's input."""
+    index = _index_width(args[0]) if args else None
+    want = codes(name)
+    if index is None or len(args) != len(want):
+        raise RuntimeError(f"{name}: {len(args)} arguments, built ahead of time for {len(want)}")
+    for k, (c, a) in enumerate(zip(want, args, strict=True)):
+        if not _matches(c, a, index):
+            got = f"{a.dtype} {a.ndim}-D" if isinstance(a, np.ndarray) else type(a).__name__
+            raise RuntimeError(f"{name}: argument {k} is {got}, not {c} as built ahead of time")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -229,6 +255,15 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         print(module.__file__)
         return 0
+    try:
+        import numba.pycc  # noqa: F401
+    except ImportError as exc:
+        print(
+            f"apf_robot.grid.aot: cannot compile: {exc} (pip install numba setuptools, with a "
+            "C compiler, then run this again)",
+            file=sys.stderr,
+        )
+        return 2
     print(refresh(argv[0]) if argv else refresh())
     return 0
 

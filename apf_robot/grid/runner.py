@@ -268,6 +268,8 @@ def run_kernel(
         args = (*tables.before, rows, us, st, out, path, used)
         if tables.scratch:
             args += (scratch,)
+        if engine == "aot":
+            aot.check_call(tables.kernel, args)
         if kernel is not None:
             kernel(*args)
         else:

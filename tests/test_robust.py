@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from helpers import world_from
 
 from apf_robot import params as P
 from apf_robot.cli import main
@@ -16,7 +18,7 @@ from apf_robot.maze.world import load_world
 from apf_robot.outcomes import REACHED, STUCK
 from apf_robot.params import EstimatorParams, NoiseParams, RecoveryParams, RobotParams
 from apf_robot.robot import recovery as R
-from apf_robot.robot.discretize import Discretizer
+from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import EKF, PoseEstimate
 from apf_robot.robot.frame import Frame
 from apf_robot.robot.trial import COUNTS, FIELDS, ContinuousTrial, robot_counts
@@ -120,6 +122,26 @@ def test_the_discretizer_never_reports_a_cell_off_the_map():
     d = Discretizer(Frame(0.5), StateSpace(3, 3, 2), None, 0.05, 0.75, 0.75)
     assert not d.update(-0.3, 0.75) and not d.update(0.75, 9.0) and d.cell == (1, 1)
     assert d.update(1.25, 0.75) and d.cell == (1, 2)
+
+
+def test_an_estimate_in_a_shut_door_is_put_back_at_a_quarter_cell_inside_its_cell():
+    # 0.5 m cells; row 1 is "#S.D.G#": the door at (1, 3) is x 1.5-2.0 m, y 0.5-1.0 m. The
+    # reported cell (1, 2) is x 1.0-1.5 m; a margin of 0.3 m is more than a quarter cell, so
+    # the put-back point lies 0.125 m inside the border: x = 1.5 - 0.125 = 1.375 m
+    world = world_from("#######\n#S.D.G#\n#K#####\n#######")
+    free = FreeSpace(Frame(0.5), world.walls, world.door_mask)
+    door = (1.75, 0.75)
+    assert not free.contains(*door, False) and free.contains(*door, True)
+    assert not free.contains(1.25, 1.25, True)  # the wall below the reported cell
+    assert not free.contains(-0.1, 0.75, True) and not free.contains(1.25, 9.0, True)  # off
+    moved = []
+    body = SimpleNamespace(seen=(*door, 0.0), relocate=lambda x, y: moved.append((x, y)))
+    reloc = Relocaliser(free, 0.3)
+    assert reloc.check(body, (1, 2), False) == (1.375, 0.75, True)
+    assert reloc.check(body, (1, 2), False) == (1.375, 0.75, False)  # the same excursion
+    assert moved == [(1.375, 0.75)] * 2
+    assert reloc.check(body, (1, 2), True) is None  # the door open: free space
+    assert reloc.check(body, (1, 2), False)[2]  # a new excursion
 
 
 @pytest.mark.parametrize("mass", [1.0, 0.01])

@@ -494,3 +494,30 @@ def test_robot_env_puts_an_estimate_outside_the_free_space_back_into_its_cell():
     excursions = sum(1 for i, k in enumerate(moved) if i == 0 or moved[i - 1] != k - 1)
     assert 20 < excursions < len(moved)  # many, and some last several steps
     assert info["localization_failures"] == excursions
+
+
+def test_robot_env_without_pose_noise_puts_a_believed_pose_in_a_wall_back_as_the_loop_does():
+    # noiseless sensing has no estimator: the believed pose is the true one, outside the
+    # free space only if the disc tunnelled into a wall (here forced, at steps 5-7). The
+    # robot loop then drives and discretizes from the put-back point; so must Robot-v0
+    world = world_from(ROOM, "[continuous]\ncell_size = 0.5\nhysteresis = 0.05\n")
+    env = gym.make(ROBOT_ID, world=world)
+    env.reset(seed=0)
+    body = env.unwrapped.body
+    assert body.estimate is None
+    tick, steps = body.tick, [0]
+
+    def tunnelled(*args):
+        pushes = tick(*args)
+        steps[0] += 1
+        if 5 <= steps[0] <= 7:
+            body.true = body.seen = (0.2, 0.75, 0.0)  # inside the wall left of the start
+        return pushes
+
+    body.tick = tunnelled
+    for k in range(1, 10):
+        obs, _, _, _, info = env.step(np.array([0.0, 0.0], np.float32))
+        if 5 <= k <= 7:  # the start cell (1, 1) is x 0.5-1.0 m: put back 0.05 m inside
+            assert obs[:2].tolist() == pytest.approx([0.55, 0.75]), k
+        assert info["cell"] == (1, 1)
+    assert info["localization_failures"] == 1

@@ -72,7 +72,10 @@ class Body:
         return pushes
 
     def relocate(self, x: float, y: float) -> None:
-        """Put the believed position at ``(x, y)`` (m): a localisation failure's repair."""
+        """Put the believed position at ``(x, y)`` (m): a localisation failure's repair.
+        Without an estimator (noiseless sensing) only ``seen`` moves, until the next tick
+        sets it to the true pose again: the robot loop and ``Robot-v0`` act on the put-back
+        point alike."""
         if self.estimate is not None:
             self.estimate.relocate(x, y)
-            self.seen = (x, y, self.seen[2])
+        self.seen = (x, y, self.seen[2])

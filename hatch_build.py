@@ -33,10 +33,11 @@ BUILD_REQUIRES = ["numba>=0.60", "numpy>=1.26", "setuptools>=61"]
 
 def wanted() -> bool:
     """``APF_ROBOT_AOT``: ``1`` (or unset) compiles the kernels ahead of time where numba
-    has wheels, ``0`` never. Any other value stops the build with one line."""
+    has wheels, ``0`` never. Any other value stops the build with one line (SystemExit:
+    pip shows its message alone, where an exception showed a traceback)."""
     text = os.environ.get("APF_ROBOT_AOT", "1").strip()
     if text not in ("0", "1"):
-        raise ValueError(
+        raise SystemExit(
             f"APF_ROBOT_AOT={text[:40]!r}: must be 1 (compile the grid's kernels ahead of "
             "time, the default) or 0 (do not), e.g. APF_ROBOT_AOT=0 pip install -e ."
         )

@@ -293,10 +293,12 @@ def test_APF_ROBOT_AOT_0_skips_the_compilation_and_other_values_are_refused(monk
         "apf-robot: APF_ROBOT_AOT=0: kernels not compiled ahead of time"
     ]
     for bad in ("yes", "2", ""):
+        # SystemExit: pip shows the backend's one line (a ValueError showed a traceback)
         monkeypatch.setenv("APF_ROBOT_AOT", bad)
-        with pytest.raises(ValueError, match=r"APF_ROBOT_AOT=.*must be 1 .* or 0") as err:
-            hook.dependencies()
-        assert "\n" not in str(err.value)
+        for step in (hook.dependencies, lambda: hook.initialize("standard", data)):
+            with pytest.raises(SystemExit, match=r"APF_ROBOT_AOT=.*must be 1 .* or 0") as err:
+                step()
+            assert "\n" not in str(err.value)
 
 
 def test_every_call_is_checked_whole_against_what_was_built(aot_built, key_door):

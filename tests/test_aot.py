@@ -261,6 +261,7 @@ def test_the_build_asks_for_numba_only_where_numba_has_wheels(monkeypatch):
         ("CPython", "darwin", "arm64", ""): True,
         ("CPython", "darwin", "x86_64", ""): False,
         ("CPython", "win32", "AMD64", ""): True,
+        ("CPython", "win32", "ARM64", ""): False,
         ("PyPy", "linux", "x86_64", "glibc"): False,
         ("CPython", "freebsd14", "amd64", ""): False,
     }
@@ -275,8 +276,13 @@ def test_the_build_asks_for_numba_only_where_numba_has_wheels(monkeypatch):
     monkeypatch.setattr(hb["platform"], "python_implementation", lambda: "CPython")
     monkeypatch.setattr(hb["platform"], "machine", lambda: "x86_64")
     monkeypatch.setattr(hb["platform"], "libc_ver", lambda: ("glibc", "2.36"))
+    monkeypatch.setattr(hb["sys"], "version_info", (3, 15, 0))
+    assert hb["numba_has_wheels"]()  # numba 0.68.1 has cp315 wheels
     monkeypatch.setattr(hb["sys"], "version_info", (3, 16, 0))
     assert not hb["numba_has_wheels"]()  # a Python newer than numba's wheels
+    monkeypatch.setattr(hb["sys"], "version_info", (3, 11, 0))
+    monkeypatch.setattr(hb["sys"], "maxsize", 2**31 - 1)
+    assert not hb["numba_has_wheels"]()  # a 32-bit build
 
 
 def test_APF_ROBOT_AOT_0_skips_the_compilation_and_other_values_are_refused(monkeypatch):

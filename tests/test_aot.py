@@ -247,6 +247,27 @@ def test_the_build_hook_builds_this_trees_source_and_restores_the_process(aot_bu
     assert now == {k: m for k, m in before.items() if k.split(".")[0] == "apf_robot"}
 
 
+def test_a_failed_compilation_is_one_warning_line_and_the_build_goes_on(tmp_path, monkeypatch):
+    # a tree whose aot fails as numba's compiler does, with a message of several lines
+    grid = tmp_path / "apf_robot" / "grid"
+    grid.mkdir(parents=True)
+    (grid / "aot.py").write_text(
+        "def module_name():\n    return '_aot_0'\n"
+        "def refresh(directory):\n    raise RuntimeError('no C compiler:\\n  cc not found')\n"
+    )
+    hook = _hatch_build(monkeypatch)()
+    said = []
+    hook.target_name, hook.root = "wheel", str(tmp_path)
+    hook.app = types.SimpleNamespace(display_info=said.append, display_warning=said.append)
+    monkeypatch.delenv("APF_ROBOT_AOT", raising=False)
+    before = {k: m for k, m in sys.modules.items() if k.split(".")[0] == "apf_robot"}
+    hook.initialize("editable", {})
+    assert len(said) == 1 and "\n" not in said[0], said
+    assert said[0].startswith("apf-robot: the kernels were not compiled ahead of time")
+    assert "(RuntimeError: no C compiler: cc not found)" in said[0]
+    assert {k: m for k, m in sys.modules.items() if k.split(".")[0] == "apf_robot"} == before
+
+
 def test_the_build_asks_for_numba_only_where_numba_has_wheels(monkeypatch):
     hook_class = _hatch_build(monkeypatch)
     hb = hook_class.initialize.__globals__  # hatch_build.py's namespace

@@ -18,6 +18,7 @@ and ``python -m apf_robot.grid.aot --check`` says so.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import os
 import platform
 import sys
@@ -88,6 +89,14 @@ class AheadOfTimeKernels(BuildHookInterface):
             return
         if not wanted():
             self.app.display_info("apf-robot: APF_ROBOT_AOT=0: kernels not compiled ahead of time")
+            return
+        if not numba_has_wheels() and importlib.util.find_spec("numba") is None:
+            self.app.display_warning(
+                "apf-robot: kernels not compiled ahead of time: numba publishes no wheels for "
+                f"this interpreter ({platform.python_implementation()} "
+                f"{platform.python_version()}, {sys.platform} {platform.machine()}); runs "
+                "will use plain Python, or numba's just-in-time kernels if you install numba"
+            )
             return
         root = Path(self.root)
         grid = root / "apf_robot" / "grid"

@@ -370,10 +370,13 @@ def test_version_says_whether_the_kernels_were_compiled_ahead_of_time(
         == f"apf-robot {__version__} (grid kernels compiled ahead of time)\n"
     )
     monkeypatch.setattr(aot, "load", lambda: None)
-    with pytest.raises(SystemExit):
-        main(["--version"])
-    out = capsys.readouterr().out
-    assert "not compiled ahead of time" in out and "pip install -e ." in out
+    for numba, runs in ((True, "runs use numba's;"), (False, "plain Python's (numba is not")):
+        monkeypatch.setattr(K, "have_numba", lambda n=numba: n)
+        with pytest.raises(SystemExit):
+            main(["--version"])
+        out = capsys.readouterr().out
+        assert out.count("\n") == 1 and "not compiled ahead of time" in out and runs in out
+        assert "pip install -e ." in out and "APF_ROBOT_AOT=0" in out
 
 
 def test_building_without_numba_says_what_to_install(monkeypatch, capsys):
@@ -391,3 +394,21 @@ def test_run_kernel_checks_every_ahead_of_time_call(aot_built, key_door, monkeyp
     r = run_waterflow(m, f, simulations=2, single="aot", **(KW | dict(trials=40)))
     assert r.decisions > 2 * 8192  # more than one round (blocks of at most 8,192 each)
     assert r.engine == "aot" and len(checked) >= 2 and set(checked) == {"waterflow_many"}
+
+
+def test_where_numba_has_no_wheels_the_build_says_so_and_goes_on(monkeypatch):
+    hook = _hatch_build(monkeypatch)()
+    hb = type(hook).initialize.__globals__
+    said = []
+    hook.target_name, hook.root = "wheel", str(ROOT)
+    hook.app = types.SimpleNamespace(display_info=said.append, display_warning=said.append)
+    monkeypatch.delenv("APF_ROBOT_AOT", raising=False)
+    monkeypatch.setitem(hb, "numba_has_wheels", lambda: False)
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda n, *a: None if n == "numba" else find_spec(n, *a)
+    )
+    data: dict = {"force_include": {}}
+    hook.initialize("standard", data)  # no compiling, no import of the tree
+    assert data == {"force_include": {}} and len(said) == 1
+    assert "numba publishes no wheels for this interpreter" in said[0] and "\n" not in said[0]

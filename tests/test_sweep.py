@@ -356,31 +356,21 @@ def dask_cluster(tmp_path):
         log.close()
 
 
-def busy(address: str, name: str, timeout: float = 30.0) -> bool:
-    """Wait until worker ``name`` is running a task (as the scheduler sees it)."""
-    from distributed import Client
-
-    with Client(address, timeout=30) as client:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            info = client.scheduler_info()["workers"]
-            addr = next(a for a, w in info.items() if w.get("name") == name)
-            if client.processing(workers=[addr]).get(addr):
-                return True
-            time.sleep(0.02)
-    return False
-
-
 @pytest.mark.slow
 def test_sweep_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_cluster):
+    from distributed import Client
+
     address, workers = dask_cluster
+    # robot tasks (about 0.5 s each here): long enough that worker w0 is caught mid-task;
+    # grid tasks on the kernels compiled ahead of time take about 0.01 s, and the sweep
+    # could end before the kill
     text = """
-    worlds = ["big_maze"]
-    modes = ["grid"]
+    worlds = ["key_door"]
+    modes = ["continuous"]
     seeds = [0, 1, 2, 3, 4, 5]
-    simulations = 2
-    trials = 10
-    max_steps = 3000
+    simulations = 1
+    trials = 2
+    max_steps = 200
     [parameters]
     "planner.fill_speed" = [2.0, 3.0]
     """
@@ -388,32 +378,34 @@ def test_sweep_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_clust
     out = tmp_path / "r.parquet"
     parts = tmp_path / "r.parquet.parts"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    sweep = subprocess.Popen(
-        [sys.executable, "-m", "apf_robot", "sweep", str(spec_path), "--out", str(out),
-         "--scheduler", address],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-        start_new_session=True,
-    )  # fmt: skip
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and sweep.poll() is None:
-            if parts.is_dir() and len(list(parts.glob("*.parquet"))) >= 2:
-                break
-            time.sleep(0.05)
-        done_at_kill = len(list(parts.glob("*.parquet"))) if parts.is_dir() else 0
-        assert sweep.poll() is None and 2 <= done_at_kill < 12, "the sweep was not mid-way"
-        assert busy(address, "w0"), "worker w0 had no task to lose"
-        os.killpg(workers[0].pid, signal.SIGKILL)  # one worker dies mid-task
-        workers[0].wait(timeout=30)
-        stdout, stderr = sweep.communicate(timeout=240)
-    finally:
-        stop(sweep)
+    with Client(address, timeout=30) as client:  # opened first: no delay once parts appear
+        w0 = next(a for a, w in client.scheduler_info()["workers"].items() if w["name"] == "w0")
+        sweep = subprocess.Popen(
+            [sys.executable, "-m", "apf_robot", "sweep", str(spec_path), "--out", str(out),
+             "--scheduler", address],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+            start_new_session=True,
+        )  # fmt: skip
+        try:
+            deadline, done_at_kill = time.monotonic() + 120, -1
+            while time.monotonic() < deadline and sweep.poll() is None:
+                done = len(list(parts.glob("*.parquet"))) if parts.is_dir() else 0
+                if done >= 2 and client.processing(workers=[w0]).get(w0):
+                    done_at_kill = done
+                    os.killpg(workers[0].pid, signal.SIGKILL)  # one worker dies mid-task
+                    break
+                time.sleep(0.02)
+            assert sweep.poll() is None and 2 <= done_at_kill < 12, "the sweep was not mid-way"
+            workers[0].wait(timeout=30)
+            stdout, stderr = sweep.communicate(timeout=240)
+        finally:
+            stop(sweep)
     assert sweep.returncode == 0, stderr
     assert "12 task(s) run" in stdout
     got = rows_of(out)
     spec = parse_spec(textwrap.dedent(text), spec_path)
     keys = [(r["task"], r["simulation"], r["trial"]) for r in got]
-    assert len(keys) == len(set(keys)) == 12 * 2 * 10  # every task's rows, exactly once
+    assert len(keys) == len(set(keys)) == 12 * 1 * 2  # every task's rows, exactly once
     assert got == serial(spec)  # and the same rows as a serial run, wherever they ran
 
 

@@ -231,14 +231,7 @@ class _Version(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None):
         from apf_robot.grid import aot
 
-        if aot.load() is not None:
-            how = "grid kernels compiled ahead of time"
-        else:
-            how = (
-                "grid kernels not compiled ahead of time for this source: runs use numba or "
-                "plain Python; pip install -e . compiles them"
-            )
-        print(f"{PROG} {__version__} ({how})")
+        print(f"{PROG} {__version__} ({aot.status()})")
         parser.exit()
 
 

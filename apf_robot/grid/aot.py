@@ -235,6 +235,24 @@ def check_call(name: str, args: tuple) -> None:
             raise RuntimeError(f"{name}: argument {k} is {got}, not {c} as built ahead of time")
 
 
+# how to get the module, said once for --version, --check and jit="aot"
+BUILD_HINT = (
+    "reinstall the package (pip install -e . in a clone) without APF_ROBOT_AOT=0, or run "
+    "python -m apf_robot.grid.aot with numba installed"
+)
+
+
+def status() -> str:
+    """One line: whether the kernels were compiled ahead of time for this source, and
+    which copy runs when they were not (``apf-robot --version`` prints it)."""
+    if load() is not None:
+        return "grid kernels compiled ahead of time"
+    other = "numba's" if K.have_numba() else "plain Python's (numba is not installed)"
+    return (
+        f"grid kernels not compiled ahead of time: runs use {other}; to compile them, {BUILD_HINT}"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m apf_robot.grid.aot [DIR | --check]``: build the module into DIR (default:
     this package, as an editable install does); ``--check`` exits 1 when the package has
@@ -246,12 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv == ["--check"]:
         module = load()
         if module is None:
-            print(
-                f"apf_robot.grid.aot: no {module_name()} in {HERE}: the kernels were not "
-                "compiled ahead of time for this source (pip install -e . again, or "
-                "python -m apf_robot.grid.aot)",
-                file=sys.stderr,
-            )
+            print(f"apf_robot.grid.aot: no {module_name()} in {HERE}: {status()}", file=sys.stderr)
             return 1
         print(module.__file__)
         return 0

@@ -239,7 +239,7 @@ def run_kernel(
         if kernel is None:
             raise RuntimeError(
                 f"jit='aot': no ahead-of-time kernel {tables.kernel} for this source and "
-                "these argument types (pip install -e . builds it; apf_robot.grid.aot)"
+                f"these argument types (to compile them, {aot.BUILD_HINT})"
             )
     elif jit is None and K.numba_loaded():  # its start-up is paid: no plain-Python warm-up
         kernel, engine = K.compiled(tables.kernel, parallel), "numba"

@@ -171,6 +171,7 @@ class RobotEnv(gym.Env):
         self._low = np.array([0.0, 0.0, -pi, 0.0], dtype=np.float32)
         self._high = np.array([w, h, pi, 1.0], dtype=np.float32)
         self.observation_space = spaces.Box(self._low, self._high, dtype=np.float32)
+        self._free = FreeSpace(self.cworld.frame, self.world.walls, self.world.door_mask)
         self._goal = float(self.world.param("rewards", "goal"))
         self._obstacle = float(self.world.param("rewards", "obstacle"))
         self._new_episode(0)
@@ -184,9 +185,7 @@ class RobotEnv(gym.Env):
         self.discretizer = Discretizer(
             frame, self.model.grid_space, self.world.key, self.params.hysteresis, x0, y0
         )
-        self.relocaliser = Relocaliser(
-            FreeSpace(frame, self.world.walls, self.world.door_mask), self.params.hysteresis
-        )
+        self.relocaliser = Relocaliser(self._free, self.params.hysteresis)
         self._hits = 0
         self._pushes = 0
         self._steps = 0

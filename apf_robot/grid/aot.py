@@ -202,6 +202,19 @@ def _index_width(nxt: Any) -> str | None:
     return next((w for w in INDEX_WIDTHS if dtype == _DTYPES[w]), None)
 
 
+def _mismatch(want: tuple[str, ...], args: tuple) -> str | None:
+    """None when ``args`` are exactly what the codes ``want`` describe (:func:`_matches`,
+    index width from ``args[0]``), else what differs first, as a phrase."""
+    index = _index_width(args[0]) if args else None
+    if index is None or len(args) != len(want):
+        return f"{len(args)} arguments, built ahead of time for {len(want)}"
+    for k, (c, a) in enumerate(zip(want, args, strict=True)):
+        if not _matches(c, a, index):
+            got = f"{a.dtype} {a.ndim}-D" if isinstance(a, np.ndarray) else type(a).__name__
+            return f"argument {k} is {got}, not {c} as built ahead of time"
+    return None
+
+
 def kernel(name: str, before: tuple, module: types.ModuleType | None = None):
     """The ahead-of-time copy of kernel ``name`` for leading arguments ``before`` (a
     learner's :attr:`Tables.before <apf_robot.grid.runner.Tables>`), or None when there is
@@ -209,15 +222,9 @@ def kernel(name: str, before: tuple, module: types.ModuleType | None = None):
     then runs another copy). ``module`` defaults to :func:`load` ``()``. Each call's whole
     argument list is checked again by :func:`check_call`."""
     module = module if module is not None else load()
-    if module is None:
+    if module is None or _mismatch(SIGNATURES[name], before) is not None:
         return None
-    want = SIGNATURES[name]
-    index = _index_width(before[0]) if before else None
-    if index is None or len(before) != len(want):
-        return None
-    if not all(_matches(c, a, index) for c, a in zip(want, before, strict=True)):
-        return None
-    return getattr(module, f"{name}_{index}")
+    return getattr(module, f"{name}_{_index_width(before[0])}")
 
 
 def check_call(name: str, args: tuple) -> None:
@@ -225,14 +232,9 @@ def check_call(name: str, args: tuple) -> None:
     the tail run_kernel builds included) are not what it was built for: numba's unboxing
     checks an array's item size only, so a wrong dimension or layout would read memory
     wrongly, silently. RuntimeError: a bug in the caller, never a user's input."""
-    index = _index_width(args[0]) if args else None
-    want = codes(name)
-    if index is None or len(args) != len(want):
-        raise RuntimeError(f"{name}: {len(args)} arguments, built ahead of time for {len(want)}")
-    for k, (c, a) in enumerate(zip(want, args, strict=True)):
-        if not _matches(c, a, index):
-            got = f"{a.dtype} {a.ndim}-D" if isinstance(a, np.ndarray) else type(a).__name__
-            raise RuntimeError(f"{name}: argument {k} is {got}, not {c} as built ahead of time")
+    why = _mismatch(codes(name), args)
+    if why is not None:
+        raise RuntimeError(f"{name}: {why}")
 
 
 # how to get the module, said once for --version, --check and jit="aot"

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from apf_robot import engine as E
 from apf_robot import params as P
 from apf_robot.budget import check_world
 from apf_robot.errors import suggest
@@ -188,6 +189,7 @@ class GridRun:
         return doc
 
 
+@E.takes_engine
 def run_grid(
     world_or_model: World | TabularModel | str | Path,
     *,
@@ -200,6 +202,7 @@ def run_grid(
     progress: Callable[[int], None] | None = None,
     observer=None,
     model: TabularModel | None = None,
+    engine: E.Engine = "auto",
     **overrides,
 ) -> GridRun:
     """Learn on the grid: ``simulations`` independent simulations of ``trials`` trials.
@@ -211,7 +214,7 @@ def run_grid(
     world also ``goal`` and ``obstacle``. ``observer`` (one simulation only) is told of each
     decision (a :class:`~apf_robot.files.recording.Recorder`, say). ``model``: the world's
     :func:`maze_model`, when the caller has built it already (it must be of this world,
-    overrides included).
+    overrides included). ``engine``: the kernels' copy (:mod:`apf_robot.engine`).
     """
     if isinstance(world_or_model, TabularModel):
         world, model = None, world_or_model
@@ -245,6 +248,7 @@ def run_grid(
         record_paths=record_paths,
         progress=progress,
         observer=observer,
+        engine=engine,
     )
     parameters = grid_parameters(world, fp, pp, max_steps)
     parameters["load_field"] = field_file
@@ -490,6 +494,7 @@ class Comparison:
         return doc
 
 
+@E.takes_engine
 def compare(
     world: World | str | Path,
     *,
@@ -501,11 +506,13 @@ def compare(
     observer=None,
     model: TabularModel | None = None,
     field: np.ndarray | None = None,
+    engine: E.Engine = "auto",
 ) -> Comparison:
     """``trials`` trials on the grid and on the robot with one seed, then the grid-learned
     field driven once by the robot (both under ``noise``, see :func:`run_robot`).
     ``observer`` follows the robot's learning run. ``model`` and ``field``: the world's
-    model and starting field, when the caller has built them (see :func:`prepare`)."""
+    model and starting field, when the caller has built them (see :func:`prepare`).
+    ``engine``: the grid run's kernels' copy (:mod:`apf_robot.engine`)."""
     world = world if isinstance(world, World) else load_world(world)
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field
@@ -518,6 +525,7 @@ def compare(
         field=start,
         record_paths=True,
         progress=progress,
+        engine=engine,
     )
     robot = run_robot(
         world,

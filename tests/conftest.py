@@ -30,17 +30,3 @@ else:
     )
     settings.register_profile("explore", max_examples=2000, deadline=None, print_blob=True)
     settings.load_profile("ci")
-
-
-@pytest.fixture(scope="session")
-def aot_built():
-    """The kernels compiled ahead of time (apf_robot.grid.aot) for this source: the
-    install's, or built here into the package as ``pip install -e .`` does (about 20 s)
-    when the install's were built from other source. Needs numba (in the test extra)."""
-    pytest.importorskip("numba")
-    from apf_robot.grid import aot
-
-    aot.refresh()
-    module = aot.load()
-    assert module is not None, "the ahead-of-time build left no importable module"
-    return module

@@ -162,8 +162,6 @@ def test_an_observed_boxed_in_agent_collides_every_step_like_the_batch_path():
     seen = run_waterflow(
         m, u, simulations=1, trials=2, max_steps=7, seed=0, fill_speed=2.0, observer=watch
     )
-    batch = run_waterflow(
-        m, u, simulations=1, trials=2, max_steps=7, seed=0, fill_speed=2.0, single=False
-    )
+    batch = run_waterflow(m, u, simulations=1, trials=2, max_steps=7, seed=0, fill_speed=2.0)
     assert seen.collisions.tolist() == batch.collisions.tolist() == [[7, 7]]
     assert watch.decisions == 14 and watch.ends == [(7, "step_limit", 7)] * 2

@@ -21,7 +21,8 @@ from apf_robot.method.model import TabularModel
 from apf_robot.outcomes import FAILED, REACHED, STEP_LIMIT, converged_trial
 
 RIGHT, LEFT = 0, 1
-BOTH = [False, True]  # plain Python, compiled
+BOTH = ["python", "numba"]  # the two engines (apf_robot.engine)
+OTHER = {"python": "numba", "numba": "python"}
 
 
 def corridor(n: int, start: int, goal: int | None, fail: list[int], **kw) -> TabularModel:
@@ -75,12 +76,12 @@ def same(a, b):
     assert [[p.tolist() for p in s] for s in a.paths] == [[p.tolist() for p in s] for s in b.paths]
 
 
-@pytest.mark.parametrize("jit", BOTH)
-def test_q_learnings_first_move_enters_the_failure_state_and_the_trial_ends_there(jit):
+@pytest.mark.parametrize("engine", BOTH)
+def test_q_learnings_first_move_enters_the_failure_state_and_the_trial_ends_there(engine):
     m = q_corridor()
     bad = int(np.flatnonzero(m.failure)[0])
     res = run_q_learning(
-        m, simulations=1, trials=3, max_steps=50, seed=0, record_paths=True, jit=jit
+        m, simulations=1, trials=3, max_steps=50, seed=0, record_paths=True, engine=engine
     )
     assert res.paths[0][0].tolist() == [2, bad]  # one step, into the failure state
     assert res.steps[0, 0] == 1 and not res.reached[0, 0] and res.failed[0, 0]
@@ -94,7 +95,9 @@ def test_q_learnings_first_move_enters_the_failure_state_and_the_trial_ends_ther
 def test_q_learning_failure_is_the_same_compiled_and_in_python():
     m = q_corridor(3)
     runs = [
-        run_q_learning(m, simulations=4, trials=6, max_steps=40, seed=3, record_paths=True, jit=j)
+        run_q_learning(
+            m, simulations=4, trials=6, max_steps=40, seed=3, record_paths=True, engine=j
+        )
         for j in BOTH
     ]
     same(*runs)
@@ -112,15 +115,15 @@ def test_q_learning_learns_the_obstacle_reward_with_no_future_at_a_failure_state
     monkeypatch.setattr(baselines, "run_batch", spy)
     m = q_corridor()
     bad = int(np.flatnonzero(m.failure)[0])
-    run_q_learning(m, simulations=1, trials=1, max_steps=50, seed=0, jit=False)
+    run_q_learning(m, simulations=1, trials=1, max_steps=50, seed=0, engine="python")
     a = RIGHT if bad == 3 else LEFT
     # alpha 1: Q = r + 0 (no future beyond a failure state) = the obstacle reward, -1;
     # bootstrapping from the failure state's optimistic 1 would give -1 + 0.99 = -0.01
     assert seen["q"][0, 2 * 2 + a] == -1.0
 
 
-@pytest.mark.parametrize("jit", BOTH)
-def test_the_random_walk_enters_failure_states_and_fails(jit):
+@pytest.mark.parametrize("engine", BOTH)
+def test_the_random_walk_enters_failure_states_and_fails(engine):
     m = corridor(7, start=3, goal=None, fail=[0, 6])
     res = run_random_walk(m, simulations=3, trials=5, max_steps=1000, seed=1, record_paths=True)
     # no goal: every trial of an unbounded walk on 7 cells ends in a failure state
@@ -129,25 +132,25 @@ def test_the_random_walk_enters_failure_states_and_fails(jit):
         assert all(int(p[-1]) in (0, 6) for p in res.paths[sim])
         assert all(not np.isin(p[:-1], [0, 6]).any() for p in res.paths[sim])
     same(res, run_random_walk(m, simulations=3, trials=5, max_steps=1000, seed=1,
-                              record_paths=True, jit=not jit))  # fmt: skip
+                              record_paths=True, engine=OTHER[engine]))  # fmt: skip
 
 
-@pytest.mark.parametrize("jit", BOTH)
-def test_lrta_star_knows_the_model_and_never_enters_a_failure_state(jit):
+@pytest.mark.parametrize("engine", BOTH)
+def test_lrta_star_knows_the_model_and_never_enters_a_failure_state(engine):
     m = corridor(7, start=3, goal=6, fail=[2])
     res = run_lrta_star(m, heuristic="zero", simulations=6, trials=8, max_steps=200, seed=2,
-                        record_paths=True, jit=jit)  # fmt: skip
+                        record_paths=True, engine=engine)  # fmt: skip
     assert not res.failed.any() and res.reached.all()
     assert not any(2 in p for s in res.paths for p in s)
 
 
-@pytest.mark.parametrize("single", ["python", "jit"])
-def test_the_method_never_enters_a_failure_state(single):
+@pytest.mark.parametrize("engine", BOTH)
+def test_the_method_never_enters_a_failure_state(engine):
     m = corridor(7, start=3, goal=6, fail=[2])
     field = potential(m)
     assert field[2] == math.inf  # a repulsive source: FIRAS at distance 0
     res = run_waterflow(m, field, simulations=4, trials=10, max_steps=200, seed=0,
-                        record_paths=True, single=single)  # fmt: skip
+                        record_paths=True, engine=engine)  # fmt: skip
     assert not res.failed.any() and res.reached.all()
     assert not any(2 in p for s in res.paths for p in s)
 
@@ -182,10 +185,10 @@ def test_a_method_on_a_field_that_is_finite_at_a_failure_state_fails_and_says_so
     flat = np.zeros(m.n_states)
     runs = [
         run_waterflow(
-            m, flat, simulations=1, trials=6, max_steps=60, seed=s, record_paths=True, single=single
+            m, flat, simulations=1, trials=6, max_steps=60, seed=s, record_paths=True, engine=engine
         )  # fmt: skip
         for s in range(4)
-        for single in ("python", "jit")
+        for engine in BOTH
     ]
     for a, b in zip(runs[::2], runs[1::2], strict=True):
         same(a, b)
@@ -199,13 +202,15 @@ def test_a_method_on_a_field_that_is_finite_at_a_failure_state_fails_and_says_so
     assert obs.outcomes == runs[0].outcomes(0) and np.array_equal(r.failed, runs[0].failed)
 
 
-@pytest.mark.parametrize("jit", BOTH)
-def test_plain_descent_on_the_field_never_enters_and_on_a_finite_one_does(jit):
+@pytest.mark.parametrize("engine", BOTH)
+def test_plain_descent_on_the_field_never_enters_and_on_a_finite_one_does(engine):
     m = corridor(6, start=2, goal=5, fail=[1])
-    res = run_plain_apf(m, potential(m), simulations=1, trials=2, max_steps=50, seed=0, jit=jit)
+    res = run_plain_apf(
+        m, potential(m), simulations=1, trials=2, max_steps=50, seed=0, engine=engine
+    )
     assert res.outcomes(0) == [REACHED, REACHED] and res.steps[0].tolist() == [3, 3]
     low = np.array([5.0, 0.0, 1.0, 2.0, 3.0, 4.0])  # the failure state is the lowest
-    res = run_plain_apf(m, low, simulations=1, trials=2, max_steps=50, seed=0, jit=jit)
+    res = run_plain_apf(m, low, simulations=1, trials=2, max_steps=50, seed=0, engine=engine)
     assert res.outcomes(0) == [FAILED, FAILED] and res.steps[0].tolist() == [1, 1]
 
 

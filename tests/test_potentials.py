@@ -11,6 +11,7 @@ the code under test.
 from __future__ import annotations
 
 import functools
+import importlib.util
 import math
 from fractions import Fraction
 
@@ -18,6 +19,7 @@ import numpy as np
 import pytest
 import reference_grid as R
 
+from apf_robot import engine
 from apf_robot.grid import baselines as B
 from apf_robot.grid import kernels, runner
 from apf_robot.grid.runner import Tables, run_kernel, run_waterflow
@@ -26,7 +28,7 @@ from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method import seeding
 from apf_robot.method.field import potential
-from apf_robot.method.planner import decide_flat, decide_scaled
+from apf_robot.method.planner import decide_scaled
 from apf_robot.method.potentials import (
     WINDOW,
     PotentialError,
@@ -37,10 +39,10 @@ from apf_robot.method.potentials import (
     scaled,
 )
 
-HAVE_NUMBA = kernels.have_numba()
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed")
-# plain Python, numba's copies, and the ones compiled ahead of time at install
-JITS = [False, pytest.param(True, marks=needs_numba), pytest.param("aot", marks=needs_numba)]
+# the two engines: plain Python and numba's copies (apf_robot.engine)
+ENGINES = ["python", pytest.param("numba", marks=needs_numba)]
 
 
 def exact(f: float, e: int) -> Fraction:
@@ -141,17 +143,35 @@ def random_decisions(rng, count, spread):
         yield nxt, blk, terminal, vals, float(rng.random()), float(rng.choice([2.0, 1.5, 3, 0.9]))
 
 
+def float64_decision(nxt, blk, terminal, field, u, v):
+    """State 0's decision on float64 ``field`` by today's (70ae5e6) float64 batch rule
+    (tests/reference_grid.py), state 0 being the only one with moves of its own."""
+    n, n_actions = len(field), len(nxt)
+    next_state = np.tile(np.arange(n)[:, None], (1, n_actions))
+    next_state[0] = nxt
+    blocked = np.ones((n, n_actions), bool)
+    blocked[0] = blk
+    planner = R.WaterFlowPlanner(next_state, blocked, np.asarray(terminal, bool), v)
+    rows = field[None]
+    with np.errstate(invalid="ignore", over="ignore"):
+        d = planner.decide(rows, np.array([0]), np.array([0]), np.array([u]))
+    field[:] = rows[0]
+    return (int(d.next_state[0]), int(d.action[0]), bool(d.raised[0]), float(d.old_value[0]),
+            float(d.new_value[0]))  # fmt: skip
+
+
 @pytest.mark.parametrize("spread", [8, 300, 1020])
 def test_one_decision_is_float64s_wherever_float64_is_finite(spread):
     rng = np.random.default_rng(spread)
     checked = 0
     for nxt, blk, terminal, vals, u, v in random_decisions(rng, 3000, spread):
         field = vals.copy()
-        want = decide_flat(nxt, blk, terminal, field, len(nxt), 0, u, v)
+        want = float64_decision(nxt, blk, terminal, field, u, v)
         if not math.isfinite(want[4]) and math.isfinite(want[3]):
             continue  # float64 overflowed in this very raise
         p = Potentials.from_float(vals)
-        got = decide_scaled(nxt, blk, terminal, p.mantissa, p.exponent, len(nxt), 0, u, v)
+        scratch = np.zeros(len(nxt))
+        got = decide_scaled(nxt, blk, terminal, p.mantissa, p.exponent, len(nxt), 0, u, v, scratch)
         assert got[:3] == want[:3], (vals, u, v)
         assert got[3] == 0
         assert np.array_equal(p.to_float(), field)  # the raised value, bit for bit
@@ -168,7 +188,8 @@ def _one_kernel_decision(kernel, nxt, blk, terminal, mant, expo, u, v):
     path = np.full(1, -7, dtype=np.int64)
     ends = np.asarray(terminal, dtype=np.int8)
     args = (nxt, blk.astype(bool), ends, mant, expo, len(nxt), 0,
-            np.ones(1, dtype=np.int64), v, np.array([u]), st, out, path)  # fmt: skip
+            np.ones(1, dtype=np.int64), v, np.array([u]), st, out, path,
+            np.zeros(len(nxt)))  # fmt: skip
     kernel(*(runner._views(args) if kernel is kernels.waterflow_block else args))
     return int(path[0]), bool(out[3]), bool(out[2]), int(st[5])
 
@@ -176,11 +197,11 @@ def _one_kernel_decision(kernel, nxt, blk, terminal, mant, expo, u, v):
 @pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
 @pytest.mark.parametrize("spread", [8, 1020])
 def test_the_kernels_decision_is_the_planners(compiled, spread):
-    # the kernel writes decide_scaled's rule out for speed: the same next state, raise,
+    # the kernel calls decide_scaled, plain or compiled: the same next state, raise,
     # collision, status and raised value, on fields with exponents, ties, inf and NaN
     block = kernels.waterflow_block
     if compiled:
-        block = kernels.compiled("waterflow_many", False).py_func.__globals__["waterflow_block"]
+        block = engine.numba_copy(kernels.waterflow_block)
     rng = np.random.default_rng(spread)
     stops = 0
     for nxt, blk, terminal, vals, u, v in random_decisions(rng, 1500, spread):
@@ -191,7 +212,7 @@ def test_the_kernels_decision_is_the_planners(compiled, spread):
         p.exponent[p.mantissa == 0] = 0
         want_f, want_e = p.mantissa.copy(), p.exponent.copy()
         nx, action, raised, status = decide_scaled(
-            nxt, blk, terminal, want_f, want_e, len(nxt), 0, u, v
+            nxt, blk, terminal, want_f, want_e, len(nxt), 0, u, v, [0.0] * len(nxt)
         )
         got_f, got_e = p.mantissa.copy(), p.exponent.copy()
         got = _one_kernel_decision(block, nxt, blk, terminal, got_f, got_e, u, v)
@@ -213,7 +234,8 @@ def test_the_tie_window_keeps_its_meaning_at_any_size():
         e_arr = np.full(4, e)
         e_arr[0] = e + 1  # the agent's own state is far higher: no raise
         picks = {
-            decide_scaled(nxt, blk, term, f.copy(), e_arr, 3, 0, u, 2.0)[1] for u in (0.1, 0.9)
+            decide_scaled(nxt, blk, term, f.copy(), e_arr, 3, 0, u, 2.0, [0.0] * 3)[1]
+            for u in (0.1, 0.9)
         }
         assert picks == {1, 2}
 
@@ -222,7 +244,7 @@ def test_a_raise_beyond_float64_is_exact():
     # the minimum at 1.5 x 2^(512 x 3): doubled exactly, however large
     nxt, blk, term = np.array([1]), np.zeros(1, bool), np.zeros(2, bool)
     f, e = np.array([1.0, 1.5]), np.array([0, 3])
-    _, _, raised, status = decide_scaled(nxt, blk, term, f, e, 1, 0, 0.5, 2.0)
+    _, _, raised, status = decide_scaled(nxt, blk, term, f, e, 1, 0, 0.5, 2.0, [0.0])
     assert raised and status == 0
     assert exact(f[0], int(e[0])) == 3 * Fraction(2) ** 1536
 
@@ -290,7 +312,7 @@ def test_identical_decisions_to_todays_float64_planner(name):
         kw |= dict(fill_speed=2.0, record_paths=True)
         ref = R.run_waterflow(m, f, **kw)
         assert np.isfinite(ref.fields[~np.isinf(np.broadcast_to(f, ref.fields.shape))]).all()
-        new = run_waterflow(m, f, single="python", **kw)
+        new = run_waterflow(m, f, engine="python", **kw)
         assert_same(new, ref, (name, seed))
         assert np.array_equal(new.fields, ref.fields), (name, seed)
         raised += ref.raised.sum()
@@ -299,14 +321,15 @@ def test_identical_decisions_to_todays_float64_planner(name):
 
 @needs_numba
 @pytest.mark.parametrize("name", ["key_door", "maze 25x31 loops", "CliffWalking"])
-def test_compiled_batches_are_the_plain_python_loops_bit_for_bit(name, aot_built):
+def test_compiled_batches_are_the_plain_python_loops_bit_for_bit(name):
     m, f = model_of(name)
     kw = dict(simulations=4, trials=8, max_steps=2000, seed=5, fill_speed=2.0, record_paths=True)
-    py = run_waterflow(m, f, single="python", **kw)
-    for single, parallel in (("jit", True), ("jit", False), ("aot", True)):
-        jit = run_waterflow(m, f, single=single, parallel=parallel, **kw)
-        assert jit.engine == {"jit": "numba"}.get(single, single)
-        assert_same(jit, py, (name, single, parallel))
+    py = run_waterflow(m, f, engine="python", **kw)
+    assert py.engine == "python"
+    for parallel in (True, False):
+        jit = run_waterflow(m, f, engine="numba", parallel=parallel, **kw)
+        assert jit.engine == "numba"
+        assert_same(jit, py, (name, parallel))
         assert py.potentials.equal(jit.potentials)
 
 
@@ -327,16 +350,13 @@ OVERFLOW_KW = dict(simulations=1, max_steps=400, seed=0, fill_speed=1000.0, reco
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered")
-@pytest.mark.parametrize("jit", JITS)
-def test_same_decisions_until_float64_overflows_then_it_goes_on(jit, request):
-    if jit == "aot":
-        request.getfixturevalue("aot_built")
+@pytest.mark.parametrize("engine", ENGINES)
+def test_same_decisions_until_float64_overflows_then_it_goes_on(engine):
     m, f = overflowing()
     kw = OVERFLOW_KW
     trials = 90
     ref = overflow_reference(trials)
-    single = {False: "python", True: "jit"}.get(jit, jit)
-    new = run_waterflow(m, f, trials=trials, single=single, **kw)
+    new = run_waterflow(m, f, trials=trials, engine=engine, **kw)
     differ = [t for t in range(trials) if not np.array_equal(new.paths[0][t], ref.paths[0][t])]
     assert differ, "float64 should have parted from the exact planner"
     d = differ[0]  # 0-based: trials 0 .. d-1 are identical, path for path
@@ -366,8 +386,8 @@ def test_a_nan_in_the_starting_field_is_refused_before_the_run():
         run_waterflow(m, f, simulations=1, trials=1, max_steps=10, seed=0)
 
 
-@pytest.mark.parametrize("jit", [False, pytest.param(True, marks=needs_numba)])
-def test_a_nan_met_in_a_run_stops_it_naming_simulation_trial_and_state(jit):
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_nan_met_in_a_run_stops_it_naming_simulation_trial_and_state(engine):
     # bypass the start check: a NaN two cells from the start on u_trap's corridor
     m, f = model_of("u_trap")
     pots = Potentials.from_float(np.broadcast_to(f, (2, m.n_states)))
@@ -387,11 +407,11 @@ def test_a_nan_met_in_a_run_stops_it_naming_simulation_trial_and_state(jit):
     with pytest.raises(PotentialError) as err:
         run_kernel(
             m,
-            Tables("waterflow_many", before),
+            Tables("waterflow_many", before, scratch=m.n_actions),
             simulations=2,
             limits=runner.step_limits(3, 100),
             rngs=seeding.streams(0, 2, seeding.PLANNER),
-            jit=jit,
+            engine=engine,
         )
     msg = str(err.value)
     assert "simulation 2, trial 1" in msg and f"state {m.start} (row " in msg and "NaN" in msg
@@ -424,33 +444,32 @@ REF = {
 TEST_TRIAL = {"lrta manhattan", "lrta zero", "lrta route", "q", "q eps"}
 
 
-@pytest.mark.parametrize("jit", JITS)
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("learner", LEARNERS)
 @pytest.mark.parametrize("name", ["key_door", "maze 21x21 perfect", "FrozenLake 8x8"])
-def test_every_learner_makes_todays_decisions(name, learner, jit, request):
-    if jit == "aot":
-        request.getfixturevalue("aot_built")
+def test_every_learner_makes_todays_decisions(name, learner, engine):
     m, f = model_of(name)
     kw = dict(simulations=3, trials=4, max_steps=1500, seed=7, record_paths=True)
     if learner in TEST_TRIAL:
         kw["test_step_limit"] = 200
     ref = REF[learner](m, f, **kw)
-    new = LEARNERS[learner](m, f, jit=jit, **kw)
+    new = LEARNERS[learner](m, f, engine=engine, **kw)
     assert_same(new, ref, (name, learner))
     if ref.stopped is not None:
         assert np.array_equal(new.stopped, ref.stopped)
 
 
 def _decide_scaled_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, us, st,
-                         out, path):  # fmt: skip
-    """The water-flow block as it was before the kernel wrote the decision out: a loop
-    calling decide_scaled, with the kernels' bookkeeping (the oracle for the next test)."""
+                         out, path, vals):  # fmt: skip
+    """The water-flow block written here, in plain Python: a loop calling decide_scaled
+    with its own trial bookkeeping (the oracle for the next test: the kernel's, plain and
+    compiled, must do exactly this)."""
     s, count, hits, lifts = st[0], st[2], st[3], st[4]
     trials = len(limits)
     k = 0
     while k < len(us) and st[1] < trials:
         nx, action, up, status = decide_scaled(
-            nxt, blk, terminal, mant, expo, n_actions, s, us[k], v
+            nxt, blk, terminal, mant, expo, n_actions, s, us[k], v, vals
         )
         if status != 0:
             st[5], st[6] = status, s
@@ -464,7 +483,9 @@ def _decide_scaled_block(nxt, blk, terminal, mant, expo, n_actions, start, limit
         s = nx
         end = terminal[nx]
         if end != 0 or count >= limits[st[1]]:
-            kernels._finish(st, out, trials, count, hits, lifts, end, False)
+            t = st[1]
+            for row, x in enumerate((count, end == 1, hits, lifts, 2 if end == 2 else 0)):
+                out[row * trials + t] = x
             s, count, hits, lifts = start, 0, 0, 0
             st[1] += 1
     st[0], st[2], st[3], st[4] = s, count, hits, lifts
@@ -500,7 +521,7 @@ def test_the_kernel_runs_like_a_loop_of_decide_scaled_across_trials_and_blocks(c
     # goals, failure states, NaN stops, signed zeros, exponents and other fill speeds
     block = kernels.waterflow_block
     if compiled:
-        block = kernels.compiled("waterflow_many", False).py_func.__globals__["waterflow_block"]
+        block = engine.numba_copy(kernels.waterflow_block)
     rng = np.random.default_rng(1)
     stops = 0
     for _ in range(800):
@@ -523,7 +544,8 @@ def test_the_kernel_runs_like_a_loop_of_decide_scaled_across_trials_and_blocks(c
                     continue
                 seg = us[lo:hi]
                 path = np.full(len(seg), -9, np.int64)
-                args = (nxt, blk, ends, mant, expo, n_actions, 0, limits, v, seg, st, out, path)
+                args = (nxt, blk, ends, mant, expo, n_actions, 0, limits, v, seg, st, out, path,
+                        np.zeros(n_actions))  # fmt: skip
                 used = impl(*(runner._views(args) if not compiled else args))
                 paths.append(path[:used].tolist())
                 lo += used

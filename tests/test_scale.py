@@ -5,8 +5,7 @@ References written here: cell-by-cell loops (map parsing, the model), a breadth-
 (the generator), and the lockstep batch path (the single-simulation planner).
 """
 
-import subprocess
-import sys
+import importlib.util
 from collections import deque
 
 import numpy as np
@@ -14,7 +13,8 @@ import pytest
 import reference_grid
 from helpers import model_by_hand, world_from
 
-from apf_robot.grid import aot, kernels, runner
+from apf_robot import engine
+from apf_robot.grid import kernels, runner
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.components import connected_components
 from apf_robot.maze.generate import maze_cells, maze_text, maze_world
@@ -24,6 +24,7 @@ from apf_robot.method import field as F
 from apf_robot.method import model as M
 from apf_robot.method.field import potential
 from apf_robot.method.planner import WaterFlowPlanner
+from apf_robot.method.potentials import PotentialError
 
 # ---------------------------------------------------------------- the original generator
 
@@ -359,18 +360,29 @@ def random_case(rng, n=12, a=4):
     return nxt, blocked, terminal, field
 
 
-def test_decide_one_equals_the_batch_rule_decision_for_decision():
+def test_decide_one_makes_todays_float64_decisions_and_refuses_a_nan_neighbour():
+    # WaterFlowPlanner on a float64 field, against the 70ae5e6 float64 batch rule
+    # (tests/reference_grid.py), decision by decision: ties, zeros, infinities; a NaN
+    # neighbour, where the old rule stayed put silently, is a PotentialError now
     rng = np.random.default_rng(11)
+    nan_stops = 0
     for _ in range(400):
         nxt, blocked, terminal, field = random_case(rng)
         v = float(rng.choice([0.5, 2.0, 3.0]))
         p = WaterFlowPlanner(nxt, blocked, terminal, v)
+        ref = reference_grid.WaterFlowPlanner(nxt, blocked, terminal, v)
         batch, one = field[None].copy(), field.copy()
         for _ in range(20):
             s = int(rng.integers(len(field)))
             u = float(rng.random())
+            open_ = ~blocked[s]
+            if np.isnan(one[nxt[s][open_]]).any():
+                with pytest.raises(PotentialError, match=f"state {s}: a neighbour's potential"):
+                    p.decide_one(one, s, u)
+                nan_stops += 1
+                continue
             with np.errstate(invalid="ignore"):  # inf - inf in the batch rule's where()
-                d = p.decide(batch, np.array([0]), np.array([s]), np.array([u]))
+                d = ref.decide(batch, np.array([0]), np.array([s]), np.array([u]))
             got = p.decide_one(one, s, u)
             want = (
                 int(d.next_state[0]),
@@ -382,21 +394,22 @@ def test_decide_one_equals_the_batch_rule_decision_for_decision():
             assert got[:3] == want[:3]
             np.testing.assert_array_equal(got[3:], want[3:])  # NaN == NaN here
             np.testing.assert_array_equal(one, batch[0])
+    assert nan_stops > 10
 
 
 _REFERENCE: dict = {}
 
 
-def run_both(world, seed, single, **kw):
+def run_both(world, seed, engine, **kw):
     """Today's (70ae5e6) float64 lockstep batch path's run (the reference, computed once
-    per setting; tests/reference_grid.py) and the ``single`` path's."""
+    per setting; tests/reference_grid.py) and the ``engine``'s."""
     m = maze_model(load_world(world))
     field = potential(m)
     kw = dict(simulations=1, trials=12, max_steps=3000, seed=seed, fill_speed=2.0) | kw
     key = (world, tuple(sorted(kw.items())))
     if key not in _REFERENCE:
         _REFERENCE[key] = reference_grid.run_waterflow(m, field, record_paths=True, **kw)
-    b = run_waterflow(m, field, single=single, record_paths=True, **kw)
+    b = run_waterflow(m, field, engine=engine, record_paths=True, **kw)
     return _REFERENCE[key], b
 
 
@@ -409,32 +422,25 @@ def assert_same_run(a, b):
         assert np.array_equal(pa, pb)
 
 
-@pytest.fixture(autouse=True)
-def _aot_when_asked(request):
-    """A test run with ``single="aot"`` gets the ahead-of-time build (conftest.py)."""
-    callspec = getattr(request.node, "callspec", None)
-    if callspec is not None and callspec.params.get("single") == "aot":
-        request.getfixturevalue("aot_built")
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
+_NEEDS_NUMBA = pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed")
+MODES = ["python", pytest.param("numba", marks=_NEEDS_NUMBA)]
 
 
-_NEEDS_NUMBA = pytest.mark.skipif(not kernels.have_numba(), reason="numba is not installed")
-MODES = ["python", pytest.param("jit", marks=_NEEDS_NUMBA), pytest.param("aot", marks=_NEEDS_NUMBA)]
-
-
-@pytest.mark.parametrize("single", MODES)
+@pytest.mark.parametrize("engine", MODES)
 @pytest.mark.parametrize("world", ["key_door", "u_trap", "big_maze"])
 @pytest.mark.parametrize("seed", [0, 1, 5])
-def test_single_simulation_makes_the_batch_paths_decisions(world, seed, single):
-    a, b = run_both(world, seed, single)
+def test_single_simulation_makes_the_batch_paths_decisions(world, seed, engine):
+    a, b = run_both(world, seed, engine)
     assert a.raised.sum() > 0  # long enough to fill some local minima
     assert_same_run(a, b)
 
 
-@pytest.mark.parametrize("single", MODES)
-def test_single_simulation_with_other_fill_speeds_and_a_test_trial(single):
+@pytest.mark.parametrize("engine", MODES)
+def test_single_simulation_with_other_fill_speeds_and_a_test_trial(engine):
     for v in (1.5, 3.0, 0.9):
         a, b = run_both(
-            "key_door", 3, single, fill_speed=v, trials=6, max_steps=1500, test_step_limit=100
+            "key_door", 3, engine, fill_speed=v, trials=6, max_steps=1500, test_step_limit=100
         )
         assert_same_run(a, b)
 
@@ -452,38 +458,37 @@ def stuck_model():
     )  # fmt: skip
 
 
-@pytest.mark.parametrize("single", MODES)
-def test_a_stuck_agent_hits_a_wall_every_step(single):
+@pytest.mark.parametrize("engine", MODES)
+def test_a_stuck_agent_hits_a_wall_every_step(engine):
     m = stuck_model()
     kw = dict(simulations=1, trials=3, max_steps=7, seed=0, fill_speed=2.0)
     a = reference_grid.run_waterflow(m, potential(m), **kw)
-    b = run_waterflow(m, potential(m), single=single, **kw)
+    b = run_waterflow(m, potential(m), engine=engine, **kw)
     assert b.steps.tolist() == [[7, 7, 7]] and b.collisions.tolist() == [[7, 7, 7]]
     assert np.array_equal(a.collisions, b.collisions) and np.array_equal(a.steps, b.steps)
 
 
 def test_switching_to_the_kernel_mid_run_changes_nothing(monkeypatch):
-    if not kernels.have_numba():
+    if not HAVE_NUMBA:
         pytest.skip("numba is not installed")
-    monkeypatch.setattr(runner, "JIT_AFTER", 1000)
+    monkeypatch.setattr(engine, "JIT_AFTER", 1000)
     monkeypatch.setattr(runner, "PY_BLOCK", 333)
     monkeypatch.setattr(runner, "JIT_BLOCK", 777)
     kernels.compiled("waterflow_many", False)  # loaded before the module's name is wrapped
-    monkeypatch.setattr(kernels, "numba_loaded", lambda: False)  # start in Python
-    monkeypatch.setattr(aot, "kernel", lambda *a: None)  # as without an ahead-of-time build
+    monkeypatch.setattr(engine, "numba_loaded", lambda: False)  # start in Python
     calls = []
     python_kernel = kernels.waterflow_many
     monkeypatch.setattr(kernels, "waterflow_many", lambda *a: calls.append(1) or python_kernel(*a))
-    a, b = run_both("key_door", 2, None)
+    a, b = run_both("key_door", 2, "auto")
     assert_same_run(a, b)
     assert 0 < len(calls) < 20  # some rounds in Python, then the compiled kernel
 
 
 def test_a_run_is_compiled_from_the_start_once_numba_is_imported(monkeypatch):
-    if not kernels.have_numba():
+    if not HAVE_NUMBA:
         pytest.skip("numba is not installed")
     kernels.compiled("waterflow_many", True)  # numba is imported now
-    assert kernels.numba_loaded()
+    assert engine.numba_loaded()
 
     def python_kernel(*args):
         raise AssertionError("the plain-Python kernel ran")
@@ -499,7 +504,7 @@ def test_single_simulation_reports_progress_per_trial():
     seen = []
     run_waterflow(
         m, potential(m), simulations=1, trials=7, max_steps=500, seed=0, fill_speed=2.0,
-        progress=seen.append, single="python",
+        progress=seen.append, engine="python",
     )  # fmt: skip
     assert sum(seen) == 7
 
@@ -583,39 +588,3 @@ def test_toml_reading_of_the_bundled_and_a_big_world():
     for text in texts:
         assert _cut_map(text) is not None  # the fast way is taken
         assert toml_loads(text) == tomllib.loads(text)
-
-
-def _scipy_after_a_kernel_load(prelude: str) -> list[str]:
-    code = (
-        "import sys\n"
-        f"{prelude}\n"
-        "from apf_robot.grid.runner import run_random_walk\n"
-        "from apf_robot.maze.model import maze_model\n"
-        "from apf_robot.maze.world import load_world\n"
-        "m = maze_model(load_world('u_trap'))\n"
-        "run_random_walk(m, simulations=1, max_steps=50, seed=0, jit=True)\n"
-        "print('scipy.linalg' in sys.modules, 'scipy.linalg.cython_blas' in sys.modules)\n"
-        "import scipy.linalg.cython_blas\n"
-        "print('ok')\n"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
-    )
-    return out.stdout.split()[-3:]
-
-
-def test_the_command_line_skips_numbas_scipy_probe_and_leaves_scipy_usable():
-    # numba's first load imports scipy.linalg (0.3 s) only to probe for a BLAS; a command
-    # hides it for that one import, and scipy imports normally afterwards
-    if not kernels.have_numba():
-        pytest.skip("numba is not installed")
-    pytest.importorskip("scipy.linalg")
-    prelude = "from apf_robot.cli import main; main(['info', 'u_trap'])"
-    assert _scipy_after_a_kernel_load(prelude) == ["False", "False", "ok"]
-
-
-def test_the_python_api_leaves_numbas_scipy_probe_alone():
-    if not kernels.have_numba():
-        pytest.skip("numba is not installed")
-    pytest.importorskip("scipy.linalg")
-    assert _scipy_after_a_kernel_load("") == ["True", "True", "ok"]

@@ -34,7 +34,6 @@ from apf_robot.errors import (
     signal_handled,
 )
 from apf_robot.errors import one_line as shown
-from apf_robot.grid import kernels as K
 from apf_robot.report import progress_period
 
 __all__ = ["main"]
@@ -98,7 +97,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             previous[sig] = signal.signal(sig, handler)
         except ValueError:  # not the main thread: leave signals alone
             pass
-    K.skip_blas_probe()  # a command runs no numba code but its own (see the function)
     try:
         args = build_parser().parse_args(argv)
         memory_budget()  # a bad APF_ROBOT_MEMORY_GB is refused before any work

@@ -225,13 +225,13 @@ def _record(sp) -> None:
 
 
 class _Version(argparse.Action):
-    """``--version``: the version and whether the grid's kernels were compiled ahead of time
-    for this source (asked only when the option is given)."""
+    """``--version``: the version and which engine runs the kernels, numba's or plain
+    Python's (:func:`apf_robot.engine.describe`, asked only when the option is given)."""
 
     def __call__(self, parser, namespace, values, option_string=None):
-        from apf_robot.grid import aot
+        from apf_robot import engine
 
-        print(f"{PROG} {__version__} ({aot.status()})")
+        print(f"{PROG} {__version__} ({engine.describe()})")
         parser.exit()
 
 
@@ -245,7 +245,7 @@ def build_parser() -> argparse.ArgumentParser:
         "potential field and virtual water flow.",
     )
     p.add_argument(
-        "--version", action=_Version, nargs=0, help="the version, and how the grid's kernels run"
+        "--version", action=_Version, nargs=0, help="the version, and which engine runs the kernels"
     )
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 

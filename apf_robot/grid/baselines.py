@@ -20,8 +20,9 @@ simulation's results do not depend on the batch it runs in.
   minimum (outcome ``local_minimum``).
 
 **Ties** are broken by the water-flow planner's one rule (:mod:`apf_robot.method.planner`:
-``tie_threshold`` and ``tie_pick``): the candidates within a relative ``1e-12`` of the best,
-tie number ``floor(u * n_ties)`` in action order, with ``u`` the decision's uniform number.
+``tie_threshold``, ``tie_pick`` and ``tie_scan``): the candidates within a relative
+``1e-12`` of the best, tie number ``floor(u * n_ties)`` in action order, with ``u`` the
+decision's uniform number.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from apf_robot import engine as E
 from apf_robot.grid.runner import BatchResult, Tables, check_budget, run_batch, step_limits
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
@@ -105,6 +107,7 @@ def blocked_reward(model: TabularModel) -> float:
     return float(min(model.reward.min(), 0.0))
 
 
+@E.takes_engine
 def run_q_learning(
     model: TabularModel,
     *,
@@ -116,7 +119,7 @@ def run_q_learning(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | str | None = None,
+    engine: E.Engine = "auto",
 ) -> BatchResult:
     """Tabular Q-learning, ``simulations`` of ``trials`` trials each (plus a greedy test
     trial under ``test_step_limit`` when given).
@@ -165,7 +168,7 @@ def run_q_learning(
         rngs=rngs,
         record_paths=record_paths,
         progress=progress,
-        jit=jit,
+        engine=engine,
     )
 
 
@@ -224,6 +227,7 @@ def initial_heuristic(model: TabularModel, heuristic: str) -> np.ndarray:
     raise ValueError(f"unknown heuristic '{heuristic}'; choose one of {', '.join(HEURISTICS)}")
 
 
+@E.takes_engine
 def run_lrta_star(
     model: TabularModel,
     *,
@@ -235,7 +239,7 @@ def run_lrta_star(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | str | None = None,
+    engine: E.Engine = "auto",
 ) -> BatchResult:
     """LRTA* (Korf 1990) with unit costs, ``simulations`` of ``trials`` trials each.
 
@@ -273,13 +277,14 @@ def run_lrta_star(
         rngs=rngs,
         record_paths=record_paths,
         progress=progress,
-        jit=jit,
+        engine=engine,
     )
 
 
 # ------------------------------------------------------------------------ plain descent
 
 
+@E.takes_engine
 def run_plain_apf(
     model: TabularModel,
     field: np.ndarray,
@@ -290,7 +295,7 @@ def run_plain_apf(
     seed: int,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | str | None = None,
+    engine: E.Engine = "auto",
 ) -> BatchResult:
     """Steepest descent on the fixed potential ``field`` ``(n_states,)``: no water, no memory.
 
@@ -335,5 +340,5 @@ def run_plain_apf(
         rngs=rngs,
         record_paths=record_paths,
         progress=progress,
-        jit=jit,
+        engine=engine,
     )

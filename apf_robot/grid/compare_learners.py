@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from apf_robot import engine as E
 from apf_robot.grid.baselines import (
     QLearningParams,
     q_learning_parameters,
@@ -83,6 +84,7 @@ def _timed(fn, *args, **kwargs) -> tuple[BatchResult, float]:
     return result, time.perf_counter() - t
 
 
+@E.takes_engine
 def run_baselines(
     model: TabularModel,
     field: np.ndarray,
@@ -96,17 +98,21 @@ def run_baselines(
     field_parameters: dict[str, Any] | None = None,
     q_params: QLearningParams | None = None,
     progress: Callable[[int], None] | None = None,
+    engine: E.Engine = "auto",
 ) -> list[LearnerRun]:
     """Every method of :data:`METHODS` on ``model``, in that order.
 
     ``field`` ``(n_states,)`` is the untouched potential the water-flow method starts from
     and plain descent walks on; ``field_parameters`` (``rho0``, ``quadratic_radius``) are
     what it was built with, for the documents. ``progress`` is told of finished trials
-    (``5 * simulations * trials`` in all; the optimum runs nothing).
+    (``5 * simulations * trials`` in all; the optimum runs nothing). ``engine`` chooses
+    the kernels' copy for every learner (:mod:`apf_robot.engine`).
     """
     fp = dict(field_parameters or {})
     q_params = q_params or QLearningParams()
-    common = dict(simulations=simulations, trials=trials, max_steps=max_steps, seed=seed)
+    common: dict[str, Any] = dict(
+        simulations=simulations, trials=trials, max_steps=max_steps, seed=seed, engine=engine
+    )
     runs = []
     res, sec = _timed(
         run_waterflow, model, field, fill_speed=fill_speed, progress=progress, **common

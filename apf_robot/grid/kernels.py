@@ -1,5 +1,5 @@
-"""Every grid learner as one plain scalar loop per simulation, compiled by numba when it is
-installed, the same loop in plain Python otherwise.
+"""Every grid learner as one plain scalar loop per simulation, run by the engine
+(:mod:`apf_robot.engine`): compiled by numba, or as plain Python.
 
 A *block* function advances one simulation by one decision per uniform number in ``us``
 until the numbers or the simulation's trials run out, and returns how many it used. Its
@@ -23,27 +23,18 @@ Every kernel reads ``terminal`` as :attr:`TabularModel.ends
 <apf_robot.method.model.TabularModel.ends>` (int8: 0 go on, 1 a goal, 2 a failure state;
 a bool goal mask reads the same): entering a state with a nonzero entry ends the trial.
 
-The tie rule, eq. 8's raise and the overflow-free potentials' arithmetic are the ones in
-:mod:`apf_robot.method.planner` and :mod:`apf_robot.method.potentials`, compiled into the
-kernels (see :func:`compiled`). The water-flow decision itself is
-:func:`~apf_robot.method.planner.decide_scaled`'s, written out in :func:`waterflow_block`
-for speed (its docstring says why, and which test holds them equal).
+The water-flow decision is :func:`~apf_robot.method.planner.decide_scaled`, called, never
+copied; the other learners' ties are its tie scan (:func:`~apf_robot.method.planner.tie_scan`),
+and every learner's trial ends in :func:`_end`. numba compiles each kernel with every helper
+it calls (:func:`compiled`, :mod:`apf_robot.engine`).
 """
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import math
-import sys
-import types
-from pathlib import Path
-from typing import Any
 
-from apf_robot.method import planner as _planner
-from apf_robot.method import potentials as _potentials
-from apf_robot.method.planner import NAN_NEIGHBOUR, NOT_FINITE, OK, fill, tie_pick, tie_threshold
-from apf_robot.method.potentials import less, normalise, scaled
+from apf_robot import engine as E
+from apf_robot.method.planner import OK, decide_scaled, tie_scan
 
 ST_SIZE = 8  # state, trial, count, hits, lifts, status, state where it stopped, record
 OUT_ROWS = 5  # steps, reached, collisions, raised, stopped (1 local minimum, 2 failed)
@@ -51,121 +42,61 @@ OUT_ROWS = 5  # steps, reached, collisions, raised, stopped (1 local minimum, 2 
 prange = range  # numba's prange in the compiled copies
 
 
-def _finish(st, out, trials, count, hits, lifts, end, stop):
-    """Write trial ``st[1]``'s results; ``end`` is ``ends`` of the state it ended in (1 a
-    goal, 2 a failure state), ``stop`` whether plain descent stopped at a local minimum."""
+def _end(st, out, limits, start, count, hits, lifts, end, stop):
+    """The trial end, one for every learner: write trial ``st[1]``'s results (``end`` is
+    ``ends`` of the state it ended in: 1 a goal, 2 a failure state; ``stop`` whether plain
+    descent stopped at a local minimum), move ``st`` to the next trial, and return the
+    agent's state and counters for it: ``(start, 0, 0, 0)``."""
+    trials = len(limits)
     t = st[1]
     out[0 * trials + t] = count
     out[1 * trials + t] = 1 if end == 1 else 0
     out[2 * trials + t] = hits
     out[3 * trials + t] = lifts
     out[4 * trials + t] = 1 if stop else (2 if end == 2 else 0)
+    st[1] = t + 1
+    return start, 0, 0, 0
 
 
-def _at_scale(nxt, blk, mant, expo, k, em, wide):
-    """Neighbour ``k``'s potential at the scale ``2^(-512 em)`` of the lowest one (``+inf``
-    when the action is blocked); ``wide`` False: every open neighbour's exponent is 0."""
-    if blk[k]:
-        return math.inf
-    nb = nxt[k]
-    if wide:
-        return scaled(mant[nb], expo[nb] - em)
-    return mant[nb]
+def _after_step(st, out, terminal, limits, start, nx, count, hits, lifts):
+    """After a decision into ``nx`` (``count`` decisions, ``hits`` collisions and ``lifts``
+    raises in the trial so far): the trial ends (:func:`_end`) when ``nx`` ends it (a goal
+    or a failure state) or its step limit is reached; returns the agent's state and
+    counters from there."""
+    end = terminal[nx]
+    if end != 0 or count >= limits[st[1]]:
+        return _end(st, out, limits, start, count, hits, lifts, end, False)
+    return nx, count, hits, lifts
 
 
-def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, us, st, out, path):
-    """The water-flow method (eq. 8) on overflow-free potentials ``mant``/``expo``.
-
-    Each decision is :func:`apf_robot.method.planner.decide_scaled`'s, written out here
-    rather than called: compiled, the call (inlined or not) made a decision about twice as
-    slow (about 120 against 60 ns on ``key_door``, one core, thread CPU time), and this loop
-    is where the grid's time goes. Its scalar pieces are the planner's and the potentials'
-    own (:func:`~apf_robot.method.potentials.less`, ``scaled``, ``normalise``,
-    :func:`~apf_robot.method.planner.tie_threshold`, ``tie_pick``), and
-    ``tests/test_potentials.py`` checks this loop against ``decide_scaled`` decision by
-    decision on fields with ties, infinities, NaN and large exponents.
-    """
-    s, t, count, hits, lifts = st[0], st[1], st[2], st[3], st[4]
+def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, us, st, out, path,
+                    vals):  # fmt: skip
+    """The water-flow method: each decision is
+    :func:`~apf_robot.method.planner.decide_scaled`'s (eq. 8 on overflow-free potentials
+    ``mant``/``expo``), ``vals`` its ``(A,)`` scratch row."""
+    s, count, hits, lifts = st[0], st[2], st[3], st[4]
     trials = len(limits)
     record = st[7] != 0
-    limit = limits[t] if t < trials else 0
     k = 0
-    n_us = len(us)
-    while k < n_us and t < trials:
-        base = s * n_actions
-        # the lowest open neighbour, compared exactly as (exponent, mantissa)
-        fm = math.inf
-        em = 0
-        wide = False  # some open neighbour has a nonzero exponent
-        for a in range(n_actions):
-            if not blk[base + a]:
-                nb = nxt[base + a]
-                f = mant[nb]
-                if f != f:
-                    st[5] = NAN_NEIGHBOUR
-                    st[6] = s
-                    break
-                e = expo[nb]
-                if e != 0:
-                    wide = True
-                if e == em:
-                    if f < fm:
-                        fm = f
-                elif less(f, e, fm, em):
-                    fm = f
-                    em = e
-        if st[5] != OK:
+    while k < len(us) and st[1] < trials:
+        nx, action, up, status = decide_scaled(
+            nxt, blk, terminal, mant, expo, n_actions, s, us[k], v, vals
+        )
+        if status != OK:
+            st[5] = status
+            st[6] = s
             break
-        # ties at the minimum's scale, read before any raise is written
-        thr = tie_threshold(fm)
-        n_ties = 0
-        for a in range(n_actions):
-            if _at_scale(nxt, blk, mant, expo, base + a, em, wide) <= thr:
-                n_ties += 1
-        action = 0
-        if n_ties > 0:
-            pick = tie_pick(us[k], n_ties)
-            seen = 0
-            for a in range(n_actions):
-                if _at_scale(nxt, blk, mant, expo, base + a, em, wide) <= thr:
-                    if seen == pick:
-                        action = a
-                        break
-                    seen += 1
-        # eq. 8: a local minimum is raised above its lowest neighbour
-        finite = math.isfinite(fm)
-        up = False
-        if finite and not terminal[s]:
-            fc = mant[s]
-            ec = expo[s]
-            if less(fc, ec, fm, em):
-                y, e = normalise(fill(fm, fc, v), ec if fm == 0 else em)
-                if not math.isfinite(y):
-                    st[5] = NOT_FINITE
-                    st[6] = s
-                    break
-                mant[s] = y
-                expo[s] = e
-                up = True
-        nx = nxt[base + action] if finite else s
         if record:
             path[k] = nx
         k += 1
-        if blk[base + action]:
+        if blk[s * n_actions + action]:
             hits += 1
         if up:
             lifts += 1
         count += 1
-        s = nx
-        end = terminal[nx]
-        if end != 0 or count >= limit:
-            st[1] = t
-            _finish(st, out, trials, count, hits, lifts, end, False)
-            s, count, hits, lifts = start, 0, 0, 0
-            t += 1
-            if t < trials:
-                limit = limits[t]
-    st[0], st[1], st[2], st[3], st[4] = s, t, count, hits, lifts
+        s, count, hits, lifts = _after_step(st, out, terminal, limits, start, nx, count, hits,
+                                            lifts)  # fmt: skip
+    st[0], st[2], st[3], st[4] = s, count, hits, lifts
     return k
 
 
@@ -185,33 +116,9 @@ def random_walk_block(nxt, blk, terminal, n_actions, start, limits, us, st, out,
         if blk[s * n_actions + action]:
             hits += 1
         count += 1
-        s = nx
-        end = terminal[nx]
-        if end != 0 or count >= limits[st[1]]:
-            _finish(st, out, trials, count, hits, 0, end, False)
-            s, count, hits = start, 0, 0
-            st[1] += 1
+        s, count, hits, _ = _after_step(st, out, terminal, limits, start, nx, count, hits, 0)
     st[0], st[2], st[3] = s, count, hits
     return k
-
-
-def _argmin_ties(vals, base, n_actions, m, u):
-    """The action the tie rule picks among ``vals[base:base + A]`` with minimum ``m``."""
-    thr = tie_threshold(m)
-    n_ties = 0
-    for a in range(n_actions):
-        if vals[base + a] <= thr:
-            n_ties += 1
-    if n_ties == 0:
-        return 0
-    pick = tie_pick(u, n_ties)
-    seen = 0
-    for a in range(n_actions):
-        if vals[base + a] <= thr:
-            if seen == pick:
-                return a
-            seen += 1
-    return 0
 
 
 def plain_descent_block(nxt, terminal, nbr_u, low, pit, n_actions, start, limits, us, st, out,
@@ -224,25 +131,18 @@ def plain_descent_block(nxt, terminal, nbr_u, low, pit, n_actions, start, limits
     k = 0
     while k < len(us) and st[1] < trials:
         base = s * n_actions
-        action = _argmin_ties(nbr_u, base, n_actions, low[s], us[k])
+        action = tie_scan(nbr_u, base, n_actions, low[s], us[k])
         k += 1
         if pit[s]:
             if st[7]:
                 path[k - 1] = -1
-            _finish(st, out, trials, count, 0, 0, 0, True)
-            s, count = start, 0
-            st[1] += 1
+            s, count, _, _ = _end(st, out, limits, start, count, 0, 0, 0, True)
             continue
         nx = nxt[base + action]
         if st[7]:
             path[k - 1] = nx
         count += 1
-        s = nx
-        end = terminal[nx]
-        if end != 0 or count >= limits[st[1]]:
-            _finish(st, out, trials, count, 0, 0, end, False)
-            s, count = start, 0
-            st[1] += 1
+        s, count, _, _ = _after_step(st, out, terminal, limits, start, nx, count, 0, 0)
     st[0], st[2] = s, count
     return k
 
@@ -265,18 +165,13 @@ def lrta_block(nxt, cost, terminal, h, n_actions, start, limits, us, st, out, pa
         if up:
             h[s] = m
             lifts += 1
-        action = _argmin_ties(f, 0, n_actions, m, us[k])
+        action = tie_scan(f, 0, n_actions, m, us[k])
         nx = nxt[base + action]
         if st[7]:
             path[k] = nx
         k += 1
         count += 1
-        s = nx
-        end = terminal[nx]
-        if end != 0 or count >= limits[st[1]]:
-            _finish(st, out, trials, count, 0, lifts, end, False)
-            s, count, lifts = start, 0, 0
-            st[1] += 1
+        s, count, _, lifts = _after_step(st, out, terminal, limits, start, nx, count, 0, lifts)
     st[0], st[2], st[4] = s, count, lifts
     return k
 
@@ -306,11 +201,11 @@ def q_block(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, al
             else:
                 for a in range(n_actions):
                     negq[a] = -q[base + a]
-                action = _argmin_ties(negq, 0, n_actions, -m, (u - e) / (1 - e))
+                action = tie_scan(negq, 0, n_actions, -m, (u - e) / (1 - e))
         else:
             for a in range(n_actions):
                 negq[a] = -q[base + a]
-            action = _argmin_ties(negq, 0, n_actions, -m, u)
+            action = tie_scan(negq, 0, n_actions, -m, u)
         sa = base + action
         nx = nxt[sa]
         fut = -math.inf
@@ -324,12 +219,7 @@ def q_block(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, al
         if blk[sa]:
             hits += 1
         count += 1
-        s = nx
-        end = terminal[nx]
-        if end != 0 or count >= limits[st[1]]:
-            _finish(st, out, trials, count, hits, 0, end, False)
-            s, count, hits = start, 0, 0
-            st[1] += 1
+        s, count, hits, _ = _after_step(st, out, terminal, limits, start, nx, count, hits, 0)
     st[0], st[2], st[3] = s, count, hits
     return k
 
@@ -339,12 +229,12 @@ def q_block(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, al
 
 
 def waterflow_many(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, rows, us, st,
-                   out, path, used):  # fmt: skip
+                   out, path, used, scratch):  # fmt: skip
     for j in prange(len(rows)):
         i = rows[j]
         used[j] = waterflow_block(
             nxt, blk, terminal, mant[i], expo[i], n_actions, start, limits, v, us[j], st[i],
-            out[i], path[j],
+            out[i], path[j], scratch[j],
         )  # fmt: skip
 
 
@@ -386,129 +276,15 @@ def q_many(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, alp
         )  # fmt: skip
 
 
-MANY = ("waterflow_many", "random_walk_many", "plain_descent_many", "lrta_many", "q_many")
-
-# The scalar functions each kernel calls, by module: compiled into the kernels.
-_HELPERS = (
-    (_potentials, ("normalise", "scaled", "less")),
-    (_planner, ("tie_threshold", "tie_pick", "fill")),
-)
-_BLOCKS = (
-    "_finish",
-    "_at_scale",
-    "_argmin_ties",
-    "waterflow_block",
-    "random_walk_block",
-    "plain_descent_block",
-    "lrta_block",
-    "q_block",
-)
-
-_COMPILED: dict[str, object] = {}
-
-
-@functools.cache
-def have_numba() -> bool:
-    """Whether numba can be imported (asked once: a failed import is not cached by Python)."""
-    import importlib.util
-
-    return importlib.util.find_spec("numba") is not None
-
-
-def numba_loaded() -> bool:
-    """Whether numba is imported in this process already (its start-up is then paid)."""
-    return "numba" in sys.modules
-
-
-_SKIP_BLAS_PROBE = False
-
-
-def skip_blas_probe() -> None:
-    """Let this process's first numba load skip numba's BLAS probe (:func:`_import_numba`).
-
-    For a process that runs no numba code of its own: the command line calls it
-    (:func:`apf_robot.cli.main`); a program that imports apf-robot as a library does not
-    get it unless it asks."""
-    global _SKIP_BLAS_PROBE
-    _SKIP_BLAS_PROBE = True
-
-
-def _import_numba() -> types.ModuleType:
-    """numba, imported without its BLAS probe once :func:`skip_blas_probe` was called.
-
-    numba's first compile or cache load imports ``numba.np.arraymath``, which imports
-    ``scipy.linalg`` (when SciPy is installed) only to choose how ``np.correlate`` and
-    ``np.convolve`` take inner products. These kernels use neither, and the probe costs a
-    fresh process about 0.3 s (measured on this project's 2-core machine), a fifth of a
-    whole ``table1`` command. With the probe skipped, ``scipy.linalg.cython_blas`` is
-    hidden during that one import, so numba's answer is "no BLAS" for the rest of the
-    process: numba code of the same process would take those two functions' inner products
-    with numba's plain loop (last bits may differ from BLAS), and numba's disk cache would
-    keep such a compilation for later processes. Other threads importing SciPy in that
-    moment would fail. That is why only the command line, which runs nothing else, skips
-    it; the Python API leaves numba alone.
-    """
-    if (
-        _SKIP_BLAS_PROBE
-        and "numba.np.arraymath" not in sys.modules
-        and "scipy.linalg" not in sys.modules
-    ):
-        sys.modules["scipy.linalg.cython_blas"] = None  # type: ignore[assignment]
-        try:
-            import numba.np.arraymath  # noqa: F401
-        finally:
-            del sys.modules["scipy.linalg.cython_blas"]
-    import numba
-
-    return numba
-
-
-@functools.cache
-def source_tag() -> str:
-    """A hash of the source compiled into the kernels (this module, the planner and the
-    potentials): the name of every compiled copy derives from it (:func:`numba_copies`,
-    :func:`apf_robot.grid.aot.module_name`), so a changed rule never runs from a stale
-    compilation."""
-    files = (_planner.__file__, _potentials.__file__, __file__)
-    return hashlib.sha1(b"".join(Path(f).read_bytes() for f in files)).hexdigest()[:12]
-
-
-def numba_copies(parallel: bool, cache: bool = True) -> dict[str, Any]:
-    """numba dispatchers of every kernel in :data:`MANY`, each calling numba copies of the
-    scalar functions it uses; ``parallel`` compiles the kernels' ``prange``, ``cache``
-    keeps compilations in numba's disk cache. ImportError without numba.
-
-    numba's disk cache notices changes only in the file of the function it compiles, and
-    these kernels have the planner's rule and the potentials compiled into them; so every
-    copy's cache key (its name) carries :func:`source_tag`.
-    """
-    numba = _import_numba()
-    tag = source_tag()
-    env: dict[str, object] = {}
-
-    def jit(fn, par=False):
-        glob = dict(fn.__globals__, **env)
-        if par:
-            glob["prange"] = numba.prange
-        copy = types.FunctionType(fn.__code__, glob, fn.__name__)
-        copy.__qualname__ = f"{fn.__name__}_{tag}{'_par' if par else ''}"
-        copy.__module__ = fn.__module__
-        return numba.njit(cache=cache, parallel=par)(copy)
-
-    for module, names in _HELPERS:
-        for n in names:
-            env[n] = jit(getattr(module, n))
-    for n in _BLOCKS:
-        env[n] = jit(globals()[n])
-    return {n: jit(globals()[n], par=parallel) for n in MANY}
+# every learner's kernel, by name (the plain functions themselves, whatever later rebinds
+# a module name)
+MANY = {
+    f.__name__: f for f in (waterflow_many, random_walk_many, plain_descent_many, lrta_many, q_many)
+}
 
 
 def compiled(name: str, parallel: bool = True):
-    """The numba-compiled copy of kernel ``name`` (one of :data:`MANY`), from numba's disk
-    cache when it holds one (:func:`numba_copies`); ``parallel`` spreads its simulations
-    over the cores. ImportError without numba."""
-    key = f"{name}/{parallel}"
-    if key not in _COMPILED:
-        for n, dispatcher in numba_copies(parallel).items():
-            _COMPILED[f"{n}/{parallel}"] = dispatcher
-    return _COMPILED[key]
+    """numba's copy of kernel ``name`` (one of :data:`MANY`), with every helper it calls
+    compiled into it (:func:`apf_robot.engine.numba_copy`); ``parallel`` spreads its
+    simulations over the cores. ImportError without numba."""
+    return E.numba_copy(MANY[name], parallel=parallel)

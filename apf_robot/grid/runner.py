@@ -11,14 +11,9 @@ Every learner is one scalar loop per simulation (:mod:`apf_robot.grid.kernels`),
 blocks of uniform numbers drawn from the simulation's own stream
 (:mod:`apf_robot.method.seeding`): decision ``k`` of simulation ``i`` takes number ``k`` of
 stream ``i``, whatever the batch, so results do not depend on the batch size, the order or
-the core count. The loops exist in three copies that make the same decisions, bit for bit:
-compiled ahead of time at install (:mod:`apf_robot.grid.aot`: one core, no numba start-up),
-compiled by numba (a batch's simulations over ``prange`` on every core; numba caches the
-compilation on disk, but its start-up costs a fresh process about 0.6 s), and plain Python.
-A run uses numba's copies when numba is imported in the process already; otherwise the
-ahead-of-time ones, and a batch on several cores moves to numba's after ``AOT_SWITCH``
-decisions; without those, plain Python, compiled by numba after ``JIT_AFTER`` decisions when
-numba is installed (:func:`run_kernel` says how to choose one).
+the core count. The loops run as plain Python or compiled by numba (a batch's simulations
+over ``prange`` on every core), with the same decisions, bit for bit; the ``engine``
+parameter of every learner chooses, in the one vocabulary of :mod:`apf_robot.engine`.
 
 The water-flow method's potentials are :class:`~apf_robot.method.potentials.Potentials`
 (a mantissa and an integer exponent), which never overflow; a NaN met in a run stops it
@@ -28,13 +23,13 @@ and the state.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from apf_robot import engine as E
 from apf_robot.errors import BudgetError, memory_budget, size
 from apf_robot.grid import kernels as K
 from apf_robot.method import seeding
@@ -49,20 +44,9 @@ from apf_robot.method.potentials import PotentialError, Potentials, start_potent
 from apf_robot.observer import Observer
 from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT
 
-# A run switches from plain Python to the compiled kernels after this many decisions
-# (about 0.1 s of Python): short runs (a demo, a test) never import numba (0.6 s) nor load
-# the cached kernels; long ones lose little.
-JIT_AFTER = 20_000
 PY_BLOCK = 4096  # draws per round in Python, shared by the simulations (progress between)
 JIT_BLOCK = 1 << 16  # and compiled, for one simulation
 JIT_BATCH_BLOCK = 1 << 13  # and compiled, per simulation of a batch
-# A batch on the one-core ahead-of-time kernels (apf_robot.grid.aot) moves to numba's
-# parallel ones after this many decisions. On key_door, 2 cores, a decision takes about 65 ns
-# ahead of time and 45 ns on numba's two threads, whose start-up costs a fresh process about
-# 0.6 s: the switch pays for itself after about 30 M more decisions. Switching after 20 M
-# (about 1.3 s) costs a batch that ends just after it at most that start-up, and a long one
-# (a study, a big maze) little.
-AOT_SWITCH = 20_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,7 +69,7 @@ class BatchResult:
     decisions: int
     stopped: np.ndarray | None = None  # (simulations, trials) bool: ended at a local minimum
     failed: np.ndarray | None = None  # (simulations, trials) bool: entered a failure state
-    engine: str = "python"  # the kernels' copy it ended on: "python", "aot" or "numba"
+    engine: str = "python"  # the kernels' copy it ended on: "python" or "numba"
 
     @property
     def fields(self) -> np.ndarray | None:
@@ -185,7 +169,7 @@ def run_kernel(
     rngs: list[np.random.Generator],
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | str | None = None,
+    engine: E.Engine = "auto",
     parallel: bool = True,
     what: str = "",
 ) -> tuple[
@@ -196,28 +180,18 @@ def run_kernel(
     seam every grid learner runs through (the method and its baselines alike).
 
     Each simulation draws blocks of uniform numbers from its own generator in ``rngs`` and
-    its kernel uses one per decision. Every copy of the kernels makes the same decisions
-    (tested bit for bit); ``jit`` chooses which runs:
-
-    - None (automatic): numba's copies when numba is imported in the process already;
-      otherwise the ahead-of-time copies built at install (:mod:`apf_robot.grid.aot`: no
-      numba start-up), moving to numba's parallel copies after :data:`AOT_SWITCH`
-      decisions of a batch on several cores; without those, plain Python, compiled by
-      numba after :data:`JIT_AFTER` decisions when numba is installed.
-    - True: numba's copies from the start (numba required); ``"aot"``: the ahead-of-time
-      copies throughout (RuntimeError when there are none); False: plain Python throughout.
-      Any other value is a ValueError (a numpy bool counts as a bool).
+    its kernel uses one per decision. Both copies of the kernels make the same decisions
+    (tested bit for bit); ``engine`` chooses which runs (:mod:`apf_robot.engine`:
+    ``"auto"`` starts in plain Python and moves to numba's copy after
+    :data:`~apf_robot.engine.JIT_AFTER` decisions where numba is usable).
 
     ``parallel`` spreads a batch over the cores (numba's copies only). Returns ``(steps,
     reached, collisions, raised, stopped, failed, paths, decisions, engine)``, the first six
     ``(simulations, trials)`` (``stopped``: plain descent's local minima; ``failed``: trials
-    that entered a failure state); ``engine`` is the copy the run ended on (``"python"``,
-    ``"aot"`` or ``"numba"``).
+    that entered a failure state); ``engine`` is the copy the run ended on (``"python"`` or
+    ``"numba"``).
     """
-    if jit is not None and not (isinstance(jit, str) and jit == "aot"):
-        if isinstance(jit, str) or jit not in (True, False):  # not a silent plain-Python run
-            raise ValueError(f"jit must be None, True, False or 'aot', not {jit!r}")
-        jit = bool(jit)  # a numpy bool, or 1, chooses as True does
+    current = E.start(engine, what or "run_kernel")
     trials = len(limits)
     limits = np.ascontiguousarray(limits, dtype=np.int64)
     st = np.zeros((simulations, K.ST_SIZE), dtype=np.int64)
@@ -225,27 +199,8 @@ def run_kernel(
     st[:, 7] = 1 if record_paths else 0
     out = np.zeros((simulations, K.OUT_ROWS * trials), dtype=np.int64)
     scratch = np.zeros((simulations, max(tables.scratch, 1)))
-    from apf_robot.grid import aot  # here: `python -m apf_robot.grid.aot` imports this module
-
-    kernel = None
     parallel = parallel and simulations > 1  # one simulation: no threads to wake
-    engine = "python"
-    if jit is True:
-        if not K.have_numba():
-            raise RuntimeError("jit=True needs numba (pip install numba)")
-        kernel, engine = K.compiled(tables.kernel, parallel), "numba"
-    elif jit == "aot":
-        kernel, engine = aot.kernel(tables.kernel, tables.before), "aot"
-        if kernel is None:
-            raise RuntimeError(
-                f"jit='aot': no ahead-of-time kernel {tables.kernel} for this source and "
-                f"these argument types (to compile them, {aot.BUILD_HINT})"
-            )
-    elif jit is None and K.numba_loaded():  # its start-up is paid: no plain-Python warm-up
-        kernel, engine = K.compiled(tables.kernel, parallel), "numba"
-    elif jit is None:  # compiled at install, if it was: no numba start-up
-        kernel = aot.kernel(tables.kernel, tables.before)
-        engine = "python" if kernel is None else "aot"
+    kernel = K.compiled(tables.kernel, parallel) if current == "numba" else None
     py_kernel = getattr(K, tables.kernel)
     logs: list[list[np.ndarray]] = [[] for _ in range(simulations)]
     decisions = 0
@@ -268,8 +223,6 @@ def run_kernel(
         args = (*tables.before, rows, us, st, out, path, used)
         if tables.scratch:
             args += (scratch,)
-        if engine == "aot":
-            aot.check_call(tables.kernel, args)
         if kernel is not None:
             kernel(*args)
         else:
@@ -286,8 +239,8 @@ def run_kernel(
         if progress is not None and done > finished:
             progress(done - finished)
         finished = done
-        if jit is None and _switch(engine, decisions, parallel and rows.size > 1):
-            kernel, engine = K.compiled(tables.kernel, parallel), "numba"
+        if E.moves_to_numba(engine, current, decisions):
+            kernel, current = K.compiled(tables.kernel, parallel), "numba"
     res = out.reshape(simulations, K.OUT_ROWS, trials)
     steps, reached = res[:, 0].copy(), res[:, 1].astype(bool)
     collisions, raised = res[:, 2].copy(), res[:, 3].copy()
@@ -299,25 +252,7 @@ def run_kernel(
             seq: np.ndarray = np.concatenate(logs[sim]) if logs[sim] else np.zeros(0, np.int64)
             cuts = np.cumsum(steps[sim])[:-1]
             paths.append([np.concatenate([[model.start], p]) for p in np.split(seq, cuts)])
-    return steps, reached, collisions, raised, stopped, failed, paths, decisions, engine
-
-
-def _switch(engine: str, decisions: int, spread: bool) -> bool:
-    """Whether a run on ``engine`` switches to numba's copies now: from Python after
-    :data:`JIT_AFTER` decisions; from the one-core ahead-of-time copies after
-    :data:`AOT_SWITCH` decisions when the batch could be ``spread`` over several cores."""
-    if engine == "python":
-        return decisions >= JIT_AFTER and K.have_numba()
-    if engine == "aot":
-        return spread and decisions >= AOT_SWITCH and _cores() > 1 and K.have_numba()
-    return False
-
-
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+    return steps, reached, collisions, raised, stopped, failed, paths, decisions, current
 
 
 def run_batch(
@@ -356,6 +291,7 @@ def _describe(model: TabularModel, state: int) -> str:
     return f"state {state} ({coords})"
 
 
+@E.takes_engine
 def run_waterflow(
     model: TabularModel,
     field,
@@ -369,7 +305,7 @@ def run_waterflow(
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
     observer: Observer | None = None,
-    single: bool | str | None = None,
+    engine: E.Engine = "auto",
     parallel: bool = True,
 ) -> BatchResult:
     """``simulations`` water-flow simulations of ``trials`` trials each.
@@ -386,15 +322,12 @@ def run_waterflow(
     of finite potential, staying put when there is none); on a field that is finite there
     the planner may enter it, and the trial ends ``failed``.
 
-    ``single`` chooses the kernels' copy for benchmarks and tests: None (automatic),
-    ``"python"``, ``"jit"`` (numba's) or ``"aot"`` (the one built at install), as
-    :func:`run_kernel`'s ``jit``; False is accepted for the former lockstep path and means
-    automatic. ``parallel=False`` keeps numba's copy of a batch on one core.
+    ``engine`` chooses the kernels' copy (:mod:`apf_robot.engine`: ``"auto"``,
+    ``"python"`` or ``"numba"``); ``parallel=False`` keeps numba's copy of a batch on one
+    core. A run with an observer makes its decisions one by one in plain Python.
     """
     if observer is not None and simulations != 1:
         raise ValueError("an observer follows one simulation; run simulations=1")
-    if single not in (None, False, "python", "jit", "aot"):
-        raise ValueError(f"single must be None, False, 'python', 'jit' or 'aot', not {single!r}")
     check_budget(model.n_states, simulations, trials + (test_step_limit is not None))
     pots = start_potentials(field, simulations, model.n_states)
     rngs = seeding.streams(seed, simulations, seeding.PLANNER)
@@ -404,7 +337,6 @@ def run_waterflow(
             model, pots, limits, rngs[0], float(fill_speed), record_paths, progress, observer
         )
         return BatchResult(steps, reached, collisions, raised, pots, paths, n, None, failed)
-    jit = {None: None, False: None, "python": False, "jit": True, "aot": "aot"}[single]
     nxt = np.ascontiguousarray(model.next_state).reshape(-1)
     blk = np.ascontiguousarray(model.blocked).reshape(-1)
     terminal = model.ends
@@ -414,14 +346,14 @@ def run_waterflow(
     )  # fmt: skip
     return run_batch(
         model,
-        Tables("waterflow_many", before),
+        Tables("waterflow_many", before, scratch=model.n_actions),
         pots,
         simulations=simulations,
         limits=limits,
         rngs=rngs,
         record_paths=record_paths,
         progress=progress,
-        jit=jit,
+        engine=engine,
         parallel=parallel,
     )
 
@@ -470,6 +402,7 @@ def _observed(
     terminal = model.ends.data
     mant, expo = row.mantissa.data, row.exponent.data
     n_actions = model.n_actions
+    vals = [0.0] * n_actions  # decide_scaled's scratch row
     log: list[list[int]] = []
     us, pos, decisions = rng.random(DecisionStream.BLOCK), 0, 0
     for t in range(trials):
@@ -480,7 +413,7 @@ def _observed(
                 us, pos = rng.random(DecisionStream.BLOCK), 0
             before = mant[state], expo[state]
             nx, action, up, status = decide_scaled(
-                nxt, blk, terminal, mant, expo, n_actions, state, float(us[pos]), fill_speed
+                nxt, blk, terminal, mant, expo, n_actions, state, float(us[pos]), fill_speed, vals
             )
             if status:
                 st = np.array([state, t, 0, 0, 0, status, state])
@@ -513,6 +446,7 @@ def _observed(
     return (*out, paths, decisions)
 
 
+@E.takes_engine
 def run_random_walk(
     model: TabularModel,
     *,
@@ -522,7 +456,7 @@ def run_random_walk(
     seed: int,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | str | None = None,
+    engine: E.Engine = "auto",
 ) -> BatchResult:
     """A uniform random walk: each step one of the actions, blocked ones included (they leave
     the agent in place and count as collisions). It enters failure states, and such a trial
@@ -546,5 +480,5 @@ def run_random_walk(
         rngs=rngs,
         record_paths=record_paths,
         progress=progress,
-        jit=jit,
+        engine=engine,
     )

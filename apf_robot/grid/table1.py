@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from apf_robot import engine as E
 from apf_robot.grid.baselines import QLearningParams, run_lrta_star, run_q_learning
 from apf_robot.grid.runner import BatchResult, check_budget, run_random_walk, run_waterflow
 from apf_robot.method.model import TabularModel
@@ -78,6 +79,7 @@ def table1_row(
     }
 
 
+@E.takes_engine
 def table1(
     model: TabularModel,
     field: np.ndarray,
@@ -94,6 +96,7 @@ def table1(
     record_paths: bool = False,
     baselines: bool = False,
     q_params: QLearningParams | None = None,
+    engine: E.Engine = "auto",
 ) -> tuple[list[dict], BatchResult]:
     """The paper's Table 1 on ``model``: computed rows, then the published ones.
 
@@ -101,11 +104,13 @@ def table1(
     ``trials`` learning trials (each at most ``max_steps``), then one test trial under
     ``test_step_limit``, per simulation. With ``baselines``, Q-learning and LRTA* (both
     heuristics; :mod:`apf_robot.grid.baselines`) follow this method's row under the same
-    protocol, seed and limits; Q-learning's test trial is greedy.
+    protocol, seed and limits; Q-learning's test trial is greedy. ``engine`` chooses the
+    kernels' copy for every learner (:mod:`apf_robot.engine`).
     """
     check_budget(model.n_states, simulations, trials + 1)  # both, before either runs
     check_budget(model.n_states, simulations, 1, fields=False)
-    walk = run_random_walk(model, simulations=simulations, max_steps=random_step_limit, seed=seed)
+    walk = run_random_walk(model, simulations=simulations, max_steps=random_step_limit, seed=seed,
+                           engine=engine)  # fmt: skip
     flow = run_waterflow(
         model,
         field,
@@ -117,6 +122,7 @@ def table1(
         test_step_limit=test_step_limit,
         progress=progress,
         record_paths=record_paths,
+        engine=engine,
     )
     rows = [
         table1_row("Random walk", random_step_limit, walk.steps[:, 0], walk.reached[:, 0], optimal),
@@ -136,6 +142,7 @@ def table1(
             seed=seed,
             test_step_limit=test_step_limit,
             progress=progress,
+            engine=engine,
         )
         learners = [("Q-learning", run_q_learning(model, params=q_params, **protocol))]
         for heuristic, label in (("manhattan", "Manhattan"), ("zero", "zero")):

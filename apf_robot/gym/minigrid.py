@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from apf_robot import engine as E
 from apf_robot.errors import InputError
 from apf_robot.maze.world import DOOR, FREE, GOAL, KEY, START, WALL, World
 from apf_robot.outcomes import FAILED, REACHED, STEP_LIMIT
@@ -329,8 +330,14 @@ def learning_env_steps(layout: Layout, space: Any, paths: Sequence[np.ndarray]) 
 LEARNERS = ("waterflow", "lrta_star_manhattan", "q_learning")
 
 
+@E.takes_engine
 def minigrid_table(
-    env_id: str, seeds: Sequence[int], *, trials: int = 100, max_steps: int = TRIAL_STEPS
+    env_id: str,
+    seeds: Sequence[int],
+    *,
+    trials: int = 100,
+    max_steps: int = TRIAL_STEPS,
+    engine: E.Engine = "auto",
 ) -> dict[str, Any]:
     """The ``apf-robot minigrid`` document: for each seed, the method and the LRTA* (Manhattan
     heuristic) and Q-learning baselines learn ``trials`` trials on ``from_minigrid`` of
@@ -342,7 +349,8 @@ def minigrid_table(
     the optimal number of moves, None if never), ``learning_env_steps`` (MiniGrid actions of
     all the trials, see :func:`learning_env_steps`), ``failed_trials`` (learning trials that
     ended in lava, outcome ``failed``: Q-learning's, which learns where lava is by entering
-    it; the method and LRTA* never enter lava), ``optimal_moves``.
+    it; the method and LRTA* never enter lava), ``optimal_moves``. ``engine``: the
+    kernels' copy of every learner (:mod:`apf_robot.engine`).
     """
     import gymnasium
     import minigrid  # noqa: F401  (registers the MiniGrid ids)
@@ -367,8 +375,9 @@ def minigrid_table(
         model = maze_model(world)
         optimal = model.optimal_steps
         grid = run_grid(
-            world, trials=trials, seed=seed, max_steps=max_steps, record_paths=True, model=model
-        )
+            world, trials=trials, seed=seed, max_steps=max_steps, record_paths=True, model=model,
+            engine=engine,
+        )  # fmt: skip
         space = maze_space(world)
         results = {
             "waterflow": grid.result,
@@ -380,6 +389,7 @@ def minigrid_table(
                 max_steps=max_steps,
                 seed=seed,
                 record_paths=True,
+                engine=engine,
             ),
             "q_learning": run_q_learning(
                 model,
@@ -388,6 +398,7 @@ def minigrid_table(
                 max_steps=max_steps,
                 seed=seed,
                 record_paths=True,
+                engine=engine,
             ),
         }
         for learner, res in results.items():

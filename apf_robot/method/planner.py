@@ -21,21 +21,16 @@ Each decision, for an agent at state ``s`` with field ``U``:
 Raised potentials live in the ``U`` array the caller passes and keeps: they persist across
 the trials of one simulation; a new simulation starts from a fresh copy of the field.
 
-Three implementations of the one rule (and the one tie rule, :func:`tie_threshold` and
-:func:`tie_pick`, and eq. 8's raise, :func:`fill`), tested equal decision for decision:
-
-- :func:`decide_scaled`, one agent on overflow-free potentials (a float64 mantissa and an
-  integer exponent, :mod:`apf_robot.method.potentials`). Wherever float64 stays finite
-  it makes float64's decisions bit for bit (the proof is in that module); beyond, it goes
-  on where float64 would give ``+inf``. :meth:`WaterFlowPlanner.decide_exact` calls it
-  for one agent (the robot), and so does a recorded grid run. The grid's water-flow
-  kernel (:func:`apf_robot.grid.kernels.waterflow_block`) writes the same steps out
-  inline, for speed, and is tested against it decision by decision;
-- :func:`decide_flat`, the same rule on a float64 field with plain scalar code
-  (:meth:`WaterFlowPlanner.decide_one`);
-- :meth:`WaterFlowPlanner.decide`, float64 and vectorised over a batch of agents, each
-  with its own row of ``U``. Its float operations are the scalar rule's, one for one
-  (its raise is :func:`fill` written over arrays).
+The rule is written once, :func:`decide_scaled`, on overflow-free potentials (a float64
+mantissa and an integer exponent, :mod:`apf_robot.method.potentials`): wherever float64
+stays finite it makes float64's decisions bit for bit (the proof is in that module), and
+beyond it goes on where float64 would give ``+inf``. Its pieces are one helper each: the
+tie rule (:func:`tie_threshold`, :func:`tie_pick` and the scan :func:`tie_scan`, which
+every learner's ties go through) and eq. 8's raise (:func:`fill`). The grid's water-flow
+kernel (:func:`apf_robot.grid.kernels.waterflow_block`) calls it for every decision, in
+plain Python or compiled by numba (tested bit for bit against the plain function);
+:class:`WaterFlowPlanner` calls it for one agent (the robot) or a batch of them on a
+float64 field.
 """
 
 from __future__ import annotations
@@ -49,7 +44,7 @@ import numpy as np
 
 from apf_robot import params as P
 from apf_robot.method.model import TabularModel
-from apf_robot.method.potentials import less, normalise, scaled
+from apf_robot.method.potentials import PotentialError, less, normalise, scaled, value
 
 TIE_RTOL = 1e-12
 FILL_SPEED = P.PlannerParams().fill_speed  # the default v, from its one home
@@ -86,21 +81,26 @@ def tie_pick(u: float, n_ties: int) -> int:
     return pick
 
 
-def near_min(vals: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``(B, A)`` bool: :func:`tie_threshold` for a batch (``vals`` ``(B, A)``, ``m``
-    ``(B,)``)."""
-    near: np.ndarray = vals <= m[:, None] + TIE_RTOL * np.abs(m[:, None])
-    return near
-
-
-def pick_ties(tie: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """``(B,)``: :func:`tie_pick` for a batch: the column of tie number ``floor(u * n)``
-    among the True entries of each row of ``tie`` (column 0 for a row without one)."""
-    rank = tie.cumsum(axis=1)
-    n_ties = rank[:, -1]
-    pick = np.minimum((u * n_ties).astype(np.int64), n_ties - 1)
-    col: np.ndarray = np.argmax(tie & (rank == pick[:, None] + 1), axis=1)
-    return col
+def tie_scan(vals: Any, base: int, n_actions: int, m: float, u: float) -> int:
+    """The tie rule's scan, for every learner: the action draw ``u`` picks among the
+    candidates ``vals[base:base + n_actions]`` (lower is better) that tie with their minimum
+    ``m`` (:func:`tie_threshold`); 0 when none does (``m`` NaN). Plain scalar code (compiled
+    into the grid's kernels)."""
+    thr = tie_threshold(m)
+    n_ties = 0
+    for a in range(n_actions):
+        if vals[base + a] <= thr:
+            n_ties += 1
+    if n_ties == 0:
+        return 0
+    pick = tie_pick(u, n_ties)
+    seen = 0
+    for a in range(n_actions):
+        if vals[base + a] <= thr:
+            if seen == pick:
+                return a
+            seen += 1
+    return 0
 
 
 @dataclass(frozen=True)
@@ -137,43 +137,90 @@ class WaterFlowPlanner:
     def decide(
         self, field: np.ndarray, rows: np.ndarray, state: np.ndarray, u: np.ndarray
     ) -> Decisions:
-        """One decision for agents ``rows`` of ``field`` (shape ``(B_total, n)``), in place.
+        """One decision for agents ``rows`` of a float64 ``field`` (``(B_total, n)``), in
+        place: :meth:`decide_one` for each agent in turn.
 
-        ``state`` and ``u`` are ``(B,)``: each agent's current state and its uniform draw
-        for tie-breaking. Raised potentials are written into ``field``.
+        Args:
+            field: the potentials, float64, C-contiguous; raised potentials are written in.
+            rows: ``(B,)`` the agents' rows of ``field`` (no repeats).
+            state: ``(B,)`` each agent's current state.
+            u: ``(B,)`` each agent's uniform draw in [0, 1), for the tie rule.
+
+        Returns:
+            The :class:`Decisions`, each array ``(B,)``.
+
+        Raises:
+            PotentialError: as :meth:`decide_one`.
         """
-        nbr = self.next_state[state]  # (B, A)
-        vals = field[rows[:, None], nbr]
-        vals[self.blocked[state]] = np.inf
-        m = vals.min(axis=1)
-        cur = field[rows, state]
+        out = [
+            self.decide_one(field[r], int(s), float(x))
+            for r, s, x in zip(rows, state, u, strict=True)
+        ]
+        cols = list(zip(*out, strict=True)) if out else [()] * 5
+        return Decisions(
+            np.array(cols[0], dtype=np.int64),
+            np.array(cols[1], dtype=np.int64),
+            np.array(cols[2], dtype=bool),
+            np.array(cols[3], dtype=np.float64),
+            np.array(cols[4], dtype=np.float64),
+        )
 
-        local = (cur < m) & ~self.terminal[state] & np.isfinite(m)
-        v = self.fill_speed
-        raised_to = np.where(m == 0, m + (v - 1) * np.abs(cur), m + (v - 1) * np.abs(m))
-        new = np.where(local, raised_to, cur)
-        field[rows[local], state[local]] = new[local]
+    def decide_one(
+        self, field: np.ndarray, state: int, u: float
+    ) -> tuple[int, int, bool, float, float]:
+        """One decision for one agent on a float64 field: :func:`decide_scaled` on it.
 
-        # ties within a relative tolerance; an agent with no open move stays put
-        action = pick_ties(near_min(vals, m), u)
-        stuck = ~np.isfinite(m)
-        next_state = np.where(stuck, state, nbr[np.arange(len(state)), action])
-        return Decisions(next_state, action, local, cur, new)
+        A float64 field is held with every exponent 0 (a mantissa may then be up to
+        float64's largest: the comparisons and eq. 8's raise are float64's own, exactly).
+
+        Args:
+            field: the agent's ``(n,)`` float64 potentials (C-contiguous), raised in place.
+            state: its current state.
+            u: its uniform draw in [0, 1).
+
+        Returns:
+            ``(next_state, action, raised, old_value, new_value)`` as Python scalars.
+
+        Raises:
+            PotentialError: a neighbour's potential is NaN, or the raised potential
+                exceeds float64 (:meth:`decide_exact` on
+                :class:`~apf_robot.method.potentials.Potentials` goes on there).
+        """
+        nxt, blk, terminal, n_actions = self._flat
+        expo = np.zeros(len(field), dtype=np.int64)  # calloc'd: cheap for any n
+        mant = field.data
+        old = float(field[state])
+        nx, action, raised, status = decide_scaled(
+            nxt, blk, terminal, mant, expo.data, n_actions, int(state), float(u),
+            self.fill_speed, [0.0] * n_actions,
+        )  # fmt: skip
+        if status != OK:
+            raise PotentialError(f"state {int(state)}: {stop_cause(status)} in float64")
+        if raised:  # the raised mantissa and exponent back to the float64 value, exactly
+            field[state] = value(float(field[state]), int(expo[state]))
+        return int(nx), int(action), bool(raised), old, float(field[state])
 
     def decide_exact(
         self, mant: Any, expo: Any, state: int, u: float
     ) -> tuple[int, int, bool, int]:
-        """:meth:`decide_one` on overflow-free potentials (:mod:`apf_robot.method.potentials`):
-        ``mant`` (float64) and ``expo`` (int64) are the agent's ``(n,)`` mantissas and
-        exponents (memoryviews of them are fastest), raised in place. Returns
-        :func:`decide_scaled`'s ``(next_state, action, raised, status)``: the decisions of
-        :meth:`decide_one` wherever float64 stays finite, and correct beyond. In plain Python
-        it costs about what :meth:`decide_one` costs (both about 3 us per call, measured on
-        this project's 2-core machine)."""
+        """:func:`decide_scaled` for one agent on overflow-free potentials
+        (:mod:`apf_robot.method.potentials`).
+
+        Args:
+            mant: the agent's ``(n,)`` float64 mantissas (memoryviews of arrays are
+                fastest), raised in place.
+            expo: its ``(n,)`` int64 exponents, raised in place.
+            state: its current state.
+            u: its uniform draw in [0, 1).
+
+        Returns:
+            :func:`decide_scaled`'s ``(next_state, action, raised, status)``.
+        """
         nxt, blk, terminal, n_actions = self._flat
         return decide_scaled(
-            nxt, blk, terminal, mant, expo, n_actions, int(state), float(u), self.fill_speed
-        )
+            nxt, blk, terminal, mant, expo, n_actions, int(state), float(u), self.fill_speed,
+            [0.0] * n_actions,
+        )  # fmt: skip
 
     @cached_property
     def _flat(self) -> tuple[memoryview, memoryview, memoryview, int]:
@@ -186,83 +233,6 @@ class WaterFlowPlanner:
             terminal.data,
             nxt.shape[1],
         )
-
-    def decide_one(
-        self, field: np.ndarray, state: int, u: float
-    ) -> tuple[int, int, bool, float, float]:
-        """One decision for one agent: :meth:`decide` for a batch of one, without numpy's
-        per-call cost (a few microseconds instead of about 30).
-
-        ``field`` is the agent's own ``(n,)`` float64 row (C-contiguous), raised in place;
-        ``u`` its uniform draw. Returns ``(next_state, action, raised, old_value,
-        new_value)`` as Python scalars, the same values :meth:`decide` gives.
-        """
-        nxt, blk, terminal, n_actions = self._flat
-        return decide_flat(
-            nxt, blk, terminal, field.data, n_actions, int(state), float(u), self.fill_speed
-        )
-
-
-def decide_flat(  # memoryviews in plain Python, arrays when numba compiles it
-    nxt: Any,
-    blk: Any,
-    terminal: Any,
-    field: Any,
-    n_actions: int,
-    s: int,
-    u: float,
-    fill_speed: float,
-) -> tuple[int, int, bool, float, float]:
-    """One water-flow decision for one agent at state ``s``, with draw ``u``.
-
-    ``nxt`` and ``blk`` are the neighbour table and blocked flags flattened to ``(n * A,)``
-    (state ``s``'s action ``a`` at ``s * A + a``), ``terminal`` is ``(n,)``, ``field`` the
-    agent's ``(n,)`` potentials, raised in place. They may be numpy arrays or memoryviews of
-    them: the body is plain scalar code that also compiles with numba.
-
-    Returns ``(next_state, action, raised, old_value, new_value)``, exactly what
-    :meth:`WaterFlowPlanner.decide` gives a batch of one, NaN fields included (NaN
-    neighbours make the agent stay put, as ``min`` propagates them there).
-    """
-    base = s * n_actions
-    m = math.inf
-    has_nan = False
-    for k in range(base, base + n_actions):
-        val = math.inf if blk[k] else field[nxt[k]]
-        if val < m:
-            m = val
-        elif val != val:
-            has_nan = True
-    if has_nan:
-        m = math.nan
-    cur = field[s]
-    # ties, read before any raise is written (as the batch rule reads all values first)
-    thr = tie_threshold(m)
-    n_ties = 0
-    for k in range(base, base + n_actions):
-        val = math.inf if blk[k] else field[nxt[k]]
-        if val <= thr:
-            n_ties += 1
-    action = 0
-    if n_ties > 0:
-        pick = tie_pick(u, n_ties)
-        seen = 0
-        for a in range(n_actions):
-            k = base + a
-            val = math.inf if blk[k] else field[nxt[k]]
-            if val <= thr:
-                if seen == pick:
-                    action = a
-                    break
-                seen += 1
-    finite = math.isfinite(m)
-    raised = finite and cur < m and not terminal[s]
-    new = cur
-    if raised:
-        new = fill(m, cur, fill_speed)
-        field[s] = new
-    next_state = nxt[base + action] if finite else s
-    return next_state, action, raised, cur, new
 
 
 # status codes of decide_scaled
@@ -291,51 +261,65 @@ def decide_scaled(  # memoryviews in plain Python, arrays when numba compiles it
     s: int,
     u: float,
     fill_speed: float,
+    vals: Any,
 ) -> tuple[int, int, bool, int]:
-    """:func:`decide_flat` on overflow-free potentials ``mant x 2^(512 expo)``
-    (:mod:`apf_robot.method.potentials`): the same decisions, tie for tie and draw for
-    draw, wherever float64 stays finite (the proof is in that module), and correct beyond.
+    """Eq. 8, the one statement of the rule: one water-flow decision for one agent at
+    state ``s`` with draw ``u``, on overflow-free potentials ``mant x 2^(512 expo)``
+    (:mod:`apf_robot.method.potentials`).
 
-    ``mant`` (float64) and ``expo`` (int64) are the agent's ``(n,)`` potentials, raised in
-    place. Returns ``(next_state, action, raised, status)``: ``status`` is :data:`OK`, or
-    :data:`NAN_NEIGHBOUR` / :data:`NOT_FINITE`, after which the run must stop (nothing is
-    written and the agent stays).
+    Plain scalar code: in plain Python on memoryviews or lists, and compiled by numba into
+    the grid's kernels.
+
+    Args:
+        nxt: ``(n * A,)`` the neighbour table flattened (state ``s``'s action ``a`` at
+            ``s * A + a``).
+        blk: ``(n * A,)`` the blocked flags, flattened the same way.
+        terminal: ``(n,)`` nonzero at goal states (never raised).
+        mant: the agent's ``(n,)`` float64 mantissas, raised in place.
+        expo: its ``(n,)`` int64 exponents, raised in place.
+        n_actions: ``A``.
+        s: the current state.
+        u: the uniform draw in [0, 1) for the tie rule.
+        fill_speed: ``v`` in eq. 8.
+        vals: an ``(A,)`` float64 scratch row (overwritten): the neighbours' potentials at
+            the scale of the lowest, ``+inf`` where blocked.
+
+    Returns:
+        ``(next_state, action, raised, status)``: ``status`` is :data:`OK`, or
+        :data:`NAN_NEIGHBOUR` / :data:`NOT_FINITE`, after which the run must stop (nothing
+        is written and the agent stays).
     """
     base = s * n_actions
+    # the lowest open neighbour, compared exactly as (exponent, mantissa)
     fm = math.inf
     em = 0
-    for k in range(base, base + n_actions):
-        if not blk[k]:
-            t = nxt[k]
-            f = mant[t]
-            if f != f:
-                return s, 0, False, NAN_NEIGHBOUR
-            if less(f, expo[t], fm, em):
-                fm = f
-                em = expo[t]
-    # ties at the minimum's scale, read before any raise is written
-    thr = tie_threshold(fm)
-    n_ties = 0
-    for k in range(base, base + n_actions):
-        val = math.inf if blk[k] else scaled(mant[nxt[k]], expo[nxt[k]] - em)
-        if val <= thr:
-            n_ties += 1
-    action = 0
-    if n_ties > 0:
-        pick = tie_pick(u, n_ties)
-        seen = 0
+    wide = False  # some open neighbour has a nonzero exponent
+    for a in range(n_actions):
+        if blk[base + a]:
+            vals[a] = math.inf
+            continue
+        nb = nxt[base + a]
+        f = mant[nb]
+        if f != f:
+            return s, 0, False, NAN_NEIGHBOUR
+        e = expo[nb]
+        vals[a] = f
+        if e != 0:
+            wide = True
+        if less(f, e, fm, em):
+            fm = f
+            em = e
+    if wide:  # every open neighbour at the scale of the lowest
         for a in range(n_actions):
-            k = base + a
-            val = math.inf if blk[k] else scaled(mant[nxt[k]], expo[nxt[k]] - em)
-            if val <= thr:
-                if seen == pick:
-                    action = a
-                    break
-                seen += 1
+            if not blk[base + a]:
+                nb = nxt[base + a]
+                vals[a] = scaled(mant[nb], expo[nb] - em)
+    # ties among the neighbours, read before any raise is written
+    action = tie_scan(vals, 0, n_actions, fm, u)
     finite = math.isfinite(fm)
     fc = mant[s]
     ec = expo[s]
-    raised = finite and less(fc, ec, fm, em) and not terminal[s]
+    raised = finite and not terminal[s] and less(fc, ec, fm, em)
     if raised:
         y, e = normalise(fill(fm, fc, fill_speed), ec if fm == 0 else em)
         if not math.isfinite(y):

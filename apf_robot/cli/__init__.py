@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from apf_robot.cli.parser import PROG, build_parser
+from apf_robot.engine import jit_allowed
 from apf_robot.errors import (
     Fault,
     InputError,
@@ -101,6 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         memory_budget()  # a bad APF_ROBOT_MEMORY_GB is refused before any work
         progress_period()  # and a bad APF_ROBOT_PROGRESS_S
+        jit_allowed()  # and a bad APF_ROBOT_JIT
         return int(args.func(args) or 0)
     except InputError as exc:
         print(f"{PROG}: error: {shown(str(exc))}", file=sys.stderr)

@@ -289,7 +289,7 @@ def _compile(fn: types.FunctionType, parallel: bool) -> Any:
     if parallel:
         glob["prange"] = numba.prange
     copy = types.FunctionType(fn.__code__, glob, fn.__name__, fn.__defaults__, fn.__closure__)
-    tag = _tag(frozenset(_sources(fn)))
+    tag = _tag(frozenset(_sources(fn) | {__file__}))  # this file: how they are compiled
     copy.__qualname__ = f"{fn.__qualname__}_{tag}{'_par' if parallel else ''}"
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__

@@ -3,9 +3,8 @@ measured in the same run (the machine may be shared: only ratios and ranges mean
 
 - the plain-Python loop of the water-flow rule written below (lists, no numpy; it must
   make the runner's decisions, checked) is the baseline of the method's rows: a batch of
-  ``--simulations`` compiled by numba over every core, the same on one core, the kernels
-  compiled ahead of time at install (one core), the numba-free path (the same loops in
-  plain Python), and one simulation alone;
+  ``--simulations`` compiled by numba over every core, the same on one core, the
+  plain-Python engine (the same kernels uncompiled), and one simulation alone;
 - every baseline learner's batch, compiled (Q-learning, both LRTA* heuristics, plain
   descent, the random walk);
 - with ``--baseline REV``: ``table1 key_door`` and ``baselines key_door`` (their defaults:
@@ -32,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from apf_robot.grid import aot, kernels
+from apf_robot import engine
 from apf_robot.grid import baselines as B
 from apf_robot.grid.runner import run_random_walk, run_waterflow
 from apf_robot.maze.model import maze_model
@@ -86,23 +85,18 @@ def span(values, scale=1e6, fmt=".2f") -> str:
 
 def bench_method(model, field, sims: int, trials: int, repeat: int) -> None:
     kw = dict(trials=trials, max_steps=10000, fill_speed=2.0)
-    have = kernels.have_numba()
     paths = {
-        f"batch of {sims}, compiled, every core": dict(simulations=sims, single="jit"),
+        f"batch of {sims}, compiled, every core": dict(simulations=sims, engine="numba"),
         f"batch of {sims}, compiled, one core": dict(
-            simulations=sims, single="jit", parallel=False
+            simulations=sims, engine="numba", parallel=False
         ),
-        f"batch of {sims}, ahead of time, one core": dict(simulations=sims, single="aot"),
-        f"batch of {sims}, plain-Python kernels": dict(simulations=sims, single="python"),
-        "one simulation, compiled": dict(simulations=1, single="jit"),
-        "one simulation, ahead of time": dict(simulations=1, single="aot"),
-        "one simulation, plain-Python kernel": dict(simulations=1, single="python"),
+        f"batch of {sims}, plain-Python kernels": dict(simulations=sims, engine="python"),
+        "one simulation, compiled": dict(simulations=1, engine="numba"),
+        "one simulation, plain-Python kernel": dict(simulations=1, engine="python"),
     }
-    if not have:
-        paths = {k: v for k, v in paths.items() if v["single"] != "jit"}
-    if aot.load() is None:
-        print("(no kernels compiled ahead of time for this source: pip install -e . builds them)")
-        paths = {k: v for k, v in paths.items() if v["single"] != "aot"}
+    if not engine.numba_usable():
+        print(f"({engine.describe()}: the compiled rows are left out)")
+        paths = {k: v for k, v in paths.items() if v["engine"] != "numba"}
     for p in paths.values():  # load (or compile) every kernel once
         run_waterflow(model, field, seed=0, **(kw | p | dict(trials=1)))
     plain, rates, same = [], {k: [] for k in paths}, True
@@ -130,8 +124,7 @@ def bench_method(model, field, sims: int, trials: int, repeat: int) -> None:
 
 def bench_learners(model, field, sims: int, trials: int, repeat: int) -> None:
     print(f"\nbaseline learners, batch of {sims} x {trials} trials, compiled, every core:")
-    jit = True if kernels.have_numba() else False
-    kw = dict(simulations=sims, trials=trials, max_steps=10000, jit=jit)
+    kw = dict(simulations=sims, trials=trials, max_steps=10000, engine=engine.default())
     runs = {
         "q_learning": lambda s: B.run_q_learning(model, seed=s, **kw),
         "lrta_star_manhattan": lambda s: B.run_lrta_star(

@@ -29,7 +29,7 @@ ties included, is not one step closer to the goal; a trial takes the optimum exa
 state on its way is wrong), and the largest potential.
 
 ``check``: the trial-by-trial driver below makes the decisions of
-:func:`apf_robot.grid.runner.run_waterflow` with ``single="jit"``, bit for bit (steps,
+:func:`apf_robot.grid.runner.run_waterflow` with ``engine="numba"``, bit for bit (steps,
 raises, final potentials), on a few small mazes.
 
     python scripts/bench_maze_settling.py table [--sizes 21 41 81 161] [--maze-seeds 1 2 3]
@@ -57,6 +57,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from apf_robot import engine as E  # noqa: E402
 from apf_robot.grid import kernels as K  # noqa: E402
 from apf_robot.grid.baselines import run_lrta_star  # noqa: E402
 from apf_robot.grid.runner import run_waterflow  # noqa: E402
@@ -116,6 +117,7 @@ class Learner:
         self.path = np.empty((1, BLOCK if record else 1), dtype=np.int64)
         self.limits = np.zeros(0, dtype=np.int64)
         self.rows = np.zeros(1, dtype=np.int64)
+        self.scratch = np.zeros((1, model.n_actions))  # decide_scaled's scratch row
         self.decisions = 0
 
     def trial(self) -> tuple[int, bool, int, np.ndarray | None]:
@@ -125,7 +127,7 @@ class Learner:
         if len(self.limits) < t + 1:  # the kernel stops when st[1] reaches len(limits)
             self.limits = np.full(2 * (t + 1), self.max_steps, dtype=np.int64)
         limits = self.limits[: t + 1]
-        out = np.empty((1, K.OUT_ROWS * (t + 1)), dtype=np.int64)  # _finish writes trial t
+        out = np.empty((1, K.OUT_ROWS * (t + 1)), dtype=np.int64)  # _end writes trial t
         visits = np.zeros(self.model.n_states, dtype=np.int64) if self.record else None
         used = np.zeros(1, dtype=np.int64)
         while self.st[0, 1] == t:
@@ -136,7 +138,7 @@ class Learner:
             self.kernel(
                 self.nxt, self.blk, self.ends, self.mant, self.expo, self.model.n_actions,
                 int(self.model.start), limits, self.v, self.rows, us, self.st, out,
-                self.path, used,
+                self.path, used, self.scratch,
             )  # fmt: skip
             k = int(used[0])
             if self.st[0, 5] != OK:
@@ -290,7 +292,7 @@ def lrta_run(model, seed, a):
     heuristic = {"lrta_zero": "zero", "lrta_route": "manhattan_route"}[a.learner]
     res = run_lrta_star(
         model, heuristic=heuristic, simulations=1, trials=a.max_trials, max_steps=a.max_steps,
-        seed=seed, jit=True,
+        seed=seed, engine="numba",
     )  # fmt: skip
     steps, ok = res.steps[0].tolist(), res.reached[0] & (res.steps[0] == model.optimal_steps)
     at = next((t + 1 for t in range(len(steps) - a.settle + 1) if ok[t : t + a.settle].all()), None)
@@ -502,7 +504,7 @@ def cmd_check(a) -> int:
     for size, ms, loops, seed, trials in ((21, 1, 0, 0, 40), (41, 3, 12, 1, 60), (81, 2, 0, 2, 30)):
         model, field = build(size, ms, loops)
         ref = run_waterflow(
-            model, field, simulations=1, trials=trials, max_steps=10**7, seed=seed, single="jit"
+            model, field, simulations=1, trials=trials, max_steps=10**7, seed=seed, engine="numba"
         )
         lr = Learner(model, field, seed, 10**7)
         got = [lr.trial() for _ in range(trials)]
@@ -558,7 +560,7 @@ def main() -> int:
     )
     sub.add_parser("check", help="the driver makes run_waterflow's decisions")
     a = ap.parse_args()
-    if not K.have_numba():
+    if not E.numba_usable():
         print("bench_maze_settling.py: error: needs numba (pip install numba)", file=sys.stderr)
         return 2
     if a.cmd == "table" and not math.isfinite(a.max_decisions):

@@ -1,9 +1,9 @@
 """Benchmark: the cost of recording a run with rerun, against the same run unrecorded.
 
 Both measured in the same process and run (the import of rerun excluded: it is paid once).
-The ceiling set for recording is 1.5x. A lone grid simulation runs on the scalar path, so
-an unrecorded run is very fast and the ratio against it is large; the batch path (what a
-recorded run took before it had a scalar path) is measured beside it.
+The ceiling set for recording is 1.5x. An unrecorded run may be compiled and is then very
+fast, so the ratio against it is large; the unrecorded plain-Python kernel (a recorded
+run decides one by one in plain Python) is measured beside it.
 
     python scripts/bench_recording.py [--trials 60] [--mode grid|continuous]
 """
@@ -34,7 +34,7 @@ def main() -> int:
     field = potential(model)
     cont = a.mode == "continuous"
 
-    def once(observer, single=None):
+    def once(observer, engine="auto"):
         if cont:
             run_continuous(
                 world,
@@ -55,18 +55,18 @@ def main() -> int:
                 seed=0,
                 fill_speed=2.0,
                 observer=observer,
-                single=single,
+                engine=engine,
             )
 
     t = time.perf_counter()
     once(None)
     plain = time.perf_counter() - t
-    # a lone grid simulation takes the scalar path, recorded or not; the batch path (what
-    # recorded runs used before) is measured beside it for comparison
+    # a recorded run decides one by one in plain Python: the unrecorded plain-Python kernel
+    # is measured beside it for comparison
     batch = None
     if not cont:
         t = time.perf_counter()
-        once(None, single=False)
+        once(None, engine="python")
         batch = time.perf_counter() - t
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.rrd"

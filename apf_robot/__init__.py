@@ -31,8 +31,9 @@ recordings), :mod:`apf_robot.gym` (Gymnasium both ways), :mod:`apf_robot.cli`.
 """
 
 from apf_robot._version import __version__ as __version__
+from apf_robot.errors import WorldError
 from apf_robot.maze.model import maze_model
-from apf_robot.maze.world import World, WorldError, load_world
+from apf_robot.maze.world import World, load_world
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel, shortest_path_length
 from apf_robot.method.planner import WaterFlowPlanner

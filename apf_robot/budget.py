@@ -1,11 +1,11 @@
 """Memory estimates, checked against the budget before anything large is allocated.
 
-The budget is ``APF_ROBOT_MEMORY_GB`` (:func:`apf_robot.errors.memory_budget`, default 8 GB).
+The budget is ``APF_ROBOT_MEMORY_GB`` (:func:`memory_budget`, default 8 GB).
 A world's model (:func:`apf_robot.maze.model.maze_model`), its untouched field and its BFS
 optimum take about :data:`MODEL_BYTES_PER_STATE` bytes per state at their peak (measured:
 76 bytes per state for a 1000x1000 maze with a key, 78 without, 64 for the keyed room with
 8 % pillars; up to 24 more once the states' coordinates are read; the figure keeps a
-margin), and a batch of simulations adds :func:`apf_robot.grid.runner.batch_bytes`. A run
+margin), and a batch of simulations adds :func:`batch_bytes`. A run
 that would need more is refused (:class:`~apf_robot.errors.BudgetError`, exit 2) with the
 figure, before the model is built; a world file, from its map's size, before its picture is
 parsed (:func:`check_states`).
@@ -13,10 +13,65 @@ parsed (:func:`check_states`).
 
 from __future__ import annotations
 
-from apf_robot.errors import BudgetError, memory_budget, size
+from apf_robot.errors import BudgetError, InputError
+from apf_robot.messages import size
+from apf_robot.method.planner import DecisionStream
 from apf_robot.method.space import StateSpace
 
 MODEL_BYTES_PER_STATE = 160
+
+MEMORY_GB_DEFAULT = 8.0
+MEMORY_GB_RANGE = (0.001, 1e6)  # 1 MB to 1 PB
+
+
+def memory_budget() -> int:
+    """Bytes a run may allocate: ``APF_ROBOT_MEMORY_GB`` (a number of gigabytes, 10^9
+    bytes; default 8). A value that is not a finite number in
+    :data:`MEMORY_GB_RANGE` (``nan``, ``inf``, ``16GB``, ``0``) is an :class:`InputError`."""
+    import math
+    import os
+
+    text = os.environ.get("APF_ROBOT_MEMORY_GB")
+    if text is None:
+        return int(MEMORY_GB_DEFAULT * 1e9)
+    lo, hi = MEMORY_GB_RANGE
+    try:
+        gb = float(text)
+    except ValueError:
+        gb = math.nan
+    if not (math.isfinite(gb) and lo <= gb <= hi):
+        raise InputError(
+            f"APF_ROBOT_MEMORY_GB={text[:40]!r}: must be a number of gigabytes between {lo:g} "
+            f"and {hi:g}, e.g. APF_ROBOT_MEMORY_GB=4 (no unit)"
+        )
+    return int(gb * 1e9)
+
+
+def batch_bytes(n_states: int, simulations: int, trials: int, fields: bool = True) -> int:
+    """About how many bytes a lockstep batch allocates: the learned fields, the per-trial
+    result arrays and the blocks of random numbers (recorded paths come on top)."""
+    per_sim = (n_states * 8 if fields else 0) + trials * 25 + DecisionStream.BLOCK * 8 + 64
+    return simulations * per_sim
+
+
+def check_budget(n_states: int, simulations: int, trials: int, fields: bool = True) -> None:
+    """Refuse, before allocating anything, a batch larger than the memory budget."""
+    need = batch_bytes(n_states, simulations, trials, fields)
+    budget = memory_budget()
+    if need > budget:
+        per_sim = need / max(simulations, 1)
+        fit = int(budget // per_sim)
+        advice = (
+            f"run at most {fit:,} simulations at once"
+            if fit >= 1
+            else "run fewer trials (one simulation alone does not fit)"
+        )
+        raise BudgetError(
+            f"{simulations} simulations need about {size(need)} ({size(per_sim)} each: "
+            f"{'a table of ' + str(n_states) + ' values, ' if fields else ''}"
+            f"{trials} trial(s) of results and a block of random numbers), more than the "
+            f"{size(budget)} budget; {advice} (or raise APF_ROBOT_MEMORY_GB)"
+        )
 
 
 def model_bytes(n_states: int) -> int:
@@ -26,8 +81,6 @@ def model_bytes(n_states: int) -> int:
 
 def run_bytes(n_states: int, simulations: int = 1, trials: int = 1) -> int:
     """The model's bytes and those of a batch of ``simulations`` x ``trials``."""
-    from apf_robot.grid.runner import batch_bytes
-
     return model_bytes(n_states) + batch_bytes(n_states, simulations, trials)
 
 
@@ -67,7 +120,5 @@ def check_baselines(n_states: int, n_actions: int, simulations: int, trials: int
     """Refuse, before any method runs, a ``baselines`` batch that one of its methods could
     not fit in the budget: the method's fields, Q-learning's Q table (``n_states`` x
     ``n_actions`` values per simulation) and LRTA*'s h table."""
-    from apf_robot.grid.runner import check_budget
-
     check_budget(n_states, simulations, trials)  # the method, LRTA*, plain descent
     check_budget(n_states * n_actions, simulations, trials)  # Q-learning

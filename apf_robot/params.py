@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, cast
 
-from apf_robot.errors import suggest
+from apf_robot.messages import suggest
 
 
 @dataclass(frozen=True)

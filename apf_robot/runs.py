@@ -19,12 +19,12 @@ import numpy as np
 
 from apf_robot import params as P
 from apf_robot.budget import check_world
-from apf_robot.errors import suggest
 from apf_robot.files.fields import load_field, world_identity
 from apf_robot.files.results import header
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
+from apf_robot.messages import suggest
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
 from apf_robot.method.potentials import Potentials
@@ -281,7 +281,7 @@ class RobotRun:
     @property
     def field(self) -> np.ndarray:
         """The learned field at the end as float64, ``(n_states,)``;
-        :class:`~apf_robot.method.potentials.RangeError` if it has grown beyond float64
+        :class:`~apf_robot.errors.RangeError` if it has grown beyond float64
         (:attr:`potentials` holds it whatever its size)."""
         return self.run.field
 

@@ -14,8 +14,9 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from apf_robot.errors import WorldError
 from apf_robot.maze.generate import maze_world_text  # noqa: E402
-from apf_robot.maze.world import WorldError, parse_world  # noqa: E402
+from apf_robot.maze.world import parse_world
 
 
 def main() -> int:

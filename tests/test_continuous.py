@@ -9,12 +9,13 @@ import reference_grid
 import shapely
 
 from apf_robot.cli import main
+from apf_robot.errors import PotentialError, RangeError
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.generate import serpentine_text
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method.field import potential
-from apf_robot.method.potentials import PotentialError, Potentials, RangeError
+from apf_robot.method.potentials import Potentials
 from apf_robot.method.space import StateSpace
 from apf_robot.params import ControllerParams, RobotParams
 from apf_robot.robot.control import wheel_speeds, wrap

@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 from helpers import model_by_hand, world_from
 
+from apf_robot.errors import WorldError
 from apf_robot.maze import components
 from apf_robot.maze.generate import maze_world, pillars_text
 from apf_robot.maze.model import maze_model
-from apf_robot.maze.world import WorldError, load_world, parse_world
+from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method import field as F
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
@@ -296,7 +297,8 @@ def test_a_world_too_large_for_the_budget_is_refused_before_its_map_is_parsed(
     assert len(err) == 1 and str(path) in err[0] and "more than the 10 MB budget" in err[0]
     assert "APF_ROBOT_MEMORY_GB" in err[0] and listing(tmp_path) == before
     # a sweep naming the world refuses it as its own bad input, naming both files
-    from apf_robot.sweep.spec import SpecError, parse_spec
+    from apf_robot.errors import SpecError
+    from apf_robot.sweep.spec import parse_spec
 
     with pytest.raises(SpecError, match=r"spec.toml: worlds\[0\]: .*huge.toml: a 4000x4000"):
         parse_spec(f'worlds = ["{path}"]\nseeds = [0]\ntrials = 1\n', tmp_path / "spec.toml")

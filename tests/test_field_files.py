@@ -13,10 +13,9 @@ import pytest
 from test_hardening import refused
 
 from apf_robot.cli import main
-from apf_robot.errors import InputError
+from apf_robot.errors import FieldFileError, InputError, OutputError
 from apf_robot.files import fields as FF
-from apf_robot.files.fields import FieldFileError, load_field, save_field, world_identity
-from apf_robot.files.results import OutputError
+from apf_robot.files.fields import load_field, save_field, world_identity
 from apf_robot.maze.model import maze_model, maze_space
 from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method.potentials import Potentials

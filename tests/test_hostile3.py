@@ -393,8 +393,7 @@ def test_a_bad_memory_budget_exits_2(tmp_path, capsys, monkeypatch, value):
 
 def test_baselines_checks_every_method_before_any_runs(tmp_path, capsys, monkeypatch):
     import apf_robot.grid.compare_learners as cl
-    from apf_robot.budget import model_bytes
-    from apf_robot.grid.runner import batch_bytes
+    from apf_robot.budget import batch_bytes, model_bytes
 
     def no_run(*a, **k):
         raise AssertionError("a method ran before every budget was checked")
@@ -619,15 +618,16 @@ def test_run_grid_on_a_model_without_a_space_and_a_field_file(tmp_path):
 
 
 def test_a_failed_set_leaves_no_member(tmp_path, monkeypatch):
+    from apf_robot.errors import WriteError
     from apf_robot.files import results
 
     a, b = tmp_path / "study.json", tmp_path / "study.png"
     a.write_text("old")
 
     def fail(*args, **kw):
-        raise results.WriteError("b: could not be written (No space left on device)")
+        raise WriteError("b: could not be written (No space left on device)")
 
-    with pytest.raises(results.WriteError), results.output_set():
+    with pytest.raises(WriteError), results.output_set():
         results.write_json(a, {"x": 1})
         fail()
     assert a.read_text() == "old" and not b.exists() and sorted(tmp_path.iterdir()) == [a]
@@ -639,7 +639,7 @@ def test_a_failed_set_leaves_no_member(tmp_path, monkeypatch):
 
 def test_run_writes_out_and_save_field_together_or_not_at_all(tmp_path, capsys, monkeypatch):
     import apf_robot.cli.commands as c
-    from apf_robot.files.results import WriteError
+    from apf_robot.errors import WriteError
 
     def full_disk(path, *a):
         raise WriteError(f"{path}: could not be written (No space left on device); nothing "
@@ -790,10 +790,15 @@ def test_the_cluster_recipe_passes_host_to_every_dask_worker():
 
 
 def test_every_bad_input_error_is_an_input_error():
-    from apf_robot.cli.parser import UsageError
-    from apf_robot.errors import BudgetError, Fault, InputError
-    from apf_robot.files.results import OutputError, WriteError
-    from apf_robot.maze.world import WorldError
+    from apf_robot.errors import (
+        BudgetError,
+        Fault,
+        InputError,
+        OutputError,
+        UsageError,
+        WorldError,
+        WriteError,
+    )
     from apf_robot.sweep import SpecError, SweepError
 
     for cls in (UsageError, BudgetError, OutputError, WorldError, SpecError):
@@ -844,7 +849,8 @@ def test_a_stop_swallowed_by_a_finaliser_prints_no_traceback():
     import signal as sig
     import types
 
-    from apf_robot.cli import Terminated, _quiet_unraisable
+    from apf_robot.cli import _quiet_unraisable
+    from apf_robot.errors import Terminated
 
     seen: list[object] = []
     hook = _quiet_unraisable(seen.append)
@@ -857,7 +863,7 @@ def test_a_stop_swallowed_by_a_finaliser_prints_no_traceback():
 
 
 def test_a_budget_no_single_simulation_fits_does_not_advise_zero_simulations(monkeypatch):
-    from apf_robot.grid.runner import check_budget
+    from apf_robot.budget import check_budget
 
     monkeypatch.setenv("APF_ROBOT_MEMORY_GB", "0.01")
     with pytest.raises(InputError) as err:

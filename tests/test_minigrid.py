@@ -14,7 +14,8 @@ pytest.importorskip("minigrid")
 
 from apf_robot import from_minigrid, minigrid_replay, run_grid  # noqa: E402
 from apf_robot.cli import main  # noqa: E402
-from apf_robot.gym.minigrid import MinigridError, MinigridReplay  # noqa: E402
+from apf_robot.errors import MinigridError  # noqa: E402
+from apf_robot.gym.minigrid import MinigridReplay  # noqa: E402
 from apf_robot.maze.model import maze_model  # noqa: E402
 
 ONE_PER_FAMILY = [

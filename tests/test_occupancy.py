@@ -16,9 +16,10 @@ import pytest
 import shapely
 
 from apf_robot.cli import main
+from apf_robot.errors import MapError, WorldError
 from apf_robot.maze.model import ACTIONS, maze_model
-from apf_robot.maze.occupancy import MapError, inflate, map_settings, read_image, read_yaml
-from apf_robot.maze.world import WorldError, load_world
+from apf_robot.maze.occupancy import inflate, map_settings, read_image, read_yaml
+from apf_robot.maze.world import load_world
 
 pytest.importorskip("PIL")
 pytest.importorskip("yaml")

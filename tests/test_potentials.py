@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import reference_grid as R
 
+from apf_robot.errors import PotentialError, RangeError
 from apf_robot.grid import baselines as B
 from apf_robot.grid import kernels, runner
 from apf_robot.grid.runner import Tables, run_kernel, run_waterflow
@@ -27,15 +28,7 @@ from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method import seeding
 from apf_robot.method.field import potential
 from apf_robot.method.planner import decide_flat, decide_scaled
-from apf_robot.method.potentials import (
-    WINDOW,
-    PotentialError,
-    Potentials,
-    RangeError,
-    less,
-    normalise,
-    scaled,
-)
+from apf_robot.method.potentials import WINDOW, Potentials, less, normalise, scaled
 
 HAVE_NUMBA = kernels.have_numba()
 needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed")

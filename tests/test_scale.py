@@ -173,7 +173,7 @@ def test_map_parse_matches_a_cell_by_cell_reading():
 
 
 def test_unknown_cell_and_ragged_row_positions():
-    from apf_robot.maze.world import WorldError
+    from apf_robot.errors import WorldError
 
     with pytest.raises(WorldError, match=r"map row 3, column 4: unknown cell 'x'"):
         world_from("#####\n#S.G#\n#..x#\n#####")

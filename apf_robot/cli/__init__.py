@@ -5,7 +5,7 @@ and the fix; no traceback; nothing written); 1 a fault after the start (a full d
 cluster: one line naming what failed) or an internal error; 130 on Ctrl-C, 143 on SIGTERM,
 129 on SIGHUP (a recording is closed with its footer first, and no output is half-written).
 A signal that arrives while a recording is being closed or a set of outputs renamed into
-place is held until that finishes (:func:`apf_robot.errors.shielded`), so a second Ctrl-C
+place is held until that finishes (:func:`apf_robot.signals.shielded`), so a second Ctrl-C
 or SIGTERM cannot cut the cleanup the first one started short; a signal whose exception was
 swallowed on its way (raised inside a garbage-collector hook) is raised again between
 trials. A SIGINT that the
@@ -24,34 +24,15 @@ import traceback
 from collections.abc import Sequence
 from typing import Any
 
+from apf_robot.budget import memory_budget
 from apf_robot.cli.parser import PROG, build_parser
-from apf_robot.errors import (
-    Fault,
-    InputError,
-    held_signal,
-    memory_budget,
-    pending_signal,
-    signal_handled,
-)
-from apf_robot.errors import one_line as shown
+from apf_robot.errors import Fault, InputError, Terminated
 from apf_robot.grid import kernels as K
+from apf_robot.messages import one_line as shown
 from apf_robot.report import progress_period
+from apf_robot.signals import held_signal, signal_handled, stop_exception
 
 __all__ = ["main"]
-
-
-class Terminated(BaseException):
-    """A SIGTERM or SIGHUP, raised in the main thread so that every ``with`` block (a
-    recording, a worker pool) closes as it does on Ctrl-C."""
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-def stop_exception(signum: int) -> BaseException:
-    """What a stopping signal raises: KeyboardInterrupt for SIGINT, else :class:`Terminated`."""
-    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
 
 
 def _raise_terminated(signum, frame):
@@ -64,19 +45,11 @@ def _raise_terminated(signum, frame):
 _raise_interrupt = _raise_terminated
 
 
-def check_signals() -> None:
-    """Raise a stopping signal again if its exception was swallowed on the way (raised in a
-    garbage-collector hook, say): called between trials by the progress callbacks."""
-    signum = pending_signal()
-    if signum is not None:
-        raise stop_exception(signum)
-
-
 def _quiet_unraisable(default: Any) -> Any:
     """An unraisable hook that says nothing of a stopping signal's exception swallowed in a
-    garbage-collector callback (pymunk's space finaliser, say): :func:`check_signals` raises
-    it again between trials, so the run still stops with its one line; anything else goes
-    to Python's own hook."""
+    garbage-collector callback (pymunk's space finaliser, say):
+    :func:`apf_robot.signals.check_signals` raises it again between trials, so the run still
+    stops with its one line; anything else goes to Python's own hook."""
 
     def hook(unraisable: Any) -> None:
         if not isinstance(unraisable.exc_value, Terminated | KeyboardInterrupt):
@@ -103,7 +76,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         memory_budget()  # a bad APF_ROBOT_MEMORY_GB is refused before any work
         progress_period()  # and a bad APF_ROBOT_PROGRESS_S
-        return int(args.func(args) or 0)
+        from apf_robot.cli import commands  # after parsing: --help loads no command
+
+        return int(getattr(commands, f"cmd_{args.command}")(args) or 0)
     except InputError as exc:
         print(f"{PROG}: error: {shown(str(exc))}", file=sys.stderr)
         return 2

@@ -13,9 +13,9 @@ from pathlib import Path
 
 from apf_robot import report
 from apf_robot.budget import check_baselines, check_world
-from apf_robot.cli.parser import PROG, UsageError
-from apf_robot.errors import one_line as shown
-from apf_robot.errors import require
+from apf_robot.cli.parser import PROG
+from apf_robot.errors import UsageError, WorldError
+from apf_robot.extras import require
 from apf_robot.files.fields import load_field, save_field, world_identity
 from apf_robot.files.results import (
     check_distinct,
@@ -28,7 +28,8 @@ from apf_robot.files.results import (
 )
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
-from apf_robot.maze.world import World, WorldError, bundled_worlds, load_world, resolve_world
+from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
+from apf_robot.messages import one_line as shown
 from apf_robot.runs import (
     RobotRun,
     compare,
@@ -49,13 +50,13 @@ def say(text: str = "", **kwargs) -> None:
 
 class _Checked:
     """A progress display whose ``update`` first raises a stopping signal that was lost on
-    its way (:func:`apf_robot.cli.check_signals`)."""
+    its way (:func:`apf_robot.signals.check_signals`)."""
 
     def __init__(self, bar):
         self.bar = bar
 
     def update(self, n: int = 1) -> None:
-        from apf_robot.cli import check_signals
+        from apf_robot.signals import check_signals
 
         check_signals()
         self.bar.update(n)

@@ -6,7 +6,8 @@ import argparse
 import sys
 
 from apf_robot._version import __version__
-from apf_robot.errors import InputError, closest, suggest
+from apf_robot.errors import UsageError
+from apf_robot.messages import closest, suggest
 from apf_robot.params import (
     NOISE_LEVELS,
     TRIAL_STEPS,
@@ -17,10 +18,6 @@ from apf_robot.params import (
 )
 
 PROG = "apf-robot"
-
-
-class UsageError(InputError):
-    """Bad command-line usage; the message is shown as one line."""
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -237,8 +234,6 @@ class _Version(argparse.Action):
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every command; each shared option is defined once, above."""
-    from apf_robot.cli import commands as c
-
     p = _Parser(
         prog=PROG,
         description="Reinforcement-learning navigation with an artificial "
@@ -255,12 +250,10 @@ def build_parser() -> argparse.ArgumentParser:
     _seed(demo)
     _quiet(demo, "no progress bar")
     _record(demo)
-    demo.set_defaults(func=c.cmd_demo)
 
     info = sub.add_parser("info", help="print a world's figures")
     _world(info)
     info.add_argument("--json", action="store_true", help="as JSON")
-    info.set_defaults(func=c.cmd_info)
 
     run = sub.add_parser("run", help="one simulation of N trials")
     _world(run)
@@ -289,7 +282,6 @@ def build_parser() -> argparse.ArgumentParser:
     _quiet(run, "no progress bar, no summary")
     _noise(run)
     _record(run)
-    run.set_defaults(func=c.cmd_run)
 
     cmp_ = sub.add_parser("compare", help="the same seed on the grid and on the robot")
     _world(cmp_)
@@ -300,7 +292,6 @@ def build_parser() -> argparse.ArgumentParser:
     _quiet(cmp_)
     _noise(cmp_)
     _record(cmp_)
-    cmp_.set_defaults(func=c.cmd_compare)
 
     t1 = sub.add_parser("table1", help="the paper's Table 1 on a world")
     _world(t1)
@@ -318,7 +309,6 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also compute Q-learning and LRTA* under the same protocol",
     )
-    t1.set_defaults(func=c.cmd_table1)
 
     st = sub.add_parser("study", help="the method on an imperfect robot, level by level")
     _world(st)
@@ -345,7 +335,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--out-dir", metavar="DIR", help="write DIR/study.json and DIR/study.png (DIR is created)"
     )
     _quiet(st, "no progress, no table")
-    st.set_defaults(func=c.cmd_study)
 
     bl = sub.add_parser(
         "baselines", help="the method against Q-learning, LRTA*, plain descent, random walk"
@@ -360,7 +349,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot", metavar="FILE.png", help="draw the learning curves (needs matplotlib)"
     )
     _quiet(bl)
-    bl.set_defaults(func=c.cmd_baselines)
 
     sweep = sub.add_parser(
         "sweep", help="a parameter sweep (a TOML spec) on Dask: local cores or a cluster"
@@ -377,7 +365,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _workers(where, "local worker processes (default: one per core)")
     _quiet(sweep, "no progress bar or task lines (failures still)")
-    sweep.set_defaults(func=c.cmd_sweep)
 
     mg = sub.add_parser(
         "minigrid", help="a MiniGrid env learned, played back in MiniGrid, beside the baselines"
@@ -389,8 +376,6 @@ def build_parser() -> argparse.ArgumentParser:
     mg.add_argument("--trials", type=TRIALS, default=100, help="trials of each learner")
     _max_steps(mg)
     mg.add_argument("--out", metavar="FILE.json", help="write the table as JSON")
-    mg.set_defaults(func=c.cmd_minigrid)
 
-    worlds = sub.add_parser("worlds", help="list the bundled worlds")
-    worlds.set_defaults(func=c.cmd_worlds)
+    sub.add_parser("worlds", help="list the bundled worlds")
     return p

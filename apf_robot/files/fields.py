@@ -35,9 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from apf_robot.errors import InputError, size
-from apf_robot.errors import limit as size_limit
+from apf_robot.errors import FieldFileError
 from apf_robot.files.results import write_atomic
+from apf_robot.messages import limit as size_limit
+from apf_robot.messages import size
 from apf_robot.method.potentials import Potentials
 from apf_robot.method.space import StateSpace
 
@@ -49,10 +50,6 @@ MEMBERS = {
 }
 HEADER = 4096  # room for an .npy header
 NAME_BYTES = 4 * 1024  # a world's name, as numpy stores it (4 bytes a character)
-
-
-class FieldFileError(InputError):
-    """A field file cannot be used: unreadable, damaged, crafted, or of another world."""
 
 
 def world_identity(cells: np.ndarray) -> str:

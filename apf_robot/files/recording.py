@@ -37,7 +37,7 @@ The file is written to a temporary name beside the target and renamed when the r
 closed (flushed, with its footer): on success, on an error and on Ctrl-C alike. Before the
 rename the file is read back: a recording that rerun could not finish (a full disk: no
 footer, a cut message) or that did not close within :data:`CLOSE_TIMEOUT_S` is a
-:class:`~apf_robot.files.results.WriteError` naming the file, and nothing is kept. rerun's
+:class:`~apf_robot.errors.WriteError` naming the file, and nothing is kept. rerun's
 own log lines are off (``RUST_LOG=off``, unless ``RUST_LOG`` is set) so that its coloured
 errors do not land on stderr: the one-line error says what failed.
 """
@@ -59,12 +59,13 @@ import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 
 from apf_robot._version import __version__  # noqa: E402
-from apf_robot.errors import shielded  # noqa: E402
-from apf_robot.files.results import WriteError, default_mode, target_of, temp_prefix  # noqa: E402
+from apf_robot.errors import WriteError
+from apf_robot.files.results import default_mode, target_of, temp_prefix
 from apf_robot.maze.model import maze_space  # noqa: E402
 from apf_robot.maze.world import World  # noqa: E402
 from apf_robot.method.potentials import Potentials, as_potentials  # noqa: E402
 from apf_robot.robot.frame import Frame  # noqa: E402
+from apf_robot.signals import shielded
 
 CLOSE_TIMEOUT_S = 60.0  # rerun's writer blocks for ever once a write has failed
 

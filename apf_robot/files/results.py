@@ -38,17 +38,9 @@ from typing import Any
 import numpy as np
 
 from apf_robot._version import __version__
-from apf_robot.errors import Fault, InputError, one_line, shielded
-
-
-class OutputError(InputError):
-    """An output path cannot be written; ``str(err)`` is a one-line, user-facing message."""
-
-
-class WriteError(Fault):
-    """An output could not be written after the work was done (a full disk, say); nothing
-    of it was kept."""
-
+from apf_robot.errors import OutputError, WriteError
+from apf_robot.messages import one_line
+from apf_robot.signals import shielded
 
 TEMP_NAME_BYTES = 100  # at most this much of the target's name goes into a temporary name
 

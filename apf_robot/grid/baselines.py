@@ -31,7 +31,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from apf_robot.grid.runner import BatchResult, Tables, check_budget, run_batch, step_limits
+from apf_robot.budget import check_budget
+from apf_robot.grid.runner import BatchResult, Tables, run_batch, step_limits
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
 

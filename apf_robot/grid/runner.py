@@ -22,7 +22,7 @@ numba is installed (:func:`run_kernel` says how to choose one).
 
 The water-flow method's potentials are :class:`~apf_robot.method.potentials.Potentials`
 (a mantissa and an integer exponent), which never overflow; a NaN met in a run stops it
-with :class:`~apf_robot.method.potentials.PotentialError` naming the simulation, the trial
+with :class:`~apf_robot.errors.PotentialError` naming the simulation, the trial
 and the state.
 """
 
@@ -35,7 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from apf_robot.errors import BudgetError, memory_budget, size
+from apf_robot.budget import check_budget
+from apf_robot.errors import PotentialError
 from apf_robot.grid import kernels as K
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
@@ -45,7 +46,7 @@ from apf_robot.method.planner import (
     decide_scaled,
     stop_cause,
 )
-from apf_robot.method.potentials import PotentialError, Potentials, start_potentials, value
+from apf_robot.method.potentials import Potentials, start_potentials, value
 from apf_robot.observer import Observer
 from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT
 
@@ -90,7 +91,7 @@ class BatchResult:
     @property
     def fields(self) -> np.ndarray | None:
         """The learned fields as float64 ``(simulations, n_states)``, exactly;
-        :class:`~apf_robot.method.potentials.RangeError` when a potential exceeds float64
+        :class:`~apf_robot.errors.RangeError` when a potential exceeds float64
         (use :attr:`potentials` then)."""
         return None if self.potentials is None else self.potentials.to_float()
 
@@ -122,33 +123,6 @@ class BatchResult:
             REACHED if r else LOCAL_MINIMUM if s else FAILED if f else STEP_LIMIT
             for r, s, f in zip(self.reached[sim], stop, fail, strict=True)
         ]
-
-
-def batch_bytes(n_states: int, simulations: int, trials: int, fields: bool = True) -> int:
-    """About how many bytes a lockstep batch allocates: the learned fields, the per-trial
-    result arrays and the blocks of random numbers (recorded paths come on top)."""
-    per_sim = (n_states * 8 if fields else 0) + trials * 25 + DecisionStream.BLOCK * 8 + 64
-    return simulations * per_sim
-
-
-def check_budget(n_states: int, simulations: int, trials: int, fields: bool = True) -> None:
-    """Refuse, before allocating anything, a batch larger than the memory budget."""
-    need = batch_bytes(n_states, simulations, trials, fields)
-    budget = memory_budget()
-    if need > budget:
-        per_sim = need / max(simulations, 1)
-        fit = int(budget // per_sim)
-        advice = (
-            f"run at most {fit:,} simulations at once"
-            if fit >= 1
-            else "run fewer trials (one simulation alone does not fit)"
-        )
-        raise BudgetError(
-            f"{simulations} simulations need about {size(need)} ({size(per_sim)} each: "
-            f"{'a table of ' + str(n_states) + ' values, ' if fields else ''}"
-            f"{trials} trial(s) of results and a block of random numbers), more than the "
-            f"{size(budget)} budget; {advice} (or raise APF_ROBOT_MEMORY_GB)"
-        )
 
 
 def _limits(trials: int, max_steps: int, test_step_limit: int | None) -> np.ndarray:

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from apf_robot.errors import InputError
+from apf_robot.errors import MinigridError
 from apf_robot.maze.world import DOOR, FREE, GOAL, KEY, START, WALL, World
 from apf_robot.outcomes import FAILED, REACHED, STEP_LIMIT
 from apf_robot.params import TRIAL_STEPS
@@ -56,10 +56,6 @@ FAMILIES = (
     "Unlock",
     "KeyCorridor",
 )
-
-
-class MinigridError(InputError):
-    """A MiniGrid environment that :func:`from_minigrid` cannot express; one line."""
 
 
 @dataclass(frozen=True)
@@ -353,7 +349,7 @@ def minigrid_table(
     from apf_robot.runs import run_grid
 
     if env_id not in gymnasium.registry:
-        from apf_robot.errors import suggest
+        from apf_robot.messages import suggest
 
         ids = [i for i in gymnasium.registry if i.startswith("MiniGrid-")]
         raise MinigridError(

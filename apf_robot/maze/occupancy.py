@@ -48,8 +48,10 @@ from typing import Any
 
 import numpy as np
 
-from apf_robot.errors import BudgetError, memory_budget, one_line, require, size
-from apf_robot.maze.world import WorldError
+from apf_robot.budget import memory_budget
+from apf_robot.errors import BudgetError, MapError
+from apf_robot.extras import require
+from apf_robot.messages import one_line, size
 
 MODES = ("trinary", "scale", "raw")
 MAP_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
@@ -63,10 +65,6 @@ MAX_YAML_BYTES = 1_000_000
 BYTES_PER_PIXEL = 48
 BYTES_PER_BOX = 400
 MAX_LATTICE_CELLS = 20_000_000
-
-
-class MapError(WorldError):
-    """A bad occupancy map or ``[occupancy]`` table; one line naming file, place and fix."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,7 +251,7 @@ def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.nda
     """``(pixels, obstacle)`` of an image as map_server reads it (see the module docstring).
 
     The image's size is read from its header first and refused if reading it would pass the
-    memory budget (:func:`apf_robot.errors.memory_budget`).
+    memory budget (:func:`apf_robot.budget.memory_budget`).
     """
     from PIL import Image, UnidentifiedImageError
 
@@ -454,7 +452,7 @@ def load_occupancy(
         raise MapError(f"{source}: 'occupancy' must be a table, written [occupancy]")
     for key in table:
         if key not in TABLE_KEYS:
-            from apf_robot.errors import suggest
+            from apf_robot.messages import suggest
 
             hint = suggest(key, TABLE_KEYS, f"valid keys are: {', '.join(TABLE_KEYS)}")
             raise MapError(f"{where} unknown key '{key}'; {hint}")

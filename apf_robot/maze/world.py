@@ -44,9 +44,10 @@ import numpy as np
 
 from apf_robot import params as P
 from apf_robot.budget import check_states
-from apf_robot.errors import InputError, limit, one_line, size, suggest
+from apf_robot.errors import WorldError
 from apf_robot.maze.components import joined
 from apf_robot.maze.toml_cut import toml_loads
+from apf_robot.messages import limit, one_line, size, suggest
 from apf_robot.params import TABLES
 
 if TYPE_CHECKING:
@@ -60,10 +61,6 @@ BUNDLED_DIR_CANDIDATES = (
     Path(__file__).resolve().parent.parent / "worlds",  # installed wheel (force-included)
     Path(__file__).resolve().parent.parent.parent / "worlds",  # source checkout / editable
 )
-
-
-class WorldError(InputError):
-    """A world file is unreadable or invalid. ``str(err)`` is a one-line, user-facing message."""
 
 
 TOP_LEVEL_STRINGS = ("name", "description", "map")

@@ -60,21 +60,13 @@ from typing import Any
 
 import numpy as np
 
-from apf_robot.errors import InputError
+from apf_robot.errors import PotentialError, RangeError
 
 WINDOW = 512  # bits per exponent step
 HI = 2.0**256  # canonical mantissas of a nonzero exponent lie in [LO, HI)
 LO = 2.0**-256
 UP = 2.0**512  # 2^WINDOW
 DOWN = 2.0**-512
-
-
-class PotentialError(InputError):
-    """A potential is NaN (or became non-finite) during a run: the run stops here."""
-
-
-class RangeError(InputError):
-    """Potentials too large for float64 were asked for as float64."""
 
 
 def normalise(y: float, e: int) -> tuple[float, int]:

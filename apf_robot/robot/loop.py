@@ -40,12 +40,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from apf_robot.errors import PotentialError
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
 from apf_robot.method.planner import OK, WaterFlowPlanner, stop_cause
-from apf_robot.method.potentials import PotentialError, Potentials, start_potentials, value
+from apf_robot.method.potentials import Potentials, start_potentials, value
 from apf_robot.observer import Observer
 from apf_robot.outcomes import REACHED, STEP_LIMIT, STUCK, TIME_LIMIT
 from apf_robot.params import (
@@ -77,7 +78,7 @@ class ContinuousRun:
     @property
     def field(self) -> np.ndarray:
         """The learned field as float64 ``(n_states,)``;
-        :class:`~apf_robot.method.potentials.RangeError` if it has grown beyond float64
+        :class:`~apf_robot.errors.RangeError` if it has grown beyond float64
         (keep :attr:`potentials` then)."""
         return self.potentials.to_float()
 
@@ -116,7 +117,7 @@ def run_continuous(
     :class:`~apf_robot.method.potentials.Potentials` (a grid-learned field beyond float64's
     range, say): the planner raises it in overflow-free form, making float64's decisions
     wherever float64 stays finite, so no size of potential stops a run. A NaN or ``-inf`` in
-    it is a :class:`~apf_robot.method.potentials.PotentialError` before the first trial.
+    it is a :class:`~apf_robot.errors.PotentialError` before the first trial.
     Parameters default to the world's tables. ``noise_seed`` (default ``seed``) seeds the
     noise alone, so two runs can share the planner's numbers and differ in their noise.
     ``observer`` (e.g. a :class:`apf_robot.files.recording.Recorder`) is told of every

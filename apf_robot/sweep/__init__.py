@@ -7,8 +7,9 @@
   (:func:`run_sweep`); the only module that imports dask.
 """
 
-from apf_robot.sweep.cluster import SweepError, SweepReport, run_sweep
-from apf_robot.sweep.spec import Spec, SpecError, Task, load_spec, parse_spec
+from apf_robot.errors import SpecError, SweepError
+from apf_robot.sweep.cluster import SweepReport, run_sweep
+from apf_robot.sweep.spec import Spec, Task, load_spec, parse_spec
 from apf_robot.sweep.tasks import run_task
 
 __all__ = [

@@ -25,16 +25,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from apf_robot.errors import Fault, InputError
+from apf_robot.errors import InputError, SweepError
 from apf_robot.sweep.spec import Spec, Task
 from apf_robot.sweep.store import Store
 from apf_robot.sweep.tasks import run_task
 
 POLL_S = 2.0  # how often a sweep that sees no task finish checks that workers remain
-
-
-class SweepError(Fault):
-    """The sweep could not run (no cluster, no workers): a fault after the start, one line."""
 
 
 _ADDRESS = re.compile(r"^(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9._-]+):(\d{1,5})$")

@@ -48,16 +48,11 @@ from typing import Any
 
 from apf_robot import params as P
 from apf_robot.budget import check_world
-from apf_robot.errors import BudgetError, InputError, size, suggest
-from apf_robot.errors import limit as limit_text
-from apf_robot.errors import one_line as shown
-from apf_robot.maze.world import (
-    MAX_WORLD_BYTES,
-    World,
-    WorldError,
-    bundled_worlds,
-    parse_world,
-)
+from apf_robot.errors import BudgetError, InputError, SpecError, WorldError
+from apf_robot.maze.world import MAX_WORLD_BYTES, World, bundled_worlds, parse_world
+from apf_robot.messages import limit as limit_text
+from apf_robot.messages import one_line as shown
+from apf_robot.messages import size, suggest
 
 MODES = ("grid", "continuous")
 TOP_LEVEL = (
@@ -75,10 +70,6 @@ MAX_SPEC_BYTES = 1_000_000  # 1 MB: a spec is a few lines
 MAX_SEED = 2**63 - 1
 MAX_COUNT = 10**6  # simulations, trials
 MAX_STEPS = P.TRIAL_STEPS_MAX
-
-
-class SpecError(InputError):
-    """A sweep specification is unreadable or invalid; ``str(err)`` is one line."""
 
 
 def read_regular(path: Path, limit: int, what: str) -> str:

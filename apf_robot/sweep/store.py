@@ -22,7 +22,8 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from apf_robot.files.results import OutputError, check_writable, write_atomic
+from apf_robot.errors import OutputError
+from apf_robot.files.results import check_writable, write_atomic
 from apf_robot.sweep.spec import Spec, Task
 from apf_robot.sweep.tasks import COLUMNS
 

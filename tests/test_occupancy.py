@@ -17,8 +17,9 @@ import shapely
 
 from apf_robot.cli import main
 from apf_robot.errors import MapError, WorldError
+from apf_robot.maze.inflate import inflate
+from apf_robot.maze.map_read import map_settings, read_image, read_yaml
 from apf_robot.maze.model import ACTIONS, maze_model
-from apf_robot.maze.occupancy import inflate, map_settings, read_image, read_yaml
 from apf_robot.maze.world import load_world
 
 pytest.importorskip("PIL")

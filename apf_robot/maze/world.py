@@ -51,7 +51,7 @@ from apf_robot.messages import limit, one_line, size, suggest
 from apf_robot.params import TABLES
 
 if TYPE_CHECKING:
-    from apf_robot.maze.occupancy import OccupancyMap
+    from apf_robot.maze.map_world import OccupancyMap
 
 WALL, FREE, START, GOAL, KEY, DOOR = "#", ".", "S", "G", "K", "D"
 LEGEND = WALL + FREE + START + GOAL + KEY + DOOR
@@ -238,7 +238,7 @@ def parse_world(
     """Validate the TOML text of a world; ``source`` names it in error messages.
 
     ``folder`` resolves the relative paths of an ``[occupancy]`` table (see
-    :mod:`apf_robot.maze.occupancy`); by default the folder of ``source`` when ``source``
+    :mod:`apf_robot.maze.map_world`); by default the folder of ``source`` when ``source``
     names a file (as a sweep's workers pass it), else the current folder.
     """
     text = text.removeprefix("\ufeff")  # a byte-order mark, as some editors write
@@ -296,7 +296,7 @@ def parse_world(
 def _occupancy_world(
     data: dict[str, Any], source: str, default_name: str, folder: str | Path | None
 ) -> World:
-    from apf_robot.maze.occupancy import load_occupancy
+    from apf_robot.maze.map_world import load_occupancy
 
     if "map" in data:
         raise WorldError(f"{source}: a world has either 'map' or [occupancy], not both")

@@ -67,7 +67,7 @@ def build(world: World, cell_size: float) -> ContinuousWorld:
     """The continuous world of ``world`` with square cells of ``cell_size`` metres.
 
     A world made from an occupancy map drives in the map's own obstacle polygons (see
-    :mod:`apf_robot.maze.occupancy`), framed by the image's edges, with its door rectangle.
+    :mod:`apf_robot.maze.map_world`), framed by the image's edges, with its door rectangle.
     """
     frame = Frame(cell_size)
     if world.occupancy is not None:

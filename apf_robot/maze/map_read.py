@@ -1,0 +1,215 @@
+"""Reading a ROS ``map_server`` map (YAML + PGM/PNG) or a bare image into an obstacle array:
+its settings (resolution, origin, thresholds, mode), checked, and its pixels.
+
+**Reading the image** follows ROS 1 ``map_server`` (``image_loader.cpp``) exactly: the mean of
+the channels (with an alpha channel, trinary mode averages it in too, scale and raw leave it
+out), ``255 - mean`` if ``negate``, then ``occ = (255 - mean) / 255``: occupied if
+``occ > occupied_thresh``, free if ``occ < free_thresh``, else unknown (trinary) or a scaled
+cost (scale; a fully transparent pixel is unknown). In ``raw`` mode the mean is the value.
+The method's world is binary: only pixels map_server calls free (value 0) are free; occupied,
+unknown and scaled-cost pixels are obstacles, and so is everything outside the image.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import stat
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from apf_robot.budget import memory_budget
+from apf_robot.errors import BudgetError, MapError
+from apf_robot.extras import require
+from apf_robot.messages import one_line, size
+
+MODES = ("trinary", "scale", "raw")
+MAP_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
+# map_server's documented defaults (the wiki's example), for the bare-image form only
+IMAGE_DEFAULTS = {"negate": 0, "occupied_thresh": 0.65, "free_thresh": 0.196, "mode": "trinary"}
+MAX_YAML_BYTES = 1_000_000
+BYTES_PER_PIXEL = 48  # peak bytes per pixel while reading (decoded image, float mean, masks)
+
+
+def _regular_file(path: Path, what: str, where: str, fix: str, limit: int | None = None) -> None:
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise MapError(
+            f"{one_line(str(path))}: cannot read the {what} named by {where} "
+            f"({exc.strerror or exc}); {fix}"
+        ) from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise MapError(f"{one_line(str(path))}: the {what} named by {where} is {kind}; {fix}")
+    if limit is not None and st.st_size > limit:
+        raise MapError(
+            f"{one_line(str(path))}: the {what} named by {where} is {size(st.st_size)}, "
+            f"more than {size(limit)}; {fix}"
+        )
+
+
+def read_yaml(path: Path, where: str) -> dict[str, Any]:
+    """A map_server YAML file as a dict (``yaml.safe_load``); MapError if unreadable."""
+    require("yaml", "maps", f"{where}: reading a map's YAML")
+    import yaml
+
+    fix = "give a ROS map_server YAML file"
+    _regular_file(path, "map YAML", where, fix, MAX_YAML_BYTES)
+    shown = one_line(str(path))
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = yaml.safe_load(fh)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MapError(f"{shown}: cannot read the map YAML ({exc}); {fix}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "cannot be parsed"
+        raise MapError(f"{shown}: not valid YAML{at}: {problem}; fix the file") from None
+    if not isinstance(data, dict):
+        raise MapError(
+            f"{shown}: a map YAML must be a mapping of keys (image, resolution, origin, ...), "
+            f"not {type(data).__name__}"
+        )
+    return data
+
+
+def checked_number(source: str, key: str, value: Any, lo: float, hi: float, open_lo=False) -> float:
+    """``value`` as a float in ``[lo, hi]`` (``(lo, hi]`` if ``open_lo``); MapError naming
+    ``key`` in ``source`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise MapError(f"{source}: '{key}' must be a number, not {type(value).__name__}")
+    x = float(value)
+    ok = (x > lo if open_lo else x >= lo) and x <= hi and math.isfinite(x)
+    if not ok:
+        left = "(" if open_lo else "["
+        raise MapError(f"{source}: '{key}' must be in {left}{lo:g}, {hi:g}], got {value!r}")
+    return x
+
+
+def checked_point(source: str, key: str, value: Any, n: int) -> tuple[float, ...]:
+    """``value`` as ``n`` finite floats (a point, a pose, a rectangle); MapError otherwise."""
+    if (
+        not isinstance(value, list | tuple)
+        or len(value) != n
+        or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)
+        or not all(math.isfinite(float(v)) for v in value)
+    ):
+        shape = {2: "[x, y]", 3: "[x, y, yaw]", 4: "[x0, y0, x1, y1]"}[n]
+        raise MapError(f"{source}: '{key}' must be {n} finite numbers {shape}, got {value!r}")
+    return tuple(float(v) for v in value)
+
+
+def map_settings(source: str, data: dict[str, Any], defaults: bool) -> dict[str, Any]:
+    """The checked map_server keys of ``data`` (a YAML file, or the table's own keys)."""
+    out: dict[str, Any] = {}
+    for key in ("image", "resolution", "origin") + (() if defaults else MAP_KEYS[3:6]):
+        if key not in data:
+            raise MapError(f"{source}: missing the required key '{key}'; add {key}: ...")
+    if not isinstance(data["image"], str) or not data["image"]:
+        raise MapError(f"{source}: 'image' must be a file name, not {data['image']!r}")
+    out["image"] = data["image"]
+    out["resolution"] = checked_number(
+        source, "resolution", data["resolution"], 0, 100, open_lo=True
+    )
+    out["origin"] = checked_point(source, "origin", data["origin"], 3)
+    merged = {**IMAGE_DEFAULTS, **{k: data[k] for k in MAP_KEYS[3:] if k in data}}
+    negate = merged["negate"]
+    if negate not in (0, 1) or isinstance(negate, float):
+        raise MapError(f"{source}: 'negate' must be 0 or 1 (or false/true), got {negate!r}")
+    out["negate"] = bool(negate)
+    out["occupied_thresh"] = checked_number(
+        source, "occupied_thresh", merged["occupied_thresh"], 0, 1
+    )
+    out["free_thresh"] = checked_number(source, "free_thresh", merged["free_thresh"], 0, 1)
+    if out["free_thresh"] >= out["occupied_thresh"]:
+        raise MapError(
+            f"{source}: free_thresh ({out['free_thresh']:g}) must be below occupied_thresh "
+            f"({out['occupied_thresh']:g}); map_server's usual values are 0.196 and 0.65"
+        )
+    mode = merged["mode"] if "mode" in data or defaults else "trinary"
+    if mode not in MODES:
+        raise MapError(f"{source}: 'mode' must be one of {', '.join(MODES)}, got {mode!r}")
+    out["mode"] = mode
+    return out
+
+
+def image_size(path: Path, where: str) -> tuple[int, int]:
+    """``(width, height)`` of an image from its header; MapError if it is not one."""
+    require("PIL", "maps", f"{where}: reading a map image")
+    from PIL import Image, UnidentifiedImageError
+
+    fix = "give a PGM or PNG occupancy image"
+    _regular_file(path, "map image", where, fix)
+    try:
+        with Image.open(path) as im:
+            return im.size
+    except (OSError, UnidentifiedImageError, ValueError, SyntaxError) as exc:
+        raise MapError(f"{one_line(str(path))}: cannot read the map image ({exc}); {fix}") from None
+
+
+def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """``(pixels, obstacle)`` of an image as map_server reads it (see the module docstring).
+
+    The image's size is read from its header first and refused if reading it would pass the
+    memory budget (:func:`apf_robot.budget.memory_budget`).
+    """
+    from PIL import Image, UnidentifiedImageError
+
+    fix = "give a PGM or PNG occupancy image"
+    _regular_file(path, "map image", where, fix)
+    shown = one_line(str(path))
+    try:
+        with Image.open(path) as im:
+            w, h = im.size
+            need = w * h * BYTES_PER_PIXEL
+            if need > memory_budget():
+                raise BudgetError(
+                    f"{shown}: a {w}x{h} map needs about {size(need)} to read, more than "
+                    f"the memory budget of {size(memory_budget())}; crop or downsample it, "
+                    "or raise APF_ROBOT_MEMORY_GB"
+                )
+            if w * h == 0:
+                raise MapError(f"{shown}: the map image is empty ({w}x{h}); {fix}")
+            Image.MAX_IMAGE_PIXELS = None  # our own budget above decides
+            mode = im.mode
+            if mode in ("I", "I;16", "I;16B", "I;16L", "F"):
+                raise MapError(
+                    f"{shown}: a {mode} image ({'float' if mode == 'F' else '16- or 32-bit'} "
+                    "grey) is not an 8-bit map; save it with 8 bits per channel, as "
+                    "map_saver does"
+                )
+            img: Image.Image = im
+            if mode == "P":
+                img = im.convert("RGBA" if "transparency" in im.info else "RGB")
+            elif mode == "1":
+                img = im.convert("L")
+            elif mode not in ("L", "LA", "RGB", "RGBA"):
+                img = im.convert("RGBA" if "A" in mode else "RGB")
+            arr = np.asarray(img)
+    except (BudgetError, MapError):
+        raise
+    except (OSError, UnidentifiedImageError, ValueError, SyntaxError) as exc:
+        raise MapError(f"{shown}: cannot read the map image ({exc}); {fix}") from None
+    if arr.ndim == 2:
+        arr = arr[:, :, None]
+    n = arr.shape[2]
+    has_alpha = n in (2, 4)
+    mode = settings["mode"]
+    avg = n if (mode == "trinary" or not has_alpha) else n - 1
+    # color_sum is an int in map_server; the mean is a double
+    mean = arr[:, :, :avg].sum(axis=2, dtype=np.int64) / float(avg)
+    if settings["negate"]:
+        mean = 255.0 - mean
+    pixels = np.clip(np.rint(mean), 0, 255).astype(np.uint8)
+    if mode == "raw":
+        free = mean == 0
+    else:
+        occ = (255.0 - mean) / 255.0
+        free = occ < settings["free_thresh"]  # occupied and unknown/cost pixels are not
+        del occ
+    del mean
+    return pixels, ~free

@@ -24,43 +24,12 @@ from apf_robot.files.results import header
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
-from apf_robot.messages import suggest
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
 from apf_robot.method.potentials import Potentials
 from apf_robot.outcomes import REACHED, converged_trial
+from apf_robot.overrides import GRID_TABLES, ROBOT_TABLES, model_params, with_overrides
 from apf_robot.robot.trial import robot_counts
-
-GRID_TABLES = ("rewards", "field", "planner")
-ROBOT_TABLES = ("continuous", "robot", "controller", "recovery", "estimator", "noise")
-
-
-def override(world: World, **overrides) -> World:
-    """``world`` with parameters replaced by key name (``fill_speed=3``); None keeps a value.
-
-    Values are validated like the world file's own (:class:`WorldError` if out of range).
-    """
-    overrides = {k: v for k, v in overrides.items() if v is not None}
-    return _with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
-
-
-def _with_overrides(world: World, overrides: dict[str, Any], allowed: tuple[str, ...]) -> World:
-    return world.with_params(**_by_table(overrides, allowed)) if overrides else world
-
-
-def _by_table(overrides: dict[str, Any], allowed: tuple[str, ...], context: str = ""):
-    """Flat overrides (``fill_speed=3``) grouped by their table; ``TypeError`` for a key
-    that no table in ``allowed`` has."""
-    where = P.key_table()
-    by_table: dict[str, dict[str, Any]] = {}
-    for key, value in overrides.items():
-        table = where.get(key)
-        if table not in allowed:
-            valid = sorted(k for k, t in where.items() if t in allowed)
-            hint = suggest(key, valid, f"valid: {', '.join(valid)}")
-            raise TypeError(f"unknown parameter '{key}'{context}; {hint}")
-        by_table.setdefault(table, {})[key] = value
-    return by_table
 
 
 def world_field(world: World, model: TabularModel) -> np.ndarray:
@@ -215,14 +184,14 @@ def run_grid(
     """
     if isinstance(world_or_model, TabularModel):
         world, model = None, world_or_model
-        fp, pp = _model_params(overrides)
+        fp, pp = model_params(overrides)
         name, source = model.name, None
 
         def default():
             return potential(model, fp.rho0, fp.quadratic_radius)
     else:
         world = world_or_model if isinstance(world_or_model, World) else load_world(world_or_model)
-        world = _with_overrides(world, overrides, GRID_TABLES)
+        world = with_overrides(world, overrides, GRID_TABLES)
         fp, pp = world.table("field"), world.table("planner")
         if model is None:
             check_world(world, simulations, trials)
@@ -249,16 +218,6 @@ def run_grid(
     parameters = grid_parameters(world, fp, pp, max_steps)
     parameters["load_field"] = field_file
     return GridRun(name, source, seed, parameters, model.optimal_steps, result, model)
-
-
-def _model_params(overrides: dict[str, Any]) -> tuple[P.FieldParams, P.PlannerParams]:
-    """The field and planner parameters of a run on a bare model: defaults, overridden."""
-    by_table = _by_table(overrides, ("field", "planner"), " for a model")
-    tables = {
-        t: {**P.defaults(t), **{k: P.check(t, k, v) for k, v in by_table.get(t, {}).items()}}
-        for t in ("field", "planner")
-    }
-    return P.build(P.FieldParams, tables["field"]), P.build(P.PlannerParams, tables["planner"])
 
 
 # ----------------------------------------------------------------------------- the robot
@@ -371,7 +330,7 @@ def run_robot(
     from apf_robot.robot.loop import run_continuous
 
     world = world if isinstance(world, World) else load_world(world)
-    world = _with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
+    world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
     world, level = with_noise(world, noise)
     if model is None:
         check_world(world)

@@ -30,11 +30,11 @@ from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
 from apf_robot.messages import one_line as shown
+from apf_robot.overrides import override
 from apf_robot.runs import (
     RobotRun,
     compare,
     grid_parameters,
-    override,
     prepare,
     run_grid,
     run_robot,

@@ -210,7 +210,7 @@ def _list(path, key: str, value: Any) -> list:
 
 
 def _mode_tables() -> dict[str, tuple[str, ...]]:
-    from apf_robot.runs import GRID_TABLES, ROBOT_TABLES
+    from apf_robot.overrides import GRID_TABLES, ROBOT_TABLES
 
     return {"grid": GRID_TABLES, "continuous": GRID_TABLES + ROBOT_TABLES}
 

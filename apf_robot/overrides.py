@@ -1,0 +1,55 @@
+"""Parameters overridden by key name (``fill_speed=3.0``, ``cell_size=0.4``): flat keyword
+arguments grouped by the world-file table that holds each key (:mod:`apf_robot.params`),
+checked, and applied to a world or to a bare model's defaults.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from apf_robot import params as P
+from apf_robot.maze.world import World
+from apf_robot.messages import suggest
+
+GRID_TABLES = ("rewards", "field", "planner")
+ROBOT_TABLES = ("continuous", "robot", "controller", "recovery", "estimator", "noise")
+
+
+def override(world: World, **overrides) -> World:
+    """``world`` with parameters replaced by key name (``fill_speed=3``); None keeps a value.
+
+    Values are validated like the world file's own (:class:`WorldError` if out of range).
+    """
+    overrides = {k: v for k, v in overrides.items() if v is not None}
+    return with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
+
+
+def with_overrides(world: World, overrides: dict[str, Any], allowed: tuple[str, ...]) -> World:
+    """``world`` with ``overrides`` (flat, by key name) applied, each key in a table of
+    ``allowed``; ``world`` itself when there are none."""
+    return world.with_params(**by_table(overrides, allowed)) if overrides else world
+
+
+def by_table(overrides: dict[str, Any], allowed: tuple[str, ...], context: str = ""):
+    """Flat overrides (``fill_speed=3``) grouped by their table; ``TypeError`` for a key
+    that no table in ``allowed`` has."""
+    where = P.key_table()
+    grouped: dict[str, dict[str, Any]] = {}
+    for key, value in overrides.items():
+        table = where.get(key)
+        if table not in allowed:
+            valid = sorted(k for k, t in where.items() if t in allowed)
+            hint = suggest(key, valid, f"valid: {', '.join(valid)}")
+            raise TypeError(f"unknown parameter '{key}'{context}; {hint}")
+        grouped.setdefault(table, {})[key] = value
+    return grouped
+
+
+def model_params(overrides: dict[str, Any]) -> tuple[P.FieldParams, P.PlannerParams]:
+    """The field and planner parameters of a run on a bare model: defaults, overridden."""
+    grouped = by_table(overrides, ("field", "planner"), " for a model")
+    tables = {
+        t: {**P.defaults(t), **{k: P.check(t, k, v) for k, v in grouped.get(t, {}).items()}}
+        for t in ("field", "planner")
+    }
+    return P.build(P.FieldParams, tables["field"]), P.build(P.PlannerParams, tables["planner"])

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from apf_robot import load_world, maze_model, potential
-from apf_robot.grid import aot, runner
+from apf_robot.grid import aot, baselines, runner
 from apf_robot.grid import kernels as K
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.method.potentials import Potentials
@@ -94,11 +94,11 @@ def test_an_unknown_choice_of_copy_is_refused(key_door):
     kw = dict(simulations=2, trials=2, max_steps=100, seed=0)
     for bad in ("jit", "numba", "python"):  # run_waterflow's `single` words, not `jit`'s
         with pytest.raises(ValueError, match="jit must be None, True, False or 'aot'"):
-            runner.run_random_walk(m, jit=bad, **kw)
+            baselines.run_random_walk(m, jit=bad, **kw)
     # a numpy bool chooses as a bool does (it had silently run plain Python)
-    assert runner.run_random_walk(m, jit=np.False_, **kw).engine == "python"
+    assert baselines.run_random_walk(m, jit=np.False_, **kw).engine == "python"
     if K.have_numba():
-        assert runner.run_random_walk(m, jit=np.True_, **kw).engine == "numba"
+        assert baselines.run_random_walk(m, jit=np.True_, **kw).engine == "numba"
 
 
 def _before(m, f, sims=2):

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from apf_robot.grid.runner import run_random_walk, run_waterflow
+from apf_robot.grid.baselines import run_random_walk
+from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
 from apf_robot.method import seeding

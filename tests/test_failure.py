@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from apf_robot.grid import baselines
-from apf_robot.grid.baselines import run_lrta_star, run_plain_apf, run_q_learning
+from apf_robot.grid.baselines import run_lrta_star, run_plain_apf, run_q_learning, run_random_walk
 from apf_robot.grid.compare_learners import LearnerRun, learner_row
-from apf_robot.grid.runner import run_random_walk, run_waterflow
+from apf_robot.grid.runner import run_waterflow
 from apf_robot.method import seeding
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel

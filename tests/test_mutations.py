@@ -16,7 +16,8 @@ import pytest
 from helpers import world_from
 
 from apf_robot.errors import WorldError
-from apf_robot.grid.runner import run_random_walk, run_waterflow
+from apf_robot.grid.baselines import run_random_walk
+from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
 from apf_robot.method import seeding

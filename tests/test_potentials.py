@@ -393,7 +393,7 @@ def test_a_nan_met_in_a_run_stops_it_naming_simulation_trial_and_state(jit):
 # ------------------------------------------------------ every learner compiled (item 4)
 
 LEARNERS = {
-    "random walk": lambda m, f, **kw: runner.run_random_walk(m, **kw),
+    "random walk": lambda m, f, **kw: B.run_random_walk(m, **kw),
     "plain descent": lambda m, f, **kw: B.run_plain_apf(m, f, **kw),
     "lrta manhattan": lambda m, f, **kw: B.run_lrta_star(m, heuristic="manhattan", **kw),
     "lrta zero": lambda m, f, **kw: B.run_lrta_star(m, heuristic="zero", **kw),

@@ -589,7 +589,7 @@ def _scipy_after_a_kernel_load(prelude: str) -> list[str]:
     code = (
         "import sys\n"
         f"{prelude}\n"
-        "from apf_robot.grid.runner import run_random_walk\n"
+        "from apf_robot.grid.baselines import run_random_walk\n"
         "from apf_robot.maze.model import maze_model\n"
         "from apf_robot.maze.world import load_world\n"
         "m = maze_model(load_world('u_trap'))\n"

@@ -1,4 +1,5 @@
-"""The method's peers on the grid: Q-learning, LRTA* and plain potential-field descent.
+"""The method's peers on the grid: Q-learning, LRTA*, plain potential-field descent and the
+random walk.
 
 Each learner runs a batch of simulations through the same engine as the method
 (:func:`apf_robot.grid.runner.run_batch`: one compiled loop per simulation, spread over the
@@ -15,6 +16,7 @@ simulation's results do not depend on the batch it runs in.
 - :func:`run_lrta_star`: Korf's (1990) Learning Real-Time A* with unit costs. It knows the
   transition table (it looks one step ahead, as LRTA* does) and learns a heuristic table;
   it treats a move into a failure state as blocked, so it never enters one;
+- :func:`run_random_walk`: a uniform random walk, the reference row of the baselines table;
 - :func:`run_plain_apf`: steepest descent on the untouched field (eqs. 5-7) without water
   flow, as classical potential-field planners do; a trial ends at the first strict local
   minimum (outcome ``local_minimum``).
@@ -331,6 +333,43 @@ def run_plain_apf(
         model,
         Tables("plain_descent_many", before),
         stops=True,
+        simulations=simulations,
+        limits=limits,
+        rngs=rngs,
+        record_paths=record_paths,
+        progress=progress,
+        jit=jit,
+    )
+
+
+def run_random_walk(
+    model: TabularModel,
+    *,
+    simulations: int,
+    trials: int = 1,
+    max_steps: int,
+    seed: int,
+    record_paths: bool = False,
+    progress: Callable[[int], None] | None = None,
+    jit: bool | str | None = None,
+) -> BatchResult:
+    """A uniform random walk: each step one of the actions, blocked ones included (they leave
+    the agent in place and count as collisions). It enters failure states, and such a trial
+    ends ``failed``."""
+    check_budget(model.n_states, simulations, trials, fields=False)
+    rngs = seeding.streams(seed, simulations, seeding.RANDOM_WALK)
+    limits = step_limits(trials, max_steps)
+    before = (
+        np.ascontiguousarray(model.next_state).reshape(-1),
+        np.ascontiguousarray(model.blocked).reshape(-1),
+        model.ends,
+        model.n_actions,
+        int(model.start),
+        limits,
+    )
+    return run_batch(
+        model,
+        Tables("random_walk_many", before),
         simulations=simulations,
         limits=limits,
         rngs=rngs,

@@ -26,8 +26,9 @@ from apf_robot.grid.baselines import (
     run_lrta_star,
     run_plain_apf,
     run_q_learning,
+    run_random_walk,
 )
-from apf_robot.grid.runner import BatchResult, run_random_walk, run_waterflow
+from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.method.model import TabularModel
 from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT, converged_trial
 

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 
 from apf_robot.budget import check_budget
-from apf_robot.grid.baselines import QLearningParams, run_lrta_star, run_q_learning
-from apf_robot.grid.runner import BatchResult, run_random_walk, run_waterflow
+from apf_robot.grid.baselines import QLearningParams, run_lrta_star, run_q_learning, run_random_walk
+from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.method.model import TabularModel
 
 # The paper's Table 1 (100 simulations each), quoted for comparison. Never computed here.

@@ -17,8 +17,9 @@ import pytest
 from apf_robot import compare, engine, load_world, maze_model, potential, run_grid
 from apf_robot.errors import InputError
 from apf_robot.grid import baselines as B
+from apf_robot.grid.baselines import run_random_walk
 from apf_robot.grid.compare_learners import run_baselines
-from apf_robot.grid.runner import run_random_walk, run_waterflow
+from apf_robot.grid.runner import run_waterflow
 from apf_robot.grid.table1 import table1
 from apf_robot.gym.minigrid import minigrid_table
 
@@ -155,7 +156,7 @@ def test_version_says_which_engine_runs():
 RANDOM_WALK = (
     "import json\n"
     "from apf_robot import engine, load_world, maze_model\n"
-    "from apf_robot.grid.runner import run_random_walk\n"
+    "from apf_robot.grid.baselines import run_random_walk\n"
     "m = maze_model(load_world('u_trap'))\n"
     "r = run_random_walk(m, simulations=1, max_steps=300, seed=4, engine='numba')\n"
     "print(json.dumps([r.engine, r.steps.tolist(), engine.describe()]))\n"

@@ -20,6 +20,7 @@ import pytest
 import reference_grid as R
 
 from apf_robot import engine
+from apf_robot.errors import PotentialError, RangeError
 from apf_robot.grid import baselines as B
 from apf_robot.grid import kernels, runner
 from apf_robot.grid.runner import Tables, run_kernel, run_waterflow
@@ -29,15 +30,7 @@ from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method import seeding
 from apf_robot.method.field import potential
 from apf_robot.method.planner import decide_scaled
-from apf_robot.method.potentials import (
-    WINDOW,
-    PotentialError,
-    Potentials,
-    RangeError,
-    less,
-    normalise,
-    scaled,
-)
+from apf_robot.method.potentials import WINDOW, Potentials, less, normalise, scaled
 
 HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed")
@@ -420,7 +413,7 @@ def test_a_nan_met_in_a_run_stops_it_naming_simulation_trial_and_state(engine):
 # ------------------------------------------------------ every learner compiled (item 4)
 
 LEARNERS = {
-    "random walk": lambda m, f, **kw: runner.run_random_walk(m, **kw),
+    "random walk": lambda m, f, **kw: B.run_random_walk(m, **kw),
     "plain descent": lambda m, f, **kw: B.run_plain_apf(m, f, **kw),
     "lrta manhattan": lambda m, f, **kw: B.run_lrta_star(m, heuristic="manhattan", **kw),
     "lrta zero": lambda m, f, **kw: B.run_lrta_star(m, heuristic="zero", **kw),

@@ -14,6 +14,8 @@ The public API (``from apf_robot import ...``):
 - ``run_grid``, ``GridRun``: learn on the grid; ``.to_dict()`` is the CLI's ``--out``;
 - ``run_robot``, ``RobotRun``: drive or learn on the simulated robot;
 - ``compare``, ``Comparison``: both with one seed, and how far their decisions agree;
+- ``lidar_scan``: the noiseless 2D lidar scan of a world from a pose (ray casting against
+  what the robot's physics collides with);
 - ``from_gymnasium``: a Gymnasium toy-text environment as a ``TabularModel`` (needs the
   ``gym`` extra; gymnasium is imported on first use of the name, never by ``import apf_robot``).
 
@@ -46,10 +48,12 @@ from apf_robot.runs import (
     run_robot,
 )
 
-# Names whose modules import an optional library (gymnasium, minigrid): resolved on first
-# use, so that ``import apf_robot`` (and every CLI call) loads none of the extras.
+# Names whose modules import an optional library (gymnasium, minigrid) or shapely (the
+# lidar's geometry): resolved on first use, so that ``import apf_robot`` (and every CLI
+# call) loads none of the extras, and a grid run no geometry.
 _LAZY = {
     "from_gymnasium": ("apf_robot.gym", "gym"),
+    "lidar_scan": ("apf_robot.robot.lidar", ""),
     "from_minigrid": ("apf_robot.gym.minigrid", "minigrid"),
     "minigrid_replay": ("apf_robot.gym.minigrid", "minigrid"),
     "MinigridReplay": ("apf_robot.gym.minigrid", "minigrid"),
@@ -85,6 +89,7 @@ __all__ = [
     "from_minigrid",
     "minigrid_replay",
     "MinigridReplay",
+    "lidar_scan",
     "load_world",
     "maze_model",
     "potential",

@@ -290,6 +290,59 @@ class NoiseParams:
         return any(getattr(self, k) > 0 for k in settings(NoiseParams))
 
 
+@dataclass(frozen=True)
+class LidarParams:
+    """A 2D lidar at the robot's centre (:mod:`apf_robot.robot.lidar`). A world has one only
+    when its file has a ``[lidar]`` table (or a run sets one of these keys); without it the
+    robot has no lidar and runs exactly as before.
+
+    The defaults are the TurtleBot3's LDS-01 (HLS-LFCD2), from its datasheet in the ROBOTIS
+    e-Manual (https://emanual.robotis.com/docs/en/platform/turtlebot3/appendix_lds_01/):
+    distance range 120-3,500 mm, distance accuracy +-15 mm at 120-499 mm and +-5.0 % at
+    500-3,500 mm, 1 degree angular resolution (360 samples per turn) at 300 rpm (5 Hz). ROBOTIS'
+    own Gazebo model of the Burger (``turtlebot3_simulations``, ``model.sdf``) uses the same
+    360 samples, 0.12 m, 3.5 m and 5 Hz.
+
+    How ``range_noise`` is modelled: a hit at true range ``r`` is reported as ``r + e``,
+    ``e ~ N(0, (range_noise * max(r, 0.3 m))^2)``. The datasheet's accuracy bound is taken as
+    one standard deviation (conservative: a bound taken as one std is exceeded by a third of
+    the beams), so the default 0.05 is its 5 %; below 0.3 m the std stays at
+    ``0.3 * range_noise`` (15 mm at the default, the datasheet's short-range figure). No
+    dropout figure is published: ``dropout`` defaults to 0.
+    """
+
+    beams: int = setting(
+        360,
+        1,
+        3600,
+        integer=True,
+        doc="beams per scan over a full turn; beam 0 along the heading, counter-clockwise",
+    )
+    range_min_m: float = setting(
+        0.12, 0, 100, hi_open=True, unit="m", doc="returns closer than this are reported as -inf"
+    )
+    range_max_m: float = setting(
+        3.5, 0, 100, lo_open=True, unit="m", doc="beams that hit nothing this close are +inf"
+    )
+    rate_hz: float = setting(
+        5.0,
+        0,
+        20,
+        lo_open=True,
+        unit="Hz",
+        doc="scans per simulated second (at most the 20 Hz control rate)",
+    )
+    range_noise: float = setting(
+        0.05,
+        0,
+        1,
+        doc="relative std of a range: N(0, (range_noise * max(r, 0.3 m))^2)",
+    )
+    dropout: float = setting(
+        0.0, 0, 1, doc="probability that a beam returns nothing (reported as NaN)"
+    )
+
+
 # The step limit of a trial (planner decisions) when a run does not say: the one home of the
 # default that run_grid, run_robot, compare, study, the sweep, the CLI and Maze-v0 share. The
 # paper's random walk is held to 10,000 steps too; Table 1 keeps that constant as the paper's.
@@ -337,6 +390,7 @@ TABLES: dict[str, type] = {
     "recovery": RecoveryParams,
     "estimator": EstimatorParams,
     "noise": NoiseParams,
+    "lidar": LidarParams,
 }
 
 

@@ -91,6 +91,7 @@ class World:
     source: str = "<string>"
     occupancy: OccupancyMap | None = field(default=None, repr=False)
     lava: tuple[tuple[int, int], ...] = ()  # MiniGrid lava: wall cells that end an episode
+    has_lidar: bool = False  # the file has a [lidar] table (or a run set one of its keys)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -115,6 +116,13 @@ class World:
             mask[r, c] = True
         return mask
 
+    @property
+    def lidar(self) -> P.LidarParams | None:
+        """The ``[lidar]`` table as :class:`~apf_robot.params.LidarParams`, or None when the
+        world has no lidar (no ``[lidar]`` table: ``params["lidar"]`` then holds the
+        defaults, unused)."""
+        return self.table("lidar") if self.has_lidar else None
+
     def param(self, table: str, key: str) -> float:
         return self.params[table][key]
 
@@ -123,12 +131,15 @@ class World:
         return P.build(TABLES[name], self.params[name])
 
     def with_params(self, **overrides: dict[str, float]) -> World:
-        """A copy with some parameters replaced: ``world.with_params(field={"rho0": 2.0})``."""
+        """A copy with some parameters replaced: ``world.with_params(field={"rho0": 2.0})``.
+
+        Setting any ``[lidar]`` key gives the copy a lidar (:attr:`lidar`)."""
         params = {t: dict(v) for t, v in self.params.items()}
         for table, values in overrides.items():
             for key, value in values.items():
                 params[table][key] = _check_param(self.source, table, key, value)
         _check_robot_fits(self.source, params)
+        _check_lidar(self.source, params)
         if self.occupancy is not None and (
             params["continuous"]["cell_size"] != self.params["continuous"]["cell_size"]
             or params["robot"]["radius"] != self.params["robot"]["radius"]
@@ -149,6 +160,7 @@ class World:
             self.source,
             self.occupancy,
             self.lava,
+            self.has_lidar or bool(overrides.get("lidar")),
         )
 
 
@@ -276,6 +288,7 @@ def parse_world(
 
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
     _check_robot_fits(source, params)
+    _check_lidar(source, params)
     # the memory estimate needs only the map's size: a world too large for the budget is
     # refused before its picture is split into rows or any array of its cells is built
     rows, cols = _map_size(source, data["map"])
@@ -291,6 +304,7 @@ def parse_world(
         doors=tuple(marks[DOOR]),
         params=params,
         source=source,
+        has_lidar="lidar" in data,
     )
     _check_reachable(world)
     return world
@@ -312,6 +326,7 @@ def _occupancy_world(
         if key in data and not isinstance(data[key], str):
             raise WorldError(f"{source}: '{key}' must be a string, not {type(data[key]).__name__}")
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
+    _check_lidar(source, params)
     cont, robot = params["continuous"], params["robot"]
     half = max(
         robot["radius"], cont["hysteresis"], cont["hysteresis"] + params["controller"]["tolerance"]
@@ -332,6 +347,7 @@ def _occupancy_world(
         params=params,
         source=source,
         occupancy=lat.occupancy,
+        has_lidar="lidar" in data,
     )
     _check_reachable(world)
     return world
@@ -360,6 +376,15 @@ def _check_robot_fits(
             f"{source}: [continuous] hysteresis ({hyst} m) plus [controller] tolerance "
             f"({tol} m) must be below half a cell ({half:g} m), or the robot stops before its "
             f"state changes; lower them or raise {cell}"
+        )
+
+
+def _check_lidar(source: str, params: dict[str, dict[str, float]]) -> None:
+    lo, hi = params["lidar"]["range_min_m"], params["lidar"]["range_max_m"]
+    if lo >= hi:
+        raise WorldError(
+            f"{source}: [lidar] range_min_m ({lo:g} m) must be below range_max_m ({hi:g} m); "
+            "lower range_min_m or raise range_max_m"
         )
 
 

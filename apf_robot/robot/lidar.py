@@ -1,0 +1,355 @@
+"""A 2D lidar: rays cast against exactly what the physics collides with, and the simulated
+sensor that adds the LDS-01's noise.
+
+**Ray casting** (:func:`lidar_scan`, the one home of it; noiseless). The rays are cast against
+the very segments pymunk's walls and door are made of
+(:meth:`~apf_robot.robot.geometry.ContinuousWorld.wall_segments` and ``door_segments``): a
+grid world's wall cells and the frame around the map, a map world's own obstacle polygons,
+and the door while it is shut. The search is an exact grid march: the segments are put in
+square buckets (each segment in every bucket its bounding box touches), and each ray walks
+the buckets it crosses in order (Amanatides and Woo's DDA, 1987), testing the segments of
+each and stopping at the first bucket that holds a hit. So the nearest hit is found exactly
+(to float64 rounding), whatever the geometry: axis-aligned cells and a map's simplified,
+slanted polygon edges alike. The march is one plain scalar loop, compiled by numba when it
+is installed (:mod:`apf_robot.robot._jit`); the plain Python loop gives the same ranges.
+``scripts/bench_lidar.py`` measures it against shapely 2's vectorised intersections.
+
+**The sensor** (:class:`Lidar`): with a ``[lidar]`` table (:class:`~apf_robot.params.
+LidarParams`) the robot takes a scan from its *true* pose at the first control tick at or
+after each multiple of ``1 / rate_hz`` s of the trial's clock (5 Hz: every fourth 20 Hz tick),
+and reports it as a :class:`Scan`, the fields of ROS's ``sensor_msgs/LaserScan``. A hit at
+true range ``r`` is reported as ``r + e``, ``e ~ N(0, (range_noise * max(r, 0.3 m))^2)`` (see
+:class:`~apf_robot.params.LidarParams` for why). Invalid returns follow ROS REP 117:
+``+inf`` when nothing lies within ``range_max_m`` (or the noisy range passes it), ``-inf``
+when the reported range is below ``range_min_m``, ``NaN`` for a dropout (with probability
+``dropout`` per beam). Every finite range is in ``[range_min_m, range_max_m]``. The draws come
+from the stream :data:`apf_robot.method.seeding.LIDAR` of the run's noise seed, one
+sub-stream for the range noise and one for the dropouts, so the lidar never shifts another
+stream's numbers and a dropout rate never shifts the range noise.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from apf_robot import params as P
+from apf_robot.errors import InputError
+from apf_robot.method import seeding
+from apf_robot.robot._jit import jit
+from apf_robot.robot.geometry import ContinuousWorld
+
+KNEE_M = 0.3  # m: below this range the noise std stays at range_noise * KNEE_M (LDS-01: 15 mm)
+_PAD = 1e-9  # m: a segment on a bucket's edge is put in the buckets on both sides
+
+
+@dataclass(frozen=True, eq=False)
+class Scan:
+    """One lidar scan, as ``sensor_msgs/LaserScan`` has it.
+
+    Attributes:
+        t: the trial's clock when the scan was taken (s).
+        ranges: ``(beams,)`` float64, metres: beam ``i`` points ``angle_min + i *
+            angle_increment`` from the robot's heading, counter-clockwise. ``+inf``: nothing
+            within ``range_max``; ``-inf``: closer than ``range_min``; ``NaN``: a dropout.
+        angle_min: the first beam's angle in the robot's frame (rad), 0: along the heading.
+        angle_increment: the angle between beams (rad), ``2 pi / beams``.
+        range_min, range_max: the valid ranges (m); every finite range lies between them.
+    """
+
+    t: float
+    ranges: np.ndarray
+    angle_min: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+
+    @property
+    def angles(self) -> np.ndarray:
+        """``(beams,)``: each beam's angle in the robot's frame (rad)."""
+        return self.angle_min + self.angle_increment * np.arange(self.ranges.size)
+
+    def points(self, x: float, y: float, heading: float) -> np.ndarray:
+        """``(k, 2)``: the finite returns as points in the world frame (m), seen from the
+        pose ``(x, y, heading)`` (the true pose the scan was taken from, for recordings)."""
+        ok = np.isfinite(self.ranges)
+        r, a = self.ranges[ok], heading + self.angles[ok]
+        return np.stack([x + r * np.cos(a), y + r * np.sin(a)], 1)
+
+
+# ------------------------------------------------------------------------- ray casting
+
+
+@dataclass(frozen=True, eq=False)
+class Caster:
+    """The segments of a continuous world in square buckets, for :func:`_cast`.
+
+    ``segs`` is ``(n, 4)``: ``x0, y0, x1, y1`` of each segment (m); ``door`` marks the door's.
+    Bucket ``(i, j)`` (column ``i``, row ``j``, each ``size`` m wide from ``(ox, oy)``) holds
+    ``index[start[j * nx + i] : start[j * nx + i + 1]]``.
+    """
+
+    segs: np.ndarray
+    door: np.ndarray
+    start: np.ndarray
+    index: np.ndarray
+    ox: float
+    oy: float
+    size: float
+    nx: int
+    ny: int
+
+    def scan(
+        self, x: float, y: float, theta: float, beams: int, range_max: float, door_open: bool
+    ) -> np.ndarray:
+        """``(beams,)`` float64 noiseless ranges (m); arguments as :func:`lidar_scan`'s."""
+        out = np.empty(beams, dtype=np.float64)
+        _cast(
+            self.segs,
+            self.door,
+            door_open,
+            self.start,
+            self.index,
+            self.ox,
+            self.oy,
+            self.size,
+            self.nx,
+            self.ny,
+            x,
+            y,
+            theta,
+            beams,
+            range_max,
+            out,
+        )
+        return out
+
+
+def build_caster(cworld: ContinuousWorld, size: float | None = None) -> Caster:
+    """The buckets of ``cworld``'s wall and door segments; ``size`` (m) defaults to the
+    world's planning cell."""
+    walls, doors = cworld.wall_segments(), cworld.door_segments()
+    segs = np.array(walls + doors, dtype=np.float64).reshape(-1, 4)
+    door = np.zeros(len(segs), dtype=np.bool_)
+    door[len(walls) :] = True
+    h = float(size if size is not None else cworld.frame.cell_size)
+    if len(segs) == 0:  # nothing to hit (never for a parsed world: it has its frame)
+        return Caster(segs, door, np.zeros(2, np.int64), np.zeros(0, np.int64), 0, 0, h, 1, 1)
+    xs, ys = segs[:, [0, 2]], segs[:, [1, 3]]
+    ox, oy = float(xs.min()) - h, float(ys.min()) - h
+    nx = int(math.ceil((float(xs.max()) - ox) / h)) + 2
+    ny = int(math.ceil((float(ys.max()) - oy) / h)) + 2
+    i0 = np.floor((xs.min(1) - _PAD - ox) / h).astype(np.int64)
+    i1 = np.floor((xs.max(1) + _PAD - ox) / h).astype(np.int64)
+    j0 = np.floor((ys.min(1) - _PAD - oy) / h).astype(np.int64)
+    j1 = np.floor((ys.max(1) + _PAD - oy) / h).astype(np.int64)
+    owner, bucket = [], []
+    for k in range(len(segs)):  # once per world: a plain loop over the bounding boxes
+        ii, jj = np.meshgrid(np.arange(i0[k], i1[k] + 1), np.arange(j0[k], j1[k] + 1))
+        bucket.append((jj * nx + ii).ravel())
+        owner.append(np.full(ii.size, k, dtype=np.int64))
+    b, o = np.concatenate(bucket), np.concatenate(owner)
+    order = np.argsort(b, kind="stable")
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    np.cumsum(np.bincount(b, minlength=nx * ny), out=start[1:])
+    return Caster(segs, door, start, o[order], ox, oy, h, nx, ny)
+
+
+@jit
+def _cast(segs, door, door_open, start, index, ox, oy, h, nx, ny, x, y, theta, beams, rmax, out):
+    """Each beam's nearest hit (m), ``rmax`` where there is none, into ``out``."""
+    inf = math.inf
+    gx1, gy1 = ox + nx * h, oy + ny * h
+    for b in range(beams):
+        a = theta + 2.0 * math.pi * b / beams
+        dx, dy = math.cos(a), math.sin(a)
+        # where the ray is inside the buckets' box (slabs)
+        t0, t1 = 0.0, rmax
+        if dx != 0.0:
+            ta, tb = (ox - x) / dx, (gx1 - x) / dx
+            t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
+        elif not ox <= x <= gx1:
+            t1 = -1.0
+        if dy != 0.0:
+            ta, tb = (oy - y) / dy, (gy1 - y) / dy
+            t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
+        elif not oy <= y <= gy1:
+            t1 = -1.0
+        best = inf
+        if t0 <= t1:
+            px, py = x + t0 * dx, y + t0 * dy
+            i = min(max(int(math.floor((px - ox) / h)), 0), nx - 1)
+            j = min(max(int(math.floor((py - oy) / h)), 0), ny - 1)
+            if dx > 0.0:
+                si, tmx, tdx = 1, (ox + (i + 1) * h - x) / dx, h / dx
+            elif dx < 0.0:
+                si, tmx, tdx = -1, (ox + i * h - x) / dx, -h / dx
+            else:
+                si, tmx, tdx = 0, inf, inf
+            if dy > 0.0:
+                sj, tmy, tdy = 1, (oy + (j + 1) * h - y) / dy, h / dy
+            elif dy < 0.0:
+                sj, tmy, tdy = -1, (oy + j * h - y) / dy, -h / dy
+            else:
+                sj, tmy, tdy = 0, inf, inf
+            while True:
+                c = j * nx + i
+                for k in range(start[c], start[c + 1]):
+                    s = index[k]
+                    if door_open and door[s]:
+                        continue
+                    ax, ay = segs[s, 0], segs[s, 1]
+                    ex, ey = segs[s, 2] - ax, segs[s, 3] - ay
+                    den = dx * ey - dy * ex
+                    if den == 0.0:  # parallel: a collinear one is hit at an end's neighbour
+                        continue
+                    wx, wy = ax - x, ay - y
+                    t = (wx * ey - wy * ex) / den
+                    u = (wx * dy - wy * dx) / den
+                    if 0.0 <= t < best and -1e-12 <= u <= 1.0 + 1e-12:
+                        best = t
+                texit = min(tmx, tmy)
+                if best <= texit or texit > t1:
+                    break
+                if tmx < tmy:
+                    i += si
+                    if i < 0 or i >= nx:
+                        break
+                    tmx += tdx
+                else:
+                    j += sj
+                    if j < 0 or j >= ny:
+                        break
+                    tmy += tdy
+        out[b] = best if best < rmax else rmax
+
+
+_CASTERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def caster_of(world) -> Caster:
+    """The (cached) :class:`Caster` of a :class:`~apf_robot.maze.world.World` or a
+    :class:`~apf_robot.robot.geometry.ContinuousWorld`."""
+    from apf_robot.robot.geometry import build
+
+    found = _CASTERS.get(world)
+    if found is None:
+        cworld = world
+        if not isinstance(world, ContinuousWorld):
+            cworld = build(world, world.param("continuous", "cell_size"))
+        found = _CASTERS[world] = build_caster(cworld)
+    return found
+
+
+def _finite(name: str, v) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+        raise InputError(f"lidar_scan: {name} must be a number, not {type(v).__name__}")
+    if not math.isfinite(float(v)):
+        raise InputError(f"lidar_scan: {name} must be finite, got {v!r}")
+    return float(v)
+
+
+def lidar_scan(
+    world,
+    x: float,
+    y: float,
+    theta: float,
+    *,
+    beams: int = 360,
+    range_max_m: float = 3.5,
+    door_open: bool = False,
+) -> np.ndarray:
+    """A noiseless lidar scan of ``world`` from ``(x, y)`` with heading ``theta``.
+
+    Rays are cast against what the robot's physics collides with: the walls, the frame
+    around the map, a map world's own obstacle polygons, and the door unless ``door_open``.
+
+    Args:
+        world: a :class:`~apf_robot.maze.world.World` (``apf_robot.load_world``) or its
+            :class:`~apf_robot.robot.geometry.ContinuousWorld`; its geometry is built once and
+            kept while the world lives.
+        x, y: the sensor's position, metres, in the robot's frame of the world
+            (:mod:`apf_robot.robot.frame`: x along columns, y down the rows).
+        theta: the heading (rad); beam 0 points along it.
+        beams: beams over a full turn, a whole number in ``[1, 3600]``; beam ``i`` points
+            at ``theta + 2 pi i / beams`` (counter-clockwise).
+        range_max_m: the longest range (m), in ``(0, 100]``.
+        door_open: cast through the door (once the key is held).
+
+    Returns:
+        ``(beams,)`` float64: the distance (m) to the nearest hit along each beam,
+        ``range_max_m`` where nothing is hit within it.
+
+    Raises:
+        InputError: one line, for a world of another type or a bad number.
+    """
+    from apf_robot.maze.world import World
+
+    if not isinstance(world, World | ContinuousWorld):
+        raise InputError(
+            f"lidar_scan: world must be a World (apf_robot.load_world) or a ContinuousWorld, "
+            f"not {type(world).__name__}"
+        )
+    x, y, theta = _finite("x", x), _finite("y", y), _finite("theta", theta)
+    for name, key, v in (("beams", "beams", beams), ("range_max_m", "range_max_m", range_max_m)):
+        if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+            raise InputError(f"lidar_scan: {name} must be a number, not {type(v).__name__}")
+        try:
+            P.check("lidar", key, float(v))
+        except ValueError as exc:
+            raise InputError(f"lidar_scan: {exc}") from None
+    if not isinstance(door_open, bool | np.bool_):
+        raise InputError(f"lidar_scan: door_open must be True or False, not {door_open!r}")
+    return caster_of(world).scan(x, y, theta, int(beams), float(range_max_m), bool(door_open))
+
+
+# ------------------------------------------------------------------------------ sensing
+
+
+class Lidar:
+    """The simulated lidar of one simulation: its geometry, its noise streams and its clock.
+
+    ``seed`` is the run's noise seed; the streams are simulation ``simulation``'s
+    :data:`~apf_robot.method.seeding.LIDAR` (part 0: range noise, part 1: dropouts), drawn
+    only while their key is above 0.
+    """
+
+    def __init__(self, params: P.LidarParams, cworld: ContinuousWorld, seed: int, simulation: int):
+        self.params = params
+        self.caster = caster_of(cworld)
+        self.noise = seeding.substream(seed, simulation, seeding.LIDAR, 0)
+        self.drops = seeding.substream(seed, simulation, seeding.LIDAR, 1)
+        self.increment = 2.0 * math.pi / params.beams
+        self.taken = 0
+
+    def start_trial(self) -> None:
+        """A new trial: its clock starts at 0 (the streams go on)."""
+        self.taken = 0
+
+    def sense(self, t: float, x: float, y: float, heading: float, door_open: bool) -> Scan | None:
+        """A scan from the true pose ``(x, y, heading)`` if one is due at the trial's clock
+        ``t`` (s), else None."""
+        p = self.params
+        due = math.floor(t * p.rate_hz + 1e-6)  # scans due by now; 1e-6 absorbs the clock's
+        if due <= self.taken:  # rounding (each scan is at least one 0.05 s tick apart)
+            return None
+        self.taken = due
+        true = self.caster.scan(x, y, heading, p.beams, p.range_max_m, door_open)
+        return Scan(t, self.measure(true), 0.0, self.increment, p.range_min_m, p.range_max_m)
+
+    def measure(self, true: np.ndarray) -> np.ndarray:
+        """Noisy ranges of the noiseless ``true`` ones (:func:`lidar_scan`'s): the noise,
+        then REP 117's marks (see the module docstring)."""
+        p = self.params
+        hit = true < p.range_max_m
+        out = true.copy()
+        if p.range_noise > 0:
+            out += p.range_noise * np.maximum(true, KNEE_M) * self.noise.standard_normal(true.size)
+        out[~hit | (out > p.range_max_m)] = math.inf
+        out[out < p.range_min_m] = -math.inf
+        if p.dropout > 0:
+            out[self.drops.random(true.size) < p.dropout] = math.nan
+        return out

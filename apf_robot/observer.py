@@ -1,7 +1,8 @@
 """What a run tells whoever watches it: the one observer protocol of both runners.
 
 The grid runner (:mod:`apf_robot.grid.runner`) and the robot's loop
-(:mod:`apf_robot.robot.loop`) call the same four methods; a recording
+(:mod:`apf_robot.robot.loop`) call the same four methods (the loop a fifth, :meth:`Observer.scan`,
+for a robot with a lidar); a recording
 (:class:`apf_robot.files.recording.Recorder`) implements them. The grid has no clock, so it
 leaves ``t`` and ``sim_time`` at 0 and never calls :meth:`Observer.pose` or
 :meth:`Observer.note`. An observer never changes a run's results.
@@ -16,9 +17,12 @@ potential past ``2^1024`` is therefore something to show, never an error.
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from apf_robot.method.potentials import Potentials
+
+if TYPE_CHECKING:
+    from apf_robot.robot.lidar import Scan
 
 
 class Observer(Protocol):
@@ -45,6 +49,11 @@ class Observer(Protocol):
         estimate: tuple[float, float, float] | None = None,
     ) -> None:
         """The robot's true pose (m, rad) at ``t`` and, under pose noise, its estimate."""
+
+    def scan(self, scan: Scan, pose: tuple[float, float, float]) -> None:
+        """A lidar scan (:class:`~apf_robot.robot.lidar.Scan`, taken ``scan.t`` seconds into
+        the trial) and the true pose ``(x, y, heading)`` it was taken from. Called only for
+        a robot with a lidar."""
 
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event in words (a push, a collision, a recovery...)."""

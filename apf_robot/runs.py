@@ -32,7 +32,13 @@ from apf_robot.outcomes import REACHED, converged_trial
 from apf_robot.robot.trial import robot_counts
 
 GRID_TABLES = ("rewards", "field", "planner")
-ROBOT_TABLES = ("continuous", "robot", "controller", "recovery", "estimator", "noise")
+ROBOT_TABLES = ("continuous", "robot", "controller", "recovery", "estimator", "noise", "lidar")
+
+
+def robot_parameters(world: World) -> dict[str, Any]:
+    """The robot's tables as a document records them; ``lidar`` only when the world has one
+    (a document of a robot without a lidar is the same as before lidars existed)."""
+    return {t: dict(world.params[t]) for t in ROBOT_TABLES if t != "lidar" or world.has_lidar}
 
 
 def override(world: World, **overrides) -> World:
@@ -364,7 +370,8 @@ def run_robot(
     by default the world's ``[noise]`` table (none). ``noise_seed`` (default ``seed``)
     seeds the noise alone.
     ``overrides``: any key of the ``[field]``, ``[planner]``, ``[continuous]``, ``[robot]``,
-    ``[controller]``, ``[recovery]`` or ``[estimator]`` tables (``kind="constant_gain"``).
+    ``[controller]``, ``[recovery]``, ``[estimator]`` (``kind="constant_gain"``) or
+    ``[lidar]`` tables (``beams=180``; any ``[lidar]`` key gives the robot a lidar).
     Simulation ``simulation`` of run ``seed`` makes the grid's decisions for the same seed
     wherever the robot lands where it was sent.
     """
@@ -397,8 +404,7 @@ def run_robot(
         observer=observer,
     )
     parameters = grid_parameters(world, world.table("field"), world.table("planner"), max_steps)
-    for table in ROBOT_TABLES:
-        parameters[table] = dict(world.params[table])
+    parameters.update(robot_parameters(world))
     parameters["noise_level"] = level
     parameters["load_field"] = field_file
     return RobotRun(world, seed, parameters, model.optimal_steps, run)

@@ -148,6 +148,7 @@ class Study:
                         "estimator",
                     )
                 },
+                **({"lidar": dict(self.world.params["lidar"])} if self.world.has_lidar else {}),
             },
         )
         doc.update(

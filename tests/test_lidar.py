@@ -331,3 +331,100 @@ def test_scans_come_at_rate_hz_of_the_trial_clock():
         [abs(pts[:, 0] - 0.5), abs(pts[:, 0] - 3.5), abs(pts[:, 1] - 0.5), abs(pts[:, 1] - 2.5)]
     )
     assert np.all(on_wall < 6 * 0.05 * 3.5)
+
+
+# ---------------------------------------------------------------------------- in the loop
+
+
+def _records(world, **kw):
+    return [t.to_dict() for t in apf_robot.run_robot(world, trials=2, seed=4, **kw).trials]
+
+
+def test_without_a_lidar_table_runs_are_unchanged_and_a_lidar_changes_no_other_stream():
+    """An absent table is today's run: the same world file with and without ``[lidar]``
+    gives the same trial records (the lidar only senses: nothing consumes it yet, and its
+    draws come from a stream of its own), noiseless and at medium noise."""
+    picture = load_world("u_trap")
+    text = (ROOT / "worlds" / "u_trap.toml").read_text()
+    from apf_robot.maze.world import parse_world
+
+    with_lidar = parse_world(text + "\n[lidar]\ndropout = 0.1\n", source="u_trap+lidar")
+    assert with_lidar.has_lidar and not picture.has_lidar
+    for noise in (None, "medium"):
+        assert _records(picture, noise=noise) == _records(with_lidar, noise=noise)
+    # the documents differ only by the lidar's table
+    a = apf_robot.run_robot(picture, trials=1, seed=4).to_dict()["parameters"]
+    b = apf_robot.run_robot(with_lidar, trials=1, seed=4).to_dict()["parameters"]
+    assert "lidar" not in a and b.pop("lidar") == dict(with_lidar.params["lidar"])
+    assert a == b
+
+
+class _Scans:
+    """An observer that keeps the scans and the poses they were taken from."""
+
+    def __init__(self):
+        self.scans, self.ends = [], []
+
+    def decision(self, *a, **k):
+        pass
+
+    def pose(self, *a, **k):
+        pass
+
+    def note(self, *a, **k):
+        pass
+
+    def scan(self, scan, pose):
+        self.scans.append((scan, pose))
+
+    def trial_end(self, steps, outcome, collisions, raised, field, sim_time=0.0, counts=None):
+        self.ends.append(sim_time)
+
+
+def test_the_loop_scans_at_rate_hz_from_the_true_pose():
+    w = world_from(BOX, "[lidar]\nrange_noise = 0\nrange_max_m = 10\n")
+    seen = _Scans()
+    run = apf_robot.run_robot(w, trials=1, seed=1, noise="high", observer=seen)
+    t_end = run.trials[0].sim_time_s
+    assert len(seen.scans) == math.floor(t_end * 5 + 1e-6)
+    times = np.array([s.t for s, _ in seen.scans])
+    assert np.allclose(np.diff(times), 0.2)
+    solid = solid_of(w, False)
+    for scan, pose in seen.scans:  # noiseless: every return lies on a wall, seen from the truth
+        pts = scan.points(*pose)
+        assert len(pts) == 360
+        d = shapely.distance(shapely.points(pts), solid.boundary)
+        assert d.max() < 1e-6
+
+
+def test_a_recording_holds_each_scan_as_world_frame_points_on_the_walls(tmp_path):
+    rr = pytest.importorskip("rerun")
+    from rerun.chunk import RrdReader
+
+    from apf_robot.cli import main
+
+    world = tmp_path / "box.toml"
+    world.write_text(f'map = """{BOX}"""\n[lidar]\nrange_noise = 0\nrange_max_m = 10\n')
+    out = tmp_path / "box.rrd"
+    rr.set_strict_mode(True)
+    try:
+        code = main(["run", str(world), "--mode", "continuous", "--trials", "2", "--quiet",
+                     "--record", str(out)])  # fmt: skip
+    finally:
+        rr.set_strict_mode(False)
+    assert code == 0
+    scans, times, timelines = [], [], set()
+    for chunk in RrdReader(str(out)).stream():
+        if str(chunk.entity_path) != "/world/robot/scan":
+            continue
+        batch = chunk.to_record_batch()
+        timelines |= set(chunk.timeline_names)
+        if "Points2D:positions" in batch.schema.names and "sim_time" in batch.schema.names:
+            scans += batch.column("Points2D:positions").to_pylist()
+            times += batch.column("sim_time").cast("int64").to_pylist()
+    assert {"sim_time", "trial"} <= timelines
+    assert len(scans) > 10 and all(len(p) == 360 for p in scans)
+    assert times == sorted(times)  # two trials, the second after the first on sim_time
+    solid = solid_of(load_world(world), False)
+    pts = np.array([xy for p in scans for xy in p], dtype=float)
+    assert shapely.distance(shapely.points(pts), solid.boundary).max() < 1e-5

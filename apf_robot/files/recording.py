@@ -9,6 +9,8 @@ Imported only when a run is recorded. Entity paths (stable):
   (continuous), ``world/waypoint`` (the state the planner chose), ``world/trajectory``
   (one line strip per trial, logged at the trial's end); under pose noise also
   ``world/estimate`` (the position the robot believed) and ``world/estimate_trajectory``;
+  with a lidar, ``world/robot/scan``: each scan's finite returns as points in the world
+  frame (metres), seen from the true pose, at the scan's ``sim_time``;
 - ``field/plane_0``, ``field/plane_1``: the potential as colour images, ``log10 U`` over a
   colour range fixed per run, obstacles (``+inf``) dark grey; ``field/surface``: a Mesh3D
   height surface of ``log10 U`` clipped at the top of that range. Logged at the start, at
@@ -227,6 +229,7 @@ class Recorder:
         self._events: list[tuple] = []
         self._waypoints: list[tuple] = []
         self._seen: list[tuple] = []
+        self._scans: list[tuple[float, np.ndarray]] = []
         self._seen_path: list = []
         self._path: list = [self.frame.centre(*world.start)]
         meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
@@ -341,6 +344,12 @@ class Recorder:
 
     def _static_world(self) -> None:
         w, s = self.world, self.frame.cell_size
+        if self.continuous and w.has_lidar:  # the scan's look, once: its points are sent bare
+            self.rec.log(
+                "world/robot/scan",
+                rr.Points2D.from_fields(radii=0.02, colors=[220, 40, 40]),
+                static=True,
+            )
         if w.occupancy is not None:
             self._static_map()
         else:
@@ -488,6 +497,11 @@ class Recorder:
             self._seen.append((self.sim_time + t, *estimate))
             self._seen_path.append(estimate[:2])
 
+    def scan(self, scan, pose: tuple[float, float, float]) -> None:
+        """A lidar scan (:class:`~apf_robot.robot.lidar.Scan`) from the true ``pose``: its
+        finite returns, as world-frame points, sent with the trial's other columns."""
+        self._scans.append((self.sim_time + scan.t, scan.points(*pose).astype(np.float32)))
+
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event ``t`` seconds into the current trial (key taken, collision, push,
         misreport, recovery, ...); the kinds that signal trouble are logged as warnings."""
@@ -527,6 +541,19 @@ class Recorder:
                 "world/estimate",
                 indexes=[rr.TimeColumn("sim_time", duration=e[:, 0])],
                 columns=rr.Points2D.columns(positions=e[:, 1:3]),
+            )
+        if self._scans:
+            scans, self._scans = self._scans, []
+            lengths = [len(p) for _, p in scans]
+            self.rec.send_columns(
+                "world/robot/scan",
+                indexes=[
+                    rr.TimeColumn("trial", sequence=np.full(len(scans), trial)),
+                    rr.TimeColumn("sim_time", duration=[t for t, _ in scans]),
+                ],
+                columns=rr.Points2D.columns(
+                    positions=np.concatenate([p for _, p in scans]).reshape(-1, 2)
+                ).partition(lengths),
             )
         if not self._buf:
             return

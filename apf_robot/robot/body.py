@@ -16,6 +16,7 @@ import math
 from apf_robot.params import ContinuousParams, EstimatorParams, RobotParams
 from apf_robot.robot.estimate import make_estimate
 from apf_robot.robot.geometry import ContinuousWorld
+from apf_robot.robot.lidar import Lidar, Scan
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.physics import Physics, drive
 
@@ -24,7 +25,10 @@ class Body:
     """A robot at ``pose`` ``(x, y, heading)`` in ``cworld``; ``noise`` starts its trial here.
 
     After each :meth:`tick`, ``true`` is the robot's pose and ``seen`` the pose it believes,
-    in metres and radians.
+    in metres and radians; with a ``lidar`` (:class:`~apf_robot.robot.lidar.Lidar`, one per
+    simulation), ``scan`` is the :class:`~apf_robot.robot.lidar.Scan` taken from the true
+    pose in that tick, or None when none was due (5 Hz: every fourth tick). The scan is taken
+    before the estimate is updated, so the estimator can use it.
     """
 
     def __init__(
@@ -35,8 +39,13 @@ class Body:
         noise: Noise,
         pose: tuple[float, float, float],
         estimator: EstimatorParams | None = None,
+        lidar: Lidar | None = None,
     ):
         self.phys = Physics(cworld, robot, pose, params.physics_dt)
+        self.lidar = lidar
+        self.scan: Scan | None = None
+        if lidar is not None:
+            lidar.start_trial()
         self.robot, self.noise = robot, noise
         self.substeps = params.control_substeps
         self.dt = params.physics_dt * params.control_substeps
@@ -61,6 +70,8 @@ class Body:
             if self.estimate is not None:
                 self.estimate.pushed(math.hypot(jx, jy))
         x, y, heading = self.true = phys.pose
+        if self.lidar is not None:
+            self.scan = self.lidar.sense(t, x, y, heading, phys.door_open)
         est = self.estimate
         if est is not None:  # the EKF predicts from the wheels' odometry, the old filter
             # from the command

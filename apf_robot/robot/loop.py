@@ -52,6 +52,7 @@ from apf_robot.params import (
     ContinuousParams,
     ControllerParams,
     EstimatorParams,
+    LidarParams,
     NoiseParams,
     RecoveryParams,
     RobotParams,
@@ -61,6 +62,7 @@ from apf_robot.robot.control import wheel_speeds
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
+from apf_robot.robot.lidar import Lidar
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.recovery import Recovery
 from apf_robot.robot.trial import COUNTS, MAXIMA, ContinuousTrial
@@ -104,6 +106,7 @@ def run_continuous(
     recovery: RecoveryParams | None = None,
     noise: NoiseParams | None = None,
     estimator: EstimatorParams | None = None,
+    lidar: LidarParams | None = None,
     noise_seed: int | None = None,
     model: TabularModel | None = None,
     record_poses: bool = False,
@@ -119,8 +122,13 @@ def run_continuous(
     it is a :class:`~apf_robot.method.potentials.PotentialError` before the first trial.
     Parameters default to the world's tables. ``noise_seed`` (default ``seed``) seeds the
     noise alone, so two runs can share the planner's numbers and differ in their noise.
+    ``lidar`` (default: the world's :attr:`~apf_robot.maze.world.World.lidar`, None
+    without a ``[lidar]`` table) gives the robot a lidar that scans from its true pose
+    (:mod:`apf_robot.robot.lidar`), its noise drawn from the noise seed's
+    :data:`~apf_robot.method.seeding.LIDAR` stream.
     ``observer`` (e.g. a :class:`apf_robot.files.recording.Recorder`) is told of every
-    decision, decimated poses, events and each trial's end; it does not change the results.
+    decision, decimated poses, every scan, events and each trial's end; it does not change
+    the results.
     """
     loop = _Loop(
         world,
@@ -134,6 +142,7 @@ def run_continuous(
         recovery=recovery or world.table("recovery"),
         noise=noise or world.table("noise"),
         estimator=estimator or world.table("estimator"),
+        lidar=lidar or world.lidar,
         noise_seed=seed if noise_seed is None else noise_seed,
         model=model or maze_model(world),
         record_poses=record_poses,
@@ -207,6 +216,7 @@ class _Loop:
         recovery: RecoveryParams,
         noise: NoiseParams,
         estimator: EstimatorParams,
+        lidar: LidarParams | None,
         noise_seed: int,
         model: TabularModel,
         record_poses: bool,
@@ -226,6 +236,7 @@ class _Loop:
         self.trial_no = 0  # 1-based once a trial runs
         self.rng = seeding.stream(seed, simulation, seeding.PLANNER)
         self.noise = Noise(noise, noise_seed, simulation)
+        self.lidar = None if lidar is None else Lidar(lidar, self.cworld, noise_seed, simulation)
         self.record_poses, self.observer = record_poses, observer
         self.watch = record_poses or observer is not None
         self.sub_dt = params.physics_dt * params.control_substeps
@@ -275,7 +286,9 @@ class _Loop:
         """Run one trial to its outcome."""
         frame, params = self.frame, self.params
         x0, y0 = frame.centre(*self.world.start)
-        body = Body(self.cworld, self.robot, params, self.noise, (x0, y0, 0.0), self.estimator)
+        body = Body(
+            self.cworld, self.robot, params, self.noise, (x0, y0, 0.0), self.estimator, self.lidar
+        )
         disc = Discretizer(frame, self.space, self.world.key, params.hysteresis, x0, y0)
         reloc = Relocaliser(self.free, params.hysteresis)
         tr = _Trial(body, disc, Recovery(self.recovery_params, self.robot), reloc)
@@ -308,6 +321,8 @@ class _Loop:
                 kind="push",
             )
         nx, ny, tr.heading = body.true
+        if body.scan is not None and self.observer is not None:
+            self.observer.scan(body.scan, body.true)
         tr.length += math.hypot(nx - tr.x, ny - tr.y)
         tr.x, tr.y = nx, ny
         tr.ex, tr.ey, tr.eh = body.seen

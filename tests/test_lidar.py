@@ -413,7 +413,7 @@ def test_a_recording_holds_each_scan_as_world_frame_points_on_the_walls(tmp_path
     finally:
         rr.set_strict_mode(False)
     assert code == 0
-    scans, times, timelines = [], [], set()
+    scans, times, trials, timelines = [], [], [], set()
     for chunk in RrdReader(str(out)).stream():
         if str(chunk.entity_path) != "/world/robot/scan":
             continue
@@ -422,9 +422,47 @@ def test_a_recording_holds_each_scan_as_world_frame_points_on_the_walls(tmp_path
         if "Points2D:positions" in batch.schema.names and "sim_time" in batch.schema.names:
             scans += batch.column("Points2D:positions").to_pylist()
             times += batch.column("sim_time").cast("int64").to_pylist()
+            trials += batch.column("trial").cast("int64").to_pylist()
     assert {"sim_time", "trial"} <= timelines
     assert len(scans) > 10 and all(len(p) == 360 for p in scans)
     assert times == sorted(times)  # two trials, the second after the first on sim_time
+    # one scan per simulated second is kept (of five): 0.2 s, 1.0 s, 2.0 s, ... of a trial
+    assert sorted(set(trials)) == [1, 2]
+    for k in (1, 2):
+        gaps = np.diff([t for t, n in zip(times, trials, strict=True) if n == k])
+        assert gaps.min() >= 0.8e9 - 1e3 and gaps.max() <= 1e9 + 1e3
     solid = solid_of(load_world(world), False)
     pts = np.array([xy for p in scans for xy in p], dtype=float)
     assert shapely.distance(shapely.points(pts), solid.boundary).max() < 1e-5
+
+
+# -------------------------------------------------------- the keys where other keys are taken
+
+
+def test_run_robot_takes_the_lidar_keys_by_name_and_they_give_the_robot_a_lidar():
+    seen = _Scans()
+    run = apf_robot.run_robot("u_trap", trials=1, seed=2, beams=90, rate_hz=2.0, observer=seen)
+    assert run.to_dict()["parameters"]["lidar"]["beams"] == 90
+    assert {s.ranges.size for s, _ in seen.scans} == {90}
+    assert len(seen.scans) == math.floor(run.trials[0].sim_time_s * 2 + 1e-6)
+    with pytest.raises(WorldError, match=r"\[lidar\] beams must be a whole number"):
+        apf_robot.run_robot("u_trap", trials=1, beams=0.5)
+
+
+def test_a_sweep_takes_lidar_keys_on_the_robot_and_refuses_them_on_the_grid():
+    from apf_robot.sweep import parse_spec, run_task
+    from apf_robot.sweep.spec import SpecError
+    from apf_robot.sweep.tasks import task_world
+
+    base = 'worlds = ["u_trap"]\nseeds = [3]\ntrials = 1\n'
+    spec = parse_spec(base + 'modes = ["continuous"]\n[parameters]\n"lidar.dropout" = [0.0, 0.5]')
+    worlds = [task_world(t) for t in spec.tasks]
+    assert [w.lidar.dropout for w in worlds] == [0.0, 0.5]
+    rows = run_task(spec.tasks[1])
+    assert rows[0]["lidar.dropout"] == 0.5
+    alone = apf_robot.run_robot("u_trap", trials=1, seed=3, dropout=0.5).trials[0].to_dict()
+    assert all(rows[0][k] == v for k, v in alone.items())
+    with pytest.raises(SpecError, match="'lidar.beams' has no effect in mode 'grid'"):
+        parse_spec(base + '[parameters]\n"lidar.beams" = [90]')
+    with pytest.raises(SpecError, match="range_min_m .* must be below range_max_m"):
+        parse_spec(base + 'modes = ["continuous"]\n[parameters]\n"lidar.range_max_m" = [0.1]')

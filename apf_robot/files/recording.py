@@ -9,8 +9,9 @@ Imported only when a run is recorded. Entity paths (stable):
   (continuous), ``world/waypoint`` (the state the planner chose), ``world/trajectory``
   (one line strip per trial, logged at the trial's end); under pose noise also
   ``world/estimate`` (the position the robot believed) and ``world/estimate_trajectory``;
-  with a lidar, ``world/robot/scan``: each scan's finite returns as points in the world
-  frame (metres), seen from the true pose, at the scan's ``sim_time``;
+  with a lidar, ``world/robot/scan``: a scan's finite returns as points in the world
+  frame (metres), seen from the true pose, at the scan's ``sim_time``; one scan per
+  :data:`SCAN_PERIOD_S` (1 s) of simulated time;
 - ``field/plane_0``, ``field/plane_1``: the potential as colour images, ``log10 U`` over a
   colour range fixed per run, obstacles (``+inf``) dark grey; ``field/surface``: a Mesh3D
   height surface of ``log10 U`` clipped at the top of that range. Logged at the start, at
@@ -47,6 +48,7 @@ errors do not land on stderr: the one-line error says what failed.
 from __future__ import annotations
 
 import json
+import math
 import os
 import stat
 import tempfile
@@ -72,6 +74,9 @@ CLOSE_TIMEOUT_S = 60.0  # rerun's writer blocks for ever once a write has failed
 
 FIELD_EVERY = 250  # filled minima between field snapshots while water fills
 EVENTS_PER_TRIAL = 20
+# a lidar scan is 360 points: one kept per simulated second (of the sensor's 5) makes a
+# recording about 8 MB per simulated hour larger instead of about 40 MB (key_door, measured)
+SCAN_PERIOD_S = 1.0
 WARN_KINDS = ("push", "misreport", "recovery")
 DECADES_ABOVE = 12.0  # the colour range spans this many decades above the start's minimum
 
@@ -230,6 +235,7 @@ class Recorder:
         self._waypoints: list[tuple] = []
         self._seen: list[tuple] = []
         self._scans: list[tuple[float, np.ndarray]] = []
+        self._next_scan = 0.0  # the trial's clock from which the next scan is kept
         self._seen_path: list = []
         self._path: list = [self.frame.centre(*world.start)]
         meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
@@ -499,7 +505,11 @@ class Recorder:
 
     def scan(self, scan, pose: tuple[float, float, float]) -> None:
         """A lidar scan (:class:`~apf_robot.robot.lidar.Scan`) from the true ``pose``: its
-        finite returns, as world-frame points, sent with the trial's other columns."""
+        finite returns, as world-frame points, sent with the trial's other columns; at most
+        one scan per :data:`SCAN_PERIOD_S` of the trial's clock is kept."""
+        if scan.t + 1e-9 < self._next_scan:
+            return
+        self._next_scan = (math.floor(scan.t / SCAN_PERIOD_S + 1e-9) + 1) * SCAN_PERIOD_S
         self._scans.append((self.sim_time + scan.t, scan.points(*pose).astype(np.float32)))
 
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
@@ -605,6 +615,7 @@ class Recorder:
                 ),
             )
         self._seen_path = []
+        self._next_scan = 0.0
         for name, value in (counts or {}).items():
             self.rec.log(f"stats/{name}", rr.Scalars(float(value)))
         extra = (

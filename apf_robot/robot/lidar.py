@@ -38,9 +38,10 @@ import numpy as np
 
 from apf_robot import params as P
 from apf_robot.errors import InputError
+from apf_robot.maze.world import World
 from apf_robot.method import seeding
 from apf_robot.robot._jit import jit
-from apf_robot.robot.geometry import ContinuousWorld
+from apf_robot.robot.geometry import ContinuousWorld, build
 
 KNEE_M = 0.3  # m: below this range the noise std stays at range_noise * KNEE_M (LDS-01: 15 mm)
 _PAD = 1e-9  # m: a segment on a bucket's edge is put in the buckets on both sides
@@ -233,8 +234,6 @@ _CASTERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def caster_of(world) -> Caster:
     """The (cached) :class:`Caster` of a :class:`~apf_robot.maze.world.World` or a
     :class:`~apf_robot.robot.geometry.ContinuousWorld`."""
-    from apf_robot.robot.geometry import build
-
     found = _CASTERS.get(world)
     if found is None:
         cworld = world
@@ -253,7 +252,7 @@ def _finite(name: str, v) -> float:
 
 
 def lidar_scan(
-    world,
+    world: World | ContinuousWorld,
     x: float,
     y: float,
     theta: float,
@@ -271,8 +270,9 @@ def lidar_scan(
         world: a :class:`~apf_robot.maze.world.World` (``apf_robot.load_world``) or its
             :class:`~apf_robot.robot.geometry.ContinuousWorld`; its geometry is built once and
             kept while the world lives.
-        x, y: the sensor's position, metres, in the robot's frame of the world
-            (:mod:`apf_robot.robot.frame`: x along columns, y down the rows).
+        x: the sensor's position along the world's x axis (m): the robot's frame of the
+            world (:mod:`apf_robot.robot.frame`: x along columns, y down the rows).
+        y: its position along y (m).
         theta: the heading (rad); beam 0 points along it.
         beams: beams over a full turn, a whole number in ``[1, 3600]``; beam ``i`` points
             at ``theta + 2 pi i / beams`` (counter-clockwise).
@@ -286,8 +286,6 @@ def lidar_scan(
     Raises:
         InputError: one line, for a world of another type or a bad number.
     """
-    from apf_robot.maze.world import World
-
     if not isinstance(world, World | ContinuousWorld):
         raise InputError(
             f"lidar_scan: world must be a World (apf_robot.load_world) or a ContinuousWorld, "

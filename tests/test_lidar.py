@@ -466,3 +466,44 @@ def test_a_sweep_takes_lidar_keys_on_the_robot_and_refuses_them_on_the_grid():
         parse_spec(base + '[parameters]\n"lidar.beams" = [90]')
     with pytest.raises(SpecError, match="range_min_m .* must be below range_max_m"):
         parse_spec(base + 'modes = ["continuous"]\n[parameters]\n"lidar.range_max_m" = [0.1]')
+
+
+def test_the_command_line_takes_a_lidar_world_and_refuses_a_bad_table(tmp_path, capsys):
+    import json
+
+    from apf_robot.cli import main
+
+    good, bad = tmp_path / "box.toml", tmp_path / "bad.toml"
+    good.write_text(f'map = """{BOX}"""\n[lidar]\nbeams = 90\n')
+    bad.write_text(f'map = """{BOX}"""\n[lidar]\nrate_hz = 0\n')
+    out = tmp_path / "cmp.json"
+    assert main(["compare", str(good), "--trials", "1", "--quiet", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["continuous"]["parameters"]["lidar"]["beams"] == 90
+    assert "lidar" not in doc["parameters"]  # the grid's parameters: no robot
+    capsys.readouterr()
+    assert main(["run", str(bad), "--mode", "continuous", "--trials", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "[lidar] rate_hz must be in (0, 20], got 0" in err and "\n" not in err
+
+
+def test_robot_v0_scans_when_its_world_has_a_lidar():
+    pytest.importorskip("gymnasium")
+    from apf_robot.gym.envs import RobotEnv
+
+    env = RobotEnv(world_from(BOX, "[lidar]\nrange_noise = 0\n"))
+    env.reset(seed=1)
+    scans = []
+    for _ in range(12):
+        env.step(np.array([0.1, 0.12], dtype=np.float32))
+        if env.unwrapped.body.scan is not None:
+            scans.append(env.unwrapped.body.scan)
+    assert [round(s.t, 6) for s in scans] == [0.2, 0.4, 0.6]
+    x, y, th = env.unwrapped.body.true
+    pts = scans[-1].points(x, y, th)
+    d = shapely.distance(shapely.points(pts), solid_of(world_from(BOX), False).boundary)
+    assert d.max() < 1e-6
+    plain = RobotEnv(world_from(BOX))
+    plain.reset(seed=1)
+    plain.step(np.array([0.1, 0.12], dtype=np.float32))
+    assert plain.unwrapped.body.scan is None and plain.unwrapped.body.lidar is None

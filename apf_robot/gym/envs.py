@@ -26,6 +26,7 @@ from apf_robot.robot.control import wrap
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
+from apf_robot.robot.lidar import Lidar
 from apf_robot.robot.noise import Noise
 from apf_robot.runs import with_noise
 
@@ -141,6 +142,9 @@ class RobotEnv(gym.Env):
       space (off the map, inside a wall or a closed door) is put back at the nearest point
       of the reported cell (:class:`~apf_robot.robot.discretize.Relocaliser`), so the
       observation and the reported cell never lie there; each excursion counts once;
+    - **lidar**: with a ``[lidar]`` table the robot scans as in the robot loop
+      (:mod:`apf_robot.robot.lidar`, its noise seeded with the episode's noise); the scan of
+      the last step, or None, is ``env.unwrapped.body.scan`` (the observation is unchanged);
     - **info**: ``state`` (the planner's state index), ``cell``, ``has_key``, ``collisions``
       (so far this episode), ``pushes``, ``localization_failures`` (so far this episode),
       ``sim_time_s``, ``true_pose``.
@@ -180,7 +184,11 @@ class RobotEnv(gym.Env):
         frame = self.cworld.frame
         x0, y0 = frame.centre(*self.world.start)
         noise = Noise(self.noise_params, noise_seed, 0)
-        self.body = Body(self.cworld, self.robot, self.params, noise, (x0, y0, 0.0), self.estimator)
+        lp = self.world.lidar
+        lidar = None if lp is None else Lidar(lp, self.cworld, noise_seed, 0)
+        self.body = Body(
+            self.cworld, self.robot, self.params, noise, (x0, y0, 0.0), self.estimator, lidar
+        )
         self.physics = self.body.phys
         self.discretizer = Discretizer(
             frame, self.model.grid_space, self.world.key, self.params.hysteresis, x0, y0

@@ -13,7 +13,10 @@ of ``--repeat`` repeats; the ratios are against the compiled march in that run. 
 robot's budget: at 5 scans per simulated second, 500x real time leaves 0.4 ms of wall time
 per scan for everything; a scan should cost well under 0.2 ms.
 
-    python scripts/bench_lidar.py [--poses 50] [--repeat 3]
+Last, the robot loop on key_door at medium noise with and without a lidar (which only
+senses there: nothing consumes the scans), its real-time factors and their ratio.
+
+    python scripts/bench_lidar.py [--poses 50] [--repeat 3] [--trials 2]
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ def shapely_scan(target, x, y, theta):
 def poses(world, n, seed=0):
     rng = np.random.default_rng(seed)
     s = world.param("continuous", "cell_size")
-    free = np.argwhere(world.cells != "#")
+    free = np.argwhere(~world.walls & ~world.door_mask)  # the shut door's cells are not free
     out = []
     for r, c in free[rng.choice(len(free), n, replace=len(free) < n)]:
         out.append(
@@ -78,6 +81,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=50, help="scans per repeat and way")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--trials", type=int, default=2, help="robot trials per repeat")
     a = ap.parse_args()
     load = os.getloadavg()[0]
     print(
@@ -114,6 +118,24 @@ def main() -> int:
             f"{world.name:<8} {compiled:>16.1f} {plain:>14.0f} {vec:>10.0f} {vec_lines:>15.0f} "
             f"{min(vec, vec_lines) / compiled:>15.0f}x"
         )
+    # the robot loop with and without the lidar (it only senses: no estimator consumes the
+    # scans here), medium noise, the same seeds: the real-time factors and their ratio
+    from apf_robot.params import NOISE_LEVELS
+    from apf_robot.runs import run_robot
+
+    world = load_world("key_door")
+    with_lidar = world.with_params(lidar={"beams": 360})
+    rtf = {}
+    for label, w in (("without", world), ("with", with_lidar)):
+        rtf[label] = max(
+            run_robot(w, trials=a.trials, seed=s, noise=NOISE_LEVELS["medium"]).run.real_time_factor
+            for s in range(a.repeat)
+        )
+    print(
+        f"key_door robot loop, medium noise, {a.trials} trials, best of {a.repeat}: "
+        f"{rtf['without']:,.0f}x real time without a lidar, {rtf['with']:,.0f}x with "
+        f"({rtf['with'] / rtf['without']:.2f} of it)"
+    )
     return 0
 
 

@@ -143,7 +143,7 @@ def test_the_office_map_with_its_own_polygons_and_door():
     w = load_world(ROOT / "worlds" / "maps" / "office.toml")
     s = w.param("continuous", "cell_size")
     rng = np.random.default_rng(3)
-    free = np.argwhere(w.cells != "#")
+    free = np.argwhere(np.isin(w.cells, list(".SGK")))  # the door cells may be shut
     for r, c in free[rng.choice(len(free), 60, replace=False)]:
         x, y = (c + rng.uniform(0.2, 0.8)) * s, (r + rng.uniform(0.2, 0.8)) * s
         agree(w, x, y, rng.uniform(-3, 3), door_open=bool(rng.integers(2)))
@@ -165,9 +165,16 @@ def test_the_compiled_and_the_plain_python_march_give_the_same_ranges(monkeypatc
     poses = [(rng.uniform(0.6, 13.4), rng.uniform(0.6, 12.0), rng.uniform(-3, 3)) for _ in range(8)]
     compiled = [apf_robot.lidar_scan(w, *p) for p in poses]
     assert kernel.compiled == _jit.enabled()  # numba compiled it when it is installed
+    keys = {"range_noise": 0.05, "dropout": 0.3}
+    sensed = _sensor(w, **keys).measure(compiled[0])
+    assert L._mark.compiled == _jit.enabled()
     monkeypatch.setattr(L, "_cast", kernel.py_func)
+    monkeypatch.setattr(L, "_mark", L._mark.py_func)
     plain = [apf_robot.lidar_scan(w, *p) for p in poses]
     assert np.max(np.abs(np.array(compiled) - np.array(plain))) < 1e-12
+    again = _sensor(w, **keys).measure(compiled[0])  # the same seed: the same draws
+    assert np.allclose(sensed, again, rtol=0, atol=1e-12, equal_nan=True)
+    assert np.isnan(again).any() and np.isfinite(again).any()
 
 
 def test_apf_robot_jit_0_runs_the_plain_function(monkeypatch):

@@ -265,6 +265,8 @@ def lidar_scan(
 
     Rays are cast against what the robot's physics collides with: the walls, the frame
     around the map, a map world's own obstacle polygons, and the door unless ``door_open``.
+    They are cast against those obstacles' edges, so from a point inside an obstacle
+    (where the robot's disc never is) the beams end at its edges as seen from inside.
 
     Args:
         world: a :class:`~apf_robot.maze.world.World` (``apf_robot.load_world``) or its
@@ -322,6 +324,8 @@ class Lidar:
         self.drops = seeding.substream(seed, simulation, seeding.LIDAR, 1)
         self.increment = 2.0 * math.pi / params.beams
         self.taken = 0
+        self._e: np.ndarray | None = None  # the draws' buffers, one scan long
+        self._u: np.ndarray | None = None
 
     def start_trial(self) -> None:
         """A new trial: its clock starts at 0 (the streams go on)."""
@@ -339,15 +343,35 @@ class Lidar:
         return Scan(t, self.measure(true), 0.0, self.increment, p.range_min_m, p.range_max_m)
 
     def measure(self, true: np.ndarray) -> np.ndarray:
-        """Noisy ranges of the noiseless ``true`` ones (:func:`lidar_scan`'s): the noise,
-        then REP 117's marks (see the module docstring)."""
+        """Noisy ranges of the noiseless ``true`` ones (:func:`lidar_scan`'s, ``(beams,)``):
+        the noise, then REP 117's marks (see the module docstring)."""
         p = self.params
-        hit = true < p.range_max_m
-        out = true.copy()
-        if p.range_noise > 0:
-            out += p.range_noise * np.maximum(true, KNEE_M) * self.noise.standard_normal(true.size)
-        out[~hit | (out > p.range_max_m)] = math.inf
-        out[out < p.range_min_m] = -math.inf
+        e, u = self._e, self._u
+        if e is None or e.size != true.size:
+            e, u = self._e, self._u = np.zeros(true.size), np.ones(true.size)
+        if p.range_noise > 0:  # drawn into buffers: the numbers of standard_normal(size)
+            self.noise.standard_normal(out=e)
         if p.dropout > 0:
-            out[self.drops.random(true.size) < p.dropout] = math.nan
+            self.drops.random(out=u)
+        out = np.empty(true.size, dtype=np.float64)
+        _mark(true, e, u, p.range_noise, p.dropout, p.range_min_m, p.range_max_m, out)
         return out
+
+
+@jit
+def _mark(true, e, u, noise, dropout, rmin, rmax, out):
+    """``out[i]``: ``true[i]`` with its noise ``e[i]`` (standard normal) and dropout draw
+    ``u[i]`` (uniform), marked as REP 117 marks invalid returns."""
+    for i in range(true.size):
+        r = true[i]
+        if r >= rmax:
+            v = math.inf  # nothing within range_max
+        else:
+            v = r + noise * max(r, KNEE_M) * e[i]
+            if v > rmax:
+                v = math.inf
+            elif v < rmin:
+                v = -math.inf
+        if u[i] < dropout:
+            v = math.nan
+        out[i] = v

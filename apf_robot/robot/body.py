@@ -54,8 +54,9 @@ class Body:
         (N s) of the pushes it received."""
         phys, noise = self.phys, self.noise
         wheels = noise.wheels(left, right)
-        phys.step(*wheels, self.substeps)
-        pushes = noise.pushes(t) if noise.pushes_on else ()
+        odometry = phys.step(*wheels, self.substeps)
+        # next_push is infinite without pushes: one comparison a tick instead of a call
+        pushes = noise.pushes(t) if t >= noise.next_push else ()
         for jx, jy in pushes:
             phys.push(jx, jy)
             if self.estimate is not None:
@@ -64,7 +65,7 @@ class Body:
         est = self.estimate
         if est is not None:  # the EKF predicts from the wheels' odometry, the old filter
             # from the command
-            v, omega = drive(*(wheels if est.odometry else (left, right)), self.robot)
+            v, omega = odometry if est.odometry else drive(left, right, self.robot)
             z = noise.measure(x, y, heading)
             self.seen = est.update(v, omega, self.dt, z, phys.in_contact)
         else:

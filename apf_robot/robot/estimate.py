@@ -20,8 +20,10 @@ heading^2))`` (``H = I``; the heading innovation wrapped).
 
 Why an EKF and not a particle filter: the measurement is of the full pose and Gaussian, the
 motion between two 20 Hz ticks is nearly linear, and the belief stays unimodal, which is the
-case an EKF is exact to first order in; it costs a few dozen float operations per tick
-(pure Python, no allocation), where a particle filter would need hundreds of particles to
+case an EKF is exact to first order in; it costs about 230 float operations per tick in
+plain Python (no numpy; each operation still makes a float object, about 140 machine
+instructions under valgrind, and they are most of the filter's share of a tick), where a
+particle filter would need hundreds of particles to
 match it and would break the 1,000x real-time floor. Its covariance is what the loop uses:
 a cell change counts only while the position's standard deviation is at most
 ``[estimator] confidence_m``.
@@ -38,6 +40,7 @@ Both start at the true start pose: the robot knows where it starts.
 from __future__ import annotations
 
 import math
+from math import atan2, cos, sin
 
 from apf_robot.params import EstimatorParams, NoiseParams, RobotParams
 from apf_robot.robot.control import wrap
@@ -104,6 +107,11 @@ class EKF:
     """
 
     odometry = True  # predicts from what the wheels did (their encoders)
+    # slots: the filter's attributes are read and written every control tick
+    __slots__ = (
+        "x", "y", "heading", "pxx", "pxy", "pxh", "pyy", "pyh", "phh",
+        "slip", "b", "rxy", "rh", "mass", "slide_v", "slid",
+    )  # fmt: skip
 
     def __init__(
         self,
@@ -151,7 +159,7 @@ class EKF:
         if abs(w) > TINY_TURN:
             r = v / w
             h2 = h + w * dt
-            s1, c1, s2, c2 = math.sin(h), math.cos(h), math.sin(h2), math.cos(h2)
+            s1, c1, s2, c2 = sin(h), cos(h), sin(h2), cos(h2)
             x = self.x - r * s1 + r * s2
             y = self.y + r * c1 - r * c2
             gx, gy = -r * c1 + r * c2, -r * s1 + r * s2  # d(x, y)/dh
@@ -160,7 +168,7 @@ class EKF:
             vxw = v * (s1 - s2) / (w * w) + r * c2 * dt
             vyw = -v * (c1 - c2) / (w * w) + r * s2 * dt
         else:
-            c1, s1 = math.cos(h), math.sin(h)
+            c1, s1 = cos(h), sin(h)
             x, y, h2 = self.x + v * dt * c1, self.y + v * dt * s1, h + w * dt
             gx, gy = -v * dt * s1, v * dt * c1
             vxv, vyv = dt * c1, dt * s1
@@ -220,10 +228,13 @@ class EKF:
         k31 = nxh * i11 + nyh * i12 + nhh * i13
         k32 = nxh * i12 + nyh * i22 + nhh * i23
         k33 = nxh * i13 + nyh * i23 + nhh * i33
-        ex, ey, eh = z[0] - x, z[1] - y, wrap(z[2] - h2)
-        self.x = x + k11 * ex + k12 * ey + k13 * eh
-        self.y = y + k21 * ex + k22 * ey + k23 * eh
-        self.heading = wrap(h2 + k31 * ex + k32 * ey + k33 * eh)
+        zx, zy, zh = z
+        ex, ey, eh = zx - x, zy - y, zh - h2
+        eh = atan2(sin(eh), cos(eh))  # wrap(), inlined: this runs every control tick
+        self.x = x = x + k11 * ex + k12 * ey + k13 * eh
+        self.y = y = y + k21 * ex + k22 * ey + k23 * eh
+        h = h2 + k31 * ex + k32 * ey + k33 * eh
+        self.heading = h = atan2(sin(h), cos(h))
         # P <- (I - K) P (H = I), kept symmetric
         self.pxx = nxx - (k11 * nxx + k12 * nxy + k13 * nxh)
         self.pxy = nxy - (k11 * nxy + k12 * nyy + k13 * nyh)
@@ -231,7 +242,7 @@ class EKF:
         self.pyy = nyy - (k21 * nxy + k22 * nyy + k23 * nyh)
         self.pyh = nyh - (k21 * nxh + k22 * nyh + k23 * nhh)
         self.phh = nhh - (k31 * nxh + k32 * nyh + k33 * nhh)
-        return self.x, self.y, self.heading
+        return x, y, h
 
     def pushed(self, impulse: float) -> None:
         """The robot felt a push of ``impulse`` N s (its direction unknown)."""

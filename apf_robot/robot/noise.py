@@ -24,6 +24,7 @@ change another's draws. With every key 0 nothing is drawn and nothing is changed
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -34,21 +35,11 @@ WHEELS, BIAS, SENSING, PUSHES = 0, 1, 2, 3  # sub-streams of the physics stream
 BLOCK = 4096  # draws are made in blocks: the same numbers as one at a time, far cheaper
 
 
-class _Normals:
-    """Standard normal draws, ``width`` per call, from ``gen`` in blocks."""
-
-    def __init__(self, gen: np.random.Generator, width: int):
-        self.gen, self.width = gen, width
-        self.buf: list[list[float]] = []
-        self.pos = 0
-
-    def take(self) -> list[float]:
-        if self.pos == len(self.buf):
-            self.buf = self.gen.standard_normal((BLOCK, self.width)).tolist()
-            self.pos = 0
-        row = self.buf[self.pos]
-        self.pos += 1
-        return row
+def _normals(gen: np.random.Generator, width: int) -> Iterator[list[float]]:
+    """Standard normal draws, ``width`` per ``next()``, from ``gen`` in blocks (a generator:
+    resuming it costs less than a method call, and it runs every control tick)."""
+    while True:
+        yield from gen.standard_normal((BLOCK, width)).tolist()
 
 
 class Noise:
@@ -60,9 +51,9 @@ class Noise:
         self.wheels_on = p.wheel_speed > 0 or p.wheel_bias > 0
         self.sensing_on = p.pose > 0 or p.heading > 0
         self.pushes_on = p.push_rate > 0 and p.push_impulse > 0
-        self._wheels = _Normals(seeding.substream(seed, simulation, seeding.PHYSICS, WHEELS), 2)
+        self._wheels = _normals(seeding.substream(seed, simulation, seeding.PHYSICS, WHEELS), 2)
         self._bias = seeding.substream(seed, simulation, seeding.PHYSICS, BIAS)
-        self._sense = _Normals(seeding.substream(seed, simulation, seeding.PHYSICS, SENSING), 3)
+        self._sense = _normals(seeding.substream(seed, simulation, seeding.PHYSICS, SENSING), 3)
         self._push = seeding.substream(seed, simulation, seeding.PHYSICS, PUSHES)
         self.left_gain = self.right_gain = 1.0
         self.next_push = math.inf
@@ -80,13 +71,13 @@ class Noise:
         """The wheel rim speeds (m/s) the robot actually gets for the commanded ones."""
         if not self.wheels_on:
             return left, right
-        el, er = self._wheels.take()
+        el, er = next(self._wheels)
         s = self.params.wheel_speed
         return (left * (1.0 + s * el) * self.left_gain, right * (1.0 + s * er) * self.right_gain)
 
     def measure(self, x: float, y: float, heading: float) -> tuple[float, float, float]:
         """A position (m) and heading (rad) measurement of the true pose."""
-        ex, ey, eh = self._sense.take()
+        ex, ey, eh = next(self._sense)
         p = self.params
         return x + p.pose * ex, y + p.pose * ey, heading + p.heading * eh
 

@@ -135,9 +135,11 @@ class Physics:
         """An impulse ``(jx, jy)`` (N s) at the robot's centre: someone bumps into it."""
         self.body.apply_impulse_at_world_point((jx, jy), self.body.position)
 
-    def step(self, left: float, right: float, substeps: int = 1) -> None:
+    def step(self, left: float, right: float, substeps: int = 1) -> tuple[float, float]:
         """Advance ``substeps`` fixed steps with wheel rim speeds ``left``, ``right`` (m/s),
-        each clipped to the robot's limit."""
+        each clipped to the robot's limit. Returns the body motion ``(v, omega)`` they
+        drove (:func:`drive`): the wheels' odometry, so the estimator need not compute it
+        again."""
         v, omega = drive(left, right, self.robot)
         body, control, dt, travel = self.body, self.control, self.dt, self.travel
         top = MAX_SPLIT * travel / dt  # m/s: the fastest the substeps resolve
@@ -162,6 +164,7 @@ class Physics:
                 vx, vy = body.velocity
                 if vx * vx + vy * vy > limit * limit:
                     self._clip(limit)
+        return v, omega
 
     def _clip(self, top: float) -> None:
         """Slow the disc to ``top`` m/s (faster than its substeps resolve): counted."""

@@ -396,3 +396,134 @@ def test_the_trial_record_is_derived_everywhere_from_its_fields(tmp_path):
     run = run_robot("u_trap", trials=1)
     doc = run.to_dict()
     assert doc["trials"][0] == {"trial": 1, **run.trials[0].to_dict()}
+
+
+# ------------------------------------------- penetration on the geometry (issue 24, item 4)
+
+OFFICE = "worlds/maps/office.toml"
+
+
+def _office_solid(world, door_open=False):
+    """What the disc collides with, built here from the map's own polygons: the obstacle
+    pixels' polygons, the frame around the image and the door rectangle while shut."""
+    import shapely
+
+    occ = world.occupancy
+    w, h = occ.size
+    frame = shapely.box(-1, -1, w + 1, h + 1).difference(shapely.box(0, 0, w, h))
+    parts = [occ.walls, frame] + ([] if door_open or occ.door is None else [occ.door])
+    return shapely.union_all(parts)
+
+
+def _wall_point_beside_a_wall_cell(world, solid, radius, cell_size):
+    """A point whose planning cell is a wall (the inflated cells) while the disc of
+    ``radius`` there overlaps the polygons by 3 cm: the first such one along the map's rows."""
+    import shapely
+
+    rows, cols = world.shape
+    for r in range(rows):
+        for c in range(cols):
+            if not world.walls[r, c]:
+                continue
+            x, y = (c + 0.5) * cell_size, (r + 0.5) * cell_size
+            p = shapely.Point(x, y)
+            if solid.contains(p):
+                continue
+            d = solid.distance(p)
+            if 0.06 < d < radius + 0.05:  # clear of the polygons by a few cm
+                # move towards the nearest wall point until the overlap is 3 cm
+                q = shapely.ops.nearest_points(p, solid)[1]
+                ux, uy = (q.x - x) / d, (q.y - y) / d
+                step = d - (radius - 0.03)
+                return x + ux * step, y + uy * step
+    raise AssertionError("no wall cell beside a polygon")
+
+
+def test_penetration_is_the_disc_against_the_maps_polygons_not_its_cells():
+    import shapely
+    import shapely.ops  # noqa: F401
+
+    from apf_robot.robot.geometry import build
+
+    world = load_world(OFFICE)
+    cell = world.table("continuous").cell_size
+    cw = build(world, cell)
+    radius = RobotParams().radius
+    solid = _office_solid(world)
+    # a disc clear of the polygons by 1 cm whose centre lies in a wall cell (the planning
+    # cells are inflated): 0, where the cells said radius + its depth in the cell
+    rows, cols = np.nonzero(world.walls)
+    f = np.linspace(0.1, 0.9, 9)
+    xs = ((cols[:, None, None] + f[None, :, None]) * cell + 0 * f[None, None, :]).ravel()
+    ys = ((rows[:, None, None] + 0 * f[None, :, None]) + f[None, None, :]).ravel() * cell
+    gap = shapely.distance(shapely.points(xs, ys), solid)
+    k = int(np.argmax(gap > radius + 0.01))
+    assert gap[k] > radius + 0.01
+    clear = (float(xs[k]), float(ys[k]))
+    assert not FreeSpace(cw.frame, world.walls, world.door_mask).contains(*clear, False)
+    assert cw.penetration(*clear, radius) == 0.0
+    # a disc overlapping a wall by 3 cm (placed so, shapely measures it here)
+    x, y = _wall_point_beside_a_wall_cell(world, solid, radius, cell)
+    want = radius - solid.distance(shapely.Point(x, y))
+    assert want == pytest.approx(0.03, abs=1e-9)
+    assert cw.penetration(x, y, radius) == pytest.approx(want, abs=1e-9)
+    # a centre inside a wall polygon: the radius plus its depth below the polygon's edge
+    inside = solid.representative_point()
+    deep = radius + solid.boundary.distance(inside)
+    assert cw.penetration(inside.x, inside.y, radius) == pytest.approx(deep, abs=1e-9)
+
+
+def test_the_loop_reports_the_depth_of_a_disc_driven_into_a_map_wall():
+    # the robot placed overlapping a wall of the office map by 3 cm and driven one control
+    # tick into it: the trial's max_penetration_m is its depth against the map's polygons
+    # (shapely, here) after the tick, or pymunk's contact depth, whichever is deeper; at most
+    # the placed 3 cm plus a tick's travel, and not the radius a wall cell would give
+    import shapely
+    import shapely.ops  # noqa: F401
+
+    from apf_robot.maze.model import maze_model
+    from apf_robot.robot import loop as L
+    from apf_robot.robot.body import Body
+    from apf_robot.robot.noise import Noise
+    from apf_robot.robot.recovery import Recovery
+
+    world = load_world(OFFICE)
+    model = maze_model(world)
+    params = world.table("continuous")
+    radius = RobotParams().radius
+    solid = _office_solid(world)
+    x, y = _wall_point_beside_a_wall_cell(world, solid, radius, params.cell_size)
+    q = shapely.ops.nearest_points(shapely.Point(x, y), solid)[1]
+    heading = math.atan2(q.y - y, q.x - x)  # facing the wall
+    run = L._Loop(
+        world,
+        np.zeros(model.n_states),
+        max_steps=10,
+        seed=0,
+        simulation=0,
+        params=params,
+        robot=RobotParams(),
+        controller=world.table("controller"),
+        recovery=world.table("recovery"),
+        noise=NoiseParams(),
+        estimator=EstimatorParams(),
+        noise_seed=0,
+        model=model,
+        record_poses=False,
+        observer=None,
+    )
+    body = Body(run.cworld, RobotParams(), params, Noise(NoiseParams(), 0, 0), (x, y, heading))
+    disc = Discretizer(run.frame, model.space, world.key, params.hysteresis, *world_start(run))
+    tr = L._Trial(body, disc, Recovery(world.table("recovery"), RobotParams()), None)
+    tr.waypoint = (q.x + 2 * (q.x - x), q.y + 2 * (q.y - y))  # beyond the wall
+    tr.reloc = SimpleNamespace(check=lambda *a: None)
+    run._tick(tr)
+    bx, by, _ = body.true
+    after = max(0.0, radius - solid.distance(shapely.Point(bx, by)))
+    assert 0.02 < after < 0.05
+    assert tr.max_penetration_m == pytest.approx(after, abs=1e-9)
+    assert max(tr.max_penetration_m, body.phys.max_penetration_m) < 0.05
+
+
+def world_start(run):
+    return run.frame.centre(*run.world.start)

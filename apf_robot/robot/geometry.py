@@ -9,6 +9,7 @@ the map count as walls. Coordinates follow :mod:`apf_robot.frame`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import shapely
@@ -38,6 +39,28 @@ class ContinuousWorld:
 
     def door_segments(self) -> list[Segment]:
         return _segments(self.door)
+
+    @cached_property
+    def _solid(self) -> tuple[shapely.Geometry, shapely.Geometry]:
+        """What the disc collides with, prepared for point queries: ``(door shut, door
+        open)``; the walls and the frame, with the door's cells while it is shut."""
+        shut = shapely.union_all([self.walls, self.outside, self.door])
+        open_ = shapely.union_all([self.walls, self.outside])
+        for g in (shut, open_):
+            shapely.prepare(g)
+        return shut, open_
+
+    def penetration(self, x: float, y: float, radius: float, door_open: bool = False) -> float:
+        """How deep a disc of ``radius`` centred at ``(x, y)`` overlaps what it collides
+        with (m): ``radius`` less its centre's distance to the walls, the frame and a shut
+        door, or ``radius`` plus the centre's distance to their boundary when the centre
+        lies inside them; 0 when the disc is clear. Measured on this world's own polygons
+        (a map's obstacle polygons, not the planning cells)."""
+        solid = self._solid[1 if door_open else 0]
+        point = shapely.Point(x, y)
+        if solid.contains(point):  # tunnelled: the centre is inside
+            return radius + float(solid.boundary.distance(point))
+        return max(0.0, radius - float(solid.distance(point)))
 
 
 def _cells(frame: Frame, mask: np.ndarray) -> shapely.Geometry:

@@ -231,7 +231,6 @@ class _Loop:
         self.sub_dt = params.physics_dt * params.control_substeps
         self.lifted = 0
         self.free = FreeSpace(self.frame, world.walls, world.door_mask)
-        self.rows, self.cols = world.shape
         # gate cell changes on the EKF's uncertainty (the constant-gain filter has none)
         self.confidence = estimator.confidence_m
 
@@ -311,8 +310,12 @@ class _Loop:
         tr.length += math.hypot(nx - tr.x, ny - tr.y)
         tr.x, tr.y = nx, ny
         tr.ex, tr.ey, tr.eh = body.seen
-        if not self.free.contains(nx, ny, phys.door_open):  # never expected: it tunnelled
-            tr.max_penetration_m = max(tr.max_penetration_m, self._depth_in_wall(nx, ny))
+        # the disc against the world's polygons, on the ticks it can overlap them: while it
+        # touches them (pymunk's contact) or when its centre is off the free cells (never
+        # expected: it tunnelled); the free cells alone would misjudge a map's walls
+        if phys.in_contact or not self.free.contains(nx, ny, phys.door_open):
+            depth = self.cworld.penetration(nx, ny, self.robot.radius, phys.door_open)
+            tr.max_penetration_m = max(tr.max_penetration_m, depth)
         fix = tr.reloc.check(body, tr.disc.cell, phys.door_open)
         if fix is not None:
             if fix[2]:
@@ -346,21 +349,15 @@ class _Loop:
             )
         tr.next_pose += self.params.pose_period_s
 
-    def _depth_in_wall(self, x: float, y: float) -> float:
-        """How deep the true disc overlaps the walls when its centre is inside one (m)."""
-        r, c = self.frame.cell(x, y)
-        rows, cols, s = self.rows, self.cols, self.frame.cell_size
-        if 0 <= r < rows and 0 <= c < cols:
-            return self.robot.radius + max(0.0, self.frame.depth_inside(x, y, r, c))
-        outside = max(-x, x - cols * s, -y, y - rows * s, 0.0)
-        return self.robot.radius + outside
-
     def _reported_change(self, tr: _Trial) -> bool:
         """Whether the discretizer reports a new cell now (only while the estimate is
         confident enough)."""
+        disc = tr.disc
+        if self.frame.cell(tr.ex, tr.ey) == disc.cell:  # the usual tick: no new cell, so the
+            return False  # (costlier) confidence is not asked; the same answer
         if not confident(tr.body.estimate, self.confidence):
             return False
-        return tr.disc.update(tr.ex, tr.ey)
+        return disc.update(tr.ex, tr.ey)
 
     def _cell_change(self, tr: _Trial) -> None:
         """A new reported cell: the key, the goal, the step limit, or the next decision."""

@@ -2,9 +2,10 @@
 
 Baselines, measured in the same run: the bare physics (pymunk stepping the same space with
 constant wheel speeds, no controller, discretizer or planner) and the noiseless robot. The
-figures reported are the real-time factor of the robot at each noise level, its ratio to the
-noiseless robot and to bare physics. The issues' floors: 200x real time for the noiseless
-robot (target 1,000x), and 1,000x for a medium-noise run.
+figures reported are the real-time factor of the robot at each named noise level, its ratio
+to the noiseless robot and to bare physics. The issues' floors: 200x real time for the
+noiseless robot (target 1,000x), 1,000x for a medium-noise run, and every level at 0.85 of
+the noiseless robot's speed or more (issue 24).
 
     python scripts/bench_continuous.py [--trials 3] [--repeat 3]
 """
@@ -44,9 +45,10 @@ def main() -> int:
     )
     rates: dict[tuple[str, str], float] = {}
     for what, start, trials in (("learning", field, a.trials), ("transfer", learned, 10)):
-        for level in ("none", "medium", "high"):
-            best = 0.0
-            for seed in range(a.repeat):
+        # every named level, interleaved within a repeat: a change of the machine's load
+        # (other processes on its cores) then falls on all levels alike
+        for seed in range(a.repeat):
+            for level in NOISE_LEVELS:
                 run = run_continuous(
                     world,
                     start,
@@ -56,8 +58,8 @@ def main() -> int:
                     model=model,
                     noise=NOISE_LEVELS[level],
                 )
-                best = max(best, run.real_time_factor)
-            rates[(what, level)] = best
+                key = (what, level)
+                rates[key] = max(rates.get(key, 0.0), run.real_time_factor)
     physics = Physics(build(world, params.cell_size), RobotParams(), (0.75, 0.75, 0.0))
     steps = 60 * 600
     t = time.perf_counter()
@@ -77,6 +79,11 @@ def main() -> int:
         + ("met" if rates[("learning", "none")] >= 200 else "NOT met")
     )
     print("floor for medium noise:         1000x -> " + ("met" if medium >= 1000 else "NOT met"))
+    worst = min(r / rates[(w, "none")] for (w, level), r in rates.items() if level != "none")
+    print(
+        f"every noise level at 0.85 of the noiseless robot or more (issue 24): worst {worst:.2f}"
+        + (" -> met" if worst >= 0.85 else " -> NOT met")
+    )
     return 0
 
 

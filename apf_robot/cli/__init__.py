@@ -26,8 +26,8 @@ from typing import Any
 
 from apf_robot.budget import memory_budget
 from apf_robot.cli.parser import PROG, build_parser
+from apf_robot.engine import jit_allowed
 from apf_robot.errors import Fault, InputError, Terminated
-from apf_robot.grid import kernels as K
 from apf_robot.messages import one_line as shown
 from apf_robot.report import progress_period
 from apf_robot.signals import held_signal, signal_handled, stop_exception
@@ -71,11 +71,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             previous[sig] = signal.signal(sig, handler)
         except ValueError:  # not the main thread: leave signals alone
             pass
-    K.skip_blas_probe()  # a command runs no numba code but its own (see the function)
     try:
         args = build_parser().parse_args(argv)
         memory_budget()  # a bad APF_ROBOT_MEMORY_GB is refused before any work
         progress_period()  # and a bad APF_ROBOT_PROGRESS_S
+        jit_allowed()  # and a bad APF_ROBOT_JIT
         from apf_robot.cli import commands  # after parsing: --help loads no command
 
         return int(getattr(commands, f"cmd_{args.command}")(args) or 0)

@@ -22,8 +22,9 @@ simulation's results do not depend on the batch it runs in.
   minimum (outcome ``local_minimum``).
 
 **Ties** are broken by the water-flow planner's one rule (:mod:`apf_robot.method.planner`:
-``tie_threshold`` and ``tie_pick``): the candidates within a relative ``1e-12`` of the best,
-tie number ``floor(u * n_ties)`` in action order, with ``u`` the decision's uniform number.
+``tie_threshold``, ``tie_pick`` and ``tie_scan``): the candidates within a relative
+``1e-12`` of the best, tie number ``floor(u * n_ties)`` in action order, with ``u`` the
+decision's uniform number.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from apf_robot import engine as E
 from apf_robot.budget import check_budget
 from apf_robot.grid.runner import BatchResult, Tables, run_batch, step_limits
 from apf_robot.method import seeding
@@ -108,6 +110,7 @@ def blocked_reward(model: TabularModel) -> float:
     return float(min(model.reward.min(), 0.0))
 
 
+@E.takes_engine
 def run_q_learning(
     model: TabularModel,
     *,
@@ -119,7 +122,7 @@ def run_q_learning(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | str | None = None,
+    engine: E.Engine = "auto",
 ) -> BatchResult:
     """Tabular Q-learning, ``simulations`` of ``trials`` trials each (plus a greedy test
     trial under ``test_step_limit`` when given).
@@ -168,7 +171,7 @@ def run_q_learning(
         rngs=rngs,
         record_paths=record_paths,
         progress=progress,
-        jit=jit,
+        engine=engine,
     )
 
 
@@ -227,6 +230,7 @@ def initial_heuristic(model: TabularModel, heuristic: str) -> np.ndarray:
     raise ValueError(f"unknown heuristic '{heuristic}'; choose one of {', '.join(HEURISTICS)}")
 
 
+@E.takes_engine
 def run_lrta_star(
     model: TabularModel,
     *,
@@ -238,7 +242,7 @@ def run_lrta_star(
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | str | None = None,
+    engine: E.Engine = "auto",
 ) -> BatchResult:
     """LRTA* (Korf 1990) with unit costs, ``simulations`` of ``trials`` trials each.
 
@@ -276,13 +280,14 @@ def run_lrta_star(
         rngs=rngs,
         record_paths=record_paths,
         progress=progress,
-        jit=jit,
+        engine=engine,
     )
 
 
 # ------------------------------------------------------------------------ plain descent
 
 
+@E.takes_engine
 def run_plain_apf(
     model: TabularModel,
     field: np.ndarray,
@@ -293,7 +298,7 @@ def run_plain_apf(
     seed: int,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | str | None = None,
+    engine: E.Engine = "auto",
 ) -> BatchResult:
     """Steepest descent on the fixed potential ``field`` ``(n_states,)``: no water, no memory.
 
@@ -338,10 +343,11 @@ def run_plain_apf(
         rngs=rngs,
         record_paths=record_paths,
         progress=progress,
-        jit=jit,
+        engine=engine,
     )
 
 
+@E.takes_engine
 def run_random_walk(
     model: TabularModel,
     *,
@@ -351,7 +357,7 @@ def run_random_walk(
     seed: int,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    jit: bool | str | None = None,
+    engine: E.Engine = "auto",
 ) -> BatchResult:
     """A uniform random walk: each step one of the actions, blocked ones included (they leave
     the agent in place and count as collisions). It enters failure states, and such a trial
@@ -375,5 +381,5 @@ def run_random_walk(
         rngs=rngs,
         record_paths=record_paths,
         progress=progress,
-        jit=jit,
+        engine=engine,
     )

@@ -24,10 +24,10 @@ The Gymnasium environments ``apf_robot/Maze-v0`` and ``apf_robot/Robot-v0`` are 
   ``World``, and a learned path played back in MiniGrid (the ``minigrid`` extra; gymnasium
   and minigrid are imported on first use of the names).
 
-The package: :mod:`apf_robot.method` (the method, nothing else), :mod:`apf_robot.maze`
-(world files and the maze model), :mod:`apf_robot.grid` (grid experiments),
-:mod:`apf_robot.robot` (the simulated robot), :mod:`apf_robot.files` (results, field files,
-recordings), :mod:`apf_robot.gym` (Gymnasium both ways), :mod:`apf_robot.cli`.
+The package: `apf_robot.method` (the method, nothing else), `apf_robot.maze`
+(world files and the maze model), `apf_robot.grid` (grid experiments),
+`apf_robot.robot` (the simulated robot), `apf_robot.files` (results, field files,
+recordings), `apf_robot.gym` (Gymnasium both ways), `apf_robot.cli`.
 """
 
 from apf_robot._version import __version__ as __version__

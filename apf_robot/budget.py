@@ -1,15 +1,13 @@
 """Memory estimates, checked against the budget before anything large is allocated.
 
-The budget is ``APF_ROBOT_MEMORY_GB`` (:func:`memory_budget`, default 8 GB).
-A world's model (:func:`apf_robot.maze.model.maze_model`), its untouched field and its BFS
-optimum take about :data:`MODEL_BYTES_PER_STATE` bytes per state at their peak (measured:
-76 bytes per state for a 1000x1000 maze with a key, 78 without, 64 for the keyed room with
-8 % pillars; up to 24 more once the states' coordinates are read; the figure keeps a
-margin), and a batch of simulations adds :func:`batch_bytes`. A run
-that would need more is refused (:class:`~apf_robot.errors.BudgetError`, exit 2) with the
-figure, before the model is built; a world file, from its map's size, before its picture is
-parsed (:func:`check_states`).
-"""
+The budget is ``APF_ROBOT_MEMORY_GB`` (`memory_budget`, default 8 GB).
+A world's model ([`apf_robot.maze.model.maze_model`][apf_robot.maze.model.maze_model]), its
+untouched field and its BFS optimum take about `MODEL_BYTES_PER_STATE` bytes per state at their peak
+(measured: 76 bytes per state for a 1000x1000 maze with a key, 78 without, 64 for the keyed room
+with 8 % pillars; up to 24 more once the states' coordinates are read; the figure keeps a margin),
+and a batch of simulations adds `batch_bytes`. A run that would need more is refused
+([`BudgetError`][apf_robot.errors.BudgetError], exit 2) with the figure, before the model is built;
+a world file, from its map's size, before its picture is parsed (`check_states`)."""
 
 from __future__ import annotations
 
@@ -27,7 +25,8 @@ MEMORY_GB_RANGE = (0.001, 1e6)  # 1 MB to 1 PB
 def memory_budget() -> int:
     """Bytes a run may allocate: ``APF_ROBOT_MEMORY_GB`` (a number of gigabytes, 10^9
     bytes; default 8). A value that is not a finite number in
-    :data:`MEMORY_GB_RANGE` (``nan``, ``inf``, ``16GB``, ``0``) is an :class:`InputError`."""
+    `MEMORY_GB_RANGE` (``nan``, ``inf``, ``16GB``, ``0``) is an
+    [`InputError`][apf_robot.errors.InputError]."""
     import math
     import os
 
@@ -85,7 +84,7 @@ def run_bytes(n_states: int, simulations: int = 1, trials: int = 1) -> int:
 
 
 def check_world(world, simulations: int = 1, trials: int = 1, where: str | None = None) -> None:
-    """Refuse, before its model is built, a run on ``world`` (a :class:`World`) that would
+    """Refuse, before its model is built, a run on ``world`` (a `World`) that would
     need more memory than the budget: the model, the field and a batch of ``simulations``
     simulations of ``trials`` trials. ``where`` names the input in the message (default:
     the world's file)."""
@@ -96,9 +95,10 @@ def check_world(world, simulations: int = 1, trials: int = 1, where: str | None 
 def check_states(
     where: str, rows: int, cols: int, keyed: bool, simulations: int = 1, trials: int = 1
 ) -> None:
-    """:func:`check_world` from a world's size alone (``rows`` x ``cols`` cells, times two
-    with a key, as :func:`apf_robot.maze.model.maze_space` numbers them): what a world file
-    is checked with as soon as its map's rows are known, before its cells are parsed."""
+    """`check_world` from a world's size alone (``rows`` x ``cols`` cells, times two
+    with a key, as [`apf_robot.maze.model.maze_space`][apf_robot.maze.model.maze_space] numbers
+    them): what a world file is checked with as soon as its map's rows are known, before its cells
+    are parsed."""
     n = StateSpace(rows, cols, 2 if keyed else 1).n  # the numbering alone: nothing allocated
     need = run_bytes(n, simulations, trials)
     budget = memory_budget()

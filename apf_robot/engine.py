@@ -1,29 +1,29 @@
 """The engine: which copy of the package's plain kernels runs, numba's or plain Python's,
 chosen here and nowhere else.
 
-Every kernel (the grid's learners in :mod:`apf_robot.grid.kernels`, and any plain scalar
-function wrapped by :func:`jit`) is written once, as plain Python on scalars and arrays.
+Every kernel (the grid's learners in `apf_robot.grid.kernels`, and any plain scalar
+function wrapped by `jit`) is written once, as plain Python on scalars and arrays.
 It runs either as it is (``"python"``) or compiled by numba (``"numba"``); both copies make
 the same decisions, bit for bit (tested). Every public function that runs kernels takes
 the same parameter, ``engine``:
 
 - ``"auto"`` (the default): numba's copy where numba can be imported, plain Python where
   it cannot. A grid run starts in plain Python and moves to numba's copy after
-  :data:`JIT_AFTER` decisions (unless numba is loaded in the process already), so a short
+  `JIT_AFTER` decisions (unless numba is loaded in the process already), so a short
   run never pays numba's start-up;
 - ``"python"``: plain Python throughout;
-- ``"numba"``: numba's copy from the first decision; an :class:`~apf_robot.errors.InputError`
+- ``"numba"``: numba's copy from the first decision; an [`InputError`][apf_robot.errors.InputError]
   when numba cannot be used here.
 
 The environment variable ``APF_ROBOT_JIT`` (read at each choice) is ``1`` (the default:
 as above) or ``0``: numba is never imported, ``"auto"`` means plain Python and ``"numba"``
-is refused. Any other value is an :class:`~apf_robot.errors.InputError`.
+is refused. Any other value is an [`InputError`][apf_robot.errors.InputError].
 
 numba keeps each compilation in its own disk cache (``cache=True``): in ``__pycache__``
 beside the source when that is writable, else in numba's user cache directory;
 ``NUMBA_CACHE_DIR`` overrides both. Where no cache can be written (a read-only install
 with an unwritable ``NUMBA_CACHE_DIR``) the kernels are compiled in memory for the process
-and :func:`describe` says so.
+and `describe` says so.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ _OLD = {
 
 
 def check(engine: object, where: str = "engine") -> Engine:
-    """``engine`` if it is one of :data:`ENGINES`.
+    """``engine`` if it is one of `ENGINES`.
 
     Args:
         engine: the value given.
@@ -120,13 +120,13 @@ def start(engine: Engine, where: str = "engine") -> Literal["python", "numba"]:
     """The copy a run of kernels starts on.
 
     Args:
-        engine: the caller's choice (:data:`ENGINES`).
+        engine: the caller's choice (`ENGINES`).
         where: the function it was given to, for messages.
 
     Returns:
         ``"numba"`` for ``engine="numba"``, and for ``"auto"`` when numba is loaded in the
         process already and usable; ``"python"`` otherwise (``"auto"`` may still move to
-        numba's copy later: :func:`moves_to_numba`).
+        numba's copy later: `moves_to_numba`).
 
     Raises:
         InputError: an unknown engine; ``"numba"`` where numba cannot be used (why, and
@@ -148,13 +148,13 @@ def start(engine: Engine, where: str = "engine") -> Literal["python", "numba"]:
 
 def moves_to_numba(engine: Engine, current: str, decisions: int) -> bool:
     """Whether a run chosen ``engine`` and on copy ``current`` moves to numba's copy now,
-    after ``decisions`` decisions: ``"auto"`` does after :data:`JIT_AFTER` where numba is
+    after ``decisions`` decisions: ``"auto"`` does after `JIT_AFTER` where numba is
     usable."""
     return engine == "auto" and current == "python" and decisions >= JIT_AFTER and numba_usable()
 
 
 def default() -> Literal["python", "numba"]:
-    """The copy a kernel wrapped by :func:`jit` runs: numba's where it is usable, else
+    """The copy a kernel wrapped by `jit` runs: numba's where it is usable, else
     plain Python."""
     return "numba" if numba_usable() else "python"
 
@@ -165,8 +165,8 @@ R = TypeVar("R")
 
 def takes_engine(fn: Callable[P, R]) -> Callable[P, R]:
     """Decorate a public function with an ``engine`` parameter: its value is checked before
-    any work (:func:`check`), and the old spellings ``single=`` and ``jit=`` are refused
-    with an :class:`~apf_robot.errors.InputError` naming the new one."""
+    any work (`check`), and the old spellings ``single=`` and ``jit=`` are refused
+    with an [`InputError`][apf_robot.errors.InputError] naming the new one."""
 
     @functools.wraps(fn)
     def call(*args: P.args, **kwargs: P.kwargs) -> R:
@@ -220,7 +220,7 @@ _UNCACHED: list[str] = []  # why numba's disk cache could not be used, once it c
 
 def _callees(fn: types.FunctionType) -> dict[str, types.FunctionType]:
     """The package's plain functions ``fn`` calls by a global name (its kernels' helpers),
-    by that name; a :func:`jit` wrapper counts as its function."""
+    by that name; a `jit` wrapper counts as its function."""
     out: dict[str, types.FunctionType] = {}
     for name in fn.__code__.co_names:
         value = fn.__globals__.get(name)
@@ -264,7 +264,7 @@ def numba_copy(fn: Callable[..., Any], parallel: bool = False) -> Any:
     its place (transitively), so a kernel and its helpers stay plain Python in the source.
 
     Args:
-        fn: a plain function (or a :func:`jit` wrapper's).
+        fn: a plain function (or a `jit` wrapper's).
         parallel: compile ``fn``'s ``prange`` (a global it names; ``range`` in plain
             Python) as numba's parallel loop, spreading it over the cores.
 
@@ -272,7 +272,7 @@ def numba_copy(fn: Callable[..., Any], parallel: bool = False) -> Any:
         A numba dispatcher, compiled for each argument type at its first call.
 
     Raises:
-        ImportError: numba is not installed (callers ask :func:`start` first).
+        ImportError: numba is not installed (callers ask `start` first).
     """
     key = (fn, parallel)
     if key not in _COPIES:
@@ -303,8 +303,8 @@ def _compile(fn: types.FunctionType, parallel: bool) -> Any:
 
 class Jit:
     """A plain kernel that runs as numba's compiled copy when the engine is numba, as
-    itself when it is plain Python (:func:`jit`). The choice is made at its first call
-    (:func:`default`), so importing a module of such kernels never imports numba."""
+    itself when it is plain Python (`jit`). The choice is made at its first call
+    (`default`), so importing a module of such kernels never imports numba."""
 
     def __init__(self, fn: Callable[..., Any]):
         self.py_func = fn
@@ -329,13 +329,13 @@ def jit(fn: Callable[..., Any]) -> Jit:
     that it runs compiled by numba (``numba.njit(cache=True)``) when the engine is numba,
     and as itself when it is plain Python.
 
-    Package functions it calls by a global name are compiled with it (:func:`numba_copy`),
-    :func:`jit`-wrapped or not. Positional arguments only.
+    Package functions it calls by a global name are compiled with it (`numba_copy`),
+    `jit`-wrapped or not. Positional arguments only.
 
     Args:
         fn: the kernel.
 
     Returns:
-        The wrapped kernel (:class:`Jit`); ``.py_func`` is ``fn`` itself.
+        The wrapped kernel (`Jit`); ``.py_func`` is ``fn`` itself.
     """
     return Jit(fn)

@@ -1,15 +1,16 @@
 """Every exception of the package, and nothing else: the two kinds of error a user sees,
 each told in one line, and their kinds.
 
-- :class:`InputError`: bad input, found before any work. Every error that a user's input
-  causes (a world file, a field file, a sweep spec, an output path, a command-line value, an
-  environment variable, a run too large for the memory budget) is one, whose ``str()`` is one
-  line naming the file or option, the place and the fix. The command line prints it and
-  exits with status 2.
-- :class:`Fault`: something failed after the work started (a full disk, a lost cluster):
-  one line naming what failed, and nothing left that could be mistaken for a result. The
+- [`InputError`][apf_robot.errors.InputError]: bad input, found before any work. Every error that a
+  user's input causes (a world file, a field file, a sweep spec, an output path, a command-line
+  value, an environment variable, a run too large for the memory budget) is one, whose ``str()`` is
+  one line naming the file or option, the place and the fix. The command line prints it and exits
+  with status 2.
+- [`Fault`][apf_robot.errors.Fault]: something failed after the work started (a full disk, a lost
+  cluster): one line naming what failed, and nothing left that could be mistaken for a result. The
   command line prints it and exits with status 1.
-- :class:`Terminated`: a SIGTERM or SIGHUP (status 128 + the signal's number).
+- [`Terminated`][apf_robot.errors.Terminated]: a SIGTERM or SIGHUP (status 128 + the signal's
+  number).
 
 Anything else is an internal error (status 1, "internal error: ...").
 """
@@ -25,7 +26,7 @@ class InputError(ValueError):
     """Bad input; ``str(err)`` is a one-line, user-facing message: whatever the message
     quotes (a key, a file name from the input) is escaped to keep it one line, and a quoted
     non-ASCII character is followed by its code point
-    (:func:`apf_robot.messages.code_points`)."""
+    (`apf_robot.messages.code_points`)."""
 
     def __init__(self, message: str = ""):
         super().__init__(code_points(one_line(message)))
@@ -57,7 +58,7 @@ class UsageError(InputError):
 
 class BudgetError(InputError):
     """A run would need more memory than the budget allows
-    (see :func:`apf_robot.budget.memory_budget`)."""
+    (see `apf_robot.budget.memory_budget`)."""
 
 
 class WorldError(InputError):
@@ -81,8 +82,9 @@ class SpecError(InputError):
 
 
 class MinigridError(InputError):
-    """A MiniGrid environment that :func:`apf_robot.gym.minigrid.from_minigrid` cannot
-    express; one line."""
+    """A MiniGrid environment that
+    [`apf_robot.gym.minigrid.from_minigrid`][apf_robot.gym.minigrid.from_minigrid] cannot express;
+    one line."""
 
 
 class PotentialError(InputError):

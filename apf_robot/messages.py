@@ -1,6 +1,6 @@
 """The text of one-line messages: escaping, did-you-mean suggestions, sizes and limits.
 
-Every message a user sees (an :class:`~apf_robot.errors.InputError`'s, a progress line) is
+Every message a user sees (an [`InputError`][apf_robot.errors.InputError]'s, a progress line) is
 one line; these helpers make it so, and state sizes the way the docs do.
 """
 

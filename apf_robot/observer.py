@@ -1,16 +1,16 @@
 """What a run tells whoever watches it: the one observer protocol of both runners.
 
-The grid runner (:mod:`apf_robot.grid.runner`) and the robot's loop
-(:mod:`apf_robot.robot.loop`) call the same four methods; a recording
-(:class:`apf_robot.files.recording.Recorder`) implements them. The grid has no clock, so it
-leaves ``t`` and ``sim_time`` at 0 and never calls :meth:`Observer.pose` or
-:meth:`Observer.note`. An observer never changes a run's results.
+The grid runner (`apf_robot.grid.runner`) and the robot's loop
+(`apf_robot.robot.loop`) call the same four methods; a recording
+(`apf_robot.files.recording.Recorder`) implements them. The grid has no clock, so it
+leaves ``t`` and ``sim_time`` at 0 and never calls `Observer.pose` or
+`Observer.note`. An observer never changes a run's results.
 
-Both runners keep their potentials overflow-free (:mod:`apf_robot.method.potentials`), and
+Both runners keep their potentials overflow-free (`apf_robot.method.potentials`), and
 an observer is told them as they are: ``field`` is the runner's own ``(n_states,)``
-:class:`~apf_robot.method.potentials.Potentials` (raised in place: read it, never keep or
+`Potentials` (raised in place: read it, never keep or
 change it), and a potential at one state (``old``, ``new``) is a float where float64 holds
-it and a one-value ``Potentials`` beyond (:func:`apf_robot.method.potentials.value`). A
+it and a one-value ``Potentials`` beyond (`apf_robot.method.potentials.value`). A
 potential past ``2^1024`` is therefore something to show, never an error.
 """
 

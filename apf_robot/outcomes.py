@@ -6,10 +6,11 @@
 - ``stuck``: (robot) the trial's recovery time budget (``[recovery] budget_s``) is spent;
 - ``local_minimum``: (plain potential-field descent) stopped at the first local minimum;
 - ``failed``: the trial entered a punishing terminal state, a model's ``failure`` state
-  (MiniGrid's lava, :attr:`apf_robot.method.model.TabularModel.failure`): a learner that
+  (MiniGrid's lava, `apf_robot.method.model.TabularModel.failure`): a learner that
   steps in (Q-learning while it learns, a random walk) ends the trial there; a path played
-  back in MiniGrid ends the same way (:func:`apf_robot.gym.minigrid.minigrid_replay`).
-  :func:`converged_trial` counts it as not reached.
+  back in MiniGrid ends the same way
+  ([`apf_robot.gym.minigrid.minigrid_replay`][apf_robot.gym.minigrid.minigrid_replay]).
+  `converged_trial` counts it as not reached.
 """
 
 from __future__ import annotations

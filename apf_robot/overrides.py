@@ -1,7 +1,7 @@
 """Parameters overridden by key name (``fill_speed=3.0``, ``cell_size=0.4``): flat keyword
-arguments grouped by the world-file table that holds each key (:mod:`apf_robot.params`),
-checked, and applied to a world or to a bare model's defaults.
-"""
+arguments grouped by the world-file table that holds each key
+([`apf_robot.params`][apf_robot.params]), checked, and applied to a world or to a bare model's
+defaults."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ ROBOT_TABLES = ("continuous", "robot", "controller", "recovery", "estimator", "n
 def override(world: World, **overrides) -> World:
     """``world`` with parameters replaced by key name (``fill_speed=3``); None keeps a value.
 
-    Values are validated like the world file's own (:class:`WorldError` if out of range).
+    Values are validated like the world file's own (`WorldError` if out of range).
     """
     overrides = {k: v for k, v in overrides.items() if v is not None}
     return with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)

@@ -1,9 +1,9 @@
 """Every tunable parameter, its default, unit and allowed range: the one home of defaults.
 
 Each world-file table (``[rewards]``, ``[field]``, ...) is a frozen dataclass here; its fields
-that carry :func:`setting` metadata are the table's keys. The world-file schema
-(:data:`TABLES`), the validation messages, the README's parameter table and the objects the
-code runs with are all derived from these classes, so they cannot disagree.
+that carry [`setting`][apf_robot.params.setting] metadata are the table's keys. The world-file
+schema (`TABLES`), the validation messages, the README's parameter table and the objects the code
+runs with are all derived from these classes, so they cannot disagree.
 
 Bounds are deliberately generous but finite: a value outside them is a typo or an attack,
 never a useful experiment (for example ``rho0`` larger than any world, or a robot mass that
@@ -160,7 +160,7 @@ class RobotParams:
 
 @dataclass(frozen=True)
 class ControllerParams:
-    """Waypoint following (:mod:`apf_robot.robot.control`)."""
+    """Waypoint following (`apf_robot.robot.control`)."""
 
     heading_gain: float = setting(
         4.0, 0, 100, lo_open=True, unit="1/s", doc="rad/s of turn per rad of heading error"
@@ -183,7 +183,7 @@ class ControllerParams:
 
 @dataclass(frozen=True)
 class RecoveryParams:
-    """What the robot does when it makes no progress (:mod:`apf_robot.robot.recovery`).
+    """What the robot does when it makes no progress (`apf_robot.robot.recovery`).
 
     After ``after_s`` without a cell change, or ``contact_s`` pressed against a wall, a
     recovery runs; each one escalates: wait, back up, rotate towards the waypoint, re-plan from
@@ -220,7 +220,7 @@ class RecoveryParams:
 @dataclass(frozen=True)
 class EstimatorParams:
     """How the robot estimates its pose from odometry and noisy pose measurements
-    (:mod:`apf_robot.robot.estimate`; used only when ``[noise] pose`` or ``heading`` is on)."""
+    (`apf_robot.robot.estimate`; used only when ``[noise] pose`` or ``heading`` is on)."""
 
     kind: str = choice(
         "ekf",
@@ -253,9 +253,9 @@ class EstimatorParams:
 
 @dataclass(frozen=True)
 class NoiseParams:
-    """An imperfect robot (:mod:`apf_robot.robot.noise`). Every key 0 is the ideal robot.
+    """An imperfect robot (`apf_robot.robot.noise`). Every key 0 is the ideal robot.
 
-    All draws come from the simulation's physics stream (:data:`~apf_robot.method.seeding.PHYSICS`),
+    All draws come from the simulation's physics stream (`PHYSICS`),
     never from the planner's.
     """
 
@@ -317,7 +317,8 @@ NOISE_LEVELS: dict[str, NoiseParams] = {
 
 def parse_levels(text: str) -> list[str]:
     """Comma-separated noise levels (``"none,high,high*2"``), each checked by
-    :func:`noise_level`; ``ValueError`` (one line) if one is bad or repeated."""
+    [`noise_level`][apf_robot.params.noise_level]; ``ValueError`` (one line) if one is bad or
+    repeated."""
     names = [n.strip().replace(" ", "") for n in text.split(",") if n.strip()]
     for n in names:
         noise_level(n)

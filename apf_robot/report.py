@@ -20,7 +20,8 @@ from apf_robot.method.space import StateSpace
 
 
 def info_text(f: dict) -> str:
-    """``apf-robot info``: a world's figures (from :func:`apf_robot.maze.model.figures`)."""
+    """``apf-robot info``: a world's figures (from
+    [`apf_robot.maze.model.figures`][apf_robot.maze.model.figures])."""
     lines = [f"{f['world']}: {f['description']}" if f["description"] else f["world"]]
     lines.append(f"  file            {f['world_file']}")
     lines.append(
@@ -53,7 +54,7 @@ settled: a last trial alone that takes the optimal steps is not convergence."""
 
 
 def settled_text(conv: int | None, n: int, optimal) -> str:
-    """A run's convergence in words: settled only when the last :data:`SETTLED_TRIALS`
+    """A run's convergence in words: settled only when the last `SETTLED_TRIALS`
     trials (or more) all take the optimal ``optimal`` steps (``conv``: the first trial of
     that run of optimal trials, or None; ``n``: the number of trials)."""
     if conv is None:
@@ -190,7 +191,7 @@ def draw_path(world: World, space: StateSpace, path: np.ndarray) -> str:
 
 def parameter_table_markdown(tables: tuple[str, ...] | None = None) -> str:
     """Every world-file key (of ``tables``, default all) with its default, unit and range,
-    from :mod:`apf_robot.params`.
+    from [`apf_robot.params`][apf_robot.params].
 
     The docs carry this table between ``<!-- parameters [TABLE ...] -->`` markers; a test
     keeps the two equal, so the documentation cannot drift from the code.
@@ -280,7 +281,7 @@ PROGRESS_S = 10.0  # seconds between progress lines when stderr is not a termina
 
 def progress_period() -> float:
     """Seconds between progress lines: ``APF_ROBOT_PROGRESS_S`` (default
-    :data:`PROGRESS_S`), a finite number > 0."""
+    `PROGRESS_S`), a finite number > 0."""
     text = os.environ.get("APF_ROBOT_PROGRESS_S")
     if text is None:
         return PROGRESS_S
@@ -297,7 +298,7 @@ def progress_period() -> float:
 
 class ProgressLines:
     """Progress for a stderr that is not a terminal (a log file, a pipe, a CI job): one
-    line every :func:`progress_period` seconds, at a steady pace whether or not anything
+    line every `progress_period` seconds, at a steady pace whether or not anything
     finished meanwhile, and one at the end. ``update(n)`` counts ``n`` more units done;
     use as a context manager."""
 

@@ -1,11 +1,11 @@
 """Runs from Python: the functions the command line is a thin layer over.
 
-:func:`run_grid` learns on the tabular model, :func:`run_robot` on (or with) the simulated
-robot, :func:`compare` does both with one seed. Each returns a run object whose
-``to_dict()`` is exactly the document the CLI writes with ``--out``. Parameters come from
-the world file unless overridden by keyword, by their key name in the world file's tables
-(``fill_speed=3.0``, ``rho0=2.0``, ``cell_size=0.4``, ...; see :mod:`apf_robot.params`).
-"""
+[`run_grid`][apf_robot.runs.run_grid] learns on the tabular model,
+[`run_robot`][apf_robot.runs.run_robot] on (or with) the simulated robot,
+[`compare`][apf_robot.runs.compare] does both with one seed. Each returns a run object whose
+``to_dict()`` is exactly the document the CLI writes with ``--out``. Parameters come from the world
+file unless overridden by keyword, by their key name in the world file's tables (``fill_speed=3.0``,
+``rho0=2.0``, ``cell_size=0.4``, ...; see [`apf_robot.params`][apf_robot.params])."""
 
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def world_field(world: World, model: TabularModel) -> np.ndarray:
 def prepare(world: World, field: np.ndarray | Potentials | None = None):
     """The model, the starting field (the world's own unless one is given) and the BFS
     optimum of a world: built once and handed to runs and recorders. A world too large for
-    the memory budget is refused before its model is built (:mod:`apf_robot.budget`)."""
+    the memory budget is refused before its model is built (`apf_robot.budget`)."""
     check_world(world)
     model = maze_model(world)
     if field is None:
@@ -99,7 +99,8 @@ def _start_field(
 
 @dataclass(frozen=True, eq=False)
 class GridRun:
-    """A grid run: ``result`` holds arrays ``(simulations, trials)``; see :meth:`to_dict`."""
+    """A grid run: ``result`` holds arrays ``(simulations, trials)``; see
+    [`to_dict`][apf_robot.runs.GridRun.to_dict]."""
 
     name: str
     source: str | None
@@ -176,15 +177,15 @@ def run_grid(
 ) -> GridRun:
     """Learn on the grid: ``simulations`` independent simulations of ``trials`` trials.
 
-    ``world_or_model``: a :class:`World`, a bundled world's name or a world file's path, or
-    any :class:`TabularModel` (from :func:`apf_robot.gym.from_gymnasium`, say). ``field``:
-    the starting potential, ``(n_states,)`` or a field file's path; by default the model's
-    own (eqs. 5-7). ``overrides``: ``rho0``, ``quadratic_radius``, ``fill_speed``, and for a
-    world also ``goal`` and ``obstacle``. ``observer`` (one simulation only) is told of each
-    decision (a :class:`~apf_robot.files.recording.Recorder`, say). ``model``: the world's
-    :func:`maze_model`, when the caller has built it already (it must be of this world,
-    overrides included). ``engine``: the kernels' copy (:mod:`apf_robot.engine`).
-    """
+    ``world_or_model``: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
+    file's path, or any [`TabularModel`][apf_robot.method.model.TabularModel] (from
+    [`apf_robot.gym.from_gymnasium`][apf_robot.gym.adapter.from_gymnasium], say). ``field``: the
+    starting potential, ``(n_states,)`` or a field file's path; by default the model's own (eqs.
+    5-7). ``overrides``: ``rho0``, ``quadratic_radius``, ``fill_speed``, and for a world also
+    ``goal`` and ``obstacle``. ``observer`` (one simulation only) is told of each decision (a
+    `Recorder`, say). ``model``: the world's [`maze_model`][apf_robot.maze.model.maze_model], when
+    the caller has built it already (it must be of this world, overrides included). ``engine``: the
+    kernels' copy (`apf_robot.engine`)."""
     if isinstance(world_or_model, TabularModel):
         world, model = None, world_or_model
         fp, pp = model_params(overrides)
@@ -229,7 +230,7 @@ def run_grid(
 
 @dataclass(frozen=True, eq=False)
 class RobotRun:
-    """A run on the simulated robot; ``run`` is the :class:`ContinuousRun`."""
+    """A run on the simulated robot; ``run`` is the `ContinuousRun`."""
 
     world: World
     seed: int
@@ -244,8 +245,8 @@ class RobotRun:
     @property
     def field(self) -> np.ndarray:
         """The learned field at the end as float64, ``(n_states,)``;
-        :class:`~apf_robot.errors.RangeError` if it has grown beyond float64
-        (:attr:`potentials` holds it whatever its size)."""
+        [`RangeError`][apf_robot.errors.RangeError] if it has grown beyond float64
+        ([`potentials`][apf_robot.runs.RobotRun.potentials] holds it whatever its size)."""
         return self.run.field
 
     @property
@@ -282,9 +283,9 @@ def with_noise(
     level is applied (``run``, ``compare``, ``study`` and sweep tasks).
 
     ``noise``: None (keep the world's own table), a level name from
-    :data:`apf_robot.params.NOISE_LEVELS` (``"none"``, ``"low"``, ``"medium"``, ``"high"``) or
-    a scaled one (``"high*4"``, :func:`apf_robot.params.noise_level`), a
-    :class:`~apf_robot.params.NoiseParams`, or a dict of ``[noise]`` keys (the others 0). A
+    `apf_robot.params.NOISE_LEVELS` (``"none"``, ``"low"``, ``"medium"``, ``"high"``) or
+    a scaled one (``"high*4"``, [`apf_robot.params.noise_level`][apf_robot.params.noise_level]), a
+    [`NoiseParams`][apf_robot.params.NoiseParams], or a dict of ``[noise]`` keys (the others 0). A
     level *replaces* the whole table; then ``keys`` (single ``[noise]`` keys, as a sweep
     gives them) override single values.
     """
@@ -320,10 +321,10 @@ def run_robot(
     """Drive (and learn on) the simulated robot: ``trials`` trials of one simulation.
 
     ``field``: the starting potential, float64 or
-    :class:`~apf_robot.method.potentials.Potentials` of any size (a grid-learned one, say:
+    `Potentials` of any size (a grid-learned one, say:
     ``run_grid(...).result.learned()[0]``), or a field file's path; by default the world's
     own. The robot plans on overflow-free potentials, as the grid does. ``noise``: a level
-    name (``"low"``, ``"medium"``, ...), a :class:`~apf_robot.params.NoiseParams` or a dict;
+    name (``"low"``, ``"medium"``, ...), a [`NoiseParams`][apf_robot.params.NoiseParams] or a dict;
     by default the world's ``[noise]`` table (none). ``noise_seed`` (default ``seed``)
     seeds the noise alone.
     ``overrides``: any key of the ``[field]``, ``[planner]``, ``[continuous]``, ``[robot]``,
@@ -468,10 +469,11 @@ def compare(
     engine: E.Engine = "auto",
 ) -> Comparison:
     """``trials`` trials on the grid and on the robot with one seed, then the grid-learned
-    field driven once by the robot (both under ``noise``, see :func:`run_robot`).
-    ``observer`` follows the robot's learning run. ``model`` and ``field``: the world's
-    model and starting field, when the caller has built them (see :func:`prepare`).
-    ``engine``: the grid run's kernels' copy (:mod:`apf_robot.engine`)."""
+    field driven once by the robot (both under ``noise``, see
+    [`run_robot`][apf_robot.runs.run_robot]). ``observer`` follows the robot's learning run.
+    ``model`` and ``field``: the world's model and starting field, when the caller has built them
+    (see [`prepare`][apf_robot.runs.prepare]). ``engine``: the grid run's kernels' copy
+    (`apf_robot.engine`)."""
     world = world if isinstance(world, World) else load_world(world)
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field

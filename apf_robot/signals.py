@@ -1,9 +1,9 @@
 """Stopping signals: cleanup that a signal must not cut short, and a signal whose exception
 was swallowed on its way (raised in a garbage-collector hook), raised again.
 
-A signal handler calls :func:`held_signal`: inside a :func:`shielded` block (closing a
+A signal handler calls `held_signal`: inside a `shielded` block (closing a
 recording, renaming a set of outputs into place) the signal is held and raised when the block
-ends. :func:`check_signals`, called between trials, raises a signal that arrived but never
+ends. `check_signals`, called between trials, raises a signal that arrived but never
 reached the top.
 """
 
@@ -18,7 +18,7 @@ _shield = {"depth": 0, "held": None, "pending": None}
 
 def shielded():
     """A block that a stopping signal must not cut short (closing a recording, renaming a
-    set of outputs into place): a signal handler that calls :func:`held_signal` inside it
+    set of outputs into place): a signal handler that calls `held_signal` inside it
     holds the signal instead of raising; when the block ends the held signal is raised
     again, unless an exception (the first signal's, say) is already on its way out."""
     import contextlib
@@ -39,7 +39,7 @@ def shielded():
 
 
 def held_signal(signum: int) -> bool:
-    """For a signal handler: True (and the signal held) inside a :func:`shielded` block."""
+    """For a signal handler: True (and the signal held) inside a `shielded` block."""
     _shield["pending"] = signum
     if _shield["depth"]:
         _shield["held"] = _shield["held"] or signum
@@ -59,7 +59,8 @@ def signal_handled() -> None:
 
 
 def stop_exception(signum: int) -> BaseException:
-    """What a stopping signal raises: KeyboardInterrupt for SIGINT, else :class:`Terminated`."""
+    """What a stopping signal raises: KeyboardInterrupt for SIGINT, else
+    [`Terminated`][apf_robot.errors.Terminated]."""
     return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
 
 

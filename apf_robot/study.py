@@ -115,7 +115,7 @@ def _summary(
 
 @dataclass(frozen=True, eq=False)
 class Study:
-    """The study's results; :meth:`to_dict` is ``study.json``."""
+    """The study's results; `to_dict` is ``study.json``."""
 
     world: World
     seed: int

@@ -1,18 +1,18 @@
-"""The ``apf-robot`` command line: :func:`main` runs it.
+"""The ``apf-robot`` command line: `main` runs it.
 
 Exit codes: 0 success; 2 bad input or usage (one line naming the file or option, the place
 and the fix; no traceback; nothing written); 1 a fault after the start (a full disk, a lost
 cluster: one line naming what failed) or an internal error; 130 on Ctrl-C, 143 on SIGTERM,
 129 on SIGHUP (a recording is closed with its footer first, and no output is half-written).
 A signal that arrives while a recording is being closed or a set of outputs renamed into
-place is held until that finishes (:func:`apf_robot.signals.shielded`), so a second Ctrl-C
+place is held until that finishes (`apf_robot.signals.shielded`), so a second Ctrl-C
 or SIGTERM cannot cut the cleanup the first one started short; a signal whose exception was
 swallowed on its way (raised inside a garbage-collector hook) is raised again between
 trials. A SIGINT that the
 parent process ignores (a background job) stays ignored.
 Set ``APF_ROBOT_DEBUG=1`` to see the traceback of an internal error. The commands
-(:mod:`apf_robot.cli.commands`) only read arguments, call :mod:`apf_robot.runs`, write files
-and print (:mod:`apf_robot.report`).
+(`apf_robot.cli.commands`) only read arguments, call [`apf_robot.runs`][apf_robot.runs], write files
+and print (`apf_robot.report`).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ _raise_interrupt = _raise_terminated
 def _quiet_unraisable(default: Any) -> Any:
     """An unraisable hook that says nothing of a stopping signal's exception swallowed in a
     garbage-collector callback (pymunk's space finaliser, say):
-    :func:`apf_robot.signals.check_signals` raises it again between trials, so the run still
+    `apf_robot.signals.check_signals` raises it again between trials, so the run still
     stops with its one line; anything else goes to Python's own hook."""
 
     def hook(unraisable: Any) -> None:

@@ -1,5 +1,6 @@
-"""The commands of ``apf-robot``: read arguments, check outputs, call :mod:`apf_robot.runs`,
-write files, print :mod:`apf_robot.report` text. Nothing here computes a result."""
+"""The commands of ``apf-robot``: read arguments, check outputs, call
+[`apf_robot.runs`][apf_robot.runs], write files, print `apf_robot.report` text. Nothing here
+computes a result."""
 
 from __future__ import annotations
 
@@ -50,7 +51,7 @@ def say(text: str = "", **kwargs) -> None:
 
 class _Checked:
     """A progress display whose ``update`` first raises a stopping signal that was lost on
-    its way (:func:`apf_robot.signals.check_signals`)."""
+    its way (`apf_robot.signals.check_signals`)."""
 
     def __init__(self, bar):
         self.bar = bar
@@ -74,7 +75,7 @@ class _Checked:
 
 def progress_bar(total: int, quiet: bool, desc: str, unit: str = "trial"):
     """A progress bar on a terminal; elsewhere (a log file, a pipe) one line on stderr at a
-    steady pace (:class:`apf_robot.report.ProgressLines`); nothing with ``quiet``."""
+    steady pace (`apf_robot.report.ProgressLines`); nothing with ``quiet``."""
     from tqdm import tqdm
 
     if not quiet and not sys.stderr.isatty():
@@ -108,7 +109,7 @@ def map_inputs(world: World) -> dict[str, str]:
 
 
 def check_map_outputs(args, world: World, *names: str) -> None:
-    """:func:`check_outputs`' rule for the inputs that are known only once the world is read:
+    """`check_outputs`' rule for the inputs that are known only once the world is read:
     an occupancy map's files (still before any work)."""
     outputs = {f"--{n.replace('_', '-')}": getattr(args, n, None) for n in names}
     check_not_input(outputs, map_inputs(world))
@@ -149,7 +150,7 @@ def check_outputs(args, *names: str, inputs: dict[str, str | None] | None = None
 
 
 def recorder(args, world: World, mode: str, field):
-    """A :class:`~apf_robot.files.recording.Recorder` when ``--record`` was given, else a
+    """A `Recorder` when ``--record`` was given, else a
     no-op. rerun is imported only here, so runs without ``--record`` never load it."""
     path = getattr(args, "record", None)
     if not path:

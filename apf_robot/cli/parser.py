@@ -110,7 +110,8 @@ WORKERS = whole(1, 256)
 
 
 def setting_value(table: str, key: str):
-    """A value for ``[table] key``, checked against its range in :mod:`apf_robot.params`."""
+    """A value for ``[table] key``, checked against its range in
+    [`apf_robot.params`][apf_robot.params]."""
 
     def parse(text: str) -> float:
         try:
@@ -223,7 +224,7 @@ def _record(sp) -> None:
 
 class _Version(argparse.Action):
     """``--version``: the version and which engine runs the kernels, numba's or plain
-    Python's (:func:`apf_robot.engine.describe`, asked only when the option is given)."""
+    Python's (`apf_robot.engine.describe`, asked only when the option is given)."""
 
     def __call__(self, parser, namespace, values, option_string=None):
         from apf_robot import engine

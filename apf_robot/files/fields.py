@@ -5,22 +5,22 @@ Format version 2 (written by ``--save-field`` since 0.3) holds six arrays:
 - ``version``: int64 ``(1,)``, ``2``;
 - ``mantissa``: float64 ``(n,)`` and ``exponent``: int64 ``(n,)``, the overflow-free
   potentials ``mantissa x 2^(512 exponent)`` in canonical form
-  (:mod:`apf_robot.method.potentials`; a field that fits float64 has exponents 0, 1, 2);
+  (`apf_robot.method.potentials`; a field that fits float64 has exponents 0, 1, 2);
 - ``shape``: int64 ``(3,)``, the state space's ``(planes, rows, cols)``;
 - ``world``: the world's name (for messages);
-- ``identity``: the SHA-256 of the world's map (:func:`world_identity`), so that a field
+- ``identity``: the SHA-256 of the world's map (`world_identity`), so that a field
   learned on another world of the same shape is refused; empty for a bare model.
 
 Version 1 (0.2.x: ``field`` float64, ``shape``, ``world``) still loads: its float64 field
 is converted exactly at load time; it carries no identity, so only its shape is checked.
 
-A file is read defensively: only a regular file of at most :data:`MAX_FILE_BYTES`; an
+A file is read defensively: only a regular file of at most `MAX_FILE_BYTES`; an
 archive of at most a handful of members, stored or deflated, none encrypted, holding exactly
 one version's arrays; each array's ``.npy`` header (dtype and shape) read and checked
 against what the world needs before anything else of it is decompressed; a field of the
 right length with no NaN and at least one finite value. Anything else is one
-:class:`FieldFileError` (an :class:`~apf_robot.errors.InputError`: the CLI exits 2).
-"""
+[`FieldFileError`][apf_robot.errors.FieldFileError] (an [`InputError`][apf_robot.errors.InputError]:
+the CLI exits 2)."""
 
 from __future__ import annotations
 
@@ -67,8 +67,8 @@ def save_field(
     field: Potentials | np.ndarray,
     identity: str = "",
 ) -> None:
-    """Store a learned potential ``(n_states,)`` (float64 or :class:`Potentials`) with its
-    world's name, shape and identity, in format :data:`VERSION`."""
+    """Store a learned potential ``(n_states,)`` (float64 or `Potentials`) with its
+    world's name, shape and identity, in format `VERSION`."""
     pots = field if isinstance(field, Potentials) else Potentials.from_float(field)
     buf = io.BytesIO()
     np.savez(
@@ -103,9 +103,9 @@ def _expected(n: int) -> dict[str, tuple[str, tuple[int, ...] | None, int]]:
 def load_field(
     path: str | Path, name: str, space: StateSpace, identity: str | None = None
 ) -> Potentials:
-    """A field saved by :func:`save_field` (either version), checked against ``space`` and,
+    """A field saved by `save_field` (either version), checked against ``space`` and,
     when both the file and the caller give one, the world's ``identity``
-    (:func:`world_identity`). Returns its :class:`Potentials`, with ``source`` the path."""
+    (`world_identity`). Returns its `Potentials`, with ``source`` the path."""
     p = Path(path)
     try:
         st = os.stat(p)

@@ -4,7 +4,7 @@ Imported only when a run is recorded. Entity paths (stable):
 
 - ``world/walls``, ``world/door``, ``world/start``, ``world/key``, ``world/goal``,
   ``world/grid`` (static): the map, in world coordinates (cells for grid runs, metres for
-  continuous runs, via :class:`apf_robot.robot.frame.Frame`);
+  continuous runs, via `apf_robot.robot.frame.Frame`);
 - ``world/agent`` (the agent's cell centre or the robot's true position), ``world/heading``
   (continuous), ``world/waypoint`` (the state the planner chose), ``world/trajectory``
   (one line strip per trial, logged at the trial's end); under pose noise also
@@ -14,7 +14,7 @@ Imported only when a run is recorded. Entity paths (stable):
   height surface of ``log10 U`` clipped at the top of that range. Logged at the start, at
   the end of each trial, and while water fills (at most once per 250 filled minima).
   ``log10 U`` is computed from the runner's overflow-free potentials
-  (:mod:`apf_robot.method.potentials`), so a potential beyond float64 (``2^1024``, about
+  (`apf_robot.method.potentials`), so a potential beyond float64 (``2^1024``, about
   ``1.8e308``) is shown like any other, at the top of the range: recording never stops a
   run, whatever the size of its potentials;
 - ``events``: local minima filled (state, old and new U; at most 20 per trial are logged
@@ -36,8 +36,8 @@ and ``sim_time`` (duration) for continuous runs. Robot poses are decimated to th
 The file is written to a temporary name beside the target and renamed when the recording is
 closed (flushed, with its footer): on success, on an error and on Ctrl-C alike. Before the
 rename the file is read back: a recording that rerun could not finish (a full disk: no
-footer, a cut message) or that did not close within :data:`CLOSE_TIMEOUT_S` is a
-:class:`~apf_robot.errors.WriteError` naming the file, and nothing is kept. rerun's
+footer, a cut message) or that did not close within `CLOSE_TIMEOUT_S` is a
+[`WriteError`][apf_robot.errors.WriteError] naming the file, and nothing is kept. rerun's
 own log lines are off (``RUST_LOG=off``, unless ``RUST_LOG`` is set) so that its coloured
 errors do not land on stderr: the one-line error says what failed.
 """
@@ -86,10 +86,10 @@ LOG10_FLOOR = -300.0  # log10 U shown for U <= 1e-300 (zero and negative potenti
 
 def log10_field(field: np.ndarray | Potentials) -> np.ndarray:
     """``log10 U`` per state, for potentials of any size: float64 ``(n,)``, at least
-    :data:`LOG10_FLOOR` (``U <= 1e-300``, zero and negative ``U`` included), ``+inf`` at an
+    `LOG10_FLOOR` (``U <= 1e-300``, zero and negative ``U`` included), ``+inf`` at an
     obstacle. Values float64 holds are taken as float64 (``log10 max(U, 1e-300)``, so a
     field within float64 is drawn as it always was); beyond, from ``log2 U``, which
-    :meth:`Potentials.log2` gives for any size."""
+    `Potentials.log2` gives for any size."""
     pots = field if isinstance(field, Potentials) else None
     if pots is not None:
         fits = pots.fits_float()
@@ -281,7 +281,7 @@ class Recorder:
 
     @staticmethod
     def _disconnect(rec) -> bool:
-        """Close ``rec`` (flush, footer) within :data:`CLOSE_TIMEOUT_S`; False if it hangs
+        """Close ``rec`` (flush, footer) within `CLOSE_TIMEOUT_S`; False if it hangs
         (rerun's file writer never returns once a write has failed)."""
         done = threading.Event()
 
@@ -384,7 +384,7 @@ class Recorder:
         )
 
     def _colours(self, plane: np.ndarray) -> np.ndarray:
-        """Colours of a plane of ``log10 U`` (:func:`log10_field`); obstacles dark grey."""
+        """Colours of a plane of ``log10 U`` (`log10_field`); obstacles dark grey."""
         with np.errstate(invalid="ignore"):
             t = np.clip((plane - self.lo) / (self.hi - self.lo), 0, 1)
         x = t * (len(_RAMP) - 1)

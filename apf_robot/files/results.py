@@ -2,21 +2,21 @@
 
 The rules every output of apf-robot follows (docs/promises.md):
 
-- **Checked before any work** (:func:`check_writable`): the path is a regular file or
+- **Checked before any work** (`check_writable`): the path is a regular file or
   absent (never a device, a FIFO or a folder), in a folder that exists, where a file of that
   name and its temporary neighbour can really be created (tried, then removed); a symbolic
   link is followed to its target, which must pass the same checks (a dangling link into a
   missing folder, a link onto a read-only mount, an immutable file and a symbolic link loop
-  are refused); and no output is one of the run's inputs (:func:`check_not_input`: the same
+  are refused); and no output is one of the run's inputs (`check_not_input`: the same
   path, a symbolic link or a hard link to it).
 - **Overwriting:** an output that exists is replaced (the one rule for every output; a
   sweep's ``--out`` is the exception, as it is resumed). The replaced file keeps its
   permission bits (a 0600 file stays 0600); a new file gets 0666 less the umask. Through
   a symbolic link, the link's target is replaced and the link stays.
-- **Atomic** (:func:`write_atomic`): written to a uniquely named temporary file beside the
+- **Atomic** (`write_atomic`): written to a uniquely named temporary file beside the
   target, then renamed, so an interrupted or failed run never leaves half a file behind. A
-  write that fails (a full disk) is a :class:`~apf_robot.errors.Fault` naming the output.
-- **Sets whole or absent** (:func:`output_set`): the outputs of one command (study.json and
+  write that fails (a full disk) is a [`Fault`][apf_robot.errors.Fault] naming the output.
+- **Sets whole or absent** (`output_set`): the outputs of one command (study.json and
   study.png, say) are all written to temporary files first and renamed together only when
   every one was written.
 """
@@ -54,7 +54,7 @@ def default_mode() -> int:
 
 def temp_prefix(name: str) -> str:
     """The prefix of a temporary file beside an output called ``name``: a dot, then the
-    name cut to :data:`TEMP_NAME_BYTES` bytes (so a long but legal name never makes an
+    name cut to `TEMP_NAME_BYTES` bytes (so a long but legal name never makes an
     illegal temporary one), then a dot."""
     raw = os.fsencode(name)[:TEMP_NAME_BYTES]
     return "." + os.fsdecode(raw) + "."
@@ -222,7 +222,7 @@ _staged = threading.local()
 
 @contextlib.contextmanager
 def output_set() -> Iterator[None]:
-    """Within this block :func:`write_atomic` writes each output to its temporary file
+    """Within this block `write_atomic` writes each output to its temporary file
     only; at the end of the block all of them are renamed into place together. If any
     write fails (or the block raises), every temporary file is removed and no output of
     the set appears."""
@@ -256,8 +256,8 @@ def write_atomic(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a uniquely named temporary file beside it, then
     rename: readers never see half a file. The file keeps the mode of the file it replaces,
     or gets the usual mode (0666 less the umask). A path that is not a regular file is never
-    renamed over. A failed write (a full disk) raises :class:`WriteError` naming ``path``,
-    and leaves the old file, if any, as it was."""
+    renamed over. A failed write (a full disk) raises [`WriteError`][apf_robot.errors.WriteError]
+    naming ``path``, and leaves the old file, if any, as it was."""
     p = target_of(path)
     _regular_or_absent(p, Path(path))
     try:

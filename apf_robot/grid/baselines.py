@@ -2,30 +2,30 @@
 random walk.
 
 Each learner runs a batch of simulations through the same engine as the method
-(:func:`apf_robot.grid.runner.run_batch`: one compiled loop per simulation, spread over the
-cores, from :mod:`apf_robot.grid.kernels`), with the same trials and step limits, and
-returns the same :class:`~apf_robot.grid.runner.BatchResult`. A simulation is a sequence
+(`apf_robot.grid.runner.run_batch`: one compiled loop per simulation, spread over the
+cores, from `apf_robot.grid.kernels`), with the same trials and step limits, and
+returns the same `BatchResult`. A simulation is a sequence
 of trials that share what the learner has learned (a Q table, a heuristic table);
 simulations are independent and each starts from scratch. Every decision takes exactly one
-uniform number from the simulation's own stream (:mod:`apf_robot.method.seeding`), so a
-simulation's results do not depend on the batch it runs in.
+uniform number from the simulation's own stream
+([`apf_robot.method.seeding`][apf_robot.method.seeding]), so a simulation's results do not depend on
+the batch it runs in.
 
-- :func:`run_q_learning`: tabular Q-learning (Watkins 1989), epsilon-greedy, model-free: it
+- `run_q_learning`: tabular Q-learning (Watkins 1989), epsilon-greedy, model-free: it
   finds walls by bumping into them (the obstacle reward, the agent stays) and failure states
   (lava) by entering them (the trial ends ``failed``);
-- :func:`run_lrta_star`: Korf's (1990) Learning Real-Time A* with unit costs. It knows the
+- `run_lrta_star`: Korf's (1990) Learning Real-Time A* with unit costs. It knows the
   transition table (it looks one step ahead, as LRTA* does) and learns a heuristic table;
   it treats a move into a failure state as blocked, so it never enters one;
-- :func:`run_random_walk`: a uniform random walk, the reference row of the baselines table;
-- :func:`run_plain_apf`: steepest descent on the untouched field (eqs. 5-7) without water
+- `run_random_walk`: a uniform random walk, the reference row of the baselines table;
+- `run_plain_apf`: steepest descent on the untouched field (eqs. 5-7) without water
   flow, as classical potential-field planners do; a trial ends at the first strict local
   minimum (outcome ``local_minimum``).
 
-**Ties** are broken by the water-flow planner's one rule (:mod:`apf_robot.method.planner`:
-``tie_threshold``, ``tie_pick`` and ``tie_scan``): the candidates within a relative
-``1e-12`` of the best, tie number ``floor(u * n_ties)`` in action order, with ``u`` the
-decision's uniform number.
-"""
+**Ties** are broken by the water-flow planner's one rule
+([`apf_robot.method.planner`][apf_robot.method.planner]: ``tie_threshold``, ``tie_pick`` and
+``tie_scan``): the candidates within a relative ``1e-12`` of the best, tie number ``floor(u *
+n_ties)`` in action order, with ``u`` the decision's uniform number."""
 
 from __future__ import annotations
 
@@ -127,13 +127,13 @@ def run_q_learning(
     """Tabular Q-learning, ``simulations`` of ``trials`` trials each (plus a greedy test
     trial under ``test_step_limit`` when given).
 
-    The reward of a move is :func:`blocked_reward` when it is blocked (the agent stays),
+    The reward of a move is `blocked_reward` when it is blocked (the agent stays),
     ``R(s')`` otherwise (the goal reward on entering the goal, 0 elsewhere). Update:
     ``Q(s, a) += alpha (r + gamma max_a' Q(s', a') - Q(s, a))``, with no future at the
     goal. A move into a failure state earns that state's reward (the obstacle reward, in a
     maze) and ends the trial ``failed``, with no future (terminal: no bootstrap). The Q table
     is ``(simulations, n_states, n_actions)`` and lives for a simulation.
-    ``params`` defaults to :class:`QLearningParams` ``()``.
+    ``params`` defaults to `QLearningParams` ``()``.
     """
     params = params or QLearningParams()
     n, n_a = model.n_states, model.n_actions
@@ -221,8 +221,8 @@ def manhattan_heuristic(model: TabularModel, route: bool = False) -> np.ndarray:
 
 
 def initial_heuristic(model: TabularModel, heuristic: str) -> np.ndarray:
-    """The starting heuristic table ``(n_states,)`` by name (one of :data:`HEURISTICS`):
-    ``manhattan``, ``zero``, or ``manhattan_route`` (see :func:`manhattan_heuristic`)."""
+    """The starting heuristic table ``(n_states,)`` by name (one of `HEURISTICS`):
+    ``manhattan``, ``zero``, or ``manhattan_route`` (see `manhattan_heuristic`)."""
     if heuristic in ("manhattan", "manhattan_route"):
         return manhattan_heuristic(model, route=heuristic == "manhattan_route")
     if heuristic == "zero":
@@ -248,7 +248,7 @@ def run_lrta_star(
 
     Each decision at ``s``: ``f(s') = 1 + h(s')`` over the successors of its open actions,
     ``h(s) <- max(h(s), min f)``, and a move to a successor of least ``f``. ``h`` starts as
-    :func:`initial_heuristic` and persists across the trials of a simulation. ``raised``
+    `initial_heuristic` and persists across the trials of a simulation. ``raised``
     counts the decisions that increased ``h``; blocked actions are never taken. LRTA* knows
     the model, so a move into a failure state counts as blocked (cost ``+inf``, as if ``h``
     were ``+inf`` there): it never enters one, and stays put when every move is closed.
@@ -310,7 +310,7 @@ def run_plain_apf(
     ``field`` is finite there and it is the lowest neighbour (the method's field is ``+inf``
     on it); the trial then ends ``failed``. It is the water-flow planner with
     the fill replaced by a stop, and draws from the planner's stream
-    (:data:`apf_robot.method.seeding.PLANNER`): with the same seed, its first trial follows
+    (`apf_robot.method.seeding.PLANNER`): with the same seed, its first trial follows
     the method's first trial exactly up to the method's first filled minimum.
     """
     check_budget(model.n_states, simulations, trials, fields=False)

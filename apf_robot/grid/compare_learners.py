@@ -1,12 +1,12 @@
 """The method against its peers on one world: every learner, the same seed, trials and limits.
 
-:func:`run_baselines` runs the water-flow method and each baseline of
-:mod:`apf_robot.grid.baselines` (plus the random walk and the breadth-first optimum as
+`run_baselines` runs the water-flow method and each baseline of
+`apf_robot.grid.baselines` (plus the random walk and the breadth-first optimum as
 reference rows) for ``simulations`` simulations of ``trials`` trials, each trial limited to
-``max_steps`` steps, and :func:`learner_row` sums each up as one row of the
+``max_steps`` steps, and `learner_row` sums each up as one row of the
 ``apf-robot baselines`` table and document.
 
-The water-flow row is :func:`~apf_robot.grid.runner.run_waterflow` with the same arguments
+The water-flow row is `run_waterflow` with the same arguments
 ``run`` and ``table1`` pass it, so for the same seed its simulations are exactly theirs.
 """
 
@@ -101,13 +101,13 @@ def run_baselines(
     progress: Callable[[int], None] | None = None,
     engine: E.Engine = "auto",
 ) -> list[LearnerRun]:
-    """Every method of :data:`METHODS` on ``model``, in that order.
+    """Every method of `METHODS` on ``model``, in that order.
 
     ``field`` ``(n_states,)`` is the untouched potential the water-flow method starts from
     and plain descent walks on; ``field_parameters`` (``rho0``, ``quadratic_radius``) are
     what it was built with, for the documents. ``progress`` is told of finished trials
     (``5 * simulations * trials`` in all; the optimum runs nothing). ``engine`` chooses
-    the kernels' copy for every learner (:mod:`apf_robot.engine`).
+    the kernels' copy for every learner (`apf_robot.engine`).
     """
     fp = dict(field_parameters or {})
     q_params = q_params or QLearningParams()
@@ -155,7 +155,7 @@ def run_baselines(
 
 
 def settled_trials(run: LearnerRun, optimal: int | None) -> list[int | None]:
-    """Each simulation's settling trial (:func:`~apf_robot.outcomes.converged_trial`)."""
+    """Each simulation's settling trial (`converged_trial`)."""
     return [converged_trial(run.steps[i], run.reached[i], optimal) for i in range(len(run.steps))]
 
 

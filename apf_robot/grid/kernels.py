@@ -1,11 +1,11 @@
 """Every grid learner as one plain scalar loop per simulation, run by the engine
-(:mod:`apf_robot.engine`): compiled by numba, or as plain Python.
+(`apf_robot.engine`): compiled by numba, or as plain Python.
 
 A *block* function advances one simulation by one decision per uniform number in ``us``
 until the numbers or the simulation's trials run out, and returns how many it used. Its
-state between blocks lives in ``st`` (int64, :data:`ST_SIZE`): the agent's state, its trial,
+state between blocks lives in ``st`` (int64, `ST_SIZE`): the agent's state, its trial,
 the decisions (steps) of the trial so far, its collisions and raises, then a status and the
-state where a run stopped (:data:`apf_robot.method.planner.OK` while all is well), and
+state where a run stopped (`apf_robot.method.planner.OK` while all is well), and
 whether to record the path (1) or not (0: ``path`` may then have a single column).
 ``out`` (int64 ``(OUT_ROWS * trials,)``) receives each finished trial's steps, reached
 (0/1), collisions, raises and how it stopped short (0 it did not, 1 plain descent's local
@@ -19,14 +19,14 @@ shared tables, so the order, the batch and the core count never change a result.
 decision takes the next number of its simulation's own stream, as the lockstep batches
 did, so results are the same as theirs, seed for seed.
 
-Every kernel reads ``terminal`` as :attr:`TabularModel.ends
-<apf_robot.method.model.TabularModel.ends>` (int8: 0 go on, 1 a goal, 2 a failure state;
-a bool goal mask reads the same): entering a state with a nonzero entry ends the trial.
+Every kernel reads ``terminal`` as [`TabularModel.ends`][apf_robot.method.model.TabularModel.ends]
+(int8: 0 go on, 1 a goal, 2 a failure state; a bool goal mask reads the same): entering a state with
+a nonzero entry ends the trial.
 
-The water-flow decision is :func:`~apf_robot.method.planner.decide_scaled`, called, never
-copied; the other learners' ties are its tie scan (:func:`~apf_robot.method.planner.tie_scan`),
-and every learner's trial ends in :func:`_end`. numba compiles each kernel with every helper
-it calls (:func:`compiled`, :mod:`apf_robot.engine`).
+The water-flow decision is [`decide_scaled`][apf_robot.method.planner.decide_scaled], called, never
+copied; the other learners' ties are its tie scan ([`tie_scan`][apf_robot.method.planner.tie_scan]),
+and every learner's trial ends in `_end`. numba compiles each kernel with every helper
+it calls (`compiled`, `apf_robot.engine`).
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def _end(st, out, limits, start, count, hits, lifts, end, stop):
 
 def _after_step(st, out, terminal, limits, start, nx, count, hits, lifts):
     """After a decision into ``nx`` (``count`` decisions, ``hits`` collisions and ``lifts``
-    raises in the trial so far): the trial ends (:func:`_end`) when ``nx`` ends it (a goal
+    raises in the trial so far): the trial ends (`_end`) when ``nx`` ends it (a goal
     or a failure state) or its step limit is reached; returns the agent's state and
     counters from there."""
     end = terminal[nx]
@@ -72,7 +72,7 @@ def _after_step(st, out, terminal, limits, start, nx, count, hits, lifts):
 def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, us, st, out, path,
                     vals):  # fmt: skip
     """The water-flow method: each decision is
-    :func:`~apf_robot.method.planner.decide_scaled`'s (eq. 8 on overflow-free potentials
+    [`decide_scaled`][apf_robot.method.planner.decide_scaled]'s (eq. 8 on overflow-free potentials
     ``mant``/``expo``), ``vals`` its ``(A,)`` scratch row."""
     s, count, hits, lifts = st[0], st[2], st[3], st[4]
     trials = len(limits)
@@ -284,7 +284,7 @@ MANY = {
 
 
 def compiled(name: str, parallel: bool = True):
-    """numba's copy of kernel ``name`` (one of :data:`MANY`), with every helper it calls
-    compiled into it (:func:`apf_robot.engine.numba_copy`); ``parallel`` spreads its
+    """numba's copy of kernel ``name`` (one of `MANY`), with every helper it calls
+    compiled into it (`apf_robot.engine.numba_copy`); ``parallel`` spreads its
     simulations over the cores. ImportError without numba."""
     return E.numba_copy(MANY[name], parallel=parallel)

@@ -4,20 +4,20 @@ A *simulation* is a sequence of *trials* that share one learned table (raised po
 Q table, a heuristic) from trial to trial; simulations are independent and each starts
 from the untouched table. A trial starts at the model's start state and ends at a terminal
 state (outcome ``reached``), in a failure state (``failed``, the model's
-:attr:`~apf_robot.method.model.TabularModel.failure`), or after its step limit (outcome
+`failure`), or after its step limit (outcome
 ``step_limit``).
 
-Every learner is one scalar loop per simulation (:mod:`apf_robot.grid.kernels`), run on
+Every learner is one scalar loop per simulation (`apf_robot.grid.kernels`), run on
 blocks of uniform numbers drawn from the simulation's own stream
-(:mod:`apf_robot.method.seeding`): decision ``k`` of simulation ``i`` takes number ``k`` of
-stream ``i``, whatever the batch, so results do not depend on the batch size, the order or
-the core count. The loops run as plain Python or compiled by numba (a batch's simulations
-over ``prange`` on every core), with the same decisions, bit for bit; the ``engine``
-parameter of every learner chooses, in the one vocabulary of :mod:`apf_robot.engine`.
+([`apf_robot.method.seeding`][apf_robot.method.seeding]): decision ``k`` of simulation ``i`` takes
+number ``k`` of stream ``i``, whatever the batch, so results do not depend on the batch size, the
+order or the core count. The loops run as plain Python or compiled by numba (a batch's simulations
+over ``prange`` on every core), with the same decisions, bit for bit; the ``engine`` parameter of
+every learner chooses, in the one vocabulary of `apf_robot.engine`.
 
-The water-flow method's potentials are :class:`~apf_robot.method.potentials.Potentials`
+The water-flow method's potentials are `Potentials`
 (a mantissa and an integer exponent), which never overflow; a NaN met in a run stops it
-with :class:`~apf_robot.errors.PotentialError` naming the simulation, the trial
+with [`PotentialError`][apf_robot.errors.PotentialError] naming the simulation, the trial
 and the state.
 """
 
@@ -57,7 +57,7 @@ class BatchResult:
     ``paths[i][t]`` (when recorded) is the state sequence of trial ``t`` of simulation
     ``i``, start state included, so it has ``steps + 1`` entries. ``potentials`` is the
     learned field of each simulation at the end, ``(simulations, n_states)``, as
-    overflow-free :class:`Potentials` (None for the baselines); :attr:`fields` gives it as
+    overflow-free `Potentials` (None for the baselines); `fields` gives it as
     float64.
     """
 
@@ -75,23 +75,23 @@ class BatchResult:
     @property
     def fields(self) -> np.ndarray | None:
         """The learned fields as float64 ``(simulations, n_states)``, exactly;
-        :class:`~apf_robot.errors.RangeError` when a potential exceeds float64
-        (use :attr:`potentials` then)."""
+        [`RangeError`][apf_robot.errors.RangeError] when a potential exceeds float64
+        (use `potentials` then)."""
         return None if self.potentials is None else self.potentials.to_float()
 
     def learned_fields(self) -> np.ndarray:
-        """:attr:`fields` of a run that learns a field (the method's); ``ValueError`` for a
+        """`fields` of a run that learns a field (the method's); ``ValueError`` for a
         baseline, which keeps no potentials."""
         return self.learned().to_float()
 
     def learned(self) -> Potentials:
-        """:attr:`potentials` of a run that learns a field; ``ValueError`` for a baseline."""
+        """`potentials` of a run that learns a field; ``ValueError`` for a baseline."""
         if self.potentials is None:
             raise ValueError("this learner keeps no potential field (a baseline's result)")
         return self.potentials
 
     def recorded_paths(self) -> list[list[np.ndarray]]:
-        """:attr:`paths`; ``ValueError`` when the run did not record them
+        """`paths`; ``ValueError`` when the run did not record them
         (``record_paths=True`` does)."""
         if self.paths is None:
             raise ValueError("the run recorded no paths; run it with record_paths=True")
@@ -155,9 +155,9 @@ def run_kernel(
 
     Each simulation draws blocks of uniform numbers from its own generator in ``rngs`` and
     its kernel uses one per decision. Both copies of the kernels make the same decisions
-    (tested bit for bit); ``engine`` chooses which runs (:mod:`apf_robot.engine`:
+    (tested bit for bit); ``engine`` chooses which runs (`apf_robot.engine`:
     ``"auto"`` starts in plain Python and moves to numba's copy after
-    :data:`~apf_robot.engine.JIT_AFTER` decisions where numba is usable).
+    `JIT_AFTER` decisions where numba is usable).
 
     ``parallel`` spreads a batch over the cores (numba's copies only). Returns ``(steps,
     reached, collisions, raised, stopped, failed, paths, decisions, engine)``, the first six
@@ -237,7 +237,7 @@ def run_batch(
     stops: bool = False,
     **kernel: Any,
 ) -> BatchResult:
-    """:func:`run_kernel`'s results as a :class:`BatchResult`: what every learner returns.
+    """`run_kernel`'s results as a `BatchResult`: what every learner returns.
     ``potentials`` is the learned field (the method's; None for a baseline), ``stops``
     keeps the local-minimum flags (plain descent's outcome)."""
     steps, reached, collisions, raised, stopped, failed, paths, n, engine = run_kernel(
@@ -286,17 +286,17 @@ def run_waterflow(
 
     ``field`` is the initial potential ``(n_states,)`` (or ``(simulations, n_states)`` to
     start each simulation from its own learned field), float64 or
-    :class:`~apf_robot.method.potentials.Potentials`. With ``test_step_limit``, one extra
+    `Potentials`. With ``test_step_limit``, one extra
     trial under that limit follows the learning trials (the paper's Table 1 test trial).
-    ``observer`` (one simulation only; e.g. a :class:`apf_robot.files.recording.Recorder`)
+    ``observer`` (one simulation only; e.g. a `apf_robot.files.recording.Recorder`)
     is told of every decision and every trial's end; it does not change the results.
 
-    A failure state is never entered on the field :func:`~apf_robot.method.field.potential`
+    A failure state is never entered on the field [`potential`][apf_robot.method.field.potential]
     builds (a repulsive source is ``+inf`` there, and the planner moves only to a neighbour
     of finite potential, staying put when there is none); on a field that is finite there
     the planner may enter it, and the trial ends ``failed``.
 
-    ``engine`` chooses the kernels' copy (:mod:`apf_robot.engine`: ``"auto"``,
+    ``engine`` chooses the kernels' copy (`apf_robot.engine`: ``"auto"``,
     ``"python"`` or ``"numba"``); ``parallel=False`` keeps numba's copy of a batch on one
     core. A run with an observer makes its decisions one by one in plain Python.
     """
@@ -361,8 +361,8 @@ def _observed(
     ``observer`` of each decision and each trial's end (a recording, say). It draws the
     same numbers as the other paths (one uniform per decision from ``rng``), so it makes
     the same decisions. The observer sees the potentials themselves (the row's
-    :class:`Potentials`, raised in place), and each decision's old and new value as
-    :func:`~apf_robot.method.potentials.value` gives them: a potential beyond float64 is
+    `Potentials`, raised in place), and each decision's old and new value as
+    `value` gives them: a potential beyond float64 is
     shown, never an error or a silent ``inf``."""
     trials = len(step_limits)
     steps = np.zeros(trials, dtype=np.int64)

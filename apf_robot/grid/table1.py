@@ -104,9 +104,9 @@ def table1(
     Random walk: one trial of at most ``random_step_limit`` steps per simulation. This method:
     ``trials`` learning trials (each at most ``max_steps``), then one test trial under
     ``test_step_limit``, per simulation. With ``baselines``, Q-learning and LRTA* (both
-    heuristics; :mod:`apf_robot.grid.baselines`) follow this method's row under the same
+    heuristics; `apf_robot.grid.baselines`) follow this method's row under the same
     protocol, seed and limits; Q-learning's test trial is greedy. ``engine`` chooses the
-    kernels' copy for every learner (:mod:`apf_robot.engine`).
+    kernels' copy for every learner (`apf_robot.engine`).
     """
     check_budget(model.n_states, simulations, trials + 1)  # both, before either runs
     check_budget(model.n_states, simulations, 1, fields=False)

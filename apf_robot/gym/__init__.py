@@ -1,9 +1,10 @@
 """Gymnasium both ways (the ``gym`` extra; gymnasium is imported only in this package).
 
-- :func:`from_gymnasium`: a deterministic grid toy-text environment (FrozenLake, CliffWalking)
-  as a :class:`~apf_robot.method.model.TabularModel` (:mod:`apf_robot.gym.adapter`);
+- [`from_gymnasium`][apf_robot.gym.adapter.from_gymnasium]: a deterministic grid toy-text
+  environment (FrozenLake, CliffWalking) as a [`TabularModel`][apf_robot.method.model.TabularModel]
+  ([`apf_robot.gym.adapter`][apf_robot.gym.adapter]);
 - ``apf_robot/Maze-v0`` and ``apf_robot/Robot-v0``: our worlds as environments
-  (:mod:`apf_robot.gym.envs`), made known to ``gymnasium.make`` when this package is imported
+  (`apf_robot.gym.envs`), made known to ``gymnasium.make`` when this package is imported
   (``import apf_robot.gym``, or ``gymnasium.make("apf_robot.gym:apf_robot/Maze-v0")``, which
   imports it). Gymnasium 1.x has no plugin entry point, and ``import apf_robot`` imports no
   optional library, so registration waits for this import.

@@ -1,11 +1,12 @@
-"""From Gymnasium to the method: a toy-text environment as a :class:`TabularModel`.
+"""From Gymnasium to the method: a toy-text environment as a
+[`TabularModel`][apf_robot.method.model.TabularModel].
 
-:func:`from_gymnasium` reads a discrete environment's transition table
-``env.unwrapped.P[s][a] = [(probability, next_state, reward, terminated)]`` and its grid
+[`from_gymnasium`][apf_robot.gym.adapter.from_gymnasium] reads a discrete environment's transition
+table ``env.unwrapped.P[s][a] = [(probability, next_state, reward, terminated)]`` and its grid
 layout (FrozenLake's ``desc``, CliffWalking's ``shape``), and builds the paper's RL model:
 
 - **states** are the environment's own: state ``s`` is cell ``(s // cols, s % cols)``, which
-  is :class:`~apf_robot.method.space.StateSpace` ``(rows, cols)``'s numbering; coordinates
+  is [`StateSpace`][apf_robot.method.space.StateSpace] ``(rows, cols)``'s numbering; coordinates
   are ``(row, col)``;
 - **actions** keep the environment's order and are named by the move they make (FrozenLake:
   left, down, right, up; CliffWalking: up, right, down, left). Each action's direction is
@@ -127,7 +128,8 @@ def _entering(target, inside, values, n: int, what: str, name: str) -> np.ndarra
 
 
 def from_gymnasium(env) -> TabularModel:
-    """The :class:`TabularModel` of a deterministic grid toy-text environment.
+    """The [`TabularModel`][apf_robot.method.model.TabularModel] of a deterministic grid toy-text
+    environment.
 
     ``env``: made with ``gymnasium.make`` (wrappers are looked through) or bare. See the
     module docstring for what is mapped to what; ``ValueError`` for what is not supported.

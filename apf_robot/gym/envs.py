@@ -1,11 +1,11 @@
 """From the method to Gymnasium: our worlds as environments other RL code can train on.
 
-``apf_robot/Maze-v0`` (:class:`MazeEnv`) is the grid model of a world, exactly the one the
-water-flow planner learns on (its transitions are :func:`~apf_robot.maze.model.maze_model`'s
-arrays). ``apf_robot/Robot-v0`` (:class:`RobotEnv`) is the simulated differential-drive
+``apf_robot/Maze-v0`` (`MazeEnv`) is the grid model of a world, exactly the one the
+water-flow planner learns on (its transitions are [`maze_model`][apf_robot.maze.model.maze_model]'s
+arrays). ``apf_robot/Robot-v0`` (`RobotEnv`) is the simulated differential-drive
 robot of that world (pymunk), driven by wheel speeds. Both take ``world=`` (a bundled
-world's name, a world file's path, or a :class:`~apf_robot.maze.world.World`) and
-``render_mode="rgb_array"``; :func:`apf_robot.gym.register` makes them known to
+world's name, a world file's path, or a [`World`][apf_robot.maze.world.World]) and
+``render_mode="rgb_array"``; `apf_robot.gym.register` makes them known to
 ``gymnasium.make`` (``import apf_robot`` does that when gymnasium is installed).
 """
 
@@ -41,7 +41,7 @@ class MazeEnv(gym.Env):
     """The grid maze of a world.
 
     - **observation**: ``Discrete(n_states)``, the state index of the planner's model, as
-      numbered by :class:`~apf_robot.method.space.StateSpace` (``env.unwrapped.space``:
+      numbered by [`StateSpace`][apf_robot.method.space.StateSpace] (``env.unwrapped.space``:
       ``space.index(row, col, has_key)`` and ``space.cell(obs)``; the key plane after the
       keyless one), row and column 0-based from the map's top left;
     - **action**: ``Discrete(4)`` in the paper's order: 0 down, 1 up, 2 right, 3 left
@@ -113,11 +113,11 @@ class RobotEnv(gym.Env):
 
     - **observation**: ``Box`` float32 ``[x, y, heading, has_key]``: the robot's centre in
       metres (x along columns, y along rows, origin at the map's top-left corner;
-      :mod:`apf_robot.robot.frame`), its heading in radians in ``[-pi, pi]`` from +x towards
+      `apf_robot.robot.frame`), its heading in radians in ``[-pi, pi]`` from +x towards
       +y, and 1.0 once it holds the key;
     - **action**: ``Box`` float32 ``[left, right]``, the wheel rim speeds in m/s, each in
       ``[-max_speed, max_speed]`` (the world's ``[robot]``; out-of-range values are clipped);
-    - **one step** is one control step of the robot loop (:mod:`apf_robot.robot.loop`):
+    - **one step** is one control step of the robot loop (`apf_robot.robot.loop`):
       ``control_substeps`` physics steps of ``physics_dt`` (3 x 1/60 s = 0.05 s);
     - **reward**: the world's ``[rewards]``: ``goal`` on reaching the goal cell with the key
       (the episode then *terminates*), ``obstacle`` for each new contact with a wall or a
@@ -127,10 +127,10 @@ class RobotEnv(gym.Env):
       world's ``time_limit_s`` and the recovery budget are not applied;
     - **start**: the start cell's centre, heading 0;
     - **noise** (``noise=``: a level name ``"low"``, ``"medium"``, ``"high"``, a
-      :class:`~apf_robot.params.NoiseParams`, a dict, or None for the world's ``[noise]``
-      table): as in :mod:`apf_robot.robot.noise`. The actions become the *commanded* wheel
+      [`NoiseParams`][apf_robot.params.NoiseParams], a dict, or None for the world's ``[noise]``
+      table): as in `apf_robot.robot.noise`. The actions become the *commanded* wheel
       speeds, and under pose or heading noise the observation is the robot's *estimate* of
-      its pose (:mod:`apf_robot.robot.estimate`), which the discretizer also uses, so the
+      its pose (`apf_robot.robot.estimate`), which the discretizer also uses, so the
       reported cell, key and goal are what the robot believes; ``info["true_pose"]`` is the
       truth. ``reset(seed=...)`` seeds the noise through ``np_random``: the same seed gives
       the same rollout. The estimator is the world's ``[estimator]`` table, as in the robot
@@ -139,7 +139,7 @@ class RobotEnv(gym.Env):
       at most that);
     - **localisation failures**: as in the robot loop, an estimate that leaves the free
       space (off the map, inside a wall or a closed door) is put back at the nearest point
-      of the reported cell (:class:`~apf_robot.robot.discretize.Relocaliser`), so the
+      of the reported cell (`Relocaliser`), so the
       observation and the reported cell never lie there; each excursion counts once;
     - **info**: ``state`` (the planner's state index), ``cell``, ``has_key``, ``collisions``
       (so far this episode), ``pushes``, ``localization_failures`` (so far this episode),

@@ -1,15 +1,15 @@
-"""MiniGrid both ways: an environment as a :class:`~apf_robot.maze.world.World`, and a learned
+"""MiniGrid both ways: an environment as a [`World`][apf_robot.maze.world.World], and a learned
 path played back in MiniGrid itself (the ``minigrid`` extra; imported only when called).
 
-**In** (:func:`from_minigrid`), after ``env.reset(seed=...)``. What maps, cell by cell (MiniGrid's
-``(x, y)`` is our ``(col, row)``):
+**In** ([`from_minigrid`][apf_robot.gym.minigrid.from_minigrid]), after ``env.reset(seed=...)``.
+What maps, cell by cell (MiniGrid's ``(x, y)`` is our ``(col, row)``):
 
 - ``Wall`` -> wall; ``Goal`` -> the goal; the agent's position -> the start;
 - one ``Key`` with the one locked ``Door`` it opens -> the key and a door cell;
 - closed or open unlocked doors -> free cells (MiniGrid opens them with one ``toggle``);
 - ``Lava`` -> a punishing terminal state: a repulsive source with the obstacle reward, as
   walls are, but moves into it are not blocked; a trial that enters it ends with outcome
-  ``failed`` (:attr:`TabularModel.failure <apf_robot.method.model.TabularModel.failure>`).
+  ``failed`` (`TabularModel.failure`).
   The cells are kept in ``World.lava`` (``World.cells`` keeps them as walls, for pictures
   and the robot, which must not drive over lava). The method never enters lava (its
   potential is ``+inf``), LRTA* never does (it treats the move as blocked), Q-learning does
@@ -21,12 +21,11 @@ path played back in MiniGrid itself (the ``minigrid`` extra; imported only when 
 Anything else (boxes, balls that are not the mission's object, several keys, a locked door
 without its key, a mission without a goal square) is refused with one line naming it.
 
-**Out** (:func:`minigrid_replay`): a path of cells becomes MiniGrid actions: turns (left,
-right) to face the next cell, ``pickup`` for the key, ``toggle`` for a closed door, then
-``forward``; KeyCorridor's last step is ``pickup`` of the ball (after a ``drop`` of the key
-on a free neighbouring cell, as MiniGrid's agent carries one object), Unlock's a ``toggle``.
-The reward and step count are MiniGrid's own.
-"""
+**Out** ([`minigrid_replay`][apf_robot.gym.minigrid.minigrid_replay]): a path of cells becomes
+MiniGrid actions: turns (left, right) to face the next cell, ``pickup`` for the key, ``toggle`` for
+a closed door, then ``forward``; KeyCorridor's last step is ``pickup`` of the ball (after a ``drop``
+of the key on a free neighbouring cell, as MiniGrid's agent carries one object), Unlock's a
+``toggle``. The reward and step count are MiniGrid's own."""
 
 from __future__ import annotations
 
@@ -213,7 +212,8 @@ def _read(env: Any) -> tuple[World, Layout]:
 
 def from_minigrid(env: Any) -> World:
     """A MiniGrid environment, after ``env.reset(seed=...)``, as a world (see the module
-    docstring). Raises :class:`MinigridError` (one line) for what cannot be expressed."""
+    docstring). Raises [`MinigridError`][apf_robot.errors.MinigridError] (one line) for what cannot
+    be expressed."""
     return _read(env)[0]
 
 
@@ -282,9 +282,9 @@ def _cells_of(run: Any) -> list[tuple[int, int]]:
 
 def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
     """Play the path of ``run``'s last trial (of its first simulation) in ``env``, which must be
-    at its reset state (the one :func:`from_minigrid` read).
+    at its reset state (the one [`from_minigrid`][apf_robot.gym.minigrid.from_minigrid] read).
 
-    ``run``: a :func:`~apf_robot.runs.run_grid` result with ``record_paths=True``, or a
+    ``run``: a [`run_grid`][apf_robot.runs.run_grid] result with ``record_paths=True``, or a
     sequence of ``(row, col)`` cells. Steps ``env``; returns MiniGrid's reward and steps.
     """
     _, layout = _read(env)
@@ -343,11 +343,10 @@ def minigrid_table(
     Rows: ``env``, ``seed``, ``learner``, ``success``, ``reward``, ``env_steps`` (of the
     replay), ``outcome``, ``trials_to_settle`` (the first trial from which every trial took
     the optimal number of moves, None if never), ``learning_env_steps`` (MiniGrid actions of
-    all the trials, see :func:`learning_env_steps`), ``failed_trials`` (learning trials that
-    ended in lava, outcome ``failed``: Q-learning's, which learns where lava is by entering
-    it; the method and LRTA* never enter lava), ``optimal_moves``. ``engine``: the
-    kernels' copy of every learner (:mod:`apf_robot.engine`).
-    """
+    all the trials, see [`learning_env_steps`][apf_robot.gym.minigrid.learning_env_steps]),
+    ``failed_trials`` (learning trials that ended in lava, outcome ``failed``: Q-learning's, which
+    learns where lava is by entering it; the method and LRTA* never enter lava), ``optimal_moves``.
+    ``engine``: the kernels' copy of every learner (`apf_robot.engine`)."""
     import gymnasium
     import minigrid  # noqa: F401  (registers the MiniGrid ids)
 

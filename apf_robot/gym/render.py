@@ -1,7 +1,7 @@
 """Pictures of a maze and its agent, drawn with numpy alone (no matplotlib, no pygame).
 
 Images are ``(H, W, 3)`` uint8 RGB arrays, row 0 at the top, the way the map is written
-and the way :mod:`apf_robot.robot.frame` lays out metres (y grows downward).
+and the way `apf_robot.robot.frame` lays out metres (y grows downward).
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ def connected_components(
     (``cut_right[r, c]`` between ``(r, c)`` and ``(r, c + 1)``; an occupancy map's lattice).
 
     Returns ``(rows, cols)`` int: ``-1`` off ``passable``, else a label shared by exactly the
-    cells of one region (see :func:`run_regions`).
+    cells of one region (see `run_regions`).
     """
     passable = np.asarray(passable, dtype=bool)
     run, root = run_regions(passable, cuts)
@@ -28,7 +28,7 @@ def connected_components(
 def run_regions(
     passable: np.ndarray, cuts: tuple[np.ndarray, np.ndarray] | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The regions of ``passable`` (see :func:`connected_components`) as runs.
+    """The regions of ``passable`` (see `connected_components`) as runs.
 
     Each row's runs of passable cells are nodes, joined where runs of neighbouring rows
     overlap; labels then shrink to the smallest run of each region by hooking and pointer
@@ -85,7 +85,7 @@ def joined(
     cuts: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> list[bool]:
     """For each ``(origin, target)`` cell pair, whether ``target`` is in
-    :func:`reachable_cells` of ``origin``: the regions are labelled once for all pairs, and
+    `reachable_cells` of ``origin``: the regions are labelled once for all pairs, and
     no ``(rows, cols)`` label array is made."""
     passable = np.asarray(passable, dtype=bool)
     run, root = run_regions(passable, cuts)
@@ -104,7 +104,7 @@ def reachable_cells(
     cuts: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Cells reachable from ``origin`` by 4-connected moves over ``passable`` (bool array),
-    none crossing ``cuts`` (see :func:`connected_components`)."""
+    none crossing ``cuts`` (see `connected_components`)."""
     labels = connected_components(passable, cuts)
     if labels[origin] < 0:
         out = np.zeros(labels.shape, dtype=bool)

@@ -74,7 +74,8 @@ def maze_cells(rows: int, cols: int, seed: int = 7, loops: int = 12) -> np.ndarr
 
 
 def maze_text(rows: int, cols: int, seed: int = 7, loops: int = 12) -> str:
-    """The maze of :func:`maze_cells` as a map picture: one line per row, no final newline."""
+    """The maze of [`maze_cells`][apf_robot.maze.generate.maze_cells] as a map picture: one line per
+    row, no final newline."""
     cells = maze_cells(rows, cols, seed, loops)
     return "\n".join(cells.view(f"<U{cells.shape[1]}").ravel())
 
@@ -176,8 +177,8 @@ def _open_loops(cells: np.ndarray, side: np.ndarray, door, loops: int, rng) -> N
 def maze_world_text(
     rows: int, cols: int, seed: int = 7, loops: int = 12, name: str = "big_maze"
 ) -> str:
-    """A world file (TOML) holding the maze of :func:`maze_cells`, with its name and a
-    description; the file's parameters are the defaults."""
+    """A world file (TOML) holding the maze of [`maze_cells`][apf_robot.maze.generate.maze_cells],
+    with its name and a description; the file's parameters are the defaults."""
     picture = maze_text(rows, cols, seed, loops)
     return (
         f'name = "{name}"\n'
@@ -187,7 +188,7 @@ def maze_world_text(
 
 
 def maze_world(rows: int, cols: int, seed: int = 7, loops: int = 12, name: str = "big_maze"):
-    """The generated maze as a validated :class:`~apf_robot.maze.world.World`."""
+    """The generated maze as a validated [`World`][apf_robot.maze.world.World]."""
     from apf_robot.maze.world import parse_world
 
     return parse_world(maze_world_text(rows, cols, seed, loops, name), source=f"<{name}>")

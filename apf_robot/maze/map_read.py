@@ -155,7 +155,7 @@ def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.nda
     """``(pixels, obstacle)`` of an image as map_server reads it (see the module docstring).
 
     The image's size is read from its header first and refused if reading it would pass the
-    memory budget (:func:`apf_robot.budget.memory_budget`).
+    memory budget (`apf_robot.budget.memory_budget`).
     """
     from PIL import Image, UnidentifiedImageError
 

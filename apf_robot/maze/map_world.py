@@ -13,17 +13,17 @@ A world file with an ``[occupancy]`` table instead of ``map``::
     inflation = 0.05               # optional: clearance beyond the robot's radius (m)
 
 **Frames.** The map frame is ROS's: metres, y up, ``origin = [x, y, yaw]`` the pose of the
-image's lower-left corner. Internally (:mod:`apf_robot.robot.frame`) x runs along image
+image's lower-left corner. Internally (`apf_robot.robot.frame`) x runs along image
 columns and y down the image rows from its top-left corner; the planning lattice starts at
 that corner, so lattice cell ``(row, col)`` covers pixels ``row*k .. row*k+k-1`` (``k`` pixels
 per cell: ``cell`` must be a whole number of pixels).
 
-The map is read by :mod:`apf_robot.maze.map_read` and inflated by
-:mod:`apf_robot.maze.inflate`; this module checks the table and assembles the lattice.
+The map is read by `apf_robot.maze.map_read` and inflated by
+`apf_robot.maze.inflate`; this module checks the table and assembles the lattice.
 
 **The continuous world** is the obstacle pixels themselves: each image row's runs of obstacle
 pixels are boxes, merged with ``shapely.coverage_union_all`` (GEOS) and simplified with
-``shapely.simplify(..., preserve_topology=True)`` within :data:`SIMPLIFY_PIXELS` of a pixel.
+``shapely.simplify(..., preserve_topology=True)`` within `SIMPLIFY_PIXELS` of a pixel.
 """
 
 from __future__ import annotations
@@ -175,7 +175,8 @@ def door_pixels(shape: tuple[int, int], rect: tuple[float, ...], resolution: flo
 
 @dataclass(frozen=True)
 class Lattice:
-    """What :func:`load_occupancy` hands to :func:`apf_robot.maze.world.parse_world`."""
+    """What `load_occupancy` hands to
+    [`apf_robot.maze.world.parse_world`][apf_robot.maze.world.parse_world]."""
 
     cells: np.ndarray  # (rows, cols) <U1 in the map legend
     start: tuple[int, int]
@@ -189,7 +190,7 @@ def default_cell(resolution: float, radius: float, inflation: float, half_rule: 
     """Pixels per planning cell by default: the fewest whole pixels whose cell is at least
     ``2 * (radius + inflation)`` wide (a corridor one cell wide fits the inflated robot) and
     more than twice ``half_rule`` (the robot's half-cell rule, see
-    :func:`apf_robot.maze.world.parse_world`)."""
+    [`apf_robot.maze.world.parse_world`][apf_robot.maze.world.parse_world])."""
     need = max(2 * (radius + inflation), 2 * half_rule * (1 + 1e-9))
     k = max(1, math.ceil(need / resolution - 1e-9))
     while k * resolution <= 2 * half_rule:
@@ -334,7 +335,7 @@ def _cell_pixels(
     half_rule: float,
 ) -> int:
     """Pixels per planning cell: the table's ``cell`` (a whole number of pixels), else the
-    default (:func:`default_cell`)."""
+    default (`default_cell`)."""
     if "cell" not in table:
         return default_cell(res, robot_radius, inflation, half_rule)
     cell = checked_number(where, "cell", table["cell"], 0, 1000, open_lo=True)

@@ -1,7 +1,8 @@
 """A maze world as the paper's RL model (section 3.2.1).
 
 - states are ``(row, col)`` cells, or ``(row, col, has_key)`` in a world with a key,
-  numbered by :func:`maze_space` (see :class:`~apf_robot.method.space.StateSpace`);
+  numbered by [`maze_space`][apf_robot.maze.model.maze_space] (see
+  [`StateSpace`][apf_robot.method.space.StateSpace]);
 - actions in the paper's order: down, up, right, left (row +1, row -1, col +1, col -1);
 - moving into a wall, off the map, or into a door without the key leaves the agent where it
   is (the action is *blocked*) and earns the obstacle reward;
@@ -11,7 +12,7 @@
 - lava cells (``World.lava``, from MiniGrid; the world's ``cells`` keep them as walls, which
   is what a picture or the robot sees) are *failure* states on every plane: not blocked, a
   repulsive source with the obstacle reward, and a trial that enters one ends ``failed``
-  (:attr:`~apf_robot.method.model.TabularModel.failure`).
+  (`failure`).
 """
 
 from __future__ import annotations

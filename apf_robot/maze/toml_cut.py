@@ -2,7 +2,7 @@
 
 tomllib reads a multi-line basic string one character at a time in Python; a world's map
 is by far its largest string, so it is cut out before tomllib parses the rest (see
-:func:`toml_loads`). Behaviour is tomllib's, value for value and error for error.
+`toml_loads`). Behaviour is tomllib's, value for value and error for error.
 """
 
 from __future__ import annotations

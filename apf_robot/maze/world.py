@@ -19,15 +19,15 @@ A world is a TOML file whose only required key is ``map``, a picture of the maze
     fill_speed = 2.0                  # v in eq. 8
 
 and the robot's tables (``[continuous]``, ``[robot]``, ``[controller]``). Every table, key,
-default, unit and range is defined once, in :mod:`apf_robot.params`.
+default, unit and range is defined once, in [`apf_robot.params`][apf_robot.params].
 
 Map legend: ``#`` wall, ``.`` free, ``S`` start (exactly one), ``G`` goal (exactly one),
 ``K`` key (at most one), ``D`` door cell (any number, only with a key). Cells outside the
 map count as walls. Rows and columns are 0-based in the API and 1-based in error messages
 (the way an editor counts lines).
 
-Every problem is reported as a :class:`WorldError` whose message is one line naming the
-file, what is wrong, where, and how to fix it. Nothing here evaluates the file's content.
+Every problem is reported as a [`WorldError`][apf_robot.errors.WorldError] whose message is one line
+naming the file, what is wrong, where, and how to fix it. Nothing here evaluates the file's content.
 """
 
 from __future__ import annotations
@@ -73,8 +73,8 @@ class World:
 
     ``cells`` is the map as a ``(rows, cols)`` array of single-character strings (the legend
     above). Positions are ``(row, col)`` tuples, 0-based. ``params[table][key]`` holds every
-    world-file parameter of :data:`apf_robot.params.TABLES`, defaults filled in;
-    :meth:`table` gives a table as its dataclass.
+    world-file parameter of `apf_robot.params.TABLES`, defaults filled in;
+    [`table`][apf_robot.maze.world.World.table] gives a table as its dataclass.
     """
 
     name: str
@@ -116,7 +116,8 @@ class World:
         return self.params[table][key]
 
     def table(self, name: str):
-        """A table as its :mod:`apf_robot.params` dataclass: ``world.table("robot")``."""
+        """A table as its [`apf_robot.params`][apf_robot.params] dataclass:
+        ``world.table("robot")``."""
         return P.build(TABLES[name], self.params[name])
 
     def with_params(self, **overrides: dict[str, float]) -> World:
@@ -203,7 +204,7 @@ MAX_WORLD_BYTES = 64 * 1024 * 1024  # 64 MB: a 4000x4000 map is 16 MB
 def load_world(spec: str | Path) -> World:
     """Read and validate a world file (a path, or the name of a bundled world).
 
-    Only a regular file of at most :data:`MAX_WORLD_BYTES` is read (a device, a FIFO or a
+    Only a regular file of at most `MAX_WORLD_BYTES` is read (a device, a FIFO or a
     folder is refused before it is opened); a UTF-8 byte-order mark is skipped.
     """
     path = resolve_world(spec)
@@ -238,7 +239,7 @@ def parse_world(
     """Validate the TOML text of a world; ``source`` names it in error messages.
 
     ``folder`` resolves the relative paths of an ``[occupancy]`` table (see
-    :mod:`apf_robot.maze.map_world`); by default the folder of ``source`` when ``source``
+    `apf_robot.maze.map_world`); by default the folder of ``source`` when ``source``
     names a file (as a sweep's workers pass it), else the current folder.
     """
     text = text.removeprefix("\ufeff")  # a byte-order mark, as some editors write
@@ -390,7 +391,7 @@ def _map_lines(source: str, text: str) -> list[str]:
 
 
 def _map_size(source: str, text: str) -> tuple[int, int]:
-    """``(rows, cols)`` of a map picture as :func:`_map_lines` finds them (the number of rows,
+    """``(rows, cols)`` of a map picture as `_map_lines` finds them (the number of rows,
     the length of the first), without splitting the picture: a walk over the blank lines at
     either end and one count of newlines."""
     lo, hi = 0, len(text)
@@ -415,7 +416,7 @@ def _map_size(source: str, text: str) -> tuple[int, int]:
 def _parse_map(
     source: str, lines: list[str]
 ) -> tuple[np.ndarray, dict[str, list[tuple[int, int]]]]:
-    """The cells and the marked cells (S, G, K, D) of a map's rows (:func:`_map_lines`)."""
+    """The cells and the marked cells (S, G, K, D) of a map's rows (`_map_lines`)."""
     body = "\n".join(lines)
     if body.isascii():
         cells, marks = _ascii_map(source, body, len(lines), len(lines[0]))

@@ -104,7 +104,7 @@ _EXACT = 2.0**52
 @dataclass(frozen=True)
 class _Box:
     """States that are exactly the integer cells of their bounding box, numbered in C order
-    over some order of the coordinates (every :class:`~apf_robot.method.space.StateSpace`:
+    over some order of the coordinates (every [`StateSpace`][apf_robot.method.space.StateSpace]:
     plane, row, col).
 
     Attributes:
@@ -126,7 +126,7 @@ class _Box:
 
     def axis(self, j: int) -> np.ndarray:
         """The values of coordinate ``j``, float ``(shape[j],)``, shaped to broadcast along
-        its place in :attr:`dims`."""
+        its place in `dims`."""
         where = [1] * len(self.order)
         where[self.order.index(j)] = -1
         values: np.ndarray = self.lo[j] + np.arange(int(self.shape[j]), dtype=float)
@@ -134,8 +134,9 @@ class _Box:
 
     @classmethod
     def of_space(cls, space: StateSpace) -> _Box:
-        """The box of a state space's coordinates (:meth:`StateSpace.coords`: row, col and
-        the plane when there are several; planes slowest, then rows, then columns)."""
+        """The box of a state space's coordinates
+        ([`StateSpace.coords`][apf_robot.method.space.StateSpace.coords]: row, col and the plane
+        when there are several; planes slowest, then rows, then columns)."""
         d = len(space.names)
         shape = np.array([space.rows, space.cols, space.planes][:d], dtype=np.int64)
         steps = np.array([space.step(drow=1), space.step(dcol=1), space.step(dplane=1)][:d])
@@ -164,7 +165,7 @@ class _Box:
 
 
 def _lattice_box(coords: np.ndarray) -> _Box | None:
-    """The :class:`_Box` of ``coords`` ``(n, d)`` float, or None when the states are not the
+    """The `_Box` of ``coords`` ``(n, d)`` float, or None when the states are not the
     cells of a box in the C order of some order of the axes.
 
     Cheap: the box is read off the first and last states, each candidate order is tried on a
@@ -211,14 +212,15 @@ def repulsive_potential(
 
     On integer-lattice coordinates (every maze) the sum only visits the lattice offsets
     within ``rho0`` of each source: O(sources x offsets) instead of O(states x sources).
-    Off a lattice it falls back to :func:`repulsive_potential_direct`.
+    Off a lattice it falls back to
+    [`repulsive_potential_direct`][apf_robot.method.field.repulsive_potential_direct].
 
     Three equivalent ways of spreading, chosen by cost. When the states fill their bounding
-    box in index order (every :class:`~apf_robot.method.space.StateSpace`) and the sources
-    are distinct states in increasing order (as :func:`potential` passes them): each offset
-    added from the sources alone (few sources), or one shifted add of the whole source grid
-    per offset (many sources). Otherwise a scatter of every (source, offset) pair. All three
-    add each state's contributions in the order of the sources, as the plain sum does, so
+    box in index order (every [`StateSpace`][apf_robot.method.space.StateSpace]) and the sources
+    are distinct states in increasing order (as [`potential`][apf_robot.method.field.potential]
+    passes them): each offset added from the sources alone (few sources), or one shifted add of the
+    whole source grid per offset (many sources). Otherwise a scatter of every (source, offset) pair.
+    All three add each state's contributions in the order of the sources, as the plain sum does, so
     they agree with it to the last bit.
 
     Args:
@@ -242,7 +244,8 @@ def repulsive_potential(
 def _repulsive(
     coords: np.ndarray, sources: np.ndarray, gains: np.ndarray, rho0: float, box: _Box | None
 ) -> np.ndarray:
-    """:func:`repulsive_potential` with the states' box already found (or None)."""
+    """[`repulsive_potential`][apf_robot.method.field.repulsive_potential] with the states' box
+    already found (or None)."""
     n, dims = coords.shape
     at = box.index_of(sources) if box is not None else None
     if box is not None and at is not None and bool(np.all(at[1:] > at[:-1])):
@@ -412,7 +415,7 @@ def _scatter(
 ) -> np.ndarray:
     """The repulsive sum as a scatter of every (source, offset) pair.
 
-    Sources are taken in chunks of about :data:`SCATTER_BYTES` of temporaries, so a large
+    Sources are taken in chunks of about `SCATTER_BYTES` of temporaries, so a large
     ``rho0`` (many offsets) never needs more memory than that. One chunk is one
     ``bincount``; several are added with ``np.add.at``, which accumulates every state's
     contributions one by one in the same order, so the result is the same to the last bit.
@@ -482,9 +485,9 @@ def potential(
 def _attractive_box(
     box: _Box, sources: np.ndarray, gains: np.ndarray, quadratic_radius: float
 ) -> np.ndarray:
-    """:func:`attractive_potential` over a box's states: the squared distance is summed from
-    one ``(shape[j],)`` array per coordinate, broadcast, in the same order as
-    :func:`_squared_distance` (so each state gets the same additions of the same numbers),
+    """[`attractive_potential`][apf_robot.method.field.attractive_potential] over a box's states:
+    the squared distance is summed from one ``(shape[j],)`` array per coordinate, broadcast, in the
+    same order as `_squared_distance` (so each state gets the same additions of the same numbers),
     and the rest is the same expression, in place."""
     d = quadratic_radius
     u = np.zeros(box.dims)

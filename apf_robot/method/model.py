@@ -1,9 +1,10 @@
 """The tabular RL model: states, actions, transitions and rewards, exposed as arrays.
 
-:class:`TabularModel` is general: nothing in it, in the field or in the planner knows about
-mazes or robots. Builders turn a problem into one: :func:`apf_robot.maze.maze_model` for
-world files, :func:`apf_robot.gym.from_gymnasium` for Gymnasium's toy-text environments.
-"""
+[`TabularModel`][apf_robot.method.model.TabularModel] is general: nothing in it, in the field or in
+the planner knows about mazes or robots. Builders turn a problem into one:
+`apf_robot.maze.maze_model` for world files,
+[`apf_robot.gym.from_gymnasium`][apf_robot.gym.adapter.from_gymnasium] for Gymnasium's toy-text
+environments."""
 
 from __future__ import annotations
 
@@ -23,9 +24,9 @@ class TabularModel:
     Attributes (``n`` states, ``A`` actions, ``d`` coordinates):
         coords: ``(n, d)`` float, finite; each state's coordinates in state space. The field
             measures Euclidean distances between these. Given as None (see
-            :meth:`on_space`), they are the space's (:meth:`StateSpace.coords`), made only
-            when first read: a million-cell keyed world's are 48 MB that its field and its
-            runs never need.
+            [`on_space`][apf_robot.method.model.TabularModel.on_space]), they are the space's
+            ([`StateSpace.coords`][apf_robot.method.space.StateSpace.coords]), made only when first
+            read: a million-cell keyed world's are 48 MB that its field and its runs never need.
         next_state: ``(n, A)`` integer in ``[0, n)``, the state each action leads to (the
             state itself when the action is blocked).
         blocked: ``(n, A)`` bool, True where the action runs into an obstacle.
@@ -35,12 +36,13 @@ class TabularModel:
         start: the index of the start state (neither an obstacle, terminal nor a failure).
         action_names: ``A`` labels for the columns of ``next_state``.
         coord_names: ``d`` labels for the columns of ``coords``.
-        space: the :class:`StateSpace` that numbers the states, when they lie on a grid
+        space: the [`StateSpace`][apf_robot.method.space.StateSpace] that numbers the states, when
+        they lie on a grid
             (every maze and Gymnasium model); None for a model with no grid layout.
         name: what the model is of (a world's name, a Gymnasium id), for result documents.
         failure: ``(n,)`` bool or None (all False), punishing terminal states (MiniGrid's
             lava): a trial that enters one ends there with outcome ``failed``
-            (:data:`apf_robot.outcomes.FAILED`). Moves into them are not blocked; give them a
+            (`apf_robot.outcomes.FAILED`). Moves into them are not blocked; give them a
             negative reward (the obstacle reward) and the field makes each a repulsive
             source, ``+inf`` at the state itself, so the water-flow planner never steps in
             (it moves only to a neighbour of finite potential). Q-learning can step in (the
@@ -170,7 +172,7 @@ class TabularModel:
 
     @property
     def grid_space(self) -> StateSpace:
-        """:attr:`space`, for a model whose states lie on a grid; ``ValueError`` otherwise."""
+        """`space`, for a model whose states lie on a grid; ``ValueError`` otherwise."""
         if self.space is None:
             raise ValueError(
                 f"the model {self.name!r} has no state space: its states are not on a grid"
@@ -187,7 +189,8 @@ class TabularModel:
 
     @functools.cached_property
     def optimal_steps(self) -> int | None:
-        """:func:`shortest_path_length` of the model, computed once (the model is immutable)."""
+        """[`shortest_path_length`][apf_robot.method.model.shortest_path_length] of the model,
+        computed once (the model is immutable)."""
         return shortest_path_length(self)
 
     @functools.cached_property

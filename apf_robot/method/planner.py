@@ -21,17 +21,18 @@ Each decision, for an agent at state ``s`` with field ``U``:
 Raised potentials live in the ``U`` array the caller passes and keeps: they persist across
 the trials of one simulation; a new simulation starts from a fresh copy of the field.
 
-The rule is written once, :func:`decide_scaled`, on overflow-free potentials (a float64
-mantissa and an integer exponent, :mod:`apf_robot.method.potentials`): wherever float64
-stays finite it makes float64's decisions bit for bit (the proof is in that module), and
-beyond it goes on where float64 would give ``+inf``. Its pieces are one helper each: the
-tie rule (:func:`tie_threshold`, :func:`tie_pick` and the scan :func:`tie_scan`, which
-every learner's ties go through) and eq. 8's raise (:func:`fill`). The grid's water-flow
-kernel (:func:`apf_robot.grid.kernels.waterflow_block`) calls it for every decision, in
-plain Python or compiled by numba (tested bit for bit against the plain function);
-:class:`WaterFlowPlanner` calls it for one agent (the robot) or a batch of them on a
-float64 field.
-"""
+The rule is written once, [`decide_scaled`][apf_robot.method.planner.decide_scaled], on
+overflow-free potentials (a float64 mantissa and an integer exponent,
+`apf_robot.method.potentials`): wherever float64 stays finite it makes float64's decisions bit for
+bit (the proof is in that module), and beyond it goes on where float64 would give ``+inf``. Its
+pieces are one helper each: the tie rule ([`tie_threshold`][apf_robot.method.planner.tie_threshold],
+[`tie_pick`][apf_robot.method.planner.tie_pick] and the scan
+[`tie_scan`][apf_robot.method.planner.tie_scan], which every learner's ties go through) and eq. 8's
+raise ([`fill`][apf_robot.method.planner.fill]). The grid's water-flow kernel
+(`apf_robot.grid.kernels.waterflow_block`) calls it for every decision, in plain Python or compiled
+by numba (tested bit for bit against the plain function);
+[`WaterFlowPlanner`][apf_robot.method.planner.WaterFlowPlanner] calls it for one agent (the robot)
+or a batch of them on a float64 field."""
 
 from __future__ import annotations
 
@@ -84,8 +85,8 @@ def tie_pick(u: float, n_ties: int) -> int:
 def tie_scan(vals: Any, base: int, n_actions: int, m: float, u: float) -> int:
     """The tie rule's scan, for every learner: the action draw ``u`` picks among the
     candidates ``vals[base:base + n_actions]`` (lower is better) that tie with their minimum
-    ``m`` (:func:`tie_threshold`); 0 when none does (``m`` NaN). Plain scalar code (compiled
-    into the grid's kernels)."""
+    ``m`` ([`tie_threshold`][apf_robot.method.planner.tie_threshold]); 0 when none does (``m`` NaN).
+    Plain scalar code (compiled into the grid's kernels)."""
     thr = tie_threshold(m)
     n_ties = 0
     for a in range(n_actions):
@@ -138,7 +139,8 @@ class WaterFlowPlanner:
         self, field: np.ndarray, rows: np.ndarray, state: np.ndarray, u: np.ndarray
     ) -> Decisions:
         """One decision for agents ``rows`` of a float64 ``field`` (``(B_total, n)``), in
-        place: :meth:`decide_one` for each agent in turn.
+        place: [`decide_one`][apf_robot.method.planner.WaterFlowPlanner.decide_one] for each agent
+        in turn.
 
         Args:
             field: the potentials, float64, C-contiguous; raised potentials are written in.
@@ -147,10 +149,10 @@ class WaterFlowPlanner:
             u: ``(B,)`` each agent's uniform draw in [0, 1), for the tie rule.
 
         Returns:
-            The :class:`Decisions`, each array ``(B,)``.
+            The [`Decisions`][apf_robot.method.planner.Decisions], each array ``(B,)``.
 
         Raises:
-            PotentialError: as :meth:`decide_one`.
+            PotentialError: as [`decide_one`][apf_robot.method.planner.WaterFlowPlanner.decide_one].
         """
         out = [
             self.decide_one(field[r], int(s), float(x))
@@ -168,7 +170,8 @@ class WaterFlowPlanner:
     def decide_one(
         self, field: np.ndarray, state: int, u: float
     ) -> tuple[int, int, bool, float, float]:
-        """One decision for one agent on a float64 field: :func:`decide_scaled` on it.
+        """One decision for one agent on a float64 field:
+        [`decide_scaled`][apf_robot.method.planner.decide_scaled] on it.
 
         A float64 field is held with every exponent 0 (a mantissa may then be up to
         float64's largest: the comparisons and eq. 8's raise are float64's own, exactly).
@@ -183,8 +186,9 @@ class WaterFlowPlanner:
 
         Raises:
             PotentialError: a neighbour's potential is NaN, or the raised potential
-                exceeds float64 (:meth:`decide_exact` on
-                :class:`~apf_robot.method.potentials.Potentials` goes on there).
+                exceeds float64
+                ([`decide_exact`][apf_robot.method.planner.WaterFlowPlanner.decide_exact] on
+                `Potentials` goes on there).
         """
         nxt, blk, terminal, n_actions = self._flat
         expo = np.zeros(len(field), dtype=np.int64)  # calloc'd: cheap for any n
@@ -203,8 +207,8 @@ class WaterFlowPlanner:
     def decide_exact(
         self, mant: Any, expo: Any, state: int, u: float
     ) -> tuple[int, int, bool, int]:
-        """:func:`decide_scaled` for one agent on overflow-free potentials
-        (:mod:`apf_robot.method.potentials`).
+        """[`decide_scaled`][apf_robot.method.planner.decide_scaled] for one agent on overflow-free
+        potentials (`apf_robot.method.potentials`).
 
         Args:
             mant: the agent's ``(n,)`` float64 mantissas (memoryviews of arrays are
@@ -214,7 +218,8 @@ class WaterFlowPlanner:
             u: its uniform draw in [0, 1).
 
         Returns:
-            :func:`decide_scaled`'s ``(next_state, action, raised, status)``.
+            [`decide_scaled`][apf_robot.method.planner.decide_scaled]'s ``(next_state, action,
+            raised, status)``.
         """
         nxt, blk, terminal, n_actions = self._flat
         return decide_scaled(
@@ -242,8 +247,8 @@ NOT_FINITE = 2  # a raised potential came out non-finite
 
 
 def stop_cause(status: int) -> str:
-    """Why a decision stopped with ``status`` (:data:`NAN_NEIGHBOUR` or
-    :data:`NOT_FINITE`), as a run's error message says it."""
+    """Why a decision stopped with ``status`` (`NAN_NEIGHBOUR` or
+    `NOT_FINITE`), as a run's error message says it."""
     return (
         "a neighbour's potential is NaN"
         if status == NAN_NEIGHBOUR
@@ -265,7 +270,7 @@ def decide_scaled(  # memoryviews in plain Python, arrays when numba compiles it
 ) -> tuple[int, int, bool, int]:
     """Eq. 8, the one statement of the rule: one water-flow decision for one agent at
     state ``s`` with draw ``u``, on overflow-free potentials ``mant x 2^(512 expo)``
-    (:mod:`apf_robot.method.potentials`).
+    (`apf_robot.method.potentials`).
 
     Plain scalar code: in plain Python on memoryviews or lists, and compiled by numba into
     the grid's kernels.
@@ -285,8 +290,8 @@ def decide_scaled(  # memoryviews in plain Python, arrays when numba compiles it
             the scale of the lowest, ``+inf`` where blocked.
 
     Returns:
-        ``(next_state, action, raised, status)``: ``status`` is :data:`OK`, or
-        :data:`NAN_NEIGHBOUR` / :data:`NOT_FINITE`, after which the run must stop (nothing
+        ``(next_state, action, raised, status)``: ``status`` is `OK`, or
+        `NAN_NEIGHBOUR` / `NOT_FINITE`, after which the run must stop (nothing
         is written and the agent stays).
     """
     base = s * n_actions
@@ -332,7 +337,7 @@ def decide_scaled(  # memoryviews in plain Python, arrays when numba compiles it
 
 class DecisionStream:
     """One uniform [0, 1) number per decision for each of ``B`` agents, each from its own
-    :class:`numpy.random.Generator`.
+    `numpy.random.Generator`.
 
     Numbers are drawn in blocks, which gives exactly the same sequence as drawing them one by
     one: agent ``i``'s ``k``-th decision uses the ``k``-th number of its generator whether it

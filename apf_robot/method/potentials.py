@@ -2,7 +2,7 @@
 
 Eq. 8 with ``v = 2`` doubles the lowest neighbour at every filled minimum, so on a settled
 corridor the potential grows like ``2^(0.92 x path length)``; float64 ends at ``2^1024``,
-which a 100x13 serpentine passes (issue 18). A :class:`Potentials` holds each potential as
+which a 100x13 serpentine passes (issue 18). A `Potentials` holds each potential as
 
     U = mantissa x 2^(WINDOW x exponent),   WINDOW = 512,
 
@@ -19,9 +19,9 @@ The exponent reaches ``2^63`` only after about ``2^72`` doublings: far beyond an
 decision at state ``s`` computes, in float64, ``m = min U(s')`` over the open neighbours,
 the tie threshold ``m + 1e-12 |m|``, the tests ``U(s') <= threshold`` and ``U(s) < m``, and,
 at a filled minimum, ``m + (v - 1) |m|`` (or ``(v - 1) |U(s)|`` when ``m = 0``). The
-compiled rule (:func:`apf_robot.method.planner.decide_scaled`) first finds the minimum
-exactly by comparing (exponent, mantissa) pairs, then does the same float64 operations on
-every value multiplied by ``2^(-WINDOW x e_m)``, the minimum's own scale:
+compiled rule ([`apf_robot.method.planner.decide_scaled`][apf_robot.method.planner.decide_scaled])
+first finds the minimum exactly by comparing (exponent, mantissa) pairs, then does the same float64
+operations on every value multiplied by ``2^(-WINDOW x e_m)``, the minimum's own scale:
 
 1. With ``e_m = 0`` nothing is scaled (a value of exponent 1 is multiplied by ``2^512``,
    exactly, as its mantissa is below ``2^256``), so the operations *are* float64's, even
@@ -48,8 +48,8 @@ tie window keeps its meaning: it is computed at the scale of the minimum, so it 
 ``1e-12`` of the minimum at any size.
 
 The one thing this representation cannot hold is a NaN as a potential: a NaN in a field is
-refused before a run (:func:`check_start`), and a NaN met during a run stops it with
-:class:`PotentialError` naming the simulation, the trial and the state.
+refused before a run (`check_start`), and a NaN met during a run stops it with
+[`PotentialError`][apf_robot.errors.PotentialError] naming the simulation, the trial and the state.
 """
 
 from __future__ import annotations
@@ -147,7 +147,8 @@ class Potentials:
         return fits
 
     def to_float(self) -> np.ndarray:
-        """The float64 values, exactly; :class:`RangeError` if some exceed float64."""
+        """The float64 values, exactly; [`RangeError`][apf_robot.errors.RangeError] if some exceed
+        float64."""
         if not self.fits_float().all():
             raise RangeError(
                 f"{int((~self.fits_float()).sum())} potential(s) exceed float64 (up to "
@@ -181,8 +182,8 @@ class Potentials:
 
 def value(f: float, e: int) -> float | Potentials:
     """The canonical potential ``f x 2^(WINDOW e)`` as a float when float64 holds it
-    (exactly), else as a one-value :class:`Potentials`: what an observer is told of the
-    potential at a state (:mod:`apf_robot.observer`). Plain scalar code, cheap enough for
+    (exactly), else as a one-value `Potentials`: what an observer is told of the
+    potential at a state (`apf_robot.observer`). Plain scalar code, cheap enough for
     every decision."""
     if e == 0:
         return f
@@ -194,7 +195,7 @@ def value(f: float, e: int) -> float | Potentials:
 
 
 def as_potentials(field: np.ndarray | Potentials) -> Potentials:
-    """``field`` as :class:`Potentials`: itself if it is one, else the exact canonical form
+    """``field`` as `Potentials`: itself if it is one, else the exact canonical form
     of float64 values."""
     return field if isinstance(field, Potentials) else Potentials.from_float(field)
 

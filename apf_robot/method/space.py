@@ -1,14 +1,15 @@
 """The numbering of states: the one place that turns coordinates into indices and back.
 
-A :class:`StateSpace` is a grid of ``rows x cols`` cells, stacked ``planes`` times along an
-extra flag coordinate (``has_key`` in the key-and-door maze). State ``s`` is::
+A [`StateSpace`][apf_robot.method.space.StateSpace] is a grid of ``rows x cols`` cells, stacked
+``planes`` times along an extra flag coordinate (``has_key`` in the key-and-door maze). State ``s``
+is::
 
     s = plane * rows * cols + row * cols + col
 
 so a per-state array of shape ``(n,)`` reshapes to ``(planes, rows, cols)`` with
-:meth:`StateSpace.as_planes`. Coordinates are ``(row, col)``, or ``(row, col, plane)``
-when there is more than one plane; they are what the field measures distances between.
-"""
+[`StateSpace.as_planes`][apf_robot.method.space.StateSpace.as_planes]. Coordinates are ``(row,
+col)``, or ``(row, col, plane)`` when there is more than one plane; they are what the field measures
+distances between."""
 
 from __future__ import annotations
 
@@ -45,7 +46,8 @@ class StateSpace:
 
     @property
     def names(self) -> tuple[str, ...]:
-        """The coordinate names, in the order of :meth:`coords`' columns."""
+        """The coordinate names, in the order of
+        [`coords`][apf_robot.method.space.StateSpace.coords]' columns."""
         return ("row", "col", self.plane_name) if self.planes > 1 else ("row", "col")
 
     def index(self, row: Any, col: Any, plane: Any = 0) -> Any:
@@ -97,7 +99,8 @@ class StateSpace:
         return r, c, plane
 
     def coords(self) -> np.ndarray:
-        """``(n, d)`` float: every state's coordinates (:attr:`names`), in index order."""
+        """``(n, d)`` float: every state's coordinates
+        ([`names`][apf_robot.method.space.StateSpace.names]), in index order."""
         out = np.empty((self.n, len(self.names)))
         # filled through a (planes, rows, cols, d) view: no (n,) integer temporaries
         view = out.reshape(self.planes, self.rows, self.cols, -1)

@@ -1,10 +1,10 @@
 """The robot as it moves and senses, one control step at a time.
 
-A :class:`Body` is one trial's (or episode's) robot: the pymunk physics driven by the
-wheel speeds its noise (:mod:`apf_robot.robot.noise`) turns the commanded ones into, the
-pushes it receives, and the pose it believes (:mod:`apf_robot.robot.estimate`, fed with
+A `Body` is one trial's (or episode's) robot: the pymunk physics driven by the
+wheel speeds its noise (`apf_robot.robot.noise`) turns the commanded ones into, the
+pushes it receives, and the pose it believes (`apf_robot.robot.estimate`, fed with
 the wheels' odometry and the pose measurements; the true pose when its sensing is
-noiseless). The closed loop (:mod:`apf_robot.robot.loop`) and the
+noiseless). The closed loop (`apf_robot.robot.loop`) and the
 ``Robot-v0`` environment both step the robot through it, so they cannot disagree on what
 noise does.
 """
@@ -23,7 +23,7 @@ from apf_robot.robot.physics import Physics, drive
 class Body:
     """A robot at ``pose`` ``(x, y, heading)`` in ``cworld``; ``noise`` starts its trial here.
 
-    After each :meth:`tick`, ``true`` is the robot's pose and ``seen`` the pose it believes,
+    After each `tick`, ``true`` is the robot's pose and ``seen`` the pose it believes,
     in metres and radians.
     """
 

@@ -6,7 +6,7 @@ key is held from the moment the reported cell is the key cell. A position off th
 never reported.
 
 A believed position outside the free space (off the map, inside a wall or a closed door) is
-never turned into a state either: :class:`Relocaliser` counts it as a localisation failure
+never turned into a state either: `Relocaliser` counts it as a localisation failure
 (once per excursion) and puts the estimate back into the reported cell, before the
 discretizer sees it. The robot loop and ``Robot-v0`` both use it.
 """

@@ -3,7 +3,7 @@
 Walls are the union of their cells (``shapely.union_all``), simplified so that collinear
 vertices go; door cells form a separate geometry so the door can open; the key, goal and
 start cells are regions. A one-cell frame of walls surrounds the map, because cells outside
-the map count as walls. Coordinates follow :mod:`apf_robot.frame`.
+the map count as walls. Coordinates follow `apf_robot.frame`.
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def build(world: World, cell_size: float) -> ContinuousWorld:
     """The continuous world of ``world`` with square cells of ``cell_size`` metres.
 
     A world made from an occupancy map drives in the map's own obstacle polygons (see
-    :mod:`apf_robot.maze.map_world`), framed by the image's edges, with its door rectangle.
+    `apf_robot.maze.map_world`), framed by the image's edges, with its door rectangle.
     """
     frame = Frame(cell_size)
     if world.occupancy is not None:

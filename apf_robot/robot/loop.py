@@ -7,17 +7,17 @@ if the robot ended up somewhere other than where it was sent (counted as a ``dev
 A trial's ``steps`` counts planner decisions, as on the grid.
 
 The planner of simulation ``i`` draws its tie-breaking numbers from the same stream as the
-grid runner's simulation ``i`` (:mod:`apf_robot.method.seeding`), one per decision. So a continuous
-run makes exactly the grid run's decisions for the same seed whenever the robot lands where
-it was sent.
+grid runner's simulation ``i`` ([`apf_robot.method.seeding`][apf_robot.method.seeding]), one per
+decision. So a continuous run makes exactly the grid run's decisions for the same seed whenever the
+robot lands where it was sent.
 
-The robot may be imperfect (:mod:`apf_robot.robot.noise`): its wheels do not turn as
-commanded, it sees its pose only through noisy measurements (:mod:`apf_robot.robot.estimate`
+The robot may be imperfect (`apf_robot.robot.noise`): its wheels do not turn as
+commanded, it sees its pose only through noisy measurements (`apf_robot.robot.estimate`
 makes the estimate that the controller and the discretizer use), and people push it. The
 planner still decides from the reported state. Per trial the loop counts (see
-:class:`~apf_robot.robot.trial.ContinuousTrial`) ``deviations``, ``misreports`` (a reported
+`ContinuousTrial`) ``deviations``, ``misreports`` (a reported
 cell change at which the robot's true centre lies in another cell), ``pushes``,
-``recoveries`` (:mod:`apf_robot.robot.recovery`) and ``localization_failures``.
+``recoveries`` (`apf_robot.robot.recovery`) and ``localization_failures``.
 
 **Localisation failures.** When the estimate leaves the free space (off the map, inside a
 wall or a closed door), the loop never turns it into a state: it counts a failure (once per
@@ -78,8 +78,8 @@ class ContinuousRun:
     @property
     def field(self) -> np.ndarray:
         """The learned field as float64 ``(n_states,)``;
-        :class:`~apf_robot.errors.RangeError` if it has grown beyond float64
-        (keep :attr:`potentials` then)."""
+        [`RangeError`][apf_robot.errors.RangeError] if it has grown beyond float64
+        (keep `potentials` then)."""
         return self.potentials.to_float()
 
     @property
@@ -114,13 +114,13 @@ def run_continuous(
     """``trials`` trials of simulation ``simulation`` of run ``seed`` on the robot.
 
     ``field`` is the starting potential ``(n_states,)``, float64 or
-    :class:`~apf_robot.method.potentials.Potentials` (a grid-learned field beyond float64's
+    `Potentials` (a grid-learned field beyond float64's
     range, say): the planner raises it in overflow-free form, making float64's decisions
     wherever float64 stays finite, so no size of potential stops a run. A NaN or ``-inf`` in
-    it is a :class:`~apf_robot.errors.PotentialError` before the first trial.
+    it is a [`PotentialError`][apf_robot.errors.PotentialError] before the first trial.
     Parameters default to the world's tables. ``noise_seed`` (default ``seed``) seeds the
     noise alone, so two runs can share the planner's numbers and differ in their noise.
-    ``observer`` (e.g. a :class:`apf_robot.files.recording.Recorder`) is told of every
+    ``observer`` (e.g. a `apf_robot.files.recording.Recorder`) is told of every
     decision, decimated poses, events and each trial's end; it does not change the results.
     """
     loop = _Loop(

@@ -1,6 +1,6 @@
 """An imperfect robot: what its wheels, its localization and the people around it do to it.
 
-:class:`Noise` draws, for one simulation, everything the ``[noise]`` table asks for:
+`Noise` draws, for one simulation, everything the ``[noise]`` table asks for:
 
 - **wheel speed** (``wheel_speed``): each wheel turns at ``commanded * (1 + e)``, ``e ~
   N(0, wheel_speed^2)`` drawn per wheel and control tick: the multiplicative model of
@@ -10,16 +10,16 @@
   robot curves), like UMBmark's unequal wheel diameters;
 - **localization** (``pose``, ``heading``): every control tick the robot measures its position
   with ``N(0, pose^2)`` error per axis (metres) and its heading with ``N(0, heading^2)``
-  (radians); :mod:`apf_robot.robot.estimate` turns the measurements into the pose it acts on;
+  (radians); `apf_robot.robot.estimate` turns the measurements into the pose it acts on;
 - **pushes** (``push_rate``, ``push_impulse``): a Poisson process of ``push_rate`` pushes per
   simulated minute; each is an impulse of ``push_impulse`` N s at the robot's centre, in a
   uniformly random direction.
 
-Every number comes from the simulation's physics stream (:data:`seeding.PHYSICS`), one
-sub-stream per component (:func:`seeding.substream`), never from the planner's stream: noise
-never changes which random numbers the planner sees, and switching one component on does not
-change another's draws. With every key 0 nothing is drawn and nothing is changed.
-"""
+Every number comes from the simulation's physics stream (`seeding.PHYSICS`), one
+sub-stream per component ([`seeding.substream`][apf_robot.method.seeding.substream]), never from the
+planner's stream: noise never changes which random numbers the planner sees, and switching one
+component on does not change another's draws. With every key 0 nothing is drawn and nothing is
+changed."""
 
 from __future__ import annotations
 

@@ -12,10 +12,10 @@ disc's heading. Wall contacts stay hard because the disc itself is dynamic.
 
 **No tunnelling.** pymunk detects a contact only once the shapes overlap, so a disc that
 moves far in one step (a violent push) can sink deep into a wall or cross it. Each physics
-step in which the disc would move more than :data:`SPLIT_ABOVE` (so not at the robot's own
+step in which the disc would move more than `SPLIT_ABOVE` (so not at the robot's own
 top speed) is split into equal substeps, as many as it takes for the disc to move at most
-:data:`TRAVEL` (and half its radius) per substep at its speed when the step begins, up to
-:data:`MAX_SPLIT`. A disc faster than that resolves (23 m/s for the default robot), or
+`TRAVEL` (and half its radius) per substep at its speed when the step begins, up to
+`MAX_SPLIT`. A disc faster than that resolves (23 m/s for the default robot), or
 one the contact solver speeds up within a step beyond what its substeps resolve (a kick
 seen when a squeezed disc is solved in very short substeps), is slowed to that speed; each
 such clip is counted in ``speed_clips``. ``max_penetration_m`` is

@@ -93,7 +93,7 @@ class Recovery:
 
     def start(self, t: float, x: float, y: float) -> str:
         """Start the next recovery at ``t`` from the estimated position ``(x, y)``; its phase
-        (one of :data:`LADDER`). A ``re-plan`` ends at once: the caller decides again."""
+        (one of `LADDER`). A ``re-plan`` ends at once: the caller decides again."""
         what = LADDER[self.rung % len(LADDER)]
         self.rung += 1
         self.count += 1

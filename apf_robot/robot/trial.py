@@ -1,8 +1,8 @@
 """One trial on the robot, as a record: the one home of its fields.
 
-:class:`ContinuousTrial` is what the closed loop returns per trial. Every list of its fields
+`ContinuousTrial` is what the closed loop returns per trial. Every list of its fields
 elsewhere (the result documents' trials, the sweep table's columns, the summed counts, the
-recording's per-trial series) is derived from it with :func:`dataclasses.fields`, so adding
+recording's per-trial series) is derived from it with `dataclasses.fields`, so adding
 a field here adds it everywhere. Fields whose metadata says ``record=False`` (the decisions
 and the poses) stay out of the documents. Importing this module loads numpy alone.
 """

@@ -1,10 +1,10 @@
 """Parameter sweeps: a TOML spec's Cartesian product of tasks, run on Dask distributed.
 
-- :mod:`~apf_robot.sweep.spec`: the spec file, validated up front (:func:`load_spec`);
-- :mod:`~apf_robot.sweep.tasks`: one task as a pure function of its inputs (:func:`run_task`);
-- :mod:`~apf_robot.sweep.store`: the results table, written as tasks finish (resume);
-- :mod:`~apf_robot.sweep.cluster`: the tasks on a LocalCluster or a running cluster
-  (:func:`run_sweep`); the only module that imports dask.
+- `spec`: the spec file, validated up front (`load_spec`);
+- `tasks`: one task as a pure function of its inputs (`run_task`);
+- `store`: the results table, written as tasks finish (resume);
+- `cluster`: the tasks on a LocalCluster or a running cluster
+  (`run_sweep`); the only module that imports dask.
 """
 
 from apf_robot.errors import SpecError, SweepError

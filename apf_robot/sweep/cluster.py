@@ -1,14 +1,14 @@
 """Running a sweep's tasks on Dask distributed: a LocalCluster here, or an existing cluster.
 
 This is the only module that imports dask. Tasks go to the scheduler as they are; their
-rows are stored as each one finishes (:class:`~apf_robot.sweep.store.Store`), a task that
+rows are stored as each one finishes (`Store`), a task that
 fails is reported with its parameters and error while the others go on, and a worker that
 dies mid-task is the scheduler's business: it runs the task again elsewhere. Everything is
 bounded: a scheduler address is checked (its form, exit 2) and tried (a refused or silent
 port fails at once, before anything is written), starting workers times out, and a sweep
 whose cluster has had no worker for ``no_worker_timeout`` seconds stops (what finished is
 kept). The output is written only when every task has its rows
-(:class:`~apf_robot.sweep.store.Store`); an interrupted sweep (Ctrl-C, SIGTERM) or one with
+(`Store`); an interrupted sweep (Ctrl-C, SIGTERM) or one with
 failed tasks keeps its parts for the next run and says how many tasks are stored.
 """
 
@@ -39,7 +39,7 @@ _ADDRESS = re.compile(r"^(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9._-]+):(\
 def scheduler_host(address: str) -> tuple[str, int] | None:
     """``(host, port)`` of a scheduler address (``tcp://host:8786``, ``tls://...``,
     ``host:8786``; None for an in-process ``inproc://`` one); anything else is an
-    :class:`~apf_robot.errors.InputError`."""
+    [`InputError`][apf_robot.errors.InputError]."""
     if address.startswith("inproc://") and len(address) > len("inproc://"):
         return None
     m = _ADDRESS.match(address)
@@ -222,7 +222,7 @@ def _run(todo, store, report, scheduler, workers, quiet, stream, connect_timeout
 
 
 def _timed(task: Task) -> tuple[list[dict], float]:
-    """:func:`run_task` on a worker, with its own run time in seconds."""
+    """`run_task` on a worker, with its own run time in seconds."""
     t = time.perf_counter()
     rows = run_task(task)
     return rows, time.perf_counter() - t
@@ -268,7 +268,7 @@ def _bar(total: int, initial: int, quiet: bool, stream):
 
 def _local_cluster(workers: int, timeout: float):
     """A LocalCluster of ``workers`` processes with one thread each, started within
-    ``timeout`` seconds (else :class:`SweepError`)."""
+    ``timeout`` seconds (else [`SweepError`][apf_robot.errors.SweepError])."""
     from distributed import LocalCluster
 
     box: dict = {}

@@ -13,23 +13,21 @@
 
 A task is one (world, mode, parameter combination, seed); the sweep runs the Cartesian
 product. Everything is checked here, before any work: an unknown key (with a suggestion), a
-value of the wrong type or out of its range (:func:`apf_robot.params.check`), an unknown
-world, a parameter no swept mode uses, a repeated value (``[2, 2.0]`` and ``[0.0, -0.0]``
-are repeats), a count out of range (seeds up to 2^63 - 1, simulations and trials up to
-10^6, ``max_steps`` up to 10^9, as on the command line), a sweep of more than
-:data:`MAX_TASKS` tasks (counted before any is built), a task too large for the memory
-budget (:mod:`apf_robot.budget`). The spec and the worlds it lists are read as world files
-are: regular files only (a FIFO or a device is refused before it is opened), the spec at
-most :data:`MAX_SPEC_BYTES`, each world at most
-:data:`~apf_robot.maze.world.MAX_WORLD_BYTES`. Every problem is a :class:`SpecError` (an
-:class:`~apf_robot.errors.InputError`) whose message is one line naming the file, the key
-and the fix.
+value of the wrong type or out of its range ([`apf_robot.params.check`][apf_robot.params.check]), an
+unknown world, a parameter no swept mode uses, a repeated value (``[2, 2.0]`` and ``[0.0, -0.0]``
+are repeats), a count out of range (seeds up to 2^63 - 1, simulations and trials up to 10^6,
+``max_steps`` up to 10^9, as on the command line), a sweep of more than `MAX_TASKS` tasks (counted
+before any is built), a task too large for the memory budget (`apf_robot.budget`). The spec and the
+worlds it lists are read as world files are: regular files only (a FIFO or a device is refused
+before it is opened), the spec at most `MAX_SPEC_BYTES`, each world at most `MAX_WORLD_BYTES`. Every
+problem is a [`SpecError`][apf_robot.errors.SpecError] (an
+[`InputError`][apf_robot.errors.InputError]) whose message is one line naming the file, the key and
+the fix.
 
-Parameters are generic: any ``table.key`` of :data:`apf_robot.params.TABLES` may be swept,
+Parameters are generic: any ``table.key`` of `apf_robot.params.TABLES` may be swept,
 so a table added there is sweepable with no change here. A top-level list of named noise
-levels (``noise = ["none", "low"]``) is accepted only where :mod:`apf_robot.params` defines
-``NOISE_LEVELS``.
-"""
+levels (``noise = ["none", "low"]``) is accepted only where [`apf_robot.params`][apf_robot.params]
+defines ``NOISE_LEVELS``."""
 
 from __future__ import annotations
 
@@ -121,7 +119,7 @@ class WorldSource:
 
 @dataclass(frozen=True)
 class Task:
-    """One run of a sweep: a pure function of these fields (see :func:`run_task`).
+    """One run of a sweep: a pure function of these fields (see `run_task`).
 
     ``params`` holds ``(table.key, value)`` pairs in the spec's order; ``noise`` a noise
     level's name or None.

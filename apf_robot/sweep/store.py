@@ -12,7 +12,7 @@ one. (The parts folder can be read as one table: ``pyarrow.parquet.read_table(fo
 Resume trusts nothing it finds. A rerun reads the earlier output and every part and keeps
 a task's rows only when they are exactly its simulations x trials, each once; a task with
 rows missing or repeated, and a part that cannot be read, is dropped (the part deleted) and
-run again, and :attr:`Store.notes` says so.
+run again, and `Store.notes` says so.
 """
 
 from __future__ import annotations
@@ -37,9 +37,8 @@ def _pa():
 class Store:
     """The results of ``spec`` at ``out`` (see the module docstring).
 
-    Refuses (:class:`OutputError`, before any work) an output that holds rows of tasks that
-    are not in ``spec`` or other columns: that is another sweep's table.
-    """
+    Refuses ([`OutputError`][apf_robot.errors.OutputError], before any work) an output that holds
+    rows of tasks that are not in ``spec`` or other columns: that is another sweep's table."""
 
     def __init__(self, out: str | Path, spec: Spec):
         self.out = check_writable(out)
@@ -196,7 +195,7 @@ class Store:
 
     def consolidate(self) -> int:
         """Write every stored row to the output (atomically), then drop the parts folder.
-        Only for a complete sweep (:meth:`complete`). Returns the number of rows."""
+        Only for a complete sweep (`complete`). Returns the number of rows."""
         if not self.complete():
             raise RuntimeError("consolidate() needs every task's rows")
         table = self.table()

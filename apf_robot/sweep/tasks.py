@@ -1,9 +1,9 @@
-"""One sweep task, run anywhere: a pure function from a :class:`Task` to its rows.
+"""One sweep task, run anywhere: a pure function from a `Task` to its rows.
 
 A task carries its world file's text, not a path, so a worker on another machine needs
 only apf-robot installed. Its rows (one per simulation and trial) are the same wherever and
 whenever it runs: every random stream derives from the task's seed
-(:mod:`apf_robot.method.seeding`).
+([`apf_robot.method.seeding`][apf_robot.method.seeding]).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ COLUMNS = (
 def task_world(task: Task) -> World:
     """The task's world with its parameter values (and noise level) applied: the level
     replaces the ``[noise]`` table, swept ``noise.*`` keys then override single values
-    (:func:`apf_robot.runs.with_noise`)."""
+    ([`apf_robot.runs.with_noise`][apf_robot.runs.with_noise])."""
     from apf_robot.runs import with_noise
 
     world = parse_world(task.world.text, source=task.world.source)

@@ -100,7 +100,21 @@ def _start_field(
 @dataclass(frozen=True, eq=False)
 class GridRun:
     """A grid run: ``result`` holds arrays ``(simulations, trials)``; see
-    [`to_dict`][apf_robot.runs.GridRun.to_dict]."""
+    [`to_dict`][apf_robot.runs.GridRun.to_dict].
+
+    Attributes:
+        name: the world's (or the model's) name.
+        source: the world file's path, or None (a bundled world's name, a bare model).
+        seed: the run's seed (every simulation's stream derives from it).
+        parameters: what the run's document records: ``rho0`` (cells), ``quadratic_radius``
+            (cells), ``fill_speed``, a world's ``rewards``, ``max_steps`` (decisions per trial)
+            and ``load_field`` (the field file's path, or None).
+        optimal_steps: the breadth-first optimum from the start (decisions), or None when the
+            goal cannot be reached.
+        result: the batch: ``steps``, ``reached``, ``collisions``, ``raised`` and ``failed``,
+            each ``(simulations, trials)``, and the learned fields.
+        model: the tabular model the run learned on.
+    """
 
     name: str
     source: str | None
@@ -177,15 +191,48 @@ def run_grid(
 ) -> GridRun:
     """Learn on the grid: ``simulations`` independent simulations of ``trials`` trials.
 
-    ``world_or_model``: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
-    file's path, or any [`TabularModel`][apf_robot.method.model.TabularModel] (from
-    [`apf_robot.gym.from_gymnasium`][apf_robot.gym.adapter.from_gymnasium], say). ``field``: the
-    starting potential, ``(n_states,)`` or a field file's path; by default the model's own (eqs.
-    5-7). ``overrides``: ``rho0``, ``quadratic_radius``, ``fill_speed``, and for a world also
-    ``goal`` and ``obstacle``. ``observer`` (one simulation only) is told of each decision (a
-    `Recorder`, say). ``model``: the world's [`maze_model`][apf_robot.maze.model.maze_model], when
-    the caller has built it already (it must be of this world, overrides included). ``engine``: the
-    kernels' copy (`apf_robot.engine`)."""
+    Every simulation starts from the same field and learns its own raised potentials from
+    trial to trial; its draws come from its own stream of ``seed``, so a simulation's result
+    does not depend on how many run beside it.
+
+    Args:
+        world_or_model: a [`World`][apf_robot.maze.world.World], a bundled world's name or a
+            world file's path, or any [`TabularModel`][apf_robot.method.model.TabularModel]
+            (from [`from_gymnasium`][apf_robot.gym.adapter.from_gymnasium], say).
+        trials: trials per simulation (each from the start to a terminal state, a failure
+            state or ``max_steps``).
+        simulations: independent simulations, each with its own stream of ``seed``.
+        seed: the run's seed.
+        max_steps: the step limit of one trial (decisions).
+        field: the starting potential, an array ``(n_states,)`` or a field file's path (read
+            against the world's cells); by default the model's own (eqs. 5-7).
+        record_paths: keep every trial's state sequence (``result.recorded_paths()``).
+        progress: called with the number of trials just finished (for a progress bar).
+        observer: told of each decision (a `Recorder`, say); one simulation only.
+        model: the world's [`maze_model`][apf_robot.maze.model.maze_model], when the caller
+            has built it already (it must be of this world, overrides included).
+        engine: the kernels' copy, ``"auto"``, ``"python"`` or ``"numba"``
+            (`apf_robot.engine`).
+        **overrides: parameters by key name: ``rho0`` (cells), ``quadratic_radius`` (cells),
+            ``fill_speed``, and for a world also ``goal`` and ``obstacle`` (rewards).
+
+    Returns:
+        The [`GridRun`][apf_robot.runs.GridRun]; its ``to_dict()`` is ``run --mode grid
+        --out``'s document.
+
+    Raises:
+        InputError: a bad argument, before any work: a bad world file
+            ([`WorldError`][apf_robot.errors.WorldError]), a field file that is not this
+            world's ([`FieldFileError`][apf_robot.errors.FieldFileError]), a run larger than
+            the memory budget ([`BudgetError`][apf_robot.errors.BudgetError]), a bad
+            ``engine`` or the old ``single=``/``jit=``.
+        TypeError: an override that is no parameter of the allowed tables (with the nearest
+            key name).
+        ValueError: a ``field`` array of another shape than ``(n_states,)``, or a field file
+            for a model with no state space.
+        PotentialError: a NaN met in a potential during the run (naming the simulation, trial
+            and state).
+    """
     if isinstance(world_or_model, TabularModel):
         world, model = None, world_or_model
         fp, pp = model_params(overrides)
@@ -230,7 +277,20 @@ def run_grid(
 
 @dataclass(frozen=True, eq=False)
 class RobotRun:
-    """A run on the simulated robot; ``run`` is the `ContinuousRun`."""
+    """A run on the simulated robot.
+
+    Attributes:
+        world: the world as run, overrides and noise level applied.
+        seed: the run's seed.
+        parameters: what the run's document records: the grid's (``rho0``, ``fill_speed``, ...,
+            see [`GridRun`][apf_robot.runs.GridRun]), each robot table (``continuous``,
+            ``robot``, ``controller``, ``recovery``, ``estimator``, ``noise``: lengths in
+            metres, times in seconds, angles in radians), ``noise_level`` (its name or None)
+            and ``load_field``.
+        optimal_steps: the breadth-first optimum from the start (decisions), or None.
+        run: the `apf_robot.robot.loop.ContinuousRun`: ``trials`` (one record each), the
+            learned ``potentials``, ``wall_time_s`` and ``real_time_factor``.
+    """
 
     world: World
     seed: int
@@ -320,17 +380,45 @@ def run_robot(
 ) -> RobotRun:
     """Drive (and learn on) the simulated robot: ``trials`` trials of one simulation.
 
-    ``field``: the starting potential, float64 or
-    `Potentials` of any size (a grid-learned one, say:
-    ``run_grid(...).result.learned()[0]``), or a field file's path; by default the world's
-    own. The robot plans on overflow-free potentials, as the grid does. ``noise``: a level
-    name (``"low"``, ``"medium"``, ...), a [`NoiseParams`][apf_robot.params.NoiseParams] or a dict;
-    by default the world's ``[noise]`` table (none). ``noise_seed`` (default ``seed``)
-    seeds the noise alone.
-    ``overrides``: any key of the ``[field]``, ``[planner]``, ``[continuous]``, ``[robot]``,
-    ``[controller]``, ``[recovery]`` or ``[estimator]`` tables (``kind="constant_gain"``).
-    Simulation ``simulation`` of run ``seed`` makes the grid's decisions for the same seed
-    wherever the robot lands where it was sent.
+    The robot plans on overflow-free potentials, as the grid does. Simulation ``simulation``
+    of run ``seed`` makes the grid's decisions for the same seed wherever the robot lands
+    where it was sent.
+
+    Args:
+        world: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
+            file's path.
+        trials: trials of the one simulation.
+        seed: the run's seed (the planner's draws).
+        field: the starting potential ``(n_states,)``, float64 or `Potentials` of any size (a
+            grid-learned one, say: ``run_grid(...).result.learned()[0]``), or a field file's
+            path; by default the world's own.
+        noise: a level name (``"low"``, ``"medium"``, ``"high*4"``, ...), a
+            [`NoiseParams`][apf_robot.params.NoiseParams] or a dict of ``[noise]`` keys; by
+            default the world's ``[noise]`` table (none).
+        max_steps: the step limit of one trial (decisions, one per cell change).
+        simulation: which simulation's stream of ``seed`` the robot draws from.
+        noise_seed: seeds the noise alone (default ``seed``).
+        model: the world's [`maze_model`][apf_robot.maze.model.maze_model], when the caller
+            has built it already (overrides included).
+        record_poses: keep every trial's poses (metres, radians).
+        progress: called with the number of trials just finished.
+        observer: told of each decision and control step (a `Recorder`, say).
+        **overrides: any key of the ``[field]``, ``[planner]``, ``[continuous]``,
+            ``[robot]``, ``[controller]``, ``[recovery]`` or ``[estimator]`` tables
+            (``kind="constant_gain"``, ``cell_size=0.4`` in metres, ...).
+
+    Returns:
+        The [`RobotRun`][apf_robot.runs.RobotRun]; its ``to_dict()`` is ``run --mode
+        continuous --out``'s document.
+
+    Raises:
+        InputError: a bad argument, before any work: a bad world file or noise level
+            ([`WorldError`][apf_robot.errors.WorldError]), a field file that is not this
+            world's ([`FieldFileError`][apf_robot.errors.FieldFileError]), a world larger than
+            the memory budget ([`BudgetError`][apf_robot.errors.BudgetError]).
+        TypeError: an override that is no parameter of the allowed tables.
+        ValueError: a ``field`` array of another shape than ``(n_states,)``.
+        PotentialError: a NaN met in a potential during the run.
     """
     from apf_robot.robot.loop import run_continuous
 
@@ -404,7 +492,16 @@ def decision_agreement(paths: list[np.ndarray], trials, space) -> dict[str, Any]
 
 @dataclass(frozen=True, eq=False)
 class Comparison:
-    """The same seed on the grid and on the robot, and the grid-learned field on the robot."""
+    """The same seed on the grid and on the robot, and the grid-learned field on the robot.
+
+    Attributes:
+        world: the world as run.
+        seed: the seed of all three runs.
+        grid: the grid run, ``learning_trials`` trials of one simulation, paths recorded.
+        robot: the robot's learning run on the same starting field, same trials and seed.
+        transfer: one robot trial on the grid's learned field.
+        learning_trials: the number of trials of ``grid`` and ``robot``.
+    """
 
     world: World
     seed: int
@@ -469,11 +566,32 @@ def compare(
     engine: E.Engine = "auto",
 ) -> Comparison:
     """``trials`` trials on the grid and on the robot with one seed, then the grid-learned
-    field driven once by the robot (both under ``noise``, see
-    [`run_robot`][apf_robot.runs.run_robot]). ``observer`` follows the robot's learning run.
-    ``model`` and ``field``: the world's model and starting field, when the caller has built them
-    (see [`prepare`][apf_robot.runs.prepare]). ``engine``: the grid run's kernels' copy
-    (`apf_robot.engine`)."""
+    field driven once by the robot (both under ``noise``).
+
+    Args:
+        world: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
+            file's path.
+        trials: learning trials of the grid run and of the robot run.
+        seed: the seed of all three runs.
+        max_steps: the step limit of one trial (decisions).
+        noise: the robot's noise, as [`run_robot`][apf_robot.runs.run_robot] takes it.
+        progress: called with the number of trials just finished (both learning runs).
+        observer: follows the robot's learning run.
+        model: the world's model, when the caller has built it
+            (see [`prepare`][apf_robot.runs.prepare]).
+        field: the starting field ``(n_states,)``, when the caller has built it; by default
+            the world's own.
+        engine: the grid run's kernels' copy, ``"auto"``, ``"python"`` or ``"numba"``
+            (`apf_robot.engine`).
+
+    Returns:
+        The [`Comparison`][apf_robot.runs.Comparison]; its ``to_dict()`` is ``compare
+        --out``'s document.
+
+    Raises:
+        InputError: a bad world, noise level or ``engine``, before any work.
+        PotentialError: a NaN met in a potential during a run.
+    """
     world = world if isinstance(world, World) else load_world(world)
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field

@@ -131,8 +131,19 @@ def from_gymnasium(env) -> TabularModel:
     """The [`TabularModel`][apf_robot.method.model.TabularModel] of a deterministic grid toy-text
     environment.
 
-    ``env``: made with ``gymnasium.make`` (wrappers are looked through) or bare. See the
-    module docstring for what is mapped to what; ``ValueError`` for what is not supported.
+    See the module docstring for what is mapped to what.
+
+    Args:
+        env: a toy-text env (FrozenLake, CliffWalking, ...), made with ``gymnasium.make``
+            (wrappers are looked through) or bare.
+
+    Returns:
+        The model, on a [`StateSpace`][apf_robot.method.space.StateSpace] of the env's grid.
+
+    Raises:
+        ValueError: an env that is not supported: no grid layout or transition table
+            ``env.unwrapped.P``, a stochastic transition, an action that is not a one-cell
+            move, two actions with the same move (the message names the supported envs).
     """
     name = _name(env)
     u = getattr(env, "unwrapped", env)

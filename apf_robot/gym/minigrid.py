@@ -60,9 +60,15 @@ FAMILIES = (
 
 @dataclass(frozen=True)
 class MinigridReplay:
-    """A path played in MiniGrid: ``success`` (the episode ended with a positive reward),
-    MiniGrid's ``reward`` and ``env_steps``, and ``outcome``: ``reached``, ``failed`` (lava),
-    ``step_limit`` (MiniGrid truncated the episode) or ``incomplete`` (the path ended first)."""
+    """A path played in MiniGrid.
+
+    Attributes:
+        success: the episode ended with a positive reward.
+        reward: MiniGrid's summed reward of the episode.
+        env_steps: MiniGrid actions taken (turns, moves, pick-ups, toggles).
+        outcome: ``reached``, ``failed`` (lava), ``step_limit`` (MiniGrid truncated the
+            episode) or ``incomplete`` (the path ended first).
+    """
 
     success: bool
     reward: float
@@ -212,8 +218,20 @@ def _read(env: Any) -> tuple[World, Layout]:
 
 def from_minigrid(env: Any) -> World:
     """A MiniGrid environment, after ``env.reset(seed=...)``, as a world (see the module
-    docstring). Raises [`MinigridError`][apf_robot.errors.MinigridError] (one line) for what cannot
-    be expressed."""
+    docstring).
+
+    Args:
+        env: a MiniGrid env (``gymnasium.make("MiniGrid-...")``, wrappers looked through),
+            reset and not stepped.
+
+    Returns:
+        The [`World`][apf_robot.maze.world.World]: MiniGrid's ``(x, y)`` as ``(row, col) =
+        (y, x)``, lava as wall cells listed in ``lava``.
+
+    Raises:
+        MinigridError: (one line) an env that is not reset, has taken steps, or holds what a
+            world cannot express.
+    """
     return _read(env)[0]
 
 
@@ -284,8 +302,18 @@ def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
     """Play the path of ``run``'s last trial (of its first simulation) in ``env``, which must be
     at its reset state (the one [`from_minigrid`][apf_robot.gym.minigrid.from_minigrid] read).
 
-    ``run``: a [`run_grid`][apf_robot.runs.run_grid] result with ``record_paths=True``, or a
-    sequence of ``(row, col)`` cells. Steps ``env``; returns MiniGrid's reward and steps.
+    Args:
+        env: the MiniGrid env, at its reset state; it is stepped.
+        run: a [`run_grid`][apf_robot.runs.run_grid] result with ``record_paths=True``, or a
+            sequence of ``(row, col)`` cells.
+
+    Returns:
+        The [`MinigridReplay`][apf_robot.gym.minigrid.MinigridReplay]: MiniGrid's reward,
+        steps and the episode's outcome.
+
+    Raises:
+        MinigridError: an env that is not at its reset state.
+        ValueError: a run without recorded paths, or a path that jumps (not one move).
     """
     _, layout = _read(env)
     cells = _cells_of(run)

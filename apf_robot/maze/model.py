@@ -40,8 +40,21 @@ def maze_model(world: World) -> TabularModel:
     states fit: a move's target is its own state plus the move's index step, and it is
     blocked by its own cell, the target cell or the map's edge, each read off a shifted
     slice of the obstacle array (no gather of targets); only the cell next to the key
-    (whose move changes plane) is set apart. A million-cell keyed world takes a few tens of
-    milliseconds and about 30 bytes per state beyond the model itself.
+    (whose move changes plane) is set apart, so a large world needs no per-state Python and
+    only a few bytes per state beyond the model itself (docs/speed.md).
+
+    Args:
+        world: a validated world.
+
+    Returns:
+        The [`TabularModel`][apf_robot.method.model.TabularModel] on the world's
+        [`StateSpace`][apf_robot.method.space.StateSpace] (two planes, key carried or not,
+        when the world has a key).
+
+    Raises:
+        ValueError: not for a validated world; only a model that fails
+            [`TabularModel`][apf_robot.method.model.TabularModel]'s checks (a world built by
+            hand, bypassing [`load_world`][apf_robot.maze.world.load_world]).
     """
     space = maze_space(world)
     planes, rows, cols = space.shape

@@ -75,6 +75,20 @@ class World:
     above). Positions are ``(row, col)`` tuples, 0-based. ``params[table][key]`` holds every
     world-file parameter of `apf_robot.params.TABLES`, defaults filled in;
     [`table`][apf_robot.maze.world.World.table] gives a table as its dataclass.
+
+    Attributes:
+        name: the world's name (its file's stem unless the file names it).
+        description: the file's free-text description.
+        cells: ``(rows, cols)`` array of single-character strings, the map (the legend above).
+        start: the start cell ``(row, col)``.
+        goal: the goal cell ``(row, col)``.
+        key: the key's cell, or None in a world without a door.
+        doors: the door cells, ``((row, col), ...)``; a door opens with the key.
+        params: ``params[table][key]``, every parameter with defaults filled in (units in
+            `apf_robot.params`: cells, metres, seconds, radians).
+        source: where the world came from (a file's path, ``"<string>"``).
+        occupancy: the map a world of an ``[occupancy]`` table was made from, or None.
+        lava: MiniGrid lava: wall cells that end an episode (``failed``).
     """
 
     name: str
@@ -206,6 +220,18 @@ def load_world(spec: str | Path) -> World:
 
     Only a regular file of at most `MAX_WORLD_BYTES` is read (a device, a FIFO or a
     folder is refused before it is opened); a UTF-8 byte-order mark is skipped.
+
+    Args:
+        spec: a world file's path, or a bundled world's name (``"key_door"``, ``"u_trap"``).
+
+    Returns:
+        The parsed, validated [`World`][apf_robot.maze.world.World].
+
+    Raises:
+        WorldError: (one line, naming the file and the fix) a file that cannot be read, is not
+            a regular file or is too large, or whose contents are not a valid world.
+        MapError: an ``[occupancy]`` map that cannot be read or used.
+        BudgetError: a map whose lattice exceeds the memory budget (``APF_ROBOT_MEMORY_GB``).
     """
     path = resolve_world(spec)
     source = one_line(str(path))

@@ -456,6 +456,22 @@ def potential(
     per-source sums (slow; for checking). When the states are the cells of a box (every
     maze) both sums are taken over the box's axes: the same operations on the same numbers,
     so the same bits.
+
+    Args:
+        model: the tabular model; its positive rewards are attractive sources, its negative
+            ones repulsive, each weighted by ``|R(s)|``.
+        rho0: the repulsive sources' influence distance (eq. 6), in the units of
+            ``model.coords`` (cells for a maze); > 0.
+        quadratic_radius: ``d`` of eq. 5, where the attractive term turns from quadratic to
+            conical (same units); > 0, ``inf`` as in the paper.
+        direct: use the plain per-source sums instead of the separable ones.
+
+    Returns:
+        ``(n_states,)`` float64: U(s), ``+inf`` at obstacles and repulsive sources.
+
+    Raises:
+        ZeroDivisionError: ``rho0 == 0``; the arguments are not checked here (a world's
+            ``[field]`` table is, by `apf_robot.params`).
     """
     att = model.attractive_sources
     rep = model.repulsive_sources

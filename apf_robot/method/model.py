@@ -21,7 +21,9 @@ from apf_robot.method.space import StateSpace
 class TabularModel:
     """A deterministic tabular model, checked on construction (``ValueError`` otherwise).
 
-    Attributes (``n`` states, ``A`` actions, ``d`` coordinates):
+    Shapes below: ``n`` states, ``A`` actions, ``d`` coordinates.
+
+    Attributes:
         coords: ``(n, d)`` float, finite; each state's coordinates in state space. The field
             measures Euclidean distances between these. Given as None (see
             [`on_space`][apf_robot.method.model.TabularModel.on_space]), they are the space's
@@ -36,9 +38,9 @@ class TabularModel:
         start: the index of the start state (neither an obstacle, terminal nor a failure).
         action_names: ``A`` labels for the columns of ``next_state``.
         coord_names: ``d`` labels for the columns of ``coords``.
-        space: the [`StateSpace`][apf_robot.method.space.StateSpace] that numbers the states, when
-        they lie on a grid
-            (every maze and Gymnasium model); None for a model with no grid layout.
+        space: the [`StateSpace`][apf_robot.method.space.StateSpace] that numbers the states,
+            when they lie on a grid (every maze and Gymnasium model); None for a model with no
+            grid layout.
         name: what the model is of (a world's name, a Gymnasium id), for result documents.
         failure: ``(n,)`` bool or None (all False), punishing terminal states (MiniGrid's
             lava): a trial that enters one ends there with outcome ``failed``
@@ -49,6 +51,8 @@ class TabularModel:
             obstacle reward, no future); LRTA*, which knows the model, treats such a move as
             blocked; a random walk enters and fails. Disjoint from ``terminal`` and
             ``obstacle``; never the start.
+        coords_from_space: True when ``coords`` are the space's own, made from it on first
+            read (given as None); set on construction, not an argument.
     """
 
     coords: np.ndarray
@@ -240,6 +244,17 @@ def shortest_path_length(model: TabularModel) -> int | None:
     Level by level: a wide frontier (an open room) is expanded with array operations, a
     narrow one (a maze's corridors, tens of thousands of levels deep) in plain Python over
     memoryviews of the same arrays, where numpy's per-call cost would dominate.
+
+    Args:
+        model: a validated model.
+
+    Returns:
+        The number of actions of a shortest path from ``model.start`` to a terminal state, or
+        None when none is reachable.
+
+    Raises:
+        MemoryError: only when the ``n_states`` bytes of its visited set cannot be allocated
+            (nothing else: a validated model's tables are consistent).
     """
     n, n_actions = model.next_state.shape
     nxt = np.ascontiguousarray(model.next_state)

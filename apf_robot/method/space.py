@@ -21,7 +21,14 @@ import numpy as np
 
 @dataclass(frozen=True)
 class StateSpace:
-    """``rows x cols`` cells times ``planes`` values of a flag named ``plane_name``."""
+    """``rows x cols`` cells times ``planes`` values of a flag named ``plane_name``.
+
+    Attributes:
+        rows: cells per column of the grid, at least 1.
+        cols: cells per row of the grid, at least 1.
+        planes: values of the flag (2 for a key that is carried or not), at least 1.
+        plane_name: the flag's name, the third coordinate's label when ``planes > 1``.
+    """
 
     rows: int
     cols: int

@@ -334,7 +334,7 @@ def run_waterflow(
 
 def _views(args: tuple) -> tuple:
     """The arguments with 1-D arrays as memoryviews and 2-D ones as lists of row
-    memoryviews: plain Python indexes these several times faster than numpy arrays. The
+    memoryviews: plain Python indexes these faster than numpy arrays (no scalar boxing). The
     kernels run on them unchanged; the compiled ones take the arrays themselves."""
     out: list[object] = []
     for a in args:

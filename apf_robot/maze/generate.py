@@ -13,9 +13,8 @@ The draws are exactly those of the original ``scripts/generate_maze.py`` (one
 ``rng.integers(k)`` per step of the search with ``k > 1`` open neighbours, in the order down,
 up, right, left, then one shuffle of the candidate walls), so the same arguments give the
 same maze: ``worlds/big_maze.toml`` is ``maze_text(31, 41, seed=7, loops=12)``. Where that
-script walked the maze cell by cell (over seven minutes at 501x501), this one keeps the
-tree's depth from the search and labels the two sides of the door once, so a 1001x1001 maze
-takes about a second.
+script walked the maze cell by cell, this one keeps the tree's depth from the search and
+labels the two sides of the door once instead.
 """
 
 from __future__ import annotations

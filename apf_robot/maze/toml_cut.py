@@ -23,7 +23,7 @@ def toml_loads(text: str) -> dict[str, Any]:
     """``tomllib.loads(text)``, faster for a world with a large map.
 
     tomllib reads a basic string (``\"\"\"...\"\"\"``) one character at a time in Python,
-    about 0.1 s per million cells. When the file's first triple quote opens a top-level
+    which dominates the reading of a large map. When the file's first triple quote opens a top-level
     ``map = \"\"\"`` whose picture holds no escapes, quotes or control characters, the
     picture is cut out and tomllib parses the rest with blank lines in its place (so error
     positions do not move); the picture is then put back as it was. Anything else goes to

@@ -166,7 +166,7 @@ class World:
 
 def _cells_equal(cells: np.ndarray, ch: str) -> np.ndarray:
     """``cells == ch``, on the code points when the cells are single UTF-32 characters (an
-    integer comparison, many times faster than numpy's string one)."""
+    integer comparison, which is cheaper than numpy's string one)."""
     if cells.dtype.kind == "U" and cells.dtype.itemsize == 4:
         codes = cells.view(cells.dtype.byteorder.replace("|", "=") + "u4")
         return codes == ord(ch)

@@ -9,23 +9,25 @@ reached the top.
 
 from __future__ import annotations
 
+import contextlib
 import signal
+import sys
+from collections.abc import Iterator
+from typing import Any
 
 from apf_robot.errors import Terminated
 
-_shield = {"depth": 0, "held": None, "pending": None}
+_shield: dict[str, Any] = {"depth": 0, "held": None, "pending": None}
 
 
-def shielded():
+def shielded() -> contextlib.AbstractContextManager[None]:
     """A block that a stopping signal must not cut short (closing a recording, renaming a
     set of outputs into place): a signal handler that calls `held_signal` inside it
     holds the signal instead of raising; when the block ends the held signal is raised
     again, unless an exception (the first signal's, say) is already on its way out."""
-    import contextlib
-    import sys
 
     @contextlib.contextmanager
-    def block():
+    def block() -> Iterator[None]:
         _shield["depth"] += 1
         try:
             yield
@@ -51,7 +53,8 @@ def pending_signal() -> int | None:
     """A stopping signal that arrived and was raised but never reached the top (an
     exception raised inside a callback that swallows exceptions, such as a garbage-collector
     hook); None once the command has handled it."""
-    return _shield["pending"]
+    pending: int | None = _shield["pending"]
+    return pending
 
 
 def signal_handled() -> None:

@@ -32,6 +32,7 @@ import stat
 import zipfile
 import zlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -83,7 +84,7 @@ def save_field(
     write_atomic(path, buf.getvalue())
 
 
-def _bad(path, why: str) -> FieldFileError:
+def _bad(path: object, why: str) -> FieldFileError:
     return FieldFileError(f"{path}: not a field file written by --save-field ({why})")
 
 
@@ -158,7 +159,7 @@ def load_field(
     return Potentials(pots.mantissa, pots.exponent, source=str(p))
 
 
-def _read_members(zf: zipfile.ZipFile, p: Path, name: str, space: StateSpace) -> dict:
+def _read_members(zf: zipfile.ZipFile, p: Path, name: str, space: StateSpace) -> dict[str, Any]:
     infos = zf.infolist()
     if len(infos) > 2 * len(MEMBERS[2]):
         raise _bad(p, f"it holds {len(infos):,} members; a field file holds at most six")
@@ -223,7 +224,7 @@ def _read_members(zf: zipfile.ZipFile, p: Path, name: str, space: StateSpace) ->
     return arrays
 
 
-def _short(shape: tuple) -> str:
+def _short(shape: tuple[int, ...]) -> str:
     text = str(shape)
     return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
 

@@ -51,6 +51,7 @@ import tempfile
 import threading
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -165,7 +166,7 @@ class Recorder:
         path: str | Path,
         world: World,
         frame: Frame,
-        meta: dict,
+        meta: dict[str, Any],
         field: np.ndarray | Potentials,
         *,
         continuous: bool = False,
@@ -213,7 +214,7 @@ class Recorder:
             raise RuntimeError("the recording is closed")
         return self._stream
 
-    def _begin(self, world: World, meta: dict, field: np.ndarray | Potentials) -> None:
+    def _begin(self, world: World, meta: dict[str, Any], field: np.ndarray | Potentials) -> None:
         self._untouched = as_potentials(field).copy()
         lg = log10_field(field)
         finite = lg[np.isfinite(lg) & (self._untouched.mantissa > 0)]
@@ -224,12 +225,12 @@ class Recorder:
         self.trial = 0
         self._since_field = 0
         self._trial_events = 0
-        self._buf: list[tuple] = []
-        self._events: list[tuple] = []
-        self._waypoints: list[tuple] = []
-        self._seen: list[tuple] = []
-        self._seen_path: list = []
-        self._path: list = [self.frame.centre(*world.start)]
+        self._buf: list[tuple[Any, ...]] = []
+        self._events: list[tuple[Any, ...]] = []
+        self._waypoints: list[tuple[Any, ...]] = []
+        self._seen: list[tuple[Any, ...]] = []
+        self._seen_path: list[Any] = []
+        self._path: list[Any] = [self.frame.centre(*world.start)]
         meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
         self.rec.log(
             "meta/run",
@@ -245,7 +246,7 @@ class Recorder:
     def __enter__(self) -> Recorder:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: object, tb: object) -> None:
         if exc_type is not None:
             self.event(f"run ended early: {exc_type.__name__}", "ERROR")
         self.close()
@@ -280,7 +281,7 @@ class Recorder:
             raise
 
     @staticmethod
-    def _disconnect(rec) -> bool:
+    def _disconnect(rec: Any) -> bool:
         """Close ``rec`` (flush, footer) within `CLOSE_TIMEOUT_S`; False if it hangs
         (rerun's file writer never returns once a write has failed)."""
         done = threading.Event()
@@ -392,7 +393,8 @@ class Recorder:
         f = (x - i)[..., None]
         rgb = _RAMP[i] * (1 - f) + _RAMP[i + 1] * f
         rgb[~np.isfinite(plane)] = (25, 25, 25)
-        return rgb.astype(np.uint8)
+        out: np.ndarray = rgb.astype(np.uint8)
+        return out
 
     def log_field(self, field: np.ndarray | Potentials) -> None:
         """The field's images and surface, now (float64 or overflow-free potentials)."""
@@ -425,7 +427,7 @@ class Recorder:
         )
         self._since_field = 0
 
-    def series(self, name: str, values) -> None:
+    def series(self, name: str, values: Any) -> None:
         """A per-trial series logged after the fact (``compare``'s grid run, say)."""
         for i, v in enumerate(values):
             self.rec.set_time("trial", sequence=i + 1)
@@ -480,7 +482,14 @@ class Recorder:
         # in-trial events are sent in one batch per trial: a log call each costs ~70 us
         self._events.append((self.step, self.sim_time + t, text, level))
 
-    def pose(self, t: float, x: float, y: float, heading: float, estimate=None) -> None:
+    def pose(
+        self,
+        t: float,
+        x: float,
+        y: float,
+        heading: float,
+        estimate: tuple[float, float, float] | None = None,
+    ) -> None:
         """A decimated robot pose, ``t`` seconds into the current trial; ``estimate`` is the
         ``(x, y, heading)`` the robot believed, when its sensing is noisy."""
         self._buf.append((self.sim_time + t, x, y, heading))
@@ -602,7 +611,7 @@ class Recorder:
         self._trial_events = 0
 
 
-def _rings(geom) -> list:
+def _rings(geom: Any) -> list[Any]:
     """Every ring of a (multi)polygon, exterior and interiors."""
     out = []
     for poly in getattr(geom, "geoms", [geom]):

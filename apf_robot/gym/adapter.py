@@ -38,6 +38,7 @@ depends on the move rather than only on the state entered.
 from __future__ import annotations
 
 from collections import Counter
+from typing import Any
 
 import numpy as np
 
@@ -51,13 +52,13 @@ SUPPORTED = (
 )
 
 
-def _name(env) -> str:
+def _name(env: Any) -> str:
     u = getattr(env, "unwrapped", env)
     spec = getattr(env, "spec", None) or getattr(u, "spec", None)
     return spec.id if spec is not None else type(u).__name__
 
 
-def _layout(env, n: int, name: str) -> StateSpace:
+def _layout(env: Any, n: int, name: str) -> StateSpace:
     """The grid of a toy-text environment, checked against its number of states."""
     u = getattr(env, "unwrapped", env)
     desc = getattr(u, "desc", None)
@@ -77,7 +78,9 @@ def _layout(env, n: int, name: str) -> StateSpace:
     return space
 
 
-def _transitions(P, n: int, n_actions: int, name: str):
+def _transitions(
+    P: Any, n: int, n_actions: int, name: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(next, reward, done)``, each ``(n, A)``, of a deterministic table; ValueError if not."""
     nxt = np.zeros((n, n_actions), dtype=np.int64)
     rew = np.zeros((n, n_actions))
@@ -112,7 +115,7 @@ def _directions(space: StateSpace, nxt: np.ndarray, name: str) -> np.ndarray:
     return np.array(deltas, dtype=np.int64)
 
 
-def _entering(target, inside, values, n: int, what: str, name: str) -> np.ndarray:
+def _entering(target: Any, inside: Any, values: Any, n: int, what: str, name: str) -> np.ndarray:
     """The one value of ``values`` per state entered (NaN where none); ValueError if several."""
     out = np.full(n, np.nan)
     t, v = target[inside], values[inside].astype(float)
@@ -127,7 +130,7 @@ def _entering(target, inside, values, n: int, what: str, name: str) -> np.ndarra
     return out
 
 
-def from_gymnasium(env) -> TabularModel:
+def from_gymnasium(env: Any) -> TabularModel:
     """The [`TabularModel`][apf_robot.method.model.TabularModel] of a deterministic grid toy-text
     environment.
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -74,34 +75,37 @@ class MazeEnv(gym.Env):
         self._obstacle = float(self.world.param("rewards", "obstacle"))
         self._state = self.model.start
 
-    def _info(self, blocked: bool) -> dict:
+    def _info(self, blocked: bool) -> dict[str, Any]:
         r, c, key = self.model.grid_space.cell(self._state)
         return {"cell": (int(r), int(c)), "has_key": bool(key), "blocked": blocked}
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
         self._state = self.model.start
         info = self._info(False)
         info["failed"] = False
         return int(self._state), info
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[int, float, bool, bool, dict[str, Any]]:
         if not self.action_space.contains(action):
             raise ValueError(f"action must be in {self.action_space}, got {action!r}")
         a = int(action)
         blocked = bool(self.model.blocked[self._state, a])
         self._state = int(self.model.next_state[self._state, a])
         goal = bool(self.model.terminal[self._state])
-        failed = bool(self.model.failure[self._state])  # a punishing end (lava)
+        failure = self.model.failure
+        failed = failure is not None and bool(failure[self._state])  # a punishing end (lava)
         reward = self._goal if goal else self._obstacle if blocked or failed else 0.0
         info = self._info(blocked)
         info["failed"] = failed
         return int(self._state), reward, goal or failed, False, info
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        r, c, key = self.model.space.cell(self._state)
+        r, c, key = self.model.grid_space.cell(self._state)
         px = MAZE_CELL_PX
         img = maze_image(self.world, px, door_open=bool(key), key_taken=bool(key))
         draw_disc(img, (c + 0.5) * px, (r + 0.5) * px, 0.35 * px, AGENT)
@@ -152,8 +156,8 @@ class RobotEnv(gym.Env):
         self,
         world: World | str | Path = "key_door",
         render_mode: str | None = None,
-        noise=None,
-    ):
+        noise: Any = None,
+    ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
         self.world, self.noise_level = with_noise(_world(world), noise)
@@ -197,7 +201,7 @@ class RobotEnv(gym.Env):
         obs = np.array([x, y, wrap(heading), key], dtype=np.float32)
         return np.clip(obs, self._low, self._high)
 
-    def _info(self) -> dict:
+    def _info(self) -> dict[str, Any]:
         d = self.discretizer
         return {
             "state": int(d.state),
@@ -210,12 +214,14 @@ class RobotEnv(gym.Env):
             "true_pose": tuple(float(v) for v in self.physics.pose),
         }
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self._new_episode(int(self.np_random.integers(0, 2**63 - 1)))
         return self._obs(), self._info()
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,) or not np.isfinite(a).all():
             raise ValueError(f"action must be two finite wheel speeds (m/s), got {action!r}")
@@ -236,7 +242,7 @@ class RobotEnv(gym.Env):
         reward = new_hits * self._obstacle + (self._goal if terminated else 0.0)
         return self._obs(), float(reward), terminated, False, self._info()
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
         px = ROBOT_CELL_PX

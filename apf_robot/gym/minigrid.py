@@ -188,9 +188,9 @@ def _read(env: Any) -> tuple[World, Layout]:
         cells[key] = KEY
     cells[start], cells[goal] = START, GOAL
     from apf_robot import params as P
-    from apf_robot.maze.world import TABLES, check_world
+    from apf_robot.maze.world import check_world
 
-    params = {t: P.defaults(t) for t in TABLES}
+    params = {t: P.defaults(t) for t in P.TABLES}
     world = World(
         name=name,
         description=f"MiniGrid {name}: {getattr(u, 'mission', '')}",

@@ -6,6 +6,8 @@ and the way `apf_robot.robot.frame` lays out metres (y grows downward).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from apf_robot.maze.world import World
@@ -35,7 +37,7 @@ def maze_image(world: World, cell_px: int, door_open: bool, key_taken: bool) -> 
     return np.repeat(np.repeat(colours, cell_px, axis=0), cell_px, axis=1)
 
 
-def draw_disc(img: np.ndarray, x: float, y: float, radius: float, colour) -> None:
+def draw_disc(img: np.ndarray, x: float, y: float, radius: float, colour: Any) -> None:
     """Fill the pixels whose centres lie within ``radius`` of ``(x, y)`` (pixels), in place."""
     h, w = img.shape[:2]
     x0, x1 = max(int(x - radius), 0), min(int(x + radius) + 2, w)
@@ -47,7 +49,7 @@ def draw_disc(img: np.ndarray, x: float, y: float, radius: float, colour) -> Non
     img[y0:y1, x0:x1][inside] = colour
 
 
-def draw_segment(img: np.ndarray, a, b, colour, samples: int = 32) -> None:
+def draw_segment(img: np.ndarray, a: Any, b: Any, colour: Any, samples: int = 32) -> None:
     """A one-pixel line from ``a`` to ``b`` (pixel ``(x, y)`` pairs), in place."""
     h, w = img.shape[:2]
     t = np.linspace(0.0, 1.0, samples)

@@ -47,7 +47,8 @@ def run_regions(
     left[:, 1:] = passable[:, :-1]
     if cuts is not None:
         left[:, 1:] &= ~cuts[0]
-    run = np.cumsum((passable & ~left).ravel(), dtype=itype)
+    # annotated: numpy's stubs cannot tell from a chosen dtype that the labels are integers
+    run: np.ndarray = np.cumsum((passable & ~left).ravel(), dtype=itype)
     np.subtract(run, 1, out=run)
     n_runs = int(run[-1]) + 1 if run.size else 0
     if n_runs == 0:
@@ -61,7 +62,7 @@ def run_regions(
         before[:, 1:] = both[:, :-1] & ~cuts[0][:-1] & ~cuts[0][1:]
     at = np.flatnonzero(both & ~before)  # flat in (rows - 1, cols): the upper cell's index
     u, v = run[at], run[at + cols]
-    label = np.arange(n_runs, dtype=itype)
+    label: np.ndarray = np.arange(n_runs, dtype=itype)
     while u.size:
         lu, lv = label[u], label[v]
         cross = lu != lv

@@ -13,7 +13,7 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,9 +28,14 @@ from apf_robot.maze.world import World, load_world
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
 from apf_robot.method.potentials import Potentials
+from apf_robot.method.space import StateSpace
+from apf_robot.observer import Observer
 from apf_robot.outcomes import REACHED, converged_trial
 from apf_robot.overrides import GRID_TABLES, ROBOT_TABLES, model_params, with_overrides
-from apf_robot.robot.trial import robot_counts
+from apf_robot.robot.trial import ContinuousTrial, robot_counts
+
+if TYPE_CHECKING:  # imported lazily at run time (pymunk)
+    from apf_robot.robot.loop import ContinuousRun
 
 
 def world_field(world: World, model: TabularModel) -> np.ndarray:
@@ -39,10 +44,14 @@ def world_field(world: World, model: TabularModel) -> np.ndarray:
     return potential(model, f.rho0, f.quadratic_radius)
 
 
-def prepare(world: World, field: np.ndarray | Potentials | None = None):
+def prepare(
+    world: World, field: np.ndarray | Potentials | None = None
+) -> tuple[TabularModel, Any, int | None]:
     """The model, the starting field (the world's own unless one is given) and the BFS
-    optimum of a world: built once and handed to runs and recorders. A world too large for
-    the memory budget is refused before its model is built (`apf_robot.budget`)."""
+    optimum of a world: built once and handed to runs and recorders. The field is typed
+    ``Any``: the world's float64 array, or whatever array or Potentials was given. A world
+    too large for the memory budget is refused before its model is built
+    (`apf_robot.budget`)."""
     check_world(world)
     model = maze_model(world)
     if field is None:
@@ -66,12 +75,12 @@ def grid_parameters(
 
 
 def _start_field(
-    field,
+    field: np.ndarray | Potentials | str | Path | None,
     name: str,
     model: TabularModel,
     default: Callable[[], np.ndarray],
     identity: str | None = None,
-):
+) -> tuple[np.ndarray | Potentials, str | None]:
     """``(field, file)``: a given array or Potentials, a field file's contents (checked
     against the world's ``identity``), or the default field."""
     if field is None:
@@ -138,7 +147,7 @@ class GridRun:
         r = self.result
         return converged_trial(r.steps[simulation], r.reached[simulation], self.optimal_steps)
 
-    def _trials(self, sim: int) -> list[dict]:
+    def _trials(self, sim: int) -> list[dict[str, Any]]:
         r = self.result
         return [
             {
@@ -181,13 +190,13 @@ def run_grid(
     simulations: int = 1,
     seed: int = 0,
     max_steps: int = P.TRIAL_STEPS,
-    field: np.ndarray | str | Path | None = None,
+    field: np.ndarray | Potentials | str | Path | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    observer=None,
+    observer: Observer | None = None,
     model: TabularModel | None = None,
     engine: E.Engine = "auto",
-    **overrides,
+    **overrides: Any,
 ) -> GridRun:
     """Learn on the grid: ``simulations`` independent simulations of ``trials`` trials.
 
@@ -204,8 +213,9 @@ def run_grid(
         simulations: independent simulations, each with its own stream of ``seed``.
         seed: the run's seed.
         max_steps: the step limit of one trial (decisions).
-        field: the starting potential, an array ``(n_states,)`` or a field file's path (read
-            against the world's cells); by default the model's own (eqs. 5-7).
+        field: the starting potential ``(n_states,)``, float64 or `Potentials`, or a field
+            file's path (read against the world's cells); by default the model's own (eqs.
+            5-7).
         record_paths: keep every trial's state sequence (``result.recorded_paths()``).
         progress: called with the number of trials just finished (for a progress bar).
         observer: told of each decision (a `Recorder`, say); one simulation only.
@@ -235,11 +245,12 @@ def run_grid(
     """
     if isinstance(world_or_model, TabularModel):
         world, model = None, world_or_model
+        given = world_or_model  # the closure's model, never None
         fp, pp = model_params(overrides)
         name, source = model.name, None
 
-        def default():
-            return potential(model, fp.rho0, fp.quadratic_radius)
+        def default() -> np.ndarray:
+            return potential(given, fp.rho0, fp.quadratic_radius)
     else:
         world = world_or_model if isinstance(world_or_model, World) else load_world(world_or_model)
         world = with_overrides(world, overrides, GRID_TABLES)
@@ -248,9 +259,10 @@ def run_grid(
             check_world(world, simulations, trials)
             model = maze_model(world)
         name, source = world.name, world.source
+        built, of = model, world  # the closure's, never None
 
-        def default():
-            return world_field(world, model)
+        def default() -> np.ndarray:
+            return world_field(of, built)
 
     identity = world_identity(world.cells) if world is not None else None
     start, field_file = _start_field(field, name, model, default, identity)
@@ -296,10 +308,10 @@ class RobotRun:
     seed: int
     parameters: dict[str, Any]
     optimal_steps: int | None
-    run: Any  # apf_robot.robot.loop.ContinuousRun (imported lazily: pymunk)
+    run: ContinuousRun
 
     @property
-    def trials(self):
+    def trials(self) -> list[ContinuousTrial]:
         return self.run.trials
 
     @property
@@ -331,13 +343,13 @@ class RobotRun:
         return doc
 
 
-def trial_dict(i: int, t) -> dict[str, Any]:
+def trial_dict(i: int, t: ContinuousTrial) -> dict[str, Any]:
     """Robot trial ``i`` (0-based) as it appears in result documents."""
     return {"trial": i + 1, **t.to_dict()}
 
 
 def with_noise(
-    world: World, noise, keys: dict[str, float] | None = None
+    world: World, noise: Any, keys: dict[str, float] | None = None
 ) -> tuple[World, str | None]:
     """``world`` with its ``[noise]`` table set, and the level's name: the one way a noise
     level is applied (``run``, ``compare``, ``study`` and sweep tasks).
@@ -368,15 +380,15 @@ def run_robot(
     trials: int,
     seed: int = 0,
     field: np.ndarray | Potentials | str | Path | None = None,
-    noise=None,
+    noise: Any = None,
     max_steps: int = P.TRIAL_STEPS,
     simulation: int = 0,
     noise_seed: int | None = None,
     model: TabularModel | None = None,
     record_poses: bool = False,
     progress: Callable[[int], None] | None = None,
-    observer=None,
-    **overrides,
+    observer: Observer | None = None,
+    **overrides: Any,
 ) -> RobotRun:
     """Drive (and learn on) the simulated robot: ``trials`` trials of one simulation.
 
@@ -456,7 +468,9 @@ def run_robot(
     return RobotRun(world, seed, parameters, model.optimal_steps, run)
 
 
-def decision_agreement(paths: list[np.ndarray], trials, space) -> dict[str, Any]:
+def decision_agreement(
+    paths: list[np.ndarray], trials: list[ContinuousTrial], space: StateSpace
+) -> dict[str, Any]:
     """How many planner decisions of robot ``trials`` equal the grid's (``paths``, one state
     sequence per trial, start included), trial by trial, and where they first part."""
     same = total = 0
@@ -513,7 +527,7 @@ class Comparison:
     def agreement(self) -> dict[str, Any]:
         """How many planner decisions agree, trial by trial, and where they first part."""
         return decision_agreement(
-            self.grid.result.recorded_paths()[0], self.robot.trials, self.grid.model.space
+            self.grid.result.recorded_paths()[0], self.robot.trials, self.grid.model.grid_space
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -558,11 +572,11 @@ def compare(
     trials: int,
     seed: int = 0,
     max_steps: int = P.TRIAL_STEPS,
-    noise=None,
+    noise: Any = None,
     progress: Callable[[int], None] | None = None,
-    observer=None,
+    observer: Observer | None = None,
     model: TabularModel | None = None,
-    field: np.ndarray | None = None,
+    field: np.ndarray | Potentials | None = None,
     engine: E.Engine = "auto",
 ) -> Comparison:
     """``trials`` trials on the grid and on the robot with one seed, then the grid-learned

@@ -332,7 +332,7 @@ def cmd_demo(args) -> int:
         )
     say(report.run_summary(grid.to_dict()))
     say(f"\nThe learned path (trial {args.trials}; o before the key, * after it, + both):")
-    say(report.draw_path(world, model.space, grid.result.recorded_paths()[0][-1]))
+    say(report.draw_path(world, model.grid_space, grid.result.recorded_paths()[0][-1]))
 
     say(
         "\nThe simulated robot (a TurtleBot3 Burger-sized differential drive) drives the "

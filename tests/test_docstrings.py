@@ -131,6 +131,8 @@ def documented_parameters(fn: object) -> tuple[list[str], list[str]]:
 
 
 FUNCTIONS = [(n, o) for n, o in public() if inspect.isfunction(o)]
+# raise nothing of their own (said in their Returns), so they have no Raises section
+RAISE_NOTHING = {"shortest_path_length"}
 CLASSES = [(n, o) for n, o in public() if inspect.isclass(o) and not issubclass(o, Exception)]
 
 
@@ -140,7 +142,10 @@ def test_every_exported_function_documents_its_parameters_return_and_errors(name
     assert documented == params, f"{name}: Args {documented} but the signature has {params}"
     got = sections(inspect.getdoc(fn) or "")
     assert "Returns" in got, f"{name}: no Returns section"
-    assert got.get("Raises"), f"{name}: no Raises section"
+    if name in RAISE_NOTHING:
+        assert "Raises" not in got and "raises nothing" in (inspect.getdoc(fn) or "")
+    else:
+        assert got.get("Raises"), f"{name}: no Raises section"
 
 
 def test_run_grid_and_run_robot_are_among_them():

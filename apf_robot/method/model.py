@@ -250,11 +250,8 @@ def shortest_path_length(model: TabularModel) -> int | None:
 
     Returns:
         The number of actions of a shortest path from ``model.start`` to a terminal state, or
-        None when none is reachable.
-
-    Raises:
-        MemoryError: only when the ``n_states`` bytes of its visited set cannot be allocated
-            (nothing else: a validated model's tables are consistent).
+        None when none is reachable (it raises nothing of its own: a validated model's
+        tables are consistent).
     """
     n, n_actions = model.next_state.shape
     nxt = np.ascontiguousarray(model.next_state)

@@ -222,7 +222,7 @@ def run_grid(
         model: the world's [`maze_model`][apf_robot.maze.model.maze_model], when the caller
             has built it already (it must be of this world, overrides included).
         engine: the kernels' copy, ``"auto"``, ``"python"`` or ``"numba"``
-            (`apf_robot.engine`).
+            ([`apf_robot.engine`][apf_robot.engine]).
         **overrides: parameters by key name: ``rho0`` (cells), ``quadratic_radius`` (cells),
             ``fill_speed``, and for a world also ``goal`` and ``obstacle`` (rewards).
 
@@ -596,7 +596,7 @@ def compare(
         field: the starting field ``(n_states,)``, when the caller has built it; by default
             the world's own.
         engine: the grid run's kernels' copy, ``"auto"``, ``"python"`` or ``"numba"``
-            (`apf_robot.engine`).
+            ([`apf_robot.engine`][apf_robot.engine]).
 
     Returns:
         The [`Comparison`][apf_robot.runs.Comparison]; its ``to_dict()`` is ``compare

@@ -12,12 +12,12 @@ the same parameter, ``engine``:
   `JIT_AFTER` decisions (unless numba is loaded in the process already), so a short
   run never pays numba's start-up;
 - ``"python"``: plain Python throughout;
-- ``"numba"``: numba's copy from the first decision; an `InputError`
+- ``"numba"``: numba's copy from the first decision; an [`InputError`][apf_robot.errors.InputError]
   when numba cannot be used here.
 
 The environment variable ``APF_ROBOT_JIT`` (read at each choice) is ``1`` (the default:
 as above) or ``0``: numba is never imported, ``"auto"`` means plain Python and ``"numba"``
-is refused. Any other value is an `InputError`.
+is refused. Any other value is an [`InputError`][apf_robot.errors.InputError].
 
 numba keeps each compilation in its own disk cache (``cache=True``): in ``__pycache__``
 beside the source when that is writable, else in numba's user cache directory;
@@ -166,7 +166,7 @@ R = TypeVar("R")
 def takes_engine(fn: Callable[P, R]) -> Callable[P, R]:
     """Decorate a public function with an ``engine`` parameter: its value is checked before
     any work (`check`), and the old spellings ``single=`` and ``jit=`` are refused
-    with an `InputError` naming the new one."""
+    with an [`InputError`][apf_robot.errors.InputError] naming the new one."""
 
     @functools.wraps(fn)
     def call(*args: P.args, **kwargs: P.kwargs) -> R:

@@ -1,11 +1,11 @@
 """Runs from Python: the functions the command line is a thin layer over.
 
-:func:`run_grid` learns on the tabular model, :func:`run_robot` on (or with) the simulated
-robot, :func:`compare` does both with one seed. Each returns a run object whose
-``to_dict()`` is exactly the document the CLI writes with ``--out``. Parameters come from
-the world file unless overridden by keyword, by their key name in the world file's tables
-(``fill_speed=3.0``, ``rho0=2.0``, ``cell_size=0.4``, ...; see :mod:`apf_robot.params`).
-"""
+[`run_grid`][apf_robot.runs.run_grid] learns on the tabular model,
+[`run_robot`][apf_robot.runs.run_robot] on (or with) the simulated robot,
+[`compare`][apf_robot.runs.compare] does both with one seed. Each returns a run object whose
+``to_dict()`` is exactly the document the CLI writes with ``--out``. Parameters come from the world
+file unless overridden by keyword, by their key name in the world file's tables (``fill_speed=3.0``,
+``rho0=2.0``, ``cell_size=0.4``, ...; see [`apf_robot.params`][apf_robot.params])."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,9 +28,14 @@ from apf_robot.maze.world import World, load_world
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
 from apf_robot.method.potentials import Potentials
+from apf_robot.method.space import StateSpace
+from apf_robot.observer import Observer
 from apf_robot.outcomes import REACHED, converged_trial
 from apf_robot.overrides import GRID_TABLES, ROBOT_TABLES, model_params, with_overrides
-from apf_robot.robot.trial import robot_counts
+from apf_robot.robot.trial import ContinuousTrial, robot_counts
+
+if TYPE_CHECKING:  # imported lazily at run time (pymunk)
+    from apf_robot.robot.loop import ContinuousRun
 
 
 def robot_parameters(world: World) -> dict[str, Any]:
@@ -45,10 +50,14 @@ def world_field(world: World, model: TabularModel) -> np.ndarray:
     return potential(model, f.rho0, f.quadratic_radius)
 
 
-def prepare(world: World, field: np.ndarray | Potentials | None = None):
+def prepare(
+    world: World, field: np.ndarray | Potentials | None = None
+) -> tuple[TabularModel, Any, int | None]:
     """The model, the starting field (the world's own unless one is given) and the BFS
-    optimum of a world: built once and handed to runs and recorders. A world too large for
-    the memory budget is refused before its model is built (:mod:`apf_robot.budget`)."""
+    optimum of a world: built once and handed to runs and recorders. The field is typed
+    ``Any``: the world's float64 array, or whatever array or Potentials was given. A world
+    too large for the memory budget is refused before its model is built
+    (`apf_robot.budget`)."""
     check_world(world)
     model = maze_model(world)
     if field is None:
@@ -72,12 +81,12 @@ def grid_parameters(
 
 
 def _start_field(
-    field,
+    field: np.ndarray | Potentials | str | Path | None,
     name: str,
     model: TabularModel,
     default: Callable[[], np.ndarray],
     identity: str | None = None,
-):
+) -> tuple[np.ndarray | Potentials, str | None]:
     """``(field, file)``: a given array or Potentials, a field file's contents (checked
     against the world's ``identity``), or the default field."""
     if field is None:
@@ -105,7 +114,22 @@ def _start_field(
 
 @dataclass(frozen=True, eq=False)
 class GridRun:
-    """A grid run: ``result`` holds arrays ``(simulations, trials)``; see :meth:`to_dict`."""
+    """A grid run: ``result`` holds arrays ``(simulations, trials)``; see
+    [`to_dict`][apf_robot.runs.GridRun.to_dict].
+
+    Attributes:
+        name: the world's (or the model's) name.
+        source: the world file's path, or None (a bundled world's name, a bare model).
+        seed: the run's seed (every simulation's stream derives from it).
+        parameters: what the run's document records: ``rho0`` (cells), ``quadratic_radius``
+            (cells), ``fill_speed``, a world's ``rewards``, ``max_steps`` (decisions per trial)
+            and ``load_field`` (the field file's path, or None).
+        optimal_steps: the breadth-first optimum from the start (decisions), or None when the
+            goal cannot be reached.
+        result: the batch: ``steps``, ``reached``, ``collisions``, ``raised`` and ``failed``,
+            each ``(simulations, trials)``, and the learned fields.
+        model: the tabular model the run learned on.
+    """
 
     name: str
     source: str | None
@@ -129,7 +153,7 @@ class GridRun:
         r = self.result
         return converged_trial(r.steps[simulation], r.reached[simulation], self.optimal_steps)
 
-    def _trials(self, sim: int) -> list[dict]:
+    def _trials(self, sim: int) -> list[dict[str, Any]]:
         r = self.result
         return [
             {
@@ -172,32 +196,67 @@ def run_grid(
     simulations: int = 1,
     seed: int = 0,
     max_steps: int = P.TRIAL_STEPS,
-    field: np.ndarray | str | Path | None = None,
+    field: np.ndarray | Potentials | str | Path | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
-    observer=None,
+    observer: Observer | None = None,
     model: TabularModel | None = None,
     engine: E.Engine = "auto",
-    **overrides,
+    **overrides: Any,
 ) -> GridRun:
     """Learn on the grid: ``simulations`` independent simulations of ``trials`` trials.
 
-    ``world_or_model``: a :class:`World`, a bundled world's name or a world file's path, or
-    any :class:`TabularModel` (from :func:`apf_robot.gym.from_gymnasium`, say). ``field``:
-    the starting potential, ``(n_states,)`` or a field file's path; by default the model's
-    own (eqs. 5-7). ``overrides``: ``rho0``, ``quadratic_radius``, ``fill_speed``, and for a
-    world also ``goal`` and ``obstacle``. ``observer`` (one simulation only) is told of each
-    decision (a :class:`~apf_robot.files.recording.Recorder`, say). ``model``: the world's
-    :func:`maze_model`, when the caller has built it already (it must be of this world,
-    overrides included). ``engine``: the kernels' copy (:mod:`apf_robot.engine`).
+    Every simulation starts from the same field and learns its own raised potentials from
+    trial to trial; its draws come from its own stream of ``seed``, so a simulation's result
+    does not depend on how many run beside it.
+
+    Args:
+        world_or_model: a [`World`][apf_robot.maze.world.World], a bundled world's name or a
+            world file's path, or any [`TabularModel`][apf_robot.method.model.TabularModel]
+            (from [`from_gymnasium`][apf_robot.gym.adapter.from_gymnasium], say).
+        trials: trials per simulation (each from the start to a terminal state, a failure
+            state or ``max_steps``).
+        simulations: independent simulations, each with its own stream of ``seed``.
+        seed: the run's seed.
+        max_steps: the step limit of one trial (decisions).
+        field: the starting potential ``(n_states,)``, float64 or `Potentials`, or a field
+            file's path (read against the world's cells); by default the model's own (eqs.
+            5-7).
+        record_paths: keep every trial's state sequence (``result.recorded_paths()``).
+        progress: called with the number of trials just finished (for a progress bar).
+        observer: told of each decision (a `Recorder`, say); one simulation only.
+        model: the world's [`maze_model`][apf_robot.maze.model.maze_model], when the caller
+            has built it already (it must be of this world, overrides included).
+        engine: the kernels' copy, ``"auto"``, ``"python"`` or ``"numba"``
+            ([`apf_robot.engine`][apf_robot.engine]).
+        **overrides: parameters by key name: ``rho0`` (cells), ``quadratic_radius`` (cells),
+            ``fill_speed``, and for a world also ``goal`` and ``obstacle`` (rewards).
+
+    Returns:
+        The [`GridRun`][apf_robot.runs.GridRun]; its ``to_dict()`` is ``run --mode grid
+        --out``'s document.
+
+    Raises:
+        InputError: a bad argument, before any work: a bad world file
+            ([`WorldError`][apf_robot.errors.WorldError]), a field file that is not this
+            world's ([`FieldFileError`][apf_robot.errors.FieldFileError]), a run larger than
+            the memory budget ([`BudgetError`][apf_robot.errors.BudgetError]), a bad
+            ``engine`` or the old ``single=``/``jit=``.
+        TypeError: an override that is no parameter of the allowed tables (with the nearest
+            key name).
+        ValueError: a ``field`` array of another shape than ``(n_states,)``, or a field file
+            for a model with no state space.
+        PotentialError: a NaN met in a potential during the run (naming the simulation, trial
+            and state).
     """
     if isinstance(world_or_model, TabularModel):
         world, model = None, world_or_model
+        given = world_or_model  # the closure's model, never None
         fp, pp = model_params(overrides)
         name, source = model.name, None
 
-        def default():
-            return potential(model, fp.rho0, fp.quadratic_radius)
+        def default() -> np.ndarray:
+            return potential(given, fp.rho0, fp.quadratic_radius)
     else:
         world = world_or_model if isinstance(world_or_model, World) else load_world(world_or_model)
         world = with_overrides(world, overrides, GRID_TABLES)
@@ -206,9 +265,10 @@ def run_grid(
             check_world(world, simulations, trials)
             model = maze_model(world)
         name, source = world.name, world.source
+        built, of = model, world  # the closure's, never None
 
-        def default():
-            return world_field(world, model)
+        def default() -> np.ndarray:
+            return world_field(of, built)
 
     identity = world_identity(world.cells) if world is not None else None
     start, field_file = _start_field(field, name, model, default, identity)
@@ -235,23 +295,36 @@ def run_grid(
 
 @dataclass(frozen=True, eq=False)
 class RobotRun:
-    """A run on the simulated robot; ``run`` is the :class:`ContinuousRun`."""
+    """A run on the simulated robot.
+
+    Attributes:
+        world: the world as run, overrides and noise level applied.
+        seed: the run's seed.
+        parameters: what the run's document records: the grid's (``rho0``, ``fill_speed``, ...,
+            see [`GridRun`][apf_robot.runs.GridRun]), each robot table (``continuous``,
+            ``robot``, ``controller``, ``recovery``, ``estimator``, ``noise``: lengths in
+            metres, times in seconds, angles in radians), ``noise_level`` (its name or None)
+            and ``load_field``.
+        optimal_steps: the breadth-first optimum from the start (decisions), or None.
+        run: the `apf_robot.robot.loop.ContinuousRun`: ``trials`` (one record each), the
+            learned ``potentials``, ``wall_time_s`` and ``real_time_factor``.
+    """
 
     world: World
     seed: int
     parameters: dict[str, Any]
     optimal_steps: int | None
-    run: Any  # apf_robot.robot.loop.ContinuousRun (imported lazily: pymunk)
+    run: ContinuousRun
 
     @property
-    def trials(self):
+    def trials(self) -> list[ContinuousTrial]:
         return self.run.trials
 
     @property
     def field(self) -> np.ndarray:
         """The learned field at the end as float64, ``(n_states,)``;
-        :class:`~apf_robot.errors.RangeError` if it has grown beyond float64
-        (:attr:`potentials` holds it whatever its size)."""
+        [`RangeError`][apf_robot.errors.RangeError] if it has grown beyond float64
+        ([`potentials`][apf_robot.runs.RobotRun.potentials] holds it whatever its size)."""
         return self.run.field
 
     @property
@@ -276,21 +349,21 @@ class RobotRun:
         return doc
 
 
-def trial_dict(i: int, t) -> dict[str, Any]:
+def trial_dict(i: int, t: ContinuousTrial) -> dict[str, Any]:
     """Robot trial ``i`` (0-based) as it appears in result documents."""
     return {"trial": i + 1, **t.to_dict()}
 
 
 def with_noise(
-    world: World, noise, keys: dict[str, float] | None = None
+    world: World, noise: Any, keys: dict[str, float] | None = None
 ) -> tuple[World, str | None]:
     """``world`` with its ``[noise]`` table set, and the level's name: the one way a noise
     level is applied (``run``, ``compare``, ``study`` and sweep tasks).
 
     ``noise``: None (keep the world's own table), a level name from
-    :data:`apf_robot.params.NOISE_LEVELS` (``"none"``, ``"low"``, ``"medium"``, ``"high"``) or
-    a scaled one (``"high*4"``, :func:`apf_robot.params.noise_level`), a
-    :class:`~apf_robot.params.NoiseParams`, or a dict of ``[noise]`` keys (the others 0). A
+    `apf_robot.params.NOISE_LEVELS` (``"none"``, ``"low"``, ``"medium"``, ``"high"``) or
+    a scaled one (``"high*4"``, [`apf_robot.params.noise_level`][apf_robot.params.noise_level]), a
+    [`NoiseParams`][apf_robot.params.NoiseParams], or a dict of ``[noise]`` keys (the others 0). A
     level *replaces* the whole table; then ``keys`` (single ``[noise]`` keys, as a sweep
     gives them) override single values.
     """
@@ -313,30 +386,58 @@ def run_robot(
     trials: int,
     seed: int = 0,
     field: np.ndarray | Potentials | str | Path | None = None,
-    noise=None,
+    noise: Any = None,
     max_steps: int = P.TRIAL_STEPS,
     simulation: int = 0,
     noise_seed: int | None = None,
     model: TabularModel | None = None,
     record_poses: bool = False,
     progress: Callable[[int], None] | None = None,
-    observer=None,
-    **overrides,
+    observer: Observer | None = None,
+    **overrides: Any,
 ) -> RobotRun:
     """Drive (and learn on) the simulated robot: ``trials`` trials of one simulation.
 
-    ``field``: the starting potential, float64 or
-    :class:`~apf_robot.method.potentials.Potentials` of any size (a grid-learned one, say:
-    ``run_grid(...).result.learned()[0]``), or a field file's path; by default the world's
-    own. The robot plans on overflow-free potentials, as the grid does. ``noise``: a level
-    name (``"low"``, ``"medium"``, ...), a :class:`~apf_robot.params.NoiseParams` or a dict;
-    by default the world's ``[noise]`` table (none). ``noise_seed`` (default ``seed``)
-    seeds the noise alone.
-    ``overrides``: any key of the ``[field]``, ``[planner]``, ``[continuous]``, ``[robot]``,
-    ``[controller]``, ``[recovery]``, ``[estimator]`` (``kind="constant_gain"``) or
-    ``[lidar]`` tables (``beams=180``; any ``[lidar]`` key gives the robot a lidar).
-    Simulation ``simulation`` of run ``seed`` makes the grid's decisions for the same seed
-    wherever the robot lands where it was sent.
+    The robot plans on overflow-free potentials, as the grid does. Simulation ``simulation``
+    of run ``seed`` makes the grid's decisions for the same seed wherever the robot lands
+    where it was sent.
+
+    Args:
+        world: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
+            file's path.
+        trials: trials of the one simulation.
+        seed: the run's seed (the planner's draws).
+        field: the starting potential ``(n_states,)``, float64 or `Potentials` of any size (a
+            grid-learned one, say: ``run_grid(...).result.learned()[0]``), or a field file's
+            path; by default the world's own.
+        noise: a level name (``"low"``, ``"medium"``, ``"high*4"``, ...), a
+            [`NoiseParams`][apf_robot.params.NoiseParams] or a dict of ``[noise]`` keys; by
+            default the world's ``[noise]`` table (none).
+        max_steps: the step limit of one trial (decisions, one per cell change).
+        simulation: which simulation's stream of ``seed`` the robot draws from.
+        noise_seed: seeds the noise alone (default ``seed``).
+        model: the world's [`maze_model`][apf_robot.maze.model.maze_model], when the caller
+            has built it already (overrides included).
+        record_poses: keep every trial's poses (metres, radians).
+        progress: called with the number of trials just finished.
+        observer: told of each decision and control step (a `Recorder`, say).
+        **overrides: any key of the ``[field]``, ``[planner]``, ``[continuous]``,
+            ``[robot]``, ``[controller]``, ``[recovery]``, ``[estimator]`` or ``[lidar]``
+            tables (``kind="constant_gain"``, ``cell_size=0.4`` in metres, ``beams=180``;
+            any ``[lidar]`` key gives the robot a lidar).
+
+    Returns:
+        The [`RobotRun`][apf_robot.runs.RobotRun]; its ``to_dict()`` is ``run --mode
+        continuous --out``'s document.
+
+    Raises:
+        InputError: a bad argument, before any work: a bad world file or noise level
+            ([`WorldError`][apf_robot.errors.WorldError]), a field file that is not this
+            world's ([`FieldFileError`][apf_robot.errors.FieldFileError]), a world larger than
+            the memory budget ([`BudgetError`][apf_robot.errors.BudgetError]).
+        TypeError: an override that is no parameter of the allowed tables.
+        ValueError: a ``field`` array of another shape than ``(n_states,)``.
+        PotentialError: a NaN met in a potential during the run.
     """
     from apf_robot.robot.loop import run_continuous
 
@@ -373,7 +474,9 @@ def run_robot(
     return RobotRun(world, seed, parameters, model.optimal_steps, run)
 
 
-def decision_agreement(paths: list[np.ndarray], trials, space) -> dict[str, Any]:
+def decision_agreement(
+    paths: list[np.ndarray], trials: list[ContinuousTrial], space: StateSpace
+) -> dict[str, Any]:
     """How many planner decisions of robot ``trials`` equal the grid's (``paths``, one state
     sequence per trial, start included), trial by trial, and where they first part."""
     same = total = 0
@@ -409,7 +512,16 @@ def decision_agreement(paths: list[np.ndarray], trials, space) -> dict[str, Any]
 
 @dataclass(frozen=True, eq=False)
 class Comparison:
-    """The same seed on the grid and on the robot, and the grid-learned field on the robot."""
+    """The same seed on the grid and on the robot, and the grid-learned field on the robot.
+
+    Attributes:
+        world: the world as run.
+        seed: the seed of all three runs.
+        grid: the grid run, ``learning_trials`` trials of one simulation, paths recorded.
+        robot: the robot's learning run on the same starting field, same trials and seed.
+        transfer: one robot trial on the grid's learned field.
+        learning_trials: the number of trials of ``grid`` and ``robot``.
+    """
 
     world: World
     seed: int
@@ -421,7 +533,7 @@ class Comparison:
     def agreement(self) -> dict[str, Any]:
         """How many planner decisions agree, trial by trial, and where they first part."""
         return decision_agreement(
-            self.grid.result.recorded_paths()[0], self.robot.trials, self.grid.model.space
+            self.grid.result.recorded_paths()[0], self.robot.trials, self.grid.model.grid_space
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -466,18 +578,40 @@ def compare(
     trials: int,
     seed: int = 0,
     max_steps: int = P.TRIAL_STEPS,
-    noise=None,
+    noise: Any = None,
     progress: Callable[[int], None] | None = None,
-    observer=None,
+    observer: Observer | None = None,
     model: TabularModel | None = None,
-    field: np.ndarray | None = None,
+    field: np.ndarray | Potentials | None = None,
     engine: E.Engine = "auto",
 ) -> Comparison:
     """``trials`` trials on the grid and on the robot with one seed, then the grid-learned
-    field driven once by the robot (both under ``noise``, see :func:`run_robot`).
-    ``observer`` follows the robot's learning run. ``model`` and ``field``: the world's
-    model and starting field, when the caller has built them (see :func:`prepare`).
-    ``engine``: the grid run's kernels' copy (:mod:`apf_robot.engine`)."""
+    field driven once by the robot (both under ``noise``).
+
+    Args:
+        world: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
+            file's path.
+        trials: learning trials of the grid run and of the robot run.
+        seed: the seed of all three runs.
+        max_steps: the step limit of one trial (decisions).
+        noise: the robot's noise, as [`run_robot`][apf_robot.runs.run_robot] takes it.
+        progress: called with the number of trials just finished (both learning runs).
+        observer: follows the robot's learning run.
+        model: the world's model, when the caller has built it
+            (see [`prepare`][apf_robot.runs.prepare]).
+        field: the starting field ``(n_states,)``, when the caller has built it; by default
+            the world's own.
+        engine: the grid run's kernels' copy, ``"auto"``, ``"python"`` or ``"numba"``
+            ([`apf_robot.engine`][apf_robot.engine]).
+
+    Returns:
+        The [`Comparison`][apf_robot.runs.Comparison]; its ``to_dict()`` is ``compare
+        --out``'s document.
+
+    Raises:
+        InputError: a bad world, noise level or ``engine``, before any work.
+        PotentialError: a NaN met in a potential during a run.
+    """
     world = world if isinstance(world, World) else load_world(world)
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field

@@ -507,6 +507,7 @@ def test_the_loop_reports_the_depth_of_a_disc_driven_into_a_map_wall():
         recovery=world.table("recovery"),
         noise=NoiseParams(),
         estimator=EstimatorParams(),
+        lidar=None,
         noise_seed=0,
         model=model,
         record_poses=False,

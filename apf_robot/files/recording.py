@@ -4,20 +4,20 @@ Imported only when a run is recorded. Entity paths (stable):
 
 - ``world/walls``, ``world/door``, ``world/start``, ``world/key``, ``world/goal``,
   ``world/grid`` (static): the map, in world coordinates (cells for grid runs, metres for
-  continuous runs, via :class:`apf_robot.robot.frame.Frame`);
+  continuous runs, via `apf_robot.robot.frame.Frame`);
 - ``world/agent`` (the agent's cell centre or the robot's true position), ``world/heading``
   (continuous), ``world/waypoint`` (the state the planner chose), ``world/trajectory``
   (one line strip per trial, logged at the trial's end); under pose noise also
   ``world/estimate`` (the position the robot believed) and ``world/estimate_trajectory``;
   with a lidar, ``world/robot/scan``: a scan's finite returns as points in the world
   frame (metres), seen from the true pose, at the scan's ``sim_time``; one scan per
-  :data:`SCAN_PERIOD_S` (1 s) of simulated time;
+  `SCAN_PERIOD_S` (1 s) of simulated time;
 - ``field/plane_0``, ``field/plane_1``: the potential as colour images, ``log10 U`` over a
   colour range fixed per run, obstacles (``+inf``) dark grey; ``field/surface``: a Mesh3D
   height surface of ``log10 U`` clipped at the top of that range. Logged at the start, at
   the end of each trial, and while water fills (at most once per 250 filled minima).
   ``log10 U`` is computed from the runner's overflow-free potentials
-  (:mod:`apf_robot.method.potentials`), so a potential beyond float64 (``2^1024``, about
+  (`apf_robot.method.potentials`), so a potential beyond float64 (``2^1024``, about
   ``1.8e308``) is shown like any other, at the top of the range: recording never stops a
   run, whatever the size of its potentials;
 - ``events``: local minima filled (state, old and new U; at most 20 per trial are logged
@@ -39,8 +39,8 @@ and ``sim_time`` (duration) for continuous runs. Robot poses are decimated to th
 The file is written to a temporary name beside the target and renamed when the recording is
 closed (flushed, with its footer): on success, on an error and on Ctrl-C alike. Before the
 rename the file is read back: a recording that rerun could not finish (a full disk: no
-footer, a cut message) or that did not close within :data:`CLOSE_TIMEOUT_S` is a
-:class:`~apf_robot.errors.WriteError` naming the file, and nothing is kept. rerun's
+footer, a cut message) or that did not close within `CLOSE_TIMEOUT_S` is a
+[`WriteError`][apf_robot.errors.WriteError] naming the file, and nothing is kept. rerun's
 own log lines are off (``RUST_LOG=off``, unless ``RUST_LOG`` is set) so that its coloured
 errors do not land on stderr: the one-line error says what failed.
 """
@@ -55,6 +55,7 @@ import tempfile
 import threading
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -70,6 +71,9 @@ from apf_robot.maze.world import World  # noqa: E402
 from apf_robot.method.potentials import Potentials, as_potentials  # noqa: E402
 from apf_robot.robot.frame import Frame  # noqa: E402
 from apf_robot.signals import shielded
+
+if TYPE_CHECKING:
+    from apf_robot.robot.lidar import Scan
 
 CLOSE_TIMEOUT_S = 60.0  # rerun's writer blocks for ever once a write has failed
 
@@ -93,10 +97,10 @@ LOG10_FLOOR = -300.0  # log10 U shown for U <= 1e-300 (zero and negative potenti
 
 def log10_field(field: np.ndarray | Potentials) -> np.ndarray:
     """``log10 U`` per state, for potentials of any size: float64 ``(n,)``, at least
-    :data:`LOG10_FLOOR` (``U <= 1e-300``, zero and negative ``U`` included), ``+inf`` at an
+    `LOG10_FLOOR` (``U <= 1e-300``, zero and negative ``U`` included), ``+inf`` at an
     obstacle. Values float64 holds are taken as float64 (``log10 max(U, 1e-300)``, so a
     field within float64 is drawn as it always was); beyond, from ``log2 U``, which
-    :meth:`Potentials.log2` gives for any size."""
+    `Potentials.log2` gives for any size."""
     pots = field if isinstance(field, Potentials) else None
     if pots is not None:
         fits = pots.fits_float()
@@ -172,7 +176,7 @@ class Recorder:
         path: str | Path,
         world: World,
         frame: Frame,
-        meta: dict,
+        meta: dict[str, Any],
         field: np.ndarray | Potentials,
         *,
         continuous: bool = False,
@@ -220,7 +224,7 @@ class Recorder:
             raise RuntimeError("the recording is closed")
         return self._stream
 
-    def _begin(self, world: World, meta: dict, field: np.ndarray | Potentials) -> None:
+    def _begin(self, world: World, meta: dict[str, Any], field: np.ndarray | Potentials) -> None:
         self._untouched = as_potentials(field).copy()
         lg = log10_field(field)
         finite = lg[np.isfinite(lg) & (self._untouched.mantissa > 0)]
@@ -231,14 +235,14 @@ class Recorder:
         self.trial = 0
         self._since_field = 0
         self._trial_events = 0
-        self._buf: list[tuple] = []
-        self._events: list[tuple] = []
-        self._waypoints: list[tuple] = []
-        self._seen: list[tuple] = []
+        self._buf: list[tuple[Any, ...]] = []
+        self._events: list[tuple[Any, ...]] = []
+        self._waypoints: list[tuple[Any, ...]] = []
+        self._seen: list[tuple[Any, ...]] = []
         self._scans: list[tuple[float, np.ndarray]] = []
         self._next_scan = 0.0  # the trial's clock from which the next scan is kept
-        self._seen_path: list = []
-        self._path: list = [self.frame.centre(*world.start)]
+        self._seen_path: list[Any] = []
+        self._path: list[Any] = [self.frame.centre(*world.start)]
         meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
         self.rec.log(
             "meta/run",
@@ -254,7 +258,7 @@ class Recorder:
     def __enter__(self) -> Recorder:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: object, tb: object) -> None:
         if exc_type is not None:
             self.event(f"run ended early: {exc_type.__name__}", "ERROR")
         self.close()
@@ -289,8 +293,8 @@ class Recorder:
             raise
 
     @staticmethod
-    def _disconnect(rec) -> bool:
-        """Close ``rec`` (flush, footer) within :data:`CLOSE_TIMEOUT_S`; False if it hangs
+    def _disconnect(rec: Any) -> bool:
+        """Close ``rec`` (flush, footer) within `CLOSE_TIMEOUT_S`; False if it hangs
         (rerun's file writer never returns once a write has failed)."""
         done = threading.Event()
 
@@ -399,7 +403,7 @@ class Recorder:
         )
 
     def _colours(self, plane: np.ndarray) -> np.ndarray:
-        """Colours of a plane of ``log10 U`` (:func:`log10_field`); obstacles dark grey."""
+        """Colours of a plane of ``log10 U`` (`log10_field`); obstacles dark grey."""
         with np.errstate(invalid="ignore"):
             t = np.clip((plane - self.lo) / (self.hi - self.lo), 0, 1)
         x = t * (len(_RAMP) - 1)
@@ -407,7 +411,8 @@ class Recorder:
         f = (x - i)[..., None]
         rgb = _RAMP[i] * (1 - f) + _RAMP[i + 1] * f
         rgb[~np.isfinite(plane)] = (25, 25, 25)
-        return rgb.astype(np.uint8)
+        out: np.ndarray = rgb.astype(np.uint8)
+        return out
 
     def log_field(self, field: np.ndarray | Potentials) -> None:
         """The field's images and surface, now (float64 or overflow-free potentials)."""
@@ -440,7 +445,7 @@ class Recorder:
         )
         self._since_field = 0
 
-    def series(self, name: str, values) -> None:
+    def series(self, name: str, values: Any) -> None:
         """A per-trial series logged after the fact (``compare``'s grid run, say)."""
         for i, v in enumerate(values):
             self.rec.set_time("trial", sequence=i + 1)
@@ -495,7 +500,14 @@ class Recorder:
         # in-trial events are sent in one batch per trial: a log call each costs ~70 us
         self._events.append((self.step, self.sim_time + t, text, level))
 
-    def pose(self, t: float, x: float, y: float, heading: float, estimate=None) -> None:
+    def pose(
+        self,
+        t: float,
+        x: float,
+        y: float,
+        heading: float,
+        estimate: tuple[float, float, float] | None = None,
+    ) -> None:
         """A decimated robot pose, ``t`` seconds into the current trial; ``estimate`` is the
         ``(x, y, heading)`` the robot believed, when its sensing is noisy."""
         self._buf.append((self.sim_time + t, x, y, heading))
@@ -504,10 +516,10 @@ class Recorder:
             self._seen.append((self.sim_time + t, *estimate))
             self._seen_path.append(estimate[:2])
 
-    def scan(self, scan, pose: tuple[float, float, float]) -> None:
-        """A lidar scan (:class:`~apf_robot.robot.lidar.Scan`) from the true ``pose``: its
+    def scan(self, scan: Scan, pose: tuple[float, float, float]) -> None:
+        """A lidar scan (`apf_robot.robot.lidar.Scan`) from the true ``pose``: its
         finite returns, as world-frame points, sent with the trial's other columns; at most
-        one scan per :data:`SCAN_PERIOD_S` of the trial's clock is kept."""
+        one scan per `SCAN_PERIOD_S` of the trial's clock is kept."""
         if scan.t + 1e-9 < self._next_scan:
             return
         self._next_scan = (math.floor(scan.t / SCAN_PERIOD_S + 1e-9) + 1) * SCAN_PERIOD_S
@@ -640,7 +652,7 @@ class Recorder:
         self._trial_events = 0
 
 
-def _rings(geom) -> list:
+def _rings(geom: Any) -> list[Any]:
     """Every ring of a (multi)polygon, exterior and interiors."""
     out = []
     for poly in getattr(geom, "geoms", [geom]):

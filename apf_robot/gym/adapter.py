@@ -1,11 +1,12 @@
-"""From Gymnasium to the method: a toy-text environment as a :class:`TabularModel`.
+"""From Gymnasium to the method: a toy-text environment as a
+[`TabularModel`][apf_robot.method.model.TabularModel].
 
-:func:`from_gymnasium` reads a discrete environment's transition table
-``env.unwrapped.P[s][a] = [(probability, next_state, reward, terminated)]`` and its grid
+[`from_gymnasium`][apf_robot.gym.adapter.from_gymnasium] reads a discrete environment's transition
+table ``env.unwrapped.P[s][a] = [(probability, next_state, reward, terminated)]`` and its grid
 layout (FrozenLake's ``desc``, CliffWalking's ``shape``), and builds the paper's RL model:
 
 - **states** are the environment's own: state ``s`` is cell ``(s // cols, s % cols)``, which
-  is :class:`~apf_robot.method.space.StateSpace` ``(rows, cols)``'s numbering; coordinates
+  is [`StateSpace`][apf_robot.method.space.StateSpace] ``(rows, cols)``'s numbering; coordinates
   are ``(row, col)``;
 - **actions** keep the environment's order and are named by the move they make (FrozenLake:
   left, down, right, up; CliffWalking: up, right, down, left). Each action's direction is
@@ -37,6 +38,7 @@ depends on the move rather than only on the state entered.
 from __future__ import annotations
 
 from collections import Counter
+from typing import Any
 
 import numpy as np
 
@@ -50,13 +52,13 @@ SUPPORTED = (
 )
 
 
-def _name(env) -> str:
+def _name(env: Any) -> str:
     u = getattr(env, "unwrapped", env)
     spec = getattr(env, "spec", None) or getattr(u, "spec", None)
     return spec.id if spec is not None else type(u).__name__
 
 
-def _layout(env, n: int, name: str) -> StateSpace:
+def _layout(env: Any, n: int, name: str) -> StateSpace:
     """The grid of a toy-text environment, checked against its number of states."""
     u = getattr(env, "unwrapped", env)
     desc = getattr(u, "desc", None)
@@ -76,7 +78,9 @@ def _layout(env, n: int, name: str) -> StateSpace:
     return space
 
 
-def _transitions(P, n: int, n_actions: int, name: str):
+def _transitions(
+    P: Any, n: int, n_actions: int, name: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(next, reward, done)``, each ``(n, A)``, of a deterministic table; ValueError if not."""
     nxt = np.zeros((n, n_actions), dtype=np.int64)
     rew = np.zeros((n, n_actions))
@@ -111,7 +115,7 @@ def _directions(space: StateSpace, nxt: np.ndarray, name: str) -> np.ndarray:
     return np.array(deltas, dtype=np.int64)
 
 
-def _entering(target, inside, values, n: int, what: str, name: str) -> np.ndarray:
+def _entering(target: Any, inside: Any, values: Any, n: int, what: str, name: str) -> np.ndarray:
     """The one value of ``values`` per state entered (NaN where none); ValueError if several."""
     out = np.full(n, np.nan)
     t, v = target[inside], values[inside].astype(float)
@@ -126,11 +130,23 @@ def _entering(target, inside, values, n: int, what: str, name: str) -> np.ndarra
     return out
 
 
-def from_gymnasium(env) -> TabularModel:
-    """The :class:`TabularModel` of a deterministic grid toy-text environment.
+def from_gymnasium(env: Any) -> TabularModel:
+    """The [`TabularModel`][apf_robot.method.model.TabularModel] of a deterministic grid toy-text
+    environment.
 
-    ``env``: made with ``gymnasium.make`` (wrappers are looked through) or bare. See the
-    module docstring for what is mapped to what; ``ValueError`` for what is not supported.
+    See the module docstring for what is mapped to what.
+
+    Args:
+        env: a toy-text env (FrozenLake, CliffWalking, ...), made with ``gymnasium.make``
+            (wrappers are looked through) or bare.
+
+    Returns:
+        The model, on a [`StateSpace`][apf_robot.method.space.StateSpace] of the env's grid.
+
+    Raises:
+        ValueError: an env that is not supported: no grid layout or transition table
+            ``env.unwrapped.P``, a stochastic transition, an action that is not a one-cell
+            move, two actions with the same move (the message names the supported envs).
     """
     name = _name(env)
     u = getattr(env, "unwrapped", env)

@@ -1,11 +1,11 @@
 """From the method to Gymnasium: our worlds as environments other RL code can train on.
 
-``apf_robot/Maze-v0`` (:class:`MazeEnv`) is the grid model of a world, exactly the one the
-water-flow planner learns on (its transitions are :func:`~apf_robot.maze.model.maze_model`'s
-arrays). ``apf_robot/Robot-v0`` (:class:`RobotEnv`) is the simulated differential-drive
+``apf_robot/Maze-v0`` (`MazeEnv`) is the grid model of a world, exactly the one the
+water-flow planner learns on (its transitions are [`maze_model`][apf_robot.maze.model.maze_model]'s
+arrays). ``apf_robot/Robot-v0`` (`RobotEnv`) is the simulated differential-drive
 robot of that world (pymunk), driven by wheel speeds. Both take ``world=`` (a bundled
-world's name, a world file's path, or a :class:`~apf_robot.maze.world.World`) and
-``render_mode="rgb_array"``; :func:`apf_robot.gym.register` makes them known to
+world's name, a world file's path, or a [`World`][apf_robot.maze.world.World]) and
+``render_mode="rgb_array"``; `apf_robot.gym.register` makes them known to
 ``gymnasium.make`` (``import apf_robot`` does that when gymnasium is installed).
 """
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -42,7 +43,7 @@ class MazeEnv(gym.Env):
     """The grid maze of a world.
 
     - **observation**: ``Discrete(n_states)``, the state index of the planner's model, as
-      numbered by :class:`~apf_robot.method.space.StateSpace` (``env.unwrapped.space``:
+      numbered by [`StateSpace`][apf_robot.method.space.StateSpace] (``env.unwrapped.space``:
       ``space.index(row, col, has_key)`` and ``space.cell(obs)``; the key plane after the
       keyless one), row and column 0-based from the map's top left;
     - **action**: ``Discrete(4)`` in the paper's order: 0 down, 1 up, 2 right, 3 left
@@ -75,34 +76,37 @@ class MazeEnv(gym.Env):
         self._obstacle = float(self.world.param("rewards", "obstacle"))
         self._state = self.model.start
 
-    def _info(self, blocked: bool) -> dict:
+    def _info(self, blocked: bool) -> dict[str, Any]:
         r, c, key = self.model.grid_space.cell(self._state)
         return {"cell": (int(r), int(c)), "has_key": bool(key), "blocked": blocked}
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
         self._state = self.model.start
         info = self._info(False)
         info["failed"] = False
         return int(self._state), info
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[int, float, bool, bool, dict[str, Any]]:
         if not self.action_space.contains(action):
             raise ValueError(f"action must be in {self.action_space}, got {action!r}")
         a = int(action)
         blocked = bool(self.model.blocked[self._state, a])
         self._state = int(self.model.next_state[self._state, a])
         goal = bool(self.model.terminal[self._state])
-        failed = bool(self.model.failure[self._state])  # a punishing end (lava)
+        failure = self.model.failure
+        failed = failure is not None and bool(failure[self._state])  # a punishing end (lava)
         reward = self._goal if goal else self._obstacle if blocked or failed else 0.0
         info = self._info(blocked)
         info["failed"] = failed
         return int(self._state), reward, goal or failed, False, info
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        r, c, key = self.model.space.cell(self._state)
+        r, c, key = self.model.grid_space.cell(self._state)
         px = MAZE_CELL_PX
         img = maze_image(self.world, px, door_open=bool(key), key_taken=bool(key))
         draw_disc(img, (c + 0.5) * px, (r + 0.5) * px, 0.35 * px, AGENT)
@@ -114,11 +118,11 @@ class RobotEnv(gym.Env):
 
     - **observation**: ``Box`` float32 ``[x, y, heading, has_key]``: the robot's centre in
       metres (x along columns, y along rows, origin at the map's top-left corner;
-      :mod:`apf_robot.robot.frame`), its heading in radians in ``[-pi, pi]`` from +x towards
+      `apf_robot.robot.frame`), its heading in radians in ``[-pi, pi]`` from +x towards
       +y, and 1.0 once it holds the key;
     - **action**: ``Box`` float32 ``[left, right]``, the wheel rim speeds in m/s, each in
       ``[-max_speed, max_speed]`` (the world's ``[robot]``; out-of-range values are clipped);
-    - **one step** is one control step of the robot loop (:mod:`apf_robot.robot.loop`):
+    - **one step** is one control step of the robot loop (`apf_robot.robot.loop`):
       ``control_substeps`` physics steps of ``physics_dt`` (3 x 1/60 s = 0.05 s);
     - **reward**: the world's ``[rewards]``: ``goal`` on reaching the goal cell with the key
       (the episode then *terminates*), ``obstacle`` for each new contact with a wall or a
@@ -128,10 +132,10 @@ class RobotEnv(gym.Env):
       world's ``time_limit_s`` and the recovery budget are not applied;
     - **start**: the start cell's centre, heading 0;
     - **noise** (``noise=``: a level name ``"low"``, ``"medium"``, ``"high"``, a
-      :class:`~apf_robot.params.NoiseParams`, a dict, or None for the world's ``[noise]``
-      table): as in :mod:`apf_robot.robot.noise`. The actions become the *commanded* wheel
+      [`NoiseParams`][apf_robot.params.NoiseParams], a dict, or None for the world's ``[noise]``
+      table): as in `apf_robot.robot.noise`. The actions become the *commanded* wheel
       speeds, and under pose or heading noise the observation is the robot's *estimate* of
-      its pose (:mod:`apf_robot.robot.estimate`), which the discretizer also uses, so the
+      its pose (`apf_robot.robot.estimate`), which the discretizer also uses, so the
       reported cell, key and goal are what the robot believes; ``info["true_pose"]`` is the
       truth. ``reset(seed=...)`` seeds the noise through ``np_random``: the same seed gives
       the same rollout. The estimator is the world's ``[estimator]`` table, as in the robot
@@ -140,10 +144,10 @@ class RobotEnv(gym.Env):
       at most that);
     - **localisation failures**: as in the robot loop, an estimate that leaves the free
       space (off the map, inside a wall or a closed door) is put back at the nearest point
-      of the reported cell (:class:`~apf_robot.robot.discretize.Relocaliser`), so the
+      of the reported cell (`Relocaliser`), so the
       observation and the reported cell never lie there; each excursion counts once;
     - **lidar**: with a ``[lidar]`` table the robot scans as in the robot loop
-      (:mod:`apf_robot.robot.lidar`, its noise seeded with the episode's noise); the scan of
+      (`apf_robot.robot.lidar`, its noise seeded with the episode's noise); the scan of
       the last step, or None, is ``env.unwrapped.body.scan`` (the observation is unchanged);
     - **info**: ``state`` (the planner's state index), ``cell``, ``has_key``, ``collisions``
       (so far this episode), ``pushes``, ``localization_failures`` (so far this episode),
@@ -156,8 +160,8 @@ class RobotEnv(gym.Env):
         self,
         world: World | str | Path = "key_door",
         render_mode: str | None = None,
-        noise=None,
-    ):
+        noise: Any = None,
+    ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
         self.world, self.noise_level = with_noise(_world(world), noise)
@@ -205,7 +209,7 @@ class RobotEnv(gym.Env):
         obs = np.array([x, y, wrap(heading), key], dtype=np.float32)
         return np.clip(obs, self._low, self._high)
 
-    def _info(self) -> dict:
+    def _info(self) -> dict[str, Any]:
         d = self.discretizer
         return {
             "state": int(d.state),
@@ -218,12 +222,14 @@ class RobotEnv(gym.Env):
             "true_pose": tuple(float(v) for v in self.physics.pose),
         }
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self._new_episode(int(self.np_random.integers(0, 2**63 - 1)))
         return self._obs(), self._info()
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,) or not np.isfinite(a).all():
             raise ValueError(f"action must be two finite wheel speeds (m/s), got {action!r}")
@@ -244,7 +250,7 @@ class RobotEnv(gym.Env):
         reward = new_hits * self._obstacle + (self._goal if terminated else 0.0)
         return self._obs(), float(reward), terminated, False, self._info()
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
         px = ROBOT_CELL_PX

@@ -1,15 +1,15 @@
-"""MiniGrid both ways: an environment as a :class:`~apf_robot.maze.world.World`, and a learned
+"""MiniGrid both ways: an environment as a [`World`][apf_robot.maze.world.World], and a learned
 path played back in MiniGrid itself (the ``minigrid`` extra; imported only when called).
 
-**In** (:func:`from_minigrid`), after ``env.reset(seed=...)``. What maps, cell by cell (MiniGrid's
-``(x, y)`` is our ``(col, row)``):
+**In** ([`from_minigrid`][apf_robot.gym.minigrid.from_minigrid]), after ``env.reset(seed=...)``.
+What maps, cell by cell (MiniGrid's ``(x, y)`` is our ``(col, row)``):
 
 - ``Wall`` -> wall; ``Goal`` -> the goal; the agent's position -> the start;
 - one ``Key`` with the one locked ``Door`` it opens -> the key and a door cell;
 - closed or open unlocked doors -> free cells (MiniGrid opens them with one ``toggle``);
 - ``Lava`` -> a punishing terminal state: a repulsive source with the obstacle reward, as
   walls are, but moves into it are not blocked; a trial that enters it ends with outcome
-  ``failed`` (:attr:`TabularModel.failure <apf_robot.method.model.TabularModel.failure>`).
+  ``failed`` (`TabularModel.failure`).
   The cells are kept in ``World.lava`` (``World.cells`` keeps them as walls, for pictures
   and the robot, which must not drive over lava). The method never enters lava (its
   potential is ``+inf``), LRTA* never does (it treats the move as blocked), Q-learning does
@@ -21,12 +21,11 @@ path played back in MiniGrid itself (the ``minigrid`` extra; imported only when 
 Anything else (boxes, balls that are not the mission's object, several keys, a locked door
 without its key, a mission without a goal square) is refused with one line naming it.
 
-**Out** (:func:`minigrid_replay`): a path of cells becomes MiniGrid actions: turns (left,
-right) to face the next cell, ``pickup`` for the key, ``toggle`` for a closed door, then
-``forward``; KeyCorridor's last step is ``pickup`` of the ball (after a ``drop`` of the key
-on a free neighbouring cell, as MiniGrid's agent carries one object), Unlock's a ``toggle``.
-The reward and step count are MiniGrid's own.
-"""
+**Out** ([`minigrid_replay`][apf_robot.gym.minigrid.minigrid_replay]): a path of cells becomes
+MiniGrid actions: turns (left, right) to face the next cell, ``pickup`` for the key, ``toggle`` for
+a closed door, then ``forward``; KeyCorridor's last step is ``pickup`` of the ball (after a ``drop``
+of the key on a free neighbouring cell, as MiniGrid's agent carries one object), Unlock's a
+``toggle``. The reward and step count are MiniGrid's own."""
 
 from __future__ import annotations
 
@@ -61,9 +60,15 @@ FAMILIES = (
 
 @dataclass(frozen=True)
 class MinigridReplay:
-    """A path played in MiniGrid: ``success`` (the episode ended with a positive reward),
-    MiniGrid's ``reward`` and ``env_steps``, and ``outcome``: ``reached``, ``failed`` (lava),
-    ``step_limit`` (MiniGrid truncated the episode) or ``incomplete`` (the path ended first)."""
+    """A path played in MiniGrid.
+
+    Attributes:
+        success: the episode ended with a positive reward.
+        reward: MiniGrid's summed reward of the episode.
+        env_steps: MiniGrid actions taken (turns, moves, pick-ups, toggles).
+        outcome: ``reached``, ``failed`` (lava), ``step_limit`` (MiniGrid truncated the
+            episode) or ``incomplete`` (the path ended first).
+    """
 
     success: bool
     reward: float
@@ -183,9 +188,9 @@ def _read(env: Any) -> tuple[World, Layout]:
         cells[key] = KEY
     cells[start], cells[goal] = START, GOAL
     from apf_robot import params as P
-    from apf_robot.maze.world import TABLES, check_world
+    from apf_robot.maze.world import check_world
 
-    params = {t: P.defaults(t) for t in TABLES}
+    params = {t: P.defaults(t) for t in P.TABLES}
     world = World(
         name=name,
         description=f"MiniGrid {name}: {getattr(u, 'mission', '')}",
@@ -213,7 +218,20 @@ def _read(env: Any) -> tuple[World, Layout]:
 
 def from_minigrid(env: Any) -> World:
     """A MiniGrid environment, after ``env.reset(seed=...)``, as a world (see the module
-    docstring). Raises :class:`MinigridError` (one line) for what cannot be expressed."""
+    docstring).
+
+    Args:
+        env: a MiniGrid env (``gymnasium.make("MiniGrid-...")``, wrappers looked through),
+            reset and not stepped.
+
+    Returns:
+        The [`World`][apf_robot.maze.world.World]: MiniGrid's ``(x, y)`` as ``(row, col) =
+        (y, x)``, lava as wall cells listed in ``lava``.
+
+    Raises:
+        MinigridError: (one line) an env that is not reset, has taken steps, or holds what a
+            world cannot express.
+    """
     return _read(env)[0]
 
 
@@ -282,10 +300,20 @@ def _cells_of(run: Any) -> list[tuple[int, int]]:
 
 def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
     """Play the path of ``run``'s last trial (of its first simulation) in ``env``, which must be
-    at its reset state (the one :func:`from_minigrid` read).
+    at its reset state (the one [`from_minigrid`][apf_robot.gym.minigrid.from_minigrid] read).
 
-    ``run``: a :func:`~apf_robot.runs.run_grid` result with ``record_paths=True``, or a
-    sequence of ``(row, col)`` cells. Steps ``env``; returns MiniGrid's reward and steps.
+    Args:
+        env: the MiniGrid env, at its reset state; it is stepped.
+        run: a [`run_grid`][apf_robot.runs.run_grid] result with ``record_paths=True``, or a
+            sequence of ``(row, col)`` cells.
+
+    Returns:
+        The [`MinigridReplay`][apf_robot.gym.minigrid.MinigridReplay]: MiniGrid's reward,
+        steps and the episode's outcome.
+
+    Raises:
+        MinigridError: an env that is not at its reset state.
+        ValueError: a run without recorded paths, or a path that jumps (not one move).
     """
     _, layout = _read(env)
     cells = _cells_of(run)
@@ -343,11 +371,10 @@ def minigrid_table(
     Rows: ``env``, ``seed``, ``learner``, ``success``, ``reward``, ``env_steps`` (of the
     replay), ``outcome``, ``trials_to_settle`` (the first trial from which every trial took
     the optimal number of moves, None if never), ``learning_env_steps`` (MiniGrid actions of
-    all the trials, see :func:`learning_env_steps`), ``failed_trials`` (learning trials that
-    ended in lava, outcome ``failed``: Q-learning's, which learns where lava is by entering
-    it; the method and LRTA* never enter lava), ``optimal_moves``. ``engine``: the
-    kernels' copy of every learner (:mod:`apf_robot.engine`).
-    """
+    all the trials, see [`learning_env_steps`][apf_robot.gym.minigrid.learning_env_steps]),
+    ``failed_trials`` (learning trials that ended in lava, outcome ``failed``: Q-learning's, which
+    learns where lava is by entering it; the method and LRTA* never enter lava), ``optimal_moves``.
+    ``engine``: the kernels' copy of every learner (`apf_robot.engine`)."""
     import gymnasium
     import minigrid  # noqa: F401  (registers the MiniGrid ids)
 

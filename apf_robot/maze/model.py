@@ -1,7 +1,8 @@
 """A maze world as the paper's RL model (section 3.2.1).
 
 - states are ``(row, col)`` cells, or ``(row, col, has_key)`` in a world with a key,
-  numbered by :func:`maze_space` (see :class:`~apf_robot.method.space.StateSpace`);
+  numbered by [`maze_space`][apf_robot.maze.model.maze_space] (see
+  [`StateSpace`][apf_robot.method.space.StateSpace]);
 - actions in the paper's order: down, up, right, left (row +1, row -1, col +1, col -1);
 - moving into a wall, off the map, or into a door without the key leaves the agent where it
   is (the action is *blocked*) and earns the obstacle reward;
@@ -11,7 +12,7 @@
 - lava cells (``World.lava``, from MiniGrid; the world's ``cells`` keep them as walls, which
   is what a picture or the robot sees) are *failure* states on every plane: not blocked, a
   repulsive source with the obstacle reward, and a trial that enters one ends ``failed``
-  (:attr:`~apf_robot.method.model.TabularModel.failure`).
+  (`failure`).
 """
 
 from __future__ import annotations
@@ -39,8 +40,21 @@ def maze_model(world: World) -> TabularModel:
     states fit: a move's target is its own state plus the move's index step, and it is
     blocked by its own cell, the target cell or the map's edge, each read off a shifted
     slice of the obstacle array (no gather of targets); only the cell next to the key
-    (whose move changes plane) is set apart. A million-cell keyed world takes a few tens of
-    milliseconds and about 30 bytes per state beyond the model itself.
+    (whose move changes plane) is set apart, so a large world needs no per-state Python and
+    only a few bytes per state beyond the model itself (docs/speed.md).
+
+    Args:
+        world: a validated world.
+
+    Returns:
+        The [`TabularModel`][apf_robot.method.model.TabularModel] on the world's
+        [`StateSpace`][apf_robot.method.space.StateSpace] (two planes, key carried or not,
+        when the world has a key).
+
+    Raises:
+        ValueError: not for a validated world; only a model that fails
+            [`TabularModel`][apf_robot.method.model.TabularModel]'s checks (a world built by
+            hand, bypassing [`load_world`][apf_robot.maze.world.load_world]).
     """
     space = maze_space(world)
     planes, rows, cols = space.shape

@@ -19,15 +19,15 @@ A world is a TOML file whose only required key is ``map``, a picture of the maze
     fill_speed = 2.0                  # v in eq. 8
 
 and the robot's tables (``[continuous]``, ``[robot]``, ``[controller]``). Every table, key,
-default, unit and range is defined once, in :mod:`apf_robot.params`.
+default, unit and range is defined once, in [`apf_robot.params`][apf_robot.params].
 
 Map legend: ``#`` wall, ``.`` free, ``S`` start (exactly one), ``G`` goal (exactly one),
 ``K`` key (at most one), ``D`` door cell (any number, only with a key). Cells outside the
 map count as walls. Rows and columns are 0-based in the API and 1-based in error messages
 (the way an editor counts lines).
 
-Every problem is reported as a :class:`WorldError` whose message is one line naming the
-file, what is wrong, where, and how to fix it. Nothing here evaluates the file's content.
+Every problem is reported as a [`WorldError`][apf_robot.errors.WorldError] whose message is one line
+naming the file, what is wrong, where, and how to fix it. Nothing here evaluates the file's content.
 """
 
 from __future__ import annotations
@@ -73,8 +73,24 @@ class World:
 
     ``cells`` is the map as a ``(rows, cols)`` array of single-character strings (the legend
     above). Positions are ``(row, col)`` tuples, 0-based. ``params[table][key]`` holds every
-    world-file parameter of :data:`apf_robot.params.TABLES`, defaults filled in;
-    :meth:`table` gives a table as its dataclass.
+    world-file parameter of `apf_robot.params.TABLES`, defaults filled in;
+    [`table`][apf_robot.maze.world.World.table] gives a table as its dataclass.
+
+    Attributes:
+        name: the world's name (its file's stem unless the file names it).
+        description: the file's free-text description.
+        cells: ``(rows, cols)`` array of single-character strings, the map (the legend above).
+        start: the start cell ``(row, col)``.
+        goal: the goal cell ``(row, col)``.
+        key: the key's cell, or None in a world without a door.
+        doors: the door cells, ``((row, col), ...)``; a door opens with the key.
+        params: ``params[table][key]``, every parameter with defaults filled in (units in
+            `apf_robot.params`: cells, metres, seconds, radians).
+        source: where the world came from (a file's path, ``"<string>"``).
+        occupancy: the map a world of an ``[occupancy]`` table was made from, or None.
+        lava: MiniGrid lava: wall cells that end an episode (``failed``).
+        has_lidar: the world's robot has a lidar: the file has a ``[lidar]`` table, or a run
+            set one of its keys (`World.lidar` is then its parameters).
     """
 
     name: str
@@ -115,7 +131,7 @@ class World:
 
     @property
     def lidar(self) -> P.LidarParams | None:
-        """The ``[lidar]`` table as :class:`~apf_robot.params.LidarParams`, or None when the
+        """The ``[lidar]`` table as `apf_robot.params.LidarParams`, or None when the
         world has no lidar (no ``[lidar]`` table: ``params["lidar"]`` then holds the
         defaults, unused)."""
         return self.table("lidar") if self.has_lidar else None
@@ -124,13 +140,14 @@ class World:
         return self.params[table][key]
 
     def table(self, name: str):
-        """A table as its :mod:`apf_robot.params` dataclass: ``world.table("robot")``."""
+        """A table as its [`apf_robot.params`][apf_robot.params] dataclass:
+        ``world.table("robot")``."""
         return P.build(TABLES[name], self.params[name])
 
     def with_params(self, **overrides: dict[str, float]) -> World:
         """A copy with some parameters replaced: ``world.with_params(field={"rho0": 2.0})``.
 
-        Setting any ``[lidar]`` key gives the copy a lidar (:attr:`lidar`)."""
+        Setting any ``[lidar]`` key gives the copy a lidar (`lidar`)."""
         params = {t: dict(v) for t, v in self.params.items()}
         for table, values in overrides.items():
             for key, value in values.items():
@@ -163,7 +180,7 @@ class World:
 
 def _cells_equal(cells: np.ndarray, ch: str) -> np.ndarray:
     """``cells == ch``, on the code points when the cells are single UTF-32 characters (an
-    integer comparison, many times faster than numpy's string one)."""
+    integer comparison, which is cheaper than numpy's string one)."""
     if cells.dtype.kind == "U" and cells.dtype.itemsize == 4:
         codes = cells.view(cells.dtype.byteorder.replace("|", "=") + "u4")
         return codes == ord(ch)
@@ -215,8 +232,20 @@ MAX_WORLD_BYTES = 64 * 1024 * 1024  # 64 MB: a 4000x4000 map is 16 MB
 def load_world(spec: str | Path) -> World:
     """Read and validate a world file (a path, or the name of a bundled world).
 
-    Only a regular file of at most :data:`MAX_WORLD_BYTES` is read (a device, a FIFO or a
+    Only a regular file of at most `MAX_WORLD_BYTES` is read (a device, a FIFO or a
     folder is refused before it is opened); a UTF-8 byte-order mark is skipped.
+
+    Args:
+        spec: a world file's path, or a bundled world's name (``"key_door"``, ``"u_trap"``).
+
+    Returns:
+        The parsed, validated [`World`][apf_robot.maze.world.World].
+
+    Raises:
+        WorldError: (one line, naming the file and the fix) a file that cannot be read, is not
+            a regular file or is too large, or whose contents are not a valid world.
+        MapError: an ``[occupancy]`` map that cannot be read or used.
+        BudgetError: a map whose lattice exceeds the memory budget (``APF_ROBOT_MEMORY_GB``).
     """
     path = resolve_world(spec)
     source = one_line(str(path))
@@ -250,7 +279,7 @@ def parse_world(
     """Validate the TOML text of a world; ``source`` names it in error messages.
 
     ``folder`` resolves the relative paths of an ``[occupancy]`` table (see
-    :mod:`apf_robot.maze.map_world`); by default the folder of ``source`` when ``source``
+    `apf_robot.maze.map_world`); by default the folder of ``source`` when ``source``
     names a file (as a sweep's workers pass it), else the current folder.
     """
     text = text.removeprefix("\ufeff")  # a byte-order mark, as some editors write
@@ -415,7 +444,7 @@ def _map_lines(source: str, text: str) -> list[str]:
 
 
 def _map_size(source: str, text: str) -> tuple[int, int]:
-    """``(rows, cols)`` of a map picture as :func:`_map_lines` finds them (the number of rows,
+    """``(rows, cols)`` of a map picture as `_map_lines` finds them (the number of rows,
     the length of the first), without splitting the picture: a walk over the blank lines at
     either end and one count of newlines."""
     lo, hi = 0, len(text)
@@ -440,7 +469,7 @@ def _map_size(source: str, text: str) -> tuple[int, int]:
 def _parse_map(
     source: str, lines: list[str]
 ) -> tuple[np.ndarray, dict[str, list[tuple[int, int]]]]:
-    """The cells and the marked cells (S, G, K, D) of a map's rows (:func:`_map_lines`)."""
+    """The cells and the marked cells (S, G, K, D) of a map's rows (`_map_lines`)."""
     body = "\n".join(lines)
     if body.isascii():
         cells, marks = _ascii_map(source, body, len(lines), len(lines[0]))

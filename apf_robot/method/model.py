@@ -1,9 +1,10 @@
 """The tabular RL model: states, actions, transitions and rewards, exposed as arrays.
 
-:class:`TabularModel` is general: nothing in it, in the field or in the planner knows about
-mazes or robots. Builders turn a problem into one: :func:`apf_robot.maze.maze_model` for
-world files, :func:`apf_robot.gym.from_gymnasium` for Gymnasium's toy-text environments.
-"""
+[`TabularModel`][apf_robot.method.model.TabularModel] is general: nothing in it, in the field or in
+the planner knows about mazes or robots. Builders turn a problem into one:
+`apf_robot.maze.maze_model` for world files,
+[`apf_robot.gym.from_gymnasium`][apf_robot.gym.adapter.from_gymnasium] for Gymnasium's toy-text
+environments."""
 
 from __future__ import annotations
 
@@ -20,12 +21,14 @@ from apf_robot.method.space import StateSpace
 class TabularModel:
     """A deterministic tabular model, checked on construction (``ValueError`` otherwise).
 
-    Attributes (``n`` states, ``A`` actions, ``d`` coordinates):
+    Shapes below: ``n`` states, ``A`` actions, ``d`` coordinates.
+
+    Attributes:
         coords: ``(n, d)`` float, finite; each state's coordinates in state space. The field
             measures Euclidean distances between these. Given as None (see
-            :meth:`on_space`), they are the space's (:meth:`StateSpace.coords`), made only
-            when first read: a million-cell keyed world's are 48 MB that its field and its
-            runs never need.
+            [`on_space`][apf_robot.method.model.TabularModel.on_space]), they are the space's
+            ([`StateSpace.coords`][apf_robot.method.space.StateSpace.coords]), made only when first
+            read: a million-cell keyed world's are 48 MB that its field and its runs never need.
         next_state: ``(n, A)`` integer in ``[0, n)``, the state each action leads to (the
             state itself when the action is blocked).
         blocked: ``(n, A)`` bool, True where the action runs into an obstacle.
@@ -35,18 +38,21 @@ class TabularModel:
         start: the index of the start state (neither an obstacle, terminal nor a failure).
         action_names: ``A`` labels for the columns of ``next_state``.
         coord_names: ``d`` labels for the columns of ``coords``.
-        space: the :class:`StateSpace` that numbers the states, when they lie on a grid
-            (every maze and Gymnasium model); None for a model with no grid layout.
+        space: the [`StateSpace`][apf_robot.method.space.StateSpace] that numbers the states,
+            when they lie on a grid (every maze and Gymnasium model); None for a model with no
+            grid layout.
         name: what the model is of (a world's name, a Gymnasium id), for result documents.
         failure: ``(n,)`` bool or None (all False), punishing terminal states (MiniGrid's
             lava): a trial that enters one ends there with outcome ``failed``
-            (:data:`apf_robot.outcomes.FAILED`). Moves into them are not blocked; give them a
+            (`apf_robot.outcomes.FAILED`). Moves into them are not blocked; give them a
             negative reward (the obstacle reward) and the field makes each a repulsive
             source, ``+inf`` at the state itself, so the water-flow planner never steps in
             (it moves only to a neighbour of finite potential). Q-learning can step in (the
             obstacle reward, no future); LRTA*, which knows the model, treats such a move as
             blocked; a random walk enters and fails. Disjoint from ``terminal`` and
             ``obstacle``; never the start.
+        coords_from_space: True when ``coords`` are the space's own, made from it on first
+            read (given as None); set on construction, not an argument.
     """
 
     coords: np.ndarray
@@ -170,7 +176,7 @@ class TabularModel:
 
     @property
     def grid_space(self) -> StateSpace:
-        """:attr:`space`, for a model whose states lie on a grid; ``ValueError`` otherwise."""
+        """`space`, for a model whose states lie on a grid; ``ValueError`` otherwise."""
         if self.space is None:
             raise ValueError(
                 f"the model {self.name!r} has no state space: its states are not on a grid"
@@ -187,7 +193,8 @@ class TabularModel:
 
     @functools.cached_property
     def optimal_steps(self) -> int | None:
-        """:func:`shortest_path_length` of the model, computed once (the model is immutable)."""
+        """[`shortest_path_length`][apf_robot.method.model.shortest_path_length] of the model,
+        computed once (the model is immutable)."""
         return shortest_path_length(self)
 
     @functools.cached_property
@@ -237,6 +244,14 @@ def shortest_path_length(model: TabularModel) -> int | None:
     Level by level: a wide frontier (an open room) is expanded with array operations, a
     narrow one (a maze's corridors, tens of thousands of levels deep) in plain Python over
     memoryviews of the same arrays, where numpy's per-call cost would dominate.
+
+    Args:
+        model: a validated model.
+
+    Returns:
+        The number of actions of a shortest path from ``model.start`` to a terminal state, or
+        None when none is reachable (it raises nothing of its own: a validated model's
+        tables are consistent).
     """
     n, n_actions = model.next_state.shape
     nxt = np.ascontiguousarray(model.next_state)

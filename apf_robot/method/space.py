@@ -1,14 +1,15 @@
 """The numbering of states: the one place that turns coordinates into indices and back.
 
-A :class:`StateSpace` is a grid of ``rows x cols`` cells, stacked ``planes`` times along an
-extra flag coordinate (``has_key`` in the key-and-door maze). State ``s`` is::
+A [`StateSpace`][apf_robot.method.space.StateSpace] is a grid of ``rows x cols`` cells, stacked
+``planes`` times along an extra flag coordinate (``has_key`` in the key-and-door maze). State ``s``
+is::
 
     s = plane * rows * cols + row * cols + col
 
 so a per-state array of shape ``(n,)`` reshapes to ``(planes, rows, cols)`` with
-:meth:`StateSpace.as_planes`. Coordinates are ``(row, col)``, or ``(row, col, plane)``
-when there is more than one plane; they are what the field measures distances between.
-"""
+[`StateSpace.as_planes`][apf_robot.method.space.StateSpace.as_planes]. Coordinates are ``(row,
+col)``, or ``(row, col, plane)`` when there is more than one plane; they are what the field measures
+distances between."""
 
 from __future__ import annotations
 
@@ -20,7 +21,14 @@ import numpy as np
 
 @dataclass(frozen=True)
 class StateSpace:
-    """``rows x cols`` cells times ``planes`` values of a flag named ``plane_name``."""
+    """``rows x cols`` cells times ``planes`` values of a flag named ``plane_name``.
+
+    Attributes:
+        rows: cells per column of the grid, at least 1.
+        cols: cells per row of the grid, at least 1.
+        planes: values of the flag (2 for a key that is carried or not), at least 1.
+        plane_name: the flag's name, the third coordinate's label when ``planes > 1``.
+    """
 
     rows: int
     cols: int
@@ -45,7 +53,8 @@ class StateSpace:
 
     @property
     def names(self) -> tuple[str, ...]:
-        """The coordinate names, in the order of :meth:`coords`' columns."""
+        """The coordinate names, in the order of
+        [`coords`][apf_robot.method.space.StateSpace.coords]' columns."""
         return ("row", "col", self.plane_name) if self.planes > 1 else ("row", "col")
 
     def index(self, row: Any, col: Any, plane: Any = 0) -> Any:
@@ -97,7 +106,8 @@ class StateSpace:
         return r, c, plane
 
     def coords(self) -> np.ndarray:
-        """``(n, d)`` float: every state's coordinates (:attr:`names`), in index order."""
+        """``(n, d)`` float: every state's coordinates
+        ([`names`][apf_robot.method.space.StateSpace.names]), in index order."""
         out = np.empty((self.n, len(self.names)))
         # filled through a (planes, rows, cols, d) view: no (n,) integer temporaries
         view = out.reshape(self.planes, self.rows, self.cols, -1)

@@ -1,9 +1,9 @@
 """A 2D lidar: rays cast against exactly what the physics collides with, and the simulated
 sensor that adds the LDS-01's noise.
 
-**Ray casting** (:func:`lidar_scan`, the one home of it; noiseless). The rays are cast against
+**Ray casting** (`lidar_scan`, the one home of it; noiseless). The rays are cast against
 the very segments pymunk's walls and door are made of
-(:meth:`~apf_robot.robot.geometry.ContinuousWorld.wall_segments` and ``door_segments``): a
+(`apf_robot.robot.geometry.ContinuousWorld.wall_segments` and ``door_segments``): a
 grid world's wall cells and the frame around the map, a map world's own obstacle polygons,
 and the door while it is shut. The search is an exact grid march: the segments are put in
 square buckets (each segment in every bucket its bounding box touches), and each ray walks
@@ -14,16 +14,16 @@ slanted polygon edges alike. The march is one plain scalar loop, compiled by num
 is installed (`apf_robot.engine.jit`); the plain Python loop gives the same ranges.
 ``scripts/bench_lidar.py`` measures it against shapely 2's vectorised intersections.
 
-**The sensor** (:class:`Lidar`): with a ``[lidar]`` table (:class:`~apf_robot.params.
+**The sensor** (`Lidar`): with a ``[lidar]`` table (`apf_robot.params.
 LidarParams`) the robot takes a scan from its *true* pose at the first control tick at or
 after each multiple of ``1 / rate_hz`` s of the trial's clock (5 Hz: every fourth 20 Hz tick),
-and reports it as a :class:`Scan`, the fields of ROS's ``sensor_msgs/LaserScan``. A hit at
+and reports it as a `Scan`, the fields of ROS's ``sensor_msgs/LaserScan``. A hit at
 true range ``r`` is reported as ``r + e``, ``e ~ N(0, (range_noise * max(r, 0.3 m))^2)`` (see
-:class:`~apf_robot.params.LidarParams` for why). Invalid returns follow ROS REP 117:
+`apf_robot.params.LidarParams` for why). Invalid returns follow ROS REP 117:
 ``+inf`` when nothing lies within ``range_max_m`` (or the noisy range passes it), ``-inf``
 when the reported range is below ``range_min_m``, ``NaN`` for a dropout (with probability
 ``dropout`` per beam). Every finite range is in ``[range_min_m, range_max_m]``. The draws come
-from the stream :data:`apf_robot.method.seeding.LIDAR` of the run's noise seed, one
+from the stream `apf_robot.method.seeding.LIDAR` of the run's noise seed, one
 sub-stream for the range noise and one for the dropouts, so the lidar never shifts another
 stream's numbers and a dropout rate never shifts the range noise.
 """
@@ -86,7 +86,7 @@ class Scan:
 
 @dataclass(frozen=True, eq=False)
 class Caster:
-    """The segments of a continuous world in square buckets, for :func:`_cast`.
+    """The segments of a continuous world in square buckets, for `_cast`.
 
     ``segs`` is ``(n, 4)``: ``x0, y0, x1, y1`` of each segment (m); ``door`` marks the door's.
     Bucket ``(i, j)`` (column ``i``, row ``j``, each ``size`` m wide from ``(ox, oy)``) holds
@@ -106,7 +106,7 @@ class Caster:
     def scan(
         self, x: float, y: float, theta: float, beams: int, range_max: float, door_open: bool
     ) -> np.ndarray:
-        """``(beams,)`` float64 noiseless ranges (m); arguments as :func:`lidar_scan`'s."""
+        """``(beams,)`` float64 noiseless ranges (m); arguments as `lidar_scan`'s."""
         out = np.empty(beams, dtype=np.float64)
         _cast(
             self.segs,
@@ -232,8 +232,8 @@ _CASTERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def caster_of(world) -> Caster:
-    """The (cached) :class:`Caster` of a :class:`~apf_robot.maze.world.World` or a
-    :class:`~apf_robot.robot.geometry.ContinuousWorld`."""
+    """The (cached) `Caster` of a `apf_robot.maze.world.World` or a
+    `apf_robot.robot.geometry.ContinuousWorld`."""
     found = _CASTERS.get(world)
     if found is None:
         cworld = world
@@ -269,11 +269,11 @@ def lidar_scan(
     (where the robot's disc never is) the beams end at its edges as seen from inside.
 
     Args:
-        world: a :class:`~apf_robot.maze.world.World` (``apf_robot.load_world``) or its
-            :class:`~apf_robot.robot.geometry.ContinuousWorld`; its geometry is built once and
+        world: a `apf_robot.maze.world.World` (``apf_robot.load_world``) or its
+            `apf_robot.robot.geometry.ContinuousWorld`; its geometry is built once and
             kept while the world lives.
         x: the sensor's position along the world's x axis (m): the robot's frame of the
-            world (:mod:`apf_robot.robot.frame`: x along columns, y down the rows).
+            world (`apf_robot.robot.frame`: x along columns, y down the rows).
         y: its position along y (m).
         theta: the heading (rad); beam 0 points along it.
         beams: beams over a full turn, a whole number in ``[1, 3600]``; beam ``i`` points
@@ -313,7 +313,7 @@ class Lidar:
     """The simulated lidar of one simulation: its geometry, its noise streams and its clock.
 
     ``seed`` is the run's noise seed; the streams are simulation ``simulation``'s
-    :data:`~apf_robot.method.seeding.LIDAR` (part 0: range noise, part 1: dropouts), drawn
+    `apf_robot.method.seeding.LIDAR` (part 0: range noise, part 1: dropouts), drawn
     only while their key is above 0.
     """
 
@@ -343,7 +343,7 @@ class Lidar:
         return Scan(t, self.measure(true), 0.0, self.increment, p.range_min_m, p.range_max_m)
 
     def measure(self, true: np.ndarray) -> np.ndarray:
-        """Noisy ranges of the noiseless ``true`` ones (:func:`lidar_scan`'s, ``(beams,)``):
+        """Noisy ranges of the noiseless ``true`` ones (`lidar_scan`'s, ``(beams,)``):
         the noise, then REP 117's marks (see the module docstring)."""
         p = self.params
         e, u = self._e, self._u

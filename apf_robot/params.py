@@ -219,13 +219,22 @@ class RecoveryParams:
 
 @dataclass(frozen=True)
 class EstimatorParams:
-    """How the robot estimates its pose from odometry and noisy pose measurements
-    (:mod:`apf_robot.robot.estimate`; used only when ``[noise] pose`` or ``heading`` is on)."""
+    """How the robot estimates its pose from its odometry and what corrects it
+    (:mod:`apf_robot.robot.estimate`, :mod:`apf_robot.robot.particle`). With ``measurement =
+    "pose"`` it is used only when ``[noise] pose`` or ``heading`` is on; with ``"lidar"``
+    always (the robot localises from its scan)."""
 
     kind: str = choice(
         "ekf",
-        ("ekf", "constant_gain"),
-        doc="an EKF on (x, y, heading) with the velocity motion model, or the constant-gain filter",
+        ("ekf", "constant_gain", "particle"),
+        doc="an EKF on (x, y, heading) with the velocity motion model, the constant-gain "
+        'filter, or a particle filter (AMCL\'s models; needs measurement = "lidar")',
+    )
+    measurement: str = choice(
+        "pose",
+        ("pose", "lidar"),
+        doc="what corrects the odometry: noisy pose measurements, or the [lidar] scan matched "
+        'against the map (kind = "particle")',
     )
     gain: float = setting(
         0.3,
@@ -248,6 +257,63 @@ class EstimatorParams:
         0,
         1,
         doc="ekf only: relative std of the true motion against the odometry's (wheel slip)",
+    )
+    # The particle filter (apf_robot.robot.particle); names and defaults are Nav2 AMCL's.
+    particles: int = setting(
+        200,
+        10,
+        100_000,
+        integer=True,
+        doc="particle only: the cloud's size (fixed: the start is known, no global search)",
+    )
+    alpha1: float = setting(
+        0.2, 0, 10, doc="particle only: rotation noise from rotation (odometry motion model)"
+    )
+    alpha2: float = setting(0.2, 0, 10, doc="particle only: rotation noise from translation")
+    alpha3: float = setting(0.2, 0, 10, doc="particle only: translation noise from translation")
+    alpha4: float = setting(0.2, 0, 10, doc="particle only: translation noise from rotation")
+    sigma_hit: float = setting(
+        0.2,
+        0,
+        10,
+        lo_open=True,
+        unit="m",
+        doc="particle only: std of a beam's end point about the nearest obstacle",
+    )
+    z_hit: float = setting(
+        0.5, 0, 1, doc="particle only: weight of the hit part of the likelihood field"
+    )
+    z_rand: float = setting(
+        0.5,
+        0,
+        1,
+        lo_open=True,
+        doc="particle only: weight of random readings (uniform over the lidar's range)",
+    )
+    laser_likelihood_max_dist: float = setting(
+        2.0,
+        0,
+        100,
+        lo_open=True,
+        unit="m",
+        doc="particle only: distances to the nearest obstacle are capped at this",
+    )
+    max_beams: int = setting(
+        60, 1, 100_000, integer=True, doc="particle only: beams of each scan the filter uses"
+    )
+    update_min_d: float = setting(
+        0.25,
+        0,
+        100,
+        unit="m",
+        doc="particle only: a scan updates the filter once the odometry moved this far",
+    )
+    update_min_a: float = setting(
+        0.2,
+        0,
+        2 * math.pi,
+        unit="rad",
+        doc="particle only: ... or turned this much (whichever comes first)",
     )
 
 

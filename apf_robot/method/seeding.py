@@ -15,6 +15,7 @@ RANDOM_WALK = 1  # the random-walk baseline's actions
 PHYSICS = 2  # anything a physics or noise model may draw
 Q_LEARNING = 3  # the Q-learning baseline: exploration and greedy tie-breaking
 LRTA_STAR = 4  # the LRTA* baselines: tie-breaking between equally good successors
+LOCALIZATION = 6  # the robot's particle filter: its cloud, motion draws and resampling
 # The plain potential-field baseline (steepest descent, no water) draws from PLANNER: it is
 # the water-flow planner's own tie-breaking on the same field, so with the same seed it takes
 # exactly the method's first-trial path up to the method's first filled minimum.

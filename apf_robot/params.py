@@ -249,8 +249,8 @@ class EstimatorParams:
         100,
         lo_open=True,
         unit="m",
-        doc="ekf only: a cell change (so the key, the goal) counts only while the position std "
-        "is at most this",
+        doc="ekf and particle: a cell change (so the key, the goal) counts only while the "
+        "position std is at most this",
     )
     slip: float = setting(
         0.05,

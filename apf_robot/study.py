@@ -33,7 +33,7 @@ from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.world import World
 from apf_robot.method.potentials import Potentials
 from apf_robot.outcomes import OUTCOMES, REACHED
-from apf_robot.robot.trial import robot_counts
+from apf_robot.robot.trial import MAXIMA, robot_counts
 from apf_robot.runs import decision_agreement, prepare
 
 LEVELS = tuple(P.NOISE_LEVELS)
@@ -91,7 +91,7 @@ def _summary(
         "outcomes": {o: outcomes.count(o) for o in OUTCOMES if o in outcomes},
         "steps": {"median": med.tolist(), "q1": q1.tolist(), "q3": q3.tolist()},
         "counts": counts,
-        "per_trial": {k: v / n_trials for k, v in counts.items() if k != "max_penetration_m"},
+        "per_trial": {k: v / n_trials for k, v in counts.items() if k not in MAXIMA},
         "decisions": int(steps.sum()),
         "agreement": {
             "same": same,

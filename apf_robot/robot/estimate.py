@@ -33,25 +33,34 @@ towards the measurement by ``gain``. With white measurement noise of standard de
 covariance, so nothing is gated on it.
 
 Both start at the true start pose: the robot knows where it starts.
+
+**``particle``** (with ``[estimator] measurement = "lidar"``): no pose measurement at all;
+the robot localises by matching its lidar scan against the map, with AMCL's models
+(:mod:`apf_robot.robot.particle`).
 """
 
 from __future__ import annotations
 
 import math
 
+from typing import TYPE_CHECKING
+
 from apf_robot.params import EstimatorParams, NoiseParams, RobotParams
 from apf_robot.robot.control import wrap
+
+if TYPE_CHECKING:
+    from apf_robot.robot.particle import LidarMap, ParticleFilter
 
 TINY_TURN = 1e-6  # rad/s: below this the straight-line motion model is used
 FLOOR = 1e-8  # m^2, rad^2: the smallest measurement variance (keeps S invertible)
 PUSH_DECEL = 20.0  # m/s^2: the drive's friction-like cap (physics.py: 20 m N)
 
 
-def confident(estimate: PoseEstimate | EKF | None, confidence_m: float) -> bool:
+def confident(estimate: PoseEstimate | EKF | ParticleFilter | None, confidence_m: float) -> bool:
     """Whether a cell change reported from ``estimate`` counts: with no estimator (the
     ideal robot), with one that keeps no covariance (the constant-gain filter), or while
     its position standard deviation (m) is at most ``confidence_m`` (``[estimator]
-    confidence_m``)."""
+    confidence_m``; the particle filter's is its cloud's spread)."""
     std = None if estimate is None else estimate.std_m
     return std is None or std <= confidence_m
 
@@ -251,8 +260,16 @@ def make_estimate(
     params: EstimatorParams,
     robot: RobotParams,
     noise: NoiseParams,
-) -> EKF | PoseEstimate:
-    """The estimator ``params.kind`` names, at the start ``pose``."""
+    where: LidarMap | None = None,
+) -> EKF | PoseEstimate | ParticleFilter:
+    """The estimator ``params.kind`` names, at the start ``pose``; the particle filter
+    (:mod:`apf_robot.robot.particle`) needs ``where``, the map and lidar it matches."""
+    if params.kind == "particle":
+        from apf_robot.robot.particle import ParticleFilter
+
+        if where is None:
+            raise ValueError('kind = "particle" needs the map and lidar it matches (where=)')
+        return ParticleFilter(pose, params, robot, noise, where)
     if params.kind == "constant_gain":
         return PoseEstimate(*pose, params.gain)
     return EKF(*pose, robot, noise, params.slip)

@@ -168,6 +168,7 @@ class _Trial:
         "body", "disc", "rec", "state", "planned", "waypoint", "log", "steps", "t",
         "length", "hits", "pressed_since", "outcome", "poses", "seen", "next_pose",
         "reloc", "counts", "x", "y", "heading", "ex", "ey", "eh", "max_penetration_m",
+        "err_sum", "err_max", "ticks",
     )  # fmt: skip
 
     def __init__(self, body: Body, disc: Discretizer, rec: Recovery, reloc: Relocaliser):
@@ -187,6 +188,8 @@ class _Trial:
         self.x, self.y, self.heading = body.true
         self.ex, self.ey, self.eh = body.seen
         self.max_penetration_m = 0.0
+        self.err_sum = self.err_max = 0.0  # m: the estimate's distance from the truth
+        self.ticks = 0
 
 
 class _Loop:
@@ -324,6 +327,11 @@ class _Loop:
                     kind="localization",
                 )
             tr.ex, tr.ey = fix[0], fix[1]
+        err = math.hypot(tr.ex - nx, tr.ey - ny)  # what the robot acts on, against the truth
+        tr.err_sum += err
+        tr.ticks += 1
+        if err > tr.err_max:
+            tr.err_max = err
         if self.watch and t >= tr.next_pose:
             self._watch(tr)
         if phys.collisions != tr.hits:
@@ -417,6 +425,8 @@ class _Loop:
             recoveries=tr.rec.count,
             speed_clips=phys.speed_clips,
             max_penetration_m=max(tr.max_penetration_m, phys.max_penetration_m),
+            localization_error_mean_m=tr.err_sum / tr.ticks if tr.ticks else 0.0,
+            localization_error_max_m=tr.err_max,
             decisions=tr.log,
             poses=np.array(tr.poses) if self.record_poses else None,
             estimates=np.array(tr.seen) if self.record_poses and sensing else None,

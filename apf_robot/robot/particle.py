@@ -56,7 +56,8 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from apf_robot.params import EstimatorParams, NoiseParams, RobotParams
+from apf_robot.method import seeding
+from apf_robot.params import EstimatorParams, LidarParams, NoiseParams, RobotParams
 from apf_robot.robot.control import wrap
 from apf_robot.robot.geometry import ContinuousWorld
 
@@ -183,6 +184,33 @@ def likelihood_field(
     if len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class LidarMap:
+    """What a simulation's particle filters share across its trials: the world's likelihood
+    field, the lidar's beams and limits, and the filter's own random stream (one per
+    simulation, so that each trial draws new numbers)."""
+
+    field: LikelihoodField
+    beams: int
+    range_min: float
+    range_max: float
+    rng: np.random.Generator
+
+
+def lidar_map(
+    cworld: ContinuousWorld,
+    params: EstimatorParams,
+    lidar: LidarParams,
+    seed: int,
+    simulation: int,
+) -> LidarMap:
+    """The :class:`LidarMap` of simulation ``simulation`` of the run whose noise seed is
+    ``seed``: its stream is :data:`~apf_robot.method.seeding.LOCALIZATION`."""
+    field = likelihood_field(cworld, params, lidar.range_max_m)
+    rng = seeding.stream(seed, simulation, seeding.LOCALIZATION)
+    return LidarMap(field, lidar.beams, lidar.range_min_m, lidar.range_max_m, rng)
 
 
 # --------------------------------------------------------------------- the three steps
@@ -317,11 +345,9 @@ class ParticleFilter:
         params: the ``[estimator]`` table (the filter's keys).
         robot: the robot (its mass, for the pushes).
         noise: the noise table (its ``pose`` and ``heading``: the start's uncertainty).
-        field: the world's likelihood field (:func:`likelihood_field`).
-        beams: how many beams a scan has (beam ``i`` at ``2 pi i / beams`` from the heading).
-        range_min, range_max: the lidar's limits (m); readings outside ``[range_min,
-            range_max)`` are not returns.
-        rng: the filter's own random stream.
+        where: the world's likelihood field, the lidar (a scan has ``beams`` beams, beam
+            ``i`` at ``2 pi i / beams`` from the heading; readings outside ``[range_min,
+            range_max)`` are not returns) and the filter's stream (:func:`lidar_map`).
     """
 
     odometry = True  # predicts from what the wheels did (their encoders)
@@ -332,17 +358,13 @@ class ParticleFilter:
         params: EstimatorParams,
         robot: RobotParams,
         noise: NoiseParams,
-        field: LikelihoodField,
-        beams: int,
-        range_min: float,
-        range_max: float,
-        rng: np.random.Generator,
+        where: LidarMap,
     ):
-        n = params.particles
-        self.n, self.field, self.rng = n, field, rng
+        n, rng, beams = params.particles, where.rng, where.beams
+        self.n, self.field, self.rng = n, where.field, rng
         self.alphas = (params.alpha1, params.alpha2, params.alpha3, params.alpha4)
         self.min_d, self.min_a = params.update_min_d, params.update_min_a
-        self.range_min, self.range_max = range_min, range_max
+        self.range_min, self.range_max = where.range_min, where.range_max
         self.use = beam_choice(beams, params.max_beams)
         self.bearings = 2.0 * math.pi * self.use / beams
         self.mass = robot.mass

@@ -37,7 +37,10 @@ class ContinuousTrial:
     another cell), ``pushes``, ``recoveries``, ``localization_failures`` (the estimate left
     the free space and was put back into the reported cell) and ``speed_clips`` (the disc
     was faster than the physics' substeps resolve and was slowed). ``max_penetration_m``
-    is the deepest overlap of the true disc with a wall. ``decisions`` holds
+    is the deepest overlap of the true disc with a wall. ``localization_error_mean_m`` and
+    ``localization_error_max_m`` are the distance (m) from the believed position to the
+    true one, averaged over the trial's control ticks and at its worst (0 when the robot
+    is told its true pose). ``decisions`` holds
     ``(from_state, planned_state)`` pairs; ``poses`` (when recorded) is ``(k, 4)``: time,
     x, y, heading of the true pose, and ``estimates`` the same for the believed pose (None
     without pose noise).
@@ -56,6 +59,8 @@ class ContinuousTrial:
     localization_failures: int = _rec(0, COUNT)
     speed_clips: int = _rec(0, COUNT)
     max_penetration_m: float = _rec(0.0, MAX, digits=6)
+    localization_error_mean_m: float = _rec(0.0, digits=6)
+    localization_error_max_m: float = _rec(0.0, MAX, digits=6)
     decisions: list[tuple[int, int]] = _off(None)
     poses: np.ndarray | None = _off()
     estimates: np.ndarray | None = _off()
@@ -79,7 +84,8 @@ KINDS = {f.name: _ARROW[str(f.type)] for f in RECORD}  # the sweep table's colum
 
 
 def robot_counts(trials) -> dict[str, float]:
-    """The counts of robot trials summed, and the maxima (``max_penetration_m``) taken."""
+    """The counts of robot trials summed, and the maxima (``max_penetration_m``,
+    ``localization_error_max_m``) taken."""
     out: dict[str, float] = {k: int(sum(getattr(t, k) for t in trials)) for k in COUNTS}
     for k in MAXIMA:
         out[k] = max((float(getattr(t, k)) for t in trials), default=0.0)

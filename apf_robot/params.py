@@ -480,6 +480,24 @@ def build(cls: type, values: dict[str, Any]) -> Any:
     return cls(**{k: int(v) if keys[k][1].integer else v for k, v in values.items() if k in keys})
 
 
+def estimator_problem(kind: str, measurement: str, has_lidar: bool) -> str | None:
+    """Why ``[estimator] kind`` and ``measurement`` cannot run together (a world with a
+    lidar or without), as a clause naming the fix; None when they can."""
+    if measurement == "lidar" and not has_lidar:
+        return '[estimator] measurement = "lidar" needs a [lidar] table; add one (its defaults are a TurtleBot3\'s LDS-01)'
+    if measurement == "lidar" and kind != "particle":
+        return (
+            f'[estimator] measurement = "lidar" needs kind = "particle" (kind "{kind}" '
+            "corrects with pose measurements only); set kind = \"particle\""
+        )
+    if kind == "particle" and measurement != "lidar":
+        return (
+            '[estimator] kind = "particle" matches lidar scans against the map; '
+            'set measurement = "lidar" (and give the world a [lidar] table)'
+        )
+    return None
+
+
 def noise_level(name: str) -> NoiseParams:
     """A named noise level, or a scaled one: ``"high"``, ``"high*4"``, ``"medium*0.5"``.
 

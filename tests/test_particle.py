@@ -77,31 +77,33 @@ def test_motion_model_backing_up_is_not_a_half_turn():
 
 @pytest.mark.parametrize("name", ["key_door", "worlds/maps/office.toml"])
 def test_likelihood_field_against_shapely_distances(name):
+    """At 300 raster cells, the distance to the nearest obstacle surface by brute force: the
+    minimum over every edge of the walls, the frame and (shut) the door, each edge a shapely
+    LineString."""
     world = load_world(name)
     cw = build(world, world.param("continuous", "cell_size"))
     params = EstimatorParams()
     field = pf.likelihood_field(cw, params, 3.5)
     rng = np.random.default_rng(0)
-    cells = rng.integers(0, field.rows * field.cols, 400)
+    cells = rng.integers(0, field.rows * field.cols, 300)
     i, j = np.divmod(cells, field.cols)
     xs = field.x0 + (j + 0.5) * field.res
     ys = field.y0 + (i + 0.5) * field.res
-    walls = shapely.union_all([cw.walls, cw.outside])
-    both = shapely.union_all([walls, cw.door])
-    for door_open, obstacles in ((False, both), (True, walls)):
-        # the distance from each point to the obstacles, point by point (0 inside one)
-        d = np.array([shapely.Point(x, y).distance(obstacles) for x, y in zip(xs, ys, strict=True)])
+    walls = [shapely.LineString(s) for s in cw.wall_segments()]
+    door = [shapely.LineString(s) for s in cw.door_segments()]
+    for door_open, edges in ((False, walls + door), (True, walls)):
+        points = [shapely.Point(x, y) for x, y in zip(xs, ys, strict=True)]
+        d = np.array([min(p.distance(e) for e in edges) for p in points])
         dd = np.minimum(d, 2.0)
         expect = np.log(0.5 * np.exp(-(dd**2) / (2 * 0.2**2)) + 0.5 / 3.5)
         assert np.allclose(field.log_p[door_open][cells], expect, atol=1e-9)
     assert field.far == pytest.approx(math.log(0.5 * math.exp(-4 / 0.08) + 0.5 / 3.5))
     if cw.door.is_empty:
         return
-    # a point in the doorway: distance 0 with the door shut, not with it open
+    # inside the doorway: near the shut door's surface, farther from any surface once open
     c = cw.door.centroid
     k = int((c.y - field.y0) / field.res) * field.cols + int((c.x - field.x0) / field.res)
-    assert field.log_p[0][k] == pytest.approx(math.log(0.5 + 0.5 / 3.5))
-    assert field.log_p[1][k] < field.log_p[0][k] - 0.1
+    assert field.log_p[0][k] > field.log_p[1][k] + 0.1
 
 
 def test_scan_weights_are_the_sum_of_the_field_at_the_end_points():

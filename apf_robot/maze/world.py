@@ -140,6 +140,7 @@ class World:
                 params[table][key] = _check_param(self.source, table, key, value)
         _check_robot_fits(self.source, params)
         _check_lidar(self.source, params)
+        _check_estimator(self.source, params, self.has_lidar or bool(overrides.get("lidar")))
         if self.occupancy is not None and (
             params["continuous"]["cell_size"] != self.params["continuous"]["cell_size"]
             or params["robot"]["radius"] != self.params["robot"]["radius"]
@@ -289,6 +290,7 @@ def parse_world(
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
     _check_robot_fits(source, params)
     _check_lidar(source, params)
+    _check_estimator(source, params, "lidar" in data)
     # the memory estimate needs only the map's size: a world too large for the budget is
     # refused before its picture is split into rows or any array of its cells is built
     rows, cols = _map_size(source, data["map"])
@@ -327,6 +329,7 @@ def _occupancy_world(
             raise WorldError(f"{source}: '{key}' must be a string, not {type(data[key]).__name__}")
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
     _check_lidar(source, params)
+    _check_estimator(source, params, "lidar" in data)
     cont, robot = params["continuous"], params["robot"]
     half = max(
         robot["radius"], cont["hysteresis"], cont["hysteresis"] + params["controller"]["tolerance"]
@@ -386,6 +389,13 @@ def _check_lidar(source: str, params: dict[str, dict[str, float]]) -> None:
             f"{source}: [lidar] range_min_m ({lo:g} m) must be below range_max_m ({hi:g} m); "
             "lower range_min_m or raise range_max_m"
         )
+
+
+def _check_estimator(source: str, params: dict[str, dict[str, Any]], has_lidar: bool) -> None:
+    est = params["estimator"]
+    problem = P.estimator_problem(est["kind"], est["measurement"], has_lidar)
+    if problem:
+        raise WorldError(f"{source}: {problem}")
 
 
 def _parse_table(source: str, table: str, values: dict[str, Any]) -> dict[str, float]:

@@ -13,18 +13,27 @@ from __future__ import annotations
 
 import math
 
+from typing import TYPE_CHECKING
+
 from apf_robot.params import ContinuousParams, EstimatorParams, RobotParams
 from apf_robot.robot.estimate import make_estimate
 from apf_robot.robot.geometry import ContinuousWorld
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.physics import Physics, drive
 
+if TYPE_CHECKING:
+    from apf_robot.robot.lidar import Lidar, Scan
+    from apf_robot.robot.particle import LidarMap
+
 
 class Body:
     """A robot at ``pose`` ``(x, y, heading)`` in ``cworld``; ``noise`` starts its trial here.
 
     After each :meth:`tick`, ``true`` is the robot's pose and ``seen`` the pose it believes,
-    in metres and radians.
+    in metres and radians, and ``scan`` the lidar's scan of that tick (None without a lidar
+    or when none was due). With ``[estimator] measurement = "lidar"`` the estimator runs
+    whatever the noise (``where``: the map and lidar it matches,
+    :func:`apf_robot.robot.particle.lidar_map`) and is corrected by the scans alone.
     """
 
     def __init__(
@@ -35,17 +44,24 @@ class Body:
         noise: Noise,
         pose: tuple[float, float, float],
         estimator: EstimatorParams | None = None,
+        lidar: Lidar | None = None,
+        where: LidarMap | None = None,
     ):
         self.phys = Physics(cworld, robot, pose, params.physics_dt)
-        self.robot, self.noise = robot, noise
+        self.robot, self.noise, self.lidar = robot, noise, lidar
         self.substeps = params.control_substeps
         self.dt = params.physics_dt * params.control_substeps
         noise.start_trial()
+        if lidar is not None:
+            lidar.start_trial()
+        est = estimator or EstimatorParams()
+        self.scans_correct = est.measurement == "lidar"
         self.estimate = (
-            make_estimate(pose, estimator or EstimatorParams(), robot, noise.params)
-            if noise.sensing_on
+            make_estimate(pose, est, robot, noise.params, where)
+            if noise.sensing_on or self.scans_correct
             else None
         )
+        self.scan: Scan | None = None
         self.true = self.seen = self.phys.pose
 
     def tick(self, left: float, right: float, t: float):
@@ -61,14 +77,20 @@ class Body:
             if self.estimate is not None:
                 self.estimate.pushed(math.hypot(jx, jy))
         x, y, heading = self.true = phys.pose
+        if self.lidar is not None:
+            self.scan = self.lidar.sense(t, x, y, heading, phys.door_open)
         est = self.estimate
-        if est is not None:  # the EKF predicts from the wheels' odometry, the old filter
-            # from the command
+        if est is None:
+            self.seen = self.true
+        elif self.scans_correct:  # the particle filter: odometry, then the scan if one came
+            v, omega = drive(*wheels, self.robot)
+            self.seen = est.update(v, omega, self.dt, None, phys.in_contact)
+            if self.scan is not None and est.scan(self.scan.ranges, phys.door_open):
+                self.seen = (est.x, est.y, est.heading)
+        else:  # the EKF predicts from the wheels' odometry, the old filter from the command
             v, omega = drive(*(wheels if est.odometry else (left, right)), self.robot)
             z = noise.measure(x, y, heading)
             self.seen = est.update(v, omega, self.dt, z, phys.in_contact)
-        else:
-            self.seen = self.true
         return pushes
 
     def relocate(self, x: float, y: float) -> None:

@@ -48,6 +48,8 @@ from apf_robot.method.planner import OK, WaterFlowPlanner, stop_cause
 from apf_robot.method.potentials import PotentialError, Potentials, start_potentials, value
 from apf_robot.observer import Observer
 from apf_robot.outcomes import REACHED, STEP_LIMIT, STUCK, TIME_LIMIT
+from apf_robot import params as P
+from apf_robot.errors import InputError
 from apf_robot.params import (
     ContinuousParams,
     ControllerParams,
@@ -61,7 +63,9 @@ from apf_robot.robot.control import wheel_speeds
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
+from apf_robot.robot.lidar import Lidar
 from apf_robot.robot.noise import Noise
+from apf_robot.robot.particle import lidar_map
 from apf_robot.robot.recovery import Recovery
 from apf_robot.robot.trial import COUNTS, MAXIMA, ContinuousTrial
 
@@ -229,6 +233,16 @@ class _Loop:
         self.trial_no = 0  # 1-based once a trial runs
         self.rng = seeding.stream(seed, simulation, seeding.PLANNER)
         self.noise = Noise(noise, noise_seed, simulation)
+        lidar = world.lidar
+        problem = P.estimator_problem(estimator.kind, estimator.measurement, lidar is not None)
+        if problem:
+            raise InputError(f"{world.name}: {problem}")
+        self.lidar = Lidar(lidar, self.cworld, noise_seed, simulation) if lidar else None
+        self.where = (
+            lidar_map(self.cworld, estimator, lidar, noise_seed, simulation)
+            if lidar is not None and estimator.measurement == "lidar"
+            else None
+        )
         self.record_poses, self.observer = record_poses, observer
         self.watch = record_poses or observer is not None
         self.sub_dt = params.physics_dt * params.control_substeps
@@ -278,7 +292,16 @@ class _Loop:
         """Run one trial to its outcome."""
         frame, params = self.frame, self.params
         x0, y0 = frame.centre(*self.world.start)
-        body = Body(self.cworld, self.robot, params, self.noise, (x0, y0, 0.0), self.estimator)
+        body = Body(
+            self.cworld,
+            self.robot,
+            params,
+            self.noise,
+            (x0, y0, 0.0),
+            self.estimator,
+            self.lidar,
+            self.where,
+        )
         disc = Discretizer(frame, self.space, self.world.key, params.hysteresis, x0, y0)
         reloc = Relocaliser(self.free, params.hysteresis)
         tr = _Trial(body, disc, Recovery(self.recovery_params, self.robot), reloc)

@@ -31,7 +31,13 @@ used costs nothing.
 
 **The map it matches against** is the world's geometry, the very polygons the physics
 collides with (:mod:`apf_robot.robot.geometry`): walls, the frame around the map, and the
-door while it is shut. The door opens when the robot takes the key (the loop opens it the
+door while it is shut. ``d`` is the distance to the nearest obstacle *surface*, on both
+sides of it: a beam stops at a wall's surface, so an end point 5 cm inside a wall is as
+unlikely as one 5 cm in front of it. (With the book's distance to the nearest occupied
+cell, 0 anywhere inside these solid walls, a pose shifted towards a wall costs nothing for
+the beams that hit it: measured on ``key_door``, that skewed the estimate by about 5 cm.
+An occupancy map made by SLAM marks only the surface occupied, which is what AMCL meets
+in practice.) The door opens when the robot takes the key (the loop opens it the
 moment the key cell is reported), so the robot knows when it opened; the filter keeps two
 likelihood fields, door shut and door open, and matches each scan against the one of the
 door's state at that moment.
@@ -58,6 +64,7 @@ import shapely
 
 from apf_robot.method import seeding
 from apf_robot.params import EstimatorParams, LidarParams, NoiseParams, RobotParams
+from apf_robot.robot._jit import jit
 from apf_robot.robot.control import wrap
 from apf_robot.robot.geometry import ContinuousWorld
 
@@ -81,7 +88,7 @@ def distance_raster(
     rows: int,
     cols: int,
 ) -> np.ndarray:
-    """The distance (m) from each raster cell's centre to the nearest obstacle.
+    """The distance (m) from each raster cell's centre to the nearest obstacle surface.
 
     Args:
         obstacles: the obstacles, polygons in metres.
@@ -91,24 +98,18 @@ def distance_raster(
         rows, cols: the raster's shape.
 
     Returns:
-        float64 ``(rows, cols)``: 0 inside an obstacle, else the distance to its boundary.
+        float64 ``(rows, cols)``: the distance to the polygons' boundaries, on both sides
+        of them (``inf`` without obstacles).
     """
     xs = x0 + (np.arange(cols) + 0.5) * res
     ys = y0 + (np.arange(rows) + 0.5) * res
     gx, gy = np.meshgrid(xs, ys)
-    px, py = gx.ravel(), gy.ravel()
-    out = np.zeros(px.size)
     if obstacles.is_empty:
-        out[:] = math.inf
-        return out.reshape(rows, cols)
-    # the distance to the boundary, from a prepared geometry (GEOS indexes its segments),
-    # then 0 for the points inside: many times faster than the distance to the polygons
+        return np.full((rows, cols), math.inf)
+    # a prepared boundary: GEOS indexes its segments, so each point costs a few of them
     boundary = obstacles.boundary
     shapely.prepare(boundary)
-    shapely.prepare(obstacles)
-    inside = shapely.contains_xy(obstacles, px, py)
-    free = ~inside
-    out[free] = shapely.distance(shapely.points(px[free], py[free]), boundary)
+    out: np.ndarray = shapely.distance(shapely.points(gx.ravel(), gy.ravel()), boundary)
     return out.reshape(rows, cols)
 
 
@@ -118,7 +119,8 @@ class LikelihoodField:
 
     ``log_p[door_open]`` is float64 ``(rows * cols,)``: ``log(z_hit exp(-d^2 / 2
     sigma_hit^2) + z_rand / range_max)`` with ``d`` the distance from the cell's centre to
-    the nearest obstacle, capped at ``laser_likelihood_max_dist``; ``far`` is that value
+    the nearest obstacle surface (inside a wall too: see the module docstring), capped at
+    ``laser_likelihood_max_dist``; ``far`` is that value
     at the cap, for end points off the raster. Cell ``(i, j)`` covers ``x0 + j res`` to
     ``x0 + (j + 1) res`` and likewise in ``y``.
     """
@@ -241,11 +243,11 @@ def sample_odometry(
     """Move every particle by a draw of the odometry motion ``delta`` (table 5.6).
 
     Args:
-        px, py, ph: the particles' poses (m, m, rad), each ``(n,)``.
+        px, py, ph: the particles' poses (m, m, rad), each float64 ``(n,)``; not changed.
         delta: ``(rot1, trans, rot2)`` from :func:`odometry_delta`.
         alphas: ``alpha1..alpha4``, the noise of rotation from rotation, rotation from
             translation, translation from translation, translation from rotation.
-        normals: ``(3, n)`` standard normal draws.
+        normals: float64 ``(3, n)`` standard normal draws.
         extra_trans: a further std (m) of the translation (the odometry was in doubt).
 
     Returns:
@@ -254,6 +256,17 @@ def sample_odometry(
     A backward move has ``rot1`` near pi; its rotation noise is computed from the smaller of
     ``|rot1|`` and ``|pi - rot1|``, as Nav2 does, so backing up is not taken as a half turn.
     """
+    x, y, h = px.copy(), py.copy(), ph.copy()
+    _motion(x, y, h, normals, *delta, *_motion_stds(delta, alphas, extra_trans))
+    return x, y, h
+
+
+def _motion_stds(
+    delta: tuple[float, float, float],
+    alphas: tuple[float, float, float, float],
+    extra_trans: float,
+) -> tuple[float, float, float]:
+    """The standard deviations of table 5.6's three draws (rot1, trans, rot2)."""
     rot1, trans, rot2 = delta
     a1, a2, a3, a4 = alphas
     n1 = min(abs(rot1), abs(wrap(rot1 - math.pi)))
@@ -261,12 +274,21 @@ def sample_odometry(
     s1 = math.sqrt(a1 * n1 * n1 + a2 * trans * trans)
     st = math.sqrt(a3 * trans * trans + a4 * (n1 * n1 + n2 * n2) + extra_trans * extra_trans)
     s2 = math.sqrt(a1 * n2 * n2 + a2 * trans * trans)
-    r1 = rot1 - s1 * normals[0]
-    tr = trans - st * normals[1]
-    r2 = rot2 - s2 * normals[2]
-    a = ph + r1
-    h = ph + r1 + r2
-    return px + tr * np.cos(a), py + tr * np.sin(a), np.arctan2(np.sin(h), np.cos(h))
+    return s1, st, s2
+
+
+@jit
+def _motion(px, py, ph, g, rot1, trans, rot2, s1, st, s2):
+    """Table 5.6's last lines for every particle, in place (``g``: ``(3, n)`` normals)."""
+    for i in range(px.size):
+        r1 = rot1 - s1 * g[0, i]
+        tr = trans - st * g[1, i]
+        r2 = rot2 - s2 * g[2, i]
+        a = ph[i] + r1
+        px[i] += tr * math.cos(a)
+        py[i] += tr * math.sin(a)
+        h = a + r2
+        ph[i] = math.atan2(math.sin(h), math.cos(h))
 
 
 def scan_log_weights(
@@ -281,28 +303,62 @@ def scan_log_weights(
     """The log-likelihood of a scan for every particle (table 6.3, in logarithms).
 
     Args:
-        px, py, ph: the particles' poses (m, m, rad), each ``(n,)``.
+        px, py, ph: the particles' poses (m, m, rad), each float64 ``(n,)``.
         ranges: ``(k,)`` the used beams' ranges (m), every one a return.
         bearings: ``(k,)`` their angles (rad) from the robot's heading.
         field: the likelihood field.
         door_open: which of its two fields to use.
 
     Returns:
-        float64 ``(n,)``: the sum over the beams of ``log p`` at each beam's end point.
+        float64 ``(n,)``: the sum over the beams of ``log p`` at each beam's end point (the
+        field's ``far`` for an end point off its raster).
     """
-    # end points by rotating each beam's offset: cos(h + b) = cos h cos b - sin h sin b
-    ch, sh = np.cos(ph)[:, None], np.sin(ph)[:, None]
+    out = np.empty(px.size)
     bx, by = ranges * np.cos(bearings), ranges * np.sin(bearings)
-    ex = px[:, None] + ch * bx - sh * by
-    ey = py[:, None] + sh * bx + ch * by
-    inv = 1.0 / field.res
-    j = np.floor((ex - field.x0) * inv)
-    i = np.floor((ey - field.y0) * inv)
-    inside = (j >= 0) & (j < field.cols) & (i >= 0) & (i < field.rows)
-    flat = np.where(inside, i * field.cols + j, 0).astype(np.intp)
-    lp = np.where(inside, field.log_p[int(door_open)][flat], field.far)
-    out: np.ndarray = lp.sum(axis=1)
+    f = field
+    lp = f.log_p[int(door_open)]
+    _log_weights(px, py, ph, bx, by, lp, f.x0, f.y0, 1.0 / f.res, f.rows, f.cols, f.far, out)
     return out
+
+
+@jit
+def _log_weights(px, py, ph, bx, by, lp, x0, y0, inv, rows, cols, far, out):
+    """Each particle's summed log p over the beams whose offsets in the robot's frame are
+    ``(bx, by)``; into ``out``."""
+    for i in range(px.size):
+        c, s = math.cos(ph[i]), math.sin(ph[i])
+        x, y = px[i], py[i]
+        acc = 0.0
+        for b in range(bx.size):
+            # the end point: the beam's offset rotated by the heading
+            j = math.floor((x + c * bx[b] - s * by[b] - x0) * inv)
+            k = math.floor((y + s * bx[b] + c * by[b] - y0) * inv)
+            if 0 <= j < cols and 0 <= k < rows:
+                acc += lp[int(k) * cols + int(j)]
+            else:
+                acc += far
+        out[i] = acc
+
+
+@jit
+def _moments(px, py, ph, w, out):
+    """The weighted mean ``x, y``, the circular mean heading and the larger axis of the
+    position covariance (m) of a cloud, into ``out[0:4]``."""
+    mx = my = sh = ch = 0.0
+    for i in range(px.size):
+        mx += w[i] * px[i]
+        my += w[i] * py[i]
+        sh += w[i] * math.sin(ph[i])
+        ch += w[i] * math.cos(ph[i])
+    a = b = c = 0.0
+    for i in range(px.size):
+        dx, dy = px[i] - mx, py[i] - my
+        a += w[i] * dx * dx
+        b += w[i] * dx * dy
+        c += w[i] * dy * dy
+    half = 0.5 * (a + c)
+    out[0], out[1], out[2] = mx, my, math.atan2(sh, ch)
+    out[3] = math.sqrt(max(half + math.sqrt(max(0.25 * (a - c) ** 2 + b * b, 0.0)), 0.0))
 
 
 def low_variance(weights: np.ndarray, r: float) -> np.ndarray:
@@ -380,7 +436,9 @@ class ParticleFilter:
         # the estimate at the last update; the current one is it moved by the odometry since
         self.mx, self.my, self.mh = x, y, h
         self.x, self.y, self.heading = x, y, h
-        self.std_m = _spread(self.px, self.py, np.full(n, 1.0 / n))
+        self._m = np.zeros(4)  # the cloud's moments (mean x, y, heading; spread)
+        _moments(self.px, self.py, self.ph, np.full(n, 1.0 / n), self._m)
+        self.std_m = float(self._m[3])
         self.fresh = True  # the first scan is used whatever the motion
         self.slide_var = 0.0  # m^2 per axis: pushes since the last update
         self.doubt = 0.0  # m: odometry travelled while pressed since the last update
@@ -443,10 +501,8 @@ class ParticleFilter:
         ok = (z >= self.range_min) & (z < self.range_max)  # NaN fails both: not a return
         delta = odometry_delta(self.ref, (self.ox, self.oy, self.oh))
         rng = self.rng
-        self.px, self.py, self.ph = sample_odometry(
-            self.px, self.py, self.ph, delta, self.alphas, rng.standard_normal((3, self.n)),
-            self.doubt,
-        )  # fmt: skip
+        g = rng.standard_normal((3, self.n))
+        _motion(self.px, self.py, self.ph, g, *delta, *_motion_stds(delta, self.alphas, self.doubt))
         if self.slide_var > 0.0:
             s = math.sqrt(self.slide_var)
             g = rng.standard_normal((2, self.n))
@@ -460,10 +516,9 @@ class ParticleFilter:
             wgt /= wgt.sum()
         else:  # nothing in range: the motion alone
             wgt = np.full(self.n, 1.0 / self.n)
-        self.mx = float(wgt @ self.px)
-        self.my = float(wgt @ self.py)
-        self.mh = math.atan2(float(wgt @ np.sin(self.ph)), float(wgt @ np.cos(self.ph)))
-        self.std_m = _spread(self.px, self.py, wgt)
+        m = self._m
+        _moments(self.px, self.py, self.ph, wgt, m)
+        self.mx, self.my, self.mh, self.std_m = float(m[0]), float(m[1]), float(m[2]), float(m[3])
         idx = low_variance(wgt, float(rng.random()) / self.n)
         self.px, self.py, self.ph = self.px[idx], self.py[idx], self.ph[idx]
         self.ref = (self.ox, self.oy, self.oh)
@@ -503,12 +558,3 @@ class ParticleFilter:
             self.py += s * g[1]
             self.std_m = self.floor
         self.fresh = True
-
-
-def _spread(px: np.ndarray, py: np.ndarray, w: np.ndarray) -> float:
-    """The larger axis (m) of the weighted position covariance of a cloud."""
-    mx, my = float(w @ px), float(w @ py)
-    dx, dy = px - mx, py - my
-    a, b, c = float(w @ (dx * dx)), float(w @ (dx * dy)), float(w @ (dy * dy))
-    half = 0.5 * (a + c)
-    return math.sqrt(max(half + math.sqrt(max(0.25 * (a - c) ** 2 + b * b, 0.0)), 0.0))

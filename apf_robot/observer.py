@@ -1,7 +1,8 @@
 """What a run tells whoever watches it: the one observer protocol of both runners.
 
 The grid runner (:mod:`apf_robot.grid.runner`) and the robot's loop
-(:mod:`apf_robot.robot.loop`) call the same four methods; a recording
+(:mod:`apf_robot.robot.loop`) call the same four methods (the loop a fifth,
+:meth:`Observer.particles`, for a particle filter's runs); a recording
 (:class:`apf_robot.files.recording.Recorder`) implements them. The grid has no clock, so it
 leaves ``t`` and ``sim_time`` at 0 and never calls :meth:`Observer.pose` or
 :meth:`Observer.note`. An observer never changes a run's results.
@@ -17,6 +18,8 @@ potential past ``2^1024`` is therefore something to show, never an error.
 from __future__ import annotations
 
 from typing import Protocol
+
+import numpy as np
 
 from apf_robot.method.potentials import Potentials
 
@@ -45,6 +48,10 @@ class Observer(Protocol):
         estimate: tuple[float, float, float] | None = None,
     ) -> None:
         """The robot's true pose (m, rad) at ``t`` and, under pose noise, its estimate."""
+
+    def particles(self, t: float, cloud: np.ndarray) -> None:
+        """The particle filter's cloud, float64 ``(n, 2)`` positions (m), after an update at
+        ``t`` (only with ``[estimator] kind = "particle"``)."""
 
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event in words (a push, a collision, a recovery...)."""

@@ -484,11 +484,14 @@ def estimator_problem(kind: str, measurement: str, has_lidar: bool) -> str | Non
     """Why ``[estimator] kind`` and ``measurement`` cannot run together (a world with a
     lidar or without), as a clause naming the fix; None when they can."""
     if measurement == "lidar" and not has_lidar:
-        return '[estimator] measurement = "lidar" needs a [lidar] table; add one (its defaults are a TurtleBot3\'s LDS-01)'
+        return (
+            '[estimator] measurement = "lidar" needs a [lidar] table; add one (its '
+            "defaults are a TurtleBot3's LDS-01)"
+        )
     if measurement == "lidar" and kind != "particle":
         return (
             f'[estimator] measurement = "lidar" needs kind = "particle" (kind "{kind}" '
-            "corrects with pose measurements only); set kind = \"particle\""
+            'corrects with pose measurements only); set kind = "particle"'
         )
     if kind == "particle" and measurement != "lidar":
         return (

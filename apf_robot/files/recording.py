@@ -7,8 +7,13 @@ Imported only when a run is recorded. Entity paths (stable):
   continuous runs, via :class:`apf_robot.robot.frame.Frame`);
 - ``world/agent`` (the agent's cell centre or the robot's true position), ``world/heading``
   (continuous), ``world/waypoint`` (the state the planner chose), ``world/trajectory``
-  (one line strip per trial, logged at the trial's end); under pose noise also
-  ``world/estimate`` (the position the robot believed) and ``world/estimate_trajectory``;
+  (one line strip per trial, logged at the trial's end); under pose noise (or with the
+  lidar's localisation) also ``world/estimate`` (the position the robot believed) and
+  ``world/estimate_trajectory``;
+- ``localization/error_m``: the believed position's distance from the true one (m), at
+  each recorded pose, whenever the robot has an estimate; ``world/localization/particles``:
+  the particle filter's cloud after each of its updates (``[estimator] kind =
+  "particle"``);
 - ``field/plane_0``, ``field/plane_1``: the potential as colour images, ``log10 U`` over a
   colour range fixed per run, obstacles (``+inf``) dark grey; ``field/surface``: a Mesh3D
   height surface of ``log10 U`` clipped at the top of that range. Logged at the start, at
@@ -133,9 +138,10 @@ def _unfinished(path: Path) -> str | None:
     return None
 
 
-def blueprint(has_key: bool) -> rrb.Blueprint:
+def blueprint(has_key: bool, continuous: bool = False) -> rrb.Blueprint:
     """The maze above the field (one view per key plane: two images at the same place
-    would hide each other); the surface, the per-trial series and the events beside them."""
+    would hide each other); the surface, the per-trial series (and for a robot, its
+    localisation error) and the events beside them."""
     planes = [
         rrb.Spatial2DView(
             origin="field/plane_0", name="potential, no key" if has_key else "potential"
@@ -149,6 +155,11 @@ def blueprint(has_key: bool) -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.Spatial3DView(origin="field/surface", name="surface"),
                 rrb.TimeSeriesView(origin="stats", name="per trial"),
+                *(
+                    [rrb.TimeSeriesView(origin="localization", name="localisation error (m)")]
+                    if continuous
+                    else []
+                ),
                 rrb.TextLogView(origin="events", name="events"),
             ),
         ),
@@ -192,10 +203,12 @@ class Recorder:
             if spawn:  # a live native viewer as well as the file, from the same stream
                 rec.spawn(connect=False)
                 rec.set_sinks(
-                    rr.FileSink(self.tmp), rr.GrpcSink(), default_blueprint=blueprint(world.has_key)
+                    rr.FileSink(self.tmp),
+                    rr.GrpcSink(),
+                    default_blueprint=blueprint(world.has_key, continuous),
                 )
             else:
-                rec.save(self.tmp, default_blueprint=blueprint(world.has_key))
+                rec.save(self.tmp, default_blueprint=blueprint(world.has_key, continuous))
             self._begin(world, meta, field)
         except BaseException:
             if self._stream is not None:
@@ -228,6 +241,7 @@ class Recorder:
         self._waypoints: list[tuple] = []
         self._seen: list[tuple] = []
         self._seen_path: list = []
+        self._clouds: list[tuple[float, np.ndarray]] = []
         self._path: list = [self.frame.centre(*world.start)]
         meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
         self.rec.log(
@@ -484,9 +498,15 @@ class Recorder:
         ``(x, y, heading)`` the robot believed, when its sensing is noisy."""
         self._buf.append((self.sim_time + t, x, y, heading))
         self._path.append((x, y))
-        if estimate is not None:
-            self._seen.append((self.sim_time + t, *estimate))
+        if estimate is not None:  # time, x, y, heading, and its distance from the truth
+            err = float(np.hypot(estimate[0] - x, estimate[1] - y))
+            self._seen.append((self.sim_time + t, *estimate, err))
             self._seen_path.append(estimate[:2])
+
+    def particles(self, t: float, cloud: np.ndarray) -> None:
+        """The particle filter's cloud ``(n, 2)`` (m) after an update, ``t`` seconds into
+        the current trial."""
+        self._clouds.append((self.sim_time + t, cloud))
 
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event ``t`` seconds into the current trial (key taken, collision, push,
@@ -527,6 +547,21 @@ class Recorder:
                 "world/estimate",
                 indexes=[rr.TimeColumn("sim_time", duration=e[:, 0])],
                 columns=rr.Points2D.columns(positions=e[:, 1:3]),
+            )
+            self.rec.send_columns(
+                "localization/error_m",
+                indexes=[rr.TimeColumn("sim_time", duration=e[:, 0])],
+                columns=rr.Scalars.columns(scalars=e[:, 4]),
+            )
+        if self._clouds:
+            clouds, self._clouds = self._clouds, []
+            self.rec.send_columns(
+                "world/localization/particles",
+                indexes=[rr.TimeColumn("sim_time", duration=[c[0] for c in clouds])],
+                columns=rr.Points2D.columns(
+                    positions=np.concatenate([c[1] for c in clouds]),
+                    radii=np.full(sum(len(c[1]) for c in clouds), 0.01),
+                ).partition([len(c[1]) for c in clouds]),
             )
         if not self._buf:
             return

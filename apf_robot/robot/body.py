@@ -12,13 +12,13 @@ noise does.
 from __future__ import annotations
 
 import math
-
 from typing import TYPE_CHECKING
 
 from apf_robot.params import ContinuousParams, EstimatorParams, RobotParams
 from apf_robot.robot.estimate import make_estimate
 from apf_robot.robot.geometry import ContinuousWorld
 from apf_robot.robot.noise import Noise
+from apf_robot.robot.particle import ParticleFilter
 from apf_robot.robot.physics import Physics, drive
 
 if TYPE_CHECKING:
@@ -61,7 +61,10 @@ class Body:
             if noise.sensing_on or self.scans_correct
             else None
         )
+        # the particle filter, when the scans correct the estimate
+        self.filter = self.estimate if isinstance(self.estimate, ParticleFilter) else None
         self.scan: Scan | None = None
+        self.updated = False  # the particle filter used this tick's scan
         self.true = self.seen = self.phys.pose
 
     def tick(self, left: float, right: float, t: float):
@@ -79,14 +82,15 @@ class Body:
         x, y, heading = self.true = phys.pose
         if self.lidar is not None:
             self.scan = self.lidar.sense(t, x, y, heading, phys.door_open)
-        est = self.estimate
+        est, pf = self.estimate, self.filter
         if est is None:
             self.seen = self.true
-        elif self.scans_correct:  # the particle filter: odometry, then the scan if one came
+        elif pf is not None:  # the particle filter: odometry, then the scan if one came
             v, omega = drive(*wheels, self.robot)
-            self.seen = est.update(v, omega, self.dt, None, phys.in_contact)
-            if self.scan is not None and est.scan(self.scan.ranges, phys.door_open):
-                self.seen = (est.x, est.y, est.heading)
+            self.seen = pf.update(v, omega, self.dt, None, phys.in_contact)
+            self.updated = self.scan is not None and pf.scan(self.scan.ranges, phys.door_open)
+            if self.updated:
+                self.seen = (pf.x, pf.y, pf.heading)
         else:  # the EKF predicts from the wheels' odometry, the old filter from the command
             v, omega = drive(*(wheels if est.odometry else (left, right)), self.robot)
             z = noise.measure(x, y, heading)

@@ -42,7 +42,6 @@ the robot localises by matching its lidar scan against the map, with AMCL's mode
 from __future__ import annotations
 
 import math
-
 from typing import TYPE_CHECKING
 
 from apf_robot.params import EstimatorParams, NoiseParams, RobotParams

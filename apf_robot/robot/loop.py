@@ -40,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from apf_robot import params as P
+from apf_robot.errors import InputError
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
@@ -48,8 +50,6 @@ from apf_robot.method.planner import OK, WaterFlowPlanner, stop_cause
 from apf_robot.method.potentials import PotentialError, Potentials, start_potentials, value
 from apf_robot.observer import Observer
 from apf_robot.outcomes import REACHED, STEP_LIMIT, STUCK, TIME_LIMIT
-from apf_robot import params as P
-from apf_robot.errors import InputError
 from apf_robot.params import (
     ContinuousParams,
     ControllerParams,
@@ -238,6 +238,8 @@ class _Loop:
         if problem:
             raise InputError(f"{world.name}: {problem}")
         self.lidar = Lidar(lidar, self.cworld, noise_seed, simulation) if lidar else None
+        # the robot acts on an estimate (not the truth): pose noise, or the lidar's localisation
+        self.believes = self.noise.sensing_on or estimator.measurement == "lidar"
         self.where = (
             lidar_map(self.cworld, estimator, lidar, noise_seed, simulation)
             if lidar is not None and estimator.measurement == "lidar"
@@ -337,6 +339,8 @@ class _Loop:
         tr.length += math.hypot(nx - tr.x, ny - tr.y)
         tr.x, tr.y = nx, ny
         tr.ex, tr.ey, tr.eh = body.seen
+        if body.updated and body.filter is not None and self.observer is not None:
+            self.observer.particles(t, body.filter.cloud)
         if not self.free.contains(nx, ny, phys.door_open):  # never expected: it tunnelled
             tr.max_penetration_m = max(tr.max_penetration_m, self._depth_in_wall(nx, ny))
         fix = tr.reloc.check(body, tr.disc.cell, phys.door_open)
@@ -367,7 +371,7 @@ class _Loop:
             tr.pressed_since = None
 
     def _watch(self, tr: _Trial) -> None:
-        t, sensing = tr.t, self.noise.sensing_on
+        t, sensing = tr.t, self.believes
         tr.poses.append((t, tr.x, tr.y, tr.heading))
         if sensing:
             tr.seen.append((t, tr.ex, tr.ey, tr.eh))
@@ -436,7 +440,7 @@ class _Loop:
                     self._plan(tr)
 
     def _finish(self, tr: _Trial) -> ContinuousTrial:
-        phys, sensing = tr.body.phys, self.noise.sensing_on
+        phys, sensing = tr.body.phys, self.believes
         assert tr.outcome is not None
         trial = ContinuousTrial(
             steps=tr.steps,
@@ -464,6 +468,10 @@ class _Loop:
                 self.lifted,
                 self.learned,
                 tr.t,
-                counts={k: record[k] for k in COUNTS + MAXIMA if k != "collisions"},
+                counts={
+                    k: record[k]
+                    for k in (*COUNTS, *MAXIMA, "localization_error_mean_m")
+                    if k != "collisions"
+                },
             )
         return trial

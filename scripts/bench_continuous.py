@@ -4,7 +4,10 @@ Baselines, measured in the same run: the bare physics (pymunk stepping the same 
 constant wheel speeds, no controller, discretizer or planner) and the noiseless robot. The
 figures reported are the real-time factor of the robot at each noise level, its ratio to the
 noiseless robot and to bare physics. The issues' floors: 200x real time for the noiseless
-robot (target 1,000x), and 1,000x for a medium-noise run.
+robot (target 1,000x), and 1,000x for a medium-noise run. The lidar robot's rows (``lidar``:
+a ``[lidar]`` table with its defaults, ``[estimator] kind = "particle"``, ``measurement =
+"lidar"``, ``alpha1..4 = 0.01``, the figures of docs/robot.md) have issue 24's floor: 500x
+real time at medium noise.
 
     python scripts/bench_continuous.py [--trials 3] [--repeat 3]
 """
@@ -24,6 +27,8 @@ from apf_robot.robot.geometry import build
 from apf_robot.robot.loop import run_continuous
 from apf_robot.robot.physics import Physics
 
+ALPHAS = ("alpha1", "alpha2", "alpha3", "alpha4")
+
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -42,19 +47,25 @@ def main() -> int:
         f"{os.cpu_count()} cores; key_door; best of {a.repeat} repeats; absolute figures "
         "are machine-specific, ratios are measured in the same run"
     )
+    lidar = world.with_params(
+        lidar={"beams": 360},
+        estimator={"kind": "particle", "measurement": "lidar", **dict.fromkeys(ALPHAS, 0.01)},
+    )
+    # compile the lidar's and the filter's kernels (numba's first call) outside the timing
+    run_continuous(lidar, learned, trials=1, max_steps=10000, seed=0, model=model)
     rates: dict[tuple[str, str], float] = {}
     for what, start, trials in (("learning", field, a.trials), ("transfer", learned, 10)):
-        for level in ("none", "medium", "high"):
+        for level in ("none", "medium", "high", "lidar medium", "lidar high"):
             best = 0.0
             for seed in range(a.repeat):
                 run = run_continuous(
-                    world,
+                    lidar if level.startswith("lidar") else world,
                     start,
                     trials=trials,
                     max_steps=10000,
                     seed=seed,
                     model=model,
-                    noise=NOISE_LEVELS[level],
+                    noise=NOISE_LEVELS[level.split()[-1]],
                 )
                 best = max(best, run.real_time_factor)
             rates[(what, level)] = best
@@ -68,7 +79,7 @@ def main() -> int:
     for (what, level), r in rates.items():
         base = rates[(what, "none")]
         print(
-            f"robot, {what:<8} noise {level:<7}  {r:8.0f}x real time  ({r / base:.2f} of "
+            f"robot, {what:<8} noise {level:<12}  {r:8.0f}x real time  ({r / base:.2f} of "
             f"noiseless, {r / bare:.2f} of bare physics)"
         )
     medium = min(rates[(w, "medium")] for w in ("learning", "transfer"))
@@ -77,6 +88,8 @@ def main() -> int:
         + ("met" if rates[("learning", "none")] >= 200 else "NOT met")
     )
     print("floor for medium noise:         1000x -> " + ("met" if medium >= 1000 else "NOT met"))
+    lid = min(rates[(w, "lidar medium")] for w in ("learning", "transfer"))
+    print("floor for lidar, medium noise:   500x -> " + ("met" if lid >= 500 else "NOT met"))
     return 0
 
 

@@ -3,15 +3,23 @@ resampling against Probabilistic Robotics' formulas and independent computations
 filter in the robot's loop."""
 
 import math
+import re
 
 import numpy as np
 import pytest
 import shapely
 
+from apf_robot.errors import InputError
+from apf_robot.grid.runner import run_waterflow
+from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
-from apf_robot.params import EstimatorParams
+from apf_robot.method.field import potential
+from apf_robot.outcomes import REACHED
+from apf_robot.params import EstimatorParams, NoiseParams, RobotParams, noise_level
 from apf_robot.robot import particle as pf
 from apf_robot.robot.geometry import build
+from apf_robot.robot.lidar import lidar_scan
+from apf_robot.robot.loop import run_continuous
 
 # ------------------------------------------------------------------ the odometry motion model
 
@@ -152,3 +160,192 @@ def test_beam_choice_is_navs_every_kth_beam():
     assert pf.beam_choice(360, 60).tolist() == list(range(0, 360, 6))[:60]
     assert pf.beam_choice(30, 60).tolist() == list(range(30))
     assert pf.beam_choice(360, 1).tolist() == [0]
+
+
+# ------------------------------------------------------------------------------ the filter
+
+
+def _lidar_world(name="key_door", **estimator):
+    return load_world(name).with_params(
+        lidar={"beams": 360},
+        estimator={"kind": "particle", "measurement": "lidar", **estimator},
+    )
+
+
+def test_the_clouds_spread_is_std_m():
+    """At the start the cloud is N(start, pose^2) per axis: its std_m is the larger axis of
+    its covariance, computed here with numpy's eigenvalues."""
+    w = _lidar_world()
+    cw = build(w, 0.5)
+    params = EstimatorParams(kind="particle", measurement="lidar", particles=4000)
+    where = pf.lidar_map(cw, params, w.lidar, seed=0, simulation=0)
+    f = pf.ParticleFilter((3.0, 2.0, 0.5), params, RobotParams(), NoiseParams(pose=0.1), where)
+    cov = np.cov(f.cloud.T, ddof=0)
+    assert f.std_m == pytest.approx(math.sqrt(np.linalg.eigvalsh(cov).max()), rel=1e-9)
+    assert f.std_m == pytest.approx(0.1, rel=0.05)
+    assert np.all(f.ph == 0.5)  # no heading noise asked: every particle has the start's
+
+
+def test_the_plain_python_kernels_give_the_compiled_results():
+    """Each kernel's plain Python function (what runs without numba or with
+    APF_ROBOT_JIT=0) against its compiled copy, on the same inputs: equal to the last bit."""
+    rng = np.random.default_rng(3)
+    n = 50
+    px, py, ph = rng.uniform(0, 5, n), rng.uniform(0, 5, n), rng.uniform(-3, 3, n)
+    g = rng.standard_normal((3, n))
+    outs = []
+    for fn in (pf._motion.py_func, pf._motion):
+        x, y, h = px.copy(), py.copy(), ph.copy()
+        fn(x, y, h, g, 0.1, 0.3, -0.2, 0.05, 0.04, 0.03)
+        outs.append((x, y, h))
+    for a, b in zip(*outs, strict=True):
+        assert np.array_equal(a, b)
+    lp = rng.uniform(-3, 0, 200 * 220)
+    bx, by = rng.uniform(-3, 3, 40), rng.uniform(-3, 3, 40)
+    o1, o2 = np.empty(n), np.empty(n)
+    pf._log_weights.py_func(px, py, ph, bx, by, lp, -0.5, -0.5, 40.0, 200, 220, -9.0, o1)
+    pf._log_weights(px, py, ph, bx, by, lp, -0.5, -0.5, 40.0, 200, 220, -9.0, o2)
+    assert np.array_equal(o1, o2)
+    w = rng.uniform(0, 1, n)
+    w /= w.sum()
+    m1, m2 = np.empty(4), np.empty(4)
+    pf._moments.py_func(px, py, ph, w, m1)
+    pf._moments(px, py, ph, w, m2)
+    assert np.array_equal(m1, m2)
+    assert pf._motion.compiled and pf._log_weights.compiled and pf._moments.compiled
+
+
+def test_the_scan_corrects_a_wrong_odometry():
+    """The odometry says the robot drove 0.3 m along +x; it drove 0.4 m. One scan from the
+    true pose (noiseless, apf_robot.lidar_scan) pulls the estimate most of the way there,
+    against the wall 0.85 m ahead."""
+    w = _lidar_world()
+    cw = build(w, 0.5)
+    params = EstimatorParams(kind="particle", measurement="lidar", particles=1000)
+    where = pf.lidar_map(cw, params, w.lidar, seed=1, simulation=0)
+    start = (12.0, 10.75, 0.0)
+    f = pf.ParticleFilter(start, params, RobotParams(), NoiseParams(pose=0.02), where)
+    assert f.scan(lidar_scan(w, *start), door_open=True)  # the first scan is always used
+    for _ in range(15):  # 0.2 m/s for 1.5 s: 0.3 m by the odometry
+        f.update(0.2, 0.0, 0.1)
+    assert f.x == pytest.approx(12.3, abs=0.01)  # the first scan's mean, moved by the odometry
+    assert f.scan(lidar_scan(w, 12.4, 10.75, 0.0), door_open=True)
+    assert abs(f.x - 12.4) < 0.04 and abs(f.y - 10.75) < 0.04
+    assert not f.scan(lidar_scan(w, 12.4, 10.75, 0.0), door_open=True)  # no motion since
+
+
+def _learned(world):
+    model = maze_model(world)
+    field = run_waterflow(
+        model, potential(model), simulations=1, trials=100, max_steps=10000, seed=0, fill_speed=2.0
+    ).fields[0]
+    return model, field
+
+
+ALPHAS = {"alpha1": 0.01, "alpha2": 0.01, "alpha3": 0.01, "alpha4": 0.01}
+
+
+def test_a_lidar_robot_on_key_door_reaches_the_goal_knowing_where_it_is():
+    """Medium noise, told nothing of its pose: the grid-learned field takes it to the goal
+    on the optimal 83 steps, and its estimate stays within centimetres of the truth (the
+    recorded poses, 5 Hz, give the error independently of the loop's own figure)."""
+    w = _lidar_world(**ALPHAS)
+    model, field = _learned(w)
+    run = run_continuous(
+        w, field, trials=2, max_steps=10000, seed=0, model=model,
+        noise=noise_level("medium"), record_poses=True,
+    )  # fmt: skip
+    for t in run.trials:
+        assert t.outcome == REACHED and t.steps == 83
+        assert t.localization_failures == 0
+        err = np.hypot(*(t.poses[:, 1:3] - t.estimates[:, 1:3]).T)
+        assert np.all(t.poses[:, 0] == t.estimates[:, 0])
+        assert err.mean() < 0.05 and t.localization_error_mean_m < 0.05
+        assert t.localization_error_mean_m == pytest.approx(err.mean(), rel=0.2)
+        assert t.localization_error_max_m >= err.max()
+
+
+def test_measurement_pose_runs_are_unchanged():
+    """Setting measurement = "pose" and every filter key, or giving the world a lidar it does
+    not localise with, leaves a noisy run's trial records exactly as they were."""
+    plain = load_world("u_trap")
+    keyed = plain.with_params(
+        estimator={"measurement": "pose", "particles": 50, "sigma_hit": 0.1, **ALPHAS}
+    )
+    with_lidar = plain.with_params(lidar={"beams": 90})
+    model = maze_model(plain)
+    field = potential(model)
+    runs = [
+        run_continuous(
+            w, field, trials=2, max_steps=3000, seed=4, model=model, noise=noise_level("high")
+        )
+        for w in (plain, keyed, with_lidar)
+    ]
+    base = [t.to_dict() for t in runs[0].trials]
+    assert base[0]["localization_error_mean_m"] > 0  # the EKF's error, now reported
+    for other in runs[1:]:
+        assert [t.to_dict() for t in other.trials] == base
+
+
+def test_a_noiseless_robot_reports_no_localisation_error():
+    w = load_world("u_trap")
+    model = maze_model(w)
+    run = run_continuous(w, potential(model), trials=1, max_steps=3000, seed=0, model=model)
+    t = run.trials[0]
+    assert t.localization_error_mean_m == 0.0 and t.localization_error_max_m == 0.0
+
+
+@pytest.mark.parametrize(
+    "extra, says",
+    [
+        ('[estimator]\nmeasurement = "lidar"\nkind = "particle"\n', "needs a [lidar] table"),
+        ('[lidar]\n[estimator]\nmeasurement = "lidar"\n', 'set kind = "particle"'),
+        ('[lidar]\n[estimator]\nkind = "particle"\n', 'set measurement = "lidar"'),
+    ],
+)
+def test_estimator_and_measurement_that_cannot_run_together_are_refused(make_world, extra, says):
+    path = make_world("#####\n#S.G#\n#####", extra)
+    with pytest.raises(InputError, match=re.escape(says)) as err:
+        load_world(path)
+    assert "\n" not in str(err.value)
+
+
+def test_run_continuous_refuses_an_ekf_on_the_lidar_before_any_work():
+    w = load_world("u_trap").with_params(lidar={"beams": 90})
+    model = maze_model(w)
+    with pytest.raises(InputError, match='set kind = "particle"'):
+        run_continuous(
+            w, potential(model), trials=1, max_steps=10, seed=0, model=model,
+            estimator=EstimatorParams(measurement="lidar"),
+        )  # fmt: skip
+
+
+def test_a_lidar_robots_recording_shows_the_cloud_and_the_error(tmp_path):
+    pytest.importorskip("rerun")
+    from rerun.chunk import RrdReader
+
+    from apf_robot.files.recording import Recorder
+    from apf_robot.robot.frame import Frame
+
+    w = _lidar_world("u_trap", **ALPHAS)
+    model = maze_model(w)
+    field = potential(model)
+    path = tmp_path / "l.rrd"
+    with Recorder(path, w, Frame(0.5), {"seed": 0}, field, continuous=True) as rec:
+        run = run_continuous(
+            w, field, trials=1, max_steps=3000, seed=0, model=model, observer=rec,
+            noise=noise_level("medium"),
+        )  # fmt: skip
+    rows: dict[str, int] = {}
+    errors: list[float] = []
+    for chunk in RrdReader(str(path)).stream():
+        name = str(chunk.entity_path)
+        rows[name] = rows.get(name, 0) + chunk.num_rows
+        if name == "/localization/error_m":
+            batch = chunk.to_record_batch()
+            errors += [v[0] for v in batch.column("Scalars:scalars").to_pylist()]
+    assert rows["/world/localization/particles"] > 10  # one cloud per filter update
+    assert rows["/localization/error_m"] == rows["/world/estimate"] == rows["/world/agent"]
+    assert 0 < np.mean(errors) < 0.05
+    assert np.mean(errors) == pytest.approx(run.trials[0].localization_error_mean_m, rel=0.3)
+    assert rows["/stats/localization_error_mean_m"] == 1

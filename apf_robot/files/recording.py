@@ -27,7 +27,8 @@ Imported only when a run is recorded. Entity paths (stable):
   taken, door opened, collision, push, misreport, recovery, trial outcome;
 - ``stats/steps``, ``stats/collisions``, ``stats/raised`` (minima filled in the trial),
   ``stats/raised_states`` (states standing above the untouched field), and for robot runs
-  ``stats/deviations``, ``stats/misreports``, ``stats/pushes``, ``stats/recoveries``: one
+  every count and figure of the trial's record (``stats/deviations``, ``stats/misreports``,
+  ``stats/pushes``, ``stats/recoveries``, ..., ``stats/localization_error_mean_m``): one
   value per trial;
 - ``meta/run`` (static): the apf-robot and rerun-sdk versions, the seed and parameters.
 

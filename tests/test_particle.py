@@ -344,7 +344,7 @@ def test_a_lidar_robots_recording_shows_the_cloud_and_the_error(tmp_path):
         if name == "/localization/error_m":
             batch = chunk.to_record_batch()
             errors += [v[0] for v in batch.column("Scalars:scalars").to_pylist()]
-    assert rows["/world/localization/particles"] > 10  # one cloud per filter update
+    assert rows["/world/robot/particles"] >= 10  # a cloud per simulated second
     assert rows["/localization/error_m"] == rows["/world/estimate"] == rows["/world/agent"]
     assert 0 < np.mean(errors) < 0.05
     assert np.mean(errors) == pytest.approx(run.trials[0].localization_error_mean_m, rel=0.3)

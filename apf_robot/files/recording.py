@@ -9,11 +9,13 @@ Imported only when a run is recorded. Entity paths (stable):
   (continuous), ``world/waypoint`` (the state the planner chose), ``world/trajectory``
   (one line strip per trial, logged at the trial's end); under pose noise (or with the
   lidar's localisation) also ``world/estimate`` (the position the robot believed) and
-  ``world/estimate_trajectory``;
+  ``world/estimate_trajectory``; with a lidar, ``world/robot/scan``: a scan's finite returns
+  as points in the world frame (metres), seen from the true pose, at the scan's
+  ``sim_time``; one scan per :data:`SCAN_PERIOD_S` (1 s) of simulated time;
 - ``localization/error_m``: the believed position's distance from the true one (m), at
-  each recorded pose, whenever the robot has an estimate; ``world/localization/particles``:
-  the particle filter's cloud after each of its updates (``[estimator] kind =
-  "particle"``);
+  each recorded pose, whenever the robot has an estimate; ``world/robot/particles``: the
+  particle filter's cloud (``[estimator] kind = "particle"``), the first after each
+  :data:`SCAN_PERIOD_S` of simulated time (the filter updates about once per 0.25 m);
 - ``field/plane_0``, ``field/plane_1``: the potential as colour images, ``log10 U`` over a
   colour range fixed per run, obstacles (``+inf``) dark grey; ``field/surface``: a Mesh3D
   height surface of ``log10 U`` clipped at the top of that range. Logged at the start, at
@@ -51,6 +53,7 @@ errors do not land on stderr: the one-line error says what failed.
 from __future__ import annotations
 
 import json
+import math
 import os
 import stat
 import tempfile
@@ -76,6 +79,9 @@ CLOSE_TIMEOUT_S = 60.0  # rerun's writer blocks for ever once a write has failed
 
 FIELD_EVERY = 250  # filled minima between field snapshots while water fills
 EVENTS_PER_TRIAL = 20
+# a lidar scan is 360 points: one kept per simulated second (of the sensor's 5) makes a
+# recording about 8 MB per simulated hour larger instead of about 40 MB (key_door, measured)
+SCAN_PERIOD_S = 1.0
 WARN_KINDS = ("push", "misreport", "recovery")
 DECADES_ABOVE = 12.0  # the colour range spans this many decades above the start's minimum
 
@@ -241,6 +247,9 @@ class Recorder:
         self._events: list[tuple] = []
         self._waypoints: list[tuple] = []
         self._seen: list[tuple] = []
+        self._scans: list[tuple[float, np.ndarray]] = []
+        self._next_scan = 0.0  # the trial's clock from which the next scan is kept
+        self._next_cloud = 0.0  # the trial's clock from which the next cloud is kept
         self._seen_path: list = []
         self._clouds: list[tuple[float, np.ndarray]] = []
         self._path: list = [self.frame.centre(*world.start)]
@@ -356,6 +365,18 @@ class Recorder:
 
     def _static_world(self) -> None:
         w, s = self.world, self.frame.cell_size
+        if self.continuous and w.has_lidar:  # the scan's look, once: its points are sent bare
+            self.rec.log(
+                "world/robot/scan",
+                rr.Points2D.from_fields(radii=0.02, colors=[220, 40, 40]),
+                static=True,
+            )
+        if self.continuous and w.param("estimator", "kind") == "particle":  # the cloud's look
+            self.rec.log(
+                "world/robot/particles",
+                rr.Points2D.from_fields(radii=0.008, colors=[60, 90, 220]),
+                static=True,
+            )
         if w.occupancy is not None:
             self._static_map()
         else:
@@ -504,10 +525,23 @@ class Recorder:
             self._seen.append((self.sim_time + t, *estimate, err))
             self._seen_path.append(estimate[:2])
 
+    def scan(self, scan, pose: tuple[float, float, float]) -> None:
+        """A lidar scan (:class:`~apf_robot.robot.lidar.Scan`) from the true ``pose``: its
+        finite returns, as world-frame points, sent with the trial's other columns; at most
+        one scan per :data:`SCAN_PERIOD_S` of the trial's clock is kept."""
+        if scan.t + 1e-9 < self._next_scan:
+            return
+        self._next_scan = (math.floor(scan.t / SCAN_PERIOD_S + 1e-9) + 1) * SCAN_PERIOD_S
+        self._scans.append((self.sim_time + scan.t, scan.points(*pose).astype(np.float32)))
+
     def particles(self, t: float, cloud: np.ndarray) -> None:
         """The particle filter's cloud ``(n, 2)`` (m) after an update, ``t`` seconds into
-        the current trial."""
-        self._clouds.append((self.sim_time + t, cloud))
+        the current trial; the first after each :data:`SCAN_PERIOD_S` of the trial's clock
+        is kept (as the scans)."""
+        if t + 1e-9 < self._next_cloud:
+            return
+        self._next_cloud = (math.floor(t / SCAN_PERIOD_S + 1e-9) + 1) * SCAN_PERIOD_S
+        self._clouds.append((self.sim_time + t, cloud.astype(np.float32)))
 
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event ``t`` seconds into the current trial (key taken, collision, push,
@@ -554,15 +588,30 @@ class Recorder:
                 indexes=[rr.TimeColumn("sim_time", duration=e[:, 0])],
                 columns=rr.Scalars.columns(scalars=e[:, 4]),
             )
+        if self._scans:
+            scans, self._scans = self._scans, []
+            lengths = [len(p) for _, p in scans]
+            self.rec.send_columns(
+                "world/robot/scan",
+                indexes=[
+                    rr.TimeColumn("trial", sequence=np.full(len(scans), trial)),
+                    rr.TimeColumn("sim_time", duration=[t for t, _ in scans]),
+                ],
+                columns=rr.Points2D.columns(
+                    positions=np.concatenate([p for _, p in scans]).reshape(-1, 2)
+                ).partition(lengths),
+            )
         if self._clouds:
             clouds, self._clouds = self._clouds, []
             self.rec.send_columns(
-                "world/localization/particles",
-                indexes=[rr.TimeColumn("sim_time", duration=[c[0] for c in clouds])],
+                "world/robot/particles",
+                indexes=[
+                    rr.TimeColumn("trial", sequence=np.full(len(clouds), trial)),
+                    rr.TimeColumn("sim_time", duration=[t for t, _ in clouds]),
+                ],
                 columns=rr.Points2D.columns(
-                    positions=np.concatenate([c[1] for c in clouds]),
-                    radii=np.full(sum(len(c[1]) for c in clouds), 0.01),
-                ).partition([len(c[1]) for c in clouds]),
+                    positions=np.concatenate([c for _, c in clouds]).reshape(-1, 2)
+                ).partition([len(c) for _, c in clouds]),
             )
         if not self._buf:
             return
@@ -614,6 +663,7 @@ class Recorder:
                 ),
             )
         self._seen_path = []
+        self._next_scan = self._next_cloud = 0.0
         for name, value in (counts or {}).items():
             self.rec.log(f"stats/{name}", rr.Scalars(float(value)))
         extra = (

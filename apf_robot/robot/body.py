@@ -30,10 +30,13 @@ class Body:
     """A robot at ``pose`` ``(x, y, heading)`` in ``cworld``; ``noise`` starts its trial here.
 
     After each :meth:`tick`, ``true`` is the robot's pose and ``seen`` the pose it believes,
-    in metres and radians, and ``scan`` the lidar's scan of that tick (None without a lidar
-    or when none was due). With ``[estimator] measurement = "lidar"`` the estimator runs
-    whatever the noise (``where``: the map and lidar it matches,
-    :func:`apf_robot.robot.particle.lidar_map`) and is corrected by the scans alone.
+    in metres and radians; with a ``lidar`` (:class:`~apf_robot.robot.lidar.Lidar`, one per
+    simulation), ``scan`` is the :class:`~apf_robot.robot.lidar.Scan` taken from the true
+    pose in that tick, or None when none was due (5 Hz: every fourth tick). The scan is taken
+    before the estimate is updated, so the estimator can use it. With ``[estimator]
+    measurement = "lidar"`` the estimator runs whatever the noise (``where``: the map and
+    lidar it matches, :func:`apf_robot.robot.particle.lidar_map`) and is corrected by the
+    scans alone.
     """
 
     def __init__(

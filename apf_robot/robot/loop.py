@@ -54,6 +54,7 @@ from apf_robot.params import (
     ContinuousParams,
     ControllerParams,
     EstimatorParams,
+    LidarParams,
     NoiseParams,
     RecoveryParams,
     RobotParams,
@@ -108,6 +109,7 @@ def run_continuous(
     recovery: RecoveryParams | None = None,
     noise: NoiseParams | None = None,
     estimator: EstimatorParams | None = None,
+    lidar: LidarParams | None = None,
     noise_seed: int | None = None,
     model: TabularModel | None = None,
     record_poses: bool = False,
@@ -123,8 +125,13 @@ def run_continuous(
     it is a :class:`~apf_robot.method.potentials.PotentialError` before the first trial.
     Parameters default to the world's tables. ``noise_seed`` (default ``seed``) seeds the
     noise alone, so two runs can share the planner's numbers and differ in their noise.
+    ``lidar`` (default: the world's :attr:`~apf_robot.maze.world.World.lidar`, None
+    without a ``[lidar]`` table) gives the robot a lidar that scans from its true pose
+    (:mod:`apf_robot.robot.lidar`), its noise drawn from the noise seed's
+    :data:`~apf_robot.method.seeding.LIDAR` stream.
     ``observer`` (e.g. a :class:`apf_robot.files.recording.Recorder`) is told of every
-    decision, decimated poses, events and each trial's end; it does not change the results.
+    decision, decimated poses, every scan, events and each trial's end; it does not change
+    the results.
     """
     loop = _Loop(
         world,
@@ -138,6 +145,7 @@ def run_continuous(
         recovery=recovery or world.table("recovery"),
         noise=noise or world.table("noise"),
         estimator=estimator or world.table("estimator"),
+        lidar=lidar or world.lidar,
         noise_seed=seed if noise_seed is None else noise_seed,
         model=model or maze_model(world),
         record_poses=record_poses,
@@ -214,6 +222,7 @@ class _Loop:
         recovery: RecoveryParams,
         noise: NoiseParams,
         estimator: EstimatorParams,
+        lidar: LidarParams | None,
         noise_seed: int,
         model: TabularModel,
         record_poses: bool,
@@ -233,7 +242,6 @@ class _Loop:
         self.trial_no = 0  # 1-based once a trial runs
         self.rng = seeding.stream(seed, simulation, seeding.PLANNER)
         self.noise = Noise(noise, noise_seed, simulation)
-        lidar = world.lidar
         problem = P.estimator_problem(estimator.kind, estimator.measurement, lidar is not None)
         if problem:
             raise InputError(f"{world.name}: {problem}")
@@ -336,6 +344,8 @@ class _Loop:
                 kind="push",
             )
         nx, ny, tr.heading = body.true
+        if body.scan is not None and self.observer is not None:
+            self.observer.scan(body.scan, body.true)
         tr.length += math.hypot(nx - tr.x, ny - tr.y)
         tr.x, tr.y = nx, ny
         tr.ex, tr.ey, tr.eh = body.seen

@@ -349,3 +349,24 @@ def test_a_lidar_robots_recording_shows_the_cloud_and_the_error(tmp_path):
     assert 0 < np.mean(errors) < 0.05
     assert np.mean(errors) == pytest.approx(run.trials[0].localization_error_mean_m, rel=0.3)
     assert rows["/stats/localization_error_mean_m"] == 1
+
+
+def test_robot_v0_localises_from_the_lidar_like_the_loop():
+    """Robot-v0 on a world with the lidar robot's tables: its observation is the particle
+    filter's estimate, within centimetres of the truth after 10 s of driving, the same for
+    the same seed."""
+    gym = pytest.importorskip("gymnasium")
+    import apf_robot.gym  # noqa: F401 - registers the environments
+
+    env = gym.make("apf_robot/Robot-v0", world=_lidar_world("u_trap", **ALPHAS), noise="medium")
+    runs = []
+    for _ in range(2):
+        env.reset(seed=5)
+        gaps = []
+        for _ in range(200):
+            obs, _, _, _, info = env.step(np.array([0.15, 0.16], dtype=np.float32))
+            gaps.append(math.hypot(obs[0] - info["true_pose"][0], obs[1] - info["true_pose"][1]))
+        runs.append(gaps)
+    assert runs[0] == runs[1]
+    assert 0 < np.mean(runs[0]) < 0.05
+    assert env.unwrapped.body.filter.updates > 3

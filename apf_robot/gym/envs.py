@@ -26,7 +26,9 @@ from apf_robot.robot.control import wrap
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
+from apf_robot.robot.lidar import Lidar
 from apf_robot.robot.noise import Noise
+from apf_robot.robot.particle import lidar_map
 from apf_robot.runs import with_noise
 
 MAZE_CELL_PX = 16  # pixels per cell in Maze-v0's pictures
@@ -136,7 +138,9 @@ class RobotEnv(gym.Env):
       the same rollout. The estimator is the world's ``[estimator]`` table, as in the robot
       loop: its ``kind`` and ``gain``, its ``slip``, and ``confidence_m`` (with the EKF a cell
       change, so the key and the goal, is reported only while the estimate's position std is
-      at most that);
+      at most that); with a ``[lidar]`` table and ``measurement = "lidar"``, the particle
+      filter localises from the scans, whatever the noise, and the observation is its
+      estimate;
     - **localisation failures**: as in the robot loop, an estimate that leaves the free
       space (off the map, inside a wall or a closed door) is put back at the nearest point
       of the reported cell (:class:`~apf_robot.robot.discretize.Relocaliser`), so the
@@ -180,7 +184,16 @@ class RobotEnv(gym.Env):
         frame = self.cworld.frame
         x0, y0 = frame.centre(*self.world.start)
         noise = Noise(self.noise_params, noise_seed, 0)
-        self.body = Body(self.cworld, self.robot, self.params, noise, (x0, y0, 0.0), self.estimator)
+        # a world with a lidar scans; with measurement = "lidar" its particle filter uses them
+        lidar_params = self.world.lidar
+        lidar = where = None
+        if lidar_params is not None:
+            lidar = Lidar(lidar_params, self.cworld, noise_seed, 0)
+            if self.estimator.measurement == "lidar":
+                where = lidar_map(self.cworld, self.estimator, lidar_params, noise_seed, 0)
+        self.body = Body(
+            self.cworld, self.robot, self.params, noise, (x0, y0, 0.0), self.estimator, lidar, where
+        )
         self.physics = self.body.phys
         self.discretizer = Discretizer(
             frame, self.model.grid_space, self.world.key, self.params.hysteresis, x0, y0

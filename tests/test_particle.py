@@ -93,8 +93,8 @@ def test_likelihood_field_against_shapely_distances(name):
     params = EstimatorParams()
     field = pf.likelihood_field(cw, params, 3.5)
     rng = np.random.default_rng(0)
-    cells = rng.integers(0, field.rows * field.cols, 300)
-    i, j = np.divmod(cells, field.cols)
+    i = rng.integers(0, field.rows, 300)
+    j = rng.integers(0, field.cols, 300)
     xs = field.x0 + (j + 0.5) * field.res
     ys = field.y0 + (i + 0.5) * field.res
     walls = [shapely.LineString(s) for s in cw.wall_segments()]
@@ -104,13 +104,13 @@ def test_likelihood_field_against_shapely_distances(name):
         d = np.array([min(p.distance(e) for e in edges) for p in points])
         dd = np.minimum(d, 2.0)
         expect = np.log(0.5 * np.exp(-(dd**2) / (2 * 0.2**2)) + 0.5 / 3.5)
-        assert np.allclose(field.log_p[door_open][cells], expect, atol=1e-9)
+        assert np.allclose(field.log_p[door_open][i, j], expect, atol=1e-9)
     assert field.far == pytest.approx(math.log(0.5 * math.exp(-4 / 0.08) + 0.5 / 3.5))
     if cw.door.is_empty:
         return
     # inside the doorway: near the shut door's surface, farther from any surface once open
     c = cw.door.centroid
-    k = int((c.y - field.y0) / field.res) * field.cols + int((c.x - field.x0) / field.res)
+    k = int((c.y - field.y0) / field.res), int((c.x - field.x0) / field.res)
     assert field.log_p[0][k] > field.log_p[1][k] + 0.1
 
 
@@ -118,7 +118,7 @@ def test_scan_weights_are_the_sum_of_the_field_at_the_end_points():
     """Two beams, hand-placed: each end point's cell is looked up; off the raster it is
     ``far``."""
     raster = np.arange(12, dtype=float).reshape(3, 4)
-    field = pf.LikelihoodField(0.0, 0.0, 1.0, 3, 4, (raster.ravel(), -raster.ravel()), -100.0)
+    field = pf.LikelihoodField(0.0, 0.0, 1.0, 3, 4, (raster, -raster), -100.0)
     # a particle at (0.5, 0.5) facing +y: beam 0 (along the heading) of 1.0 m ends at
     # (0.5, 1.5): cell row 1, col 0 = 4; beam at -pi/2 (to its right, +x) of 2.0 m ends at
     # (2.5, 0.5): row 0, col 2 = 2; a beam of 9 m ends off the raster
@@ -200,7 +200,7 @@ def test_the_plain_python_kernels_give_the_compiled_results():
         outs.append((x, y, h))
     for a, b in zip(*outs, strict=True):
         assert np.array_equal(a, b)
-    lp = rng.uniform(-3, 0, 200 * 220)
+    lp = rng.uniform(-3, 0, (200, 220))
     bx, by = rng.uniform(-3, 3, 40), rng.uniform(-3, 3, 40)
     o1, o2 = np.empty(n), np.empty(n)
     pf._log_weights.py_func(px, py, ph, bx, by, lp, -0.5, -0.5, 40.0, 200, 220, -9.0, o1)

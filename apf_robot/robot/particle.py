@@ -117,7 +117,7 @@ def distance_raster(
 class LikelihoodField:
     """The per-beam log-likelihood of a beam's end point, on a raster over the map.
 
-    ``log_p[door_open]`` is float64 ``(rows * cols,)``: ``log(z_hit exp(-d^2 / 2
+    ``log_p[door_open]`` is float64 ``(rows, cols)``: ``log(z_hit exp(-d^2 / 2
     sigma_hit^2) + z_rand / range_max)`` with ``d`` the distance from the cell's centre to
     the nearest obstacle surface (inside a wall too: see the module docstring), capped at
     ``laser_likelihood_max_dist``; ``far`` is that value
@@ -177,8 +177,8 @@ def likelihood_field(
         shut = np.minimum(opened, door)
     cap = np.array(params.laser_likelihood_max_dist)
     logs = (
-        beam_log_p(shut, params, range_max).ravel(),
-        beam_log_p(opened, params, range_max).ravel(),
+        beam_log_p(shut, params, range_max),
+        beam_log_p(opened, params, range_max),
     )
     far = float(beam_log_p(cap, params, range_max))
     out = LikelihoodField(x0, y0, res, rows, cols, logs, far)
@@ -334,7 +334,7 @@ def _log_weights(px, py, ph, bx, by, lp, x0, y0, inv, rows, cols, far, out):
             j = math.floor((x + c * bx[b] - s * by[b] - x0) * inv)
             k = math.floor((y + s * bx[b] + c * by[b] - y0) * inv)
             if 0 <= j < cols and 0 <= k < rows:
-                acc += lp[int(k) * cols + int(j)]
+                acc += lp[int(k), int(j)]
             else:
                 acc += far
         out[i] = acc

@@ -10,17 +10,23 @@ trial's mean localisation error (the believed position's distance from the true 
 control tick), the worst trial's mean, the largest error seen, localisation failures per
 trial, the outcomes, and how many runs raised (a run that raises would exit 1 on the CLI).
 
+``--time-limit`` caps each trial's simulated time (default: the world's 20,000 s); a robot
+that lost itself under ``high*8`` may otherwise wander to it. Each run's line is printed as
+it ends, the table at the end.
+
     python scripts/lidar_localization.py [--worlds key_door,u_trap,worlds/maps/office.toml]
         [--levels medium,high,high*8] [--seeds 2] [--trials 10] [--set KEY=VALUE ...]
+        [--time-limit S]
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
@@ -34,7 +40,7 @@ from apf_robot.robot.loop import run_continuous
 
 
 def drive(args):
-    world_name, level, seed, trials, extra = args
+    world_name, level, seed, trials, extra, limit = args
     world = load_world(world_name)
     model = maze_model(world)
     field = run_waterflow(
@@ -50,10 +56,13 @@ def drive(args):
         lidar={"beams": 360},  # the table's defaults: any key gives the world its lidar
         estimator={"kind": "particle", "measurement": "lidar", **extra},
     )
+    params = world.table("continuous")
+    if limit:
+        params = dataclasses.replace(params, time_limit_s=limit)
     try:
         run = run_continuous(
             lidar, field, trials=trials, max_steps=10000, seed=seed, model=model,
-            noise=noise_level(level),
+            noise=noise_level(level), params=params,
         )  # fmt: skip
     except Exception as exc:  # noqa: BLE001 - counted and shown: the row says a run failed
         return (world_name, level), None, f"{type(exc).__name__}: {exc}", 0.0
@@ -68,23 +77,36 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--time-limit", type=float, default=0.0, help="s per trial; 0: the world's")
     a = ap.parse_args()
     extra = {}
     for item in a.set:
         key, _, value = item.partition("=")
         extra[key] = float(value)
     worlds, levels = a.worlds.split(","), a.levels.split(",")
-    jobs = [(w, lv, s, a.trials, extra) for w in worlds for lv in levels for s in range(a.seeds)]
+    jobs = [
+        (w, lv, s, a.trials, extra, a.time_limit)
+        for lv in levels
+        for w in worlds
+        for s in range(a.seeds)
+    ]
     t0 = time.perf_counter()
     by = collections.defaultdict(list)
     failed = collections.Counter()
     with ProcessPoolExecutor(a.workers) as pool:
-        for key, trials, error, _ in pool.map(drive, jobs):
+        for done in as_completed([pool.submit(drive, j) for j in jobs]):
+            key, trials, error, wall_s = done.result()
             if trials is None:
                 failed[key] += 1
-                print(f"{key}: {error}")
-            else:
-                by[key] += trials
+                print(f"{key}: {error}", flush=True)
+                continue
+            by[key] += trials
+            print(
+                f"{key}: reached {sum(t.outcome == REACHED for t in trials)}/{len(trials)}, "
+                f"mean errors {[round(t.localization_error_mean_m, 4) for t in trials]}, "
+                f"{wall_s:.0f} s",
+                flush=True,
+            )
     wall = time.perf_counter() - t0
     print(
         f"lidar + particle filter, {a.seeds} seeds x {a.trials} trials per row, estimator "

@@ -63,7 +63,11 @@ BAD_WORLDS = [
     (OK, '[noise]\npush_impulse = "big"', "[noise] push_impulse must be a number, not str"),
     (OK, "[recovery]\nenabled = 0.5", "[recovery] enabled must be a whole number in [0, 1]"),
     (OK, '[estimator]\nkind = "ukf"', '[estimator] kind must be one of "ekf", "constant_gain"'),
-    (OK, "[estimator]\nkind = 1", '[estimator] kind must be one of "ekf", "constant_gain", got 1'),
+    (
+        OK,
+        "[estimator]\nkind = 1",
+        '[estimator] kind must be one of "ekf", "constant_gain", "particle", got 1',
+    ),
     (OK, "[robot]\nmass = 5e-324", "[robot] mass must be in [0.01, 10000], got 5e-324"),
     (OK, "[robot]\nradius = 1e-300", "[robot] radius must be in [0.005, 10], got 1e-300"),
     (OK, "[recovery]\nafter_s = 0", "[recovery] after_s must be in (0, 3600], got 0"),

@@ -382,9 +382,12 @@ def low_variance(weights: np.ndarray, r: float) -> np.ndarray:
 
 def beam_choice(beams: int, max_beams: int) -> np.ndarray:
     """The indices of the beams the filter uses: every ``(beams - 1) // (max_beams - 1)``-th
-    from beam 0 (Nav2's choice; all of them when ``max_beams >= beams``)."""
-    if max_beams >= beams or max_beams < 2:
-        step = 1 if max_beams >= beams else beams
+    from beam 0 (Nav2's choice; all of them when ``max_beams >= beams``, beam 0 alone when
+    ``max_beams`` is 1)."""
+    if max_beams >= beams:
+        step = 1
+    elif max_beams == 1:
+        step = beams
     else:
         step = max(1, (beams - 1) // (max_beams - 1))
     return np.arange(0, beams, step)[:max_beams]

@@ -370,3 +370,26 @@ def test_robot_v0_localises_from_the_lidar_like_the_loop():
     assert runs[0] == runs[1]
     assert 0 < np.mean(runs[0]) < 0.05
     assert env.unwrapped.body.filter.updates > 3
+
+
+def test_a_put_back_moves_the_cloud_and_widens_it():
+    """The loop's repair of an estimate outside the free space (Relocaliser): the estimate
+    goes to the point given, the cloud moves by the same step and is widened to at least the
+    start's uncertainty, and the next scan is used whatever the motion."""
+    w = _lidar_world()
+    cw = build(w, 0.5)
+    params = EstimatorParams(kind="particle", measurement="lidar", particles=2000)
+    where = pf.lidar_map(cw, params, w.lidar, seed=2, simulation=0)
+    f = pf.ParticleFilter((3.0, 2.0, 0.0), params, RobotParams(), NoiseParams(pose=0.05), where)
+    f.px[:] = 3.0 + 0.001 * np.arange(2000) / 2000  # a cloud narrower than the start's
+    f.py[:] = 2.0
+    f.std_m = float(np.std(f.px))
+    f.fresh = False
+    before = f.cloud.mean(axis=0)
+    f.relocate(3.2, 1.9)
+    assert (f.x, f.y) == (3.2, 1.9)
+    assert f.update(0.0, 0.0, 0.05)[:2] == pytest.approx((3.2, 1.9))
+    assert f.cloud.mean(axis=0) == pytest.approx(before + [0.2, -0.1], abs=0.005)
+    assert f.std_m == pytest.approx(0.05)
+    assert np.sqrt(np.linalg.eigvalsh(np.cov(f.cloud.T)).max()) == pytest.approx(0.05, rel=0.1)
+    assert f.due()

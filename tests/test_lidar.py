@@ -143,7 +143,7 @@ def test_the_office_map_with_its_own_polygons_and_door():
     w = load_world(ROOT / "worlds" / "maps" / "office.toml")
     s = w.param("continuous", "cell_size")
     rng = np.random.default_rng(3)
-    free = np.argwhere(w.cells != "#")
+    free = np.argwhere(np.isin(w.cells, list(".SGK")))  # the door cells may be shut
     for r, c in free[rng.choice(len(free), 60, replace=False)]:
         x, y = (c + rng.uniform(0.2, 0.8)) * s, (r + rng.uniform(0.2, 0.8)) * s
         agree(w, x, y, rng.uniform(-3, 3), door_open=bool(rng.integers(2)))
@@ -165,9 +165,16 @@ def test_the_compiled_and_the_plain_python_march_give_the_same_ranges(monkeypatc
     poses = [(rng.uniform(0.6, 13.4), rng.uniform(0.6, 12.0), rng.uniform(-3, 3)) for _ in range(8)]
     compiled = [apf_robot.lidar_scan(w, *p) for p in poses]
     assert kernel.compiled == _jit.enabled()  # numba compiled it when it is installed
+    keys = {"range_noise": 0.05, "dropout": 0.3}
+    sensed = _sensor(w, **keys).measure(compiled[0])
+    assert L._mark.compiled == _jit.enabled()
     monkeypatch.setattr(L, "_cast", kernel.py_func)
+    monkeypatch.setattr(L, "_mark", L._mark.py_func)
     plain = [apf_robot.lidar_scan(w, *p) for p in poses]
     assert np.max(np.abs(np.array(compiled) - np.array(plain))) < 1e-12
+    again = _sensor(w, **keys).measure(compiled[0])  # the same seed: the same draws
+    assert np.allclose(sensed, again, rtol=0, atol=1e-12, equal_nan=True)
+    assert np.isnan(again).any() and np.isfinite(again).any()
 
 
 def test_apf_robot_jit_0_runs_the_plain_function(monkeypatch):
@@ -466,3 +473,44 @@ def test_a_sweep_takes_lidar_keys_on_the_robot_and_refuses_them_on_the_grid():
         parse_spec(base + '[parameters]\n"lidar.beams" = [90]')
     with pytest.raises(SpecError, match="range_min_m .* must be below range_max_m"):
         parse_spec(base + 'modes = ["continuous"]\n[parameters]\n"lidar.range_max_m" = [0.1]')
+
+
+def test_the_command_line_takes_a_lidar_world_and_refuses_a_bad_table(tmp_path, capsys):
+    import json
+
+    from apf_robot.cli import main
+
+    good, bad = tmp_path / "box.toml", tmp_path / "bad.toml"
+    good.write_text(f'map = """{BOX}"""\n[lidar]\nbeams = 90\n')
+    bad.write_text(f'map = """{BOX}"""\n[lidar]\nrate_hz = 0\n')
+    out = tmp_path / "cmp.json"
+    assert main(["compare", str(good), "--trials", "1", "--quiet", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["continuous"]["parameters"]["lidar"]["beams"] == 90
+    assert "lidar" not in doc["parameters"]  # the grid's parameters: no robot
+    capsys.readouterr()
+    assert main(["run", str(bad), "--mode", "continuous", "--trials", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "[lidar] rate_hz must be in (0, 20], got 0" in err and "\n" not in err
+
+
+def test_robot_v0_scans_when_its_world_has_a_lidar():
+    pytest.importorskip("gymnasium")
+    from apf_robot.gym.envs import RobotEnv
+
+    env = RobotEnv(world_from(BOX, "[lidar]\nrange_noise = 0\n"))
+    env.reset(seed=1)
+    scans = []
+    for _ in range(12):
+        env.step(np.array([0.1, 0.12], dtype=np.float32))
+        if env.unwrapped.body.scan is not None:
+            scans.append(env.unwrapped.body.scan)
+    assert [round(s.t, 6) for s in scans] == [0.2, 0.4, 0.6]
+    x, y, th = env.unwrapped.body.true
+    pts = scans[-1].points(x, y, th)
+    d = shapely.distance(shapely.points(pts), solid_of(world_from(BOX), False).boundary)
+    assert d.max() < 1e-6
+    plain = RobotEnv(world_from(BOX))
+    plain.reset(seed=1)
+    plain.step(np.array([0.1, 0.12], dtype=np.float32))
+    assert plain.unwrapped.body.scan is None and plain.unwrapped.body.lidar is None

@@ -145,6 +145,10 @@ class RobotEnv(gym.Env):
       space (off the map, inside a wall or a closed door) is put back at the nearest point
       of the reported cell (:class:`~apf_robot.robot.discretize.Relocaliser`), so the
       observation and the reported cell never lie there; each excursion counts once;
+    - **lidar**: with a ``[lidar]`` table the robot scans as in the robot loop
+      (:mod:`apf_robot.robot.lidar`, its noise seeded with the episode's noise); the scan of
+      the last step, or None, is ``env.unwrapped.body.scan`` (the observation is unchanged,
+      unless ``measurement = "lidar"`` makes it the particle filter's estimate, above);
     - **info**: ``state`` (the planner's state index), ``cell``, ``has_key``, ``collisions``
       (so far this episode), ``pushes``, ``localization_failures`` (so far this episode),
       ``sim_time_s``, ``true_pose``.

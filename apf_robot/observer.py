@@ -1,10 +1,11 @@
 """What a run tells whoever watches it: the one observer protocol of both runners.
 
 The grid runner (`apf_robot.grid.runner`) and the robot's loop
-(`apf_robot.robot.loop`) call the same four methods (the loop a fifth, `Observer.scan`,
-for a robot with a lidar); a recording (`apf_robot.files.recording.Recorder`) implements
-them. The grid has no clock, so it leaves ``t`` and ``sim_time`` at 0 and never calls
-`Observer.pose` or `Observer.note`. An observer never changes a run's results.
+(`apf_robot.robot.loop`) call the same four methods (the loop two more: `Observer.scan`
+for a robot with a lidar, `Observer.particles` for a particle filter's); a recording
+(`apf_robot.files.recording.Recorder`) implements them. The grid has no clock, so it
+leaves ``t`` and ``sim_time`` at 0 and never calls `Observer.pose` or `Observer.note`. An
+observer never changes a run's results.
 
 Both runners keep their potentials overflow-free (`apf_robot.method.potentials`), and
 an observer is told them as they are: ``field`` is the runner's own ``(n_states,)``
@@ -17,6 +18,8 @@ potential past ``2^1024`` is therefore something to show, never an error.
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
 
 from apf_robot.method.potentials import Potentials
 
@@ -53,6 +56,10 @@ class Observer(Protocol):
         """A lidar scan (`apf_robot.robot.lidar.Scan`, taken ``scan.t`` seconds into
         the trial) and the true pose ``(x, y, heading)`` it was taken from. Called only for
         a robot with a lidar."""
+
+    def particles(self, t: float, cloud: np.ndarray) -> None:
+        """The particle filter's cloud, float64 ``(n, 2)`` positions (m), after an update at
+        ``t`` (only with ``[estimator] kind = "particle"``)."""
 
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event in words (a push, a collision, a recovery...)."""

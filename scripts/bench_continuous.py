@@ -4,8 +4,11 @@ Baselines, measured in the same run: the bare physics (pymunk stepping the same 
 constant wheel speeds, no controller, discretizer or planner) and the noiseless robot. The
 figures reported are the real-time factor of the robot at each named noise level, its ratio
 to the noiseless robot and to bare physics. The issues' floors: 200x real time for the
-noiseless robot (target 1,000x), 1,000x for a medium-noise run, and every level at 0.85 of
-the noiseless robot's speed or more (issue 24).
+noiseless robot (target 1,000x), 1,000x for a medium-noise run, and every pose-measurement
+level at 0.85 of the noiseless robot's speed or more (issue 24). The lidar robot's rows
+(``lidar``: a ``[lidar]`` table with its defaults, ``[estimator] kind = "particle"``,
+``measurement = "lidar"``, the figures of docs/robot.md) have issue 24's floor: 500x real
+time at medium noise.
 
     python scripts/bench_continuous.py [--trials 3] [--repeat 3]
 """
@@ -43,20 +46,26 @@ def main() -> int:
         f"{os.cpu_count()} cores; key_door; best of {a.repeat} repeats; absolute figures "
         "are machine-specific, ratios are measured in the same run"
     )
+    lidar = world.with_params(
+        lidar={"beams": 360},
+        estimator={"kind": "particle", "measurement": "lidar"},
+    )
+    # compile the lidar's and the filter's kernels (numba's first call) outside the timing
+    run_continuous(lidar, learned, trials=1, max_steps=10000, seed=0, model=model)
     rates: dict[tuple[str, str], float] = {}
     for what, start, trials in (("learning", field, a.trials), ("transfer", learned, 10)):
-        # every named level, interleaved within a repeat: a change of the machine's load
-        # (other processes on its cores) then falls on all levels alike
+        # every level, interleaved within a repeat: a change of the machine's load (other
+        # processes on its cores) then falls on all levels alike
         for seed in range(a.repeat):
-            for level in NOISE_LEVELS:
+            for level in (*NOISE_LEVELS, "lidar medium", "lidar high"):
                 run = run_continuous(
-                    world,
+                    lidar if level.startswith("lidar") else world,
                     start,
                     trials=trials,
                     max_steps=10000,
                     seed=seed,
                     model=model,
-                    noise=NOISE_LEVELS[level],
+                    noise=NOISE_LEVELS[level.split()[-1]],
                 )
                 key = (what, level)
                 rates[key] = max(rates.get(key, 0.0), run.real_time_factor)
@@ -70,7 +79,7 @@ def main() -> int:
     for (what, level), r in rates.items():
         base = rates[(what, "none")]
         print(
-            f"robot, {what:<8} noise {level:<7}  {r:8.0f}x real time  ({r / base:.2f} of "
+            f"robot, {what:<8} noise {level:<12}  {r:8.0f}x real time  ({r / base:.2f} of "
             f"noiseless, {r / bare:.2f} of bare physics)"
         )
     medium = min(rates[(w, "medium")] for w in ("learning", "transfer"))
@@ -79,11 +88,17 @@ def main() -> int:
         + ("met" if rates[("learning", "none")] >= 200 else "NOT met")
     )
     print("floor for medium noise:         1000x -> " + ("met" if medium >= 1000 else "NOT met"))
-    worst = min(r / rates[(w, "none")] for (w, level), r in rates.items() if level != "none")
+    worst = min(
+        r / rates[(w, "none")]
+        for (w, level), r in rates.items()
+        if level != "none" and not level.startswith("lidar")
+    )
     print(
         f"every noise level at 0.85 of the noiseless robot or more (issue 24): worst {worst:.2f}"
         + (" -> met" if worst >= 0.85 else " -> NOT met")
     )
+    lid = min(rates[(w, "lidar medium")] for w in ("learning", "transfer"))
+    print("floor for lidar, medium noise:   500x -> " + ("met" if lid >= 500 else "NOT met"))
     return 0
 
 

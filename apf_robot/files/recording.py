@@ -7,11 +7,15 @@ Imported only when a run is recorded. Entity paths (stable):
   continuous runs, via `apf_robot.robot.frame.Frame`);
 - ``world/agent`` (the agent's cell centre or the robot's true position), ``world/heading``
   (continuous), ``world/waypoint`` (the state the planner chose), ``world/trajectory``
-  (one line strip per trial, logged at the trial's end); under pose noise also
-  ``world/estimate`` (the position the robot believed) and ``world/estimate_trajectory``;
-  with a lidar, ``world/robot/scan``: a scan's finite returns as points in the world
-  frame (metres), seen from the true pose, at the scan's ``sim_time``; one scan per
-  `SCAN_PERIOD_S` (1 s) of simulated time;
+  (one line strip per trial, logged at the trial's end); under pose noise (or with the
+  lidar's localisation) also ``world/estimate`` (the position the robot believed) and
+  ``world/estimate_trajectory``; with a lidar, ``world/robot/scan``: a scan's finite returns
+  as points in the world frame (metres), seen from the true pose, at the scan's
+  ``sim_time``; one scan per `SCAN_PERIOD_S` (1 s) of simulated time;
+- ``localization/error_m``: the believed position's distance from the true one (m), at
+  each recorded pose, whenever the robot has an estimate; ``world/robot/particles``: the
+  particle filter's cloud (``[estimator] kind = "particle"``), the first after each
+  `SCAN_PERIOD_S` of simulated time (the filter updates about once per 0.25 m);
 - ``field/plane_0``, ``field/plane_1``: the potential as colour images, ``log10 U`` over a
   colour range fixed per run, obstacles (``+inf``) dark grey; ``field/surface``: a Mesh3D
   height surface of ``log10 U`` clipped at the top of that range. Logged at the start, at
@@ -25,7 +29,8 @@ Imported only when a run is recorded. Entity paths (stable):
   taken, door opened, collision, push, misreport, recovery, trial outcome;
 - ``stats/steps``, ``stats/collisions``, ``stats/raised`` (minima filled in the trial),
   ``stats/raised_states`` (states standing above the untouched field), and for robot runs
-  ``stats/deviations``, ``stats/misreports``, ``stats/pushes``, ``stats/recoveries``: one
+  every count and figure of the trial's record (``stats/deviations``, ``stats/misreports``,
+  ``stats/pushes``, ``stats/recoveries``, ..., ``stats/localization_error_mean_m``): one
   value per trial;
 - ``meta/run`` (static): the apf-robot and rerun-sdk versions, the seed and parameters.
 
@@ -145,9 +150,10 @@ def _unfinished(path: Path) -> str | None:
     return None
 
 
-def blueprint(has_key: bool) -> rrb.Blueprint:
+def blueprint(has_key: bool, continuous: bool = False) -> rrb.Blueprint:
     """The maze above the field (one view per key plane: two images at the same place
-    would hide each other); the surface, the per-trial series and the events beside them."""
+    would hide each other); the surface, the per-trial series (and for a robot, its
+    localisation error) and the events beside them."""
     planes = [
         rrb.Spatial2DView(
             origin="field/plane_0", name="potential, no key" if has_key else "potential"
@@ -161,6 +167,11 @@ def blueprint(has_key: bool) -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.Spatial3DView(origin="field/surface", name="surface"),
                 rrb.TimeSeriesView(origin="stats", name="per trial"),
+                *(
+                    [rrb.TimeSeriesView(origin="localization", name="localisation error (m)")]
+                    if continuous
+                    else []
+                ),
                 rrb.TextLogView(origin="events", name="events"),
             ),
         ),
@@ -204,10 +215,12 @@ class Recorder:
             if spawn:  # a live native viewer as well as the file, from the same stream
                 rec.spawn(connect=False)
                 rec.set_sinks(
-                    rr.FileSink(self.tmp), rr.GrpcSink(), default_blueprint=blueprint(world.has_key)
+                    rr.FileSink(self.tmp),
+                    rr.GrpcSink(),
+                    default_blueprint=blueprint(world.has_key, continuous),
                 )
             else:
-                rec.save(self.tmp, default_blueprint=blueprint(world.has_key))
+                rec.save(self.tmp, default_blueprint=blueprint(world.has_key, continuous))
             self._begin(world, meta, field)
         except BaseException:
             if self._stream is not None:
@@ -241,7 +254,9 @@ class Recorder:
         self._seen: list[tuple[Any, ...]] = []
         self._scans: list[tuple[float, np.ndarray]] = []
         self._next_scan = 0.0  # the trial's clock from which the next scan is kept
+        self._next_cloud = 0.0  # the trial's clock from which the next cloud is kept
         self._seen_path: list[Any] = []
+        self._clouds: list[tuple[float, np.ndarray]] = []
         self._path: list[Any] = [self.frame.centre(*world.start)]
         meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
         self.rec.log(
@@ -359,6 +374,12 @@ class Recorder:
             self.rec.log(
                 "world/robot/scan",
                 rr.Points2D.from_fields(radii=0.02, colors=[220, 40, 40]),
+                static=True,
+            )
+        if self.continuous and w.table("estimator").kind == "particle":  # the cloud's look
+            self.rec.log(
+                "world/robot/particles",
+                rr.Points2D.from_fields(radii=0.008, colors=[60, 90, 220]),
                 static=True,
             )
         if w.occupancy is not None:
@@ -512,8 +533,9 @@ class Recorder:
         ``(x, y, heading)`` the robot believed, when its sensing is noisy."""
         self._buf.append((self.sim_time + t, x, y, heading))
         self._path.append((x, y))
-        if estimate is not None:
-            self._seen.append((self.sim_time + t, *estimate))
+        if estimate is not None:  # time, x, y, heading, and its distance from the truth
+            err = float(np.hypot(estimate[0] - x, estimate[1] - y))
+            self._seen.append((self.sim_time + t, *estimate, err))
             self._seen_path.append(estimate[:2])
 
     def scan(self, scan: Scan, pose: tuple[float, float, float]) -> None:
@@ -524,6 +546,15 @@ class Recorder:
             return
         self._next_scan = (math.floor(scan.t / SCAN_PERIOD_S + 1e-9) + 1) * SCAN_PERIOD_S
         self._scans.append((self.sim_time + scan.t, scan.points(*pose).astype(np.float32)))
+
+    def particles(self, t: float, cloud: np.ndarray) -> None:
+        """The particle filter's cloud ``(n, 2)`` (m) after an update, ``t`` seconds into
+        the current trial; the first after each :data:`SCAN_PERIOD_S` of the trial's clock
+        is kept (as the scans)."""
+        if t + 1e-9 < self._next_cloud:
+            return
+        self._next_cloud = (math.floor(t / SCAN_PERIOD_S + 1e-9) + 1) * SCAN_PERIOD_S
+        self._clouds.append((self.sim_time + t, cloud.astype(np.float32)))
 
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event ``t`` seconds into the current trial (key taken, collision, push,
@@ -565,6 +596,11 @@ class Recorder:
                 indexes=[rr.TimeColumn("sim_time", duration=e[:, 0])],
                 columns=rr.Points2D.columns(positions=e[:, 1:3]),
             )
+            self.rec.send_columns(
+                "localization/error_m",
+                indexes=[rr.TimeColumn("sim_time", duration=e[:, 0])],
+                columns=rr.Scalars.columns(scalars=e[:, 4]),
+            )
         if self._scans:
             scans, self._scans = self._scans, []
             lengths = [len(p) for _, p in scans]
@@ -577,6 +613,18 @@ class Recorder:
                 columns=rr.Points2D.columns(
                     positions=np.concatenate([p for _, p in scans]).reshape(-1, 2)
                 ).partition(lengths),
+            )
+        if self._clouds:
+            clouds, self._clouds = self._clouds, []
+            self.rec.send_columns(
+                "world/robot/particles",
+                indexes=[
+                    rr.TimeColumn("trial", sequence=np.full(len(clouds), trial)),
+                    rr.TimeColumn("sim_time", duration=[t for t, _ in clouds]),
+                ],
+                columns=rr.Points2D.columns(
+                    positions=np.concatenate([c for _, c in clouds]).reshape(-1, 2)
+                ).partition([len(c) for _, c in clouds]),
             )
         if not self._buf:
             return
@@ -628,7 +676,7 @@ class Recorder:
                 ),
             )
         self._seen_path = []
-        self._next_scan = 0.0
+        self._next_scan = self._next_cloud = 0.0
         for name, value in (counts or {}).items():
             self.rec.log(f"stats/{name}", rr.Scalars(float(value)))
         extra = (

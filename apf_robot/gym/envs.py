@@ -29,6 +29,7 @@ from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
 from apf_robot.robot.lidar import Lidar
 from apf_robot.robot.noise import Noise
+from apf_robot.robot.particle import lidar_map
 from apf_robot.runs import with_noise
 
 MAZE_CELL_PX = 16  # pixels per cell in Maze-v0's pictures
@@ -141,14 +142,17 @@ class RobotEnv(gym.Env):
       the same rollout. The estimator is the world's ``[estimator]`` table, as in the robot
       loop: its ``kind`` and ``gain``, its ``slip``, and ``confidence_m`` (with the EKF a cell
       change, so the key and the goal, is reported only while the estimate's position std is
-      at most that);
+      at most that); with a ``[lidar]`` table and ``measurement = "lidar"``, the particle
+      filter localises from the scans, whatever the noise, and the observation is its
+      estimate;
     - **localisation failures**: as in the robot loop, an estimate that leaves the free
       space (off the map, inside a wall or a closed door) is put back at the nearest point
       of the reported cell (`Relocaliser`), so the
       observation and the reported cell never lie there; each excursion counts once;
     - **lidar**: with a ``[lidar]`` table the robot scans as in the robot loop
       (`apf_robot.robot.lidar`, its noise seeded with the episode's noise); the scan of
-      the last step, or None, is ``env.unwrapped.body.scan`` (the observation is unchanged);
+      the last step, or None, is ``env.unwrapped.body.scan`` (the observation is unchanged,
+      unless ``measurement = "lidar"`` makes it the particle filter's estimate, above);
     - **info**: ``state`` (the planner's state index), ``cell``, ``has_key``, ``collisions``
       (so far this episode), ``pushes``, ``localization_failures`` (so far this episode),
       ``sim_time_s``, ``true_pose``.
@@ -188,10 +192,15 @@ class RobotEnv(gym.Env):
         frame = self.cworld.frame
         x0, y0 = frame.centre(*self.world.start)
         noise = Noise(self.noise_params, noise_seed, 0)
-        lp = self.world.lidar
-        lidar = None if lp is None else Lidar(lp, self.cworld, noise_seed, 0)
+        # a world with a lidar scans; with measurement = "lidar" its particle filter uses them
+        lidar_params = self.world.lidar
+        lidar = where = None
+        if lidar_params is not None:
+            lidar = Lidar(lidar_params, self.cworld, noise_seed, 0)
+            if self.estimator.measurement == "lidar":
+                where = lidar_map(self.cworld, self.estimator, lidar_params, noise_seed, 0)
         self.body = Body(
-            self.cworld, self.robot, self.params, noise, (x0, y0, 0.0), self.estimator, lidar
+            self.cworld, self.robot, self.params, noise, (x0, y0, 0.0), self.estimator, lidar, where
         )
         self.physics = self.body.phys
         self.discretizer = Discretizer(

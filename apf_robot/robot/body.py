@@ -12,13 +12,18 @@ noise does.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 from apf_robot.params import ContinuousParams, EstimatorParams, RobotParams
 from apf_robot.robot.estimate import make_estimate
 from apf_robot.robot.geometry import ContinuousWorld
-from apf_robot.robot.lidar import Lidar, Scan
 from apf_robot.robot.noise import Noise
+from apf_robot.robot.particle import ParticleFilter
 from apf_robot.robot.physics import Physics, drive
+
+if TYPE_CHECKING:
+    from apf_robot.robot.lidar import Lidar, Scan
+    from apf_robot.robot.particle import LidarMap
 
 
 class Body:
@@ -28,7 +33,10 @@ class Body:
     in metres and radians; with a ``lidar`` (`apf_robot.robot.lidar.Lidar`, one per
     simulation), ``scan`` is the `apf_robot.robot.lidar.Scan` taken from the true
     pose in that tick, or None when none was due (5 Hz: every fourth tick). The scan is taken
-    before the estimate is updated, so the estimator can use it.
+    before the estimate is updated, so the estimator can use it. With ``[estimator]
+    measurement = "lidar"`` the estimator runs whatever the noise (``where``: the map and
+    lidar it matches, :func:`apf_robot.robot.particle.lidar_map`) and is corrected by the
+    scans alone.
     """
 
     def __init__(
@@ -40,21 +48,26 @@ class Body:
         pose: tuple[float, float, float],
         estimator: EstimatorParams | None = None,
         lidar: Lidar | None = None,
+        where: LidarMap | None = None,
     ):
         self.phys = Physics(cworld, robot, pose, params.physics_dt)
-        self.lidar = lidar
-        self.scan: Scan | None = None
-        if lidar is not None:
-            lidar.start_trial()
-        self.robot, self.noise = robot, noise
+        self.robot, self.noise, self.lidar = robot, noise, lidar
         self.substeps = params.control_substeps
         self.dt = params.physics_dt * params.control_substeps
         noise.start_trial()
+        if lidar is not None:
+            lidar.start_trial()
+        est = estimator or EstimatorParams()
+        self.scans_correct = est.measurement == "lidar"
         self.estimate = (
-            make_estimate(pose, estimator or EstimatorParams(), robot, noise.params)
-            if noise.sensing_on
+            make_estimate(pose, est, robot, noise.params, where)
+            if noise.sensing_on or self.scans_correct
             else None
         )
+        # the particle filter, when the scans correct the estimate
+        self.filter = self.estimate if isinstance(self.estimate, ParticleFilter) else None
+        self.scan: Scan | None = None
+        self.updated = False  # the particle filter used this tick's scan
         self.true = self.seen = self.phys.pose
 
     def tick(self, left: float, right: float, t: float):
@@ -73,14 +86,19 @@ class Body:
         x, y, heading = self.true = phys.pose
         if self.lidar is not None:
             self.scan = self.lidar.sense(t, x, y, heading, phys.door_open)
-        est = self.estimate
-        if est is not None:  # the EKF predicts from the wheels' odometry, the old filter
-            # from the command
+        est, pf = self.estimate, self.filter
+        if est is None:
+            self.seen = self.true
+        elif pf is not None:  # the particle filter: odometry, then the scan if one came
+            v, omega = odometry
+            self.seen = pf.update(v, omega, self.dt, None, phys.in_contact)
+            self.updated = self.scan is not None and pf.scan(self.scan.ranges, phys.door_open)
+            if self.updated:
+                self.seen = (pf.x, pf.y, pf.heading)
+        else:  # the EKF predicts from the wheels' odometry, the old filter from the command
             v, omega = odometry if est.odometry else drive(left, right, self.robot)
             z = noise.measure(x, y, heading)
             self.seen = est.update(v, omega, self.dt, z, phys.in_contact)
-        else:
-            self.seen = self.true
         return pushes
 
     def relocate(self, x: float, y: float) -> None:

@@ -40,7 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from apf_robot.errors import PotentialError
+from apf_robot import params as P
+from apf_robot.errors import InputError, PotentialError
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
@@ -65,6 +66,7 @@ from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
 from apf_robot.robot.lidar import Lidar
 from apf_robot.robot.noise import Noise
+from apf_robot.robot.particle import lidar_map
 from apf_robot.robot.recovery import Recovery
 from apf_robot.robot.trial import COUNTS, MAXIMA, ContinuousTrial
 
@@ -177,6 +179,7 @@ class _Trial:
         "body", "disc", "rec", "state", "planned", "waypoint", "log", "steps", "t",
         "length", "hits", "pressed_since", "outcome", "poses", "seen", "next_pose",
         "reloc", "counts", "x", "y", "heading", "ex", "ey", "eh", "max_penetration_m",
+        "err_sum", "err_max", "ticks",
     )  # fmt: skip
 
     def __init__(self, body: Body, disc: Discretizer, rec: Recovery, reloc: Relocaliser):
@@ -196,6 +199,8 @@ class _Trial:
         self.x, self.y, self.heading = body.true
         self.ex, self.ey, self.eh = body.seen
         self.max_penetration_m = 0.0
+        self.err_sum = self.err_max = 0.0  # m: the estimate's distance from the truth
+        self.ticks = 0
 
 
 class _Loop:
@@ -236,7 +241,17 @@ class _Loop:
         self.trial_no = 0  # 1-based once a trial runs
         self.rng = seeding.stream(seed, simulation, seeding.PLANNER)
         self.noise = Noise(noise, noise_seed, simulation)
-        self.lidar = None if lidar is None else Lidar(lidar, self.cworld, noise_seed, simulation)
+        problem = P.estimator_problem(estimator.kind, estimator.measurement, lidar is not None)
+        if problem:
+            raise InputError(f"{world.name}: {problem}")
+        self.lidar = Lidar(lidar, self.cworld, noise_seed, simulation) if lidar else None
+        # the robot acts on an estimate (not the truth): pose noise, or the lidar's localisation
+        self.believes = self.noise.sensing_on or estimator.measurement == "lidar"
+        self.where = (
+            lidar_map(self.cworld, estimator, lidar, noise_seed, simulation)
+            if lidar is not None and estimator.measurement == "lidar"
+            else None
+        )
         self.record_poses, self.observer = record_poses, observer
         self.watch = record_poses or observer is not None
         self.sub_dt = params.physics_dt * params.control_substeps
@@ -286,7 +301,14 @@ class _Loop:
         frame, params = self.frame, self.params
         x0, y0 = frame.centre(*self.world.start)
         body = Body(
-            self.cworld, self.robot, params, self.noise, (x0, y0, 0.0), self.estimator, self.lidar
+            self.cworld,
+            self.robot,
+            params,
+            self.noise,
+            (x0, y0, 0.0),
+            self.estimator,
+            self.lidar,
+            self.where,
         )
         disc = Discretizer(frame, self.space, self.world.key, params.hysteresis, x0, y0)
         reloc = Relocaliser(self.free, params.hysteresis)
@@ -325,6 +347,8 @@ class _Loop:
         tr.length += math.hypot(nx - tr.x, ny - tr.y)
         tr.x, tr.y = nx, ny
         tr.ex, tr.ey, tr.eh = body.seen
+        if body.updated and body.filter is not None and self.observer is not None:
+            self.observer.particles(t, body.filter.cloud)
         # the disc against the world's polygons, on the ticks it can overlap them: while it
         # touches them (pymunk's contact) or when its centre is off the free cells (never
         # expected: it tunnelled); the free cells alone would misjudge a map's walls
@@ -342,6 +366,11 @@ class _Loop:
                     kind="localization",
                 )
             tr.ex, tr.ey = fix[0], fix[1]
+        err = math.hypot(tr.ex - nx, tr.ey - ny)  # what the robot acts on, against the truth
+        tr.err_sum += err
+        tr.ticks += 1
+        if err > tr.err_max:
+            tr.err_max = err
         if self.watch and t >= tr.next_pose:
             self._watch(tr)
         if phys.collisions != tr.hits:
@@ -354,7 +383,7 @@ class _Loop:
             tr.pressed_since = None
 
     def _watch(self, tr: _Trial) -> None:
-        t, sensing = tr.t, self.noise.sensing_on
+        t, sensing = tr.t, self.believes
         tr.poses.append((t, tr.x, tr.y, tr.heading))
         if sensing:
             tr.seen.append((t, tr.ex, tr.ey, tr.eh))
@@ -417,7 +446,7 @@ class _Loop:
                     self._plan(tr)
 
     def _finish(self, tr: _Trial) -> ContinuousTrial:
-        phys, sensing = tr.body.phys, self.noise.sensing_on
+        phys, sensing = tr.body.phys, self.believes
         assert tr.outcome is not None
         trial = ContinuousTrial(
             steps=tr.steps,
@@ -429,6 +458,8 @@ class _Loop:
             recoveries=tr.rec.count,
             speed_clips=phys.speed_clips,
             max_penetration_m=max(tr.max_penetration_m, phys.max_penetration_m),
+            localization_error_mean_m=tr.err_sum / tr.ticks if tr.ticks else 0.0,
+            localization_error_max_m=tr.err_max,
             decisions=tr.log,
             poses=np.array(tr.poses) if self.record_poses else None,
             estimates=np.array(tr.seen) if self.record_poses and sensing else None,
@@ -443,6 +474,10 @@ class _Loop:
                 self.lifted,
                 self.learned,
                 tr.t,
-                counts={k: record[k] for k in COUNTS + MAXIMA if k != "collisions"},
+                counts={
+                    k: record[k]
+                    for k in (*COUNTS, *MAXIMA, "localization_error_mean_m")
+                    if k != "collisions"
+                },
             )
         return trial

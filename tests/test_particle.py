@@ -220,10 +220,12 @@ def test_the_plain_python_kernels_give_the_compiled_results():
 def test_the_scan_corrects_a_wrong_odometry():
     """The odometry says the robot drove 0.3 m along +x; it drove 0.4 m. One scan from the
     true pose (noiseless, apf_robot.lidar_scan) pulls the estimate most of the way there,
-    against the wall 0.85 m ahead."""
+    against the wall 0.85 m ahead. The motion model's alphas are Nav2's 0.2, wide enough to
+    hold a third of the move in error (the defaults, 0.01, hold about a tenth)."""
     w = _lidar_world()
     cw = build(w, 0.5)
-    params = EstimatorParams(kind="particle", measurement="lidar", particles=1000)
+    wide = dict.fromkeys(("alpha1", "alpha2", "alpha3", "alpha4"), 0.2)
+    params = EstimatorParams(kind="particle", measurement="lidar", particles=1000, **wide)
     where = pf.lidar_map(cw, params, w.lidar, seed=1, simulation=0)
     start = (12.0, 10.75, 0.0)
     f = pf.ParticleFilter(start, params, RobotParams(), NoiseParams(pose=0.02), where)

@@ -60,6 +60,17 @@ class BudgetError(InputError):
     (see :func:`apf_robot.budget.memory_budget`)."""
 
 
+class ArgumentError(InputError):
+    """A bad argument of a Python function (a count, a seed, a field, a model's arrays): one
+    line naming the keyword, what it must be and what it was, in the command line's words
+    for the same mistake."""
+
+
+class ParameterError(ArgumentError, TypeError):
+    """An unknown parameter by key name (``fill_sped=3``), with the closest valid one; a
+    ``TypeError`` too, as Python's own unexpected keyword is."""
+
+
 class WorldError(InputError):
     """A world file is unreadable or invalid. ``str(err)`` is a one-line, user-facing message."""
 

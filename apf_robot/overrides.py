@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 from apf_robot import params as P
+from apf_robot.errors import ParameterError
 from apf_robot.maze.world import World
 from apf_robot.messages import suggest
 
@@ -31,8 +32,12 @@ def with_overrides(world: World, overrides: dict[str, Any], allowed: tuple[str, 
 
 
 def by_table(overrides: dict[str, Any], allowed: tuple[str, ...], context: str = ""):
-    """Flat overrides (``fill_speed=3``) grouped by their table; ``TypeError`` for a key
-    that no table in ``allowed`` has."""
+    """Flat overrides (``fill_speed=3``) grouped by their table.
+
+    Raises:
+        ParameterError: a key that no table in ``allowed`` has (an ``InputError`` and a
+            ``TypeError``), with the closest valid key.
+    """
     where = P.key_table()
     grouped: dict[str, dict[str, Any]] = {}
     for key, value in overrides.items():
@@ -40,7 +45,7 @@ def by_table(overrides: dict[str, Any], allowed: tuple[str, ...], context: str =
         if table not in allowed:
             valid = sorted(k for k, t in where.items() if t in allowed)
             hint = suggest(key, valid, f"valid: {', '.join(valid)}")
-            raise TypeError(f"unknown parameter '{key}'{context}; {hint}")
+            raise ParameterError(f"unknown parameter '{key}'{context}; {hint}")
         grouped.setdefault(table, {})[key] = value
     return grouped
 
@@ -49,7 +54,7 @@ def model_params(overrides: dict[str, Any]) -> tuple[P.FieldParams, P.PlannerPar
     """The field and planner parameters of a run on a bare model: defaults, overridden."""
     grouped = by_table(overrides, ("field", "planner"), " for a model")
     tables = {
-        t: {**P.defaults(t), **{k: P.check(t, k, v) for k, v in grouped.get(t, {}).items()}}
+        t: {**P.defaults(t), **{k: P.argument(t, k, v) for k, v in grouped.get(t, {}).items()}}
         for t in ("field", "planner")
     }
     return P.build(P.FieldParams, tables["field"]), P.build(P.PlannerParams, tables["planner"])

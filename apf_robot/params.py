@@ -296,6 +296,48 @@ class NoiseParams:
 TRIAL_STEPS = 10_000
 TRIAL_STEPS_MAX = 10**9  # the largest step limit a command or a spec accepts
 
+# The whole-number arguments every entry point shares, each with its range: the command
+# line's options (--trials, --seed, ...) and the Python API's keywords (trials=, seed=, ...)
+# are checked against these, with one message (:func:`whole_problem`).
+COUNTS: dict[str, tuple[int, int]] = {
+    "trials": (1, 10**6),
+    "simulations": (1, 10**6),
+    "seed": (0, 2**63 - 1),
+    "max_steps": (1, TRIAL_STEPS_MAX),
+    "workers": (1, 256),
+    "simulation": (0, 10**6 - 1),
+}
+
+
+def whole_problem(value: Any, minimum: int, maximum: int) -> str | None:
+    """What is wrong with ``value`` as a whole number in ``[minimum, maximum]``, in the
+    words the command line and the Python API both use (``must be between 1 and 1,000,000,
+    got -1``), or None if nothing is. A bool, a float (even ``3.0``) and a string are not
+    whole numbers; a numpy integer is."""
+    import numbers
+
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        got = repr(value) if len(repr(value)) <= 30 else type(value).__name__
+        return f"expected a whole number, got {got}"
+    if not minimum <= int(value) <= maximum:
+        return f"must be between {minimum} and {maximum:,}, got {str(int(value))[:30]}"
+    return None
+
+
+def count(name: str, value: Any, keyword: str | None = None) -> int:
+    """``value`` as an int if it is in :data:`COUNTS`'s range for ``name``; otherwise an
+    :class:`~apf_robot.errors.ArgumentError` naming the keyword (``trials=-1: must be
+    between 1 and 1,000,000, got -1``); ``keyword``, when the argument has another name
+    (``noise_seed`` is a seed)."""
+    from apf_robot.errors import ArgumentError
+
+    problem = whole_problem(value, *COUNTS[name])
+    if problem is not None:
+        shown = repr(value) if len(repr(value)) <= 30 else type(value).__name__
+        raise ArgumentError(f"{keyword or name}={shown}: {problem}")
+    return int(value)
+
+
 # Named noise levels for a TurtleBot3-class robot. The README says where each number comes
 # from; they were fixed before anything was measured with them and are not tuned.
 NOISE_LEVELS: dict[str, NoiseParams] = {
@@ -422,6 +464,19 @@ def check(table: str, key: str, value: Any) -> float:
         shown = value if len(repr(value)) <= 30 else f"{x:g}"
         raise ValueError(f"{where} must be {rule.rule}, got {shown!r}")
     return x
+
+
+def argument(table: str, key: str, value: Any) -> float:
+    """:func:`check` for a Python keyword argument: ``value`` as a float, or an
+    :class:`~apf_robot.errors.ArgumentError` naming the keyword
+    (``fill_speed=-1: [planner] fill_speed must be > 0, got -1``)."""
+    from apf_robot.errors import ArgumentError
+
+    try:
+        return check(table, key, value)
+    except ValueError as exc:
+        shown = repr(value) if len(repr(value)) <= 30 else type(value).__name__
+        raise ArgumentError(f"{key}={shown}: {exc}") from None
 
 
 def key_table() -> dict[str, str]:

@@ -20,6 +20,7 @@ import numpy as np
 from apf_robot import engine as E
 from apf_robot import params as P
 from apf_robot.budget import check_world
+from apf_robot.errors import ArgumentError
 from apf_robot.files.fields import load_field, world_identity
 from apf_robot.files.results import header
 from apf_robot.grid.runner import BatchResult, run_waterflow
@@ -73,25 +74,54 @@ def _start_field(
     identity: str | None = None,
 ):
     """``(field, file)``: a given array or Potentials, a field file's contents (checked
-    against the world's ``identity``), or the default field."""
+    against the world's ``identity``), or the default field.
+
+    Raises:
+        ArgumentError: a field of the wrong shape or type, or with a NaN; a field file's path
+            for a model that is not a grid.
+        FieldFileError: a field file that cannot be used.
+    """
     if field is None:
         return default(), None
+    n = model.n_states
     if isinstance(field, str | Path):
         if model.space is None:
-            raise ValueError(
+            raise ArgumentError(
                 f"field={str(field)!r}: a field file is read against a model's state space, and "
                 f"the model {model.name!r} has none (it is not a grid); pass the field as an "
-                "array of shape (n_states,)"
+                f"array of shape ({n},)"
             )
         field = load_field(field, name, model.space, identity)
     if isinstance(field, Potentials):
-        if field.shape != (model.n_states,):
-            raise ValueError(f"field must have shape ({model.n_states},), got {field.shape}")
+        if field.shape != (n,):
+            raise ArgumentError(
+                f"field: must have shape ({n},) (one value per state), got {field.shape}"
+            )
         return field, field.source
-    arr = np.asarray(field, dtype=float)
-    if arr.shape not in ((model.n_states,),):
-        raise ValueError(f"field must have shape ({model.n_states},), got {arr.shape}")
+    try:
+        arr = np.asarray(field, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ArgumentError(
+            f"field: must be an array of {n} numbers (shape ({n},)), a Potentials or a field "
+            f"file's path, got {type(field).__name__}"
+        ) from None
+    if arr.shape != (n,):
+        raise ArgumentError(f"field: must have shape ({n},) (one value per state), got {arr.shape}")
+    bad = np.flatnonzero(np.isnan(arr))
+    if bad.size:
+        raise ArgumentError(
+            f"field: a NaN at state {int(bad[0])} ({bad.size} in all); every potential must be a "
+            "number (inf marks an obstacle)"
+        )
     return arr, None
+
+
+def _counts(**values: Any) -> None:
+    """Each whole-number argument checked against its range (:data:`apf_robot.params.COUNTS`)
+    before any work; None (a default to be chosen) passes."""
+    for name, value in values.items():
+        if value is not None:
+            P.count(name, value)
 
 
 # ------------------------------------------------------------------------------ the grid
@@ -185,6 +215,11 @@ def run_grid(
     :func:`maze_model`, when the caller has built it already (it must be of this world,
     overrides included). ``engine``: the kernels' copy (:mod:`apf_robot.engine`).
     """
+    _counts(trials=trials, simulations=simulations, seed=seed, max_steps=max_steps)
+    if observer is not None and simulations != 1:
+        raise ArgumentError(
+            f"observer: follows one simulation, and simulations={simulations}; run simulations=1"
+        )
     if isinstance(world_or_model, TabularModel):
         world, model = None, world_or_model
         fp, pp = model_params(overrides)
@@ -291,7 +326,10 @@ def with_noise(
     if noise is None:
         values, level = dict(world.params["noise"]), None
     elif isinstance(noise, str):
-        values, level = dataclasses.asdict(P.noise_level(noise)), noise
+        try:
+            values, level = dataclasses.asdict(P.noise_level(noise)), noise
+        except ValueError as exc:  # the command line's --noise says the same
+            raise ArgumentError(f"noise={noise[:30]!r}: {exc}") from None
     elif isinstance(noise, P.NoiseParams):
         values, level = dataclasses.asdict(noise), None
     else:
@@ -333,6 +371,9 @@ def run_robot(
     """
     from apf_robot.robot.loop import run_continuous
 
+    _counts(trials=trials, seed=seed, max_steps=max_steps, simulation=simulation)
+    if noise_seed is not None:
+        P.count("seed", noise_seed, "noise_seed")
     world = world if isinstance(world, World) else load_world(world)
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
     world, level = with_noise(world, noise)
@@ -472,7 +513,9 @@ def compare(
     ``observer`` follows the robot's learning run. ``model`` and ``field``: the world's
     model and starting field, when the caller has built them (see :func:`prepare`).
     ``engine``: the grid run's kernels' copy (:mod:`apf_robot.engine`)."""
+    _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
+    with_noise(world, noise)  # a bad level is refused before the grid runs
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field
     grid = run_grid(

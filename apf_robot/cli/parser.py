@@ -9,12 +9,13 @@ from apf_robot._version import __version__
 from apf_robot.errors import UsageError
 from apf_robot.messages import closest, suggest
 from apf_robot.params import (
+    COUNTS,
     NOISE_LEVELS,
     TRIAL_STEPS,
-    TRIAL_STEPS_MAX,
     check,
     noise_level,
     parse_levels,
+    whole_problem,
 )
 
 PROG = "apf-robot"
@@ -86,27 +87,27 @@ class _Parser(argparse.ArgumentParser):
 
 
 def whole(minimum: int, maximum: int = 10**9):
-    """A whole number in ``[minimum, maximum]``."""
+    """A whole number in ``[minimum, maximum]``, refused in the Python API's words
+    (:func:`apf_robot.params.whole_problem`)."""
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-        if not minimum <= value <= maximum:
-            raise argparse.ArgumentTypeError(
-                f"must be between {minimum} and {maximum:,}, got {text[:30]}"
-            )
+        problem = whole_problem(value, minimum, maximum)
+        if problem is not None:
+            raise argparse.ArgumentTypeError(problem)
         return value
 
     return parse
 
 
-SEED = whole(0, 2**63 - 1)
-TRIALS = whole(1, 10**6)
-SIMULATIONS = whole(1, 10**6)
-STEPS = whole(1, TRIAL_STEPS_MAX)
-WORKERS = whole(1, 256)
+SEED = whole(*COUNTS["seed"])
+TRIALS = whole(*COUNTS["trials"])
+SIMULATIONS = whole(*COUNTS["simulations"])
+STEPS = whole(*COUNTS["max_steps"])
+WORKERS = whole(*COUNTS["workers"])
 
 
 def setting_value(table: str, key: str):

@@ -40,6 +40,7 @@ from collections import Counter
 
 import numpy as np
 
+from apf_robot.errors import ArgumentError
 from apf_robot.method.model import TabularModel
 from apf_robot.method.space import StateSpace
 
@@ -66,10 +67,10 @@ def _layout(env, n: int, name: str) -> StateSpace:
     elif shape is not None and len(shape) == 2:
         rows, cols = (int(v) for v in shape)
     else:
-        raise ValueError(f"{name} has no grid layout (desc or shape); {SUPPORTED}")
+        raise ArgumentError(f"{name} has no grid layout (desc or shape); {SUPPORTED}")
     space = StateSpace(int(rows), int(cols))
     if space.n != n:
-        raise ValueError(
+        raise ArgumentError(
             f"{name}'s layout has {rows}x{cols} cells but P has {n} states, so its states "
             f"are not grid cells; {SUPPORTED}"
         )
@@ -85,7 +86,7 @@ def _transitions(P, n: int, n_actions: int, name: str):
         for a in range(n_actions):
             outcomes = {(int(s2), float(r), bool(d)) for p, s2, r, d in P[s][a] if p > 0}
             if len(outcomes) != 1:
-                raise ValueError(
+                raise ArgumentError(
                     f"{name} is stochastic: action {a} in state {s} has {len(outcomes)} "
                     "outcomes; the water-flow planner assumes deterministic transitions "
                     "(make FrozenLake with is_slippery=False)"
@@ -104,10 +105,12 @@ def _directions(space: StateSpace, nxt: np.ndarray, name: str) -> np.ndarray:
         moves.pop((0, 0), None)
         delta = moves.most_common(1)[0][0] if moves else None
         if delta not in DIRECTIONS:
-            raise ValueError(f"{name}: action {a} is not a one-cell move on the grid; {SUPPORTED}")
+            raise ArgumentError(
+                f"{name}: action {a} is not a one-cell move on the grid; {SUPPORTED}"
+            )
         deltas.append(delta)
     if len(set(deltas)) != len(deltas):
-        raise ValueError(f"{name}: two actions make the same move; {SUPPORTED}")
+        raise ArgumentError(f"{name}: two actions make the same move; {SUPPORTED}")
     return np.array(deltas, dtype=np.int64)
 
 
@@ -118,7 +121,7 @@ def _entering(target, inside, values, n: int, what: str, name: str) -> np.ndarra
     for s in np.unique(t):
         vs = np.unique(v[t == s])
         if vs.size > 1:
-            raise ValueError(
+            raise ArgumentError(
                 f"{name}: the moves into state {s} differ in {what} ({vs.tolist()}); the "
                 f"model needs {what} to depend only on the state entered"
             )
@@ -136,7 +139,7 @@ def from_gymnasium(env) -> TabularModel:
     u = getattr(env, "unwrapped", env)
     P = getattr(u, "P", None)
     if not isinstance(P, dict) or not P:
-        raise ValueError(f"{name} has no transition table env.unwrapped.P; {SUPPORTED}")
+        raise ArgumentError(f"{name} has no transition table env.unwrapped.P; {SUPPORTED}")
     n = len(P)
     n_actions = len(P[0])
     space = _layout(env, n, name)
@@ -144,7 +147,7 @@ def from_gymnasium(env) -> TabularModel:
 
     start_p = getattr(u, "initial_state_distrib", None)
     if start_p is None or np.count_nonzero(start_p) != 1:
-        raise ValueError(
+        raise ArgumentError(
             f"{name} has no single start state (initial_state_distrib); the model needs one"
         )
     start = int(np.flatnonzero(start_p)[0])
@@ -176,7 +179,7 @@ def from_gymnasium(env) -> TabularModel:
     reward[failure] = -gain
     if (elsewhere & (R >= 0)).any():
         s = int(np.flatnonzero(elsewhere & (R >= 0))[0])
-        raise ValueError(
+        raise ArgumentError(
             f"{name}: moves into state {s} land elsewhere without a penalty; only penalised "
             f"jumps (CliffWalking's cliff) are supported"
         )

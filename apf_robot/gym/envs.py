@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from apf_robot.errors import ArgumentError
 from apf_robot.gym.render import AGENT, HEADING, draw_disc, draw_segment, maze_image
 from apf_robot.maze.model import ACTIONS, maze_model
 from apf_robot.maze.world import World, load_world
@@ -63,7 +64,7 @@ class MazeEnv(gym.Env):
 
     def __init__(self, world: World | str | Path = "key_door", render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+            raise ArgumentError(f"render_mode must be one of {self.metadata['render_modes']}")
         self.world = _world(world)
         self.model = maze_model(self.world)
         self.space = self.model.space
@@ -155,7 +156,7 @@ class RobotEnv(gym.Env):
         noise=None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+            raise ArgumentError(f"render_mode must be one of {self.metadata['render_modes']}")
         self.world, self.noise_level = with_noise(_world(world), noise)
         self.noise_params = self.world.table("noise")
         self.model = maze_model(self.world)

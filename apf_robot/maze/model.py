@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from apf_robot.errors import ArgumentError
 from apf_robot.maze.world import World
 from apf_robot.method.model import TabularModel
 from apf_robot.method.space import StateSpace
@@ -41,7 +42,14 @@ def maze_model(world: World) -> TabularModel:
     slice of the obstacle array (no gather of targets); only the cell next to the key
     (whose move changes plane) is set apart. A million-cell keyed world takes a few tens of
     milliseconds and about 30 bytes per state beyond the model itself.
+
+    Raises:
+        ArgumentError: ``world`` is not a :class:`World` (:func:`load_world` reads one).
     """
+    if not isinstance(world, World):
+        raise ArgumentError(
+            f"world: must be a World (load_world('key_door') reads one), got {type(world).__name__}"
+        )
     space = maze_space(world)
     planes, rows, cols = space.shape
     n = space.n

@@ -44,7 +44,7 @@ import numpy as np
 
 from apf_robot import params as P
 from apf_robot.budget import check_states
-from apf_robot.errors import WorldError
+from apf_robot.errors import ArgumentError, WorldError
 from apf_robot.maze.components import joined
 from apf_robot.maze.toml_cut import toml_loads
 from apf_robot.messages import limit, one_line, size, suggest
@@ -168,7 +168,17 @@ def bundled_worlds() -> dict[str, Path]:
 
 
 def resolve_world(spec: str | Path) -> Path:
-    """A path to a world file: ``spec`` itself if it exists, else a bundled world's name."""
+    """A path to a world file: ``spec`` itself if it exists, else a bundled world's name.
+
+    Raises:
+        ArgumentError: ``spec`` is neither a string nor a path.
+        WorldError: no such file or bundled world.
+    """
+    if not isinstance(spec, str | os.PathLike):
+        raise ArgumentError(
+            f"world: must be a World, a bundled world's name or a world file's path, got "
+            f"{type(spec).__name__}"
+        )
     path = Path(spec)
     if path.exists():
         return path

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apf_robot import params as P
+from apf_robot.errors import ArgumentError
 from apf_robot.method.model import TabularModel
 from apf_robot.method.space import StateSpace
 
@@ -453,7 +454,18 @@ def potential(
     per-source sums (slow; for checking). When the states are the cells of a box (every
     maze) both sums are taken over the box's axes: the same operations on the same numbers,
     so the same bits.
+
+    Raises:
+        ArgumentError: ``model`` is not a :class:`TabularModel`, or ``rho0`` or
+            ``quadratic_radius`` is outside its ``[field]`` range (:mod:`apf_robot.params`).
     """
+    if not isinstance(model, TabularModel):
+        raise ArgumentError(
+            f"model: must be a TabularModel (maze_model(world), from_gymnasium(env)), got "
+            f"{type(model).__name__}"
+        )
+    rho0 = P.argument("field", "rho0", rho0)
+    quadratic_radius = P.argument("field", "quadratic_radius", quadratic_radius)
     att = model.attractive_sources
     rep = model.repulsive_sources
     gains_att = np.abs(model.reward[att]).astype(float)

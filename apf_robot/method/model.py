@@ -13,12 +13,16 @@ from typing import NoReturn
 
 import numpy as np
 
+# errors.py (exception classes, text helpers: the standard library only) is the one home of
+# every exception; importing it keeps method/ free of mazes, robots and any library but numpy
+from apf_robot.errors import ArgumentError
 from apf_robot.method.space import StateSpace
 
 
 @dataclass(frozen=True, eq=False)
 class TabularModel:
-    """A deterministic tabular model, checked on construction (``ValueError`` otherwise).
+    """A deterministic tabular model, checked on construction
+    (:class:`~apf_robot.errors.ArgumentError` otherwise).
 
     Attributes (``n`` states, ``A`` actions, ``d`` coordinates):
         coords: ``(n, d)`` float, finite; each state's coordinates in state space. The field
@@ -97,7 +101,7 @@ class TabularModel:
 
     def __post_init__(self) -> None:
         def fail(what: str) -> NoReturn:
-            raise ValueError(f"TabularModel: {what}")
+            raise ArgumentError(f"TabularModel: {what}")
 
         for attr in ("next_state", "blocked", "reward", "obstacle", "terminal"):
             if not isinstance(getattr(self, attr), np.ndarray):
@@ -170,9 +174,10 @@ class TabularModel:
 
     @property
     def grid_space(self) -> StateSpace:
-        """:attr:`space`, for a model whose states lie on a grid; ``ValueError`` otherwise."""
+        """:attr:`space`, for a model whose states lie on a grid;
+        :class:`~apf_robot.errors.ArgumentError` otherwise."""
         if self.space is None:
-            raise ValueError(
+            raise ArgumentError(
                 f"the model {self.name!r} has no state space: its states are not on a grid"
             )
         return self.space
@@ -237,7 +242,12 @@ def shortest_path_length(model: TabularModel) -> int | None:
     Level by level: a wide frontier (an open room) is expanded with array operations, a
     narrow one (a maze's corridors, tens of thousands of levels deep) in plain Python over
     memoryviews of the same arrays, where numpy's per-call cost would dominate.
+
+    Raises:
+        ArgumentError: ``model`` is not a :class:`TabularModel`.
     """
+    if not isinstance(model, TabularModel):
+        raise ArgumentError(f"model: must be a TabularModel, got {type(model).__name__}")
     n, n_actions = model.next_state.shape
     nxt = np.ascontiguousarray(model.next_state)
     blk = np.ascontiguousarray(model.blocked)

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from apf_robot import params as P
+from apf_robot.errors import ArgumentError
 from apf_robot.method.model import TabularModel
 from apf_robot.method.potentials import PotentialError, less, normalise, scaled, value
 
@@ -74,11 +75,11 @@ def fill(m: float, cur: float, fill_speed: float) -> float:
 
 
 def tie_pick(u: float, n_ties: int) -> int:
-    """Which tie (0-based, in action order) draw ``u`` in [0, 1) picks among ``n_ties``."""
-    pick = int(u * n_ties)
-    if pick > n_ties - 1:
-        pick = n_ties - 1
-    return pick
+    """Which tie (0-based, in action order) draw ``u`` in [0, 1) picks among ``n_ties``.
+
+    No clamp is needed: for ``u < 1`` and ``n_ties < 2^53``, ``u * n_ties`` rounds below
+    ``n_ties`` (tested with the largest double below 1)."""
+    return int(u * n_ties)
 
 
 def tie_scan(vals: Any, base: int, n_actions: int, m: float, u: float) -> int:
@@ -129,6 +130,19 @@ class WaterFlowPlanner:
     blocked: np.ndarray
     terminal: np.ndarray
     fill_speed: float = FILL_SPEED
+
+    def __post_init__(self) -> None:
+        n = np.shape(self.next_state)[0] if np.ndim(self.next_state) == 2 else -1
+        if n < 0 or np.shape(self.blocked) != np.shape(self.next_state):
+            raise ArgumentError(
+                "WaterFlowPlanner: next_state and blocked must be (n, A) arrays of one shape, "
+                f"got {np.shape(self.next_state)} and {np.shape(self.blocked)}"
+            )
+        if np.shape(self.terminal) != (n,):
+            raise ArgumentError(
+                f"WaterFlowPlanner: terminal must have shape ({n},), got {np.shape(self.terminal)}"
+            )
+        object.__setattr__(self, "fill_speed", P.argument("planner", "fill_speed", self.fill_speed))
 
     @classmethod
     def from_model(cls, model: TabularModel, fill_speed: float = FILL_SPEED) -> WaterFlowPlanner:

@@ -17,6 +17,10 @@ from typing import Any
 
 import numpy as np
 
+# errors.py (exception classes, text helpers: the standard library only) is the one home of
+# every exception; importing it keeps method/ free of mazes, robots and any library but numpy
+from apf_robot.errors import ArgumentError
+
 
 @dataclass(frozen=True)
 class StateSpace:
@@ -31,7 +35,7 @@ class StateSpace:
         for name in ("rows", "cols", "planes"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-                raise ValueError(f"StateSpace: {name} must be a whole number >= 1, got {v!r}")
+                raise ArgumentError(f"StateSpace: {name} must be a whole number >= 1, got {v!r}")
 
     @property
     def n(self) -> int:
@@ -51,11 +55,11 @@ class StateSpace:
     def index(self, row: Any, col: Any, plane: Any = 0) -> Any:
         """The state index of a cell (and plane); scalars give an ``int``, arrays an array.
 
-        Out-of-range coordinates raise ``ValueError``.
+        Out-of-range coordinates raise :class:`~apf_robot.errors.ArgumentError` (a ``ValueError``).
         """
         if all(isinstance(v, int | np.integer) for v in (row, col, plane)):
             if not (0 <= row < self.rows and 0 <= col < self.cols and 0 <= plane < self.planes):
-                raise ValueError(
+                raise ArgumentError(
                     f"({row}, {col}, {plane}) is outside a {self.rows}x{self.cols} "
                     f"space with {self.planes} plane(s)"
                 )
@@ -64,7 +68,7 @@ class StateSpace:
         if (
             (r < 0) | (r >= self.rows) | (c < 0) | (c >= self.cols) | (p < 0) | (p >= self.planes)
         ).any():
-            raise ValueError(
+            raise ArgumentError(
                 f"({row}, {col}, {plane}) is outside a {self.rows}x{self.cols} "
                 f"space with {self.planes} plane(s)"
             )
@@ -111,5 +115,5 @@ class StateSpace:
         """A per-state array ``(..., n)`` seen as ``(..., planes, rows, cols)``."""
         values = np.asarray(values)
         if values.shape[-1] != self.n:
-            raise ValueError(f"expected {self.n} values per state row, got {values.shape[-1]}")
+            raise ArgumentError(f"expected {self.n} values per state row, got {values.shape[-1]}")
         return values.reshape(values.shape[:-1] + self.shape)

@@ -204,3 +204,28 @@ def test_a_field_beyond_float64_is_recorded_and_driven_as_it_is(tmp_path, capsys
     assert (learned.exponent[np.arange(SPACE.n) != 40] == 0).all()
     if "--record" in flags:
         assert (tmp_path / "r.rrd").stat().st_size > 0
+
+
+def test_a_tiny_mantissa_with_an_exponent_is_refused(tmp_path, capsys):
+    # 2^-300 x 2^512 must be stored as 2^212 with exponent 0: with exponent > 0 a mantissa
+    # is at least 2^-256 (the canonical form's lower bound)
+    m, e = np.ones(SPACE.n), np.zeros(SPACE.n, dtype=np.int64)
+    m[0], e[0] = 2.0**-300, 1
+    run_with(tmp_path, capsys, v2(tmp_path / "f.npz", mantissa=m, exponent=e), "canonical")
+
+
+def test_a_file_of_exactly_the_limit_passes_the_size_check(tmp_path):
+    from apf_robot.errors import FieldFileError
+    from apf_robot.files.fields import MAX_FILE_BYTES
+
+    assert MAX_FILE_BYTES == 1 << 30  # docs/promises.md: field files are at most 1 GiB
+    path = tmp_path / "big.npz"
+    with open(path, "wb") as fh:  # sparse: no disk is used
+        fh.truncate(MAX_FILE_BYTES)
+    with pytest.raises(FieldFileError) as info:
+        load_field(path, "u_trap", SPACE, ID)
+    assert "at most" not in str(info.value)  # refused for its content, not its size
+    with open(path, "wb") as fh:
+        fh.truncate(MAX_FILE_BYTES + 1)
+    with pytest.raises(FieldFileError, match="field files are at most 1 GiB"):
+        load_field(path, "u_trap", SPACE, ID)

@@ -713,3 +713,33 @@ def test_an_edited_map_is_a_new_sweep_task(tmp_path):
     assert first.world.map_files and first.world.map_digest
     write_pgm(tmp_path / "office.pgm", room(40, 62))  # same YAML, another image
     assert load_spec(spec).tasks[0].id != first.id
+
+
+def test_equal_thresholds_are_refused(tmp_path):
+    # map_server's bands: free below free_thresh, occupied above occupied_thresh; equal ones
+    # leave no unknown band between, and the check is free_thresh >= occupied_thresh
+    yaml_path = write_ros_map(tmp_path, room(), free_thresh=0.5, occupied_thresh=0.5)
+    with pytest.raises(MapError, match=r"free_thresh \(0.5\) must be below occupied_thresh"):
+        map_settings("t", read_yaml(yaml_path, "t"), False)
+
+
+def test_the_inflation_disc_holds_pixels_at_exactly_the_clearance():
+    # every pixel square whose distance to the segment is at most rp, by shapely: with rp a
+    # whole number, squares at exactly rp (the disc's edge) exist and must be in
+    from apf_robot.maze.inflate import _offsets
+
+    for k, span, rp in ((0, (0.0, 3.0), 2.0), (1, (0.0, 2.0), 3.0), (2, (1.0, 1.0), 1.0)):
+        di, dj = _offsets(k, rp, span)
+        got = set(zip(di.tolist(), dj.tolist(), strict=True))
+        a, b = (span[0], k / 2), (span[1], k / 2)
+        seg = shapely.LineString([a, b]) if a != b else shapely.Point(a)
+        want = set()
+        edge = 0
+        for i in range(-20, 21):
+            for j in range(-20, 21):
+                d = shapely.box(j, i, j + 1, i + 1).distance(seg)
+                if d <= rp:
+                    want.add((i, j))
+                    edge += d == rp
+        assert edge > 0  # the case exists
+        assert got == want, (k, span, rp)

@@ -133,3 +133,18 @@ def test_decision_stream_matches_one_by_one_draws():
     ref = [np.random.default_rng(s) for s in (3, 4)]
     for row in got:
         assert row[0] == ref[0].random() and row[1] == ref[1].random()
+
+
+def test_the_largest_draw_picks_the_last_tie_and_the_smallest_the_first():
+    # tie_pick is floor(u n) for u in [0, 1): for the largest double below 1, u n rounds
+    # below n for every n below 2^53 (n - n 2^-53 is more than half an ulp below n, or
+    # exact when n is a power of two), so the last tie is reached without a clamp
+    import math
+
+    from apf_robot.method.planner import tie_pick
+
+    u = math.nextafter(1.0, 0.0)
+    for n in (1, 2, 3, 4, 5, 7, 8, 9, 255, 2**20 + 1):
+        assert tie_pick(u, n) == n - 1
+        assert tie_pick(0.0, n) == 0
+        assert tie_pick((n - 1) / n, n) == n - 1

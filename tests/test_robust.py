@@ -396,3 +396,30 @@ def test_the_trial_record_is_derived_everywhere_from_its_fields(tmp_path):
     run = run_robot("u_trap", trials=1)
     doc = run.to_dict()
     assert doc["trials"][0] == {"trial": 1, **run.trials[0].to_dict()}
+
+
+def test_a_pressed_disc_adds_its_speed_squared_to_the_forward_variance():
+    # robot/estimate.py: against a wall the wheels' odometry says nothing of the motion, so
+    # the forward speed's variance grows by v^2. Heading 0, w = 0: x moves by v dt, and
+    # P_xx gains (dt cos 0)^2 (mv + v^2) against (dt)^2 mv: the difference is (v dt)^2
+    from apf_robot.robot.estimate import EKF
+
+    v, dt = 0.2, 0.05
+    free = EKF(1.0, 2.0, 0.0, RobotParams(), NoiseParams(), slip=0.1)
+    pressed = EKF(1.0, 2.0, 0.0, RobotParams(), NoiseParams(), slip=0.1)
+    free.predict(v, 0.0, dt, pressed=False)
+    pressed.predict(v, 0.0, dt, pressed=True)
+    assert pressed.pxx - free.pxx == pytest.approx((v * dt) ** 2, rel=1e-12)
+    assert pressed.pyy == free.pyy  # sideways: cos(pi/2)-weighted, nothing added
+
+
+def test_confidence_holds_at_exactly_the_limit():
+    # [estimator] confidence_m is "at most": a standard deviation equal to it counts
+    from apf_robot.robot.estimate import confident
+
+    class Estimate:
+        std_m = 0.25  # exact in binary
+
+    assert confident(Estimate(), 0.25)
+    assert not confident(Estimate(), math.nextafter(0.25, 0.0))
+    assert confident(None, 0.0)

@@ -434,3 +434,72 @@ def test_a_task_the_scheduler_gave_up_on_is_reported_with_its_status_not_none():
     cluster._finish(Gone(), task, None, report, None, False, out, None)
     assert report.failed == [(task, "the scheduler reports the task cancelled")]
     assert "NoneType" not in out.getvalue() and "cancelled" in out.getvalue()
+
+
+def _interrupted_sweep(tmp_path, after_done: bool) -> tuple[int, str]:
+    """A local two-worker ``apf-robot sweep`` sent SIGINT to its whole process group (what
+    Ctrl-C in a terminal does) while its workers start, or once a task is done; its exit
+    status and stderr. Every wait is bounded."""
+    import threading
+
+    spec = write(tmp_path, f'worlds = ["big_maze"]\nseeds = {list(range(20))}\ntrials = 200')
+    cmd = [sys.executable, "-c", "import sys; from apf_robot.cli import main; sys.exit(main())"]
+    args = [*cmd, "sweep", str(spec), "--workers", "2", "--out", str(tmp_path / "r.csv")]
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(
+        args, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env,
+        start_new_session=True,
+    )  # fmt: skip
+    lines: list[str] = []
+    first_done = threading.Event()
+
+    def read():
+        for line in proc.stderr:
+            lines.append(line)
+            if " done " in line:
+                first_done.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        if after_done:
+            assert first_done.wait(240), "".join(lines)
+        else:
+            # the workers are starting: the fork server and its first children exist
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and len(_children(proc.pid)) < 3:
+                time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)
+        code = proc.wait(timeout=120)
+        reader.join(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
+    return code, "".join(lines)
+
+
+def _children(pid: int) -> list[int]:
+    """Every process below ``pid`` (Linux: /proc)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            with open(f"/proc/{p}/task/{p}/children") as fh:
+                kids = [int(k) for k in fh.read().split()]
+        except OSError:
+            kids = []
+        out += kids
+        todo += kids
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux's /proc")
+@pytest.mark.parametrize("after_done", [False, True], ids=["while-starting", "while-working"])
+def test_ctrl_c_on_a_local_sweep_says_one_thing_and_no_worker_traceback(tmp_path, after_done):
+    code, err = _interrupted_sweep(tmp_path, after_done)
+    assert code == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    tail = [line for line in err.splitlines() if " done " not in line]
+    assert tail[-1] == "apf-robot: interrupted", err
+    assert len(tail) == 2 and "rerun the same command to resume" in tail[0], err

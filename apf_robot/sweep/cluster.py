@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import os
 import re
+import signal
 import socket
 import sys
 import threading
@@ -151,6 +152,9 @@ def _run(todo, store, report, scheduler, workers, quiet, stream, connect_timeout
 
     settings = {
         "distributed.comm.timeouts.connect": f"{connect_timeout}s",
+        # local workers are forked from one server process that ignores Ctrl-C (see
+        # _quiet_forkserver); a remote cluster's workers are not ours to start
+        "distributed.worker.multiprocessing-method": "forkserver",
         "distributed.scheduler.allowed-failures": 3,  # a task that kills 4 workers fails
     }
     with dask.config.set(settings):
@@ -166,6 +170,7 @@ def _run(todo, store, report, scheduler, workers, quiet, stream, connect_timeout
                         f"s ({type(exc).__name__}: {exc}); start one with: dask scheduler"
                     ) from None
             else:
+                _quiet_forkserver()
                 cluster = _local_cluster(workers or os.cpu_count() or 1, start_timeout)
                 client = Client(cluster, timeout=connect_timeout)
             bar = _bar(report.total, report.skipped, quiet, stream)
@@ -264,6 +269,33 @@ def _bar(total: int, initial: int, quiet: bool, stream):
     from tqdm import tqdm
 
     return tqdm(total=total, initial=initial, unit="task", file=stream, desc="sweep")
+
+
+def _quiet_forkserver() -> None:
+    """Start multiprocessing's fork server with SIGINT ignored, so that every local worker,
+    forked from it, ignores Ctrl-C.
+
+    Ctrl-C is the terminal's SIGINT to the whole process group: a worker that got it would
+    print a KeyboardInterrupt traceback (dozens of lines, two per worker) before this
+    process says that it stopped. A process started while SIGINT is ignored ignores it
+    (Python installs its KeyboardInterrupt handler only where SIGINT is at its default),
+    and the fork server hands what it started with to the workers it forks. SIGINT is
+    ignored here only while the server process is launched (milliseconds, main thread
+    only); a server already running (an earlier sweep in this process) is kept.
+    """
+    import multiprocessing.forkserver
+
+    from distributed.utils import get_mp_context
+
+    get_mp_context()  # the server's preload (distributed), as Dask sets it
+    if threading.current_thread() is not threading.main_thread():
+        multiprocessing.forkserver.ensure_running()
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        multiprocessing.forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _local_cluster(workers: int, timeout: float):

@@ -385,3 +385,45 @@ def test_the_trial_step_limit_has_one_home():
     code = re.compile(r"max_steps[^\n]*=\s*10_?000\b|default=10_?000\b")
     for path in (ROOT / "apf_robot").rglob("*.py"):
         assert not code.search(path.read_text()), path
+
+
+GYM_HIDDEN = """
+import sys
+
+
+class Hide:
+    # gymnasium is not installed, as far as this interpreter can tell
+    def find_spec(self, name, path=None, target=None):
+        if name == "gymnasium" or name.startswith("gymnasium."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return None
+
+
+sys.meta_path.insert(0, Hide())
+"""
+
+
+def test_importing_the_gym_package_without_gymnasium_names_the_pip_command():
+    import subprocess
+    import sys
+
+    fix = "pip install 'apf-robot[gym]'"
+    for module in ("apf_robot.gym", "apf_robot.gym.envs"):
+        out = subprocess.run(
+            [sys.executable, "-c", GYM_HIDDEN + f"import {module}\n"],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert out.returncode == 1
+        last = out.stderr.strip().splitlines()[-1]
+        assert last == (
+            f"ModuleNotFoundError: apf_robot.gym needs gymnasium, which is not installed: {fix}"
+        ), out.stderr
+        assert "During handling" not in out.stderr  # no chained traceback of the lookup
+    code = GYM_HIDDEN + (
+        "try:\n    import apf_robot.gym\nexcept ImportError as e:\n    print(e.name, '|', e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert (
+        out.stdout.strip()
+        == f"gymnasium | apf_robot.gym needs gymnasium, which is not installed: {fix}"
+    )

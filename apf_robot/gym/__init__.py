@@ -11,7 +11,15 @@
 
 from __future__ import annotations
 
-import gymnasium
+try:
+    import gymnasium
+except ModuleNotFoundError as err:  # one line naming the fix, not numpy's or gymnasium's
+    if err.name != "gymnasium":
+        raise
+    raise ModuleNotFoundError(
+        "apf_robot.gym needs gymnasium, which is not installed: pip install 'apf-robot[gym]'",
+        name="gymnasium",
+    ) from None
 
 from apf_robot.gym.adapter import from_gymnasium
 from apf_robot.params import TRIAL_STEPS

@@ -104,6 +104,24 @@ def robot_speed(doc: dict) -> str:
     )
 
 
+def robot_events(doc: dict) -> str:
+    """The robot's wall contacts, deepest penetration and localisation failures over a run
+    document's trials, and the trials that had any contact, in one line."""
+    trials = doc["trials"]
+    contacts = sum(t["collisions"] for t in trials)
+    deepest = max((t["max_penetration_m"] for t in trials), default=0.0)
+    lost = sum(t["localization_failures"] for t in trials)
+    touched = [t["trial"] for t in trials if t["collisions"]]
+    where = ""
+    if touched:
+        shown = ", ".join(str(t) for t in touched[:8]) + (", ..." if len(touched) > 8 else "")
+        where = f" in {len(touched)} trial(s): {shown}"
+    return (
+        f"  walls           {contacts} contact(s){where}; deepest penetration "
+        f"{1000 * deepest:.1f} mm; {lost} localisation failure(s)"
+    )
+
+
 def compare_text(doc: dict) -> str:
     """A ``compare`` document: the trials side by side, agreement, transfer."""
     cell = doc["continuous"]["parameters"]["continuous"]["cell_size"]
@@ -247,7 +265,10 @@ def baselines_markdown(doc: dict) -> str:
 
     Steps are medians over simulations; "settles" is the trial by which half the
     simulations take the optimal path in every later trial ("never" if fewer than half do
-    within the run); "settled" is the share of simulations that do.
+    within the run); "settled" is the share of simulations that do. "Reached" is the share
+    of all trials (every simulation's) that reached the goal, and the outcome of most of the
+    others: a short "first trial" that reached nothing (plain descent stopping at a local
+    minimum) is not read as a fast one.
     """
 
     def steps(x):
@@ -258,17 +279,31 @@ def baselines_markdown(doc: dict) -> str:
     def rate(x):
         return "n/a" if x is None else f"{x / 1e6:.2f} M"
 
+    def reached(outcomes):
+        if not outcomes or not sum(outcomes.values()):
+            return "n/a"
+        total, hit = sum(outcomes.values()), outcomes.get("reached", 0)
+        # rounded down to 0.1 %: a share short of all never shows as 100 %, nor one above
+        # none as 0 %
+        share = math.floor(1000 * hit / total) / 10
+        text = "100 %" if hit == total else f"{share:g} %" if share or not hit else "<0.1 %"
+        others = {k: v for k, v in outcomes.items() if k != "reached" and v}
+        if others:
+            text += f" (rest: {max(others, key=others.__getitem__).replace('_', ' ')})"
+        return text
+
     at = list(doc["methods"][0]["steps_at"]) if doc["methods"] else []
     lines = [
-        "| Method | First trial | Settles (median simulation) | "
+        "| Method | First trial | Reached | Settles (median simulation) | "
         + " | ".join(f"Trial {t}" for t in at)
         + " | Settled | Decisions/s |",
-        "|---|---:|---:|" + "---:|" * len(at) + "---:|---:|",
+        "|---|---:|---:|---:|" + "---:|" * len(at) + "---:|---:|",
     ]
     for m in doc["methods"]:
         settles = "never" if m["settled_trial"] is None else f"trial {m['settled_trial']}"
         lines.append(
-            f"| {m['method']} | {steps(m['first_trial_steps'])} | {settles} | "
+            f"| {m['method']} | {steps(m['first_trial_steps'])} | "
+            f"{reached(m.get('outcomes'))} | {settles} | "
             + " | ".join(steps(m["steps_at"][t]) for t in at)
             + f" | {100 * m['settled_share']:.0f} % | {rate(m['decisions_per_s'])} |"
         )

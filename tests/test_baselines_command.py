@@ -165,6 +165,7 @@ def test_rows_of_every_method(tmp_path, capsys):
     # the printed table has a row per method
     for name in METHODS:
         assert f"| {name} |" in text
+    assert "| plain_apf | 15 | 0 % (rest: local minimum) |" in text
 
 
 def test_one_simulation_is_the_run_command(tmp_path, capsys):
@@ -292,9 +293,29 @@ def test_baselines_table_text():
         "settled_share": 0.25,
         "steps_at": {"10": 2118.0, "45": 446.0, "100": 194.5},
         "decisions_per_s": 1.5e6,
+        "outcomes": {"reached": 3, "step_limit": 1, "local_minimum": 0, "failed": 0},
     }
     best = dict(row, method="optimal", settled_trial=1, settled_share=1.0, decisions_per_s=None)
-    lines = report.baselines_markdown({"methods": [row, best]}).splitlines()
-    assert lines[0].startswith("| Method | First trial | Settles (median simulation) | Trial 10")
-    assert lines[2] == "| q_learning | 5,857 | never | 2,118 | 446 | 194.5 | 25 % | 1.50 M |"
-    assert lines[3].startswith("| optimal | 5,857 | trial 1 |") and lines[3].endswith("| n/a |")
+    best["outcomes"] = {"reached": 4, "step_limit": 0, "local_minimum": 0, "failed": 0}
+    plain = dict(row, method="plain_apf", first_trial_steps=28.0)
+    plain["outcomes"] = {"reached": 0, "step_limit": 0, "local_minimum": 100, "failed": 0}
+    almost = dict(row, method="almost")
+    almost["outcomes"] = {"reached": 9997, "step_limit": 3, "local_minimum": 0, "failed": 0}
+    rare = dict(row, method="rare")
+    rare["outcomes"] = {"reached": 1, "step_limit": 9999, "local_minimum": 0, "failed": 0}
+    methods = [row, best, plain, almost, rare]
+    lines = report.baselines_markdown({"methods": methods}).splitlines()
+    assert lines[0].startswith("| Method | First trial | Reached | Settles (median simulation) |")
+    assert lines[1].count("|") == lines[0].count("|")
+    assert lines[2] == (
+        "| q_learning | 5,857 | 75 % (rest: step limit) | never | 2,118 | 446 | 194.5 | 25 % "
+        "| 1.50 M |"
+    )
+    assert lines[3].startswith("| optimal | 5,857 | 100 % | trial 1 |") and lines[3].endswith(
+        "| n/a |"
+    )
+    # plain descent's short first trial is one that stopped at a local minimum
+    assert lines[4].startswith("| plain_apf | 28 | 0 % (rest: local minimum) |")
+    # 9,997 of 10,000 is not shown as all, 1 of 10,000 not as none
+    assert lines[5].startswith("| almost | 5,857 | 99.9 % (rest: step limit) |")
+    assert lines[6].startswith("| rare | 5,857 | <0.1 % (rest: step limit) |")

@@ -315,3 +315,43 @@ def test_the_robot_learns_on_its_own_copy_of_the_starting_field():
     assert not run.potentials.equal(kept)  # while the robot raised its own
     with pytest.raises(ValueError, match="one per state"):
         run_continuous(world, field[:-1], trials=1, max_steps=50, seed=0)
+
+
+def test_a_continuous_run_prints_its_wall_contacts_penetration_and_lost_localisations(
+    tmp_path, capsys
+):
+    # four times the "high" noise: the robot touches walls and its estimate leaves the free
+    # space; the printed line holds the document's own sums and maximum
+    out = tmp_path / "r.json"
+    argv = ["run", "u_trap", "--mode", "continuous", "--trials", "2", "--noise", "high*4"]
+    assert main([*argv, "--seed", "0", "--out", str(out)]) == 0
+    printed = [line for line in capsys.readouterr().out.splitlines() if "walls" in line]
+    trials = json.loads(out.read_text())["trials"]
+    contacts = sum(t["collisions"] for t in trials)
+    lost = sum(t["localization_failures"] for t in trials)
+    deepest = max(t["max_penetration_m"] for t in trials)
+    assert contacts > 0 and lost > 0 and deepest > 0  # the case exists
+    touched = [str(t["trial"]) for t in trials if t["collisions"]]
+    assert printed == [
+        f"  walls           {contacts} contact(s) in {len(touched)} trial(s): "
+        f"{', '.join(touched)}; deepest penetration {1000 * deepest:.1f} mm; "
+        f"{lost} localisation failure(s)"
+    ]
+
+
+def test_the_wall_line_by_hand():
+    from apf_robot.report import robot_events
+
+    trials = [
+        {"trial": 1, "collisions": 0, "max_penetration_m": 0.0, "localization_failures": 0},
+        {"trial": 2, "collisions": 2, "max_penetration_m": 0.0042, "localization_failures": 1},
+        {"trial": 3, "collisions": 1, "max_penetration_m": 0.001, "localization_failures": 0},
+    ]
+    assert robot_events({"trials": trials}) == (
+        "  walls           3 contact(s) in 2 trial(s): 2, 3; deepest penetration 4.2 mm; "
+        "1 localisation failure(s)"
+    )
+    none = [dict(t, collisions=0, max_penetration_m=0.0, localization_failures=0) for t in trials]
+    assert robot_events({"trials": none}) == (
+        "  walls           0 contact(s); deepest penetration 0.0 mm; 0 localisation failure(s)"
+    )

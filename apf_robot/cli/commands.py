@@ -218,6 +218,7 @@ def cmd_run(args) -> int:
     if not args.quiet:
         say(report.run_summary(doc))
         if robot:
+            say(report.robot_events(doc))
             say(report.robot_speed(doc))
         for label, path in (
             ("results", args.out),

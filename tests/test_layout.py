@@ -153,3 +153,18 @@ def test_every_exception_class_is_in_errors():
     }
     assert own == set(found["apf_robot.errors"])
     assert all(issubclass(getattr(errors, name), BaseException) for name in own)
+
+
+def test_the_method_reaches_no_further_into_the_package_than_errors_and_params():
+    # method/ knows nothing of mazes, robots or files: what it imports from the package
+    # outside method/, followed through, is errors.py and params.py and what they import,
+    # none of which imports anything but the standard library
+    graph = import_graph(module_files())
+    seen, todo = set(), [m for m in graph if m.startswith("apf_robot.method.")]
+    while todo:
+        for dep in graph.get(todo.pop(), ()):
+            if dep.startswith("apf_robot") and dep not in seen:
+                seen.add(dep)
+                todo.append(dep)
+    outside = {m for m in seen if not m.startswith("apf_robot.method")} - {"apf_robot"}
+    assert outside == {"apf_robot.errors", "apf_robot.messages", "apf_robot.params"}

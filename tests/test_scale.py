@@ -14,6 +14,7 @@ import reference_grid
 from helpers import model_by_hand, world_from
 
 from apf_robot import engine
+from apf_robot.errors import PotentialError
 from apf_robot.grid import kernels, runner
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.components import connected_components
@@ -24,7 +25,6 @@ from apf_robot.method import field as F
 from apf_robot.method import model as M
 from apf_robot.method.field import potential
 from apf_robot.method.planner import WaterFlowPlanner
-from apf_robot.method.potentials import PotentialError
 
 # ---------------------------------------------------------------- the original generator
 

@@ -43,9 +43,9 @@ from typing import Any
 import numpy as np
 
 from apf_robot import params as P
-from apf_robot.errors import ArgumentError
+from apf_robot.errors import ArgumentError, PotentialError
 from apf_robot.method.model import TabularModel
-from apf_robot.method.potentials import PotentialError, less, normalise, scaled, value
+from apf_robot.method.potentials import less, normalise, scaled, value
 
 TIE_RTOL = 1e-12
 FILL_SPEED = P.PlannerParams().fill_speed  # the default v, from its one home

@@ -13,7 +13,7 @@ from apf_robot.maze.world import World
 from apf_robot.messages import suggest
 
 GRID_TABLES = ("rewards", "field", "planner")
-ROBOT_TABLES = ("continuous", "robot", "controller", "recovery", "estimator", "noise")
+ROBOT_TABLES = ("continuous", "robot", "controller", "recovery", "estimator", "noise", "lidar")
 
 
 def override(world: World, **overrides) -> World:

@@ -53,6 +53,7 @@ from apf_robot.params import (
     ContinuousParams,
     ControllerParams,
     EstimatorParams,
+    LidarParams,
     NoiseParams,
     RecoveryParams,
     RobotParams,
@@ -62,6 +63,7 @@ from apf_robot.robot.control import wheel_speeds
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
+from apf_robot.robot.lidar import Lidar
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.recovery import Recovery
 from apf_robot.robot.trial import COUNTS, MAXIMA, ContinuousTrial
@@ -105,6 +107,7 @@ def run_continuous(
     recovery: RecoveryParams | None = None,
     noise: NoiseParams | None = None,
     estimator: EstimatorParams | None = None,
+    lidar: LidarParams | None = None,
     noise_seed: int | None = None,
     model: TabularModel | None = None,
     record_poses: bool = False,
@@ -120,8 +123,13 @@ def run_continuous(
     it is a :class:`~apf_robot.errors.PotentialError` before the first trial.
     Parameters default to the world's tables. ``noise_seed`` (default ``seed``) seeds the
     noise alone, so two runs can share the planner's numbers and differ in their noise.
+    ``lidar`` (default: the world's :attr:`~apf_robot.maze.world.World.lidar`, None
+    without a ``[lidar]`` table) gives the robot a lidar that scans from its true pose
+    (:mod:`apf_robot.robot.lidar`), its noise drawn from the noise seed's
+    :data:`~apf_robot.method.seeding.LIDAR` stream.
     ``observer`` (e.g. a :class:`apf_robot.files.recording.Recorder`) is told of every
-    decision, decimated poses, events and each trial's end; it does not change the results.
+    decision, decimated poses, every scan, events and each trial's end; it does not change
+    the results.
     """
     loop = _Loop(
         world,
@@ -135,6 +143,7 @@ def run_continuous(
         recovery=recovery or world.table("recovery"),
         noise=noise or world.table("noise"),
         estimator=estimator or world.table("estimator"),
+        lidar=lidar or world.lidar,
         noise_seed=seed if noise_seed is None else noise_seed,
         model=model or maze_model(world),
         record_poses=record_poses,
@@ -208,6 +217,7 @@ class _Loop:
         recovery: RecoveryParams,
         noise: NoiseParams,
         estimator: EstimatorParams,
+        lidar: LidarParams | None,
         noise_seed: int,
         model: TabularModel,
         record_poses: bool,
@@ -227,12 +237,12 @@ class _Loop:
         self.trial_no = 0  # 1-based once a trial runs
         self.rng = seeding.stream(seed, simulation, seeding.PLANNER)
         self.noise = Noise(noise, noise_seed, simulation)
+        self.lidar = None if lidar is None else Lidar(lidar, self.cworld, noise_seed, simulation)
         self.record_poses, self.observer = record_poses, observer
         self.watch = record_poses or observer is not None
         self.sub_dt = params.physics_dt * params.control_substeps
         self.lifted = 0
         self.free = FreeSpace(self.frame, world.walls, world.door_mask)
-        self.rows, self.cols = world.shape
         # gate cell changes on the EKF's uncertainty (the constant-gain filter has none)
         self.confidence = estimator.confidence_m
 
@@ -276,7 +286,9 @@ class _Loop:
         """Run one trial to its outcome."""
         frame, params = self.frame, self.params
         x0, y0 = frame.centre(*self.world.start)
-        body = Body(self.cworld, self.robot, params, self.noise, (x0, y0, 0.0), self.estimator)
+        body = Body(
+            self.cworld, self.robot, params, self.noise, (x0, y0, 0.0), self.estimator, self.lidar
+        )
         disc = Discretizer(frame, self.space, self.world.key, params.hysteresis, x0, y0)
         reloc = Relocaliser(self.free, params.hysteresis)
         tr = _Trial(body, disc, Recovery(self.recovery_params, self.robot), reloc)
@@ -309,11 +321,17 @@ class _Loop:
                 kind="push",
             )
         nx, ny, tr.heading = body.true
+        if body.scan is not None and self.observer is not None:
+            self.observer.scan(body.scan, body.true)
         tr.length += math.hypot(nx - tr.x, ny - tr.y)
         tr.x, tr.y = nx, ny
         tr.ex, tr.ey, tr.eh = body.seen
-        if not self.free.contains(nx, ny, phys.door_open):  # never expected: it tunnelled
-            tr.max_penetration_m = max(tr.max_penetration_m, self._depth_in_wall(nx, ny))
+        # the disc against the world's polygons, on the ticks it can overlap them: while it
+        # touches them (pymunk's contact) or when its centre is off the free cells (never
+        # expected: it tunnelled); the free cells alone would misjudge a map's walls
+        if phys.in_contact or not self.free.contains(nx, ny, phys.door_open):
+            depth = self.cworld.penetration(nx, ny, self.robot.radius, phys.door_open)
+            tr.max_penetration_m = max(tr.max_penetration_m, depth)
         fix = tr.reloc.check(body, tr.disc.cell, phys.door_open)
         if fix is not None:
             if fix[2]:
@@ -347,21 +365,15 @@ class _Loop:
             )
         tr.next_pose += self.params.pose_period_s
 
-    def _depth_in_wall(self, x: float, y: float) -> float:
-        """How deep the true disc overlaps the walls when its centre is inside one (m)."""
-        r, c = self.frame.cell(x, y)
-        rows, cols, s = self.rows, self.cols, self.frame.cell_size
-        if 0 <= r < rows and 0 <= c < cols:
-            return self.robot.radius + max(0.0, self.frame.depth_inside(x, y, r, c))
-        outside = max(-x, x - cols * s, -y, y - rows * s, 0.0)
-        return self.robot.radius + outside
-
     def _reported_change(self, tr: _Trial) -> bool:
         """Whether the discretizer reports a new cell now (only while the estimate is
         confident enough)."""
+        disc = tr.disc
+        if self.frame.cell(tr.ex, tr.ey) == disc.cell:  # the usual tick: no new cell, so the
+            return False  # (costlier) confidence is not asked; the same answer
         if not confident(tr.body.estimate, self.confidence):
             return False
-        return tr.disc.update(tr.ex, tr.ey)
+        return disc.update(tr.ex, tr.ey)
 
     def _cell_change(self, tr: _Trial) -> None:
         """A new reported cell: the key, the goal, the step limit, or the next decision."""

@@ -107,6 +107,10 @@ CASES = [
     ("from_gymnasium", lambda: A.from_gymnasium(object()), "has no transition table env.unwrapped.P"),
     ("from_minigrid", lambda: A.from_minigrid(object()), "is not a MiniGrid environment"),
     ("minigrid_replay", lambda: A.minigrid_replay(object(), None), "is not a MiniGrid environment"),
+    ("lidar_scan world", lambda: A.lidar_scan("u_trap", 1.0, 1.0, 0.0), "lidar_scan: world must be a World"),
+    ("lidar_scan x=nan", lambda: A.lidar_scan(W, float("nan"), 1.0, 0.0), "lidar_scan:"),
+    ("lidar_scan beams=0", lambda: A.lidar_scan(W, 1.0, 1.0, 0.0, beams=0), "lidar_scan: [lidar] beams must be"),
+    ("lidar_scan door_open", lambda: A.lidar_scan(W, 1.0, 1.0, 0.0, door_open="yes"), "door_open must be True or False"),
     # the Gymnasium constructors
     ("MazeEnv world", _gym("MazeEnv", world="nope"), "no such file or bundled world"),
     ("MazeEnv render_mode", _gym("MazeEnv", render_mode="human"), "render_mode must be one of"),
@@ -157,6 +161,7 @@ def test_the_table_calls_every_public_function():
         "from_gymnasium": "from_gymnasium",
         "from_minigrid": "from_minigrid",
         "minigrid_replay": "minigrid_replay",
+        "lidar_scan": "lidar_scan",
     }
     # the rest are result types (built by the functions above), the error class, and World
     # (built by load_world, whose inputs are its file's: tests/test_hostile3.py)

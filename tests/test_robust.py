@@ -511,6 +511,7 @@ def test_the_loop_reports_the_depth_of_a_disc_driven_into_a_map_wall():
         model=model,
         record_poses=False,
         observer=None,
+        lidar=None,  # the office map has no [lidar] table
     )
     body = Body(run.cworld, RobotParams(), params, Noise(NoiseParams(), 0, 0), (x, y, heading))
     disc = Discretizer(run.frame, model.space, world.key, params.hysteresis, *world_start(run))

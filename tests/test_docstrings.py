@@ -131,8 +131,9 @@ def documented_parameters(fn: object) -> tuple[list[str], list[str]]:
 
 
 FUNCTIONS = [(n, o) for n, o in public() if inspect.isfunction(o)]
-# raise nothing of their own (said in their Returns), so they have no Raises section
-RAISE_NOTHING = {"shortest_path_length"}
+# functions that raise nothing of their own would be listed here (said in their Returns, no
+# Raises section); today every exported function refuses a bad argument
+RAISE_NOTHING: set[str] = set()
 CLASSES = [(n, o) for n, o in public() if inspect.isclass(o) and not issubclass(o, Exception)]
 
 

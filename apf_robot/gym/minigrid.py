@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from apf_robot import engine as E
-from apf_robot.errors import MinigridError
+from apf_robot.errors import ArgumentError, MinigridError
 from apf_robot.maze.world import DOOR, FREE, GOAL, KEY, START, WALL, World
 from apf_robot.outcomes import FAILED, REACHED, STEP_LIMIT
 from apf_robot.params import TRIAL_STEPS
@@ -91,11 +91,11 @@ class Layout:
 
 def _env_name(env: Any) -> str:
     spec = getattr(env, "spec", None)
-    return getattr(spec, "id", None) or type(env.unwrapped).__name__
+    return getattr(spec, "id", None) or type(getattr(env, "unwrapped", env)).__name__
 
 
 def _read(env: Any) -> tuple[World, Layout]:
-    u = env.unwrapped
+    u = getattr(env, "unwrapped", env)
     name = _env_name(env)
     if not hasattr(u, "agent_dir") or not hasattr(u, "put_obj"):  # MiniGridEnv's own
         raise MinigridError(
@@ -256,7 +256,7 @@ def plan_actions(layout: Layout, path: Sequence[tuple[int, int]]) -> list[int]:
             continue
         delta = (there[0] - here[0], there[1] - here[1])
         if delta not in DIRECTION:
-            raise ValueError(f"the path jumps from {here} to {there}; not one move")
+            raise ArgumentError(f"the path jumps from {here} to {there}; not one move")
         face(DIRECTION[delta])
         if there == layout.goal and layout.goal_kind == "door":
             acts.append(TOGGLE)
@@ -292,7 +292,7 @@ def _cells_of(run: Any) -> list[tuple[int, int]]:
     paths = getattr(getattr(run, "result", None), "paths", None)
     if hasattr(run, "result"):
         if paths is None:
-            raise ValueError("the run has no recorded paths; run_grid(..., record_paths=True)")
+            raise ArgumentError("the run has no recorded paths; run_grid(..., record_paths=True)")
         r, c, _ = run.model.space.cell(np.asarray(paths[0][-1]))
         return list(zip(r.tolist(), c.tolist(), strict=True))
     return [(int(cell[0]), int(cell[1])) for cell in run]
@@ -313,7 +313,7 @@ def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
 
     Raises:
         MinigridError: an env that is not at its reset state.
-        ValueError: a run without recorded paths, or a path that jumps (not one move).
+        ArgumentError: a run without recorded paths, or a path that jumps (not one move).
     """
     _, layout = _read(env)
     cells = _cells_of(run)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from apf_robot.errors import ArgumentError
 from apf_robot.maze.world import World
 from apf_robot.method.model import TabularModel
 from apf_robot.method.space import StateSpace
@@ -52,10 +53,13 @@ def maze_model(world: World) -> TabularModel:
         when the world has a key).
 
     Raises:
-        ValueError: not for a validated world; only a model that fails
-            [`TabularModel`][apf_robot.method.model.TabularModel]'s checks (a world built by
-            hand, bypassing [`load_world`][apf_robot.maze.world.load_world]).
+        ArgumentError: ``world`` is not a [`World`][apf_robot.maze.world.World]
+            ([`load_world`][apf_robot.maze.world.load_world] reads one).
     """
+    if not isinstance(world, World):
+        raise ArgumentError(
+            f"world: must be a World (load_world('key_door') reads one), got {type(world).__name__}"
+        )
     space = maze_space(world)
     planes, rows, cols = space.shape
     n = space.n

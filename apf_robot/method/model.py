@@ -14,12 +14,16 @@ from typing import NoReturn
 
 import numpy as np
 
+# errors.py (exception classes, text helpers: the standard library only) is the one home of
+# every exception; importing it keeps method/ free of mazes, robots and any library but numpy
+from apf_robot.errors import ArgumentError
 from apf_robot.method.space import StateSpace
 
 
 @dataclass(frozen=True, eq=False)
 class TabularModel:
-    """A deterministic tabular model, checked on construction (``ValueError`` otherwise).
+    """A deterministic tabular model, checked on construction
+    (`apf_robot.errors.ArgumentError` otherwise).
 
     Shapes below: ``n`` states, ``A`` actions, ``d`` coordinates.
 
@@ -103,7 +107,7 @@ class TabularModel:
 
     def __post_init__(self) -> None:
         def fail(what: str) -> NoReturn:
-            raise ValueError(f"TabularModel: {what}")
+            raise ArgumentError(f"TabularModel: {what}")
 
         for attr in ("next_state", "blocked", "reward", "obstacle", "terminal"):
             if not isinstance(getattr(self, attr), np.ndarray):
@@ -176,9 +180,9 @@ class TabularModel:
 
     @property
     def grid_space(self) -> StateSpace:
-        """`space`, for a model whose states lie on a grid; ``ValueError`` otherwise."""
+        """`space`, for a model whose states lie on a grid; `ArgumentError` otherwise."""
         if self.space is None:
-            raise ValueError(
+            raise ArgumentError(
                 f"the model {self.name!r} has no state space: its states are not on a grid"
             )
         return self.space
@@ -250,9 +254,13 @@ def shortest_path_length(model: TabularModel) -> int | None:
 
     Returns:
         The number of actions of a shortest path from ``model.start`` to a terminal state, or
-        None when none is reachable (it raises nothing of its own: a validated model's
-        tables are consistent).
+        None when none is reachable.
+
+    Raises:
+        ArgumentError: ``model`` is not a `TabularModel`.
     """
+    if not isinstance(model, TabularModel):
+        raise ArgumentError(f"model: must be a TabularModel, got {type(model).__name__}")
     n, n_actions = model.next_state.shape
     nxt = np.ascontiguousarray(model.next_state)
     blk = np.ascontiguousarray(model.blocked)

@@ -25,6 +25,22 @@ def override(world: World, **overrides) -> World:
     return with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
 
 
+def with_lidar(world: World) -> World:
+    """``world`` whose robot has a 2D lidar and localises with it: the world's own ``[lidar]``
+    table (its defaults, the TurtleBot3's LDS-01, when it has none) and ``[estimator] kind =
+    "particle"``, ``measurement = "lidar"`` (AMCL's models, docs/robot.md); the command
+    line's ``--lidar``. The estimator's other keys (``particles``, ``alpha1``, ...) stay the
+    world's.
+
+    Raises:
+        WorldError: the world's other tables do not allow it (its robot too large, say).
+    """
+    return world.with_params(
+        lidar=dict(world.params["lidar"]),
+        estimator={"kind": "particle", "measurement": "lidar"},
+    )
+
+
 def with_overrides(world: World, overrides: dict[str, Any], allowed: tuple[str, ...]) -> World:
     """``world`` with ``overrides`` (flat, by key name) applied, each key in a table of
     ``allowed``; ``world`` itself when there are none."""

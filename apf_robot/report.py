@@ -107,7 +107,8 @@ def robot_speed(doc: dict) -> str:
 
 def robot_events(doc: dict) -> str:
     """The robot's wall contacts, deepest penetration and localisation failures over a run
-    document's trials, and the trials that had any contact, in one line."""
+    document's trials, the trials that had any contact, and (when the robot estimates its
+    pose) its mean and largest localisation error, in one line."""
     trials = doc["trials"]
     contacts = sum(t["collisions"] for t in trials)
     deepest = max((t["max_penetration_m"] for t in trials), default=0.0)
@@ -117,9 +118,17 @@ def robot_events(doc: dict) -> str:
     if touched:
         shown = ", ".join(str(t) for t in touched[:8]) + (", ..." if len(touched) > 8 else "")
         where = f" in {len(touched)} trial(s): {shown}"
+    errors = [t.get("localization_error_mean_m", 0.0) for t in trials]
+    error = ""
+    if any(errors):  # an estimate, not the true pose (pose noise or the lidar's filter)
+        worst = max(t.get("localization_error_max_m", 0.0) for t in trials)
+        error = (
+            f"; localisation error {100 * sum(errors) / len(errors):.1f} cm mean, "
+            f"{100 * worst:.1f} cm largest"
+        )
     return (
         f"  walls           {contacts} contact(s){where}; deepest penetration "
-        f"{1000 * deepest:.1f} mm; {lost} localisation failure(s)"
+        f"{1000 * deepest:.1f} mm; {lost} localisation failure(s){error}"
     )
 
 

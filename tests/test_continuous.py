@@ -332,10 +332,13 @@ def test_a_continuous_run_prints_its_wall_contacts_penetration_and_lost_localisa
     deepest = max(t["max_penetration_m"] for t in trials)
     assert contacts > 0 and lost > 0 and deepest > 0  # the case exists
     touched = [str(t["trial"]) for t in trials if t["collisions"]]
+    mean = sum(t["localization_error_mean_m"] for t in trials) / len(trials)
+    worst = max(t["localization_error_max_m"] for t in trials)
     assert printed == [
         f"  walls           {contacts} contact(s) in {len(touched)} trial(s): "
         f"{', '.join(touched)}; deepest penetration {1000 * deepest:.1f} mm; "
-        f"{lost} localisation failure(s)"
+        f"{lost} localisation failure(s); localisation error {100 * mean:.1f} cm mean, "
+        f"{100 * worst:.1f} cm largest"
     ]
 
 
@@ -355,3 +358,31 @@ def test_the_wall_line_by_hand():
     assert robot_events({"trials": none}) == (
         "  walls           0 contact(s); deepest penetration 0.0 mm; 0 localisation failure(s)"
     )
+    # an estimating robot: the mean of the trials' means (2 cm) and the largest error (9 cm)
+    errs = [(0.01, 0.05), (0.03, 0.09), (0.02, 0.04)]
+    seen = [
+        dict(t, localization_error_mean_m=m, localization_error_max_m=x)
+        for t, (m, x) in zip(none, errs, strict=True)
+    ]
+    assert robot_events({"trials": seen}) == (
+        "  walls           0 contact(s); deepest penetration 0.0 mm; 0 localisation failure(s); "
+        "localisation error 2.0 cm mean, 9.0 cm largest"
+    )
+
+
+def test_lidar_gives_the_robot_a_lidar_and_the_particle_filter(tmp_path, capsys):
+    # --lidar: the document records the lidar's table (its defaults, the LDS-01's 360 beams
+    # to 3.5 m) and the particle filter on the scans; the robot still reaches the goal
+    out = tmp_path / "r.json"
+    argv = ["run", "u_trap", "--mode", "continuous", "--trials", "1", "--lidar"]
+    assert main([*argv, "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["parameters"]["lidar"]["beams"] == 360
+    assert doc["parameters"]["lidar"]["range_max_m"] == 3.5
+    est = doc["parameters"]["estimator"]
+    assert (est["kind"], est["measurement"]) == ("particle", "lidar")
+    trial = doc["trials"][0]
+    assert trial["outcome"] == "reached"
+    assert 0 < trial["localization_error_mean_m"] < 0.05  # an estimate, and a close one
+    assert main(["run", "u_trap", "--lidar"]) == 2  # the grid has no robot
+    assert "--lidar is for the robot" in capsys.readouterr().err

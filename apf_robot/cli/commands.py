@@ -31,7 +31,7 @@ from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
 from apf_robot.messages import one_line as shown
-from apf_robot.overrides import override
+from apf_robot.overrides import override, with_lidar
 from apf_robot.runs import (
     RobotRun,
     compare,
@@ -185,9 +185,13 @@ def cmd_run(args) -> int:
     robot = args.mode == "continuous"
     if args.noise is not None and not robot:
         raise UsageError("--noise is for the robot; add --mode continuous")
+    if args.lidar and not robot:
+        raise UsageError("--lidar is for the robot; add --mode continuous")
     inputs = {"the world file": input_file(args.world), "--load-field": args.load_field}
     check_outputs(args, "out", "save_field", "record", inputs=inputs)
     world = override(load_world(args.world), rho0=args.rho0, fill_speed=args.fill_speed)
+    if args.lidar:
+        world = with_lidar(world)
     check_map_outputs(args, world, "out", "save_field", "record")
     check_world(world, 1, args.trials)  # before the field file: an over-budget run never reads it
     space = maze_space(world)
@@ -234,6 +238,8 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     check_outputs(args, "out", "record", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
+    if args.lidar:
+        world = with_lidar(world)
     check_map_outputs(args, world, "out", "record")
     model, start, _ = prepare(world)
     with (

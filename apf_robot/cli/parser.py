@@ -205,6 +205,16 @@ def _noise(sp) -> None:
     )
 
 
+def _lidar(sp) -> None:
+    sp.add_argument(
+        "--lidar",
+        action="store_true",
+        help="the robot senses with a 2D lidar and localises against the map with a particle "
+        'filter (the world\'s [lidar] table or its defaults; [estimator] kind = "particle", '
+        'measurement = "lidar")',
+    )
+
+
 def _record(sp) -> None:
     sp.add_argument(
         "--record",
@@ -283,6 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--load-field", metavar="FILE.npz", help="start from a stored potential")
     _quiet(run, "no progress bar, no summary")
     _noise(run)
+    _lidar(run)
     _record(run)
 
     cmp_ = sub.add_parser("compare", help="the same seed on the grid and on the robot")
@@ -293,6 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     _out(cmp_, "write the comparison as JSON")
     _quiet(cmp_)
     _noise(cmp_)
+    _lidar(cmp_)
     _record(cmp_)
 
     t1 = sub.add_parser("table1", help="the paper's Table 1 on a world")

@@ -144,7 +144,7 @@ class World:
         ``world.table("robot")``."""
         return P.build(TABLES[name], self.params[name])
 
-    def with_params(self, **overrides: dict[str, float]) -> World:
+    def with_params(self, **overrides: dict[str, Any]) -> World:
         """A copy with some parameters replaced: ``world.with_params(field={"rho0": 2.0})``.
 
         Setting any ``[lidar]`` key gives the copy a lidar (`lidar`)."""

@@ -386,3 +386,16 @@ def test_lidar_gives_the_robot_a_lidar_and_the_particle_filter(tmp_path, capsys)
     assert 0 < trial["localization_error_mean_m"] < 0.05  # an estimate, and a close one
     assert main(["run", "u_trap", "--lidar"]) == 2  # the grid has no robot
     assert "--lidar is for the robot" in capsys.readouterr().err
+
+
+def test_a_study_with_lidar_records_the_lidar_and_the_filter(tmp_path):
+    # study --lidar: every level's robot senses with the lidar; the document says so
+    out = tmp_path / "st"
+    argv = ["study", "u_trap", "--simulations", "1", "--trials", "2", "--transfer-trials", "1"]
+    assert main([*argv, "--levels", "none", "--lidar", "--quiet", "--out-dir", str(out)]) == 0
+    params = json.loads((out / "study.json").read_text())["parameters"]
+    assert params["lidar"]["beams"] == 360
+    assert (params["estimator"]["kind"], params["estimator"]["measurement"]) == (
+        "particle",
+        "lidar",
+    )

@@ -387,6 +387,8 @@ def cmd_study(args) -> int:
             {"the world file": input_file(args.world)},
         )
     world = load_world(args.world)
+    if args.lidar:
+        world = with_lidar(world)
     if out is not None:
         check_not_input(
             {"--out-dir": out / "study.json", "--out-dir ": out / "study.png"}, map_inputs(world)

@@ -349,6 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--out-dir", metavar="DIR", help="write DIR/study.json and DIR/study.png (DIR is created)"
     )
     _quiet(st, "no progress, no table")
+    _lidar(st)
 
     bl = sub.add_parser(
         "baselines", help="the method against Q-learning, LRTA*, plain descent, random walk"

@@ -3,11 +3,16 @@
 The protocol of issue 16: on ``key_door``, the field learned on the grid by seed ``s`` in
 100 trials is driven by the robot for ``--trials`` trials under noise ``high*k`` (every key of
 ``high`` multiplied by ``k`` and clipped to its range), for ``--seeds`` seeds, with each
-estimator and with recovery on and off. Prints one markdown row per (k, estimator,
-recovery): the share reached, the mean extra steps of the reached trials over the optimum,
-recoveries, localisation failures and speed clips per trial, and the deepest wall overlap.
+estimator and with recovery on and off. The estimators ``ekf`` and ``constant_gain`` measure
+the pose (the world's defaults); ``particle`` is the lidar robot of issue 24: the ``[lidar]``
+table's defaults (a TurtleBot3's LDS-01) and ``[estimator] kind = "particle"``,
+``measurement = "lidar"``, the filter's other keys at their defaults. Prints one markdown row
+per (k, estimator, recovery): the share reached, the mean extra steps of the reached trials
+over the optimum, recoveries, localisation failures and speed clips per trial, and the
+deepest wall overlap.
 
     python scripts/breaking_point.py [--scales 1,2,4,8,16] [--seeds 3] [--trials 10]
+        [--kinds ekf,constant_gain,particle] [--recovery 1,0]
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ from apf_robot.outcomes import REACHED
 from apf_robot.params import EstimatorParams, RecoveryParams, noise_level
 from apf_robot.robot.loop import run_continuous
 
+LIDAR_ROBOT = "particle"  # [lidar] defaults, [estimator] kind = "particle", measurement = "lidar"
+
 
 def drive(args):
     world_name, k, kind, recovery, seed, trials, confidence, limit = args
@@ -42,6 +49,14 @@ def drive(args):
         seed=seed,
         fill_speed=world.param("planner", "fill_speed"),
     ).fields[0]
+    if kind == LIDAR_ROBOT:  # the lidar robot: it localises from its scans, not a pose fix
+        world = world.with_params(
+            lidar={"beams": 360},  # the table's defaults: any key gives the world its lidar
+            estimator={"kind": "particle", "measurement": "lidar"},
+        )
+        estimator = dataclasses.replace(world.table("estimator"), confidence_m=confidence)
+    else:
+        estimator = EstimatorParams(kind=kind, confidence_m=confidence)
     run = run_continuous(
         world,
         field,
@@ -50,7 +65,7 @@ def drive(args):
         seed=seed,
         model=model,
         noise=noise_level(f"high*{k:g}"),
-        estimator=EstimatorParams(kind=kind, confidence_m=confidence),
+        estimator=estimator,
         recovery=RecoveryParams(enabled=recovery),
         params=dataclasses.replace(world.table("continuous"), time_limit_s=limit),
     )
@@ -63,7 +78,7 @@ def main() -> int:
     ap.add_argument("--scales", default="1,2,4,8,16")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--trials", type=int, default=10)
-    ap.add_argument("--kinds", default="ekf,constant_gain")
+    ap.add_argument("--kinds", default="ekf,constant_gain,particle")
     ap.add_argument("--recovery", default="1,0")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--time-limit", type=float, default=3000.0, help="simulated s per trial")
@@ -101,8 +116,9 @@ def main() -> int:
             extra = f"{sum(hit) / len(hit):+,.0f}" if hit else "-"
             n = len(ts)
             outcomes = collections.Counter(t.outcome for t in ts)
+            shown = "particle + lidar" if kind == LIDAR_ROBOT else kind
             print(
-                f"| {k:g} | {kind} | {'on' if r else 'off'} | {100 * len(hit) / n:.0f} % "
+                f"| {k:g} | {shown} | {'on' if r else 'off'} | {100 * len(hit) / n:.0f} % "
                 f"| {extra} | {sum(t.recoveries for t in ts) / n:.1f} "
                 f"| {sum(t.localization_failures for t in ts) / n:.1f} "
                 f"| {sum(t.speed_clips for t in ts) / n:.1f} "

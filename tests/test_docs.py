@@ -116,3 +116,21 @@ def test_the_conventions_find_the_examples() -> None:
     assert commands(FENCE.findall(sample)[0][2]) == [("apf-robot info u_trap", ["u_trap"])]
     skipped = "<!-- not run: 20 minutes -->\n```console\n$ apf-robot study key_door\n```\n"
     assert FENCE.findall(skipped)[0][0]
+
+
+def test_the_recordings_page_lists_the_entities_the_code_lists(tmp_path: Path) -> None:
+    """docs/recordings.md's entity table is `apf_robot.files.entities`' own, and the
+    regeneration command rewrites a stale one to it."""
+    from apf_robot.files.entities import entities_table_markdown, main
+
+    page = (ROOT / "docs" / "recordings.md").read_text()
+    block = re.findall(r"<!-- entities -->\n(.*?)\n<!-- /entities -->", page, re.S)
+    assert block == [entities_table_markdown()]
+    assert "| `world/robot/particles` |" in block[0] and "| `stats/speed_clips` |" in block[0]
+    stale = tmp_path / "recordings.md"
+    stale.write_text(page.replace("| `world/heading` |", "| `world/old_heading` |"))
+    assert main(["--write", str(stale)]) == 0
+    assert stale.read_text() == page
+    bare = tmp_path / "bare.md"
+    bare.write_text("# no block\n")
+    assert main(["--write", str(bare)]) == 2

@@ -336,3 +336,97 @@ def test_potentials_beyond_float64_are_shown_by_their_logarithm():
     assert shown(value(-1.5, 2)) == "-2^1024.6"
     assert value(0.5, 2) == 2.0**1023 and shown(value(0.5, 2)) == "8.988e+307"
     assert value(3.0, 1) == 3.0 * 2.0**512
+
+
+# ------------------------------------------------------- every entity is listed, and logged
+
+# the runs recorded, each with the conditions of apf_robot.files.entities.WHEN that hold for
+# it (read off the world files: key_door has a key and a door; u_trap neither; the office
+# map is a map with both; the lidar world adds [lidar] and the particle filter on its scans)
+LIDAR_TABLES = '\n[lidar]\nbeams = 360\n[estimator]\nkind = "particle"\nmeasurement = "lidar"\n'
+RUNS = {
+    "grid": (["run", "key_door", "--trials", "2"], "grid", {"", "cells", "door", "key"}),
+    "lidar": (
+        ["run", "LIDAR", "--mode", "continuous", "--trials", "1"],
+        "continuous",
+        {"", "cells", "door", "key", "lidar", "particle", "estimate"},
+    ),
+    "compare": (["compare", "u_trap", "--trials", "1"], "continuous", {"", "cells", "compare"}),
+    "map": (
+        ["run", "worlds/maps/office.toml", "--trials", "1"],
+        "grid",
+        {"", "map", "door", "key"},
+    ),
+}
+
+
+def entities_of(path):
+    """Entity path (no leading ``/``) -> (timelines, archetypes, logged as static), as
+    rerun reads the file back; rerun's own ``/__properties`` and ``log_time`` left out."""
+    found: dict = {}
+    for chunk in RrdReader(str(path)).stream():
+        name = str(chunk.entity_path).removeprefix("/")
+        if name.startswith("__"):
+            continue
+        times = set(chunk.timeline_names) - {"log_time"}
+        arch = {c.split(":")[0] for c in chunk.to_record_batch().schema.names if ":" in c}
+        t, a, s = found.get(name, (set(), set(), False))
+        found[name] = (t | times, a | arch, s or not chunk.timeline_names)
+    return found
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    from pathlib import Path
+
+    tmp = tmp_path_factory.mktemp("entities")
+    root = Path(__file__).resolve().parent.parent
+    lidar = tmp / "key_door_lidar.toml"
+    lidar.write_text((root / "worlds" / "key_door.toml").read_text() + LIDAR_TABLES)
+    out = {}
+    rr.set_strict_mode(True)
+    try:
+        for name, (argv, _, _) in RUNS.items():
+            argv = [str(lidar) if a == "LIDAR" else a for a in argv]
+            argv = [str(root / a) if a.startswith("worlds/") else a for a in argv]
+            rrd = tmp / f"{name}.rrd"
+            assert main([*argv, "--seed", "1", "--record", str(rrd), "--quiet"]) == 0, name
+            out[name] = entities_of(rrd)
+    finally:
+        rr.set_strict_mode(False)
+    return out
+
+
+@pytest.mark.parametrize("run", list(RUNS))
+def test_a_recording_holds_exactly_the_listed_entities_of_its_run(recorded, run):
+    from apf_robot.files.entities import ENTITIES
+
+    _, kind, holds = RUNS[run]
+    found = recorded[run]
+    listed = {e.path: e for e in ENTITIES}
+    assert set(found) <= set(listed), f"not in ENTITIES: {sorted(set(found) - set(listed))}"
+    expected = {e.path for e in ENTITIES if kind in e.runs and e.when in holds}
+    assert set(found) == expected, (
+        f"listed, not logged: {sorted(expected - set(found))}; "
+        f"logged, listed for other runs: {sorted(set(found) - expected)}"
+    )
+    for name, (times, arch, static) in found.items():
+        e = listed[name]
+        assert times <= set(e.timelines), name
+        assert arch <= set(e.archetypes), name
+        assert static == e.static, name
+
+
+def test_every_listed_entity_and_timeline_is_seen_in_some_recording(recorded):
+    from apf_robot.files.entities import ENTITIES
+
+    times: dict = defaultdict(set)
+    archetypes: dict = defaultdict(set)
+    for found in recorded.values():
+        for name, (t, a, _) in found.items():
+            times[name] |= t
+            archetypes[name] |= a
+    for e in ENTITIES:
+        assert e.path in times, e.path
+        assert times[e.path] == set(e.timelines), e.path
+        assert archetypes[e.path] == set(e.archetypes), e.path

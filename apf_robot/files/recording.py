@@ -1,38 +1,19 @@
 """Rerun recordings of runs, for playback with ``rerun FILE.rrd``.
 
-Imported only when a run is recorded. Entity paths (stable):
+Imported only when a run is recorded. The entity paths (stable) are listed, with their
+archetypes, timelines and the runs that log them, in `apf_robot.files.entities.ENTITIES`,
+the one home of those paths: the recorder logs to no other (docs/recordings.md's table is
+generated from it).
 
-- ``world/walls``, ``world/door``, ``world/start``, ``world/key``, ``world/goal``,
-  ``world/grid`` (static): the map, in world coordinates (cells for grid runs, metres for
-  continuous runs, via `apf_robot.robot.frame.Frame`);
-- ``world/agent`` (the agent's cell centre or the robot's true position), ``world/heading``
-  (continuous), ``world/waypoint`` (the state the planner chose), ``world/trajectory``
-  (one line strip per trial, logged at the trial's end); under pose noise (or with the
-  lidar's localisation) also ``world/estimate`` (the position the robot believed) and
-  ``world/estimate_trajectory``; with a lidar, ``world/robot/scan``: a scan's finite returns
-  as points in the world frame (metres), seen from the true pose, at the scan's
-  ``sim_time``; one scan per `SCAN_PERIOD_S` (1 s) of simulated time;
-- ``localization/error_m``: the believed position's distance from the true one (m), at
-  each recorded pose, whenever the robot has an estimate; ``world/robot/particles``: the
-  particle filter's cloud (``[estimator] kind = "particle"``), the first after each
-  `SCAN_PERIOD_S` of simulated time (the filter updates about once per 0.25 m);
-- ``field/plane_0``, ``field/plane_1``: the potential as colour images, ``log10 U`` over a
-  colour range fixed per run, obstacles (``+inf``) dark grey; ``field/surface``: a Mesh3D
-  height surface of ``log10 U`` clipped at the top of that range. Logged at the start, at
-  the end of each trial, and while water fills (at most once per 250 filled minima).
-  ``log10 U`` is computed from the runner's overflow-free potentials
-  (`apf_robot.method.potentials`), so a potential beyond float64 (``2^1024``, about
-  ``1.8e308``) is shown like any other, at the top of the range: recording never stops a
-  run, whatever the size of its potentials;
-- ``events``: local minima filled (state, old and new U; at most 20 per trial are logged
-  one by one, the rest are counted; a value beyond float64 is written ``2^1100.3``), key
-  taken, door opened, collision, push, misreport, recovery, trial outcome;
-- ``stats/steps``, ``stats/collisions``, ``stats/raised`` (minima filled in the trial),
-  ``stats/raised_states`` (states standing above the untouched field), and for robot runs
-  every count and figure of the trial's record (``stats/deviations``, ``stats/misreports``,
-  ``stats/pushes``, ``stats/recoveries``, ..., ``stats/localization_error_mean_m``): one
-  value per trial;
-- ``meta/run`` (static): the apf-robot and rerun-sdk versions, the seed and parameters.
+The field (``field/plane_K`` images, ``field/surface``) is logged at the start, at the end
+of each trial, and while water fills (at most once per `FIELD_EVERY` filled minima).
+``log10 U`` is computed from the runner's overflow-free potentials
+(`apf_robot.method.potentials`), so a potential beyond float64 (``2^1024``, about
+``1.8e308``) is shown like any other, at the top of the colour range: recording never
+stops a run, whatever the size of its potentials. Of a trial's filled minima at most
+`EVENTS_PER_TRIAL` are logged one by one as events, the rest are counted (a value beyond
+float64 is written ``2^1100.3``). A lidar's scans and the particle filter's cloud are kept
+once per `SCAN_PERIOD_S` (1 s) of simulated time.
 
 With ``spawn=True`` a native rerun viewer is started and fed live from the same stream as
 the file (it needs a screen; the CLI checks for one first).
@@ -70,6 +51,7 @@ import rerun.blueprint as rrb  # noqa: E402
 
 from apf_robot._version import __version__  # noqa: E402
 from apf_robot.errors import WriteError
+from apf_robot.files import entities as E
 from apf_robot.files.results import default_mode, target_of, temp_prefix
 from apf_robot.maze.model import maze_space  # noqa: E402
 from apf_robot.maze.world import World  # noqa: E402
@@ -156,23 +138,23 @@ def blueprint(has_key: bool, continuous: bool = False) -> rrb.Blueprint:
     localisation error) and the events beside them."""
     planes = [
         rrb.Spatial2DView(
-            origin="field/plane_0", name="potential, no key" if has_key else "potential"
+            origin=E.FIELD_PLANES[0].path, name="potential, no key" if has_key else "potential"
         )
     ]
     if has_key:
-        planes.append(rrb.Spatial2DView(origin="field/plane_1", name="potential, with key"))
+        planes.append(rrb.Spatial2DView(origin=E.FIELD_PLANES[1].path, name="potential, with key"))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(rrb.Spatial2DView(origin="world", name="maze"), rrb.Horizontal(*planes)),
             rrb.Vertical(
-                rrb.Spatial3DView(origin="field/surface", name="surface"),
+                rrb.Spatial3DView(origin=E.SURFACE.path, name="surface"),
                 rrb.TimeSeriesView(origin="stats", name="per trial"),
                 *(
                     [rrb.TimeSeriesView(origin="localization", name="localisation error (m)")]
                     if continuous
                     else []
                 ),
-                rrb.TextLogView(origin="events", name="events"),
+                rrb.TextLogView(origin=E.EVENTS.path, name="events"),
             ),
         ),
         collapse_panels=True,
@@ -260,7 +242,7 @@ class Recorder:
         self._path: list[Any] = [self.frame.centre(*world.start)]
         meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
         self.rec.log(
-            "meta/run",
+            E.META.path,
             rr.TextDocument(json.dumps(meta, indent=2, default=str), media_type="text/markdown"),
             static=True,
         )
@@ -351,19 +333,19 @@ class Recorder:
         assert occ is not None
         res = occ.resolution
         self.rec.log(
-            "world/map", rr.Transform3D(scale=[res, res, 1.0]), rr.Image(occ.pixels), static=True
+            E.MAP.path, rr.Transform3D(scale=[res, res, 1.0]), rr.Image(occ.pixels), static=True
         )
         strips = [np.asarray(ring.coords) for ring in _rings(occ.walls)]
         if strips:
             self.rec.log(
-                "world/walls",
+                E.WALLS.path,
                 rr.LineStrips2D(strips, colors=[40, 40, 40], radii=res / 2),
                 static=True,
             )
         if occ.door is not None:
             x0, y0, x1, y1 = occ.door.bounds
             self.rec.log(
-                "world/door",
+                E.DOOR.path,
                 rr.Boxes2D(mins=[[x0, y0]], sizes=[[x1 - x0, y1 - y0]], colors=[150, 150, 150]),
                 static=True,
             )
@@ -372,13 +354,13 @@ class Recorder:
         w, s = self.world, self.frame.cell_size
         if self.continuous and w.has_lidar:  # the scan's look, once: its points are sent bare
             self.rec.log(
-                "world/robot/scan",
+                E.SCAN.path,
                 rr.Points2D.from_fields(radii=0.02, colors=[220, 40, 40]),
                 static=True,
             )
         if self.continuous and w.table("estimator").kind == "particle":  # the cloud's look
             self.rec.log(
-                "world/robot/particles",
+                E.PARTICLES.path,
                 rr.Points2D.from_fields(radii=0.008, colors=[60, 90, 220]),
                 static=True,
             )
@@ -387,28 +369,28 @@ class Recorder:
         else:
             mins, sizes = self._boxes(w.walls)
             self.rec.log(
-                "world/walls", rr.Boxes2D(mins=mins, sizes=sizes, colors=[40, 40, 40]), static=True
+                E.WALLS.path, rr.Boxes2D(mins=mins, sizes=sizes, colors=[40, 40, 40]), static=True
             )
         if w.doors and w.occupancy is None:
             mins, sizes = self._boxes(w.door_mask)
             self.rec.log(
-                "world/door",
+                E.DOOR.path,
                 rr.Boxes2D(mins=mins, sizes=sizes, colors=[150, 150, 150]),
                 static=True,
             )
-        for name, cell, colour in (
-            ("start", w.start, [31, 119, 180]),
-            ("key", w.key, [212, 160, 23]),
-            ("goal", w.goal, [44, 160, 44]),
+        for entity, label, cell, colour in (
+            (E.START, "S", w.start, [31, 119, 180]),
+            (E.KEY, "K", w.key, [212, 160, 23]),
+            (E.GOAL, "G", w.goal, [44, 160, 44]),
         ):
             if cell is not None:
                 self.rec.log(
-                    f"world/{name}",
+                    entity.path,
                     rr.Boxes2D(
                         mins=[[cell[1] * s, cell[0] * s]],
                         sizes=[[s, s]],
                         colors=[colour],
-                        labels=[name[0].upper()],
+                        labels=[label],
                     ),
                     static=True,
                 )
@@ -418,7 +400,7 @@ class Recorder:
         lines = [[[0, r * s], [cols * s, r * s]] for r in range(rows + 1)]
         lines += [[[c * s, 0], [c * s, rows * s]] for c in range(cols + 1)]
         self.rec.log(
-            "world/grid",
+            E.GRID_LINES.path,
             rr.LineStrips2D(lines, colors=[220, 220, 220], radii=0.01 * s),
             static=True,
         )
@@ -445,7 +427,7 @@ class Recorder:
         quad = vertex[:-1, :-1].ravel()
         top = DECADES_ABOVE
         for k, plane in enumerate(planes):
-            self.rec.log(f"field/plane_{k}", rr.Image(self._colours(plane)))
+            self.rec.log(E.FIELD_PLANES[k].path, rr.Image(self._colours(plane)))
             h = plane - self.lo
             h = np.clip(np.where(np.isfinite(plane), h, top), 0, top)
             base = k * vertex.size
@@ -457,7 +439,7 @@ class Recorder:
                 np.stack([q + 1, q + cols + 1, q + cols], 1),
             ]
         self.rec.log(
-            "field/surface",
+            E.SURFACE.path,
             rr.Mesh3D(
                 vertex_positions=np.concatenate(verts).astype(np.float32),
                 vertex_colors=np.concatenate(colours),
@@ -470,10 +452,10 @@ class Recorder:
         """A per-trial series logged after the fact (``compare``'s grid run, say)."""
         for i, v in enumerate(values):
             self.rec.set_time("trial", sequence=i + 1)
-            self.rec.log(f"stats/{name}", rr.Scalars(float(v)))
+            self.rec.log(E.stats_entity(name).path, rr.Scalars(float(v)))
 
     def event(self, text: str, level: str = "INFO") -> None:
-        self.rec.log("events", rr.TextLog(text, level=level))
+        self.rec.log(E.EVENTS.path, rr.TextLog(text, level=level))
 
     # ------------------------------------------------------------- run callbacks
 
@@ -572,7 +554,7 @@ class Recorder:
             if self.continuous:
                 idx.append(rr.TimeColumn("sim_time", duration=[e[1] for e in ev]))
             self.rec.send_columns(
-                "events",
+                E.EVENTS.path,
                 indexes=idx,
                 columns=rr.TextLog.columns(text=[e[2] for e in ev], level=[e[3] for e in ev]),
             )
@@ -580,7 +562,7 @@ class Recorder:
             w = np.array(self._waypoints, dtype=float)
             self._waypoints = []
             self.rec.send_columns(
-                "world/waypoint",
+                E.WAYPOINT.path,
                 indexes=[
                     rr.TimeColumn("trial", sequence=np.full(len(w), trial)),
                     rr.TimeColumn("step", sequence=w[:, 0].astype(np.int64)),
@@ -592,12 +574,12 @@ class Recorder:
             e = np.array(self._seen, dtype=float)
             self._seen = []
             self.rec.send_columns(
-                "world/estimate",
+                E.ESTIMATE.path,
                 indexes=[rr.TimeColumn("sim_time", duration=e[:, 0])],
                 columns=rr.Points2D.columns(positions=e[:, 1:3]),
             )
             self.rec.send_columns(
-                "localization/error_m",
+                E.LOCALIZATION_ERROR.path,
                 indexes=[rr.TimeColumn("sim_time", duration=e[:, 0])],
                 columns=rr.Scalars.columns(scalars=e[:, 4]),
             )
@@ -605,7 +587,7 @@ class Recorder:
             scans, self._scans = self._scans, []
             lengths = [len(p) for _, p in scans]
             self.rec.send_columns(
-                "world/robot/scan",
+                E.SCAN.path,
                 indexes=[
                     rr.TimeColumn("trial", sequence=np.full(len(scans), trial)),
                     rr.TimeColumn("sim_time", duration=[t for t, _ in scans]),
@@ -617,7 +599,7 @@ class Recorder:
         if self._clouds:
             clouds, self._clouds = self._clouds, []
             self.rec.send_columns(
-                "world/robot/particles",
+                E.PARTICLES.path,
                 indexes=[
                     rr.TimeColumn("trial", sequence=np.full(len(clouds), trial)),
                     rr.TimeColumn("sim_time", duration=[t for t, _ in clouds]),
@@ -633,18 +615,18 @@ class Recorder:
         if self.continuous:
             idx = [rr.TimeColumn("sim_time", duration=a[:, 0])]
             self.rec.send_columns(
-                "world/agent", indexes=idx, columns=rr.Points2D.columns(positions=a[:, 1:3])
+                E.AGENT.path, indexes=idx, columns=rr.Points2D.columns(positions=a[:, 1:3])
             )
             tips = 0.2 * np.stack([np.cos(a[:, 3]), np.sin(a[:, 3])], 1)
             self.rec.send_columns(
-                "world/heading",
+                E.HEADING.path,
                 indexes=idx,
                 columns=rr.Arrows2D.columns(origins=a[:, 1:3], vectors=tips),
             )
         else:
             idx = [rr.TimeColumn("step", sequence=a[:, 0].astype(np.int64))]
             self.rec.send_columns(
-                "world/agent", indexes=idx, columns=rr.Points2D.columns(positions=a[:, 1:3])
+                E.AGENT.path, indexes=idx, columns=rr.Points2D.columns(positions=a[:, 1:3])
             )
 
     def trial_end(
@@ -662,13 +644,13 @@ class Recorder:
         self.sim_time += sim_time
         self._time()
         self.rec.log(
-            "world/trajectory",
+            E.TRAJECTORY.path,
             rr.LineStrips2D([np.array(self._path, dtype=float)], radii=0.03 * self.frame.cell_size),
         )
         self._path = [self.frame.centre(*self.world.start)]
         if len(self._seen_path) > 1:
             self.rec.log(
-                "world/estimate_trajectory",
+                E.ESTIMATE_TRAJECTORY.path,
                 rr.LineStrips2D(
                     [np.array(self._seen_path, dtype=float)],
                     radii=0.02 * self.frame.cell_size,
@@ -678,7 +660,7 @@ class Recorder:
         self._seen_path = []
         self._next_scan = self._next_cloud = 0.0
         for name, value in (counts or {}).items():
-            self.rec.log(f"stats/{name}", rr.Scalars(float(value)))
+            self.rec.log(E.stats_entity(name).path, rr.Scalars(float(value)))
         extra = (
             f", {self._trial_events - EVENTS_PER_TRIAL} more fills not listed"
             if self._trial_events > EVENTS_PER_TRIAL
@@ -689,12 +671,14 @@ class Recorder:
             f"{collisions} collisions, {raised} local minima filled{extra}",
             "INFO" if outcome == "reached" else "WARN",
         )
-        self.rec.log("stats/steps", rr.Scalars(float(steps)))
-        self.rec.log("stats/collisions", rr.Scalars(float(collisions)))
-        self.rec.log("stats/raised", rr.Scalars(float(raised)))
+        self.rec.log(E.stats_entity("steps").path, rr.Scalars(float(steps)))
+        self.rec.log(E.stats_entity("collisions").path, rr.Scalars(float(collisions)))
+        self.rec.log(E.stats_entity("raised").path, rr.Scalars(float(raised)))
         now, then = as_potentials(field), self._untouched
         changed = (now.mantissa != then.mantissa) | (now.exponent != then.exponent)
-        self.rec.log("stats/raised_states", rr.Scalars(float(np.count_nonzero(changed))))
+        self.rec.log(
+            E.stats_entity("raised_states").path, rr.Scalars(float(np.count_nonzero(changed)))
+        )
         self.log_field(field)
         self.trial += 1
         self._trial_events = 0

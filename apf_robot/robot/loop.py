@@ -68,7 +68,7 @@ from apf_robot.robot.lidar import Lidar
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.particle import lidar_map
 from apf_robot.robot.recovery import Recovery
-from apf_robot.robot.trial import COUNTS, MAXIMA, ContinuousTrial
+from apf_robot.robot.trial import SERIES, ContinuousTrial
 
 __all__ = ["ContinuousRun", "ContinuousTrial", "run_continuous"]
 
@@ -474,10 +474,6 @@ class _Loop:
                 self.lifted,
                 self.learned,
                 tr.t,
-                counts={
-                    k: record[k]
-                    for k in (*COUNTS, *MAXIMA, "localization_error_mean_m")
-                    if k != "collisions"
-                },
+                counts={k: record[k] for k in SERIES},
             )
         return trial

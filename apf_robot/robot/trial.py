@@ -79,6 +79,9 @@ RECORD = tuple(f for f in dataclasses.fields(ContinuousTrial) if f.metadata.get(
 FIELDS = tuple(f.name for f in RECORD)
 COUNTS = tuple(f.name for f in RECORD if f.metadata["agg"] == COUNT)
 MAXIMA = tuple(f.name for f in RECORD if f.metadata["agg"] == MAX)
+# a recording's per-trial series of a robot trial (``stats/NAME``): every count and maximum,
+# and the mean localisation error; ``collisions`` is logged with the grid's own series
+SERIES = tuple(k for k in (*COUNTS, *MAXIMA, "localization_error_mean_m") if k != "collisions")
 _ARROW = {"int": "int64", "float": "float64", "str": "string"}
 KINDS = {f.name: _ARROW[str(f.type)] for f in RECORD}  # the sweep table's column types
 

@@ -531,7 +531,7 @@ class Recorder:
 
     def particles(self, t: float, cloud: np.ndarray) -> None:
         """The particle filter's cloud ``(n, 2)`` (m) after an update, ``t`` seconds into
-        the current trial; the first after each :data:`SCAN_PERIOD_S` of the trial's clock
+        the current trial; the first after each `SCAN_PERIOD_S` of the trial's clock
         is kept (as the scans)."""
         if t + 1e-9 < self._next_cloud:
             return

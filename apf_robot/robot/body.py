@@ -35,7 +35,7 @@ class Body:
     pose in that tick, or None when none was due (5 Hz: every fourth tick). The scan is taken
     before the estimate is updated, so the estimator can use it. With ``[estimator]
     measurement = "lidar"`` the estimator runs whatever the noise (``where``: the map and
-    lidar it matches, :func:`apf_robot.robot.particle.lidar_map`) and is corrected by the
+    lidar it matches, `apf_robot.robot.particle.lidar_map`) and is corrected by the
     scans alone.
     """
 

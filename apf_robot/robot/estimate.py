@@ -38,7 +38,7 @@ Both start at the true start pose: the robot knows where it starts.
 
 **``particle``** (with ``[estimator] measurement = "lidar"``): no pose measurement at all;
 the robot localises by matching its lidar scan against the map, with AMCL's models
-(:mod:`apf_robot.robot.particle`).
+(`apf_robot.robot.particle`).
 """
 
 from __future__ import annotations
@@ -273,7 +273,7 @@ def make_estimate(
     where: LidarMap | None = None,
 ) -> EKF | PoseEstimate | ParticleFilter:
     """The estimator ``params.kind`` names, at the start ``pose``; the particle filter
-    (:mod:`apf_robot.robot.particle`) needs ``where``, the map and lidar it matches."""
+    (`apf_robot.robot.particle`) needs ``where``, the map and lidar it matches."""
     if params.kind == "particle":
         from apf_robot.robot.particle import ParticleFilter
 

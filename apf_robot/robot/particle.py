@@ -5,12 +5,12 @@
 The three parts are Probabilistic Robotics' (Thrun, Burgard and Fox, 2005) with Nav2 AMCL's
 parameter names and defaults:
 
-- **motion**: :func:`sample_odometry`, the odometry motion model of table 5.6. The odometry
+- **motion**: `sample_odometry`, the odometry motion model of table 5.6. The odometry
   is the wheels' (what the encoders measured), integrated every control tick; between two
   filter updates its pose change is split into ``rot1, trans, rot2`` and every particle
   moves by a draw of it, with variances ``alpha1 rot1^2 + alpha2 trans^2`` (the rotations)
   and ``alpha3 trans^2 + alpha4 (rot1^2 + rot2^2)`` (the translation);
-- **sensor**: the likelihood field of table 6.3 (:class:`LikelihoodField`). ``max_beams`` of
+- **sensor**: the likelihood field of table 6.3 (`LikelihoodField`). ``max_beams`` of
   the scan's beams are used (Nav2's choice of every ``(beams - 1) // (max_beams - 1)``-th);
   a beam with no return (at ``range_max_m``, a dropout, or under ``range_min_m``) is
   skipped, as the book skips ``z_max``. A beam's end point at distance ``d`` from the
@@ -19,7 +19,7 @@ parameter names and defaults:
   its beams (table 6.3; Nav2 sums the cubes instead, an ad hoc flattening that costs
   precision). ``exp`` is Nav2's, without the Gaussian's normalising constant, so each
   factor is at most 1;
-- **resampling**: low-variance resampling (table 4.4, :func:`low_variance`) after every
+- **resampling**: low-variance resampling (table 4.4, `low_variance`) after every
   update.
 
 **When it updates** (AMCL's ``update_min_d`` and ``update_min_a``): a scan is used only once
@@ -30,7 +30,7 @@ updates the estimate is the last update's mean moved by the odometry since, as A
 used costs nothing.
 
 **The map it matches against** is the world's geometry, the very polygons the physics
-collides with (:mod:`apf_robot.robot.geometry`): walls, the frame around the map, and the
+collides with (`apf_robot.robot.geometry`): walls, the frame around the map, and the
 door while it is shut. ``d`` is the distance to the nearest obstacle *surface*, on both
 sides of it: a beam stops at a wall's surface, so an end point 5 cm inside a wall is as
 unlikely as one 5 cm in front of it. (With the book's distance to the nearest occupied
@@ -45,12 +45,12 @@ door's state at that moment.
 **The start** is known with the noise level's uncertainty: the cloud starts as
 ``N(start, diag(pose^2, pose^2, heading^2))`` (``[noise] pose`` and ``heading``); there is
 no global localisation. A push the robot felt spreads the cloud by the push's expected
-slide (as the EKF's process noise does, :mod:`apf_robot.robot.estimate`), and while the
+slide (as the EKF's process noise does, `apf_robot.robot.estimate`), and while the
 disc is pressed against a wall the odometry's forward motion is in doubt by its own size.
 
-The confidence gate reads :attr:`ParticleFilter.std_m`, the larger axis of the cloud's
+The confidence gate reads `ParticleFilter.std_m`, the larger axis of the cloud's
 position covariance at the last update. Every draw comes from the filter's own stream
-(:data:`apf_robot.method.seeding.LOCALIZATION`), so no other stream changes.
+(`apf_robot.method.seeding.LOCALIZATION`), so no other stream changes.
 """
 
 from __future__ import annotations
@@ -208,8 +208,8 @@ def lidar_map(
     seed: int,
     simulation: int,
 ) -> LidarMap:
-    """The :class:`LidarMap` of simulation ``simulation`` of the run whose noise seed is
-    ``seed``: its stream is :data:`~apf_robot.method.seeding.LOCALIZATION`."""
+    """The `LidarMap` of simulation ``simulation`` of the run whose noise seed is
+    ``seed``: its stream is `apf_robot.method.seeding.LOCALIZATION`."""
     field = likelihood_field(cworld, params, lidar.range_max_m)
     rng = seeding.stream(seed, simulation, seeding.LOCALIZATION)
     return LidarMap(field, lidar.beams, lidar.range_min_m, lidar.range_max_m, rng)
@@ -222,7 +222,7 @@ def odometry_delta(
     before: tuple[float, float, float], after: tuple[float, float, float]
 ) -> tuple[float, float, float]:
     """``(rot1, trans, rot2)`` (rad, m, rad) of the odometry's move from ``before`` to
-    ``after`` (table 5.6's first three lines). Below :data:`TINY_TRANS` metres ``rot1`` is
+    ``after`` (table 5.6's first three lines). Below `TINY_TRANS` metres ``rot1`` is
     0 (the direction of a tiny move is noise: Nav2's rule)."""
     dx, dy = after[0] - before[0], after[1] - before[1]
     trans = math.hypot(dx, dy)
@@ -244,7 +244,7 @@ def sample_odometry(
 
     Args:
         px, py, ph: the particles' poses (m, m, rad), each float64 ``(n,)``; not changed.
-        delta: ``(rot1, trans, rot2)`` from :func:`odometry_delta`.
+        delta: ``(rot1, trans, rot2)`` from `odometry_delta`.
         alphas: ``alpha1..alpha4``, the noise of rotation from rotation, rotation from
             translation, translation from translation, translation from rotation.
         normals: float64 ``(3, n)`` standard normal draws.
@@ -406,7 +406,7 @@ class ParticleFilter:
         noise: the noise table (its ``pose`` and ``heading``: the start's uncertainty).
         where: the world's likelihood field, the lidar (a scan has ``beams`` beams, beam
             ``i`` at ``2 pi i / beams`` from the heading; readings outside ``[range_min,
-            range_max)`` are not returns) and the filter's stream (:func:`lidar_map`).
+            range_max)`` are not returns) and the filter's stream (`lidar_map`).
     """
 
     odometry = True  # predicts from what the wheels did (their encoders)
@@ -458,7 +458,7 @@ class ParticleFilter:
     ) -> tuple[float, float, float]:
         """Integrate the odometry ``v`` (m/s), ``w`` (rad/s) over ``dt`` (s); the estimate:
         the last update's mean moved by the odometry since. ``z`` is unused (the scans come
-        through :meth:`scan`); ``pressed``: the disc touches a wall, so the odometry's
+        through `scan`); ``pressed``: the disc touches a wall, so the odometry's
         forward motion may not have happened."""
         h = self.oh
         if abs(w) > TINY_TURN:
@@ -495,7 +495,7 @@ class ParticleFilter:
         )
 
     def scan(self, ranges: np.ndarray, door_open: bool) -> bool:
-        """Offer a scan (``(beams,)`` ranges, m); it is used if :meth:`due`. Returns whether
+        """Offer a scan (``(beams,)`` ranges, m); it is used if `due`. Returns whether
         the filter updated. ``door_open``: which map to match it against."""
         self.scans += 1
         if not self.due():

@@ -29,7 +29,8 @@ layout (FrozenLake's ``desc``, CliffWalking's ``shape``), and builds the paper's
   are blocked. A move back to the start would leave the start as its own neighbour, and
   ``U(start) < U(start)`` never holds, so the planner could not raise it and would loop.
 
-Refused, each with one ``ValueError``: an environment without ``P`` or without a grid layout
+Refused, each with one `ArgumentError` (an `InputError`): an environment without ``P`` or
+without a grid layout
 (Taxi, say), a stochastic ``P`` (``is_slippery=True``: the planner assumes deterministic
 transitions), no single start state, and a reward (or termination, or landing elsewhere) that
 depends on the move rather than only on the state entered.
@@ -42,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from apf_robot.errors import ArgumentError
 from apf_robot.method.model import TabularModel
 from apf_robot.method.space import StateSpace
 
@@ -68,10 +70,10 @@ def _layout(env: Any, n: int, name: str) -> StateSpace:
     elif shape is not None and len(shape) == 2:
         rows, cols = (int(v) for v in shape)
     else:
-        raise ValueError(f"{name} has no grid layout (desc or shape); {SUPPORTED}")
+        raise ArgumentError(f"{name} has no grid layout (desc or shape); {SUPPORTED}")
     space = StateSpace(int(rows), int(cols))
     if space.n != n:
-        raise ValueError(
+        raise ArgumentError(
             f"{name}'s layout has {rows}x{cols} cells but P has {n} states, so its states "
             f"are not grid cells; {SUPPORTED}"
         )
@@ -89,7 +91,7 @@ def _transitions(
         for a in range(n_actions):
             outcomes = {(int(s2), float(r), bool(d)) for p, s2, r, d in P[s][a] if p > 0}
             if len(outcomes) != 1:
-                raise ValueError(
+                raise ArgumentError(
                     f"{name} is stochastic: action {a} in state {s} has {len(outcomes)} "
                     "outcomes; the water-flow planner assumes deterministic transitions "
                     "(make FrozenLake with is_slippery=False)"
@@ -108,10 +110,12 @@ def _directions(space: StateSpace, nxt: np.ndarray, name: str) -> np.ndarray:
         moves.pop((0, 0), None)
         delta = moves.most_common(1)[0][0] if moves else None
         if delta not in DIRECTIONS:
-            raise ValueError(f"{name}: action {a} is not a one-cell move on the grid; {SUPPORTED}")
+            raise ArgumentError(
+                f"{name}: action {a} is not a one-cell move on the grid; {SUPPORTED}"
+            )
         deltas.append(delta)
     if len(set(deltas)) != len(deltas):
-        raise ValueError(f"{name}: two actions make the same move; {SUPPORTED}")
+        raise ArgumentError(f"{name}: two actions make the same move; {SUPPORTED}")
     return np.array(deltas, dtype=np.int64)
 
 
@@ -122,7 +126,7 @@ def _entering(target: Any, inside: Any, values: Any, n: int, what: str, name: st
     for s in np.unique(t):
         vs = np.unique(v[t == s])
         if vs.size > 1:
-            raise ValueError(
+            raise ArgumentError(
                 f"{name}: the moves into state {s} differ in {what} ({vs.tolist()}); the "
                 f"model needs {what} to depend only on the state entered"
             )
@@ -144,7 +148,7 @@ def from_gymnasium(env: Any) -> TabularModel:
         The model, on a [`StateSpace`][apf_robot.method.space.StateSpace] of the env's grid.
 
     Raises:
-        ValueError: an env that is not supported: no grid layout or transition table
+        ArgumentError: an env that is not supported: no grid layout or transition table
             ``env.unwrapped.P``, a stochastic transition, an action that is not a one-cell
             move, two actions with the same move (the message names the supported envs).
     """
@@ -152,7 +156,7 @@ def from_gymnasium(env: Any) -> TabularModel:
     u = getattr(env, "unwrapped", env)
     P = getattr(u, "P", None)
     if not isinstance(P, dict) or not P:
-        raise ValueError(f"{name} has no transition table env.unwrapped.P; {SUPPORTED}")
+        raise ArgumentError(f"{name} has no transition table env.unwrapped.P; {SUPPORTED}")
     n = len(P)
     n_actions = len(P[0])
     space = _layout(env, n, name)
@@ -160,7 +164,7 @@ def from_gymnasium(env: Any) -> TabularModel:
 
     start_p = getattr(u, "initial_state_distrib", None)
     if start_p is None or np.count_nonzero(start_p) != 1:
-        raise ValueError(
+        raise ArgumentError(
             f"{name} has no single start state (initial_state_distrib); the model needs one"
         )
     start = int(np.flatnonzero(start_p)[0])
@@ -192,7 +196,7 @@ def from_gymnasium(env: Any) -> TabularModel:
     reward[failure] = -gain
     if (elsewhere & (R >= 0)).any():
         s = int(np.flatnonzero(elsewhere & (R >= 0))[0])
-        raise ValueError(
+        raise ArgumentError(
             f"{name}: moves into state {s} land elsewhere without a penalty; only penalised "
             f"jumps (CliffWalking's cliff) are supported"
         )

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apf_robot import params as P
+from apf_robot.errors import ArgumentError
 from apf_robot.method.model import TabularModel
 from apf_robot.method.space import StateSpace
 
@@ -470,9 +471,16 @@ def potential(
         ``(n_states,)`` float64: U(s), ``+inf`` at obstacles and repulsive sources.
 
     Raises:
-        ZeroDivisionError: ``rho0 == 0``; the arguments are not checked here (a world's
-            ``[field]`` table is, by `apf_robot.params`).
+        ArgumentError: ``model`` is not a `TabularModel`, or ``rho0`` or
+            ``quadratic_radius`` is outside its ``[field]`` range (`apf_robot.params`).
     """
+    if not isinstance(model, TabularModel):
+        raise ArgumentError(
+            f"model: must be a TabularModel (maze_model(world), from_gymnasium(env)), got "
+            f"{type(model).__name__}"
+        )
+    rho0 = P.argument("field", "rho0", rho0)
+    quadratic_radius = P.argument("field", "quadratic_radius", quadratic_radius)
     att = model.attractive_sources
     rep = model.repulsive_sources
     gains_att = np.abs(model.reward[att]).astype(float)

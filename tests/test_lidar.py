@@ -201,6 +201,8 @@ def test_apf_robot_jit_0_runs_the_plain_function(monkeypatch):
         ({"range_max_m": 0.0}, "[lidar] range_max_m must be in (0, 100]"),
         ({"range_max_m": math.inf}, "must be a finite number"),
         ({"door_open": 1}, "door_open must be True or False"),
+        ({"x": 100.0, "y": 100.0}, "(100, 100) m is outside the world's walls"),
+        ({"y": -50.0}, "is outside the world's walls"),
     ],
 )
 def test_bad_arguments_are_one_line_input_errors(kwargs, message):

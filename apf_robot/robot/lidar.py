@@ -286,7 +286,8 @@ def lidar_scan(
         ``range_max_m`` where nothing is hit within it.
 
     Raises:
-        InputError: one line, for a world of another type or a bad number.
+        InputError: one line, for a world of another type, a bad number, or a pose outside
+            the world's walls (where nothing could be hit).
     """
     if not isinstance(world, World | ContinuousWorld):
         raise InputError(
@@ -303,7 +304,16 @@ def lidar_scan(
             raise InputError(f"lidar_scan: {exc}") from None
     if not isinstance(door_open, bool | np.bool_):
         raise InputError(f"lidar_scan: door_open must be True or False, not {door_open!r}")
-    return caster_of(world).scan(x, y, theta, int(beams), float(range_max_m), bool(door_open))
+    caster = caster_of(world)
+    # beyond the walls' extent nothing is there to hit: every beam would read range_max_m,
+    # a silent wrong scan, so such a pose is refused
+    x1, y1 = caster.ox + caster.nx * caster.size, caster.oy + caster.ny * caster.size
+    if not (caster.ox <= x <= x1 and caster.oy <= y <= y1):
+        raise InputError(
+            f"lidar_scan: ({x:g}, {y:g}) m is outside the world's walls (x in "
+            f"[{caster.ox:g}, {x1:g}], y in [{caster.oy:g}, {y1:g}] m)"
+        )
+    return caster.scan(x, y, theta, int(beams), float(range_max_m), bool(door_open))
 
 
 # ------------------------------------------------------------------------------ sensing

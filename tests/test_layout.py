@@ -168,3 +168,15 @@ def test_the_method_reaches_no_further_into_the_package_than_errors_and_params()
                 todo.append(dep)
     outside = {m for m in seen if not m.startswith("apf_robot.method")} - {"apf_robot"}
     assert outside == {"apf_robot.errors", "apf_robot.messages", "apf_robot.params"}
+
+
+def test_the_package_holds_no_compiled_binary():
+    """The wheel is pure Python (py3-none-any, issue 23): a compiled extension in the
+    package tree (the old ahead-of-time build's ``_aot_*.so`` came back in a merge) would
+    ship in it, built for one platform, and nothing imports it."""
+    binary = [
+        str(f.relative_to(PACKAGE))
+        for f in PACKAGE.rglob("*")
+        if f.suffix in (".so", ".pyd", ".dylib", ".dll") and "__pycache__" not in f.parts
+    ]
+    assert binary == []

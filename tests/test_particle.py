@@ -397,3 +397,17 @@ def test_a_put_back_moves_the_cloud_and_widens_it():
     assert f.std_m == pytest.approx(0.05)
     assert np.sqrt(np.linalg.eigvalsh(np.cov(f.cloud.T)).max()) == pytest.approx(0.05, rel=0.1)
     assert f.due()
+
+
+def test_a_beams_likelihood_stays_finite_where_it_underflows():
+    """``z_hit exp(-d^2 / 2 sigma_hit^2) + z_rand / range_max`` underflows to 0 for a tiny
+    ``sigma_hit`` and ``z_rand`` (both in their ranges): its logarithm is then
+    ``log(z_rand / range_max)`` (the hit part is ``exp(-5e11)``), never ``-inf``, which
+    made every weight NaN and the run an internal error. Where nothing underflows the
+    value is the formula's."""
+    params = EstimatorParams(sigma_hit=1e-6, z_rand=5e-324)
+    got = pf.beam_log_p(np.array([1.0, 0.0]), params, 3.5)
+    assert got[0] == pytest.approx(math.log(5e-324) - math.log(3.5))
+    assert got[1] == pytest.approx(math.log(0.5))  # at the surface: z_hit, z_rand negligible
+    normal = pf.beam_log_p(np.array([0.3]), EstimatorParams(), 3.5)
+    assert normal[0] == pytest.approx(math.log(0.5 * math.exp(-0.09 / 0.08) + 0.5 / 3.5), rel=1e-14)

@@ -139,7 +139,16 @@ def beam_log_p(d: np.ndarray, params: EstimatorParams, range_max: float) -> np.n
     factor, Nav2's unnormalised Gaussian), ``d`` capped at ``laser_likelihood_max_dist``."""
     dd = np.minimum(d, params.laser_likelihood_max_dist)
     hit = params.z_hit * np.exp(-(dd * dd) / (2.0 * params.sigma_hit**2))
-    out: np.ndarray = np.log(hit + params.z_rand / range_max)
+    with np.errstate(divide="ignore"):
+        out: np.ndarray = np.log(hit + params.z_rand / range_max)
+    low = ~np.isfinite(out)
+    if low.any():  # hit + z_rand / range_max underflowed to 0 (a tiny sigma_hit and z_rand):
+        # the same value in logarithms, which stays finite since z_rand > 0, so no particle
+        # weighs 0 and the normalisation never divides 0 by 0
+        with np.errstate(divide="ignore"):
+            log_hit = np.log(params.z_hit) - (dd * dd) / (2.0 * params.sigma_hit**2)
+        log_rand = math.log(params.z_rand) - math.log(range_max)
+        out = np.where(low, np.logaddexp(log_hit, log_rand), out)
     return out
 
 

@@ -269,7 +269,8 @@ class EstimatorParams:
     # Nav2 AMCL's names; not its 0.2 default, which is for real wheels on real floors: here
     # the odometry is the wheels' own encoders, and at 0.2 the cloud outgrows the
     # confidence gate along corridors longer than the lidar's range (docs/robot.md measures
-    # both: 0 % of key_door's trials reached at 0.2, 100 % at 0.01, medium and high noise)
+    # both: 0 % of key_door's trials reached at 0.2 at medium noise, the only level measured
+    # with it; 100 % at 0.01, at medium and at high)
     alpha1: float = setting(
         0.01, 0, 10, doc="particle only: rotation noise from rotation (odometry motion model)"
     )

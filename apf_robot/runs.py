@@ -337,8 +337,9 @@ class RobotRun:
         seed: the run's seed.
         parameters: what the run's document records: the grid's (``rho0``, ``fill_speed``, ...,
             see [`GridRun`][apf_robot.runs.GridRun]), each robot table (``continuous``,
-            ``robot``, ``controller``, ``recovery``, ``estimator``, ``noise``: lengths in
-            metres, times in seconds, angles in radians), ``noise_level`` (its name or None)
+            ``robot``, ``controller``, ``recovery``, ``estimator``, ``noise``, and ``lidar``
+            when the robot has one: lengths in metres, times in seconds, angles in radians),
+            ``noise_level`` (its name or None)
             and ``load_field``.
         optimal_steps: the breadth-first optimum from the start (decisions), or None.
         run: the `apf_robot.robot.loop.ContinuousRun`: ``trials`` (one record each), the

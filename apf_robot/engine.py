@@ -28,13 +28,15 @@ and `describe` says so.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import functools
 import hashlib
 import importlib.util
 import os
 import sys
 import types
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, Literal, ParamSpec, TypeVar, cast
 
@@ -301,10 +303,38 @@ def _compile(fn: types.FunctionType, parallel: bool) -> Any:
     return numba.njit(cache=False, parallel=parallel)(copy)
 
 
+# the copy `jit` kernels run inside `using` (None: the process's, `default`)
+_USING: contextvars.ContextVar[str | None] = contextvars.ContextVar(
+    "apf_robot_engine", default=None
+)
+
+
+@contextlib.contextmanager
+def using(engine: Engine, where: str = "engine") -> Iterator[None]:
+    """Run the `jit` kernels called inside on ``engine``'s copy: a public function's
+    ``engine=`` for the kernels it does not run through `start` (the robot's lidar and
+    particle filter).
+
+    Args:
+        engine: ``"auto"`` (the process's copy, `default`), ``"python"`` or ``"numba"``.
+        where: the function it was given to, for messages.
+
+    Raises:
+        InputError: as `start`, before anything runs.
+    """
+    copy = None if check(engine, where) == "auto" else start(engine, where)
+    token = _USING.set(copy)
+    try:
+        yield
+    finally:
+        _USING.reset(token)
+
+
 class Jit:
     """A plain kernel that runs as numba's compiled copy when the engine is numba, as
     itself when it is plain Python (`jit`). The choice is made at its first call
-    (`default`), so importing a module of such kernels never imports numba."""
+    (`default`), so importing a module of such kernels never imports numba; inside
+    `using` the caller's engine chooses instead."""
 
     def __init__(self, fn: Callable[..., Any]):
         self.py_func = fn
@@ -312,6 +342,9 @@ class Jit:
         functools.update_wrapper(self, fn)
 
     def __call__(self, *args: Any) -> Any:
+        forced = _USING.get()
+        if forced is not None:
+            return (self.py_func if forced == "python" else numba_copy(self.py_func))(*args)
         if self._run is None:
             self._run = numba_copy(self.py_func) if default() == "numba" else self.py_func
         return self._run(*args)

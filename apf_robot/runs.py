@@ -419,6 +419,7 @@ def with_noise(
     return world.with_params(noise={**values, **(keys or {})}), level
 
 
+@E.takes_engine
 def run_robot(
     world: World | str | Path,
     *,
@@ -433,6 +434,7 @@ def run_robot(
     record_poses: bool = False,
     progress: Callable[[int], None] | None = None,
     observer: Observer | None = None,
+    engine: E.Engine = "auto",
     **overrides: Any,
 ) -> RobotRun:
     """Drive (and learn on) the simulated robot: ``trials`` trials of one simulation.
@@ -460,6 +462,9 @@ def run_robot(
         record_poses: keep every trial's poses (metres, radians).
         progress: called with the number of trials just finished.
         observer: told of each decision and control step (a `Recorder`, say).
+        engine: the copy of the robot's kernels (the lidar's ray march, the particle
+            filter's), ``"auto"``, ``"python"`` or ``"numba"``
+            ([`apf_robot.engine`][apf_robot.engine]).
         **overrides: any key of the ``[field]``, ``[planner]``, ``[continuous]``,
             ``[robot]``, ``[controller]``, ``[recovery]``, ``[estimator]`` or ``[lidar]``
             tables (``kind="constant_gain"``, ``cell_size=0.4`` in metres, ``beams=180``;
@@ -473,7 +478,8 @@ def run_robot(
         InputError: a bad argument, before any work: a bad world file or noise level
             ([`WorldError`][apf_robot.errors.WorldError]), a field file that is not this
             world's ([`FieldFileError`][apf_robot.errors.FieldFileError]), a world larger than
-            the memory budget ([`BudgetError`][apf_robot.errors.BudgetError]).
+            the memory budget ([`BudgetError`][apf_robot.errors.BudgetError]), a bad
+            ``engine`` (or ``"numba"`` where numba cannot run).
         ParameterError: an override that is no parameter of the allowed tables (also a
             ``TypeError``).
         ArgumentError: a count or seed out of range, a ``field`` array of another shape than
@@ -485,6 +491,8 @@ def run_robot(
     _counts(trials=trials, seed=seed, max_steps=max_steps, simulation=simulation)
     if noise_seed is not None:
         P.count("seed", noise_seed, "noise_seed")
+    if engine != "auto":  # "numba" where it cannot run is refused before any work
+        E.start(engine, "run_robot")
     world = world if isinstance(world, World) else load_world(world)
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
     world, level = with_noise(world, noise)
@@ -498,19 +506,20 @@ def run_robot(
         lambda: world_field(world, model),
         world_identity(world.cells),
     )
-    run = run_continuous(
-        world,
-        start,
-        trials=trials,
-        max_steps=max_steps,
-        seed=seed,
-        simulation=simulation,
-        noise_seed=noise_seed,
-        model=model,
-        record_poses=record_poses,
-        progress=progress,
-        observer=observer,
-    )
+    with E.using(engine, "run_robot"):
+        run = run_continuous(
+            world,
+            start,
+            trials=trials,
+            max_steps=max_steps,
+            seed=seed,
+            simulation=simulation,
+            noise_seed=noise_seed,
+            model=model,
+            record_poses=record_poses,
+            progress=progress,
+            observer=observer,
+        )
     parameters = grid_parameters(world, world.table("field"), world.table("planner"), max_steps)
     parameters.update(robot_parameters(world))
     parameters["noise_level"] = level
@@ -645,7 +654,8 @@ def compare(
             (see [`prepare`][apf_robot.runs.prepare]).
         field: the starting field ``(n_states,)``, when the caller has built it; by default
             the world's own.
-        engine: the grid run's kernels' copy, ``"auto"``, ``"python"`` or ``"numba"``
+        engine: the kernels' copy of all three runs (the grid's learners, the robot's
+            lidar and particle filter), ``"auto"``, ``"python"`` or ``"numba"``
             ([`apf_robot.engine`][apf_robot.engine]).
 
     Returns:
@@ -682,6 +692,7 @@ def compare(
         model=model,
         progress=progress,
         observer=observer,
+        engine=engine,
     )
     transfer = run_robot(
         world,
@@ -691,5 +702,6 @@ def compare(
         field=grid.result.learned()[0],
         noise=noise,
         model=model,
+        engine=engine,
     )
     return Comparison(world, seed, grid, robot, transfer, trials)

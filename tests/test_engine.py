@@ -14,7 +14,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from apf_robot import compare, engine, load_world, maze_model, potential, run_grid
+from apf_robot import (
+    compare,
+    engine,
+    load_world,
+    maze_model,
+    potential,
+    run_grid,
+    run_robot,
+)
 from apf_robot.errors import InputError
 from apf_robot.grid import baselines as B
 from apf_robot.grid.baselines import run_random_walk
@@ -46,6 +54,7 @@ def calls(m, f):
         "run_plain_apf": lambda **x: B.run_plain_apf(m, f, **kw, **x),
         "run_grid": lambda **x: run_grid("key_door", trials=50, **x),
         "compare": lambda **x: compare("key_door", trials=50, **x),
+        "run_robot": lambda **x: run_robot("key_door", trials=50, **x),
         "run_baselines": lambda **x: run_baselines(
             m, f, **kw, fill_speed=2.0, optimal=m.optimal_steps, **x
         ),
@@ -139,6 +148,43 @@ def test_a_short_auto_run_never_imports_numba():
     )
     used, imported, decisions = _fresh(code)
     assert used == "python" and not imported and 0 < decisions < engine.JIT_AFTER
+
+
+LIDAR_ROBOT = (
+    "from apf_robot import load_world\n"
+    "w = load_world('key_door').with_params(lidar={'beams': 90},"
+    " estimator={'kind': 'particle', 'measurement': 'lidar'})\n"
+)
+
+
+@needs_numba
+def test_the_robots_kernels_follow_engine_python():
+    """A lidar robot's kernels (ray march, particle filter) are `jit` kernels: with
+    ``engine="python"`` neither run_robot nor compare imports numba, though numba is there
+    and allowed; without ``engine=`` the process's choice (numba) still holds."""
+    code = LIDAR_ROBOT + (
+        "import json, sys\n"
+        "from apf_robot import compare, run_robot\n"
+        "a = run_robot(w, trials=1, max_steps=8, seed=1, engine='python')\n"
+        "c = compare(w, trials=1, max_steps=8, seed=1, engine='python')\n"
+        "print(json.dumps(['numba' in sys.modules, a.trials[0].to_dict()]))\n"
+    )
+    imported, plain = _fresh(code, APF_ROBOT_JIT="1")
+    assert not imported
+    code = LIDAR_ROBOT + (
+        "import json, sys\n"
+        "from apf_robot import run_robot\n"
+        "a = run_robot(w, trials=1, max_steps=8, seed=1)\n"
+        "print(json.dumps(['numba' in sys.modules, a.trials[0].to_dict()]))\n"
+    )
+    imported, compiled = _fresh(code, APF_ROBOT_JIT="1")
+    assert imported and compiled == plain  # the same trial, bit for bit, either copy
+
+
+def test_run_robot_refuses_numba_under_APF_ROBOT_JIT_0_before_any_work(monkeypatch):
+    monkeypatch.setenv("APF_ROBOT_JIT", "0")
+    with pytest.raises(InputError, match="run_robot: engine='numba' but APF_ROBOT_JIT=0"):
+        run_robot("key_door", trials=1, engine="numba", cell_size=1e9)  # would be refused later
 
 
 @needs_numba

@@ -179,6 +179,16 @@ def test_the_compiled_and_the_plain_python_march_give_the_same_ranges(monkeypatc
     assert np.isnan(again).any() and np.isfinite(again).any()
 
 
+def test_lidar_scan_takes_the_engine_and_gives_the_same_ranges_on_either():
+    """``engine="python"`` runs the plain march whatever the process's engine; the box room's
+    ranges by hand are the same as ``"auto"``'s (and numba's, when installed)."""
+    w = world_from(BOX)
+    by_hand = [1.5, 1.0, 1.5, 1.0]  # from (2.0, 1.5) in the room [0.5, 3.5] x [0.5, 2.5]
+    plain = apf_robot.lidar_scan(w, 2.0, 1.5, 0.0, beams=4, engine="python")
+    assert plain.tolist() == pytest.approx(by_hand)
+    assert np.array_equal(plain, apf_robot.lidar_scan(w, 2.0, 1.5, 0.0, beams=4))
+
+
 def test_apf_robot_jit_0_runs_the_plain_function(monkeypatch):
     monkeypatch.setenv("APF_ROBOT_JIT", "0")
     k = L.jit(L._cast.py_func)
@@ -201,6 +211,7 @@ def test_apf_robot_jit_0_runs_the_plain_function(monkeypatch):
         ({"range_max_m": 0.0}, "[lidar] range_max_m must be in (0, 100]"),
         ({"range_max_m": math.inf}, "must be a finite number"),
         ({"door_open": 1}, "door_open must be True or False"),
+        ({"engine": "jit"}, "engine='jit' is not one of 'auto', 'python', 'numba'"),
     ],
 )
 def test_bad_arguments_are_one_line_input_errors(kwargs, message):

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from apf_robot import engine as E
 from apf_robot import params as P
 from apf_robot.engine import jit
 from apf_robot.errors import InputError
@@ -260,6 +261,7 @@ def lidar_scan(
     beams: int = 360,
     range_max_m: float = 3.5,
     door_open: bool = False,
+    engine: E.Engine = "auto",
 ) -> np.ndarray:
     """A noiseless lidar scan of ``world`` from ``(x, y)`` with heading ``theta``.
 
@@ -280,13 +282,16 @@ def lidar_scan(
             at ``theta + 2 pi i / beams`` (counter-clockwise).
         range_max_m: the longest range (m), in ``(0, 100]``.
         door_open: cast through the door (once the key is held).
+        engine: the ray march's copy, ``"auto"`` (the process's), ``"python"`` or
+            ``"numba"`` ([`apf_robot.engine`][apf_robot.engine]); the ranges are the same.
 
     Returns:
         ``(beams,)`` float64: the distance (m) to the nearest hit along each beam,
         ``range_max_m`` where nothing is hit within it.
 
     Raises:
-        InputError: one line, for a world of another type or a bad number.
+        InputError: one line, for a world of another type, a bad number or a bad
+            ``engine``.
     """
     if not isinstance(world, World | ContinuousWorld):
         raise InputError(
@@ -303,7 +308,8 @@ def lidar_scan(
             raise InputError(f"lidar_scan: {exc}") from None
     if not isinstance(door_open, bool | np.bool_):
         raise InputError(f"lidar_scan: door_open must be True or False, not {door_open!r}")
-    return caster_of(world).scan(x, y, theta, int(beams), float(range_max_m), bool(door_open))
+    with E.using(engine, "lidar_scan"):
+        return caster_of(world).scan(x, y, theta, int(beams), float(range_max_m), bool(door_open))
 
 
 # ------------------------------------------------------------------------------ sensing

@@ -17,6 +17,10 @@ from apf_robot.method.planner import DecisionStream
 from apf_robot.method.space import StateSpace
 
 MODEL_BYTES_PER_STATE = 160
+# The particle filter's likelihood field (apf_robot.robot.particle) at its build's peak, per
+# raster cell: measured 261 bytes (peak RSS growth, key_door and big_maze alike: the raster's
+# coordinates, shapely's points, the distances and both fields); the figure keeps a margin
+FIELD_BYTES_PER_CELL = 300
 
 MEMORY_GB_DEFAULT = 8.0
 MEMORY_GB_RANGE = (0.001, 1e6)  # 1 MB to 1 PB
@@ -122,3 +126,16 @@ def check_baselines(n_states: int, n_actions: int, simulations: int, trials: int
     ``n_actions`` values per simulation) and LRTA*'s h table."""
     check_budget(n_states, simulations, trials)  # the method, LRTA*, plain descent
     check_budget(n_states * n_actions, simulations, trials)  # Q-learning
+
+
+def check_likelihood_field(where: str, rows: int, cols: int) -> None:
+    """Refuse, before it is built, a particle filter's likelihood field of ``rows`` x
+    ``cols`` raster cells that would need more than the memory budget."""
+    need = rows * cols * FIELD_BYTES_PER_CELL
+    budget = memory_budget()
+    if need > budget:
+        raise BudgetError(
+            f"{where}: the particle filter's likelihood field ({rows:,} x {cols:,} cells of "
+            f"2.5 cm) needs about {size(need)}, more than the {size(budget)} budget; use a "
+            "smaller map (or raise APF_ROBOT_MEMORY_GB)"
+        )

@@ -324,6 +324,29 @@ def test_run_continuous_refuses_an_ekf_on_the_lidar_before_any_work():
         )  # fmt: skip
 
 
+def test_a_likelihood_field_beyond_the_memory_budget_is_refused_before_it_is_built(
+    monkeypatch,
+):
+    """key_door's raster is (14 + 1) / 0.025 = 600 columns by (12.5 + 1) / 0.025 = 540 rows
+    of 2.5 cm: 324,000 cells, about 97 MB at 300 bytes each, over a 10 MB budget. A map
+    many times larger would otherwise run out of memory as an internal error."""
+    from collections import OrderedDict
+
+    from apf_robot.errors import BudgetError
+
+    monkeypatch.setattr(pf, "_CACHE", OrderedDict())  # not built by an earlier test
+    monkeypatch.setenv("APF_ROBOT_MEMORY_GB", "0.01")
+    w = load_world("key_door").with_params(
+        lidar={"beams": 90}, estimator={"kind": "particle", "measurement": "lidar"}
+    )
+    model = maze_model(w)
+    with pytest.raises(BudgetError) as err:
+        run_continuous(w, potential(model), trials=1, max_steps=10, seed=0, model=model)
+    said = str(err.value)
+    assert "likelihood field (540 x 600 cells" in said and "97.2 MB" in said
+    assert said.startswith(str(w.source)) and "\n" not in said
+
+
 def test_a_lidar_robots_recording_shows_the_cloud_and_the_error(tmp_path):
     pytest.importorskip("rerun")
     from rerun.chunk import RrdReader

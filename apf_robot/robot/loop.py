@@ -248,7 +248,7 @@ class _Loop:
         # the robot acts on an estimate (not the truth): pose noise, or the lidar's localisation
         self.believes = self.noise.sensing_on or estimator.measurement == "lidar"
         self.where = (
-            lidar_map(self.cworld, estimator, lidar, noise_seed, simulation)
+            lidar_map(self.cworld, estimator, lidar, noise_seed, simulation, world.source)
             if lidar is not None and estimator.measurement == "lidar"
             else None
         )

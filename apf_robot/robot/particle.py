@@ -62,6 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from apf_robot.budget import check_likelihood_field
 from apf_robot.engine import jit
 from apf_robot.method import seeding
 from apf_robot.params import EstimatorParams, LidarParams, NoiseParams, RobotParams
@@ -153,12 +154,17 @@ def beam_log_p(d: np.ndarray, params: EstimatorParams, range_max: float) -> np.n
 
 
 def likelihood_field(
-    cworld: ContinuousWorld, params: EstimatorParams, range_max: float
+    cworld: ContinuousWorld, params: EstimatorParams, range_max: float, where: str = "world"
 ) -> LikelihoodField:
     """The likelihood fields (door shut and open) of ``cworld`` for a lidar of range
     ``range_max`` (m). Built once per world and kept for the process's next runs on the
     same geometry (about 0.3 s for key_door, 0.7 s for the office map, on this project's
-    2-core machine)."""
+    2-core machine).
+
+    Raises:
+        BudgetError: a raster larger than the memory budget (``where`` names the world),
+            before it is built.
+    """
     obstacles = shapely.union_all([cworld.walls, cworld.outside])
     key = (
         shapely.to_wkb(obstacles),
@@ -178,6 +184,7 @@ def likelihood_field(
     x0, y0 = -FIELD_PAD, -FIELD_PAD
     cols = math.ceil((w + 2 * FIELD_PAD) / res)
     rows = math.ceil((h + 2 * FIELD_PAD) / res)
+    check_likelihood_field(where, rows, cols)
     opened = distance_raster(obstacles, x0, y0, res, rows, cols)
     if cworld.door.is_empty:
         shut = opened
@@ -216,10 +223,12 @@ def lidar_map(
     lidar: LidarParams,
     seed: int,
     simulation: int,
+    where: str = "world",
 ) -> LidarMap:
     """The `LidarMap` of simulation ``simulation`` of the run whose noise seed is
-    ``seed``: its stream is `apf_robot.method.seeding.LOCALIZATION`."""
-    field = likelihood_field(cworld, params, lidar.range_max_m)
+    ``seed``: its stream is `apf_robot.method.seeding.LOCALIZATION`. ``where`` names the
+    world in a `likelihood_field`'s budget error."""
+    field = likelihood_field(cworld, params, lidar.range_max_m, where)
     rng = seeding.stream(seed, simulation, seeding.LOCALIZATION)
     return LidarMap(field, lidar.beams, lidar.range_min_m, lidar.range_max_m, rng)
 

@@ -131,7 +131,9 @@ def check_baselines(n_states: int, n_actions: int, simulations: int, trials: int
 def check_likelihood_field(where: str, rows: int, cols: int) -> None:
     """Refuse, before it is built, a particle filter's likelihood field of ``rows`` x
     ``cols`` raster cells that would need more than the memory budget."""
-    need = rows * cols * FIELD_BYTES_PER_CELL
+    import math
+
+    need = math.prod((rows, cols, FIELD_BYTES_PER_CELL))  # bytes: cells times their cost
     budget = memory_budget()
     if need > budget:
         raise BudgetError(

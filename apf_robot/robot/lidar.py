@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from apf_robot import engine as E
 from apf_robot import params as P
 from apf_robot.engine import jit
 from apf_robot.errors import InputError
@@ -260,6 +261,7 @@ def lidar_scan(
     beams: int = 360,
     range_max_m: float = 3.5,
     door_open: bool = False,
+    engine: E.Engine = "auto",
 ) -> np.ndarray:
     """A noiseless lidar scan of ``world`` from ``(x, y)`` with heading ``theta``.
 
@@ -280,14 +282,16 @@ def lidar_scan(
             at ``theta + 2 pi i / beams`` (counter-clockwise).
         range_max_m: the longest range (m), in ``(0, 100]``.
         door_open: cast through the door (once the key is held).
+        engine: the ray march's copy, ``"auto"`` (the process's), ``"python"`` or
+            ``"numba"`` ([`apf_robot.engine`][apf_robot.engine]); the ranges are the same.
 
     Returns:
         ``(beams,)`` float64: the distance (m) to the nearest hit along each beam,
         ``range_max_m`` where nothing is hit within it.
 
     Raises:
-        InputError: one line, for a world of another type, a bad number, or a pose outside
-            the world's walls (where nothing could be hit).
+        InputError: one line, for a world of another type, a bad number, a bad ``engine``,
+            or a pose outside the world's walls (where nothing could be hit).
     """
     if not isinstance(world, World | ContinuousWorld):
         raise InputError(
@@ -304,6 +308,7 @@ def lidar_scan(
             raise InputError(f"lidar_scan: {exc}") from None
     if not isinstance(door_open, bool | np.bool_):
         raise InputError(f"lidar_scan: door_open must be True or False, not {door_open!r}")
+    E.check(engine, "lidar_scan")  # before the caster is built: no work for a bad engine
     caster = caster_of(world)
     # beyond the walls' extent nothing is there to hit: every beam would read range_max_m,
     # a silent wrong scan, so such a pose is refused
@@ -313,7 +318,8 @@ def lidar_scan(
             f"lidar_scan: ({x:g}, {y:g}) m is outside the world's walls (x in "
             f"[{caster.ox:g}, {x1:g}], y in [{caster.oy:g}, {y1:g}] m)"
         )
-    return caster.scan(x, y, theta, int(beams), float(range_max_m), bool(door_open))
+    with E.using(engine, "lidar_scan"):
+        return caster.scan(x, y, theta, int(beams), float(range_max_m), bool(door_open))
 
 
 # ------------------------------------------------------------------------------ sensing

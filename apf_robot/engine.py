@@ -15,9 +15,11 @@ the same parameter, ``engine``:
 - ``"numba"``: numba's copy from the first decision; an [`InputError`][apf_robot.errors.InputError]
   when numba cannot be used here.
 
-The environment variable ``APF_ROBOT_JIT`` (read at each choice) is ``1`` (the default:
-as above) or ``0``: numba is never imported, ``"auto"`` means plain Python and ``"numba"``
-is refused. Any other value is an [`InputError`][apf_robot.errors.InputError].
+The environment variable ``APF_ROBOT_JIT`` is ``1`` (the default: as above) or ``0``:
+numba is never imported, ``"auto"`` means plain Python and ``"numba"`` is refused. A grid
+run reads it when it chooses its copy; a `jit` kernel called outside a `using` block
+reads it at its first call and keeps that copy for the process. Any other value is an
+[`InputError`][apf_robot.errors.InputError].
 
 numba keeps each compilation in its own disk cache (``cache=True``): in ``__pycache__``
 beside the source when that is writable, else in numba's user cache directory;

@@ -218,7 +218,7 @@ def _cache_where() -> str:
 
 # --------------------------------------------------------------------- numba's copies
 
-_COPIES: dict[tuple[Callable[..., Any], bool], Any] = {}
+_COPIES: dict[tuple[Callable[..., Any], bool, bool], Any] = {}
 _UNCACHED: list[str] = []  # why numba's disk cache could not be used, once it could not
 
 
@@ -260,17 +260,24 @@ def _tag(files: frozenset[str]) -> str:
     return digest.hexdigest()[:12]
 
 
-def numba_copy(fn: Callable[..., Any], parallel: bool = False) -> Any:
+def numba_copy(fn: Callable[..., Any], parallel: bool = False, inline: bool = False) -> Any:
     """numba's compiled copy of plain function ``fn``, from numba's disk cache when it
     holds one.
 
     Every package function ``fn`` calls by a global name is compiled too and called in
     its place (transitively), so a kernel and its helpers stay plain Python in the source.
+    Those callees are inlined into their caller at numba's IR level (``inline="always"``):
+    numba compiles each function into a library of its own, and a call across libraries is
+    not inlined by LLVM, which made the water-flow kernel's call of `decide_scaled` (and its
+    helpers) cost about half as much again as the rule written out in its loop
+    (docs/speed.md). Inlining changes no arithmetic: the copies' decisions stay equal to the
+    plain functions', bit for bit (tested).
 
     Args:
         fn: a plain function (or a `jit` wrapper's).
         parallel: compile ``fn``'s ``prange`` (a global it names; ``range`` in plain
             Python) as numba's parallel loop, spreading it over the cores.
+        inline: the copy a caller inlines (``fn`` is a callee), not one called on its own.
 
     Returns:
         A numba dispatcher, compiled for each argument type at its first call.
@@ -278,31 +285,34 @@ def numba_copy(fn: Callable[..., Any], parallel: bool = False) -> Any:
     Raises:
         ImportError: numba is not installed (callers ask `start` first).
     """
-    key = (fn, parallel)
+    key = (fn, parallel, inline)
     if key not in _COPIES:
-        _COPIES[key] = _compile(cast(types.FunctionType, fn), parallel)
+        _COPIES[key] = _compile(cast(types.FunctionType, fn), parallel, inline)
     return _COPIES[key]
 
 
-def _compile(fn: types.FunctionType, parallel: bool) -> Any:
+def _compile(fn: types.FunctionType, parallel: bool, inline: bool) -> Any:
     import numba
 
     glob = dict(fn.__globals__)
     for name, callee in _callees(fn).items():
-        glob[name] = numba_copy(callee)
+        glob[name] = numba_copy(callee, inline=True)
     if parallel:
         glob["prange"] = numba.prange
     copy = types.FunctionType(fn.__code__, glob, fn.__name__, fn.__defaults__, fn.__closure__)
     tag = _tag(frozenset(_sources(fn) | {__file__}))  # this file: how they are compiled
-    copy.__qualname__ = f"{fn.__qualname__}_{tag}{'_par' if parallel else ''}"
+    copy.__qualname__ = (
+        f"{fn.__qualname__}_{tag}{'_par' if parallel else ''}{'_in' if inline else ''}"
+    )
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
+    how: Literal["always", "never"] = "always" if inline else "never"
     if not _UNCACHED:
         try:
-            return numba.njit(cache=True, parallel=parallel)(copy)
+            return numba.njit(cache=True, parallel=parallel, inline=how)(copy)
         except RuntimeError as exc:  # "cannot cache function ...: no locator available"
             _UNCACHED.append(" ".join(str(exc).split())[:200])
-    return numba.njit(cache=False, parallel=parallel)(copy)
+    return numba.njit(cache=False, parallel=parallel, inline=how)(copy)
 
 
 # the copy `jit` kernels run inside `using` (None: the process's, `default`)

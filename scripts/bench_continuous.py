@@ -23,6 +23,7 @@ from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
 from apf_robot.method.field import potential
+from apf_robot.overrides import with_lidar
 from apf_robot.params import NOISE_LEVELS, RobotParams
 from apf_robot.robot.geometry import build
 from apf_robot.robot.loop import run_continuous
@@ -46,10 +47,7 @@ def main() -> int:
         f"{os.cpu_count()} cores; key_door; best of {a.repeat} repeats; absolute figures "
         "are machine-specific, ratios are measured in the same run"
     )
-    lidar = world.with_params(
-        lidar={"beams": 360},
-        estimator={"kind": "particle", "measurement": "lidar"},
-    )
+    lidar = with_lidar(world)  # the [lidar] defaults, the particle filter on the scans
     # compile the lidar's and the filter's kernels (numba's first call) outside the timing
     run_continuous(lidar, learned, trials=1, max_steps=10000, seed=0, model=model)
     rates: dict[tuple[str, str], float] = {}

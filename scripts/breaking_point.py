@@ -30,6 +30,7 @@ from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
 from apf_robot.method.field import potential
 from apf_robot.outcomes import REACHED
+from apf_robot.overrides import with_lidar
 from apf_robot.params import EstimatorParams, RecoveryParams, noise_level
 from apf_robot.robot.loop import run_continuous
 
@@ -50,10 +51,7 @@ def drive(args):
         fill_speed=world.param("planner", "fill_speed"),
     ).fields[0]
     if kind == LIDAR_ROBOT:  # the lidar robot: it localises from its scans, not a pose fix
-        world = world.with_params(
-            lidar={"beams": 360},  # the table's defaults: any key gives the world its lidar
-            estimator={"kind": "particle", "measurement": "lidar"},
-        )
+        world = with_lidar(world)  # the table's defaults, the particle filter on the scans
         estimator = dataclasses.replace(world.table("estimator"), confidence_m=confidence)
     else:
         estimator = EstimatorParams(kind=kind, confidence_m=confidence)

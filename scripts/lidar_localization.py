@@ -35,6 +35,7 @@ from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
 from apf_robot.method.field import potential
 from apf_robot.outcomes import REACHED
+from apf_robot.overrides import with_lidar
 from apf_robot.params import noise_level
 from apf_robot.robot.loop import run_continuous
 
@@ -52,10 +53,9 @@ def drive(args):
         seed=seed,
         fill_speed=world.param("planner", "fill_speed"),
     ).fields[0]
-    lidar = world.with_params(
-        lidar={"beams": 360},  # the table's defaults: any key gives the world its lidar
-        estimator={"kind": "particle", "measurement": "lidar", **extra},
-    )
+    lidar = with_lidar(world)  # the table's defaults, the particle filter on the scans
+    if extra:
+        lidar = lidar.with_params(estimator=extra)
     params = world.table("continuous")
     if limit:
         params = dataclasses.replace(params, time_limit_s=limit)

@@ -543,6 +543,20 @@ class Recorder:
         misreport, recovery, ...); the kinds that signal trouble are logged as warnings."""
         self._later(text, "WARN" if kind in WARN_KINDS else "INFO", t=t)
 
+    def _send_points(self, path: str, trial: int, batch: list[tuple[float, np.ndarray]]) -> None:
+        """One trial's point sets (scans or particle clouds), each ``(sim_time, (k, 2))``,
+        sent as one column batch: a set of points per row, on the trial's timelines."""
+        self.rec.send_columns(
+            path,
+            indexes=[
+                rr.TimeColumn("trial", sequence=np.full(len(batch), trial)),
+                rr.TimeColumn("sim_time", duration=[t for t, _ in batch]),
+            ],
+            columns=rr.Points2D.columns(
+                positions=np.concatenate([p for _, p in batch]).reshape(-1, 2)
+            ).partition([len(p) for _, p in batch]),
+        )
+
     def _flush_positions(self) -> None:
         trial = self.trial + 1
         if self._events:
@@ -585,29 +599,10 @@ class Recorder:
             )
         if self._scans:
             scans, self._scans = self._scans, []
-            lengths = [len(p) for _, p in scans]
-            self.rec.send_columns(
-                E.SCAN.path,
-                indexes=[
-                    rr.TimeColumn("trial", sequence=np.full(len(scans), trial)),
-                    rr.TimeColumn("sim_time", duration=[t for t, _ in scans]),
-                ],
-                columns=rr.Points2D.columns(
-                    positions=np.concatenate([p for _, p in scans]).reshape(-1, 2)
-                ).partition(lengths),
-            )
+            self._send_points(E.SCAN.path, trial, scans)
         if self._clouds:
             clouds, self._clouds = self._clouds, []
-            self.rec.send_columns(
-                E.PARTICLES.path,
-                indexes=[
-                    rr.TimeColumn("trial", sequence=np.full(len(clouds), trial)),
-                    rr.TimeColumn("sim_time", duration=[t for t, _ in clouds]),
-                ],
-                columns=rr.Points2D.columns(
-                    positions=np.concatenate([c for _, c in clouds]).reshape(-1, 2)
-                ).partition([len(c) for _, c in clouds]),
-            )
+            self._send_points(E.PARTICLES.path, trial, clouds)
         if not self._buf:
             return
         a = np.array(self._buf, dtype=float)

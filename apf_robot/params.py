@@ -414,6 +414,78 @@ class LidarParams:
     )
 
 
+@dataclass(frozen=True)
+class KnowledgeParams:
+    """What the agent knows of the map before it moves (issue 25; docs/unknown-worlds.md).
+
+    ``map = "known"`` (the default) hands every learner the whole map, as before.
+    ``"unknown"`` starts from the free-space assumption: the map's extent (its border) is
+    known, every cell inside is believed free until sensed; the goal, the key and their
+    rewards are known; interior walls and doors are discovered. On the grid the agent senses
+    the cells within ``sense_radius`` in line of sight (`apf_robot.grid.sensing`).
+
+    The last five keys are the robot's occupancy grid (log-odds, Probabilistic Robotics
+    ch. 9), under the names and with the defaults of OctoMap (``prob_hit``, ``prob_miss``,
+    ``clamping_thres_min``/``max``) and ROS map_server (``occupied_thresh``).
+    """
+
+    map: str = choice(
+        "known",
+        ("known", "unknown"),
+        doc="known: the whole map from the start; unknown: free-space assumption, walls and "
+        "doors discovered by sensing",
+    )
+    sense_radius: int = setting(
+        1,
+        1,
+        1000,
+        integer=True,
+        unit="cells",
+        doc="unknown only: 1 senses the four neighbours; r > 1 every cell within Euclidean "
+        "distance r in line of sight (Bresenham)",
+    )
+    prob_hit: float = setting(
+        0.7,
+        0.5,
+        1,
+        lo_open=True,
+        hi_open=True,
+        doc="occupancy probability of a cell a lidar beam ends in (inverse sensor model)",
+    )
+    prob_miss: float = setting(
+        0.4,
+        0,
+        0.5,
+        lo_open=True,
+        hi_open=True,
+        doc="occupancy probability of a cell a lidar beam passes through",
+    )
+    clamp_min: float = setting(
+        0.12,
+        0,
+        0.5,
+        lo_open=True,
+        hi_open=True,
+        doc="the occupancy probability is clamped at or above this (it can still change)",
+    )
+    clamp_max: float = setting(
+        0.97,
+        0.5,
+        1,
+        lo_open=True,
+        hi_open=True,
+        doc="the occupancy probability is clamped at or below this (it can still change)",
+    )
+    occupied_thresh: float = setting(
+        0.65,
+        0,
+        1,
+        lo_open=True,
+        hi_open=True,
+        doc="a cell whose occupancy probability exceeds this is an obstacle (map_server's meaning)",
+    )
+
+
 # The step limit of a trial (planner decisions) when a run does not say: the one home of the
 # default that run_grid, run_robot, compare, study, the sweep, the CLI and Maze-v0 share. The
 # paper's random walk is held to 10,000 steps too; Table 1 keeps that constant as the paper's.
@@ -505,6 +577,7 @@ TABLES: dict[str, type] = {
     "estimator": EstimatorParams,
     "noise": NoiseParams,
     "lidar": LidarParams,
+    "knowledge": KnowledgeParams,
 }
 
 

@@ -274,6 +274,16 @@ def parameter_tables(draw):
         half = float(cont["cell_size"]) / 2
         hyst = float(cont["hysteresis"])
         ok = float(rob["radius"]) < half and hyst < half and hyst + float(ctl["tolerance"]) < half
+    # the lidar's range is an interval; the estimator's kind and measurement go together
+    lid = {**P.defaults("lidar"), **tables.get("lidar", {})}
+    est = {**P.defaults("estimator"), **tables.get("estimator", {})}
+    if ok:
+        ok = float(lid["range_min_m"]) < float(lid["range_max_m"])
+        ok = ok and P.estimator_problem(est["kind"], est["measurement"], "lidar" in tables) is None
+    # an occupancy threshold outside the clamp could never be crossed
+    know = {**P.defaults("knowledge"), **tables.get("knowledge", {})}
+    if ok:
+        ok = float(know["clamp_min"]) < float(know["occupied_thresh"]) < float(know["clamp_max"])
     return tables, ok
 
 

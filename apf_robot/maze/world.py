@@ -154,6 +154,7 @@ class World:
                 params[table][key] = _check_param(self.source, table, key, value)
         _check_robot_fits(self.source, params)
         _check_lidar(self.source, params)
+        _check_knowledge(self.source, params)
         _check_estimator(self.source, params, self.has_lidar or bool(overrides.get("lidar")))
         if self.occupancy is not None and (
             params["continuous"]["cell_size"] != self.params["continuous"]["cell_size"]
@@ -326,6 +327,7 @@ def parse_world(
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
     _check_robot_fits(source, params)
     _check_lidar(source, params)
+    _check_knowledge(source, params)
     _check_estimator(source, params, "lidar" in data)
     # the memory estimate needs only the map's size: a world too large for the budget is
     # refused before its picture is split into rows or any array of its cells is built
@@ -365,6 +367,7 @@ def _occupancy_world(
             raise WorldError(f"{source}: '{key}' must be a string, not {type(data[key]).__name__}")
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
     _check_lidar(source, params)
+    _check_knowledge(source, params)
     _check_estimator(source, params, "lidar" in data)
     cont, robot = params["continuous"], params["robot"]
     half = max(
@@ -424,6 +427,18 @@ def _check_lidar(source: str, params: dict[str, dict[str, float]]) -> None:
         raise WorldError(
             f"{source}: [lidar] range_min_m ({lo:g} m) must be below range_max_m ({hi:g} m); "
             "lower range_min_m or raise range_max_m"
+        )
+
+
+def _check_knowledge(source: str, params: dict[str, dict[str, Any]]) -> None:
+    # a threshold outside the clamp is never passed (or always is): no cell could ever
+    # become an obstacle, or every cell seen once would
+    k = params["knowledge"]
+    if not k["clamp_min"] < k["occupied_thresh"] < k["clamp_max"]:
+        raise WorldError(
+            f"{source}: [knowledge] occupied_thresh ({k['occupied_thresh']:g}) must lie "
+            f"between clamp_min ({k['clamp_min']:g}) and clamp_max ({k['clamp_max']:g}), or "
+            "no cell's occupancy can ever cross it; move it inside"
         )
 
 

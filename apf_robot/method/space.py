@@ -127,3 +127,10 @@ class StateSpace:
         if values.shape[-1] != self.n:
             raise ArgumentError(f"expected {self.n} values per state row, got {values.shape[-1]}")
         return values.reshape(values.shape[:-1] + self.shape)
+
+
+def state_at(plane: int, row: int, col: int, rows: int, cols: int) -> int:
+    """[`StateSpace.index`][apf_robot.method.space.StateSpace.index] as plain scalar code,
+    unchecked: for the compiled kernels, which cannot hold a `StateSpace`. With ``plane = 0`` it
+    is also a cell's flat index in a C-order ``(rows, cols)`` array."""
+    return (plane * rows + row) * cols + col

@@ -85,6 +85,13 @@ def lattice_offsets(dims: int, rho0: float, extent: np.ndarray) -> np.ndarray:
     return within
 
 
+def firas_weights(offsets: np.ndarray, rho0: float) -> np.ndarray:
+    """Eq. 6 with gain 1 at each integer offset ``(k, dims)``: ``0.5 (1/rho - 1/rho0)^2``
+    for ``rho = |offset| <= rho0``, else 0; the weights the lattice sums multiply each
+    source's gain by (the same expression, so the same bits)."""
+    return _firas(np.sqrt((offsets**2).sum(axis=1)).astype(float), np.ones(1), rho0)
+
+
 BLOCK_BYTES = 1 << 20
 SCATTER_BYTES = 64 << 20  # temporaries of one chunk of the scatter
 PRODUCTS_BYTES = 256 << 20  # products kept for reuse within a block of the shifted adds

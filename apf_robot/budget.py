@@ -50,16 +50,25 @@ def memory_budget() -> int:
     return int(gb * 1e9)
 
 
-def batch_bytes(n_states: int, simulations: int, trials: int, fields: bool = True) -> int:
+def batch_bytes(
+    n_states: int, simulations: int, trials: int, fields: bool = True, cells: int = 0
+) -> int:
     """About how many bytes a lockstep batch allocates: the learned fields, the per-trial
-    result arrays and the blocks of random numbers (recorded paths come on top)."""
+    result arrays and the blocks of random numbers (recorded paths come on top); in a world
+    the agent does not know, ``cells`` bytes more per simulation (its known-cell map) and
+    the two per-trial counts of discoveries."""
     per_sim = (n_states * 8 if fields else 0) + trials * 25 + DecisionStream.BLOCK * 8 + 64
+    if cells:
+        per_sim += cells + trials * 16
     return simulations * per_sim
 
 
-def check_budget(n_states: int, simulations: int, trials: int, fields: bool = True) -> None:
-    """Refuse, before allocating anything, a batch larger than the memory budget."""
-    need = batch_bytes(n_states, simulations, trials, fields)
+def check_budget(
+    n_states: int, simulations: int, trials: int, fields: bool = True, cells: int = 0
+) -> None:
+    """Refuse, before allocating anything, a batch larger than the memory budget
+    (``cells``: `batch_bytes`)."""
+    need = batch_bytes(n_states, simulations, trials, fields, cells)
     budget = memory_budget()
     if need > budget:
         per_sim = need / max(simulations, 1)

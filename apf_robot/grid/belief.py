@@ -57,7 +57,7 @@ from apf_robot.maze.world import WALL, World
 from apf_robot.method import field as F
 from apf_robot.method.model import TabularModel
 from apf_robot.method.potentials import Potentials, normalise
-from apf_robot.method.space import state_at
+from apf_robot.method.space import cell_at, state_at
 
 
 def border(shape: tuple[int, int]) -> np.ndarray:
@@ -263,9 +263,7 @@ def reveal(
     """
     found = 0
     for j in range(count):
-        cell = cells[j]
-        r = cell // cols
-        c = cell - r * cols
+        _, r, c = cell_at(cells[j], rows, cols)
         hit = False
         for p in range(planes):
             if sources[state_at(p, r, c, rows, cols)]:
@@ -424,4 +422,48 @@ def believe(world: World, known: np.ndarray | None = None) -> Belief:
         abs(float(world.param("rewards", "obstacle"))),
         rho0,
         d,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Unknown:
+    """What a grid run in a world it does not know hands the water-flow kernel
+    (`apf_robot.grid.kernels.waterflow_unknown_block`); make one with
+    [`unknown_run`][apf_robot.grid.belief.unknown_run].
+
+    Attributes:
+        opaque: ``(rows, cols)`` bool, what blocks sight (`opaque_cells`).
+        sources: ``(n,)`` bool, the true repulsive sources.
+        known: ``(rows, cols)`` bool, the cells known at the start of every simulation.
+        radius: ``[knowledge] sense_radius`` (cells).
+        offsets: the lattice offsets within ``rho0`` and their weights.
+        gain: ``|obstacle reward|``.
+    """
+
+    opaque: np.ndarray
+    sources: np.ndarray
+    known: np.ndarray
+    radius: int
+    offsets: Offsets
+    gain: float
+
+    def start_field(self, world: World) -> np.ndarray:
+        """The field the agent starts from: the full field of the believed model
+        (`believed_model` of `known`, the world's ``[field]`` parameters)."""
+        f = world.table("field")
+        return F.potential(believed_model(world, self.known), f.rho0, f.quadratic_radius)
+
+
+def unknown_run(world: World, truth: TabularModel, known: np.ndarray | None = None) -> Unknown:
+    """The [`Unknown`][apf_robot.grid.belief.Unknown] of a run on ``world`` (its model
+    ``truth``), from the `border` or from ``known`` (a field file's memory)."""
+    known = border(world.shape) if known is None else _check_known(world, known).copy()
+    space = truth.grid_space
+    return Unknown(
+        opaque_cells(world),
+        np.ascontiguousarray(truth.reward < 0),
+        known,
+        int(world.param("knowledge", "sense_radius")),
+        Offsets.of(space.planes, space.rows, space.cols, float(world.param("field", "rho0"))),
+        abs(float(world.param("rewards", "obstacle"))),
     )

@@ -34,10 +34,17 @@ from __future__ import annotations
 import math
 
 from apf_robot import engine as E
+from apf_robot.grid.belief import reveal
+from apf_robot.grid.sensing import sense
 from apf_robot.method.planner import OK, decide_scaled, tie_scan
+from apf_robot.method.space import cell_at
 
-ST_SIZE = 8  # state, trial, count, hits, lifts, status, state where it stopped, record
-OUT_ROWS = 5  # steps, reached, collisions, raised, stopped (1 local minimum, 2 failed)
+# state, trial, count, hits, lifts, status, state where it stopped, record, then in an unknown
+# world the cells that became known and the obstacle cells among them, in the trial so far
+ST_SIZE = 10
+# steps, reached, collisions, raised, stopped (1 local minimum, 2 failed), cells discovered,
+# obstacle cells discovered (both 0 in a known world)
+OUT_ROWS = 7
 
 prange = range  # numba's prange in the compiled copies
 
@@ -54,6 +61,10 @@ def _end(st, out, limits, start, count, hits, lifts, end, stop):
     out[2 * trials + t] = hits
     out[3 * trials + t] = lifts
     out[4 * trials + t] = 1 if stop else (2 if end == 2 else 0)
+    out[5 * trials + t] = st[8]
+    out[6 * trials + t] = st[9]
+    st[8] = 0
+    st[9] = 0
     st[1] = t + 1
     return start, 0, 0, 0
 
@@ -79,6 +90,49 @@ def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v,
     record = st[7] != 0
     k = 0
     while k < len(us) and st[1] < trials:
+        nx, action, up, status = decide_scaled(
+            nxt, blk, terminal, mant, expo, n_actions, s, us[k], v, vals
+        )
+        if status != OK:
+            st[5] = status
+            st[6] = s
+            break
+        if record:
+            path[k] = nx
+        k += 1
+        if blk[s * n_actions + action]:
+            hits += 1
+        if up:
+            lifts += 1
+        count += 1
+        s, count, hits, lifts = _after_step(st, out, terminal, limits, start, nx, count, hits,
+                                            lifts)  # fmt: skip
+    st[0], st[2], st[3], st[4] = s, count, hits, lifts
+    return k
+
+
+def waterflow_unknown_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, opaque,
+                            sources, known, planes, nrows, ncols, radius, dplane, drow, dcol,
+                            weight, gain, us, st, out, path, vals, found):  # fmt: skip
+    """The water-flow method in a world it does not know (docs/unknown-worlds.md): before
+    each decision the agent senses from its cell (`apf_robot.grid.sensing.sense`, into
+    ``known``, its ``(rows, cols)`` map, kept across trials) and every repulsive source among
+    the new cells (``sources``, the truth) updates its field locally
+    (`apf_robot.grid.belief.reveal`); then it decides as `waterflow_block` does. Moves are the
+    truth's (``nxt``, ``blk``): the agent always knows its own cell and its four neighbours.
+    ``found`` is a scratch row of `apf_robot.grid.sensing.found_size` entries; ``st[8]`` and
+    ``st[9]`` count the trial's new cells and new obstacle cells."""
+    s, count, hits, lifts = st[0], st[2], st[3], st[4]
+    trials = len(limits)
+    record = st[7] != 0
+    k = 0
+    while k < len(us) and st[1] < trials:
+        _, r, c = cell_at(s, nrows, ncols)
+        n = sense(opaque, known, r, c, radius, found)
+        if n > 0:
+            st[8] += n
+            st[9] += reveal(found, n, sources, mant, expo, planes, nrows, ncols, dplane, drow,
+                            dcol, weight, gain)  # fmt: skip
         nx, action, up, status = decide_scaled(
             nxt, blk, terminal, mant, expo, n_actions, s, us[k], v, vals
         )
@@ -238,6 +292,19 @@ def waterflow_many(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, 
         )  # fmt: skip
 
 
+def waterflow_unknown_many(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, opaque,
+                           sources, known, planes, nrows, ncols, radius, dplane, drow, dcol,
+                           weight, gain, found, rows, us, st, out, path, used,
+                           scratch):  # fmt: skip
+    for j in prange(len(rows)):
+        i = rows[j]
+        used[j] = waterflow_unknown_block(
+            nxt, blk, terminal, mant[i], expo[i], n_actions, start, limits, v, opaque, sources,
+            known[i], planes, nrows, ncols, radius, dplane, drow, dcol, weight, gain, us[j],
+            st[i], out[i], path[j], scratch[j], found[i],
+        )  # fmt: skip
+
+
 def random_walk_many(nxt, blk, terminal, n_actions, start, limits, rows, us, st, out, path, used):
     for j in prange(len(rows)):
         i = rows[j]
@@ -279,7 +346,15 @@ def q_many(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, alp
 # every learner's kernel, by name (the plain functions themselves, whatever later rebinds
 # a module name)
 MANY = {
-    f.__name__: f for f in (waterflow_many, random_walk_many, plain_descent_many, lrta_many, q_many)
+    f.__name__: f
+    for f in (
+        waterflow_many,
+        waterflow_unknown_many,
+        random_walk_many,
+        plain_descent_many,
+        lrta_many,
+        q_many,
+    )
 }
 
 

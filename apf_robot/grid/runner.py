@@ -33,6 +33,8 @@ from apf_robot import engine as E
 from apf_robot.budget import check_budget
 from apf_robot.errors import PotentialError
 from apf_robot.grid import kernels as K
+from apf_robot.grid.belief import Unknown, _reveal
+from apf_robot.grid.sensing import found_size, sense
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
 from apf_robot.method.planner import (
@@ -71,6 +73,12 @@ class BatchResult:
     stopped: np.ndarray | None = None  # (simulations, trials) bool: ended at a local minimum
     failed: np.ndarray | None = None  # (simulations, trials) bool: entered a failure state
     engine: str = "python"  # the kernels' copy it ended on: "python" or "numba"
+    # in a world the agent does not know (docs/unknown-worlds.md), else None: per trial the
+    # cells that became known and the obstacle cells among them, (simulations, trials), and
+    # each simulation's known cells at the end, (simulations, rows, cols)
+    discovered: np.ndarray | None = None
+    obstacles_found: np.ndarray | None = None
+    known: np.ndarray | None = None
 
     @property
     def fields(self) -> np.ndarray | None:
@@ -146,6 +154,7 @@ def run_kernel(
     engine: E.Engine = "auto",
     parallel: bool = True,
     what: str = "",
+    extra: dict[str, np.ndarray] | None = None,
 ) -> tuple[
     np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list | None, int,
     str,
@@ -163,7 +172,9 @@ def run_kernel(
     reached, collisions, raised, stopped, failed, paths, decisions, engine)``, the first six
     ``(simulations, trials)`` (``stopped``: plain descent's local minima; ``failed``: trials
     that entered a failure state); ``engine`` is the copy the run ended on (``"python"`` or
-    ``"numba"``).
+    ``"numba"``). ``extra``, when given, receives ``discovered`` and ``obstacles_found``
+    ``(simulations, trials)``: the cells that became known in each trial and the obstacle
+    cells among them (0 for a learner in a known world).
     """
     current = E.start(engine, what or "run_kernel")
     trials = len(limits)
@@ -219,6 +230,8 @@ def run_kernel(
     steps, reached = res[:, 0].copy(), res[:, 1].astype(bool)
     collisions, raised = res[:, 2].copy(), res[:, 3].copy()
     stopped, failed = res[:, 4] == 1, res[:, 4] == 2
+    if extra is not None:
+        extra["discovered"], extra["obstacles_found"] = res[:, 5].copy(), res[:, 6].copy()
     paths = None
     if record_paths:
         paths = []
@@ -235,18 +248,27 @@ def run_batch(
     potentials: Potentials | None = None,
     *,
     stops: bool = False,
+    known: np.ndarray | None = None,
     **kernel: Any,
 ) -> BatchResult:
     """`run_kernel`'s results as a `BatchResult`: what every learner returns.
     ``potentials`` is the learned field (the method's; None for a baseline), ``stops``
-    keeps the local-minimum flags (plain descent's outcome)."""
+    keeps the local-minimum flags (plain descent's outcome); ``known``, the known cells
+    ``(simulations, rows, cols)`` of a learner in an unknown world (learned in place by its
+    kernel), puts its discoveries in the result."""
+    extra: dict[str, np.ndarray] = {}
     steps, reached, collisions, raised, stopped, failed, paths, n, engine = run_kernel(
-        model, tables, **kernel
+        model, tables, extra=extra, **kernel
     )
     kept = stopped if stops else None
+    if known is None:
+        return BatchResult(
+            steps, reached, collisions, raised, potentials, paths, n, kept, failed, engine
+        )
     return BatchResult(
-        steps, reached, collisions, raised, potentials, paths, n, kept, failed, engine
-    )
+        steps, reached, collisions, raised, potentials, paths, n, kept, failed, engine,
+        extra["discovered"], extra["obstacles_found"], known,
+    )  # fmt: skip
 
 
 def _stop(model: TabularModel, sim: int, st: np.ndarray, what: str) -> None:
@@ -281,6 +303,7 @@ def run_waterflow(
     observer: Observer | None = None,
     engine: E.Engine = "auto",
     parallel: bool = True,
+    unknown: Unknown | None = None,
 ) -> BatchResult:
     """``simulations`` water-flow simulations of ``trials`` trials each.
 
@@ -299,29 +322,57 @@ def run_waterflow(
     ``engine`` chooses the kernels' copy (`apf_robot.engine`: ``"auto"``,
     ``"python"`` or ``"numba"``); ``parallel=False`` keeps numba's copy of a batch on one
     core. A run with an observer makes its decisions one by one in plain Python.
+
+    ``unknown`` (`apf_robot.grid.belief.unknown_run`) runs in a world the agent does not
+    know: it senses before each decision and updates its field locally
+    (`apf_robot.grid.kernels.waterflow_unknown_block`); ``field`` is then the believed
+    field (`apf_robot.grid.belief.Unknown.start_field`). Each simulation has its own known
+    cells, a ``(rows, cols)`` bool map, in the memory budget.
     """
     if observer is not None and simulations != 1:
         raise ValueError("an observer follows one simulation; run simulations=1")
-    check_budget(model.n_states, simulations, trials + (test_step_limit is not None))
+    cells = 0 if unknown is None else int(unknown.known.size)
+    check_budget(model.n_states, simulations, trials + (test_step_limit is not None), cells=cells)
     pots = start_potentials(field, simulations, model.n_states)
     rngs = seeding.streams(seed, simulations, seeding.PLANNER)
     limits = _limits(trials, max_steps, test_step_limit)
+    known = None
+    if unknown is not None:
+        known = np.array(np.broadcast_to(unknown.known, (simulations, *unknown.known.shape)))
     if observer is not None:
-        steps, reached, collisions, raised, failed, paths, n = _observed(
-            model, pots, limits, rngs[0], float(fill_speed), record_paths, progress, observer
-        )
-        return BatchResult(steps, reached, collisions, raised, pots, paths, n, None, failed)
+        steps, reached, collisions, raised, failed, paths, n, found = _observed(
+            model, pots, limits, rngs[0], float(fill_speed), record_paths, progress, observer,
+            unknown, known,
+        )  # fmt: skip
+        if unknown is None:
+            return BatchResult(steps, reached, collisions, raised, pots, paths, n, None, failed)
+        return BatchResult(
+            steps, reached, collisions, raised, pots, paths, n, None, failed, "python",
+            found[0], found[1], known,
+        )  # fmt: skip
     nxt = np.ascontiguousarray(model.next_state).reshape(-1)
     blk = np.ascontiguousarray(model.blocked).reshape(-1)
     terminal = model.ends
-    before = (
+    before: tuple = (
         nxt, blk, terminal, pots.mantissa, pots.exponent, model.n_actions, int(model.start),
         limits, float(fill_speed),
     )  # fmt: skip
+    kernel = "waterflow_many"
+    if unknown is not None:
+        space = model.grid_space
+        o = unknown.offsets
+        found = np.zeros((simulations, found_size(unknown.radius)), dtype=np.int64)
+        before += (
+            np.ascontiguousarray(unknown.opaque), unknown.sources, known, space.planes,
+            space.rows, space.cols, unknown.radius, o.dplane, o.drow, o.dcol, o.weight,
+            float(unknown.gain), found,
+        )  # fmt: skip
+        kernel = "waterflow_unknown_many"
     return run_batch(
         model,
-        Tables("waterflow_many", before, scratch=model.n_actions),
+        Tables(kernel, before, scratch=model.n_actions),
         pots,
+        known=known,
         simulations=simulations,
         limits=limits,
         rngs=rngs,
@@ -340,7 +391,8 @@ def _views(args: tuple) -> tuple:
     for a in args:
         if isinstance(a, np.ndarray) and a.ndim == 1:
             out.append(a.data)  # a memoryview
-        elif isinstance(a, np.ndarray) and a.ndim == 2:
+        elif isinstance(a, np.ndarray) and a.ndim == 2 and a.dtype != bool:
+            # (a bool map, the sensing's (rows, cols) truth, is indexed 2-D: kept an array)
             out.append([row.data for row in a])
         else:
             out.append(a)
@@ -356,6 +408,8 @@ def _observed(
     record_paths: bool,
     progress: Callable[[int], None] | None,
     observer: Observer,
+    unknown: Unknown | None = None,
+    known: np.ndarray | None = None,
 ) -> tuple:
     """One simulation decision by decision with the planner's scalar rule, telling
     ``observer`` of each decision and each trial's end (a recording, say). It draws the
@@ -363,8 +417,17 @@ def _observed(
     the same decisions. The observer sees the potentials themselves (the row's
     `Potentials`, raised in place), and each decision's old and new value as
     `value` gives them: a potential beyond float64 is
-    shown, never an error or a silent ``inf``."""
+    shown, never an error or a silent ``inf``. With ``unknown`` it senses before each
+    decision as the kernel does (``known``: ``(1, rows, cols)``, learned in place)."""
     trials = len(step_limits)
+    discovered = np.zeros(trials, dtype=np.int64)
+    obstacles = np.zeros(trials, dtype=np.int64)
+    if unknown is not None:
+        assert known is not None
+        known_map = known[0]
+        space = model.grid_space
+        o = unknown.offsets
+        found = np.zeros(found_size(unknown.radius), dtype=np.int64)
     steps = np.zeros(trials, dtype=np.int64)
     reached = np.zeros(trials, dtype=bool)
     collisions = np.zeros(trials, dtype=np.int64)
@@ -385,6 +448,15 @@ def _observed(
         while True:
             if pos == len(us):
                 us, pos = rng.random(DecisionStream.BLOCK), 0
+            if unknown is not None:
+                _, r, c = space.cell(state)
+                n = sense(unknown.opaque, known_map, r, c, unknown.radius, found)
+                if n > 0:
+                    discovered[t] += n
+                    obstacles[t] += _reveal(
+                        found, n, unknown.sources, row.mantissa, row.exponent, space.planes,
+                        space.rows, space.cols, o.dplane, o.drow, o.dcol, o.weight, unknown.gain,
+                    )  # fmt: skip
             before = mant[state], expo[state]
             nx, action, up, status = decide_scaled(
                 nxt, blk, terminal, mant, expo, n_actions, state, float(us[pos]), fill_speed, vals
@@ -417,4 +489,4 @@ def _observed(
     if record_paths:
         paths = [[np.array([model.start, *p], dtype=np.int64) for p in log]]
     out = steps[None], reached[None], collisions[None], raised[None], failed[None]
-    return (*out, paths, decisions)
+    return (*out, paths, decisions, (discovered[None], obstacles[None]))

@@ -134,3 +134,13 @@ def state_at(plane: int, row: int, col: int, rows: int, cols: int) -> int:
     unchecked: for the compiled kernels, which cannot hold a `StateSpace`. With ``plane = 0`` it
     is also a cell's flat index in a C-order ``(rows, cols)`` array."""
     return (plane * rows + row) * cols + col
+
+
+def cell_at(state: int, rows: int, cols: int) -> tuple[int, int, int]:
+    """``(plane, row, col)`` of a state: `state_at` undone, as plain scalar code for the
+    compiled kernels."""
+    per_plane = rows * cols
+    plane = state // per_plane
+    rest = state - plane * per_plane
+    row = rest // cols
+    return plane, row, rest - row * cols

@@ -12,7 +12,7 @@ from apf_robot.errors import ParameterError
 from apf_robot.maze.world import World
 from apf_robot.messages import suggest
 
-GRID_TABLES = ("rewards", "field", "planner")
+GRID_TABLES = ("rewards", "field", "planner", "knowledge")
 ROBOT_TABLES = ("continuous", "robot", "controller", "recovery", "estimator", "noise", "lidar")
 
 

@@ -21,8 +21,9 @@ from apf_robot import engine as E
 from apf_robot import params as P
 from apf_robot.budget import check_world
 from apf_robot.errors import ArgumentError
-from apf_robot.files.fields import load_field, world_identity
+from apf_robot.files.fields import load_field, load_known, world_identity
 from apf_robot.files.results import header
+from apf_robot.grid.belief import believed_model, border, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
@@ -46,9 +47,19 @@ def robot_parameters(world: World) -> dict[str, Any]:
 
 
 def world_field(world: World, model: TabularModel) -> np.ndarray:
-    """The untouched potential of a world, with its own ``[field]`` parameters."""
+    """The untouched potential of a world, with its own ``[field]`` parameters; in a world
+    the agent does not know (``[knowledge] map = "unknown"``), the believed one: the full
+    field of the free-space model with the border known (`apf_robot.grid.belief`)."""
     f = world.table("field")
+    if world.param("knowledge", "map") == "unknown":
+        return believed_field(world, border(world.shape))
     return potential(model, f.rho0, f.quadratic_radius)
+
+
+def believed_field(world: World, known: np.ndarray) -> np.ndarray:
+    """The untouched believed potential of a world with the cells ``known`` known."""
+    f = world.table("field")
+    return potential(believed_model(world, known), f.rho0, f.quadratic_radius)
 
 
 def prepare(
@@ -66,6 +77,15 @@ def prepare(
     return model, field, model.optimal_steps
 
 
+def knowledge_parameters(world: World) -> dict[str, Any]:
+    """The ``[knowledge]`` table as a grid run's document records it: ``map`` always, and
+    ``sense_radius`` in an unknown world (the occupancy grid's keys are the robot's)."""
+    k = world.params["knowledge"]
+    if k["map"] == "unknown":
+        return {"map": "unknown", "sense_radius": int(k["sense_radius"])}
+    return {"map": "known"}
+
+
 def grid_parameters(
     world: World | None, fp: P.FieldParams, pp: P.PlannerParams, max_steps: int
 ) -> dict[str, Any]:
@@ -77,6 +97,7 @@ def grid_parameters(
     }
     if world is not None:
         out["rewards"] = dict(world.params["rewards"])
+        out["knowledge"] = knowledge_parameters(world)
     out["max_steps"] = max_steps
     return out
 
@@ -192,9 +213,21 @@ class GridRun:
                 "outcome": outcome,
                 "collisions": int(r.collisions[sim, t]),
                 "raised": int(r.raised[sim, t]),
+                **self._discoveries(sim, t),
             }
             for t, outcome in enumerate(r.outcomes(sim))
         ]
+
+    def _discoveries(self, sim: int, t: int) -> dict[str, int]:
+        """A trial's discoveries in an unknown world (nothing in a known one): the cells
+        that became known and the obstacle cells among them."""
+        r = self.result
+        if r.discovered is None or r.obstacles_found is None:
+            return {}
+        return {
+            "discovered": int(r.discovered[sim, t]),
+            "obstacles_discovered": int(r.obstacles_found[sim, t]),
+        }
 
     def to_dict(self) -> dict[str, Any]:
         """The ``run --mode grid --out`` document. With one simulation: ``trials`` and
@@ -232,6 +265,7 @@ def run_grid(
     observer: Observer | None = None,
     model: TabularModel | None = None,
     engine: E.Engine = "auto",
+    known: np.ndarray | None = None,
     **overrides: Any,
 ) -> GridRun:
     """Learn on the grid: ``simulations`` independent simulations of ``trials`` trials.
@@ -259,8 +293,13 @@ def run_grid(
             has built it already (it must be of this world, overrides included).
         engine: the kernels' copy, ``"auto"``, ``"python"`` or ``"numba"``
             ([`apf_robot.engine`][apf_robot.engine]).
+        known: in a world the agent does not know (``map="unknown"``), the cells it knows
+            at the start, ``(rows, cols)`` bool (a field file's memory,
+            `apf_robot.files.fields.load_known`); by default what ``field``'s file remembers,
+            else the map's border (docs/unknown-worlds.md).
         **overrides: parameters by key name: ``rho0`` (cells), ``quadratic_radius`` (cells),
-            ``fill_speed``, and for a world also ``goal`` and ``obstacle`` (rewards).
+            ``fill_speed``, and for a world also ``goal`` and ``obstacle`` (rewards) and
+            ``map`` (``"known"`` or ``"unknown"``) and ``sense_radius`` (cells).
 
     Returns:
         The [`GridRun`][apf_robot.runs.GridRun]; its ``to_dict()`` is ``run --mode grid
@@ -306,6 +345,21 @@ def run_grid(
             return world_field(of, built)
 
     identity = world_identity(world.cells) if world is not None else None
+    unknown = None
+    if known is not None and (world is None or world.param("knowledge", "map") != "unknown"):
+        raise ArgumentError(
+            "known: is the memory of a world the agent does not know; give map='unknown' "
+            "with a world, or leave known out"
+        )
+    if world is not None and world.param("knowledge", "map") == "unknown":
+        if known is None and isinstance(field, str | Path):  # the map learned with the field
+            known = load_known(field, name, model.grid_space, identity)
+        unknown = unknown_run(world, model, known)
+        memory = unknown.known  # the closure's, never None
+
+        def default() -> np.ndarray:
+            return believed_field(of, memory)
+
     start, field_file = _start_field(field, name, model, default, identity)
     result = run_waterflow(
         model,
@@ -319,6 +373,7 @@ def run_grid(
         progress=progress,
         observer=observer,
         engine=engine,
+        unknown=unknown,
     )
     parameters = grid_parameters(world, fp, pp, max_steps)
     parameters["load_field"] = field_file
@@ -495,6 +550,13 @@ def run_robot(
         E.start(engine, "run_robot")
     world = world if isinstance(world, World) else load_world(world)
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
+    if world.param("knowledge", "map") == "unknown":
+        # the robot's own sensing (issue 25, item 3) is not built on this branch: refused,
+        # never run on a map it would silently know
+        raise ArgumentError(
+            f'{world.name}: [knowledge] map = "unknown" is for the grid only so far; run '
+            'the robot with map = "known" (or --mode grid)'
+        )
     world, level = with_noise(world, noise)
     if model is None:
         check_world(world)

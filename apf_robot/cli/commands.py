@@ -17,7 +17,7 @@ from apf_robot.budget import check_baselines, check_world
 from apf_robot.cli.parser import PROG
 from apf_robot.errors import UsageError, WorldError
 from apf_robot.extras import require
-from apf_robot.files.fields import load_field, save_field, world_identity
+from apf_robot.files.fields import load_field, load_known, save_field, world_identity
 from apf_robot.files.results import (
     check_distinct,
     check_not_input,
@@ -33,6 +33,7 @@ from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_worl
 from apf_robot.messages import one_line as shown
 from apf_robot.overrides import override, with_lidar
 from apf_robot.runs import (
+    GridRun,
     RobotRun,
     compare,
     grid_parameters,
@@ -189,14 +190,21 @@ def cmd_run(args) -> int:
         raise UsageError("--lidar is for the robot; add --mode continuous")
     inputs = {"the world file": input_file(args.world), "--load-field": args.load_field}
     check_outputs(args, "out", "save_field", "record", inputs=inputs)
-    world = override(load_world(args.world), rho0=args.rho0, fill_speed=args.fill_speed)
+    world = override(
+        load_world(args.world), rho0=args.rho0, fill_speed=args.fill_speed, map=args.map
+    )
     if args.lidar:
         world = with_lidar(world)
+    unknown = world.param("knowledge", "map") == "unknown"
+    if unknown and robot:
+        raise UsageError("--map unknown is for the grid so far; leave out --mode continuous")
     check_map_outputs(args, world, "out", "save_field", "record")
     check_world(world, 1, args.trials)  # before the field file: an over-budget run never reads it
     space = maze_space(world)
     identity = world_identity(world.cells)
     start = load_field(args.load_field, world.name, space, identity) if args.load_field else None
+    # what the field file remembers of a map the agent did not know (format 3)
+    known = load_known(args.load_field, world.name, space, identity) if args.load_field else None
     model, start, _ = prepare(world, start)  # the field file is read once, here
     desc = f"{world.name} (robot)" if robot else world.name
     with (
@@ -212,6 +220,8 @@ def cmd_run(args) -> int:
             observer=rec,
             model=model,
         )
+        if unknown:
+            kw["known"] = known
         run = run_robot(world, noise=args.noise, **kw) if robot else run_grid(world, **kw)
     doc = run.to_dict()
     with output_set():  # the results and the field: both or neither
@@ -219,7 +229,10 @@ def cmd_run(args) -> int:
             write_json(args.out, doc)
         if args.save_field:
             learned = run.potentials if isinstance(run, RobotRun) else run.result.learned()[0]
-            save_field(args.save_field, world.name, space, learned, identity)
+            memory = None
+            if isinstance(run, GridRun) and run.result.known is not None:
+                memory = run.result.known[0]  # what was sensed is memory, as the field is
+            save_field(args.save_field, world.name, space, learned, identity, memory)
     if not args.quiet:
         say(report.run_summary(doc))
         if robot:

@@ -215,6 +215,16 @@ def _lidar(sp) -> None:
     )
 
 
+def _map(sp) -> None:
+    sp.add_argument(
+        "--map",
+        choices=["known", "unknown"],
+        help="known: the learners are handed the whole map; unknown: they start from the "
+        "free-space assumption and discover walls and doors by sensing (default: the "
+        "world's [knowledge] map, known unless it says)",
+    )
+
+
 def _record(sp) -> None:
     sp.add_argument(
         "--record",
@@ -294,6 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     _quiet(run, "no progress bar, no summary")
     _noise(run)
     _lidar(run)
+    _map(run)
     _record(run)
 
     cmp_ = sub.add_parser("compare", help="the same seed on the grid and on the robot")
@@ -305,6 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
     _quiet(cmp_)
     _noise(cmp_)
     _lidar(cmp_)
+    _map(cmp_)
     _record(cmp_)
 
     t1 = sub.add_parser("table1", help="the paper's Table 1 on a world")
@@ -350,6 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _quiet(st, "no progress, no table")
     _lidar(st)
+    _map(st)
 
     bl = sub.add_parser(
         "baselines", help="the method against Q-learning, LRTA*, plain descent, random walk"
@@ -364,6 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot", metavar="FILE.png", help="draw the learning curves (needs matplotlib)"
     )
     _quiet(bl)
+    _map(bl)
 
     sweep = sub.add_parser(
         "sweep", help="a parameter sweep (a TOML spec) on Dask: local cores or a cluster"
@@ -391,6 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
     mg.add_argument("--trials", type=TRIALS, default=100, help="trials of each learner")
     _max_steps(mg)
     mg.add_argument("--out", metavar="FILE.json", help="write the table as JSON")
+    _map(mg)
 
     sub.add_parser("worlds", help="list the bundled worlds")
     return p

@@ -1,6 +1,13 @@
 """Field files: a learned potential stored as ``.npz``, with the world it was learned on.
 
-Format version 2 (written by ``--save-field`` since 0.3) holds six arrays:
+Format version 3 (written by ``--save-field`` since issue 25) holds seven arrays: version 2's
+six (``version`` is ``3``) and
+
+- ``known``: uint8 ``(rows * cols,)``, the cells the agent knows (1) in a world it did not
+  know (``[knowledge] map = "unknown"``, docs/unknown-worlds.md): what it sensed is memory,
+  as its raised potentials are; ``(0,)`` for a field learned with the map known.
+
+Version 2 (0.3) holds six arrays:
 
 - ``version``: int64 ``(1,)``, ``2``;
 - ``mantissa``: float64 ``(n,)`` and ``exponent``: int64 ``(n,)``, the overflow-free
@@ -11,7 +18,8 @@ Format version 2 (written by ``--save-field`` since 0.3) holds six arrays:
 - ``identity``: the SHA-256 of the world's map (`world_identity`), so that a field
   learned on another world of the same shape is refused; empty for a bare model.
 
-Version 1 (0.2.x: ``field`` float64, ``shape``, ``world``) still loads: its float64 field
+Versions 2 and 1 still load, as fields that remember no map. Version 1 (0.2.x: ``field``
+float64, ``shape``, ``world``) loads: its float64 field
 is converted exactly at load time; it carries no identity, so only its shape is checked.
 
 A file is read defensively: only a regular file of at most `MAX_FILE_BYTES`; an
@@ -44,8 +52,17 @@ from apf_robot.method.potentials import Potentials
 from apf_robot.method.space import StateSpace
 
 MAX_FILE_BYTES = 1 << 30  # 1 GiB: a 2-million-state field is 32 MB
-VERSION = 2
+VERSION = 3
 MEMBERS = {
+    3: (
+        "version.npy",
+        "mantissa.npy",
+        "exponent.npy",
+        "shape.npy",
+        "world.npy",
+        "identity.npy",
+        "known.npy",
+    ),  # fmt: skip
     2: ("version.npy", "mantissa.npy", "exponent.npy", "shape.npy", "world.npy", "identity.npy"),
     1: ("field.npy", "shape.npy", "world.npy"),
 }
@@ -67,10 +84,17 @@ def save_field(
     space: StateSpace,
     field: Potentials | np.ndarray,
     identity: str = "",
+    known: np.ndarray | None = None,
 ) -> None:
     """Store a learned potential ``(n_states,)`` (float64 or `Potentials`) with its
-    world's name, shape and identity, in format `VERSION`."""
+    world's name, shape and identity, and the known cells ``(rows, cols)`` bool of a world
+    the agent did not know (None: the map was known), in format `VERSION`."""
     pots = field if isinstance(field, Potentials) else Potentials.from_float(field)
+    cells = np.zeros(0, dtype=np.uint8)
+    if known is not None:
+        cells = np.asarray(known, dtype=bool).reshape(-1).astype(np.uint8)
+        if cells.size != space.rows * space.cols:
+            raise ValueError(f"known: {cells.size} cells, the space has {space.rows}x{space.cols}")
     buf = io.BytesIO()
     np.savez(
         buf,
@@ -80,6 +104,7 @@ def save_field(
         shape=np.array(space.shape, dtype=np.int64),
         world=np.array(name),
         identity=np.array(identity),
+        known=cells,
     )
     write_atomic(path, buf.getvalue())
 
@@ -98,15 +123,31 @@ def _expected(n: int) -> dict[str, tuple[str, tuple[int, ...] | None, int]]:
         "shape.npy": ("iu", None, 3 * 8),
         "world.npy": ("U", None, NAME_BYTES),
         "identity.npy": ("U", None, NAME_BYTES),
+        "known.npy": ("iub", None, n),
     }
 
 
 def load_field(
     path: str | Path, name: str, space: StateSpace, identity: str | None = None
 ) -> Potentials:
-    """A field saved by `save_field` (either version), checked against ``space`` and,
+    """A field saved by `save_field` (any version), checked against ``space`` and,
     when both the file and the caller give one, the world's ``identity``
     (`world_identity`). Returns its `Potentials`, with ``source`` the path."""
+    return _load(path, name, space, identity)[0]
+
+
+def load_known(
+    path: str | Path, name: str, space: StateSpace, identity: str | None = None
+) -> np.ndarray | None:
+    """The known cells ``(rows, cols)`` bool a field file remembers (`save_field`), checked
+    as `load_field` checks the file; None when it remembers no map (a field learned with
+    the map known, or a file of version 1 or 2)."""
+    return _load(path, name, space, identity)[1]
+
+
+def _load(
+    path: str | Path, name: str, space: StateSpace, identity: str | None
+) -> tuple[Potentials, np.ndarray | None]:
     p = Path(path)
     try:
         st = os.stat(p)
@@ -132,17 +173,20 @@ def load_field(
             else "a damaged or truncated archive"
         )
         raise _bad(p, why) from None
+    known = None
     if "field" in arrays:  # version 1 (0.2.x): float64, converted exactly
         values = arrays["field"]
         _check_values(p, values, name, space, "field")
         pots = Potentials.from_float(values.astype(np.float64))
     else:
         version = int(arrays["version"][0])
-        if version != VERSION:
+        if version != (3 if "known" in arrays else 2):
             raise FieldFileError(
                 f"{p}: is a field file of format version {version}; this apf-robot reads "
-                f"versions 1 and {VERSION} (upgrade apf-robot, or learn the field again)"
+                f"versions 1 to {VERSION} (upgrade apf-robot, or learn the field again)"
             )
+        if "known" in arrays:
+            known = _check_known(p, arrays["known"], space)
         mant, expo = arrays["mantissa"], arrays["exponent"]
         _check_values(p, mant, name, space, "mantissa")
         if expo.shape != mant.shape:
@@ -156,13 +200,24 @@ def load_field(
                 f"{p}: the field was learned on another world of the same size "
                 f"('{arrays['world'][()]}', another map); learn it on {name}"
             )
-    return Potentials(pots.mantissa, pots.exponent, source=str(p))
+    return Potentials(pots.mantissa, pots.exponent, source=str(p)), known
+
+
+def _check_known(p: Path, cells: np.ndarray, space: StateSpace) -> np.ndarray | None:
+    if cells.size == 0:
+        return None
+    if cells.shape != (space.rows * space.cols,):
+        raise _bad(p, f"its known cells are {cells.size}, the world has {space.rows * space.cols}")
+    if not np.isin(cells, (0, 1)).all():
+        raise _bad(p, "its known cells hold values other than 0 and 1")
+    known: np.ndarray = cells.astype(bool).reshape(space.rows, space.cols)
+    return known
 
 
 def _read_members(zf: zipfile.ZipFile, p: Path, name: str, space: StateSpace) -> dict[str, Any]:
     infos = zf.infolist()
-    if len(infos) > 2 * len(MEMBERS[2]):
-        raise _bad(p, f"it holds {len(infos):,} members; a field file holds at most six")
+    if len(infos) > 2 * len(MEMBERS[3]):
+        raise _bad(p, f"it holds {len(infos):,} members; a field file holds at most seven")
     by_name = {i.filename: i for i in infos}
     version = next((v for v, names in MEMBERS.items() if sorted(by_name) == sorted(names)), None)
     if version is None:
@@ -197,7 +252,7 @@ def _read_members(zf: zipfile.ZipFile, p: Path, name: str, space: StateSpace) ->
         if dtype.kind not in kinds and member == "shape.npy":
             raise _bad(p, "its shape is not three whole numbers (planes, rows, cols)")
         if dtype.kind not in kinds:
-            what = "real numbers" if kinds == "f" else "whole numbers" if kinds == "iu" else "text"
+            what = "real numbers" if kinds == "f" else "whole numbers" if "i" in kinds else "text"
             raise _bad(
                 p,
                 f"its {member[:-4]} is {dtype} of shape {declared}, not a 1-D array of {what}"

@@ -23,7 +23,7 @@ from apf_robot.budget import check_world
 from apf_robot.errors import ArgumentError
 from apf_robot.files.fields import load_field, load_known, world_identity
 from apf_robot.files.results import header
-from apf_robot.grid.belief import believed_model, border, unknown_run
+from apf_robot.grid.belief import believed_model, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
@@ -51,7 +51,7 @@ def world_field(world: World, model: TabularModel) -> np.ndarray:
     the agent does not know (``[knowledge] map = "unknown"``), the believed one: the full
     field of the free-space model with the border known (`apf_robot.grid.belief`)."""
     f = world.table("field")
-    if world.param("knowledge", "map") == "unknown":
+    if is_unknown(world):
         return believed_field(world, border(world.shape))
     return potential(model, f.rho0, f.quadratic_radius)
 
@@ -346,12 +346,12 @@ def run_grid(
 
     identity = world_identity(world.cells) if world is not None else None
     unknown = None
-    if known is not None and (world is None or world.param("knowledge", "map") != "unknown"):
+    if known is not None and (world is None or not is_unknown(world)):
         raise ArgumentError(
             "known: is the memory of a world the agent does not know; give map='unknown' "
             "with a world, or leave known out"
         )
-    if world is not None and world.param("knowledge", "map") == "unknown":
+    if world is not None and is_unknown(world):
         if known is None and isinstance(field, str | Path):  # the map learned with the field
             known = load_known(field, name, model.grid_space, identity)
         unknown = unknown_run(world, model, known)
@@ -550,7 +550,7 @@ def run_robot(
         E.start(engine, "run_robot")
     world = world if isinstance(world, World) else load_world(world)
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
-    if world.param("knowledge", "map") == "unknown":
+    if is_unknown(world):
         # the robot's own sensing (issue 25, item 3) is not built on this branch: refused,
         # never run on a map it would silently know
         raise ArgumentError(

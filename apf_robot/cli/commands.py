@@ -27,6 +27,7 @@ from apf_robot.files.results import (
     plain,
     write_json,
 )
+from apf_robot.grid.belief import is_unknown
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
@@ -195,7 +196,7 @@ def cmd_run(args) -> int:
     )
     if args.lidar:
         world = with_lidar(world)
-    unknown = world.param("knowledge", "map") == "unknown"
+    unknown = is_unknown(world)
     if unknown and robot:
         raise UsageError("--map unknown is for the grid so far; leave out --mode continuous")
     check_map_outputs(args, world, "out", "save_field", "record")

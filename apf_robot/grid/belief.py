@@ -467,3 +467,8 @@ def unknown_run(world: World, truth: TabularModel, known: np.ndarray | None = No
         Offsets.of(space.planes, space.rows, space.cols, float(world.param("field", "rho0"))),
         abs(float(world.param("rewards", "obstacle"))),
     )
+
+
+def is_unknown(world: World) -> bool:
+    """Whether the agent does not know ``world``'s map: ``[knowledge] map = "unknown"``."""
+    return bool(world.table("knowledge").map == "unknown")

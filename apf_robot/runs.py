@@ -80,9 +80,9 @@ def prepare(
 def knowledge_parameters(world: World) -> dict[str, Any]:
     """The ``[knowledge]`` table as a grid run's document records it: ``map`` always, and
     ``sense_radius`` in an unknown world (the occupancy grid's keys are the robot's)."""
-    k = world.params["knowledge"]
-    if k["map"] == "unknown":
-        return {"map": "unknown", "sense_radius": int(k["sense_radius"])}
+    k = world.table("knowledge")
+    if k.map == "unknown":
+        return {"map": "unknown", "sense_radius": int(k.sense_radius)}
     return {"map": "known"}
 
 

@@ -449,7 +449,7 @@ def _observed(
             if pos == len(us):
                 us, pos = rng.random(DecisionStream.BLOCK), 0
             if unknown is not None:
-                _, r, c = space.cell(state)
+                r, c, _ = space.cell(state)
                 n = sense(unknown.opaque, known_map, r, c, unknown.radius, found)
                 if n > 0:
                     discovered[t] += n

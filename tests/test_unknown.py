@@ -1,0 +1,233 @@
+"""Worlds the agent does not know (issue 25, docs/unknown-worlds.md): the water-flow method
+with ``map = "unknown"`` on the grid. Optima come from a breadth-first search written here."""
+
+import json
+from collections import deque
+
+import numpy as np
+import pytest
+
+import apf_robot as apf
+from apf_robot import engine
+from apf_robot.cli import main
+from apf_robot.errors import ArgumentError, InputError
+from apf_robot.files.fields import load_field, load_known, save_field, world_identity
+from apf_robot.grid import belief as B
+from apf_robot.maze.generate import maze_world
+from apf_robot.maze.model import maze_space
+from apf_robot.method.model import shortest_path_length
+from apf_robot.method.potentials import Potentials
+from apf_robot.runs import run_grid
+from tests.helpers import world_from
+
+
+def bfs(cells: np.ndarray) -> int:
+    """Fewest moves from S to G over (row, col, has_key): doors open only with the key, and
+    in a world with a key the goal counts only with it."""
+    start = tuple(np.argwhere(cells == "S")[0])
+    keyed = bool((cells == "K").any())
+    queue = deque([(start[0], start[1], 0, 0)])
+    seen = {(start[0], start[1], 0)}
+    while queue:
+        r, c, k, d = queue.popleft()
+        if cells[r, c] == "G" and (k or not keyed):
+            return d
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            nr, nc = r + dr, c + dc
+            if not (0 <= nr < cells.shape[0] and 0 <= nc < cells.shape[1]):
+                continue
+            ch = cells[nr, nc]
+            if ch == "#" or (ch == "D" and not k):
+                continue
+            nk = 1 if ch == "K" else k
+            if (nr, nc, nk) not in seen:
+                seen.add((nr, nc, nk))
+                queue.append((nr, nc, nk, d + 1))
+    raise AssertionError("no path")
+
+
+def test_key_door_unknown_reaches_every_trial_and_settles_on_83(capsys, tmp_path):
+    optimum = bfs(apf.load_world("key_door").cells)
+    assert optimum == 83
+    out = tmp_path / "r.json"
+    argv = ["run", "key_door", "--mode", "grid", "--map", "unknown", "--trials", "300"]
+    assert main([*argv, "--quiet", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    trials = doc["trials"]
+    assert len(trials) == 300
+    assert all(t["outcome"] == "reached" for t in trials)
+    assert doc["converged_trial"] is not None
+    assert all(t["steps"] == optimum for t in trials[doc["converged_trial"] - 1 :])
+    assert doc["parameters"]["knowledge"] == {"map": "unknown", "sense_radius": 1}
+    # trial 1 sensed what it passed; the walls among them are counted
+    assert trials[0]["discovered"] > 0 and 0 < trials[0]["obstacles_discovered"]
+    assert trials[0]["obstacles_discovered"] <= trials[0]["discovered"]
+    assert trials[-1]["discovered"] == 0  # a settled route is known already
+
+
+@pytest.mark.parametrize("name", ["u_trap", "open_room", "big_maze", "serpentine"])
+def test_every_bundled_world_unknown_reaches_and_settles_on_the_optimum(name):
+    world = apf.load_world(name)
+    run = run_grid(world, trials=300, seed=0, map="unknown")
+    assert run.result.reached.all()
+    conv = run.converged_trial()
+    assert conv is not None and conv < 300
+    assert set(run.steps[0, conv - 1 :].tolist()) == {bfs(world.cells)}
+
+
+def test_the_office_map_unknown_settles_on_its_optimum():
+    # an occupancy map: its cuts are judged on the truth (the agent senses its neighbours)
+    world = apf.load_world("worlds/maps/office.toml")
+    run = run_grid(world, trials=300, seed=0, map="unknown")
+    assert run.result.reached.all()
+    conv = run.converged_trial()
+    optimum = shortest_path_length(apf.maze_model(world))  # of the true model
+    assert conv is not None and set(run.steps[0, conv - 1 :].tolist()) == {optimum}
+
+
+BORDER_ONLY = """
+##########
+#S.......#
+#........#
+#.......G#
+##########
+"""
+
+
+def test_a_world_whose_only_walls_are_its_border_runs_the_same_known_or_unknown():
+    world = world_from(BORDER_ONLY)
+    known = run_grid(world, trials=20, simulations=3, seed=4, record_paths=True)
+    unknown = run_grid(world, trials=20, simulations=3, seed=4, record_paths=True, map="unknown")
+    assert np.array_equal(known.steps, unknown.steps)
+    assert known.result.learned().equal(unknown.result.learned())
+    for a, b in zip(known.result.recorded_paths(), unknown.result.recorded_paths(), strict=True):
+        assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert unknown.result.obstacles_found is not None
+    assert unknown.result.obstacles_found.sum() == 0
+
+
+# the top row to G is walled off just before it: the only route is the serpentine below,
+# whose walls are discovered only as the agent walks it
+LATE = """
+###########
+#S......#G#
+#######.#.#
+#.......#.#
+#.#######.#
+#.........#
+###########
+"""
+
+
+def test_a_route_discovered_late_still_reaches_the_goal_in_trial_1():
+    world = world_from(LATE)
+    b = B.believe(world)
+    # believed free, the goal is 8 steps away; the true route is far longer
+    assert shortest_path_length(b.model()) == 8
+    optimum = bfs(world.cells)
+    assert optimum > 20
+    run = run_grid(world, trials=30, seed=0, map="unknown")
+    assert run.result.reached[0, 0]
+    assert run.steps[0, 0] >= optimum
+    assert run.result.obstacles_found[0, 0] > 0
+    assert run.result.reached.all()
+
+
+@pytest.mark.skipif(not engine.numba_usable(), reason="numba is not installed")
+@pytest.mark.parametrize("radius", [1, 3])
+def test_numba_and_python_make_the_same_decisions_unknown(radius):
+    for world in (apf.load_world("key_door"), maze_world(15, 21, seed=2)):
+        kw = dict(trials=12, simulations=3, seed=9, map="unknown", sense_radius=radius)
+        py = run_grid(world, engine="python", **kw)
+        nb = run_grid(world, engine="numba", **kw)
+        assert np.array_equal(py.steps, nb.steps)
+        assert py.result.learned().equal(nb.result.learned())
+        assert np.array_equal(py.result.known, nb.result.known)
+        assert np.array_equal(py.result.discovered, nb.result.discovered)
+        assert np.array_equal(py.result.obstacles_found, nb.result.obstacles_found)
+
+
+def test_the_observed_run_senses_as_the_kernel_does():
+    class Quiet:
+        def decision(self, *a):
+            pass
+
+        def trial_end(self, *a):
+            pass
+
+    world = apf.load_world("key_door")
+    kernel = run_grid(world, trials=4, seed=1, map="unknown", sense_radius=2)
+    seen = run_grid(world, trials=4, seed=1, map="unknown", sense_radius=2, observer=Quiet())
+    assert np.array_equal(kernel.steps, seen.steps)
+    assert kernel.result.learned().equal(seen.result.learned())
+    assert np.array_equal(kernel.result.known, seen.result.known)
+    assert np.array_equal(kernel.result.discovered, seen.result.discovered)
+
+
+def test_the_field_is_the_local_update_of_what_was_discovered():
+    # one simulation: its known cells at the end give a believed model whose full field,
+    # raised where the run raised, is the run's field wherever nothing was raised
+    world = apf.load_world("key_door")
+    run = run_grid(world, trials=1, seed=3, max_steps=60, map="unknown")
+    known = run.result.known[0]
+    full = B.believed_model(world, known)
+    ref = apf.potential(full, 3.0)
+    got = run.fields[0]
+    untouched = np.isclose(got, ref, rtol=1e-12, atol=0) | (np.isinf(got) & np.isinf(ref))
+    assert untouched.sum() >= len(got) - run.result.raised[0, 0]
+
+
+def test_a_known_run_documents_no_discoveries():
+    doc = run_grid("key_door", trials=2, seed=0).to_dict()
+    assert doc["parameters"]["knowledge"] == {"map": "known"}
+    assert "discovered" not in doc["trials"][0]
+
+
+def test_what_was_sensed_is_saved_with_the_field_and_read_back(tmp_path):
+    world = apf.load_world("key_door")
+    first = run_grid(world, trials=3, seed=0, map="unknown")
+    path = tmp_path / "f.npz"
+    space = maze_space(world)
+    ident = world_identity(world.cells)
+    save_field(path, world.name, space, first.result.learned()[0], ident, first.result.known[0])
+    assert np.array_equal(load_known(path, world.name, space, ident), first.result.known[0])
+    again = run_grid(world, trials=2, seed=5, map="unknown", field=path)
+    # everything on the route was sensed already: nothing new in the first trial
+    assert again.result.discovered[0, 0] == 0
+    # a field learned with the map known remembers no map
+    save_field(tmp_path / "k.npz", world.name, space, first.result.learned()[0], ident)
+    assert load_known(tmp_path / "k.npz", world.name, space, ident) is None
+
+
+def test_a_format_2_field_file_still_loads_and_remembers_no_map(tmp_path):
+    import io
+    import zipfile
+
+    world = apf.load_world("key_door")
+    space = maze_space(world)
+    pots = Potentials.from_float(apf.potential(apf.maze_model(world)))
+    buf = io.BytesIO()
+    np.savez(
+        buf,
+        version=np.array([2], dtype=np.int64),
+        mantissa=pots.mantissa,
+        exponent=pots.exponent,
+        shape=np.array(space.shape, dtype=np.int64),
+        world=np.array(world.name),
+        identity=np.array(world_identity(world.cells)),
+    )
+    path = tmp_path / "v2.npz"
+    path.write_bytes(buf.getvalue())
+    assert sorted(zipfile.ZipFile(path).namelist())[-1] == "world.npy"
+    assert load_field(path, world.name, space).equal(pots)
+    assert load_known(path, world.name, space) is None
+
+
+def test_bad_knowledge_arguments_are_refused(capsys):
+    with pytest.raises(InputError, match="map must be one of"):
+        run_grid("key_door", trials=1, map="partly")
+    with pytest.raises(ArgumentError, match="known: is the memory"):
+        run_grid("key_door", trials=1, known=np.ones((25, 28), bool))
+    assert main(["run", "key_door", "--map", "partly", "--quiet"]) == 2
+    assert "invalid choice" in capsys.readouterr().err
+    assert main(["run", "key_door", "--mode", "continuous", "--map", "unknown", "--quiet"]) == 2

@@ -730,6 +730,11 @@ def compare(
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
+    if is_unknown(world):  # refused before the grid runs (run_robot says why)
+        raise ArgumentError(
+            f'{world.name}: [knowledge] map = "unknown" is for the grid only so far; compare '
+            "runs the robot too"
+        )
     with_noise(world, noise)  # a bad level is refused before the grid runs
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field

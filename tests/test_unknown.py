@@ -231,3 +231,62 @@ def test_bad_knowledge_arguments_are_refused(capsys):
     assert main(["run", "key_door", "--map", "partly", "--quiet"]) == 2
     assert "invalid choice" in capsys.readouterr().err
     assert main(["run", "key_door", "--mode", "continuous", "--map", "unknown", "--quiet"]) == 2
+
+
+def test_lrta_star_unknown_runs_as_known_and_its_heuristic_ignores_walls():
+    from apf_robot.grid.baselines import initial_heuristic, run_lrta_star
+
+    world = apf.load_world("key_door")
+    truth = apf.maze_model(world)
+    believed = B.believed_model(world, B.border(world.shape))
+    # the Manhattan distance to the key, then from the key to the goal, by hand
+    space = truth.grid_space
+    (kr, kc), (gr, gc) = world.key, world.goal
+    r, c, plane = space.all_cells()
+    route = np.where(plane == 0, abs(r - kr) + abs(c - kc) + abs(kr - gr) + abs(kc - gc), 0)
+    route = np.where(plane == 1, abs(r - gr) + abs(c - gc), route)
+    for model in (truth, believed):
+        assert np.array_equal(initial_heuristic(model, "manhattan_route"), route)
+    kw = dict(heuristic="manhattan", simulations=2, trials=15, max_steps=10_000, seed=3)
+    known = run_lrta_star(truth, **kw)
+    unknown = run_lrta_star(truth, heuristic_model=believed, **kw)
+    assert np.array_equal(known.steps, unknown.steps)
+
+
+def test_baselines_unknown_leave_out_plain_descent(capsys, tmp_path):
+    out = tmp_path / "b.json"
+    argv = ["baselines", "key_door", "--map", "unknown", "--simulations", "2", "--trials", "5"]
+    assert main([*argv, "--quiet", "--out", str(out)]) == 0
+    methods = [m["method"] for m in json.loads(out.read_text())["methods"]]
+    assert "plain_apf" not in methods and methods[0] == "waterflow"
+    for other in (["compare", "key_door"], ["study", "key_door"]):
+        assert main([*other, "--map", "unknown", "--quiet"]) == 2
+        assert "--map unknown is for the grid so far" in capsys.readouterr().err
+
+
+def test_knowledge_map_is_a_sweep_key():
+    from apf_robot.sweep.spec import parse_spec
+    from apf_robot.sweep.tasks import run_task
+
+    spec = parse_spec(
+        'worlds = ["key_door"]\nseeds = [1]\ntrials = 3\n'
+        '[parameters]\n"knowledge.map" = ["known", "unknown"]'
+    )
+    rows = {t.params[0][1]: run_task(t) for t in spec.tasks}
+    for mp in ("known", "unknown"):
+        run = run_grid("key_door", trials=3, seed=1, map=mp)
+        assert [r["steps"] for r in rows[mp]] == run.steps[0].tolist()
+        assert all(r["knowledge.map"] == mp for r in rows[mp])
+
+
+def test_minigrid_unknown_runs_the_learners_from_the_free_space_assumption():
+    pytest.importorskip("minigrid")
+    from apf_robot.gym.minigrid import minigrid_table
+
+    doc = minigrid_table("MiniGrid-DoorKey-5x5-v0", [0], trials=30, map="unknown")
+    rows = {r["learner"]: r for r in doc["rows"]}
+    assert rows["waterflow"]["success"] and rows["waterflow"]["trials_to_settle"] is not None
+    known = minigrid_table("MiniGrid-DoorKey-5x5-v0", [0], trials=30)
+    same = {r["learner"]: r for r in known["rows"]}
+    for learner in ("lrta_star_manhattan", "q_learning"):  # they never read the map
+        assert rows[learner] == same[learner]

@@ -27,7 +27,7 @@ from apf_robot.files.results import (
     plain,
     write_json,
 )
-from apf_robot.grid.belief import is_unknown
+from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
@@ -251,7 +251,9 @@ def cmd_run(args) -> int:
 
 def cmd_compare(args) -> int:
     check_outputs(args, "out", "record", inputs={"the world file": input_file(args.world)})
-    world = load_world(args.world)
+    world = override(load_world(args.world), map=args.map)
+    if is_unknown(world):
+        raise UsageError("--map unknown is for the grid so far: compare runs the robot too")
     if args.lidar:
         world = with_lidar(world)
     check_map_outputs(args, world, "out", "record")
@@ -400,7 +402,9 @@ def cmd_study(args) -> int:
             {"--out-dir": out / "study.json", "--out-dir ": out / "study.png"},
             {"the world file": input_file(args.world)},
         )
-    world = load_world(args.world)
+    world = override(load_world(args.world), map=args.map)
+    if is_unknown(world):
+        raise UsageError("--map unknown is for the grid so far: the study runs the robot")
     if args.lidar:
         world = with_lidar(world)
     if out is not None:
@@ -458,12 +462,16 @@ def cmd_baselines(args) -> int:
             "--plot needs matplotlib, which comes with the 'figures' extra: "
             "pip install 'apf-robot[figures]'"
         )
-    world = load_world(args.world)
+    world = override(load_world(args.world), map=args.map)
     check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
+    unknown = believed = None
+    if is_unknown(world):  # the believed field (prepare's), the sensing, the believed model
+        unknown = unknown_run(world, model)
+        believed = believed_model(world, unknown.known)
     check_baselines(model.n_states, len(model.action_names), args.simulations, args.trials)
     fp = world.table("field")
-    total = 5 * args.simulations * args.trials
+    total = (5 - (unknown is not None)) * args.simulations * args.trials  # no plain descent
     with progress_bar(total, args.quiet, "baselines") as bar:
         runs = run_baselines(
             model,
@@ -476,6 +484,8 @@ def cmd_baselines(args) -> int:
             optimal=optimal,
             field_parameters={"rho0": fp.rho0, "quadratic_radius": fp.quadratic_radius},
             progress=bar.update,
+            unknown=unknown,
+            believed=believed,
         )
     rows = [learner_row(r, optimal) for r in runs]
     doc = baselines_document(world.name, args.seed, args.simulations, args.trials, optimal, rows)
@@ -554,7 +564,9 @@ def cmd_minigrid(args) -> int:
         ) from None
     from apf_robot.gym.minigrid import minigrid_table, table_markdown
 
-    doc = minigrid_table(args.env_id, args.seeds, trials=args.trials, max_steps=args.max_steps)
+    doc = minigrid_table(
+        args.env_id, args.seeds, trials=args.trials, max_steps=args.max_steps, map=args.map
+    )
     if args.out:
         write_json(args.out, doc)
     say(

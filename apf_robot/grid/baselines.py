@@ -243,8 +243,14 @@ def run_lrta_star(
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
     engine: E.Engine = "auto",
+    heuristic_model: TabularModel | None = None,
 ) -> BatchResult:
     """LRTA* (Korf 1990) with unit costs, ``simulations`` of ``trials`` trials each.
+
+    ``heuristic_model`` is the model the initial heuristic is computed on: in a world the
+    agent does not know, the believed one (`apf_robot.grid.belief.believed_model`); by
+    default ``model``. Its decisions read only its neighbours, which it always senses, so
+    it needs no other change there.
 
     Each decision at ``s``: ``f(s') = 1 + h(s')`` over the successors of its open actions,
     ``h(s) <- max(h(s), min f)``, and a move to a successor of least ``f``. ``h`` starts as
@@ -255,7 +261,8 @@ def run_lrta_star(
     """
     n, n_a = model.n_states, model.n_actions
     check_budget(n, simulations, trials + (test_step_limit is not None))  # the h table
-    h = np.array(np.broadcast_to(initial_heuristic(model, heuristic), (simulations, n)), order="C")
+    h0 = initial_heuristic(heuristic_model or model, heuristic)
+    h = np.array(np.broadcast_to(h0, (simulations, n)), order="C")
     limits = step_limits(trials, max_steps, test_step_limit)
     # LRTA* knows the model: a move into a failure state is a blocked one (cost +inf, the
     # agent stays), as if h were +inf there; so it never enters one (all False: unchanged)

@@ -29,6 +29,7 @@ from apf_robot.grid.baselines import (
     run_q_learning,
     run_random_walk,
 )
+from apf_robot.grid.belief import Unknown
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.method.model import TabularModel
 from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT, converged_trial
@@ -100,8 +101,18 @@ def run_baselines(
     q_params: QLearningParams | None = None,
     progress: Callable[[int], None] | None = None,
     engine: E.Engine = "auto",
+    unknown: Unknown | None = None,
+    believed: TabularModel | None = None,
 ) -> list[LearnerRun]:
     """Every method of `METHODS` on ``model``, in that order.
+
+    In a world the agent does not know (``unknown``, `apf_robot.grid.belief.unknown_run`,
+    with ``believed`` the free-space model and ``field`` its field): the method senses and
+    updates its field locally; LRTA* computes its heuristic on ``believed`` (it decides from
+    its neighbours, which it always senses); Q-learning and the random walk never read the
+    map, so they run as in a known world; plain descent is left out (a field fixed before
+    the first step is what it is, and its local minima would be those of a map it does not
+    have; docs/unknown-worlds.md).
 
     ``field`` ``(n_states,)`` is the untouched potential the water-flow method starts from
     and plain descent walks on; ``field_parameters`` (``rho0``, ``quadratic_radius``) are
@@ -116,8 +127,9 @@ def run_baselines(
     )
     runs = []
     res, sec = _timed(
-        run_waterflow, model, field, fill_speed=fill_speed, progress=progress, **common
-    )
+        run_waterflow, model, field, fill_speed=fill_speed, progress=progress, unknown=unknown,
+        **common,
+    )  # fmt: skip
     runs.append(
         LearnerRun.of(
             "waterflow", {**fp, "fill_speed": fill_speed, "max_steps": max_steps}, res, sec
@@ -130,11 +142,15 @@ def run_baselines(
         )
     )
     for heuristic in ("manhattan", "zero"):
-        res, sec = _timed(run_lrta_star, model, heuristic=heuristic, progress=progress, **common)
+        res, sec = _timed(
+            run_lrta_star, model, heuristic=heuristic, progress=progress,
+            heuristic_model=believed if unknown is not None else None, **common,
+        )  # fmt: skip
         params = {"heuristic": heuristic, "cost": 1, "max_steps": max_steps}
         runs.append(LearnerRun.of(f"lrta_star_{heuristic}", params, res, sec))
-    res, sec = _timed(run_plain_apf, model, field, progress=progress, **common)
-    runs.append(LearnerRun.of("plain_apf", {**fp, "max_steps": max_steps}, res, sec))
+    if unknown is None:
+        res, sec = _timed(run_plain_apf, model, field, progress=progress, **common)
+        runs.append(LearnerRun.of("plain_apf", {**fp, "max_steps": max_steps}, res, sec))
     # the random walk's own trials are independent; it is run for every trial all the same
     res, sec = _timed(run_random_walk, model, progress=progress, **common)
     runs.append(LearnerRun.of("random_walk", {"max_steps": max_steps}, res, sec))

@@ -362,6 +362,7 @@ def minigrid_table(
     trials: int = 100,
     max_steps: int = TRIAL_STEPS,
     engine: E.Engine = "auto",
+    map: str | None = None,
 ) -> dict[str, Any]:
     """The ``apf-robot minigrid`` document: for each seed, the method and the LRTA* (Manhattan
     heuristic) and Q-learning baselines learn ``trials`` trials on ``from_minigrid`` of
@@ -374,7 +375,10 @@ def minigrid_table(
     all the trials, see [`learning_env_steps`][apf_robot.gym.minigrid.learning_env_steps]),
     ``failed_trials`` (learning trials that ended in lava, outcome ``failed``: Q-learning's, which
     learns where lava is by entering it; the method and LRTA* never enter lava), ``optimal_moves``.
-    ``engine``: the kernels' copy of every learner (`apf_robot.engine`)."""
+    ``engine``: the kernels' copy of every learner (`apf_robot.engine`). ``map``:
+    ``"unknown"`` has the learners start from the free-space assumption (docs/unknown-worlds.md:
+    the method senses as it goes; LRTA*'s Manhattan heuristic is the same on the believed map,
+    and Q-learning never reads the map); ``"known"`` or None, the whole map."""
     import gymnasium
     import minigrid  # noqa: F401  (registers the MiniGrid ids)
 
@@ -395,6 +399,8 @@ def minigrid_table(
         env = gymnasium.make(env_id)
         env.reset(seed=seed)
         world, layout = _read(env)
+        if map is not None:
+            world = world.with_params(knowledge={"map": map})
         model = maze_model(world)
         optimal = model.optimal_steps
         grid = run_grid(

@@ -290,3 +290,23 @@ def test_minigrid_unknown_runs_the_learners_from_the_free_space_assumption():
     same = {r["learner"]: r for r in known["rows"]}
     for learner in ("lrta_star_manhattan", "q_learning"):  # they never read the map
         assert rows[learner] == same[learner]
+
+
+@pytest.mark.parametrize(
+    "name, trials, sims, copy, digest",
+    [
+        ("key_door", 300, 2, "python", "e39bdecc2dff3721"),
+        ("worlds/maps/office.toml", 100, 1, "auto", "1818c51dd7ae37a3"),
+    ],
+)
+def test_known_runs_are_bit_for_bit_those_before_unknown_worlds(name, trials, sims, copy, digest):
+    # the digests were computed by this function's body on the code this branch started
+    # from (commit 10deafe, before [knowledge] existed), from a clean export of that commit
+    import hashlib
+
+    run = run_grid(name, trials=trials, simulations=sims, seed=7, engine=copy)
+    h = hashlib.sha256()
+    r = run.result
+    for a in (r.steps, r.collisions, r.raised, r.potentials.mantissa, r.potentials.exponent):
+        h.update(np.ascontiguousarray(a).tobytes())
+    assert h.hexdigest()[:16] == digest

@@ -3,7 +3,7 @@
 Format version 3 (written by ``--save-field`` since issue 25) holds seven arrays: version 2's
 six (``version`` is ``3``) and
 
-- ``known``: uint8 ``(rows * cols,)``, the cells the agent knows (1) in a world it did not
+- ``known``: uint8, one entry per cell of the map (row-major), the cells the agent knows (1) in a world it did not
   know (``[knowledge] map = "unknown"``, docs/unknown-worlds.md): what it sensed is memory,
   as its raised potentials are; ``(0,)`` for a field learned with the map known.
 

@@ -332,13 +332,13 @@ class Belief:
             The number of new obstacle cells (cells holding a repulsive source on some plane).
 
         Raises:
-            ArgumentError: an index that is not a whole number in ``[0, rows * cols)``.
+            ArgumentError: an index that is not a whole number below the number of cells.
         """
         flat = np.asarray(cells)
         size = self.known.size
         if flat.dtype.kind not in "iu" or (flat.size and (flat.min() < 0 or flat.max() >= size)):
             raise ArgumentError(
-                f"cells: must be flat cell indices in [0, {size}) (row * cols + col), got "
+                f"cells: must be flat cell indices in [0, {size}) (row-major), got "
                 f"{flat.dtype} {flat.ravel()[:5].tolist()}"
             )
         new = np.unique(flat.ravel().astype(np.int64))

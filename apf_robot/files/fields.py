@@ -3,9 +3,10 @@
 Format version 3 (written by ``--save-field`` since issue 25) holds seven arrays: version 2's
 six (``version`` is ``3``) and
 
-- ``known``: uint8, one entry per cell of the map (row-major), the cells the agent knows (1) in a world it did not
-  know (``[knowledge] map = "unknown"``, docs/unknown-worlds.md): what it sensed is memory,
-  as its raised potentials are; ``(0,)`` for a field learned with the map known.
+- ``known``: uint8, one entry per cell of the map (row-major), the cells the agent knows
+  (1) in a world it did not know (``[knowledge] map = "unknown"``, docs/unknown-worlds.md):
+  what it sensed is memory, as its raised potentials are; ``(0,)`` for a field learned
+  with the map known.
 
 Version 2 (0.3) holds six arrays:
 

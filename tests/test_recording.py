@@ -357,6 +357,11 @@ RUNS = {
         "grid",
         {"", "map", "door", "key"},
     ),
+    "unknown": (
+        ["run", "key_door", "--trials", "2", "--map", "unknown"],
+        "grid",
+        {"", "cells", "door", "key", "unknown"},
+    ),
 }
 
 

@@ -36,6 +36,7 @@ WHEN = {
     "particle": '`[estimator] kind = "particle"`',
     "estimate": 'the robot acts on an estimate: pose noise, or `measurement = "lidar"`',
     "compare": "`compare`: the grid run beside the robot's",
+    "unknown": '`[knowledge] map = "unknown"` (`--map unknown`)',
 }
 
 
@@ -141,6 +142,16 @@ WAYPOINT = Entity(
     (CONTINUOUS,),
     "",
     "the state the planner chose, at the time of its decision",
+)
+DISCOVERED = Entity(
+    "world/discovered",
+    ("Boxes2D",),
+    _EVERY,
+    (GRID,),
+    "unknown",
+    "the walls and doors the agent believes in (the border, then every one it has sensed), "
+    "as boxes over the true map's `world/walls`, logged again whenever a sensing finds a new "
+    "one; the field shown (`field/`) is the agent's believed one",
 )
 TRAJECTORY = Entity(
     "world/trajectory",
@@ -271,6 +282,7 @@ ENTITIES: tuple[Entity, ...] = (
     AGENT,
     HEADING,
     WAYPOINT,
+    DISCOVERED,
     TRAJECTORY,
     ESTIMATE,
     ESTIMATE_TRAJECTORY,

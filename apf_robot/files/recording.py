@@ -53,6 +53,7 @@ from apf_robot._version import __version__  # noqa: E402
 from apf_robot.errors import WriteError
 from apf_robot.files import entities as E
 from apf_robot.files.results import default_mode, target_of, temp_prefix
+from apf_robot.grid.belief import opaque_cells
 from apf_robot.maze.model import maze_space  # noqa: E402
 from apf_robot.maze.world import World  # noqa: E402
 from apf_robot.method.potentials import Potentials, as_potentials  # noqa: E402
@@ -240,6 +241,8 @@ class Recorder:
         self._seen_path: list[Any] = []
         self._clouds: list[tuple[float, np.ndarray]] = []
         self._path: list[Any] = [self.frame.centre(*world.start)]
+        self._opaque = opaque_cells(world)  # what sensing can find (an unknown world)
+        self._believed = -1  # walls believed in when last logged (-1: never)
         meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
         self.rec.log(
             E.META.path,
@@ -492,6 +495,19 @@ class Recorder:
             if self._since_field >= FIELD_EVERY:
                 self.step_time(t)
                 self.log_field(field)
+
+    def discovered(self, known: np.ndarray) -> None:
+        """Sensing made cells known, in a world the agent does not know (``known``: its
+        ``(rows, cols)`` known cells): the walls and doors it believes in, logged when one
+        is new (`apf_robot.files.entities.DISCOVERED`)."""
+        believed = known & self._opaque
+        count = int(believed.sum())
+        if count == self._believed:
+            return
+        self._believed = count
+        self._time()
+        mins, sizes = self._boxes(believed)
+        self.rec.log(E.DISCOVERED.path, rr.Boxes2D(mins=mins, sizes=sizes, colors=[200, 120, 40]))
 
     def step_time(self, t: float = 0.0) -> None:
         """Set the timelines to now (``t`` seconds into the current trial)."""

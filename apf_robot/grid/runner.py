@@ -428,6 +428,9 @@ def _observed(
         space = model.grid_space
         o = unknown.offsets
         found = np.zeros(found_size(unknown.radius), dtype=np.int64)
+        told = getattr(observer, "discovered", None)  # optional: what the agent believes
+        if told is not None:
+            told(known_map)  # what it believes at the start
     steps = np.zeros(trials, dtype=np.int64)
     reached = np.zeros(trials, dtype=bool)
     collisions = np.zeros(trials, dtype=np.int64)
@@ -453,10 +456,13 @@ def _observed(
                 n = sense(unknown.opaque, known_map, r, c, unknown.radius, found)
                 if n > 0:
                     discovered[t] += n
-                    obstacles[t] += _reveal(
+                    new_walls = _reveal(
                         found, n, unknown.sources, row.mantissa, row.exponent, space.planes,
                         space.rows, space.cols, o.dplane, o.drow, o.dcol, o.weight, unknown.gain,
                     )  # fmt: skip
+                    obstacles[t] += new_walls
+                    if told is not None and new_walls:
+                        told(known_map)  # a recording shows the believed walls
             before = mant[state], expo[state]
             nx, action, up, status = decide_scaled(
                 nxt, blk, terminal, mant, expo, n_actions, state, float(us[pos]), fill_speed, vals

@@ -150,3 +150,32 @@ def test_bad_cells_are_refused():
             b.discover(bad)
     with pytest.raises(ArgumentError, match="known: must be a bool array"):
         B.believe(apf.load_world("key_door"), np.zeros((3, 3), bool))
+
+
+def test_obstacles_a_sensor_reports_are_believed_whatever_the_truth():
+    picture = """
+        #######
+        #S....#
+        #.....#
+        #....G#
+        #######
+        """
+    world = world_from(picture)
+    walled = world_from(picture.replace("#S....#", "#S.#..#"))  # (1, 3) a wall
+    b = B.believe(world)
+    cell = np.array([1 * 7 + 3])
+    assert b.add_obstacles(cell) == 1
+    known = B.border(world.shape)
+    known[1, 3] = True
+    assert_close(b.field, full_field(walled, known))
+    assert b.add_obstacles(cell) == 0  # reported again: counted once
+    assert_close(b.field, full_field(walled, known))
+
+
+def test_a_reported_door_is_an_obstacle_without_the_key_only():
+    world = apf.load_world("key_door")
+    (door,) = world.doors[:1]
+    cell = np.array([door[0] * world.shape[1] + door[1]])
+    by_truth, by_report = B.believe(world), B.believe(world)
+    assert by_truth.discover(cell) == by_report.add_obstacles(cell) == 1
+    assert by_truth.potentials.equal(by_report.potentials)

@@ -334,6 +334,13 @@ class Belief:
         Raises:
             ArgumentError: an index that is not a whole number below the number of cells.
         """
+        new = self._cells(cells)
+        new = new[~self.known.reshape(-1)[new]]
+        self.known.reshape(-1)[new] = True
+        return self._reveal(new, len(new))
+
+    def _cells(self, cells: np.ndarray) -> np.ndarray:
+        """``cells`` checked, as distinct int64 flat indices in increasing order."""
         flat = np.asarray(cells)
         size = self.known.size
         if flat.dtype.kind not in "iu" or (flat.size and (flat.min() < 0 or flat.max() >= size)):
@@ -341,10 +348,44 @@ class Belief:
                 f"cells: must be flat cell indices in [0, {size}) (row-major), got "
                 f"{flat.dtype} {flat.ravel()[:5].tolist()}"
             )
-        new = np.unique(flat.ravel().astype(np.int64))
-        new = new[~self.known.reshape(-1)[new]]
+        out: np.ndarray = np.unique(flat.ravel().astype(np.int64))
+        return out
+
+    def add_obstacles(self, cells: np.ndarray) -> int:
+        """Make ``cells`` known as obstacles whatever the truth says: what a sensor that can
+        be wrong reports (the robot's occupancy grid, a cell whose occupancy passed
+        ``[knowledge] occupied_thresh``). Each becomes a repulsive source (the local update of
+        the module docstring) on every plane, except that a door cell of the world is one on
+        the keyless plane only (it opens with the key, as in the model). A state that is
+        ``+inf`` already (a source, an obstacle) is left as it is, so a cell reported twice
+        counts once.
+
+        Args:
+            cells: flat cell indices ``(m,)`` (row-major, as `discover`).
+
+        Returns:
+            The number of cells that held a state which became a source.
+
+        Raises:
+            ArgumentError: as `discover`.
+        """
+        new = self._cells(cells)
+        space = self.truth.grid_space
         self.known.reshape(-1)[new] = True
-        return self._reveal(new, len(new))
+        doors = self.world.door_mask.reshape(-1)
+        sources = np.zeros(space.n, dtype=bool)
+        mant = self.potentials.mantissa
+        for p in range(space.planes):
+            keyless = p == 0 or ~doors[new]
+            states = space.index(*divmod(new, space.cols), p) if len(new) else new
+            fresh = keyless & (mant[states] != math.inf)
+            sources[states[fresh]] = True
+        hits = np.zeros(len(new), dtype=bool)
+        for p in range(space.planes):
+            states = space.index(*divmod(new, space.cols), p) if len(new) else new
+            hits |= sources[states]
+        self._reveal_with(sources, new[hits], int(hits.sum()))
+        return int(hits.sum())
 
     def sense(self, row: int, col: int, radius: int = 1) -> int:
         """Sense from cell ``(row, col)`` ([`apf_robot.grid.sensing.sense`][apf_robot.grid.
@@ -362,13 +403,16 @@ class Belief:
         return self._reveal(found, n)
 
     def _reveal(self, cells: np.ndarray, count: int) -> int:
+        return self._reveal_with(self.sources, cells, count)
+
+    def _reveal_with(self, sources: np.ndarray, cells: np.ndarray, count: int) -> int:
         space = self.truth.grid_space
         o = self.offsets
         return int(
             _reveal(
                 cells,
                 count,
-                self.sources,
+                sources,
                 self.potentials.mantissa,
                 self.potentials.exponent,
                 space.planes,

@@ -21,7 +21,7 @@ from apf_robot import engine as E
 from apf_robot import params as P
 from apf_robot.budget import check_world
 from apf_robot.errors import ArgumentError
-from apf_robot.files.fields import load_field, load_known, world_identity
+from apf_robot.files.fields import load_field, read_field, world_identity
 from apf_robot.files.results import header
 from apf_robot.grid.belief import believed_model, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
@@ -352,8 +352,9 @@ def run_grid(
             "with a world, or leave known out"
         )
     if world is not None and is_unknown(world):
-        if known is None and isinstance(field, str | Path):  # the map learned with the field
-            known = load_known(field, name, model.grid_space, identity)
+        if isinstance(field, str | Path):  # read once, with the map learned with the field
+            field, remembered = read_field(field, name, model.grid_space, identity)
+            known = remembered if known is None else known
         unknown = unknown_run(world, model, known)
         memory = unknown.known  # the closure's, never None
 

@@ -73,7 +73,7 @@ def test_save_and_load_through_the_cli_reads_the_file_once(tmp_path, monkeypatch
     f = tmp_path / "f.npz"
     assert main(["run", "u_trap", "--trials", "3", "--save-field", str(f), "--quiet"]) == 0
     with zipfile.ZipFile(f) as zf:
-        assert sorted(zf.namelist()) == sorted(FF.MEMBERS[2])
+        assert sorted(zf.namelist()) == sorted(FF.MEMBERS[3])
     reads = []
     real = FF._read_members
     monkeypatch.setattr(FF, "_read_members", lambda *a: reads.append(1) or real(*a))
@@ -103,7 +103,7 @@ def test_a_keyed_field_is_refused_by_its_planes(tmp_path, capsys):
 
 
 def test_a_newer_version_is_refused_with_what_to_do(tmp_path, capsys):
-    run_with(tmp_path, capsys, v2(tmp_path / "f.npz", version=np.array([3])), "upgrade apf-robot")
+    run_with(tmp_path, capsys, v2(tmp_path / "f.npz", version=np.array([4])), "upgrade apf-robot")
 
 
 def test_a_nan_field_is_refused_by_its_nan(tmp_path, capsys):

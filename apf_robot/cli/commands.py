@@ -17,7 +17,7 @@ from apf_robot.budget import check_baselines, check_world
 from apf_robot.cli.parser import PROG
 from apf_robot.errors import UsageError, WorldError
 from apf_robot.extras import require
-from apf_robot.files.fields import load_field, load_known, save_field, world_identity
+from apf_robot.files.fields import read_field, save_field, world_identity
 from apf_robot.files.results import (
     check_distinct,
     check_not_input,
@@ -203,9 +203,9 @@ def cmd_run(args) -> int:
     check_world(world, 1, args.trials)  # before the field file: an over-budget run never reads it
     space = maze_space(world)
     identity = world_identity(world.cells)
-    start = load_field(args.load_field, world.name, space, identity) if args.load_field else None
-    # what the field file remembers of a map the agent did not know (format 3)
-    known = load_known(args.load_field, world.name, space, identity) if args.load_field else None
+    start = known = None
+    if args.load_field:  # with what it remembers of a map the agent did not know (format 3)
+        start, known = read_field(args.load_field, world.name, space, identity)
     model, start, _ = prepare(world, start)  # the field file is read once, here
     desc = f"{world.name} (robot)" if robot else world.name
     with (

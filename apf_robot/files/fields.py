@@ -146,6 +146,13 @@ def load_known(
     return _load(path, name, space, identity)[1]
 
 
+def read_field(
+    path: str | Path, name: str, space: StateSpace, identity: str | None = None
+) -> tuple[Potentials, np.ndarray | None]:
+    """`load_field` and `load_known` in one reading of the file: ``(potentials, known)``."""
+    return _load(path, name, space, identity)
+
+
 def _load(
     path: str | Path, name: str, space: StateSpace, identity: str | None
 ) -> tuple[Potentials, np.ndarray | None]:

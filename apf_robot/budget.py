@@ -91,29 +91,41 @@ def model_bytes(n_states: int) -> int:
     return n_states * MODEL_BYTES_PER_STATE
 
 
-def run_bytes(n_states: int, simulations: int = 1, trials: int = 1) -> int:
-    """The model's bytes and those of a batch of ``simulations`` x ``trials``."""
-    return model_bytes(n_states) + batch_bytes(n_states, simulations, trials)
+def run_bytes(n_states: int, simulations: int = 1, trials: int = 1, cells: int = 0) -> int:
+    """The model's bytes and those of a batch of ``simulations`` x ``trials``
+    (``cells``: `batch_bytes`)."""
+    return model_bytes(n_states) + batch_bytes(n_states, simulations, trials, cells=cells)
 
 
 def check_world(world, simulations: int = 1, trials: int = 1, where: str | None = None) -> None:
     """Refuse, before its model is built, a run on ``world`` (a `World`) that would
     need more memory than the budget: the model, the field and a batch of ``simulations``
-    simulations of ``trials`` trials. ``where`` names the input in the message (default:
-    the world's file)."""
+    simulations of ``trials`` trials, with each simulation's known cells in a world the agent
+    does not know (``[knowledge] map = "unknown"``). ``where`` names the input in the message
+    (default: the world's file)."""
     rows, cols = world.shape
-    check_states(where or world.source, rows, cols, world.has_key, simulations, trials)
+    unknown = world.params.get("knowledge", {}).get("map") == "unknown"
+    check_states(
+        where or world.source, rows, cols, world.has_key, simulations, trials,
+        cells=rows * cols if unknown else 0,
+    )  # fmt: skip
 
 
 def check_states(
-    where: str, rows: int, cols: int, keyed: bool, simulations: int = 1, trials: int = 1
+    where: str,
+    rows: int,
+    cols: int,
+    keyed: bool,
+    simulations: int = 1,
+    trials: int = 1,
+    cells: int = 0,
 ) -> None:
     """`check_world` from a world's size alone (``rows`` x ``cols`` cells, times two
     with a key, as [`apf_robot.maze.model.maze_space`][apf_robot.maze.model.maze_space] numbers
     them): what a world file is checked with as soon as its map's rows are known, before its cells
     are parsed."""
     n = StateSpace(rows, cols, 2 if keyed else 1).n  # the numbering alone: nothing allocated
-    need = run_bytes(n, simulations, trials)
+    need = run_bytes(n, simulations, trials, cells)
     budget = memory_budget()
     if need > budget:
         with_key = " with a key" if keyed else ""

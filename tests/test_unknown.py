@@ -310,3 +310,22 @@ def test_known_runs_are_bit_for_bit_those_before_unknown_worlds(name, trials, si
     for a in (r.steps, r.collisions, r.raised, r.potentials.mantissa, r.potentials.exponent):
         h.update(np.ascontiguousarray(a).tobytes())
     assert h.hexdigest()[:16] == digest
+
+
+def test_the_known_maps_are_in_the_memory_budget(monkeypatch):
+    from apf_robot.budget import batch_bytes, model_bytes
+    from apf_robot.errors import BudgetError
+
+    # one byte per cell and two counts per trial more per simulation, and nothing more
+    # for a known map
+    assert batch_bytes(100, 3, 7, cells=50) - batch_bytes(100, 3, 7) == 3 * (50 + 7 * 16)
+    world = apf.load_world("key_door")
+    cells = world.cells.size
+    per_sim_known = batch_bytes(apf.maze_model(world).n_states, 1, 2)
+    sims = 30  # room for their known-map simulations, not for their known maps as well
+    n = apf.maze_model(world).n_states
+    budget = model_bytes(n) + sims * (per_sim_known + (cells + 2 * 16) // 2)
+    monkeypatch.setenv("APF_ROBOT_MEMORY_GB", str(budget / 1e9))
+    run_grid(world, trials=2, simulations=sims, seed=0, max_steps=50)
+    with pytest.raises(BudgetError):
+        run_grid(world, trials=2, simulations=sims, seed=0, max_steps=50, map="unknown")

@@ -107,7 +107,7 @@ def check_world(world, simulations: int = 1, trials: int = 1, where: str | None 
     unknown = world.params.get("knowledge", {}).get("map") == "unknown"
     check_states(
         where or world.source, rows, cols, world.has_key, simulations, trials,
-        cells=rows * cols if unknown else 0,
+        cells=int(world.cells.size) if unknown else 0,
     )  # fmt: skip
 
 

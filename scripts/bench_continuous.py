@@ -48,8 +48,11 @@ def main() -> int:
         "are machine-specific, ratios are measured in the same run"
     )
     lidar = with_lidar(world)  # the [lidar] defaults, the particle filter on the scans
-    # compile the lidar's and the filter's kernels (numba's first call) outside the timing
+    # compile the lidar's and the filters' kernels (numba's first call) outside the timing
     run_continuous(lidar, learned, trials=1, max_steps=10000, seed=0, model=model)
+    run_continuous(
+        world, learned, trials=1, max_steps=10000, seed=0, model=model, noise=NOISE_LEVELS["low"]
+    )
     rates: dict[tuple[str, str], float] = {}
     for what, start, trials in (("learning", field, a.trials), ("transfer", learned, 10)):
         # every level, interleaved within a repeat: a change of the machine's load (other

@@ -47,6 +47,9 @@ import math
 from math import atan2, cos, sin
 from typing import TYPE_CHECKING
 
+import numpy as np
+
+from apf_robot.engine import default, numba_copy
 from apf_robot.params import EstimatorParams, NoiseParams, RobotParams
 from apf_robot.robot.control import wrap
 
@@ -104,8 +107,162 @@ class PoseEstimate:
         self.x, self.y = x, y
 
 
+# the EKF's state vector (`EKF.st`): the mean, the covariance's six distinct entries, the
+# push in progress, and the constants of a run, read by the kernel `ekf_step`
+X, Y, H, PXX, PXY, PXH, PYY, PYH, PHH, SLIDE_V, SLID, KK, B, BB, RXY, RH = range(16)
+
+
+def ekf_step(st, v, w, dt, zx, zy, zh, correct, pressed):
+    """One EKF step on the state vector ``st`` (`X` ... `RH`), in place: predict with the
+    odometry ``v`` (m/s), ``w`` (rad/s) over ``dt`` (s), then, if ``correct``, correct with
+    the measurement ``(zx, zy, zh)``; returns the new mean ``(x, y, heading)``.
+
+    A plain scalar kernel (`apf_robot.engine.jit`'s kind): compiled by numba it costs a
+    fraction of the ~230 float operations of plain Python (each a float object, about 140
+    machine instructions), and it makes the very same IEEE operations in the same order
+    (no fast-math: no fused or reordered arithmetic), so the two copies' estimates are equal
+    bit for bit. Each rewrite of the textbook form keeps its operations exactly (``-r c1 +
+    r c2`` is ``r c2 - r c1``; each product is computed once)."""
+    h = st[H]
+    # the velocity motion model's step: mean and Jacobians G (gx, gy) and V (vx., vy.)
+    if w > TINY_TURN or w < -TINY_TURN:  # abs(w) > TINY_TURN
+        r = v / w
+        h2 = h + w * dt
+        s1 = sin(h)
+        c1 = cos(h)
+        s2 = sin(h2)
+        c2 = cos(h2)
+        rs1 = r * s1
+        rs2 = r * s2
+        rc1 = r * c1
+        rc2 = r * c2
+        x = st[X] - rs1 + rs2
+        y = st[Y] + rc1 - rc2
+        gx = rc2 - rc1  # d(x, y)/dh
+        gy = rs2 - rs1
+        # d(x, y)/dv and d(x, y)/dw
+        vxv = (s2 - s1) / w
+        dc = c1 - c2
+        vyv = dc / w
+        ww = w * w
+        vxw = v * (s1 - s2) / ww + rc2 * dt
+        vyw = -v * dc / ww + rs2 * dt
+    else:  # the straight-line limit
+        c1 = cos(h)
+        s1 = sin(h)
+        vd = v * dt
+        x = st[X] + vd * c1
+        y = st[Y] + vd * s1
+        h2 = h + w * dt
+        gy = vd * c1
+        gx = -(vd * s1)  # -v dt s1
+        vxv = dt * c1
+        vyv = dt * s1
+        vxw = -0.5 * v * dt * dt * s1
+        vyw = 0.5 * v * dt * dt * c1
+    # the control noise M: the variances of (l + r) / 2 and of (r - l) / b
+    kk = st[KK]
+    bw = st[B] * w
+    mv = kk * (0.5 * v * v + 0.125 * bw * bw)
+    mw = kk * (2.0 * v * v / st[BB] + 0.5 * w * w)
+    if pressed:
+        mv += v * v
+    # P <- G P G^T + V M V^T (+ the pushes' displacement), G = [[1,0,gx],[0,1,gy],[0,0,1]]
+    pxh = st[PXH]
+    pyh = st[PYH]
+    phh = st[PHH]
+    nxx = st[PXX] + 2.0 * gx * pxh + gx * gx * phh + (vxv * vxv * mv + vxw * vxw * mw)
+    nxy = st[PXY] + gx * pyh + gy * pxh + gx * gy * phh + (vxv * vyv * mv + vxw * vyw * mw)
+    nxh = pxh + gx * phh + vxw * dt * mw
+    nyy = st[PYY] + 2.0 * gy * pyh + gy * gy * phh + (vyv * vyv * mv + vyw * vyw * mw)
+    nyh = pyh + gy * phh + vyw * dt * mw
+    nhh = phh + dt * dt * mw
+    slide_v = st[SLIDE_V]
+    if slide_v > 0.0:  # a push carries the robot an unknown way: D^2 / 2 per axis
+        slid = st[SLID]
+        d = slid + slide_v * dt
+        q = 0.5 * (d * d - slid * slid)
+        nxx += q
+        nyy += q
+        st[SLID] = d
+        st[SLIDE_V] = max(0.0, slide_v - PUSH_DECEL * dt)
+    h = h2
+    if correct:
+        # the measurement update, H = I. S = P + R (its off-diagonal entries are P's)
+        s11 = nxx + st[RXY]
+        s22 = nyy + st[RXY]
+        s33 = nhh + st[RH]
+        # S^-1 by cofactors (S symmetric positive definite)
+        c11 = s22 * s33 - nyh * nyh
+        c12 = nxh * nyh - nxy * s33
+        c13 = nxy * nyh - nxh * s22
+        c22 = s11 * s33 - nxh * nxh
+        c23 = nxy * nxh - s11 * nyh
+        c33 = s11 * s22 - nxy * nxy
+        det = s11 * c11 + nxy * c12 + nxh * c13
+        i11 = c11 / det
+        i12 = c12 / det
+        i13 = c13 / det
+        i22 = c22 / det
+        i23 = c23 / det
+        i33 = c33 / det
+        # K = P S^-1 (rows of P times columns of S^-1)
+        k11 = nxx * i11 + nxy * i12 + nxh * i13
+        k12 = nxx * i12 + nxy * i22 + nxh * i23
+        k13 = nxx * i13 + nxy * i23 + nxh * i33
+        k21 = nxy * i11 + nyy * i12 + nyh * i13
+        k22 = nxy * i12 + nyy * i22 + nyh * i23
+        k23 = nxy * i13 + nyy * i23 + nyh * i33
+        k31 = nxh * i11 + nyh * i12 + nhh * i13
+        k32 = nxh * i12 + nyh * i22 + nhh * i23
+        k33 = nxh * i13 + nyh * i23 + nhh * i33
+        ex = zx - x
+        ey = zy - y
+        eh = zh - h2
+        eh = atan2(sin(eh), cos(eh))  # wrap(), inlined
+        x = x + k11 * ex + k12 * ey + k13 * eh
+        y = y + k21 * ex + k22 * ey + k23 * eh
+        h = h2 + k31 * ex + k32 * ey + k33 * eh
+        h = atan2(sin(h), cos(h))
+        # P <- (I - K) P (H = I), kept symmetric
+        st[PXX] = nxx - (k11 * nxx + k12 * nxy + k13 * nxh)
+        st[PXY] = nxy - (k11 * nxy + k12 * nyy + k13 * nyh)
+        st[PXH] = nxh - (k11 * nxh + k12 * nyh + k13 * nhh)
+        st[PYY] = nyy - (k21 * nxy + k22 * nyy + k23 * nyh)
+        st[PYH] = nyh - (k21 * nxh + k22 * nyh + k23 * nhh)
+        st[PHH] = nhh - (k31 * nxh + k32 * nyh + k33 * nhh)
+    else:
+        st[PXX] = nxx
+        st[PXY] = nxy
+        st[PXH] = nxh
+        st[PYY] = nyy
+        st[PYH] = nyh
+        st[PHH] = nhh
+    st[X] = x
+    st[Y] = y
+    st[H] = h
+    return x, y, h
+
+
+def _slot(i: int, doc: str) -> property:
+    """Entry ``i`` of an `EKF`'s state vector as an attribute (a Python float)."""
+
+    def get(self: EKF) -> float:
+        return float(self.st[i])
+
+    def set_(self: EKF, value: float) -> None:
+        self.st[i] = value
+
+    return property(get, set_, doc=doc)
+
+
 class EKF:
     """The extended Kalman filter's estimate of ``(x, y, heading)`` and its covariance.
+
+    Its state is one vector, ``st`` (indices `X` ... `RH`), which the step `ekf_step`
+    updates in place: a numpy array for numba's compiled copy (when the engine is numba,
+    `apf_robot.engine.default`), a list of floats for the plain one. The attributes
+    ``x``, ``y``, ``heading``, ``pxx`` ... ``phh`` read and write it.
 
     Args:
         x, y, heading: the start pose (m, rad), known exactly.
@@ -115,11 +272,21 @@ class EKF:
     """
 
     odometry = True  # predicts from what the wheels did (their encoders)
-    # slots: the filter's attributes are read and written every control tick
-    __slots__ = (
-        "x", "y", "heading", "pxx", "pxy", "pxh", "pyy", "pyh", "phh",
-        "slip", "b", "rxy", "rh", "mass", "slide_v", "slid",
-    )  # fmt: skip
+    __slots__ = ("st", "step", "slip", "b", "mass")
+
+    x = _slot(X, "The estimate's x (m).")
+    y = _slot(Y, "The estimate's y (m).")
+    heading = _slot(H, "The estimate's heading (rad).")
+    pxx = _slot(PXX, "Covariance entry (x, x) (m^2).")
+    pxy = _slot(PXY, "Covariance entry (x, y) (m^2).")
+    pxh = _slot(PXH, "Covariance entry (x, heading) (m rad).")
+    pyy = _slot(PYY, "Covariance entry (y, y) (m^2).")
+    pyh = _slot(PYH, "Covariance entry (y, heading) (m rad).")
+    phh = _slot(PHH, "Covariance entry (heading, heading) (rad^2).")
+    slide_v = _slot(SLIDE_V, "The speed a push gave (m/s), braked at PUSH_DECEL.")
+    slid = _slot(SLID, "How far the current push has carried the robot (m).")
+    rxy = _slot(RXY, "The position measurement's variance (m^2).")
+    rh = _slot(RH, "The heading measurement's variance (rad^2).")
 
     def __init__(
         self,
@@ -130,15 +297,20 @@ class EKF:
         noise: NoiseParams,
         slip: float,
     ):
-        self.x, self.y, self.heading = x, y, heading
-        # the covariance, symmetric, as its six distinct entries
-        self.pxx = self.pxy = self.pxh = self.pyy = self.pyh = self.phh = 0.0
         self.slip, self.b = slip, robot.wheel_separation
-        self.rxy = max(noise.pose**2, FLOOR)
-        self.rh = max(noise.heading**2, FLOOR)
         self.mass = robot.mass
-        self.slide_v = 0.0  # m/s: the speed a push gave, braked at PUSH_DECEL
-        self.slid = 0.0  # m: how far the current push has carried the robot
+        st = [0.0] * 16
+        st[X], st[Y], st[H] = x, y, heading
+        # the covariance, symmetric, as its six distinct entries, starts at 0; so does the
+        # push (its speed and how far it carried the robot). The constants, squared once:
+        st[KK], st[B], st[BB] = slip * slip, self.b, self.b * self.b
+        st[RXY] = max(noise.pose**2, FLOOR)
+        st[RH] = max(noise.heading**2, FLOOR)
+        if default() == "numba":
+            self.st: list[float] | np.ndarray = np.array(st, dtype=np.float64)
+            self.step = numba_copy(ekf_step)
+        else:
+            self.st, self.step = st, ekf_step
 
     @property
     def std_m(self) -> float:
@@ -158,99 +330,11 @@ class EKF:
         """Predict with the odometry ``v`` (m/s), ``w`` (rad/s) over ``dt`` (s), then correct
         with the measurement ``z``; the new estimate. ``pressed``: the disc touches a wall,
         so the odometry's forward motion may not have happened."""
-        self.predict(v, w, dt, pressed)
-        return self.correct(z)
+        return self.step(self.st, v, w, dt, z[0], z[1], z[2], True, pressed)
 
     def predict(self, v: float, w: float, dt: float, pressed: bool = False) -> None:
-        """The velocity motion model's step: mean and covariance moved by ``(v, w)``."""
-        h = self.heading
-        if abs(w) > TINY_TURN:
-            r = v / w
-            h2 = h + w * dt
-            s1, c1, s2, c2 = sin(h), cos(h), sin(h2), cos(h2)
-            x = self.x - r * s1 + r * s2
-            y = self.y + r * c1 - r * c2
-            gx, gy = -r * c1 + r * c2, -r * s1 + r * s2  # d(x, y)/dh
-            # d(x, y)/dv and d(x, y)/dw
-            vxv, vyv = (-s1 + s2) / w, (c1 - c2) / w
-            vxw = v * (s1 - s2) / (w * w) + r * c2 * dt
-            vyw = -v * (c1 - c2) / (w * w) + r * s2 * dt
-        else:
-            c1, s1 = cos(h), sin(h)
-            x, y, h2 = self.x + v * dt * c1, self.y + v * dt * s1, h + w * dt
-            gx, gy = -v * dt * s1, v * dt * c1
-            vxv, vyv = dt * c1, dt * s1
-            vxw, vyw = -0.5 * v * dt * dt * s1, 0.5 * v * dt * dt * c1
-        k = self.slip
-        kk, bw = k * k, self.b * w
-        mv = kk * (0.5 * v * v + 0.125 * bw * bw)  # var of (l + r) / 2
-        mw = kk * (2.0 * v * v / (self.b * self.b) + 0.5 * w * w)  # var of (r - l) / b
-        if pressed:
-            mv += v * v
-        # P <- G P G^T + V M V^T (+ the pushes' displacement), G = [[1,0,gx],[0,1,gy],[0,0,1]]
-        pxx, pxy, pxh, pyy, pyh, phh = self.pxx, self.pxy, self.pxh, self.pyy, self.pyh, self.phh
-        nxx = pxx + 2 * gx * pxh + gx * gx * phh
-        nxy = pxy + gx * pyh + gy * pxh + gx * gy * phh
-        nxh = pxh + gx * phh
-        nyy = pyy + 2 * gy * pyh + gy * gy * phh
-        nyh = pyh + gy * phh
-        nxx += vxv * vxv * mv + vxw * vxw * mw
-        nxy += vxv * vyv * mv + vxw * vyw * mw
-        nxh += vxw * dt * mw
-        nyy += vyv * vyv * mv + vyw * vyw * mw
-        nyh += vyw * dt * mw
-        nhh = phh + dt * dt * mw
-        if self.slide_v > 0.0:  # a push carries the robot an unknown way: D^2 / 2 per axis
-            d = self.slid + self.slide_v * dt
-            q = 0.5 * (d * d - self.slid * self.slid)
-            nxx += q
-            nyy += q
-            self.slid, self.slide_v = d, max(0.0, self.slide_v - PUSH_DECEL * dt)
-        self.x, self.y, self.heading = x, y, h2
-        self.pxx, self.pxy, self.pxh, self.pyy, self.pyh, self.phh = nxx, nxy, nxh, nyy, nyh, nhh
-
-    def correct(self, z: tuple[float, float, float]) -> tuple[float, float, float]:
-        """The measurement update with ``z = (x, y, heading)``, ``H = I``; the new estimate."""
-        x, y, h2 = self.x, self.y, self.heading
-        nxx, nxy, nxh, nyy, nyh, nhh = self.pxx, self.pxy, self.pxh, self.pyy, self.pyh, self.phh
-        # S = P + R
-        s11, s12, s13 = nxx + self.rxy, nxy, nxh
-        s22, s23, s33 = nyy + self.rxy, nyh, nhh + self.rh
-        # S^-1 by cofactors (S symmetric positive definite)
-        c11 = s22 * s33 - s23 * s23
-        c12 = s13 * s23 - s12 * s33
-        c13 = s12 * s23 - s13 * s22
-        c22 = s11 * s33 - s13 * s13
-        c23 = s12 * s13 - s11 * s23
-        c33 = s11 * s22 - s12 * s12
-        det = s11 * c11 + s12 * c12 + s13 * c13
-        i11, i12, i13 = c11 / det, c12 / det, c13 / det
-        i22, i23, i33 = c22 / det, c23 / det, c33 / det
-        # K = P S^-1 (rows of P times columns of S^-1)
-        k11 = nxx * i11 + nxy * i12 + nxh * i13
-        k12 = nxx * i12 + nxy * i22 + nxh * i23
-        k13 = nxx * i13 + nxy * i23 + nxh * i33
-        k21 = nxy * i11 + nyy * i12 + nyh * i13
-        k22 = nxy * i12 + nyy * i22 + nyh * i23
-        k23 = nxy * i13 + nyy * i23 + nyh * i33
-        k31 = nxh * i11 + nyh * i12 + nhh * i13
-        k32 = nxh * i12 + nyh * i22 + nhh * i23
-        k33 = nxh * i13 + nyh * i23 + nhh * i33
-        zx, zy, zh = z
-        ex, ey, eh = zx - x, zy - y, zh - h2
-        eh = atan2(sin(eh), cos(eh))  # wrap(), inlined: this runs every control tick
-        self.x = x = x + k11 * ex + k12 * ey + k13 * eh
-        self.y = y = y + k21 * ex + k22 * ey + k23 * eh
-        h = h2 + k31 * ex + k32 * ey + k33 * eh
-        self.heading = h = atan2(sin(h), cos(h))
-        # P <- (I - K) P (H = I), kept symmetric
-        self.pxx = nxx - (k11 * nxx + k12 * nxy + k13 * nxh)
-        self.pxy = nxy - (k11 * nxy + k12 * nyy + k13 * nyh)
-        self.pxh = nxh - (k11 * nxh + k12 * nyh + k13 * nhh)
-        self.pyy = nyy - (k21 * nxy + k22 * nyy + k23 * nyh)
-        self.pyh = nyh - (k21 * nxh + k22 * nyh + k23 * nhh)
-        self.phh = nhh - (k31 * nxh + k32 * nyh + k33 * nhh)
-        return x, y, h
+        """The velocity motion model's step alone: mean and covariance moved by ``(v, w)``."""
+        self.step(self.st, v, w, dt, 0.0, 0.0, 0.0, False, pressed)
 
     def pushed(self, impulse: float) -> None:
         """The robot felt a push of ``impulse`` N s (its direction unknown)."""

@@ -5,6 +5,7 @@ the one home of the trial record (issue 14)."""
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 from types import SimpleNamespace
 
@@ -17,6 +18,7 @@ from apf_robot.cli import main
 from apf_robot.maze.world import load_world
 from apf_robot.outcomes import REACHED, STUCK
 from apf_robot.params import EstimatorParams, NoiseParams, RecoveryParams, RobotParams
+from apf_robot.robot import estimate
 from apf_robot.robot import recovery as R
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import EKF, PoseEstimate
@@ -294,6 +296,36 @@ def test_ekf_beats_the_constant_gain_filter_on_a_driving_robot():
     rms = {k: math.sqrt(np.mean(np.square(v))) for k, v in errs.items()}
     assert rms["cg"] == pytest.approx(0.1 * math.sqrt(0.3 / 1.7), rel=0.15)
     assert rms["ekf"] < 0.5 * rms["cg"]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba is not installed")
+def test_the_ekfs_compiled_step_equals_its_plain_python_step_bit_for_bit():
+    # the EKF's step runs compiled by numba (a state array) or as plain Python (a list):
+    # the same IEEE operations, so every estimate and covariance entry is the same double,
+    # over turns, straight runs (|w| <= TINY_TURN), wall contact, pushes and predict-only
+    from apf_robot.engine import numba_copy
+
+    rng = np.random.default_rng(3)
+    noise = NoiseParams(pose=0.03, heading=0.0175)
+    plain = EKF(0.5, 1.5, 0.2, RobotParams(), noise, slip=0.05)
+    jit = EKF(0.5, 1.5, 0.2, RobotParams(), noise, slip=0.05)
+    plain.st, plain.step = [float(v) for v in plain.st], estimate.ekf_step
+    jit.st, jit.step = np.array(jit.st, dtype=np.float64), numba_copy(estimate.ekf_step)
+    for k in range(3000):
+        v = 0.2 * rng.random()
+        w = float(rng.choice([0.0, 1e-7, rng.normal()]))
+        z = tuple(float(c) for c in rng.normal([0.5, 1.5, 0.2], 0.05))
+        pressed = bool(rng.random() < 0.1)
+        if k % 500 == 7:
+            plain.pushed(0.5)
+            jit.pushed(0.5)
+        if k % 3:
+            got = [est.update(v, w, 0.05, z, pressed) for est in (plain, jit)]
+            assert got[0] == got[1]
+        else:
+            plain.predict(v, w, 0.05, pressed)
+            jit.predict(v, w, 0.05, pressed)
+        assert [float(c) for c in plain.st] == [float(c) for c in jit.st]
 
 
 def test_a_cell_change_counts_only_while_the_ekf_is_confident(make_world):

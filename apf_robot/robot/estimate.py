@@ -20,13 +20,13 @@ heading^2))`` (``H = I``; the heading innovation wrapped).
 
 Why an EKF and not a particle filter: the measurement is of the full pose and Gaussian, the
 motion between two 20 Hz ticks is nearly linear, and the belief stays unimodal, which is the
-case an EKF is exact to first order in; it costs about 230 float operations per tick in
-plain Python (no numpy; each operation still makes a float object, about 140 machine
-instructions under valgrind, and they are most of the filter's share of a tick), where a
-particle filter would need hundreds of particles to
-match it and would break the 1,000x real-time floor. Its covariance is what the loop uses:
-a cell change counts only while the position's standard deviation is at most
-``[estimator] confidence_m``.
+case an EKF is exact to first order in; it costs about 230 float operations per tick, one
+scalar kernel (`ekf_step`) that numba compiles (about 7,500 machine instructions a tick
+under valgrind, most of them numba's dispatch, against about 37,700 as plain Python, where
+each operation makes a float object), where a particle filter would need hundreds of
+particles to match it and would break the 1,000x real-time floor. Its covariance is what
+the loop uses: a cell change counts only while the position's standard deviation is at
+most ``[estimator] confidence_m``.
 
 **``constant_gain``**: the old filter (the steady state of a Kalman filter for a slowly
 drifting error). It predicts by dead reckoning from the *commanded* motion, then moves

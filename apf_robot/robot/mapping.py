@@ -60,12 +60,12 @@ measures its cost per scan.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from apf_robot.engine import jit
 from apf_robot.errors import InputError
+from apf_robot.params import KnowledgeParams
 from apf_robot.robot.frame import Frame
 from apf_robot.robot.lidar import KNEE_M, Scan
 
@@ -73,48 +73,6 @@ from apf_robot.robot.lidar import KNEE_M, Scan
 def logit(p: float) -> float:
     """``log(p / (1 - p))``: a probability as log-odds."""
     return math.log(p / (1.0 - p))
-
-
-@dataclass(frozen=True)
-class SensorModel:
-    """The numbers of the inverse sensor model and the map's clamping (probabilities).
-
-    Attributes:
-        prob_hit: the occupied probability a hit gives a cell (octomap: 0.7).
-        prob_miss: the probability a beam passing through gives it (octomap: 0.4).
-        clamp_min: the lowest probability a cell keeps (0.12).
-        clamp_max: the highest (0.97).
-        occupied_thresh: above this a cell is an obstacle (ROS map_server: 0.65).
-        range_noise: the lidar's relative range std (`apf_robot.params.LidarParams`).
-    """
-
-    prob_hit: float = 0.7
-    prob_miss: float = 0.4
-    clamp_min: float = 0.12
-    clamp_max: float = 0.97
-    occupied_thresh: float = 0.65
-    range_noise: float = 0.05
-
-    def __post_init__(self) -> None:
-        for name in ("prob_hit", "prob_miss", "clamp_min", "clamp_max", "occupied_thresh"):
-            v = getattr(self, name)
-            if not 0.0 < v < 1.0:
-                raise InputError(f"occupancy map: {name} must lie in (0, 1), got {v!r}")
-        if not self.prob_miss < 0.5 < self.prob_hit:
-            raise InputError(
-                f"occupancy map: prob_miss ({self.prob_miss}) must be below 0.5 and prob_hit "
-                f"({self.prob_hit}) above it, or a reading would not say free or occupied"
-            )
-        if not self.clamp_min < self.occupied_thresh < self.clamp_max:
-            raise InputError(
-                f"occupancy map: occupied_thresh ({self.occupied_thresh}) must lie between "
-                f"clamp_min ({self.clamp_min}) and clamp_max ({self.clamp_max}), or no cell "
-                "could ever become an obstacle (or every cell could)"
-            )
-        if not 0.0 <= self.range_noise <= 1.0:
-            raise InputError(
-                f"occupancy map: range_noise must lie in [0, 1], got {self.range_noise}"
-            )
 
 
 SIGMAS = 3.0  # how many of a return's noise std its end is put beyond its range
@@ -193,16 +151,37 @@ class OccupancyGrid:
     Args:
         shape: ``(rows, cols)`` of the world's map.
         frame: its cells and metres (`apf_robot.robot.frame.Frame`).
-        model: the sensor model's numbers.
+        knowledge: the world's ``[knowledge]`` table: ``prob_hit``, ``prob_miss``,
+            ``clamp_min``, ``clamp_max``, ``occupied_thresh``.
+        range_noise: the lidar's relative range std (``[lidar] range_noise``).
+
+    Raises:
+        InputError: ``occupied_thresh`` outside ``(clamp_min, clamp_max)`` (a table built
+            by hand; a world file is refused as it loads), or a range noise outside [0, 1].
     """
 
-    def __init__(self, shape: tuple[int, int], frame: Frame, model: SensorModel):
-        self.shape, self.frame, self.model = shape, frame, model
+    def __init__(
+        self,
+        shape: tuple[int, int],
+        frame: Frame,
+        knowledge: KnowledgeParams,
+        range_noise: float,
+    ):
+        k = knowledge
+        if not k.clamp_min < k.occupied_thresh < k.clamp_max:
+            raise InputError(
+                f"occupancy map: occupied_thresh ({k.occupied_thresh:g}) must lie between "
+                f"clamp_min ({k.clamp_min:g}) and clamp_max ({k.clamp_max:g}), or no cell's "
+                "occupancy can ever cross it; move it inside"
+            )
+        if not 0.0 <= range_noise <= 1.0:
+            raise InputError(f"occupancy map: range_noise must lie in [0, 1], got {range_noise}")
+        self.shape, self.frame, self.range_noise = shape, frame, float(range_noise)
         self.logodds = np.zeros(shape, dtype=np.float64)
         self.obstacle = np.zeros(shape, dtype=np.bool_)  # passed the threshold (for good)
-        self.hit, self.miss = logit(model.prob_hit), logit(model.prob_miss)
-        self.lo, self.hi = logit(model.clamp_min), logit(model.clamp_max)
-        self.threshold = logit(model.occupied_thresh)
+        self.hit, self.miss = logit(k.prob_hit), logit(k.prob_miss)
+        self.lo, self.hi = logit(k.clamp_min), logit(k.clamp_max)
+        self.threshold = logit(k.occupied_thresh)
         self.scans = 0
 
     @property
@@ -234,12 +213,12 @@ class OccupancyGrid:
                 float(scan.angle_min),
                 float(scan.angle_increment),
                 float(scan.range_max),
-                mark_range(float(scan.range_max), float(s), float(self.model.range_noise)),
+                mark_range(float(scan.range_max), float(s), float(self.range_noise)),
                 float(x),
                 float(y),
                 float(heading),
                 float(s),
-                float(self.model.range_noise),
+                float(self.range_noise),
                 int(r0),
                 int(c0),
                 ends,

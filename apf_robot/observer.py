@@ -61,6 +61,14 @@ class Observer(Protocol):
         """The particle filter's cloud, float64 ``(n, 2)`` positions (m), after an update at
         ``t`` (only with ``[estimator] kind = "particle"``)."""
 
+    def occupancy(self, t: float, probability: np.ndarray) -> None:
+        """The robot's occupancy map after a scan at ``t``: ``(rows, cols)`` occupied
+        probabilities (only with ``[knowledge] map = "unknown"`` and a lidar)."""
+
+    def discovered(self, t: float, walls: np.ndarray) -> None:
+        """The obstacle cells the robot's field knows at ``t``, ``(rows, cols)`` bool, when
+        some were discovered (only with ``[knowledge] map = "unknown"``)."""
+
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event in words (a push, a collision, a recovery...)."""
 

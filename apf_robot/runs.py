@@ -51,6 +51,16 @@ def world_field(world: World, model: TabularModel) -> np.ndarray:
     return potential(model, f.rho0, f.quadratic_radius)
 
 
+def starting_field(world: World, model: TabularModel) -> np.ndarray | Potentials:
+    """A run's starting field: the world's own, or on an unknown map (``[knowledge] map =
+    "unknown"``) the free-space belief's (`apf_robot.grid.belief.believe`)."""
+    if world.table("knowledge").map == "unknown":
+        from apf_robot.grid.belief import believe
+
+        return believe(world).potentials
+    return world_field(world, model)
+
+
 def prepare(
     world: World, field: np.ndarray | Potentials | None = None
 ) -> tuple[TabularModel, Any, int | None]:
@@ -62,7 +72,7 @@ def prepare(
     check_world(world)
     model = maze_model(world)
     if field is None:
-        field = world_field(world, model)
+        field = starting_field(world, model)
     return model, field, model.optimal_steps
 
 
@@ -503,7 +513,7 @@ def run_robot(
         field,
         world.name,
         model,
-        lambda: world_field(world, model),
+        lambda: starting_field(world, model),
         world_identity(world.cells),
     )
     with E.using(engine, "run_robot"):

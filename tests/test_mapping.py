@@ -203,3 +203,106 @@ def test_the_compiled_and_the_plain_kernel_agree():
             out[engine] = g.judge(found, pose)
     (o1, f1, c1), (o2, f2, c2) = out["python"], out["numba"]
     assert o1 == o2 and (f1 == f2).all() and (c1 == c2).all() and c1.sum() > 5 and f1.sum() > 20
+
+
+# ------------------------------------------------------------- the robot on an unknown map
+
+
+def unknown(world):
+    return world.with_params(knowledge={"map": "unknown"})
+
+
+BARE = """
+##########
+#S.......#
+#........#
+#.......G#
+##########
+"""
+
+
+def test_without_walls_inside_an_unknown_map_runs_as_the_known_one():
+    """A room whose only walls are its border: the robot senses from its reported cells (no
+    lidar) and finds nothing, so its trials are the known map's, decision for decision."""
+    from apf_robot.robot.loop import run_continuous
+    from apf_robot.runs import starting_field
+
+    w = world_from(BARE)
+    from apf_robot.maze.model import maze_model
+
+    m = maze_model(w)
+    known = run_continuous(w, starting_field(w, m), trials=3, max_steps=500, seed=4, model=m)
+    u = unknown(w)
+    blind = run_continuous(u, starting_field(u, m), trials=3, max_steps=500, seed=4, model=m)
+    assert [t.decisions for t in blind.trials] == [t.decisions for t in known.trials]
+    assert [t.cells_discovered for t in blind.trials] == [0, 0, 0]
+    assert blind.known is not None
+    assert (blind.known == sensed_from(blind.trials, m.space, w.shape)).all()
+
+
+def sensed_from(trials, space, shape) -> np.ndarray:
+    """The border, and every reported cell with its four neighbours (sense_radius 1): the
+    cells decided from and each trial's last."""
+    cells = np.zeros(shape, dtype=bool)
+    for t in trials:
+        states = [s for s, _ in t.decisions] + [t.decisions[-1][1]]
+        for s in states:
+            r, c, _k = space.cell(s)
+            cells[r, c] = True
+    pad = np.pad(cells, 1)
+    out = cells | pad[:-2, 1:-1] | pad[2:, 1:-1] | pad[1:-1, :-2] | pad[1:-1, 2:]
+    out[0, :] = out[-1, :] = out[:, 0] = out[:, -1] = True
+    return out
+
+
+def test_the_true_maps_field_is_refused_on_an_unknown_map():
+    from apf_robot.maze.model import maze_model
+    from apf_robot.method.field import potential
+    from apf_robot.robot.loop import run_continuous
+
+    w = unknown(load_world("u_trap"))
+    m = maze_model(w)
+    with pytest.raises(InputError, match="has not sensed"):
+        run_continuous(w, potential(m), trials=1, max_steps=10, seed=0, model=m)
+
+
+def test_without_a_lidar_the_robot_senses_its_neighbours_as_the_grid_does():
+    """u_trap without a lidar: the known cells are exactly the border and the reported cells
+    with their four neighbours (sense_radius 1), and the discovered count is the wall cells
+    among them inside the border."""
+    from apf_robot.maze.model import maze_model
+    from apf_robot.runs import run_robot
+
+    w = unknown(load_world("u_trap"))
+    run = run_robot(w, trials=2, seed=2).run
+    assert all(t.outcome == "reached" for t in run.trials)
+    assert run.known is not None and run.obstacles is None
+    assert (run.known == sensed_from(run.trials, maze_model(w).space, w.shape)).all()
+    walls = w.walls | w.door_mask
+    walls[0, :] = walls[-1, :] = walls[:, 0] = walls[:, -1] = False
+    assert sum(t.cells_discovered for t in run.trials) == (run.known & walls).sum() > 0
+    assert all(t.false_obstacles == 0 for t in run.trials)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("noise", ["none", "medium"])
+def test_key_door_unknown_with_a_lidar_reaches_the_goal_in_5_trials(noise):
+    """Issue 25's done-when: key_door, --map unknown, the lidar robot (overrides.with_lidar):
+    the goal in every one of 5 trials, no wall contact at noise none. The counts are the truth's:
+    the false obstacles are the occupancy map's obstacles on free cells, the discovered cells
+    the known wall and door cells inside the border."""
+    from apf_robot.overrides import with_lidar
+    from apf_robot.runs import run_robot
+
+    w = unknown(with_lidar(load_world("key_door")))
+    run = run_robot(w, trials=5, seed=0, noise=noise).run
+    assert [t.outcome for t in run.trials] == ["reached"] * 5
+    if noise == "none":
+        assert sum(t.collisions for t in run.trials) == 0
+    assert run.known is not None and run.obstacles is not None
+    truth = w.walls | w.door_mask
+    inner = np.zeros_like(truth)
+    inner[1:-1, 1:-1] = True
+    assert sum(t.false_obstacles for t in run.trials) == (run.obstacles & ~truth).sum()
+    assert sum(t.cells_discovered for t in run.trials) == (run.known & truth & inner).sum()
+    assert 0 < run.trials[0].cells_discovered <= (truth & inner).sum()  # 105 inside the border

@@ -357,7 +357,16 @@ RUNS = {
         "grid",
         {"", "map", "door", "key"},
     ),
+    "mapping": (  # the robot maps an unknown room with its lidar
+        ["run", "UNKNOWN", "--mode", "continuous", "--trials", "1"],
+        "continuous",
+        {"", "cells", "lidar", "particle", "estimate", "unknown", "mapping"},
+    ),
 }
+UNKNOWN_ROOM = (
+    'name = "unknown_room"\nmap = """\n##########\n#S.......#\n#...##...#\n#...##..G#\n'
+    '##########\n"""\n[knowledge]\nmap = "unknown"\n' + LIDAR_TABLES
+)
 
 
 def entities_of(path):
@@ -383,11 +392,14 @@ def recorded(tmp_path_factory):
     root = Path(__file__).resolve().parent.parent
     lidar = tmp / "key_door_lidar.toml"
     lidar.write_text((root / "worlds" / "key_door.toml").read_text() + LIDAR_TABLES)
+    unknown = tmp / "unknown_room.toml"
+    unknown.write_text(UNKNOWN_ROOM)
     out = {}
     rr.set_strict_mode(True)
     try:
         for name, (argv, _, _) in RUNS.items():
             argv = [str(lidar) if a == "LIDAR" else a for a in argv]
+            argv = [str(unknown) if a == "UNKNOWN" else a for a in argv]
             argv = [str(root / a) if a.startswith("worlds/") else a for a in argv]
             rrd = tmp / f"{name}.rrd"
             assert main([*argv, "--seed", "1", "--record", str(rrd), "--quiet"]) == 0, name

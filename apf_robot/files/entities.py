@@ -36,6 +36,8 @@ WHEN = {
     "particle": '`[estimator] kind = "particle"`',
     "estimate": 'the robot acts on an estimate: pose noise, or `measurement = "lidar"`',
     "compare": "`compare`: the grid run beside the robot's",
+    "unknown": '`[knowledge] map = "unknown"`',
+    "mapping": '`[knowledge] map = "unknown"` and a `[lidar]` table',
 }
 
 
@@ -191,6 +193,28 @@ PARTICLES = Entity(
     "other columns; the points' look is logged once, static",
     static=True,
 )
+OCCUPANCY = Entity(
+    "world/occupancy",
+    ("Transform3D", "Image"),
+    _EVERY,
+    (CONTINUOUS,),
+    "mapping",
+    "the robot's occupancy map (`apf_robot.robot.mapping`) as a grey image, one pixel per "
+    "planning cell, `255 (1 - p)`: white free, black occupied, mid-grey not yet seen; placed "
+    "one cell to the right of the true map, so the two lie side by side; one image per "
+    "simulated second (the first scan after each), like the scans; its placement is static",
+    static=True,
+)
+DISCOVERED = Entity(
+    "world/discovered",
+    ("Boxes2D",),
+    _EVERY,
+    (CONTINUOUS,),
+    "unknown",
+    "the wall and door cells the robot's field has discovered so far, as red boxes over the "
+    "true map's walls (what is still grey there is undiscovered); logged whenever cells are "
+    "discovered",
+)
 LOCALIZATION_ERROR = Entity(
     "localization/error_m",
     ("Scalars",),
@@ -276,6 +300,8 @@ ENTITIES: tuple[Entity, ...] = (
     ESTIMATE_TRAJECTORY,
     SCAN,
     PARTICLES,
+    OCCUPANCY,
+    DISCOVERED,
     LOCALIZATION_ERROR,
     *FIELD_PLANES,
     SURFACE,

@@ -69,7 +69,7 @@ EVENTS_PER_TRIAL = 20
 # a lidar scan is 360 points: one kept per simulated second (of the sensor's 5) makes a
 # recording about 8 MB per simulated hour larger instead of about 40 MB (key_door, measured)
 SCAN_PERIOD_S = 1.0
-WARN_KINDS = ("push", "misreport", "recovery")
+WARN_KINDS = ("push", "misreport", "recovery", "mapping")
 DECADES_ABOVE = 12.0  # the colour range spans this many decades above the start's minimum
 
 # a small viridis-like ramp, so recordings need no plotting library
@@ -237,6 +237,7 @@ class Recorder:
         self._scans: list[tuple[float, np.ndarray]] = []
         self._next_scan = 0.0  # the trial's clock from which the next scan is kept
         self._next_cloud = 0.0  # the trial's clock from which the next cloud is kept
+        self._next_map = 0.0  # ... and the next occupancy map
         self._seen_path: list[Any] = []
         self._clouds: list[tuple[float, np.ndarray]] = []
         self._path: list[Any] = [self.frame.centre(*world.start)]
@@ -362,6 +363,13 @@ class Recorder:
             self.rec.log(
                 E.PARTICLES.path,
                 rr.Points2D.from_fields(radii=0.008, colors=[60, 90, 220]),
+                static=True,
+            )
+        if self.continuous and w.has_lidar and w.table("knowledge").map == "unknown":
+            rows, cols = w.shape  # the occupancy image one cell to the right of the map
+            self.rec.log(
+                E.OCCUPANCY.path,
+                rr.Transform3D(translation=[(cols + 1) * s, 0.0, 0.0], scale=[s, s, 1.0]),
                 static=True,
             )
         if w.occupancy is not None:
@@ -538,6 +546,24 @@ class Recorder:
         self._next_cloud = (math.floor(t / SCAN_PERIOD_S + 1e-9) + 1) * SCAN_PERIOD_S
         self._clouds.append((self.sim_time + t, cloud.astype(np.float32)))
 
+    def occupancy(self, t: float, probability: np.ndarray) -> None:
+        """The robot's occupancy map ``(rows, cols)`` (occupied probabilities) after a scan
+        ``t`` seconds into the trial: the first after each `SCAN_PERIOD_S` of the trial's
+        clock is logged, as a grey image."""
+        if t + 1e-9 < self._next_map:
+            return
+        self._next_map = (math.floor(t / SCAN_PERIOD_S + 1e-9) + 1) * SCAN_PERIOD_S
+        self.step_time(t)
+        grey = np.rint(255.0 * (1.0 - probability)).astype(np.uint8)
+        self.rec.log(E.OCCUPANCY.path, rr.Image(grey, color_model="L"))
+
+    def discovered(self, t: float, walls: np.ndarray) -> None:
+        """The obstacle cells the robot's field knows, ``(rows, cols)`` bool, when some were
+        discovered ``t`` seconds into the trial: boxes over the true map."""
+        self.step_time(t)
+        mins, sizes = self._boxes(walls)
+        self.rec.log(E.DISCOVERED.path, rr.Boxes2D(mins=mins, sizes=sizes, colors=[220, 40, 40]))
+
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event ``t`` seconds into the current trial (key taken, collision, push,
         misreport, recovery, ...); the kinds that signal trouble are logged as warnings."""
@@ -653,7 +679,7 @@ class Recorder:
                 ),
             )
         self._seen_path = []
-        self._next_scan = self._next_cloud = 0.0
+        self._next_scan = self._next_cloud = self._next_map = 0.0
         for name, value in (counts or {}).items():
             self.rec.log(E.stats_entity(name).path, rr.Scalars(float(value)))
         extra = (

@@ -33,6 +33,7 @@ Outcomes: ``reached``, ``step_limit``, ``time_limit``, ``stuck``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -42,6 +43,7 @@ import numpy as np
 
 from apf_robot import params as P
 from apf_robot.errors import InputError, PotentialError
+from apf_robot.grid.belief import Belief, believe
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
@@ -64,7 +66,8 @@ from apf_robot.robot.control import wheel_speeds
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
-from apf_robot.robot.lidar import Lidar
+from apf_robot.robot.lidar import Lidar, Scan
+from apf_robot.robot.mapping import OccupancyGrid
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.particle import lidar_map
 from apf_robot.robot.recovery import Recovery
@@ -78,6 +81,10 @@ class ContinuousRun:
     trials: list[ContinuousTrial]
     potentials: Potentials  # the learned field at the end, (n_states,), overflow-free
     wall_time_s: float
+    # an unknown map's (None on a known one), at the end, (rows, cols): the known cells, and
+    # with a lidar the cells its occupancy map made obstacles
+    known: np.ndarray | None = None
+    obstacles: np.ndarray | None = None
 
     @property
     def field(self) -> np.ndarray:
@@ -112,6 +119,7 @@ def run_continuous(
     lidar: LidarParams | None = None,
     noise_seed: int | None = None,
     model: TabularModel | None = None,
+    known: np.ndarray | None = None,
     record_poses: bool = False,
     progress: Callable[[int], None] | None = None,
     observer: Observer | None = None,
@@ -131,6 +139,18 @@ def run_continuous(
     ``observer`` (e.g. a `apf_robot.files.recording.Recorder`) is told of every
     decision, decimated poses, every scan, events and each trial's end; it does not change
     the results.
+
+    **Unknown maps.** With ``[knowledge] map = "unknown"`` the robot is not handed the map
+    (docs/unknown-worlds.md): it plans with the free-space model
+    (`apf_robot.grid.belief.believed_model` of what is ``known``, the map's border by
+    default) on the believed field ``field`` (`apf_robot.grid.belief.believe`'s
+    potentials), which `apf_robot.grid.belief.Belief.discover` updates locally as walls
+    are found: with a ``[lidar]`` by the robot's occupancy map (`apf_robot.robot.mapping`,
+    from every scan at the pose the robot believes), without one by sensing from each
+    reported cell as the grid does (``sense_radius``). The physics collides with the true
+    walls throughout. A ``field`` that holds ``+inf`` at a wall not yet ``known`` is refused
+    (it is the true map's field, not a belief). The occupancy map and the known cells last
+    across the trials, as the field does.
     """
     loop = _Loop(
         world,
@@ -147,6 +167,7 @@ def run_continuous(
         lidar=lidar or world.lidar,
         noise_seed=seed if noise_seed is None else noise_seed,
         model=model or maze_model(world),
+        known=known,
         record_poses=record_poses,
         observer=observer,
     )
@@ -156,7 +177,13 @@ def run_continuous(
         out.append(loop.trial())
         if progress is not None:
             progress(1)
-    return ContinuousRun(out, loop.learned.copy(), time.perf_counter() - t_wall)
+    return ContinuousRun(
+        out,
+        loop.learned.copy(),
+        time.perf_counter() - t_wall,
+        loop.belief.known.copy() if loop.belief is not None else None,
+        loop.omap.obstacle.copy() if loop.omap is not None else None,
+    )
 
 
 def _start(field: np.ndarray | Potentials, n_states: int) -> Potentials:
@@ -195,6 +222,7 @@ class _Trial:
         self.seen: list[tuple[float, float, float, float]] = []
         self.next_pose = 0.0
         self.counts = dict.fromkeys(("deviations", "misreports", "pushes"), 0)
+        self.counts["cells_discovered"] = self.counts["false_obstacles"] = 0
         self.counts["localization_failures"] = 0
         self.x, self.y, self.heading = body.true
         self.ex, self.ey, self.eh = body.seen
@@ -224,6 +252,7 @@ class _Loop:
         lidar: LidarParams | None,
         noise_seed: int,
         model: TabularModel,
+        known: np.ndarray | None,
         record_poses: bool,
         observer: Observer | None,
     ):
@@ -233,11 +262,13 @@ class _Loop:
         self.params, self.robot, self.controller = params, robot, controller
         self.recovery_params, self.estimator = recovery, estimator
         self.max_steps = max_steps
-        self.planner = WaterFlowPlanner.from_model(model, world.param("planner", "fill_speed"))
         self.cworld = build(world, params.cell_size)
         self.frame = self.cworld.frame
         self.learned = _start(field, model.n_states)
         self._mant, self._expo = self.learned.mantissa.data, self.learned.exponent.data
+        self.belief = self._believe(known) if world.table("knowledge").map == "unknown" else None
+        planning = self.belief.model() if self.belief is not None else model
+        self.planner = WaterFlowPlanner.from_model(planning, world.param("planner", "fill_speed"))
         self.trial_no = 0  # 1-based once a trial runs
         self.rng = seeding.stream(seed, simulation, seeding.PLANNER)
         self.noise = Noise(noise, noise_seed, simulation)
@@ -245,6 +276,13 @@ class _Loop:
         if problem:
             raise InputError(f"{world.name}: {problem}")
         self.lidar = Lidar(lidar, self.cworld, noise_seed, simulation) if lidar else None
+        # an unknown map: the lidar's occupancy map finds the walls, or the grid's sensing
+        self.omap = (
+            OccupancyGrid(world.shape, self.frame, world.table("knowledge"), lidar.range_noise)
+            if self.belief is not None and lidar is not None
+            else None
+        )
+        self.free_truth = ~(world.walls | world.door_mask)  # for counting false obstacles
         # the robot acts on an estimate (not the truth): pose noise, or the lidar's localisation
         self.believes = self.noise.sensing_on or estimator.measurement == "lidar"
         self.where = (
@@ -259,6 +297,52 @@ class _Loop:
         self.free = FreeSpace(self.frame, world.walls, world.door_mask)
         # gate cell changes on the EKF's uncertainty (the constant-gain filter has none)
         self.confidence = estimator.confidence_m
+
+    def _believe(self, known: np.ndarray | None) -> Belief:
+        """The free-space belief whose field is the planner's own (`learned`): a discovery
+        and a raise change the same arrays."""
+        belief = believe(self.world, known)
+        hidden = belief.sources & ~np.tile(
+            belief.known.reshape(-1), belief.sources.size // belief.known.size
+        )
+        if np.isinf(self.learned.mantissa[hidden]).any():
+            raise InputError(
+                f'{self.world.name}: [knowledge] map = "unknown", but the starting field is '
+                "+inf at walls the robot has not sensed (the true map's field); start from "
+                "apf_robot.grid.belief.believe(world).potentials"
+            )
+        return dataclasses.replace(belief, potentials=self.learned)
+
+    def _discover_scan(self, tr: _Trial, scan: Scan) -> None:
+        """Put a scan into the occupancy map at the believed pose; its new obstacle cells are
+        discovered (the field updated locally) and the false ones counted."""
+        assert self.omap is not None and self.belief is not None
+        new = self.omap.update(scan, (tr.ex, tr.ey, tr.eh))
+        if not len(new):
+            return
+        rows, cols = new[:, 0], new[:, 1]
+        wrong = int(self.free_truth[rows, cols].sum())
+        found = self.belief.discover(rows * self.world.shape[1] + cols)
+        tr.counts["cells_discovered"] += found
+        tr.counts["false_obstacles"] += wrong
+        if wrong:
+            self.note(
+                f"{wrong} false obstacle(s): the occupancy map holds free cell(s) "
+                f"{[tuple(c) for c in new[self.free_truth[rows, cols]].tolist()]}",
+                tr.t,
+                kind="mapping",
+            )
+        if self.observer is not None:
+            self.observer.discovered(tr.t, self.belief.known & ~self.free_truth)
+
+    def _sense(self, tr: _Trial) -> None:
+        """Without a lidar: sense from the reported cell as the grid does."""
+        assert self.belief is not None
+        r, c = tr.disc.cell
+        found = self.belief.sense(r, c, int(self.world.param("knowledge", "sense_radius")))
+        tr.counts["cells_discovered"] += found
+        if found and self.observer is not None:
+            self.observer.discovered(tr.t, self.belief.known & ~self.free_truth)
 
     # ------------------------------------------------------------------ decisions
 
@@ -315,6 +399,8 @@ class _Loop:
         tr = _Trial(body, disc, Recovery(self.recovery_params, self.robot), reloc)
         self.lifted = 0
         self.trial_no += 1
+        if self.belief is not None and self.omap is None:
+            self._sense(tr)
         self._plan(tr)
         while tr.outcome is None:
             self._tick(tr)
@@ -347,6 +433,10 @@ class _Loop:
         tr.length += math.hypot(nx - tr.x, ny - tr.y)
         tr.x, tr.y = nx, ny
         tr.ex, tr.ey, tr.eh = body.seen
+        if body.scan is not None and self.omap is not None:
+            self._discover_scan(tr, body.scan)
+            if self.observer is not None:
+                self.observer.occupancy(t, self.omap.probability)
         if body.updated and body.filter is not None and self.observer is not None:
             self.observer.particles(t, body.filter.cloud)
         # the disc against the world's polygons, on the ticks it can overlap them: while it
@@ -422,6 +512,8 @@ class _Loop:
         if new != tr.planned:
             tr.counts["deviations"] += 1
         tr.state = new
+        if self.belief is not None and self.omap is None:
+            self._sense(tr)
         if self.model.terminal[new]:
             tr.outcome = REACHED
         elif tr.steps >= self.max_steps:

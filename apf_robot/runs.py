@@ -51,13 +51,13 @@ def world_field(world: World, model: TabularModel) -> np.ndarray:
     return potential(model, f.rho0, f.quadratic_radius)
 
 
-def starting_field(world: World, model: TabularModel) -> np.ndarray | Potentials:
+def starting_field(world: World, model: TabularModel) -> np.ndarray:
     """A run's starting field: the world's own, or on an unknown map (``[knowledge] map =
     "unknown"``) the free-space belief's (`apf_robot.grid.belief.believe`)."""
     if world.table("knowledge").map == "unknown":
         from apf_robot.grid.belief import believe
 
-        return believe(world).potentials
+        return believe(world).field  # an untouched field: within float64
     return world_field(world, model)
 
 

@@ -21,8 +21,9 @@ from apf_robot import engine as E
 from apf_robot import params as P
 from apf_robot.budget import check_world
 from apf_robot.errors import ArgumentError
-from apf_robot.files.fields import load_field, world_identity
+from apf_robot.files.fields import load_field, load_known, world_identity
 from apf_robot.files.results import header
+from apf_robot.grid.belief import believed_model, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
@@ -46,19 +47,19 @@ def robot_parameters(world: World) -> dict[str, Any]:
 
 
 def world_field(world: World, model: TabularModel) -> np.ndarray:
-    """The untouched potential of a world, with its own ``[field]`` parameters."""
+    """The untouched potential of a world, with its own ``[field]`` parameters; in a world
+    the agent does not know (``[knowledge] map = "unknown"``), the believed one: the full
+    field of the free-space model with the border known (`apf_robot.grid.belief`)."""
     f = world.table("field")
+    if is_unknown(world):
+        return believed_field(world, border(world.shape))
     return potential(model, f.rho0, f.quadratic_radius)
 
 
-def starting_field(world: World, model: TabularModel) -> np.ndarray:
-    """A run's starting field: the world's own, or on an unknown map (``[knowledge] map =
-    "unknown"``) the free-space belief's (`apf_robot.grid.belief.believe`)."""
-    if world.table("knowledge").map == "unknown":
-        from apf_robot.grid.belief import believe
-
-        return believe(world).field  # an untouched field: within float64
-    return world_field(world, model)
+def believed_field(world: World, known: np.ndarray) -> np.ndarray:
+    """The untouched believed potential of a world with the cells ``known`` known."""
+    f = world.table("field")
+    return potential(believed_model(world, known), f.rho0, f.quadratic_radius)
 
 
 def prepare(
@@ -72,8 +73,17 @@ def prepare(
     check_world(world)
     model = maze_model(world)
     if field is None:
-        field = starting_field(world, model)
+        field = world_field(world, model)
     return model, field, model.optimal_steps
+
+
+def knowledge_parameters(world: World) -> dict[str, Any]:
+    """The ``[knowledge]`` table as a grid run's document records it: ``map`` always, and
+    ``sense_radius`` in an unknown world (the occupancy grid's keys are the robot's)."""
+    k = world.table("knowledge")
+    if k.map == "unknown":
+        return {"map": "unknown", "sense_radius": int(k.sense_radius)}
+    return {"map": "known"}
 
 
 def grid_parameters(
@@ -87,6 +97,7 @@ def grid_parameters(
     }
     if world is not None:
         out["rewards"] = dict(world.params["rewards"])
+        out["knowledge"] = knowledge_parameters(world)
     out["max_steps"] = max_steps
     return out
 
@@ -202,9 +213,21 @@ class GridRun:
                 "outcome": outcome,
                 "collisions": int(r.collisions[sim, t]),
                 "raised": int(r.raised[sim, t]),
+                **self._discoveries(sim, t),
             }
             for t, outcome in enumerate(r.outcomes(sim))
         ]
+
+    def _discoveries(self, sim: int, t: int) -> dict[str, int]:
+        """A trial's discoveries in an unknown world (nothing in a known one): the cells
+        that became known and the obstacle cells among them."""
+        r = self.result
+        if r.discovered is None or r.obstacles_found is None:
+            return {}
+        return {
+            "discovered": int(r.discovered[sim, t]),
+            "obstacles_discovered": int(r.obstacles_found[sim, t]),
+        }
 
     def to_dict(self) -> dict[str, Any]:
         """The ``run --mode grid --out`` document. With one simulation: ``trials`` and
@@ -242,6 +265,7 @@ def run_grid(
     observer: Observer | None = None,
     model: TabularModel | None = None,
     engine: E.Engine = "auto",
+    known: np.ndarray | None = None,
     **overrides: Any,
 ) -> GridRun:
     """Learn on the grid: ``simulations`` independent simulations of ``trials`` trials.
@@ -269,8 +293,13 @@ def run_grid(
             has built it already (it must be of this world, overrides included).
         engine: the kernels' copy, ``"auto"``, ``"python"`` or ``"numba"``
             ([`apf_robot.engine`][apf_robot.engine]).
+        known: in a world the agent does not know (``map="unknown"``), the cells it knows
+            at the start, ``(rows, cols)`` bool (a field file's memory,
+            `apf_robot.files.fields.load_known`); by default what ``field``'s file remembers,
+            else the map's border (docs/unknown-worlds.md).
         **overrides: parameters by key name: ``rho0`` (cells), ``quadratic_radius`` (cells),
-            ``fill_speed``, and for a world also ``goal`` and ``obstacle`` (rewards).
+            ``fill_speed``, and for a world also ``goal`` and ``obstacle`` (rewards) and
+            ``map`` (``"known"`` or ``"unknown"``) and ``sense_radius`` (cells).
 
     Returns:
         The [`GridRun`][apf_robot.runs.GridRun]; its ``to_dict()`` is ``run --mode grid
@@ -316,6 +345,21 @@ def run_grid(
             return world_field(of, built)
 
     identity = world_identity(world.cells) if world is not None else None
+    unknown = None
+    if known is not None and (world is None or not is_unknown(world)):
+        raise ArgumentError(
+            "known: is the memory of a world the agent does not know; give map='unknown' "
+            "with a world, or leave known out"
+        )
+    if world is not None and is_unknown(world):
+        if known is None and isinstance(field, str | Path):  # the map learned with the field
+            known = load_known(field, name, model.grid_space, identity)
+        unknown = unknown_run(world, model, known)
+        memory = unknown.known  # the closure's, never None
+
+        def default() -> np.ndarray:
+            return believed_field(of, memory)
+
     start, field_file = _start_field(field, name, model, default, identity)
     result = run_waterflow(
         model,
@@ -329,6 +373,7 @@ def run_grid(
         progress=progress,
         observer=observer,
         engine=engine,
+        unknown=unknown,
     )
     parameters = grid_parameters(world, fp, pp, max_steps)
     parameters["load_field"] = field_file
@@ -445,13 +490,16 @@ def run_robot(
     progress: Callable[[int], None] | None = None,
     observer: Observer | None = None,
     engine: E.Engine = "auto",
+    known: np.ndarray | None = None,
     **overrides: Any,
 ) -> RobotRun:
     """Drive (and learn on) the simulated robot: ``trials`` trials of one simulation.
 
     The robot plans on overflow-free potentials, as the grid does. Simulation ``simulation``
     of run ``seed`` makes the grid's decisions for the same seed wherever the robot lands
-    where it was sent.
+    where it was sent. On a map it does not know (``[knowledge] map = "unknown"``) it plans on
+    the believed field and discovers the walls with its lidar's occupancy map, or without a
+    lidar by sensing as the grid does (`apf_robot.robot.loop.run_continuous`).
 
     Args:
         world: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
@@ -475,6 +523,8 @@ def run_robot(
         engine: the copy of the robot's kernels (the lidar's ray march, the particle
             filter's), ``"auto"``, ``"python"`` or ``"numba"``
             ([`apf_robot.engine`][apf_robot.engine]).
+        known: on an unknown map, the cells known at the start, ``(rows, cols)`` bool (a
+            field file's memory); by default the map's border.
         **overrides: any key of the ``[field]``, ``[planner]``, ``[continuous]``,
             ``[robot]``, ``[controller]``, ``[recovery]``, ``[estimator]`` or ``[lidar]``
             tables (``kind="constant_gain"``, ``cell_size=0.4`` in metres, ``beams=180``;
@@ -505,6 +555,11 @@ def run_robot(
         E.start(engine, "run_robot")
     world = world if isinstance(world, World) else load_world(world)
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
+    if known is not None and not is_unknown(world):
+        raise ArgumentError(
+            "known: is the memory of a world the agent does not know; give map='unknown' "
+            "(or leave known out)"
+        )
     world, level = with_noise(world, noise)
     if model is None:
         check_world(world)
@@ -513,7 +568,7 @@ def run_robot(
         field,
         world.name,
         model,
-        lambda: starting_field(world, model),
+        lambda: world_field(world, model) if known is None else believed_field(world, known),
         world_identity(world.cells),
     )
     with E.using(engine, "run_robot"):
@@ -526,12 +581,15 @@ def run_robot(
             simulation=simulation,
             noise_seed=noise_seed,
             model=model,
+            known=known,
             record_poses=record_poses,
             progress=progress,
             observer=observer,
         )
     parameters = grid_parameters(world, world.table("field"), world.table("planner"), max_steps)
     parameters.update(robot_parameters(world))
+    if is_unknown(world) and world.has_lidar:  # the occupancy map's keys too
+        parameters["knowledge"] = dict(world.params["knowledge"])
     parameters["noise_level"] = level
     parameters["load_field"] = field_file
     return RobotRun(world, seed, parameters, model.optimal_steps, run)
@@ -678,6 +736,11 @@ def compare(
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
+    if is_unknown(world):  # refused before the grid runs (run_robot says why)
+        raise ArgumentError(
+            f'{world.name}: [knowledge] map = "unknown" is for the grid only so far; compare '
+            "runs the robot too"
+        )
     with_noise(world, noise)  # a bad level is refused before the grid runs
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field

@@ -225,15 +225,15 @@ def test_without_walls_inside_an_unknown_map_runs_as_the_known_one():
     """A room whose only walls are its border: the robot senses from its reported cells (no
     lidar) and finds nothing, so its trials are the known map's, decision for decision."""
     from apf_robot.robot.loop import run_continuous
-    from apf_robot.runs import starting_field
+    from apf_robot.runs import world_field
 
     w = world_from(BARE)
     from apf_robot.maze.model import maze_model
 
     m = maze_model(w)
-    known = run_continuous(w, starting_field(w, m), trials=3, max_steps=500, seed=4, model=m)
+    known = run_continuous(w, world_field(w, m), trials=3, max_steps=500, seed=4, model=m)
     u = unknown(w)
-    blind = run_continuous(u, starting_field(u, m), trials=3, max_steps=500, seed=4, model=m)
+    blind = run_continuous(u, world_field(u, m), trials=3, max_steps=500, seed=4, model=m)
     assert [t.decisions for t in blind.trials] == [t.decisions for t in known.trials]
     assert [t.cells_discovered for t in blind.trials] == [0, 0, 0]
     assert blind.known is not None

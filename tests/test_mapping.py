@@ -235,7 +235,7 @@ def test_without_walls_inside_an_unknown_map_runs_as_the_known_one():
     u = unknown(w)
     blind = run_continuous(u, world_field(u, m), trials=3, max_steps=500, seed=4, model=m)
     assert [t.decisions for t in blind.trials] == [t.decisions for t in known.trials]
-    assert [t.cells_discovered for t in blind.trials] == [0, 0, 0]
+    assert [t.obstacles_discovered for t in blind.trials] == [0, 0, 0]
     assert blind.known is not None
     assert (blind.known == sensed_from(blind.trials, m.space, w.shape)).all()
 
@@ -280,8 +280,11 @@ def test_without_a_lidar_the_robot_senses_its_neighbours_as_the_grid_does():
     assert (run.known == sensed_from(run.trials, maze_model(w).space, w.shape)).all()
     walls = w.walls | w.door_mask
     walls[0, :] = walls[-1, :] = walls[:, 0] = walls[:, -1] = False
-    assert sum(t.cells_discovered for t in run.trials) == (run.known & walls).sum() > 0
+    assert sum(t.obstacles_discovered for t in run.trials) == (run.known & walls).sum() > 0
     assert all(t.false_obstacles == 0 for t in run.trials)
+    inner = np.ones_like(walls)
+    inner[0, :] = inner[-1, :] = inner[:, 0] = inner[:, -1] = False
+    assert sum(t.discovered for t in run.trials) == (run.known & inner).sum()
 
 
 @pytest.mark.slow
@@ -304,5 +307,8 @@ def test_key_door_unknown_with_a_lidar_reaches_the_goal_in_5_trials(noise):
     inner = np.zeros_like(truth)
     inner[1:-1, 1:-1] = True
     assert sum(t.false_obstacles for t in run.trials) == (run.obstacles & ~truth).sum()
-    assert sum(t.cells_discovered for t in run.trials) == (run.known & truth & inner).sum()
-    assert 0 < run.trials[0].cells_discovered <= (truth & inner).sum()  # 105 inside the border
+    assert sum(t.obstacles_discovered for t in run.trials) == (run.known & truth & inner).sum()
+    # the lidar makes known only the cells its map made obstacles: true ones and false ones
+    assert sum(t.discovered for t in run.trials) == (run.known & inner).sum()
+    assert (run.known & inner).sum() == (run.obstacles & inner).sum()
+    assert 0 < run.trials[0].obstacles_discovered <= (truth & inner).sum()  # 105 inside the border

@@ -230,7 +230,7 @@ def test_bad_knowledge_arguments_are_refused(capsys):
         run_grid("key_door", trials=1, known=np.ones((25, 28), bool))
     assert main(["run", "key_door", "--map", "partly", "--quiet"]) == 2
     assert "invalid choice" in capsys.readouterr().err
-    assert main(["run", "key_door", "--mode", "continuous", "--map", "unknown", "--quiet"]) == 2
+    # (the robot runs an unknown map since robotmap: tests/test_mapping.py)
 
 
 def test_lrta_star_unknown_runs_as_known_and_its_heuristic_ignores_walls():

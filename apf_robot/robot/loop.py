@@ -222,7 +222,8 @@ class _Trial:
         self.seen: list[tuple[float, float, float, float]] = []
         self.next_pose = 0.0
         self.counts = dict.fromkeys(("deviations", "misreports", "pushes"), 0)
-        self.counts["cells_discovered"] = self.counts["false_obstacles"] = 0
+        for k in ("discovered", "obstacles_discovered", "false_obstacles"):
+            self.counts[k] = 0
         self.counts["localization_failures"] = 0
         self.x, self.y, self.heading = body.true
         self.ex, self.ey, self.eh = body.seen
@@ -322,8 +323,10 @@ class _Loop:
             return
         rows, cols = new[:, 0], new[:, 1]
         wrong = int(self.free_truth[rows, cols].sum())
+        before = int(self.belief.known.sum())
         found = self.belief.discover(rows * self.world.shape[1] + cols)
-        tr.counts["cells_discovered"] += found
+        tr.counts["discovered"] += int(self.belief.known.sum()) - before
+        tr.counts["obstacles_discovered"] += found
         tr.counts["false_obstacles"] += wrong
         if wrong:
             self.note(
@@ -339,8 +342,10 @@ class _Loop:
         """Without a lidar: sense from the reported cell as the grid does."""
         assert self.belief is not None
         r, c = tr.disc.cell
+        before = int(self.belief.known.sum())
         found = self.belief.sense(r, c, int(self.world.param("knowledge", "sense_radius")))
-        tr.counts["cells_discovered"] += found
+        tr.counts["discovered"] += int(self.belief.known.sum()) - before
+        tr.counts["obstacles_discovered"] += found
         if found and self.observer is not None:
             self.observer.discovered(tr.t, self.belief.known & ~self.free_truth)
 

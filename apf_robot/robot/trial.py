@@ -37,9 +37,10 @@ class ContinuousTrial:
     another cell), ``pushes``, ``recoveries``, ``localization_failures`` (the estimate left
     the free space and was put back into the reported cell) and ``speed_clips`` (the disc
     was faster than the physics' substeps resolve and was slowed); with ``[knowledge] map =
-    "unknown"``, ``cells_discovered`` (new obstacle cells the field learned in the trial) and
-    ``false_obstacles`` (cells the lidar's occupancy map made obstacles that are free in
-    truth), both 0 on a known map. ``max_penetration_m``
+    "unknown"``, ``discovered`` (cells that became known in the trial, as the grid's
+    ``discovered``), ``obstacles_discovered`` (the wall and door cells among them, which the
+    field learned) and ``false_obstacles`` (cells the lidar's occupancy map made obstacles
+    that are free in truth), all 0 on a known map. ``max_penetration_m``
     is the deepest overlap of the true disc with a wall. ``localization_error_mean_m`` and
     ``localization_error_max_m`` are the distance (m) from the believed position to the
     true one, averaged over the trial's control ticks and at its worst (0 when the robot
@@ -61,7 +62,8 @@ class ContinuousTrial:
     recoveries: int = _rec(0, COUNT)
     localization_failures: int = _rec(0, COUNT)
     speed_clips: int = _rec(0, COUNT)
-    cells_discovered: int = _rec(0, COUNT)
+    discovered: int = _rec(0, COUNT)
+    obstacles_discovered: int = _rec(0, COUNT)
     false_obstacles: int = _rec(0, COUNT)
     max_penetration_m: float = _rec(0.0, MAX, digits=6)
     localization_error_mean_m: float = _rec(0.0, digits=6)

@@ -312,3 +312,21 @@ def test_key_door_unknown_with_a_lidar_reaches_the_goal_in_5_trials(noise):
     assert sum(t.discovered for t in run.trials) == (run.known & inner).sum()
     assert (run.known & inner).sum() == (run.obstacles & inner).sum()
     assert 0 < run.trials[0].obstacles_discovered <= (truth & inner).sum()  # 105 inside the border
+
+
+def test_a_map_worlds_cell_is_occupied_by_a_return_within_the_clearance_of_its_centre():
+    """Map worlds block a cell whose clearance disc (R = 0.3 m here, 1 m cells) touches an
+    obstacle. From (0.5, 2.5): a return at 2.9 m ends at x = 3.4, 0.1 m from cell (2, 3)'s
+    centre: occupied although two beams cross that cell (the cells' majority would say
+    free); a return at 2.6 m ends at x = 3.1, 0.4 m from the centre: it says nothing there."""
+    nan = [math.nan] * 10
+    beams = scan([2.9, 4.0, 4.0, *nan], increment=1e-3, range_max=4.5)
+    for clearance, verdict in ((0.3, HIT), (0.0, MISS)):
+        g = OccupancyGrid((5, 5), Frame(1.0), KnowledgeParams(), 0.0, clearance)
+        g.update(beams, (0.5, 2.5, 0.0))
+        assert g.logodds[2, 3] == pytest.approx(verdict), clearance
+    g = OccupancyGrid((5, 5), Frame(1.0), KnowledgeParams(), 0.0, 0.3)
+    g.update(scan([2.6, *nan], increment=1e-3, range_max=4.5), (0.5, 2.5, 0.0))
+    assert g.logodds[2, 3] == 0.0 and g.logodds[2, 2] == pytest.approx(MISS)
+    with pytest.raises(InputError, match="clearance"):
+        OccupancyGrid((5, 5), Frame(1.0), KnowledgeParams(), 0.0, 0.6)

@@ -279,7 +279,13 @@ class _Loop:
         self.lidar = Lidar(lidar, self.cworld, noise_seed, simulation) if lidar else None
         # an unknown map: the lidar's occupancy map finds the walls, or the grid's sensing
         self.omap = (
-            OccupancyGrid(world.shape, self.frame, world.table("knowledge"), lidar.range_noise)
+            OccupancyGrid(
+                world.shape,
+                self.frame,
+                world.table("knowledge"),
+                lidar.range_noise,
+                world.occupancy.clearance if world.occupancy is not None else 0.0,
+            )
             if self.belief is not None and lidar is not None
             else None
         )

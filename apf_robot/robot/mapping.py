@@ -46,6 +46,14 @@ obstacle, and 194 to 195 of its 207 wall and door cells did; without the push an
 marking range 15 to 35 free cells did. The cells left undiscovered are wall cells no free
 cell sees within the marking range (inside the block of walls at its right).
 
+**Map worlds** (`apf_robot.maze.map_world`): a planning cell of a map is blocked when the
+disc of the clearance ``R`` (the robot's radius plus the map's inflation) at its centre
+touches an obstacle, however much of the cell is free. There a return counts as ending in a
+cell only when its (pushed) end lies within ``R`` of the cell's centre, and one such return
+makes the cell occupied in that scan, whatever crosses the rest of it: rays through the free
+part of a cell say nothing of the disc at its centre. (On key_door's cells, whose walls are
+whole cells, the majority rule stands.)
+
 **Resolution: the planning cells** (`apf_robot.robot.frame`), not finer. What the map
 decides is which planning cells are obstacles; a finer grid would need a second rule (how
 many of a cell's sub-cells make it an obstacle) that the book's model does not give, and with
@@ -95,7 +103,9 @@ def mark_range(range_max: float, cell: float, range_noise: float) -> float:
 
 
 @jit
-def _judge(ranges, angle_min, inc, rmax, zmark, x, y, heading, s, noise, r0, c0, ends, passes):
+def _judge(
+    ranges, angle_min, inc, rmax, zmark, x, y, heading, s, noise, clear, r0, c0, ends, passes
+):
     """One scan's beams through the window of cells from ``(r0, c0)`` (``ends``' shape): per
     cell, how many beams end in it and how many cross it, added into the int arrays ``ends``
     and ``passes`` (the module docstring's rule)."""
@@ -134,7 +144,10 @@ def _judge(ranges, angle_min, inc, rmax, zmark, x, y, heading, s, noise, r0, c0,
             leave = min(tx, ty)
             if leave >= length:
                 if hit:
-                    ends[i, j] += 1
+                    ex = x + length * dx - (c0 + j + 0.5) * s
+                    ey = y + length * dy - (r0 + i + 0.5) * s
+                    if clear <= 0.0 or ex * ex + ey * ey <= clear * clear:
+                        ends[i, j] += 1
                 break
             passes[i, j] += 1
             if tx < ty:
@@ -154,6 +167,9 @@ class OccupancyGrid:
         knowledge: the world's ``[knowledge]`` table: ``prob_hit``, ``prob_miss``,
             ``clamp_min``, ``clamp_max``, ``occupied_thresh``.
         range_noise: the lidar's relative range std (``[lidar] range_noise``).
+        clearance: a map world's clearance ``R`` (m, the robot's radius plus the map's
+            inflation, `apf_robot.maze.map_world`), 0 for a world of cells (see the module
+            docstring's map worlds).
 
     Raises:
         InputError: ``occupied_thresh`` outside ``(clamp_min, clamp_max)`` (a table built
@@ -166,6 +182,7 @@ class OccupancyGrid:
         frame: Frame,
         knowledge: KnowledgeParams,
         range_noise: float,
+        clearance: float = 0.0,
     ):
         k = knowledge
         if not k.clamp_min < k.occupied_thresh < k.clamp_max:
@@ -176,7 +193,12 @@ class OccupancyGrid:
             )
         if not 0.0 <= range_noise <= 1.0:
             raise InputError(f"occupancy map: range_noise must lie in [0, 1], got {range_noise}")
+        if not 0.0 <= clearance < 0.5 * frame.cell_size:
+            raise InputError(
+                f"occupancy map: clearance must lie in [0, half a cell), got {clearance}"
+            )
         self.shape, self.frame, self.range_noise = shape, frame, float(range_noise)
+        self.clearance = float(clearance)
         self.logodds = np.zeros(shape, dtype=np.float64)
         self.obstacle = np.zeros(shape, dtype=np.bool_)  # passed the threshold (for good)
         self.hit, self.miss = logit(k.prob_hit), logit(k.prob_miss)
@@ -219,12 +241,14 @@ class OccupancyGrid:
                 float(heading),
                 float(s),
                 float(self.range_noise),
+                float(self.clearance),
                 int(r0),
                 int(c0),
                 ends,
                 passes,
             )
-        occ = ends > passes
+        # a map world's cell: blocked by any obstacle within the clearance of its centre
+        occ = ends > 0 if self.clearance > 0 else ends > passes
         return (r0, c0), (passes > 0) & ~occ, occ
 
     def update(self, scan: Scan, pose: tuple[float, float, float]) -> np.ndarray:

@@ -362,6 +362,11 @@ RUNS = {
         "continuous",
         {"", "cells", "lidar", "particle", "estimate", "unknown", "mapping"},
     ),
+    "unknown": (
+        ["run", "key_door", "--trials", "2", "--map", "unknown"],
+        "grid",
+        {"", "cells", "door", "key", "unknown"},
+    ),
 }
 UNKNOWN_ROOM = (
     'name = "unknown_room"\nmap = """\n##########\n#S.......#\n#...##...#\n#...##..G#\n'

@@ -36,7 +36,7 @@ WHEN = {
     "particle": '`[estimator] kind = "particle"`',
     "estimate": 'the robot acts on an estimate: pose noise, or `measurement = "lidar"`',
     "compare": "`compare`: the grid run beside the robot's",
-    "unknown": '`[knowledge] map = "unknown"`',
+    "unknown": '`[knowledge] map = "unknown"` (`--map unknown`)',
     "mapping": '`[knowledge] map = "unknown"` and a `[lidar]` table',
 }
 
@@ -144,6 +144,17 @@ WAYPOINT = Entity(
     "",
     "the state the planner chose, at the time of its decision",
 )
+DISCOVERED = Entity(
+    "world/discovered",
+    ("Boxes2D",),
+    _EVERY,
+    BOTH,
+    "unknown",
+    "the walls and doors the agent believes in (the border, then every one it has sensed; "
+    "the robot's lidar: the cells its occupancy map made obstacles, false ones included), "
+    "as boxes over the true map's `world/walls`, logged again whenever a sensing finds a new "
+    "one; the field shown (`field/`) is the agent's believed one",
+)
 TRAJECTORY = Entity(
     "world/trajectory",
     ("LineStrips2D",),
@@ -204,16 +215,6 @@ OCCUPANCY = Entity(
     "one cell to the right of the true map, so the two lie side by side; one image per "
     "simulated second (the first scan after each), like the scans; its placement is static",
     static=True,
-)
-DISCOVERED = Entity(
-    "world/discovered",
-    ("Boxes2D",),
-    _EVERY,
-    (CONTINUOUS,),
-    "unknown",
-    "the wall and door cells the robot's field has discovered so far, as red boxes over the "
-    "true map's walls (what is still grey there is undiscovered); logged whenever cells are "
-    "discovered",
 )
 LOCALIZATION_ERROR = Entity(
     "localization/error_m",
@@ -295,13 +296,13 @@ ENTITIES: tuple[Entity, ...] = (
     AGENT,
     HEADING,
     WAYPOINT,
+    DISCOVERED,
     TRAJECTORY,
     ESTIMATE,
     ESTIMATE_TRAJECTORY,
     SCAN,
     PARTICLES,
     OCCUPANCY,
-    DISCOVERED,
     LOCALIZATION_ERROR,
     *FIELD_PLANES,
     SURFACE,

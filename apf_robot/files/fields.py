@@ -3,9 +3,10 @@
 Format version 3 (written by ``--save-field`` since issue 25) holds seven arrays: version 2's
 six (``version`` is ``3``) and
 
-- ``known``: uint8 ``(rows * cols,)``, the cells the agent knows (1) in a world it did not
-  know (``[knowledge] map = "unknown"``, docs/unknown-worlds.md): what it sensed is memory,
-  as its raised potentials are; ``(0,)`` for a field learned with the map known.
+- ``known``: uint8, one entry per cell of the map (row-major), the cells the agent knows
+  (1) in a world it did not know (``[knowledge] map = "unknown"``, docs/unknown-worlds.md):
+  what it sensed is memory, as its raised potentials are; ``(0,)`` for a field learned
+  with the map known.
 
 Version 2 (0.3) holds six arrays:
 
@@ -143,6 +144,13 @@ def load_known(
     as `load_field` checks the file; None when it remembers no map (a field learned with
     the map known, or a file of version 1 or 2)."""
     return _load(path, name, space, identity)[1]
+
+
+def read_field(
+    path: str | Path, name: str, space: StateSpace, identity: str | None = None
+) -> tuple[Potentials, np.ndarray | None]:
+    """`load_field` and `load_known` in one reading of the file: ``(potentials, known)``."""
+    return _load(path, name, space, identity)
 
 
 def _load(

@@ -53,6 +53,7 @@ from apf_robot._version import __version__  # noqa: E402
 from apf_robot.errors import WriteError
 from apf_robot.files import entities as E
 from apf_robot.files.results import default_mode, target_of, temp_prefix
+from apf_robot.grid.belief import opaque_cells
 from apf_robot.maze.model import maze_space  # noqa: E402
 from apf_robot.maze.world import World  # noqa: E402
 from apf_robot.method.potentials import Potentials, as_potentials  # noqa: E402
@@ -241,6 +242,8 @@ class Recorder:
         self._seen_path: list[Any] = []
         self._clouds: list[tuple[float, np.ndarray]] = []
         self._path: list[Any] = [self.frame.centre(*world.start)]
+        self._opaque = opaque_cells(world)  # what sensing can find (an unknown world)
+        self._believed = -1  # walls believed in when last logged (-1: never)
         meta = dict(meta, apf_robot_version=__version__, rerun_sdk_version=rr.__version__)
         self.rec.log(
             E.META.path,
@@ -501,6 +504,24 @@ class Recorder:
                 self.step_time(t)
                 self.log_field(field)
 
+    def discovered(
+        self, known: np.ndarray, t: float = 0.0, believed: np.ndarray | None = None
+    ) -> None:
+        """Sensing made cells known, in a world the agent does not know (``known``: its
+        ``(rows, cols)`` known cells), ``t`` seconds into the trial: the walls and doors it
+        believes in (the known true ones, or ``believed``, ``(rows, cols)`` bool, when its
+        sensor can be wrong: the robot's occupancy map), logged when one is new
+        (`apf_robot.files.entities.DISCOVERED`)."""
+        if believed is None:
+            believed = known & self._opaque
+        count = int(believed.sum())
+        if count == self._believed:
+            return
+        self._believed = count
+        self.step_time(t)
+        mins, sizes = self._boxes(believed)
+        self.rec.log(E.DISCOVERED.path, rr.Boxes2D(mins=mins, sizes=sizes, colors=[200, 120, 40]))
+
     def step_time(self, t: float = 0.0) -> None:
         """Set the timelines to now (``t`` seconds into the current trial)."""
         self._time()
@@ -556,13 +577,6 @@ class Recorder:
         self.step_time(t)
         grey = np.rint(255.0 * (1.0 - probability)).astype(np.uint8)
         self.rec.log(E.OCCUPANCY.path, rr.Image(grey, color_model="L"))
-
-    def discovered(self, t: float, walls: np.ndarray) -> None:
-        """The obstacle cells the robot's field knows, ``(rows, cols)`` bool, when some were
-        discovered ``t`` seconds into the trial: boxes over the true map."""
-        self.step_time(t)
-        mins, sizes = self._boxes(walls)
-        self.rec.log(E.DISCOVERED.path, rr.Boxes2D(mins=mins, sizes=sizes, colors=[220, 40, 40]))
 
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event ``t`` seconds into the current trial (key taken, collision, push,

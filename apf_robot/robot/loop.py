@@ -321,28 +321,36 @@ class _Loop:
         return dataclasses.replace(belief, potentials=self.learned)
 
     def _discover_scan(self, tr: _Trial, scan: Scan) -> None:
-        """Put a scan into the occupancy map at the believed pose; its new obstacle cells are
-        discovered (the field updated locally) and the false ones counted."""
+        """Put a scan into the occupancy map at the believed pose; its new obstacle cells
+        become the field's obstacles, whatever the truth (`Belief.add_obstacles`: the lidar
+        can be wrong), and the false ones are counted."""
         assert self.omap is not None and self.belief is not None
         new = self.omap.update(scan, (tr.ex, tr.ey, tr.eh))
         if not len(new):
             return
         rows, cols = new[:, 0], new[:, 1]
-        wrong = int(self.free_truth[rows, cols].sum())
-        before = int(self.belief.known.sum())
-        found = self.belief.discover(rows * self.world.shape[1] + cols)
-        tr.counts["discovered"] += int(self.belief.known.sum()) - before
-        tr.counts["obstacles_discovered"] += found
-        tr.counts["false_obstacles"] += wrong
-        if wrong:
+        fresh = ~self.belief.known[rows, cols]
+        rows, cols = rows[fresh], cols[fresh]
+        if not len(rows):
+            return
+        wrong = self.free_truth[rows, cols]
+        self.belief.add_obstacles(rows * self.world.shape[1] + cols)
+        tr.counts["discovered"] += len(rows)
+        tr.counts["obstacles_discovered"] += int((~wrong).sum())
+        tr.counts["false_obstacles"] += int(wrong.sum())
+        if wrong.any():
             self.note(
-                f"{wrong} false obstacle(s): the occupancy map holds free cell(s) "
-                f"{[tuple(c) for c in new[self.free_truth[rows, cols]].tolist()]}",
+                f"{int(wrong.sum())} false obstacle(s): the occupancy map made free cell(s) "
+                f"{list(zip(rows[wrong].tolist(), cols[wrong].tolist(), strict=True))} "
+                "obstacles",
                 tr.t,
                 kind="mapping",
             )
-        if self.observer is not None:
-            self.observer.discovered(tr.t, self.belief.known & ~self.free_truth)
+        told = getattr(self.observer, "discovered", None)  # optional, as the grid's
+        if told is not None:
+            told(
+                self.belief.known, tr.t, (self.belief.known & ~self.free_truth) | self.omap.obstacle
+            )
 
     def _sense(self, tr: _Trial) -> None:
         """Without a lidar: sense from the reported cell as the grid does."""
@@ -352,8 +360,9 @@ class _Loop:
         found = self.belief.sense(r, c, int(self.world.param("knowledge", "sense_radius")))
         tr.counts["discovered"] += int(self.belief.known.sum()) - before
         tr.counts["obstacles_discovered"] += found
-        if found and self.observer is not None:
-            self.observer.discovered(tr.t, self.belief.known & ~self.free_truth)
+        told = getattr(self.observer, "discovered", None)  # optional, as the grid's
+        if found and told is not None:
+            told(self.belief.known, tr.t)
 
     # ------------------------------------------------------------------ decisions
 
@@ -446,8 +455,9 @@ class _Loop:
         tr.ex, tr.ey, tr.eh = body.seen
         if body.scan is not None and self.omap is not None:
             self._discover_scan(tr, body.scan)
-            if self.observer is not None:
-                self.observer.occupancy(t, self.omap.probability)
+            shown = getattr(self.observer, "occupancy", None)  # optional (a recording)
+            if shown is not None:
+                shown(t, self.omap.probability)
         if body.updated and body.filter is not None and self.observer is not None:
             self.observer.particles(t, body.filter.cloud)
         # the disc against the world's polygons, on the ticks it can overlap them: while it

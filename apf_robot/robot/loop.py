@@ -144,10 +144,12 @@ def run_continuous(
     (docs/unknown-worlds.md): it plans with the free-space model
     (`apf_robot.grid.belief.believed_model` of what is ``known``, the map's border by
     default) on the believed field ``field`` (`apf_robot.grid.belief.believe`'s
-    potentials), which `apf_robot.grid.belief.Belief.discover` updates locally as walls
-    are found: with a ``[lidar]`` by the robot's occupancy map (`apf_robot.robot.mapping`,
-    from every scan at the pose the robot believes), without one by sensing from each
-    reported cell as the grid does (``sense_radius``). The physics collides with the true
+    potentials), updated locally as walls are found: with a ``[lidar]``, the robot's
+    occupancy map (`apf_robot.robot.mapping`, from every scan at the pose the robot
+    believes) makes its new obstacles walls of the field whatever the truth
+    (`apf_robot.grid.belief.Belief.add_obstacles`; false ones counted); without one it
+    senses from each reported cell as the grid does (``sense_radius``,
+    `apf_robot.grid.belief.Belief.sense`). The physics collides with the true
     walls throughout. A ``field`` that holds ``+inf`` at a wall not yet ``known`` is refused
     (it is the true map's field, not a belief). The occupancy map and the known cells last
     across the trials, as the field does.

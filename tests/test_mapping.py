@@ -330,3 +330,46 @@ def test_a_map_worlds_cell_is_occupied_by_a_return_within_the_clearance_of_its_c
     assert g.logodds[2, 3] == 0.0 and g.logodds[2, 2] == pytest.approx(MISS)
     with pytest.raises(InputError, match="clearance"):
         OccupancyGrid((5, 5), Frame(1.0), KnowledgeParams(), 0.0, 0.6)
+
+
+def test_a_false_obstacle_of_the_lidar_becomes_a_wall_of_the_field():
+    """A scan that claims a wall in a free cell (a return at 1 m from the start of a bare
+    room, 0.5 m cells: x = 0.75 + 1.0 + 3 sigma = 1.9, cell (1, 3)): the cell becomes a wall of
+    the believed field (+inf), and it is counted as a false obstacle."""
+    from types import SimpleNamespace
+
+    from apf_robot.maze.model import maze_model
+    from apf_robot.overrides import with_lidar
+    from apf_robot.robot.loop import _Loop
+    from apf_robot.runs import world_field
+
+    w = unknown(with_lidar(world_from(BARE)))
+    m = maze_model(w)
+    loop = _Loop(
+        w,
+        world_field(w, m),
+        max_steps=10,
+        seed=0,
+        simulation=0,
+        params=w.table("continuous"),
+        robot=w.table("robot"),
+        controller=w.table("controller"),
+        recovery=w.table("recovery"),
+        noise=w.table("noise"),
+        estimator=w.table("estimator"),
+        lidar=w.lidar,
+        noise_seed=0,
+        model=m,
+        known=None,
+        record_poses=False,
+        observer=None,
+    )
+    x, y = 0.75, 0.75  # the start cell (1, 1)'s centre
+    tr = SimpleNamespace(ex=x, ey=y, eh=0.0, t=0.0, counts=dict.fromkeys(
+        ("discovered", "obstacles_discovered", "false_obstacles"), 0))  # fmt: skip
+    fake = Scan(0.0, np.array([1.0, np.nan, np.nan, np.nan]), 0.0, math.pi / 2, 0.12, 3.5)
+    loop._discover_scan(tr, fake)
+    assert tr.counts == {"discovered": 1, "obstacles_discovered": 0, "false_obstacles": 1}
+    u = loop.learned.to_float()
+    assert u[m.space.index(1, 3)] == math.inf  # BARE has no key: one plane
+    assert np.isfinite(u[m.space.index(1, 2, 0)])

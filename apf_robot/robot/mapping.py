@@ -59,9 +59,9 @@ decides is which planning cells are obstacles; a finer grid would need a second 
 many of a cell's sub-cells make it an obstacle) that the book's model does not give, and with
 the range noise (5 % of the range) a sub-cell band of a few centimetres beside every wall
 would be hit and missed at random. The grid worlds' walls are whole planning cells, so
-nothing is lost on them; a map world's cells follow its clearance rule above. The update is one plain kernel (`_judge`, compiled through
-`apf_robot.engine.jit`) over the cells and beams within range; ``scripts/bench_mapping.py``
-measures its cost per scan.
+nothing is lost on them; a map world's cells follow its clearance rule above. The update
+is one plain kernel (`_judge`, compiled through `apf_robot.engine.jit`) over the cells and
+beams within range; ``scripts/bench_mapping.py`` measures its cost per scan.
 """
 
 from __future__ import annotations

@@ -255,7 +255,7 @@ class _Loop:
         lidar: LidarParams | None,
         noise_seed: int,
         model: TabularModel,
-        known: np.ndarray | None,
+        known: np.ndarray | None = None,
         record_poses: bool,
         observer: Observer | None,
     ):

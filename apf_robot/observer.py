@@ -61,6 +61,14 @@ class Observer(Protocol):
         """The particle filter's cloud, float64 ``(n, 2)`` positions (m), after an update at
         ``t`` (only with ``[estimator] kind = "particle"``)."""
 
+    # Optional hooks (called only when an observer has them), on a map the agent does not
+    # know ([knowledge] map = "unknown"):
+    #   discovered(known, t=0.0, believed=None): sensing made cells known; ``known`` is the
+    #     (rows, cols) known cells, ``believed`` (the robot's lidar) the cells its field holds
+    #     as obstacles when its sensor can be wrong;
+    #   occupancy(t, probability): the robot's occupancy map after a scan, (rows, cols)
+    #     occupied probabilities (with a lidar).
+
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event in words (a push, a collision, a recovery...)."""
 

@@ -491,13 +491,16 @@ def run_robot(
     progress: Callable[[int], None] | None = None,
     observer: Observer | None = None,
     engine: E.Engine = "auto",
+    known: np.ndarray | None = None,
     **overrides: Any,
 ) -> RobotRun:
     """Drive (and learn on) the simulated robot: ``trials`` trials of one simulation.
 
     The robot plans on overflow-free potentials, as the grid does. Simulation ``simulation``
     of run ``seed`` makes the grid's decisions for the same seed wherever the robot lands
-    where it was sent.
+    where it was sent. On a map it does not know (``[knowledge] map = "unknown"``) it plans on
+    the believed field and discovers the walls with its lidar's occupancy map, or without a
+    lidar by sensing as the grid does (`apf_robot.robot.loop.run_continuous`).
 
     Args:
         world: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
@@ -521,6 +524,8 @@ def run_robot(
         engine: the copy of the robot's kernels (the lidar's ray march, the particle
             filter's), ``"auto"``, ``"python"`` or ``"numba"``
             ([`apf_robot.engine`][apf_robot.engine]).
+        known: on an unknown map, the cells known at the start, ``(rows, cols)`` bool (a
+            field file's memory); by default the map's border.
         **overrides: any key of the ``[field]``, ``[planner]``, ``[continuous]``,
             ``[robot]``, ``[controller]``, ``[recovery]``, ``[estimator]`` or ``[lidar]``
             tables (``kind="constant_gain"``, ``cell_size=0.4`` in metres, ``beams=180``;
@@ -551,12 +556,10 @@ def run_robot(
         E.start(engine, "run_robot")
     world = world if isinstance(world, World) else load_world(world)
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
-    if is_unknown(world):
-        # the robot's own sensing (issue 25, item 3) is not built on this branch: refused,
-        # never run on a map it would silently know
+    if known is not None and not is_unknown(world):
         raise ArgumentError(
-            f'{world.name}: [knowledge] map = "unknown" is for the grid only so far; run '
-            'the robot with map = "known" (or --mode grid)'
+            "known: is the memory of a world the agent does not know; give map='unknown' "
+            "(or leave known out)"
         )
     world, level = with_noise(world, noise)
     if model is None:
@@ -566,7 +569,7 @@ def run_robot(
         field,
         world.name,
         model,
-        lambda: world_field(world, model),
+        lambda: world_field(world, model) if known is None else believed_field(world, known),
         world_identity(world.cells),
     )
     with E.using(engine, "run_robot"):
@@ -579,12 +582,15 @@ def run_robot(
             simulation=simulation,
             noise_seed=noise_seed,
             model=model,
+            known=known,
             record_poses=record_poses,
             progress=progress,
             observer=observer,
         )
     parameters = grid_parameters(world, world.table("field"), world.table("planner"), max_steps)
     parameters.update(robot_parameters(world))
+    if is_unknown(world) and world.has_lidar:  # the occupancy map's keys too
+        parameters["knowledge"] = dict(world.params["knowledge"])
     parameters["noise_level"] = level
     parameters["load_field"] = field_file
     return RobotRun(world, seed, parameters, model.optimal_steps, run)

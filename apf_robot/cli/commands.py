@@ -197,8 +197,6 @@ def cmd_run(args) -> int:
     if args.lidar:
         world = with_lidar(world)
     unknown = is_unknown(world)
-    if unknown and robot:
-        raise UsageError("--map unknown is for the grid so far; leave out --mode continuous")
     check_map_outputs(args, world, "out", "save_field", "record")
     check_world(world, 1, args.trials)  # before the field file: an over-budget run never reads it
     space = maze_space(world)
@@ -233,6 +231,8 @@ def cmd_run(args) -> int:
             memory = None
             if isinstance(run, GridRun) and run.result.known is not None:
                 memory = run.result.known[0]  # what was sensed is memory, as the field is
+            elif isinstance(run, RobotRun) and run.run.known is not None:
+                memory = run.run.known
             save_field(args.save_field, world.name, space, learned, identity, memory)
     if not args.quiet:
         say(report.run_summary(doc))

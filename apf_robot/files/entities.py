@@ -37,6 +37,7 @@ WHEN = {
     "estimate": 'the robot acts on an estimate: pose noise, or `measurement = "lidar"`',
     "compare": "`compare`: the grid run beside the robot's",
     "unknown": '`[knowledge] map = "unknown"` (`--map unknown`)',
+    "mapping": '`[knowledge] map = "unknown"` and a `[lidar]` table',
 }
 
 
@@ -147,9 +148,10 @@ DISCOVERED = Entity(
     "world/discovered",
     ("Boxes2D",),
     _EVERY,
-    (GRID,),
+    BOTH,
     "unknown",
-    "the walls and doors the agent believes in (the border, then every one it has sensed), "
+    "the walls and doors the agent believes in (the border, then every one it has sensed; "
+    "the robot's lidar: the cells its occupancy map made obstacles, false ones included), "
     "as boxes over the true map's `world/walls`, logged again whenever a sensing finds a new "
     "one; the field shown (`field/`) is the agent's believed one",
 )
@@ -200,6 +202,18 @@ PARTICLES = Entity(
     "second (the filter updates about once per 0.25 m driven; 200 float32 points a second "
     "come to about 6 MB per simulated hour, computed, not measured), sent with the trial's "
     "other columns; the points' look is logged once, static",
+    static=True,
+)
+OCCUPANCY = Entity(
+    "world/occupancy",
+    ("Transform3D", "Image"),
+    _EVERY,
+    (CONTINUOUS,),
+    "mapping",
+    "the robot's occupancy map (`apf_robot.robot.mapping`) as a grey image, one pixel per "
+    "planning cell, `255 (1 - p)`: white free, black occupied, mid-grey not yet seen; placed "
+    "one cell to the right of the true map, so the two lie side by side; one image per "
+    "simulated second (the first scan after each), like the scans; its placement is static",
     static=True,
 )
 LOCALIZATION_ERROR = Entity(
@@ -288,6 +302,7 @@ ENTITIES: tuple[Entity, ...] = (
     ESTIMATE_TRAJECTORY,
     SCAN,
     PARTICLES,
+    OCCUPANCY,
     LOCALIZATION_ERROR,
     *FIELD_PLANES,
     SURFACE,

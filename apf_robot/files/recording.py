@@ -70,7 +70,7 @@ EVENTS_PER_TRIAL = 20
 # a lidar scan is 360 points: one kept per simulated second (of the sensor's 5) makes a
 # recording about 8 MB per simulated hour larger instead of about 40 MB (key_door, measured)
 SCAN_PERIOD_S = 1.0
-WARN_KINDS = ("push", "misreport", "recovery")
+WARN_KINDS = ("push", "misreport", "recovery", "mapping")
 DECADES_ABOVE = 12.0  # the colour range spans this many decades above the start's minimum
 
 # a small viridis-like ramp, so recordings need no plotting library
@@ -238,6 +238,7 @@ class Recorder:
         self._scans: list[tuple[float, np.ndarray]] = []
         self._next_scan = 0.0  # the trial's clock from which the next scan is kept
         self._next_cloud = 0.0  # the trial's clock from which the next cloud is kept
+        self._next_map = 0.0  # ... and the next occupancy map
         self._seen_path: list[Any] = []
         self._clouds: list[tuple[float, np.ndarray]] = []
         self._path: list[Any] = [self.frame.centre(*world.start)]
@@ -365,6 +366,13 @@ class Recorder:
             self.rec.log(
                 E.PARTICLES.path,
                 rr.Points2D.from_fields(radii=0.008, colors=[60, 90, 220]),
+                static=True,
+            )
+        if self.continuous and w.has_lidar and w.table("knowledge").map == "unknown":
+            rows, cols = w.shape  # the occupancy image one cell to the right of the map
+            self.rec.log(
+                E.OCCUPANCY.path,
+                rr.Transform3D(translation=[(cols + 1) * s, 0.0, 0.0], scale=[s, s, 1.0]),
                 static=True,
             )
         if w.occupancy is not None:
@@ -496,16 +504,21 @@ class Recorder:
                 self.step_time(t)
                 self.log_field(field)
 
-    def discovered(self, known: np.ndarray) -> None:
+    def discovered(
+        self, known: np.ndarray, t: float = 0.0, believed: np.ndarray | None = None
+    ) -> None:
         """Sensing made cells known, in a world the agent does not know (``known``: its
-        ``(rows, cols)`` known cells): the walls and doors it believes in, logged when one
-        is new (`apf_robot.files.entities.DISCOVERED`)."""
-        believed = known & self._opaque
+        ``(rows, cols)`` known cells), ``t`` seconds into the trial: the walls and doors it
+        believes in (the known true ones, or ``believed``, ``(rows, cols)`` bool, when its
+        sensor can be wrong: the robot's occupancy map), logged when one is new
+        (`apf_robot.files.entities.DISCOVERED`)."""
+        if believed is None:
+            believed = known & self._opaque
         count = int(believed.sum())
         if count == self._believed:
             return
         self._believed = count
-        self._time()
+        self.step_time(t)
         mins, sizes = self._boxes(believed)
         self.rec.log(E.DISCOVERED.path, rr.Boxes2D(mins=mins, sizes=sizes, colors=[200, 120, 40]))
 
@@ -553,6 +566,17 @@ class Recorder:
             return
         self._next_cloud = (math.floor(t / SCAN_PERIOD_S + 1e-9) + 1) * SCAN_PERIOD_S
         self._clouds.append((self.sim_time + t, cloud.astype(np.float32)))
+
+    def occupancy(self, t: float, probability: np.ndarray) -> None:
+        """The robot's occupancy map ``(rows, cols)`` (occupied probabilities) after a scan
+        ``t`` seconds into the trial: the first after each `SCAN_PERIOD_S` of the trial's
+        clock is logged, as a grey image."""
+        if t + 1e-9 < self._next_map:
+            return
+        self._next_map = (math.floor(t / SCAN_PERIOD_S + 1e-9) + 1) * SCAN_PERIOD_S
+        self.step_time(t)
+        grey = np.rint(255.0 * (1.0 - probability)).astype(np.uint8)
+        self.rec.log(E.OCCUPANCY.path, rr.Image(grey, color_model="L"))
 
     def note(self, text: str, t: float = 0.0, kind: str | None = None) -> None:
         """An event ``t`` seconds into the current trial (key taken, collision, push,
@@ -669,7 +693,7 @@ class Recorder:
                 ),
             )
         self._seen_path = []
-        self._next_scan = self._next_cloud = 0.0
+        self._next_scan = self._next_cloud = self._next_map = 0.0
         for name, value in (counts or {}).items():
             self.rec.log(E.stats_entity(name).path, rr.Scalars(float(value)))
         extra = (

@@ -708,7 +708,9 @@ def compare(
     engine: E.Engine = "auto",
 ) -> Comparison:
     """``trials`` trials on the grid and on the robot with one seed, then the grid-learned
-    field driven once by the robot (both under ``noise``).
+    field driven once by the robot (both under ``noise``). On a map the agent does not know
+    (``[knowledge] map = "unknown"``) both learning runs start from the free-space belief,
+    and the transfer drives the grid's field with the map the grid learned.
 
     Args:
         world: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
@@ -737,11 +739,6 @@ def compare(
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
-    if is_unknown(world):  # refused before the grid runs (run_robot says why)
-        raise ArgumentError(
-            f'{world.name}: [knowledge] map = "unknown" is for the grid only so far; compare '
-            "runs the robot too"
-        )
     with_noise(world, noise)  # a bad level is refused before the grid runs
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field
@@ -768,6 +765,8 @@ def compare(
         observer=observer,
         engine=engine,
     )
+    # on a map the agent did not know, the field travels with the map it learned with it
+    learned_map = grid.result.known[0] if grid.result.known is not None else None
     transfer = run_robot(
         world,
         trials=1,
@@ -777,5 +776,6 @@ def compare(
         noise=noise,
         model=model,
         engine=engine,
+        **({"known": learned_map} if learned_map is not None else {}),
     )
     return Comparison(world, seed, grid, robot, transfer, trials)

@@ -259,9 +259,8 @@ def test_baselines_unknown_leave_out_plain_descent(capsys, tmp_path):
     assert main([*argv, "--quiet", "--out", str(out)]) == 0
     methods = [m["method"] for m in json.loads(out.read_text())["methods"]]
     assert "plain_apf" not in methods and methods[0] == "waterflow"
-    for other in (["compare", "key_door"], ["study", "key_door"]):
-        assert main([*other, "--map", "unknown", "--quiet"]) == 2
-        assert "--map unknown is for the grid so far" in capsys.readouterr().err
+    assert main(["study", "key_door", "--map", "unknown", "--quiet"]) == 2
+    assert "--map unknown is for the grid so far" in capsys.readouterr().err
 
 
 def test_knowledge_map_is_a_sweep_key():
@@ -329,3 +328,18 @@ def test_the_known_maps_are_in_the_memory_budget(monkeypatch):
     run_grid(world, trials=2, simulations=sims, seed=0, max_steps=50)
     with pytest.raises(BudgetError):
         run_grid(world, trials=2, simulations=sims, seed=0, max_steps=50, map="unknown")
+
+
+def test_compare_unknown_drives_the_grid_field_with_the_grid_map():
+    """compare on a map the agent does not know: the robot without a lidar senses from its
+    reported cell as the grid does, so at no noise it takes the grid's steps; the transfer
+    starts from the map the grid learned, so it discovers fewer cells than a first trial."""
+    from apf_robot.overrides import override
+    from apf_robot.runs import compare
+
+    world = override(apf.load_world("u_trap"), map="unknown")
+    c = compare(world, trials=3, seed=0)
+    assert [t.steps for t in c.robot.trials] == c.grid.steps[0].tolist()
+    first = c.robot.trials[0].discovered
+    assert first > 0
+    assert c.transfer.trials[0].discovered < first / 4

@@ -252,8 +252,6 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     check_outputs(args, "out", "record", inputs={"the world file": input_file(args.world)})
     world = override(load_world(args.world), map=args.map)
-    if is_unknown(world):
-        raise UsageError("--map unknown is for the grid so far: compare runs the robot too")
     if args.lidar:
         world = with_lidar(world)
     check_map_outputs(args, world, "out", "record")

@@ -17,6 +17,9 @@ the batch it runs in.
 - `run_lrta_star`: Korf's (1990) Learning Real-Time A* with unit costs. It knows the
   transition table (it looks one step ahead, as LRTA* does) and learns a heuristic table;
   it treats a move into a failure state as blocked, so it never enters one;
+- `run_dstar_lite`: D* Lite (Koenig and Likhachev 2002, the optimized version with the key
+  modifier) with unit costs, on the known map or, with the free-space assumption, on a map
+  it learns by sensing (the learned map persists across trials: its memory);
 - `run_random_walk`: a uniform random walk, the reference row of the baselines table;
 - `run_plain_apf`: steepest descent on the untouched field (eqs. 5-7) without water
   flow, as classical potential-field planners do; a trial ends at the first strict local
@@ -25,7 +28,9 @@ the batch it runs in.
 **Ties** are broken by the water-flow planner's one rule
 ([`apf_robot.method.planner`][apf_robot.method.planner]: ``tie_threshold``, ``tie_pick`` and
 ``tie_scan``): the candidates within a relative ``1e-12`` of the best, tie number ``floor(u *
-n_ties)`` in action order, with ``u`` the decision's uniform number."""
+n_ties)`` in action order, with ``u`` the decision's uniform number. D* Lite alone is
+deterministic: it takes the first action in action order (down, up, right, left) on a
+shortest path of what it believes, and draws its number unused."""
 
 from __future__ import annotations
 
@@ -36,6 +41,7 @@ import numpy as np
 
 from apf_robot import engine as E
 from apf_robot.budget import check_budget
+from apf_robot.errors import InputError
 from apf_robot.grid.runner import BatchResult, Tables, run_batch, step_limits
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
@@ -275,6 +281,241 @@ def run_lrta_star(
     return run_batch(
         model,
         Tables("lrta_many", before, scratch=n_a),
+        simulations=simulations,
+        limits=limits,
+        rngs=rngs,
+        record_paths=record_paths,
+        progress=progress,
+        engine=engine,
+    )
+
+
+# --------------------------------------------------------------------------------- D* Lite
+
+KNOWLEDGE = ("known", "unknown")
+_MOVES = {"down": (1, 0), "up": (-1, 0), "right": (0, 1), "left": (0, -1)}
+
+
+@dataclass(frozen=True, eq=False)
+class DStarTables:
+    """What D* Lite's kernel reads of a model (shared by every simulation), and the belief it
+    starts from. Shapes: ``n`` states, ``A`` actions, ``m`` moves that may lead somewhere.
+
+    Attributes:
+        true_next: ``(n * A,)`` int64, where each move really leads (the state itself when
+            it is blocked or enters a failure state: D* Lite never enters one).
+        true_cost: ``(n * A,)`` 1.0, or ``+inf`` for a blocked move (or one into a failure).
+        free_next: ``(n * A,)`` int64, where each move leads if its target cell is free (the
+            free-space assumption; the map's edge is known: a move off it stays).
+        free_cost: ``(n * A,)`` 1.0, ``+inf`` off the map.
+        target_cell: ``(n * A,)`` int64, the flat cell ``r * cols + c`` a move enters, -1
+            off the map.
+        pred_ptr: ``(n + 1,)``; ``pred_move[pred_ptr[u]:pred_ptr[u + 1]]`` are the moves
+            ``s * A + a`` that lead to ``u`` believed or truly (D* Lite's Pred(u)).
+        pred_move: ``(m,)`` int64.
+        cell_ptr: ``(rows * cols + 1,)``; ``cell_move[cell_ptr[c]:cell_ptr[c + 1]]`` are the
+            moves into cell ``c`` (on every plane): what knowing ``c`` reveals.
+        cell_move: int64.
+        goals: the goal (terminal) states, int64.
+        row: ``(n,)`` int64, each state's row (the heuristic's Manhattan distance).
+        col: ``(n,)`` int64, each state's column.
+        opaque: ``(rows, cols)`` bool, cells that block the line of sight (walls, doors).
+        sensed_at_start: ``(rows, cols)`` bool, what is known before the first step with
+            the map unknown: the goal's and the key's cells (they define the task).
+    """
+
+    true_next: np.ndarray
+    true_cost: np.ndarray
+    free_next: np.ndarray
+    free_cost: np.ndarray
+    target_cell: np.ndarray
+    pred_ptr: np.ndarray
+    pred_move: np.ndarray
+    cell_ptr: np.ndarray
+    cell_move: np.ndarray
+    goals: np.ndarray
+    row: np.ndarray
+    col: np.ndarray
+    opaque: np.ndarray
+    sensed_at_start: np.ndarray
+
+
+def dstar_tables(model: TabularModel) -> DStarTables:
+    """`DStarTables` of a model on a grid whose actions are the four moves.
+
+    Raises:
+        InputError: the model has no grid (``model.space``) or other actions.
+    """
+    space = model.space
+    if space is None:
+        raise InputError(f"dstar_lite: {model.name} has no grid; D* Lite here needs cells to sense")
+    unknown = [a for a in model.action_names if a not in _MOVES]
+    if unknown:
+        raise InputError(
+            f"dstar_lite: {model.name}'s actions {', '.join(unknown)} are not moves on the grid; "
+            "D* Lite needs down, up, right, left"
+        )
+    n, n_a = model.n_states, model.n_actions
+    rows, cols = space.rows, space.cols
+    r, c, plane = (a.astype(np.int64) for a in space.all_cells())
+    own = np.arange(n, dtype=np.int64)[:, None]
+    into_failure = model.ends[model.next_state] == 2
+    shut = model.blocked | into_failure
+    true_next = np.where(shut, own, model.next_state).astype(np.int64)
+    true_cost = np.where(shut, np.inf, 1.0)
+    dr = np.array([_MOVES[a][0] for a in model.action_names], dtype=np.int64)
+    dc = np.array([_MOVES[a][1] for a in model.action_names], dtype=np.int64)
+    tr, tc = r[:, None] + dr, c[:, None] + dc
+    on_map = (tr >= 0) & (tr < rows) & (tc >= 0) & (tc < cols)
+    cell = np.where(on_map, tr * cols + tc, -1)
+    # a free cell entered from plane p: the state an open move into it gives (the key's
+    # cell lifts the agent to the key plane), else the cell on plane p
+    enter_of = np.arange(space.n, dtype=np.int64).reshape(space.planes, rows * cols)
+    open_ = ~shut & on_map
+    enter_of[plane[:, None].repeat(n_a, 1)[open_], cell[open_]] = true_next[open_]
+    enter = np.where(on_map, enter_of[plane[:, None], np.where(on_map, cell, 0)], own)
+    free_next = np.where(open_, true_next, enter).astype(np.int64)
+    free_cost = np.where(on_map, 1.0, np.inf)
+    moves = np.arange(n * n_a, dtype=np.int64)
+    src = moves // n_a
+    a_to, b_to = free_next.reshape(-1), true_next.reshape(-1)
+    keep_a = a_to != src
+    keep_b = (b_to != src) & (b_to != a_to)
+    to = np.concatenate([a_to[keep_a], b_to[keep_b]])
+    via = np.concatenate([moves[keep_a], moves[keep_b]])
+    order = np.argsort(to, kind="stable")
+    pred_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(to, minlength=n), out=pred_ptr[1:])
+    flat_cell = cell.reshape(-1)
+    into = np.flatnonzero(flat_cell >= 0)
+    corder = into[np.argsort(flat_cell[into], kind="stable")]
+    cell_ptr = np.zeros(rows * cols + 1, dtype=np.int64)
+    np.cumsum(np.bincount(flat_cell[into], minlength=rows * cols), out=cell_ptr[1:])
+    planes = model.obstacle.reshape(space.shape)
+    goals = np.flatnonzero(model.terminal).astype(np.int64)
+    told = np.zeros(rows * cols, dtype=bool)
+    told[goals % (rows * cols)] = True
+    lifts = open_ & (plane[true_next] > plane[:, None])  # moves that pick the key up
+    told[cell[lifts]] = True
+    return DStarTables(
+        true_next.reshape(-1),
+        true_cost.reshape(-1),
+        free_next.reshape(-1),
+        free_cost.reshape(-1),
+        flat_cell,
+        pred_ptr,
+        via[order],
+        cell_ptr,
+        corder.astype(np.int64),
+        goals,
+        r,
+        c,
+        planes[0].copy(),
+        told.reshape(rows, cols),
+    )
+
+
+@E.takes_engine
+def run_dstar_lite(
+    model: TabularModel,
+    *,
+    simulations: int,
+    trials: int,
+    max_steps: int,
+    seed: int,
+    knowledge: str = "known",
+    sense_radius: int = 1,
+    known_cells: np.ndarray | None = None,
+    test_step_limit: int | None = None,
+    record_paths: bool = False,
+    progress: Callable[[int], None] | None = None,
+    engine: E.Engine = "auto",
+) -> BatchResult:
+    """D* Lite (Koenig and Likhachev 2002, Fig. 4: the optimized version, with the key
+    modifier k_m), unit costs, ``simulations`` of ``trials`` trials each.
+
+    The search runs backward from the goal states over predecessors (a state's plane, the
+    key held or not, is part of it), with the Manhattan distance between cells as its
+    heuristic. With ``knowledge="known"`` it knows the map, and trial 1 is a breadth-first
+    optimum. With ``"unknown"`` it starts from the free-space assumption: every cell not
+    in ``known_cells`` (default: the goal's and the key's, `DStarTables.sensed_at_start`)
+    is believed free; before each move it senses (`apf_robot.grid.sensing.sense`, radius
+    ``sense_radius`` cells), each newly known cell reveals the true moves into it, and D*
+    Lite repairs its search. What it learned (the map, g and rhs) persists across the trials
+    of a simulation: it is the learner's memory.
+
+    Each move is the first action in action order (down, up, right, left) with the least
+    ``c(s, s') + g(s')``: a shortest path of the believed map, the tie rule (deterministic;
+    the decision's uniform number is drawn and not used). With no route believed the agent
+    stays (a step, to the step limit). A move into a failure state counts as blocked, once
+    its cell is known. ``raised`` counts the cells each trial made known; ``collisions``
+    moves into what was not yet sensed (none with ``sense_radius >= 1``).
+
+    Raises:
+        InputError: an unknown ``knowledge``, ``sense_radius`` not a whole number >= 1,
+            ``known_cells`` not ``(rows, cols)`` bool, a model without a grid of four moves.
+    """
+    if knowledge not in KNOWLEDGE:
+        raise InputError(f"dstar_lite: knowledge={knowledge!r}; choose 'known' or 'unknown'")
+    whole = not isinstance(sense_radius, bool) and isinstance(sense_radius, int | np.integer)
+    if not whole or sense_radius < 1:
+        raise InputError(
+            f"dstar_lite: sense_radius must be a whole number >= 1 (cells), got {sense_radius!r}"
+        )
+    t = dstar_tables(model)
+    rows, cols = t.opaque.shape
+    if known_cells is not None:
+        known_cells = np.asarray(known_cells)
+        if known_cells.shape != (rows, cols) or known_cells.dtype != bool:
+            raise InputError(
+                f"dstar_lite: known_cells must be a ({rows}, {cols}) bool array, "
+                f"got {known_cells.shape} of {known_cells.dtype}"
+            )
+    n, n_a = model.n_states, model.n_actions
+    # g, rhs, the heap's four rows, the believed moves (2 A) per state
+    check_budget(n * (6 + 2 * n_a), simulations, trials + (test_step_limit is not None))
+    if knowledge == "known":
+        start_known = np.ones((rows, cols), dtype=bool)
+    else:
+        start_known = t.sensed_at_start if known_cells is None else known_cells
+    known = np.array(np.broadcast_to(start_known, (simulations, rows, cols)), order="C")
+    on_map = t.target_cell >= 0
+    believed_known = ~on_map | start_known.reshape(-1)[np.where(on_map, t.target_cell, 0)]
+    cnxt = np.where(believed_known, t.true_next, t.free_next)
+    ccost = np.where(believed_known, t.true_cost, t.free_cost)
+    limits = step_limits(trials, max_steps, test_step_limit)
+    before = (
+        t.true_next,
+        t.true_cost,
+        t.pred_ptr,
+        t.pred_move,
+        t.cell_ptr,
+        t.cell_move,
+        model.ends,
+        t.goals,
+        t.row,
+        t.col,
+        t.opaque[None],
+        int(sense_radius),
+        n_a,
+        int(model.start),
+        limits,
+        np.full((simulations, n), np.inf),
+        np.full((simulations, n), np.inf),
+        np.array(np.broadcast_to(cnxt, (simulations, n * n_a)), order="C"),
+        np.array(np.broadcast_to(ccost, (simulations, n * n_a)), order="C"),
+        np.zeros((simulations, n), dtype=np.int64),
+        np.full((simulations, n), -1, dtype=np.int64),
+        np.zeros((simulations, n)),
+        np.zeros((simulations, n)),
+        known,
+        np.zeros((simulations, rows * cols), dtype=np.int64),
+        np.zeros((simulations, 4), dtype=np.int64),
+    )
+    rngs = seeding.streams(seed, simulations, seeding.DSTAR_LITE)
+    return run_batch(
+        model,
+        Tables("dstar_many", before),
         simulations=simulations,
         limits=limits,
         rngs=rngs,

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 
 from apf_robot import engine as E
+from apf_robot.grid.sensing import sense
 from apf_robot.method.planner import OK, decide_scaled, tie_scan
 
 ST_SIZE = 8  # state, trial, count, hits, lifts, status, state where it stopped, record
@@ -224,6 +225,260 @@ def q_block(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, al
     return k
 
 
+# ------------------------------------------------------------------------------ D* Lite
+# Koenig and Likhachev (2002), "D* Lite", Fig. 4 (the optimized version): a search backward
+# from the goal states over predecessors, g and rhs per state, a priority queue of the
+# locally inconsistent states keyed [min(g, rhs) + h(s_start, s) + k_m, min(g, rhs)], and the
+# key modifier k_m, which grows by h(s_last, s_start) whenever edge costs change, so the keys
+# already queued stay valid lower bounds after the agent has moved. The queue is an indexed
+# binary heap (heap, pos, key1, key2): its order among equal keys changes which state is
+# expanded first, never a g value, so never a path. meta holds [queue size, k_m, s_last,
+# started].
+
+
+def _key_less(a1, a2, b1, b2):
+    """Whether key ``[a1, a2]`` is below ``[b1, b2]`` (lexicographic)."""
+    return a1 < b1 or (a1 == b1 and a2 < b2)
+
+
+def _heap_up(heap, pos, key1, key2, i):
+    u = heap[i]
+    while i > 0:
+        p = (i - 1) // 2
+        v = heap[p]
+        if not _key_less(key1[u], key2[u], key1[v], key2[v]):
+            break
+        heap[i] = v
+        pos[v] = i
+        i = p
+    heap[i] = u
+    pos[u] = i
+
+
+def _heap_down(heap, pos, key1, key2, i, size):
+    u = heap[i]
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        if c + 1 < size and _key_less(key1[heap[c + 1]], key2[heap[c + 1]], key1[heap[c]],
+                                      key2[heap[c]]):  # fmt: skip
+            c += 1
+        v = heap[c]
+        if not _key_less(key1[v], key2[v], key1[u], key2[u]):
+            break
+        heap[i] = v
+        pos[v] = i
+        i = c
+    heap[i] = u
+    pos[u] = i
+
+
+def _heap_set(heap, pos, key1, key2, meta, u, k1, k2):
+    """U.Insert(u, k) when ``u`` is not queued, U.Update(u, k) when it is."""
+    i = pos[u]
+    lower = i < 0 or _key_less(k1, k2, key1[u], key2[u])
+    key1[u] = k1
+    key2[u] = k2
+    if i < 0:
+        i = meta[0]
+        heap[i] = u
+        pos[u] = i
+        meta[0] = i + 1
+    if lower:
+        _heap_up(heap, pos, key1, key2, i)
+    else:
+        _heap_down(heap, pos, key1, key2, i, meta[0])
+
+
+def _heap_remove(heap, pos, key1, key2, meta, u):
+    """U.Remove(u) (``u`` is queued)."""
+    i = pos[u]
+    size = meta[0] - 1
+    meta[0] = size
+    pos[u] = -1
+    if i == size:
+        return
+    v = heap[size]
+    heap[i] = v
+    pos[v] = i
+    if i > 0 and _key_less(key1[v], key2[v], key1[heap[(i - 1) // 2]], key2[heap[(i - 1) // 2]]):
+        _heap_up(heap, pos, key1, key2, i)
+    else:
+        _heap_down(heap, pos, key1, key2, i, size)
+
+
+def _dist(hr, hc, a, b):
+    """h(a, b): the Manhattan distance between the cells of states ``a`` and ``b`` (one move
+    changes it by at most one, so it is consistent and obeys the triangle inequality)."""
+    return float(abs(hr[a] - hr[b]) + abs(hc[a] - hc[b]))
+
+
+def _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, u):
+    """UpdateVertex(u) of Fig. 4: queue ``u`` with its key when inconsistent, else drop it."""
+    if g[u] != rhs[u]:
+        m = min(g[u], rhs[u])
+        _heap_set(heap, pos, key1, key2, meta, u, m + _dist(hr, hc, s_start, u) + meta[1], m)
+    elif pos[u] >= 0:
+        _heap_remove(heap, pos, key1, key2, meta, u)
+
+
+def _best_rhs(g, cnxt, ccost, n_actions, u):
+    """min over u's actions of c(u, s') + g(s'), on the believed edges."""
+    best = math.inf
+    for a in range(n_actions):
+        v = ccost[u * n_actions + a] + g[cnxt[u * n_actions + a]]
+        if v < best:
+            best = v
+    return best
+
+
+def _shortest_path(g, rhs, cnxt, ccost, pptr, psa, terminal, heap, pos, key1, key2, meta, hr,
+                   hc, n_actions, s_start):  # fmt: skip
+    """ComputeShortestPath() of Fig. 4; returns the number of states expanded."""
+    expanded = 0
+    while True:
+        m0 = min(g[s_start], rhs[s_start])
+        s1 = m0 + _dist(hr, hc, s_start, s_start) + meta[1]
+        if meta[0] > 0:
+            u = heap[0]
+            t1, t2 = key1[u], key2[u]
+        else:
+            u = -1
+            t1, t2 = math.inf, math.inf
+        if not (_key_less(t1, t2, s1, m0) or rhs[s_start] > g[s_start]):
+            break
+        expanded += 1
+        mu = min(g[u], rhs[u])
+        n1 = mu + _dist(hr, hc, s_start, u) + meta[1]
+        if _key_less(t1, t2, n1, mu):
+            _heap_set(heap, pos, key1, key2, meta, u, n1, mu)
+        elif g[u] > rhs[u]:
+            g[u] = rhs[u]
+            _heap_remove(heap, pos, key1, key2, meta, u)
+            for j in range(pptr[u], pptr[u + 1]):
+                sa = psa[j]
+                if cnxt[sa] != u:
+                    continue  # this predecessor's move does not (or no longer) lead to u
+                s = sa // n_actions
+                if terminal[s] != 1:
+                    v = ccost[sa] + g[u]
+                    if v < rhs[s]:
+                        rhs[s] = v
+                _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, s)
+        else:
+            g_old = g[u]
+            g[u] = math.inf
+            for j in range(pptr[u], pptr[u + 1]):  # Pred(u)
+                sa = psa[j]
+                if cnxt[sa] != u:
+                    continue
+                s = sa // n_actions
+                if terminal[s] != 1 and rhs[s] == ccost[sa] + g_old:
+                    rhs[s] = _best_rhs(g, cnxt, ccost, n_actions, s)
+                _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, s)
+            # and u itself: no move of u leads to u at a finite cost, so rhs(u) stands
+            _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, u)
+    return expanded
+
+
+def _change_edge(g, rhs, cnxt, ccost, terminal, heap, pos, key1, key2, meta, hr, hc, n_actions,
+                 s_start, sa, nx, c):  # fmt: skip
+    """The believed edge ``sa`` becomes (``nx``, cost ``c``): Fig. 4's update of rhs(u) for a
+    changed edge (u, v), then UpdateVertex(u)."""
+    u = sa // n_actions
+    c_old = ccost[sa]
+    v_old = cnxt[sa]
+    cnxt[sa] = nx
+    ccost[sa] = c
+    if terminal[u] != 1:
+        if nx == v_old and c_old > c:
+            v = c + g[nx]
+            if v < rhs[u]:
+                rhs[u] = v
+        elif rhs[u] == c_old + g[v_old]:
+            rhs[u] = _best_rhs(g, cnxt, ccost, n_actions, u)
+        elif c + g[nx] < rhs[u]:
+            rhs[u] = c + g[nx]
+    _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, u)
+
+
+def dstar_block(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque, radius,
+                n_actions, start, limits, g, rhs, cnxt, ccost, heap, pos, key1, key2, known,
+                found, meta, us, st, out, path):  # fmt: skip
+    """D* Lite (Fig. 4 of Koenig and Likhachev 2002, optimized, with the key modifier k_m)
+    on the believed edges ``cnxt``/``ccost`` ``(n * A,)`` (learned in place, as the map is);
+    ``tnxt``/``tcost`` are the true ones, revealed cell by cell as ``sense`` makes a cell
+    known (``csa[cptr[c]:cptr[c + 1]]``: the moves into cell ``c``); ``psa[pptr[u]:pptr[u +
+    1]]`` every move that may lead to ``u`` (believed or true), the predecessors.
+
+    Each decision senses at the agent's cell first; when that changes an edge, k_m grows by
+    h(s_last, s_start) and the search repairs (ComputeShortestPath). A new trial (the agent
+    back at the start) repairs as well. The move is the first action in action order with
+    the least c(s, s') + g(s'); with no route (rhs infinite) the agent stays (a step). The
+    uniform number is drawn and not used: the tie rule is the action order. ``lifts``
+    counts the cells the trial made known; ``hits`` a move that ran into what it did not
+    know (never with ``radius >= 1``)."""
+    s, count, hits, lifts = st[0], st[2], st[3], st[4]
+    trials = len(limits)
+    record = st[7] != 0
+    k = 0
+    while k < len(us) and st[1] < trials:
+        repair = False
+        if meta[3] == 0:  # Initialize() of Fig. 4
+            meta[0] = 0
+            meta[1] = 0
+            meta[2] = s
+            meta[3] = 1
+            for j in range(len(goals)):
+                rhs[goals[j]] = 0.0
+                _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s, goals[j])
+            repair = True
+        elif count == 0:  # a new trial: the agent is back at the start
+            meta[1] += int(_dist(hr, hc, meta[2], s))
+            meta[2] = s
+            repair = True
+        seen = sense(opaque, known, hr[s], hc[s], radius, found)
+        lifts += seen
+        for j in range(seen):
+            cell = found[j]
+            for i in range(cptr[cell], cptr[cell + 1]):
+                sa = csa[i]
+                if cnxt[sa] == tnxt[sa] and ccost[sa] == tcost[sa]:
+                    continue
+                if not repair:
+                    meta[1] += int(_dist(hr, hc, meta[2], s))
+                    meta[2] = s
+                    repair = True
+                _change_edge(g, rhs, cnxt, ccost, terminal, heap, pos, key1, key2, meta, hr, hc,
+                             n_actions, s, sa, tnxt[sa], tcost[sa])  # fmt: skip
+        if repair:
+            _shortest_path(g, rhs, cnxt, ccost, pptr, psa, terminal, heap, pos, key1, key2, meta,
+                           hr, hc, n_actions, s)  # fmt: skip
+        base = s * n_actions
+        nx = s
+        if rhs[s] < math.inf:  # Fig. 4: rhs(s_start) = inf means no known path
+            best = math.inf
+            action = 0
+            for a in range(n_actions):
+                v = ccost[base + a] + g[cnxt[base + a]]
+                if v < best:
+                    best = v
+                    action = a
+            nx = tnxt[base + action]
+            if tcost[base + action] == math.inf:
+                hits += 1  # believed open, found shut only by running into it
+                nx = s
+        if record:
+            path[k] = nx
+        k += 1
+        count += 1
+        s, count, hits, lifts = _after_step(st, out, terminal, limits, start, nx, count, hits,
+                                            lifts)  # fmt: skip
+    st[0], st[2], st[3], st[4] = s, count, hits, lifts
+    return k
+
+
 # ------------------------------------------------------------- several simulations at once
 # Row j of the 2-D arguments belongs to simulation rows[j]; used[j] receives its count.
 
@@ -276,10 +531,23 @@ def q_many(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, alp
         )  # fmt: skip
 
 
+def dstar_many(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque, radius,
+               n_actions, start, limits, g, rhs, cnxt, ccost, heap, pos, key1, key2, known,
+               found, meta, rows, us, st, out, path, used):  # fmt: skip
+    for j in prange(len(rows)):
+        i = rows[j]
+        used[j] = dstar_block(
+            tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque[0], radius,
+            n_actions, start, limits, g[i], rhs[i], cnxt[i], ccost[i], heap[i], pos[i], key1[i],
+            key2[i], known[i], found[i], meta[i], us[j], st[i], out[i], path[j],
+        )  # fmt: skip
+
+
 # every learner's kernel, by name (the plain functions themselves, whatever later rebinds
 # a module name)
 MANY = {
-    f.__name__: f for f in (waterflow_many, random_walk_many, plain_descent_many, lrta_many, q_many)
+    f.__name__: f
+    for f in (waterflow_many, random_walk_many, plain_descent_many, lrta_many, q_many, dstar_many)
 }
 
 

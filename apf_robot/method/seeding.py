@@ -17,6 +17,7 @@ Q_LEARNING = 3  # the Q-learning baseline: exploration and greedy tie-breaking
 LRTA_STAR = 4  # the LRTA* baselines: tie-breaking between equally good successors
 LIDAR = 5  # the lidar's range noise (part 0) and dropouts (part 1)
 LOCALIZATION = 6  # the robot's particle filter: its cloud, motion draws and resampling
+DSTAR_LITE = 7  # D* Lite: drawn one per decision and unused (its tie rule is the action order)
 # The plain potential-field baseline (steepest descent, no water) draws from PLANNER: it is
 # the water-flow planner's own tie-breaking on the same field, so with the same seed it takes
 # exactly the method's first-trial path up to the method's first filled minimum.

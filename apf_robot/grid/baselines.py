@@ -484,6 +484,10 @@ def run_dstar_lite(
     cnxt = np.where(believed_known, t.true_next, t.free_next)
     ccost = np.where(believed_known, t.true_cost, t.free_cost)
     limits = step_limits(trials, max_steps, test_step_limit)
+    values = np.zeros((simulations, 4, n))  # g, rhs (infinite at first), the two key rows
+    values[:, :2] = np.inf
+    places = np.zeros((simulations, 2, n), dtype=np.int64)  # the heap, each state's place
+    places[:, 1] = -1  # queued nowhere
     before = (
         t.true_next,
         t.true_cost,
@@ -500,16 +504,13 @@ def run_dstar_lite(
         n_a,
         int(model.start),
         limits,
-        np.full((simulations, n), np.inf),
-        np.full((simulations, n), np.inf),
+        values,
+        places,
         np.array(np.broadcast_to(cnxt, (simulations, n * n_a)), order="C"),
         np.array(np.broadcast_to(ccost, (simulations, n * n_a)), order="C"),
-        np.zeros((simulations, n), dtype=np.int64),
-        np.full((simulations, n), -1, dtype=np.int64),
-        np.zeros((simulations, n)),
-        np.zeros((simulations, n)),
         known,
         np.zeros((simulations, rows * cols), dtype=np.int64),
+        np.zeros((simulations, int(np.diff(t.pred_ptr).max()) + 1), dtype=np.int64),
         np.zeros((simulations, 4), dtype=np.int64),
     )
     rngs = seeding.streams(seed, simulations, seeding.DSTAR_LITE)

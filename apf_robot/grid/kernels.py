@@ -230,10 +230,11 @@ def q_block(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, al
 # from the goal states over predecessors, g and rhs per state, a priority queue of the
 # locally inconsistent states keyed [min(g, rhs) + h(s_start, s) + k_m, min(g, rhs)], and the
 # key modifier k_m, which grows by h(s_last, s_start) whenever edge costs change, so the keys
-# already queued stay valid lower bounds after the agent has moved. The queue is an indexed
-# binary heap (heap, pos, key1, key2): its order among equal keys changes which state is
-# expanded first, never a g value, so never a path. meta holds [queue size, k_m, s_last,
-# started].
+# already queued stay lower bounds after the agent has moved. The queue is an indexed binary
+# heap (heap, pos, key1, key2): its order among equal keys changes which state is expanded
+# first, never a g value, so never a path. meta holds [queue size, k_m, s_last, started].
+# Each helper has one call site: numba inlines every callee into its caller (engine.py), and
+# a helper inlined at many sites made the kernel's first compile take minutes.
 
 
 def _key_less(a1, a2, b1, b2):
@@ -241,8 +242,10 @@ def _key_less(a1, a2, b1, b2):
     return a1 < b1 or (a1 == b1 and a2 < b2)
 
 
-def _heap_up(heap, pos, key1, key2, i):
+def _heap_fix(heap, pos, key1, key2, i, size):
+    """Move the entry at ``i`` up or down the heap to where its key belongs."""
     u = heap[i]
+    moved = False
     while i > 0:
         p = (i - 1) // 2
         v = heap[p]
@@ -251,61 +254,23 @@ def _heap_up(heap, pos, key1, key2, i):
         heap[i] = v
         pos[v] = i
         i = p
-    heap[i] = u
-    pos[u] = i
-
-
-def _heap_down(heap, pos, key1, key2, i, size):
-    u = heap[i]
-    while True:
+        moved = True
+    while not moved:
         c = 2 * i + 1
         if c >= size:
             break
-        if c + 1 < size and _key_less(key1[heap[c + 1]], key2[heap[c + 1]], key1[heap[c]],
-                                      key2[heap[c]]):  # fmt: skip
-            c += 1
+        if c + 1 < size:
+            w, v = heap[c + 1], heap[c]
+            if key1[w] < key1[v] or (key1[w] == key1[v] and key2[w] < key2[v]):
+                c += 1
         v = heap[c]
-        if not _key_less(key1[v], key2[v], key1[u], key2[u]):
+        if not (key1[v] < key1[u] or (key1[v] == key1[u] and key2[v] < key2[u])):
             break
         heap[i] = v
         pos[v] = i
         i = c
     heap[i] = u
     pos[u] = i
-
-
-def _heap_set(heap, pos, key1, key2, meta, u, k1, k2):
-    """U.Insert(u, k) when ``u`` is not queued, U.Update(u, k) when it is."""
-    i = pos[u]
-    lower = i < 0 or _key_less(k1, k2, key1[u], key2[u])
-    key1[u] = k1
-    key2[u] = k2
-    if i < 0:
-        i = meta[0]
-        heap[i] = u
-        pos[u] = i
-        meta[0] = i + 1
-    if lower:
-        _heap_up(heap, pos, key1, key2, i)
-    else:
-        _heap_down(heap, pos, key1, key2, i, meta[0])
-
-
-def _heap_remove(heap, pos, key1, key2, meta, u):
-    """U.Remove(u) (``u`` is queued)."""
-    i = pos[u]
-    size = meta[0] - 1
-    meta[0] = size
-    pos[u] = -1
-    if i == size:
-        return
-    v = heap[size]
-    heap[i] = v
-    pos[v] = i
-    if i > 0 and _key_less(key1[v], key2[v], key1[heap[(i - 1) // 2]], key2[heap[(i - 1) // 2]]):
-        _heap_up(heap, pos, key1, key2, i)
-    else:
-        _heap_down(heap, pos, key1, key2, i, size)
 
 
 def _dist(hr, hc, a, b):
@@ -315,12 +280,31 @@ def _dist(hr, hc, a, b):
 
 
 def _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, u):
-    """UpdateVertex(u) of Fig. 4: queue ``u`` with its key when inconsistent, else drop it."""
+    """UpdateVertex(u) of Fig. 4: U.Update or U.Insert ``u`` with its key when it is
+    inconsistent, U.Remove it when it is consistent and queued."""
+    size = meta[0]
     if g[u] != rhs[u]:
         m = min(g[u], rhs[u])
-        _heap_set(heap, pos, key1, key2, meta, u, m + _dist(hr, hc, s_start, u) + meta[1], m)
+        if pos[u] < 0:
+            heap[size] = u
+            pos[u] = size
+            size += 1
+            meta[0] = size
+        key1[u] = m + _dist(hr, hc, s_start, u) + meta[1]
+        key2[u] = m
+        i = pos[u]
     elif pos[u] >= 0:
-        _heap_remove(heap, pos, key1, key2, meta, u)
+        i = pos[u]
+        size -= 1
+        meta[0] = size
+        pos[u] = -1
+        if i == size:
+            return
+        heap[i] = heap[size]
+        pos[heap[i]] = i
+    else:
+        return
+    _heap_fix(heap, pos, key1, key2, i, size)
 
 
 def _best_rhs(g, cnxt, ccost, n_actions, u):
@@ -334,78 +318,62 @@ def _best_rhs(g, cnxt, ccost, n_actions, u):
 
 
 def _shortest_path(g, rhs, cnxt, ccost, pptr, psa, terminal, heap, pos, key1, key2, meta, hr,
-                   hc, n_actions, s_start):  # fmt: skip
-    """ComputeShortestPath() of Fig. 4; returns the number of states expanded."""
+                   hc, n_actions, s_start, todo):  # fmt: skip
+    """ComputeShortestPath() of Fig. 4; returns the number of states expanded. Each
+    expansion updates the rhs of ``u``'s predecessors as Fig. 4 does, then calls
+    UpdateVertex on them and on ``u`` (``todo``: UpdateVertex(s) reads only g(s), rhs(s),
+    so calling it after the loop leaves the same states queued with the same keys)."""
     expanded = 0
     while True:
         m0 = min(g[s_start], rhs[s_start])
-        s1 = m0 + _dist(hr, hc, s_start, s_start) + meta[1]
+        s1 = m0 + meta[1]  # h(s_start, s_start) = 0
+        t1, t2 = math.inf, math.inf
+        u = -1
         if meta[0] > 0:
             u = heap[0]
             t1, t2 = key1[u], key2[u]
-        else:
-            u = -1
-            t1, t2 = math.inf, math.inf
         if not (_key_less(t1, t2, s1, m0) or rhs[s_start] > g[s_start]):
             break
         expanded += 1
+        n_todo = 1
+        todo[0] = u
         mu = min(g[u], rhs[u])
-        n1 = mu + _dist(hr, hc, s_start, u) + meta[1]
-        if _key_less(t1, t2, n1, mu):
-            _heap_set(heap, pos, key1, key2, meta, u, n1, mu)
+        if _key_less(t1, t2, mu + _dist(hr, hc, s_start, u) + meta[1], mu):
+            pass  # k_old < k_new: U.Update(u, k_new), by UpdateVertex(u) below
         elif g[u] > rhs[u]:
-            g[u] = rhs[u]
-            _heap_remove(heap, pos, key1, key2, meta, u)
+            g[u] = rhs[u]  # U.Remove(u): by UpdateVertex(u) below, u now consistent
             for j in range(pptr[u], pptr[u + 1]):
                 sa = psa[j]
                 if cnxt[sa] != u:
-                    continue  # this predecessor's move does not (or no longer) lead to u
+                    continue  # this move does not (or no longer) lead to u
                 s = sa // n_actions
                 if terminal[s] != 1:
                     v = ccost[sa] + g[u]
                     if v < rhs[s]:
                         rhs[s] = v
-                _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, s)
+                todo[n_todo] = s
+                n_todo += 1
         else:
             g_old = g[u]
             g[u] = math.inf
-            for j in range(pptr[u], pptr[u + 1]):  # Pred(u)
+            # Pred(u) and u itself; no move of u leads to u at a finite cost, so rhs(u) stands
+            for j in range(pptr[u], pptr[u + 1]):
                 sa = psa[j]
                 if cnxt[sa] != u:
                     continue
                 s = sa // n_actions
                 if terminal[s] != 1 and rhs[s] == ccost[sa] + g_old:
                     rhs[s] = _best_rhs(g, cnxt, ccost, n_actions, s)
-                _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, s)
-            # and u itself: no move of u leads to u at a finite cost, so rhs(u) stands
-            _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, u)
+                todo[n_todo] = s
+                n_todo += 1
+        for j in range(n_todo):
+            _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, todo[j])
     return expanded
 
 
-def _change_edge(g, rhs, cnxt, ccost, terminal, heap, pos, key1, key2, meta, hr, hc, n_actions,
-                 s_start, sa, nx, c):  # fmt: skip
-    """The believed edge ``sa`` becomes (``nx``, cost ``c``): Fig. 4's update of rhs(u) for a
-    changed edge (u, v), then UpdateVertex(u)."""
-    u = sa // n_actions
-    c_old = ccost[sa]
-    v_old = cnxt[sa]
-    cnxt[sa] = nx
-    ccost[sa] = c
-    if terminal[u] != 1:
-        if nx == v_old and c_old > c:
-            v = c + g[nx]
-            if v < rhs[u]:
-                rhs[u] = v
-        elif rhs[u] == c_old + g[v_old]:
-            rhs[u] = _best_rhs(g, cnxt, ccost, n_actions, u)
-        elif c + g[nx] < rhs[u]:
-            rhs[u] = c + g[nx]
-    _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, u)
-
-
 def dstar_block(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque, radius,
-                n_actions, start, limits, g, rhs, cnxt, ccost, heap, pos, key1, key2, known,
-                found, meta, us, st, out, path):  # fmt: skip
+                n_actions, start, limits, values, places, cnxt, ccost, known, found, todo, meta,
+                us, st, out, path):  # fmt: skip
     """D* Lite (Fig. 4 of Koenig and Likhachev 2002, optimized, with the key modifier k_m)
     on the believed edges ``cnxt``/``ccost`` ``(n * A,)`` (learned in place, as the map is);
     ``tnxt``/``tcost`` are the true ones, revealed cell by cell as ``sense`` makes a cell
@@ -418,21 +386,25 @@ def dstar_block(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaq
     the least c(s, s') + g(s'); with no route (rhs infinite) the agent stays (a step). The
     uniform number is drawn and not used: the tie rule is the action order. ``lifts``
     counts the cells the trial made known; ``hits`` a move that ran into what it did not
-    know (never with ``radius >= 1``)."""
+    know (never with ``radius >= 1``). ``values`` ``(4, n)`` holds g, rhs and the two
+    key rows, ``places`` ``(2, n)`` the heap and each state's place in it (-1: not
+    queued): kept under 30 arguments, which Python would pass as ``*args``, and numba
+    does not inline such a call."""
+    g, rhs, key1, key2 = values[0], values[1], values[2], values[3]
+    heap, pos = places[0], places[1]
     s, count, hits, lifts = st[0], st[2], st[3], st[4]
     trials = len(limits)
     record = st[7] != 0
     k = 0
     while k < len(us) and st[1] < trials:
         repair = False
-        if meta[3] == 0:  # Initialize() of Fig. 4
+        n_goals = 0
+        if meta[3] == 0:  # Initialize() of Fig. 4: rhs(goal) = 0, the goals queued
             meta[0] = 0
             meta[1] = 0
             meta[2] = s
             meta[3] = 1
-            for j in range(len(goals)):
-                rhs[goals[j]] = 0.0
-                _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s, goals[j])
+            n_goals = len(goals)
             repair = True
         elif count == 0:  # a new trial: the agent is back at the start
             meta[1] += int(_dist(hr, hc, meta[2], s))
@@ -440,21 +412,50 @@ def dstar_block(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaq
             repair = True
         seen = sense(opaque, known, hr[s], hc[s], radius, found)
         lifts += seen
-        for j in range(seen):
-            cell = found[j]
-            for i in range(cptr[cell], cptr[cell + 1]):
+        # the edges changed (Fig. 4: c_old, c(u, v) updated, rhs(u) repaired, then
+        # UpdateVertex(u)), after the goals of Initialize(): one loop, one UpdateVertex
+        j = -n_goals
+        i = 0
+        sa = -1
+        while j < seen:
+            if j < 0:
+                u = goals[j + n_goals]
+                rhs[u] = 0.0
+                j += 1
+            else:
+                if sa < 0:
+                    i = cptr[found[j]]
+                if i >= cptr[found[j] + 1]:
+                    j += 1
+                    sa = -1
+                    continue
                 sa = csa[i]
+                i += 1
                 if cnxt[sa] == tnxt[sa] and ccost[sa] == tcost[sa]:
                     continue
                 if not repair:
                     meta[1] += int(_dist(hr, hc, meta[2], s))
                     meta[2] = s
                     repair = True
-                _change_edge(g, rhs, cnxt, ccost, terminal, heap, pos, key1, key2, meta, hr, hc,
-                             n_actions, s, sa, tnxt[sa], tcost[sa])  # fmt: skip
+                u = sa // n_actions
+                c_old = ccost[sa]
+                v_old = cnxt[sa]
+                nx = tnxt[sa]
+                c = tcost[sa]
+                cnxt[sa] = nx
+                ccost[sa] = c
+                if terminal[u] != 1:
+                    if nx == v_old and c_old > c:
+                        if c + g[nx] < rhs[u]:
+                            rhs[u] = c + g[nx]
+                    elif rhs[u] == c_old + g[v_old]:
+                        rhs[u] = _best_rhs(g, cnxt, ccost, n_actions, u)
+                    elif c + g[nx] < rhs[u]:
+                        rhs[u] = c + g[nx]
+            _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s, u)
         if repair:
             _shortest_path(g, rhs, cnxt, ccost, pptr, psa, terminal, heap, pos, key1, key2, meta,
-                           hr, hc, n_actions, s)  # fmt: skip
+                           hr, hc, n_actions, s, todo)  # fmt: skip
         base = s * n_actions
         nx = s
         if rhs[s] < math.inf:  # Fig. 4: rhs(s_start) = inf means no known path
@@ -532,14 +533,14 @@ def q_many(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, alp
 
 
 def dstar_many(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque, radius,
-               n_actions, start, limits, g, rhs, cnxt, ccost, heap, pos, key1, key2, known,
-               found, meta, rows, us, st, out, path, used):  # fmt: skip
+               n_actions, start, limits, values, places, cnxt, ccost, known, found, todo, meta,
+               rows, us, st, out, path, used):  # fmt: skip
     for j in prange(len(rows)):
         i = rows[j]
         used[j] = dstar_block(
             tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque[0], radius,
-            n_actions, start, limits, g[i], rhs[i], cnxt[i], ccost[i], heap[i], pos[i], key1[i],
-            key2[i], known[i], found[i], meta[i], us[j], st[i], out[i], path[j],
+            n_actions, start, limits, values[i], places[i], cnxt[i], ccost[i], known[i], found[i],
+            todo[i], meta[i], us[j], st[i], out[i], path[j],
         )  # fmt: skip
 
 

@@ -17,9 +17,11 @@ from helpers import world_from
 
 from apf_robot.errors import InputError
 from apf_robot.grid.baselines import run_dstar_lite
+from apf_robot.grid.belief import is_unknown, unknown_run
 from apf_robot.maze.generate import maze_world
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world
+from apf_robot.overrides import override
 
 MOVES = {"down": (1, 0), "up": (-1, 0), "right": (0, 1), "left": (0, -1)}
 
@@ -90,10 +92,8 @@ class Reference:
         self.order = order
         rows, cols = self.shape = world.shape
         n, n_a = m.n_states, m.n_actions
-        self.known = np.zeros(world.shape, dtype=bool)
-        self.known[world.goal] = True
-        if world.key is not None:
-            self.known[world.key] = True
+        self.known = np.zeros(world.shape, dtype=bool)  # the map's extent: its border
+        self.known[[0, -1], :] = self.known[:, [0, -1]] = True
         self.goal = m.terminal
         # each move's cell, where it leads if that cell is free (the key lifts the agent to
         # the key plane), and where it truly leads (nowhere: blocked or into lava)
@@ -164,11 +164,14 @@ class Reference:
         return path, seen
 
 
-def dstar(world_or_model, trials=1, knowledge="unknown", engine="python", **kw):
-    m = world_or_model if hasattr(world_or_model, "n_states") else maze_model(world_or_model)
+def dstar(world, trials=1, knowledge="unknown", engine="python", simulations=1, **kw):
+    """D* Lite on ``world``, one simulation, the paths recorded."""
+    world = override(world, map=knowledge, **kw)
+    m = maze_model(world)
+    unknown = unknown_run(world, m) if is_unknown(world) else None
     return run_dstar_lite(
-        m, simulations=1, trials=trials, max_steps=10_000, seed=0, knowledge=knowledge,
-        record_paths=True, engine=engine, **kw,
+        m, simulations=simulations, trials=trials, max_steps=10_000, seed=0, unknown=unknown,
+        record_paths=True, engine=engine,
     )  # fmt: skip
 
 
@@ -188,7 +191,7 @@ def test_every_trial_on_hand_made_worlds_is_the_replanning_bfs(name):
     for t in range(4):
         path, seen = ref.trial()
         assert res.paths[0][t].tolist() == path, (name, t)
-        assert res.raised[0, t] == seen, (name, t)  # the cells it made known
+        assert res.discovered[0, t] == seen, (name, t)  # the cells it made known
     assert res.reached.all() and res.collisions.sum() == 0
 
 
@@ -204,7 +207,7 @@ def test_the_hand_made_worlds_show_what_the_map_costs():
     assert not lava.failed.any() and lava.reached.all()
 
 
-def test_a_world_whose_only_walls_are_its_border_is_the_known_map():
+def test_a_world_whose_only_walls_are_its_border_runs_as_the_known_map():
     world = world_from(BORDER_ONLY)
     unknown, known = dstar(world, trials=3), dstar(world, trials=3, knowledge="known")
     assert unknown.steps.tolist() == known.steps.tolist() == [[optimum(world)] * 3]
@@ -243,7 +246,7 @@ def test_known_map_trial_one_is_the_bfs_optimum(name):
     world = NOT_DRAWN[name]
     res = dstar(world, trials=2, knowledge="known", engine="auto")
     assert res.steps[0].tolist() == [optimum(world)] * 2
-    assert res.raised.sum() == 0
+    assert res.discovered is None  # a known map: nothing to discover
 
 
 MINIGRID = ["MiniGrid-FourRooms-v0", "MiniGrid-DoorKey-8x8-v0", "MiniGrid-MultiRoom-N4-S5-v0",
@@ -274,41 +277,37 @@ def test_the_learned_map_settles_on_the_optimum():
     world = load_world("key_door")
     res = dstar(world, trials=6, engine="auto")
     assert res.steps[0, 0] > 83 and res.steps[0, -1] == 83  # key_door's optimum
-    assert res.raised[0, -1] == 0  # nothing left to learn on the optimal route
+    assert res.discovered[0, -1] == 0  # nothing left to learn on the optimal route
+    assert res.raised[0, -1] == 0  # nor to search: no repair expands a state
 
 
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba is not installed")
 @pytest.mark.parametrize("knowledge", ["known", "unknown"])
 def test_numba_and_python_copies_are_equal_bit_for_bit(knowledge):
-    m = maze_model(maze_world(21, 25, seed=5))
-    kw = dict(trials=4, knowledge=knowledge)
-    py, nb = dstar(m, engine="python", **kw), dstar(m, engine="numba", **kw)
+    world = maze_world(21, 25, seed=5)
+    kw = dict(trials=4, knowledge=knowledge, sense_radius=2)
+    py, nb = dstar(world, engine="python", **kw), dstar(world, engine="numba", **kw)
     assert py.engine == "python" and nb.engine == "numba"
-    for a, b in ((py.steps, nb.steps), (py.raised, nb.raised), (py.collisions, nb.collisions)):
-        assert np.array_equal(a, b)
+    for name in ("steps", "raised", "collisions", "discovered", "obstacles_found", "known"):
+        assert np.array_equal(getattr(py, name), getattr(nb, name)), name
     assert all(np.array_equal(p, q) for p, q in zip(py.paths[0], nb.paths[0], strict=True))
-    many = run_dstar_lite(
-        m, simulations=3, trials=4, max_steps=10_000, seed=0, knowledge=knowledge, engine="numba"
-    )
+    many = dstar(world, engine="numba", simulations=3, **kw)  # numba's parallel copy
     assert (many.steps == py.steps).all()  # a simulation does not depend on its batch
 
 
 def test_a_larger_sense_radius_learns_more_at_once():
     world = load_world("key_door")
     near, far = dstar(world, trials=3), dstar(world, trials=3, sense_radius=4)
-    assert far.raised[0, 0] > near.raised[0, 0]
+    assert far.discovered[0, 0] > near.discovered[0, 0]
     assert far.steps[0, 0] <= near.steps[0, 0] and far.reached.all()
 
 
-@pytest.mark.parametrize(
-    "kw, words",
-    [
-        (dict(knowledge="partly"), "knowledge='partly'; choose 'known' or 'unknown'"),
-        (dict(sense_radius=0), "sense_radius must be a whole number >= 1"),
-        (dict(sense_radius=1.5), "sense_radius must be a whole number >= 1"),
-        (dict(known_cells=np.ones((2, 2), dtype=bool)), r"known_cells must be a \(6, 12\) bool"),
-    ],
-)
-def test_bad_arguments_are_refused_in_one_line(kw, words):
-    with pytest.raises(InputError, match=words):
-        dstar(world_from(KEY_ROOM), knowledge=kw.pop("knowledge", "unknown"), **kw)
+def test_bad_arguments_are_refused_in_one_line():
+    m = maze_model(world_from(KEY_ROOM))
+    other = unknown_run(load_world("key_door"), maze_model(load_world("key_door")))
+    kw = dict(simulations=1, trials=1, max_steps=10, seed=0)
+    with pytest.raises(InputError, match=r"is \(25, 28\), the model's grid \(6, 12\)"):
+        run_dstar_lite(m, unknown=other, **kw)
+    flat = dataclasses.replace(m, space=None, coords=m.coords)
+    with pytest.raises(InputError, match="has no grid; D\\* Lite here needs cells to sense"):
+        run_dstar_lite(flat, **kw)

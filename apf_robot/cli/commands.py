@@ -17,7 +17,7 @@ from apf_robot.budget import check_baselines, check_world
 from apf_robot.cli.parser import PROG
 from apf_robot.errors import UsageError, WorldError
 from apf_robot.extras import require
-from apf_robot.files.fields import load_field, save_field, world_identity
+from apf_robot.files.fields import load_field, load_known, save_field, world_identity
 from apf_robot.files.results import (
     check_distinct,
     check_not_input,
@@ -27,12 +27,14 @@ from apf_robot.files.results import (
     plain,
     write_json,
 )
+from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
 from apf_robot.messages import one_line as shown
 from apf_robot.overrides import override, with_lidar
 from apf_robot.runs import (
+    GridRun,
     RobotRun,
     compare,
     grid_parameters,
@@ -189,14 +191,21 @@ def cmd_run(args) -> int:
         raise UsageError("--lidar is for the robot; add --mode continuous")
     inputs = {"the world file": input_file(args.world), "--load-field": args.load_field}
     check_outputs(args, "out", "save_field", "record", inputs=inputs)
-    world = override(load_world(args.world), rho0=args.rho0, fill_speed=args.fill_speed)
+    world = override(
+        load_world(args.world), rho0=args.rho0, fill_speed=args.fill_speed, map=args.map
+    )
     if args.lidar:
         world = with_lidar(world)
+    unknown = is_unknown(world)
+    if unknown and robot:
+        raise UsageError("--map unknown is for the grid so far; leave out --mode continuous")
     check_map_outputs(args, world, "out", "save_field", "record")
     check_world(world, 1, args.trials)  # before the field file: an over-budget run never reads it
     space = maze_space(world)
     identity = world_identity(world.cells)
     start = load_field(args.load_field, world.name, space, identity) if args.load_field else None
+    # what the field file remembers of a map the agent did not know (format 3)
+    known = load_known(args.load_field, world.name, space, identity) if args.load_field else None
     model, start, _ = prepare(world, start)  # the field file is read once, here
     desc = f"{world.name} (robot)" if robot else world.name
     with (
@@ -212,6 +221,8 @@ def cmd_run(args) -> int:
             observer=rec,
             model=model,
         )
+        if unknown:
+            kw["known"] = known
         run = run_robot(world, noise=args.noise, **kw) if robot else run_grid(world, **kw)
     doc = run.to_dict()
     with output_set():  # the results and the field: both or neither
@@ -219,7 +230,10 @@ def cmd_run(args) -> int:
             write_json(args.out, doc)
         if args.save_field:
             learned = run.potentials if isinstance(run, RobotRun) else run.result.learned()[0]
-            save_field(args.save_field, world.name, space, learned, identity)
+            memory = None
+            if isinstance(run, GridRun) and run.result.known is not None:
+                memory = run.result.known[0]  # what was sensed is memory, as the field is
+            save_field(args.save_field, world.name, space, learned, identity, memory)
     if not args.quiet:
         say(report.run_summary(doc))
         if robot:
@@ -237,7 +251,9 @@ def cmd_run(args) -> int:
 
 def cmd_compare(args) -> int:
     check_outputs(args, "out", "record", inputs={"the world file": input_file(args.world)})
-    world = load_world(args.world)
+    world = override(load_world(args.world), map=args.map)
+    if is_unknown(world):
+        raise UsageError("--map unknown is for the grid so far: compare runs the robot too")
     if args.lidar:
         world = with_lidar(world)
     check_map_outputs(args, world, "out", "record")
@@ -386,7 +402,9 @@ def cmd_study(args) -> int:
             {"--out-dir": out / "study.json", "--out-dir ": out / "study.png"},
             {"the world file": input_file(args.world)},
         )
-    world = load_world(args.world)
+    world = override(load_world(args.world), map=args.map)
+    if is_unknown(world):
+        raise UsageError("--map unknown is for the grid so far: the study runs the robot")
     if args.lidar:
         world = with_lidar(world)
     if out is not None:
@@ -444,12 +462,16 @@ def cmd_baselines(args) -> int:
             "--plot needs matplotlib, which comes with the 'figures' extra: "
             "pip install 'apf-robot[figures]'"
         )
-    world = load_world(args.world)
+    world = override(load_world(args.world), map=args.map)
     check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
+    unknown = believed = None
+    if is_unknown(world):  # the believed field (prepare's), the sensing, the believed model
+        unknown = unknown_run(world, model)
+        believed = believed_model(world, unknown.known)
     check_baselines(model.n_states, len(model.action_names), args.simulations, args.trials)
     fp = world.table("field")
-    total = 5 * args.simulations * args.trials
+    total = (5 - (unknown is not None)) * args.simulations * args.trials  # no plain descent
     with progress_bar(total, args.quiet, "baselines") as bar:
         runs = run_baselines(
             model,
@@ -462,6 +484,8 @@ def cmd_baselines(args) -> int:
             optimal=optimal,
             field_parameters={"rho0": fp.rho0, "quadratic_radius": fp.quadratic_radius},
             progress=bar.update,
+            unknown=unknown,
+            believed=believed,
         )
     rows = [learner_row(r, optimal) for r in runs]
     doc = baselines_document(world.name, args.seed, args.simulations, args.trials, optimal, rows)
@@ -540,7 +564,9 @@ def cmd_minigrid(args) -> int:
         ) from None
     from apf_robot.gym.minigrid import minigrid_table, table_markdown
 
-    doc = minigrid_table(args.env_id, args.seeds, trials=args.trials, max_steps=args.max_steps)
+    doc = minigrid_table(
+        args.env_id, args.seeds, trials=args.trials, max_steps=args.max_steps, map=args.map
+    )
     if args.out:
         write_json(args.out, doc)
     say(

@@ -42,7 +42,9 @@ import numpy as np
 from apf_robot import engine as E
 from apf_robot.budget import check_budget
 from apf_robot.errors import InputError
+from apf_robot.grid.belief import Unknown
 from apf_robot.grid.runner import BatchResult, Tables, run_batch, step_limits
+from apf_robot.grid.sensing import found_size
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
 
@@ -249,8 +251,14 @@ def run_lrta_star(
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
     engine: E.Engine = "auto",
+    heuristic_model: TabularModel | None = None,
 ) -> BatchResult:
     """LRTA* (Korf 1990) with unit costs, ``simulations`` of ``trials`` trials each.
+
+    ``heuristic_model`` is the model the initial heuristic is computed on: in a world the
+    agent does not know, the believed one (`apf_robot.grid.belief.believed_model`); by
+    default ``model``. Its decisions read only its neighbours, which it always senses, so
+    it needs no other change there.
 
     Each decision at ``s``: ``f(s') = 1 + h(s')`` over the successors of its open actions,
     ``h(s) <- max(h(s), min f)``, and a move to a successor of least ``f``. ``h`` starts as
@@ -261,7 +269,8 @@ def run_lrta_star(
     """
     n, n_a = model.n_states, model.n_actions
     check_budget(n, simulations, trials + (test_step_limit is not None))  # the h table
-    h = np.array(np.broadcast_to(initial_heuristic(model, heuristic), (simulations, n)), order="C")
+    h0 = initial_heuristic(heuristic_model or model, heuristic)
+    h = np.array(np.broadcast_to(h0, (simulations, n)), order="C")
     limits = step_limits(trials, max_steps, test_step_limit)
     # LRTA* knows the model: a move into a failure state is a blocked one (cost +inf, the
     # agent stays), as if h were +inf there; so it never enters one (all False: unchanged)
@@ -292,7 +301,6 @@ def run_lrta_star(
 
 # --------------------------------------------------------------------------------- D* Lite
 
-KNOWLEDGE = ("known", "unknown")
 _MOVES = {"down": (1, 0), "up": (-1, 0), "right": (0, 1), "left": (0, -1)}
 
 
@@ -319,9 +327,8 @@ class DStarTables:
         goals: the goal (terminal) states, int64.
         row: ``(n,)`` int64, each state's row (the heuristic's Manhattan distance).
         col: ``(n,)`` int64, each state's column.
-        opaque: ``(rows, cols)`` bool, cells that block the line of sight (walls, doors).
-        sensed_at_start: ``(rows, cols)`` bool, what is known before the first step with
-            the map unknown: the goal's and the key's cells (they define the task).
+        opaque: ``(rows, cols)`` bool, cells that block the line of sight (walls, doors:
+            the keyless plane's obstacles).
     """
 
     true_next: np.ndarray
@@ -337,7 +344,6 @@ class DStarTables:
     row: np.ndarray
     col: np.ndarray
     opaque: np.ndarray
-    sensed_at_start: np.ndarray
 
 
 def dstar_tables(model: TabularModel) -> DStarTables:
@@ -393,10 +399,6 @@ def dstar_tables(model: TabularModel) -> DStarTables:
     np.cumsum(np.bincount(flat_cell[into], minlength=rows * cols), out=cell_ptr[1:])
     planes = model.obstacle.reshape(space.shape)
     goals = np.flatnonzero(model.terminal).astype(np.int64)
-    told = np.zeros(rows * cols, dtype=bool)
-    told[goals % (rows * cols)] = True
-    lifts = open_ & (plane[true_next] > plane[:, None])  # moves that pick the key up
-    told[cell[lifts]] = True
     return DStarTables(
         true_next.reshape(-1),
         true_cost.reshape(-1),
@@ -411,7 +413,6 @@ def dstar_tables(model: TabularModel) -> DStarTables:
         r,
         c,
         planes[0].copy(),
-        told.reshape(rows, cols),
     )
 
 
@@ -423,9 +424,7 @@ def run_dstar_lite(
     trials: int,
     max_steps: int,
     seed: int,
-    knowledge: str = "known",
-    sense_radius: int = 1,
-    known_cells: np.ndarray | None = None,
+    unknown: Unknown | None = None,
     test_step_limit: int | None = None,
     record_paths: bool = False,
     progress: Callable[[int], None] | None = None,
@@ -436,58 +435,51 @@ def run_dstar_lite(
 
     The search runs backward from the goal states over predecessors (a state's plane, the
     key held or not, is part of it), with the Manhattan distance between cells as its
-    heuristic. With ``knowledge="known"`` it knows the map, and trial 1 is a breadth-first
-    optimum. With ``"unknown"`` it starts from the free-space assumption: every cell not
-    in ``known_cells`` (default: the goal's and the key's, `DStarTables.sensed_at_start`)
-    is believed free; before each move it senses (`apf_robot.grid.sensing.sense`, radius
-    ``sense_radius`` cells), each newly known cell reveals the true moves into it, and D*
-    Lite repairs its search. What it learned (the map, g and rhs) persists across the trials
-    of a simulation: it is the learner's memory.
+    heuristic. Without ``unknown`` it knows the map, and trial 1 is a breadth-first
+    optimum. With ``unknown`` (`apf_robot.grid.belief.unknown_run`) it starts from the
+    free-space assumption, as the method does: every cell not in ``unknown.known`` (the
+    map's border) is believed free, the key's cell lifting the agent to the key plane;
+    before each move it senses (`apf_robot.grid.sensing.sense`, ``unknown.radius``
+    cells), each newly known cell reveals the true moves into it (a wall, a door, lava, an
+    occupancy map's cuts), and D* Lite repairs its search. What it learned (the map, g and
+    rhs) persists across the trials of a simulation: it is the learner's memory.
 
     Each move is the first action in action order (down, up, right, left) with the least
     ``c(s, s') + g(s')``: a shortest path of the believed map, the tie rule (deterministic;
     the decision's uniform number is drawn and not used). With no route believed the agent
     stays (a step, to the step limit). A move into a failure state counts as blocked, once
-    its cell is known. ``raised`` counts the cells each trial made known; ``collisions``
-    moves into what was not yet sensed (none with ``sense_radius >= 1``).
+    its cell is known. ``raised`` counts the states each trial's searches expanded;
+    ``collisions`` moves into what was not yet sensed (none: the radius is at least 1).
+    In an unknown world the result's ``discovered``, ``obstacles_found`` (the opaque cells:
+    walls, doors) and ``known`` are set, as the method's are.
 
     Raises:
-        InputError: an unknown ``knowledge``, ``sense_radius`` not a whole number >= 1,
-            ``known_cells`` not ``(rows, cols)`` bool, a model without a grid of four moves.
+        InputError: a model without a grid of four moves, or ``unknown`` of another shape.
     """
-    if knowledge not in KNOWLEDGE:
-        raise InputError(f"dstar_lite: knowledge={knowledge!r}; choose 'known' or 'unknown'")
-    whole = not isinstance(sense_radius, bool) and isinstance(sense_radius, int | np.integer)
-    if not whole or sense_radius < 1:
-        raise InputError(
-            f"dstar_lite: sense_radius must be a whole number >= 1 (cells), got {sense_radius!r}"
-        )
     t = dstar_tables(model)
     rows, cols = t.opaque.shape
-    if known_cells is not None:
-        known_cells = np.asarray(known_cells)
-        if known_cells.shape != (rows, cols) or known_cells.dtype != bool:
-            raise InputError(
-                f"dstar_lite: known_cells must be a ({rows}, {cols}) bool array, "
-                f"got {known_cells.shape} of {known_cells.dtype}"
-            )
+    if unknown is not None and unknown.known.shape != (rows, cols):
+        raise InputError(
+            f"dstar_lite: unknown.known is {unknown.known.shape}, the model's grid ({rows}, {cols})"
+        )
     n, n_a = model.n_states, model.n_actions
     # g, rhs, the heap's four rows, the believed moves (2 A) per state
     check_budget(n * (6 + 2 * n_a), simulations, trials + (test_step_limit is not None))
-    if knowledge == "known":
-        start_known = np.ones((rows, cols), dtype=bool)
-    else:
-        start_known = t.sensed_at_start if known_cells is None else known_cells
+    start_known = np.ones((rows, cols), dtype=bool) if unknown is None else unknown.known
+    opaque = t.opaque if unknown is None else np.ascontiguousarray(unknown.opaque)
+    radius = 1 if unknown is None else int(unknown.radius)
     known = np.array(np.broadcast_to(start_known, (simulations, rows, cols)), order="C")
     on_map = t.target_cell >= 0
     believed_known = ~on_map | start_known.reshape(-1)[np.where(on_map, t.target_cell, 0)]
     cnxt = np.where(believed_known, t.true_next, t.free_next)
     ccost = np.where(believed_known, t.true_cost, t.free_cost)
     limits = step_limits(trials, max_steps, test_step_limit)
-    values = np.zeros((simulations, 4, n))  # g, rhs (infinite at first), the two key rows
-    values[:, :2] = np.inf
-    places = np.zeros((simulations, 2, n), dtype=np.int64)  # the heap, each state's place
-    places[:, 1] = -1  # queued nowhere
+    # rows of g, rhs (infinite at first) and the two key rows, then of the heap and each
+    # state's place in it (-1: queued nowhere); one row per simulation
+    values = np.zeros((simulations, 4 * n))
+    values[:, : 2 * n] = np.inf
+    places = np.zeros((simulations, 2 * n), dtype=np.int64)
+    places[:, n:] = -1
     before = (
         t.true_next,
         t.true_cost,
@@ -499,8 +491,8 @@ def run_dstar_lite(
         t.goals,
         t.row,
         t.col,
-        t.opaque[None],
-        int(sense_radius),
+        opaque,
+        radius,
         n_a,
         int(model.start),
         limits,
@@ -509,7 +501,7 @@ def run_dstar_lite(
         np.array(np.broadcast_to(cnxt, (simulations, n * n_a)), order="C"),
         np.array(np.broadcast_to(ccost, (simulations, n * n_a)), order="C"),
         known,
-        np.zeros((simulations, rows * cols), dtype=np.int64),
+        np.zeros((simulations, found_size(radius)), dtype=np.int64),
         np.zeros((simulations, int(np.diff(t.pred_ptr).max()) + 1), dtype=np.int64),
         np.zeros((simulations, 4), dtype=np.int64),
     )
@@ -517,6 +509,7 @@ def run_dstar_lite(
     return run_batch(
         model,
         Tables("dstar_many", before),
+        known=None if unknown is None else known,
         simulations=simulations,
         limits=limits,
         rngs=rngs,

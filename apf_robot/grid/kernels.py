@@ -34,11 +34,17 @@ from __future__ import annotations
 import math
 
 from apf_robot import engine as E
+from apf_robot.grid.belief import reveal
 from apf_robot.grid.sensing import sense
 from apf_robot.method.planner import OK, decide_scaled, tie_scan
+from apf_robot.method.space import cell_at
 
-ST_SIZE = 8  # state, trial, count, hits, lifts, status, state where it stopped, record
-OUT_ROWS = 5  # steps, reached, collisions, raised, stopped (1 local minimum, 2 failed)
+# state, trial, count, hits, lifts, status, state where it stopped, record, then in an unknown
+# world the cells that became known and the obstacle cells among them, in the trial so far
+ST_SIZE = 10
+# steps, reached, collisions, raised, stopped (1 local minimum, 2 failed), cells discovered,
+# obstacle cells discovered (both 0 in a known world)
+OUT_ROWS = 7
 
 prange = range  # numba's prange in the compiled copies
 
@@ -55,6 +61,10 @@ def _end(st, out, limits, start, count, hits, lifts, end, stop):
     out[2 * trials + t] = hits
     out[3 * trials + t] = lifts
     out[4 * trials + t] = 1 if stop else (2 if end == 2 else 0)
+    out[5 * trials + t] = st[8]
+    out[6 * trials + t] = st[9]
+    st[8] = 0
+    st[9] = 0
     st[1] = t + 1
     return start, 0, 0, 0
 
@@ -80,6 +90,49 @@ def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v,
     record = st[7] != 0
     k = 0
     while k < len(us) and st[1] < trials:
+        nx, action, up, status = decide_scaled(
+            nxt, blk, terminal, mant, expo, n_actions, s, us[k], v, vals
+        )
+        if status != OK:
+            st[5] = status
+            st[6] = s
+            break
+        if record:
+            path[k] = nx
+        k += 1
+        if blk[s * n_actions + action]:
+            hits += 1
+        if up:
+            lifts += 1
+        count += 1
+        s, count, hits, lifts = _after_step(st, out, terminal, limits, start, nx, count, hits,
+                                            lifts)  # fmt: skip
+    st[0], st[2], st[3], st[4] = s, count, hits, lifts
+    return k
+
+
+def waterflow_unknown_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, opaque,
+                            sources, known, planes, nrows, ncols, radius, dplane, drow, dcol,
+                            weight, gain, us, st, out, path, vals, found):  # fmt: skip
+    """The water-flow method in a world it does not know (docs/unknown-worlds.md): before
+    each decision the agent senses from its cell (`apf_robot.grid.sensing.sense`, into
+    ``known``, its ``(rows, cols)`` map, kept across trials) and every repulsive source among
+    the new cells (``sources``, the truth) updates its field locally
+    (`apf_robot.grid.belief.reveal`); then it decides as `waterflow_block` does. Moves are the
+    truth's (``nxt``, ``blk``): the agent always knows its own cell and its four neighbours.
+    ``found`` is a scratch row of `apf_robot.grid.sensing.found_size` entries; ``st[8]`` and
+    ``st[9]`` count the trial's new cells and new obstacle cells."""
+    s, count, hits, lifts = st[0], st[2], st[3], st[4]
+    trials = len(limits)
+    record = st[7] != 0
+    k = 0
+    while k < len(us) and st[1] < trials:
+        _, r, c = cell_at(s, nrows, ncols)
+        n = sense(opaque, known, r, c, radius, found)
+        if n > 0:
+            st[8] += n
+            st[9] += reveal(found, n, sources, mant, expo, planes, nrows, ncols, dplane, drow,
+                            dcol, weight, gain)  # fmt: skip
         nx, action, up, status = decide_scaled(
             nxt, blk, terminal, mant, expo, n_actions, s, us[k], v, vals
         )
@@ -385,13 +438,16 @@ def dstar_block(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaq
     back at the start) repairs as well. The move is the first action in action order with
     the least c(s, s') + g(s'); with no route (rhs infinite) the agent stays (a step). The
     uniform number is drawn and not used: the tie rule is the action order. ``lifts``
-    counts the cells the trial made known; ``hits`` a move that ran into what it did not
-    know (never with ``radius >= 1``). ``values`` ``(4, n)`` holds g, rhs and the two
-    key rows, ``places`` ``(2, n)`` the heap and each state's place in it (-1: not
-    queued): kept under 30 arguments, which Python would pass as ``*args``, and numba
-    does not inline such a call."""
-    g, rhs, key1, key2 = values[0], values[1], values[2], values[3]
-    heap, pos = places[0], places[1]
+    counts the states the trial's searches expanded, ``st[8]`` and ``st[9]`` the cells it
+    made known and the opaque ones (walls, doors) among them; ``hits`` a move that ran
+    into what it did not know (never with ``radius >= 1``).
+
+    ``values`` ``(4 n,)`` holds g, rhs and the two key rows, ``places`` ``(2 n,)`` the heap
+    and each state's place in it (-1: not queued): so the call stays under 30 arguments,
+    which Python would pass as ``*args``, and numba does not inline such a call."""
+    n = len(places) // 2
+    g, rhs, key1, key2 = values[0:n], values[n : 2 * n], values[2 * n : 3 * n], values[3 * n :]
+    heap, pos = places[0:n], places[n:]
     s, count, hits, lifts = st[0], st[2], st[3], st[4]
     trials = len(limits)
     record = st[7] != 0
@@ -411,7 +467,10 @@ def dstar_block(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaq
             meta[2] = s
             repair = True
         seen = sense(opaque, known, hr[s], hc[s], radius, found)
-        lifts += seen
+        st[8] += seen
+        for j in range(seen):
+            if opaque[found[j] // opaque.shape[1], found[j] % opaque.shape[1]]:
+                st[9] += 1
         # the edges changed (Fig. 4: c_old, c(u, v) updated, rhs(u) repaired, then
         # UpdateVertex(u)), after the goals of Initialize(): one loop, one UpdateVertex
         j = -n_goals
@@ -454,8 +513,8 @@ def dstar_block(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaq
                         rhs[u] = c + g[nx]
             _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s, u)
         if repair:
-            _shortest_path(g, rhs, cnxt, ccost, pptr, psa, terminal, heap, pos, key1, key2, meta,
-                           hr, hc, n_actions, s, todo)  # fmt: skip
+            lifts += _shortest_path(g, rhs, cnxt, ccost, pptr, psa, terminal, heap, pos, key1,
+                                    key2, meta, hr, hc, n_actions, s, todo)  # fmt: skip
         base = s * n_actions
         nx = s
         if rhs[s] < math.inf:  # Fig. 4: rhs(s_start) = inf means no known path
@@ -491,6 +550,19 @@ def waterflow_many(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, 
         used[j] = waterflow_block(
             nxt, blk, terminal, mant[i], expo[i], n_actions, start, limits, v, us[j], st[i],
             out[i], path[j], scratch[j],
+        )  # fmt: skip
+
+
+def waterflow_unknown_many(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, opaque,
+                           sources, known, planes, nrows, ncols, radius, dplane, drow, dcol,
+                           weight, gain, found, rows, us, st, out, path, used,
+                           scratch):  # fmt: skip
+    for j in prange(len(rows)):
+        i = rows[j]
+        used[j] = waterflow_unknown_block(
+            nxt, blk, terminal, mant[i], expo[i], n_actions, start, limits, v, opaque, sources,
+            known[i], planes, nrows, ncols, radius, dplane, drow, dcol, weight, gain, us[j],
+            st[i], out[i], path[j], scratch[j], found[i],
         )  # fmt: skip
 
 
@@ -538,7 +610,7 @@ def dstar_many(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaqu
     for j in prange(len(rows)):
         i = rows[j]
         used[j] = dstar_block(
-            tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque[0], radius,
+            tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque, radius,
             n_actions, start, limits, values[i], places[i], cnxt[i], ccost[i], known[i], found[i],
             todo[i], meta[i], us[j], st[i], out[i], path[j],
         )  # fmt: skip
@@ -548,7 +620,15 @@ def dstar_many(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaqu
 # a module name)
 MANY = {
     f.__name__: f
-    for f in (waterflow_many, random_walk_many, plain_descent_many, lrta_many, q_many, dstar_many)
+    for f in (
+        waterflow_many,
+        waterflow_unknown_many,
+        random_walk_many,
+        plain_descent_many,
+        lrta_many,
+        q_many,
+        dstar_many,
+    )
 }
 
 

@@ -140,6 +140,7 @@ def test_rows_of_every_method(tmp_path, capsys):
         "q_learning",
         "lrta_star_manhattan",
         "lrta_star_zero",
+        "dstar_lite",
         "plain_apf",
         "random_walk",
         "optimal",

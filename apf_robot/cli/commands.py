@@ -471,7 +471,7 @@ def cmd_baselines(args) -> int:
         believed = believed_model(world, unknown.known)
     check_baselines(model.n_states, len(model.action_names), args.simulations, args.trials)
     fp = world.table("field")
-    total = (5 - (unknown is not None)) * args.simulations * args.trials  # no plain descent
+    total = (6 - (unknown is not None)) * args.simulations * args.trials  # no plain descent
     with progress_bar(total, args.quiet, "baselines") as bar:
         runs = run_baselines(
             model,

@@ -24,6 +24,7 @@ from apf_robot import engine as E
 from apf_robot.grid.baselines import (
     QLearningParams,
     q_learning_parameters,
+    run_dstar_lite,
     run_lrta_star,
     run_plain_apf,
     run_q_learning,
@@ -39,6 +40,7 @@ METHODS = (
     "q_learning",
     "lrta_star_manhattan",
     "lrta_star_zero",
+    "dstar_lite",
     "plain_apf",
     "random_walk",
     "optimal",
@@ -112,12 +114,13 @@ def run_baselines(
     its neighbours, which it always senses); Q-learning and the random walk never read the
     map, so they run as in a known world; plain descent is left out (a field fixed before
     the first step is what it is, and its local minima would be those of a map it does not
-    have; docs/unknown-worlds.md).
+    have; docs/unknown-worlds.md). D* Lite plans on the free-space model and repairs as it
+    senses (`apf_robot.grid.baselines.run_dstar_lite`); with the map known it plans once.
 
     ``field`` ``(n_states,)`` is the untouched potential the water-flow method starts from
     and plain descent walks on; ``field_parameters`` (``rho0``, ``quadratic_radius``) are
     what it was built with, for the documents. ``progress`` is told of finished trials
-    (``5 * simulations * trials`` in all; the optimum runs nothing). ``engine`` chooses
+    (``6 * simulations * trials`` in all, 5 in an unknown world; the optimum runs nothing). ``engine`` chooses
     the kernels' copy for every learner (`apf_robot.engine`).
     """
     fp = dict(field_parameters or {})
@@ -148,6 +151,9 @@ def run_baselines(
         )  # fmt: skip
         params = {"heuristic": heuristic, "cost": 1, "max_steps": max_steps}
         runs.append(LearnerRun.of(f"lrta_star_{heuristic}", params, res, sec))
+    res, sec = _timed(run_dstar_lite, model, unknown=unknown, progress=progress, **common)
+    params = {"cost": 1, "heuristic": "manhattan", "ties": "action order", "max_steps": max_steps}
+    runs.append(LearnerRun.of("dstar_lite", params, res, sec))
     if unknown is None:
         res, sec = _timed(run_plain_apf, model, field, progress=progress, **common)
         runs.append(LearnerRun.of("plain_apf", {**fp, "max_steps": max_steps}, res, sec))

@@ -311,3 +311,25 @@ def test_bad_arguments_are_refused_in_one_line():
     flat = dataclasses.replace(m, space=None, coords=m.coords)
     with pytest.raises(InputError, match="has no grid; D\\* Lite here needs cells to sense"):
         run_dstar_lite(flat, **kw)
+
+
+def test_the_unknown_table_page_is_the_markdown_of_its_json():
+    """docs/generated/unknown_table.md is what scripts/unknown_table.py makes of the JSON
+    beside it, and the JSON holds every world and learner, known and unknown."""
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location(
+        "unknown_table", root / "scripts" / "unknown_table.py"
+    )
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    doc = json.loads((root / "docs" / "unknown_table.json").read_text())
+    assert (root / "docs" / "generated" / "unknown_table.md").read_text() == script.markdown(doc)
+    names = {"key_door", "big_maze", "open_room", "serpentine", "u_trap", "office"}
+    assert names <= set(doc["worlds"]) and len(doc["worlds"]) + len(doc["missing"]) == 11
+    keys = {(r["world"], r["map"], r["learner"]) for r in doc["rows"]}
+    assert len(keys) == len(doc["worlds"]) * 2 * 3
+    dstar_known = [r for r in doc["rows"] if r["learner"] == "dstar_lite" and r["map"] == "known"]
+    assert all(set(r["first_trial_steps"]) == {r["optimal_steps"]} for r in dstar_known)

@@ -120,8 +120,8 @@ def run_baselines(
     ``field`` ``(n_states,)`` is the untouched potential the water-flow method starts from
     and plain descent walks on; ``field_parameters`` (``rho0``, ``quadratic_radius``) are
     what it was built with, for the documents. ``progress`` is told of finished trials
-    (``6 * simulations * trials`` in all, 5 in an unknown world; the optimum runs nothing). ``engine`` chooses
-    the kernels' copy for every learner (`apf_robot.engine`).
+    (``6 * simulations * trials`` in all, 5 in an unknown world; the optimum runs nothing).
+    ``engine`` chooses the kernels' copy for every learner (`apf_robot.engine`).
     """
     fp = dict(field_parameters or {})
     q_params = q_params or QLearningParams()

@@ -333,3 +333,20 @@ def test_the_unknown_table_page_is_the_markdown_of_its_json():
     assert len(keys) == len(doc["worlds"]) * 2 * 3
     dstar_known = [r for r in doc["rows"] if r["learner"] == "dstar_lite" and r["map"] == "known"]
     assert all(set(r["first_trial_steps"]) == {r["optimal_steps"]} for r in dstar_known)
+
+
+def test_the_baselines_command_has_a_dstar_lite_row_known_and_unknown(tmp_path):
+    import json
+
+    from apf_robot.cli import main
+
+    firsts = {}
+    for knowledge in ("known", "unknown"):
+        out = tmp_path / f"{knowledge}.json"
+        argv = ["baselines", "u_trap", "--map", knowledge, "--simulations", "1", "--trials", "3"]
+        assert main([*argv, "--quiet", "--out", str(out)]) == 0
+        rows = {m["method"]: m for m in json.loads(out.read_text())["methods"]}
+        firsts[knowledge] = rows["dstar_lite"]["first_trial_steps"]
+    world = load_world("u_trap")
+    assert firsts["known"] == optimum(world) == 29
+    assert firsts["unknown"] == len(Reference(world).trial()[0]) - 1

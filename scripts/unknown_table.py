@@ -1,7 +1,7 @@
 """The table of docs/unknown-worlds.md ("Against D* Lite and LRTA*"): per world, the map known
 against unknown, for the water-flow method, D* Lite and LRTA* (Manhattan heuristic).
 
-    python scripts/unknown_table.py        # about 15 s on 2 busy cores (load 6)
+    python scripts/unknown_table.py   # 6 s on 2 cores at load 6 (60 s if numba compiles)
 
 writes docs/unknown_table.json (every figure, per simulation where it varies) and
 docs/generated/unknown_table.md (the Markdown table made from the JSON alone), and prints the

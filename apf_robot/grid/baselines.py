@@ -316,12 +316,13 @@ class DStarTables:
         free_next: ``(n * A,)`` int64, where each move leads if its target cell is free (the
             free-space assumption; the map's edge is known: a move off it stays).
         free_cost: ``(n * A,)`` 1.0, ``+inf`` off the map.
-        target_cell: ``(n * A,)`` int64, the flat cell ``r * cols + c`` a move enters, -1
+        target_cell: ``(n * A,)`` int64, the cell a move enters as its plane-0 state (its
+            flat index in a ``(rows, cols)`` array, `apf_robot.method.space.state_at`), -1
             off the map.
         pred_ptr: ``(n + 1,)``; ``pred_move[pred_ptr[u]:pred_ptr[u + 1]]`` are the moves
             ``s * A + a`` that lead to ``u`` believed or truly (D* Lite's Pred(u)).
         pred_move: ``(m,)`` int64.
-        cell_ptr: ``(rows * cols + 1,)``; ``cell_move[cell_ptr[c]:cell_ptr[c + 1]]`` are the
+        cell_ptr: ``(cells + 1,)``; ``cell_move[cell_ptr[c]:cell_ptr[c + 1]]`` are the
             moves into cell ``c`` (on every plane): what knowing ``c`` reveals.
         cell_move: int64.
         goals: the goal (terminal) states, int64.
@@ -373,10 +374,11 @@ def dstar_tables(model: TabularModel) -> DStarTables:
     dc = np.array([_MOVES[a][1] for a in model.action_names], dtype=np.int64)
     tr, tc = r[:, None] + dr, c[:, None] + dc
     on_map = (tr >= 0) & (tr < rows) & (tc >= 0) & (tc < cols)
-    cell = np.where(on_map, tr * cols + tc, -1)
+    cell = np.where(on_map, space.index(np.clip(tr, 0, rows - 1), np.clip(tc, 0, cols - 1)), -1)
     # a free cell entered from plane p: the state an open move into it gives (the key's
     # cell lifts the agent to the key plane), else the cell on plane p
-    enter_of = np.arange(space.n, dtype=np.int64).reshape(space.planes, rows * cols)
+    cells = space.n // space.planes
+    enter_of = np.arange(space.n, dtype=np.int64).reshape(space.planes, cells)
     open_ = ~shut & on_map
     enter_of[plane[:, None].repeat(n_a, 1)[open_], cell[open_]] = true_next[open_]
     enter = np.where(on_map, enter_of[plane[:, None], np.where(on_map, cell, 0)], own)
@@ -395,8 +397,8 @@ def dstar_tables(model: TabularModel) -> DStarTables:
     flat_cell = cell.reshape(-1)
     into = np.flatnonzero(flat_cell >= 0)
     corder = into[np.argsort(flat_cell[into], kind="stable")]
-    cell_ptr = np.zeros(rows * cols + 1, dtype=np.int64)
-    np.cumsum(np.bincount(flat_cell[into], minlength=rows * cols), out=cell_ptr[1:])
+    cell_ptr = np.zeros(cells + 1, dtype=np.int64)
+    np.cumsum(np.bincount(flat_cell[into], minlength=cells), out=cell_ptr[1:])
     planes = model.obstacle.reshape(space.shape)
     goals = np.flatnonzero(model.terminal).astype(np.int64)
     return DStarTables(

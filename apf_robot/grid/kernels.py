@@ -469,7 +469,8 @@ def dstar_block(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaq
         seen = sense(opaque, known, hr[s], hc[s], radius, found)
         st[8] += seen
         for j in range(seen):
-            if opaque[found[j] // opaque.shape[1], found[j] % opaque.shape[1]]:
+            _, fr, fc = cell_at(found[j], opaque.shape[0], opaque.shape[1])
+            if opaque[fr, fc]:
                 st[9] += 1
         # the edges changed (Fig. 4: c_old, c(u, v) updated, rhs(u) repaired, then
         # UpdateVertex(u)), after the goals of Initialize(): one loop, one UpdateVertex

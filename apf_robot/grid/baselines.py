@@ -465,8 +465,10 @@ def run_dstar_lite(
             f"dstar_lite: unknown.known is {unknown.known.shape}, the model's grid ({rows}, {cols})"
         )
     n, n_a = model.n_states, model.n_actions
-    # g, rhs, the heap's four rows, the believed moves (2 A) per state
-    check_budget(n * (6 + 2 * n_a), simulations, trials + (test_step_limit is not None))
+    # g, rhs, the heap's four rows, the believed moves (2 A) per state; the known cells
+    check_budget(
+        n * (6 + 2 * n_a), simulations, trials + (test_step_limit is not None), cells=t.opaque.size
+    )
     start_known = np.ones((rows, cols), dtype=bool) if unknown is None else unknown.known
     opaque = t.opaque if unknown is None else np.ascontiguousarray(unknown.opaque)
     radius = 1 if unknown is None else int(unknown.radius)

@@ -17,6 +17,9 @@ the batch it runs in.
 - `run_lrta_star`: Korf's (1990) Learning Real-Time A* with unit costs. It knows the
   transition table (it looks one step ahead, as LRTA* does) and learns a heuristic table;
   it treats a move into a failure state as blocked, so it never enters one;
+- `run_dstar_lite`: D* Lite (Koenig and Likhachev 2002, the optimized version with the key
+  modifier) with unit costs, on the known map or, with the free-space assumption, on a map
+  it learns by sensing (the learned map persists across trials: its memory);
 - `run_random_walk`: a uniform random walk, the reference row of the baselines table;
 - `run_plain_apf`: steepest descent on the untouched field (eqs. 5-7) without water
   flow, as classical potential-field planners do; a trial ends at the first strict local
@@ -25,7 +28,9 @@ the batch it runs in.
 **Ties** are broken by the water-flow planner's one rule
 ([`apf_robot.method.planner`][apf_robot.method.planner]: ``tie_threshold``, ``tie_pick`` and
 ``tie_scan``): the candidates within a relative ``1e-12`` of the best, tie number ``floor(u *
-n_ties)`` in action order, with ``u`` the decision's uniform number."""
+n_ties)`` in action order, with ``u`` the decision's uniform number. D* Lite alone is
+deterministic: it takes the first action in action order (down, up, right, left) on a
+shortest path of what it believes, and draws its number unused."""
 
 from __future__ import annotations
 
@@ -36,7 +41,10 @@ import numpy as np
 
 from apf_robot import engine as E
 from apf_robot.budget import check_budget
+from apf_robot.errors import InputError
+from apf_robot.grid.belief import Unknown
 from apf_robot.grid.runner import BatchResult, Tables, run_batch, step_limits
+from apf_robot.grid.sensing import found_size
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
 
@@ -282,6 +290,230 @@ def run_lrta_star(
     return run_batch(
         model,
         Tables("lrta_many", before, scratch=n_a),
+        simulations=simulations,
+        limits=limits,
+        rngs=rngs,
+        record_paths=record_paths,
+        progress=progress,
+        engine=engine,
+    )
+
+
+# --------------------------------------------------------------------------------- D* Lite
+
+_MOVES = {"down": (1, 0), "up": (-1, 0), "right": (0, 1), "left": (0, -1)}
+
+
+@dataclass(frozen=True, eq=False)
+class DStarTables:
+    """What D* Lite's kernel reads of a model (shared by every simulation), and the belief it
+    starts from. Shapes: ``n`` states, ``A`` actions, ``m`` moves that may lead somewhere.
+
+    Attributes:
+        true_next: ``(n * A,)`` int64, where each move really leads (the state itself when
+            it is blocked or enters a failure state: D* Lite never enters one).
+        true_cost: ``(n * A,)`` 1.0, or ``+inf`` for a blocked move (or one into a failure).
+        free_next: ``(n * A,)`` int64, where each move leads if its target cell is free (the
+            free-space assumption; the map's edge is known: a move off it stays).
+        free_cost: ``(n * A,)`` 1.0, ``+inf`` off the map.
+        target_cell: ``(n * A,)`` int64, the cell a move enters as its plane-0 state (its
+            flat index in a ``(rows, cols)`` array, `apf_robot.method.space.state_at`), -1
+            off the map.
+        pred_ptr: ``(n + 1,)``; ``pred_move[pred_ptr[u]:pred_ptr[u + 1]]`` are the moves
+            ``s * A + a`` that lead to ``u`` believed or truly (D* Lite's Pred(u)).
+        pred_move: ``(m,)`` int64.
+        cell_ptr: ``(cells + 1,)``; ``cell_move[cell_ptr[c]:cell_ptr[c + 1]]`` are the
+            moves into cell ``c`` (on every plane): what knowing ``c`` reveals.
+        cell_move: int64.
+        goals: the goal (terminal) states, int64.
+        row: ``(n,)`` int64, each state's row (the heuristic's Manhattan distance).
+        col: ``(n,)`` int64, each state's column.
+        opaque: ``(rows, cols)`` bool, cells that block the line of sight (walls, doors:
+            the keyless plane's obstacles).
+    """
+
+    true_next: np.ndarray
+    true_cost: np.ndarray
+    free_next: np.ndarray
+    free_cost: np.ndarray
+    target_cell: np.ndarray
+    pred_ptr: np.ndarray
+    pred_move: np.ndarray
+    cell_ptr: np.ndarray
+    cell_move: np.ndarray
+    goals: np.ndarray
+    row: np.ndarray
+    col: np.ndarray
+    opaque: np.ndarray
+
+
+def dstar_tables(model: TabularModel) -> DStarTables:
+    """`DStarTables` of a model on a grid whose actions are the four moves.
+
+    Raises:
+        InputError: the model has no grid (``model.space``) or other actions.
+    """
+    space = model.space
+    if space is None:
+        raise InputError(f"dstar_lite: {model.name} has no grid; D* Lite here needs cells to sense")
+    unknown = [a for a in model.action_names if a not in _MOVES]
+    if unknown:
+        raise InputError(
+            f"dstar_lite: {model.name}'s actions {', '.join(unknown)} are not moves on the grid; "
+            "D* Lite needs down, up, right, left"
+        )
+    n, n_a = model.n_states, model.n_actions
+    rows, cols = space.rows, space.cols
+    r, c, plane = (a.astype(np.int64) for a in space.all_cells())
+    own = np.arange(n, dtype=np.int64)[:, None]
+    into_failure = model.ends[model.next_state] == 2
+    shut = model.blocked | into_failure
+    true_next = np.where(shut, own, model.next_state).astype(np.int64)
+    true_cost = np.where(shut, np.inf, 1.0)
+    dr = np.array([_MOVES[a][0] for a in model.action_names], dtype=np.int64)
+    dc = np.array([_MOVES[a][1] for a in model.action_names], dtype=np.int64)
+    tr, tc = r[:, None] + dr, c[:, None] + dc
+    on_map = (tr >= 0) & (tr < rows) & (tc >= 0) & (tc < cols)
+    cell = np.where(on_map, space.index(np.clip(tr, 0, rows - 1), np.clip(tc, 0, cols - 1)), -1)
+    # a free cell entered from plane p: the state an open move into it gives (the key's
+    # cell lifts the agent to the key plane), else the cell on plane p
+    cells = space.n // space.planes
+    enter_of = np.arange(space.n, dtype=np.int64).reshape(space.planes, cells)
+    open_ = ~shut & on_map
+    enter_of[plane[:, None].repeat(n_a, 1)[open_], cell[open_]] = true_next[open_]
+    enter = np.where(on_map, enter_of[plane[:, None], np.where(on_map, cell, 0)], own)
+    free_next = np.where(open_, true_next, enter).astype(np.int64)
+    free_cost = np.where(on_map, 1.0, np.inf)
+    moves = np.arange(n * n_a, dtype=np.int64)
+    src = moves // n_a
+    a_to, b_to = free_next.reshape(-1), true_next.reshape(-1)
+    keep_a = a_to != src
+    keep_b = (b_to != src) & (b_to != a_to)
+    to = np.concatenate([a_to[keep_a], b_to[keep_b]])
+    via = np.concatenate([moves[keep_a], moves[keep_b]])
+    order = np.argsort(to, kind="stable")
+    pred_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(to, minlength=n), out=pred_ptr[1:])
+    flat_cell = cell.reshape(-1)
+    into = np.flatnonzero(flat_cell >= 0)
+    corder = into[np.argsort(flat_cell[into], kind="stable")]
+    cell_ptr = np.zeros(cells + 1, dtype=np.int64)
+    np.cumsum(np.bincount(flat_cell[into], minlength=cells), out=cell_ptr[1:])
+    planes = model.obstacle.reshape(space.shape)
+    goals = np.flatnonzero(model.terminal).astype(np.int64)
+    return DStarTables(
+        true_next.reshape(-1),
+        true_cost.reshape(-1),
+        free_next.reshape(-1),
+        free_cost.reshape(-1),
+        flat_cell,
+        pred_ptr,
+        via[order],
+        cell_ptr,
+        corder.astype(np.int64),
+        goals,
+        r,
+        c,
+        planes[0].copy(),
+    )
+
+
+@E.takes_engine
+def run_dstar_lite(
+    model: TabularModel,
+    *,
+    simulations: int,
+    trials: int,
+    max_steps: int,
+    seed: int,
+    unknown: Unknown | None = None,
+    test_step_limit: int | None = None,
+    record_paths: bool = False,
+    progress: Callable[[int], None] | None = None,
+    engine: E.Engine = "auto",
+) -> BatchResult:
+    """D* Lite (Koenig and Likhachev 2002, Fig. 4: the optimized version, with the key
+    modifier k_m), unit costs, ``simulations`` of ``trials`` trials each.
+
+    The search runs backward from the goal states over predecessors (a state's plane, the
+    key held or not, is part of it), with the Manhattan distance between cells as its
+    heuristic. Without ``unknown`` it knows the map, and trial 1 is a breadth-first
+    optimum. With ``unknown`` (`apf_robot.grid.belief.unknown_run`) it starts from the
+    free-space assumption, as the method does: every cell not in ``unknown.known`` (the
+    map's border) is believed free, the key's cell lifting the agent to the key plane;
+    before each move it senses (`apf_robot.grid.sensing.sense`, ``unknown.radius``
+    cells), each newly known cell reveals the true moves into it (a wall, a door, lava, an
+    occupancy map's cuts), and D* Lite repairs its search. What it learned (the map, g and
+    rhs) persists across the trials of a simulation: it is the learner's memory.
+
+    Each move is the first action in action order (down, up, right, left) with the least
+    ``c(s, s') + g(s')``: a shortest path of the believed map, the tie rule (deterministic;
+    the decision's uniform number is drawn and not used). With no route believed the agent
+    stays (a step, to the step limit). A move into a failure state counts as blocked, once
+    its cell is known. ``raised`` counts the states each trial's searches expanded;
+    ``collisions`` moves into what was not yet sensed (none: the radius is at least 1).
+    In an unknown world the result's ``discovered``, ``obstacles_found`` (the opaque cells:
+    walls, doors) and ``known`` are set, as the method's are.
+
+    Raises:
+        InputError: a model without a grid of four moves, or ``unknown`` of another shape.
+    """
+    t = dstar_tables(model)
+    rows, cols = t.opaque.shape
+    if unknown is not None and unknown.known.shape != (rows, cols):
+        raise InputError(
+            f"dstar_lite: unknown.known is {unknown.known.shape}, the model's grid ({rows}, {cols})"
+        )
+    n, n_a = model.n_states, model.n_actions
+    # g, rhs, the heap's four rows, the believed moves (2 A) per state; the known cells
+    check_budget(
+        n * (6 + 2 * n_a), simulations, trials + (test_step_limit is not None), cells=t.opaque.size
+    )
+    start_known = np.ones((rows, cols), dtype=bool) if unknown is None else unknown.known
+    opaque = t.opaque if unknown is None else np.ascontiguousarray(unknown.opaque)
+    radius = 1 if unknown is None else int(unknown.radius)
+    known = np.array(np.broadcast_to(start_known, (simulations, rows, cols)), order="C")
+    on_map = t.target_cell >= 0
+    believed_known = ~on_map | start_known.reshape(-1)[np.where(on_map, t.target_cell, 0)]
+    cnxt = np.where(believed_known, t.true_next, t.free_next)
+    ccost = np.where(believed_known, t.true_cost, t.free_cost)
+    limits = step_limits(trials, max_steps, test_step_limit)
+    # rows of g, rhs (infinite at first) and the two key rows, then of the heap and each
+    # state's place in it (-1: queued nowhere); one row per simulation
+    values = np.zeros((simulations, 4 * n))
+    values[:, : 2 * n] = np.inf
+    places = np.zeros((simulations, 2 * n), dtype=np.int64)
+    places[:, n:] = -1
+    before = (
+        t.true_next,
+        t.true_cost,
+        t.pred_ptr,
+        t.pred_move,
+        t.cell_ptr,
+        t.cell_move,
+        model.ends,
+        t.goals,
+        t.row,
+        t.col,
+        opaque,
+        radius,
+        n_a,
+        int(model.start),
+        limits,
+        values,
+        places,
+        np.array(np.broadcast_to(cnxt, (simulations, n * n_a)), order="C"),
+        np.array(np.broadcast_to(ccost, (simulations, n * n_a)), order="C"),
+        known,
+        np.zeros((simulations, found_size(radius)), dtype=np.int64),
+        np.zeros((simulations, int(np.diff(t.pred_ptr).max()) + 1), dtype=np.int64),
+        np.zeros((simulations, 4), dtype=np.int64),
+    )
+    rngs = seeding.streams(seed, simulations, seeding.DSTAR_LITE)
+    return run_batch(
+        model,
+        Tables("dstar_many", before),
+        known=None if unknown is None else known,
         simulations=simulations,
         limits=limits,
         rngs=rngs,

@@ -278,6 +278,268 @@ def q_block(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, al
     return k
 
 
+# ------------------------------------------------------------------------------ D* Lite
+# Koenig and Likhachev (2002), "D* Lite", Fig. 4 (the optimized version): a search backward
+# from the goal states over predecessors, g and rhs per state, a priority queue of the
+# locally inconsistent states keyed [min(g, rhs) + h(s_start, s) + k_m, min(g, rhs)], and the
+# key modifier k_m, which grows by h(s_last, s_start) whenever edge costs change, so the keys
+# already queued stay lower bounds after the agent has moved. The queue is an indexed binary
+# heap (heap, pos, key1, key2): its order among equal keys changes which state is expanded
+# first, never a g value, so never a path. meta holds [queue size, k_m, s_last, started].
+# Each helper has one call site: numba inlines every callee into its caller (engine.py), and
+# a helper inlined at many sites made the kernel's first compile take minutes.
+
+
+def _key_less(a1, a2, b1, b2):
+    """Whether key ``[a1, a2]`` is below ``[b1, b2]`` (lexicographic)."""
+    return a1 < b1 or (a1 == b1 and a2 < b2)
+
+
+def _heap_fix(heap, pos, key1, key2, i, size):
+    """Move the entry at ``i`` up or down the heap to where its key belongs."""
+    u = heap[i]
+    moved = False
+    while i > 0:
+        p = (i - 1) // 2
+        v = heap[p]
+        if not _key_less(key1[u], key2[u], key1[v], key2[v]):
+            break
+        heap[i] = v
+        pos[v] = i
+        i = p
+        moved = True
+    while not moved:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        if c + 1 < size:
+            w, v = heap[c + 1], heap[c]
+            if key1[w] < key1[v] or (key1[w] == key1[v] and key2[w] < key2[v]):
+                c += 1
+        v = heap[c]
+        if not (key1[v] < key1[u] or (key1[v] == key1[u] and key2[v] < key2[u])):
+            break
+        heap[i] = v
+        pos[v] = i
+        i = c
+    heap[i] = u
+    pos[u] = i
+
+
+def _dist(hr, hc, a, b):
+    """h(a, b): the Manhattan distance between the cells of states ``a`` and ``b`` (one move
+    changes it by at most one, so it is consistent and obeys the triangle inequality)."""
+    return float(abs(hr[a] - hr[b]) + abs(hc[a] - hc[b]))
+
+
+def _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, u):
+    """UpdateVertex(u) of Fig. 4: U.Update or U.Insert ``u`` with its key when it is
+    inconsistent, U.Remove it when it is consistent and queued."""
+    size = meta[0]
+    if g[u] != rhs[u]:
+        m = min(g[u], rhs[u])
+        if pos[u] < 0:
+            heap[size] = u
+            pos[u] = size
+            size += 1
+            meta[0] = size
+        key1[u] = m + _dist(hr, hc, s_start, u) + meta[1]
+        key2[u] = m
+        i = pos[u]
+    elif pos[u] >= 0:
+        i = pos[u]
+        size -= 1
+        meta[0] = size
+        pos[u] = -1
+        if i == size:
+            return
+        heap[i] = heap[size]
+        pos[heap[i]] = i
+    else:
+        return
+    _heap_fix(heap, pos, key1, key2, i, size)
+
+
+def _best_rhs(g, cnxt, ccost, n_actions, u):
+    """min over u's actions of c(u, s') + g(s'), on the believed edges."""
+    best = math.inf
+    for a in range(n_actions):
+        v = ccost[u * n_actions + a] + g[cnxt[u * n_actions + a]]
+        if v < best:
+            best = v
+    return best
+
+
+def _shortest_path(g, rhs, cnxt, ccost, pptr, psa, terminal, heap, pos, key1, key2, meta, hr,
+                   hc, n_actions, s_start, todo):  # fmt: skip
+    """ComputeShortestPath() of Fig. 4; returns the number of states expanded. Each
+    expansion updates the rhs of ``u``'s predecessors as Fig. 4 does, then calls
+    UpdateVertex on them and on ``u`` (``todo``: UpdateVertex(s) reads only g(s), rhs(s),
+    so calling it after the loop leaves the same states queued with the same keys)."""
+    expanded = 0
+    while True:
+        m0 = min(g[s_start], rhs[s_start])
+        s1 = m0 + meta[1]  # h(s_start, s_start) = 0
+        t1, t2 = math.inf, math.inf
+        u = -1
+        if meta[0] > 0:
+            u = heap[0]
+            t1, t2 = key1[u], key2[u]
+        if not (_key_less(t1, t2, s1, m0) or rhs[s_start] > g[s_start]):
+            break
+        expanded += 1
+        n_todo = 1
+        todo[0] = u
+        mu = min(g[u], rhs[u])
+        if _key_less(t1, t2, mu + _dist(hr, hc, s_start, u) + meta[1], mu):
+            pass  # k_old < k_new: U.Update(u, k_new), by UpdateVertex(u) below
+        elif g[u] > rhs[u]:
+            g[u] = rhs[u]  # U.Remove(u): by UpdateVertex(u) below, u now consistent
+            for j in range(pptr[u], pptr[u + 1]):
+                sa = psa[j]
+                if cnxt[sa] != u:
+                    continue  # this move does not (or no longer) lead to u
+                s = sa // n_actions
+                if terminal[s] != 1:
+                    v = ccost[sa] + g[u]
+                    if v < rhs[s]:
+                        rhs[s] = v
+                todo[n_todo] = s
+                n_todo += 1
+        else:
+            g_old = g[u]
+            g[u] = math.inf
+            # Pred(u) and u itself; no move of u leads to u at a finite cost, so rhs(u) stands
+            for j in range(pptr[u], pptr[u + 1]):
+                sa = psa[j]
+                if cnxt[sa] != u:
+                    continue
+                s = sa // n_actions
+                if terminal[s] != 1 and rhs[s] == ccost[sa] + g_old:
+                    rhs[s] = _best_rhs(g, cnxt, ccost, n_actions, s)
+                todo[n_todo] = s
+                n_todo += 1
+        for j in range(n_todo):
+            _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s_start, todo[j])
+    return expanded
+
+
+def dstar_block(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque, radius,
+                n_actions, start, limits, values, places, cnxt, ccost, known, found, todo, meta,
+                us, st, out, path):  # fmt: skip
+    """D* Lite (Fig. 4 of Koenig and Likhachev 2002, optimized, with the key modifier k_m)
+    on the believed edges ``cnxt``/``ccost`` ``(n * A,)`` (learned in place, as the map is);
+    ``tnxt``/``tcost`` are the true ones, revealed cell by cell as ``sense`` makes a cell
+    known (``csa[cptr[c]:cptr[c + 1]]``: the moves into cell ``c``); ``psa[pptr[u]:pptr[u +
+    1]]`` every move that may lead to ``u`` (believed or true), the predecessors.
+
+    Each decision senses at the agent's cell first; when that changes an edge, k_m grows by
+    h(s_last, s_start) and the search repairs (ComputeShortestPath). A new trial (the agent
+    back at the start) repairs as well. The move is the first action in action order with
+    the least c(s, s') + g(s'); with no route (rhs infinite) the agent stays (a step). The
+    uniform number is drawn and not used: the tie rule is the action order. ``lifts``
+    counts the states the trial's searches expanded, ``st[8]`` and ``st[9]`` the cells it
+    made known and the opaque ones (walls, doors) among them; ``hits`` a move that ran
+    into what it did not know (never with ``radius >= 1``).
+
+    ``values`` ``(4 n,)`` holds g, rhs and the two key rows, ``places`` ``(2 n,)`` the heap
+    and each state's place in it (-1: not queued): so the call stays under 30 arguments,
+    which Python would pass as ``*args``, and numba does not inline such a call."""
+    n = len(places) // 2
+    g, rhs, key1, key2 = values[0:n], values[n : 2 * n], values[2 * n : 3 * n], values[3 * n :]
+    heap, pos = places[0:n], places[n:]
+    s, count, hits, lifts = st[0], st[2], st[3], st[4]
+    trials = len(limits)
+    record = st[7] != 0
+    k = 0
+    while k < len(us) and st[1] < trials:
+        repair = False
+        n_goals = 0
+        if meta[3] == 0:  # Initialize() of Fig. 4: rhs(goal) = 0, the goals queued
+            meta[0] = 0
+            meta[1] = 0
+            meta[2] = s
+            meta[3] = 1
+            n_goals = len(goals)
+            repair = True
+        elif count == 0:  # a new trial: the agent is back at the start
+            meta[1] += int(_dist(hr, hc, meta[2], s))
+            meta[2] = s
+            repair = True
+        seen = sense(opaque, known, hr[s], hc[s], radius, found)
+        st[8] += seen
+        for j in range(seen):
+            _, fr, fc = cell_at(found[j], opaque.shape[0], opaque.shape[1])
+            if opaque[fr, fc]:
+                st[9] += 1
+        # the edges changed (Fig. 4: c_old, c(u, v) updated, rhs(u) repaired, then
+        # UpdateVertex(u)), after the goals of Initialize(): one loop, one UpdateVertex
+        j = -n_goals
+        i = 0
+        sa = -1
+        while j < seen:
+            if j < 0:
+                u = goals[j + n_goals]
+                rhs[u] = 0.0
+                j += 1
+            else:
+                if sa < 0:
+                    i = cptr[found[j]]
+                if i >= cptr[found[j] + 1]:
+                    j += 1
+                    sa = -1
+                    continue
+                sa = csa[i]
+                i += 1
+                if cnxt[sa] == tnxt[sa] and ccost[sa] == tcost[sa]:
+                    continue
+                if not repair:
+                    meta[1] += int(_dist(hr, hc, meta[2], s))
+                    meta[2] = s
+                    repair = True
+                u = sa // n_actions
+                c_old = ccost[sa]
+                v_old = cnxt[sa]
+                nx = tnxt[sa]
+                c = tcost[sa]
+                cnxt[sa] = nx
+                ccost[sa] = c
+                if terminal[u] != 1:
+                    if nx == v_old and c_old > c:
+                        if c + g[nx] < rhs[u]:
+                            rhs[u] = c + g[nx]
+                    elif rhs[u] == c_old + g[v_old]:
+                        rhs[u] = _best_rhs(g, cnxt, ccost, n_actions, u)
+                    elif c + g[nx] < rhs[u]:
+                        rhs[u] = c + g[nx]
+            _update_vertex(g, rhs, heap, pos, key1, key2, meta, hr, hc, s, u)
+        if repair:
+            lifts += _shortest_path(g, rhs, cnxt, ccost, pptr, psa, terminal, heap, pos, key1,
+                                    key2, meta, hr, hc, n_actions, s, todo)  # fmt: skip
+        base = s * n_actions
+        nx = s
+        if rhs[s] < math.inf:  # Fig. 4: rhs(s_start) = inf means no known path
+            best = math.inf
+            action = 0
+            for a in range(n_actions):
+                v = ccost[base + a] + g[cnxt[base + a]]
+                if v < best:
+                    best = v
+                    action = a
+            nx = tnxt[base + action]
+            if tcost[base + action] == math.inf:
+                hits += 1  # believed open, found shut only by running into it
+                nx = s
+        if record:
+            path[k] = nx
+        k += 1
+        count += 1
+        s, count, hits, lifts = _after_step(st, out, terminal, limits, start, nx, count, hits,
+                                            lifts)  # fmt: skip
+    st[0], st[2], st[3], st[4] = s, count, hits, lifts
+    return k
+
+
 # ------------------------------------------------------------- several simulations at once
 # Row j of the 2-D arguments belongs to simulation rows[j]; used[j] receives its count.
 
@@ -343,6 +605,18 @@ def q_many(nxt, blk, terminal, q, reward_of, cont, n_actions, start, limits, alp
         )  # fmt: skip
 
 
+def dstar_many(tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque, radius,
+               n_actions, start, limits, values, places, cnxt, ccost, known, found, todo, meta,
+               rows, us, st, out, path, used):  # fmt: skip
+    for j in prange(len(rows)):
+        i = rows[j]
+        used[j] = dstar_block(
+            tnxt, tcost, pptr, psa, cptr, csa, terminal, goals, hr, hc, opaque, radius,
+            n_actions, start, limits, values[i], places[i], cnxt[i], ccost[i], known[i], found[i],
+            todo[i], meta[i], us[j], st[i], out[i], path[j],
+        )  # fmt: skip
+
+
 # every learner's kernel, by name (the plain functions themselves, whatever later rebinds
 # a module name)
 MANY = {
@@ -354,6 +628,7 @@ MANY = {
         plain_descent_many,
         lrta_many,
         q_many,
+        dstar_many,
     )
 }
 

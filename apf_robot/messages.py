@@ -59,3 +59,34 @@ def size(n: float) -> str:
         if n >= scale:
             return f"{n / scale:.3g} {unit}"
     return f"{int(n)} bytes"
+
+
+ECHO_CHARS = 80  # the most of an echoed input a message shows
+
+
+def cut(value: object, n: int = ECHO_CHARS, quote: bool = True) -> str:
+    """``repr(value)`` (a ``str`` as its own text if not ``quote``) cut to ``n``
+    characters, followed by its full length when cut: a message that echoes a huge input
+    (a 300,000-element list, a 5,000-digit number, a 100 K-character key) stays one short
+    line. The text is escaped to one line (`one_line`). A number too large to convert to
+    text at all (an int past Python's digit limit) is described by its size instead."""
+    try:
+        text = value if isinstance(value, str) and not quote else repr(value)
+    except ValueError:  # int.__repr__ past sys.get_int_max_str_digits()
+        bits = value.bit_length() if isinstance(value, int) else 0
+        return f"<a whole number of {bits:,} bits>"
+    except RecursionError:  # a list nested thousands deep
+        return f"<a {type(value).__name__} nested too deep to show>"
+    if len(text) <= n:
+        return one_line(text)
+    return f"{one_line(text[:n])}... ({len(text):,} characters)"
+
+
+def cut_path(path: object, n: int = ECHO_CHARS) -> str:
+    """A path for a message: whole if at most ``n`` characters, else its full length and
+    its last ``n`` characters (the file's own name is what tells it apart):
+    ``[5,000 characters] ...xxxx/m.pgm``."""
+    text = str(path)
+    if len(text) <= n:
+        return one_line(text)
+    return f"[{len(text):,} characters] ...{one_line(text[-n:])}"

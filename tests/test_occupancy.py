@@ -411,12 +411,12 @@ BAD = [
     (
         {},
         'image = "m.png"\nresolution = -1\norigin = [0, 0, 0]\nstart = [1, 1]\ngoal = [2, 1]',
-        ["[occupancy]", "'resolution' must be in (0, 100]"],
+        ["[occupancy]", "'resolution' must be in [1e-06, 100]"],
     ),
     (
         {},
         'image = "m.png"\nresolution = 0.05\norigin = [0, 0]\nstart = [1, 1]\ngoal = [2, 1]',
-        ["'origin' must be 3 finite numbers [x, y, yaw]"],
+        ["'origin' must be [x, y, yaw], finite"],
     ),
     (
         {},

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import stat
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ import numpy as np
 from apf_robot.budget import memory_budget
 from apf_robot.errors import BudgetError, MapError
 from apf_robot.extras import require
-from apf_robot.messages import one_line, size
+from apf_robot.messages import cut, cut_path, size
 
 MODES = ("trinary", "scale", "raw")
 MAP_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
@@ -38,37 +39,113 @@ def _regular_file(path: Path, what: str, where: str, fix: str, limit: int | None
         st = os.stat(path)
     except OSError as exc:
         raise MapError(
-            f"{one_line(str(path))}: cannot read the {what} named by {where} "
+            f"{cut_path(path)}: cannot read the {what} named by {where} "
             f"({exc.strerror or exc}); {fix}"
         ) from None
     if not stat.S_ISREG(st.st_mode):
         kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
-        raise MapError(f"{one_line(str(path))}: the {what} named by {where} is {kind}; {fix}")
+        raise MapError(f"{cut_path(path)}: the {what} named by {where} is {kind}; {fix}")
     if limit is not None and st.st_size > limit:
         raise MapError(
-            f"{one_line(str(path))}: the {what} named by {where} is {size(st.st_size)}, "
+            f"{cut_path(path)}: the {what} named by {where} is {size(st.st_size)}, "
             f"more than {size(limit)}; {fix}"
         )
 
 
+# YAML 1.2's floats (1e-2, .5, -.inf, .nan), which PyYAML's YAML 1.1 reads as strings
+_FLOAT = re.compile(
+    r"^(?:[-+]?(?:\.[0-9]+|[0-9][0-9_]*(?:\.[0-9_]*)?)(?:[eE][-+]?[0-9]+)?"
+    r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
+)
+MAX_YAML_DEPTH = 4  # a map YAML is a mapping of scalars and one list (origin): 2 levels
+
+
+def _strict_loader():
+    """A ``yaml.SafeLoader`` that refuses what no map YAML needs and an attacker would use:
+    aliases (a "billion laughs" bomb expands a few lines into gigabytes), nesting deeper
+    than `MAX_YAML_DEPTH` (a 20,000-deep list exhausts the recursion), and a key given
+    twice (PyYAML silently keeps the last one)."""
+    import yaml
+
+    class StrictLoader(yaml.SafeLoader):
+        depth = 0
+        yaml_implicit_resolvers = {  # 1e-2 is a float, as yaml-cpp (map_server) reads it
+            k: [r for r in v if r[0] != "tag:yaml.org,2002:float"]
+            for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+        }
+
+        def compose_node(self, parent, index):  # type: ignore[no-untyped-def]
+            if self.check_event(yaml.AliasEvent):
+                event = self.peek_event()
+                raise yaml.composer.ComposerError(
+                    None, None, "an alias (*name) is not allowed in a map YAML", event.start_mark
+                )
+            event = self.peek_event()
+            if getattr(event, "anchor", None) is not None:
+                raise yaml.composer.ComposerError(
+                    None, None, "an anchor (&name) is not allowed in a map YAML", event.start_mark
+                )
+            self.depth += 1
+            if self.depth > MAX_YAML_DEPTH:
+                raise yaml.composer.ComposerError(
+                    None,
+                    None,
+                    f"nested more than {MAX_YAML_DEPTH} levels deep; a map YAML needs 2",
+                    event.start_mark,
+                )
+            try:
+                return super().compose_node(parent, index)
+            finally:
+                self.depth -= 1
+
+        def construct_mapping(self, node, deep=False):  # type: ignore[no-untyped-def]
+            seen = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=deep)
+                if isinstance(key, list | dict):
+                    raise yaml.constructor.ConstructorError(
+                        None, None, "a key must be a name", key_node.start_mark
+                    )
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"the key {cut(key)} is given twice", key_node.start_mark
+                    )
+                seen.add(key)
+            return super().construct_mapping(node, deep=deep)
+
+    StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
+    return StrictLoader
+
+
 def read_yaml(path: Path, where: str) -> dict[str, Any]:
-    """A map_server YAML file as a dict (``yaml.safe_load``); MapError if unreadable."""
+    """A map_server YAML file as a dict, read by a strict safe loader (no aliases, no
+    duplicate keys, at most `MAX_YAML_DEPTH` levels, at most `MAX_YAML_BYTES`); MapError
+    if unreadable."""
     require("yaml", "maps", f"{where}: reading a map's YAML")
     import yaml
 
     fix = "give a ROS map_server YAML file"
     _regular_file(path, "map YAML", where, fix, MAX_YAML_BYTES)
-    shown = one_line(str(path))
+    shown = cut_path(path)
     try:
         with open(path, encoding="utf-8") as fh:
-            data = yaml.safe_load(fh)
+            text = fh.read(MAX_YAML_BYTES + 1)
+        data = yaml.load(text, Loader=_strict_loader())  # noqa: S506 (a SafeLoader)
     except (OSError, UnicodeDecodeError) as exc:
-        raise MapError(f"{shown}: cannot read the map YAML ({exc}); {fix}") from None
+        raise MapError(
+            f"{shown}: cannot read the map YAML ({cut(str(exc), quote=False)}); {fix}"
+        ) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or "cannot be parsed"
-        raise MapError(f"{shown}: not valid YAML{at}: {problem}; fix the file") from None
+        raise MapError(
+            f"{shown}: not valid YAML{at}: {cut(problem, quote=False)}; fix the file"
+        ) from None
+    except (ValueError, RecursionError):  # an int past Python's 4,300-digit limit
+        raise MapError(
+            f"{shown}: a value cannot be read (a number too long?); fix the file"
+        ) from None
     if not isinstance(data, dict):
         raise MapError(
             f"{shown}: a map YAML must be a mapping of keys (image, resolution, origin, ...), "
@@ -77,29 +154,41 @@ def read_yaml(path: Path, where: str) -> dict[str, Any]:
     return data
 
 
+MAX_WHOLE = 10**15  # a whole number beyond this is refused before it is converted to float
+MAX_COORD = 1e6  # m: the largest coordinate (origin, start, goal, key, door) a map may use
+RESOLUTION_RANGE = (1e-6, 100.0)  # m per pixel
+
+
 def checked_number(source: str, key: str, value: Any, lo: float, hi: float, open_lo=False) -> float:
     """``value`` as a float in ``[lo, hi]`` (``(lo, hi]`` if ``open_lo``); MapError naming
-    ``key`` in ``source`` otherwise."""
+    ``key`` in ``source`` otherwise. A whole number is bounded before it is converted (a
+    401-digit one would overflow float)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise MapError(f"{source}: '{key}' must be a number, not {type(value).__name__}")
-    x = float(value)
-    ok = (x > lo if open_lo else x >= lo) and x <= hi and math.isfinite(x)
+    ok = not isinstance(value, int) or abs(value) <= MAX_WHOLE
+    x = float(value) if ok else math.nan
+    ok = ok and (x > lo if open_lo else x >= lo) and x <= hi and math.isfinite(x)
     if not ok:
         left = "(" if open_lo else "["
-        raise MapError(f"{source}: '{key}' must be in {left}{lo:g}, {hi:g}], got {value!r}")
+        raise MapError(f"{source}: '{key}' must be in {left}{lo:g}, {hi:g}], got {cut(value)}")
     return x
 
 
 def checked_point(source: str, key: str, value: Any, n: int) -> tuple[float, ...]:
-    """``value`` as ``n`` finite floats (a point, a pose, a rectangle); MapError otherwise."""
+    """``value`` as ``n`` finite floats of at most `MAX_COORD` in size (a point, a pose, a
+    rectangle); MapError otherwise."""
     if (
         not isinstance(value, list | tuple)
         or len(value) != n
         or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)
-        or not all(math.isfinite(float(v)) for v in value)
+        or any(isinstance(v, int) and abs(v) > MAX_WHOLE for v in value)
+        or not all(math.isfinite(float(v)) and abs(float(v)) <= MAX_COORD for v in value)
     ):
         shape = {2: "[x, y]", 3: "[x, y, yaw]", 4: "[x0, y0, x1, y1]"}[n]
-        raise MapError(f"{source}: '{key}' must be {n} finite numbers {shape}, got {value!r}")
+        raise MapError(
+            f"{source}: '{key}' must be {shape}, finite, at most {MAX_COORD:g} in size; "
+            f"got {cut(value, 60)}"
+        )
     return tuple(float(v) for v in value)
 
 
@@ -110,16 +199,20 @@ def map_settings(source: str, data: dict[str, Any], defaults: bool) -> dict[str,
         if key not in data:
             raise MapError(f"{source}: missing the required key '{key}'; add {key}: ...")
     if not isinstance(data["image"], str) or not data["image"]:
-        raise MapError(f"{source}: 'image' must be a file name, not {data['image']!r}")
+        raise MapError(f"{source}: 'image' must be a file name, not {cut(data['image'])}")
+    longest = max(len(part.encode("utf-8", "replace")) for part in data["image"].split("/"))
+    if longest > 255:  # NAME_MAX of every common file system: refused before os.stat
+        raise MapError(
+            f"{source}: 'image' {cut(data['image'], 40)} has a name of {longest} bytes, more "
+            "than a file system allows (255); give the image's file name"
+        )
     out["image"] = data["image"]
-    out["resolution"] = checked_number(
-        source, "resolution", data["resolution"], 0, 100, open_lo=True
-    )
+    out["resolution"] = checked_number(source, "resolution", data["resolution"], *RESOLUTION_RANGE)
     out["origin"] = checked_point(source, "origin", data["origin"], 3)
     merged = {**IMAGE_DEFAULTS, **{k: data[k] for k in MAP_KEYS[3:] if k in data}}
     negate = merged["negate"]
     if negate not in (0, 1) or isinstance(negate, float):
-        raise MapError(f"{source}: 'negate' must be 0 or 1 (or false/true), got {negate!r}")
+        raise MapError(f"{source}: 'negate' must be 0 or 1 (or false/true), got {cut(negate)}")
     out["negate"] = bool(negate)
     out["occupied_thresh"] = checked_number(
         source, "occupied_thresh", merged["occupied_thresh"], 0, 1
@@ -132,7 +225,7 @@ def map_settings(source: str, data: dict[str, Any], defaults: bool) -> dict[str,
         )
     mode = merged["mode"] if "mode" in data or defaults else "trinary"
     if mode not in MODES:
-        raise MapError(f"{source}: 'mode' must be one of {', '.join(MODES)}, got {mode!r}")
+        raise MapError(f"{source}: 'mode' must be one of {', '.join(MODES)}, got {cut(mode)}")
     out["mode"] = mode
     return out
 
@@ -148,7 +241,7 @@ def image_size(path: Path, where: str) -> tuple[int, int]:
         with Image.open(path) as im:
             return im.size
     except (OSError, UnidentifiedImageError, ValueError, SyntaxError) as exc:
-        raise MapError(f"{one_line(str(path))}: cannot read the map image ({exc}); {fix}") from None
+        raise MapError(f"{cut_path(path)}: cannot read the map image ({exc}); {fix}") from None
 
 
 def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -161,7 +254,7 @@ def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.nda
 
     fix = "give a PGM or PNG occupancy image"
     _regular_file(path, "map image", where, fix)
-    shown = one_line(str(path))
+    shown = cut_path(path)
     try:
         with Image.open(path) as im:
             w, h = im.size

@@ -48,13 +48,17 @@ from apf_robot.maze.map_read import (
     read_image,
     read_yaml,
 )
-from apf_robot.messages import one_line, size, suggest
+from apf_robot.messages import cut, cut_path, size, suggest
 
 TABLE_KEYS = ("yaml", *MAP_KEYS, "start", "goal", "key", "door", "cell", "inflation")
 DEFAULT_INFLATION = 0.05  # m beyond the robot's radius
 SIMPLIFY_PIXELS = 0.5  # the walls may move by at most half a pixel when simplified
 BYTES_PER_BOX = 400  # peak bytes per obstacle box while polygonising
 MAX_LATTICE_CELLS = 20_000_000
+# inflation steps (offsets x lattice cells, `inflation_cost`): the office map takes 4e6; 0.8 to
+# 1.7e9 a second were measured (2 cores, load 2), so the limit is a few seconds
+MAX_INFLATE_WORK = 5 * 10**9
+PASS_STEPS = 2000  # the fixed cost of one strided pass, in steps of one cell
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,9 +234,9 @@ def load_occupancy(
         inflation = checked_number(where, "inflation", table["inflation"], 0, 100)
     res = settings["resolution"]
     k = _cell_pixels(table, where, res, robot_radius, inflation, half_rule)
-    rows, cols = _lattice_shape(ipath, iwhere, where, k, res)
-    pixels, obstacle = read_image(ipath, iwhere, settings)
     clearance = robot_radius + inflation
+    rows, cols = _lattice_shape(ipath, iwhere, where, k, res, clearance)
+    pixels, obstacle = read_image(ipath, iwhere, settings)
     om = _partial(ipath, pixels, obstacle, settings, k, clearance, inflation)
     door_rect = _door_rect(om, door)
     rp = clearance / res
@@ -250,11 +254,21 @@ def load_occupancy(
     cells = np.full((rows, cols), ".", dtype="<U1")
     cells[blocked_open] = "#"
     cells[blocked_shut & ~blocked_open] = "D"
-    why = f"the robot's radius {robot_radius:g} m plus inflation {inflation:g} m"
+    why = f"radius {robot_radius:g} m + inflation {inflation:g} m"
     start = _place(where, om, "start", points["start"], ~blocked_shut, why)
     key = _place(where, om, "key", points["key"], ~blocked_shut, why) if "key" in points else None
     free_goal = ~blocked_open if key is not None else ~blocked_shut
     goal = _place(where, om, "goal", points["goal"], free_goal, why)
+    for name, at in (("start", start), ("key", key)):
+        if at == goal:
+            raise MapError(
+                f"{where} the {name} and the goal lie in the same planning cell {at} (cells of "
+                f"{om.cell:g} m); move them apart or lower 'cell'"
+            )
+    if key is not None and key == start:
+        raise MapError(
+            f"{where} the start and the key lie in the same planning cell {key}; move the key"
+        )
     files = tuple(str(p) for p in (ypath, ipath) if p is not None)
     om = OccupancyMap(
         **{
@@ -281,7 +295,7 @@ def _check_keys(table: Any, source: str, where: str) -> None:
     for key in table:
         if key not in TABLE_KEYS:
             hint = suggest(key, TABLE_KEYS, f"valid keys are: {', '.join(TABLE_KEYS)}")
-            raise MapError(f"{where} unknown key '{key}'; {hint}")
+            raise MapError(f"{where} unknown key {cut(key)}; {hint}")
     if ("yaml" in table) == ("image" in table):
         raise MapError(
             f"{where} needs exactly one of 'yaml' (a ROS map_server file) or 'image' "
@@ -298,12 +312,12 @@ def _map_files(
         settings = map_settings(where, table, True)
         return settings, None, folder / settings["image"], f"{source} [occupancy] image"
     if not isinstance(table["yaml"], str) or not table["yaml"]:
-        raise MapError(f"{where} 'yaml' must be a file name, not {table['yaml']!r}")
+        raise MapError(f"{where} 'yaml' must be a file name, not {cut(table['yaml'])}")
     for key in MAP_KEYS:
         if key in table:
             raise MapError(f"{where} '{key}' belongs in the YAML file, not beside 'yaml'")
     ypath = folder / table["yaml"]
-    ysource = one_line(str(ypath))
+    ysource = cut_path(ypath)
     settings = map_settings(ysource, read_yaml(ypath, f"{source} [occupancy] yaml"), False)
     return settings, ypath, ypath.parent / settings["image"], f"{ysource} 'image'"
 
@@ -349,9 +363,12 @@ def _cell_pixels(
     return k
 
 
-def _lattice_shape(ipath: Path, iwhere: str, where: str, k: int, res: float) -> tuple[int, int]:
-    """``(rows, cols)`` of the lattice, from the image's header alone: a huge lattice is
-    refused before the image is read."""
+def _lattice_shape(
+    ipath: Path, iwhere: str, where: str, k: int, res: float, clearance: float
+) -> tuple[int, int]:
+    """``(rows, cols)`` of the lattice, from the image's header alone: a lattice too large,
+    too small to hold a start and a goal, a clearance no cell could keep, or an inflation
+    too costly to compute (`inflation_cost`) is refused before the image is read."""
     w, h = image_size(ipath, iwhere)
     rows, cols = -(-h // k), -(-w // k)
     n_cells = math.prod((rows, cols))
@@ -360,7 +377,44 @@ def _lattice_shape(ipath: Path, iwhere: str, where: str, k: int, res: float) -> 
             f"{where} a {w}x{h} map in cells of {k * res:g} m is {n_cells} planning "
             f"cells, more than {MAX_LATTICE_CELLS}; raise 'cell'"
         )
+    if 2 * clearance >= min(w, h) * res:  # the disc at a free cell lies inside the map
+        raise MapError(
+            f"{where} a clearance of {clearance:g} m (radius plus inflation) leaves no free "
+            f"cell on a {w * res:g} x {h * res:g} m map; lower 'inflation'"
+        )
+    if n_cells < 2:
+        raise MapError(
+            f"{where} a cell of {k * res:g} m covers the whole {w * res:g} x {h * res:g} m map "
+            "(one planning cell, no room for a start and a goal); lower 'cell'"
+        )
+    need, work = inflation_cost(h, w, k, clearance / res)
+    if need > memory_budget():
+        raise BudgetError(
+            f"{where} inflating a {w}x{h} map in cells of {k} pixels needs about {size(need)}, "
+            f"more than the {size(memory_budget())} budget; lower 'cell' or 'inflation'"
+        )
+    if work > MAX_INFLATE_WORK:
+        raise MapError(
+            f"{where} inflating a {w}x{h} map by {clearance / res:.0f} pixels in cells of {k} "
+            f"pixels takes {work:.2g} steps, more than {MAX_INFLATE_WORK:.0e}; lower "
+            "'inflation' or 'cell', or downsample the map"
+        )
     return rows, cols
+
+
+def inflation_cost(h: int, w: int, k: int, rp: float) -> tuple[int, int]:
+    """``(bytes, steps)`` of `apf_robot.maze.inflate.inflate` on an ``h`` x ``w`` map in
+    cells of ``k`` pixels with a clearance of ``rp`` pixels, from the shapes it allocates:
+    the padded map (one byte a pixel), the offset grids (about 48 bytes a candidate) and
+    one pass over the lattice per offset (``steps``: offsets times cells, plus a fixed
+    cost of `PASS_STEPS` a pass)."""
+    rows, cols = -(-h // k), -(-w // k)
+    p = math.ceil(rp) + 2 * k + 2
+    pad = (rows * k + 2 * p + k) * (cols * k + 2 * p + k)
+    side = math.ceil(2 * rp) + k + 4
+    candidates = side * (side + k)  # the cut's offsets span 1.5 cells, the disc's one
+    passes = 3 * candidates
+    return pad + 48 * candidates, passes * (rows * cols + PASS_STEPS)
 
 
 def _door_rect(om: OccupancyMap, door: tuple[float, ...] | None) -> tuple[float, ...] | None:
@@ -413,13 +467,13 @@ def _place(
     why = (
         "lies outside the map"
         if not (0 <= r < rows and 0 <= c < cols)
-        else f"is not free after inflation ({why_blocked}, in cells of {cell:g} m)"
+        else f"is not free after inflation ({why_blocked}, cells of {cell:g} m)"
     )
     fr, fc = np.nonzero(free)
     if fr.size == 0:
         raise MapError(
-            f"{where} {name} [{x:g}, {y:g}] {why}, and no cell is free; "
-            "lower inflation or the robot's radius, or check the thresholds"
+            f"{where} {name} [{x:g}, {y:g}] {why}, and no cell is free; lower inflation "
+            "or check the thresholds"
         )
     cx, cy = (fc + 0.5) * cell, (fr + 0.5) * cell
     i = int(np.argmin((cx - xi) ** 2 + (cy - yi) ** 2))

@@ -1,0 +1,293 @@
+"""Hostile inputs, round 4 (issue 28): a re-runnable corpus of cases, each a set of files
+and a command line, run in a child process (`run_case`) under a memory limit and a
+timeout, with what docs/promises.md promises checked: the exit status (2 for bad input,
+1 for a fault after the start), one line of at most 200 characters on stderr naming the
+problem, no traceback, no internal error, and nothing written beside the inputs.
+
+``scripts/hostile_corpus.py`` runs them all and prints a tally; tests/test_hostile4.py
+runs the fast ones (``slow`` cases are marked so)."""
+
+from __future__ import annotations
+
+import os
+import resource
+import stat
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+MAX_LINE = 200
+MEMORY_LIMIT = 3 << 30  # address space of the child, bytes: a bomb ends here, not in swap
+RSS_LIMIT = 1.5e9  # the peak resident memory a refused case may reach, bytes
+Files = dict[str, "bytes | str | Callable[[Path], None]"]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One hostile input: ``files`` written into a fresh folder (a value is the file's
+    bytes or text, or a function writing it), then ``apf-robot ARGV`` run there (``{d}``
+    in an argument is the folder)."""
+
+    name: str
+    family: str
+    files: Files
+    argv: tuple[str, ...]
+    words: str  # must appear in the one line
+    code: int = 2
+    env: dict[str, str] = field(default_factory=dict)
+    slow: bool = False
+    timeout: float = 60.0
+
+
+@dataclass(frozen=True)
+class Outcome:
+    case: Case
+    ok: bool
+    why: str
+    code: int
+    line: str
+    seconds: float
+    peak_rss: float
+
+
+def _listing(folder: Path) -> dict:
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        st = os.lstat(p)
+        out[str(p.relative_to(folder))] = (stat.S_IFMT(st.st_mode), st.st_size, st.st_mtime_ns)
+    return out
+
+
+def _limit() -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+    os.setsid()
+
+
+def run_case(case: Case) -> Outcome:
+    """Run ``case`` in a fresh folder; ``ok`` when every promise holds."""
+    with tempfile.TemporaryDirectory(prefix="hostile4-") as tmp:
+        d = Path(tmp)
+        for name, content in case.files.items():
+            p = d / name
+            p.parent.mkdir(parents=True, exist_ok=True)
+            if callable(content):
+                content(p)
+            elif isinstance(content, bytes):
+                p.write_bytes(content)
+            else:
+                p.write_text(content)
+        before = _listing(d)
+        env = dict(os.environ, PYTHONPATH=str(ROOT), APF_ROBOT_PROGRESS_S="1000", **case.env)
+        argv = [a.replace("{d}", tmp) for a in case.argv]
+        t = time.monotonic()
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "apf_robot", *argv],
+            cwd=tmp,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            preexec_fn=_limit,
+        )
+        chunks: list[bytes] = []
+        reader = threading.Thread(target=lambda: chunks.append(proc.stderr.read()))
+        sink = threading.Thread(target=proc.stdout.read)
+        reader.start()
+        sink.start()
+        status, usage = 0, None
+        while time.monotonic() - t < case.timeout:
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            time.sleep(0.05)
+        else:
+            os.killpg(proc.pid, 9)
+            os.wait4(proc.pid, 0)
+            reader.join()
+            sink.join()
+            return Outcome(case, False, f"no exit in {case.timeout:g} s", -9, "", case.timeout, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        reader.join()
+        sink.join()
+        seconds = time.monotonic() - t
+        peak = usage.ru_maxrss * 1024.0 if usage else 0.0
+        err_bytes = chunks[0] if chunks else b""
+        err = err_bytes.decode("utf-8", "replace")
+        lines = err.strip().splitlines()
+        line = lines[0] if lines else ""
+        why = ""
+        if proc.returncode != case.code:
+            why = f"exit {proc.returncode}, not {case.code}"
+        elif len(lines) != 1:
+            why = f"{len(lines)} lines on stderr"
+        elif len(line) > MAX_LINE:
+            why = f"a line of {len(line)} characters"
+        elif "Traceback" in err or "internal error" in line:
+            why = "an internal error"
+        elif case.words not in line:
+            why = f"the line lacks {case.words!r}"
+        elif _listing(d) != before:
+            why = "a file was written or changed"
+        elif peak > RSS_LIMIT:
+            why = f"a peak of {peak / 1e6:.0f} MB"
+        return Outcome(case, not why, why, proc.returncode, line, seconds, peak)
+
+
+# ----------------------------------------------------------------------- file makers
+
+
+def pgm(pixels: np.ndarray) -> bytes:
+    h, w = pixels.shape
+    return f"P5\n{w} {h}\n255\n".encode() + pixels.astype(np.uint8).tobytes()
+
+
+def room(h: int = 40, w: int = 60) -> np.ndarray:
+    a = np.full((h, w), 254, np.uint8)
+    a[[0, -1], :] = 0
+    a[:, [0, -1]] = 0
+    return a
+
+
+ROOM = pgm(room())  # 60x40 pixels of 5 cm: 3 m x 2 m
+
+
+def map_yaml(**keys: str) -> str:
+    base = {
+        "image": "m.pgm",
+        "resolution": "0.05",
+        "origin": "[0.0, 0.0, 0.0]",
+        "negate": "0",
+        "occupied_thresh": "0.65",
+        "free_thresh": "0.196",
+    }
+    base.update(keys)
+    return "".join(f"{k}: {v}\n" for k, v in base.items())
+
+
+def world(table: str = "", name: str = "w") -> str:
+    body = table or 'yaml = "m.yaml"\nstart = [0.5, 0.5]\ngoal = [2.5, 1.5]'
+    return f'name = "{name}"\n[occupancy]\n{body}\n'
+
+
+def map_case(name: str, words: str, yaml_text: str | None = None, table: str = "", **kw) -> Case:
+    files: Files = {"m.pgm": ROOM, "w.toml": world(table)}
+    files["m.yaml"] = yaml_text if yaml_text is not None else map_yaml()
+    return Case(name, kw.pop("family", "map numbers"), files, ("info", "w.toml"), words, **kw)
+
+
+def bomb(levels: int = 9) -> str:
+    """A "billion laughs": each level's list holds nine aliases of the one before."""
+    lines = ["a0: &a0 [lol, lol, lol, lol, lol, lol, lol, lol, lol]"]
+    for i in range(1, levels):
+        lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]")
+    return "\n".join(lines)
+
+
+def bomb_yaml(key: str) -> str:
+    return bomb() + "\n" + map_yaml(**{key: "*a8"})
+
+
+BIG = "9" * 401
+
+
+def cases() -> list[Case]:
+    out: list[Case] = []
+    # --- the YAML alias bomb, in every key, and the YAML's other strictness
+    for key in ("origin", "image", "mode", "negate", "occupied_thresh", "free_thresh"):
+        out.append(map_case(f"yaml bomb in {key}", "anchor (&name)", bomb_yaml(key), family="yaml"))
+    out.append(map_case("yaml alias alone", "alias (*name)", map_yaml(mode="*m"), family="yaml"))
+    out.append(map_case("yaml anchor alone", "anchor", map_yaml(mode="&m trinary"), family="yaml"))
+    out.append(
+        map_case(
+            "yaml duplicate key", "given twice", map_yaml() + "resolution: 0.1\n", family="yaml"
+        )
+    )
+    deep = "[" * 20_000 + "]" * 20_000
+    out.append(
+        map_case("yaml origin 20000 deep", "nested more than", map_yaml(origin=deep), family="yaml")
+    )
+    out.append(
+        map_case("yaml 5000-digit int", "m.yaml", map_yaml(resolution="9" * 5000), family="yaml")
+    )
+    out.append(
+        map_case(
+            "yaml key 100K chars", "m.yaml", map_yaml() + "k" * 100_000 + ": 1\n", family="yaml"
+        )
+    )
+    out.append(
+        map_case(
+            "yaml python tag",
+            "m.yaml",
+            map_yaml(mode="!!python/object:os.system ls"),
+            family="yaml",
+        )
+    )
+    out.append(map_case("yaml a list", "must be a mapping", "- 1\n- 2\n", family="yaml"))
+    out.append(
+        map_case(
+            "yaml a key that is a list", "m.yaml", map_yaml() + "? [1, 2]\n: 3\n", family="yaml"
+        )
+    )
+    out.append(
+        map_case(
+            "yaml binary",
+            "m.yaml",
+            "\x00\x01\x02\xff".encode("latin-1").decode("latin-1"),
+            family="yaml",
+        )
+    )
+    # --- extreme numbers in the YAML
+    for key, value, words in [
+        ("resolution", "1e9", "'resolution' must be in"),
+        ("resolution", "1.0e9", "'resolution' must be in"),
+        ("resolution", "1e-300", "'resolution' must be in"),
+        ("resolution", BIG, "'resolution' must be in"),
+        ("resolution", "-" + BIG, "'resolution' must be in"),
+        ("resolution", ".nan", "'resolution' must be in"),
+        ("resolution", ".inf", "'resolution' must be in"),
+        ("origin", "[1e308, 0, 0]", "'origin' must be"),
+        ("origin", "[0, -1e308, 0]", "'origin' must be"),
+        ("origin", f"[{BIG}, 0, 0]", "'origin' must be"),
+        ("origin", "[0, 0, 1e308]", "'origin' must be"),
+        ("origin", "[.nan, 0, 0]", "'origin' must be"),
+        ("origin", "[" + ", ".join(["0"] * 300_000) + "]", "characters)"),
+        ("occupied_thresh", BIG, "'occupied_thresh' must be in"),
+        ("free_thresh", "-1e308", "'free_thresh' must be in"),
+        ("negate", BIG, "'negate' must be 0 or 1"),
+        ("mode", "x" * 5000, "characters)"),
+        ("image", "x" * 5000, "m.yaml"),
+    ]:
+        out.append(map_case(f"yaml {key} {value[:20]}", words, map_yaml(**{key: value})))
+    # --- extreme numbers in the world's table
+    base = 'yaml = "m.yaml"\n'
+    for extra, words in [
+        ("start = [1e308, 0.5]\ngoal = [2.5, 1.5]", "'start' must be"),
+        (f"start = [{BIG}, 0.5]\ngoal = [2.5, 1.5]", "w.toml"),
+        ("start = [0.5, 0.5]\ngoal = [2.5, -1e308]", "'goal' must be"),
+        ("start = [0.5, 0.5]\ngoal = [2.5, 1.5]\ninflation = 100", "inflation"),
+        ("start = [0.5, 0.5]\ngoal = [2.5, 1.5]\ninflation = 1.5", "inflation"),
+        ("start = [0.5, 0.5]\ngoal = [2.5, 1.5]\ncell = 1000", "cell"),
+        ("start = [0.5, 0.5]\ngoal = [2.5, 1.5]\ncell = 3.0", "cell"),
+        ("start = [0.5, 0.5]\ngoal = [2.5, 1.5]\ncell = 1e-300", "cell"),
+        ("start = [0.5, 0.5]\ngoal = [0.55, 0.55]", "same planning cell"),
+        (
+            "start = [0.5, 0.5]\ngoal = [2.5, 1.5]\nkey = [1.5, 1.0]\n"
+            "door = [-1e308, -1e308, 1e308, 1e308]",
+            "'door' must be",
+        ),
+        (
+            "start = [0.5, 0.5]\ngoal = [2.5, 1.5]\nkey = [1.5, 1.0]\ndoor = [0, 0, 1e300, 1e300]",
+            "'door' must be",
+        ),
+        ("start = " + "[" * 5000 + "]" * 5000 + "\ngoal = [2.5, 1.5]", "w.toml"),
+        ("start = [" + ", ".join(["0.5"] * 300_000) + "]\ngoal = [2.5, 1.5]", "characters)"),
+    ]:
+        out.append(map_case(f"table {extra.splitlines()[-1][:40]}", words, table=base + extra))
+    return out

@@ -12,10 +12,12 @@ unknown and scaled-cost pixels are obstacles, and so is everything outside the i
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
 import stat
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -230,18 +232,54 @@ def map_settings(source: str, data: dict[str, Any], defaults: bool) -> dict[str,
     return out
 
 
+@contextlib.contextmanager
+def _opened(path: Path) -> Iterator[Any]:
+    """``PIL.Image.open(path)`` with Pillow's own decompression-bomb check off and its
+    warning silenced: the memory budget decides instead (`_check_pixels`), from the same
+    header, so a bomb is refused with the budget's figure, and no two-line warning reaches
+    the user before the one-line refusal."""
+    import warnings
+
+    from PIL import Image
+
+    saved = Image.MAX_IMAGE_PIXELS
+    Image.MAX_IMAGE_PIXELS = None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(path) as im:
+                yield im
+    finally:
+        Image.MAX_IMAGE_PIXELS = saved
+
+
+def _check_pixels(shown: str, w: int, h: int) -> None:
+    """Refuse an image whose reading would pass the memory budget, from its header."""
+    need = w * h * BYTES_PER_PIXEL
+    if need > memory_budget():
+        raise BudgetError(
+            f"{shown}: a {w}x{h} map needs about {size(need)} to read, more than "
+            f"the memory budget of {size(memory_budget())}; crop or downsample it, "
+            "or raise APF_ROBOT_MEMORY_GB"
+        )
+
+
 def image_size(path: Path, where: str) -> tuple[int, int]:
-    """``(width, height)`` of an image from its header; MapError if it is not one."""
+    """``(width, height)`` of an image from its header; MapError if it is not one,
+    BudgetError if reading it would pass the memory budget."""
     require("PIL", "maps", f"{where}: reading a map image")
-    from PIL import Image, UnidentifiedImageError
+    from PIL import UnidentifiedImageError
 
     fix = "give a PGM or PNG occupancy image"
     _regular_file(path, "map image", where, fix)
     try:
-        with Image.open(path) as im:
-            return im.size
+        with _opened(path) as im:
+            w, h = im.size
     except (OSError, UnidentifiedImageError, ValueError, SyntaxError) as exc:
-        raise MapError(f"{cut_path(path)}: cannot read the map image ({exc}); {fix}") from None
+        why = cut(str(exc), quote=False)
+        raise MapError(f"{cut_path(path)}: cannot read the map image ({why}); {fix}") from None
+    _check_pixels(cut_path(path), w, h)
+    return w, h
 
 
 def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -256,18 +294,11 @@ def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.nda
     _regular_file(path, "map image", where, fix)
     shown = cut_path(path)
     try:
-        with Image.open(path) as im:
+        with _opened(path) as im:
             w, h = im.size
-            need = w * h * BYTES_PER_PIXEL
-            if need > memory_budget():
-                raise BudgetError(
-                    f"{shown}: a {w}x{h} map needs about {size(need)} to read, more than "
-                    f"the memory budget of {size(memory_budget())}; crop or downsample it, "
-                    "or raise APF_ROBOT_MEMORY_GB"
-                )
+            _check_pixels(shown, w, h)
             if w * h == 0:
                 raise MapError(f"{shown}: the map image is empty ({w}x{h}); {fix}")
-            Image.MAX_IMAGE_PIXELS = None  # our own budget above decides
             mode = im.mode
             if mode in ("I", "I;16", "I;16B", "I;16L", "F"):
                 raise MapError(
@@ -286,7 +317,8 @@ def read_image(path: Path, where: str, settings: dict[str, Any]) -> tuple[np.nda
     except (BudgetError, MapError):
         raise
     except (OSError, UnidentifiedImageError, ValueError, SyntaxError) as exc:
-        raise MapError(f"{shown}: cannot read the map image ({exc}); {fix}") from None
+        why = cut(str(exc), quote=False)
+        raise MapError(f"{shown}: cannot read the map image ({why}); {fix}") from None
     if arr.ndim == 2:
         arr = arr[:, :, None]
     n = arr.shape[2]

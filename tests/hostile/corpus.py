@@ -197,6 +197,30 @@ def bomb_yaml(key: str) -> str:
 BIG = "9" * 401
 
 
+def png_header(w: int, h: int, color: int = 0, depth: int = 8) -> bytes:
+    """A PNG of a ``w`` x ``h`` header and no pixels: what a decompression bomb's first
+    bytes look like."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        crc = zlib.crc32(kind + data) & 0xFFFFFFFF
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
+
+    ihdr = struct.pack(">IIBBBBB", w, h, depth, color, 0, 0, 0)
+    idat = zlib.compress(b"\0" * 64)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", idat) + chunk(b"IEND", b"")
+
+
+def image_case(name: str, image: bytes, words: str, ext: str = "png", **kw) -> Case:
+    table = (
+        f'image = "m.{ext}"\nresolution = 0.05\norigin = [0, 0, 0]\n'
+        "start = [0.5, 0.5]\ngoal = [2.5, 1.5]"
+    )
+    files: Files = {f"m.{ext}": image, "w.toml": world(table)}
+    return Case(name, "image header", files, ("info", "w.toml"), words, **kw)
+
+
 def cases() -> list[Case]:
     out: list[Case] = []
     # --- the YAML alias bomb, in every key, and the YAML's other strictness
@@ -290,4 +314,24 @@ def cases() -> list[Case]:
         ("start = [" + ", ".join(["0.5"] * 300_000) + "]\ngoal = [2.5, 1.5]", "characters)"),
     ]:
         out.append(map_case(f"table {extra.splitlines()[-1][:40]}", words, table=base + extra))
+    # --- image headers: refused from the header, before Pillow decodes (no warning)
+    for w, h, words in [
+        (20_000, 9_000, "budget"),  # 180 M pixels: past Pillow's warning
+        (20_000, 20_000, "budget"),  # past Pillow's DecompressionBombError
+        (2**31 - 1, 2**31 - 1, "budget"),
+        (100_000, 1, "leaves no free cell"),  # a strip one pixel high
+        (0, 0, "m.png"),
+    ]:
+        out.append(image_case(f"png header {w}x{h}", png_header(w, h), words))
+    out.append(image_case("pgm header 30000x30000", b"P5\n30000 30000\n255\n", "budget", "pgm"))
+    out.append(
+        image_case("pgm header 16-bit", b"P5\n60 40\n65535\n" + b"\0" * 4800, "m.pgm", "pgm")
+    )
+    out.append(image_case("pgm truncated", b"P5\n60 40\n255\n" + b"\0" * 100, "m.pgm", "pgm"))
+    out.append(
+        image_case("pgm header 10^30 wide", b"P5\n" + b"9" * 30 + b" 40\n255\n", "m.pgm", "pgm")
+    )
+    out.append(image_case("png 16-bit grey", png_header(60, 40, 0, 16), "m.png"))
+    out.append(image_case("not an image", b"GIF89a" + b"\0" * 50, "m.png"))
+    out.append(image_case("empty file", b"", "m.png"))
     return out

@@ -114,5 +114,11 @@ class WriteError(Fault):
     of it was kept."""
 
 
+class PotentialFault(Fault):
+    """A run met a NaN potential, or a raised potential passed its exponent's limit, after
+    it started: it stops there (exit 1), naming the simulation, trial and state, and
+    nothing of it is written."""
+
+
 class SweepError(Fault):
     """The sweep could not run (no cluster, no workers): a fault after the start, one line."""

@@ -276,7 +276,7 @@ def run_grid(
             nearest key name; also a ``TypeError``).
         ArgumentError: a count or seed out of range, a ``field`` array of another shape than
             ``(n_states,)`` or with a NaN, a field file for a model with no state space.
-        PotentialError: a NaN met in a potential during the run (naming the simulation, trial
+        PotentialFault: a NaN met in a potential during the run (naming the simulation, trial
             and state).
     """
     _counts(trials=trials, simulations=simulations, seed=seed, max_steps=max_steps)
@@ -484,7 +484,7 @@ def run_robot(
             ``TypeError``).
         ArgumentError: a count or seed out of range, a ``field`` array of another shape than
             ``(n_states,)`` or with a NaN.
-        PotentialError: a NaN met in a potential during the run.
+        PotentialFault: a NaN met in a potential during the run.
     """
     from apf_robot.robot.loop import run_continuous
 
@@ -664,7 +664,7 @@ def compare(
 
     Raises:
         InputError: a bad world, count, seed, noise level or ``engine``, before any work.
-        PotentialError: a NaN met in a potential during a run.
+        PotentialFault: a NaN met in a potential during a run.
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)

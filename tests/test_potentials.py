@@ -20,7 +20,7 @@ import pytest
 import reference_grid as R
 
 from apf_robot import engine
-from apf_robot.errors import PotentialError, RangeError
+from apf_robot.errors import PotentialError, PotentialFault, RangeError
 from apf_robot.grid import baselines as B
 from apf_robot.grid import kernels, runner
 from apf_robot.grid.runner import Tables, run_kernel, run_waterflow
@@ -397,7 +397,7 @@ def test_a_nan_met_in_a_run_stops_it_naming_simulation_trial_and_state(engine):
         runner.step_limits(3, 100),
         2.0,
     )
-    with pytest.raises(PotentialError) as err:
+    with pytest.raises(PotentialFault) as err:  # a fault after the start: exit 1
         run_kernel(
             m,
             Tables("waterflow_many", before, scratch=m.n_actions),

@@ -40,7 +40,7 @@ from apf_robot.errors import FieldFileError
 from apf_robot.files.results import write_atomic
 from apf_robot.messages import limit as size_limit
 from apf_robot.messages import size
-from apf_robot.method.potentials import Potentials
+from apf_robot.method.potentials import MAX_EXPONENT, Potentials
 from apf_robot.method.space import StateSpace
 
 MAX_FILE_BYTES = 1 << 30  # 1 GiB: a 2-million-state field is 32 MB
@@ -150,6 +150,8 @@ def load_field(
         pots = Potentials(mant.astype(np.float64), expo.astype(np.int64))
         if not _canonical(pots):
             raise _bad(p, "its mantissas and exponents are not in canonical form")
+        if int(pots.exponent.max(initial=0)) > MAX_EXPONENT:
+            raise _bad(p, f"an exponent passes the limit 2^{MAX_EXPONENT.bit_length() - 1}")
         stored = str(arrays["identity"][()])
         if identity and stored and stored != identity:
             raise FieldFileError(

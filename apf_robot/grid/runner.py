@@ -16,9 +16,9 @@ over ``prange`` on every core), with the same decisions, bit for bit; the ``engi
 every learner chooses, in the one vocabulary of `apf_robot.engine`.
 
 The water-flow method's potentials are `Potentials`
-(a mantissa and an integer exponent), which never overflow; a NaN met in a run stops it
-with [`PotentialError`][apf_robot.errors.PotentialError] naming the simulation, the trial
-and the state.
+(a mantissa and an integer exponent), which never overflow; a NaN met in a run, or an
+exponent reaching its limit, stops it with [`PotentialFault`][apf_robot.errors.PotentialFault]
+(exit 1) naming the simulation, the trial and the state.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import numpy as np
 
 from apf_robot import engine as E
 from apf_robot.budget import check_budget
-from apf_robot.errors import PotentialError
+from apf_robot.errors import PotentialFault
 from apf_robot.grid import kernels as K
 from apf_robot.method import seeding
 from apf_robot.method.model import TabularModel
@@ -252,7 +252,7 @@ def run_batch(
 def _stop(model: TabularModel, sim: int, st: np.ndarray, what: str) -> None:
     status, trial, state = int(st[5]), int(st[1]) + 1, int(st[6])
     cause = stop_cause(status)
-    raise PotentialError(
+    raise PotentialFault(
         f"{what or model.name}: simulation {sim + 1}, trial {trial}, at {_describe(model, state)}: "
         f"{cause}; the run stops (check the starting field)"
     )

@@ -46,7 +46,7 @@ import numpy as np
 from apf_robot import params as P
 from apf_robot.errors import ArgumentError, PotentialError
 from apf_robot.method.model import TabularModel
-from apf_robot.method.potentials import less, normalise, scaled, value
+from apf_robot.method.potentials import MAX_EXPONENT, less, normalise, scaled, value
 
 TIE_RTOL = 1e-12
 FILL_SPEED = P.PlannerParams().fill_speed  # the default v, from its one home
@@ -258,11 +258,14 @@ class WaterFlowPlanner:
 OK = 0
 NAN_NEIGHBOUR = 1  # a neighbour's potential is NaN
 NOT_FINITE = 2  # a raised potential came out non-finite
+EXPONENT_LIMIT = 3  # a raised potential's exponent passed MAX_EXPONENT
 
 
 def stop_cause(status: int) -> str:
-    """Why a decision stopped with ``status`` (`NAN_NEIGHBOUR` or
-    `NOT_FINITE`), as a run's error message says it."""
+    """Why a decision stopped with ``status`` (`NAN_NEIGHBOUR`, `NOT_FINITE` or
+    `EXPONENT_LIMIT`), as a run's error message says it."""
+    if status == EXPONENT_LIMIT:
+        return f"its raised potential passes the exponent's limit (2^{MAX_EXPONENT.bit_length() - 1})"
     return (
         "a neighbour's potential is NaN"
         if status == NAN_NEIGHBOUR
@@ -305,7 +308,7 @@ def decide_scaled(  # memoryviews in plain Python, arrays when numba compiles it
 
     Returns:
         ``(next_state, action, raised, status)``: ``status`` is `OK`, or
-        `NAN_NEIGHBOUR` / `NOT_FINITE`, after which the run must stop (nothing
+        `NAN_NEIGHBOUR` / `NOT_FINITE` / `EXPONENT_LIMIT`, after which the run must stop (nothing
         is written and the agent stays).
     """
     base = s * n_actions
@@ -343,6 +346,8 @@ def decide_scaled(  # memoryviews in plain Python, arrays when numba compiles it
         y, e = normalise(fill(fm, fc, fill_speed), ec if fm == 0 else em)
         if not math.isfinite(y):
             return s, action, False, NOT_FINITE
+        if e > MAX_EXPONENT:  # int64 wraps at 2^63: stop, never store a wrapped exponent
+            return s, action, False, EXPONENT_LIMIT
         mant[s] = y
         expo[s] = e
     next_state = nxt[base + action] if finite else s

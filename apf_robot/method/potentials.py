@@ -49,7 +49,8 @@ tie window keeps its meaning: it is computed at the scale of the minimum, so it 
 
 The one thing this representation cannot hold is a NaN as a potential: a NaN in a field is
 refused before a run (`check_start`), and a NaN met during a run stops it with
-[`PotentialError`][apf_robot.errors.PotentialError] naming the simulation, the trial and the state.
+[`PotentialFault`][apf_robot.errors.PotentialFault] naming the simulation, the trial and the state;
+so does an exponent that would pass `MAX_EXPONENT` (int64 would wrap).
 """
 
 from __future__ import annotations
@@ -65,6 +66,9 @@ from apf_robot.errors import PotentialError, RangeError
 WINDOW = 512  # bits per exponent step
 HI = 2.0**256  # canonical mantissas of a nonzero exponent lie in [LO, HI)
 LO = 2.0**-256
+# the largest exponent a potential may hold: int64 would wrap at 2^63 - 1, and one raise adds
+# at most a few, so a run stops (and a field file is refused) above this, never wraps
+MAX_EXPONENT = 2**62
 UP = 2.0**512  # 2^WINDOW
 DOWN = 2.0**-512
 

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apf_robot import params as P
-from apf_robot.errors import InputError, PotentialError
+from apf_robot.errors import InputError, PotentialError, PotentialFault
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
@@ -268,7 +268,7 @@ class _Loop:
         nxt, _, raised, status = self.planner.decide_exact(mant, expo, state, self.rng.random())
         if status != OK:
             r, c, k = self.space.cell(state)
-            raise PotentialError(
+            raise PotentialFault(
                 f"{self.world.name}: trial {self.trial_no}, at state {state} (row {r}, col {c}, "
                 f"has_key {k}): {stop_cause(status)}; the run stops (check the starting field)"
             )

@@ -38,8 +38,8 @@ import numpy as np
 
 from apf_robot.errors import FieldFileError
 from apf_robot.files.results import write_atomic
+from apf_robot.messages import cut, cut_path, size
 from apf_robot.messages import limit as size_limit
-from apf_robot.messages import size
 from apf_robot.method.potentials import MAX_EXPONENT, Potentials
 from apf_robot.method.space import StateSpace
 
@@ -51,6 +51,7 @@ MEMBERS = {
 }
 HEADER = 4096  # room for an .npy header
 NAME_BYTES = 4 * 1024  # a world's name, as numpy stores it (4 bytes a character)
+NAME_CHARS = 256  # the most of a world's name a file keeps (for messages; the identity decides)
 
 
 def world_identity(cells: np.ndarray) -> str:
@@ -78,14 +79,14 @@ def save_field(
         mantissa=np.asarray(pots.mantissa, dtype=np.float64),
         exponent=np.asarray(pots.exponent, dtype=np.int64),
         shape=np.array(space.shape, dtype=np.int64),
-        world=np.array(name),
+        world=np.array(str(name)[:NAME_CHARS]),  # any name: what is written can be read
         identity=np.array(identity),
     )
     write_atomic(path, buf.getvalue())
 
 
 def _bad(path: object, why: str) -> FieldFileError:
-    return FieldFileError(f"{path}: not a field file written by --save-field ({why})")
+    return FieldFileError(f"{cut_path(path)}: not a field file written by --save-field ({why})")
 
 
 def _expected(n: int) -> dict[str, tuple[str, tuple[int, ...] | None, int]]:
@@ -107,18 +108,28 @@ def load_field(
     """A field saved by `save_field` (either version), checked against ``space`` and,
     when both the file and the caller give one, the world's ``identity``
     (`world_identity`). Returns its `Potentials`, with ``source`` the path."""
+    if not isinstance(path, str | os.PathLike):
+        raise FieldFileError(
+            f"load_field: path must be a file name (str or Path), not {type(path).__name__}"
+        )
     p = Path(path)
+    name = cut(str(name), 40, quote=False)  # a world's name may be any length
     try:
         st = os.stat(p)
     except FileNotFoundError:
-        raise FieldFileError(f"{p}: no such field file") from None
+        raise FieldFileError(f"{cut_path(p)}: no such field file") from None
     except OSError as exc:
-        raise FieldFileError(f"{p}: cannot read the field file ({exc.strerror})") from None
+        raise FieldFileError(
+            f"{cut_path(p)}: cannot read the field file ({exc.strerror})"
+        ) from None
     if not stat.S_ISREG(st.st_mode):
-        raise FieldFileError(f"{p}: is not a regular file; give a field file from --save-field")
+        raise FieldFileError(
+            f"{cut_path(p)}: is not a regular file; give a field file from --save-field"
+        )
     if st.st_size > MAX_FILE_BYTES:
         raise FieldFileError(
-            f"{p}: is {size(st.st_size)}; field files are at most {size_limit(MAX_FILE_BYTES)}"
+            f"{cut_path(p)}: is {size(st.st_size)}; field files are at most "
+            f"{size_limit(MAX_FILE_BYTES)}"
         )
     try:
         with zipfile.ZipFile(p) as zf:
@@ -140,7 +151,7 @@ def load_field(
         version = int(arrays["version"][0])
         if version != VERSION:
             raise FieldFileError(
-                f"{p}: is a field file of format version {version}; this apf-robot reads "
+                f"{cut_path(p)}: is a field file of format version {version}; this apf-robot reads "
                 f"versions 1 and {VERSION} (upgrade apf-robot, or learn the field again)"
             )
         mant, expo = arrays["mantissa"], arrays["exponent"]
@@ -152,11 +163,16 @@ def load_field(
             raise _bad(p, "its mantissas and exponents are not in canonical form")
         if int(pots.exponent.max(initial=0)) > MAX_EXPONENT:
             raise _bad(p, f"an exponent passes the limit 2^{MAX_EXPONENT.bit_length() - 1}")
+        for text in ("world", "identity"):
+            if arrays[text].shape != ():
+                raise _bad(
+                    p, f"its {text} is an array of shape {_short(arrays[text].shape)}, not one text"
+                )
         stored = str(arrays["identity"][()])
         if identity and stored and stored != identity:
             raise FieldFileError(
-                f"{p}: the field was learned on another world of the same size "
-                f"('{arrays['world'][()]}', another map); learn it on {name}"
+                f"{cut_path(p)}: the field was learned on another world of the same size "
+                f"({cut(str(arrays['world'][()]), 40)}, another map); learn it on {name}"
             )
     return Potentials(pots.mantissa, pots.exponent, source=str(p))
 
@@ -202,8 +218,8 @@ def _read_members(zf: zipfile.ZipFile, p: Path, name: str, space: StateSpace) ->
             what = "real numbers" if kinds == "f" else "whole numbers" if kinds == "iu" else "text"
             raise _bad(
                 p,
-                f"its {member[:-4]} is {dtype} of shape {declared}, not a 1-D array of {what}"
-                + (" (field files hold float64)" if dtype.kind == "f" else ""),
+                f"its {member[:-4]} holds {dtype}, not {what}"
+                + (" (field files hold float64)" if kinds == "f" else ""),
             )
         if kinds == "f" and dtype.itemsize != 8:
             raise _bad(p, f"its {member[:-4]} is {dtype}; field files hold float64")
@@ -249,18 +265,18 @@ def _check_values(p: Path, values: np.ndarray, name: str, space: StateSpace, wha
     planes, rows, cols = space.shape
     if values.shape != (space.n,):
         raise FieldFileError(
-            f"{p}: holds {values.size} values, but {name} has {space.n} states "
+            f"{cut_path(p)}: holds {values.size} values, but {name} has {space.n} states "
             f"({planes} plane(s) of {rows}x{cols}); the file is damaged"
         )
     nan = np.isnan(values)
     if nan.any():
         raise FieldFileError(
-            f"{p}: the field holds NaN at {int(nan.sum())} state(s); learn it again"
+            f"{cut_path(p)}: the field holds NaN at {int(nan.sum())} state(s); learn it again"
         )
     if not np.isfinite(values).any():
-        raise FieldFileError(f"{p}: the field has no finite value; learn it again")
+        raise FieldFileError(f"{cut_path(p)}: the field has no finite value; learn it again")
     if (values == -np.inf).any():
-        raise FieldFileError(f"{p}: the field holds -inf; learn it again")
+        raise FieldFileError(f"{cut_path(p)}: the field holds -inf; learn it again")
 
 
 def _canonical(pots: Potentials) -> bool:
@@ -280,6 +296,6 @@ def _check_shape(p: Path, shape: np.ndarray, name: str, space: StateSpace) -> No
     planes, rows, cols = space.shape
     if s != space.shape:
         raise FieldFileError(
-            f"{p}: the field is for a {s[1]}x{s[2]} world with {s[0]} key plane(s); {name} "
-            f"is {rows}x{cols} with {planes}; learn it on this world"
+            f"{cut_path(p)}: the field is for a {s[1]}x{s[2]} world with {s[0]} key plane(s); "
+            f"{name} is {rows}x{cols} with {planes}; learn it on this world"
         )

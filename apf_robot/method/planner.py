@@ -265,7 +265,8 @@ def stop_cause(status: int) -> str:
     """Why a decision stopped with ``status`` (`NAN_NEIGHBOUR`, `NOT_FINITE` or
     `EXPONENT_LIMIT`), as a run's error message says it."""
     if status == EXPONENT_LIMIT:
-        return f"its raised potential passes the exponent's limit (2^{MAX_EXPONENT.bit_length() - 1})"
+        top = MAX_EXPONENT.bit_length() - 1
+        return f"its raised potential passes the exponent's limit (2^{top})"
     return (
         "a neighbour's potential is NaN"
         if status == NAN_NEIGHBOUR

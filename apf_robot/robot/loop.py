@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apf_robot import params as P
-from apf_robot.errors import InputError, PotentialError, PotentialFault
+from apf_robot.errors import InputError, PotentialFault
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding

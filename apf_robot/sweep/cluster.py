@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from apf_robot.errors import InputError, SweepError
+from apf_robot.messages import cut
 from apf_robot.sweep.spec import Spec, Task
 from apf_robot.sweep.store import Store
 from apf_robot.sweep.tasks import run_task
@@ -37,35 +38,67 @@ POLL_S = 2.0  # how often a sweep that sees no task finish checks that workers r
 _ADDRESS = re.compile(r"^(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9._-]+):(\d{1,5})$")
 
 
-def scheduler_host(address: str) -> tuple[str, int] | None:
+def scheduler_host(address: str) -> tuple[str, int]:
     """``(host, port)`` of a scheduler address (``tcp://host:8786``, ``tls://...``,
-    ``host:8786``; None for an in-process ``inproc://`` one); anything else is an
-    [`InputError`][apf_robot.errors.InputError]."""
-    if address.startswith("inproc://") and len(address) > len("inproc://"):
-        return None
+    ``host:8786``); anything else (an in-process ``inproc://`` one, which no other process
+    can reach, or another scheme) is an [`InputError`][apf_robot.errors.InputError]."""
     m = _ADDRESS.match(address)
-    if not m or not 0 < int(m.group(3)) < 65536:
+    host_ok = m is not None and (
+        m.group(2).startswith("[")  # an IPv6 literal
+        or (len(m.group(2)) <= 253 and all(0 < len(x) <= 63 for x in m.group(2).split(".")))
+    )  # a DNS name: 253 characters, labels of 63
+    if not m or not host_ok or not 0 < int(m.group(3)) < 65536:
+        scheme = address.split("://", 1)[0] if "://" in address else ""
+        why = (
+            f"the scheme {cut(scheme + '://', 20)} is not supported (tcp:// or tls://)"
+            if scheme and scheme not in ("tcp", "tls")
+            else "not a scheduler address"
+        )
         raise InputError(
-            f"--scheduler {address[:80]!r}: not a scheduler address; give tcp://HOST:PORT, "
-            "e.g. tcp://127.0.0.1:8786 (what 'dask scheduler' prints)"
+            f"--scheduler {cut(address, 60)}: {why}; give tcp://HOST:PORT "
+            "(what 'dask scheduler' prints)"
         )
     return m.group(2).strip("[]"), int(m.group(3))
 
 
+HANDSHAKE_BYTES = 1 << 20  # a Dask handshake's first frame is tens of bytes
+
+
 def _reachable(address: str, timeout: float) -> None:
-    """Fail fast, before anything is written, when nothing listens at ``address``."""
-    where = scheduler_host(address)
-    if where is None:
-        return
-    host, port = where
+    """Fail fast, before anything is written, when nothing listens at ``address``, when
+    the peer accepts and says nothing for ``timeout`` seconds, or when what it says is not
+    Dask's: a Dask scheduler sends its handshake at once, a frame whose first 8 bytes are
+    its length (little-endian; Dask itself would try to allocate whatever a peer that is
+    not Dask sends there: an HTTP server's ``HTTP/1.1`` is 3.5 EiB)."""
+    host, port = scheduler_host(address)
+    tls = address.startswith("tls://")  # a TLS server waits for the client's hello
     try:
-        with socket.create_connection((host, port), timeout=timeout):
-            pass
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            if tls:
+                return
+            sock.settimeout(timeout)
+            head = b""
+            while len(head) < 8:
+                got = sock.recv(8 - len(head))
+                if not got:
+                    break
+                head += got
+    except TimeoutError:
+        raise SweepError(
+            f"the scheduler at {cut(address, quote=False)} accepts but sent nothing within "
+            f"{timeout:g} s; is it a Dask scheduler? (nothing was written)"
+        ) from None
     except OSError as exc:
         raise SweepError(
-            f"cannot reach the scheduler at {address} ({exc.strerror or type(exc).__name__}); "
+            f"cannot reach the scheduler at {cut(address, quote=False)} "
+            f"({exc.strerror or type(exc).__name__}); "
             "start one with: dask scheduler (nothing was written)"
         ) from None
+    if len(head) < 8 or int.from_bytes(head, "little") > HANDSHAKE_BYTES:
+        raise SweepError(
+            f"the peer at {cut(address, quote=False)} is not a Dask scheduler (it sent "
+            f"{cut(head)}); give the address 'dask scheduler' prints (nothing was written)"
+        )
 
 
 @dataclass
@@ -134,7 +167,7 @@ def run_sweep(
             report.complete = True
         else:
             report.rows = store.rows()
-            if stopped or report.failed:
+            if (stopped or report.failed) and store.parts.is_dir():  # else nothing is stored
                 print(
                     f"{report.stored} of {report.total} tasks are stored in {store.parts}; "
                     f"{store.out} is not written until every task is done: rerun the same "
@@ -166,8 +199,9 @@ def _run(todo, store, report, scheduler, workers, quiet, stream, connect_timeout
                     client = Client(scheduler, timeout=connect_timeout)
                 except (OSError, TimeoutError) as exc:
                     raise SweepError(
-                        f"cannot reach the scheduler at {scheduler} within {connect_timeout:g} "
-                        f"s ({type(exc).__name__}: {exc}); start one with: dask scheduler"
+                        f"cannot reach the scheduler at {cut(scheduler, quote=False)} within "
+                        f"{connect_timeout:g} s ({type(exc).__name__}: "
+                        f"{cut(str(exc), quote=False)}); start one with: dask scheduler"
                     ) from None
             else:
                 _quiet_forkserver()

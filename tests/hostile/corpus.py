@@ -9,8 +9,10 @@ runs the fast ones (``slow`` cases are marked so)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import resource
+import socket
 import stat
 import subprocess
 import sys
@@ -45,6 +47,7 @@ class Case:
     env: dict[str, str] = field(default_factory=dict)
     slow: bool = False
     timeout: float = 60.0
+    server: str = ""  # "silent" or "http": a peer on {port} that accepts and never speaks
 
 
 @dataclass(frozen=True)
@@ -85,8 +88,50 @@ def run_case(case: Case) -> Outcome:
             else:
                 p.write_text(content)
         before = _listing(d)
+        with _peer(case.server) as port:
+            return _run(case, d, tmp, before, port)
+
+
+@contextlib.contextmanager
+def _peer(kind: str):
+    """A listening socket on a free loopback port that accepts and says nothing
+    (``silent``) or answers like a web server (``http``); yields its port (0 for none)."""
+    if not kind:
+        yield 0
+        return
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+    held: list[socket.socket] = []
+    stop = threading.Event()
+
+    def serve() -> None:
+        srv.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                conn, _ = srv.accept()
+            except OSError:
+                continue
+            held.append(conn)
+            if kind == "http":
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield srv.getsockname()[1]
+    finally:
+        stop.set()
+        thread.join()
+        for c in held:
+            c.close()
+        srv.close()
+
+
+def _run(case: Case, d: Path, tmp: str, before: dict, port: int) -> Outcome:
+    if True:
         env = dict(os.environ, PYTHONPATH=str(ROOT), APF_ROBOT_PROGRESS_S="1000", **case.env)
-        argv = [a.replace("{d}", tmp) for a in case.argv]
+        argv = [a.replace("{d}", tmp).replace("{port}", str(port)) for a in case.argv]
         t = time.monotonic()
         proc = subprocess.Popen(
             [sys.executable, "-m", "apf_robot", *argv],
@@ -314,6 +359,23 @@ def cases() -> list[Case]:
         ("start = [" + ", ".join(["0.5"] * 300_000) + "]\ngoal = [2.5, 1.5]", "characters)"),
     ]:
         out.append(map_case(f"table {extra.splitlines()[-1][:40]}", words, table=base + extra))
+    # --- schedulers
+    spec = {"s.toml": 'worlds = ["u_trap"]\nseeds = [0]\ntrials = 1\n'}
+    for name, address, words, code, server in [
+        ("a silent port", "tcp://127.0.0.1:{port}", "sent nothing within", 1, "silent"),
+        ("a web server", "tcp://127.0.0.1:{port}", "is not a Dask scheduler", 1, "http"),
+        ("inproc", "inproc://127.0.0.1/1/1", "not supported", 2, ""),
+        ("ws scheme", "ws://127.0.0.1:8786", "not supported", 2, ""),
+        ("ucx scheme", "ucx://127.0.0.1:8786", "not supported", 2, ""),
+        ("port 0", "tcp://127.0.0.1:0", "not a scheduler address", 2, ""),
+        ("port 65536", "tcp://127.0.0.1:65536", "not a scheduler address", 2, ""),
+        ("a 5000-char host", "tcp://" + "h" * 5000 + ":8786", "characters)", 2, ""),
+        ("a newline", "tcp://127.0.0.1:8786\nx", "not a scheduler address", 2, ""),
+        ("an empty address", "", "not a scheduler address", 2, ""),
+    ]:
+        out.append(Case(f"scheduler {name}", "schedulers", dict(spec),
+                        ("sweep", "s.toml", "--scheduler", address, "--out", "r.parquet"),
+                        words, code=code, server=server, timeout=40))  # fmt: skip
     # --- image headers: refused from the header, before Pillow decodes (no warning)
     for w, h, words in [
         (20_000, 9_000, "budget"),  # 180 M pixels: past Pillow's warning

@@ -12,7 +12,7 @@ a world file, from its map's size, before its picture is parsed (`check_states`)
 from __future__ import annotations
 
 from apf_robot.errors import BudgetError, InputError
-from apf_robot.messages import size
+from apf_robot.messages import cut, size
 from apf_robot.method.planner import DecisionStream
 from apf_robot.method.space import StateSpace
 
@@ -37,14 +37,13 @@ def memory_budget() -> int:
     text = os.environ.get("APF_ROBOT_MEMORY_GB")
     if text is None:
         return int(MEMORY_GB_DEFAULT * 1e9)
+    from apf_robot.params import plain_number
+
     lo, hi = MEMORY_GB_RANGE
-    try:
-        gb = float(text)
-    except ValueError:
-        gb = math.nan
+    gb = plain_number(text)  # plain ASCII decimals only
     if not (math.isfinite(gb) and lo <= gb <= hi):
         raise InputError(
-            f"APF_ROBOT_MEMORY_GB={text[:40]!r}: must be a number of gigabytes between {lo:g} "
+            f"APF_ROBOT_MEMORY_GB={cut(text, 40)}: must be a number of gigabytes between {lo:g} "
             f"and {hi:g}, e.g. APF_ROBOT_MEMORY_GB=4 (no unit)"
         )
     return int(gb * 1e9)

@@ -87,7 +87,7 @@ def jit_allowed() -> bool:
     Raises:
         InputError: any other value, naming the variable and its two values.
     """
-    text = os.environ.get(ENV, "1").strip()
+    text = os.environ.get(ENV, "1")
     if text not in ("0", "1"):
         raise InputError(
             f"{ENV}={text[:40]!r}: must be 1 (compile the kernels with numba where it "

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any, cast
 
@@ -636,3 +637,13 @@ def key_table() -> dict[str, str]:
         for key in settings(cls):
             seen.setdefault(key, []).append(table)
     return {k: v[0] for k, v in seen.items() if len(v) == 1}
+
+
+_PLAIN = re.compile(r"[0-9]+(?:\.[0-9]*)?|\.[0-9]+")
+
+
+def plain_number(text: str) -> float:
+    """``text`` as a number if it is a plain ASCII decimal (``4``, ``0.5``, ``.5``; at most 30
+    characters), else NaN: an environment variable is read as strictly as a world file, where
+    ``float()`` would also take ``" 4 "``, ``"1_000"``, ``"+4e0"`` and other scripts' digits."""
+    return float(text) if len(text) <= 30 and _PLAIN.fullmatch(text) else math.nan

@@ -16,6 +16,7 @@ import numpy as np
 
 from apf_robot.errors import InputError
 from apf_robot.maze.world import World
+from apf_robot.messages import cut
 from apf_robot.method.space import StateSpace
 
 
@@ -329,13 +330,12 @@ def progress_period() -> float:
     text = os.environ.get("APF_ROBOT_PROGRESS_S")
     if text is None:
         return PROGRESS_S
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
+    from apf_robot.params import plain_number
+
+    value = plain_number(text)  # plain ASCII decimals only
     if not (math.isfinite(value) and 0 < value <= 86400):
         raise InputError(
-            f"APF_ROBOT_PROGRESS_S={text[:40]!r}: must be a number of seconds in (0, 86400]"
+            f"APF_ROBOT_PROGRESS_S={cut(text, 40)}: must be a number of seconds in (0, 86400]"
         )
     return value
 

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 from apf_robot._version import __version__
 from apf_robot.errors import UsageError
-from apf_robot.messages import closest, suggest
+from apf_robot.messages import closest, cut, suggest
 from apf_robot.params import (
     COUNTS,
     NOISE_LEVELS,
@@ -38,6 +39,7 @@ class _Parser(argparse.ArgumentParser):
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("formatter_class", _Formatter)
+        kwargs.setdefault("allow_abbrev", False)  # --tri is not --trials: a typo is refused
         super().__init__(*args, **kwargs)
 
     def _options(self) -> list[str]:
@@ -86,15 +88,21 @@ class _Parser(argparse.ArgumentParser):
         return super().parse_args(words, namespace)
 
 
+_DECIMAL = re.compile(r"-?[0-9]+")
+
+
 def whole(minimum: int, maximum: int = 10**9):
     """A whole number in ``[minimum, maximum]``, refused in the Python API's words
     (`apf_robot.params.whole_problem`)."""
 
     def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+        # plain ASCII decimals only: int() would also take " 4 ", "1_000", "+4" and
+        # full-width or Arabic-Indic digits
+        if not _DECIMAL.fullmatch(text) or len(text) > 20:
+            raise argparse.ArgumentTypeError(
+                f"expected a whole number in plain digits (0-9), got {cut(text, 50)}"
+            )
+        value = int(text)
         problem = whole_problem(value, minimum, maximum)
         if problem is not None:
             raise argparse.ArgumentTypeError(problem)
@@ -131,11 +139,15 @@ def seed_list(text: str) -> list[int]:
     """Seeds as ``0-9`` (both ends included) or ``0,3,5``; at most 10,000 of them."""
     out: list[int] = []
     for part in text.split(","):
+        if part.strip().startswith("-"):
+            raise argparse.ArgumentTypeError(
+                f"seeds are whole numbers of at least 0 (as 0-9 or 0,3,5), got {cut(part.strip())}"
+            )
         lo, sep, hi = part.strip().partition("-")
         a = SEED(lo)
         b = SEED(hi) if sep else a
         if b < a or b - a >= 10_000:
-            raise argparse.ArgumentTypeError(f"a seed range runs low-high, got '{part.strip()}'")
+            raise argparse.ArgumentTypeError(f"a seed range runs low-high, got {cut(part.strip())}")
         out += range(a, b + 1)
     if len(out) > 10_000 or len(set(out)) != len(out):
         raise argparse.ArgumentTypeError(f"give at most 10,000 distinct seeds, got '{text[:30]}'")

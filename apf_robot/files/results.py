@@ -39,7 +39,7 @@ import numpy as np
 
 from apf_robot._version import __version__
 from apf_robot.errors import OutputError, WriteError
-from apf_robot.messages import one_line
+from apf_robot.messages import cut_path, one_line
 from apf_robot.signals import shielded
 
 TEMP_NAME_BYTES = 100  # at most this much of the target's name goes into a temporary name
@@ -105,6 +105,9 @@ def target_of(path: str | Path) -> Path:
     return Path(os.path.realpath(path))
 
 
+PATH_MAX = 4096  # Linux's limit on a path, with its final NUL
+
+
 def check_writable(path: str | Path, *, force: bool = True, create_parent: bool = False) -> Path:
     """Fail early, before any work, if ``path`` cannot be written (see the module
     docstring). With ``create_parent``, a missing folder is fine when its own parent exists
@@ -112,12 +115,17 @@ def check_writable(path: str | Path, *, force: bool = True, create_parent: bool 
     if str(path) == "":
         raise OutputError("an output path is empty; give a file name")
     p = Path(path)
+    if len(os.fsencode(str(p))) >= PATH_MAX:  # os.stat itself would fail (ENAMETOOLONG)
+        raise OutputError(
+            f"{cut_path(p)}: the path is {len(os.fsencode(str(p))):,} bytes; paths are at most "
+            f"{PATH_MAX - 1} bytes; give a shorter one"
+        )
     for name, folder in ((p.name, p.parent), (target_of(p).name, target_of(p).parent)):
         name_max = _name_max(folder if folder.is_dir() else Path("."))
         if len(os.fsencode(name)) > name_max:
             raise OutputError(
-                f"{p}: the name is {len(os.fsencode(name))} bytes; file names are at most "
-                f"{name_max} bytes here"
+                f"{cut_path(p)}: the name is {len(os.fsencode(name))} bytes; file names are at "
+                f"most {name_max} bytes here"
             )
     _stat_or_none(p, p)  # a symbolic link loop, an unreadable folder
     target = target_of(p)

@@ -55,7 +55,39 @@ FAMILIES = (
     "LavaGap",
     "Unlock",
     "KeyCorridor",
+    "LockedRoom",
 )
+
+
+def family(env_id: str) -> str | None:
+    """The MiniGrid family of an env id (``MiniGrid-LavaCrossingS9N1-v0``: ``LavaCrossing``),
+    or None for an id that is not ``MiniGrid-...``."""
+    import re
+
+    m = re.fullmatch(r"MiniGrid-([A-Za-z]+?)(?:S\d+[A-Za-z0-9]*)?(?:-.*)?", env_id)
+    return m.group(1) if m else None
+
+
+def check_env_id(env_id: Any) -> str:
+    """``env_id`` if it names a registered MiniGrid env of a supported family (`FAMILIES`);
+    else a [`MinigridError`][apf_robot.errors.MinigridError] listing the families, before
+    Gymnasium is asked to make it (an id of another package, CarRacing say, would import
+    what may be missing)."""
+    import gymnasium
+    import minigrid  # noqa: F401  (registers the MiniGrid ids)
+
+    from apf_robot.messages import cut, suggest
+
+    supported = f"families: {','.join(FAMILIES)}"
+    if not isinstance(env_id, str):
+        raise MinigridError(f"env_id must be a MiniGrid env id (str), not {type(env_id).__name__}")
+    shown = cut(env_id) if len(env_id) <= 30 else f"an env id of {len(env_id):,} characters"
+    if family(env_id) not in FAMILIES:
+        raise MinigridError(f"{shown}: not a supported MiniGrid family; {supported}")
+    if env_id not in gymnasium.registry:
+        ids = [i for i in gymnasium.registry if family(i) in FAMILIES]
+        raise MinigridError(f"{shown}: no such environment; {suggest(env_id, ids, supported)}")
+    return env_id
 
 
 @dataclass(frozen=True)
@@ -180,6 +212,11 @@ def _read(env: Any) -> tuple[World, Layout]:
     else:
         goal = goals[0]
         doors = (locked[0][0],) if locked else ()
+    if start == goal:  # Empty with size=3: the agent is put on the goal, nothing to learn
+        raise MinigridError(
+            f"{name}: the agent starts on the goal (column {ax}, row {ay}); use a larger size "
+            "(Empty needs size >= 4)"
+        )
     if key is None:
         doors = ()
     for d in doors:
@@ -383,13 +420,7 @@ def minigrid_table(
     from apf_robot.outcomes import converged_trial
     from apf_robot.runs import run_grid
 
-    if env_id not in gymnasium.registry:
-        from apf_robot.messages import suggest
-
-        ids = [i for i in gymnasium.registry if i.startswith("MiniGrid-")]
-        raise MinigridError(
-            f"{env_id}: no such environment; {suggest(env_id, ids, 'see minigrid')}"
-        )
+    check_env_id(env_id)
     rows = []
     for seed in seeds:
         env = gymnasium.make(env_id)

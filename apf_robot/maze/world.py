@@ -47,7 +47,7 @@ from apf_robot.budget import check_states
 from apf_robot.errors import ArgumentError, WorldError
 from apf_robot.maze.components import joined
 from apf_robot.maze.toml_cut import toml_loads
-from apf_robot.messages import limit, one_line, size, suggest
+from apf_robot.messages import cut_path, limit, one_line, size, suggest
 from apf_robot.params import TABLES
 
 if TYPE_CHECKING:
@@ -210,22 +210,27 @@ def resolve_world(spec: str | Path) -> Path:
             f"{type(spec).__name__}"
         )
     path = Path(spec)
-    if path.exists():
-        return path
+    try:
+        if path.exists():
+            return path
+    except OSError as exc:  # a name too long for the file system (ENAMETOOLONG)
+        raise WorldError(
+            f"{cut_path(spec)}: cannot read the file ({exc.strerror or exc}); give a .toml file"
+        ) from None
     if path.is_symlink():  # a link that leads nowhere: say so rather than "no such file"
         try:
             path.resolve(strict=True)
         except RuntimeError:  # Python 3.11 raises RuntimeError on a loop
             raise WorldError(
-                f"{one_line(str(spec))}: is a symbolic link loop; point it at a world file"
+                f"{cut_path(spec)}: is a symbolic link loop; point it at a world file"
             ) from None
         except OSError as err:
             if err.errno == errno.ELOOP:
                 raise WorldError(
-                    f"{one_line(str(spec))}: is a symbolic link loop; point it at a world file"
+                    f"{cut_path(spec)}: is a symbolic link loop; point it at a world file"
                 ) from None
         raise WorldError(
-            f"{one_line(str(spec))}: is a symbolic link to a missing file "
+            f"{cut_path(spec)}: is a symbolic link to a missing file "
             f"({one_line(os.readlink(path))}); point it at a world file"
         )
     bundled = bundled_worlds()
@@ -234,7 +239,7 @@ def resolve_world(spec: str | Path) -> Path:
     hint = suggest(str(spec), bundled) or (
         f"bundled worlds are: {', '.join(bundled)}" if bundled else "give a path to a .toml file"
     )
-    raise WorldError(f"{one_line(str(spec))}: no such file or bundled world; {hint}")
+    raise WorldError(f"{cut_path(spec)}: no such file or bundled world; {hint}")
 
 
 MAX_WORLD_BYTES = 64 * 1024 * 1024  # 64 MB: a 4000x4000 map is 16 MB
@@ -259,7 +264,7 @@ def load_world(spec: str | Path) -> World:
         BudgetError: a map whose lattice exceeds the memory budget (``APF_ROBOT_MEMORY_GB``).
     """
     path = resolve_world(spec)
-    source = one_line(str(path))
+    source = cut_path(path)
     try:
         st = os.stat(path)
         if not stat.S_ISREG(st.st_mode):

@@ -130,7 +130,7 @@ def _peer(kind: str):
 
 def _run(case: Case, d: Path, tmp: str, before: dict, port: int) -> Outcome:
     if True:
-        env = dict(os.environ, PYTHONPATH=str(ROOT), APF_ROBOT_PROGRESS_S="1000", **case.env)
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "APF_ROBOT_PROGRESS_S": "1000", **case.env}
         argv = [a.replace("{d}", tmp).replace("{port}", str(port)) for a in case.argv]
         t = time.monotonic()
         proc = subprocess.Popen(
@@ -359,6 +359,63 @@ def cases() -> list[Case]:
         ("start = [" + ", ".join(["0.5"] * 300_000) + "]\ngoal = [2.5, 1.5]", "characters)"),
     ]:
         out.append(map_case(f"table {extra.splitlines()[-1][:40]}", words, table=base + extra))
+    # --- the command line: options, seeds, environment variables, outputs
+    ok = {"w.toml": 'map = """\n#####\n#S.G#\n#####\n"""\n'}
+    for name, argv, words in [
+        ("--out of 5000 bytes", ("run", "w.toml", "--out", "a/" * 2500 + "r.json"), "bytes"),
+        ("--out a 300-byte name", ("run", "w.toml", "--out", "r" * 300 + ".json"), "bytes"),
+        ("--save-field of 5000 bytes", ("run", "w.toml", "--save-field", "b/" * 2500), "bytes"),
+        ("an abbreviated option", ("run", "w.toml", "--tri", "3"), "unrecognized"),
+        ("an abbreviated --out", ("run", "w.toml", "--ou", "r.json"), "unrecognized"),
+        ("trials 0", ("run", "w.toml", "--trials", "0"), "--trials"),
+        ("trials full-width", ("run", "w.toml", "--trials", "\uff13"), "plain digits"),
+        ("trials Arabic-Indic", ("run", "w.toml", "--trials", "\u0663"), "plain digits"),
+        ("trials with spaces", ("run", "w.toml", "--trials", " 3 "), "plain digits"),
+        ("trials 1_0", ("run", "w.toml", "--trials", "1_0"), "plain digits"),
+        ("trials +3", ("run", "w.toml", "--trials", "+3"), "plain digits"),
+        ("trials of 5000 digits", ("run", "w.toml", "--trials", "9" * 5000), "characters)"),
+        ("seed -1", ("run", "w.toml", "--seed", "-1"), "--seed"),
+        ("seed full-width", ("run", "w.toml", "--seed", "\uff11"), "plain digits"),
+        ("max-steps 10^30", ("run", "w.toml", "--max-steps", "1" + "0" * 30), "plain digits"),
+        ("a 100K-character world name", ("run", "x" * 100_000), "characters"),
+    ]:
+        out.append(Case(f"cli {name}", "command line", dict(ok), argv, words))
+    for name, value, words in [
+        ("spaces", " 4 ", "APF_ROBOT_MEMORY_GB"),
+        ("underscores", "1_000", "APF_ROBOT_MEMORY_GB"),
+        ("a sign and an exponent", "+4e0", "APF_ROBOT_MEMORY_GB"),
+        ("an Arabic-Indic digit", "\u0664", "U+0664"),
+        ("full-width", "\uff14", "U+FF14"),
+        ("nan", "nan", "APF_ROBOT_MEMORY_GB"),
+        ("a 100K value", "9" * 100_000, "characters)"),
+        ("zero", "0", "APF_ROBOT_MEMORY_GB"),
+    ]:
+        out.append(Case(f"env memory {name}", "environment", dict(ok), ("info", "w.toml"),
+                        words, env={"APF_ROBOT_MEMORY_GB": value}))  # fmt: skip
+    for name, value in [("spaces", " 5 "), ("underscores", "1_0"), ("inf", "inf"), ("-1", "-1")]:
+        out.append(Case(f"env progress {name}", "environment", dict(ok),
+                        ("run", "w.toml", "--trials", "2"), "APF_ROBOT_PROGRESS_S",
+                        env={"APF_ROBOT_PROGRESS_S": value}))  # fmt: skip
+    out.append(Case("env jit ' 1'", "environment", dict(ok), ("run", "w.toml", "--trials", "2"),
+                    "APF_ROBOT_JIT", env={"APF_ROBOT_JIT": " 1"}))  # fmt: skip
+    # --- MiniGrid ids: only the supported families, each refused with the list
+    for env_id, words in [
+        ("CarRacing-v3", "families: Empty,"),
+        ("phys2d/CartPole-v1", "families: Empty,"),
+        ("GymV26Environment-v0", "families: Empty,"),
+        ("MiniGrid-WFC-MazeSimple-v0", "families: Empty,"),
+        ("MiniGrid-Playground-v0", "families: Empty,"),
+        ("MiniGrid-MemoryS7-v0", "families: Empty,"),
+        ("MiniGrid-Empty-4x4-v9", "no such environment"),
+        ("MiniGrid-" + "x" * 100_000, "100,009 characters"),
+        ("", "families: Empty,"),
+        ("MiniGrid-Empty\n-5x5-v0", "families: Empty,"),
+    ]:
+        out.append(Case(f"minigrid {env_id[:30]!r}", "minigrid ids", {},
+                        ("minigrid", env_id, "--trials", "2"), words))  # fmt: skip
+    for seeds, words in [("-1", "at least 0"), ("3-1", "low-high"), ("0,0", "distinct")]:
+        argv = ("minigrid", "MiniGrid-Empty-5x5-v0", "--seeds", seeds)
+        out.append(Case(f"minigrid seeds {seeds}", "minigrid ids", {}, argv, words))
     # --- schedulers
     spec = {"s.toml": 'worlds = ["u_trap"]\nseeds = [0]\ntrials = 1\n'}
     for name, address, words, code, server in [

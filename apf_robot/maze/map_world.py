@@ -472,8 +472,8 @@ def _place(
     fr, fc = np.nonzero(free)
     if fr.size == 0:
         raise MapError(
-            f"{where} {name} [{x:g}, {y:g}] {why}, and no cell is free; lower inflation "
-            "or check the thresholds"
+            f"{where} no cell is free after inflation ({why_blocked}, cells of {cell:g} m); "
+            "lower inflation or check the thresholds"
         )
     cx, cy = (fc + 0.5) * cell, (fr + 0.5) * cell
     i = int(np.argmin((cx - xi) ** 2 + (cy - yi) ** 2))

@@ -266,6 +266,35 @@ def image_case(name: str, image: bytes, words: str, ext: str = "png", **kw) -> C
     return Case(name, "image header", files, ("info", "w.toml"), words, **kw)
 
 
+def field_file(**change) -> Callable[[Path], None]:
+    """A writer of a field file for the bundled ``u_trap`` as ``--save-field`` writes it
+    (every state's potential 1.0, the goal 0), with the arrays in ``change`` replaced."""
+
+    def write(path: Path) -> None:
+        import io
+
+        from apf_robot.files.fields import world_identity
+        from apf_robot.maze.world import load_world
+
+        w = load_world("u_trap")
+        n = w.shape[0] * w.shape[1]
+        arrays = {
+            "version": np.array([2], dtype=np.int64),
+            "mantissa": np.ones(n),
+            "exponent": np.zeros(n, dtype=np.int64),
+            "shape": np.array([1, *w.shape], dtype=np.int64),
+            "world": np.array("u_trap"),
+            "identity": np.array(world_identity(w.cells)),
+        }
+        for k, v in change.items():
+            arrays[k] = v(n) if callable(v) else v
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        path.write_bytes(buf.getvalue())
+
+    return write
+
+
 def cases() -> list[Case]:
     out: list[Case] = []
     # --- the YAML alias bomb, in every key, and the YAML's other strictness
@@ -358,7 +387,55 @@ def cases() -> list[Case]:
         ("start = " + "[" * 5000 + "]" * 5000 + "\ngoal = [2.5, 1.5]", "w.toml"),
         ("start = [" + ", ".join(["0.5"] * 300_000) + "]\ngoal = [2.5, 1.5]", "characters)"),
     ]:
-        out.append(map_case(f"table {extra.splitlines()[-1][:40]}", words, table=base + extra))
+        label = " ".join(extra.split("\n"))[:70]
+        out.append(map_case(f"table {label}", words, table=base + extra))
+    # --- field files: crafted exponents and names, a run that reaches the exponent's limit
+    top = 2**62
+    for name, change, words in [
+        ("an exponent past the limit", {"exponent": lambda n: np.full(n, top + 1)}, "limit 2^62"),
+        ("an exponent at int64's top", {"exponent": lambda n: np.full(n, 2**63 - 1)}, "limit"),
+        ("a negative exponent", {"exponent": lambda n: np.full(n, -5)}, "canonical"),
+        ("a float version", {"version": np.array([2.0])}, "holds float64, not whole"),
+        ("the identity as an array", {"identity": np.array(["abc"])}, "not one text"),
+        ("the world name as an array", {"world": np.array(["u", "t"])}, "not one text"),
+        ("a name of 5000 characters", {"world": np.array("n" * 5000)}, "more than"),
+        ("another world's identity", {"identity": np.array("0" * 64)}, "another world"),
+        ("a NaN mantissa", {"mantissa": lambda n: np.full(n, np.nan)}, "NaN"),
+        ("a shape of 2^62 cells", {"shape": np.array([1, 2**31, 2**31])}, "world"),
+    ]:
+        argv = ("run", "u_trap", "--trials", "2", "--load-field", "f.npz")
+        out.append(
+            Case(f"field {name}", "field files", {"f.npz": field_file(**change)}, argv, words)
+        )
+
+    def near_top(n: int) -> dict:
+        rng = np.random.default_rng(0)
+        return 2.0 ** rng.uniform(250, 255, n)
+
+    for mode in ("grid", "continuous"):
+        out.append(Case(
+            f"field at the limit, learnt further ({mode})", "field files",
+            {"f.npz": field_file(mantissa=near_top, exponent=lambda n: np.full(n, top))},
+            ("run", "u_trap", "--mode", mode, "--trials", "2", "--fill-speed", "1000",
+             "--load-field", "f.npz", "--save-field", "o.npz", "--out", "o.json"),
+            "exponent's limit (2^62)", code=1, slow=mode == "continuous"))  # fmt: skip
+    # --- the same map bombs through a sweep
+    for name, yaml_text, words in [
+        ("a bomb", bomb_yaml("origin"), "anchor"),
+        ("a duplicate key", map_yaml() + "resolution: 0.1\n", "given twice"),
+        ("1e308 in origin", map_yaml(origin="[1e308, 0, 0]"), "'origin' must be"),
+    ]:
+        files: Files = {"m.pgm": ROOM, "w.toml": world(), "m.yaml": yaml_text,
+                        "s.toml": 'worlds = ["w.toml"]\nseeds = [0]\ntrials = 1\n'}  # fmt: skip
+        out.append(
+            Case(
+                f"sweep with {name}",
+                "yaml",
+                files,
+                ("sweep", "s.toml", "--out", "r.parquet"),
+                words,
+            )
+        )
     # --- the command line: options, seeds, environment variables, outputs
     ok = {"w.toml": 'map = """\n#####\n#S.G#\n#####\n"""\n'}
     for name, argv, words in [

@@ -182,6 +182,9 @@ class ControllerParams:
     )
 
 
+MAX_STILL_S = 3600.0  # s: a robot trial this long without a cell change ends stuck, always
+
+
 @dataclass(frozen=True)
 class RecoveryParams:
     """What the robot does when it makes no progress (`apf_robot.robot.recovery`).

@@ -10,7 +10,7 @@ file unless overridden by keyword, by their key name in the world file's tables 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -26,6 +26,7 @@ from apf_robot.files.results import header
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
+from apf_robot.messages import cut
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
 from apf_robot.method.potentials import Potentials
@@ -412,8 +413,13 @@ def with_noise(
             raise ArgumentError(f"noise={noise[:30]!r}: {exc}") from None
     elif isinstance(noise, P.NoiseParams):
         values, level = dataclasses.asdict(noise), None
-    else:
+    elif isinstance(noise, Mapping):
         values, level = {**P.defaults("noise"), **dict(noise)}, None
+    else:
+        raise ArgumentError(
+            f"noise={cut(noise, 40)}: must be None, a level name (none, low, medium, high, "
+            f"high*4), NoiseParams or a dict of [noise] keys, not {type(noise).__name__}"
+        )
     if noise is None and not keys:
         return world, None
     return world.with_params(noise={**values, **(keys or {})}), level

@@ -378,3 +378,31 @@ def test_the_memory_variable_is_a_plain_ascii_decimal(monkeypatch, text):
 def test_abbreviated_options_are_refused(capsys):
     assert main(["run", "u_trap", "--tri", "3", "--quiet"]) == 2
     assert "unrecognized arguments: --tri" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------ robot, gym
+
+
+def test_a_robot_that_never_moves_is_stuck_after_an_hour_whatever_the_budget():
+    # docs/promises.md: "the stuck detector (at most an hour without a cell change)";
+    # after_s = 3600 and budget_s = 20000 ran 20,000 simulated seconds before
+    from apf_robot.params import RecoveryParams, RobotParams
+    from apf_robot.robot.recovery import Recovery
+
+    rec = Recovery(RecoveryParams(after_s=3600.0, budget_s=20000.0), RobotParams(max_speed=0.0))
+    assert not rec.spent(3599.9)
+    assert rec.spent(3600.0)
+    rec.progress(5000.0)  # a cell change starts the hour again
+    assert not rec.spent(8599.9) and rec.spent(8600.0)
+    short = Recovery(RecoveryParams(after_s=10.0, budget_s=600.0), RobotParams())
+    assert not short.spent(609.9) and short.spent(610.0)  # the budget, as before
+
+
+@pytest.mark.parametrize("noise", [0.5, [1, 2], 3])
+def test_a_robot_env_noise_of_the_wrong_kind_is_an_input_error(noise):
+    pytest.importorskip("gymnasium")
+    from apf_robot.errors import InputError
+    from apf_robot.gym.envs import RobotEnv
+
+    with pytest.raises(InputError, match=f"noise={noise!r}: must be None, a level name"):
+        RobotEnv("u_trap", noise=noise)

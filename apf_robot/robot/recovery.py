@@ -18,15 +18,17 @@ turn skips it, so a recovery always ends. A new cell change starts the ladder ag
 
 Time beyond ``after_s`` without a cell change is *stalled*; the trial ends ``stuck`` only
 when its stalled time, summed over the trial, reaches ``budget_s``, whether or not
-recoveries are ``enabled``. Nav2 gives up after a number of retries; a time budget is the
-same idea in a unit that does not depend on how long each try takes.
+recoveries are ``enabled``, or when it has gone `apf_robot.params.MAX_STILL_S` (an hour)
+without a cell change, whatever ``after_s`` and ``budget_s`` allow. Nav2 gives up after a
+number of retries; a time budget is the same idea in a unit that does not depend on how long
+each try takes.
 """
 
 from __future__ import annotations
 
 import math
 
-from apf_robot.params import RecoveryParams, RobotParams
+from apf_robot.params import MAX_STILL_S, RecoveryParams, RobotParams
 from apf_robot.robot.control import wrap
 
 IDLE, WAITING, BACKING, TURNING = "idle", "waiting", "backing", "turning"
@@ -77,8 +79,10 @@ class Recovery:
         return self.stalled_before + max(0.0, t - self.last_change - self.params.after_s)
 
     def spent(self, t: float) -> bool:
-        """Whether the trial's recovery budget is spent at ``t``: it ends ``stuck``."""
-        return self.stalled(t) >= self.params.budget_s
+        """Whether the trial's recovery budget is spent at ``t``, or it has gone
+        `MAX_STILL_S` without a cell change (whatever ``after_s`` and ``budget_s`` allow,
+        as docs/promises.md promises): it ends ``stuck``."""
+        return self.stalled(t) >= self.params.budget_s or t - self.last_change >= MAX_STILL_S
 
     def due(self, t: float, pressed_since: float | None) -> str | None:
         """Why the robot makes no progress at ``t``, or None when it does or recoveries are

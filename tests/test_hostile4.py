@@ -404,5 +404,6 @@ def test_a_robot_env_noise_of_the_wrong_kind_is_an_input_error(noise):
     from apf_robot.errors import InputError
     from apf_robot.gym.envs import RobotEnv
 
-    with pytest.raises(InputError, match=f"noise={noise!r}: must be None, a level name"):
+    with pytest.raises(InputError) as err:
         RobotEnv("u_trap", noise=noise)
+    assert str(err.value).startswith(f"noise={noise!r}: must be None, a level name")

@@ -22,6 +22,11 @@ MODEL_BYTES_PER_STATE = 160
 # coordinates, shapely's points, the distances and both fields); the figure keeps a margin
 FIELD_BYTES_PER_CELL = 300
 
+# One local sweep worker's own memory: a process with Python, numpy, Dask and the package
+# loaded; measured 74 MB resident (each of 2 workers, after a u_trap task, peak 70 MB inside
+# the task); the figure keeps a margin
+WORKER_BYTES = 100_000_000
+
 MEMORY_GB_DEFAULT = 8.0
 MEMORY_GB_RANGE = (0.001, 1e6)  # 1 MB to 1 PB
 
@@ -84,6 +89,28 @@ def model_bytes(n_states: int) -> int:
 def run_bytes(n_states: int, simulations: int = 1, trials: int = 1) -> int:
     """The model's bytes and those of a batch of ``simulations`` x ``trials``."""
     return model_bytes(n_states) + batch_bytes(n_states, simulations, trials)
+
+
+def world_bytes(world, simulations: int = 1, trials: int = 1) -> int:
+    """`run_bytes` of a run on ``world`` (a `World`), from its size alone."""
+    rows, cols = world.shape
+    n = StateSpace(rows, cols, 2 if world.has_key else 1).n
+    return run_bytes(n, simulations, trials)
+
+
+def check_workers(workers: int, task_bytes: int) -> None:
+    """Refuse, before any worker starts, a local sweep of ``workers`` processes that could
+    pass the budget: each is a Python process with the package and Dask loaded
+    (`WORKER_BYTES`) running a task of up to ``task_bytes`` at the same time."""
+    need = workers * (WORKER_BYTES + task_bytes)
+    budget = memory_budget()
+    if need > budget:
+        fit = int(budget // (WORKER_BYTES + task_bytes))
+        raise BudgetError(
+            f"--workers {workers}: {workers} worker processes running a task each need about "
+            f"{size(need)}, more than the {size(budget)} budget; use at most {max(fit, 1)} "
+            "(or raise APF_ROBOT_MEMORY_GB)"
+        )
 
 
 def check_world(world, simulations: int = 1, trials: int = 1, where: str | None = None) -> None:

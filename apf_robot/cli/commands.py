@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from apf_robot import report
-from apf_robot.budget import check_baselines, check_world
+from apf_robot.budget import check_baselines, check_workers, check_world
 from apf_robot.cli.parser import PROG
 from apf_robot.errors import UsageError, WorldError
 from apf_robot.extras import require
@@ -511,6 +511,8 @@ def cmd_sweep(args) -> int:
         inputs.update({f"the map file {Path(f).name}": f for f in t.world.map_files})
     check_not_input({"--out": out, "--out (its parts folder)": out + ".parts"}, inputs)
     check_writable(out)
+    if args.scheduler is None:  # local workers: each one's process and task in the budget
+        check_workers(min(args.workers or os.cpu_count() or 1, len(spec.tasks)), spec.task_bytes)
     rep = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, quiet=args.quiet)
     if not args.quiet:
         where = f"{rep.rows} rows in {out}" if rep.complete else f"{rep.rows} rows stored"

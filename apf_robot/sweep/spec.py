@@ -45,7 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from apf_robot import params as P
-from apf_robot.budget import check_world
+from apf_robot.budget import check_world, world_bytes
 from apf_robot.errors import BudgetError, InputError, SpecError, WorldError
 from apf_robot.maze.world import MAX_WORLD_BYTES, World, bundled_worlds, parse_world
 from apf_robot.messages import limit as limit_text
@@ -167,6 +167,7 @@ class Spec:
     tasks: tuple[Task, ...]
     parameters: tuple[str, ...]
     noise: bool
+    task_bytes: int = 0  # the largest task's memory estimate (`apf_robot.budget.world_bytes`)
 
 
 def _fail(path, what: str):
@@ -306,11 +307,13 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
     if total > MAX_TASKS:
         _fail(path, f"the sweep has {total:,} tasks, more than {MAX_TASKS:,}; split it")
     combos = list(itertools.product(*swept.values())) if swept else [()]
+    task_bytes = 0
     for world, parsed in loaded:
         try:
             check_world(parsed, simulations, trials, where=f"{path}: worlds: {world.source}")
         except InputError as exc:
             raise SpecError(str(exc)) from None
+        task_bytes = max(task_bytes, world_bytes(parsed, simulations, trials))
     tasks = []
     for world, parsed in loaded:
         _check_combinations(path, parsed, names_, combos)
@@ -320,7 +323,7 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
             level = None if mode == "grid" else level
             params = tuple(zip(names_, combo, strict=True))
             tasks.append(Task(world, mode, params, seed, simulations, trials, max_steps, level))
-    return Spec(str(path), tuple(tasks), tuple(names_), "noise" in data)
+    return Spec(str(path), tuple(tasks), tuple(names_), "noise" in data, task_bytes)
 
 
 def _check_level(path, name: str, values: Any) -> None:

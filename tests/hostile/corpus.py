@@ -493,6 +493,11 @@ def cases() -> list[Case]:
     for seeds, words in [("-1", "at least 0"), ("3-1", "low-high"), ("0,0", "distinct")]:
         argv = ("minigrid", "MiniGrid-Empty-5x5-v0", "--seeds", seeds)
         out.append(Case(f"minigrid seeds {seeds}", "minigrid ids", {}, argv, words))
+    sweep10 = {"s.toml": 'worlds = ["u_trap"]\nseeds = [0,1,2,3,4,5,6,7,8,9]\ntrials = 1\n'}
+    for workers, gb in [("8", "0.5"), ("32", "1"), ("256", "8")]:
+        out.append(Case(f"sweep --workers {workers} at {gb} GB", "environment", dict(sweep10),
+                        ("sweep", "s.toml", "--workers", workers, "--out", "r.parquet"),
+                        "worker processes", env={"APF_ROBOT_MEMORY_GB": gb}))  # fmt: skip
     # --- schedulers
     spec = {"s.toml": 'worlds = ["u_trap"]\nseeds = [0]\ntrials = 1\n'}
     for name, address, words, code, server in [

@@ -494,8 +494,13 @@ def cases() -> list[Case]:
         argv = ("minigrid", "MiniGrid-Empty-5x5-v0", "--seeds", seeds)
         out.append(Case(f"minigrid seeds {seeds}", "minigrid ids", {}, argv, words))
     sweep10 = {"s.toml": 'worlds = ["u_trap"]\nseeds = [0,1,2,3,4,5,6,7,8,9]\ntrials = 1\n'}
-    for workers, gb in [("8", "0.5"), ("32", "1"), ("256", "8")]:
-        out.append(Case(f"sweep --workers {workers} at {gb} GB", "environment", dict(sweep10),
+    sweep300 = {"s.toml": f'worlds = ["u_trap"]\nseeds = {list(range(300))}\ntrials = 1\n'}
+    for workers, gb, spec_files in [
+        ("8", "0.5", sweep10),
+        ("32", "1", sweep10),
+        ("256", "8", sweep300),
+    ]:
+        out.append(Case(f"sweep --workers {workers} at {gb} GB", "environment", dict(spec_files),
                         ("sweep", "s.toml", "--workers", workers, "--out", "r.parquet"),
                         "worker processes", env={"APF_ROBOT_MEMORY_GB": gb}))  # fmt: skip
     # --- schedulers

@@ -407,3 +407,23 @@ def test_a_robot_env_noise_of_the_wrong_kind_is_an_input_error(noise):
     with pytest.raises(InputError) as err:
         RobotEnv("u_trap", noise=noise)
     assert str(err.value).startswith(f"noise={noise!r}: must be None, a level name")
+
+
+def test_render_is_budgeted(monkeypatch):
+    pytest.importorskip("gymnasium")
+    from apf_robot.errors import BudgetError
+    from apf_robot.gym.envs import MAZE_CELL_PX
+    from apf_robot.gym.render import maze_image
+    from apf_robot.maze.world import load_world
+
+    w = load_world("big_maze")  # 31x41: 1.04 MB at the peak, above the budget's 1 MB floor
+    rows, cols = w.cells.shape
+    img = maze_image(w, MAZE_CELL_PX, False, False)
+    assert img.shape == (rows * MAZE_CELL_PX, cols * MAZE_CELL_PX, 3)
+    # the estimate by hand: colours, one repeated axis and the picture, 3 bytes a pixel
+    need = 3 * rows * cols * (1 + MAZE_CELL_PX + MAZE_CELL_PX**2)
+    monkeypatch.setenv("APF_ROBOT_MEMORY_GB", f"{(need - 1) / 1e9:.9f}")
+    with pytest.raises(BudgetError, match="render: a"):
+        maze_image(w, MAZE_CELL_PX, False, False)
+    monkeypatch.setenv("APF_ROBOT_MEMORY_GB", f"{(need + 1000) / 1e9:.9f}")
+    assert maze_image(w, MAZE_CELL_PX, False, False).shape == img.shape

@@ -24,7 +24,24 @@ HEADING = (255, 255, 255)
 
 
 def maze_image(world: World, cell_px: int, door_open: bool, key_taken: bool) -> np.ndarray:
-    """The map, ``cell_px`` pixels per cell: ``(rows * cell_px, cols * cell_px, 3)`` uint8."""
+    """The map, ``cell_px`` pixels per cell: ``(rows * cell_px, cols * cell_px, 3)`` uint8.
+
+    Raises:
+        BudgetError: the picture (with the colour table and the one-axis copy ``np.repeat``
+            makes on the way) would pass the memory budget (`apf_robot.budget`).
+    """
+    from apf_robot.budget import memory_budget
+    from apf_robot.errors import BudgetError
+    from apf_robot.messages import size
+
+    rows, cols = world.cells.shape
+    need = 3 * rows * cols * (1 + cell_px + cell_px * cell_px)  # bytes at the peak
+    if need > memory_budget():
+        raise BudgetError(
+            f"render: a {rows}x{cols} world at {cell_px} pixels a cell needs about {size(need)}, "
+            f"more than the {size(memory_budget())} budget; render a smaller world (or raise "
+            "APF_ROBOT_MEMORY_GB)"
+        )
     cells = world.cells
     colours = np.empty(cells.shape + (3,), dtype=np.uint8)
     colours[:] = FREE

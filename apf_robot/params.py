@@ -18,7 +18,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, cast
 
-from apf_robot.messages import suggest
+from apf_robot.messages import cut, suggest
 
 
 @dataclass(frozen=True)
@@ -576,7 +576,7 @@ def noise_level(name: str) -> NoiseParams:
         k = math.nan
     if not math.isfinite(k) or k < 0:
         raise ValueError(
-            f"noise level '{name}': the factor after '*' must be a finite number >= 0, "
+            f"noise level {cut(name)}: the factor after '*' must be a finite number >= 0, "
             f"got '{factor.strip()}'"
         )
     values = {}
@@ -593,7 +593,7 @@ def check(table: str, key: str, value: Any) -> float:
     schema = settings(TABLES[table])
     if key not in schema:
         hint = suggest(key, schema, f"valid keys are: {', '.join(schema)}")
-        raise ValueError(f"unknown key '{key}' in [{table}]; {hint}")
+        raise ValueError(f"unknown key {cut(key)} in [{table}]; {hint}")
     _, rule = schema[key]
     where = f"[{table}] {key}"
     if rule.choices:
@@ -602,7 +602,7 @@ def check(table: str, key: str, value: Any) -> float:
             raise ValueError(f"{where} must be {rule.rule}, got {got}")
         return value  # type: ignore[return-value]
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{where} must be a number, not {type(value).__name__} ({value!r})")
+        raise ValueError(f"{where} must be a number, not {type(value).__name__} ({cut(value)})")
     try:
         x = float(value)
     except OverflowError:
@@ -610,7 +610,7 @@ def check(table: str, key: str, value: Any) -> float:
             f"{where} must be {rule.rule}, got a {len(str(value))}-digit integer"
         ) from None
     if math.isnan(x) or (math.isinf(x) and not rule.allow_inf):
-        raise ValueError(f"{where} must be a finite number, got {value!r}")
+        raise ValueError(f"{where} must be a finite number, got {cut(value)}")
     if not rule.admits(x):
         shown = value if len(repr(value)) <= 30 else f"{x:g}"
         raise ValueError(f"{where} must be {rule.rule}, got {shown!r}")

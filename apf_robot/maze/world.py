@@ -47,7 +47,7 @@ from apf_robot.budget import check_states
 from apf_robot.errors import ArgumentError, WorldError
 from apf_robot.maze.components import joined
 from apf_robot.maze.toml_cut import toml_loads
-from apf_robot.messages import cut_path, limit, one_line, size, suggest
+from apf_robot.messages import cut, cut_path, limit, one_line, size, suggest
 from apf_robot.params import TABLES
 
 if TYPE_CHECKING:
@@ -314,11 +314,12 @@ def parse_world(
     for key, value in data.items():
         if key in TABLES:
             if not isinstance(value, dict):
-                raise WorldError(f"{source}: '{key}' must be a table, written [{key}]")
+                raise WorldError(f"{source}: {cut(key)} must be a table, written [{key}]")
         elif key not in TOP_LEVEL_STRINGS and key != OCCUPANCY:
             valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY]
-            hint = suggest(key, valid, f"valid names are: {', '.join(valid)}")
-            raise WorldError(f"{source}: unknown top-level key '{key}'; {hint}")
+            listed = f"valid names are: {', '.join(valid)}" if len(key) <= 30 else "fix its name"
+            hint = suggest(key, valid, listed)
+            raise WorldError(f"{source}: unknown top-level key {cut(key, 40)}; {hint}")
 
     if OCCUPANCY in data:
         return _occupancy_world(data, source, default_name, folder)
@@ -326,7 +327,9 @@ def parse_world(
         raise WorldError(f'{source}: missing the required key \'map\'; add map = """...""" ')
     for key in TOP_LEVEL_STRINGS:
         if key in data and not isinstance(data[key], str):
-            raise WorldError(f"{source}: '{key}' must be a string, not {type(data[key]).__name__}")
+            raise WorldError(
+                f"{source}: {cut(key)} must be a string, not {type(data[key]).__name__}"
+            )
 
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
     _check_robot_fits(source, params)
@@ -367,7 +370,9 @@ def _occupancy_world(
         )
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
-            raise WorldError(f"{source}: '{key}' must be a string, not {type(data[key]).__name__}")
+            raise WorldError(
+                f"{source}: {cut(key)} must be a string, not {type(data[key]).__name__}"
+            )
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
     _check_lidar(source, params)
     _check_estimator(source, params, "lidar" in data)

@@ -38,10 +38,14 @@ POLL_S = 2.0  # how often a sweep that sees no task finish checks that workers r
 _ADDRESS = re.compile(r"^(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9._-]+):(\d{1,5})$")
 
 
-def scheduler_host(address: str) -> tuple[str, int]:
+def scheduler_host(address: str) -> tuple[str, int] | None:
     """``(host, port)`` of a scheduler address (``tcp://host:8786``, ``tls://...``,
-    ``host:8786``); anything else (an in-process ``inproc://`` one, which no other process
-    can reach, or another scheme) is an [`InputError`][apf_robot.errors.InputError]."""
+    ``host:8786``; None for an in-process ``inproc://`` one that is listening in this
+    process, as a test's ``LocalCluster(processes=False)``); anything else (an ``inproc://``
+    address nothing here listens at, which no other process could reach, or another scheme)
+    is an [`InputError`][apf_robot.errors.InputError]."""
+    if address.startswith("inproc://") and _inproc_listening(address):
+        return None
     m = _ADDRESS.match(address)
     host_ok = m is not None and (
         m.group(2).startswith("[")  # an IPv6 literal
@@ -61,6 +65,18 @@ def scheduler_host(address: str) -> tuple[str, int]:
     return m.group(2).strip("[]"), int(m.group(3))
 
 
+def _inproc_listening(address: str) -> bool:
+    """Whether an in-process Dask listener of this process is at ``address``."""
+    if "distributed" not in sys.modules:  # nothing of Dask runs here, so nothing listens
+        return False
+    try:
+        from distributed.comm.inproc import global_manager
+
+        return global_manager.get_listener_for(address.removeprefix("inproc://")) is not None
+    except (ImportError, AttributeError, ValueError):
+        return False
+
+
 HANDSHAKE_BYTES = 1 << 20  # a Dask handshake's first frame is tens of bytes
 
 
@@ -70,7 +86,10 @@ def _reachable(address: str, timeout: float) -> None:
     Dask's: a Dask scheduler sends its handshake at once, a frame whose first 8 bytes are
     its length (little-endian; Dask itself would try to allocate whatever a peer that is
     not Dask sends there: an HTTP server's ``HTTP/1.1`` is 3.5 EiB)."""
-    host, port = scheduler_host(address)
+    where = scheduler_host(address)
+    if where is None:  # in this process: nothing to reach
+        return
+    host, port = where
     tls = address.startswith("tls://")  # a TLS server waits for the client's hello
     try:
         with socket.create_connection((host, port), timeout=timeout) as sock:

@@ -48,9 +48,9 @@ from apf_robot import params as P
 from apf_robot.budget import check_world, world_bytes
 from apf_robot.errors import BudgetError, InputError, SpecError, WorldError
 from apf_robot.maze.world import MAX_WORLD_BYTES, World, bundled_worlds, parse_world
+from apf_robot.messages import cut, size, suggest
 from apf_robot.messages import limit as limit_text
 from apf_robot.messages import one_line as shown
-from apf_robot.messages import size, suggest
 
 MODES = ("grid", "continuous")
 TOP_LEVEL = (
@@ -182,7 +182,8 @@ def _whole(path, key: str, value: Any, minimum: int, maximum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not minimum <= value <= maximum:
         _fail(
             path,
-            f"'{key}' must be a whole number in [{minimum}, {maximum:,}], got {str(value)[:40]}",
+            f"'{key}' must be a whole number in [{minimum}, {maximum:,}], got "
+            f"{cut(value, 40, quote=False)}",
         )
     return value
 
@@ -197,13 +198,15 @@ def _same(v: Any) -> Any:
 
 def _list(path, key: str, value: Any) -> list:
     if not isinstance(value, list) or not value:
-        _fail(path, f"'{key}' must be a non-empty list, e.g. {key} = [...], got {value!r}")
+        _fail(path, f"'{key}' must be a non-empty list, e.g. {key} = [...], got {cut(value)}")
     seen: dict[Any, Any] = {}
     for v in value:
         marker = _same(v)
         if marker in seen:
-            again = "" if repr(seen[marker]) == repr(v) else f" (as {seen[marker]!r} and {v!r})"
-            _fail(path, f"'{key}' lists {v!r} twice{again}; each value once")
+            again = (
+                "" if repr(seen[marker]) == repr(v) else f" (as {cut(seen[marker])} and {cut(v)})"
+            )
+            _fail(path, f"'{key}' lists {cut(v)} twice{again}; each value once")
         seen[marker] = v
     return value
 
@@ -234,7 +237,7 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
     levels = getattr(P, "NOISE_LEVELS", None)
     for key in data:
         if key not in TOP_LEVEL:
-            _fail(path, f"unknown key '{key}'; {_suggest(key, TOP_LEVEL)}")
+            _fail(path, f"unknown key {cut(key)}; {_suggest(key, TOP_LEVEL)}")
     if "noise" in data and levels is None:
         _fail(
             path,
@@ -262,7 +265,7 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
     names = [w.name for w in worlds]
     for name in names:
         if names.count(name) > 1:
-            _fail(path, f"worlds: two worlds are named '{name}'; rename one (name = ...)")
+            _fail(path, f"worlds: two worlds are named {cut(name)}; rename one (name = ...)")
 
     table_of = _mode_tables()
     raw = data.get("parameters", {})
@@ -273,7 +276,7 @@ def parse_spec(text: str, path: str | Path = "<spec>") -> Spec:
         table, _, key = name.partition(".")
         if table not in P.TABLES or key not in P.settings(P.TABLES[table]):
             valid = [f"{t}.{k}" for t, cls in P.TABLES.items() for k in P.settings(cls)]
-            _fail(path, f"parameters: unknown parameter '{name}'; {_suggest(name, valid)}")
+            _fail(path, f"parameters: unknown parameter {cut(name)}; {_suggest(name, valid)}")
         values = _list(path, f"parameters.{name}", values)
         checked = []
         for v in values:

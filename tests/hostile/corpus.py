@@ -436,6 +436,35 @@ def cases() -> list[Case]:
                 words,
             )
         )
+    # --- a world file's own tables: huge keys, numbers and lists are echoed cut
+    grid = 'map = """\n#####\n#S.G#\n#####\n"""\n'
+    for name, body, words in [
+        ("a 100K-character key", grid + "[field]\n" + "k" * 100_000 + " = 1\n", "characters)"),
+        ("a 5000-digit rho0", grid + "[field]\nrho0 = " + "9" * 5000 + "\n", "w.toml"),
+        ("a 401-digit rho0", grid + "[field]\nrho0 = " + BIG + "\n", "w.toml"),
+        ("rho0 1e308", grid + "[field]\nrho0 = 1e308\n", "rho0"),
+        ("rho0 nan", grid + "[field]\nrho0 = nan\n", "rho0"),
+        ("a 300,000-element rho0", grid + "[field]\nrho0 = [" + "1," * 300_000 + "]\n", "w.toml"),
+        (
+            "a 100K-character name",
+            'name = "' + "n" * 100_000 + '"\n' + grid + "[field]\nrho0 = -1\n",
+            "rho0",
+        ),
+        ("a 100K-character table", grid + "[" + "t" * 100_000 + "]\n", "characters)"),
+        (
+            "an array nested 5000 deep",
+            grid + "[field]\nrho0 = " + "[" * 5000 + "]" * 5000 + "\n",
+            "w.toml",
+        ),
+        (
+            "a 100K-character map row",
+            'map = """\n' + "#" * 100_000 + '\n#S.G#\n#####\n"""\n',
+            "w.toml",
+        ),
+    ]:
+        out.append(
+            Case(f"world {name}", "world tables", {"w.toml": body}, ("info", "w.toml"), words)
+        )
     # --- the command line: options, seeds, environment variables, outputs
     ok = {"w.toml": 'map = """\n#####\n#S.G#\n#####\n"""\n'}
     for name, argv, words in [

@@ -190,7 +190,7 @@ def test_the_minigrid_command_prints_and_writes_the_table(tmp_path, capsys):
     [
         (["minigrid", "MiniGrid-DoorKy-5x5-v0"], "did you mean 'MiniGrid-DoorKey-5x5-v0'?"),
         (["minigrid", "MiniGrid-Empty-5x5-v0", "--seeds", "5-2"], "a seed range runs low-high"),
-        (["minigrid", "MiniGrid-GoToDoor-5x5-v0"], "it needs one goal square"),
+        (["minigrid", "MiniGrid-GoToDoor-5x5-v0"], "not a supported MiniGrid family; families:"),
     ],
 )
 def test_minigrid_command_bad_input_exits_2(capsys, argv, words):

@@ -76,16 +76,19 @@ def check_env_id(env_id: Any) -> str:
     import gymnasium
     import minigrid  # noqa: F401  (registers the MiniGrid ids)
 
-    from apf_robot.messages import cut, suggest
+    from apf_robot.messages import closest, cut, suggest
 
     supported = f"families: {','.join(FAMILIES)}"
     if not isinstance(env_id, str):
         raise MinigridError(f"env_id must be a MiniGrid env id (str), not {type(env_id).__name__}")
     shown = cut(env_id) if len(env_id) <= 30 else f"an env id of {len(env_id):,} characters"
-    if family(env_id) not in FAMILIES:
-        raise MinigridError(f"{shown}: not a supported MiniGrid family; {supported}")
+    ids = [i for i in gymnasium.registry if family(i) in FAMILIES]
+    fam = family(env_id)
+    if fam not in FAMILIES:
+        typo = fam is not None and closest(fam, FAMILIES) is not None  # DoorKy, not GoToDoor
+        hint = suggest(env_id, ids, supported) if typo else supported
+        raise MinigridError(f"{shown}: not a supported MiniGrid family; {hint}")
     if env_id not in gymnasium.registry:
-        ids = [i for i in gymnasium.registry if family(i) in FAMILIES]
         raise MinigridError(f"{shown}: no such environment; {suggest(env_id, ids, supported)}")
     return env_id
 

@@ -35,7 +35,7 @@ def maze_image(world: World, cell_px: int, door_open: bool, key_taken: bool) -> 
     from apf_robot.messages import size
 
     rows, cols = world.cells.shape
-    need = 3 * rows * cols * (1 + cell_px + cell_px * cell_px)  # bytes at the peak
+    need = 3 * world.cells.size * (1 + cell_px + cell_px * cell_px)  # bytes at the peak
     if need > memory_budget():
         raise BudgetError(
             f"render: a {rows}x{cols} world at {cell_px} pixels a cell needs about {size(need)}, "

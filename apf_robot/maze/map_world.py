@@ -414,7 +414,7 @@ def inflation_cost(h: int, w: int, k: int, rp: float) -> tuple[int, int]:
     side = math.ceil(2 * rp) + k + 4
     candidates = side * (side + k)  # the cut's offsets span 1.5 cells, the disc's one
     passes = 3 * candidates
-    return pad + 48 * candidates, passes * (rows * cols + PASS_STEPS)
+    return pad + 48 * candidates, passes * (math.prod((rows, cols)) + PASS_STEPS)
 
 
 def _door_rect(om: OccupancyMap, door: tuple[float, ...] | None) -> tuple[float, ...] | None:

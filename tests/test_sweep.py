@@ -376,7 +376,7 @@ def test_sweep_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_clust
     """
     spec_path = write(tmp_path, text)
     out = tmp_path / "r.parquet"
-    parts = tmp_path / "r.parquet.parts"
+    parts = tmp_path / "r.csv.parts"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     with Client(address, timeout=30) as client:  # opened first: no delay once parts appear
         w0 = next(a for a, w in client.scheduler_info()["workers"].items() if w["name"] == "w0")
@@ -502,4 +502,8 @@ def test_ctrl_c_on_a_local_sweep_says_one_thing_and_no_worker_traceback(tmp_path
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     tail = [line for line in err.splitlines() if " done " not in line]
     assert tail[-1] == "apf-robot: interrupted", err
-    assert len(tail) == 2 and "rerun the same command to resume" in tail[0], err
+    parts = tmp_path / "r.csv.parts"
+    if parts.is_dir():  # tasks are stored: the line says so and how to resume
+        assert len(tail) == 2 and "rerun the same command to resume" in tail[0], err
+    else:  # nothing stored: no "0 of N tasks are stored in ..." about a folder that is not there
+        assert tail == ["apf-robot: interrupted"], err

@@ -98,7 +98,7 @@ def whole(minimum: int, maximum: int = 10**9):
     def parse(text: str) -> int:
         # plain ASCII decimals only: int() would also take " 4 ", "1_000", "+4" and
         # full-width or Arabic-Indic digits
-        if not _DECIMAL.fullmatch(text) or len(text) > 20:
+        if len(text) > 4000 or not _DECIMAL.fullmatch(text):  # int() stops at 4,300 digits
             raise argparse.ArgumentTypeError(
                 f"expected a whole number in plain digits (0-9), got {cut(text, 50)}"
             )

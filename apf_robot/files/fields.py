@@ -218,7 +218,7 @@ def _read_members(zf: zipfile.ZipFile, p: Path, name: str, space: StateSpace) ->
             what = "real numbers" if kinds == "f" else "whole numbers" if kinds == "iu" else "text"
             raise _bad(
                 p,
-                f"its {member[:-4]} holds {dtype}, not {what}"
+                f"its {member[:-4]} holds {dtype}, not a 1-D array of {what}"
                 + (" (field files hold float64)" if kinds == "f" else ""),
             )
         if kinds == "f" and dtype.itemsize != 8:

@@ -395,7 +395,7 @@ def cases() -> list[Case]:
         ("an exponent past the limit", {"exponent": lambda n: np.full(n, top + 1)}, "limit 2^62"),
         ("an exponent at int64's top", {"exponent": lambda n: np.full(n, 2**63 - 1)}, "limit"),
         ("a negative exponent", {"exponent": lambda n: np.full(n, -5)}, "canonical"),
-        ("a float version", {"version": np.array([2.0])}, "holds float64, not whole"),
+        ("a float version", {"version": np.array([2.0])}, "float64, not a 1-D array of whole"),
         ("the identity as an array", {"identity": np.array(["abc"])}, "not one text"),
         ("the world name as an array", {"world": np.array(["u", "t"])}, "not one text"),
         ("a name of 5000 characters", {"world": np.array("n" * 5000)}, "more than"),

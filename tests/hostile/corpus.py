@@ -482,7 +482,7 @@ def cases() -> list[Case]:
         ("trials of 5000 digits", ("run", "w.toml", "--trials", "9" * 5000), "characters)"),
         ("seed -1", ("run", "w.toml", "--seed", "-1"), "--seed"),
         ("seed full-width", ("run", "w.toml", "--seed", "\uff11"), "plain digits"),
-        ("max-steps 10^30", ("run", "w.toml", "--max-steps", "1" + "0" * 30), "plain digits"),
+        ("max-steps 10^30", ("run", "w.toml", "--max-steps", "1" + "0" * 30), "must be between"),
         ("a 100K-character world name", ("run", "x" * 100_000), "characters"),
     ]:
         out.append(Case(f"cli {name}", "command line", dict(ok), argv, words))

@@ -376,7 +376,7 @@ def test_sweep_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_clust
     """
     spec_path = write(tmp_path, text)
     out = tmp_path / "r.parquet"
-    parts = tmp_path / "r.csv.parts"
+    parts = tmp_path / "r.parquet.parts"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     with Client(address, timeout=30) as client:  # opened first: no delay once parts appear
         w0 = next(a for a, w in client.scheduler_info()["workers"].items() if w["name"] == "w0")

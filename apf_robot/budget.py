@@ -12,7 +12,7 @@ a world file, from its map's size, before its picture is parsed (`check_states`)
 from __future__ import annotations
 
 from apf_robot.errors import BudgetError, InputError
-from apf_robot.messages import size
+from apf_robot.messages import cut, size
 from apf_robot.method.planner import DecisionStream
 from apf_robot.method.space import StateSpace
 
@@ -21,6 +21,11 @@ MODEL_BYTES_PER_STATE = 160
 # raster cell: measured 261 bytes (peak RSS growth, key_door and big_maze alike: the raster's
 # coordinates, shapely's points, the distances and both fields); the figure keeps a margin
 FIELD_BYTES_PER_CELL = 300
+
+# One local sweep worker's own memory: a process with Python, numpy, Dask and the package
+# loaded; measured 74 MB resident (each of 2 workers, after a u_trap task, peak 70 MB inside
+# the task); the figure keeps a margin
+WORKER_BYTES = 100_000_000
 
 MEMORY_GB_DEFAULT = 8.0
 MEMORY_GB_RANGE = (0.001, 1e6)  # 1 MB to 1 PB
@@ -37,14 +42,13 @@ def memory_budget() -> int:
     text = os.environ.get("APF_ROBOT_MEMORY_GB")
     if text is None:
         return int(MEMORY_GB_DEFAULT * 1e9)
+    from apf_robot.params import plain_number
+
     lo, hi = MEMORY_GB_RANGE
-    try:
-        gb = float(text)
-    except ValueError:
-        gb = math.nan
+    gb = plain_number(text)  # plain ASCII decimals only
     if not (math.isfinite(gb) and lo <= gb <= hi):
         raise InputError(
-            f"APF_ROBOT_MEMORY_GB={text[:40]!r}: must be a number of gigabytes between {lo:g} "
+            f"APF_ROBOT_MEMORY_GB={cut(text, 40)}: must be a number of gigabytes between {lo:g} "
             f"and {hi:g}, e.g. APF_ROBOT_MEMORY_GB=4 (no unit)"
         )
     return int(gb * 1e9)
@@ -95,6 +99,28 @@ def run_bytes(n_states: int, simulations: int = 1, trials: int = 1, cells: int =
     """The model's bytes and those of a batch of ``simulations`` x ``trials``
     (``cells``: `batch_bytes`)."""
     return model_bytes(n_states) + batch_bytes(n_states, simulations, trials, cells=cells)
+
+
+def world_bytes(world, simulations: int = 1, trials: int = 1) -> int:
+    """`run_bytes` of a run on ``world`` (a `World`), from its size alone."""
+    rows, cols = world.shape
+    n = StateSpace(rows, cols, 2 if world.has_key else 1).n
+    return run_bytes(n, simulations, trials)
+
+
+def check_workers(workers: int, task_bytes: int) -> None:
+    """Refuse, before any worker starts, a local sweep of ``workers`` processes that could
+    pass the budget: each is a Python process with the package and Dask loaded
+    (`WORKER_BYTES`) running a task of up to ``task_bytes`` at the same time."""
+    need = workers * (WORKER_BYTES + task_bytes)
+    budget = memory_budget()
+    if need > budget:
+        fit = int(budget // (WORKER_BYTES + task_bytes))
+        raise BudgetError(
+            f"--workers {workers}: {workers} worker processes running a task each need about "
+            f"{size(need)}, more than the {size(budget)} budget; use at most {max(fit, 1)} "
+            "(or raise APF_ROBOT_MEMORY_GB)"
+        )
 
 
 def check_world(world, simulations: int = 1, trials: int = 1, where: str | None = None) -> None:

@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any, cast
 
-from apf_robot.messages import suggest
+from apf_robot.messages import cut, suggest
 
 
 @dataclass(frozen=True)
@@ -179,6 +180,9 @@ class ControllerParams:
     tolerance: float = setting(
         0.03, 0, 10, lo_open=True, unit="m", doc="closer than this counts as at the waypoint"
     )
+
+
+MAX_STILL_S = 3600.0  # s: a robot trial this long without a cell change ends stuck, always
 
 
 @dataclass(frozen=True)
@@ -645,7 +649,7 @@ def noise_level(name: str) -> NoiseParams:
         k = math.nan
     if not math.isfinite(k) or k < 0:
         raise ValueError(
-            f"noise level '{name}': the factor after '*' must be a finite number >= 0, "
+            f"noise level {cut(name)}: the factor after '*' must be a finite number >= 0, "
             f"got '{factor.strip()}'"
         )
     values = {}
@@ -662,7 +666,7 @@ def check(table: str, key: str, value: Any) -> float:
     schema = settings(TABLES[table])
     if key not in schema:
         hint = suggest(key, schema, f"valid keys are: {', '.join(schema)}")
-        raise ValueError(f"unknown key '{key}' in [{table}]; {hint}")
+        raise ValueError(f"unknown key {cut(key)} in [{table}]; {hint}")
     _, rule = schema[key]
     where = f"[{table}] {key}"
     if rule.choices:
@@ -671,7 +675,7 @@ def check(table: str, key: str, value: Any) -> float:
             raise ValueError(f"{where} must be {rule.rule}, got {got}")
         return value  # type: ignore[return-value]
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{where} must be a number, not {type(value).__name__} ({value!r})")
+        raise ValueError(f"{where} must be a number, not {type(value).__name__} ({cut(value)})")
     try:
         x = float(value)
     except OverflowError:
@@ -679,7 +683,7 @@ def check(table: str, key: str, value: Any) -> float:
             f"{where} must be {rule.rule}, got a {len(str(value))}-digit integer"
         ) from None
     if math.isnan(x) or (math.isinf(x) and not rule.allow_inf):
-        raise ValueError(f"{where} must be a finite number, got {value!r}")
+        raise ValueError(f"{where} must be a finite number, got {cut(value)}")
     if not rule.admits(x):
         shown = value if len(repr(value)) <= 30 else f"{x:g}"
         raise ValueError(f"{where} must be {rule.rule}, got {shown!r}")
@@ -709,3 +713,13 @@ def key_table() -> dict[str, str]:
         for key in settings(cls):
             seen.setdefault(key, []).append(table)
     return {k: v[0] for k, v in seen.items() if len(v) == 1}
+
+
+_PLAIN = re.compile(r"[0-9]+(?:\.[0-9]*)?|\.[0-9]+")
+
+
+def plain_number(text: str) -> float:
+    """``text`` as a number if it is a plain ASCII decimal (``4``, ``0.5``, ``.5``; at most 30
+    characters), else NaN: an environment variable is read as strictly as a world file, where
+    ``float()`` would also take ``" 4 "``, ``"1_000"``, ``"+4e0"`` and other scripts' digits."""
+    return float(text) if len(text) <= 30 and _PLAIN.fullmatch(text) else math.nan

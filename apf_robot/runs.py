@@ -10,7 +10,7 @@ file unless overridden by keyword, by their key name in the world file's tables 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -27,6 +27,7 @@ from apf_robot.grid.belief import believed_model, border, is_unknown, unknown_ru
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
+from apf_robot.messages import cut
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
 from apf_robot.method.potentials import Potentials
@@ -315,7 +316,7 @@ def run_grid(
             nearest key name; also a ``TypeError``).
         ArgumentError: a count or seed out of range, a ``field`` array of another shape than
             ``(n_states,)`` or with a NaN, a field file for a model with no state space.
-        PotentialError: a NaN met in a potential during the run (naming the simulation, trial
+        PotentialFault: a NaN met in a potential during the run (naming the simulation, trial
             and state).
     """
     _counts(trials=trials, simulations=simulations, seed=seed, max_steps=max_steps)
@@ -468,8 +469,13 @@ def with_noise(
             raise ArgumentError(f"noise={noise[:30]!r}: {exc}") from None
     elif isinstance(noise, P.NoiseParams):
         values, level = dataclasses.asdict(noise), None
-    else:
+    elif isinstance(noise, Mapping):
         values, level = {**P.defaults("noise"), **dict(noise)}, None
+    else:
+        raise ArgumentError(
+            f"noise={cut(noise, 40)}: must be None, a level name (none, low, medium, high, "
+            f"high*4), NoiseParams or a dict of [noise] keys, not {type(noise).__name__}"
+        )
     if noise is None and not keys:
         return world, None
     return world.with_params(noise={**values, **(keys or {})}), level
@@ -545,7 +551,7 @@ def run_robot(
             ``TypeError``).
         ArgumentError: a count or seed out of range, a ``field`` array of another shape than
             ``(n_states,)`` or with a NaN.
-        PotentialError: a NaN met in a potential during the run.
+        PotentialFault: a NaN met in a potential during the run.
     """
     from apf_robot.robot.loop import run_continuous
 
@@ -735,7 +741,7 @@ def compare(
 
     Raises:
         InputError: a bad world, count, seed, noise level or ``engine``, before any work.
-        PotentialError: a NaN met in a potential during a run.
+        PotentialFault: a NaN met in a potential during a run.
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)

@@ -502,4 +502,8 @@ def test_ctrl_c_on_a_local_sweep_says_one_thing_and_no_worker_traceback(tmp_path
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     tail = [line for line in err.splitlines() if " done " not in line]
     assert tail[-1] == "apf-robot: interrupted", err
-    assert len(tail) == 2 and "rerun the same command to resume" in tail[0], err
+    parts = tmp_path / "r.csv.parts"
+    if parts.is_dir():  # tasks are stored: the line says so and how to resume
+        assert len(tail) == 2 and "rerun the same command to resume" in tail[0], err
+    else:  # nothing stored: no "0 of N tasks are stored in ..." about a folder that is not there
+        assert tail == ["apf-robot: interrupted"], err

@@ -47,7 +47,7 @@ from apf_robot.budget import check_states
 from apf_robot.errors import ArgumentError, WorldError
 from apf_robot.maze.components import joined
 from apf_robot.maze.toml_cut import toml_loads
-from apf_robot.messages import limit, one_line, size, suggest
+from apf_robot.messages import cut, cut_path, limit, one_line, size, suggest
 from apf_robot.params import TABLES
 
 if TYPE_CHECKING:
@@ -211,22 +211,27 @@ def resolve_world(spec: str | Path) -> Path:
             f"{type(spec).__name__}"
         )
     path = Path(spec)
-    if path.exists():
-        return path
+    try:
+        if path.exists():
+            return path
+    except OSError as exc:  # a name too long for the file system (ENAMETOOLONG)
+        raise WorldError(
+            f"{cut_path(spec)}: cannot read the file ({exc.strerror or exc}); give a .toml file"
+        ) from None
     if path.is_symlink():  # a link that leads nowhere: say so rather than "no such file"
         try:
             path.resolve(strict=True)
         except RuntimeError:  # Python 3.11 raises RuntimeError on a loop
             raise WorldError(
-                f"{one_line(str(spec))}: is a symbolic link loop; point it at a world file"
+                f"{cut_path(spec)}: is a symbolic link loop; point it at a world file"
             ) from None
         except OSError as err:
             if err.errno == errno.ELOOP:
                 raise WorldError(
-                    f"{one_line(str(spec))}: is a symbolic link loop; point it at a world file"
+                    f"{cut_path(spec)}: is a symbolic link loop; point it at a world file"
                 ) from None
         raise WorldError(
-            f"{one_line(str(spec))}: is a symbolic link to a missing file "
+            f"{cut_path(spec)}: is a symbolic link to a missing file "
             f"({one_line(os.readlink(path))}); point it at a world file"
         )
     bundled = bundled_worlds()
@@ -235,7 +240,7 @@ def resolve_world(spec: str | Path) -> Path:
     hint = suggest(str(spec), bundled) or (
         f"bundled worlds are: {', '.join(bundled)}" if bundled else "give a path to a .toml file"
     )
-    raise WorldError(f"{one_line(str(spec))}: no such file or bundled world; {hint}")
+    raise WorldError(f"{cut_path(spec)}: no such file or bundled world; {hint}")
 
 
 MAX_WORLD_BYTES = 64 * 1024 * 1024  # 64 MB: a 4000x4000 map is 16 MB
@@ -260,7 +265,7 @@ def load_world(spec: str | Path) -> World:
         BudgetError: a map whose lattice exceeds the memory budget (``APF_ROBOT_MEMORY_GB``).
     """
     path = resolve_world(spec)
-    source = one_line(str(path))
+    source = cut_path(path)
     try:
         st = os.stat(path)
         if not stat.S_ISREG(st.st_mode):
@@ -310,11 +315,12 @@ def parse_world(
     for key, value in data.items():
         if key in TABLES:
             if not isinstance(value, dict):
-                raise WorldError(f"{source}: '{key}' must be a table, written [{key}]")
+                raise WorldError(f"{source}: {cut(key)} must be a table, written [{key}]")
         elif key not in TOP_LEVEL_STRINGS and key != OCCUPANCY:
             valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY]
-            hint = suggest(key, valid, f"valid names are: {', '.join(valid)}")
-            raise WorldError(f"{source}: unknown top-level key '{key}'; {hint}")
+            listed = f"valid names are: {', '.join(valid)}" if len(key) <= 30 else "fix its name"
+            hint = suggest(key, valid, listed)
+            raise WorldError(f"{source}: unknown top-level key {cut(key, 40)}; {hint}")
 
     if OCCUPANCY in data:
         return _occupancy_world(data, source, default_name, folder)
@@ -322,7 +328,9 @@ def parse_world(
         raise WorldError(f'{source}: missing the required key \'map\'; add map = """...""" ')
     for key in TOP_LEVEL_STRINGS:
         if key in data and not isinstance(data[key], str):
-            raise WorldError(f"{source}: '{key}' must be a string, not {type(data[key]).__name__}")
+            raise WorldError(
+                f"{source}: {cut(key)} must be a string, not {type(data[key]).__name__}"
+            )
 
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
     _check_robot_fits(source, params)
@@ -364,7 +372,9 @@ def _occupancy_world(
         )
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
-            raise WorldError(f"{source}: '{key}' must be a string, not {type(data[key]).__name__}")
+            raise WorldError(
+                f"{source}: {cut(key)} must be a string, not {type(data[key]).__name__}"
+            )
     params = {table: _parse_table(source, table, data.get(table, {})) for table in TABLES}
     _check_lidar(source, params)
     _check_knowledge(source, params)

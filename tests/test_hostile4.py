@@ -108,7 +108,7 @@ def test_a_bomb_in_a_maze_env_is_refused(tmp_path):
     (tmp_path / "m.pgm").write_bytes(ROOM)
     (tmp_path / "m.yaml").write_text(bomb_yaml("origin"))
     (tmp_path / "w.toml").write_text(world())
-    env_id = next(i for i in gym.registry if i.endswith("Maze-v0"))
+    env_id = "apf_robot/Maze-v0"  # exactly: MiniGrid, once imported, registers other *Maze-v0 ids
     with pytest.raises(MapError, match="anchor"):
         gym.make(env_id, world=str(tmp_path / "w.toml"))
 

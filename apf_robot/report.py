@@ -70,15 +70,29 @@ def settled_text(conv: int | None, n: int, optimal) -> str:
 
 
 def run_summary(doc: dict) -> str:
-    """A run document (grid or robot, one simulation) in five lines."""
+    """A run document (grid or robot, one simulation) in five lines, and a sixth with the
+    cells discovered when the map was unknown."""
     trials = doc["trials"]
     steps = [t["steps"] for t in trials]
     longest = int(np.argmax(steps))
     reached = sum(t["outcome"] == "reached" for t in trials)
     conv = doc["converged_trial"]
+    # a map the agent did not know: say so, and what it found
+    knowledge = doc.get("parameters", {}).get("knowledge", {})
+    unknown = knowledge.get("map") == "unknown" and "discovered" in trials[0]
+    found = (
+        [
+            f"  map learned     {sum(t['discovered'] for t in trials)} cells discovered, "
+            f"{sum(t['obstacles_discovered'] for t in trials)} of them obstacles"
+        ]
+        if unknown
+        else []
+    )
     return "\n".join(
         [
-            f"{doc['world']} ({doc['mode']}, seed {doc['seed']}): {len(trials)} trials, "
+            f"{doc['world']} ({doc['mode']}, seed {doc['seed']}"
+            + (", map unknown" if unknown else "")
+            + f"): {len(trials)} trials, "
             f"{reached} reached the goal; optimal path {doc['optimal_steps']} steps",
             f"  trial 1         {steps[0]} steps ({trials[0]['outcome']})",
             f"  longest         trial {longest + 1}, {steps[longest]} steps",
@@ -93,6 +107,7 @@ def run_summary(doc: dict) -> str:
                 else f"not settled within {len(trials)} trials: an earlier trial after the "
                 "first optimal one was longer"
             ),
+            *found,
         ]
     )
 
@@ -372,13 +387,16 @@ class ProgressLines:
     def update(self, n: int = 1) -> None:
         self.n += n
 
-    def close(self) -> None:
+    def close(self, final: bool = True) -> None:
+        """Stop the lines; with ``final``, print the last one (the count at the end)."""
         if not self._stop.is_set():
             self._stop.set()
             self._thread.join()
+            if final:
+                print(self.line(), file=self.stream, flush=True)
 
     def __enter__(self) -> ProgressLines:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        self.close(final=exc_type is None)  # a failed run ends on its one-line error

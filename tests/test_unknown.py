@@ -259,8 +259,21 @@ def test_baselines_unknown_leave_out_plain_descent(capsys, tmp_path):
     assert main([*argv, "--quiet", "--out", str(out)]) == 0
     methods = [m["method"] for m in json.loads(out.read_text())["methods"]]
     assert "plain_apf" not in methods and methods[0] == "waterflow"
+    assert json.loads(out.read_text())["knowledge"] == {"map": "unknown", "sense_radius": 1}
     assert main(["study", "key_door", "--map", "unknown", "--quiet"]) == 2
-    assert "--map unknown is for the grid so far" in capsys.readouterr().err
+    assert "does not pass the maps learned on the grid" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("knowledge", [[], ["--map", "unknown"]])
+def test_the_baselines_progress_ends_at_its_total(capsys, knowledge):
+    """The last progress line counts every learner's trials (7 learners: the method,
+    Q-learning, LRTA* with two heuristics, D* Lite, plain descent, the random walk; plain
+    descent left out on an unknown map), so it reads 100 %."""
+    learners = 7 - bool(knowledge)
+    argv = ["baselines", "u_trap", "--simulations", "1", "--trials", "3", *knowledge]
+    assert main(argv) == 0
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert f"{3 * learners}/{3 * learners} trials (100 %)" in last, last
 
 
 def test_knowledge_map_is_a_sweep_key():
@@ -343,3 +356,17 @@ def test_compare_unknown_drives_the_grid_field_with_the_grid_map():
     first = c.robot.trials[0].discovered
     assert first > 0
     assert c.transfer.trials[0].discovered < first / 4
+
+
+def test_the_run_summary_says_the_map_was_unknown_and_what_was_found(capsys, tmp_path):
+    out = tmp_path / "r.json"
+    assert main(["run", "u_trap", "--map", "unknown", "--trials", "5", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    trials = json.loads(out.read_text())["trials"]
+    cells = sum(t["discovered"] for t in trials)
+    walls = sum(t["obstacles_discovered"] for t in trials)
+    assert "(grid, seed 0, map unknown)" in text.splitlines()[0]
+    assert f"map learned     {cells} cells discovered, {walls} of them obstacles" in text
+    assert main(["run", "u_trap", "--trials", "5"]) == 0  # a known map: neither line
+    known = capsys.readouterr().out
+    assert "map unknown" not in known and "map learned" not in known

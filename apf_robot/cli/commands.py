@@ -38,6 +38,7 @@ from apf_robot.runs import (
     RobotRun,
     compare,
     grid_parameters,
+    knowledge_parameters,
     prepare,
     run_grid,
     run_robot,
@@ -402,7 +403,10 @@ def cmd_study(args) -> int:
         )
     world = override(load_world(args.world), map=args.map)
     if is_unknown(world):
-        raise UsageError("--map unknown is for the grid so far: the study runs the robot")
+        raise UsageError(
+            "--map unknown: the study does not pass the maps learned on the grid to its "
+            "robots yet; use run --mode continuous --map unknown, or compare"
+        )
     if args.lidar:
         world = with_lidar(world)
     if out is not None:
@@ -469,7 +473,9 @@ def cmd_baselines(args) -> int:
         believed = believed_model(world, unknown.known)
     check_baselines(model.n_states, len(model.action_names), args.simulations, args.trials)
     fp = world.table("field")
-    total = (6 - (unknown is not None)) * args.simulations * args.trials  # no plain descent
+    # the learners of run_baselines: the method, Q-learning, LRTA* (two heuristics), D* Lite,
+    # plain descent (not on an unknown map) and the random walk
+    total = (7 - (unknown is not None)) * args.simulations * args.trials
     with progress_bar(total, args.quiet, "baselines") as bar:
         runs = run_baselines(
             model,
@@ -486,7 +492,15 @@ def cmd_baselines(args) -> int:
             believed=believed,
         )
     rows = [learner_row(r, optimal) for r in runs]
-    doc = baselines_document(world.name, args.seed, args.simulations, args.trials, optimal, rows)
+    doc = baselines_document(
+        world.name,
+        args.seed,
+        args.simulations,
+        args.trials,
+        optimal,
+        rows,
+        knowledge_parameters(world),
+    )
     with output_set():  # the table and the plot: both or neither
         if args.out:
             write_json(args.out, doc)

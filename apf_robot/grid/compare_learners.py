@@ -215,9 +215,16 @@ def learner_row(run: LearnerRun, optimal: int | None) -> dict[str, Any]:
 
 
 def baselines_document(
-    world: str, seed: int, simulations: int, trials: int, optimal: int | None, rows: list[dict]
+    world: str,
+    seed: int,
+    simulations: int,
+    trials: int,
+    optimal: int | None,
+    rows: list[dict],
+    knowledge: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The ``apf-robot baselines --out`` document."""
+    """The ``apf-robot baselines --out`` document; ``knowledge`` is the run's
+    ``[knowledge]`` (``{"map": "known"}`` when not given)."""
     from apf_robot._version import __version__
 
     return {
@@ -227,5 +234,6 @@ def baselines_document(
         "simulations": simulations,
         "trials": trials,
         "optimal_steps": optimal,
+        "knowledge": knowledge or {"map": "known"},
         "methods": rows,
     }

@@ -65,6 +65,17 @@ def test_log_odds_add_up_and_clamp():
     assert g2.probability[2, 3] == pytest.approx(1 / (1 + math.exp(-2 * HIT)))
 
 
+def test_an_obstacle_is_a_probability_above_the_threshold_not_at_it():
+    """map_server's meaning: occupied when the probability *exceeds* ``occupied_thresh``. With
+    the threshold at prob_hit (0.7), one hit leaves the cell at exactly 0.7 (logit(0.7) added
+    to 0): not an obstacle; a second hit (p = 0.7^2 / (0.7^2 + 0.3^2) = 0.845) makes it one."""
+    g = OccupancyGrid((5, 5), Frame(1.0), KnowledgeParams(occupied_thresh=0.7), 0.0)
+    beams = scan([3.0, math.inf, math.nan, -math.inf], range_max=3.5)
+    assert g.update(beams, (0.5, 2.5, 0.0)).tolist() == []
+    assert g.logodds[2, 3] == pytest.approx(HIT) and not g.obstacle[2, 3]
+    assert g.update(beams, (0.5, 2.5, 0.0)).tolist() == [[2, 3]]
+
+
 def test_a_cell_ended_in_and_crossed_takes_the_majority():
     """Three beams 1 mrad apart from (0.5, 2.5): one ending at x = 1.7 (cell (2, 1)), two at
     x = 3.5 (cell (2, 3)), crossing (2, 1): it is crossed twice, ended in once: free. With two

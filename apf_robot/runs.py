@@ -23,7 +23,7 @@ from apf_robot.budget import check_world
 from apf_robot.errors import ArgumentError
 from apf_robot.files.fields import load_field, read_field, world_identity
 from apf_robot.files.results import header
-from apf_robot.grid.belief import believed_model, border, is_unknown, unknown_run
+from apf_robot.grid.belief import believed_field, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
@@ -55,12 +55,6 @@ def world_field(world: World, model: TabularModel) -> np.ndarray:
     if is_unknown(world):
         return believed_field(world, border(world.shape))
     return potential(model, f.rho0, f.quadratic_radius)
-
-
-def believed_field(world: World, known: np.ndarray) -> np.ndarray:
-    """The untouched believed potential of a world with the cells ``known`` known."""
-    f = world.table("field")
-    return potential(believed_model(world, known), f.rho0, f.quadratic_radius)
 
 
 def prepare(

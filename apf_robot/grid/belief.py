@@ -121,6 +121,14 @@ def believed_model(world: World, known: np.ndarray) -> TabularModel:
     return maze_model(believed_world(world, known))
 
 
+def believed_field(world: World, known: np.ndarray) -> np.ndarray:
+    """The untouched field the agent starts from with the cells ``known`` known: the full
+    field (eqs. 5-7) of [`believed_model`][apf_robot.grid.belief.believed_model], with the
+    world's ``[field]`` parameters. ``(n_states,)`` float64."""
+    f = world.table("field")
+    return F.potential(believed_model(world, known), f.rho0, f.quadratic_radius)
+
+
 def _check_known(world: World, known: object) -> np.ndarray:
     if (
         not isinstance(known, np.ndarray)
@@ -453,7 +461,7 @@ def believe(world: World, known: np.ndarray | None = None) -> Belief:
     rho0 = float(world.param("field", "rho0"))
     d = float(world.param("field", "quadratic_radius"))
     truth = maze_model(world)
-    u = F.potential(believed_model(world, known), rho0, d)
+    u = believed_field(world, known)
     space = truth.grid_space
     return Belief(
         world,
@@ -490,12 +498,6 @@ class Unknown:
     radius: int
     offsets: Offsets
     gain: float
-
-    def start_field(self, world: World) -> np.ndarray:
-        """The field the agent starts from: the full field of the believed model
-        (`believed_model` of `known`, the world's ``[field]`` parameters)."""
-        f = world.table("field")
-        return F.potential(believed_model(world, self.known), f.rho0, f.quadratic_radius)
 
 
 def unknown_run(world: World, truth: TabularModel, known: np.ndarray | None = None) -> Unknown:

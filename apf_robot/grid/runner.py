@@ -326,7 +326,7 @@ def run_waterflow(
     ``unknown`` (`apf_robot.grid.belief.unknown_run`) runs in a world the agent does not
     know: it senses before each decision and updates its field locally
     (`apf_robot.grid.kernels.waterflow_unknown_block`); ``field`` is then the believed
-    field (`apf_robot.grid.belief.Unknown.start_field`). Each simulation has its own known
+    field (`apf_robot.grid.belief.believed_field`). Each simulation has its own known
     cells, a ``(rows, cols)`` bool map, in the memory budget.
     """
     if observer is not None and simulations != 1:

@@ -119,9 +119,20 @@ def test_the_tie_rule_takes_the_cell_away_from_the_agent(copy):
 def test_a_short_buffer_changes_nothing_and_says_so():
     opaque = np.zeros((4, 4), dtype=bool)
     known = np.zeros((4, 4), dtype=bool)
-    found = np.zeros(S.found_size(2) - 1, dtype=np.int64)
+    found = np.zeros(4 * 4 - 1, dtype=np.int64)  # the 5x5 box clipped to the 4x4 map: 16
     assert S.sense(opaque, known, 1, 1, 2, found) == -1
     assert not known.any()
+
+
+def test_the_buffer_is_bounded_by_the_map_not_by_the_radius():
+    """sense_radius 1000 on a 3x4 map: the box holds at most the map's 12 cells, so a
+    12-entry buffer is enough (the unclipped box, 2001^2 entries, is 32 MB a simulation)."""
+    assert S.found_size(1000, (3, 4)) == 12 and S.found_size(2, (9, 9)) == 25
+    opaque = np.zeros((3, 4), dtype=bool)
+    known = np.zeros((3, 4), dtype=bool)
+    found = np.full(12, -7, dtype=np.int64)
+    assert S.sense(opaque, known, 1, 1, 1000, found) == 12
+    assert known.all() and sorted(found.tolist()) == list(range(12))
 
 
 def test_the_knowledge_table_is_read_and_checked():

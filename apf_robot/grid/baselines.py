@@ -505,7 +505,7 @@ def run_dstar_lite(
         np.array(np.broadcast_to(cnxt, (simulations, n * n_a)), order="C"),
         np.array(np.broadcast_to(ccost, (simulations, n * n_a)), order="C"),
         known,
-        np.zeros((simulations, found_size(radius)), dtype=np.int64),
+        np.zeros((simulations, found_size(radius, t.opaque.shape)), dtype=np.int64),
         np.zeros((simulations, int(np.diff(t.pred_ptr).max()) + 1), dtype=np.int64),
         np.zeros((simulations, 4), dtype=np.int64),
     )

@@ -406,7 +406,7 @@ class Belief:
         rows, cols = self.known.shape
         if not (0 <= row < rows and 0 <= col < cols):
             raise ArgumentError(f"({row}, {col}) is outside the {rows}x{cols} map")
-        found = np.empty(sensing.found_size(radius), dtype=np.int64)
+        found = np.empty(sensing.found_size(radius, self.known.shape), dtype=np.int64)
         n = sensing.sense(self.opaque, self.known, row, col, radius, found)
         return self._reveal(found, n)
 

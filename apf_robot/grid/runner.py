@@ -361,7 +361,9 @@ def run_waterflow(
     if unknown is not None:
         space = model.grid_space
         o = unknown.offsets
-        found = np.zeros((simulations, found_size(unknown.radius)), dtype=np.int64)
+        found = np.zeros(
+            (simulations, found_size(unknown.radius, unknown.known.shape)), dtype=np.int64
+        )
         before += (
             np.ascontiguousarray(unknown.opaque), unknown.sources, known, space.planes,
             space.rows, space.cols, unknown.radius, o.dplane, o.drow, o.dcol, o.weight,
@@ -427,7 +429,7 @@ def _observed(
         known_map = known[0]
         space = model.grid_space
         o = unknown.offsets
-        found = np.zeros(found_size(unknown.radius), dtype=np.int64)
+        found = np.zeros(found_size(unknown.radius, unknown.known.shape), dtype=np.int64)
         told = getattr(observer, "discovered", None)  # optional: what the agent believes
         if told is not None:
             told(known_map)  # what it believes at the start

@@ -30,10 +30,17 @@ from apf_robot.engine import jit
 from apf_robot.method.space import state_at
 
 
-def found_size(radius: int) -> int:
+def found_size(radius: int, shape: tuple[int, int] | None = None) -> int:
     """The length a ``found`` buffer of [`sense`][apf_robot.grid.sensing.sense] needs at
-    ``radius`` (cells): ``(2 radius + 1)^2``, every cell of the box around the agent."""
-    return (2 * int(radius) + 1) ** 2
+    ``radius`` (cells) on a ``(rows, cols)`` map: every cell of the box around the agent that
+    the map can hold, ``min(2 radius + 1, rows) x min(2 radius + 1, cols)``
+    (``(2 radius + 1)^2`` without ``shape``). Bounded by the map so that a large radius on a
+    small map allocates no more than the map's cells (``sense_radius`` 1000 would otherwise
+    be 32 MB a simulation)."""
+    side = 2 * int(radius) + 1
+    if shape is None:
+        return side * side
+    return min(side, int(shape[0])) * min(side, int(shape[1]))
 
 
 @jit
@@ -48,17 +55,17 @@ def sense(
         row: the agent's row (inside the grid).
         col: the agent's column.
         radius: the sensing radius in cells, a whole number >= 1.
-        found: int64 buffer of at least [`found_size(radius)`][apf_robot.grid.sensing.found_size]
-            entries; receives the flat indices (C order; the plane-0 states of
+        found: int64 buffer of at least [`found_size(radius, opaque.shape)`][apf_robot.grid.
+            sensing.found_size] entries; receives the flat indices (C order; the plane-0 states of
             `apf_robot.method.space.state_at`) of the newly known cells, in
             row-major order of the box around the agent, the agent's own cell first.
 
     Returns:
         How many cells became known (their indices are ``found[:count]``); ``-1``, with
-        nothing changed, when ``found`` is shorter than ``found_size(radius)``.
+        nothing changed, when ``found`` is shorter than ``found_size(radius, opaque.shape)``.
     """
     rows, cols = opaque.shape
-    if len(found) < (2 * radius + 1) * (2 * radius + 1):
+    if len(found) < min(2 * radius + 1, rows) * min(2 * radius + 1, cols):
         return -1
     count = 0
     if not known[row, col]:

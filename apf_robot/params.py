@@ -679,8 +679,10 @@ def check(table: str, key: str, value: Any) -> float:
     try:
         x = float(value)
     except OverflowError:
+        # digits from the logarithm: str() of an integer past 4,300 digits is itself an error
+        digits = math.floor(math.log10(abs(value))) + 1
         raise ValueError(
-            f"{where} must be {rule.rule}, got a {len(str(value))}-digit integer"
+            f"{where} must be {rule.rule}, got an integer of about {digits:,} digits"
         ) from None
     if math.isnan(x) or (math.isinf(x) and not rule.allow_inf):
         raise ValueError(f"{where} must be a finite number, got {cut(value)}")

@@ -679,11 +679,10 @@ def check(table: str, key: str, value: Any) -> float:
     try:
         x = float(value)
     except OverflowError:
-        # digits from the logarithm: str() of an integer past 4,300 digits is itself an error
-        digits = math.floor(math.log10(abs(value))) + 1
-        raise ValueError(
-            f"{where} must be {rule.rule}, got an integer of about {digits:,} digits"
-        ) from None
+        # str() of an integer past 4,300 digits is itself an error: count those by log10
+        big = abs(int(value))
+        digits = len(str(big)) if big.bit_length() <= 14_000 else math.floor(math.log10(big)) + 1
+        raise ValueError(f"{where} must be {rule.rule}, got a {digits:,}-digit integer") from None
     if math.isnan(x) or (math.isinf(x) and not rule.allow_inf):
         raise ValueError(f"{where} must be a finite number, got {cut(value)}")
     if not rule.admits(x):

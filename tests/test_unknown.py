@@ -348,6 +348,6 @@ def test_compare_unknown_drives_the_grid_field_with_the_grid_map():
 def test_a_sense_radius_of_5001_digits_is_refused_by_its_size():
     """Past 4,300 digits Python's str() of an integer raises its own ValueError (with advice
     about sys.set_int_max_str_digits): the message must say the number's size instead."""
-    with pytest.raises(InputError, match=r"sense_radius must be .*about 5,001 digits") as e:
+    with pytest.raises(InputError, match=r"sense_radius must be .*a 5,001-digit integer") as e:
         apf.run_grid("key_door", trials=1, map="unknown", sense_radius=10**5000)
     assert "set_int_max_str_digits" not in str(e.value)

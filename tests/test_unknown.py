@@ -370,3 +370,11 @@ def test_the_run_summary_says_the_map_was_unknown_and_what_was_found(capsys, tmp
     assert main(["run", "u_trap", "--trials", "5"]) == 0  # a known map: neither line
     known = capsys.readouterr().out
     assert "map unknown" not in known and "map learned" not in known
+
+
+def test_a_sense_radius_of_5001_digits_is_refused_by_its_size():
+    """Past 4,300 digits Python's str() of an integer raises its own ValueError (with advice
+    about sys.set_int_max_str_digits): the message must say the number's size instead."""
+    with pytest.raises(InputError, match=r"sense_radius must be .*a 5,001-digit integer") as e:
+        apf.run_grid("key_door", trials=1, map="unknown", sense_radius=10**5000)
+    assert "set_int_max_str_digits" not in str(e.value)

@@ -121,6 +121,14 @@ def believed_model(world: World, known: np.ndarray) -> TabularModel:
     return maze_model(believed_world(world, known))
 
 
+def believed_field(world: World, known: np.ndarray) -> np.ndarray:
+    """The untouched field the agent starts from with the cells ``known`` known: the full
+    field (eqs. 5-7) of [`believed_model`][apf_robot.grid.belief.believed_model], with the
+    world's ``[field]`` parameters. ``(n_states,)`` float64."""
+    f = world.table("field")
+    return F.potential(believed_model(world, known), f.rho0, f.quadratic_radius)
+
+
 def _check_known(world: World, known: object) -> np.ndarray:
     if (
         not isinstance(known, np.ndarray)
@@ -398,7 +406,7 @@ class Belief:
         rows, cols = self.known.shape
         if not (0 <= row < rows and 0 <= col < cols):
             raise ArgumentError(f"({row}, {col}) is outside the {rows}x{cols} map")
-        found = np.empty(sensing.found_size(radius), dtype=np.int64)
+        found = np.empty(sensing.found_size(radius, self.known.shape), dtype=np.int64)
         n = sensing.sense(self.opaque, self.known, row, col, radius, found)
         return self._reveal(found, n)
 
@@ -453,7 +461,7 @@ def believe(world: World, known: np.ndarray | None = None) -> Belief:
     rho0 = float(world.param("field", "rho0"))
     d = float(world.param("field", "quadratic_radius"))
     truth = maze_model(world)
-    u = F.potential(believed_model(world, known), rho0, d)
+    u = believed_field(world, known)
     space = truth.grid_space
     return Belief(
         world,
@@ -490,12 +498,6 @@ class Unknown:
     radius: int
     offsets: Offsets
     gain: float
-
-    def start_field(self, world: World) -> np.ndarray:
-        """The field the agent starts from: the full field of the believed model
-        (`believed_model` of `known`, the world's ``[field]`` parameters)."""
-        f = world.table("field")
-        return F.potential(believed_model(world, self.known), f.rho0, f.quadratic_radius)
 
 
 def unknown_run(world: World, truth: TabularModel, known: np.ndarray | None = None) -> Unknown:

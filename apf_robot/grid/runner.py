@@ -326,7 +326,7 @@ def run_waterflow(
     ``unknown`` (`apf_robot.grid.belief.unknown_run`) runs in a world the agent does not
     know: it senses before each decision and updates its field locally
     (`apf_robot.grid.kernels.waterflow_unknown_block`); ``field`` is then the believed
-    field (`apf_robot.grid.belief.Unknown.start_field`). Each simulation has its own known
+    field (`apf_robot.grid.belief.believed_field`). Each simulation has its own known
     cells, a ``(rows, cols)`` bool map, in the memory budget.
     """
     if observer is not None and simulations != 1:
@@ -361,7 +361,9 @@ def run_waterflow(
     if unknown is not None:
         space = model.grid_space
         o = unknown.offsets
-        found = np.zeros((simulations, found_size(unknown.radius)), dtype=np.int64)
+        found = np.zeros(
+            (simulations, found_size(unknown.radius, unknown.known.shape)), dtype=np.int64
+        )
         before += (
             np.ascontiguousarray(unknown.opaque), unknown.sources, known, space.planes,
             space.rows, space.cols, unknown.radius, o.dplane, o.drow, o.dcol, o.weight,
@@ -427,7 +429,7 @@ def _observed(
         known_map = known[0]
         space = model.grid_space
         o = unknown.offsets
-        found = np.zeros(found_size(unknown.radius), dtype=np.int64)
+        found = np.zeros(found_size(unknown.radius, unknown.known.shape), dtype=np.int64)
         told = getattr(observer, "discovered", None)  # optional: what the agent believes
         if told is not None:
             told(known_map)  # what it believes at the start

@@ -21,13 +21,13 @@ from apf_robot import engine as E
 from apf_robot import params as P
 from apf_robot.budget import check_world
 from apf_robot.errors import ArgumentError
-from apf_robot.files.fields import load_field, read_field, world_identity
+from apf_robot.files.fields import read_field, world_identity
 from apf_robot.files.results import header
 from apf_robot.grid.belief import believed_field, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
-from apf_robot.messages import cut
+from apf_robot.messages import cut, cut_path
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
 from apf_robot.method.potentials import Potentials
@@ -122,7 +122,14 @@ def _start_field(
                 f"the model {model.name!r} has none (it is not a grid); pass the field as an "
                 f"array of shape ({n},)"
             )
-        field = load_field(field, name, model.space, identity)
+        path = field
+        field, remembered = read_field(path, name, model.space, identity)
+        if remembered is not None:  # a map is memory too: never dropped without a word
+            raise ArgumentError(
+                f"field={cut_path(path)}: remembers a map learned with "
+                "map='unknown' (field format 3); run with map='unknown', or learn the field "
+                "on the known map"
+            )
     if isinstance(field, Potentials):
         if field.shape != (n,):
             raise ArgumentError(
@@ -565,6 +572,11 @@ def run_robot(
     if model is None:
         check_world(world)
         model = maze_model(world)
+    if is_unknown(world) and isinstance(field, str | Path):  # read once, with its map
+        field, remembered = read_field(
+            field, world.name, model.grid_space, world_identity(world.cells)
+        )
+        known = remembered if known is None else known
     start, field_file = _start_field(
         field,
         world.name,

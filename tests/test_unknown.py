@@ -378,3 +378,26 @@ def test_a_sense_radius_of_5001_digits_is_refused_by_its_size():
     with pytest.raises(InputError, match=r"sense_radius must be .*a 5,001-digit integer") as e:
         apf.run_grid("key_door", trials=1, map="unknown", sense_radius=10**5000)
     assert "set_int_max_str_digits" not in str(e.value)
+
+
+def test_a_field_that_remembers_a_map_is_not_dropped_on_a_known_map(capsys, tmp_path):
+    """A format-3 file holds the map learned with the field: a run on the known map would
+    lose it, so it is refused (exit 2, one line), and the robot reads it as the grid does."""
+    from apf_robot.runs import run_robot
+
+    world = apf.load_world("u_trap")
+    first = run_grid(world, trials=3, seed=0, map="unknown")
+    path = tmp_path / "f.npz"
+    space, ident = maze_space(world), world_identity(world.cells)
+    save_field(path, world.name, space, first.result.learned()[0], ident, first.result.known[0])
+    with pytest.raises(ArgumentError, match="remembers a map learned with map='unknown'"):
+        run_grid(world, trials=1, field=path)
+    with pytest.raises(ArgumentError, match="remembers a map"):
+        run_robot(world, trials=1, field=path)
+    assert main(["run", "u_trap", "--trials", "1", "--load-field", str(path), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "add --map unknown" in err
+    # with the map unknown the robot starts from what the file remembers, as the grid does
+    robot = run_robot(world, trials=1, field=path, map="unknown")
+    grid = run_grid(world, trials=1, field=path, map="unknown")
+    assert robot.trials[0].discovered == grid.result.discovered[0, 0]

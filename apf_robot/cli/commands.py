@@ -31,6 +31,7 @@ from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
+from apf_robot.messages import cut_path
 from apf_robot.messages import one_line as shown
 from apf_robot.overrides import override, with_lidar
 from apf_robot.runs import (
@@ -205,6 +206,11 @@ def cmd_run(args) -> int:
     start = known = None
     if args.load_field:  # with what it remembers of a map the agent did not know (format 3)
         start, known = read_field(args.load_field, world.name, space, identity)
+        if known is not None and not unknown:  # a map is memory too: never dropped silently
+            raise UsageError(
+                f"--load-field {cut_path(args.load_field)}: remembers a map learned with --map "
+                "unknown (field format 3); add --map unknown, or learn the field on the known map"
+            )
     model, start, _ = prepare(world, start)  # the field file is read once, here
     desc = f"{world.name} (robot)" if robot else world.name
     with (

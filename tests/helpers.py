@@ -3,6 +3,7 @@
 import os
 import stat
 import textwrap
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -74,3 +75,29 @@ def model_by_hand(world):
                     nxt[s, a] = index(tr, tc, tp) if ok else s
                     blocked[s, a] = not ok
     return nxt, blocked
+
+
+def bfs(cells: np.ndarray) -> int:
+    """A breadth-first search written here, independent of the package: the fewest moves
+    from S to G over (row, col, has_key): doors open only with the key, and
+    in a world with a key the goal counts only with it."""
+    start = tuple(np.argwhere(cells == "S")[0])
+    keyed = bool((cells == "K").any())
+    queue = deque([(start[0], start[1], 0, 0)])
+    seen = {(start[0], start[1], 0)}
+    while queue:
+        r, c, k, d = queue.popleft()
+        if cells[r, c] == "G" and (k or not keyed):
+            return d
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            nr, nc = r + dr, c + dc
+            if not (0 <= nr < cells.shape[0] and 0 <= nc < cells.shape[1]):
+                continue
+            ch = cells[nr, nc]
+            if ch == "#" or (ch == "D" and not k):
+                continue
+            nk = 1 if ch == "K" else k
+            if (nr, nc, nk) not in seen:
+                seen.add((nr, nc, nk))
+                queue.append((nr, nc, nk, d + 1))
+    raise AssertionError("no path")

@@ -4,8 +4,6 @@ Numbers come from the paper (section 3); the optimum from a breadth-first search
 here, over the map picture alone, independent of the package's model and field.
 """
 
-from collections import deque
-
 import numpy as np
 import pytest
 
@@ -17,6 +15,7 @@ from apf_robot.maze.world import load_world
 from apf_robot.method.field import potential
 from apf_robot.method.model import shortest_path_length
 from apf_robot.outcomes import converged_trial
+from tests.helpers import bfs
 
 
 @pytest.fixture(scope="module")
@@ -27,29 +26,6 @@ def world():
 @pytest.fixture(scope="module")
 def model(world):
     return maze_model(world)
-
-
-def bfs_key_door(cells: np.ndarray) -> int:
-    """Fewest moves S -> K -> G over (row, col, has_key), doors open only with the key."""
-    start = tuple(np.argwhere(cells == "S")[0])
-    queue = deque([(start[0], start[1], 0, 0)])
-    seen = {(start[0], start[1], 0)}
-    while queue:
-        r, c, k, d = queue.popleft()
-        if cells[r, c] == "G" and k:
-            return d
-        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            nr, nc = r + dr, c + dc
-            if not (0 <= nr < cells.shape[0] and 0 <= nc < cells.shape[1]):
-                continue
-            ch = cells[nr, nc]
-            if ch == "#" or (ch == "D" and not k):
-                continue
-            nk = 1 if ch == "K" else k
-            if (nr, nc, nk) not in seen:
-                seen.add((nr, nc, nk))
-                queue.append((nr, nc, nk, d + 1))
-    raise AssertionError("no path")
 
 
 def test_size_and_states(world, model):
@@ -79,7 +55,7 @@ def test_goal_position(world, model):
 
 
 def test_optimal_path_is_83(world, model):
-    assert bfs_key_door(world.cells) == 83
+    assert bfs(world.cells) == 83
     assert shortest_path_length(model) == 83
 
 

@@ -2,7 +2,6 @@
 with ``map = "unknown"`` on the grid. Optima come from a breadth-first search written here."""
 
 import json
-from collections import deque
 
 import numpy as np
 import pytest
@@ -18,32 +17,7 @@ from apf_robot.maze.model import maze_space
 from apf_robot.method.model import shortest_path_length
 from apf_robot.method.potentials import Potentials
 from apf_robot.runs import run_grid
-from tests.helpers import world_from
-
-
-def bfs(cells: np.ndarray) -> int:
-    """Fewest moves from S to G over (row, col, has_key): doors open only with the key, and
-    in a world with a key the goal counts only with it."""
-    start = tuple(np.argwhere(cells == "S")[0])
-    keyed = bool((cells == "K").any())
-    queue = deque([(start[0], start[1], 0, 0)])
-    seen = {(start[0], start[1], 0)}
-    while queue:
-        r, c, k, d = queue.popleft()
-        if cells[r, c] == "G" and (k or not keyed):
-            return d
-        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            nr, nc = r + dr, c + dc
-            if not (0 <= nr < cells.shape[0] and 0 <= nc < cells.shape[1]):
-                continue
-            ch = cells[nr, nc]
-            if ch == "#" or (ch == "D" and not k):
-                continue
-            nk = 1 if ch == "K" else k
-            if (nr, nc, nk) not in seen:
-                seen.add((nr, nc, nk))
-                queue.append((nr, nc, nk, d + 1))
-    raise AssertionError("no path")
+from tests.helpers import bfs, world_from
 
 
 def test_key_door_unknown_reaches_every_trial_and_settles_on_83(capsys, tmp_path):

@@ -29,12 +29,13 @@ import numpy as np
 
 from apf_robot import params as P
 from apf_robot.files.results import header
+from apf_robot.grid.belief import is_unknown, unknown_run
 from apf_robot.grid.runner import run_waterflow
 from apf_robot.maze.world import World
 from apf_robot.method.potentials import Potentials
 from apf_robot.outcomes import OUTCOMES, REACHED
 from apf_robot.robot.trial import MAXIMA, robot_counts
-from apf_robot.runs import decision_agreement, prepare
+from apf_robot.runs import decision_agreement, knowledge_parameters, prepare
 
 LEVELS = tuple(P.NOISE_LEVELS)
 WITHIN = 0.10  # "within 10 % of the optimum"
@@ -48,8 +49,11 @@ def _robot_task(
     seed: int,
     simulation: int,
     max_steps: int,
+    known: np.ndarray | None = None,
 ) -> list:
-    """One robot simulation; the trials without their poses (kept small for the pipe)."""
+    """One robot simulation; the trials without their poses (kept small for the pipe).
+    ``known``: on an unknown map, the cells known at the start (the grid's learned map for a
+    transfer; None: the border)."""
     from apf_robot.robot.loop import run_continuous
 
     run = run_continuous(
@@ -60,6 +64,7 @@ def _robot_task(
         seed=seed,
         simulation=simulation,
         noise=noise,
+        known=known,
     )
     return run.trials
 
@@ -149,6 +154,7 @@ class Study:
                     )
                 },
                 **({"lidar": dict(self.world.params["lidar"])} if self.world.has_lidar else {}),
+                "knowledge": knowledge_parameters(self.world),
             },
         )
         doc.update(
@@ -190,8 +196,11 @@ def study(
     """Run the study (see the module docstring). ``progress(level, done, total)`` is called
     as each robot simulation finishes (``done`` counts that level's finished tasks)."""
     t0 = time.perf_counter()
-    model, start, optimal = prepare(world)
+    model, start, optimal = prepare(world)  # on an unknown map, the believed field
     fill = world.param("planner", "fill_speed")
+    # on a map the agent does not know, the grid senses as it goes, and a transfer starts
+    # from the map its simulation learned with the field (the robots too)
+    unknown = unknown_run(world, model) if is_unknown(world) else None
     # the grid, once for every level: learning from scratch, then transfer of its fields
     grid = run_waterflow(
         model,
@@ -202,7 +211,9 @@ def study(
         seed=seed,
         fill_speed=fill,
         record_paths=True,
+        unknown=unknown,
     )
+    learned_maps = grid.known  # (simulations, rows, cols) on an unknown map, else None
     grid_transfer = run_waterflow(
         model,
         grid.learned(),  # overflow-free: a field beyond float64 transfers as it is
@@ -212,6 +223,8 @@ def study(
         seed=seed,
         fill_speed=fill,
         record_paths=True,
+        unknown=unknown,
+        known=learned_maps,
     )
     tasks = [
         _Task(level, kind, i)
@@ -235,6 +248,7 @@ def study(
             seed,
             task.simulation,
             max_steps,
+            None if learned_maps is None else learned_maps[task.simulation],
         )
 
     def done(task: _Task, trials_out: list) -> None:

@@ -131,6 +131,7 @@ def test_rows_of_every_method(tmp_path, capsys):
         "simulations",
         "trials",
         "optimal_steps",
+        "knowledge",
         "methods",
     }
     assert (doc["world"], doc["seed"], doc["simulations"], doc["trials"]) == ("u_trap", 2, 4, 12)

@@ -234,8 +234,6 @@ def test_baselines_unknown_leave_out_plain_descent(capsys, tmp_path):
     methods = [m["method"] for m in json.loads(out.read_text())["methods"]]
     assert "plain_apf" not in methods and methods[0] == "waterflow"
     assert json.loads(out.read_text())["knowledge"] == {"map": "unknown", "sense_radius": 1}
-    assert main(["study", "key_door", "--map", "unknown", "--quiet"]) == 2
-    assert "does not pass the maps learned on the grid" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("knowledge", [[], ["--map", "unknown"]])
@@ -375,3 +373,41 @@ def test_a_field_that_remembers_a_map_is_not_dropped_on_a_known_map(capsys, tmp_
     robot = run_robot(world, trials=1, field=path, map="unknown")
     grid = run_grid(world, trials=1, field=path, map="unknown")
     assert robot.trials[0].discovered == grid.result.discovered[0, 0]
+
+
+def test_the_study_runs_unknown_and_its_transfer_starts_from_the_grid_map(tmp_path):
+    """study --map unknown: every robot senses as the grid does (no lidar), so at no noise
+    its decisions are the grid's; the transfer's first trial starts from the map the grid
+    learned, so it discovers less than a learning run's first trial."""
+    from apf_robot.overrides import override
+    from apf_robot.study import study
+
+    world = override(apf.load_world("u_trap"), map="unknown")
+    doc = study(world, levels=("none",), trials=5, simulations=2, transfer_trials=2,
+                workers=1).to_dict()  # fmt: skip
+    assert doc["parameters"]["knowledge"] == {"map": "unknown", "sense_radius": 1}
+    (level,) = doc["levels"]
+    for kind in ("learning", "transfer"):
+        agreement = level[kind]["agreement"]
+        assert agreement["decisions_compared"] > 0 and agreement["fraction"] == 1.0, kind
+
+
+def test_a_batch_hands_its_learned_maps_on_with_its_fields():
+    """run_waterflow(known=...): each simulation starts from its own map (the study's grid
+    transfer); what a first run learned is not discovered again."""
+    from apf_robot.grid.runner import run_waterflow
+    from apf_robot.maze.model import maze_model
+    from apf_robot.overrides import override
+    from apf_robot.runs import world_field
+
+    world = override(apf.load_world("u_trap"), map="unknown")
+    model = maze_model(world)
+    unknown = B.unknown_run(world, model)
+    kw = dict(simulations=2, trials=3, max_steps=10_000, seed=0, unknown=unknown)
+    first = run_waterflow(model, world_field(world, model), **kw)
+    again = run_waterflow(model, first.learned(), known=first.known, **kw)
+    assert (first.discovered[:, 0] > 0).all()
+    # the learned route is known: its first trial senses only cells its own path adds
+    assert (again.discovered[:, 0] < first.discovered[:, 0] / 4).all()
+    with pytest.raises(ArgumentError, match="one map per simulation"):
+        run_waterflow(model, first.learned(), known=first.known[0], **kw)

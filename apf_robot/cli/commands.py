@@ -408,11 +408,6 @@ def cmd_study(args) -> int:
             {"the world file": input_file(args.world)},
         )
     world = override(load_world(args.world), map=args.map)
-    if is_unknown(world):
-        raise UsageError(
-            "--map unknown: the study does not pass the maps learned on the grid to its "
-            "robots yet; use run --mode continuous --map unknown, or compare"
-        )
     if args.lidar:
         world = with_lidar(world)
     if out is not None:

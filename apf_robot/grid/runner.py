@@ -31,7 +31,7 @@ import numpy as np
 
 from apf_robot import engine as E
 from apf_robot.budget import check_budget
-from apf_robot.errors import PotentialFault
+from apf_robot.errors import ArgumentError, PotentialFault
 from apf_robot.grid import kernels as K
 from apf_robot.grid.belief import Unknown, _reveal
 from apf_robot.grid.sensing import found_size, sense
@@ -304,6 +304,7 @@ def run_waterflow(
     engine: E.Engine = "auto",
     parallel: bool = True,
     unknown: Unknown | None = None,
+    known: np.ndarray | None = None,
 ) -> BatchResult:
     """``simulations`` water-flow simulations of ``trials`` trials each.
 
@@ -327,7 +328,9 @@ def run_waterflow(
     know: it senses before each decision and updates its field locally
     (`apf_robot.grid.kernels.waterflow_unknown_block`); ``field`` is then the believed
     field (`apf_robot.grid.belief.believed_field`). Each simulation has its own known
-    cells, a ``(rows, cols)`` bool map, in the memory budget.
+    cells, a ``(rows, cols)`` bool map, in the memory budget: ``unknown.known`` at the start,
+    or ``known``, ``(simulations, rows, cols)`` bool, one map per simulation (the maps a
+    batch learned, handed on with its fields as the study's transfer does).
     """
     if observer is not None and simulations != 1:
         raise ValueError("an observer follows one simulation; run simulations=1")
@@ -336,8 +339,15 @@ def run_waterflow(
     pots = start_potentials(field, simulations, model.n_states)
     rngs = seeding.streams(seed, simulations, seeding.PLANNER)
     limits = _limits(trials, max_steps, test_step_limit)
-    known = None
-    if unknown is not None:
+    if known is not None:
+        shape = (simulations, *unknown.known.shape) if unknown is not None else None
+        if shape is None or np.shape(known) != shape or np.asarray(known).dtype != bool:
+            raise ArgumentError(
+                f"known: must be a bool array of shape {shape} (one map per simulation) "
+                "with unknown given"
+            )
+        known = np.array(known)
+    elif unknown is not None:
         known = np.array(np.broadcast_to(unknown.known, (simulations, *unknown.known.shape)))
     if observer is not None:
         steps, reached, collisions, raised, failed, paths, n, found = _observed(

@@ -71,11 +71,7 @@ def border(shape: tuple[int, int]) -> np.ndarray:
 
 def opaque_cells(world: World) -> np.ndarray:
     """``(rows, cols)`` bool: the cells that block sight, walls and doors (lava does not)."""
-    lava = np.zeros(world.shape, dtype=bool)
-    if world.lava:
-        lr, lc = np.array(world.lava).T
-        lava[lr, lc] = True
-    opaque: np.ndarray = (world.walls & ~lava) | world.door_mask
+    opaque: np.ndarray = (world.walls & ~world.lava_mask) | world.door_mask
     return opaque
 
 

@@ -65,10 +65,7 @@ def maze_model(world: World) -> TabularModel:
     n = space.n
     itype = np.int32 if n < 2**31 else np.int64
 
-    lava = np.zeros(world.shape, dtype=bool)
-    if world.lava:
-        lr, lc = np.array(world.lava).T
-        lava[lr, lc] = True
+    lava = world.lava_mask
     obstacle3 = np.empty(space.shape, dtype=bool)
     obstacle3[:] = world.walls & ~lava
     obstacle3[0] |= world.door_mask  # doors block only the keyless plane

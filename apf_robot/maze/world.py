@@ -130,6 +130,16 @@ class World:
         return mask
 
     @property
+    def lava_mask(self) -> np.ndarray:
+        """``(rows, cols)`` bool, True on lava cells (``lava``, from MiniGrid; the ``cells``
+        keep them as walls)."""
+        mask = np.zeros(self.cells.shape, dtype=bool)
+        if self.lava:
+            r, c = np.array(self.lava).T
+            mask[r, c] = True
+        return mask
+
+    @property
     def lidar(self) -> P.LidarParams | None:
         """The ``[lidar]`` table as `apf_robot.params.LidarParams`, or None when the
         world has no lidar (no ``[lidar]`` table: ``params["lidar"]`` then holds the

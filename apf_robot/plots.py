@@ -37,7 +37,10 @@ def learning_curves(
     over simulations as a line and its quartiles as a band, on a log scale. ``reached`` is
     the share (0..1) of each method's trials that reached the goal, shown in the legend (a
     short trial that stopped short of the goal is not a good one); a method whose trials
-    mostly miss it is drawn dotted. ``optimal`` is drawn as a dashed black line.
+    mostly miss it is drawn dotted. ``optimal`` is drawn as a dashed black line underneath
+    the methods, and each method has its own marker at staggered trials, so a method that
+    sits on the optimum in every trial (D* Lite on a known map) or on another method's
+    curve stays visible.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -52,9 +55,24 @@ def learning_curves(
         label = f"{method} ({100 * reached[method]:.0f} % of trials reach the goal)"
         ax.fill_between(trial, q1, q3, color=colour, alpha=0.2, lw=0)
         ls = "-" if reached[method] >= 0.5 else ":"
-        ax.plot(trial, med, color=colour, lw=1.5, ls=ls, label=label)
+        n, m = len(steps), s.shape[1]
+        every = max(1, m // 8)
+        ax.plot(
+            trial,
+            med,
+            color=colour,
+            lw=1.5,
+            ls=ls,
+            label=label,
+            marker=MARKERS[k % len(MARKERS)],
+            ms=4,
+            markevery=(k * every // max(1, n) % every, every),
+            zorder=2 + k,
+        )
     if optimal is not None:
-        ax.axhline(optimal, color="k", ls="--", lw=0.9, label=f"optimal ({optimal} steps)")
+        ax.axhline(
+            optimal, color="k", ls="--", lw=0.9, label=f"optimal ({optimal} steps)", zorder=1
+        )
     ax.set_yscale("log")
     ax.set_xlabel("trial")
     ax.set_ylabel("steps (median; band: quartiles)")

@@ -308,7 +308,11 @@ class EstimatorParams:
         doc="particle only: distances to the nearest obstacle are capped at this",
     )
     max_beams: int = setting(
-        60, 1, 100_000, integer=True, doc="particle only: beams of each scan the filter uses"
+        60,
+        1,
+        100_000,
+        integer=True,
+        doc="particle only: beams of each scan the filter uses (at most [lidar] beams)",
     )
     update_min_d: float = setting(
         0.25,
@@ -605,9 +609,18 @@ def build(cls: type, values: dict[str, Any]) -> Any:
     return cls(**{k: int(v) if keys[k][1].integer else v for k, v in values.items() if k in keys})
 
 
-def estimator_problem(kind: str, measurement: str, has_lidar: bool) -> str | None:
+def estimator_problem(
+    kind: str,
+    measurement: str,
+    has_lidar: bool,
+    *,
+    max_beams: int = 1,
+    beams: int = 1,
+    dropout: float = 0.0,
+) -> str | None:
     """Why ``[estimator] kind`` and ``measurement`` cannot run together (a world with a
-    lidar or without), as a clause naming the fix; None when they can."""
+    lidar or without; with lidar measurements, the filter's ``max_beams`` against the
+    lidar's ``beams`` and its ``dropout``), as a clause naming the fix; None when they can."""
     if measurement == "lidar" and not has_lidar:
         return (
             '[estimator] measurement = "lidar" needs a [lidar] table; add one (its '
@@ -622,6 +635,18 @@ def estimator_problem(kind: str, measurement: str, has_lidar: bool) -> str | Non
         return (
             '[estimator] kind = "particle" matches lidar scans against the map; '
             'set measurement = "lidar" (and give the world a [lidar] table)'
+        )
+    # the filter takes at most the scan's beams, and a lidar that never returns leaves it
+    # on odometry alone: both would run, silently, as something other than what was asked
+    if measurement == "lidar" and max_beams > beams:
+        return (
+            f"[estimator] max_beams ({max_beams}) exceeds the [lidar]'s {beams} beams; "
+            f"lower max_beams to {beams} or less, or raise [lidar] beams"
+        )
+    if measurement == "lidar" and dropout >= 1:
+        return (
+            '[lidar] dropout = 1 returns no beam, so measurement = "lidar" never corrects '
+            'the pose; lower dropout below 1, or use measurement = "pose"'
         )
     return None
 

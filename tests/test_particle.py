@@ -305,6 +305,15 @@ def test_a_noiseless_robot_reports_no_localisation_error():
         ('[estimator]\nmeasurement = "lidar"\nkind = "particle"\n', "needs a [lidar] table"),
         ('[lidar]\n[estimator]\nmeasurement = "lidar"\n', 'set kind = "particle"'),
         ('[lidar]\n[estimator]\nkind = "particle"\n', 'set measurement = "lidar"'),
+        (
+            '[lidar]\nbeams = 90\n[estimator]\nkind = "particle"\nmeasurement = "lidar"\n'
+            "max_beams = 91\n",
+            "max_beams (91) exceeds the [lidar]'s 90 beams",
+        ),
+        (
+            '[lidar]\ndropout = 1\n[estimator]\nkind = "particle"\nmeasurement = "lidar"\n',
+            "[lidar] dropout = 1 returns no beam",
+        ),
     ],
 )
 def test_estimator_and_measurement_that_cannot_run_together_are_refused(make_world, extra, says):
@@ -322,6 +331,18 @@ def test_run_continuous_refuses_an_ekf_on_the_lidar_before_any_work():
             w, potential(model), trials=1, max_steps=10, seed=0, model=model,
             estimator=EstimatorParams(measurement="lidar"),
         )  # fmt: skip
+
+
+def test_run_continuous_refuses_more_filter_beams_than_the_lidar_has():
+    w = load_world("u_trap").with_params(lidar={"beams": 90})
+    model = maze_model(w)
+    est = EstimatorParams(kind="particle", measurement="lidar", max_beams=91)
+    with pytest.raises(InputError, match=re.escape("max_beams (91) exceeds the [lidar]'s 90")):
+        run_continuous(w, potential(model), trials=1, max_steps=10, seed=0, model=model,
+                       estimator=est)  # fmt: skip
+    # 90 of 90 is allowed: the check is "more than", not "as many as"
+    est = EstimatorParams(kind="particle", measurement="lidar", max_beams=90, particles=50)
+    run_continuous(w, potential(model), trials=1, max_steps=10, seed=0, model=model, estimator=est)
 
 
 def test_a_likelihood_field_beyond_the_memory_budget_is_refused_before_it_is_built(

@@ -464,7 +464,15 @@ def _check_knowledge(source: str, params: dict[str, dict[str, Any]]) -> None:
 
 def _check_estimator(source: str, params: dict[str, dict[str, Any]], has_lidar: bool) -> None:
     est = params["estimator"]
-    problem = P.estimator_problem(est["kind"], est["measurement"], has_lidar)
+    lidar = params["lidar"]
+    problem = P.estimator_problem(
+        est["kind"],
+        est["measurement"],
+        has_lidar,
+        max_beams=int(est["max_beams"]),
+        beams=int(lidar["beams"]),
+        dropout=float(lidar["dropout"]),
+    )
     if problem:
         raise WorldError(f"{source}: {problem}")
 

@@ -275,7 +275,14 @@ class _Loop:
         self.trial_no = 0  # 1-based once a trial runs
         self.rng = seeding.stream(seed, simulation, seeding.PLANNER)
         self.noise = Noise(noise, noise_seed, simulation)
-        problem = P.estimator_problem(estimator.kind, estimator.measurement, lidar is not None)
+        problem = P.estimator_problem(
+            estimator.kind,
+            estimator.measurement,
+            lidar is not None,
+            max_beams=estimator.max_beams,
+            beams=lidar.beams if lidar else 1,
+            dropout=lidar.dropout if lidar else 0.0,
+        )
         if problem:
             raise InputError(f"{world.name}: {problem}")
         self.lidar = Lidar(lidar, self.cworld, noise_seed, simulation) if lidar else None

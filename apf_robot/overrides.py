@@ -8,7 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 from apf_robot import params as P
-from apf_robot.errors import ParameterError
+from apf_robot.errors import ArgumentError, ParameterError
 from apf_robot.maze.world import World
 from apf_robot.messages import suggest
 
@@ -43,8 +43,23 @@ def with_lidar(world: World) -> World:
 
 def with_overrides(world: World, overrides: dict[str, Any], allowed: tuple[str, ...]) -> World:
     """``world`` with ``overrides`` (flat, by key name) applied, each key in a table of
-    ``allowed``; ``world`` itself when there are none."""
-    return world.with_params(**by_table(overrides, allowed)) if overrides else world
+    ``allowed``; ``world`` itself when there are none.
+
+    Raises:
+        ParameterError: a key of no table in ``allowed``.
+        ArgumentError: a ``[knowledge]`` key other than ``map`` (``sense_radius``, the
+            occupancy grid's) on a world whose map stays known, where it would be ignored.
+    """
+    if not overrides:
+        return world
+    out = world.with_params(**by_table(overrides, allowed))
+    idle = sorted(k for k in overrides if k != "map" and P.key_table().get(k) == "knowledge")
+    if idle and out.table("knowledge").map == "known":
+        raise ArgumentError(
+            f"{', '.join(idle)}: only a map the agent does not know is sensed, and "
+            f"{world.name}'s is known; give map='unknown' too, or leave {idle[0]} out"
+        )
+    return out
 
 
 def by_table(overrides: dict[str, Any], allowed: tuple[str, ...], context: str = ""):

@@ -285,7 +285,9 @@ def test_the_learned_map_settles_on_the_optimum():
 @pytest.mark.parametrize("knowledge", ["known", "unknown"])
 def test_numba_and_python_copies_are_equal_bit_for_bit(knowledge):
     world = maze_world(21, 25, seed=5)
-    kw = dict(trials=4, knowledge=knowledge, sense_radius=2)
+    kw: dict = dict(trials=4, knowledge=knowledge)
+    if knowledge == "unknown":  # a known map senses nothing, and a radius there is refused
+        kw["sense_radius"] = 2
     py, nb = dstar(world, engine="python", **kw), dstar(world, engine="numba", **kw)
     assert py.engine == "python" and nb.engine == "numba"
     for name in ("steps", "raised", "collisions", "discovered", "obstacles_found", "known"):

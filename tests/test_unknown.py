@@ -352,6 +352,21 @@ def test_a_sense_radius_of_5001_digits_is_refused_by_its_size():
     assert "set_int_max_str_digits" not in str(e.value)
 
 
+def test_a_sense_radius_on_a_known_map_is_refused_not_ignored():
+    """On a known map nothing is sensed, so a sense_radius (or an occupancy-grid key) given
+    as an argument would change nothing: refused, naming the fix, on the grid and the robot."""
+    with pytest.raises(ArgumentError, match=r"sense_radius: .*give map='unknown' too") as e:
+        apf.run_grid("u_trap", trials=1, sense_radius=3)
+    assert "\n" not in str(e.value)
+    with pytest.raises(ArgumentError, match=r"prob_hit, sense_radius: only a map"):
+        apf.run_robot("u_trap", trials=1, max_steps=10, sense_radius=3, prob_hit=0.8)
+    with pytest.raises(ArgumentError, match=r"sense_radius"):
+        apf.run_grid("u_trap", trials=1, map="known", sense_radius=3)
+    # map alone, or with the radius on an unknown map, runs
+    assert apf.run_grid("u_trap", trials=1, map="known").result.reached.all()
+    assert apf.run_grid("u_trap", trials=1, map="unknown", sense_radius=3).result.reached.all()
+
+
 def test_a_field_that_remembers_a_map_is_not_dropped_on_a_known_map(capsys, tmp_path):
     """A format-3 file holds the map learned with the field: a run on the known map would
     lose it, so it is refused (exit 2, one line), and the robot reads it as the grid does."""

@@ -696,8 +696,12 @@ def check(table: str, key: str, value: Any) -> float:
     where = f"[{table}] {key}"
     if rule.choices:
         if not isinstance(value, str) or value not in rule.choices:
-            got = repr(value) if len(repr(value)) <= 30 else type(value).__name__
-            raise ValueError(f"{where} must be {rule.rule}, got {got}")
+            # the value itself, cut to one short line: a long word is still shown (and a
+            # near miss suggested), another type is named with its value
+            got = cut(value) if isinstance(value, str) else f"{type(value).__name__} {cut(value)}"
+            word = isinstance(value, str) and len(value) <= 100  # difflib is quadratic
+            hint = suggest(value, rule.choices, "") if word else ""
+            raise ValueError(f"{where} must be {rule.rule}, got {got}{'; ' + hint if hint else ''}")
         return value  # type: ignore[return-value]
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"{where} must be a number, not {type(value).__name__} ({cut(value)})")

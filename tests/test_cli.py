@@ -66,7 +66,7 @@ BAD_WORLDS = [
     (
         OK,
         "[estimator]\nkind = 1",
-        '[estimator] kind must be one of "ekf", "constant_gain", "particle", got 1',
+        '[estimator] kind must be one of "ekf", "constant_gain", "particle", got int 1',
     ),
     (OK, "[robot]\nmass = 5e-324", "[robot] mass must be in [0.01, 10000], got 5e-324"),
     (OK, "[robot]\nradius = 1e-300", "[robot] radius must be in [0.005, 10], got 1e-300"),

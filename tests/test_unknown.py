@@ -2,6 +2,7 @@
 with ``map = "unknown"`` on the grid. Optima come from a breadth-first search written here."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -350,6 +351,21 @@ def test_a_sense_radius_of_5001_digits_is_refused_by_its_size():
     with pytest.raises(InputError, match=r"sense_radius must be .*a 5,001-digit integer") as e:
         apf.run_grid("key_door", trials=1, map="unknown", sense_radius=10**5000)
     assert "set_int_max_str_digits" not in str(e.value)
+
+
+@pytest.mark.parametrize(
+    "value, says",
+    [
+        ("x" * 40, "got 'xxxxxxxxxxxxxxxxxxxx"),  # a long word is shown, not called "str"
+        ("unknwn", "got 'unknwn'; did you mean 'unknown'?"),
+        (3, "got int 3"),
+        (["known"] * 100, "got list ['known', 'known'"),
+    ],
+)
+def test_a_bad_map_value_is_shown_in_the_message(value, says):
+    with pytest.raises(InputError, match=re.escape(says)) as e:
+        apf.run_grid("u_trap", trials=1, map=value)
+    assert "\n" not in str(e.value) and len(str(e.value)) < 250
 
 
 def test_a_sense_radius_on_a_known_map_is_refused_not_ignored():

@@ -368,6 +368,28 @@ def test_a_likelihood_field_beyond_the_memory_budget_is_refused_before_it_is_bui
     assert said.startswith(str(w.source)) and "\n" not in said
 
 
+def test_compare_refuses_a_likelihood_field_beyond_the_budget_before_the_grid_runs(
+    monkeypatch,
+):
+    """The same 97.2 MB field, asked for by ``compare``: refused before its grid run (which
+    would otherwise learn for nothing first)."""
+    from collections import OrderedDict
+
+    from apf_robot.errors import BudgetError
+    from apf_robot.runs import compare
+
+    monkeypatch.setattr(pf, "_CACHE", OrderedDict())
+    monkeypatch.setenv("APF_ROBOT_MEMORY_GB", "0.01")
+    w = load_world("key_door").with_params(
+        lidar={"beams": 90}, estimator={"kind": "particle", "measurement": "lidar"}
+    )
+    ran = []
+    monkeypatch.setattr("apf_robot.runs.run_grid", lambda *a, **k: ran.append(1))
+    with pytest.raises(BudgetError, match=r"likelihood field \(540 x 600 cells.*97.2 MB") as e:
+        compare(w, trials=1, max_steps=10)
+    assert not ran and str(e.value).startswith(str(w.source))
+
+
 def test_a_lidar_robots_recording_shows_the_cloud_and_the_error(tmp_path):
     pytest.importorskip("rerun")
     from rerun.chunk import RrdReader

@@ -86,6 +86,15 @@ def _segments(geom: shapely.Geometry) -> list[Segment]:
     return out
 
 
+def world_size(world: World, cell_size: float) -> tuple[float, float]:
+    """``(width, height)`` in metres of ``world``'s continuous world with cells of
+    ``cell_size`` metres (an occupancy map's own extent), without building its geometry."""
+    if world.occupancy is not None:
+        return world.occupancy.size
+    rows, cols = world.shape
+    return cols * cell_size, rows * cell_size
+
+
 def build(world: World, cell_size: float) -> ContinuousWorld:
     """The continuous world of ``world`` with square cells of ``cell_size`` metres.
 
@@ -95,8 +104,7 @@ def build(world: World, cell_size: float) -> ContinuousWorld:
     frame = Frame(cell_size)
     if world.occupancy is not None:
         return _from_map(world, frame)
-    rows, cols = world.shape
-    w, h = cols * cell_size, rows * cell_size
+    w, h = world_size(world, cell_size)
     outside = shapely.box(-cell_size, -cell_size, w + cell_size, h + cell_size).difference(
         shapely.box(0, 0, w, h)
     )
@@ -119,7 +127,7 @@ def build(world: World, cell_size: float) -> ContinuousWorld:
 def _from_map(world: World, frame: Frame) -> ContinuousWorld:
     occ = world.occupancy
     assert occ is not None
-    w, h = occ.size
+    w, h = world_size(world, frame.cell_size)
     pad = max(frame.cell_size, 1.0)
     outside = shapely.box(-pad, -pad, w + pad, h + pad).difference(shapely.box(0, 0, w, h))
 

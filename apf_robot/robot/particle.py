@@ -153,6 +153,13 @@ def beam_log_p(d: np.ndarray, params: EstimatorParams, range_max: float) -> np.n
     return out
 
 
+def field_shape(size: tuple[float, float]) -> tuple[int, int]:
+    """``(rows, cols)`` of the likelihood field's raster over a map of ``size`` ``(width,
+    height)`` metres: cells of `FIELD_RES`, `FIELD_PAD` around."""
+    w, h = size
+    return math.ceil((h + 2 * FIELD_PAD) / FIELD_RES), math.ceil((w + 2 * FIELD_PAD) / FIELD_RES)
+
+
 def likelihood_field(
     cworld: ContinuousWorld, params: EstimatorParams, range_max: float, where: str = "world"
 ) -> LikelihoodField:
@@ -179,11 +186,9 @@ def likelihood_field(
     if key in _CACHE:
         _CACHE.move_to_end(key)
         return _CACHE[key]
-    w, h = cworld.size
     res = FIELD_RES
     x0, y0 = -FIELD_PAD, -FIELD_PAD
-    cols = math.ceil((w + 2 * FIELD_PAD) / res)
-    rows = math.ceil((h + 2 * FIELD_PAD) / res)
+    rows, cols = field_shape(cworld.size)
     check_likelihood_field(where, rows, cols)
     opened = distance_raster(obstacles, x0, y0, res, rows, cols)
     if cworld.door.is_empty:

@@ -203,7 +203,6 @@ class OccupancyGrid:
         self.hit, self.miss = logit(k.prob_hit), logit(k.prob_miss)
         self.lo, self.hi = logit(k.clamp_min), logit(k.clamp_max)
         self.threshold = logit(k.occupied_thresh)
-        self.scans = 0
 
     @property
     def probability(self) -> np.ndarray:
@@ -264,7 +263,6 @@ class OccupancyGrid:
         window[occ] += self.hit
         window[free] += self.miss
         np.clip(window, self.lo, self.hi, out=window)
-        self.scans += 1
         was = self.obstacle[r0 : r0 + h, c0 : c0 + w]
         new = (window > self.threshold) & ~was
         was |= new

@@ -468,8 +468,7 @@ class ParticleFilter:
         self.fresh = True  # the first scan is used whatever the motion
         self.slide_var = 0.0  # m^2 per axis: pushes since the last update
         self.doubt = 0.0  # m: odometry travelled while pressed since the last update
-        self.updates = 0
-        self.scans = 0  # scans offered
+        self.updates = 0  # scans used (the tests read it: the estimate is the scans')
 
     def update(
         self,
@@ -520,7 +519,6 @@ class ParticleFilter:
     def scan(self, ranges: np.ndarray, door_open: bool) -> bool:
         """Offer a scan (``(beams,)`` ranges, m); it is used if `due`. Returns whether
         the filter updated. ``door_open``: which map to match it against."""
-        self.scans += 1
         if not self.due():
             return False
         z = ranges[self.use]

@@ -442,7 +442,9 @@ def _interrupted_sweep(tmp_path, after_done: bool) -> tuple[int, str]:
     status and stderr. Every wait is bounded."""
     import threading
 
-    spec = write(tmp_path, f'worlds = ["big_maze"]\nseeds = {list(range(20))}\ntrials = 200')
+    # 200 tasks of about 2 s: far more than any wait below, so that on a loaded machine the
+    # sweep is still running when the signal comes (with 20 it once finished first, at load 9)
+    spec = write(tmp_path, f'worlds = ["big_maze"]\nseeds = {list(range(200))}\ntrials = 200')
     cmd = [sys.executable, "-c", "import sys; from apf_robot.cli import main; sys.exit(main())"]
     args = [*cmd, "sweep", str(spec), "--workers", "2", "--out", str(tmp_path / "r.csv")]
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))

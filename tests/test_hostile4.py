@@ -46,8 +46,16 @@ def test_a_sample_of_each_family_is_refused_in_one_line(case):
 
 @pytest.mark.slow
 def test_the_whole_corpus_holds():
-    failed = [(o.case.name, o.why, o.line) for o in map(run_case, CASES) if not o.ok]
-    assert not failed, failed
+    """The cases the sample above does not run, two child processes at a time (each case
+    has its own folder and port; most of a case's time is the child's start-up)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    sampled = {c.name for c in _sample()}
+    rest = [c for c in CASES if c.name not in sampled]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        outcomes = list(pool.map(run_case, rest))
+    failed = [(o.case.name, o.why, o.line) for o in outcomes if not o.ok]
+    assert len(outcomes) == len(CASES) - len(sampled) and not failed, failed
 
 
 # ------------------------------------------------------------- messages: one home, bounded

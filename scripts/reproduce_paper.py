@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -76,6 +77,7 @@ def write_baselines(out: Path, simulations: int, seed: int) -> None:
     from apf_robot.report import baselines_markdown
     from apf_robot.runs import prepare
 
+    load = os.getloadavg()[0]  # decisions/s depend on it: the table says it
     world = load_world("key_door")
     model, field, optimal = prepare(world)
     fp = world.table("field")
@@ -126,7 +128,8 @@ def write_baselines(out: Path, simulations: int, seed: int) -> None:
             f"`apf-robot baselines key_door --simulations {simulations} --seed {seed}`: "
             f"{simulations} simulations of {trials} trials, each trial limited to 10000 steps; "
             f"optimal path {optimal} steps. Steps are medians over simulations; decisions/s "
-            "are this machine's.",
+            f"are this machine's ({os.cpu_count()} cores, load average {load:.1f} when the "
+            "runs began: they scale with the share of a core each run had).",
             "",
             baselines_markdown(doc),
             "",

@@ -80,6 +80,27 @@ def _after_step(st, out, terminal, limits, start, nx, count, hits, lifts):
     return nx, count, hits, lifts
 
 
+def _water_step(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, u, st, out, vals, s,
+                count, hits, lifts):  # fmt: skip
+    """One decision of the water-flow method from ``s`` with the uniform number ``u``
+    ([`decide_scaled`][apf_robot.method.planner.decide_scaled]) and its bookkeeping (the
+    trial's collisions, raises and decisions; the trial's end, `_after_step`). Returns the
+    agent's state and counters after it and the state moved into, or ``-1`` on a fault
+    (``st[5]`` its status, ``st[6]`` the state), nothing counted."""
+    nx, action, up, status = decide_scaled(nxt, blk, terminal, mant, expo, n_actions, s, u, v, vals)
+    if status != OK:
+        st[5] = status
+        st[6] = s
+        return s, count, hits, lifts, -1
+    if blk[s * n_actions + action]:
+        hits += 1
+    if up:
+        lifts += 1
+    count += 1
+    s, count, hits, lifts = _after_step(st, out, terminal, limits, start, nx, count, hits, lifts)
+    return s, count, hits, lifts, nx
+
+
 def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, us, st, out, path,
                     vals):  # fmt: skip
     """The water-flow method: each decision is
@@ -90,23 +111,14 @@ def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v,
     record = st[7] != 0
     k = 0
     while k < len(us) and st[1] < trials:
-        nx, action, up, status = decide_scaled(
-            nxt, blk, terminal, mant, expo, n_actions, s, us[k], v, vals
-        )
-        if status != OK:
-            st[5] = status
-            st[6] = s
+        s, count, hits, lifts, nx = _water_step(nxt, blk, terminal, mant, expo, n_actions,
+                                                start, limits, v, us[k], st, out, vals, s,
+                                                count, hits, lifts)  # fmt: skip
+        if nx < 0:  # a fault: st[5] and st[6] say which, at which state
             break
         if record:
             path[k] = nx
         k += 1
-        if blk[s * n_actions + action]:
-            hits += 1
-        if up:
-            lifts += 1
-        count += 1
-        s, count, hits, lifts = _after_step(st, out, terminal, limits, start, nx, count, hits,
-                                            lifts)  # fmt: skip
     st[0], st[2], st[3], st[4] = s, count, hits, lifts
     return k
 
@@ -133,23 +145,14 @@ def waterflow_unknown_block(nxt, blk, terminal, mant, expo, n_actions, start, li
             st[8] += n
             st[9] += reveal(found, n, sources, mant, expo, planes, nrows, ncols, dplane, drow,
                             dcol, weight, gain)  # fmt: skip
-        nx, action, up, status = decide_scaled(
-            nxt, blk, terminal, mant, expo, n_actions, s, us[k], v, vals
-        )
-        if status != OK:
-            st[5] = status
-            st[6] = s
+        s, count, hits, lifts, nx = _water_step(nxt, blk, terminal, mant, expo, n_actions,
+                                                start, limits, v, us[k], st, out, vals, s,
+                                                count, hits, lifts)  # fmt: skip
+        if nx < 0:  # a fault: st[5] and st[6] say which, at which state
             break
         if record:
             path[k] = nx
         k += 1
-        if blk[s * n_actions + action]:
-            hits += 1
-        if up:
-            lifts += 1
-        count += 1
-        s, count, hits, lifts = _after_step(st, out, terminal, limits, start, nx, count, hits,
-                                            lifts)  # fmt: skip
     st[0], st[2], st[3], st[4] = s, count, hits, lifts
     return k
 

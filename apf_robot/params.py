@@ -569,6 +569,28 @@ def parse_levels(text: str) -> list[str]:
     return names
 
 
+@dataclass(frozen=True)
+class TeamParams:
+    """Several robots in one world (issue 26; docs/teams.md): what they share and how long
+    one waits on another before the wait counts as a deadlock."""
+
+    memory: str = choice(
+        "private",
+        ("private", "shared"),
+        doc="private: each robot raises its own field; shared: robots with one goal raise "
+        "one field (robots with different goals have different fields)",
+    )
+    patience: int = setting(
+        2,
+        1,
+        1000,
+        integer=True,
+        unit="steps",
+        doc="grid: steps a robot waits on a robot that waits too before the lower-priority "
+        "one yields (a deadlock)",
+    )
+
+
 # The world-file tables, in the order they are documented and written.
 TABLES: dict[str, type] = {
     "rewards": Rewards,
@@ -582,6 +604,7 @@ TABLES: dict[str, type] = {
     "noise": NoiseParams,
     "lidar": LidarParams,
     "knowledge": KnowledgeParams,
+    "team": TeamParams,
 }
 
 

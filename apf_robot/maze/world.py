@@ -52,6 +52,7 @@ from apf_robot.params import TABLES
 
 if TYPE_CHECKING:
     from apf_robot.maze.map_world import OccupancyMap
+    from apf_robot.maze.team import TeamRobot
 
 WALL, FREE, START, GOAL, KEY, DOOR = "#", ".", "S", "G", "K", "D"
 LEGEND = WALL + FREE + START + GOAL + KEY + DOOR
@@ -65,6 +66,7 @@ BUNDLED_DIR_CANDIDATES = (
 
 TOP_LEVEL_STRINGS = ("name", "description", "map")
 OCCUPANCY = "occupancy"  # the table of a world made from an occupancy map
+ROBOTS = "robots"  # [[robots]]: more robots in the world (apf_robot.maze.team)
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +107,7 @@ class World:
     occupancy: OccupancyMap | None = field(default=None, repr=False)
     lava: tuple[tuple[int, int], ...] = ()  # MiniGrid lava: wall cells that end an episode
     has_lidar: bool = False  # the file has a [lidar] table (or a run set one of its keys)
+    robots: tuple[TeamRobot, ...] = ()  # [[robots]]: the team beyond S and G (maze/team.py)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -187,6 +190,7 @@ class World:
             self.occupancy,
             self.lava,
             self.has_lidar or bool(overrides.get("lidar")),
+            self.robots,
         )
 
 
@@ -326,14 +330,14 @@ def parse_world(
         if key in TABLES:
             if not isinstance(value, dict):
                 raise WorldError(f"{source}: {cut(key)} must be a table, written [{key}]")
-        elif key not in TOP_LEVEL_STRINGS and key != OCCUPANCY:
-            valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY]
+        elif key not in TOP_LEVEL_STRINGS and key not in (OCCUPANCY, ROBOTS):
+            valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY, ROBOTS]
             listed = f"valid names are: {', '.join(valid)}" if len(key) <= 30 else "fix its name"
             hint = suggest(key, valid, listed)
             raise WorldError(f"{source}: unknown top-level key {cut(key, 40)}; {hint}")
 
     if OCCUPANCY in data:
-        return _occupancy_world(data, source, default_name, folder)
+        return _with_robots(data, _occupancy_world(data, source, default_name, folder))
     if "map" not in data:
         raise WorldError(f'{source}: missing the required key \'map\'; add map = """...""" ')
     for key in TOP_LEVEL_STRINGS:
@@ -365,7 +369,18 @@ def parse_world(
         has_lidar="lidar" in data,
     )
     _check_reachable(world)
-    return world
+    return _with_robots(data, world)
+
+
+def _with_robots(data: dict[str, Any], world: World) -> World:
+    """``world`` with the file's ``[[robots]]`` entries (none: the world itself)."""
+    if ROBOTS not in data:
+        return world
+    from dataclasses import replace
+
+    from apf_robot.maze.team import parse_robots
+
+    return replace(world, robots=parse_robots(world.source, data[ROBOTS], world))
 
 
 def _occupancy_world(

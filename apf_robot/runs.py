@@ -26,6 +26,7 @@ from apf_robot.files.results import header
 from apf_robot.grid.belief import believed_field, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.model import maze_model
+from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World, load_world
 from apf_robot.messages import cut, cut_path
 from apf_robot.method.field import potential
@@ -191,6 +192,7 @@ class GridRun:
     optimal_steps: int | None
     result: BatchResult
     model: TabularModel = field(repr=False)
+    team: Any = field(default=None, repr=False)  # TeamTrials of a world with [[robots]]
 
     @property
     def steps(self) -> np.ndarray:
@@ -250,6 +252,8 @@ class GridRun:
                 for i in range(sims)
             ]
         doc["decisions"] = self.result.decisions
+        if self.team is not None:  # a world with [[robots]]: every robot, and the team
+            doc.update(self.team.to_dict())
         return doc
 
 
@@ -363,6 +367,18 @@ def run_grid(
         def default() -> np.ndarray:
             return believed_field(of, memory)
 
+    if world is not None and world.robots:  # a team (docs/teams.md)
+        from apf_robot.grid.team import team_run
+
+        refused = {"field": field is not None, "observer": observer is not None,
+                 "record_paths": record_paths}  # fmt: skip
+        result, team = team_run(
+            world, model, trials=trials, simulations=simulations, seed=seed,
+            max_steps=max_steps, given=refused, progress=progress,
+        )  # fmt: skip
+        parameters = grid_parameters(world, fp, pp, max_steps)
+        parameters["load_field"] = None
+        return GridRun(name, source, seed, parameters, model.optimal_steps, result, model, team)
     start, field_file = _start_field(field, name, model, default, identity)
     result = run_waterflow(
         model,
@@ -562,6 +578,7 @@ def run_robot(
     if engine != "auto":  # "numba" where it cannot run is refused before any work
         E.start(engine, "run_robot")
     world = world if isinstance(world, World) else load_world(world)
+    single_robot(world, "the robot (continuous mode)")
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
     if known is not None and not is_unknown(world):
         raise ArgumentError(
@@ -751,6 +768,7 @@ def compare(
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
+    single_robot(world, "compare")
     with_noise(world, noise)  # a bad level is refused before the grid runs
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field

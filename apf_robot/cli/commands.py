@@ -30,6 +30,7 @@ from apf_robot.files.results import (
 from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
 from apf_robot.grid.table1 import table1
 from apf_robot.maze.model import figures, maze_space
+from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
 from apf_robot.messages import cut_path
 from apf_robot.messages import one_line as shown
@@ -211,6 +212,8 @@ def cmd_run(args) -> int:
                 f"--load-field {cut_path(args.load_field)}: remembers a map learned with --map "
                 "unknown (field format 3); add --map unknown, or learn the field on the known map"
             )
+    if world.robots and (args.load_field or args.record):
+        raise UsageError("--load-field and --record do not take a world with [[robots]] yet")
     model, start, _ = prepare(world, start)  # the field file is read once, here
     desc = f"{world.name} (robot)" if robot else world.name
     with (
@@ -221,7 +224,7 @@ def cmd_run(args) -> int:
             trials=args.trials,
             seed=args.seed,
             max_steps=args.max_steps,
-            field=start,
+            field=None if world.robots else start,  # a team builds each robot's own
             progress=bar.update,
             observer=rec,
             model=model,
@@ -259,6 +262,7 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     check_outputs(args, "out", "record", inputs={"the world file": input_file(args.world)})
     world = override(load_world(args.world), map=args.map)
+    single_robot(world, "compare")
     if args.lidar:
         world = with_lidar(world)
     check_map_outputs(args, world, "out", "record")
@@ -292,6 +296,7 @@ def cmd_compare(args) -> int:
 def cmd_table1(args) -> int:
     check_outputs(args, "out", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
+    single_robot(world, "table1")
     check_map_outputs(args, world, "out")
     check_world(world, args.simulations, args.trials + 1)
     model, field, optimal = prepare(world)
@@ -335,6 +340,7 @@ def cmd_table1(args) -> int:
 def cmd_demo(args) -> int:
     check_outputs(args, "record", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
+    single_robot(world, "demo")
     model, start, optimal = prepare(world)
     f = figures(world, model)
     say(
@@ -408,6 +414,7 @@ def cmd_study(args) -> int:
             {"the world file": input_file(args.world)},
         )
     world = override(load_world(args.world), map=args.map)
+    single_robot(world, "study")
     if args.lidar:
         world = with_lidar(world)
     if out is not None:
@@ -466,6 +473,7 @@ def cmd_baselines(args) -> int:
             "pip install 'apf-robot[figures]'"
         )
     world = override(load_world(args.world), map=args.map)
+    single_robot(world, "baselines")
     check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
     unknown = believed = None

@@ -56,6 +56,7 @@ from apf_robot.method import seeding
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
 from apf_robot.method.planner import OK, decide_scaled, stop_cause, tie_scan
+from apf_robot.method.potentials import Potentials, value
 from apf_robot.outcomes import REACHED, STEP_LIMIT
 
 
@@ -76,7 +77,8 @@ class TeamTrials:
         unresolved: ``(trials,)`` int, deadlocks neither robot could yield in.
         robot_contacts: ``(trials,)`` int, moves into a cell another robot held at that
             moment: the reservation allows none (counted, not assumed).
-        fields: the learned fields, one per memory array (``memory[i]`` is robot ``i``'s).
+        fields: the learned fields' mantissas, one per memory array (``memory[i]`` is robot
+            ``i``'s), with their ``exponents`` (`apf_robot.method.potentials`).
         memory: robot index -> index into ``fields``.
     """
 
@@ -90,7 +92,13 @@ class TeamTrials:
     unresolved: np.ndarray
     robot_contacts: np.ndarray
     fields: list[np.ndarray] = field(repr=False)
+    exponents: list[np.ndarray] = field(repr=False)
     memory: list[int] = field(repr=False)
+
+    def potentials(self, i: int) -> Potentials:
+        """Robot ``i``'s learned field (its memory array), ``(n_states,)``."""
+        f = self.memory[i]
+        return Potentials(self.fields[f].copy(), self.exponents[f].copy())
 
     def robot_trials(self, i: int) -> list[dict[str, Any]]:
         """Robot ``i``'s trial records (the grid run's fields: ``trial``, ``steps``,
@@ -189,6 +197,16 @@ class _Team:
         self.walls = world.walls
         self.doors = world.door_mask
 
+    def value(self, i: int, state: int) -> float:
+        """Robot ``i``'s potential at ``state`` as a float64 (``+inf`` past float64)."""
+        f = self.memory[i]
+        e = int(self.expo[f][state])
+        m = float(self.fields[f][state])
+        if e == 0:  # the usual case: the mantissa is the value
+            return m
+        x = value(m, e)
+        return x if isinstance(x, float) else math.copysign(math.inf, m)
+
     def state(self, i: int, cell: tuple[int, int], plane: int) -> int:
         return int(self.space.index(cell[0], cell[1], plane))
 
@@ -204,6 +222,7 @@ def run_team_grid(
     max_steps: int,
     seed: int,
     fill_speed: float | None = None,
+    progress: Any = None,
 ) -> TeamTrials:
     """Every robot of ``world`` (`apf_robot.maze.team.team_of`) for ``trials`` trials in
     lockstep (the module's rule), memory kept across trials.
@@ -215,6 +234,7 @@ def run_team_grid(
         seed: the run's seed; robot ``i`` draws from the planner stream of simulation ``i``
             (`apf_robot.method.seeding`), so robot 1 draws what a lone robot draws.
         fill_speed: ``v`` of eq. 8 (the world's ``[planner] fill_speed`` when None).
+        progress: called with 1 after each trial, or None.
 
     Returns:
         The `TeamTrials`.
@@ -249,10 +269,13 @@ def run_team_grid(
         np.zeros(trials, np.int64),
         np.zeros(trials, np.int64),
         team.fields,
+        team.expo,
         team.memory,
     )
     for t in range(trials):
         _trial(team, out, t, max_steps, v, gens, patience)
+        if progress is not None:
+            progress(1)
     return out
 
 
@@ -368,8 +391,6 @@ def _among_robots(
 ) -> tuple[int, int] | None:
     """The cell robot ``i`` moves to among other robots (rule 2), or None: it waits."""
     nxt, blk, _ = team.flat[i]
-    f = team.memory[i]
-    mant = team.fields[f]
     a_n = team.n_actions
     totals = [math.inf] * a_n
     cells: list[tuple[int, int]] = [bots[i].cell] * a_n
@@ -381,11 +402,11 @@ def _among_robots(
         cells[a] = c
         if c in held and held[c] != i:
             continue
-        totals[a] = float(mant[nb]) + _repulsion(team, bots, i, c)
+        totals[a] = team.value(i, nb) + _repulsion(team, bots, i, c)
     m = min(totals)
     if not math.isfinite(m):
         return None
-    stay = float(mant[s]) + _repulsion(team, bots, i, bots[i].cell)
+    stay = team.value(i, s) + _repulsion(team, bots, i, bots[i].cell)
     if m > stay:
         return None
     return cells[tie_scan(totals, 0, a_n, m, u)]
@@ -403,18 +424,17 @@ def greedy_path(team: _Team, i: int, cell: tuple[int, int], plane: int) -> list[
     """Robot ``i``'s path from ``cell`` by steepest descent on its field (no raises, ties
     to the first action): to its goal, a local minimum, or a cell seen before."""
     nxt, blk, terminal = team.flat[i]
-    mant = team.fields[team.memory[i]]
     a_n = team.n_actions
     s = team.state(i, cell, plane)
     path = [cell]
     seen = {s}
     while not terminal[s]:
-        best, nb = mant[s], -1
+        best, nb = team.value(i, s), -1
         for a in range(a_n):
             if not blk[s * a_n + a]:
                 x = int(nxt[s * a_n + a])
-                if mant[x] < best:
-                    best, nb = mant[x], x
+                if team.value(i, x) < best:
+                    best, nb = team.value(i, x), x
         if nb < 0 or nb in seen:
             break
         seen.add(nb)
@@ -488,3 +508,57 @@ def _yield_step(team, bots, i: int, held: dict, plane: int, out: TeamTrials, t: 
     b.yields_to, b.held = -1, 0
     out.waits[i, t] += 1
     return False
+
+
+def team_run(
+    world: World,
+    model: TabularModel,
+    *,
+    trials: int,
+    simulations: int,
+    seed: int,
+    max_steps: int,
+    given: dict[str, Any],
+    progress: Any = None,
+) -> tuple[Any, TeamTrials]:
+    """A team's run as `apf_robot.runs.run_grid` returns it: the map's own robot's
+    batch (its trials are the document's ``trials``) and the `TeamTrials`.
+
+    Args:
+        world: the world, overrides applied, with ``[[robots]]``.
+        model: the map's own robot's model.
+        trials: trials.
+        simulations: must be 1 (a team is one simulation).
+        seed: the run's seed.
+        max_steps: lockstep steps per trial.
+        given: the run's other arguments that a team does not take, by name, when given
+            (a field, an observer, recorded paths, known cells).
+        progress: called with 1 after each trial, or None.
+
+    Raises:
+        InputError: ``simulations`` above 1, or an argument a team run does not take.
+    """
+    from apf_robot.grid.runner import BatchResult
+
+    if simulations != 1:
+        raise InputError(
+            f"{world.source}: a world with [[robots]] runs one simulation (a team), "
+            f"got simulations={simulations}; run simulations=1"
+        )
+    for name, value_ in given.items():
+        if value_:
+            raise InputError(
+                f"{world.source}: a world with [[robots]] does not take {name} yet; leave it out"
+            )
+    team = run_team_grid(world, trials=trials, max_steps=max_steps, seed=seed, progress=progress)
+    pots = team.potentials(0)
+    result = BatchResult(
+        team.steps[:1].copy(),
+        team.reached[:1].copy(),
+        np.zeros((1, trials), np.int64),
+        team.raised[:1].copy(),
+        Potentials(pots.mantissa[None], pots.exponent[None]),
+        None,
+        int(team.steps.sum()),
+    )
+    return result, team

@@ -181,3 +181,17 @@ def _check_reachable(where: str, start: tuple[int, int], goal: tuple[int, int], 
             f"{where}: its goal {_shown(goal, world)} cannot be reached from its start "
             f"{_shown(start, world)}; move one of them"
         )
+
+
+def single_robot(world: World, what: str) -> None:
+    """Refuse a world with ``[[robots]]`` where only one robot runs yet (``what`` names the
+    command or mode): a team is never run silently as its first robot alone.
+
+    Raises:
+        WorldError: the world has ``[[robots]]`` entries.
+    """
+    if world.robots:
+        raise WorldError(
+            f"{world.source}: {what} runs one robot, and the world has {len(world.robots)} "
+            "[[robots]] entries; run it with 'run --mode grid', or remove the entries"
+        )

@@ -80,6 +80,9 @@ class TeamTrials:
         fields: the learned fields' mantissas, one per memory array (``memory[i]`` is robot
             ``i``'s), with their ``exponents`` (`apf_robot.method.potentials`).
         memory: robot index -> index into ``fields``.
+        positions: with ``record=True``, per trial ``(steps + 1, robots, 3)`` int: each
+            step's ``(row, col, on the map)``; a robot that reached its goal stays in its
+            goal cell with 0 (it has left the world).
     """
 
     robots: tuple[TeamRobot, ...]
@@ -94,6 +97,7 @@ class TeamTrials:
     fields: list[np.ndarray] = field(repr=False)
     exponents: list[np.ndarray] = field(repr=False)
     memory: list[int] = field(repr=False)
+    positions: list[np.ndarray] = field(default_factory=list, repr=False)
 
     def potentials(self, i: int) -> Potentials:
         """Robot ``i``'s learned field (its memory array), ``(n_states,)``."""
@@ -223,6 +227,7 @@ def run_team_grid(
     seed: int,
     fill_speed: float | None = None,
     progress: Any = None,
+    record: bool = False,
 ) -> TeamTrials:
     """Every robot of ``world`` (`apf_robot.maze.team.team_of`) for ``trials`` trials in
     lockstep (the module's rule), memory kept across trials.
@@ -235,6 +240,7 @@ def run_team_grid(
             (`apf_robot.method.seeding`), so robot 1 draws what a lone robot draws.
         fill_speed: ``v`` of eq. 8 (the world's ``[planner] fill_speed`` when None).
         progress: called with 1 after each trial, or None.
+        record: keep every trial's positions (`TeamTrials.positions`).
 
     Returns:
         The `TeamTrials`.
@@ -273,16 +279,19 @@ def run_team_grid(
         team.memory,
     )
     for t in range(trials):
-        _trial(team, out, t, max_steps, v, gens, patience)
+        _trial(team, out, t, max_steps, v, gens, patience, record)
         if progress is not None:
             progress(1)
     return out
 
 
-def _trial(team: _Team, out: TeamTrials, t: int, max_steps: int, v: float, gens, patience: int):
+def _trial(
+    team: _Team, out: TeamTrials, t: int, max_steps: int, v: float, gens, patience: int, record
+) -> None:
     bots = [_Robot(r.start) for r in team.robots]
     plane = 0
     vals = [0.0] * team.n_actions
+    trace = [[(*b.cell, 1) for b in bots]] if record else None
     step = 0
     while step < max_steps and any(b.active for b in bots):
         step += 1
@@ -324,9 +333,12 @@ def _trial(team: _Team, out: TeamTrials, t: int, max_steps: int, v: float, gens,
             b.waited, b.waits_on = 0, -1
             _move(bots, i, target, held)
             plane = _arrive(team, bots, i, plane, held, out, t)
-        contacts = _contacts(before, bots)
-        out.robot_contacts[t] += contacts
+        out.robot_contacts[t] += _contacts(before, bots)
+        if trace is not None:
+            trace.append([(*b.cell, int(b.active)) for b in bots])
     out.makespan[t] = step
+    if trace is not None:
+        out.positions.append(np.array(trace, dtype=np.int64))
 
 
 def _arrive(team: _Team, bots: list[_Robot], i: int, plane: int, held: dict, out, t: int) -> int:

@@ -11,6 +11,8 @@ The map's ``S`` and ``G`` stay the first robot's (the world's ``start`` and ``go
 entry adds one, up to `MAX_ROBOTS` in all. A start or goal off the map, on a wall (or a
 door), two robots on one start, a goal that cannot be reached from its start, too many
 robots, an unknown key: each is a `apf_robot.errors.WorldError` (exit 2), one line.
+Robots may share a goal: a robot that reaches its goal leaves the world
+(`apf_robot.grid.team`), so the next one can.
 
 **Keys and doors for a team.** The key is the team's: once any robot has stepped on the key
 cell, the door is open for every robot until the trial ends. Each robot keeps the paper's
@@ -88,7 +90,6 @@ def parse_robots(source: str, entries: Any, world: World) -> tuple[TeamRobot, ..
     out: list[TeamRobot] = []
     names = {"robot 1"}
     starts = {world.start: "robot 1"}
-    goals = {world.goal: "robot 1"}
     for i, entry in enumerate(entries):
         where = f"{source}: [[robots]] entry {i + 1}"
         for key in entry:
@@ -117,12 +118,6 @@ def parse_robots(source: str, entries: Any, world: World) -> tuple[TeamRobot, ..
                 "give each robot its own start cell"
             )
         starts[start] = name
-        if goal in goals:
-            raise WorldError(
-                f"{where}: goal {_shown(goal, world)} is {goals[goal]}'s goal too; "
-                "give each robot its own goal cell (two robots cannot both stand on one)"
-            )
-        goals[goal] = name
         _check_reachable(where, start, goal, world)
         out.append(TeamRobot(name, start, goal))
     return tuple(out)

@@ -253,7 +253,7 @@ def test_the_corridor_swap_never_deadlocks(bay):
 
 def test_shared_memory_fills_a_trap_once_for_robots_of_one_goal():
     base = open(load_world("u_trap").source).read()
-    entries = "[[robots]]\nstart = [6, 1]\ngoal = [7, 20]\n[[robots]]\nstart = [8, 1]\ngoal = [7, 20]\n"
+    entries = "".join(f"[[robots]]\nstart = [{r}, 1]\ngoal = [7, 20]\n" for r in (6, 8))
     raised, first = {}, {}
     for memory in ("private", "shared"):
         world = parse_world(base + entries + f'[team]\nmemory = "{memory}"\n')

@@ -43,21 +43,6 @@ start = [7, 8]
 goal = [1, 1]
 '''
 
-# key_door with three more robots, starts spread over the free space (left of the door and
-# right of it), goals on the door's far side; the door opens for all once one robot has the key
-KEY_DOOR_4 = """
-[[robots]]
-start = [1, 26]
-goal = [1, 20]
-[[robots]]
-start = [5, 10]
-goal = [23, 20]
-[[robots]]
-start = [20, 10]
-goal = [13, 25]
-"""
-
-
 def corridor(bay: int) -> str:
     """A one-cell corridor (row 2, columns 1-11) with one passing bay above column ``bay``;
     robot 1 goes left to right, robot 2 right to left."""
@@ -224,7 +209,8 @@ def test_four_robots_swap_the_corners_of_an_open_room():
 
 
 def test_four_robots_on_key_door_reach_their_goals_under_the_team_key():
-    world = parse_world(open(load_world("key_door").source).read() + KEY_DOOR_4)
+    world = load_world("worlds/teams/key_door_team.toml")  # key_door, 3 more robots
+    assert len(world.robots) == 3 and world.key is not None
     run = run_team_grid(world, trials=5, max_steps=5000, seed=0, record=True)
     assert run.reached.all()
     assert (run.unresolved == 0).all()

@@ -43,6 +43,7 @@ start = [7, 8]
 goal = [1, 1]
 '''
 
+
 def corridor(bay: int) -> str:
     """A one-cell corridor (row 2, columns 1-11) with one passing bay above column ``bay``;
     robot 1 goes left to right, robot 2 right to left."""

@@ -7,7 +7,10 @@
   (`apf_robot.gym.envs`), made known to ``gymnasium.make`` when this package is imported
   (``import apf_robot.gym``, or ``gymnasium.make("apf_robot.gym:apf_robot/Maze-v0")``, which
   imports it). Gymnasium 1.x has no plugin entry point, and ``import apf_robot`` imports no
-  optional library, so registration waits for this import.
+  optional library, so registration waits for this import;
+- [`MultiRobotEnv`][apf_robot.gym.multi.MultiRobotEnv]: a world's team of robots as a
+  PettingZoo ``ParallelEnv`` (`apf_robot.gym.multi`, which imports pettingzoo when first
+  asked for).
 """
 
 from __future__ import annotations
@@ -47,4 +50,13 @@ def register() -> None:
 
 register()
 
-__all__ = ["MAZE_ID", "ROBOT_ID", "from_gymnasium", "register"]
+
+def __getattr__(name: str) -> object:
+    if name == "MultiRobotEnv":  # pettingzoo is imported only when the team env is asked for
+        from apf_robot.gym.multi import MultiRobotEnv
+
+        return MultiRobotEnv
+    raise AttributeError(f"module 'apf_robot.gym' has no attribute {name!r}")
+
+
+__all__ = ["MAZE_ID", "ROBOT_ID", "MultiRobotEnv", "from_gymnasium", "register"]

@@ -1,0 +1,116 @@
+"""The team table of docs/teams.md ("Measured"): several robots on the grid, in lockstep.
+
+    python scripts/team_table.py   # about 1-2 min on 2 cores (plain Python)
+
+writes docs/generated/team_table.md (and prints it). Rows:
+
+- ``key_door`` with 2, 4 and 8 robots, all bound for key_door's own goal ``G``: robot 1 on
+  the map's ``S``, the others on free cells spread over the map (every k-th free cell in
+  reading order, the key, the doors and the goal left out), each under private and shared
+  memory;
+- the corridor swap (worlds/teams/corridor_swap.toml), private and shared (their goals
+  differ, so shared shares nothing and the rows must agree);
+- 4 robots swapping an open room's corners (worlds/teams/room_corners.toml).
+
+Figures per row, over ``--seeds`` seeds of ``--trials`` trials each (a team is one
+simulation): the share of trials in which every robot reached its goal; the makespan
+(lockstep steps until the last robot reached) of trial 1 and of the last trial, median over
+the seeds; robot-robot contacts (read off the positions: two robots in one cell, or a swap),
+summed; deadlocks detected and those unresolved, summed. Each figure holds for its world
+alone. The robot (continuous) and ORCA are not built, so they have no rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import time
+from pathlib import Path
+
+from apf_robot.grid.team import run_team_grid
+from apf_robot.maze.team import TeamRobot
+from apf_robot.maze.world import World, load_world
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def spread(world: World, n: int) -> World:
+    """``world`` with ``n - 1`` more robots bound for its goal, on every k-th free cell."""
+    cells = [
+        (r, c)
+        for r in range(world.shape[0])
+        for c in range(world.shape[1])
+        if not world.walls[r, c] and not world.door_mask[r, c]
+        and (r, c) not in (world.start, world.goal, world.key)
+    ]  # fmt: skip
+    k = len(cells) // n
+    starts = [cells[k // 2 + j * k] for j in range(n - 1)]
+    robots = tuple(TeamRobot(f"robot {j + 2}", s, world.goal) for j, s in enumerate(starts))
+    return dataclasses.replace(world, robots=robots)
+
+
+def with_memory(world: World, memory: str) -> World:
+    params = {t: dict(v) for t, v in world.params.items()}
+    params["team"]["memory"] = memory
+    return dataclasses.replace(world, params=params)
+
+
+def row(label: str, world: World, trials: int, seeds: int, max_steps: int) -> dict:
+    runs = [run_team_grid(world, trials=trials, max_steps=max_steps, seed=s) for s in range(seeds)]
+    return {
+        "row": label,
+        "robots": len(runs[0].robots),
+        "memory": world.param("team", "memory"),
+        "success": sum(int(r.reached.all(axis=0).sum()) for r in runs) / (seeds * trials),
+        "first": statistics.median(int(r.makespan[0]) for r in runs),
+        "last": statistics.median(int(r.makespan[-1]) for r in runs),
+        "contacts": sum(int(r.robot_contacts.sum()) for r in runs),
+        "deadlocks": sum(int(r.deadlocks.sum()) for r in runs),
+        "unresolved": sum(int(r.unresolved.sum()) for r in runs),
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=20)
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--max-steps", type=int, default=5000)
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "generated" / "team_table.md")
+    a = ap.parse_args()
+    t0 = time.process_time()
+    key_door = load_world("key_door")
+    rows = []
+    for n in (2, 4, 8):
+        for memory in ("private", "shared"):
+            w = with_memory(spread(key_door, n), memory)
+            rows.append(row(f"key_door, {n} robots to G", w, a.trials, a.seeds, a.max_steps))
+    corridor = load_world(ROOT / "worlds" / "teams" / "corridor_swap.toml")
+    for memory in ("private", "shared"):
+        w = with_memory(corridor, memory)
+        rows.append(row("corridor swap", w, a.trials, a.seeds, a.max_steps))
+    room = load_world(ROOT / "worlds" / "teams" / "room_corners.toml")
+    rows.append(row("room corners", room, a.trials, a.seeds, a.max_steps))
+    head = (
+        "| world | robots | memory | all reached | makespan trial 1 | makespan last trial "
+        "| robot contacts | deadlocks | unresolved |\n|---|---:|---|---:|---:|---:|---:|---:|---:|\n"
+    )
+    body = "".join(
+        f"| {r['row']} | {r['robots']} | {r['memory']} | {100 * r['success']:.0f} % | "
+        f"{r['first']:g} | {r['last']:g} | {r['contacts']} | {r['deadlocks']} | "
+        f"{r['unresolved']} |\n"
+        for r in rows
+    )
+    note = (
+        f"\n{a.seeds} seeds x {a.trials} trials per row, step limit {a.max_steps}; makespans "
+        f"are medians over the seeds; counts are sums. CPU time {time.process_time() - t0:.0f} s.\n"
+    )
+    text = head + body + note
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

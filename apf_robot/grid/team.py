@@ -301,44 +301,64 @@ def _trial(
             if not b.active:
                 continue
             out.steps[i, t] = step
-            if b.yields_to >= 0:
-                if _yield_step(team, bots, i, held, plane, out, t):
-                    plane = _arrive(team, bots, i, plane, held, out, t)
-                continue
-            f = team.memory[i]
-            mant, expo = team.fields[f], team.expo[f]
-            nxt, blk, terminal = team.flat[i]
-            s = team.state(i, b.cell, plane)
-            u = float(gens[i].random())
-            nx, action, up, status = decide_scaled(
-                nxt, blk, terminal, mant.data, expo.data, team.n_actions, s, u, v, vals
-            )
-            if status != OK:
-                raise PotentialError(f"robot {team.robots[i].name}: {stop_cause(status)}")
-            if up:
-                out.raised[i, t] += 1
-            want = team.cell_of(int(nx))
-            target: tuple[int, int] | None = want
-            if _near(team, bots, i, b.cell):
-                target = _among_robots(team, bots, i, s, plane, u, held)
-            if target is None or target in held and held[target] != i:
-                # wait: on the robot holding the cell eq. 8 chose, if one does
-                out.waits[i, t] += 1
-                j = held.get(want, -1)
-                b.waits_on = j if j != i else -1
-                b.waited += 1
-                if b.waits_on >= 0 and b.waited >= patience and bots[b.waits_on].waited >= 1:
-                    _deadlock(team, bots, i, b.waits_on, plane, held, out, t)
-                continue
-            b.waited, b.waits_on = 0, -1
-            _move(bots, i, target, held)
-            plane = _arrive(team, bots, i, plane, held, out, t)
+            if decide_one(team, bots, i, plane, held, out, t, gens[i], v, vals, patience):
+                plane = _arrive(team, bots, i, plane, held, out, t)
         out.robot_contacts[t] += _contacts(before, bots)
         if trace is not None:
             trace.append([(*b.cell, int(b.active)) for b in bots])
     out.makespan[t] = step
     if trace is not None:
         out.positions.append(np.array(trace, dtype=np.int64))
+
+
+def decide_one(
+    team: _Team,
+    bots: list[_Robot],
+    i: int,
+    plane: int,
+    held: dict[tuple[int, int], int],
+    out: TeamTrials,
+    t: int,
+    gen: np.random.Generator,
+    v: float,
+    vals: list[float],
+    patience: int,
+) -> bool:
+    """One decision of robot ``i`` (rules 1-4 of the module docstring): a move reserved in
+    ``held`` and made in ``bots`` (True), or a wait (False). The caller calls `_arrive`
+    once the robot is in its new cell (at once on the grid; on the robot when it gets there).
+    """
+    b = bots[i]
+    if b.yields_to >= 0:
+        return _yield_step(team, bots, i, held, plane, out, t)
+    f = team.memory[i]
+    mant, expo = team.fields[f], team.expo[f]
+    nxt, blk, terminal = team.flat[i]
+    s = team.state(i, b.cell, plane)
+    u = float(gen.random())
+    nx, action, up, status = decide_scaled(
+        nxt, blk, terminal, mant.data, expo.data, team.n_actions, s, u, v, vals
+    )
+    if status != OK:
+        raise PotentialError(f"robot {team.robots[i].name}: {stop_cause(status)}")
+    if up:
+        out.raised[i, t] += 1
+    want = team.cell_of(int(nx))
+    target: tuple[int, int] | None = want
+    if _near(team, bots, i, b.cell):
+        target = _among_robots(team, bots, i, s, plane, u, held)
+    if target is None or target in held and held[target] != i:
+        # wait: on the robot holding the cell eq. 8 chose, if one does
+        out.waits[i, t] += 1
+        j = held.get(want, -1)
+        b.waits_on = j if j != i else -1
+        b.waited += 1
+        if b.waits_on >= 0 and b.waited >= patience and bots[b.waits_on].waited >= 1:
+            _deadlock(team, bots, i, b.waits_on, plane, held, out, t)
+        return False
+    b.waited, b.waits_on = 0, -1
+    _move(bots, i, target, held)
+    return True
 
 
 def _arrive(team: _Team, bots: list[_Robot], i: int, plane: int, held: dict, out, t: int) -> int:

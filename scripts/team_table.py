@@ -93,7 +93,8 @@ def main() -> int:
     rows.append(row("room corners", room, a.trials, a.seeds, a.max_steps))
     head = (
         "| world | robots | memory | all reached | makespan trial 1 | makespan last trial "
-        "| robot contacts | deadlocks | unresolved |\n|---|---:|---|---:|---:|---:|---:|---:|---:|\n"
+        "| robot contacts | deadlocks | unresolved |\n"
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|\n"
     )
     body = "".join(
         f"| {r['row']} | {r['robots']} | {r['memory']} | {100 * r['success']:.0f} % | "

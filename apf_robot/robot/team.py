@@ -1,0 +1,254 @@
+"""Several differential-drive robots in one pymunk space (issue 26, docs/teams.md).
+
+Every robot of the world (`apf_robot.maze.team.team_of`) is a dynamic disc of
+``[robot] radius``, driven like the lone robot (`apf_robot.robot.physics`: a kinematic
+control body, a pivot and a gear joint), in one space with the walls and the door. Each disc
+is an obstacle to the others in the physics, and pymunk reports their contacts, which are
+counted (``robot_contacts``, each new touch of two discs), as are each robot's wall contacts.
+
+The decisions are the grid's (`apf_robot.grid.team.decide_one`): a robot that has reached
+its cell's centre (within ``[controller] tolerance``) decides its next cell by the team
+rules: eq. 8 on its own field, the others as FIRAS obstacles, the reservation, the
+deadlock's yield. A cell stays reserved for a robot from its decision until it has arrived
+in the next cell, and is reserved for the robot in it, so two robots are never sent into one
+cell. The waypoint follower (`apf_robot.robot.control`) drives each disc to its cell's
+centre at the control rate (20 Hz). The key opens the door for all when a robot arrives on
+it (the door's segments leave the space). A robot that arrives on its goal leaves the space.
+
+Not here (issue 26, still open): the lidar (robots are not cast against), noise and the
+estimators, the recovery ladder, ORCA.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pymunk
+
+from apf_robot import params as P
+from apf_robot.errors import InputError
+from apf_robot.grid.team import TeamTrials, _arrive, _Robot, _Team, decide_one
+from apf_robot.maze.team import team_of
+from apf_robot.maze.world import World
+from apf_robot.method import seeding
+from apf_robot.robot.control import wheel_speeds
+from apf_robot.robot.geometry import build
+from apf_robot.robot.physics import DOOR, SLOP, WALL, drive
+
+ROBOT = 4  # the team's discs (physics.ROBOT is the lone robot's)
+
+
+@dataclass
+class TeamRobotTrials:
+    """A team's robot run.
+
+    Attributes:
+        counts: the decision counters (`apf_robot.grid.team.TeamTrials`: ``reached``,
+            ``raised``, ``waits``, ``deadlocks``, ``unresolved``; its ``steps`` are each
+            robot's decisions).
+        time_s: ``(robots, trials)`` simulated seconds until each robot reached its goal
+            (the trial's time when it did not).
+        makespan_s: ``(trials,)`` simulated seconds until the last robot reached.
+        robot_contacts: ``(trials,)`` new contacts between two discs (pymunk's).
+        wall_contacts: ``(robots, trials)`` new contacts of each disc with a wall or the door.
+    """
+
+    counts: TeamTrials
+    time_s: np.ndarray
+    makespan_s: np.ndarray
+    robot_contacts: np.ndarray
+    wall_contacts: np.ndarray
+
+
+class _Space:
+    """The pymunk space of a team: walls, the door, one disc per robot."""
+
+    def __init__(self, cw: Any, robot: P.RobotParams, starts: list[tuple[float, float]]):
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.collision_slop = SLOP
+        space.iterations = 20
+        for a, b in cw.wall_segments():
+            seg = pymunk.Segment(space.static_body, a, b, 0.0)
+            seg.collision_type = WALL
+            space.add(seg)
+        self.door_shapes = []
+        for a, b in cw.door_segments():
+            seg = pymunk.Segment(space.static_body, a, b, 0.0)
+            seg.collision_type = DOOR
+            self.door_shapes.append(seg)
+        space.add(*self.door_shapes)
+        self.door_open = False
+        self.parts: list[tuple[Any, ...]] = []
+        self.bodies: list[pymunk.Body] = []
+        self.controls: list[pymunk.Body] = []
+        self.index: dict[Any, int] = {}
+        for i, (x, y) in enumerate(starts):
+            body = pymunk.Body(robot.mass, pymunk.moment_for_circle(robot.mass, 0, robot.radius))
+            body.position = x, y
+            disc = pymunk.Circle(body, robot.radius)
+            disc.collision_type = ROBOT
+            disc.friction = 0.0
+            control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            control.position = body.position
+            pivot = pymunk.PivotJoint(control, body, (0, 0), (0, 0))
+            pivot.max_bias = 0.0
+            pivot.max_force = 20.0 * robot.mass
+            gear = pymunk.GearJoint(control, body, 0.0, 1.0)
+            gear.error_bias = 0.0
+            gear.max_bias = robot.max_turn_rate
+            gear.max_force = 5.0 * robot.mass
+            space.add(body, disc, control, pivot, gear)
+            self.parts.append((body, disc, control, pivot, gear))
+            self.bodies.append(body)
+            self.controls.append(control)
+            self.index[disc] = i
+        self.space = space
+        self.robot_contacts = 0
+        self.wall_contacts = [0] * len(starts)
+
+        def robots_touch(arbiter: Any, space: Any, data: Any) -> None:
+            self.robot_contacts += 1
+
+        def wall_touch(arbiter: Any, space: Any, data: Any) -> None:
+            for shape in arbiter.shapes:
+                if shape in self.index:
+                    self.wall_contacts[self.index[shape]] += 1
+
+        space.on_collision(ROBOT, ROBOT, begin=robots_touch)
+        for other in (WALL, DOOR):
+            space.on_collision(ROBOT, other, begin=wall_touch)
+
+    def open_door(self) -> None:
+        if not self.door_open and self.door_shapes:
+            self.space.remove(*self.door_shapes)
+        self.door_open = True
+
+    def leave(self, i: int) -> None:
+        self.space.remove(*self.parts[i])
+
+
+def run_team_robot(
+    world: World,
+    *,
+    trials: int,
+    seed: int,
+    learned: TeamTrials | None = None,
+    time_limit_s: float | None = None,
+) -> TeamRobotTrials:
+    """Every robot of ``world`` on the continuous robot, ``trials`` trials, memory kept.
+
+    Args:
+        world: a world with or without ``[[robots]]``.
+        trials: trials, >= 1.
+        seed: the run's seed (robot ``i`` draws from simulation ``i``'s planner stream).
+        learned: a grid team run of this world to start from (its learned fields), or None
+            for the world's own fields.
+        time_limit_s: simulated seconds per trial (``[continuous] time_limit_s`` when None).
+
+    Returns:
+        The `TeamRobotTrials`.
+
+    Raises:
+        InputError: a world the team does not take (as `apf_robot.grid.team.run_team_grid`),
+            or ``learned`` from another team.
+    """
+    if world.param("knowledge", "map") != "known" or world.lava or world.has_lidar:
+        raise InputError(
+            f"{world.source}: the robot team runs known maps without lava or lidar only"
+        )
+    robots = team_of(world)
+    team = _Team(world, robots, str(world.param("team", "memory")))
+    if learned is not None:
+        if len(learned.fields) != len(team.fields) or learned.memory != team.memory:
+            raise InputError("learned: is not a grid run of this world's team")
+        for f, (m, e) in enumerate(zip(learned.fields, learned.exponents, strict=True)):
+            team.fields[f][:] = m
+            team.expo[f][:] = e
+    cont, robot, ctl = world.table("continuous"), world.table("robot"), world.table("controller")
+    limit = float(cont.time_limit_s if time_limit_s is None else time_limit_s)
+    v = float(world.param("planner", "fill_speed"))
+    patience = int(world.param("team", "patience"))
+    n = len(robots)
+    shape = (n, trials)
+    counts = TeamTrials(
+        robots, np.zeros(shape, np.int64), np.zeros(shape, bool), np.zeros(shape, np.int64),
+        np.zeros(shape, np.int64), np.zeros(trials, np.int64), np.zeros(trials, np.int64),
+        np.zeros(trials, np.int64), np.zeros(trials, np.int64), team.fields, team.expo,
+        team.memory,
+    )  # fmt: skip
+    out = TeamRobotTrials(
+        counts,
+        np.zeros(shape),
+        np.zeros(trials),
+        np.zeros(trials, np.int64),
+        np.zeros(shape, np.int64),
+    )
+    gens = seeding.streams(seed, n, seeding.PLANNER)
+    cw = build(world, cont.cell_size)
+    for t in range(trials):
+        _trial(team, cw, robot, ctl, cont, out, t, limit, v, patience, gens)
+    return out
+
+
+def _trial(team, cw, robot, ctl, cont, out: TeamRobotTrials, t, limit, v, patience, gens) -> None:
+    frame = cw.frame
+    n = len(team.robots)
+    bots = [_Robot(r.start) for r in team.robots]
+    space = _Space(cw, robot, [frame.centre(*r.start) for r in team.robots])
+    held = {b.cell: i for i, b in enumerate(bots)}
+    transit: list[tuple[int, int] | None] = [None] * n
+    plane = 0
+    vals = [0.0] * team.n_actions
+    dt = cont.physics_dt
+    sub = cont.control_substeps
+    period = dt * sub
+    time_s = 0.0
+    counts = out.counts
+    while time_s < limit and any(b.active for b in bots):
+        for i, b in enumerate(bots):
+            if not b.active:
+                continue
+            if transit[i] is None:
+                here = b.cell
+                counts.steps[i, t] += 1
+                if decide_one(team, bots, i, plane, held, counts, t, gens[i], v, vals, patience):
+                    transit[i] = here
+                    held[here] = i  # still held until the disc has left it
+            body = space.bodies[i]
+            pose = (body.position.x, body.position.y, body.angle)
+            left, right = wheel_speeds(pose, frame.centre(*b.cell), robot, ctl)
+            fwd, omega = drive(left, right, robot)
+            a = body.angle
+            space.controls[i].velocity = (fwd * math.cos(a), fwd * math.sin(a))
+            space.controls[i].angular_velocity = omega
+        for _ in range(sub):
+            space.space.step(dt)
+        time_s += period
+        for i, b in enumerate(bots):
+            prev = transit[i]
+            if not b.active or prev is None:
+                continue
+            x, y = space.bodies[i].position
+            cx, cy = frame.centre(*b.cell)
+            if math.hypot(x - cx, y - cy) < ctl.tolerance:
+                transit[i] = None
+                if held.get(prev) == i:
+                    del held[prev]
+                was = plane
+                plane = _arrive(team, bots, i, plane, held, counts, t)
+                if plane != was:
+                    space.open_door()
+                if not b.active:
+                    out.time_s[i, t] = time_s
+                    space.leave(i)
+    for i, b in enumerate(bots):
+        if b.active:
+            out.time_s[i, t] = time_s
+    out.makespan_s[t] = time_s
+    out.robot_contacts[t] = space.robot_contacts
+    out.wall_contacts[:, t] = space.wall_contacts
+    counts.makespan[t] = int(counts.steps[:, t].max())

@@ -17,7 +17,12 @@ simulation): the share of trials in which every robot reached its goal; the make
 (lockstep steps until the last robot reached) of trial 1 and of the last trial, median over
 the seeds; robot-robot contacts (read off the positions: two robots in one cell, or a swap),
 summed; deadlocks detected and those unresolved, summed. Each figure holds for its world
-alone. The robot (continuous) and ORCA are not built, so they have no rows.
+alone.
+
+Then the robot team (`apf_robot.robot.team`, one pymunk space, noise none): the corridor
+swap and the room corners from the world's own field, key_door_team from the field its grid
+team learned; success, makespan in simulated seconds, robot-robot and wall contacts
+(pymunk's), deadlocks. ORCA is not built, so it has no rows.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from pathlib import Path
 from apf_robot.grid.team import run_team_grid
 from apf_robot.maze.team import TeamRobot
 from apf_robot.maze.world import World, load_world
+from apf_robot.robot.team import run_team_robot
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -71,11 +77,33 @@ def row(label: str, world: World, trials: int, seeds: int, max_steps: int) -> di
     }
 
 
+def robot_row(label: str, world: World, learn: int, trials: int, seeds: int) -> dict:
+    """The robot team (`apf_robot.robot.team`) from the field its grid team learned in
+    ``learn`` trials (the world's own field when 0)."""
+    runs = []
+    for s in range(seeds):
+        learned = run_team_grid(world, trials=learn, max_steps=5000, seed=s) if learn else None
+        runs.append(run_team_robot(world, trials=trials, seed=s, learned=learned))
+    return {
+        "row": label,
+        "robots": len(runs[0].counts.robots),
+        "learn": learn,
+        "success": sum(int(r.counts.reached.all(axis=0).sum()) for r in runs) / (seeds * trials),
+        "first": statistics.median(float(r.makespan_s[0]) for r in runs),
+        "last": statistics.median(float(r.makespan_s[-1]) for r in runs),
+        "contacts": sum(int(r.robot_contacts.sum()) for r in runs),
+        "walls": sum(int(r.wall_contacts.sum()) for r in runs),
+        "deadlocks": sum(int(r.counts.deadlocks.sum()) for r in runs),
+    }
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--max-steps", type=int, default=5000)
+    ap.add_argument("--robot-trials", type=int, default=3)
+    ap.add_argument("--robot-seeds", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "generated" / "team_table.md")
     a = ap.parse_args()
     t0 = time.process_time()
@@ -103,10 +131,32 @@ def main() -> int:
         for r in rows
     )
     note = (
-        f"\n{a.seeds} seeds x {a.trials} trials per row, step limit {a.max_steps}; makespans "
-        f"are medians over the seeds; counts are sums. CPU time {time.process_time() - t0:.0f} s.\n"
+        f"\nOn the grid: {a.seeds} seeds x {a.trials} trials per row, step limit "
+        f"{a.max_steps}; makespans are medians over the seeds; counts are sums.\n"
     )
-    text = head + body + note
+    robot_rows = [
+        robot_row("corridor swap", corridor, 0, a.robot_trials, a.robot_seeds),
+        robot_row("room corners", room, 0, a.robot_trials, a.robot_seeds),
+        robot_row("key_door_team (4 robots)", load_world(ROOT / "worlds" / "teams" /
+                  "key_door_team.toml"), a.trials, a.robot_trials, a.robot_seeds),
+    ]  # fmt: skip
+    robot_head = (
+        "\n| on the robot | robots | grid trials first | all reached | makespan trial 1 (s) "
+        "| makespan last trial (s) | robot contacts | wall contacts | deadlocks |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+    )
+    robot_body = "".join(
+        f"| {r['row']} | {r['robots']} | {r['learn']} | {100 * r['success']:.0f} % | "
+        f"{r['first']:.1f} | {r['last']:.1f} | {r['contacts']} | {r['walls']} | "
+        f"{r['deadlocks']} |\n"
+        for r in robot_rows
+    )
+    robot_note = (
+        f"\nOn the robot: {a.robot_seeds} seeds x {a.robot_trials} trials per row, noise "
+        "none, no lidar, no ORCA; key_door_team starts from the field its grid team learned "
+        f"in {a.trials} trials. CPU time of the whole script {time.process_time() - t0:.0f} s.\n"
+    )
+    text = head + body + note + robot_head + robot_body + robot_note
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(text)
     print(text)

@@ -10,7 +10,9 @@ writes docs/generated/team_table.md (and prints it). Rows:
   memory;
 - the corridor swap (worlds/teams/corridor_swap.toml), private and shared (their goals
   differ, so shared shares nothing and the rows must agree);
-- 4 robots swapping an open room's corners (worlds/teams/room_corners.toml).
+- 4 robots swapping an open room's corners (worlds/teams/room_corners.toml);
+- 4 robots on the office map (worlds/teams/office_team.toml), from the open-plan area to
+  the west room behind the door, private and shared.
 
 Figures per row, over ``--seeds`` seeds of ``--trials`` trials each (a team is one
 simulation): the share of trials in which every robot reached its goal; the makespan
@@ -119,6 +121,10 @@ def main() -> int:
         rows.append(row("corridor swap", w, a.trials, a.seeds, a.max_steps))
     room = load_world(ROOT / "worlds" / "teams" / "room_corners.toml")
     rows.append(row("room corners", room, a.trials, a.seeds, a.max_steps))
+    office = load_world(ROOT / "worlds" / "teams" / "office_team.toml")
+    for memory in ("private", "shared"):
+        w = with_memory(office, memory)
+        rows.append(row("office map, 4 robots", w, a.trials, a.seeds, a.max_steps))
     head = (
         "| world | robots | memory | all reached | makespan trial 1 | makespan last trial "
         "| robot contacts | deadlocks | unresolved |\n"
@@ -139,6 +145,7 @@ def main() -> int:
         robot_row("room corners", room, 0, a.robot_trials, a.robot_seeds),
         robot_row("key_door_team (4 robots)", load_world(ROOT / "worlds" / "teams" /
                   "key_door_team.toml"), a.trials, a.robot_trials, a.robot_seeds),
+        robot_row("office map, 4 robots", office, a.trials, a.robot_trials, a.robot_seeds),
     ]  # fmt: skip
     robot_head = (
         "\n| on the robot | robots | grid trials first | all reached | makespan trial 1 (s) "
@@ -153,8 +160,8 @@ def main() -> int:
     )
     robot_note = (
         f"\nOn the robot: {a.robot_seeds} seeds x {a.robot_trials} trials per row, noise "
-        "none, no lidar, no ORCA; key_door_team starts from the field its grid team learned "
-        f"in {a.trials} trials. CPU time of the whole script {time.process_time() - t0:.0f} s.\n"
+        "none, no lidar, no ORCA; key_door_team and the office map start from the fields "
+        f"their grid teams learned in {a.trials} trials. CPU time of the whole script {time.process_time() - t0:.0f} s.\n"
     )
     text = head + body + note + robot_head + robot_body + robot_note
     a.out.parent.mkdir(parents=True, exist_ok=True)

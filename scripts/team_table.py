@@ -161,7 +161,8 @@ def main() -> int:
     robot_note = (
         f"\nOn the robot: {a.robot_seeds} seeds x {a.robot_trials} trials per row, noise "
         "none, no lidar, no ORCA; key_door_team and the office map start from the fields "
-        f"their grid teams learned in {a.trials} trials. CPU time of the whole script {time.process_time() - t0:.0f} s.\n"
+        f"their grid teams learned in {a.trials} trials. CPU time of the whole script "
+        f"{time.process_time() - t0:.0f} s.\n"
     )
     text = head + body + note + robot_head + robot_body + robot_note
     a.out.parent.mkdir(parents=True, exist_ok=True)

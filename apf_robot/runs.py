@@ -183,6 +183,9 @@ class GridRun:
         result: the batch: ``steps``, ``reached``, ``collisions``, ``raised`` and ``failed``,
             each ``(simulations, trials)``, and the learned fields.
         model: the tabular model the run learned on.
+        team: a world with ``[[robots]]``: the team's run
+            (`apf_robot.grid.team.TeamTrials`; ``result`` is then the map's own robot's),
+            else None.
     """
 
     name: str

@@ -27,13 +27,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from apf_robot.errors import WorldError
 from apf_robot.messages import cut
 
-if TYPE_CHECKING:
-    from apf_robot.maze.world import World
+# The world is typed Any here: apf_robot.maze.world imports this module to read its
+# [[robots]] entries, and a module imports no module that imports it (no import circle).
+World = Any
 
 MAX_ROBOTS = 16  # the bound; a robot's neighbours are checked pairwise
 ROBOT_KEYS = ("name", "start", "goal")

@@ -93,6 +93,8 @@ class World:
         lava: MiniGrid lava: wall cells that end an episode (``failed``).
         has_lidar: the world's robot has a lidar: the file has a ``[lidar]`` table, or a run
             set one of its keys (`World.lidar` is then its parameters).
+        robots: the ``[[robots]]`` entries, the robots beyond the map's own (``S``, ``G``),
+            as `apf_robot.maze.team.TeamRobot` (docs/teams.md); empty for one robot.
     """
 
     name: str

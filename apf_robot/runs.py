@@ -191,6 +191,8 @@ class GridRun:
     optimal_steps: int | None
     result: BatchResult
     model: TabularModel = field(repr=False)
+    # a world that changes (``[[events]]``): its phases (apf_robot.grid.changing.Phase)
+    phases: tuple[Any, ...] = field(default=(), repr=False)
 
     @property
     def steps(self) -> np.ndarray:
@@ -216,9 +218,26 @@ class GridRun:
                 "collisions": int(r.collisions[sim, t]),
                 "raised": int(r.raised[sim, t]),
                 **self._discoveries(sim, t),
+                **self._changes(t),
             }
             for t, outcome in enumerate(r.outcomes(sim))
         ]
+
+    def _changes(self, t: int) -> dict[str, Any]:
+        """A trial's record in a world that changes (nothing in one that does not): the
+        events applied just before it, and ``goal_unreachable`` on every trial whose world
+        leaves the goal unreachable (docs/changing-worlds.md)."""
+        if not self.phases:
+            return {}
+        from apf_robot.grid.changing import phase_of
+
+        ph = phase_of(self.phases, t + 1)
+        out: dict[str, Any] = {}
+        if ph.first_trial == t + 1 and ph.events:
+            out["events"] = [e.index for e in ph.events]
+        if ph.optimal_steps is None:
+            out["goal_unreachable"] = True
+        return out
 
     def _discoveries(self, sim: int, t: int) -> dict[str, int]:
         """A trial's discoveries in an unknown world (nothing in a known one): the cells
@@ -250,6 +269,10 @@ class GridRun:
                 for i in range(sims)
             ]
         doc["decisions"] = self.result.decisions
+        if self.phases:
+            from apf_robot.grid.changing import events_summary
+
+            doc["events"] = events_summary(self.phases)
         return doc
 
 
@@ -364,6 +387,19 @@ def run_grid(
             return believed_field(of, memory)
 
     start, field_file = _start_field(field, name, model, default, identity)
+    parameters = grid_parameters(world, fp, pp, max_steps)
+    parameters["load_field"] = field_file
+    if world is not None and any(e.trigger.kind == "at_trial" for e in world.events):
+        from apf_robot.grid.changing import run_changing
+
+        result, plan = run_changing(
+            world, model, start, simulations=simulations, trials=trials, max_steps=max_steps,
+            seed=seed, fill_speed=pp.fill_speed, unknown=unknown is not None,
+            known=None if unknown is None else unknown.known, record_paths=record_paths,
+            progress=progress, observer=observer, engine=engine,
+        )  # fmt: skip
+        optimum = plan[-1].optimal_steps
+        return GridRun(name, source, seed, parameters, optimum, result, model, tuple(plan))
     result = run_waterflow(
         model,
         start,
@@ -378,8 +414,6 @@ def run_grid(
         engine=engine,
         unknown=unknown,
     )
-    parameters = grid_parameters(world, fp, pp, max_steps)
-    parameters["load_field"] = field_file
     return GridRun(name, source, seed, parameters, model.optimal_steps, result, model)
 
 

@@ -305,6 +305,7 @@ def run_waterflow(
     parallel: bool = True,
     unknown: Unknown | None = None,
     known: np.ndarray | None = None,
+    rngs: list[np.random.Generator] | None = None,
 ) -> BatchResult:
     """``simulations`` water-flow simulations of ``trials`` trials each.
 
@@ -331,13 +332,18 @@ def run_waterflow(
     cells, a ``(rows, cols)`` bool map, in the memory budget: ``unknown.known`` at the start,
     or ``known``, ``(simulations, rows, cols)`` bool, one map per simulation (the maps a
     batch learned, handed on with its fields as the study's transfer does).
+
+    ``rngs``, one generator per simulation, continues streams a previous call drew from
+    (a world that changes runs its trials in blocks, `apf_robot.grid.changing`); by
+    default each simulation's planner stream of ``seed``.
     """
     if observer is not None and simulations != 1:
         raise ValueError("an observer follows one simulation; run simulations=1")
     cells = 0 if unknown is None else int(unknown.known.size)
     check_budget(model.n_states, simulations, trials + (test_step_limit is not None), cells=cells)
     pots = start_potentials(field, simulations, model.n_states)
-    rngs = seeding.streams(seed, simulations, seeding.PLANNER)
+    if rngs is None:
+        rngs = seeding.streams(seed, simulations, seeding.PLANNER)
     limits = _limits(trials, max_steps, test_step_limit)
     if known is not None:
         shape = (simulations, *unknown.known.shape) if unknown is not None else None

@@ -32,6 +32,7 @@ naming the file, what is wrong, where, and how to fix it. Nothing here evaluates
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import os
 import stat
@@ -65,6 +66,7 @@ BUNDLED_DIR_CANDIDATES = (
 
 TOP_LEVEL_STRINGS = ("name", "description", "map")
 OCCUPANCY = "occupancy"  # the table of a world made from an occupancy map
+EVENTS = "events"  # [[events]]: worlds that change (apf_robot.maze.events)
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +93,8 @@ class World:
         lava: MiniGrid lava: wall cells that end an episode (``failed``).
         has_lidar: the world's robot has a lidar: the file has a ``[lidar]`` table, or a run
             set one of its keys (`World.lidar` is then its parameters).
+        events: the file's ``[[events]]`` (`apf_robot.maze.events.Event`), in file order;
+            ``()`` for a world that never changes.
     """
 
     name: str
@@ -105,6 +109,7 @@ class World:
     occupancy: OccupancyMap | None = field(default=None, repr=False)
     lava: tuple[tuple[int, int], ...] = ()  # MiniGrid lava: wall cells that end an episode
     has_lidar: bool = False  # the file has a [lidar] table (or a run set one of its keys)
+    events: tuple = ()  # [[events]] (apf_robot.maze.events.Event): a world that changes
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -187,6 +192,7 @@ class World:
             self.occupancy,
             self.lava,
             self.has_lidar or bool(overrides.get("lidar")),
+            self.events,
         )
 
 
@@ -326,8 +332,8 @@ def parse_world(
         if key in TABLES:
             if not isinstance(value, dict):
                 raise WorldError(f"{source}: {cut(key)} must be a table, written [{key}]")
-        elif key not in TOP_LEVEL_STRINGS and key != OCCUPANCY:
-            valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY]
+        elif key not in TOP_LEVEL_STRINGS and key not in (OCCUPANCY, EVENTS):
+            valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY, EVENTS]
             listed = f"valid names are: {', '.join(valid)}" if len(key) <= 30 else "fix its name"
             hint = suggest(key, valid, listed)
             raise WorldError(f"{source}: unknown top-level key {cut(key, 40)}; {hint}")
@@ -365,7 +371,7 @@ def parse_world(
         has_lidar="lidar" in data,
     )
     _check_reachable(world)
-    return world
+    return _with_events(world, data)
 
 
 def _occupancy_world(
@@ -412,7 +418,18 @@ def _occupancy_world(
         has_lidar="lidar" in data,
     )
     _check_reachable(world)
-    return world
+    return _with_events(world, data)
+
+
+def _with_events(world: World, data: dict[str, Any]) -> World:
+    """``world`` with the file's ``[[events]]`` (`apf_robot.maze.events`), validated against
+    it; itself when there are none."""
+    if EVENTS not in data:
+        return world
+    from apf_robot.maze.events import parse_events
+
+    events = parse_events(world.source, data[EVENTS], world)
+    return dataclasses.replace(world, events=events)
 
 
 def _check_robot_fits(

@@ -43,14 +43,14 @@ def bench(world, discoveries: int, repeat: int, rng: np.random.Generator) -> dic
     one = np.zeros(1, dtype=np.int64)
     # warm the kernel's copy (its compilation is not a discovery's cost)
     B._reveal(one, 0, b.sources, pots.mantissa, pots.exponent, space.planes, space.rows,
-              space.cols, o.dplane, o.drow, o.dcol, o.weight, b.gain)  # fmt: skip
+              space.cols, o.dplane, o.drow, o.dcol, o.weight, b.gain, b.attract)  # fmt: skip
     kernel = []
     for cell in cells[: len(cells) // 2]:
         one[0] = cell
         b.known.reshape(-1)[cell] = True
         t = time.perf_counter()
         B._reveal(one, 1, b.sources, pots.mantissa, pots.exponent, space.planes, space.rows,
-                  space.cols, o.dplane, o.drow, o.dcol, o.weight, b.gain)  # fmt: skip
+                  space.cols, o.dplane, o.drow, o.dcol, o.weight, b.gain, b.attract)  # fmt: skip
         kernel.append(time.perf_counter() - t)
     api = []
     for cell in cells[len(cells) // 2 :]:

@@ -125,6 +125,15 @@ def believed_field(world: World, known: np.ndarray) -> np.ndarray:
     return F.potential(believed_model(world, known), f.rho0, f.quadratic_radius)
 
 
+def attractive_field(world: World) -> np.ndarray:
+    """The attractive term (eq. 5) of every state of ``world``, ``(n,)`` float64: the full
+    field of the world believed with nothing known (no repulsive source), which
+    `remove_source` gives a freed state."""
+    f = world.table("field")
+    nothing = np.zeros(world.shape, dtype=bool)
+    return F.potential(believed_model(world, nothing), f.rho0, f.quadratic_radius)
+
+
 def _check_known(world: World, known: object) -> np.ndarray:
     if (
         not isinstance(known, np.ndarray)
@@ -229,6 +238,62 @@ def add_source(
         mant[t], expo[t] = normalise(f + gain * weight[k], 0)
 
 
+def remove_source(
+    mant: Any,
+    expo: Any,
+    planes: int,
+    rows: int,
+    cols: int,
+    p: int,
+    r: int,
+    c: int,
+    dplane: Any,
+    drow: Any,
+    dcol: Any,
+    weight: Any,
+    gain: float,
+    attract: Any,
+) -> None:
+    """The inverse of `add_source`, for a state believed to be a repulsive source that is
+    sensed free (a wall removed in a world that changes, docs/changing-worlds.md): its own
+    potential becomes its attractive term plus the FIRAS term of every state within ``rho0``
+    believed a source (``+inf``), as the full field would give it, unraised (a wall learned
+    nothing); its term is taken off every state within ``rho0`` that is finite and below
+    ``2^256``, which keep their raises. Plain scalar code, compiled into the water-flow kernel.
+
+    Args:
+        mant: as `add_source`.
+        expo: as `add_source`.
+        planes: as `add_source`.
+        rows: as `add_source`.
+        cols: as `add_source`.
+        p: the state's plane.
+        r: its row.
+        c: its column.
+        dplane: as `add_source`.
+        drow: as `add_source`.
+        dcol: as `add_source`.
+        weight: as `add_source`.
+        gain: as `add_source` (every source's gain).
+        attract: ``(n,)`` float64, the attractive term (eq. 5) of every state.
+    """
+    s = state_at(p, r, c, rows, cols)
+    total = attract[s]
+    for k in range(len(weight)):
+        pp = p + dplane[k]
+        rr = r + drow[k]
+        cc = c + dcol[k]
+        if pp < 0 or pp >= planes or rr < 0 or rr >= rows or cc < 0 or cc >= cols:
+            continue
+        t = state_at(pp, rr, cc, rows, cols)
+        f = mant[t]
+        if not math.isfinite(f):  # a believed source: its term at s (the offsets are symmetric)
+            total += gain * weight[k]
+        elif expo[t] == 0:
+            mant[t], expo[t] = normalise(f - gain * weight[k], 0)
+    mant[s], expo[s] = normalise(total, 0)
+
+
 def reveal(
     cells: Any,
     count: int,
@@ -243,9 +308,14 @@ def reveal(
     dcol: Any,
     weight: Any,
     gain: float,
+    attract: Any,
 ) -> int:
     """The local update for cells that just became known: every repulsive source among their
-    states (``sources``, the truth) is added (`add_source`). Plain scalar code.
+    states (``sources``, the truth) not yet believed one (``+inf``) is added (`add_source`),
+    and every state believed a source that the truth says is free (a removed wall, in a world
+    that changes) is removed (`remove_source`). In a world that never changes a newly known
+    state is never ``+inf`` (unknown cells are believed free), so only sources are added.
+    Plain scalar code.
 
     Args:
         cells: flat cell indices (C order of ``(rows, cols)``), ``cells[:count]`` the new ones.
@@ -261,6 +331,7 @@ def reveal(
         dcol: as `add_source`.
         weight: as `add_source`.
         gain: as `add_source`.
+        attract: as `remove_source`.
 
     Returns:
         How many of the cells hold a repulsive source (the new obstacle cells).
@@ -270,10 +341,15 @@ def reveal(
         _, r, c = cell_at(cells[j], rows, cols)
         hit = False
         for p in range(planes):
-            if sources[state_at(p, r, c, rows, cols)]:
-                add_source(mant, expo, planes, rows, cols, p, r, c, dplane, drow, dcol, weight,
-                           gain)  # fmt: skip
+            s = state_at(p, r, c, rows, cols)
+            if sources[s]:
+                if mant[s] != math.inf:
+                    add_source(mant, expo, planes, rows, cols, p, r, c, dplane, drow, dcol,
+                               weight, gain)  # fmt: skip
                 hit = True
+            elif mant[s] == math.inf:
+                remove_source(mant, expo, planes, rows, cols, p, r, c, dplane, drow, dcol,
+                              weight, gain, attract)  # fmt: skip
         if hit:
             found += 1
     return found
@@ -302,6 +378,7 @@ class Belief:
         gain: ``|obstacle reward|``, every source's gain.
         rho0: the field's ``rho0`` (cells).
         quadratic_radius: the field's ``d`` of eq. 5 (cells).
+        attract: ``(n,)`` float64, the attractive term of every state (`attractive_field`).
     """
 
     world: World
@@ -314,6 +391,7 @@ class Belief:
     gain: float
     rho0: float
     quadratic_radius: float
+    attract: np.ndarray
 
     @property
     def field(self) -> np.ndarray:
@@ -427,6 +505,7 @@ class Belief:
                 o.dcol,
                 o.weight,
                 self.gain,
+                self.attract,
             )  # fmt: skip
         )
 
@@ -470,6 +549,7 @@ def believe(world: World, known: np.ndarray | None = None) -> Belief:
         abs(float(world.param("rewards", "obstacle"))),
         rho0,
         d,
+        attractive_field(world),
     )
 
 
@@ -486,6 +566,7 @@ class Unknown:
         radius: ``[knowledge] sense_radius`` (cells).
         offsets: the lattice offsets within ``rho0`` and their weights.
         gain: ``|obstacle reward|``.
+        attract: ``(n,)`` float64, the attractive term of every state (`attractive_field`).
     """
 
     opaque: np.ndarray
@@ -494,6 +575,7 @@ class Unknown:
     radius: int
     offsets: Offsets
     gain: float
+    attract: np.ndarray
 
 
 def unknown_run(world: World, truth: TabularModel, known: np.ndarray | None = None) -> Unknown:
@@ -508,6 +590,7 @@ def unknown_run(world: World, truth: TabularModel, known: np.ndarray | None = No
         int(world.param("knowledge", "sense_radius")),
         Offsets.of(space.planes, space.rows, space.cols, float(world.param("field", "rho0"))),
         abs(float(world.param("rewards", "obstacle"))),
+        attractive_field(world),
     )
 
 

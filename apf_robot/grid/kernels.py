@@ -113,7 +113,7 @@ def waterflow_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v,
 
 def waterflow_unknown_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, opaque,
                             sources, known, planes, nrows, ncols, radius, dplane, drow, dcol,
-                            weight, gain, us, st, out, path, vals, found):  # fmt: skip
+                            weight, gain, attract, us, st, out, path, vals, found):  # fmt: skip
     """The water-flow method in a world it does not know (docs/unknown-worlds.md): before
     each decision the agent senses from its cell (`apf_robot.grid.sensing.sense`, into
     ``known``, its ``(rows, cols)`` map, kept across trials) and every repulsive source among
@@ -132,7 +132,7 @@ def waterflow_unknown_block(nxt, blk, terminal, mant, expo, n_actions, start, li
         if n > 0:
             st[8] += n
             st[9] += reveal(found, n, sources, mant, expo, planes, nrows, ncols, dplane, drow,
-                            dcol, weight, gain)  # fmt: skip
+                            dcol, weight, gain, attract)  # fmt: skip
         nx, action, up, status = decide_scaled(
             nxt, blk, terminal, mant, expo, n_actions, s, us[k], v, vals
         )
@@ -556,14 +556,14 @@ def waterflow_many(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, 
 
 def waterflow_unknown_many(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, opaque,
                            sources, known, planes, nrows, ncols, radius, dplane, drow, dcol,
-                           weight, gain, found, rows, us, st, out, path, used,
+                           weight, gain, attract, found, rows, us, st, out, path, used,
                            scratch):  # fmt: skip
     for j in prange(len(rows)):
         i = rows[j]
         used[j] = waterflow_unknown_block(
             nxt, blk, terminal, mant[i], expo[i], n_actions, start, limits, v, opaque, sources,
-            known[i], planes, nrows, ncols, radius, dplane, drow, dcol, weight, gain, us[j],
-            st[i], out[i], path[j], scratch[j], found[i],
+            known[i], planes, nrows, ncols, radius, dplane, drow, dcol, weight, gain, attract,
+            us[j], st[i], out[i], path[j], scratch[j], found[i],
         )  # fmt: skip
 
 

@@ -383,7 +383,7 @@ def run_waterflow(
         before += (
             np.ascontiguousarray(unknown.opaque), unknown.sources, known, space.planes,
             space.rows, space.cols, unknown.radius, o.dplane, o.drow, o.dcol, o.weight,
-            float(unknown.gain), found,
+            float(unknown.gain), unknown.attract, found,
         )  # fmt: skip
         kernel = "waterflow_unknown_many"
     return run_batch(
@@ -477,6 +477,7 @@ def _observed(
                     new_walls = _reveal(
                         found, n, unknown.sources, row.mantissa, row.exponent, space.planes,
                         space.rows, space.cols, o.dplane, o.drow, o.dcol, o.weight, unknown.gain,
+                        unknown.attract,
                     )  # fmt: skip
                     obstacles[t] += new_walls
                     if told is not None and new_walls:

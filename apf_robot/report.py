@@ -108,8 +108,30 @@ def run_summary(doc: dict) -> str:
                 "first optimal one was longer"
             ),
             *found,
+            *events_lines(doc),
         ]
     )
+
+
+def events_lines(doc: dict) -> list[str]:
+    """A changing world's events in a run summary, one line each (none without events):
+    when each was applied and what it left, and how many trials could not reach the goal."""
+    out = []
+    for e in doc.get("events", []):
+        what = next(k for k in ("block", "free", "door") if k in e)
+        detail = e[what] if what == "door" else f"{len(e[what])} cell(s)"
+        at = e["applied_before_trial"]
+        if at is None:
+            when = "not applied (after the last trial, or a robot's at_time_s)"
+        elif e["goal_reachable_after"]:
+            when = f"before trial {at}; optimal path then {e['optimal_steps_after']} steps"
+        else:
+            when = f"before trial {at}; the goal cannot be reached then"
+        out.append(f"  event {e['event']}         {what} {detail}, {when}")
+    cut = sum(bool(t.get("goal_unreachable")) for t in doc.get("trials", []))
+    if cut:
+        out.append(f"  goal unreachable in {cut} trial(s) (the world's events cut it off)")
+    return out
 
 
 def robot_speed(doc: dict) -> str:

@@ -1,0 +1,310 @@
+"""Worlds that change (issue 26): [[events]] parsed and validated, grid runs across events,
+the water memory kept, the map learned again (docs/changing-worlds.md)."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import textwrap
+
+import numpy as np
+import pytest
+
+from apf_robot.cli import main
+from apf_robot.errors import WorldError
+from apf_robot.grid import belief as B
+from apf_robot.grid.changing import carry_memory
+from apf_robot.maze.events import apply_change
+from apf_robot.maze.generate import maze_world_text
+from apf_robot.maze.model import maze_model
+from apf_robot.maze.world import load_world, parse_world
+from apf_robot.method.potentials import Potentials
+from apf_robot.runs import run_grid
+from tests.helpers import bfs, world_from
+
+ROUTES = "worlds/changing/two_routes.toml"
+DOOR = "worlds/changing/door_shut_open.toml"
+
+SMALL = """
+#######
+#S....#
+#.###.#
+#....G#
+#######
+"""
+
+
+def _changed(cells: np.ndarray, block=(), free=()) -> np.ndarray:
+    """The picture after a change, edited here by hand (not by apply_change)."""
+    out = cells.copy()
+    for r, c in block:
+        out[r, c] = "#"
+    for r, c in free:
+        out[r, c] = "."
+    return out
+
+
+# ------------------------------------------------------------------------------ parsing
+
+
+def test_events_are_parsed_in_file_order():
+    w = world_from(
+        SMALL,
+        """
+        [[events]]
+        at_trial = 5
+        block = [[1, 3], [1, 3]]
+        [[events]]
+        at_time_s = 2.5
+        free = [[2, 3]]
+        """,
+    )
+    a, b = w.events
+    assert (a.index, a.trigger.kind, a.trigger.value) == (1, "at_trial", 5)
+    assert (a.change.kind, a.change.cells) == ("block", ((1, 3),))  # listed twice, once
+    assert (b.trigger.kind, b.trigger.value, b.change.kind) == ("at_time_s", 2.5, "free")
+    assert world_from(SMALL).events == ()
+    # a world copied with other parameters keeps its events
+    assert w.with_params(field={"rho0": 2.0}).events == w.events
+
+
+@pytest.mark.parametrize(
+    "event, where, words",
+    [
+        ("at_trial = 3\nblock = [[1, 3]]\ncolour = 1", "[[events]] 1", "unknown key 'colour'"),
+        ("at_trial = 0\nblock = [[1, 3]]", "[[events]] 1", "between 1 and"),
+        ("at_trial = 2.0\nblock = [[1, 3]]", "[[events]] 1", "whole number"),
+        ("at_trial = true\nblock = [[1, 3]]", "[[events]] 1", "whole number"),
+        ("at_time_s = -1\nblock = [[1, 3]]", "[[events]] 1", "above 0"),
+        ("at_time_s = nan\nblock = [[1, 3]]", "[[events]] 1", "above 0"),
+        ("block = [[1, 3]]", "[[events]] 1", "exactly one trigger"),
+        ("at_trial = 2\nat_time_s = 1.0\nblock = [[1, 3]]", "[[events]] 1", "exactly one trigger"),
+        ("at_trial = 2", "[[events]] 1", "exactly one change"),
+        ("at_trial = 2\nblock = [[1, 3]]\nfree = [[2, 3]]", "[[events]] 1", "exactly one change"),
+        ("at_trial = 2\nblock = [[9, 3]]", "[[events]] 1", "off the 5x7 map"),
+        ("at_trial = 2\nblock = [[1, -1]]", "[[events]] 1", "off the 5x7 map"),
+        ("at_trial = 2\nblock = [[1, 1]]", "[[events]] 1", "is the start"),
+        ("at_trial = 2\nfree = [[1, 1]]", "[[events]] 1", "is the start"),
+        ("at_trial = 2\nblock = [[3, 5]]", "[[events]] 1", "is the goal"),
+        ("at_trial = 2\nblock = []", "[[events]] 1", "non-empty list"),
+        ("at_trial = 2\nblock = [[1, 2, 3]]", "[[events]] 1", "[row, col]"),
+        ("at_trial = 2\nblock = [[1.0, 2]]", "[[events]] 1", "[row, col]"),
+        ("at_trial = 2\ndoor = 'shut'", "[[events]] 1", "without door cells"),
+    ],
+)
+def test_a_bad_event_is_refused_in_one_line_naming_the_file_and_the_event(event, where, words):
+    ok = "[[events]]\nat_trial = 9\nblock = [[1, 2]]\n"
+    with pytest.raises(WorldError) as exc:
+        world_from(SMALL, ok + "[[events]]\n" + event)
+    msg = str(exc.value)
+    assert msg.startswith(f"test: {where.replace('1', '2')}:") and words in msg, msg
+    assert "\n" not in msg
+
+
+def test_a_door_event_needs_open_or_shut_and_a_door_cell_changes_only_by_door():
+    pic = "######\n#SKD.#\n#...G#\n######"
+    with pytest.raises(WorldError, match="door must be"):
+        world_from(pic, "[[events]]\nat_trial = 2\ndoor = 'ajar'")
+    with pytest.raises(WorldError, match="is a door cell"):
+        world_from(pic, "[[events]]\nat_trial = 2\nblock = [[1, 3]]")
+    with pytest.raises(WorldError, match="is the key"):
+        world_from(pic, "[[events]]\nat_trial = 2\nblock = [[1, 2]]")
+    with pytest.raises(WorldError, match="an array of tables"):
+        world_from(pic, "[events]\nat_trial = 2\ndoor = 'shut'")
+
+
+def test_a_bad_event_exits_2_before_any_work(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    text = textwrap.dedent(SMALL).strip("\n")
+    path.write_text(f'map = """\n{text}\n"""\n[[events]]\nat_trial = 3\nblock = [[7, 1]]\n')
+    assert main(["run", str(path), "--trials", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml: [[events]] 1: block entry 1, cell [7, 1], is off the 5x7 map" in err
+
+
+def test_apply_change_edits_the_cells_and_the_doors():
+    w = load_world(DOOR)
+    shut = apply_change(w, w.events[0].change)
+    assert shut.doors == () and shut.cells[2, 6] == "#" and w.cells[2, 6] == "D"
+    opened = apply_change(shut, w.events[1].change)
+    assert opened.doors == ((2, 6),) and np.array_equal(opened.cells, w.cells)
+    r = load_world(ROUTES)
+    blocked = apply_change(r, r.events[0].change)
+    assert np.array_equal(blocked.cells, _changed(r.cells, block=[(1, 4)]))
+    assert blocked.events == () and maze_model(blocked).optimal_steps == bfs(blocked.cells) == 12
+
+
+# ---------------------------------------------------------------------- the grid, known
+
+
+# digests of the trial records and learned fields, computed by `_digest` on the tree this
+# branch started from (commit 38cab87, before [[events]] existed), from a clean export
+@pytest.mark.parametrize(
+    "name, mp, digest",
+    [
+        ("key_door", "known", "1d364629556103d5"),
+        ("key_door", "unknown", "8d24d8e642991d21"),
+        ("u_trap", "known", "9cfacecfea3a23ee"),
+        ("u_trap", "unknown", "a6d0f8a4822ee51b"),
+        ("open_room", "known", "f2547ef2bbf1f79b"),
+        ("serpentine", "unknown", "8d729bea279b2f7a"),
+        ("big_maze", "known", "dd1de179f8eea035"),
+    ],
+)
+def test_a_world_without_events_runs_bit_for_bit_as_before(name, mp, digest):
+    run = run_grid(name, trials=60, simulations=2, seed=5, map=mp)
+    h = hashlib.sha256(repr(run.to_dict()["simulations"]).encode())
+    r = run.result
+    for a in (r.potentials.mantissa, r.potentials.exponent):
+        h.update(np.ascontiguousarray(a).tobytes())
+    assert h.hexdigest()[:16] == digest
+
+
+@pytest.mark.parametrize("copy", ["python", "numba"])
+@pytest.mark.parametrize("mp", ["known", "unknown"])
+def test_an_event_that_changes_nothing_gives_the_run_without_it(copy, mp):
+    # blocking border cells (walls already) at trials 7 and 20: three phases, each its own
+    # kernel call, must make the decisions of one call: the streams go on where they
+    # stopped and the memory is carried exactly
+    text = open("worlds/u_trap.toml").read()
+    base = run_grid(parse_world(text), trials=30, simulations=2, seed=3, engine=copy, map=mp)
+    events = "[[events]]\nat_trial = 7\nblock = [[0, 3]]\n[[events]]\nat_trial = 20\n"
+    ev = run_grid(
+        parse_world(text + events + "block = [[0, 5]]\n"),
+        trials=30,
+        simulations=2,
+        seed=3,
+        engine=copy,
+        map=mp,
+    )
+    assert np.array_equal(base.result.steps, ev.result.steps)
+    assert np.array_equal(base.result.raised, ev.result.raised)
+    assert base.result.potentials.equal(ev.result.potentials)
+    assert ev.to_dict()["simulations"][0]["trials"][6]["events"] == [1]
+
+
+def test_the_memory_is_kept_on_free_states_dropped_on_new_walls_and_none_on_freed_ones():
+    old = np.array([1.0, 2.0, np.inf, 4.0, 5.0])
+    new = np.array([1.5, 2.0, 3.0, np.inf, 5.25])
+    learned = Potentials.from_float(np.array([[7.0, 2.5, np.inf, 9.0, 5.0]]))
+    big = Potentials(np.array([[1.0, 1.0, np.inf, 1.0, 1.0]]), np.array([[3, 0, 0, 0, 0]]))
+    out = carry_memory(learned, old, new)
+    # by hand: 1.5 + (7 - 1); 2.5 kept (field unchanged); freed: 3.0; walled: inf; 5.25 + 0
+    assert out.to_float().tolist() == [[7.5, 2.5, 3.0, np.inf, 5.25]]
+    assert learned.to_float()[0, 0] == 7.0  # the caller's untouched
+    kept = carry_memory(big, old, new)
+    assert (kept.mantissa[0, 0], kept.exponent[0, 0]) == (1.0, 3)  # beyond 2^256: kept
+
+
+def test_trial_records_count_the_events_and_an_unreachable_goal():
+    doc = run_grid(DOOR, trials=205, max_steps=60).to_dict()
+    t = doc["trials"]
+    assert t[99]["events"] == [1] and t[199]["events"] == [2] and "events" not in t[100]
+    assert all(x.get("goal_unreachable") for x in t[99:199])
+    assert not any(x.get("goal_unreachable") for x in t[:99] + t[199:])
+    assert all(x["outcome"] == "step_limit" for x in t[99:199])
+    first, second = doc["events"]
+    assert first["door"] == "shut" and first["applied_before_trial"] == 100
+    assert first["goal_reachable_after"] is False and first["optimal_steps_after"] is None
+    assert second["optimal_steps_after"] == bfs(load_world(DOOR).cells)
+    # an event after the last trial is listed, not applied
+    late = run_grid(ROUTES, trials=20).to_dict()
+    assert late["events"][0]["applied_before_trial"] is None
+    assert late["optimal_steps"] == bfs(load_world(ROUTES).cells) == 10
+
+
+# ------------------------------------------------------------- done when: the learned route
+
+
+def _generated_with_a_block_on_the_learned_route() -> tuple[str, tuple[int, int], np.ndarray]:
+    """A generated maze (loops knocked out, so more than one way), the learned route after
+    99 trials, and a cell on it whose wall leaves the goal reachable (the test's BFS)."""
+    text = maze_world_text(11, 15, seed=3, loops=6, name="maze")
+    world = parse_world(text, source="maze")
+    run = run_grid(world, trials=99, record_paths=True)
+    assert run.converged_trial() is not None  # it had settled on a route
+    path = run.result.recorded_paths()[0][-1]
+    space = maze_model(world).grid_space
+    keep = {world.start, world.goal, world.key, *world.doors}
+    for s in path[::-1]:
+        r, c, _ = space.cell(int(s))
+        cell = (int(r), int(c))
+        if cell in keep:
+            continue
+        blocked = _changed(world.cells, block=[cell])
+        try:
+            bfs(blocked)
+        except AssertionError:  # the only way: a block there cuts the goal off
+            continue
+        return text, cell, blocked
+    raise AssertionError("no cell of the learned route can be blocked")
+
+
+@pytest.mark.parametrize("mp", ["known", "unknown"])
+@pytest.mark.parametrize("which", ["two_routes", "generated"])
+def test_a_block_on_the_learned_route_is_followed_by_the_new_optimum(which, mp):
+    if which == "two_routes":
+        world = load_world(ROUTES)
+        cell = world.events[0].change.cells[0]
+        blocked = _changed(world.cells, block=[cell])
+    else:
+        text, cell, blocked = _generated_with_a_block_on_the_learned_route()
+        world = parse_world(text + f"[[events]]\nat_trial = 100\nblock = [[{cell[0]}, {cell[1]}]]\n")
+    before, after = bfs(world.cells), bfs(blocked)
+    run = run_grid(world, trials=250, record_paths=True, map=mp)
+    steps, reached = run.result.steps[0], run.result.reached[0]
+    space = maze_model(world).grid_space
+    # the route learned before the event passes the cell the event blocks
+    assert steps[98] == before
+    last = [tuple(space.cell(int(s))[:2]) for s in run.result.recorded_paths()[0][98]]
+    assert cell in last
+    assert reached[99:].all()  # every trial after the event reaches the goal
+    assert run.optimal_steps == after
+    conv = run.converged_trial()
+    assert conv is not None and 100 <= conv <= 200  # settled on the new optimum
+    assert (steps[conv - 1 :] == after).all()
+
+
+@pytest.mark.parametrize("mp", ["known", "unknown"])
+def test_a_door_that_shuts_at_100_and_opens_at_200(mp):
+    world = load_world(DOOR)
+    run = run_grid(world, trials=260, max_steps=300, map=mp)
+    steps, reached = run.result.steps[0], run.result.reached[0]
+    optimum = bfs(world.cells)
+    assert reached[:99].all() and steps[98] == optimum
+    assert not reached[99:199].any()  # shut: the goal cannot be reached
+    assert reached[199:].all()  # open again: every trial reaches it
+    conv = run.converged_trial()
+    assert conv is not None and 200 <= conv <= 240
+    assert (steps[conv - 1 :] == optimum).all()
+
+
+# ------------------------------------------------------------------- the grid, unknown
+
+
+def test_a_freed_cell_believed_a_wall_is_re_sensed_free():
+    """A wall the agent knows is removed; sensed again from beside it, the field is the full
+    field of what it now believes (eqs. 5-7, `believed_field`), computed from scratch."""
+    w = world_from(
+        """
+        ########
+        #S.....#
+        #..#...#
+        #......#
+        #.....G#
+        ########
+        """
+    )
+    b = B.believe(w)
+    b.sense(2, 2, radius=1)  # the wall at (2, 3) becomes known
+    assert b.known[2, 3] and np.isinf(b.field[b.truth.grid_space.index(2, 3)])
+    freed = dataclasses.replace(w, cells=_changed(w.cells, free=[(2, 3)]))
+    truth = maze_model(freed)
+    b2 = dataclasses.replace(
+        b, world=freed, truth=truth, opaque=B.opaque_cells(freed), sources=truth.reward < 0
+    )
+    b2.known[2, 3] = False  # a changed cell is sensed again
+    assert b2.sense(2, 2, radius=1) == 0
+    want = B.believed_field(freed, b2.known)
+    assert np.isfinite(b2.field).sum() == np.isfinite(want).sum()
+    np.testing.assert_allclose(b2.field, want, rtol=1e-12)

@@ -303,3 +303,154 @@ def events_summary(plan: tuple[Phase, ...] | list[Phase]) -> list[dict]:
         entry["goal_reachable_after"] = None if ph is None else ph.optimal_steps is not None
         out.append(entry)
     return out
+
+
+# ------------------------------------------------------------------ baselines across events
+
+
+def _phase_loop(
+    world: World,
+    trials: int,
+    simulations: int,
+    seed: int,
+    purpose: int,
+    run_phase: Callable[[Phase, list[Continued], tuple[Event, ...]], BatchResult],
+) -> tuple[BatchResult, list[Phase]]:
+    """Run a baseline's phases: each phase's batch on continued streams (`Continued`)."""
+    plan = phases(world, trials)
+    rngs = [Continued(g) for g in seeding.streams(seed, simulations, purpose)]
+    parts: list[BatchResult] = []
+    for ph in plan:
+        if ph.trials == 0:
+            continue
+        res = run_phase(ph, rngs, ph.events)
+        for g, used in zip(rngs, res.steps.sum(axis=1), strict=True):
+            g.end_phase(int(used))
+        parts.append(res)
+    return _merge(parts), plan
+
+
+@E.takes_engine
+def run_changing_lrta(
+    world: World,
+    *,
+    simulations: int,
+    trials: int,
+    max_steps: int,
+    seed: int,
+    heuristic: str = "manhattan",
+    engine: E.Engine = "auto",
+) -> tuple[BatchResult, list[Phase]]:
+    """LRTA* (`apf_robot.grid.baselines.run_lrta_star`, the map known) in a world that
+    changes: at an event it moves on the new world's model and keeps its learned heuristic
+    table ``h`` (its memory), as the method keeps its raises.
+
+    Returns:
+        ``(result, phases)``, as `run_changing`.
+    """
+    from apf_robot.grid.baselines import _move_cost, initial_heuristic
+    from apf_robot.grid.runner import Tables, run_batch, step_limits
+
+    first = maze_model(world)
+    h = np.array(
+        np.broadcast_to(initial_heuristic(first, heuristic), (simulations, first.n_states)),
+        order="C",
+    )
+
+    def run_phase(ph: Phase, rngs: list[Continued], events: tuple[Event, ...]) -> BatchResult:
+        model = ph.model
+        n = model.n_states
+        limits = step_limits(ph.trials, max_steps)
+        into_failure = model.ends[model.next_state] == 2
+        nxt = np.where(into_failure, np.arange(n)[:, None], model.next_state)
+        before = (
+            np.ascontiguousarray(nxt.astype(model.next_state.dtype)).reshape(-1),
+            np.where(into_failure, np.inf, _move_cost(model)).reshape(-1),
+            model.ends,
+            h,  # learned in place, kept across phases
+            model.n_actions,
+            int(model.start),
+            limits,
+        )
+        return run_batch(
+            model,
+            Tables("lrta_many", before, scratch=model.n_actions),
+            simulations=simulations,
+            limits=limits,
+            rngs=rngs,  # type: ignore[arg-type]
+            engine=engine,
+        )
+
+    return _phase_loop(world, trials, simulations, seed, seeding.LRTA_STAR, run_phase)
+
+
+@E.takes_engine
+def run_changing_dstar(
+    world: World,
+    *,
+    simulations: int,
+    trials: int,
+    max_steps: int,
+    seed: int,
+    engine: E.Engine = "auto",
+) -> tuple[BatchResult, list[Phase]]:
+    """D* Lite (`apf_robot.grid.baselines.run_dstar_lite`) in its native setting, the map
+    unknown (the free-space assumption, ``[knowledge] sense_radius``), in a world that
+    changes. Its memory is the map it knows: at an event the changed cells become unknown
+    again (sensed anew, as the method's), its believed moves are those of that map in the new
+    world, and its search starts afresh (Initialize of Fig. 4: g and rhs infinite, the goals
+    queued); D* Lite would repair it on the next trial's first step anyway, and a fresh start
+    keeps the moves out of a freed cell consistent. A world without events runs as
+    `run_dstar_lite` does, bit for bit (tested).
+
+    Returns:
+        ``(result, phases)``, as `run_changing`.
+    """
+    from apf_robot.grid.baselines import dstar_tables
+    from apf_robot.grid.runner import Tables, run_batch, step_limits
+    from apf_robot.grid.sensing import found_size
+
+    first = maze_model(world)
+    start = unknown_run(world, first)
+    rows, cols = start.known.shape
+    known = np.array(np.broadcast_to(start.known, (simulations, rows, cols)), order="C")
+
+    def run_phase(ph: Phase, rngs: list[Continued], events: tuple[Event, ...]) -> BatchResult:
+        model = ph.model
+        for e in events:
+            for rc in e.change.cells:
+                known[(slice(None), *rc)] = False
+        t = dstar_tables(model)
+        n, n_a = model.n_states, model.n_actions
+        radius = int(start.radius)
+        on_map = t.target_cell >= 0
+        target = np.where(on_map, t.target_cell, 0)
+        flat = known.reshape(simulations, -1)
+        believed_known = ~on_map[None] | flat[:, target]
+        cnxt = np.where(believed_known, t.true_next[None], t.free_next[None])
+        ccost = np.where(believed_known, t.true_cost[None], t.free_cost[None])
+        limits = step_limits(ph.trials, max_steps)
+        values = np.zeros((simulations, 4 * n))
+        values[:, : 2 * n] = np.inf
+        places = np.zeros((simulations, 2 * n), dtype=np.int64)
+        places[:, n:] = -1
+        opaque = np.ascontiguousarray(unknown_run(ph.world, model).opaque)
+        before = (
+            t.true_next, t.true_cost, t.pred_ptr, t.pred_move, t.cell_ptr, t.cell_move,
+            model.ends, t.goals, t.row, t.col, opaque, radius, n_a, int(model.start), limits,
+            values, places, np.ascontiguousarray(cnxt), np.ascontiguousarray(ccost), known,
+            np.zeros((simulations, found_size(radius, t.opaque.shape)), dtype=np.int64),
+            np.zeros((simulations, int(np.diff(t.pred_ptr).max()) + 1), dtype=np.int64),
+            np.zeros((simulations, 4), dtype=np.int64),
+        )  # fmt: skip
+        return run_batch(
+            model,
+            Tables("dstar_many", before),
+            known=known,
+            simulations=simulations,
+            limits=limits,
+            rngs=rngs,  # type: ignore[arg-type]
+            engine=engine,
+        )
+
+    return _phase_loop(world, trials, simulations, seed, seeding.DSTAR_LITE, run_phase)

@@ -249,7 +249,9 @@ def test_a_block_on_the_learned_route_is_followed_by_the_new_optimum(which, mp):
         blocked = _changed(world.cells, block=[cell])
     else:
         text, cell, blocked = _generated_with_a_block_on_the_learned_route()
-        world = parse_world(text + f"[[events]]\nat_trial = 100\nblock = [[{cell[0]}, {cell[1]}]]\n")
+        world = parse_world(
+            text + f"[[events]]\nat_trial = 100\nblock = [[{cell[0]}, {cell[1]}]]\n"
+        )
     before, after = bfs(world.cells), bfs(blocked)
     run = run_grid(world, trials=250, record_paths=True, map=mp)
     steps, reached = run.result.steps[0], run.result.reached[0]

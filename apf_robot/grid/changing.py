@@ -377,7 +377,7 @@ def run_changing_lrta(
             Tables("lrta_many", before, scratch=model.n_actions),
             simulations=simulations,
             limits=limits,
-            rngs=rngs,  # type: ignore[arg-type]
+            rngs=rngs,
             engine=engine,
         )
 
@@ -449,7 +449,7 @@ def run_changing_dstar(
             known=known,
             simulations=simulations,
             limits=limits,
-            rngs=rngs,  # type: ignore[arg-type]
+            rngs=rngs,
             engine=engine,
         )
 

@@ -25,6 +25,7 @@ from apf_robot.files.fields import read_field, world_identity
 from apf_robot.files.results import header
 from apf_robot.grid.belief import believed_field, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
+from apf_robot.maze.events import refuse_events
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
 from apf_robot.messages import cut, cut_path
@@ -597,6 +598,7 @@ def run_robot(
         E.start(engine, "run_robot")
     world = world if isinstance(world, World) else load_world(world)
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
+    refuse_events(world, "a robot run")
     if known is not None and not is_unknown(world):
         raise ArgumentError(
             "known: is the memory of a world the agent does not know; give map='unknown' "
@@ -785,6 +787,7 @@ def compare(
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
+    refuse_events(world, "compare")  # its robot would run the world as if it never changed
     with_noise(world, noise)  # a bad level is refused before the grid runs
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field

@@ -310,3 +310,49 @@ def test_a_freed_cell_believed_a_wall_is_re_sensed_free():
     want = B.believed_field(freed, b2.known)
     assert np.isfinite(b2.field).sum() == np.isfinite(want).sum()
     np.testing.assert_allclose(b2.field, want, rtol=1e-12)
+
+
+# ------------------------------------------------------------------ baselines across events
+
+
+def test_lrta_and_dstar_across_an_event_that_changes_nothing_are_their_runs_without_it():
+    from apf_robot.grid.baselines import run_dstar_lite, run_lrta_star
+    from apf_robot.grid.changing import run_changing_dstar, run_changing_lrta
+
+    text = open("worlds/u_trap.toml").read()
+    plain = parse_world(text)
+    model = maze_model(plain)
+    world = parse_world(text + "[[events]]\nat_trial = 4\nblock = [[0, 3]]\n")
+    kw = dict(simulations=2, trials=8, max_steps=2000, seed=1)
+    a = run_lrta_star(model, heuristic="manhattan", **kw)
+    b, plan = run_changing_lrta(world, **kw)
+    assert len(plan) == 2 and np.array_equal(a.steps, b.steps)
+    assert np.array_equal(a.raised, b.raised)
+    a = run_dstar_lite(model, unknown=B.unknown_run(plain, model), **kw)
+    b, _ = run_changing_dstar(world, **kw)
+    assert np.array_equal(a.steps, b.steps) and np.array_equal(a.raised, b.raised)
+
+
+def test_lrta_and_dstar_find_the_other_route_after_the_block():
+    from apf_robot.grid.changing import run_changing_dstar, run_changing_lrta
+
+    world = load_world(ROUTES)
+    after = bfs(_changed(world.cells, block=[(1, 4)]))
+    for run in (run_changing_lrta, run_changing_dstar):
+        res, _ = run(world, simulations=1, trials=130, max_steps=500, seed=0)
+        assert res.reached[0].all(), run.__name__
+        assert (res.steps[0, 110:] == after).all(), run.__name__
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", ROUTES, "--mode", "continuous", "--trials", "1"],
+        ["compare", ROUTES, "--trials", "1"],
+        ["baselines", ROUTES, "--trials", "2"],
+        ["table1", ROUTES, "--trials", "2"],
+    ],
+)
+def test_where_events_are_not_applied_yet_they_are_refused_not_ignored(argv, capsys):
+    assert main([*argv, "--quiet"]) == 2
+    assert "does not apply [[events]] yet" in capsys.readouterr().err

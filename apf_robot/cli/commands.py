@@ -29,6 +29,7 @@ from apf_robot.files.results import (
 )
 from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
 from apf_robot.grid.table1 import table1
+from apf_robot.maze.events import refuse_events
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
 from apf_robot.messages import cut_path
@@ -292,6 +293,7 @@ def cmd_compare(args) -> int:
 def cmd_table1(args) -> int:
     check_outputs(args, "out", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
+    refuse_events(world, "table1")
     check_map_outputs(args, world, "out")
     check_world(world, args.simulations, args.trials + 1)
     model, field, optimal = prepare(world)
@@ -408,6 +410,7 @@ def cmd_study(args) -> int:
             {"the world file": input_file(args.world)},
         )
     world = override(load_world(args.world), map=args.map)
+    refuse_events(world, "study")
     if args.lidar:
         world = with_lidar(world)
     if out is not None:
@@ -466,6 +469,7 @@ def cmd_baselines(args) -> int:
             "pip install 'apf-robot[figures]'"
         )
     world = override(load_world(args.world), map=args.map)
+    refuse_events(world, "baselines")
     check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
     unknown = believed = None

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apf_robot import engine as E
-from apf_robot.grid.belief import unknown_run
+from apf_robot.grid.belief import opaque_cells, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.events import Event, apply_change, trial_events
 from apf_robot.maze.model import maze_model
@@ -396,12 +396,12 @@ def run_changing_dstar(
 ) -> tuple[BatchResult, list[Phase]]:
     """D* Lite (`apf_robot.grid.baselines.run_dstar_lite`) in its native setting, the map
     unknown (the free-space assumption, ``[knowledge] sense_radius``), in a world that
-    changes. Its memory is the map it knows: at an event the changed cells become unknown
-    again (sensed anew, as the method's), its believed moves are those of that map in the new
-    world, and its search starts afresh (Initialize of Fig. 4: g and rhs infinite, the goals
-    queued); D* Lite would repair it on the next trial's first step anyway, and a fresh start
-    keeps the moves out of a freed cell consistent. A world without events runs as
-    `run_dstar_lite` does, bit for bit (tested).
+    changes. It is not told of a change: at an event it keeps everything it learned (its
+    map, its believed moves, g, rhs, its queue and k_m) and only the truth it senses and moves
+    in becomes the new world's; each changed cell and its four neighbours become unknown
+    again, so that sensing them reveals every move into and out of a changed cell anew (D*
+    Lite reveals the moves into a sensed cell), and its search repairs as for any discovery.
+    A world without events runs as `run_dstar_lite` does, bit for bit (tested).
 
     Returns:
         ``(result, phases)``, as `run_changing`.
@@ -413,35 +413,39 @@ def run_changing_dstar(
     first = maze_model(world)
     start = unknown_run(world, first)
     rows, cols = start.known.shape
+    n, n_a = first.n_states, first.n_actions
+    radius = int(start.radius)
     known = np.array(np.broadcast_to(start.known, (simulations, rows, cols)), order="C")
+    t0 = dstar_tables(first)
+    on_map = t0.target_cell >= 0
+    believed_known = ~on_map | start.known.reshape(-1)[np.where(on_map, t0.target_cell, 0)]
+    # what D* Lite learns, kept across phases: the believed moves, g, rhs, keys, the queue
+    cnxt = np.array(np.broadcast_to(np.where(believed_known, t0.true_next, t0.free_next),
+                                    (simulations, n * n_a)), order="C")  # fmt: skip
+    ccost = np.array(np.broadcast_to(np.where(believed_known, t0.true_cost, t0.free_cost),
+                                     (simulations, n * n_a)), order="C")  # fmt: skip
+    values = np.zeros((simulations, 4 * n))
+    values[:, : 2 * n] = np.inf
+    places = np.zeros((simulations, 2 * n), dtype=np.int64)
+    places[:, n:] = -1
+    meta = np.zeros((simulations, 4), dtype=np.int64)
 
     def run_phase(ph: Phase, rngs: list[Continued], events: tuple[Event, ...]) -> BatchResult:
         model = ph.model
         for e in events:
-            for rc in e.change.cells:
-                known[(slice(None), *rc)] = False
-        t = dstar_tables(model)
-        n, n_a = model.n_states, model.n_actions
-        radius = int(start.radius)
-        on_map = t.target_cell >= 0
-        target = np.where(on_map, t.target_cell, 0)
-        flat = known.reshape(simulations, -1)
-        believed_known = ~on_map[None] | flat[:, target]
-        cnxt = np.where(believed_known, t.true_next[None], t.free_next[None])
-        ccost = np.where(believed_known, t.true_cost[None], t.free_cost[None])
+            for r, c in e.change.cells:
+                for dr, dc in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)):
+                    if 0 <= r + dr < rows and 0 <= c + dc < cols:
+                        known[:, r + dr, c + dc] = False
+        t = dstar_tables(model) if ph.first_trial > 1 or events else t0
         limits = step_limits(ph.trials, max_steps)
-        values = np.zeros((simulations, 4 * n))
-        values[:, : 2 * n] = np.inf
-        places = np.zeros((simulations, 2 * n), dtype=np.int64)
-        places[:, n:] = -1
-        opaque = np.ascontiguousarray(unknown_run(ph.world, model).opaque)
         before = (
             t.true_next, t.true_cost, t.pred_ptr, t.pred_move, t.cell_ptr, t.cell_move,
-            model.ends, t.goals, t.row, t.col, opaque, radius, n_a, int(model.start), limits,
-            values, places, np.ascontiguousarray(cnxt), np.ascontiguousarray(ccost), known,
+            model.ends, t.goals, t.row, t.col, opaque_cells(ph.world), radius, n_a,
+            int(model.start), limits, values, places, cnxt, ccost, known,
             np.zeros((simulations, found_size(radius, t.opaque.shape)), dtype=np.int64),
             np.zeros((simulations, int(np.diff(t.pred_ptr).max()) + 1), dtype=np.int64),
-            np.zeros((simulations, 4), dtype=np.int64),
+            meta,
         )  # fmt: skip
         return run_batch(
             model,

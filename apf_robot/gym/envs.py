@@ -38,7 +38,11 @@ ROBOT_CELL_PX = 24  # pixels per cell in Robot-v0's pictures (the robot is a sma
 
 
 def _world(world: World | str | Path) -> World:
-    return world if isinstance(world, World) else load_world(world)
+    from apf_robot.maze.events import refuse_events
+
+    out = world if isinstance(world, World) else load_world(world)
+    refuse_events(out, "a Gymnasium environment")
+    return out
 
 
 class MazeEnv(gym.Env):

@@ -338,3 +338,17 @@ def trial_events(events: tuple[Event, ...]) -> dict[int, list[Event]]:
 def time_events(events: tuple[Event, ...]) -> list[Event]:
     """The ``at_time_s`` events in order of time (file order at equal times)."""
     return sorted((e for e in events if e.trigger.kind == AT_TIME), key=lambda e: e.trigger.value)
+
+
+def refuse_events(world: Any, what: str) -> None:
+    """Refuse a world with ``[[events]]`` where they are not applied yet, rather than run it
+    as if it never changed (a grid run applies them; docs/changing-worlds.md).
+
+    Raises:
+        WorldError: one line naming the file and what to run instead.
+    """
+    if world.events:
+        raise WorldError(
+            f"{world.source}: {what} does not apply [[events]] yet (worlds that change run "
+            "on the grid: run --mode grid, run_grid); remove the events to run it here"
+        )

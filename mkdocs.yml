@@ -43,6 +43,7 @@ nav:
   - Worlds from maps: worlds-from-maps.md
   - MiniGrid: minigrid.md
   - Unknown worlds: unknown-worlds.md
+  - Changing worlds and teams: changing-worlds.md
   - World files and result documents: file-formats.md
   - Field files and the overflow-free field: field-representation.md
   - Recordings: recordings.md

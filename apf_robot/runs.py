@@ -475,6 +475,10 @@ class RobotRun:
         doc["decisions"] = int(sum(t.steps for t in self.run.trials))
         doc["wall_time_s"] = round(self.run.wall_time_s, 4)
         doc["real_time_factor"] = round(self.run.real_time_factor, 1)
+        if self.world.events:  # a world that changes between trials
+            from apf_robot.grid.changing import events_summary, phases
+
+            doc["events"] = events_summary(phases(self.world, len(self.run.trials)))
         return doc
 
 
@@ -598,7 +602,10 @@ def run_robot(
         E.start(engine, "run_robot")
     world = world if isinstance(world, World) else load_world(world)
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
-    refuse_events(world, "a robot run")
+    if world.events:  # the ones a robot run does not apply yet are refused before any work
+        from apf_robot.robot.changing import check_robot_events
+
+        check_robot_events(world)
     if known is not None and not is_unknown(world):
         raise ArgumentError(
             "known: is the memory of a world the agent does not know; give map='unknown' "
@@ -641,7 +648,12 @@ def run_robot(
         parameters["knowledge"] = dict(world.params["knowledge"])
     parameters["noise_level"] = level
     parameters["load_field"] = field_file
-    return RobotRun(world, seed, parameters, model.optimal_steps, run)
+    optimum = model.optimal_steps
+    if world.events:  # the optimum of the world after the last event the run reached
+        from apf_robot.grid.changing import phases
+
+        optimum = phases(world, trials, model)[-1].optimal_steps
+    return RobotRun(world, seed, parameters, optimum, run)
 
 
 def decision_agreement(

@@ -356,3 +356,50 @@ def test_lrta_and_dstar_find_the_other_route_after_the_block():
 def test_where_events_are_not_applied_yet_they_are_refused_not_ignored(argv, capsys):
     assert main([*argv, "--quiet"]) == 2
     assert "does not apply [[events]] yet" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------- the robot
+
+
+def test_a_robot_run_applies_at_trial_events_its_physics_and_its_planner():
+    import shapely
+
+    from apf_robot.robot.changing import change_world
+    from apf_robot.robot.loop import _Loop
+    from apf_robot.runs import run_robot
+
+    world = parse_world(open(ROUTES).read().replace("at_trial = 100", "at_trial = 3"))
+    run = run_robot(world, trials=5, seed=0)
+    grid = run_grid(world, trials=5, seed=0)
+    # at no noise the robot makes the grid's decisions, before and after the change
+    assert [t.steps for t in run.run.trials] == grid.steps[0].tolist()
+    assert all(t.outcome == "reached" for t in run.run.trials)
+    assert sum(t.collisions for t in run.run.trials) == 0
+    doc = run.to_dict()
+    assert doc["events"][0]["applied_before_trial"] == 3 and doc["optimal_steps"] == 12
+    # the walls the next trial's physics is built from hold the new wall (shapely here)
+    loop = _Loop(
+        world, grid.result.learned()[0], max_steps=100, seed=0, simulation=0,
+        params=world.table("continuous"), robot=world.table("robot"),
+        controller=world.table("controller"), recovery=world.table("recovery"),
+        noise=world.table("noise"), estimator=world.table("estimator"), lidar=None,
+        noise_seed=0, model=maze_model(world), record_poses=False, observer=None,
+    )  # fmt: skip
+    x, y = loop.frame.centre(1, 4)  # the blocked cell (the one cells <-> metres conversion)
+    assert not shapely.contains_xy(loop.cworld.walls, x, y)
+    change_world(loop, list(world.events))
+    assert shapely.contains_xy(loop.cworld.walls, x, y)
+    assert loop.model.optimal_steps == 12
+
+
+def test_robot_events_not_applied_yet_are_refused():
+    from apf_robot.runs import run_robot
+
+    timed = world_from(SMALL, "[[events]]\nat_time_s = 1.0\nblock = [[1, 3]]\n")
+    with pytest.raises(WorldError, match="at_time_s events"):
+        run_robot(timed, trials=1)
+    unknown = world_from(
+        SMALL, "[knowledge]\nmap = 'unknown'\n[[events]]\nat_trial = 2\nblock = [[1, 3]]\n"
+    )
+    with pytest.raises(WorldError, match="does not know"):
+        run_robot(unknown, trials=1)

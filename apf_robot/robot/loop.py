@@ -44,6 +44,7 @@ import numpy as np
 from apf_robot import params as P
 from apf_robot.errors import InputError, PotentialFault
 from apf_robot.grid.belief import Belief, believe
+from apf_robot.maze.events import trial_events
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
@@ -62,6 +63,7 @@ from apf_robot.params import (
     RobotParams,
 )
 from apf_robot.robot.body import Body
+from apf_robot.robot.changing import change_world, check_robot_events
 from apf_robot.robot.control import wheel_speeds
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
@@ -175,7 +177,12 @@ def run_continuous(
     )
     out = []
     t_wall = time.perf_counter()
-    for _ in range(trials):
+    changes = trial_events(world.events)  # a world that changes (apf_robot.robot.changing)
+    if changes:
+        check_robot_events(world)
+    for k in range(trials):
+        if k + 1 in changes:
+            change_world(loop, changes[k + 1])
         out.append(loop.trial())
         if progress is not None:
             progress(1)

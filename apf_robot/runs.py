@@ -183,6 +183,9 @@ class GridRun:
         result: the batch: ``steps``, ``reached``, ``collisions``, ``raised`` and ``failed``,
             each ``(simulations, trials)``, and the learned fields.
         model: the tabular model the run learned on.
+        phases: in a world that changes (``[[events]]``), its phases
+            (`apf_robot.grid.changing.Phase`: the trials run in each version of the world);
+            ``()`` otherwise. ``optimal_steps`` is then the last phase's.
     """
 
     name: str

@@ -347,7 +347,7 @@ def test_lrta_and_dstar_find_the_other_route_after_the_block():
 @pytest.mark.parametrize(
     "argv",
     [
-        ["run", ROUTES, "--mode", "continuous", "--trials", "1"],
+        ["study", ROUTES, "--trials", "1", "--levels", "none"],
         ["compare", ROUTES, "--trials", "1"],
         ["baselines", ROUTES, "--trials", "2"],
         ["table1", ROUTES, "--trials", "2"],
@@ -403,3 +403,28 @@ def test_robot_events_not_applied_yet_are_refused():
     )
     with pytest.raises(WorldError, match="does not know"):
         run_robot(unknown, trials=1)
+
+
+def test_on_an_occupancy_map_a_change_is_a_rectangle_in_metres(tmp_path):
+    import shutil
+
+    for name in ("office.yaml", "office.pgm", "office.toml"):
+        shutil.copy(f"worlds/maps/{name}", tmp_path / name)
+    path = tmp_path / "office.toml"
+    text = path.read_text()
+    # a 0.1 m square around the map-frame point (6.0, 1.0): the planning cell holding it
+    path.write_text(text + "\n[[events]]\nat_trial = 2\nblock = [[5.95, 0.95, 6.05, 1.05]]\n")
+    world = load_world(path)
+    (cell,) = world.events[0].change.cells
+    occ = world.occupancy
+    # the cell's bounds, in the map frame, hold the point (the one conversion of the map)
+    r, c = cell
+    corners = [occ.to_map(x * occ.cell, y * occ.cell) for x in (c, c + 1) for y in (r, r + 1)]
+    xs, ys = zip(*corners, strict=True)
+    assert min(xs) <= 6.0 <= max(xs) and min(ys) <= 1.0 <= max(ys)
+    path.write_text(text + "\n[[events]]\nat_trial = 2\nblock = [[100, 100, 101, 101]]\n")
+    with pytest.raises(WorldError, match=r"\[\[events\]\] 1: block entry 1, rectangle .* holds no"):
+        load_world(path)
+    path.write_text(text + "\n[[events]]\nat_trial = 2\nfree = [[1, 1]]\n")
+    with pytest.raises(WorldError, match="rectangle"):
+        load_world(path)

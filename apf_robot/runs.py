@@ -25,6 +25,7 @@ from apf_robot.files.fields import read_field, world_identity
 from apf_robot.files.results import header
 from apf_robot.grid.belief import believed_field, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
+from apf_robot.maze.events import refuse_events
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World, load_world
@@ -186,6 +187,9 @@ class GridRun:
         team: a world with ``[[robots]]``: the team's run
             (`apf_robot.grid.team.TeamTrials`; ``result`` is then the map's own robot's),
             else None.
+        phases: in a world that changes (``[[events]]``), its phases
+            (`apf_robot.grid.changing.Phase`: the trials run in each version of the world);
+            ``()`` otherwise. ``optimal_steps`` is then the last phase's.
     """
 
     name: str
@@ -196,6 +200,8 @@ class GridRun:
     result: BatchResult
     model: TabularModel = field(repr=False)
     team: Any = field(default=None, repr=False)  # TeamTrials of a world with [[robots]]
+    # a world that changes (``[[events]]``): its phases (apf_robot.grid.changing.Phase)
+    phases: tuple[Any, ...] = field(default=(), repr=False)
 
     @property
     def steps(self) -> np.ndarray:
@@ -221,9 +227,26 @@ class GridRun:
                 "collisions": int(r.collisions[sim, t]),
                 "raised": int(r.raised[sim, t]),
                 **self._discoveries(sim, t),
+                **self._changes(t),
             }
             for t, outcome in enumerate(r.outcomes(sim))
         ]
+
+    def _changes(self, t: int) -> dict[str, Any]:
+        """A trial's record in a world that changes (nothing in one that does not): the
+        events applied just before it, and ``goal_unreachable`` on every trial whose world
+        leaves the goal unreachable (docs/changing-worlds.md)."""
+        if not self.phases:
+            return {}
+        from apf_robot.grid.changing import phase_of
+
+        ph = phase_of(self.phases, t + 1)
+        out: dict[str, Any] = {}
+        if ph.first_trial == t + 1 and ph.events:
+            out["events"] = [e.index for e in ph.events]
+        if ph.optimal_steps is None:
+            out["goal_unreachable"] = True
+        return out
 
     def _discoveries(self, sim: int, t: int) -> dict[str, int]:
         """A trial's discoveries in an unknown world (nothing in a known one): the cells
@@ -257,6 +280,10 @@ class GridRun:
         doc["decisions"] = self.result.decisions
         if self.team is not None:  # a world with [[robots]]: every robot, and the team
             doc.update(self.team.to_dict())
+        if self.phases:
+            from apf_robot.grid.changing import events_summary
+
+            doc["events"] = events_summary(self.phases)
         return doc
 
 
@@ -381,8 +408,23 @@ def run_grid(
         )  # fmt: skip
         parameters = grid_parameters(world, fp, pp, max_steps)
         parameters["load_field"] = None
-        return GridRun(name, source, seed, parameters, model.optimal_steps, result, model, team)
+        return GridRun(
+            name, source, seed, parameters, model.optimal_steps, result, model, team=team
+        )
     start, field_file = _start_field(field, name, model, default, identity)
+    parameters = grid_parameters(world, fp, pp, max_steps)
+    parameters["load_field"] = field_file
+    if world is not None and any(e.trigger.kind == "at_trial" for e in world.events):
+        from apf_robot.grid.changing import run_changing
+
+        result, plan = run_changing(
+            world, model, start, simulations=simulations, trials=trials, max_steps=max_steps,
+            seed=seed, fill_speed=pp.fill_speed, unknown=unknown is not None,
+            known=None if unknown is None else unknown.known, record_paths=record_paths,
+            progress=progress, observer=observer, engine=engine,
+        )  # fmt: skip
+        optimum = plan[-1].optimal_steps
+        return GridRun(name, source, seed, parameters, optimum, result, model, phases=tuple(plan))
     result = run_waterflow(
         model,
         start,
@@ -397,8 +439,6 @@ def run_grid(
         engine=engine,
         unknown=unknown,
     )
-    parameters = grid_parameters(world, fp, pp, max_steps)
-    parameters["load_field"] = field_file
     return GridRun(name, source, seed, parameters, model.optimal_steps, result, model)
 
 
@@ -459,6 +499,10 @@ class RobotRun:
         doc["decisions"] = int(sum(t.steps for t in self.run.trials))
         doc["wall_time_s"] = round(self.run.wall_time_s, 4)
         doc["real_time_factor"] = round(self.run.real_time_factor, 1)
+        if self.world.events:  # a world that changes between trials
+            from apf_robot.grid.changing import events_summary, phases
+
+            doc["events"] = events_summary(phases(self.world, len(self.run.trials)))
         return doc
 
 
@@ -583,6 +627,10 @@ def run_robot(
     world = world if isinstance(world, World) else load_world(world)
     single_robot(world, "the robot (continuous mode)")
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
+    if world.events:  # the ones a robot run does not apply yet are refused before any work
+        from apf_robot.robot.changing import check_robot_events
+
+        check_robot_events(world)
     if known is not None and not is_unknown(world):
         raise ArgumentError(
             "known: is the memory of a world the agent does not know; give map='unknown' "
@@ -625,7 +673,12 @@ def run_robot(
         parameters["knowledge"] = dict(world.params["knowledge"])
     parameters["noise_level"] = level
     parameters["load_field"] = field_file
-    return RobotRun(world, seed, parameters, model.optimal_steps, run)
+    optimum = model.optimal_steps
+    if world.events:  # the optimum of the world after the last event the run reached
+        from apf_robot.grid.changing import phases
+
+        optimum = phases(world, trials, model)[-1].optimal_steps
+    return RobotRun(world, seed, parameters, optimum, run)
 
 
 def decision_agreement(
@@ -772,6 +825,7 @@ def compare(
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
     single_robot(world, "compare")
+    refuse_events(world, "compare")  # its robot would run the world as if it never changed
     with_noise(world, noise)  # a bad level is refused before the grid runs
     if world.table("estimator").kind == "particle":  # so is a likelihood field too large
         from apf_robot.budget import check_likelihood_field

@@ -29,6 +29,7 @@ from apf_robot.files.results import (
 )
 from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
 from apf_robot.grid.table1 import table1
+from apf_robot.maze.events import refuse_events
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
@@ -297,6 +298,7 @@ def cmd_table1(args) -> int:
     check_outputs(args, "out", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
     single_robot(world, "table1")
+    refuse_events(world, "table1")
     check_map_outputs(args, world, "out")
     check_world(world, args.simulations, args.trials + 1)
     model, field, optimal = prepare(world)
@@ -415,6 +417,7 @@ def cmd_study(args) -> int:
         )
     world = override(load_world(args.world), map=args.map)
     single_robot(world, "study")
+    refuse_events(world, "study")
     if args.lidar:
         world = with_lidar(world)
     if out is not None:
@@ -474,6 +477,7 @@ def cmd_baselines(args) -> int:
         )
     world = override(load_world(args.world), map=args.map)
     single_robot(world, "baselines")
+    refuse_events(world, "baselines")
     check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
     unknown = believed = None

@@ -32,6 +32,7 @@ naming the file, what is wrong, where, and how to fix it. Nothing here evaluates
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import os
 import stat
@@ -67,6 +68,7 @@ BUNDLED_DIR_CANDIDATES = (
 TOP_LEVEL_STRINGS = ("name", "description", "map")
 OCCUPANCY = "occupancy"  # the table of a world made from an occupancy map
 ROBOTS = "robots"  # [[robots]]: more robots in the world (apf_robot.maze.team)
+EVENTS = "events"  # [[events]]: worlds that change (apf_robot.maze.events)
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,6 +97,8 @@ class World:
             set one of its keys (`World.lidar` is then its parameters).
         robots: the ``[[robots]]`` entries, the robots beyond the map's own (``S``, ``G``),
             as `apf_robot.maze.team.TeamRobot` (docs/teams.md); empty for one robot.
+        events: the file's ``[[events]]`` (`apf_robot.maze.events.Event`), in file order;
+            ``()`` for a world that never changes.
     """
 
     name: str
@@ -110,6 +114,7 @@ class World:
     lava: tuple[tuple[int, int], ...] = ()  # MiniGrid lava: wall cells that end an episode
     has_lidar: bool = False  # the file has a [lidar] table (or a run set one of its keys)
     robots: tuple[TeamRobot, ...] = ()  # [[robots]]: the team beyond S and G (maze/team.py)
+    events: tuple = ()  # [[events]] (apf_robot.maze.events.Event): a world that changes
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -193,6 +198,7 @@ class World:
             self.lava,
             self.has_lidar or bool(overrides.get("lidar")),
             self.robots,
+            self.events,
         )
 
 
@@ -332,8 +338,8 @@ def parse_world(
         if key in TABLES:
             if not isinstance(value, dict):
                 raise WorldError(f"{source}: {cut(key)} must be a table, written [{key}]")
-        elif key not in TOP_LEVEL_STRINGS and key not in (OCCUPANCY, ROBOTS):
-            valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY, ROBOTS]
+        elif key not in TOP_LEVEL_STRINGS and key not in (OCCUPANCY, ROBOTS, EVENTS):
+            valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY, ROBOTS, EVENTS]
             listed = f"valid names are: {', '.join(valid)}" if len(key) <= 30 else "fix its name"
             hint = suggest(key, valid, listed)
             raise WorldError(f"{source}: unknown top-level key {cut(key, 40)}; {hint}")
@@ -371,13 +377,24 @@ def parse_world(
         has_lidar="lidar" in data,
     )
     _check_reachable(world)
-    return _with_robots(data, world)
+    return _with_events(_with_robots(data, world), data)
+
+
+def _not_both(source: str, data: dict[str, Any]) -> None:
+    # a team runs in lockstep on one version of the world, and the phases between events
+    # run one robot: together, one of the two would be ignored
+    if ROBOTS in data and EVENTS in data:
+        raise WorldError(
+            f"{source}: [[robots]] and [[events]] together are not built yet (a team runs "
+            "in a world that does not change); remove one of them"
+        )
 
 
 def _with_robots(data: dict[str, Any], world: World) -> World:
     """``world`` with the file's ``[[robots]]`` entries (none: the world itself)."""
     if ROBOTS not in data:
         return world
+    _not_both(world.source, data)
     from dataclasses import replace
 
     from apf_robot.maze.team import parse_robots
@@ -429,7 +446,19 @@ def _occupancy_world(
         has_lidar="lidar" in data,
     )
     _check_reachable(world)
-    return world
+    return _with_events(world, data)
+
+
+def _with_events(world: World, data: dict[str, Any]) -> World:
+    """``world`` with the file's ``[[events]]`` (`apf_robot.maze.events`), validated against
+    it; itself when there are none."""
+    if EVENTS not in data:
+        return world
+    _not_both(world.source, data)
+    from apf_robot.maze.events import parse_events
+
+    events = parse_events(world.source, data[EVENTS], world)
+    return dataclasses.replace(world, events=events)
 
 
 def _check_robot_fits(

@@ -495,6 +495,10 @@ class KnowledgeParams:
 # paper's random walk is held to 10,000 steps too; Table 1 keeps that constant as the paper's.
 TRIAL_STEPS = 10_000
 TRIAL_STEPS_MAX = 10**9  # the largest step limit a command or a spec accepts
+# The most states from_minigrid(env, actions="minigrid") enumerates (MiniGrid's own MDP: cell,
+# direction, carrying, items' cells, doors' states). About 1 s per 100,000 here, and the model
+# keeps a few hundred bytes per state; a layout above it is refused with one line.
+MINIGRID_STATES = 300_000
 
 # The whole-number arguments every entry point shares, each with its range: the command
 # line's options (--trials, --seed, ...) and the Python API's keywords (trials=, seed=, ...)

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
@@ -40,6 +40,9 @@ from apf_robot.errors import ArgumentError, MinigridError
 from apf_robot.maze.world import DOOR, FREE, GOAL, KEY, START, WALL, World
 from apf_robot.outcomes import FAILED, REACHED, STEP_LIMIT
 from apf_robot.params import TRIAL_STEPS
+
+if TYPE_CHECKING:
+    from apf_robot.gym.minigrid_mdp import MinigridModel
 
 # MiniGrid's action numbers (minigrid.core.actions.Actions) and directions (0 = +x, 1 = +y)
 LEFT, RIGHT, FORWARD, PICKUP, DROP, TOGGLE = 0, 1, 2, 3, 4, 5
@@ -256,22 +259,38 @@ def _read(env: Any) -> tuple[World, Layout]:
     return world, layout
 
 
-def from_minigrid(env: Any) -> World:
+@overload
+def from_minigrid(env: Any, actions: Literal["cells"] = "cells") -> World: ...
+@overload
+def from_minigrid(env: Any, actions: Literal["minigrid"]) -> MinigridModel: ...
+def from_minigrid(env: Any, actions: str = "cells") -> World | MinigridModel:
     """A MiniGrid environment, after ``env.reset(seed=...)``, as a world (see the module
-    docstring).
+    docstring), or as MiniGrid's own MDP.
 
     Args:
         env: a MiniGrid env (``gymnasium.make("MiniGrid-...")``, wrappers looked through),
             reset and not stepped.
+        actions: ``"cells"``, a world whose moves are between cells (its path is turned
+            into MiniGrid actions on replay); ``"minigrid"``, a
+            [`MinigridModel`][apf_robot.gym.minigrid_mdp.MinigridModel] whose states and
+            actions are MiniGrid's own (`apf_robot.gym.minigrid_mdp`).
 
     Returns:
         The [`World`][apf_robot.maze.world.World]: MiniGrid's ``(x, y)`` as ``(row, col) =
-        (y, x)``, lava as wall cells listed in ``lava``.
+        (y, x)``, lava as wall cells listed in ``lava``; or, with ``actions="minigrid"``,
+        the model (a [`TabularModel`][apf_robot.method.model.TabularModel], for ``run_grid``).
 
     Raises:
         MinigridError: (one line) an env that is not reset, has taken steps, or holds what a
-            world cannot express.
+            world (or the model) cannot express; a model above ``params.MINIGRID_STATES``
+            states; an ``actions`` other than the two.
     """
+    if actions == "minigrid":
+        from apf_robot.gym.minigrid_mdp import from_minigrid_mdp
+
+        return from_minigrid_mdp(env)
+    if actions != "cells":
+        raise MinigridError(f"actions={actions!r}: must be 'cells' or 'minigrid'")
     return _read(env)[0]
 
 
@@ -342,6 +361,10 @@ def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
     """Play the path of ``run``'s last trial (of its first simulation) in ``env``, which must be
     at its reset state (the one [`from_minigrid`][apf_robot.gym.minigrid.from_minigrid] read).
 
+    A run on ``from_minigrid(env, actions="minigrid")``'s model learned MiniGrid's own
+    actions: its last trial's actions are played as they are, in ``env`` (a fresh
+    ``gymnasium.make(env_id)`` reset with the same seed; another layout is refused).
+
     Args:
         env: the MiniGrid env, at its reset state; it is stepped.
         run: a [`run_grid`][apf_robot.runs.run_grid] result with ``record_paths=True``, or a
@@ -352,20 +375,34 @@ def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
         steps and the episode's outcome.
 
     Raises:
-        MinigridError: an env that is not at its reset state.
+        MinigridError: an env that is not at its reset state (or, for a MiniGrid-actions
+            run, not the env its model was read from).
         ArgumentError: a run without recorded paths, or a path that jumps (not one move).
     """
-    _, layout = _read(env)
-    cells = _cells_of(run)
+    from apf_robot.gym.minigrid_mdp import MinigridModel, check_same_env, learned_actions
+
+    model = getattr(run, "model", None)
+    if isinstance(model, MinigridModel):
+        check_same_env(model, env)
+        paths = getattr(run.result, "paths", None)
+        if paths is None:
+            raise ArgumentError("the run has no recorded paths; run_grid(..., record_paths=True)")
+        acts = learned_actions(model, np.asarray(paths[0][-1]).tolist())
+        assert model.layout is not None
+        lava = {(int(y), int(x)) for y, x in np.argwhere(model.layout.lava)}
+    else:
+        _, layout = _read(env)
+        acts = plan_actions(layout, _cells_of(run))
+        lava = set(layout.lava)
     total, steps, outcome = 0.0, 0, "incomplete"
     u = env.unwrapped
-    for a in plan_actions(layout, cells):
+    for a in acts:
         _, reward, terminated, truncated, _ = env.step(a)
         total += float(reward)
         steps += 1
         if terminated:
             pos = (int(u.agent_pos[1]), int(u.agent_pos[0]))
-            outcome = REACHED if total > 0 and pos not in layout.lava else FAILED
+            outcome = REACHED if total > 0 and pos not in lava else FAILED
             break
         if truncated:
             outcome = STEP_LIMIT

@@ -488,6 +488,8 @@ def potential(
         )
     rho0 = P.argument("field", "rho0", rho0)
     quadratic_radius = P.argument("field", "quadratic_radius", quadratic_radius)
+    if model.source_distance is not None:
+        return distance_potential(model, rho0, quadratic_radius)
     att = model.attractive_sources
     rep = model.repulsive_sources
     gains_att = np.abs(model.reward[att]).astype(float)
@@ -534,3 +536,31 @@ def _attractive_box(
             quadratic = 0.5 * k * rho**2
             u += np.where(rho <= d, quadratic, d * k * rho)
     return u.reshape(-1)
+
+
+def distance_potential(model: TabularModel, rho0: float, quadratic_radius: float) -> np.ndarray:
+    """Eqs. 5-7 with the distances the model gives (``model.source_distance``, one row per
+    source in index order) in place of Euclidean ones: the same expressions of ``rho``, each
+    source's term added in index order, obstacles and repulsive sources ``+inf``.
+
+    Args:
+        model: a model with ``source_distance``.
+        rho0: eq. 6's influence distance, in the model's distance unit.
+        quadratic_radius: eq. 5's ``d``, in the same unit.
+
+    Returns:
+        ``(n_states,)`` float64: U(s).
+    """
+    assert model.source_distance is not None
+    u = np.zeros(model.n_states)
+    d = quadratic_radius
+    for rho, s in zip(model.source_distance, np.flatnonzero(model.reward != 0), strict=True):
+        k = abs(float(model.reward[s]))
+        if model.reward[s] > 0:
+            quadratic = 0.5 * k * rho**2
+            u += quadratic if math.isinf(d) else np.where(rho <= d, quadratic, d * k * rho)
+        else:
+            u += _firas(rho, np.asarray(k), rho0)
+    u[model.obstacle] = np.inf
+    u[model.repulsive_sources] = np.inf
+    return u

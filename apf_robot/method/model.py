@@ -55,6 +55,11 @@ class TabularModel:
             obstacle reward, no future); LRTA*, which knows the model, treats such a move as
             blocked; a random walk enters and fails. Disjoint from ``terminal`` and
             ``obstacle``; never the start.
+        source_distance: ``(k, n)`` float or None. When given, row ``j`` holds every
+            state's distance from the ``j``-th source (the states with ``reward != 0``, in
+            index order), and the field (eqs. 5-6) measures these instead of Euclidean
+            distances between ``coords``: for states whose distance is not a straight line
+            (MiniGrid's, where a turn is a step). Finite, ``>= 0``, 0 at the source itself.
         coords_from_space: True when ``coords`` are the space's own, made from it on first
             read (given as None); set on construction, not an argument.
     """
@@ -71,6 +76,7 @@ class TabularModel:
     space: StateSpace | None = None
     name: str = "model"
     failure: np.ndarray | None = None
+    source_distance: np.ndarray | None = None
     # True when ``coords`` are the space's own, made from it (given as None)
     coords_from_space: bool = field(default=False, init=False, repr=False)
 
@@ -177,6 +183,14 @@ class TabularModel:
             fail(f"{len(self.coord_names)} coordinate names for {d} coordinates")
         if self.space is not None and self.space.n != n:
             fail(f"the state space numbers {self.space.n} states, the model has {n}")
+        rho = self.source_distance
+        if rho is not None:
+            k = int(np.count_nonzero(self.reward))
+            if not isinstance(rho, np.ndarray) or rho.shape != (k, n) or rho.dtype.kind != "f":
+                got = f"{rho.dtype} {rho.shape}" if isinstance(rho, np.ndarray) else type(rho)
+                fail(f"source_distance must be a float array of shape ({k}, {n}), got {got}")
+            if not (np.isfinite(rho).all() and (rho >= 0).all()):
+                fail("source_distance must be finite and >= 0")
 
     @property
     def grid_space(self) -> StateSpace:

@@ -56,6 +56,10 @@ ACTION_NUMBERS = {"left": 0, "right": 1, "forward": 2, "pickup": 3, "drop": 4, "
 DIR_VEC = ((1, 0), (0, 1), (-1, 0), (0, -1))
 OPEN, CLOSED, LOCKED = 0, 1, 2  # MiniGrid's door state encoding
 CARRIED = -1  # an item's cell while the agent holds it
+# The weight of the straight-line tie-break of the distance: below the door and carrying
+# tie-break's step (1 / (doors + 2)) over any grid MiniGrid makes (diagonals < 100 cells)
+EUCLID_WEIGHT = 1e-4
+HEADING_WEIGHT = 1e-7  # below the straight-line step between any two cells
 COORD_NAMES = ("row", "col", "dir", "carrying", "doors")
 # Env classes whose step() adds to MiniGridEnv's: what their mission ends with
 MISSIONS = {"KeyCorridorEnv": "pickup", "UnlockEnv": "unlock"}
@@ -382,6 +386,81 @@ def _targets(lay: Layout, cells: np.ndarray, facing: bool) -> list[tuple[int, in
     return out
 
 
+def _mission_cell(lay: Layout) -> tuple[int, int]:
+    """``(x, y)`` of KeyCorridor's ball (it never moves: picking it up ends the episode) or
+    of Unlock's door."""
+    if lay.mission == "pickup":
+        c = lay.start[3][lay.target]
+        return c % lay.width, c // lay.width
+    x, y, _ = lay.doors[lay.target]
+    return x, y
+
+
+# A state of the relaxed MDP: (x, y, dir, each door open)
+Relaxed = tuple[int, int, int, tuple[bool, ...]]
+
+
+def relaxed_step(lay: Layout, s: Relaxed, action: str) -> Relaxed | int:
+    """`step` in the relaxed MDP: no keys, no balls but the mission's, every locked door a
+    closed one (``toggle`` opens it without a key). `TERMINAL` when the mission is done."""
+    x, y, d, opened = s
+    if action == "left":
+        return (x, y, (d - 1) % 4, opened)
+    if action == "right":
+        return (x, y, (d + 1) % 4, opened)
+    dx, dy = DIR_VEC[d]
+    fx, fy = x + dx, y + dy
+    front = fy * lay.width + fx
+    door = lay.door_at.get(front, -1)
+    kind = lay.kinds.get(front)
+    mission = lay.mission != "goal" and (fx, fy) == _mission_cell(lay)
+    if action == "forward":
+        if kind in ("wall", "lava") or (door >= 0 and not opened[door]) or mission:
+            return s
+        return TERMINAL if kind == "goal" else (fx, fy, d, opened)
+    if action == "pickup":
+        return TERMINAL if mission and lay.mission == "pickup" else s
+    if action == "toggle" and door >= 0:
+        if lay.mission == "unlock" and door == lay.target and not opened[door]:
+            return TERMINAL
+        return (x, y, d, opened[:door] + (not opened[door],) + opened[door + 1 :])
+    return s
+
+
+def relaxed_distance(lay: Layout) -> dict[Relaxed, int]:
+    """The fewest actions to the mission's end from every state of the relaxed MDP
+    (`relaxed_step`) reachable from the reset state: breadth-first forward to find them,
+    then backward from `TERMINAL`. A state that cannot end is left out."""
+    x, y, d, _, doors = lay.start
+    start: Relaxed = (x, y, d, tuple(v == OPEN for v in doors))
+    seen = {start}
+    before: dict[Relaxed | int, list[Relaxed]] = {}
+    queue = deque([start])
+    while queue:
+        s = queue.popleft()
+        for a in ("left", "right", "forward", "pickup", "toggle"):
+            t = relaxed_step(lay, s, a)
+            if t == s:
+                continue
+            before.setdefault(t, []).append(s)
+            if type(t) is not int and t not in seen:
+                seen.add(t)  # type: ignore[arg-type]
+                queue.append(t)  # type: ignore[arg-type]
+    dist: dict[Relaxed, int] = {}
+    frontier: list[Relaxed | int] = [TERMINAL]
+    depth = 0
+    while frontier:
+        depth += 1
+        found = []
+        for t in frontier:
+            for s in before.get(t, ()):
+                if s not in dist:
+                    dist[s] = depth
+                    found.append(s)
+        frontier = found  # type: ignore[assignment]
+    return dist
+
+
 def from_minigrid_mdp(env: Any, budget: int | None = None) -> MinigridModel:
     """MiniGrid's own MDP of ``env`` at its reset state (see the module docstring).
 
@@ -411,15 +490,11 @@ def from_minigrid_mdp(env: Any, budget: int | None = None) -> MinigridModel:
     open_cells = ~(lay.wall | lay.lava)
     if lay.mission == "goal":
         goal_targets = _targets(lay, np.argwhere(lay.goal)[:, ::-1], facing=False)
-        goal_dist = wall_distance(open_cells, goal_targets)
     else:
-        if lay.mission == "pickup":  # the ball's reset cell: it never moves (its pickup ends)
-            c = lay.start[3][lay.target]
-            tx, ty = c % lay.width, c // lay.width
-        else:
-            tx, ty, _ = lay.doors[lay.target]
+        tx, ty = _mission_cell(lay)
         goal_targets = _targets(lay, np.array([[tx, ty]]), facing=True)
-        goal_dist = wall_distance(open_cells, goal_targets, start=1)
+    to_goal = relaxed_distance(lay)
+    far = max(to_goal.values()) + 1
     # each state's pose and coordinates; an end sits on its cell (the terminal state on the
     # first pose that completes the mission)
     coords = np.zeros((n, len(COORD_NAMES)))
@@ -451,16 +526,33 @@ def from_minigrid_mdp(env: Any, budget: int | None = None) -> MinigridModel:
     rho = np.zeros((len(sources), n))
     for j, src in enumerate(sources):
         if terminal[src]:
-            dist = goal_dist
+            rho[j] = [
+                to_goal.get((k[0], k[1], k[2], tuple(v == OPEN for v in k[4])), far)
+                if type(k) is not int
+                else far
+                for k in states
+            ]
+            # a second tie-break, far below the first: the straight-line distance from the
+            # agent's cell to the mission's (the paper's Euclidean one), so that two states
+            # as many actions away rarely have one potential
+            tx, ty = goal_targets[0][:2] if lay.mission == "goal" else _mission_cell(lay)
+            rho[j] += EUCLID_WEIGHT * np.hypot(pose[:, 0] - ty, pose[:, 1] - tx)
+            # and below it the heading: two directions on one cell are one turn apart, and
+            # would otherwise often tie (eq. 8 raises only strict minima, so a tie of two
+            # neighbours is walked back and forth for ever): the angle from the heading to
+            # the mission's cell, then the direction's number
+            vx, vy = np.array(DIR_VEC, dtype=float)[pose[:, 2]].T
+            bearing = np.arctan2(ty - pose[:, 0], tx - pose[:, 1])
+            angle = np.abs(np.angle(np.exp(1j * (bearing - np.arctan2(vy, vx)))))
+            rho[j] += HEADING_WEIGHT * (angle / np.pi + pose[:, 2] / 8)
+            rho[j] += tie
         else:
             c = lava_cell(int(states[src]))  # type: ignore[arg-type]
             x, y = c % lay.width, c // lay.width
             here = open_cells.copy()
             here[y, x] = True
             dist = wall_distance(here, _targets(lay, np.array([[x, y]]), facing=False))
-        rho[j] = dist[pose[:, 0], pose[:, 1], pose[:, 2]]
-        if terminal[src]:
-            rho[j] += tie
+            rho[j] = dist[pose[:, 0], pose[:, 1], pose[:, 2]]
         rho[j, src] = 0.0
     return MinigridModel(
         coords,

@@ -28,13 +28,23 @@ repulsive source, eq. 6): the same gains as the cell model, so one field formula
 MiniGrid's truncation at ``max_steps`` is not a state (it would multiply the states by it);
 trials keep the run's own step limit.
 
-**The distance of the field** (eqs. 5, 6) between a state ``s`` and a source: the fewest
-MiniGrid actions from ``s``'s cell and direction to the source in the *free plane*, the grid
-with every wall, door and object removed, turns counted as steps
-(`free_plane_distance`): to stand on a goal square or a lava cell, or to face KeyCorridor's
-ball or Unlock's door plus the one ``pickup`` or ``toggle``. It ignores walls as the paper's
-Euclidean distance does, and ignores what the agent carries and the doors' states: the water
-flow (eq. 8) learns walls, locks and keys by raising local minima, as in a maze."""
+**The distance of the field** (eqs. 5, 6; `TabularModel.source_distance`). To the goal (the
+terminal state, the one attractive source): the fewest MiniGrid actions from ``s`` to the
+mission's end in the *relaxed MDP* (`relaxed_step`): MiniGrid's walls, lava and doors, turns
+counted as steps and a closed door's ``toggle`` counted, but no keys or balls (bar the
+mission's ball) and every locked door opened by a ``toggle`` without a key. So the field
+knows the walls and the doors, not what the key is for: the water flow (eq. 8) learns the
+detour to the key by raising the local minima in front of the locked door. Below one action
+come tie-breaks, because eq. 8 raises only a strict minimum: two neighbours of one potential
+(a turn on one cell, a door opened and closed again, a key dropped and picked up again)
+would be walked back and forth for ever (measured without them: KeyCorridorS3R3, trials of
+10,000 steps). They are, each far below the one before: ``1 / (doors + 2)`` for each door
+not open and for empty hands (so opening a door and picking something up lower the
+potential), ``1e-4`` times the straight-line distance from the agent's cell to the mission's
+cell (the paper's Euclidean distance), and ``1e-7`` times the heading (the angle to that
+cell, in half turns, plus an eighth of the direction's number). To a lava cell (a
+repulsive source, eq. 6, within ``rho0`` actions): the fewest ``left``, ``right`` and
+``forward`` actions onto it on the grid of walls (other lava closed)."""
 
 from __future__ import annotations
 
@@ -400,6 +410,12 @@ def _mission_cell(lay: Layout) -> tuple[int, int]:
 Relaxed = tuple[int, int, int, tuple[bool, ...]]
 
 
+def _relax(s: Any) -> Relaxed:
+    """A state's relaxed state: its pose, and which doors are open."""
+    x, y, d, _, doors = s
+    return (x, y, d, tuple(v == OPEN for v in doors))
+
+
 def relaxed_step(lay: Layout, s: Relaxed, action: str) -> Relaxed | int:
     """`step` in the relaxed MDP: no keys, no balls but the mission's, every locked door a
     closed one (``toggle`` opens it without a key). `TERMINAL` when the mission is done."""
@@ -526,12 +542,7 @@ def from_minigrid_mdp(env: Any, budget: int | None = None) -> MinigridModel:
     rho = np.zeros((len(sources), n))
     for j, src in enumerate(sources):
         if terminal[src]:
-            rho[j] = [
-                to_goal.get((k[0], k[1], k[2], tuple(v == OPEN for v in k[4])), far)
-                if type(k) is not int
-                else far
-                for k in states
-            ]
+            rho[j] = [far if type(k) is int else to_goal.get(_relax(k), far) for k in states]
             # a second tie-break, far below the first: the straight-line distance from the
             # agent's cell to the mission's (the paper's Euclidean one), so that two states
             # as many actions away rarely have one potential

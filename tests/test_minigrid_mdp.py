@@ -252,3 +252,76 @@ def test_the_settled_replay_takes_minigrids_breadth_first_optimum(env_id, trials
     assert rep.success and rep.outcome == "reached"
     assert rep.env_steps == u.step_count == optimum
     assert rep.reward == pytest.approx(1 - 0.9 * optimum / u.max_steps)
+
+
+def test_the_goal_potential_is_eq_5_of_the_action_distance():
+    """Empty-8x8 has no doors, keys or lava: the relaxed MDP is MiniGrid's, so the distance
+    at the start is MiniGrid's optimum (11 actions, stepped above) plus tie-breaks below one
+    action, and U = 1/2 * 10 * rho^2 (eq. 5, the goal reward 10)."""
+    from apf_robot.method.field import potential
+
+    env = gymnasium.make("MiniGrid-Empty-8x8-v0")
+    env.reset(seed=0)
+    model = from_minigrid(env, actions="minigrid")
+    u = potential(model)
+    rho = np.sqrt(u[model.start] / (0.5 * 10))
+    assert minigrid_optimum("MiniGrid-Empty-8x8-v0", 0) == 11
+    assert 11 <= rho < 12
+    assert u[model.terminal].tolist() == [0.0]
+    # each turn or move that a shortest path takes lowers the potential
+    path = shortest_path(model)
+    assert all(u[a] > u[b] for a, b in zip(path[:-1], path[1:], strict=True))
+
+
+def test_lava_is_a_failure_state_of_infinite_potential():
+    from apf_robot.method.field import potential
+
+    env = gymnasium.make("MiniGrid-LavaGapS5-v0")
+    env.reset(seed=0)
+    model = from_minigrid(env, actions="minigrid")
+    lava = int(sum(o is not None and o.type == "lava" for o in env.unwrapped.grid.grid))
+    assert int(model.failure.sum()) <= lava and model.failure.any()
+    assert np.isinf(potential(model)[model.failure]).all()
+
+
+def test_a_layout_above_the_state_budget_is_refused_in_one_line(monkeypatch):
+    from apf_robot import params as P
+    from apf_robot.errors import InputError, MinigridError
+
+    env = gymnasium.make("MiniGrid-DoorKey-8x8-v0")
+    env.reset(seed=0)
+    monkeypatch.setattr(P, "MINIGRID_STATES", 100)  # DoorKey-8x8 seed 0 has 425
+    with pytest.raises(MinigridError, match="more than 100 reachable states") as err:
+        from_minigrid(env, actions="minigrid")
+    assert "\n" not in str(err.value) and isinstance(err.value, InputError)
+    with pytest.raises(MinigridError, match="'cells' or 'minigrid'"):
+        from_minigrid(env, actions="turns")
+
+
+def test_a_replay_in_another_layout_is_refused():
+    from apf_robot.errors import MinigridError
+
+    env = gymnasium.make("MiniGrid-DoorKey-5x5-v0")
+    env.reset(seed=0)
+    run = run_grid(from_minigrid(env, actions="minigrid"), trials=2, seed=0, record_paths=True)
+    other = gymnasium.make("MiniGrid-DoorKey-5x5-v0")
+    other.reset(seed=1)
+    with pytest.raises(MinigridError, match="not the env the model was read from"):
+        minigrid_replay(other, run)
+
+
+def test_a_source_distance_of_the_wrong_shape_is_refused():
+    from apf_robot.errors import ArgumentError
+    from apf_robot.method.model import TabularModel
+
+    nxt = np.array([[1], [1]])
+    kw = dict(
+        coords=np.zeros((2, 1)), next_state=nxt, blocked=nxt == 0, reward=np.array([0.0, 1.0]),
+        obstacle=np.zeros(2, bool), terminal=np.array([False, True]), start=0,
+        action_names=("go",), coord_names=("x",),
+    )  # fmt: skip
+    assert TabularModel(**kw, source_distance=np.array([[1.0, 0.0]])).n_states == 2
+    with pytest.raises(ArgumentError, match=r"shape \(1, 2\)"):
+        TabularModel(**kw, source_distance=np.zeros((2, 2)))
+    with pytest.raises(ArgumentError, match="finite and >= 0"):
+        TabularModel(**kw, source_distance=np.array([[-1.0, 0.0]]))

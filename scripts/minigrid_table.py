@@ -2,6 +2,7 @@
 beside LRTA* (Manhattan) and Q-learning, each learner's last trial played in MiniGrid.
 
     python scripts/minigrid_table.py --out docs/minigrid_table.json   # about 3 minutes
+    python scripts/minigrid_table.py --actions minigrid   # MiniGrid's own MDP, a second table
 
 It prints the summary (one row per env and learner) as markdown; the JSON holds every row.
 """
@@ -10,9 +11,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 from apf_robot.gym.minigrid import minigrid_table, summary_markdown
+from apf_robot.gym.minigrid_mdp import comparison_markdown
 
 ENV_IDS = [
     "MiniGrid-Empty-5x5-v0",
@@ -52,13 +55,36 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--out", default="docs/minigrid_table.json")
+    ap.add_argument(
+        "--actions",
+        choices=("cells", "minigrid"),
+        default="cells",
+        help="cells: the world's cell moves ('tables'); minigrid: MiniGrid's own MDP "
+        "('minigrid_tables'); the other key of an existing --out file is kept",
+    )
     args = ap.parse_args()
     t0 = time.perf_counter()
-    docs = [minigrid_table(e, range(args.seeds), trials=args.trials) for e in ENV_IDS]
+    docs = [
+        minigrid_table(e, range(args.seeds), trials=args.trials, actions=args.actions)
+        for e in ENV_IDS
+    ]
+    seconds = time.perf_counter() - t0
+    key = "tables" if args.actions == "cells" else "minigrid_tables"
+    out = {"seeds": args.seeds, "trials": args.trials}
+    if os.path.exists(args.out):
+        with open(args.out) as fh:
+            old = json.load(fh)
+        if (old.get("seeds"), old.get("trials")) == (args.seeds, args.trials):
+            out = old  # the other table was made with the same seeds and trials: keep it
+    out[key] = docs
+    out[f"{key}_seconds"] = round(seconds)
     with open(args.out, "w") as fh:
-        json.dump({"seeds": args.seeds, "trials": args.trials, "tables": docs}, fh, indent=1)
+        json.dump(out, fh, indent=1)
     print(summary_markdown(docs))
-    print(f"\n{len(ENV_IDS)} envs x {args.seeds} seeds in {time.perf_counter() - t0:.0f} s")
+    if "tables" in out and "minigrid_tables" in out:
+        print()
+        print(comparison_markdown(out["tables"], out["minigrid_tables"]))
+    print(f"\n{len(ENV_IDS)} envs x {args.seeds} seeds in {seconds:.0f} s ({args.actions} actions)")
 
 
 if __name__ == "__main__":

@@ -325,3 +325,25 @@ def test_a_source_distance_of_the_wrong_shape_is_refused():
         TabularModel(**kw, source_distance=np.zeros((2, 2)))
     with pytest.raises(ArgumentError, match="finite and >= 0"):
         TabularModel(**kw, source_distance=np.array([[-1.0, 0.0]]))
+
+
+def test_the_minigrid_command_takes_minigrid_actions(tmp_path, capsys):
+    import json
+
+    from apf_robot.cli import main
+
+    out = tmp_path / "t.json"
+    argv = ["minigrid", "MiniGrid-DoorKey-5x5-v0", "--seeds", "1", "--trials", "5"]
+    assert main([*argv, "--actions", "minigrid", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    assert doc["actions"] == "minigrid"
+    assert [r["learner"] for r in doc["rows"]] == ["waterflow", "q_learning"]
+    method = doc["rows"][0]
+    # the issue's case: seed 1's optimum is 7 MiniGrid actions (stepped here), the cell
+    # model's replay took 11
+    assert method["optimal_moves"] == minigrid_optimum("MiniGrid-DoorKey-5x5-v0", 1) == 7
+    assert method["success"] and method["env_steps"] == 7
+    assert "| MiniGrid-DoorKey-5x5-v0 | 1 | waterflow | yes | 0.975 | 7 |" in text
+    assert main([*argv, "--actions", "turns"]) == 2
+    assert "invalid choice: 'turns'" in capsys.readouterr().err

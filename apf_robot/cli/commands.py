@@ -580,13 +580,14 @@ def cmd_minigrid(args) -> int:
     from apf_robot.gym.minigrid import minigrid_table, table_markdown
 
     doc = minigrid_table(
-        args.env_id, args.seeds, trials=args.trials, max_steps=args.max_steps, map=args.map
-    )
+        args.env_id, args.seeds, trials=args.trials, max_steps=args.max_steps, map=args.map,
+        actions=args.actions,
+    )  # fmt: skip
     if args.out:
         write_json(args.out, doc)
     say(
         f"{args.env_id}: {len(args.seeds)} seed(s), {args.trials} trials each; the last trial "
-        "played in MiniGrid"
+        f"played in MiniGrid ({args.actions} actions)"
     )
     say(table_markdown(doc))
     if args.out:

@@ -418,6 +418,13 @@ def build_parser() -> argparse.ArgumentParser:
     _max_steps(mg)
     mg.add_argument("--out", metavar="FILE.json", help="write the table as JSON")
     _map(mg)
+    mg.add_argument(
+        "--actions",
+        choices=("cells", "minigrid"),
+        default="cells",
+        help="cells: the world's cell moves (default); minigrid: MiniGrid's own states and "
+        "actions (the method and Q-learning)",
+    )
 
     sub.add_parser("worlds", help="list the bundled worlds")
     return p

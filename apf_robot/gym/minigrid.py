@@ -394,6 +394,12 @@ def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
         _, layout = _read(env)
         acts = plan_actions(layout, _cells_of(run))
         lava = set(layout.lava)
+    return play(env, acts, lava)
+
+
+def play(env: Any, acts: Sequence[int], lava: set[tuple[int, int]]) -> MinigridReplay:
+    """Step ``env`` with MiniGrid actions ``acts`` until the episode ends or they run out;
+    ``lava``: the ``(row, col)`` lava cells (an end there is ``failed``)."""
     total, steps, outcome = 0.0, 0, "incomplete"
     u = env.unwrapped
     for a in acts:
@@ -440,6 +446,7 @@ def minigrid_table(
     max_steps: int = TRIAL_STEPS,
     engine: E.Engine = "auto",
     map: str | None = None,
+    actions: str = "cells",
 ) -> dict[str, Any]:
     """The ``apf-robot minigrid`` document: for each seed, the method and the LRTA* (Manhattan
     heuristic) and Q-learning baselines learn ``trials`` trials on ``from_minigrid`` of
@@ -455,7 +462,9 @@ def minigrid_table(
     ``engine``: the kernels' copy of every learner (`apf_robot.engine`). ``map``:
     ``"unknown"`` has the learners start from the free-space assumption (docs/unknown-worlds.md:
     the method senses as it goes; LRTA*'s Manhattan heuristic is the same on the believed map,
-    and Q-learning never reads the map); ``"known"`` or None, the whole map."""
+    and Q-learning never reads the map); ``"known"`` or None, the whole map. ``actions``:
+    ``"cells"`` (the world's cell moves), or ``"minigrid"``, MiniGrid's own MDP
+    ([`minigrid_actions_table`][apf_robot.gym.minigrid_mdp.minigrid_actions_table])."""
     import gymnasium
     import minigrid  # noqa: F401  (registers the MiniGrid ids)
 
@@ -464,6 +473,16 @@ def minigrid_table(
     from apf_robot.outcomes import converged_trial
     from apf_robot.runs import run_grid
 
+    if actions == "minigrid":
+        if map not in (None, "known"):
+            raise MinigridError("actions='minigrid' learns the known map; leave map out")
+        from apf_robot.gym.minigrid_mdp import minigrid_actions_table
+
+        return minigrid_actions_table(
+            env_id, seeds, trials=trials, max_steps=max_steps, engine=engine
+        )
+    if actions != "cells":
+        raise MinigridError(f"actions={actions!r}: must be 'cells' or 'minigrid'")
     check_env_id(env_id)
     rows = []
     for seed in seeds:
@@ -523,7 +542,10 @@ def minigrid_table(
                     "optimal_moves": optimal,
                 }
             )
-    return {"env": env_id, "seeds": [int(s) for s in seeds], "trials": trials, "rows": rows}
+    return {
+        "env": env_id, "seeds": [int(s) for s in seeds], "trials": trials, "rows": rows,
+        "actions": "cells",
+    }  # fmt: skip
 
 
 def table_markdown(doc: dict[str, Any]) -> str:

@@ -726,3 +726,138 @@ def minigrid_actions_to_optimum(
         int(steps.sum()),
         minigrid_replay(fresh, run),
     )
+
+
+def replay_states(env: Any, model: MinigridModel, states: Sequence[int]) -> Any:
+    """A path of the model's states played in ``env`` (at its reset state, the env the model
+    was read from) as the MiniGrid actions that lead along it
+    ([`learned_actions`][apf_robot.gym.minigrid_mdp.learned_actions]).
+
+    Returns:
+        The [`MinigridReplay`][apf_robot.gym.minigrid.MinigridReplay].
+    """
+    from apf_robot.gym.minigrid import play
+
+    check_same_env(model, env)
+    assert model.layout is not None
+    lava = {(int(y), int(x)) for y, x in np.argwhere(model.layout.lava)}
+    return play(env, learned_actions(model, states), lava)
+
+
+# the learners of the MiniGrid-actions table: LRTA* (Manhattan) needs cells on a grid
+ACTION_LEARNERS = ("waterflow", "q_learning")
+
+
+def minigrid_actions_table(
+    env_id: str,
+    seeds: Sequence[int],
+    *,
+    trials: int = 100,
+    max_steps: int = P.TRIAL_STEPS,
+    engine: Any = "auto",
+) -> dict[str, Any]:
+    """``minigrid_table(..., actions="minigrid")``: for each seed, the method and Q-learning
+    learn ``trials`` trials on MiniGrid's own MDP of ``env_id`` reset with that seed, and
+    each one's last trial is played in a fresh env reset with the same seed.
+
+    Rows as [`minigrid_table`][apf_robot.gym.minigrid.minigrid_table]'s, where a step is one
+    MiniGrid action: ``learning_env_steps`` counts every action of every trial (a bump
+    into a wall too, which Q-learning takes and the method never does), ``optimal_moves`` is
+    the optimum in MiniGrid actions. A seed whose layout is above ``params.MINIGRID_STATES``
+    states gives one row with ``refused`` (the message) and no learner.
+    """
+    import gymnasium
+
+    from apf_robot.grid.baselines import run_q_learning
+    from apf_robot.gym.minigrid import check_env_id
+    from apf_robot.outcomes import converged_trial
+    from apf_robot.runs import run_grid
+
+    check_env_id(env_id)
+    rows: list[dict[str, Any]] = []
+    for seed in seeds:
+        env = gymnasium.make(env_id)
+        env.reset(seed=seed)
+        try:
+            model = from_minigrid_mdp(env)
+        except MinigridError as err:
+            if "reachable states" not in str(err):
+                raise
+            rows.append({"env": env_id, "seed": int(seed), "refused": str(err)})
+            continue
+        optimal = model.optimal_steps
+        common = dict(trials=trials, max_steps=max_steps, seed=seed, record_paths=True)
+        results = {
+            "waterflow": run_grid(model, engine=engine, **common).result,  # type: ignore[arg-type]
+            "q_learning": run_q_learning(model, simulations=1, engine=engine, **common),  # type: ignore[arg-type]
+        }
+        for learner, res in results.items():
+            assert res.paths is not None
+            fresh = gymnasium.make(env_id)
+            fresh.reset(seed=seed)
+            rep = replay_states(fresh, model, np.asarray(res.paths[0][-1]).tolist())
+            rows.append(
+                {
+                    "env": env_id,
+                    "seed": int(seed),
+                    "learner": learner,
+                    "success": rep.success,
+                    "reward": round(rep.reward, 4),
+                    "env_steps": rep.env_steps,
+                    "outcome": rep.outcome,
+                    "trials_to_settle": converged_trial(res.steps[0], res.reached[0], optimal),
+                    "learning_env_steps": int(np.asarray(res.steps[0]).sum()),
+                    "failed_trials": int(res.failed[0].sum()) if res.failed is not None else 0,
+                    "optimal_moves": optimal,
+                    "states": model.n_states,
+                }
+            )
+    return {
+        "env": env_id, "seeds": [int(s) for s in seeds], "trials": trials, "rows": rows,
+        "actions": "minigrid",
+    }  # fmt: skip
+
+
+def comparison_markdown(cells: Sequence[dict[str, Any]], minigrid: Sequence[dict[str, Any]]) -> str:
+    """The method with cell moves beside the method with MiniGrid's actions, one row per env
+    (medians over the seeds; a refused seed is left out and counted): the replay's MiniGrid
+    actions, the optimum in MiniGrid actions, the seeds whose replay took it, the trial the
+    method settled at, and the MiniGrid actions spent learning."""
+    lines = [
+        "| env | optimum (MiniGrid actions) | cells: replay actions | minigrid: replay actions "
+        "| replays at the optimum, cells / minigrid | cells: settled at trial | minigrid: settled "
+        "at trial | cells: actions learning | minigrid: actions learning |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+
+    def med(values: list[Any]) -> str:
+        vals = [v for v in values if v is not None]
+        return f"{np.median(vals):,.4g}" if vals else "n/a"
+
+    by_env = {d["env"]: d for d in minigrid}
+    for doc in cells:
+        mg = by_env.get(doc["env"])
+        if mg is None:
+            continue
+        c = [r for r in doc["rows"] if r["learner"] == "waterflow"]
+        m = [r for r in mg["rows"] if r.get("learner") == "waterflow"]
+        refused = sum("refused" in r for r in mg["rows"])
+        if not m:
+            lines.append(f"| {doc['env']} | refused: above the state budget on {refused} seeds |")
+            continue
+        best = {r["seed"]: r["optimal_moves"] for r in m}
+        at_c = sum(r["env_steps"] == best[r["seed"]] for r in c if r["seed"] in best)
+        at_m = sum(r["env_steps"] == r["optimal_moves"] for r in m)
+        settled_c = [r["trials_to_settle"] for r in c]
+        settled_m = [r["trials_to_settle"] for r in m]
+        note = f" ({refused} seeds refused)" if refused else ""
+        lines.append(
+            f"| {doc['env']}{note} | {med(list(best.values()))} "
+            f"| {med([r['env_steps'] for r in c])} | {med([r['env_steps'] for r in m])} "
+            f"| {at_c}/{len(m)} / {at_m}/{len(m)} "
+            f"| {med(settled_c)} ({sum(v is not None for v in settled_c)}/{len(c)}) "
+            f"| {med(settled_m)} ({sum(v is not None for v in settled_m)}/{len(m)}) "
+            f"| {med([r['learning_env_steps'] for r in c])} "
+            f"| {med([r['learning_env_steps'] for r in m])} |"
+        )
+    return "\n".join(lines)

@@ -347,3 +347,17 @@ def test_the_minigrid_command_takes_minigrid_actions(tmp_path, capsys):
     assert "| MiniGrid-DoorKey-5x5-v0 | 1 | waterflow | yes | 0.975 | 7 |" in text
     assert main([*argv, "--actions", "turns"]) == 2
     assert "invalid choice: 'turns'" in capsys.readouterr().err
+
+
+def test_the_method_counted_in_minigrid_actions():
+    from apf_robot.gym.minigrid_mdp import minigrid_actions_to_optimum
+
+    got = minigrid_actions_to_optimum("MiniGrid-DoorKey-5x5-v0", 1, trials=5)
+    assert got.optimal_actions == minigrid_optimum("MiniGrid-DoorKey-5x5-v0", 1) == 7
+    assert got.replay.success and got.replay.env_steps == 7
+    first, settled = got.first_optimal_trial, got.settled_trial
+    assert first is not None and settled is not None and 1 <= first <= settled <= 5
+    # every trial before the first optimal one took more than 7 actions, that one 7
+    assert got.actions_to_first_optimal >= 7 * first
+    assert got.actions_to_settle >= 7 * settled
+    assert got.learning_actions == got.actions_to_settle + 7 * (5 - settled)

@@ -556,6 +556,9 @@ def table_markdown(doc: dict[str, Any]) -> str:
         "|---|---:|---|---|---:|---:|---:|---:|---:|",
     ]
     for r in doc["rows"]:
+        if "refused" in r:  # actions="minigrid": a layout above the state budget
+            lines.append(f"| {r['env']} | {r['seed']} | refused: {r['refused']} |")
+            continue
         settle = r["trials_to_settle"] if r["trials_to_settle"] is not None else "never"
         lines.append(
             f"| {r['env']} | {r['seed']} | {r['learner']} | "
@@ -577,7 +580,7 @@ def summary_markdown(docs: Sequence[dict[str, Any]]) -> str:
     ]
     for doc in docs:
         for learner in LEARNERS:
-            rows = [r for r in doc["rows"] if r["learner"] == learner]
+            rows = [r for r in doc["rows"] if r.get("learner") == learner]  # not refused
             if not rows:
                 continue
             settled = [r["trials_to_settle"] for r in rows if r["trials_to_settle"] is not None]

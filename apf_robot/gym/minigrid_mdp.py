@@ -832,7 +832,10 @@ def comparison_markdown(cells: Sequence[dict[str, Any]], minigrid: Sequence[dict
 
     def med(values: list[Any]) -> str:
         vals = [v for v in values if v is not None]
-        return f"{np.median(vals):,.4g}" if vals else "n/a"
+        if not vals:
+            return "n/a"
+        m = float(np.median(vals))
+        return f"{m:,.0f}" if m == int(m) else f"{m:,.1f}"
 
     by_env = {d["env"]: d for d in minigrid}
     for doc in cells:

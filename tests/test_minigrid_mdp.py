@@ -361,3 +361,17 @@ def test_the_method_counted_in_minigrid_actions():
     assert got.actions_to_first_optimal >= 7 * first
     assert got.actions_to_settle >= 7 * settled
     assert got.learning_actions == got.actions_to_settle + 7 * (5 - settled)
+
+
+def test_a_refused_seed_is_one_row_of_the_table(monkeypatch):
+    from apf_robot import params as P
+    from apf_robot.errors import MinigridError
+    from apf_robot.gym.minigrid import minigrid_table, summary_markdown, table_markdown
+
+    monkeypatch.setattr(P, "MINIGRID_STATES", 50)  # DoorKey-5x5 seed 0 has 61 states
+    doc = minigrid_table("MiniGrid-DoorKey-5x5-v0", [0], trials=2, actions="minigrid")
+    assert [set(r) for r in doc["rows"]] == [{"env", "seed", "refused"}]
+    assert "| MiniGrid-DoorKey-5x5-v0 | 0 | refused: " in table_markdown(doc)
+    assert summary_markdown([doc]).count("\n") == 1  # the header alone: no learner row
+    with pytest.raises(MinigridError, match="leave map out"):
+        minigrid_table("MiniGrid-DoorKey-5x5-v0", [0], trials=2, actions="minigrid", map="unknown")

@@ -14,8 +14,7 @@ import json
 import os
 import time
 
-from apf_robot.gym.minigrid import minigrid_table, summary_markdown
-from apf_robot.gym.minigrid_mdp import comparison_markdown
+from apf_robot.gym.minigrid import comparison_markdown, minigrid_table, summary_markdown
 
 ENV_IDS = [
     "MiniGrid-Empty-5x5-v0",

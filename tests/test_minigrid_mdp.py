@@ -350,7 +350,7 @@ def test_the_minigrid_command_takes_minigrid_actions(tmp_path, capsys):
 
 
 def test_the_method_counted_in_minigrid_actions():
-    from apf_robot.gym.minigrid_mdp import minigrid_actions_to_optimum
+    from apf_robot.gym.minigrid import minigrid_actions_to_optimum
 
     got = minigrid_actions_to_optimum("MiniGrid-DoorKey-5x5-v0", 1, trials=5)
     assert got.optimal_actions == minigrid_optimum("MiniGrid-DoorKey-5x5-v0", 1) == 7

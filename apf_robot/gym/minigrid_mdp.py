@@ -71,11 +71,31 @@ CARRIED = -1  # an item's cell while the agent holds it
 EUCLID_WEIGHT = 1e-4
 HEADING_WEIGHT = 1e-7  # below the straight-line step between any two cells
 COORD_NAMES = ("row", "col", "dir", "carrying", "doors")
+# The MiniGrid families from_minigrid supports (both actions)
+FAMILIES = (
+    "Empty",
+    "FourRooms",
+    "DoorKey",
+    "MultiRoom",
+    "SimpleCrossing",
+    "LavaCrossing",
+    "LavaGap",
+    "Unlock",
+    "KeyCorridor",
+    "LockedRoom",
+)
+
 # Env classes whose step() adds to MiniGridEnv's: what their mission ends with
 MISSIONS = {"KeyCorridorEnv": "pickup", "UnlockEnv": "unlock"}
 
 # A state: (x, y, dir, item cells, door states); an item cell is y * width + x or CARRIED
 State = tuple[int, int, int, tuple[int, ...], tuple[int, ...]]
+
+
+def env_name(env: Any) -> str:
+    """The env's id (its spec's), or its class's name."""
+    spec = getattr(env, "spec", None)
+    return getattr(spec, "id", None) or type(getattr(env, "unwrapped", env)).__name__
 
 
 @dataclass(frozen=True)
@@ -152,10 +172,8 @@ def read_layout(env: Any) -> Layout:
     """
     from minigrid.minigrid_env import MiniGridEnv
 
-    from apf_robot.gym.minigrid import FAMILIES, _env_name
-
     u = getattr(env, "unwrapped", env)
-    name = _env_name(env)
+    name = env_name(env)
     if not isinstance(u, MiniGridEnv):
         raise MinigridError(
             f"{name}: is not a MiniGrid environment; give a MiniGrid env such as "
@@ -625,242 +643,3 @@ def check_same_env(model: MinigridModel, env: Any) -> None:
             f"{here.name}: not the env the model was read from (another layout or agent); "
             "reset a fresh env with the model's seed"
         )
-
-
-@dataclass(frozen=True)
-class MinigridLearning:
-    """The method on MiniGrid's own MDP: what it cost in MiniGrid actions
-    ([`minigrid_actions_to_optimum`][apf_robot.gym.minigrid_mdp.minigrid_actions_to_optimum]).
-
-    Every decision of a trial is one MiniGrid action (the method never takes a blocked one),
-    and every trial is an episode from the reset state.
-
-    Attributes:
-        env_id, seed: the env and the seed of its reset (and of the run).
-        states: the model's states.
-        optimal_actions: the breadth-first optimum over the model (fewest MiniGrid actions).
-        trials: trials learned.
-        first_optimal_trial: the first trial (1-based) that took ``optimal_actions``, or None.
-        actions_to_first_optimal: MiniGrid actions of trials 1 to ``first_optimal_trial``,
-            or None.
-        settled_trial: the first trial from which every trial took ``optimal_actions``, or
-            None.
-        actions_to_settle: MiniGrid actions of trials 1 to ``settled_trial``, or None.
-        learning_actions: MiniGrid actions of all the trials.
-        replay: the last trial played in a fresh ``gymnasium.make(env_id)`` env reset with
-            ``seed``.
-    """
-
-    env_id: str
-    seed: int
-    states: int
-    optimal_actions: int | None
-    trials: int
-    first_optimal_trial: int | None
-    actions_to_first_optimal: int | None
-    settled_trial: int | None
-    actions_to_settle: int | None
-    learning_actions: int
-    replay: Any
-
-
-def minigrid_actions_to_optimum(
-    env_id: str,
-    seed: int,
-    *,
-    trials: int = 100,
-    max_steps: int = P.TRIAL_STEPS,
-    engine: str = "auto",
-) -> MinigridLearning:
-    """The method on ``from_minigrid(env, actions="minigrid")`` of ``env_id`` reset with
-    ``seed``: ``trials`` trials of one simulation (run seed ``seed``), counted in MiniGrid
-    actions, its last trial replayed in a fresh env.
-
-    Args:
-        env_id: a MiniGrid env id of a supported family.
-        seed: the reset seed (the layout) and the run's seed.
-        trials: trials to learn.
-        max_steps: a trial's step limit (decisions, each one MiniGrid action).
-        engine: the kernels' copy (`apf_robot.engine`).
-
-    Returns:
-        The [`MinigridLearning`][apf_robot.gym.minigrid_mdp.MinigridLearning].
-
-    Raises:
-        MinigridError: an id of an unsupported family, or a layout the model cannot express
-            or above ``params.MINIGRID_STATES`` states.
-        InputError: a bad count, seed or engine.
-    """
-    import gymnasium
-
-    from apf_robot.gym.minigrid import check_env_id, minigrid_replay
-    from apf_robot.outcomes import converged_trial
-    from apf_robot.runs import run_grid
-
-    check_env_id(env_id)
-    env = gymnasium.make(env_id)
-    env.reset(seed=seed)
-    model = from_minigrid_mdp(env)
-    run = run_grid(
-        model, trials=trials, seed=seed, max_steps=max_steps, record_paths=True,
-        engine=engine,  # type: ignore[arg-type]
-    )  # fmt: skip
-    steps = np.asarray(run.result.steps[0])
-    reached = np.asarray(run.result.reached[0], dtype=bool)
-    optimal = model.optimal_steps
-    good = np.flatnonzero(reached & (steps == optimal))
-    first = int(good[0]) + 1 if good.size else None
-    settled = converged_trial(steps, reached, optimal)
-    fresh = gymnasium.make(env_id)
-    fresh.reset(seed=seed)
-    return MinigridLearning(
-        env_id,
-        int(seed),
-        model.n_states,
-        optimal,
-        trials,
-        first,
-        int(steps[:first].sum()) if first is not None else None,
-        settled,
-        int(steps[:settled].sum()) if settled is not None else None,
-        int(steps.sum()),
-        minigrid_replay(fresh, run),
-    )
-
-
-def replay_states(env: Any, model: MinigridModel, states: Sequence[int]) -> Any:
-    """A path of the model's states played in ``env`` (at its reset state, the env the model
-    was read from) as the MiniGrid actions that lead along it
-    ([`learned_actions`][apf_robot.gym.minigrid_mdp.learned_actions]).
-
-    Returns:
-        The [`MinigridReplay`][apf_robot.gym.minigrid.MinigridReplay].
-    """
-    from apf_robot.gym.minigrid import play
-
-    check_same_env(model, env)
-    assert model.layout is not None
-    lava = {(int(y), int(x)) for y, x in np.argwhere(model.layout.lava)}
-    return play(env, learned_actions(model, states), lava)
-
-
-# the learners of the MiniGrid-actions table: LRTA* (Manhattan) needs cells on a grid
-ACTION_LEARNERS = ("waterflow", "q_learning")
-
-
-def minigrid_actions_table(
-    env_id: str,
-    seeds: Sequence[int],
-    *,
-    trials: int = 100,
-    max_steps: int = P.TRIAL_STEPS,
-    engine: Any = "auto",
-) -> dict[str, Any]:
-    """``minigrid_table(..., actions="minigrid")``: for each seed, the method and Q-learning
-    learn ``trials`` trials on MiniGrid's own MDP of ``env_id`` reset with that seed, and
-    each one's last trial is played in a fresh env reset with the same seed.
-
-    Rows as [`minigrid_table`][apf_robot.gym.minigrid.minigrid_table]'s, where a step is one
-    MiniGrid action: ``learning_env_steps`` counts every action of every trial (a bump
-    into a wall too, which Q-learning takes and the method never does), ``optimal_moves`` is
-    the optimum in MiniGrid actions. A seed whose layout is above ``params.MINIGRID_STATES``
-    states gives one row with ``refused`` (the message) and no learner.
-    """
-    import gymnasium
-
-    from apf_robot.grid.baselines import run_q_learning
-    from apf_robot.gym.minigrid import check_env_id
-    from apf_robot.outcomes import converged_trial
-    from apf_robot.runs import run_grid
-
-    check_env_id(env_id)
-    rows: list[dict[str, Any]] = []
-    for seed in seeds:
-        env = gymnasium.make(env_id)
-        env.reset(seed=seed)
-        try:
-            model = from_minigrid_mdp(env)
-        except MinigridError as err:
-            if "reachable states" not in str(err):
-                raise
-            rows.append({"env": env_id, "seed": int(seed), "refused": str(err)})
-            continue
-        optimal = model.optimal_steps
-        common = dict(trials=trials, max_steps=max_steps, seed=seed, record_paths=True)
-        results = {
-            "waterflow": run_grid(model, engine=engine, **common).result,  # type: ignore[arg-type]
-            "q_learning": run_q_learning(model, simulations=1, engine=engine, **common),  # type: ignore[arg-type]
-        }
-        for learner, res in results.items():
-            assert res.paths is not None
-            fresh = gymnasium.make(env_id)
-            fresh.reset(seed=seed)
-            rep = replay_states(fresh, model, np.asarray(res.paths[0][-1]).tolist())
-            rows.append(
-                {
-                    "env": env_id,
-                    "seed": int(seed),
-                    "learner": learner,
-                    "success": rep.success,
-                    "reward": round(rep.reward, 4),
-                    "env_steps": rep.env_steps,
-                    "outcome": rep.outcome,
-                    "trials_to_settle": converged_trial(res.steps[0], res.reached[0], optimal),
-                    "learning_env_steps": int(np.asarray(res.steps[0]).sum()),
-                    "failed_trials": int(res.failed[0].sum()) if res.failed is not None else 0,
-                    "optimal_moves": optimal,
-                    "states": model.n_states,
-                }
-            )
-    return {
-        "env": env_id, "seeds": [int(s) for s in seeds], "trials": trials, "rows": rows,
-        "actions": "minigrid",
-    }  # fmt: skip
-
-
-def comparison_markdown(cells: Sequence[dict[str, Any]], minigrid: Sequence[dict[str, Any]]) -> str:
-    """The method with cell moves beside the method with MiniGrid's actions, one row per env
-    (medians over the seeds; a refused seed is left out and counted): the replay's MiniGrid
-    actions, the optimum in MiniGrid actions, the seeds whose replay took it, the trial the
-    method settled at, and the MiniGrid actions spent learning."""
-    lines = [
-        "| env | optimum (MiniGrid actions) | cells: replay actions | minigrid: replay actions "
-        "| replays at the optimum, cells / minigrid | cells: settled at trial | minigrid: settled "
-        "at trial | cells: actions learning | minigrid: actions learning |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
-    ]
-
-    def med(values: list[Any]) -> str:
-        vals = [v for v in values if v is not None]
-        if not vals:
-            return "n/a"
-        m = float(np.median(vals))
-        return f"{m:,.0f}" if m == int(m) else f"{m:,.1f}"
-
-    by_env = {d["env"]: d for d in minigrid}
-    for doc in cells:
-        mg = by_env.get(doc["env"])
-        if mg is None:
-            continue
-        c = [r for r in doc["rows"] if r["learner"] == "waterflow"]
-        m = [r for r in mg["rows"] if r.get("learner") == "waterflow"]
-        refused = sum("refused" in r for r in mg["rows"])
-        if not m:
-            lines.append(f"| {doc['env']} | refused: above the state budget on {refused} seeds |")
-            continue
-        best = {r["seed"]: r["optimal_moves"] for r in m}
-        at_c = sum(r["env_steps"] == best[r["seed"]] for r in c if r["seed"] in best)
-        at_m = sum(r["env_steps"] == r["optimal_moves"] for r in m)
-        settled_c = [r["trials_to_settle"] for r in c]
-        settled_m = [r["trials_to_settle"] for r in m]
-        note = f" ({refused} seeds refused)" if refused else ""
-        lines.append(
-            f"| {doc['env']}{note} | {med(list(best.values()))} "
-            f"| {med([r['env_steps'] for r in c])} | {med([r['env_steps'] for r in m])} "
-            f"| {at_c}/{len(m)} / {at_m}/{len(m)} "
-            f"| {med(settled_c)} ({sum(v is not None for v in settled_c)}/{len(c)}) "
-            f"| {med(settled_m)} ({sum(v is not None for v in settled_m)}/{len(m)}) "
-            f"| {med([r['learning_env_steps'] for r in c])} "
-            f"| {med([r['learning_env_steps'] for r in m])} |"
-        )
-    return "\n".join(lines)

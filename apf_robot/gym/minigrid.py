@@ -31,12 +31,21 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
 from apf_robot import engine as E
+from apf_robot import params as P
 from apf_robot.errors import ArgumentError, MinigridError
+from apf_robot.gym.minigrid_mdp import (
+    FAMILIES,
+    MinigridModel,
+    check_same_env,
+    from_minigrid_mdp,
+    learned_actions,
+)
+from apf_robot.gym.minigrid_mdp import env_name as _env_name
 from apf_robot.maze.world import DOOR, FREE, GOAL, KEY, START, WALL, World
 from apf_robot.outcomes import FAILED, REACHED, STEP_LIMIT
 from apf_robot.params import TRIAL_STEPS
@@ -45,18 +54,6 @@ from apf_robot.params import TRIAL_STEPS
 LEFT, RIGHT, FORWARD, PICKUP, DROP, TOGGLE = 0, 1, 2, 3, 4, 5
 DIRECTION = {(0, 1): 0, (1, 0): 1, (0, -1): 2, (-1, 0): 3}  # (drow, dcol) -> agent_dir
 STEP = {d: rc for rc, d in DIRECTION.items()}
-FAMILIES = (
-    "Empty",
-    "FourRooms",
-    "DoorKey",
-    "MultiRoom",
-    "SimpleCrossing",
-    "LavaCrossing",
-    "LavaGap",
-    "Unlock",
-    "KeyCorridor",
-    "LockedRoom",
-)
 
 
 def family(env_id: str) -> str | None:
@@ -122,11 +119,6 @@ class Layout:
     goal: tuple[int, int]
     goal_kind: str  # "square", "ball" (pick it up) or "door" (open it)
     lava: frozenset[tuple[int, int]]
-
-
-def _env_name(env: Any) -> str:
-    spec = getattr(env, "spec", None)
-    return getattr(spec, "id", None) or type(getattr(env, "unwrapped", env)).__name__
 
 
 def _read(env: Any) -> tuple[World, Layout]:
@@ -256,22 +248,36 @@ def _read(env: Any) -> tuple[World, Layout]:
     return world, layout
 
 
-def from_minigrid(env: Any) -> World:
+@overload
+def from_minigrid(env: Any, actions: Literal["cells"] = "cells") -> World: ...
+@overload
+def from_minigrid(env: Any, actions: Literal["minigrid"]) -> MinigridModel: ...
+def from_minigrid(env: Any, actions: str = "cells") -> World | MinigridModel:
     """A MiniGrid environment, after ``env.reset(seed=...)``, as a world (see the module
-    docstring).
+    docstring), or as MiniGrid's own MDP.
 
     Args:
         env: a MiniGrid env (``gymnasium.make("MiniGrid-...")``, wrappers looked through),
             reset and not stepped.
+        actions: ``"cells"``, a world whose moves are between cells (its path is turned
+            into MiniGrid actions on replay); ``"minigrid"``, a
+            [`MinigridModel`][apf_robot.gym.minigrid_mdp.MinigridModel] whose states and
+            actions are MiniGrid's own (`apf_robot.gym.minigrid_mdp`).
 
     Returns:
         The [`World`][apf_robot.maze.world.World]: MiniGrid's ``(x, y)`` as ``(row, col) =
-        (y, x)``, lava as wall cells listed in ``lava``.
+        (y, x)``, lava as wall cells listed in ``lava``; or, with ``actions="minigrid"``,
+        the model (a [`TabularModel`][apf_robot.method.model.TabularModel], for ``run_grid``).
 
     Raises:
         MinigridError: (one line) an env that is not reset, has taken steps, or holds what a
-            world cannot express.
+            world (or the model) cannot express; a model above ``params.MINIGRID_STATES``
+            states; an ``actions`` other than the two.
     """
+    if actions == "minigrid":
+        return from_minigrid_mdp(env)
+    if actions != "cells":
+        raise MinigridError(f"actions={actions!r}: must be 'cells' or 'minigrid'")
     return _read(env)[0]
 
 
@@ -342,6 +348,10 @@ def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
     """Play the path of ``run``'s last trial (of its first simulation) in ``env``, which must be
     at its reset state (the one [`from_minigrid`][apf_robot.gym.minigrid.from_minigrid] read).
 
+    A run on ``from_minigrid(env, actions="minigrid")``'s model learned MiniGrid's own
+    actions: its last trial's actions are played as they are, in ``env`` (a fresh
+    ``gymnasium.make(env_id)`` reset with the same seed; another layout is refused).
+
     Args:
         env: the MiniGrid env, at its reset state; it is stepped.
         run: a [`run_grid`][apf_robot.runs.run_grid] result with ``record_paths=True``, or a
@@ -352,20 +362,38 @@ def minigrid_replay(env: Any, run: Any) -> MinigridReplay:
         steps and the episode's outcome.
 
     Raises:
-        MinigridError: an env that is not at its reset state.
+        MinigridError: an env that is not at its reset state (or, for a MiniGrid-actions
+            run, not the env its model was read from).
         ArgumentError: a run without recorded paths, or a path that jumps (not one move).
     """
-    _, layout = _read(env)
-    cells = _cells_of(run)
+    model = getattr(run, "model", None)
+    if isinstance(model, MinigridModel):
+        check_same_env(model, env)
+        paths = getattr(run.result, "paths", None)
+        if paths is None:
+            raise ArgumentError("the run has no recorded paths; run_grid(..., record_paths=True)")
+        acts = learned_actions(model, np.asarray(paths[0][-1]).tolist())
+        assert model.layout is not None
+        lava = {(int(y), int(x)) for y, x in np.argwhere(model.layout.lava)}
+    else:
+        _, layout = _read(env)
+        acts = plan_actions(layout, _cells_of(run))
+        lava = set(layout.lava)
+    return play(env, acts, lava)
+
+
+def play(env: Any, acts: Sequence[int], lava: set[tuple[int, int]]) -> MinigridReplay:
+    """Step ``env`` with MiniGrid actions ``acts`` until the episode ends or they run out;
+    ``lava``: the ``(row, col)`` lava cells (an end there is ``failed``)."""
     total, steps, outcome = 0.0, 0, "incomplete"
     u = env.unwrapped
-    for a in plan_actions(layout, cells):
+    for a in acts:
         _, reward, terminated, truncated, _ = env.step(a)
         total += float(reward)
         steps += 1
         if terminated:
             pos = (int(u.agent_pos[1]), int(u.agent_pos[0]))
-            outcome = REACHED if total > 0 and pos not in layout.lava else FAILED
+            outcome = REACHED if total > 0 and pos not in lava else FAILED
             break
         if truncated:
             outcome = STEP_LIMIT
@@ -403,6 +431,7 @@ def minigrid_table(
     max_steps: int = TRIAL_STEPS,
     engine: E.Engine = "auto",
     map: str | None = None,
+    actions: str = "cells",
 ) -> dict[str, Any]:
     """The ``apf-robot minigrid`` document: for each seed, the method and the LRTA* (Manhattan
     heuristic) and Q-learning baselines learn ``trials`` trials on ``from_minigrid`` of
@@ -418,7 +447,9 @@ def minigrid_table(
     ``engine``: the kernels' copy of every learner (`apf_robot.engine`). ``map``:
     ``"unknown"`` has the learners start from the free-space assumption (docs/unknown-worlds.md:
     the method senses as it goes; LRTA*'s Manhattan heuristic is the same on the believed map,
-    and Q-learning never reads the map); ``"known"`` or None, the whole map."""
+    and Q-learning never reads the map); ``"known"`` or None, the whole map. ``actions``:
+    ``"cells"`` (the world's cell moves), or ``"minigrid"``, MiniGrid's own MDP
+    ([`minigrid_actions_table`][apf_robot.gym.minigrid.minigrid_actions_table])."""
     import gymnasium
     import minigrid  # noqa: F401  (registers the MiniGrid ids)
 
@@ -427,6 +458,14 @@ def minigrid_table(
     from apf_robot.outcomes import converged_trial
     from apf_robot.runs import run_grid
 
+    if actions == "minigrid":
+        if map not in (None, "known"):
+            raise MinigridError("actions='minigrid' learns the known map; leave map out")
+        return minigrid_actions_table(
+            env_id, seeds, trials=trials, max_steps=max_steps, engine=engine
+        )
+    if actions != "cells":
+        raise MinigridError(f"actions={actions!r}: must be 'cells' or 'minigrid'")
     check_env_id(env_id)
     rows = []
     for seed in seeds:
@@ -486,7 +525,10 @@ def minigrid_table(
                     "optimal_moves": optimal,
                 }
             )
-    return {"env": env_id, "seeds": [int(s) for s in seeds], "trials": trials, "rows": rows}
+    return {
+        "env": env_id, "seeds": [int(s) for s in seeds], "trials": trials, "rows": rows,
+        "actions": "cells",
+    }  # fmt: skip
 
 
 def table_markdown(doc: dict[str, Any]) -> str:
@@ -497,6 +539,9 @@ def table_markdown(doc: dict[str, Any]) -> str:
         "|---|---:|---|---|---:|---:|---:|---:|---:|",
     ]
     for r in doc["rows"]:
+        if "refused" in r:  # actions="minigrid": a layout above the state budget
+            lines.append(f"| {r['env']} | {r['seed']} | refused: {r['refused']} |")
+            continue
         settle = r["trials_to_settle"] if r["trials_to_settle"] is not None else "never"
         lines.append(
             f"| {r['env']} | {r['seed']} | {r['learner']} | "
@@ -518,7 +563,7 @@ def summary_markdown(docs: Sequence[dict[str, Any]]) -> str:
     ]
     for doc in docs:
         for learner in LEARNERS:
-            rows = [r for r in doc["rows"] if r["learner"] == learner]
+            rows = [r for r in doc["rows"] if r.get("learner") == learner]  # not refused
             if not rows:
                 continue
             settled = [r["trials_to_settle"] for r in rows if r["trials_to_settle"] is not None]
@@ -529,4 +574,239 @@ def summary_markdown(docs: Sequence[dict[str, Any]]) -> str:
                 f"{med} | {np.median([r['learning_env_steps'] for r in rows]):,.0f} | "
                 f"{sum(r.get('failed_trials', 0) for r in rows)} |"
             )
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class MinigridLearning:
+    """The method on MiniGrid's own MDP: what it cost in MiniGrid actions
+    ([`minigrid_actions_to_optimum`][apf_robot.gym.minigrid.minigrid_actions_to_optimum]).
+
+    Every decision of a trial is one MiniGrid action (the method never takes a blocked one),
+    and every trial is an episode from the reset state.
+
+    Attributes:
+        env_id, seed: the env and the seed of its reset (and of the run).
+        states: the model's states.
+        optimal_actions: the breadth-first optimum over the model (fewest MiniGrid actions).
+        trials: trials learned.
+        first_optimal_trial: the first trial (1-based) that took ``optimal_actions``, or None.
+        actions_to_first_optimal: MiniGrid actions of trials 1 to ``first_optimal_trial``,
+            or None.
+        settled_trial: the first trial from which every trial took ``optimal_actions``, or
+            None.
+        actions_to_settle: MiniGrid actions of trials 1 to ``settled_trial``, or None.
+        learning_actions: MiniGrid actions of all the trials.
+        replay: the last trial played in a fresh ``gymnasium.make(env_id)`` env reset with
+            ``seed``.
+    """
+
+    env_id: str
+    seed: int
+    states: int
+    optimal_actions: int | None
+    trials: int
+    first_optimal_trial: int | None
+    actions_to_first_optimal: int | None
+    settled_trial: int | None
+    actions_to_settle: int | None
+    learning_actions: int
+    replay: Any
+
+
+def minigrid_actions_to_optimum(
+    env_id: str,
+    seed: int,
+    *,
+    trials: int = 100,
+    max_steps: int = P.TRIAL_STEPS,
+    engine: str = "auto",
+) -> MinigridLearning:
+    """The method on ``from_minigrid(env, actions="minigrid")`` of ``env_id`` reset with
+    ``seed``: ``trials`` trials of one simulation (run seed ``seed``), counted in MiniGrid
+    actions, its last trial replayed in a fresh env.
+
+    Args:
+        env_id: a MiniGrid env id of a supported family.
+        seed: the reset seed (the layout) and the run's seed.
+        trials: trials to learn.
+        max_steps: a trial's step limit (decisions, each one MiniGrid action).
+        engine: the kernels' copy (`apf_robot.engine`).
+
+    Returns:
+        The [`MinigridLearning`][apf_robot.gym.minigrid.MinigridLearning].
+
+    Raises:
+        MinigridError: an id of an unsupported family, or a layout the model cannot express
+            or above ``params.MINIGRID_STATES`` states.
+        InputError: a bad count, seed or engine.
+    """
+    import gymnasium
+
+    from apf_robot.outcomes import converged_trial
+    from apf_robot.runs import run_grid
+
+    check_env_id(env_id)
+    env = gymnasium.make(env_id)
+    env.reset(seed=seed)
+    model = from_minigrid_mdp(env)
+    run = run_grid(
+        model, trials=trials, seed=seed, max_steps=max_steps, record_paths=True,
+        engine=engine,  # type: ignore[arg-type]
+    )  # fmt: skip
+    steps = np.asarray(run.result.steps[0])
+    reached = np.asarray(run.result.reached[0], dtype=bool)
+    optimal = model.optimal_steps
+    good = np.flatnonzero(reached & (steps == optimal))
+    first = int(good[0]) + 1 if good.size else None
+    settled = converged_trial(steps, reached, optimal)
+    fresh = gymnasium.make(env_id)
+    fresh.reset(seed=seed)
+    return MinigridLearning(
+        env_id,
+        int(seed),
+        model.n_states,
+        optimal,
+        trials,
+        first,
+        int(steps[:first].sum()) if first is not None else None,
+        settled,
+        int(steps[:settled].sum()) if settled is not None else None,
+        int(steps.sum()),
+        minigrid_replay(fresh, run),
+    )
+
+
+def replay_states(env: Any, model: MinigridModel, states: Sequence[int]) -> Any:
+    """A path of the model's states played in ``env`` (at its reset state, the env the model
+    was read from) as the MiniGrid actions that lead along it
+    ([`learned_actions`][apf_robot.gym.minigrid_mdp.learned_actions]).
+
+    Returns:
+        The [`MinigridReplay`][apf_robot.gym.minigrid.MinigridReplay].
+    """
+    check_same_env(model, env)
+    assert model.layout is not None
+    lava = {(int(y), int(x)) for y, x in np.argwhere(model.layout.lava)}
+    return play(env, learned_actions(model, states), lava)
+
+
+# the learners of the MiniGrid-actions table: LRTA* (Manhattan) needs cells on a grid
+ACTION_LEARNERS = ("waterflow", "q_learning")
+
+
+def minigrid_actions_table(
+    env_id: str,
+    seeds: Sequence[int],
+    *,
+    trials: int = 100,
+    max_steps: int = P.TRIAL_STEPS,
+    engine: Any = "auto",
+) -> dict[str, Any]:
+    """``minigrid_table(..., actions="minigrid")``: for each seed, the method and Q-learning
+    learn ``trials`` trials on MiniGrid's own MDP of ``env_id`` reset with that seed, and
+    each one's last trial is played in a fresh env reset with the same seed.
+
+    Rows as [`minigrid_table`][apf_robot.gym.minigrid.minigrid_table]'s, where a step is one
+    MiniGrid action: ``learning_env_steps`` counts every action of every trial (a bump
+    into a wall too, which Q-learning takes and the method never does), ``optimal_moves`` is
+    the optimum in MiniGrid actions. A seed whose layout is above ``params.MINIGRID_STATES``
+    states gives one row with ``refused`` (the message) and no learner.
+    """
+    import gymnasium
+
+    from apf_robot.grid.baselines import run_q_learning
+    from apf_robot.outcomes import converged_trial
+    from apf_robot.runs import run_grid
+
+    check_env_id(env_id)
+    rows: list[dict[str, Any]] = []
+    for seed in seeds:
+        env = gymnasium.make(env_id)
+        env.reset(seed=seed)
+        try:
+            model = from_minigrid_mdp(env)
+        except MinigridError as err:
+            if "reachable states" not in str(err):
+                raise
+            rows.append({"env": env_id, "seed": int(seed), "refused": str(err)})
+            continue
+        optimal = model.optimal_steps
+        common = dict(trials=trials, max_steps=max_steps, seed=seed, record_paths=True)
+        results = {
+            "waterflow": run_grid(model, engine=engine, **common).result,  # type: ignore[arg-type]
+            "q_learning": run_q_learning(model, simulations=1, engine=engine, **common),  # type: ignore[arg-type]
+        }
+        for learner, res in results.items():
+            assert res.paths is not None
+            fresh = gymnasium.make(env_id)
+            fresh.reset(seed=seed)
+            rep = replay_states(fresh, model, np.asarray(res.paths[0][-1]).tolist())
+            rows.append(
+                {
+                    "env": env_id,
+                    "seed": int(seed),
+                    "learner": learner,
+                    "success": rep.success,
+                    "reward": round(rep.reward, 4),
+                    "env_steps": rep.env_steps,
+                    "outcome": rep.outcome,
+                    "trials_to_settle": converged_trial(res.steps[0], res.reached[0], optimal),
+                    "learning_env_steps": int(np.asarray(res.steps[0]).sum()),
+                    "failed_trials": int(res.failed[0].sum()) if res.failed is not None else 0,
+                    "optimal_moves": optimal,
+                    "states": model.n_states,
+                }
+            )
+    return {
+        "env": env_id, "seeds": [int(s) for s in seeds], "trials": trials, "rows": rows,
+        "actions": "minigrid",
+    }  # fmt: skip
+
+
+def comparison_markdown(cells: Sequence[dict[str, Any]], minigrid: Sequence[dict[str, Any]]) -> str:
+    """The method with cell moves beside the method with MiniGrid's actions, one row per env
+    (medians over the seeds; a refused seed is left out and counted): the replay's MiniGrid
+    actions, the optimum in MiniGrid actions, the seeds whose replay took it, the trial the
+    method settled at, and the MiniGrid actions spent learning."""
+    lines = [
+        "| env | optimum (MiniGrid actions) | cells: replay actions | minigrid: replay actions "
+        "| replays at the optimum, cells / minigrid | cells: settled at trial | minigrid: settled "
+        "at trial | cells: actions learning | minigrid: actions learning |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+
+    def med(values: list[Any]) -> str:
+        vals = [v for v in values if v is not None]
+        if not vals:
+            return "n/a"
+        m = float(np.median(vals))
+        return f"{m:,.0f}" if m == int(m) else f"{m:,.1f}"
+
+    by_env = {d["env"]: d for d in minigrid}
+    for doc in cells:
+        mg = by_env.get(doc["env"])
+        if mg is None:
+            continue
+        c = [r for r in doc["rows"] if r["learner"] == "waterflow"]
+        m = [r for r in mg["rows"] if r.get("learner") == "waterflow"]
+        refused = sum("refused" in r for r in mg["rows"])
+        if not m:
+            lines.append(f"| {doc['env']} | refused: above the state budget on {refused} seeds |")
+            continue
+        best = {r["seed"]: r["optimal_moves"] for r in m}
+        at_c = sum(r["env_steps"] == best[r["seed"]] for r in c if r["seed"] in best)
+        at_m = sum(r["env_steps"] == r["optimal_moves"] for r in m)
+        settled_c = [r["trials_to_settle"] for r in c]
+        settled_m = [r["trials_to_settle"] for r in m]
+        note = f" ({refused} seeds refused)" if refused else ""
+        lines.append(
+            f"| {doc['env']}{note} | {med(list(best.values()))} "
+            f"| {med([r['env_steps'] for r in c])} | {med([r['env_steps'] for r in m])} "
+            f"| {at_c}/{len(m)} / {at_m}/{len(m)} "
+            f"| {med(settled_c)} ({sum(v is not None for v in settled_c)}/{len(c)}) "
+            f"| {med(settled_m)} ({sum(v is not None for v in settled_m)}/{len(m)}) "
+            f"| {med([r['learning_env_steps'] for r in c])} "
+            f"| {med([r['learning_env_steps'] for r in m])} |"
+        )
     return "\n".join(lines)

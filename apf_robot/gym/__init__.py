@@ -8,6 +8,8 @@
   (``import apf_robot.gym``, or ``gymnasium.make("apf_robot.gym:apf_robot/Maze-v0")``, which
   imports it). Gymnasium 1.x has no plugin entry point, and ``import apf_robot`` imports no
   optional library, so registration waits for this import.
+- [`PotentialShaping`][apf_robot.gym.shaping.PotentialShaping]: the learned field as a
+  potential for reward shaping (`apf_robot.gym.shaping`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ except ModuleNotFoundError as err:  # one line naming the fix, not numpy's or gy
     ) from None
 
 from apf_robot.gym.adapter import from_gymnasium
+from apf_robot.gym.shaping import PotentialShaping
 from apf_robot.params import TRIAL_STEPS
 
 MAZE_ID = "apf_robot/Maze-v0"
@@ -47,4 +50,4 @@ def register() -> None:
 
 register()
 
-__all__ = ["MAZE_ID", "ROBOT_ID", "from_gymnasium", "register"]
+__all__ = ["MAZE_ID", "ROBOT_ID", "PotentialShaping", "from_gymnasium", "register"]

@@ -78,6 +78,12 @@ class MazeEnv(gym.Env):
         self._obstacle = float(self.world.param("rewards", "obstacle"))
         self._state = self.model.start
 
+    @property
+    def state(self) -> int:
+        """The agent's state index (the observation), for wrappers that read the true state
+        (`apf_robot.gym.shaping`)."""
+        return int(self._state)
+
     def _info(self, blocked: bool) -> dict[str, Any]:
         r, c, key = self.model.grid_space.cell(self._state)
         return {"cell": (int(r), int(c)), "has_key": bool(key), "blocked": blocked}

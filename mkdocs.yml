@@ -42,6 +42,7 @@ nav:
   - Gymnasium: gymnasium.md
   - Worlds from maps: worlds-from-maps.md
   - MiniGrid: minigrid.md
+  - Stable-Baselines3 and reward shaping: sb3.md
   - Unknown worlds: unknown-worlds.md
   - World files and result documents: file-formats.md
   - Field files and the overflow-free field: field-representation.md

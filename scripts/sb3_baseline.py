@@ -364,6 +364,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--eval-every", type=int, default=2048)
     ap.add_argument("--eval-episodes", type=int, default=20)
     ap.add_argument("--final-episodes", type=int, default=50)
+    ap.add_argument(
+        "--variants", nargs="+", default=["plain", "shaped"], choices=["plain", "shaped"],
+        help="with --shaping: which PPO runs (to run them as separate processes)",
+    )  # fmt: skip
     ap.add_argument("--random", action="store_true", help="also a random-layout row per env")
     ap.add_argument("--no-stop", action="store_true", help="train the whole budget")
     ap.add_argument("--out", default=None, help="write the rows as JSON")
@@ -389,7 +393,9 @@ def main(argv: list[str] | None = None) -> int:
                 print(row_markdown(m), flush=True)
             variants: list[tuple[str, Any, bool]] = [(a, None, False) for a in algos]
             if args.shaping:
-                variants.append(("ppo", learned_field(env_id, seed), False))
+                variants = [("ppo", None, False)] if "plain" in args.variants else []
+                if "shaped" in args.variants:
+                    variants.append(("ppo", learned_field(env_id, seed), False))
             if args.random and env_id.startswith("MiniGrid-"):
                 variants += [(a, None, True) for a in algos]
             for algo, field, random in variants:

@@ -19,13 +19,13 @@ negative), and a state of ``U = +inf`` (an obstacle state, a repulsive source) g
 ``Phi = INF_PHI = -1``, the least any finite state can have. Every shaping term is then
 bounded: ``|F| <= 1 + gamma``. ``M = 0`` (a field that is zero wherever it is finite) gives
 ``Phi = 0`` there. The ratio is taken on the overflow-free form
-([`Potentials`][apf_robot.method.potentials.Potentials]), so a field beyond float64 normalises
+(`Potentials` (`apf_robot.method.potentials`)), so a field beyond float64 normalises
 as well (values far below ``M`` become 0).
 
 **The agent's true state** is read from the unwrapped environment, never from the
 observation (a 7x7 view, say):
 
-- ``apf_robot/Maze-v0`` ([`MazeEnv`][apf_robot.gym.envs.MazeEnv]): its state index, the
+- ``apf_robot/Maze-v0`` (`MazeEnv`): its state index, the
   planner's own numbering;
 - MiniGrid: the field is over the cell model of
   [`from_minigrid`][apf_robot.gym.minigrid.from_minigrid] (``actions="cells"``): the state is
@@ -58,7 +58,7 @@ def shaping_potential(field: np.ndarray | Potentials) -> np.ndarray:
 
     Args:
         field: the potential ``U``, ``(n,)``: float values or
-            [`Potentials`][apf_robot.method.potentials.Potentials].
+            `Potentials` (`apf_robot.method.potentials`).
 
     Returns:
         ``Phi`` ``(n,)`` in ``[-1, 1]``; ``INF_PHI`` where ``U = +inf``.
@@ -189,7 +189,7 @@ class PotentialShaping(
         field: the learned field: a [`GridRun`][apf_robot.runs.GridRun] of one simulation
             (its model is checked against the env's layout) or a
             [`RobotRun`][apf_robot.runs.RobotRun], or the potential itself, ``(n_states,)``
-            floats or [`Potentials`][apf_robot.method.potentials.Potentials].
+            floats or `Potentials` (`apf_robot.method.potentials`).
         gamma: the discount of the shaping term, in ``(0, 1]``; use the learner's own.
         state: a function of the unwrapped env returning the field's state index; by
             default read as the module docstring says for Maze-v0 and MiniGrid.

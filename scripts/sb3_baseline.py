@@ -168,35 +168,61 @@ def learned_field(env_id: str, seed: int, trials: int = 100) -> Any:
 # ------------------------------------------------------------------------------ the method
 
 
-def method_side(env_id: str, seed: int, optimum: int | None, trials: int = 100) -> dict[str, Any]:
-    """The method's MiniGrid actions to (a) and (b) (module docstring). The one place that
-    says which model the method learns on (today ``actions="cells"``)."""
-    from apf_robot import minigrid_replay, run_grid
+def _first(steps: np.ndarray, reached: np.ndarray, optimum: int | None) -> tuple[Any, Any]:
+    """Actions (cumulative) to the first trial of the optimum, and to the first success."""
+    cum = np.cumsum(steps)
+    ts = range(len(steps))
+    a = next((int(cum[t]) for t in ts if reached[t] and steps[t] == optimum), None)
+    b = next((int(cum[t]) for t in ts if reached[t]), None)
+    return a, b
+
+
+def method_side(
+    env_id: str, seed: int, optimum: int | None, trials: int = 100, actions: str = "minigrid"
+) -> dict[str, Any]:
+    """The method's MiniGrid actions to (a) and (b) (module docstring). ``actions``: the model
+    the method learns on, ``"minigrid"`` (MiniGrid's own MDP, ``from_minigrid(env,
+    actions="minigrid")``: one decision is one MiniGrid action) or ``"cells"`` (the cell
+    model; each trial's path turned into MiniGrid actions)."""
+    from apf_robot import from_minigrid, minigrid_replay, run_grid
     from apf_robot.gym.minigrid import _read, plan_actions
 
     t0 = time.perf_counter()
     if env_id == MAZE_ID:
         run = run_grid(gym.make(MAZE_ID).unwrapped.world, trials=trials, seed=seed)
-        steps, reached = run.result.steps[0], run.result.reached[0]
-        cum = np.cumsum(steps)
-        a = next((int(cum[t]) for t in range(trials) if reached[t] and steps[t] == optimum), None)
-        b = next((int(cum[t]) for t in range(trials) if reached[t]), None)
+        a, b = _first(run.result.steps[0], run.result.reached[0], optimum)
         return {"frames_a": a, "frames_b": b, "trials": trials, "wall_s": time.perf_counter() - t0}
     env = gym.make(env_id)
     env.reset(seed=seed)
+    fresh = gym.make(env_id)
+    fresh.reset(seed=seed)
+    if actions == "minigrid":
+        model = from_minigrid(env, actions="minigrid")
+        run = run_grid(model, trials=trials, seed=seed, record_paths=True)
+        a, b = _first(run.result.steps[0], run.result.reached[0], optimum)
+        rep = minigrid_replay(fresh, run)  # the last trial, in a fresh env
+        return {
+            "frames_a": a,
+            "frames_b": b,
+            "trials": trials,
+            "model_optimum": model.optimal_steps,  # the MDP's own, beside the script's BFS
+            "last_replay_actions": rep.env_steps,
+            "last_replay_success": rep.success,
+            "method_actions": actions,
+            "wall_s": time.perf_counter() - t0,
+        }
     world, layout = _read(env)  # from_minigrid's world, and what the replay needs
     run = run_grid(world, trials=trials, seed=seed, record_paths=True)
     space = run.model.space
-    total, a, b, last = 0, None, None, None
+    total, a, b, rep = 0, None, None, None
     for states in run.result.paths[0]:
         r, c, _ = space.cell(np.asarray(states))
         cells = list(zip(r.tolist(), c.tolist(), strict=True))
-        acts = plan_actions(layout, cells)
-        total += len(acts) + int((np.asarray(states)[1:] == np.asarray(states)[:-1]).sum())
+        total += len(plan_actions(layout, cells))
+        total += int((np.asarray(states)[1:] == np.asarray(states)[:-1]).sum())
         replay_env = gym.make(env_id)
         replay_env.reset(seed=seed)
         rep = minigrid_replay(replay_env, cells)
-        last = rep.env_steps
         if b is None and rep.success:
             b = total
         if a is None and rep.success and rep.env_steps == optimum:
@@ -205,7 +231,9 @@ def method_side(env_id: str, seed: int, optimum: int | None, trials: int = 100) 
         "frames_a": a,
         "frames_b": b,
         "trials": trials,
-        "last_replay_actions": last,
+        "last_replay_actions": rep.env_steps if rep else None,
+        "last_replay_success": rep.success if rep else None,
+        "method_actions": actions,
         "wall_s": time.perf_counter() - t0,
     }
 
@@ -333,7 +361,8 @@ def row_markdown(r: dict[str, Any]) -> str:
     """One row of the docs table."""
     if r["learner"] == "waterflow":
         return (
-            f"| {r['env']} | {r['seed']} | waterflow ({r['trials']} trials) | {r['optimum']} | "
+            f"| {r['env']} | {r['seed']} | waterflow ({r.get('method_actions', 'cells')}, "
+            f"{r['trials']} trials) | {r['optimum']} | "
             f"- | - | {_shown(r['frames_a'])} | {_shown(r['frames_b'])} | (greedy) | "
             f"{r.get('last_replay_actions', '-')} actions | - | {r['wall_s']:.1f} | - |"
         )
@@ -359,7 +388,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--shaping", action="store_true", help="PPO with and without shaping")
     ap.add_argument("--envs", nargs="+", default=None)
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    ap.add_argument("--algos", nargs="+", default=["ppo", "dqn"])
+    ap.add_argument("--algos", nargs="*", default=["ppo", "dqn"], help="none: the method only")
     ap.add_argument("--budget", type=int, default=None, help="frames (default: per env)")
     ap.add_argument("--eval-every", type=int, default=2048)
     ap.add_argument("--eval-episodes", type=int, default=20)
@@ -369,6 +398,10 @@ def main(argv: list[str] | None = None) -> int:
         help="with --shaping: which PPO runs (to run them as separate processes)",
     )  # fmt: skip
     ap.add_argument("--random", action="store_true", help="also a random-layout row per env")
+    ap.add_argument(
+        "--method-actions", default="minigrid", choices=["minigrid", "cells"],
+        help="the model the method learns on (from_minigrid's actions=)",
+    )  # fmt: skip
     ap.add_argument("--no-stop", action="store_true", help="train the whole budget")
     ap.add_argument("--out", default=None, help="write the rows as JSON")
     args = ap.parse_args(argv)
@@ -388,7 +421,8 @@ def main(argv: list[str] | None = None) -> int:
             optimum = optimum_of(env_id, seed)
             base = {"env": env_id, "seed": seed, "optimum": optimum}
             if env_id.startswith("MiniGrid-") or env_id == MAZE_ID:
-                m = {**base, "learner": "waterflow", **method_side(env_id, seed, optimum)}
+                side = method_side(env_id, seed, optimum, actions=args.method_actions)
+                m = {**base, "learner": "waterflow", **side}
                 rows.append(m)
                 print(row_markdown(m), flush=True)
             variants: list[tuple[str, Any, bool]] = [(a, None, False) for a in algos]

@@ -44,6 +44,7 @@ import argparse
 import copy
 import json
 import os
+import sys
 import time
 from collections import deque
 from typing import Any
@@ -309,10 +310,16 @@ def sb3_side(
                 found["b_greedy"] = frames
             if found["a"] is None and ok and steps == optimum:
                 found["a"] = frames
+            wins = None
             if found["b_stochastic"] is None:
                 wins = sum(_episode(model, eval_env, norm, False)[0] for _ in range(eval_episodes))
                 if wins >= SUCCESS * eval_episodes:
                     found["b_stochastic"] = frames
+            print(
+                f"  {frames:,} frames: greedy {'success' if ok else 'no'} in {steps} actions, "
+                f"stochastic {wins}/{eval_episodes}, {time.perf_counter() - t0:.0f} s",
+                file=sys.stderr, flush=True,
+            )  # fmt: skip
             done = all(v is not None for v in found.values())
             return not (stop_early and done)
 

@@ -42,6 +42,7 @@ nav:
   - Gymnasium: gymnasium.md
   - Worlds from maps: worlds-from-maps.md
   - MiniGrid: minigrid.md
+  - Stable-Baselines3 and reward shaping: sb3.md
   - Unknown worlds: unknown-worlds.md
   - Changing worlds and teams: changing-worlds.md
   - Teams: teams.md

@@ -10,7 +10,9 @@
   optional library, so registration waits for this import;
 - [`MultiRobotEnv`][apf_robot.gym.multi.MultiRobotEnv]: a world's team of robots as a
   PettingZoo ``ParallelEnv`` (`apf_robot.gym.multi`, which imports pettingzoo when first
-  asked for).
+  asked for);
+- [`PotentialShaping`][apf_robot.gym.shaping.PotentialShaping]: the learned field as a
+  potential for reward shaping (`apf_robot.gym.shaping`).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ except ModuleNotFoundError as err:  # one line naming the fix, not numpy's or gy
     ) from None
 
 from apf_robot.gym.adapter import from_gymnasium
+from apf_robot.gym.shaping import PotentialShaping
 from apf_robot.params import TRIAL_STEPS
 
 MAZE_ID = "apf_robot/Maze-v0"
@@ -59,4 +62,11 @@ def __getattr__(name: str) -> object:
     raise AttributeError(f"module 'apf_robot.gym' has no attribute {name!r}")
 
 
-__all__ = ["MAZE_ID", "ROBOT_ID", "MultiRobotEnv", "from_gymnasium", "register"]
+__all__ = [
+    "MAZE_ID",
+    "ROBOT_ID",
+    "MultiRobotEnv",
+    "PotentialShaping",
+    "from_gymnasium",
+    "register",
+]

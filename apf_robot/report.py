@@ -92,6 +92,7 @@ def run_summary(doc: dict) -> str:
         [
             f"{doc['world']} ({doc['mode']}, seed {doc['seed']}"
             + (", map unknown" if unknown else "")
+            + (f", robot 1 of {len(doc['robots'])}" if doc.get("team") else "")
             + f"): {len(trials)} trials, "
             f"{reached} reached the goal; optimal path {doc['optimal_steps']} steps",
             f"  trial 1         {steps[0]} steps ({trials[0]['outcome']})",
@@ -109,8 +110,26 @@ def run_summary(doc: dict) -> str:
             ),
             *found,
             *events_lines(doc),
+            *team_lines(doc),
         ]
     )
+
+
+def team_lines(doc: dict) -> list[str]:
+    """A team's run (a world with ``[[robots]]``) in a run summary: the lines above are the
+    map's own robot's, these the team's (none without a team)."""
+    team = doc.get("team")
+    if not team:
+        return []
+    n = len(team)
+    return [
+        f"  team            {len(doc['robots'])} robots; all reached their goals in "
+        f"{sum(t['all_reached'] for t in team)} of {n} trials; makespan trial 1 "
+        f"{team[0]['makespan']} steps, trial {n} {team[-1]['makespan']} steps",
+        f"  team contacts   {sum(t['robot_contacts'] for t in team)} robot-robot; deadlocks "
+        f"{sum(t['deadlocks'] for t in team)}, "
+        f"{sum(t['unresolved_deadlocks'] for t in team)} unresolved",
+    ]
 
 
 def events_lines(doc: dict) -> list[str]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -258,3 +259,22 @@ def test_the_run_document_gains_robots_and_team(tmp_path):
     assert doc["robots"][0]["trials"][0]["steps"] == doc["trials"][0]["steps"]
     assert [t["all_reached"] for t in doc["team"]] == [True, True]
     assert {"makespan", "robot_contacts"} <= set(doc["team"][0])
+
+
+def test_the_run_summary_says_whose_lines_and_the_teams(capsys):
+    """The summary's first lines are the map's robot's, so its header says so; two lines
+    say the team's: all four robots reach their 13-step corners, so no makespan is below 13
+    (a breadth-first count on the open room), and the room has no contact."""
+    from apf_robot.cli import main
+
+    room = Path(__file__).resolve().parent.parent / "worlds" / "teams" / "room_corners.toml"
+    assert main(["run", str(room), "--trials", "3"]) == 0
+    text = capsys.readouterr().out
+    assert "(grid, seed 0, robot 1 of 4): 3 trials" in text
+    line = next(x for x in text.splitlines() if x.startswith("  team    "))
+    assert "4 robots; all reached their goals in 3 of 3 trials" in line
+    first = int(line.split("makespan trial 1 ")[1].split()[0])
+    assert first >= 13
+    assert "  team contacts   0 robot-robot;" in text
+    assert main(["run", "u_trap", "--trials", "2"]) == 0  # one robot: no team lines
+    assert "team" not in capsys.readouterr().out

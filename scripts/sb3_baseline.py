@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import importlib.util
 import json
 import os
 import sys
@@ -418,6 +419,14 @@ def main(argv: list[str] | None = None) -> int:
         envs, seeds, algos = ["MiniGrid-DoorKey-5x5-v0"], [0], ["ppo"]
     if args.shaping:
         envs, algos = args.envs or SHAPING_ENVS, ["ppo"]
+    missing = [m for m in ("torch", "stable_baselines3") if importlib.util.find_spec(m) is None]
+    if algos and missing:  # refused before any work, in one line naming the fix
+        print(
+            f"sb3_baseline: {' and '.join(missing)} not installed; pip install -e '.[sb3]' "
+            "(or, without --quick, --algos with no value: the method alone)",
+            file=sys.stderr,
+        )
+        return 2
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     print(f"cores {os.cpu_count()}, load {os.getloadavg()[0]:.1f} at the start")

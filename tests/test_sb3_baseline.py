@@ -52,3 +52,15 @@ def test_a_short_shaped_ppo_run_counts_its_frames(script):
     # one PPO rollout is 8 envs x 128 steps: the budget of 1024 frames is exactly one
     assert r["frames_used"] == 1024 and r["learner"] == "ppo+shaping"
     assert r["final_stochastic_success"] in (0.0, 0.5, 1.0)
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("stable_baselines3") is not None
+    and importlib.util.find_spec("torch") is not None,
+    reason="the sb3 extra is installed: nothing to refuse",
+)
+def test_without_the_sb3_extra_the_script_refuses_in_one_line_before_any_work(script, capsys):
+    assert script.main(["--quick"]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""  # not even the header: nothing ran
+    assert err.count("\n") == 1 and "pip install -e '.[sb3]'" in err

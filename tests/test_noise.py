@@ -1,6 +1,7 @@
 """An imperfect robot: the noise model against its definitions, the estimate against theory,
 pushes in pymunk, recovery, determinism, and the planner's stream left alone."""
 
+import gc
 import json
 import math
 
@@ -14,7 +15,7 @@ from apf_robot.maze.world import load_world
 from apf_robot.method.field import potential
 from apf_robot.outcomes import OUTCOMES, REACHED, STUCK
 from apf_robot.params import NOISE_LEVELS, NoiseParams, RecoveryParams, RobotParams
-from apf_robot.robot import loop
+from apf_robot.robot import loop, noise
 from apf_robot.robot.estimate import PoseEstimate
 from apf_robot.robot.frame import Frame
 from apf_robot.robot.geometry import build
@@ -93,6 +94,50 @@ def test_one_component_does_not_shift_another():
         n.start_trial()
     b.pushes(100.0)
     assert [a.wheels(0.1, 0.1) for _ in range(50)] == [b.wheels(0.1, 0.1) for _ in range(50)]
+
+
+def test_draws_across_blocks_are_the_streams_numbers_one_at_a_time():
+    """Past the first block the wheels and the measurements still take the stream's next
+    numbers in order, replayed here one draw at a time from the documented sub-streams."""
+    seed, sim = 3, 1
+    n = Noise(NoiseParams(wheel_speed=0.1, pose=0.03, heading=0.01), seed, sim)
+    n.start_trial()
+
+    def part(k):
+        ss = np.random.SeedSequence(seed, spawn_key=(sim, 2, k))
+        return np.random.Generator(np.random.PCG64(ss))
+
+    wheels, sense = part(0), part(2)
+    for _ in range(2 * noise.BLOCK + 5):
+        el, er = (float(wheels.standard_normal()) for _ in range(2))
+        assert n.wheels(0.2, 0.1) == (0.2 * (1 + 0.1 * el), 0.1 * (1 + 0.1 * er))
+        ex, ey, eh = (float(sense.standard_normal()) for _ in range(3))
+        assert n.measure(1.0, 2.0, 0.5) == (1.0 + 0.03 * ex, 2.0 + 0.03 * ey, 0.5 + 0.01 * eh)
+
+
+def test_noise_draws_leave_the_garbage_collector_idle():
+    """A control tick's draws allocate no object the garbage collector tracks for long: the
+    blocks of small lists they replaced made the noisy robot's runs collect about 100 times
+    per 40,000 ticks (once the whole heap), where the noiseless robot's collected about
+    once (docs/speed.md)."""
+    n = Noise(NoiseParams(wheel_speed=0.1, pose=0.03, heading=0.01), seed=2, simulation=0)
+    n.start_trial()
+    runs = []
+
+    def count(phase, info):
+        if phase == "stop":
+            runs.append(info["generation"])
+
+    gc.collect()
+    gc.callbacks.append(count)
+    try:
+        for _ in range(3 * noise.BLOCK):  # three blocks of each stream
+            n.wheels(0.2, 0.1)
+            n.measure(1.0, 2.0, 0.5)
+    finally:
+        gc.callbacks.remove(count)
+    # the 2 x 3 x 4,096 small lists of the former blocks made 31 collections here
+    assert len(runs) <= 2, runs
 
 
 # --------------------------------------------------------------------------- the estimate

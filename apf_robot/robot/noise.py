@@ -35,11 +35,19 @@ WHEELS, BIAS, SENSING, PUSHES = 0, 1, 2, 3  # sub-streams of the physics stream
 BLOCK = 4096  # draws are made in blocks: the same numbers as one at a time, far cheaper
 
 
-def _normals(gen: np.random.Generator, width: int) -> Iterator[list[float]]:
+def _normals(gen: np.random.Generator, width: int) -> Iterator[tuple[float, ...]]:
     """Standard normal draws, ``width`` per ``next()``, from ``gen`` in blocks (a generator:
-    resuming it costs less than a method call, and it runs every control tick)."""
+    resuming it costs less than a method call, and it runs every control tick).
+
+    A block is one flat list of floats, handed out ``width`` at a time by ``zip``, not a
+    list of ``BLOCK`` small lists: floats are not tracked by Python's garbage collector,
+    and ``zip`` reuses its tuple, so a block allocates no container per tick. The small
+    lists (two blocks of 4,096 each per 4,096 ticks with pose noise) lived long enough to be
+    promoted, and so made about 100 young, 9 middle and one full collection of the whole
+    heap per 40,000 ticks (docs/speed.md). The numbers are the same, in the same order."""
     while True:
-        yield from gen.standard_normal((BLOCK, width)).tolist()
+        block = iter(gen.standard_normal((BLOCK, width)).ravel().tolist())
+        yield from zip(*([block] * width), strict=True)  # BLOCK * width floats
 
 
 class Noise:

@@ -10,12 +10,20 @@ level at 0.85 of the noiseless robot's speed or more (issue 24). The lidar robot
 ``measurement = "lidar"``, the figures of docs/robot.md) have issue 24's floor: 500x real
 time at medium noise.
 
+Each row's figure is its best repeat (the repeats differ in their seed, the same seeds
+for every row). The rows of a repeat run interleaved, in an order that rotates from repeat
+to repeat (so no row is always the first, or always the one after the lidar's), and every
+timed run starts from a collected heap (``gc.collect()``, not timed): a run then pays for
+the garbage it makes, not for what earlier rows left. ``run_continuous`` times its trials
+alone; the kernels are compiled (and numba imported) before the first timed run.
+
     python scripts/bench_continuous.py [--trials 3] [--repeat 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import time
 
@@ -57,8 +65,11 @@ def main() -> int:
     for what, start, trials in (("learning", field, a.trials), ("transfer", learned, 10)):
         # every level, interleaved within a repeat: a change of the machine's load (other
         # processes on its cores) then falls on all levels alike
+        levels = (*NOISE_LEVELS, "lidar medium", "lidar high")
         for seed in range(a.repeat):
-            for level in (*NOISE_LEVELS, "lidar medium", "lidar high"):
+            shift = seed % len(levels)
+            for level in levels[shift:] + levels[:shift]:
+                gc.collect()  # the garbage of earlier rows is not this row's to collect
                 run = run_continuous(
                     lidar if level.startswith("lidar") else world,
                     start,

@@ -15,7 +15,10 @@ for every row). The rows of a repeat run interleaved, in an order that rotates f
 to repeat (so no row is always the first, or always the one after the lidar's), and every
 timed run starts from a collected heap (``gc.collect()``, not timed): a run then pays for
 the garbage it makes, not for what earlier rows left. ``run_continuous`` times its trials
-alone; the kernels are compiled (and numba imported) before the first timed run.
+alone; the kernels are compiled (and numba imported) before the first timed run. The
+pose-noise rows' ratios are given twice: by the wall clock (the real-time factor) and by
+the process's CPU time over the same trials, which the other processes on a shared
+machine stretch far less.
 
     python scripts/bench_continuous.py [--trials 3] [--repeat 3]
 """
@@ -62,6 +65,7 @@ def main() -> int:
         world, learned, trials=1, max_steps=10000, seed=0, model=model, noise=NOISE_LEVELS["low"]
     )
     rates: dict[tuple[str, str], float] = {}
+    cpu: dict[tuple[str, str], float] = {}  # simulated seconds per second of process CPU
     for what, start, trials in (("learning", field, a.trials), ("transfer", learned, 10)):
         # every level, interleaved within a repeat: a change of the machine's load (other
         # processes on its cores) then falls on all levels alike
@@ -81,6 +85,7 @@ def main() -> int:
                 )
                 key = (what, level)
                 rates[key] = max(rates.get(key, 0.0), run.real_time_factor)
+                cpu[key] = max(cpu.get(key, 0.0), run.sim_time_s / run.cpu_time_s)
     physics = Physics(build(world, params.cell_size), RobotParams(), (0.75, 0.75, 0.0))
     steps = 60 * 600
     t = time.perf_counter()
@@ -108,6 +113,14 @@ def main() -> int:
     print(
         f"every noise level at 0.85 of the noiseless robot or more (issue 24): worst {worst:.2f}"
         + (" -> met" if worst >= 0.85 else " -> NOT met")
+    )
+    # the same ratios in process CPU time: what the code costs, where the wall clock also
+    # counts the time other processes held the cores (alike only on a quiet machine)
+    pose = [(w, lv) for (w, lv) in cpu if lv != "none" and not lv.startswith("lidar")]
+    print(
+        "the same in CPU time (simulated s per CPU s, vs noiseless): "
+        + ", ".join(f"{w} {lv} {cpu[(w, lv)] / cpu[(w, 'none')]:.2f}" for w, lv in pose)
+        + f"; worst {min(cpu[(w, lv)] / cpu[(w, 'none')] for w, lv in pose):.2f}"
     )
     lid = min(rates[(w, "lidar medium")] for w in ("learning", "transfer"))
     print("floor for lidar, medium noise:   500x -> " + ("met" if lid >= 500 else "NOT met"))

@@ -85,6 +85,9 @@ class ContinuousRun:
     # with a lidar the cells its occupancy map made obstacles
     known: np.ndarray | None = None
     obstacles: np.ndarray | None = None
+    # the process's CPU time over the same trials (s): unlike the wall time, not stretched
+    # while other processes hold the cores (scripts/bench_continuous.py reports both)
+    cpu_time_s: float = 0.0
 
     @property
     def field(self) -> np.ndarray:
@@ -174,7 +177,7 @@ def run_continuous(
         observer=observer,
     )
     out = []
-    t_wall = time.perf_counter()
+    t_wall, t_cpu = time.perf_counter(), time.process_time()
     for _ in range(trials):
         out.append(loop.trial())
         if progress is not None:
@@ -185,6 +188,7 @@ def run_continuous(
         time.perf_counter() - t_wall,
         loop.belief.known.copy() if loop.belief is not None else None,
         loop.omap.obstacle.copy() if loop.omap is not None else None,
+        cpu_time_s=time.process_time() - t_cpu,
     )
 
 

@@ -17,8 +17,9 @@ timed run starts from a collected heap (``gc.collect()``, not timed): a run then
 the garbage it makes, not for what earlier rows left. ``run_continuous`` times its trials
 alone; the kernels are compiled (and numba imported) before the first timed run. The
 pose-noise rows' ratios are given twice: by the wall clock (the real-time factor) and by
-the process's CPU time over the same trials, which the other processes on a shared
-machine stretch far less.
+the process's CPU time over the same trials, which leaves out the time other processes
+held the cores (on the shared 2-core VM of docs/speed.md it swung as much as the wall
+clock all the same).
 
     python scripts/bench_continuous.py [--trials 3] [--repeat 3]
 """
@@ -114,8 +115,8 @@ def main() -> int:
         f"every noise level at 0.85 of the noiseless robot or more (issue 24): worst {worst:.2f}"
         + (" -> met" if worst >= 0.85 else " -> NOT met")
     )
-    # the same ratios in process CPU time: what the code costs, where the wall clock also
-    # counts the time other processes held the cores (alike only on a quiet machine)
+    # the same ratios in process CPU time, which leaves out the time other processes held
+    # the cores (the wall clock counts it); alike on a quiet machine
     pose = [(w, lv) for (w, lv) in cpu if lv != "none" and not lv.startswith("lidar")]
     print(
         "the same in CPU time (simulated s per CPU s, vs noiseless): "

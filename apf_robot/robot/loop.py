@@ -85,8 +85,9 @@ class ContinuousRun:
     # with a lidar the cells its occupancy map made obstacles
     known: np.ndarray | None = None
     obstacles: np.ndarray | None = None
-    # the process's CPU time over the same trials (s): unlike the wall time, not stretched
-    # while other processes hold the cores (scripts/bench_continuous.py reports both)
+    # the process's CPU time over the same trials (s): unlike the wall time it leaves out
+    # the time other processes held the cores, though not what they slow by sharing them
+    # (caches, a core's other thread); scripts/bench_continuous.py reports both
     cpu_time_s: float = 0.0
 
     @property

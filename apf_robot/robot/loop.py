@@ -87,6 +87,10 @@ class ContinuousRun:
     # with a lidar the cells its occupancy map made obstacles
     known: np.ndarray | None = None
     obstacles: np.ndarray | None = None
+    # the process's CPU time over the same trials (s): unlike the wall time it leaves out
+    # the time other processes held the cores, though not what they slow by sharing them
+    # (caches, a core's other thread); scripts/bench_continuous.py reports both
+    cpu_time_s: float = 0.0
 
     @property
     def field(self) -> np.ndarray:
@@ -176,7 +180,7 @@ def run_continuous(
         observer=observer,
     )
     out = []
-    t_wall = time.perf_counter()
+    t_wall, t_cpu = time.perf_counter(), time.process_time()
     changes = trial_events(world.events)  # a world that changes (apf_robot.robot.changing)
     if changes:
         check_robot_events(world)
@@ -192,6 +196,7 @@ def run_continuous(
         time.perf_counter() - t_wall,
         loop.belief.known.copy() if loop.belief is not None else None,
         loop.omap.obstacle.copy() if loop.omap is not None else None,
+        cpu_time_s=time.process_time() - t_cpu,
     )
 
 

@@ -414,7 +414,8 @@ def run_grid(
     start, field_file = _start_field(field, name, model, default, identity)
     parameters = grid_parameters(world, fp, pp, max_steps)
     parameters["load_field"] = field_file
-    if world is not None and any(e.trigger.kind == "at_trial" for e in world.events):
+    # any event, so that the document lists those a grid run does not apply (at_time_s)
+    if world is not None and world.events:
         from apf_robot.grid.changing import run_changing
 
         result, plan = run_changing(

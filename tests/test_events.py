@@ -441,3 +441,29 @@ def test_a_team_in_a_world_that_changes_is_refused_in_one_line():
             world_from(pic, extra)
         assert "\n" not in str(e.value)
     assert world_from(pic, robots).robots and world_from(pic, events).events  # each alone runs
+
+
+def test_a_grid_run_lists_an_at_time_s_event_as_not_applied():
+    # docs/changing-worlds.md: "a grid run lists it as not applied" (a world whose only
+    # event is at_time_s ran as a static world with no word of the event)
+    text = "[[events]]\nat_time_s = 2.5\nblock = [[2, 1]]\n"
+    doc = run_grid(world_from(SMALL, text), trials=3, max_steps=100, seed=1).to_dict()
+    base = run_grid(world_from(SMALL), trials=3, max_steps=100, seed=1).to_dict()
+    assert doc["events"] == [
+        {"event": 1, "at_time_s": 2.5, "block": [[2, 1]], "applied_before_trial": None,
+         "optimal_steps_after": None, "goal_reachable_after": None}
+    ]  # fmt: skip
+    assert doc["trials"] == base["trials"]  # not applied: the static world's run
+    assert doc["optimal_steps"] == base["optimal_steps"] == bfs(world_from(SMALL).cells) == 6
+
+
+def test_a_block_of_several_cells_walls_every_one():
+    # by hand: both cells of a two-cell block become walls, the free cell of a free event
+    # too (every bundled event world blocks one cell)
+    w = world_from(SMALL, "[[events]]\nat_trial = 2\nblock = [[1, 3], [3, 3]]\n")
+    blocked = apply_change(w, w.events[0].change)
+    assert np.array_equal(blocked.cells, _changed(w.cells, block=[(1, 3), (3, 3)]))
+    assert maze_model(blocked).optimal_steps is None  # both routes cut
+    f = world_from(SMALL, "[[events]]\nat_trial = 2\nfree = [[2, 2], [2, 3]]\n")
+    freed = apply_change(f, f.events[0].change)
+    assert np.array_equal(freed.cells, _changed(f.cells, free=[(2, 2), (2, 3)]))

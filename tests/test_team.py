@@ -107,6 +107,7 @@ def _with(entry: str) -> str:
         ("[[robots]]\nstart = [0, 3]\ngoal = [2, 2]", "is on a wall"),
         ("[[robots]]\nstart = [1, 1]\ngoal = [2, 2]", "is robot 1's start too"),
         ("[[robots]]\nstart = [2, 2]", "missing 'goal'"),
+        ("[[robots]]\nstart = [2, 2]\ngoal = [2, 2]", r"start and goal are one cell, \[2, 2\]"),
         ("[[robots]]\nstart = [2, 2]\ngoal = [3, 3]\nspeed = 1", "unknown key 'speed'"),
         ("[[robots]]\nstart = [2.5, 2]\ngoal = [3, 3]", "whole numbers"),
         ("[robots]\nstart = [2, 2]", "array of tables"),

@@ -118,6 +118,11 @@ def parse_robots(source: str, entries: Any, world: World) -> tuple[TeamRobot, ..
                 f"{where}: start {_shown(start, world)} is {starts[start]}'s start too; "
                 "give each robot its own start cell"
             )
+        if start == goal:  # its model would start on its terminal state (a bare ArgumentError)
+            raise WorldError(
+                f"{where}: start and goal are one cell, {_shown(start, world)}; give the goal "
+                "another cell"
+            )
         starts[start] = name
         _check_reachable(where, start, goal, world)
         out.append(TeamRobot(name, start, goal))

@@ -89,3 +89,24 @@ def test_bad_arguments_are_refused():
     with pytest.raises(InputError, match="must be 0-4, got 7"):
         env.step({"robot 1": 7})
     np.testing.assert_array_equal(env._observe("robot 1"), [0, 2, 11, 2, 1, 2, 11])
+
+
+def test_actions_that_are_no_whole_number_or_of_no_live_agent_are_refused():
+    env = MultiRobotEnv("worlds/teams/corridor_swap.toml", max_cycles=np.int64(5))
+    env.reset(seed=0)
+    before = env._observe("robot 1").tolist()
+    for bad, words in [
+        ({"robot 1": "x"}, r"actions\['robot 1'\]: must be 0-4, got x"),  # a bare ValueError
+        ({"robot 1": 1.7}, r"must be 0-4, got 1.7"),  # was cut to 1 and made
+        ({"robot 1": True}, r"must be 0-4, got True"),
+        ({"robot 9": 1}, r"'robot 9' is no live agent"),  # was ignored
+    ]:
+        with pytest.raises(InputError, match=words):
+            env.step(bad)
+    assert env._observe("robot 1").tolist() == before  # refused before any move
+    env.step({"robot 1": np.int64(4)})  # numpy's whole numbers are actions
+
+
+def test_a_world_with_events_is_refused_not_run_as_if_it_never_changed():
+    with pytest.raises(InputError, match=r"a PettingZoo environment does not apply \[\[events\]\]"):
+        MultiRobotEnv("worlds/changing/two_routes.toml")

@@ -24,6 +24,7 @@ gymnasium (the ``gym`` extra).
 
 from __future__ import annotations
 
+import numbers
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +33,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from apf_robot.errors import ArgumentError
+from apf_robot.maze.events import refuse_events
 from apf_robot.maze.model import ACTION_DELTAS, ACTIONS
 from apf_robot.maze.team import team_of
 from apf_robot.maze.world import World, load_world
@@ -49,16 +51,22 @@ class MultiRobotEnv(ParallelEnv[str, np.ndarray, int]):  # type: ignore[misc]
         max_cycles: steps before every live agent is truncated, >= 1.
 
     Raises:
-        InputError: a bad world or ``max_cycles``.
+        InputError: a bad world or ``max_cycles``, a world with ``[[events]]`` (not applied
+            here); in `step`, an action that is no whole number 0-4 or names no live agent.
     """
 
     metadata: dict[str, Any] = {"name": "apf_robot_multi_robot_v0", "render_modes": []}
 
     def __init__(self, world: World | str | Path, max_cycles: int = TRIAL_STEPS):
         self.world = world if isinstance(world, World) else load_world(world)
-        if isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or max_cycles < 1:
+        refuse_events(self.world, "a PettingZoo environment")  # never run as if unchanged
+        if (
+            isinstance(max_cycles, bool)
+            or not isinstance(max_cycles, numbers.Integral)
+            or max_cycles < 1
+        ):
             raise ArgumentError(f"max_cycles: must be a whole number >= 1, got {max_cycles!r}")
-        self.max_cycles = max_cycles
+        self.max_cycles = int(max_cycles)
         self.team = team_of(self.world)
         self.possible_agents: list[str] = [r.name for r in self.team]
         self.agents: list[str] = []
@@ -110,11 +118,10 @@ class MultiRobotEnv(ParallelEnv[str, np.ndarray, int]):  # type: ignore[misc]
         goal_r = float(self.world.param("rewards", "goal"))
         hit_r = float(self.world.param("rewards", "obstacle"))
         held = {c: i for i, c in enumerate(self._cells) if c is not None}
+        _check_actions(actions, live)  # all of them before any move
         for name in live:  # priority order: the team's
             i = self._index[name]
             a = int(actions.get(name, STAY))
-            if not self._act_space.contains(a):
-                raise ArgumentError(f"actions[{name!r}]: must be 0-{STAY}, got {a}")
             cell = self._cells[i]
             assert cell is not None
             if a == STAY:
@@ -164,3 +171,24 @@ class MultiRobotEnv(ParallelEnv[str, np.ndarray, int]):  # type: ignore[misc]
 
     def close(self) -> None:
         return None
+
+
+def _check_actions(actions: dict[str, Any], live: list[str]) -> None:
+    """Each action a whole number 0-4 of a live agent (a float or a string was cut or raised
+    a bare ValueError; an agent that has left, or a name of none, was ignored).
+
+    Raises:
+        ArgumentError: one line naming the agent.
+    """
+    if not isinstance(actions, dict):
+        raise ArgumentError(
+            f"actions: must be a dict of agent name -> action, not {type(actions).__name__}"
+        )
+    for name, a in actions.items():
+        if name not in live:
+            raise ArgumentError(
+                f"actions: {str(name)[:40]!r} is no live agent; the live agents are "
+                + (", ".join(map(repr, live)) or "none (reset the env)")
+            )
+        if isinstance(a, bool) or not isinstance(a, numbers.Integral) or not 0 <= a <= STAY:
+            raise ArgumentError(f"actions[{name!r}]: must be 0-{STAY}, got {str(a)[:30]}")

@@ -60,11 +60,7 @@ class MultiRobotEnv(ParallelEnv[str, np.ndarray, int]):  # type: ignore[misc]
     def __init__(self, world: World | str | Path, max_cycles: int = TRIAL_STEPS):
         self.world = world if isinstance(world, World) else load_world(world)
         refuse_events(self.world, "a PettingZoo environment")  # never run as if unchanged
-        if (
-            isinstance(max_cycles, bool)
-            or not isinstance(max_cycles, numbers.Integral)
-            or max_cycles < 1
-        ):
+        if not _whole(max_cycles) or int(max_cycles) < 1:
             raise ArgumentError(f"max_cycles: must be a whole number >= 1, got {max_cycles!r}")
         self.max_cycles = int(max_cycles)
         self.team = team_of(self.world)
@@ -190,5 +186,10 @@ def _check_actions(actions: dict[str, Any], live: list[str]) -> None:
                 f"actions: {str(name)[:40]!r} is no live agent; the live agents are "
                 + (", ".join(map(repr, live)) or "none (reset the env)")
             )
-        if isinstance(a, bool) or not isinstance(a, numbers.Integral) or not 0 <= a <= STAY:
+        if not _whole(a) or not 0 <= int(a) <= STAY:
             raise ArgumentError(f"actions[{name!r}]: must be 0-{STAY}, got {str(a)[:30]}")
+
+
+def _whole(v: Any) -> bool:
+    """A whole number, numpy's included, not a bool."""
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)

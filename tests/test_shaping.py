@@ -178,3 +178,23 @@ def test_a_field_of_another_world_or_layout_is_refused():
     shaped.reset(seed=0)
     with pytest.raises(ArgumentError, match="not the field's"):
         shaped.reset(seed=1)  # another layout
+
+
+def test_a_state_function_that_returns_no_index_is_refused_in_one_line():
+    # returning a float or None reached numpy as a bare IndexError / TypeError at reset
+    for bad in (1.5, None, "3"):
+        env = PotentialShaping(
+            gym.make(MAZE_ID, world=world_from(KEYED)), np.zeros(56), state=lambda u, b=bad: b
+        )
+        with pytest.raises(ArgumentError, match="state: must return a state index") as err:
+            env.reset(seed=0)
+        assert "\n" not in str(err.value)
+    # numpy's whole numbers are indices, numpy's floats gammas
+    env = PotentialShaping(
+        gym.make(MAZE_ID, world=world_from(KEYED)),
+        np.arange(56.0),
+        gamma=np.float32(0.5),
+        state=lambda u: np.int64(7),
+    )
+    env.reset(seed=0)
+    assert env.gamma == 0.5 and env._phi() == -7 / 55  # -U / max|U|, by hand

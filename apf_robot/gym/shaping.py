@@ -209,7 +209,9 @@ class PotentialShaping(
     ) -> None:
         if not isinstance(env, gymnasium.Env):
             raise ArgumentError(f"env: must be a gymnasium.Env, not {type(env).__name__}")
-        if isinstance(gamma, bool) or not isinstance(gamma, int | float):
+        if isinstance(gamma, bool) or not isinstance(
+            gamma, int | float | np.floating | np.integer
+        ):  # numpy's
             raise ArgumentError(f"gamma: must be a number in (0, 1], not {gamma!r}")
         if not 0.0 < float(gamma) <= 1.0:
             raise ArgumentError(f"gamma: must be in (0, 1], got {gamma}")
@@ -246,8 +248,12 @@ class PotentialShaping(
         self._phi_s = 0.0
 
     def _phi(self) -> float:
-        s = self._state(self.env.unwrapped)
-        if not 0 <= s < self.phi.shape[0]:
+        s: Any = self._state(self.env.unwrapped)  # the user's function: checked
+        if isinstance(s, bool) or not isinstance(s, int | np.integer):  # numpy's ints too
+            raise ArgumentError(
+                f"state: must return a state index (a whole number), returned {str(s)[:30]}"
+            )
+        if not 0 <= int(s) < self.phi.shape[0]:
             raise ArgumentError(f"state: gave {s}, outside the field's {self.phi.shape[0]} states")
         return float(self.phi[s])
 

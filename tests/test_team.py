@@ -279,3 +279,25 @@ def test_the_run_summary_says_whose_lines_and_the_teams(capsys):
     assert "  team contacts   0 robot-robot;" in text
     assert main(["run", "u_trap", "--trials", "2"]) == 0  # one robot: no team lines
     assert "team" not in capsys.readouterr().out
+
+
+def test_the_lower_priority_robot_yields_and_holds_until_the_other_has_passed():
+    """docs/teams.md's yielding rule, read off the positions: in a one-cell corridor with a
+    bay on each side of the meeting place, robot 2 (the lower priority) can reach a bay, so
+    it is robot 2 that steps aside and never robot 1; it holds there until its path and
+    robot 1's share no cell, i.e. until robot 1 is beyond the bay's column (or gone)."""
+    top = ["#"] * 13
+    top[4] = top[8] = "."
+    world = parse_world(corridor(6).replace("#" * 6 + "." + "#" * 6, "".join(top)))
+    assert world.cells[1, 4] == world.cells[1, 8] == "."
+    for seed in range(10):
+        run = run_team_grid(world, trials=2, max_steps=200, seed=seed, record=True)
+        assert run.reached.all() and (run.unresolved == 0).all() and (run.deadlocks >= 1).all()
+        check_positions(world, run)
+        for pos in run.positions:
+            assert not (pos[:, 0, 0] == 1).any(), "robot 1 stepped aside"
+            in_bay = pos[:, 1, 0] == 1
+            assert in_bay.any(), "nobody stepped aside"
+            for k in np.flatnonzero(in_bay[:-1] & ~in_bay[1:]):  # robot 2 leaves the bay
+                bay_col = pos[k, 1, 1]
+                assert not pos[k + 1, 0, 2] or pos[k + 1, 0, 1] > bay_col, (seed, k)

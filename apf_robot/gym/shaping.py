@@ -48,6 +48,7 @@ import gymnasium
 import numpy as np
 
 from apf_robot.errors import ArgumentError
+from apf_robot.gym.minigrid_mdp import env_name as _name  # one home
 from apf_robot.method.potentials import WINDOW, Potentials
 
 INF_PHI = -1.0  # Phi of a state whose potential is +inf: the least a finite state can have
@@ -275,8 +276,3 @@ class PotentialShaping(
         info["shaping"] = shaping
         info["phi"] = phi_next
         return obs, float(reward) + shaping, terminated, truncated, info
-
-
-def _name(env: Any) -> str:
-    spec = getattr(env, "spec", None)
-    return getattr(spec, "id", None) or type(getattr(env, "unwrapped", env)).__name__

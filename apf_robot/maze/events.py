@@ -47,6 +47,7 @@ import numpy as np
 
 from apf_robot.errors import WorldError
 from apf_robot.messages import cut
+from apf_robot.params import COUNTS
 
 AT_TRIAL, AT_TIME = "at_trial", "at_time_s"
 BLOCK, FREE, DOOR = "block", "free", "door"
@@ -54,7 +55,7 @@ TRIGGERS = (AT_TRIAL, AT_TIME)
 CHANGES = (BLOCK, FREE, DOOR)
 DOOR_STATES = ("open", "shut")
 MAX_EVENTS = 10_000  # a world file's events (each applied by rebuilding the model)
-MAX_AT_TRIAL = 10**6  # the largest trial count a run accepts (params.COUNTS["trials"])
+MAX_AT_TRIAL = COUNTS["trials"][1]  # the largest trial count a run accepts
 MAX_AT_TIME = 1e9  # seconds
 
 

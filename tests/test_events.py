@@ -467,3 +467,17 @@ def test_a_block_of_several_cells_walls_every_one():
     f = world_from(SMALL, "[[events]]\nat_trial = 2\nfree = [[2, 2], [2, 3]]\n")
     freed = apply_change(f, f.events[0].change)
     assert np.array_equal(freed.cells, _changed(f.cells, free=[(2, 2), (2, 3)]))
+
+
+def test_an_unknown_map_senses_a_cell_the_event_blocked_as_a_wall():
+    # every changed cell becomes unknown again in each simulation's map, so a cell the agent
+    # knew free and that an event blocked is sensed anew: a wall, +inf (eq. 6's source). Made
+    # no-op, the cell stayed believed free (a finite potential) and every other test passed.
+    world = load_world(ROUTES)
+    cell = world.events[0].change.cells[0]
+    assert world.events[0].trigger.value == 100 and world.cells[cell] == "."
+    run = run_grid(world, trials=103, simulations=2, map="unknown")
+    space = run.model.grid_space
+    states = [space.index(*cell, p) for p in range(space.planes)]
+    assert run.result.known[:, cell[0], cell[1]].all()
+    assert np.isinf(run.result.learned().to_float()[:, states]).all()

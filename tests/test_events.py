@@ -441,3 +441,43 @@ def test_a_team_in_a_world_that_changes_is_refused_in_one_line():
             world_from(pic, extra)
         assert "\n" not in str(e.value)
     assert world_from(pic, robots).robots and world_from(pic, events).events  # each alone runs
+
+
+def test_a_grid_run_lists_an_at_time_s_event_as_not_applied():
+    # docs/changing-worlds.md: "a grid run lists it as not applied" (a world whose only
+    # event is at_time_s ran as a static world with no word of the event)
+    text = "[[events]]\nat_time_s = 2.5\nblock = [[2, 1]]\n"
+    doc = run_grid(world_from(SMALL, text), trials=3, max_steps=100, seed=1).to_dict()
+    base = run_grid(world_from(SMALL), trials=3, max_steps=100, seed=1).to_dict()
+    assert doc["events"] == [
+        {"event": 1, "at_time_s": 2.5, "block": [[2, 1]], "applied_before_trial": None,
+         "optimal_steps_after": None, "goal_reachable_after": None}
+    ]  # fmt: skip
+    assert doc["trials"] == base["trials"]  # not applied: the static world's run
+    assert doc["optimal_steps"] == base["optimal_steps"] == bfs(world_from(SMALL).cells) == 6
+
+
+def test_a_block_of_several_cells_walls_every_one():
+    # by hand: both cells of a two-cell block become walls, the free cell of a free event
+    # too (every bundled event world blocks one cell)
+    w = world_from(SMALL, "[[events]]\nat_trial = 2\nblock = [[1, 3], [3, 3]]\n")
+    blocked = apply_change(w, w.events[0].change)
+    assert np.array_equal(blocked.cells, _changed(w.cells, block=[(1, 3), (3, 3)]))
+    assert maze_model(blocked).optimal_steps is None  # both routes cut
+    f = world_from(SMALL, "[[events]]\nat_trial = 2\nfree = [[2, 2], [2, 3]]\n")
+    freed = apply_change(f, f.events[0].change)
+    assert np.array_equal(freed.cells, _changed(f.cells, free=[(2, 2), (2, 3)]))
+
+
+def test_an_unknown_map_senses_a_cell_the_event_blocked_as_a_wall():
+    # every changed cell becomes unknown again in each simulation's map, so a cell the agent
+    # knew free and that an event blocked is sensed anew: a wall, +inf (eq. 6's source). Made
+    # no-op, the cell stayed believed free (a finite potential) and every other test passed.
+    world = load_world(ROUTES)
+    cell = world.events[0].change.cells[0]
+    assert world.events[0].trigger.value == 100 and world.cells[cell] == "."
+    run = run_grid(world, trials=103, simulations=2, map="unknown")
+    space = run.model.grid_space
+    states = [space.index(*cell, p) for p in range(space.planes)]
+    assert run.result.known[:, cell[0], cell[1]].all()
+    assert np.isinf(run.result.learned().to_float()[:, states]).all()

@@ -176,8 +176,9 @@ def test_a_field_of_another_world_or_layout_is_refused():
     _, _, run = doorkey(0)
     shaped = PotentialShaping(gym.make(DOORKEY), run)
     shaped.reset(seed=0)
-    with pytest.raises(ArgumentError, match="not the field's"):
+    with pytest.raises(ArgumentError, match="not the field's") as err:
         shaped.reset(seed=1)  # another layout
+    assert "pass state=" in str(err.value)  # the way for a field over MiniGrid's own states
 
 
 def test_a_state_function_that_returns_no_index_is_refused_in_one_line():

@@ -156,8 +156,9 @@ class _MinigridState:
         if not self.layouts[identity]:
             raise ArgumentError(
                 f"PotentialShaping: {world.name} was reset to a layout that is not the "
-                f"field's ({self.n} states); learn the field on this layout, or keep the "
-                "layout fixed (apf_robot.gym.layout.FixedLayout(env, seed))"
+                f"field's ({self.n} states); learn the field on this layout, keep the "
+                "layout fixed (apf_robot.gym.layout.FixedLayout(env, seed)), or, for a field "
+                "over MiniGrid's own states (actions='minigrid'), pass state="
             )
         self.space = maze_space(world)
         self.doors = world.doors

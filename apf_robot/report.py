@@ -88,13 +88,16 @@ def run_summary(doc: dict) -> str:
         if unknown
         else []
     )
+    # a world that changed: the optimum is the last version's, and trial 1 ran in the first
+    applied = any(e.get("applied_before_trial") for e in doc.get("events", []))
     return "\n".join(
         [
             f"{doc['world']} ({doc['mode']}, seed {doc['seed']}"
             + (", map unknown" if unknown else "")
             + (f", robot 1 of {len(doc['robots'])}" if doc.get("team") else "")
             + f"): {len(trials)} trials, "
-            f"{reached} reached the goal; optimal path {doc['optimal_steps']} steps",
+            f"{reached} reached the goal; optimal path {doc['optimal_steps']} steps"
+            + (" (after the last event)" if applied else ""),
             f"  trial 1         {steps[0]} steps ({trials[0]['outcome']})",
             f"  longest         trial {longest + 1}, {steps[longest]} steps",
             f"  last            trial {len(trials)}, {steps[-1]} steps ({trials[-1]['outcome']})",

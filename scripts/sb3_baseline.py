@@ -423,7 +423,7 @@ def main(argv: list[str] | None = None) -> int:
     if algos and missing:  # refused before any work, in one line naming the fix
         print(
             f"sb3_baseline: {' and '.join(missing)} not installed; pip install -e '.[sb3]' "
-            "(or, without --quick, --algos with no value: the method alone)",
+            "(CPU torch first: docs/sb3.md; or run the method alone: --algos with no value)",
             file=sys.stderr,
         )
         return 2

@@ -481,3 +481,22 @@ def test_an_unknown_map_senses_a_cell_the_event_blocked_as_a_wall():
     states = [space.index(*cell, p) for p in range(space.planes)]
     assert run.result.known[:, cell[0], cell[1]].all()
     assert np.isinf(run.result.learned().to_float()[:, states]).all()
+
+
+def test_the_summary_says_the_optimum_is_the_changed_worlds(capsys):
+    """two_routes: the short route (10 steps by BFS) is blocked before trial 100, the other
+    takes 12; trial 1 ran in the first world, so a bare "optimal path 12" read as if trial 1
+    beat the optimum. Both optima from the BFS here."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "worlds" / "changing" / "two_routes.toml"
+    world = load_world(path)
+    before = bfs(world.cells)
+    after = bfs(apply_change(world, world.events[0].change).cells)
+    assert (before, after) == (10, 12)
+    assert main(["run", str(path), "--trials", "120"]) == 0
+    text = capsys.readouterr().out
+    assert f"optimal path {after} steps (after the last event)" in text
+    assert f"  trial 1         {before} steps (reached)" in text
+    assert main(["run", "u_trap", "--trials", "2"]) == 0  # no events: the plain line
+    assert "(after the last event)" not in capsys.readouterr().out

@@ -249,7 +249,7 @@ def test_known_map_trial_one_is_the_bfs_optimum(name):
     assert res.discovered is None  # a known map: nothing to discover
 
 
-MINIGRID = ["MiniGrid-FourRooms-v0", "MiniGrid-DoorKey-8x8-v0", "MiniGrid-MultiRoom-N4-S5-v0",
+MINIGRID = ["MiniGrid-FourRooms-v0", "MiniGrid-DoorKey-8x8-v0", "MiniGrid-MultiRoom-N4-S5-v1",
             "MiniGrid-SimpleCrossingS11N5-v0", "MiniGrid-LavaCrossingS9N2-v0"]  # fmt: skip
 
 

@@ -597,6 +597,19 @@ class TeamParams:
         doc="grid: steps a robot waits on a robot that waits too before the lower-priority "
         "one yields (a deadlock)",
     )
+    orca: str = choice(
+        "off",
+        ("off", "on"),
+        doc="robot team only: on filters each robot's velocity through ORCA (pyrvo, the orca "
+        "extra) against the other discs; the grid's lockstep has no velocities and ignores it",
+    )
+
+
+# s: ORCA's time horizon for the robot team (apf_robot.robot.orca): the velocities it picks
+# are collision-free for this long. 2 s is about one 0.5 m cell at two robots' closing
+# speed (2 x 0.22 m/s): long enough to start passing a cell ahead, short enough not to
+# brake for a robot two cells away.
+ORCA_TIME_HORIZON_S = 2.0
 
 
 # The world-file tables, in the order they are documented and written.

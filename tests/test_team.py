@@ -111,6 +111,7 @@ def _with(entry: str) -> str:
         ("[[robots]]\nstart = [2.5, 2]\ngoal = [3, 3]", "whole numbers"),
         ("[robots]\nstart = [2, 2]", "array of tables"),
         ("[team]\nmemory = 'both'", r'\[team\] memory must be one of "private", "shared"'),
+        ("[team]\norca = 'yes'", r'\[team\] orca must be one of "off", "on"'),
     ],
 )
 def test_a_bad_robot_entry_is_refused_in_one_line(entry, words):

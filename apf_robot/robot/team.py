@@ -15,8 +15,11 @@ cell. The waypoint follower (`apf_robot.robot.control`) drives each disc to its 
 centre at the control rate (20 Hz). The key opens the door for all when a robot arrives on
 it (the door's segments leave the space). A robot that arrives on its goal leaves the space.
 
+With ``[team] orca = "on"``, each tick's follower commands go through ORCA
+(`apf_robot.robot.orca`, pyrvo) against the other discs before they drive the discs.
+
 Not here (issue 26, still open): the lidar (robots are not cast against), noise and the
-estimators, the recovery ladder, ORCA.
+estimators, the recovery ladder.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from apf_robot.maze.world import World
 from apf_robot.method import seeding
 from apf_robot.robot.control import wheel_speeds
 from apf_robot.robot.geometry import build
+from apf_robot.robot.orca import Orca, command, load_pyrvo
 from apf_robot.robot.physics import DOOR, SLOP, WALL, drive
 
 ROBOT = 4  # the team's discs (physics.ROBOT is the lone robot's)
@@ -54,6 +58,7 @@ class TeamRobotTrials:
         makespan_s: ``(trials,)`` simulated seconds until the last robot reached.
         robot_contacts: ``(trials,)`` new contacts between two discs (pymunk's).
         wall_contacts: ``(robots, trials)`` new contacts of each disc with a wall or the door.
+        orca_changes: ``(trials,)`` robot-ticks whose command ORCA changed (0 when off).
     """
 
     counts: TeamTrials
@@ -61,6 +66,7 @@ class TeamRobotTrials:
     makespan_s: np.ndarray
     robot_contacts: np.ndarray
     wall_contacts: np.ndarray
+    orca_changes: np.ndarray
 
 
 class _Space:
@@ -154,12 +160,13 @@ def run_team_robot(
 
     Raises:
         InputError: a world the team does not take (as `apf_robot.grid.team.run_team_grid`),
-            or ``learned`` from another team.
+            ``learned`` from another team, or ``[team] orca = "on"`` without pyrvo.
     """
     if world.param("knowledge", "map") != "known" or world.lava or world.has_lidar:
         raise InputError(
             f"{world.source}: the robot team runs known maps without lava or lidar only"
         )
+    pyrvo = load_pyrvo() if world.param("team", "orca") == "on" else None
     robots = team_of(world)
     team = _Team(world, robots, str(world.param("team", "memory")))
     if learned is not None:
@@ -186,15 +193,19 @@ def run_team_robot(
         np.zeros(trials),
         np.zeros(trials, np.int64),
         np.zeros(shape, np.int64),
+        np.zeros(trials, np.int64),
     )
     gens = seeding.streams(seed, n, seeding.PLANNER)
     cw = build(world, cont.cell_size)
+    orca = None if pyrvo is None else Orca(pyrvo, robot, cont.physics_dt * cont.control_substeps)
     for t in range(trials):
-        _trial(team, cw, robot, ctl, cont, out, t, limit, v, patience, gens)
+        _trial(team, cw, robot, ctl, cont, out, t, limit, v, patience, gens, orca)
     return out
 
 
-def _trial(team, cw, robot, ctl, cont, out: TeamRobotTrials, t, limit, v, patience, gens) -> None:
+def _trial(
+    team, cw, robot, ctl, cont, out: TeamRobotTrials, t, limit, v, patience, gens, orca
+) -> None:
     frame = cw.frame
     n = len(team.robots)
     bots = [_Robot(r.start) for r in team.robots]
@@ -209,6 +220,7 @@ def _trial(team, cw, robot, ctl, cont, out: TeamRobotTrials, t, limit, v, patien
     time_s = 0.0
     counts = out.counts
     while time_s < limit and any(b.active for b in bots):
+        wanted: list[tuple[int, float, float]] = []  # (robot, v, omega) of the followers
         for i, b in enumerate(bots):
             if not b.active:
                 continue
@@ -221,8 +233,13 @@ def _trial(team, cw, robot, ctl, cont, out: TeamRobotTrials, t, limit, v, patien
             body = space.bodies[i]
             pose = (body.position.x, body.position.y, body.angle)
             left, right = wheel_speeds(pose, frame.centre(*b.cell), robot, ctl)
-            fwd, omega = drive(left, right, robot)
-            a = body.angle
+            wanted.append((i, *drive(left, right, robot)))
+        if orca is not None and len(wanted) > 1:
+            filtered = _through_orca(orca, space, wanted, robot, ctl)
+            out.orca_changes[t] += sum(a != b for a, b in zip(filtered, wanted, strict=True))
+            wanted = filtered
+        for i, fwd, omega in wanted:
+            a = space.bodies[i].angle
             space.controls[i].velocity = (fwd * math.cos(a), fwd * math.sin(a))
             space.controls[i].angular_velocity = omega
         for _ in range(sub):
@@ -252,3 +269,21 @@ def _trial(team, cw, robot, ctl, cont, out: TeamRobotTrials, t, limit, v, patien
     out.robot_contacts[t] = space.robot_contacts
     out.wall_contacts[:, t] = space.wall_contacts
     counts.makespan[t] = int(counts.steps[:, t].max())
+
+
+def _through_orca(
+    orca: Orca, space: _Space, wanted: list[tuple[int, float, float]], robot, ctl
+) -> list[tuple[int, float, float]]:
+    """The followers' commands ``wanted`` after ORCA (`apf_robot.robot.orca`): each active
+    disc's preferred velocity is its follower's forward speed along its heading."""
+    states, preferred = [], []
+    for i, fwd, _ in wanted:
+        body = space.bodies[i]
+        a = body.angle
+        states.append((body.position.x, body.position.y, body.velocity.x, body.velocity.y))
+        preferred.append((fwd * math.cos(a), fwd * math.sin(a)))
+    new = orca.filter(states, preferred)
+    return [
+        (i, *command(u, p, (fwd, omega), space.bodies[i].angle, robot, ctl))
+        for (i, fwd, omega), u, p in zip(wanted, new, preferred, strict=True)
+    ]

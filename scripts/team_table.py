@@ -24,7 +24,9 @@ alone.
 Then the robot team (`apf_robot.robot.team`, one pymunk space, noise none): the corridor
 swap and the room corners from the world's own field, key_door_team from the field its grid
 team learned; success, makespan in simulated seconds, robot-robot and wall contacts
-(pymunk's), deadlocks. ORCA is not built, so it has no rows.
+(pymunk's), deadlocks, each row with ORCA off and on (``[team] orca``; the on rows need
+pyrvo, the ``orca`` extra, and are left out without it), and with ORCA on, the robot-ticks
+whose command ORCA changed. A row's off and on runs start from the same learned fields.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from pathlib import Path
 from apf_robot.grid.team import run_team_grid
 from apf_robot.maze.team import TeamRobot
 from apf_robot.maze.world import World, load_world
+from apf_robot.params import ORCA_TIME_HORIZON_S
 from apf_robot.robot.team import run_team_robot
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -79,15 +82,38 @@ def row(label: str, world: World, trials: int, seeds: int, max_steps: int) -> di
     }
 
 
-def robot_row(label: str, world: World, learn: int, trials: int, seeds: int) -> dict:
+def with_orca(world: World, orca: str) -> World:
+    params = {t: dict(v) for t, v in world.params.items()}
+    params.setdefault("team", {})["orca"] = orca
+    return dataclasses.replace(world, params=params)
+
+
+def robot_rows(label: str, world: World, learn: int, trials: int, seeds: int) -> list[dict]:
     """The robot team (`apf_robot.robot.team`) from the field its grid team learned in
-    ``learn`` trials (the world's own field when 0)."""
-    runs = []
-    for s in range(seeds):
-        learned = run_team_grid(world, trials=learn, max_steps=5000, seed=s) if learn else None
-        runs.append(run_team_robot(world, trials=trials, seed=s, learned=learned))
+    ``learn`` trials (the world's own field when 0), ORCA off and (with pyrvo) on."""
+    learned = [
+        run_team_grid(world, trials=learn, max_steps=5000, seed=s) if learn else None
+        for s in range(seeds)
+    ]
+    try:
+        import pyrvo  # noqa: F401
+    except ImportError:
+        modes = ["off"]
+    else:
+        modes = ["off", "on"]
+    out = []
+    for orca in modes:
+        w = with_orca(world, orca)
+        runs = [run_team_robot(w, trials=trials, seed=s, learned=learned[s]) for s in range(seeds)]
+        out.append(_robot_row(label, orca, learn, runs, seeds, trials))
+    return out
+
+
+def _robot_row(label: str, orca: str, learn: int, runs: list, seeds: int, trials: int) -> dict:
     return {
         "row": label,
+        "orca": orca,
+        "changes": sum(int(r.orca_changes.sum()) for r in runs),
         "robots": len(runs[0].counts.robots),
         "learn": learn,
         "success": sum(int(r.counts.reached.all(axis=0).sum()) for r in runs) / (seeds * trials),
@@ -140,29 +166,32 @@ def main() -> int:
         f"\nOn the grid: {a.seeds} seeds x {a.trials} trials per row, step limit "
         f"{a.max_steps}; makespans are medians over the seeds; counts are sums.\n"
     )
-    robot_rows = [
-        robot_row("corridor swap", corridor, 0, a.robot_trials, a.robot_seeds),
-        robot_row("room corners", room, 0, a.robot_trials, a.robot_seeds),
-        robot_row("key_door_team (4 robots)", load_world(ROOT / "worlds" / "teams" /
-                  "key_door_team.toml"), a.trials, a.robot_trials, a.robot_seeds),
-        robot_row("office map, 4 robots", office, a.trials, a.robot_trials, a.robot_seeds),
+    robot = [
+        *robot_rows("corridor swap", corridor, 0, a.robot_trials, a.robot_seeds),
+        *robot_rows("room corners", room, 0, a.robot_trials, a.robot_seeds),
+        *robot_rows("key_door_team (4 robots)", load_world(ROOT / "worlds" / "teams" /
+                    "key_door_team.toml"), a.trials, a.robot_trials, a.robot_seeds),
+        *robot_rows("office map, 4 robots", office, a.trials, a.robot_trials, a.robot_seeds),
     ]  # fmt: skip
     robot_head = (
-        "\n| on the robot | robots | grid trials first | all reached | makespan trial 1 (s) "
-        "| makespan last trial (s) | robot contacts | wall contacts | deadlocks |\n"
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+        "\n| on the robot | robots | grid trials first | ORCA | all reached "
+        "| makespan trial 1 (s) | makespan last trial (s) | robot contacts | wall contacts "
+        "| deadlocks | commands ORCA changed |\n"
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|\n"
     )
     robot_body = "".join(
-        f"| {r['row']} | {r['robots']} | {r['learn']} | {100 * r['success']:.0f} % | "
-        f"{r['first']:.1f} | {r['last']:.1f} | {r['contacts']} | {r['walls']} | "
-        f"{r['deadlocks']} |\n"
-        for r in robot_rows
+        f"| {r['row']} | {r['robots']} | {r['learn']} | {r['orca']} | "
+        f"{100 * r['success']:.0f} % | {r['first']:.1f} | {r['last']:.1f} | {r['contacts']} | "
+        f"{r['walls']} | {r['deadlocks']} | {r['changes'] if r['orca'] == 'on' else ''} |\n"
+        for r in robot
     )
     robot_note = (
         f"\nOn the robot: {a.robot_seeds} seeds x {a.robot_trials} trials per row, noise "
-        "none, no lidar, no ORCA; key_door_team and the office map start from the fields "
-        f"their grid teams learned in {a.trials} trials. CPU time of the whole script "
-        f"{time.process_time() - t0:.0f} s.\n"
+        "none, no lidar; ORCA's time horizon "
+        f"{ORCA_TIME_HORIZON_S:g} s; key_door_team and the office map start from the fields "
+        f"their grid teams learned in {a.trials} trials (the same fields with ORCA off and "
+        "on); commands ORCA changed are robot-ticks (20 Hz) summed over the row. CPU time of "
+        f"the whole script {time.process_time() - t0:.0f} s.\n"
     )
     text = head + body + note + robot_head + robot_body + robot_note
     a.out.parent.mkdir(parents=True, exist_ok=True)

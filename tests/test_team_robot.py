@@ -145,3 +145,17 @@ def test_the_command_follows_orcas_velocity_as_a_differential_drive_can():
     # the wheels allow (0.08 m x 2.84 rad/s = 0.227 m/s > 0.22: 0.22 / 0.08 = 2.75 rad/s)
     v, w = command((-0.1, 0.0), (0.1, 0.0), follower, 0.0, robot, ctl)
     assert v == 0.0 and abs(w) == pytest.approx(2.75)
+
+
+def test_orcas_velocity_is_what_drives_the_discs(monkeypatch):
+    pytest.importorskip("pyrvo")
+    import apf_robot.robot.team as team
+
+    # an ORCA that stops every disc: if its velocity is the command, no robot moves
+    monkeypatch.setattr(team, "command", lambda *a: (0.0, 0.0))
+    world = load_world("worlds/teams/room_corners.toml")
+    # without ORCA every robot is home within 70 s (61.1 s in the test above)
+    assert run_team_robot(world, trials=1, seed=0, time_limit_s=70).counts.reached.all()
+    run = run_team_robot(_orca(world), trials=1, seed=0, time_limit_s=70)
+    assert not run.counts.reached.any()
+    assert run.orca_changes[0] > 0

@@ -234,11 +234,11 @@ def _trial(
             pose = (body.position.x, body.position.y, body.angle)
             left, right = wheel_speeds(pose, frame.centre(*b.cell), robot, ctl)
             wanted.append((i, *drive(left, right, robot)))
+        applied = wanted
         if orca is not None and len(wanted) > 1:
-            filtered = _through_orca(orca, space, wanted, robot, ctl)
-            out.orca_changes[t] += sum(a != b for a, b in zip(filtered, wanted, strict=True))
-            wanted = filtered
-        for i, fwd, omega in wanted:
+            applied = _through_orca(orca, space, wanted, robot, ctl)
+            out.orca_changes[t] += sum(a != b for a, b in zip(applied, wanted, strict=True))
+        for i, fwd, omega in applied:
             a = space.bodies[i].angle
             space.controls[i].velocity = (fwd * math.cos(a), fwd * math.sin(a))
             space.controls[i].angular_velocity = omega

@@ -97,9 +97,12 @@ def test_with_orca_the_teams_still_reach_every_goal_without_touching(name):
 
 
 def test_orca_without_pyrvo_is_refused_before_any_work(monkeypatch):
-    import sys
+    import importlib.util
 
-    monkeypatch.setitem(sys.modules, "pyrvo", None)  # import pyrvo now raises ImportError
+    find = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda m, *a: None if m == "pyrvo" else find(m, *a)
+    )
     world = _orca(load_world("worlds/teams/room_corners.toml"))
     with pytest.raises(InputError, match=r"pip install 'apf-robot\[orca\]'"):
         run_team_robot(world, trials=1, seed=0)

@@ -21,19 +21,16 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from apf_robot.errors import InputError
+from apf_robot.extras import require
 from apf_robot.params import ORCA_TIME_HORIZON_S, ControllerParams, RobotParams
 from apf_robot.robot.control import wrap
 
 
 def load_pyrvo() -> Any:
     """The ``pyrvo`` module, or an `InputError` naming the extra when it is absent."""
-    try:
-        import pyrvo
-    except ImportError:
-        raise InputError(
-            "[team] orca = \"on\" needs pyrvo: pip install 'apf-robot[orca]'"
-        ) from None
+    require("pyrvo", "orca", '[team] orca = "on"')
+    import pyrvo
+
     return pyrvo
 
 

@@ -140,7 +140,13 @@ def events_lines(doc: dict) -> list[str]:
         what = next(k for k in ("block", "free", "door") if k in e)
         detail = e[what] if what == "door" else f"{len(e[what])} cell(s)"
         at = e["applied_before_trial"]
-        if at is None:
+        if "applied_in_trials" in e:  # a robot's at_time_s: within every trial
+            when = (
+                f"at {e['at_time_s']:g} s within each trial, applied in "
+                f"{e['applied_in_trials']} of {len(doc['trials'])} trial(s) "
+                f"({e['waited_in_trials']} waited for the robot to leave its cells)"
+            )
+        elif at is None:
             when = "not applied (after the last trial, or a robot's at_time_s)"
         elif e["goal_reachable_after"]:
             when = f"before trial {at}; optimal path then {e['optimal_steps_after']} steps"

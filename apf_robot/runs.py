@@ -503,6 +503,13 @@ class RobotRun:
             from apf_robot.grid.changing import events_summary, phases
 
             doc["events"] = events_summary(phases(self.world, len(self.run.trials)))
+            for e in doc["events"]:  # at_time_s: applied within the trials (robot.changing)
+                if "at_time_s" in e:
+                    done = [
+                        w for t in self.run.trials for i, _, w in t.time_events if i == e["event"]
+                    ]
+                    e["applied_in_trials"] = len(done)
+                    e["waited_in_trials"] = sum(w > 0 for w in done)
         return doc
 
 

@@ -395,9 +395,6 @@ def test_a_robot_run_applies_at_trial_events_its_physics_and_its_planner():
 def test_robot_events_not_applied_yet_are_refused():
     from apf_robot.runs import run_robot
 
-    timed = world_from(SMALL, "[[events]]\nat_time_s = 1.0\nblock = [[1, 3]]\n")
-    with pytest.raises(WorldError, match="at_time_s events"):
-        run_robot(timed, trials=1)
     unknown = world_from(
         SMALL, "[knowledge]\nmap = 'unknown'\n[[events]]\nat_trial = 2\nblock = [[1, 3]]\n"
     )

@@ -7,9 +7,15 @@ pymunk space of the next trial; the lidar casts against the same world (its cast
 rebuilt, its noise streams go on). The planner moves to the new world's model and its
 learned field carries the water memory as the grid's does
 ([`carry_memory`][apf_robot.grid.changing.carry_memory]: the map is known, so the robot is
-told at the event). Not done here: ``at_time_s`` events (within a trial), an unknown map, and
-the lidar localisation's likelihood field (``[estimator] measurement = "lidar"``): a robot run
-refuses a world with events in those cases.
+told at the event).
+
+An ``at_time_s`` event is applied within every trial (`change_now`): the same move of the
+planner and the lidar, and the trial's pymunk space rebuilt in place
+(`apf_robot.robot.physics.Physics.rebuild`); a change that would make a wall of a cell the
+disc overlaps waits until it is clear (`blocked_by_robot`), and the trial ends in the world
+it began in (`restore`). Not done here: an unknown map and the lidar localisation's
+likelihood field (``[estimator] measurement = "lidar"``): a robot run refuses a world with
+events in those cases.
 """
 
 from __future__ import annotations
@@ -20,13 +26,14 @@ import numpy as np
 
 from apf_robot.errors import WorldError
 from apf_robot.grid.changing import carry_memory
-from apf_robot.maze.events import AT_TIME, Event, apply_change
+from apf_robot.maze.events import DOOR, FREE, Change, Event, apply_change
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method.field import potential
 from apf_robot.method.planner import WaterFlowPlanner
 from apf_robot.method.potentials import Potentials
 from apf_robot.robot.discretize import FreeSpace
+from apf_robot.robot.frame import Frame
 from apf_robot.robot.geometry import build
 from apf_robot.robot.lidar import caster_of
 
@@ -36,9 +43,7 @@ def check_robot_events(world: World) -> None:
     if not world.events:
         return
     why = None
-    if any(e.trigger.kind == AT_TIME for e in world.events):
-        why = "at_time_s events (within a trial) are not applied by robot runs yet"
-    elif world.table("knowledge").map == "unknown":
+    if world.table("knowledge").map == "unknown":
         why = 'events on a map the robot does not know ([knowledge] map = "unknown") are not '
         why += "applied by robot runs yet"
     elif world.table("estimator").measurement == "lidar":
@@ -55,6 +60,46 @@ def change_world(loop: Any, events: list[Event]) -> None:
     world = loop.world
     for e in events:
         world = apply_change(world, e.change)
+    retarget(loop, world)
+
+
+def blocked_by_robot(change: Change, frame: Frame, x: float, y: float, radius: float) -> bool:
+    """Whether a disc of ``radius`` at ``(x, y)`` (m) overlaps a cell ``change`` makes a wall
+    (a ``block``, or a door that shuts): such a change waits until the disc is clear."""
+    if change.kind == FREE or (change.kind == DOOR and change.door == "open"):
+        return False
+    for r, c in change.cells:
+        x0, y0, x1, y1 = frame.bounds(r, c)
+        dx = max(x0 - x, 0.0, x - x1)
+        dy = max(y0 - y, 0.0, y - y1)
+        if dx * dx + dy * dy < radius * radius:
+            return True
+    return False
+
+
+def change_now(loop: Any, phys: Any, event: Event) -> None:
+    """Apply an ``at_time_s`` event within a trial: the loop's world, model, planner and
+    field as `change_world` does (the planner learns now), and the trial's pymunk space
+    (`apf_robot.robot.physics.Physics.rebuild`). The world before the first such event of
+    the trial is kept in ``loop.base`` for `restore`."""
+    if loop.base is None:
+        loop.base = loop.world
+    retarget(loop, apply_change(loop.world, event.change))
+    phys.rebuild(loop.cworld)
+
+
+def restore(loop: Any) -> None:
+    """After a trial in which ``at_time_s`` events were applied: the world is the one the
+    trial began in again (the next trial starts as the file, and the ``at_trial`` events
+    so far, draw it); the planner is told, its memory carried as at any change."""
+    if loop.base is not None:
+        retarget(loop, loop.base)
+        loop.base = None
+
+
+def retarget(loop: Any, world: World) -> None:
+    """Move a robot loop to ``world``: model, planner, continuous world, lidar caster,
+    free space, and the learned field with its memory carried (`carry_memory`)."""
     f = world.table("field")
     model = maze_model(world)
     old = potential(loop.model, f.rho0, f.quadratic_radius)

@@ -38,13 +38,14 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from apf_robot import params as P
 from apf_robot.errors import InputError, PotentialFault
 from apf_robot.grid.belief import Belief, believe
-from apf_robot.maze.events import trial_events
+from apf_robot.maze.events import time_events, trial_events
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
@@ -63,7 +64,13 @@ from apf_robot.params import (
     RobotParams,
 )
 from apf_robot.robot.body import Body
-from apf_robot.robot.changing import change_world, check_robot_events
+from apf_robot.robot.changing import (
+    blocked_by_robot,
+    change_now,
+    change_world,
+    check_robot_events,
+    restore,
+)
 from apf_robot.robot.control import wheel_speeds
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
@@ -178,7 +185,7 @@ def run_continuous(
     out = []
     t_wall = time.perf_counter()
     changes = trial_events(world.events)  # a world that changes (apf_robot.robot.changing)
-    if changes:
+    if world.events:
         check_robot_events(world)
     for k in range(trials):
         if k + 1 in changes:
@@ -215,7 +222,7 @@ class _Trial:
         "body", "disc", "rec", "state", "planned", "waypoint", "log", "steps", "t",
         "length", "hits", "pressed_since", "outcome", "poses", "seen", "next_pose",
         "reloc", "counts", "x", "y", "heading", "ex", "ey", "eh", "max_penetration_m",
-        "err_sum", "err_max", "ticks",
+        "err_sum", "err_max", "ticks", "pending", "applied", "waited",
     )  # fmt: skip
 
     def __init__(self, body: Body, disc: Discretizer, rec: Recovery, reloc: Relocaliser):
@@ -239,6 +246,9 @@ class _Trial:
         self.max_penetration_m = 0.0
         self.err_sum = self.err_max = 0.0  # m: the estimate's distance from the truth
         self.ticks = 0
+        self.pending: list[Any] = []  # the at_time_s events still to apply, in time order
+        self.applied: list[tuple[int, float]] = []  # (event, simulated time applied, s)
+        self.waited: dict[int, float] = {}  # event -> when it first waited for the robot
 
 
 class _Loop:
@@ -320,6 +330,10 @@ class _Loop:
         self.free = FreeSpace(self.frame, world.walls, world.door_mask)
         # gate cell changes on the EKF's uncertainty (the constant-gain filter has none)
         self.confidence = estimator.confidence_m
+        # at_time_s events (apf_robot.robot.changing): applied within every trial; the world
+        # the trial began in is kept in base while they are in force
+        self.timed = time_events(world.events)
+        self.base: World | None = None
 
     def _believe(self, known: np.ndarray | None) -> Belief:
         """The free-space belief whose field is the planner's own (`learned`): a discovery
@@ -433,6 +447,7 @@ class _Loop:
         disc = Discretizer(frame, self.space, self.world.key, params.hysteresis, x0, y0)
         reloc = Relocaliser(self.free, params.hysteresis)
         tr = _Trial(body, disc, Recovery(self.recovery_params, self.robot), reloc)
+        tr.pending = list(self.timed)
         self.lifted = 0
         self.trial_no += 1
         if self.belief is not None and self.omap is None:
@@ -440,11 +455,30 @@ class _Loop:
         self._plan(tr)
         while tr.outcome is None:
             self._tick(tr)
+            if tr.pending and tr.t >= tr.pending[0].trigger.value:
+                self._change_now(tr)
             if self._reported_change(tr):
                 self._cell_change(tr)
             else:
                 self._no_change(tr)
-        return self._finish(tr)
+        done = self._finish(tr)
+        restore(self)  # the next trial begins in the world this one began in
+        return done
+
+    def _change_now(self, tr: _Trial) -> None:
+        """Apply the ``at_time_s`` events that are due, in order; one that would make a wall
+        of a cell the disc overlaps waits (and those after it) until the disc is clear."""
+        while tr.pending and tr.t >= tr.pending[0].trigger.value:
+            e = tr.pending[0]
+            if blocked_by_robot(e.change, self.frame, tr.x, tr.y, self.robot.radius):
+                if e.index not in tr.waited:
+                    tr.waited[e.index] = tr.t
+                    self.note(f"event {e.index} waits: the robot is on a cell it blocks", tr.t)
+                return
+            tr.pending.pop(0)
+            change_now(self, tr.body.phys, e)
+            tr.applied.append((e.index, tr.t))
+            self.note(f"event {e.index} applied at {tr.t:.3f} s", tr.t, kind="event")
 
     def _tick(self, tr: _Trial) -> None:
         """One control step: command the wheels, move, sense; pushes, poses, contacts."""
@@ -590,6 +624,9 @@ class _Loop:
             localization_error_mean_m=tr.err_sum / tr.ticks if tr.ticks else 0.0,
             localization_error_max_m=tr.err_max,
             decisions=tr.log,
+            time_events=tuple(
+                (i, t, t - tr.waited[i] if i in tr.waited else 0.0) for i, t in tr.applied
+            ),
             poses=np.array(tr.poses) if self.record_poses else None,
             estimates=np.array(tr.seen) if self.record_poses and sensing else None,
             **tr.counts,

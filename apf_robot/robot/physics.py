@@ -59,17 +59,12 @@ class Physics:
         space.gravity = (0.0, 0.0)
         space.collision_slop = SLOP
         space.iterations = 20
-        for a, b in world.wall_segments():
-            seg = pymunk.Segment(space.static_body, a, b, 0.0)
-            seg.collision_type = WALL
-            seg.friction = 0.0
-            space.add(seg)
-        self.door_shapes = []
-        for a, b in world.door_segments():
-            seg = pymunk.Segment(space.static_body, a, b, 0.0)
-            seg.collision_type = DOOR
-            seg.friction = 0.0
-            self.door_shapes.append(seg)
+        # kept by their end points, so a change within the trial (`rebuild`) replaces only
+        # the segments it changes
+        self.wall_shapes = {ab: _segment(space, ab, WALL) for ab in world.wall_segments()}
+        space.add(*self.wall_shapes.values())
+        self.door_keys = world.door_segments()
+        self.door_shapes = [_segment(space, ab, DOOR) for ab in self.door_keys]
         space.add(*self.door_shapes)
         self.door_open = False
 
@@ -114,6 +109,31 @@ class Physics:
 
         for other in (WALL, DOOR):
             space.on_collision(ROBOT, other, begin=begin, pre_solve=pre_solve, separate=separate)
+
+    def rebuild(self, world: ContinuousWorld) -> None:
+        """Make the static shapes those of ``world`` (an ``at_time_s`` event within a
+        trial, `apf_robot.robot.changing.change_now`): the wall segments only ``world`` has
+        are added, those it lacks removed, the others kept (so a contact with them goes on,
+        not counted again); the door's likewise, but kept out of the space while the door is
+        open. A removed segment the robot touches ends its contact (pymunk's ``separate``);
+        an added one it touches counts as a new contact at the next step."""
+        new = world.wall_segments()
+        gone = [ab for ab in self.wall_shapes if ab not in set(new)]
+        if gone:
+            self.space.remove(*(self.wall_shapes.pop(ab) for ab in gone))
+        added = [ab for ab in new if ab not in self.wall_shapes]
+        for ab in added:
+            self.wall_shapes[ab] = _segment(self.space, ab, WALL)
+        if added:
+            self.space.add(*(self.wall_shapes[ab] for ab in added))
+        keys = world.door_segments()
+        if keys != self.door_keys:
+            if not self.door_open and self.door_shapes:
+                self.space.remove(*self.door_shapes)
+            self.door_keys = keys
+            self.door_shapes = [_segment(self.space, ab, DOOR) for ab in keys]
+            if not self.door_open and self.door_shapes:
+                self.space.add(*self.door_shapes)
 
     def open_door(self) -> None:
         if not self.door_open and self.door_shapes:
@@ -173,6 +193,14 @@ class Physics:
         if speed > top:
             self.body.velocity = (vx * top / speed, vy * top / speed)
             self.speed_clips += 1
+
+
+def _segment(space: pymunk.Space, ab: tuple, kind: int) -> pymunk.Segment:
+    """A static segment of collision type ``kind`` (not yet added to ``space``)."""
+    seg = pymunk.Segment(space.static_body, ab[0], ab[1], 0.0)
+    seg.collision_type = kind
+    seg.friction = 0.0
+    return seg
 
 
 def drive(left: float, right: float, robot: RobotParams) -> tuple[float, float]:

@@ -47,7 +47,9 @@ class ContinuousTrial:
     is told its true pose). ``decisions`` holds
     ``(from_state, planned_state)`` pairs; ``poses`` (when recorded) is ``(k, 4)``: time,
     x, y, heading of the true pose, and ``estimates`` the same for the believed pose (None
-    without pose noise).
+    without pose noise). ``time_events`` lists the ``at_time_s`` events applied in the
+    trial: ``(event, applied_s, waited_s)``, in the document as ``time_events`` (only when
+    there are any).
     """
 
     steps: int = _rec(0)
@@ -71,6 +73,9 @@ class ContinuousTrial:
     decisions: list[tuple[int, int]] = _off(None)
     poses: np.ndarray | None = _off()
     estimates: np.ndarray | None = _off()
+    # at_time_s events applied in this trial: (event index, simulated time applied (s),
+    # how long it waited for the robot to clear a cell it blocks (s)); () without them
+    time_events: tuple[tuple[int, float, float], ...] = _off(())
 
     def to_dict(self) -> dict[str, Any]:
         """The trial as it appears in result documents (floats rounded, no poses)."""
@@ -79,6 +84,11 @@ class ContinuousTrial:
             v = getattr(self, f.name)
             digits = f.metadata["digits"]
             out[f.name] = round(float(v), digits) if digits is not None else v
+        if self.time_events:  # only in a world with at_time_s events: others keep their keys
+            out["time_events"] = [
+                {"event": i, "applied_s": round(t, 4), "waited_s": round(w, 4)}
+                for i, t, w in self.time_events
+            ]
         return out
 
 

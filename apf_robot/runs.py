@@ -397,6 +397,10 @@ def run_grid(
         def default() -> np.ndarray:
             return believed_field(of, memory)
 
+    if world is not None and world.movers:  # moving discs exist on the robot only
+        from apf_robot.maze.events import refuse_movers
+
+        refuse_movers(world, "a grid run")
     if world is not None and world.robots:  # a team (docs/teams.md)
         from apf_robot.grid.team import team_run
 

@@ -347,8 +347,23 @@ def refuse_events(world: Any, what: str) -> None:
     Raises:
         WorldError: one line naming the file and what to run instead.
     """
+    refuse_movers(world, what)
     if world.events:
         raise WorldError(
             f"{world.source}: {what} does not apply [[events]] yet (worlds that change run "
             "on the grid: run --mode grid, run_grid); remove the events to run it here"
+        )
+
+
+def refuse_movers(world: Any, what: str) -> None:
+    """Refuse a world with ``[[movers]]`` where they are not modelled (everywhere but the
+    robot: `apf_robot.maze.movers`), rather than run it as if nothing moved.
+
+    Raises:
+        WorldError: one line naming the file and what to run instead.
+    """
+    if getattr(world, "movers", ()):
+        raise WorldError(
+            f"{world.source}: {what} does not model [[movers]] yet (they move on the robot "
+            "only: run --mode continuous, run_robot); remove them to run it here"
         )

@@ -69,6 +69,7 @@ TOP_LEVEL_STRINGS = ("name", "description", "map")
 OCCUPANCY = "occupancy"  # the table of a world made from an occupancy map
 ROBOTS = "robots"  # [[robots]]: more robots in the world (apf_robot.maze.team)
 EVENTS = "events"  # [[events]]: worlds that change (apf_robot.maze.events)
+MOVERS = "movers"  # [[movers]]: moving discs on the robot (apf_robot.maze.movers)
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +116,7 @@ class World:
     has_lidar: bool = False  # the file has a [lidar] table (or a run set one of its keys)
     robots: tuple[TeamRobot, ...] = ()  # [[robots]]: the team beyond S and G (maze/team.py)
     events: tuple = ()  # [[events]] (apf_robot.maze.events.Event): a world that changes
+    movers: tuple = ()  # [[movers]] (apf_robot.maze.movers.Mover): discs moving on the robot
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -199,6 +201,7 @@ class World:
             self.has_lidar or bool(overrides.get("lidar")),
             self.robots,
             self.events,
+            self.movers,
         )
 
 
@@ -338,8 +341,8 @@ def parse_world(
         if key in TABLES:
             if not isinstance(value, dict):
                 raise WorldError(f"{source}: {cut(key)} must be a table, written [{key}]")
-        elif key not in TOP_LEVEL_STRINGS and key not in (OCCUPANCY, ROBOTS, EVENTS):
-            valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY, ROBOTS, EVENTS]
+        elif key not in TOP_LEVEL_STRINGS and key not in (OCCUPANCY, ROBOTS, EVENTS, MOVERS):
+            valid = list(TOP_LEVEL_STRINGS) + list(TABLES) + [OCCUPANCY, ROBOTS, EVENTS, MOVERS]
             listed = f"valid names are: {', '.join(valid)}" if len(key) <= 30 else "fix its name"
             hint = suggest(key, valid, listed)
             raise WorldError(f"{source}: unknown top-level key {cut(key, 40)}; {hint}")
@@ -377,7 +380,7 @@ def parse_world(
         has_lidar="lidar" in data,
     )
     _check_reachable(world)
-    return _with_events(_with_robots(data, world), data)
+    return _with_movers(_with_events(_with_robots(data, world), data), data)
 
 
 def _not_both(source: str, data: dict[str, Any]) -> None:
@@ -446,7 +449,7 @@ def _occupancy_world(
         has_lidar="lidar" in data,
     )
     _check_reachable(world)
-    return _with_events(world, data)
+    return _with_movers(_with_events(world, data), data)
 
 
 def _with_events(world: World, data: dict[str, Any]) -> World:
@@ -459,6 +462,26 @@ def _with_events(world: World, data: dict[str, Any]) -> World:
 
     events = parse_events(world.source, data[EVENTS], world)
     return dataclasses.replace(world, events=events)
+
+
+def _with_movers(world: World, data: dict[str, Any]) -> World:
+    """``world`` with the file's ``[[movers]]`` (`apf_robot.maze.movers`), validated against
+    its extent in metres; itself when there are none."""
+    if MOVERS not in data:
+        return world
+    if ROBOTS in data:
+        raise WorldError(
+            f"{world.source}: [[robots]] and [[movers]] together are not built yet (a team "
+            "runs without moving obstacles); remove one of them"
+        )
+    from apf_robot.maze.movers import parse_movers
+
+    if world.occupancy is not None:
+        size = world.occupancy.size
+    else:
+        cell = world.table("continuous").cell_size
+        size = (world.shape[1] * cell, world.shape[0] * cell)
+    return dataclasses.replace(world, movers=parse_movers(world.source, data[MOVERS], size))
 
 
 def _check_robot_fits(

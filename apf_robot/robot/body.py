@@ -85,7 +85,8 @@ class Body:
                 self.estimate.pushed(math.hypot(jx, jy))
         x, y, heading = self.true = phys.pose
         if self.lidar is not None:
-            self.scan = self.lidar.sense(t, x, y, heading, phys.door_open)
+            discs = phys.mover_discs() if phys.movers else None  # [[movers]]: seen too
+            self.scan = self.lidar.sense(t, x, y, heading, phys.door_open, discs)
         est, pf = self.estimate, self.filter
         if est is None:
             self.seen = self.true

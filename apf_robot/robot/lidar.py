@@ -244,6 +244,27 @@ def caster_of(world) -> Caster:
     return found
 
 
+def disc_ranges(
+    x: float, y: float, angles: np.ndarray, discs: list[tuple[float, float, float]]
+) -> np.ndarray:
+    """The distance (m) along each ray from ``(x, y)`` at ``angles`` (rad) to the first
+    disc ``(cx, cy, radius)`` it meets (``+inf``: none): the smaller root of
+    ``|o + s u - c| = radius`` (0 when the origin is inside a disc)."""
+    ux, uy = np.cos(angles), np.sin(angles)
+    out = np.full(angles.shape, np.inf)
+    for cx, cy, r in discs:
+        dx, dy = x - cx, y - cy
+        b = ux * dx + uy * dy
+        c = dx * dx + dy * dy - r * r
+        disc = b * b - c
+        hit = disc >= 0
+        s = -b - np.sqrt(np.where(hit, disc, 0.0))
+        s = np.where(c <= 0, 0.0, s)  # inside the disc
+        s = np.where(hit & (s >= 0), s, np.inf)
+        out = np.minimum(out, s)
+    return out
+
+
 def _finite(name: str, v) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
         raise InputError(f"lidar_scan: {name} must be a number, not {type(v).__name__}")
@@ -347,15 +368,27 @@ class Lidar:
         """A new trial: its clock starts at 0 (the streams go on)."""
         self.taken = 0
 
-    def sense(self, t: float, x: float, y: float, heading: float, door_open: bool) -> Scan | None:
+    def sense(
+        self,
+        t: float,
+        x: float,
+        y: float,
+        heading: float,
+        door_open: bool,
+        discs: list[tuple[float, float, float]] | None = None,
+    ) -> Scan | None:
         """A scan from the true pose ``(x, y, heading)`` if one is due at the trial's clock
-        ``t`` (s), else None."""
+        ``t`` (s), else None. ``discs`` (``(x, y, radius)``, m: the movers now) are seen
+        as the walls are (`disc_ranges`)."""
         p = self.params
         due = math.floor(t * p.rate_hz + 1e-6)  # scans due by now; 1e-6 absorbs the clock's
         if due <= self.taken:  # rounding (each scan is at least one 0.05 s tick apart)
             return None
         self.taken = due
         true = self.caster.scan(x, y, heading, p.beams, p.range_max_m, door_open)
+        if discs:
+            angles = heading + self.increment * np.arange(p.beams)
+            true = np.minimum(true, disc_ranges(x, y, angles, discs))
         return Scan(t, self.measure(true), 0.0, self.increment, p.range_min_m, p.range_max_m)
 
     def measure(self, true: np.ndarray) -> np.ndarray:

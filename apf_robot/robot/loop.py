@@ -444,6 +444,8 @@ class _Loop:
             self.lidar,
             self.where,
         )
+        if self.world.movers:  # moving discs (apf_robot.maze.movers), from their paths' starts
+            body.phys.add_movers(self.world.movers)
         disc = Discretizer(frame, self.space, self.world.key, params.hysteresis, x0, y0)
         reloc = Relocaliser(self.free, params.hysteresis)
         tr = _Trial(body, disc, Recovery(self.recovery_params, self.robot), reloc)
@@ -624,6 +626,7 @@ class _Loop:
             localization_error_mean_m=tr.err_sum / tr.ticks if tr.ticks else 0.0,
             localization_error_max_m=tr.err_max,
             decisions=tr.log,
+            mover_contacts=phys.mover_contacts if self.world.movers else None,
             time_events=tuple(
                 (i, t, t - tr.waited[i] if i in tr.waited else 0.0) for i, t in tr.applied
             ),

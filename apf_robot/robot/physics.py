@@ -32,7 +32,7 @@ import pymunk
 from apf_robot.params import RobotParams
 from apf_robot.robot.geometry import ContinuousWorld
 
-ROBOT, WALL, DOOR = 1, 2, 3
+ROBOT, WALL, DOOR, MOVER = 1, 2, 3, 4
 SLOP = 0.002  # m: the overlap pymunk leaves uncorrected (a resting contact's depth)
 TRAVEL = 0.003  # m: the farthest the disc moves in one substep of a split step
 SPLIT_ABOVE = 0.004  # m: a step is split when the disc would move farther (0.22 m/s: 3.7 mm)
@@ -109,6 +109,43 @@ class Physics:
 
         for other in (WALL, DOOR):
             space.on_collision(ROBOT, other, begin=begin, pre_solve=pre_solve, separate=separate)
+        self.clock = 0.0  # s: the space's own time, for the movers' paths
+        self.movers: list = []  # (Mover, its kinematic body)
+        self.mover_contacts = 0
+
+    def add_movers(self, movers) -> None:
+        """Put ``movers`` (`apf_robot.maze.movers.Mover`) in the space as kinematic discs at
+        their paths' first points. Each step moves them along their paths exactly (their
+        velocity set to reach the next position, which is then set), so the robot is pushed
+        by them and cannot push them. Each new robot-mover contact counts in
+        ``mover_contacts`` (not in ``collisions``, the walls')."""
+        for m in movers:
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            body.position = m.position(self.clock)
+            disc = pymunk.Circle(body, m.radius_m)
+            disc.collision_type = MOVER
+            disc.friction = 0.0
+            self.space.add(body, disc)
+            self.movers.append((m, body))
+        if movers:
+
+            def touch(arbiter, space, data):
+                self.mover_contacts += 1
+
+            self.space.on_collision(ROBOT, MOVER, begin=touch)
+
+    def mover_discs(self) -> list[tuple[float, float, float]]:
+        """``(x, y, radius)`` of every mover now (m)."""
+        return [(b.position.x, b.position.y, m.radius_m) for m, b in self.movers]
+
+    def _advance(self, h: float) -> None:
+        """One pymunk step of ``h`` seconds, the movers driven along their paths."""
+        for m, b in self.movers:
+            b.position = m.position(self.clock)
+            nx, ny = m.position(self.clock + h)
+            b.velocity = ((nx - b.position.x) / h, (ny - b.position.y) / h)
+        self.space.step(h)
+        self.clock += h
 
     def rebuild(self, world: ContinuousWorld) -> None:
         """Make the static shapes those of ``world`` (an ``at_time_s`` event within a
@@ -169,7 +206,7 @@ class Physics:
             control.angular_velocity = omega
             vx, vy = body.velocity
             if max(math.hypot(vx, vy), abs(v)) * dt <= self.split_above:  # the usual case
-                self.space.step(dt)
+                self._advance(dt)
                 continue
             # equal substeps sized from the speed now; should the solver speed the disc up
             # beyond what they resolve, it is slowed back (counted)
@@ -180,7 +217,7 @@ class Physics:
             h = dt / n
             limit = travel / h
             for _ in range(n):
-                self.space.step(h)
+                self._advance(h)
                 vx, vy = body.velocity
                 if vx * vx + vy * vy > limit * limit:
                     self._clip(limit)

@@ -76,6 +76,8 @@ class ContinuousTrial:
     # at_time_s events applied in this trial: (event index, simulated time applied (s),
     # how long it waited for the robot to clear a cell it blocks (s)); () without them
     time_events: tuple[tuple[int, float, float], ...] = _off(())
+    # new robot-mover contacts ([[movers]]); None in a world without movers
+    mover_contacts: int | None = _off(None)
 
     def to_dict(self) -> dict[str, Any]:
         """The trial as it appears in result documents (floats rounded, no poses)."""
@@ -89,6 +91,8 @@ class ContinuousTrial:
                 {"event": i, "applied_s": round(t, 4), "waited_s": round(w, 4)}
                 for i, t, w in self.time_events
             ]
+        if self.mover_contacts is not None:
+            out["mover_contacts"] = self.mover_contacts
         return out
 
 

@@ -1,0 +1,98 @@
+"""``[[movers]]`` (issue 26, item 2): discs moving back and forth on the robot, kinematic
+pymunk bodies seen by the lidar, their contacts with the robot counted."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+from apf_robot.errors import WorldError
+from apf_robot.maze.movers import Mover
+from apf_robot.maze.world import parse_world
+from apf_robot.robot.geometry import build
+from apf_robot.robot.lidar import disc_ranges
+from apf_robot.robot.physics import Physics
+
+CORRIDOR = 'map = """\n#########\n#S.....G#\n#########\n"""\n'  # cells of 0.5 m
+
+
+def test_a_mover_goes_back_and_forth_along_its_path():
+    m = Mover(1, 0.1, 0.5, ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0)))  # 2 m of path at 0.5 m/s
+    # by hand: 0.5 m along at 1 s, 1.5 m (up the second leg) at 3 s, the end at 4 s, and
+    # 0.5 m back from it at 5 s; 8 s is a full round trip
+    for t, want in ((1, (0.5, 0.0)), (3, (1.0, 0.5)), (4, (1.0, 1.0)), (5, (1.0, 0.5)),
+                    (8, (0.0, 0.0))):  # fmt: skip
+        assert np.allclose(m.position(t), want, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("entry", "match"),
+    [
+        ("radius_m = 0.1\nspeed_mps = 0.2\npath = [[1.0, 0.75]]", "2 to"),
+        ("radius_m = 0.0\nspeed_mps = 0.2\npath = [[1.0, 0.75], [2.0, 0.75]]", "radius_m"),
+        ("radius_m = 0.1\nspeed_mps = 0.2\npath = [[1.0, 0.75], [9.0, 0.75]]", "off the map"),
+        ("radius_m = 0.1\nspeed_mps = 0.2\npath = [[1.0, 0.75], [1.0, 0.75]]", "length 0"),
+        ("radius_m = 0.1\nspeed = 0.2\npath = [[1.0, 0.75], [2.0, 0.75]]", "unknown key"),
+    ],
+)
+def test_a_bad_mover_is_one_line_naming_it(entry, match):
+    with pytest.raises(WorldError, match=match) as e:
+        parse_world(CORRIDOR + "[[movers]]\n" + entry + "\n")
+    assert "[[movers]] 1" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_the_grid_refuses_movers_rather_than_ignore_them():
+    from apf_robot.runs import run_grid
+
+    world = parse_world(
+        CORRIDOR
+        + "[[movers]]\nradius_m = 0.1\nspeed_mps = 0.2\npath = [[1.0, 0.75], [2.0, 0.75]]\n"
+    )
+    with pytest.raises(WorldError, match=r"does not model \[\[movers\]\]"):
+        run_grid(world, trials=1)
+
+
+def test_a_mover_pushes_the_robot_and_the_contact_is_counted():
+    world = parse_world(CORRIDOR)
+    robot = world.table("robot")
+    cw = build(world, 0.5)
+    phys = Physics(cw, robot, (1.75, 0.75, 0.0))  # the robot stands in cell [1, 3]
+    # a 0.1 m disc from x 3.75 m west along the corridor's axis at 0.2 m/s, to x 0.75 m
+    m = Mover(1, 0.1, 0.2, ((3.75, 0.75), (0.75, 0.75)))
+    phys.add_movers([m])
+    for _ in range(60 * 12):  # 12 s: it reaches the robot (1.8 m away) after about 9.5 s
+        phys.step(0.0, 0.0)
+    x, y, _ = phys.pose
+    mx, my = phys.mover_discs()[0][:2]
+    assert math.isclose(mx, 3.75 - 0.2 * 12, abs_tol=1e-6)  # its path, whatever it pushed
+    assert phys.mover_contacts == 1 and phys.collisions == 0
+    assert x < 1.75 - 0.3  # pushed west by the disc
+    assert math.hypot(mx - x, my - y) > robot.radius + 0.1 - 0.01  # not inside it
+
+
+def test_the_lidar_sees_a_disc_as_shapely_does():
+    angles = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    discs = [(2.0, 0.5, 0.4), (-1.0, -1.0, 0.3)]
+    got = disc_ranges(0.0, 0.0, angles, discs)
+    circles = shapely.union_all([shapely.Point(cx, cy).buffer(r, 256) for cx, cy, r in discs])
+    for a, g in zip(angles, got, strict=True):
+        ray = shapely.LineString([(0, 0), (10 * math.cos(a), 10 * math.sin(a))])
+        hit = ray.intersection(circles)
+        want = math.inf if hit.is_empty else shapely.Point(0, 0).distance(hit)
+        assert (math.isinf(want) and math.isinf(g)) or abs(g - want) < 1e-3
+    assert np.isfinite(got).sum() >= 4  # both discs were hit by some beams
+
+
+def test_a_robot_run_with_a_mover_records_its_contacts():
+    from apf_robot.runs import run_robot
+
+    # the disc sweeps the corridor against the robot, and the lidar is on
+    text = CORRIDOR + "[lidar]\n[[movers]]\nradius_m = 0.1\nspeed_mps = 0.2\n"
+    world = parse_world(text + "path = [[3.75, 0.75], [0.75, 0.75]]\n")
+    doc = run_robot(world, trials=1, seed=0).to_dict()
+    assert doc["trials"][0]["mover_contacts"] >= 1
+    plain = run_robot(parse_world(CORRIDOR), trials=1, seed=0).to_dict()
+    assert "mover_contacts" not in plain["trials"][0] and plain["trials"][0]["outcome"] == "reached"

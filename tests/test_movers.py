@@ -55,7 +55,7 @@ def test_the_grid_refuses_movers_rather_than_ignore_them():
         run_grid(world, trials=1)
 
 
-def test_a_mover_pushes_the_robot_and_the_contact_is_counted():
+def test_a_mover_waits_short_of_the_robot_and_contacts_are_counted():
     world = parse_world(CORRIDOR)
     robot = world.table("robot")
     cw = build(world, 0.5)
@@ -63,14 +63,17 @@ def test_a_mover_pushes_the_robot_and_the_contact_is_counted():
     # a 0.1 m disc from x 3.75 m west along the corridor's axis at 0.2 m/s, to x 0.75 m
     m = Mover(1, 0.1, 0.2, ((3.75, 0.75), (0.75, 0.75)))
     phys.add_movers([m])
-    for _ in range(60 * 12):  # 12 s: it reaches the robot (1.8 m away) after about 9.5 s
+    for _ in range(60 * 12):  # 12 s: without the robot it would be at x 1.35 m
         phys.step(0.0, 0.0)
     x, y, _ = phys.pose
     mx, my = phys.mover_discs()[0][:2]
-    assert math.isclose(mx, 3.75 - 0.2 * 12, abs_tol=1e-6)  # its path, whatever it pushed
+    # it waits where the two discs would touch (within one 1/60 s step of 0.2 m/s)
+    assert abs(mx - (1.75 + robot.radius + 0.1)) < 0.2 / 60 + 1e-9
+    assert math.isclose(x, 1.75, abs_tol=1e-6) and phys.mover_waits > 0
+    assert phys.mover_contacts == 0
+    for _ in range(60 * 2):  # the robot drives east into it: one contact
+        phys.step(0.1, 0.1)
     assert phys.mover_contacts == 1 and phys.collisions == 0
-    assert x < 1.75 - 0.3  # pushed west by the disc
-    assert math.hypot(mx - x, my - y) > robot.radius + 0.1 - 0.01  # not inside it
 
 
 def test_the_lidar_sees_a_disc_as_shapely_does():
@@ -86,13 +89,29 @@ def test_the_lidar_sees_a_disc_as_shapely_does():
     assert np.isfinite(got).sum() >= 4  # both discs were hit by some beams
 
 
+def test_the_robots_lidar_scans_the_movers_discs():
+    from apf_robot.robot.lidar import Lidar
+
+    world = parse_world(CORRIDOR + "[lidar]\nrange_noise = 0.0\n")
+    lidar = Lidar(world.lidar, build(world, 0.5), 0, 0)
+    # from x 0.75 m looking east (beam 0): the frame wall at x 4.0 m, or a disc at x 2.0 m
+    plain = lidar.sense(1.0, 0.75, 0.75, 0.0, False)
+    seen = lidar.sense(2.0, 0.75, 0.75, 0.0, False, [(2.0, 0.75, 0.25)])
+    assert plain is not None and seen is not None
+    assert math.isclose(plain.ranges[0], 4.0 - 0.75, abs_tol=1e-9)
+    assert math.isclose(seen.ranges[0], 2.0 - 0.25 - 0.75, abs_tol=1e-9)
+
+
 def test_a_robot_run_with_a_mover_records_its_contacts():
     from apf_robot.runs import run_robot
 
     # the disc sweeps the corridor against the robot, and the lidar is on
-    text = CORRIDOR + "[lidar]\n[[movers]]\nradius_m = 0.1\nspeed_mps = 0.2\n"
+    text = (
+        CORRIDOR
+        + "[continuous]\ntime_limit_s = 20\n[lidar]\n[[movers]]\nradius_m = 0.1\nspeed_mps = 0.2\n"
+    )
     world = parse_world(text + "path = [[3.75, 0.75], [0.75, 0.75]]\n")
-    doc = run_robot(world, trials=1, seed=0).to_dict()
+    doc = run_robot(world, trials=1, seed=0, max_steps=30).to_dict()
     assert doc["trials"][0]["mover_contacts"] >= 1
     plain = run_robot(parse_world(CORRIDOR), trials=1, seed=0).to_dict()
     assert "mover_contacts" not in plain["trials"][0] and plain["trials"][0]["outcome"] == "reached"

@@ -112,13 +112,16 @@ class Physics:
         self.clock = 0.0  # s: the space's own time, for the movers' paths
         self.movers: list = []  # (Mover, its kinematic body)
         self.mover_contacts = 0
+        self.mover_clock: list[float] = []  # s: each mover's time along its path
+        self.mover_waits = 0  # physics steps a mover waited for the robot (summed)
 
     def add_movers(self, movers) -> None:
         """Put ``movers`` (`apf_robot.maze.movers.Mover`) in the space as kinematic discs at
         their paths' first points. Each step moves them along their paths exactly (their
-        velocity set to reach the next position, which is then set), so the robot is pushed
-        by them and cannot push them. Each new robot-mover contact counts in
-        ``mover_contacts`` (not in ``collisions``, the walls')."""
+        velocity set to reach the next position), and the robot cannot push them; a mover
+        about to run into the robot waits (`_advance`), so contacts are the robot's. Each
+        new robot-mover contact counts in ``mover_contacts`` (not in ``collisions``, the
+        walls')."""
         for m in movers:
             body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
             body.position = m.position(self.clock)
@@ -127,6 +130,7 @@ class Physics:
             disc.friction = 0.0
             self.space.add(body, disc)
             self.movers.append((m, body))
+            self.mover_clock.append(self.clock)
         if movers:
 
             def touch(arbiter, space, data):
@@ -139,11 +143,21 @@ class Physics:
         return [(b.position.x, b.position.y, m.radius_m) for m, b in self.movers]
 
     def _advance(self, h: float) -> None:
-        """One pymunk step of ``h`` seconds, the movers driven along their paths."""
-        for m, b in self.movers:
-            b.position = m.position(self.clock)
-            nx, ny = m.position(self.clock + h)
+        """One pymunk step of ``h`` seconds, the movers driven along their paths. A mover
+        whose next position would overlap the robot's disc waits (its path's clock stops,
+        counted in ``mover_waits``): a kinematic body pushes with no force limit, and one
+        that squeezed the robot against a wall would crush it (the solver's speeds explode)."""
+        rx, ry = self.body.position
+        for i, (m, b) in enumerate(self.movers):
+            t = self.mover_clock[i]
+            nx, ny = m.position(t + h)
+            if math.hypot(nx - rx, ny - ry) < m.radius_m + self.robot.radius:
+                b.velocity = (0.0, 0.0)
+                self.mover_waits += 1
+                continue
+            b.position = m.position(t)
             b.velocity = ((nx - b.position.x) / h, (ny - b.position.y) / h)
+            self.mover_clock[i] = t + h
         self.space.step(h)
         self.clock += h
 

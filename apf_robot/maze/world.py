@@ -100,6 +100,8 @@ class World:
             as `apf_robot.maze.team.TeamRobot` (docs/teams.md); empty for one robot.
         events: the file's ``[[events]]`` (`apf_robot.maze.events.Event`), in file order;
             ``()`` for a world that never changes.
+        movers: the file's ``[[movers]]`` (`apf_robot.maze.movers.Mover`), discs moving on
+            the robot, in file order; ``()`` without them.
     """
 
     name: str

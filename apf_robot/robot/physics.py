@@ -32,7 +32,7 @@ import pymunk
 from apf_robot.params import RobotParams
 from apf_robot.robot.geometry import ContinuousWorld
 
-ROBOT, WALL, DOOR = 1, 2, 3
+ROBOT, WALL, DOOR, MOVER = 1, 2, 3, 4
 SLOP = 0.002  # m: the overlap pymunk leaves uncorrected (a resting contact's depth)
 TRAVEL = 0.003  # m: the farthest the disc moves in one substep of a split step
 SPLIT_ABOVE = 0.004  # m: a step is split when the disc would move farther (0.22 m/s: 3.7 mm)
@@ -59,17 +59,12 @@ class Physics:
         space.gravity = (0.0, 0.0)
         space.collision_slop = SLOP
         space.iterations = 20
-        for a, b in world.wall_segments():
-            seg = pymunk.Segment(space.static_body, a, b, 0.0)
-            seg.collision_type = WALL
-            seg.friction = 0.0
-            space.add(seg)
-        self.door_shapes = []
-        for a, b in world.door_segments():
-            seg = pymunk.Segment(space.static_body, a, b, 0.0)
-            seg.collision_type = DOOR
-            seg.friction = 0.0
-            self.door_shapes.append(seg)
+        # kept by their end points, so a change within the trial (`rebuild`) replaces only
+        # the segments it changes
+        self.wall_shapes = {ab: _segment(space, ab, WALL) for ab in world.wall_segments()}
+        space.add(*self.wall_shapes.values())
+        self.door_keys = world.door_segments()
+        self.door_shapes = [_segment(space, ab, DOOR) for ab in self.door_keys]
         space.add(*self.door_shapes)
         self.door_open = False
 
@@ -114,6 +109,82 @@ class Physics:
 
         for other in (WALL, DOOR):
             space.on_collision(ROBOT, other, begin=begin, pre_solve=pre_solve, separate=separate)
+        self.clock = 0.0  # s: the space's own time, for the movers' paths
+        self.movers: list = []  # (Mover, its kinematic body)
+        self.mover_contacts = 0
+        self.mover_clock: list[float] = []  # s: each mover's time along its path
+        self.mover_waits = 0  # physics steps a mover waited for the robot (summed)
+
+    def add_movers(self, movers) -> None:
+        """Put ``movers`` (`apf_robot.maze.movers.Mover`) in the space as kinematic discs at
+        their paths' first points. Each step moves them along their paths exactly (their
+        velocity set to reach the next position), and the robot cannot push them; a mover
+        about to run into the robot waits (`_advance`), so contacts are the robot's. Each
+        new robot-mover contact counts in ``mover_contacts`` (not in ``collisions``, the
+        walls')."""
+        for m in movers:
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            body.position = m.position(self.clock)
+            disc = pymunk.Circle(body, m.radius_m)
+            disc.collision_type = MOVER
+            disc.friction = 0.0
+            self.space.add(body, disc)
+            self.movers.append((m, body))
+            self.mover_clock.append(self.clock)
+        if movers:
+
+            def touch(arbiter, space, data):
+                self.mover_contacts += 1
+
+            self.space.on_collision(ROBOT, MOVER, begin=touch)
+
+    def mover_discs(self) -> list[tuple[float, float, float]]:
+        """``(x, y, radius)`` of every mover now (m)."""
+        return [(b.position.x, b.position.y, m.radius_m) for m, b in self.movers]
+
+    def _advance(self, h: float) -> None:
+        """One pymunk step of ``h`` seconds, the movers driven along their paths. A mover
+        whose next position would overlap the robot's disc waits (its path's clock stops,
+        counted in ``mover_waits``): a kinematic body pushes with no force limit, and one
+        that squeezed the robot against a wall would crush it (the solver's speeds explode)."""
+        rx, ry = self.body.position
+        for i, (m, b) in enumerate(self.movers):
+            t = self.mover_clock[i]
+            nx, ny = m.position(t + h)
+            if math.hypot(nx - rx, ny - ry) < m.radius_m + self.robot.radius:
+                b.velocity = (0.0, 0.0)
+                self.mover_waits += 1
+                continue
+            b.position = m.position(t)
+            b.velocity = ((nx - b.position.x) / h, (ny - b.position.y) / h)
+            self.mover_clock[i] = t + h
+        self.space.step(h)
+        self.clock += h
+
+    def rebuild(self, world: ContinuousWorld) -> None:
+        """Make the static shapes those of ``world`` (an ``at_time_s`` event within a
+        trial, `apf_robot.robot.changing.change_now`): the wall segments only ``world`` has
+        are added, those it lacks removed, the others kept (so a contact with them goes on,
+        not counted again); the door's likewise, but kept out of the space while the door is
+        open. A removed segment the robot touches ends its contact (pymunk's ``separate``);
+        an added one it touches counts as a new contact at the next step."""
+        new = world.wall_segments()
+        gone = [ab for ab in self.wall_shapes if ab not in set(new)]
+        if gone:
+            self.space.remove(*(self.wall_shapes.pop(ab) for ab in gone))
+        added = [ab for ab in new if ab not in self.wall_shapes]
+        for ab in added:
+            self.wall_shapes[ab] = _segment(self.space, ab, WALL)
+        if added:
+            self.space.add(*(self.wall_shapes[ab] for ab in added))
+        keys = world.door_segments()
+        if keys != self.door_keys:
+            if not self.door_open and self.door_shapes:
+                self.space.remove(*self.door_shapes)
+            self.door_keys = keys
+            self.door_shapes = [_segment(self.space, ab, DOOR) for ab in keys]
+            if not self.door_open and self.door_shapes:
+                self.space.add(*self.door_shapes)
 
     def open_door(self) -> None:
         if not self.door_open and self.door_shapes:
@@ -149,7 +220,7 @@ class Physics:
             control.angular_velocity = omega
             vx, vy = body.velocity
             if max(math.hypot(vx, vy), abs(v)) * dt <= self.split_above:  # the usual case
-                self.space.step(dt)
+                self._advance(dt)
                 continue
             # equal substeps sized from the speed now; should the solver speed the disc up
             # beyond what they resolve, it is slowed back (counted)
@@ -160,7 +231,7 @@ class Physics:
             h = dt / n
             limit = travel / h
             for _ in range(n):
-                self.space.step(h)
+                self._advance(h)
                 vx, vy = body.velocity
                 if vx * vx + vy * vy > limit * limit:
                     self._clip(limit)
@@ -173,6 +244,14 @@ class Physics:
         if speed > top:
             self.body.velocity = (vx * top / speed, vy * top / speed)
             self.speed_clips += 1
+
+
+def _segment(space: pymunk.Space, ab: tuple, kind: int) -> pymunk.Segment:
+    """A static segment of collision type ``kind`` (not yet added to ``space``)."""
+    seg = pymunk.Segment(space.static_body, ab[0], ab[1], 0.0)
+    seg.collision_type = kind
+    seg.friction = 0.0
+    return seg
 
 
 def drive(left: float, right: float, robot: RobotParams) -> tuple[float, float]:

@@ -49,6 +49,11 @@ def check_robot_events(world: World) -> None:
     elif world.table("estimator").measurement == "lidar":
         why = 'events with the lidar localisation ([estimator] measurement = "lidar") are '
         why += "not applied by robot runs yet"
+    elif world.occupancy is not None and any(e.change.kind != DOOR for e in world.events):
+        # the robot drives in the map's own polygons: a block or free changes the planning
+        # cells only, and the physics and the lidar would never see it
+        why = "block and free events on an occupancy map change its planning cells, not the "
+        why += "polygons the robot drives in, so robot runs do not apply them yet"
     if why is not None:
         raise WorldError(f"{world.source}: {why}; run the world on the grid (run --mode grid)")
 

@@ -47,7 +47,7 @@ from apf_robot.gym.minigrid_mdp import (
 )
 from apf_robot.gym.minigrid_mdp import env_name as _env_name
 from apf_robot.maze.world import DOOR, FREE, GOAL, KEY, START, WALL, World
-from apf_robot.outcomes import FAILED, REACHED, STEP_LIMIT
+from apf_robot.outcomes import FAILED, REACHED, STEP_LIMIT, converged_trial
 from apf_robot.params import TRIAL_STEPS
 
 # MiniGrid's action numbers (minigrid.core.actions.Actions) and directions (0 = +x, 1 = +y)
@@ -455,7 +455,6 @@ def minigrid_table(
 
     from apf_robot.grid.baselines import run_lrta_star, run_q_learning
     from apf_robot.maze.model import maze_model, maze_space
-    from apf_robot.outcomes import converged_trial
     from apf_robot.runs import run_grid
 
     if actions == "minigrid":
@@ -510,25 +509,32 @@ def minigrid_table(
             replay_env = gymnasium.make(env_id)
             replay_env.reset(seed=seed)
             rep = minigrid_replay(replay_env, list(zip(r.tolist(), c.tolist(), strict=True)))
-            rows.append(
-                {
-                    "env": env_id,
-                    "seed": int(seed),
-                    "learner": learner,
-                    "success": rep.success,
-                    "reward": round(rep.reward, 4),
-                    "env_steps": rep.env_steps,
-                    "outcome": rep.outcome,
-                    "trials_to_settle": converged_trial(res.steps[0], res.reached[0], optimal),
-                    "learning_env_steps": learning_env_steps(layout, space, res.paths[0]),
-                    "failed_trials": int(res.failed[0].sum()) if res.failed is not None else 0,
-                    "optimal_moves": optimal,
-                }
-            )
+            learned = learning_env_steps(layout, space, res.paths[0])
+            rows.append(_table_row(env_id, seed, learner, rep, res, optimal, learned))
     return {
         "env": env_id, "seeds": [int(s) for s in seeds], "trials": trials, "rows": rows,
         "actions": "cells",
     }  # fmt: skip
+
+
+def _table_row(
+    env_id: str, seed: int, learner: str, rep: Any, res: Any, optimal: Any, learned: int
+) -> dict[str, Any]:
+    """One row of a MiniGrid table: a learner's last path replayed in MiniGrid (``rep``),
+    its batch result ``res`` (one simulation) and the MiniGrid actions it took learning."""
+    return {
+        "env": env_id,
+        "seed": int(seed),
+        "learner": learner,
+        "success": rep.success,
+        "reward": round(rep.reward, 4),
+        "env_steps": rep.env_steps,
+        "outcome": rep.outcome,
+        "trials_to_settle": converged_trial(res.steps[0], res.reached[0], optimal),
+        "learning_env_steps": learned,
+        "failed_trials": int(res.failed[0].sum()) if res.failed is not None else 0,
+        "optimal_moves": optimal,
+    }
 
 
 def table_markdown(doc: dict[str, Any]) -> str:
@@ -643,7 +649,6 @@ def minigrid_actions_to_optimum(
     """
     import gymnasium
 
-    from apf_robot.outcomes import converged_trial
     from apf_robot.runs import run_grid
 
     check_env_id(env_id)
@@ -716,7 +721,6 @@ def minigrid_actions_table(
     import gymnasium
 
     from apf_robot.grid.baselines import run_q_learning
-    from apf_robot.outcomes import converged_trial
     from apf_robot.runs import run_grid
 
     check_env_id(env_id)
@@ -742,22 +746,9 @@ def minigrid_actions_table(
             fresh = gymnasium.make(env_id)
             fresh.reset(seed=seed)
             rep = replay_states(fresh, model, np.asarray(res.paths[0][-1]).tolist())
-            rows.append(
-                {
-                    "env": env_id,
-                    "seed": int(seed),
-                    "learner": learner,
-                    "success": rep.success,
-                    "reward": round(rep.reward, 4),
-                    "env_steps": rep.env_steps,
-                    "outcome": rep.outcome,
-                    "trials_to_settle": converged_trial(res.steps[0], res.reached[0], optimal),
-                    "learning_env_steps": int(np.asarray(res.steps[0]).sum()),
-                    "failed_trials": int(res.failed[0].sum()) if res.failed is not None else 0,
-                    "optimal_moves": optimal,
-                    "states": model.n_states,
-                }
-            )
+            learned = int(np.asarray(res.steps[0]).sum())  # one decision, one MiniGrid action
+            row = _table_row(env_id, seed, learner, rep, res, optimal, learned)
+            rows.append({**row, "states": model.n_states})
     return {
         "env": env_id, "seeds": [int(s) for s in seeds], "trials": trials, "rows": rows,
         "actions": "minigrid",

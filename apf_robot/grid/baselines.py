@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -418,6 +419,76 @@ def dstar_tables(model: TabularModel) -> DStarTables:
     )
 
 
+def dstar_memory(
+    model: TabularModel, t: DStarTables, start_known: np.ndarray, simulations: int
+) -> tuple[np.ndarray, ...]:
+    """What D* Lite learns, one row per simulation, before its first decision: the known
+    cells ``(simulations, rows, cols)`` (from ``start_known``), the believed moves and their
+    costs (the truth where the target cell is known, the free-space guess elsewhere), g and
+    rhs (infinite) with the two key rows, the heap and each state's place in it (-1: queued
+    nowhere), and the search's meta row ``[queue size, k_m, s_last, started]``."""
+    rows, cols = start_known.shape
+    n, n_a = model.n_states, model.n_actions
+    known = np.array(np.broadcast_to(start_known, (simulations, rows, cols)), order="C")
+    on_map = t.target_cell >= 0
+    believed_known = ~on_map | start_known.reshape(-1)[np.where(on_map, t.target_cell, 0)]
+    cnxt = np.where(believed_known, t.true_next, t.free_next)
+    ccost = np.where(believed_known, t.true_cost, t.free_cost)
+    values = np.zeros((simulations, 4 * n))
+    values[:, : 2 * n] = np.inf
+    places = np.zeros((simulations, 2 * n), dtype=np.int64)
+    places[:, n:] = -1
+    return (
+        known,
+        np.array(np.broadcast_to(cnxt, (simulations, n * n_a)), order="C"),
+        np.array(np.broadcast_to(ccost, (simulations, n * n_a)), order="C"),
+        values,
+        places,
+        np.zeros((simulations, 4), dtype=np.int64),
+    )
+
+
+def dstar_arguments(
+    model: TabularModel,
+    t: DStarTables,
+    opaque: np.ndarray,
+    radius: int,
+    limits: np.ndarray,
+    memory: tuple[np.ndarray, ...],
+) -> tuple[Any, ...]:
+    """The ``dstar_many`` kernel's arguments before the streams: ``model``'s tables ``t``,
+    the truth the agent senses (``opaque``, within ``radius`` cells), the trials' step
+    ``limits`` and D* Lite's ``memory`` (`dstar_memory`, kept across calls in place), with
+    fresh scratch rows."""
+    known, cnxt, ccost, values, places, meta = memory
+    simulations = known.shape[0]
+    return (
+        t.true_next,
+        t.true_cost,
+        t.pred_ptr,
+        t.pred_move,
+        t.cell_ptr,
+        t.cell_move,
+        model.ends,
+        t.goals,
+        t.row,
+        t.col,
+        opaque,
+        radius,
+        model.n_actions,
+        int(model.start),
+        limits,
+        values,
+        places,
+        cnxt,
+        ccost,
+        known,
+        np.zeros((simulations, found_size(radius, t.opaque.shape)), dtype=np.int64),
+        np.zeros((simulations, int(np.diff(t.pred_ptr).max()) + 1), dtype=np.int64),
+        meta,
+    )
+
+
 @E.takes_engine
 def run_dstar_lite(
     model: TabularModel,
@@ -472,43 +543,10 @@ def run_dstar_lite(
     start_known = np.ones((rows, cols), dtype=bool) if unknown is None else unknown.known
     opaque = t.opaque if unknown is None else np.ascontiguousarray(unknown.opaque)
     radius = 1 if unknown is None else int(unknown.radius)
-    known = np.array(np.broadcast_to(start_known, (simulations, rows, cols)), order="C")
-    on_map = t.target_cell >= 0
-    believed_known = ~on_map | start_known.reshape(-1)[np.where(on_map, t.target_cell, 0)]
-    cnxt = np.where(believed_known, t.true_next, t.free_next)
-    ccost = np.where(believed_known, t.true_cost, t.free_cost)
+    memory = dstar_memory(model, t, start_known, simulations)
+    known = memory[0]
     limits = step_limits(trials, max_steps, test_step_limit)
-    # rows of g, rhs (infinite at first) and the two key rows, then of the heap and each
-    # state's place in it (-1: queued nowhere); one row per simulation
-    values = np.zeros((simulations, 4 * n))
-    values[:, : 2 * n] = np.inf
-    places = np.zeros((simulations, 2 * n), dtype=np.int64)
-    places[:, n:] = -1
-    before = (
-        t.true_next,
-        t.true_cost,
-        t.pred_ptr,
-        t.pred_move,
-        t.cell_ptr,
-        t.cell_move,
-        model.ends,
-        t.goals,
-        t.row,
-        t.col,
-        opaque,
-        radius,
-        n_a,
-        int(model.start),
-        limits,
-        values,
-        places,
-        np.array(np.broadcast_to(cnxt, (simulations, n * n_a)), order="C"),
-        np.array(np.broadcast_to(ccost, (simulations, n * n_a)), order="C"),
-        known,
-        np.zeros((simulations, found_size(radius, t.opaque.shape)), dtype=np.int64),
-        np.zeros((simulations, int(np.diff(t.pred_ptr).max()) + 1), dtype=np.int64),
-        np.zeros((simulations, 4), dtype=np.int64),
-    )
+    before = dstar_arguments(model, t, opaque, radius, limits, memory)
     rngs = seeding.streams(seed, simulations, seeding.DSTAR_LITE)
     return run_batch(
         model,

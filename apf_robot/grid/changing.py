@@ -406,29 +406,17 @@ def run_changing_dstar(
     Returns:
         ``(result, phases)``, as `run_changing`.
     """
-    from apf_robot.grid.baselines import dstar_tables
+    from apf_robot.grid.baselines import dstar_arguments, dstar_memory, dstar_tables
     from apf_robot.grid.runner import Tables, run_batch, step_limits
-    from apf_robot.grid.sensing import found_size
 
     first = maze_model(world)
     start = unknown_run(world, first)
     rows, cols = start.known.shape
-    n, n_a = first.n_states, first.n_actions
     radius = int(start.radius)
-    known = np.array(np.broadcast_to(start.known, (simulations, rows, cols)), order="C")
     t0 = dstar_tables(first)
-    on_map = t0.target_cell >= 0
-    believed_known = ~on_map | start.known.reshape(-1)[np.where(on_map, t0.target_cell, 0)]
     # what D* Lite learns, kept across phases: the believed moves, g, rhs, keys, the queue
-    cnxt = np.array(np.broadcast_to(np.where(believed_known, t0.true_next, t0.free_next),
-                                    (simulations, n * n_a)), order="C")  # fmt: skip
-    ccost = np.array(np.broadcast_to(np.where(believed_known, t0.true_cost, t0.free_cost),
-                                     (simulations, n * n_a)), order="C")  # fmt: skip
-    values = np.zeros((simulations, 4 * n))
-    values[:, : 2 * n] = np.inf
-    places = np.zeros((simulations, 2 * n), dtype=np.int64)
-    places[:, n:] = -1
-    meta = np.zeros((simulations, 4), dtype=np.int64)
+    memory = dstar_memory(first, t0, start.known, simulations)
+    known = memory[0]
 
     def run_phase(ph: Phase, rngs: list[Continued], events: tuple[Event, ...]) -> BatchResult:
         model = ph.model
@@ -439,14 +427,7 @@ def run_changing_dstar(
                         known[:, r + dr, c + dc] = False
         t = dstar_tables(model) if ph.first_trial > 1 or events else t0
         limits = step_limits(ph.trials, max_steps)
-        before = (
-            t.true_next, t.true_cost, t.pred_ptr, t.pred_move, t.cell_ptr, t.cell_move,
-            model.ends, t.goals, t.row, t.col, opaque_cells(ph.world), radius, n_a,
-            int(model.start), limits, values, places, cnxt, ccost, known,
-            np.zeros((simulations, found_size(radius, t.opaque.shape)), dtype=np.int64),
-            np.zeros((simulations, int(np.diff(t.pred_ptr).max()) + 1), dtype=np.int64),
-            meta,
-        )  # fmt: skip
+        before = dstar_arguments(model, t, opaque_cells(ph.world), radius, limits, memory)
         return run_batch(
             model,
             Tables("dstar_many", before),

@@ -52,8 +52,9 @@ def with_overrides(world: World, overrides: dict[str, Any], allowed: tuple[str, 
     """
     if not overrides:
         return world
-    out = world.with_params(**by_table(overrides, allowed))
-    idle = sorted(k for k in overrides if k != "map" and P.key_table().get(k) == "knowledge")
+    grouped = by_table(overrides, allowed)
+    out = world.with_params(**grouped)
+    idle = sorted(k for k in grouped.get("knowledge", {}) if k != "map")
     if idle and out.table("knowledge").map == "known":
         raise ArgumentError(
             f"{', '.join(idle)}: only a map the agent does not know is sensed, and "

@@ -841,10 +841,9 @@ def compare(
     with_noise(world, noise)  # a bad level is refused before the grid runs
     if world.table("estimator").kind == "particle":  # so is a likelihood field too large
         from apf_robot.budget import check_likelihood_field
-        from apf_robot.robot.geometry import world_size
         from apf_robot.robot.particle import field_shape
 
-        size = world_size(world, world.param("continuous", "cell_size"))
+        size = world.size_m(world.param("continuous", "cell_size"))
         check_likelihood_field(str(world.source or world.name), *field_shape(size))
     model = model or maze_model(world)
     start = world_field(world, model) if field is None else field

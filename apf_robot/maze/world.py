@@ -124,6 +124,14 @@ class World:
     def shape(self) -> tuple[int, int]:
         return self.cells.shape
 
+    def size_m(self, cell_size: float) -> tuple[float, float]:
+        """``(width, height)`` in metres of the world driven with cells of ``cell_size``
+        metres: an occupancy map's own extent, else the grid's columns and rows."""
+        if self.occupancy is not None:
+            return self.occupancy.size
+        rows, cols = self.shape
+        return cols * cell_size, rows * cell_size
+
     @property
     def has_key(self) -> bool:
         return self.key is not None
@@ -478,11 +486,7 @@ def _with_movers(world: World, data: dict[str, Any]) -> World:
         )
     from apf_robot.maze.movers import parse_movers
 
-    if world.occupancy is not None:
-        size = world.occupancy.size
-    else:
-        cell = world.table("continuous").cell_size
-        size = (world.shape[1] * cell, world.shape[0] * cell)
+    size = world.size_m(world.table("continuous").cell_size)
     return dataclasses.replace(world, movers=parse_movers(world.source, data[MOVERS], size))
 
 

@@ -86,15 +86,6 @@ def _segments(geom: shapely.Geometry) -> list[Segment]:
     return out
 
 
-def world_size(world: World, cell_size: float) -> tuple[float, float]:
-    """``(width, height)`` in metres of ``world``'s continuous world with cells of
-    ``cell_size`` metres (an occupancy map's own extent), without building its geometry."""
-    if world.occupancy is not None:
-        return world.occupancy.size
-    rows, cols = world.shape
-    return cols * cell_size, rows * cell_size
-
-
 def build(world: World, cell_size: float) -> ContinuousWorld:
     """The continuous world of ``world`` with square cells of ``cell_size`` metres.
 
@@ -104,7 +95,7 @@ def build(world: World, cell_size: float) -> ContinuousWorld:
     frame = Frame(cell_size)
     if world.occupancy is not None:
         return _from_map(world, frame)
-    w, h = world_size(world, cell_size)
+    w, h = world.size_m(cell_size)
     outside = shapely.box(-cell_size, -cell_size, w + cell_size, h + cell_size).difference(
         shapely.box(0, 0, w, h)
     )
@@ -127,7 +118,7 @@ def build(world: World, cell_size: float) -> ContinuousWorld:
 def _from_map(world: World, frame: Frame) -> ContinuousWorld:
     occ = world.occupancy
     assert occ is not None
-    w, h = world_size(world, frame.cell_size)
+    w, h = world.size_m(frame.cell_size)
     pad = max(frame.cell_size, 1.0)
     outside = shapely.box(-pad, -pad, w + pad, h + pad).difference(shapely.box(0, 0, w, h))
 

@@ -115,3 +115,14 @@ def test_a_robot_run_with_a_mover_records_its_contacts():
     assert doc["trials"][0]["mover_contacts"] >= 1
     plain = run_robot(parse_world(CORRIDOR), trials=1, seed=0).to_dict()
     assert "mover_contacts" not in plain["trials"][0] and plain["trials"][0]["outcome"] == "reached"
+
+
+def test_movers_in_a_team_are_refused_before_any_entry_is_read():
+    """A team runs without moving obstacles: the file is refused in one line, before its
+    entries are read (the mover here is bad too, and the combination is what is said)."""
+    mover = "[[movers]]\nradius_m = 0.0\nspeed_mps = 0.2\npath = [[1.0, 0.75], [2.0, 0.75]]\n"
+    robot = "[[robots]]\nstart = [1, 2]\ngoal = [1, 6]\n"
+    for text in (CORRIDOR + mover + robot, CORRIDOR + robot + mover):
+        with pytest.raises(WorldError, match=r"\[\[robots\]\] and \[\[movers\]\] together") as e:
+            parse_world(text)
+        assert "\n" not in str(e.value)

@@ -357,6 +357,7 @@ def parse_world(
             hint = suggest(key, valid, listed)
             raise WorldError(f"{source}: unknown top-level key {cut(key, 40)}; {hint}")
 
+    _not_together(source, data)
     if OCCUPANCY in data:
         return _with_robots(data, _occupancy_world(data, source, default_name, folder))
     if "map" not in data:
@@ -393,21 +394,29 @@ def parse_world(
     return _with_movers(_with_events(_with_robots(data, world), data), data)
 
 
-def _not_both(source: str, data: dict[str, Any]) -> None:
-    # a team runs in lockstep on one version of the world, and the phases between events
-    # run one robot: together, one of the two would be ignored
-    if ROBOTS in data and EVENTS in data:
-        raise WorldError(
-            f"{source}: [[robots]] and [[events]] together are not built yet (a team runs "
-            "in a world that does not change); remove one of them"
-        )
+# entries not built to work together, with why: one of the two would be ignored (a team
+# runs in lockstep on one version of the world, the phases between events and the movers
+# run one robot)
+NOT_TOGETHER = (
+    (ROBOTS, EVENTS, "a team runs in a world that does not change"),
+    (ROBOTS, MOVERS, "a team runs without moving obstacles"),
+)
+
+
+def _not_together(source: str, data: dict[str, Any]) -> None:
+    """Refuse, before any entry is read, a file with entries that do not work together."""
+    for a, b, why in NOT_TOGETHER:
+        if a in data and b in data:
+            raise WorldError(
+                f"{source}: [[{a}]] and [[{b}]] together are not built yet ({why}); "
+                "remove one of them"
+            )
 
 
 def _with_robots(data: dict[str, Any], world: World) -> World:
     """``world`` with the file's ``[[robots]]`` entries (none: the world itself)."""
     if ROBOTS not in data:
         return world
-    _not_both(world.source, data)
     from dataclasses import replace
 
     from apf_robot.maze.team import parse_robots
@@ -467,7 +476,6 @@ def _with_events(world: World, data: dict[str, Any]) -> World:
     it; itself when there are none."""
     if EVENTS not in data:
         return world
-    _not_both(world.source, data)
     from apf_robot.maze.events import parse_events
 
     events = parse_events(world.source, data[EVENTS], world)
@@ -479,11 +487,6 @@ def _with_movers(world: World, data: dict[str, Any]) -> World:
     its extent in metres; itself when there are none."""
     if MOVERS not in data:
         return world
-    if ROBOTS in data:
-        raise WorldError(
-            f"{world.source}: [[robots]] and [[movers]] together are not built yet (a team "
-            "runs without moving obstacles); remove one of them"
-        )
     from apf_robot.maze.movers import parse_movers
 
     size = world.size_m(world.table("continuous").cell_size)

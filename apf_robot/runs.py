@@ -25,7 +25,7 @@ from apf_robot.files.fields import read_field, world_identity
 from apf_robot.files.results import header
 from apf_robot.grid.belief import believed_field, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
-from apf_robot.maze.events import refuse_events
+from apf_robot.maze.events import single_static
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World, load_world
@@ -836,8 +836,7 @@ def compare(
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
-    single_robot(world, "compare")
-    refuse_events(world, "compare")  # its robot would run the world as if it never changed
+    single_static(world, "compare")  # its robot would run the world as if it never changed
     with_noise(world, noise)  # a bad level is refused before the grid runs
     if world.table("estimator").kind == "particle":  # so is a likelihood field too large
         from apf_robot.budget import check_likelihood_field

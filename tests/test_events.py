@@ -504,3 +504,20 @@ def test_the_summary_says_the_optimum_is_the_changed_worlds(capsys):
     assert f"  trial 1         {before} steps (reached)" in text
     assert main(["run", "u_trap", "--trials", "2"]) == 0  # no events: the plain line
     assert "(after the last event)" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["compare", "study"])
+def test_a_command_that_refuses_events_writes_nothing(tmp_path, capsys, command):
+    """compare refused a world with events only after its recorder had opened: a 100 KB
+    recording was left behind an exit 2. Refused before any output now."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "worlds" / "changing" / "two_routes.toml"
+    outputs = (
+        ["--record", str(tmp_path / "x.rrd"), "--out", str(tmp_path / "x.json")]
+        if command == "compare"
+        else ["--out-dir", str(tmp_path / "study")]
+    )
+    assert main([command, str(path), "--trials", "2", *outputs]) == 2
+    assert "does not apply [[events]] yet" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == []

@@ -29,7 +29,7 @@ from apf_robot.files.results import (
 )
 from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
 from apf_robot.grid.table1 import table1
-from apf_robot.maze.events import refuse_events
+from apf_robot.maze.events import single_static
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
@@ -263,7 +263,7 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     check_outputs(args, "out", "record", inputs={"the world file": input_file(args.world)})
     world = override(load_world(args.world), map=args.map)
-    single_robot(world, "compare")
+    single_static(world, "compare")  # before the recorder opens its file
     if args.lidar:
         world = with_lidar(world)
     check_map_outputs(args, world, "out", "record")
@@ -297,8 +297,7 @@ def cmd_compare(args) -> int:
 def cmd_table1(args) -> int:
     check_outputs(args, "out", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
-    single_robot(world, "table1")
-    refuse_events(world, "table1")
+    single_static(world, "table1")
     check_map_outputs(args, world, "out")
     check_world(world, args.simulations, args.trials + 1)
     model, field, optimal = prepare(world)
@@ -416,8 +415,7 @@ def cmd_study(args) -> int:
             {"the world file": input_file(args.world)},
         )
     world = override(load_world(args.world), map=args.map)
-    single_robot(world, "study")
-    refuse_events(world, "study")
+    single_static(world, "study")
     if args.lidar:
         world = with_lidar(world)
     if out is not None:
@@ -476,8 +474,7 @@ def cmd_baselines(args) -> int:
             "pip install 'apf-robot[figures]'"
         )
     world = override(load_world(args.world), map=args.map)
-    single_robot(world, "baselines")
-    refuse_events(world, "baselines")
+    single_static(world, "baselines")
     check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
     unknown = believed = None

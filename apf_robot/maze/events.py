@@ -356,6 +356,16 @@ def refuse_events(world: Any, what: str) -> None:
         )
 
 
+def single_static(world: Any, what: str) -> None:
+    """Refuse, in one line, a world that ``what`` (a command that runs one robot in a world
+    that never changes: compare, study, baselines, table1) would run wrongly: a team
+    (`apf_robot.maze.team.single_robot`), events or movers (`refuse_events`)."""
+    from apf_robot.maze.team import single_robot
+
+    single_robot(world, what)
+    refuse_events(world, what)
+
+
 def refuse_movers(world: Any, what: str) -> None:
     """Refuse a world with ``[[movers]]`` where they are not modelled (everywhere but the
     robot: `apf_robot.maze.movers`), rather than run it as if nothing moved.

@@ -288,6 +288,27 @@ class GridRun:
 
 
 @E.takes_engine
+def refuse_for_mode(world: World, mode: str) -> None:
+    """Refuse, in one line and before any work, what a run of ``mode`` (``"grid"`` or
+    ``"continuous"``) does not model yet: movers on the grid; a team, and the events a robot
+    run does not apply (`apf_robot.robot.changing.check_robot_events`), on the robot. The
+    runs call it, and ``run`` before it opens an output.
+
+    Raises:
+        WorldError: the world holds what ``mode`` does not model.
+    """
+    if mode == "grid":
+        from apf_robot.maze.events import refuse_movers
+
+        refuse_movers(world, "a grid run")  # moving discs exist on the robot only
+        return
+    single_robot(world, "the robot (continuous mode)")
+    if world.events:
+        from apf_robot.robot.changing import check_robot_events
+
+        check_robot_events(world)
+
+
 def run_grid(
     world_or_model: World | TabularModel | str | Path,
     *,
@@ -370,6 +391,7 @@ def run_grid(
     else:
         world = world_or_model if isinstance(world_or_model, World) else load_world(world_or_model)
         world = with_overrides(world, overrides, GRID_TABLES)
+        refuse_for_mode(world, "grid")
         fp, pp = world.table("field"), world.table("planner")
         if model is None:
             check_world(world, simulations, trials)
@@ -397,10 +419,6 @@ def run_grid(
         def default() -> np.ndarray:
             return believed_field(of, memory)
 
-    if world is not None and world.movers:  # moving discs exist on the robot only
-        from apf_robot.maze.events import refuse_movers
-
-        refuse_movers(world, "a grid run")
     if world is not None and world.robots:  # a team (docs/teams.md)
         from apf_robot.grid.team import team_run
 
@@ -637,12 +655,8 @@ def run_robot(
     if engine != "auto":  # "numba" where it cannot run is refused before any work
         E.start(engine, "run_robot")
     world = world if isinstance(world, World) else load_world(world)
-    single_robot(world, "the robot (continuous mode)")
     world = with_overrides(world, overrides, GRID_TABLES + ROBOT_TABLES)
-    if world.events:  # the ones a robot run does not apply yet are refused before any work
-        from apf_robot.robot.changing import check_robot_events
-
-        check_robot_events(world)
+    refuse_for_mode(world, "continuous")
     if known is not None and not is_unknown(world):
         raise ArgumentError(
             "known: is the memory of a world the agent does not know; give map='unknown' "

@@ -521,3 +521,16 @@ def test_a_command_that_refuses_events_writes_nothing(tmp_path, capsys, command)
     assert main([command, str(path), "--trials", "2", *outputs]) == 2
     assert "does not apply [[events]] yet" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.rglob("*")) == []
+
+
+def test_a_robot_run_refuses_its_events_before_it_writes_anything(tmp_path, capsys):
+    """Events on a map the robot does not know are refused by robot runs; the CLI opened
+    the recording first and left it behind the exit 2."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "worlds" / "changing" / "two_routes.toml"
+    out = ["--record", str(tmp_path / "x.rrd"), "--out", str(tmp_path / "x.json")]
+    args = ["run", str(path), "--mode", "continuous", "--map", "unknown", "--trials", "1"]
+    assert main([*args, *out]) == 2
+    assert "does not know" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

@@ -126,3 +126,19 @@ def test_movers_in_a_team_are_refused_before_any_entry_is_read():
         with pytest.raises(WorldError, match=r"\[\[robots\]\] and \[\[movers\]\] together") as e:
             parse_world(text)
         assert "\n" not in str(e.value)
+
+
+def test_a_grid_run_refuses_movers_before_it_writes_anything(tmp_path, capsys):
+    """The refusal came inside run_grid, after the CLI had opened the recording: exit 2 with
+    a recording left behind. Refused before any output now."""
+    from apf_robot.cli import main
+
+    world = tmp_path / "w.toml"
+    world.write_text(
+        CORRIDOR
+        + "[[movers]]\nradius_m = 0.1\nspeed_mps = 0.2\npath = [[1.0, 0.75], [2.0, 0.75]]\n"
+    )
+    out = ["--record", str(tmp_path / "x.rrd"), "--out", str(tmp_path / "x.json")]
+    assert main(["run", str(world), "--trials", "1", *out]) == 2
+    assert "does not model [[movers]]" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.toml"]

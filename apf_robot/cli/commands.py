@@ -43,6 +43,7 @@ from apf_robot.runs import (
     grid_parameters,
     knowledge_parameters,
     prepare,
+    refuse_for_mode,
     run_grid,
     run_robot,
     with_noise,
@@ -200,6 +201,7 @@ def cmd_run(args) -> int:
     )
     if args.lidar:
         world = with_lidar(world)
+    refuse_for_mode(world, args.mode)  # before any output is opened
     unknown = is_unknown(world)
     check_map_outputs(args, world, "out", "save_field", "record")
     check_world(world, 1, args.trials)  # before the field file: an over-budget run never reads it

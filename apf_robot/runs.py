@@ -287,7 +287,6 @@ class GridRun:
         return doc
 
 
-@E.takes_engine
 def refuse_for_mode(world: World, mode: str) -> None:
     """Refuse, in one line and before any work, what a run of ``mode`` (``"grid"`` or
     ``"continuous"``) does not model yet: movers on the grid; a team, and the events a robot
@@ -309,6 +308,7 @@ def refuse_for_mode(world: World, mode: str) -> None:
         check_robot_events(world)
 
 
+@E.takes_engine
 def run_grid(
     world_or_model: World | TabularModel | str | Path,
     *,

@@ -21,7 +21,17 @@ the process's CPU time over the same trials, which leaves out the time other pro
 held the cores (on the shared 2-core VM of docs/speed.md it swung as much as the wall
 clock all the same).
 
-    python scripts/bench_continuous.py [--trials 3] [--repeat 3]
+The 0.85 of issue 24 is judged on pairs, not on the rows' best figures: on a shared VM one
+row's best-of-3 swings by a third (the noiseless robot measured twice, the table's ``none
+again`` row, came out at 0.72 of itself). ``--pairs N`` runs, for each pose-noise level, N
+adjacent pairs (the noiseless robot and that level, the same seed and trials, in ABBA order
+from pair to pair so a drift of the machine's speed cancels), and takes each pair's ratio;
+the figure is the median over the pairs, with its range. An A/A pair (the noiseless robot
+against itself) runs the same way: its median is the benchmark's own resolution, and the
+verdict says "not resolved" when the A/A median is further from 1 than a level is from 0.85
+(the machine was too noisy for the figure to mean anything).
+
+    python scripts/bench_continuous.py [--trials 3] [--repeat 3] [--pairs 15]
 """
 
 from __future__ import annotations
@@ -46,7 +56,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=3, help="robot trials per repeat")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--pairs", type=int, default=15, help="A/B pairs per pose-noise level")
     a = ap.parse_args()
+    if a.trials < 1 or a.repeat < 1 or a.pairs < 0:
+        ap.error("--trials and --repeat take 1 or more, --pairs 0 or more")
     world = load_world("key_door")
     model = maze_model(world)
     field = potential(model)
@@ -70,7 +83,7 @@ def main() -> int:
     for what, start, trials in (("learning", field, a.trials), ("transfer", learned, 10)):
         # every level, interleaved within a repeat: a change of the machine's load (other
         # processes on its cores) then falls on all levels alike
-        levels = (*NOISE_LEVELS, "lidar medium", "lidar high")
+        levels = (*NOISE_LEVELS, "none again", "lidar medium", "lidar high")
         for seed in range(a.repeat):
             shift = seed % len(levels)
             for level in levels[shift:] + levels[:shift]:
@@ -82,7 +95,7 @@ def main() -> int:
                     max_steps=10000,
                     seed=seed,
                     model=model,
-                    noise=NOISE_LEVELS[level.split()[-1]],
+                    noise=NOISE_LEVELS["none" if level == "none again" else level.split()[-1]],
                 )
                 key = (what, level)
                 rates[key] = max(rates.get(key, 0.0), run.real_time_factor)
@@ -106,18 +119,9 @@ def main() -> int:
         + ("met" if rates[("learning", "none")] >= 200 else "NOT met")
     )
     print("floor for medium noise:         1000x -> " + ("met" if medium >= 1000 else "NOT met"))
-    worst = min(
-        r / rates[(w, "none")]
-        for (w, level), r in rates.items()
-        if level != "none" and not level.startswith("lidar")
-    )
-    print(
-        f"every noise level at 0.85 of the noiseless robot or more (issue 24): worst {worst:.2f}"
-        + (" -> met" if worst >= 0.85 else " -> NOT met")
-    )
     # the same ratios in process CPU time, which leaves out the time other processes held
     # the cores (the wall clock counts it); alike on a quiet machine
-    pose = [(w, lv) for (w, lv) in cpu if lv != "none" and not lv.startswith("lidar")]
+    pose = [(w, lv) for (w, lv) in cpu if lv not in ("none", "none again") and "lidar" not in lv]
     print(
         "the same in CPU time (simulated s per CPU s, vs noiseless): "
         + ", ".join(f"{w} {lv} {cpu[(w, lv)] / cpu[(w, 'none')]:.2f}" for w, lv in pose)
@@ -125,7 +129,58 @@ def main() -> int:
     )
     lid = min(rates[(w, "lidar medium")] for w in ("learning", "transfer"))
     print("floor for lidar, medium noise:   500x -> " + ("met" if lid >= 500 else "NOT met"))
+    if a.pairs > 0:
+        paired(world, model, field, learned, a.pairs, a.trials)
     return 0
+
+
+def paired(world, model, field, learned, pairs: int, trials: int) -> None:
+    """Issue 24's 0.85, on adjacent pairs: per level, the median over ``pairs`` pairs (each
+    on its own seed, learning and driving) of that level's real-time factor over the
+    noiseless robot's in the same pair."""
+
+    def rate(level: str, start, n: int, seed: int) -> float:
+        gc.collect()
+        run = run_continuous(
+            world,
+            start,
+            trials=n,
+            max_steps=10000,
+            seed=seed,
+            model=model,
+            noise=NOISE_LEVELS[level],
+        )
+        return run.real_time_factor
+
+    print(
+        f"pairs: {pairs} seeds per level, each the noiseless robot and the level ({trials} "
+        "learning trial(s) from the initial field, and 10 driving the learned one), in ABBA "
+        "order; the median ratio and its range over the pairs"
+    )
+    medians: dict[str, float] = {}
+    for level in ("none", *[lv for lv in NOISE_LEVELS if lv != "none"]):  # "none": A/A
+        ratios = []
+        for k in range(pairs):
+            for start, n in ((field, trials), (learned, 10)):
+                first = rate("none" if k % 2 == 0 else level, start, n, k)
+                second = rate(level if k % 2 == 0 else "none", start, n, k)
+                ratios.append(second / first if k % 2 == 0 else first / second)
+        ratios.sort()
+        medians[level] = med = ratios[len(ratios) // 2]
+        name = "none (A/A)" if level == "none" else level
+        print(f"  {name:<11} median {med:.2f}  range {ratios[0]:.2f}-{ratios[-1]:.2f}")
+    aa = abs(medians.pop("none") - 1.0)
+    worst = min(medians.values())
+    if worst - aa >= 0.85:
+        verdict = "met"
+    elif worst + aa < 0.85:
+        verdict = "NOT met"
+    else:
+        verdict = f"not resolved (the A/A median is {aa:.2f} from 1)"
+    print(
+        "every noise level at 0.85 of the noiseless robot or more (issue 24), paired: "
+        f"worst median {worst:.2f} -> {verdict}"
+    )
 
 
 if __name__ == "__main__":

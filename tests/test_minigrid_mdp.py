@@ -375,3 +375,16 @@ def test_a_refused_seed_is_one_row_of_the_table(monkeypatch):
     assert summary_markdown([doc]).count("\n") == 1  # the header alone: no learner row
     with pytest.raises(MinigridError, match="leave map out"):
         minigrid_table("MiniGrid-DoorKey-5x5-v0", [0], trials=2, actions="minigrid", map="unknown")
+
+
+def test_the_minigrid_command_exits_2_when_every_seed_is_refused(monkeypatch, tmp_path, capsys):
+    from apf_robot import params as P
+    from apf_robot.cli import main
+
+    monkeypatch.setattr(P, "MINIGRID_STATES", 50)  # DoorKey-5x5 seed 0 has 61 states
+    out = tmp_path / "t.json"
+    argv = ["minigrid", "MiniGrid-DoorKey-5x5-v0", "--seeds", "0", "--trials", "2"]
+    assert main([*argv, "--actions", "minigrid", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "every seed was refused; seed 0: " in err and "more than 50 reachable states" in err
+    assert "\n" not in err and not out.exists()  # one line, nothing written

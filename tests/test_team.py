@@ -113,6 +113,7 @@ def _with(entry: str) -> str:
         ("[robots]\nstart = [2, 2]", "array of tables"),
         ("[team]\nmemory = 'both'", r'\[team\] memory must be one of "private", "shared"'),
         ("[team]\norca = 'yes'", r'\[team\] orca must be one of "off", "on"'),
+        ("[team]\nmemory = 'private'", r"\[team\] sets how a team runs, but .* no \[\[robots\]\]"),
     ],
 )
 def test_a_bad_robot_entry_is_refused_in_one_line(entry, words):

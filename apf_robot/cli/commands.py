@@ -594,6 +594,11 @@ def cmd_minigrid(args) -> int:
         args.env_id, args.seeds, trials=args.trials, max_steps=args.max_steps, map=args.map,
         actions=args.actions,
     )  # fmt: skip
+    refused = [r for r in doc["rows"] if "refused" in r]
+    if refused and len(refused) == len(doc["rows"]):  # nothing ran: no table of refusals
+        raise UsageError(
+            f"minigrid: every seed was refused; seed {refused[0]['seed']}: {refused[0]['refused']}"
+        )
     if args.out:
         write_json(args.out, doc)
     say(

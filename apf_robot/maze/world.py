@@ -416,6 +416,11 @@ def _not_together(source: str, data: dict[str, Any]) -> None:
 def _with_robots(data: dict[str, Any], world: World) -> World:
     """``world`` with the file's ``[[robots]]`` entries (none: the world itself)."""
     if ROBOTS not in data:
+        if "team" in data:  # it would change nothing: say so rather than ignore it
+            raise WorldError(
+                f"{world.source}: [team] sets how a team runs, but the file has no "
+                "[[robots]] entries; add [[robots]] (docs/teams.md) or remove [team]"
+            )
         return world
     from dataclasses import replace
 

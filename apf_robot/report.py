@@ -132,6 +132,15 @@ def team_lines(doc: dict) -> list[str]:
         f"  team contacts   {sum(t['robot_contacts'] for t in team)} robot-robot; deadlocks "
         f"{sum(t['deadlocks'] for t in team)}, "
         f"{sum(t['unresolved_deadlocks'] for t in team)} unresolved",
+        *(
+            [  # the robot team: its time and its discs' wall contacts
+                f"  team time       makespan trial 1 {team[0]['makespan_s']:.1f} s, trial {n} "
+                f"{team[-1]['makespan_s']:.1f} s; {sum(t['wall_contacts'] for t in team)} "
+                f"wall contact(s); {doc['real_time_factor']:.0f}x real time"
+            ]
+            if "makespan_s" in team[0]
+            else []
+        ),
     ]
 
 

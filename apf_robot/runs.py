@@ -27,7 +27,6 @@ from apf_robot.grid.belief import believed_field, border, is_unknown, unknown_ru
 from apf_robot.grid.runner import BatchResult, run_waterflow
 from apf_robot.maze.events import single_static
 from apf_robot.maze.model import maze_model
-from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World, load_world
 from apf_robot.messages import cut, cut_path
 from apf_robot.method.field import potential
@@ -289,7 +288,8 @@ class GridRun:
 
 def refuse_for_mode(world: World, mode: str) -> None:
     """Refuse, in one line and before any work, what a run of ``mode`` (``"grid"`` or
-    ``"continuous"``) does not model yet: movers on the grid; a team, and the events a robot
+    ``"continuous"``) does not model yet: movers on the grid; on the robot, what a team does
+    not model (`apf_robot.robot.team_run.refuse_robot_team`), and the events a robot
     run does not apply (`apf_robot.robot.changing.check_robot_events`), on the robot. The
     runs call it, and ``run`` before it opens an output.
 
@@ -301,7 +301,10 @@ def refuse_for_mode(world: World, mode: str) -> None:
 
         refuse_movers(world, "a grid run")  # moving discs exist on the robot only
         return
-    single_robot(world, "the robot (continuous mode)")
+    if world.robots:  # a team drives at noise none, on true poses (robot/team_run.py)
+        from apf_robot.robot.team_run import refuse_robot_team
+
+        refuse_robot_team(world)
     if world.events:
         from apf_robot.robot.changing import check_robot_events
 
@@ -343,7 +346,8 @@ def run_grid(
         field: the starting potential ``(n_states,)``, float64 or `Potentials`, or a field
             file's path (read against the world's cells); by default the model's own (eqs.
             5-7).
-        record_paths: keep every trial's state sequence (``result.recorded_paths()``).
+        record_paths: keep every trial's state sequence (``result.recorded_paths()``); in a
+            world with ``[[robots]]``, every robot's positions (``team.positions``).
         progress: called with the number of trials just finished (for a progress bar).
         observer: told of each decision (a `Recorder`, say); one simulation only.
         model: the world's [`maze_model`][apf_robot.maze.model.maze_model], when the caller
@@ -422,11 +426,10 @@ def run_grid(
     if world is not None and world.robots:  # a team (docs/teams.md)
         from apf_robot.grid.team import team_run
 
-        refused = {"field": field is not None, "observer": observer is not None,
-                 "record_paths": record_paths}  # fmt: skip
+        refused = {"field": field is not None, "observer": observer is not None}
         result, team = team_run(
             world, model, trials=trials, simulations=simulations, seed=seed,
-            max_steps=max_steps, given=refused, progress=progress,
+            max_steps=max_steps, given=refused, progress=progress, record=record_paths,
         )  # fmt: skip
         parameters = grid_parameters(world, fp, pp, max_steps)
         parameters["load_field"] = None
@@ -633,7 +636,9 @@ def run_robot(
 
     Returns:
         The [`RobotRun`][apf_robot.runs.RobotRun]; its ``to_dict()`` is ``run --mode
-        continuous --out``'s document.
+        continuous --out``'s document. A world with ``[[robots]]`` gives a
+        `apf_robot.robot.team_run.TeamRobotRun` instead (docs/teams.md): its ``to_dict()``
+        adds ``robots`` and ``team``; ``record_poses`` keeps every robot's poses.
 
     Raises:
         InputError: a bad argument, before any work: a bad world file or noise level
@@ -666,6 +671,21 @@ def run_robot(
     if model is None:
         check_world(world)
         model = maze_model(world)
+    if world.robots:  # a team (docs/teams.md)
+        from apf_robot.robot.team_run import run_robot_team
+
+        parameters = grid_parameters(world, world.table("field"), world.table("planner"), max_steps)
+        parameters.update(robot_parameters(world))
+        parameters["noise_level"] = level
+        parameters["load_field"] = None
+        given = {"field": field is not None, "observer": observer is not None,
+                 "known": known is not None, "simulation": simulation != 0,
+                 "noise_seed": noise_seed is not None}  # fmt: skip
+        return run_robot_team(  # type: ignore[return-value]
+            world, trials=trials, seed=seed, max_steps=max_steps, parameters=parameters,
+            optimal_steps=model.optimal_steps, given=given, record_poses=record_poses,
+            progress=progress,
+        )  # fmt: skip
     if is_unknown(world) and isinstance(field, str | Path):  # read once, with its map
         field, remembered = read_field(
             field, world.name, model.grid_space, world_identity(world.cells)

@@ -345,27 +345,41 @@ def test_potentials_beyond_float64_are_shown_by_their_logarithm():
 # map is a map with both; the lidar world adds [lidar] and the particle filter on its scans)
 LIDAR_TABLES = '\n[lidar]\nbeams = 360\n[estimator]\nkind = "particle"\nmeasurement = "lidar"\n'
 RUNS = {
-    "grid": (["run", "key_door", "--trials", "2"], "grid", {"", "cells", "door", "key"}),
+    "grid": (["run", "key_door", "--trials", "2"], "grid", {"", "single", "cells", "door", "key"}),
     "lidar": (
         ["run", "LIDAR", "--mode", "continuous", "--trials", "1"],
         "continuous",
-        {"", "cells", "door", "key", "lidar", "particle", "estimate"},
+        {"", "single", "cells", "door", "key", "lidar", "particle", "estimate"},
     ),
-    "compare": (["compare", "u_trap", "--trials", "1"], "continuous", {"", "cells", "compare"}),
+    "compare": (
+        ["compare", "u_trap", "--trials", "1"],
+        "continuous",
+        {"", "single", "cells", "compare"},
+    ),
     "map": (
         ["run", "worlds/maps/office.toml", "--trials", "1"],
         "grid",
-        {"", "map", "door", "key"},
+        {"", "single", "map", "door", "key"},
     ),
     "mapping": (  # the robot maps an unknown room with its lidar
         ["run", "UNKNOWN", "--mode", "continuous", "--trials", "1"],
         "continuous",
-        {"", "cells", "lidar", "particle", "estimate", "unknown", "mapping"},
+        {"", "single", "cells", "lidar", "particle", "estimate", "unknown", "mapping"},
     ),
     "unknown": (
         ["run", "key_door", "--trials", "2", "--map", "unknown"],
         "grid",
-        {"", "cells", "door", "key", "unknown"},
+        {"", "single", "cells", "door", "key", "unknown"},
+    ),
+    "team_grid": (  # a team: one subtree per robot (docs/teams.md)
+        ["run", "worlds/teams/corridor_swap.toml", "--trials", "1"],
+        "grid",
+        {"", "cells", "team"},
+    ),
+    "team_robot": (
+        ["run", "worlds/teams/corridor_swap.toml", "--mode", "continuous", "--trials", "1"],
+        "continuous",
+        {"", "cells", "team"},
     ),
 }
 UNKNOWN_ROOM = (
@@ -376,10 +390,13 @@ UNKNOWN_ROOM = (
 
 def entities_of(path):
     """Entity path (no leading ``/``) -> (timelines, archetypes, logged as static), as
-    rerun reads the file back; rerun's own ``/__properties`` and ``log_time`` left out."""
+    rerun reads the file back, a robot's subtree as listed (``world/robots/{robot}/...``);
+    rerun's own ``/__properties`` and ``log_time`` left out."""
+    from apf_robot.files.entities import template_of
+
     found: dict = {}
     for chunk in RrdReader(str(path)).stream():
-        name = str(chunk.entity_path).removeprefix("/")
+        name = template_of(str(chunk.entity_path).removeprefix("/"))
         if name.startswith("__"):
             continue
         times = set(chunk.timeline_names) - {"log_time"}

@@ -201,7 +201,8 @@ def cmd_run(args) -> int:
     )
     if args.lidar:
         world = with_lidar(world)
-    refuse_for_mode(world, args.mode)  # before any output is opened
+    # before any output is opened (with --noise applied: a robot team refuses noise)
+    refuse_for_mode(with_noise(world, args.noise)[0] if robot else world, args.mode)
     unknown = is_unknown(world)
     check_map_outputs(args, world, "out", "save_field", "record")
     check_world(world, 1, args.trials)  # before the field file: an over-budget run never reads it
@@ -215,8 +216,8 @@ def cmd_run(args) -> int:
                 f"--load-field {cut_path(args.load_field)}: remembers a map learned with --map "
                 "unknown (field format 3); add --map unknown, or learn the field on the known map"
             )
-    if world.robots and (args.load_field or args.record):
-        raise UsageError("--load-field and --record do not take a world with [[robots]] yet")
+    if world.robots and args.load_field:
+        raise UsageError("--load-field does not take a world with [[robots]] yet")
     model, start, _ = prepare(world, start)  # the field file is read once, here
     desc = f"{world.name} (robot)" if robot else world.name
     with (
@@ -229,18 +230,24 @@ def cmd_run(args) -> int:
             max_steps=args.max_steps,
             field=None if world.robots else start,  # a team builds each robot's own
             progress=bar.update,
-            observer=rec,
+            observer=None if world.robots else rec,  # a team is recorded once it has run
             model=model,
         )
         if unknown:
             kw["known"] = known
+        if world.robots and rec is not None:
+            kw["record_poses" if robot else "record_paths"] = True
         run = run_robot(world, noise=args.noise, **kw) if robot else run_grid(world, **kw)
+        if world.robots and rec is not None:
+            from apf_robot.files.team_recording import record_team
+
+            record_team(rec, run)
     doc = run.to_dict()
     with output_set():  # the results and the field: both or neither
         if args.out:
             write_json(args.out, doc)
         if args.save_field:
-            learned = run.potentials if isinstance(run, RobotRun) else run.result.learned()[0]
+            learned = run.result.learned()[0] if isinstance(run, GridRun) else run.potentials
             memory = None
             if isinstance(run, GridRun) and run.result.known is not None:
                 memory = run.result.known[0]  # what was sensed is memory, as the field is
@@ -249,7 +256,7 @@ def cmd_run(args) -> int:
             save_field(args.save_field, world.name, space, learned, identity, memory)
     if not args.quiet:
         say(report.run_summary(doc))
-        if robot:
+        if robot and not world.robots:  # a team's lines are in the summary
             say(report.robot_events(doc))
             say(report.robot_speed(doc))
         for label, path in (

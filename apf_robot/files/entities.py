@@ -38,6 +38,9 @@ WHEN = {
     "compare": "`compare`: the grid run beside the robot's",
     "unknown": '`[knowledge] map = "unknown"` (`--map unknown`)',
     "mapping": '`[knowledge] map = "unknown"` and a `[lidar]` table',
+    "single": "one robot (a world without `[[robots]]`)",
+    "team": "a world with `[[robots]]` (docs/teams.md)",
+    "team_lidar": "a world with `[[robots]]` and a `[lidar]` table",
 }
 
 
@@ -124,7 +127,7 @@ AGENT = Entity(
     ("Points2D",),
     ("step", "sim_time"),
     BOTH,
-    "",
+    "single",
     "the agent's cell centre (grid, on `step`) or the robot's true position (continuous, on "
     "`sim_time`, decimated to the runner's `pose_period_s`: 5 Hz by default)",
 )
@@ -133,7 +136,7 @@ HEADING = Entity(
     ("Arrows2D",),
     ("sim_time",),
     (CONTINUOUS,),
-    "",
+    "single",
     "the robot's heading, an arrow, with each recorded pose",
 )
 WAYPOINT = Entity(
@@ -141,7 +144,7 @@ WAYPOINT = Entity(
     ("Points2D",),
     _EVERY,
     (CONTINUOUS,),
-    "",
+    "single",
     "the state the planner chose, at the time of its decision",
 )
 DISCOVERED = Entity(
@@ -160,7 +163,7 @@ TRAJECTORY = Entity(
     ("LineStrips2D",),
     _EVERY,
     BOTH,
-    "",
+    "single",
     "the trial's path, one line strip logged at the trial's end",
 )
 ESTIMATE = Entity(
@@ -261,7 +264,7 @@ EVENTS = Entity(
 )
 
 
-def _per_trial(name: str, what: str, runs: tuple[str, ...] = BOTH, when: str = "") -> Entity:
+def _per_trial(name: str, what: str, runs: tuple[str, ...] = BOTH, when: str = "single") -> Entity:
     return Entity(f"stats/{name}", ("Scalars",), _EVERY, runs, when, what)
 
 
@@ -282,6 +285,57 @@ ROBOT_SERIES = tuple(  # derived from the trial's record: a field added there is
 COMPARE_SERIES = tuple(
     _per_trial(f"grid/{name}", f"the grid run's {name} per trial", (CONTINUOUS,), "compare")
     for name in ("steps", "collisions")
+)
+
+# a team (docs/teams.md): one subtree per robot, ``{robot}`` its name as a rerun path part
+ROBOT = "{robot}"
+ROBOT_START = Entity(
+    f"world/robots/{ROBOT}/start",
+    ("Boxes2D",),
+    (),
+    BOTH,
+    "team",
+    "each robot's start cell, in its colour, labelled with its name (`{robot}` is the "
+    "robot's name, escaped as a rerun path part: `robot\\ 2`)",
+    static=True,
+)
+ROBOT_GOAL = Entity(
+    f"world/robots/{ROBOT}/goal",
+    ("Boxes2D",),
+    (),
+    BOTH,
+    "team",
+    "each robot's goal cell, an outline in its colour",
+    static=True,
+)
+ROBOT_POSITION = Entity(
+    f"world/robots/{ROBOT}/position",
+    ("Points2D",),
+    ("trial", "step", "sim_time"),
+    BOTH,
+    "team",
+    "each robot's cell centre at every lockstep step (grid, on `step`: the team's steps "
+    "across the run) or its true position (robot, on `sim_time`, every `pose_period_s`); "
+    "its colour (one of 16 fixed ones, by the robot's place in the team), radius and name "
+    "are logged once, static; after a robot has reached its goal it is shown there",
+    static=True,
+)
+ROBOT_TRAJECTORY = Entity(
+    f"world/robots/{ROBOT}/trajectory",
+    ("LineStrips2D",),
+    ("trial", "step", "sim_time"),
+    BOTH,
+    "team",
+    "each robot's path in the trial, one line strip in its colour, logged at the trial's end",
+    static=True,
+)
+TEAM_SERIES = tuple(
+    _per_trial(f"team/{name}", what, BOTH, "team")
+    for name, what in (
+        ("makespan", "the team's makespan: lockstep steps (grid) or seconds (robot)"),
+        ("robot_contacts", "the trial's robot-robot contacts"),
+        ("deadlocks", "the trial's deadlocks"),
+    )
 )
 
 ENTITIES: tuple[Entity, ...] = (
@@ -310,6 +364,11 @@ ENTITIES: tuple[Entity, ...] = (
     *GRID_SERIES,
     *ROBOT_SERIES,
     *COMPARE_SERIES,
+    ROBOT_START,
+    ROBOT_GOAL,
+    ROBOT_POSITION,
+    ROBOT_TRAJECTORY,
+    *TEAM_SERIES,
 )
 
 _STATS = {e.path.removeprefix("stats/"): e for e in ENTITIES if e.path.startswith("stats/")}
@@ -332,6 +391,23 @@ def stats_entity(name: str) -> Entity:
         return _STATS[name]
     except KeyError:
         raise KeyError(f"stats/{name} is not listed in apf_robot.files.entities") from None
+
+
+_ROBOT_PART = re.compile(r"^world/robots/(?:[^/\\]|\\.)+/")
+
+
+def template_of(path: str) -> str:
+    """The listed path (`ENTITIES`) of a logged one: a robot's subtree
+    ``world/robots/NAME/...`` (NAME escaped as rerun escapes a path part) as
+    ``world/robots/{robot}/...``; any other path as it is.
+
+    Args:
+        path: A logged entity path, without the leading ``/``.
+
+    Returns:
+        The path as `ENTITIES` lists it.
+    """
+    return _ROBOT_PART.sub(f"world/robots/{ROBOT}/", path)
 
 
 def _cell(items: tuple[str, ...]) -> str:

@@ -552,6 +552,7 @@ def team_run(
     max_steps: int,
     given: dict[str, Any],
     progress: Any = None,
+    record: bool = False,
 ) -> tuple[Any, TeamTrials]:
     """A team's run as `apf_robot.runs.run_grid` returns it: the map's own robot's
     batch (its trials are the document's ``trials``) and the `TeamTrials`.
@@ -566,6 +567,7 @@ def team_run(
         given: the run's other arguments that a team does not take, by name, when given
             (a field, an observer, recorded paths, known cells).
         progress: called with 1 after each trial, or None.
+        record: keep every trial's positions (`TeamTrials.positions`, for a recording).
 
     Raises:
         InputError: ``simulations`` above 1, or an argument a team run does not take.
@@ -582,7 +584,9 @@ def team_run(
             raise InputError(
                 f"{world.source}: a world with [[robots]] does not take {name} yet; leave it out"
             )
-    team = run_team_grid(world, trials=trials, max_steps=max_steps, seed=seed, progress=progress)
+    team = run_team_grid(
+        world, trials=trials, max_steps=max_steps, seed=seed, progress=progress, record=record
+    )
     pots = team.potentials(0)
     result = BatchResult(
         team.steps[:1].copy(),

@@ -25,7 +25,8 @@ estimators, the recovery ladder.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -59,6 +60,13 @@ class TeamRobotTrials:
         robot_contacts: ``(trials,)`` new contacts between two discs (pymunk's).
         wall_contacts: ``(robots, trials)`` new contacts of each disc with a wall or the door.
         orca_changes: ``(trials,)`` robot-ticks whose command ORCA changed (0 when off).
+        pose_times: with ``record_poses=True``, per trial ``(k,)``: the seconds into the
+            trial of each kept pose (every ``ContinuousParams.pose_period_s``, from 0).
+        poses: with ``record_poses=True``, per trial ``(k, robots, 3)``: each robot's true
+            ``(x, y, heading)`` (m, rad) at those times; NaN once it has left the world (on
+            its goal). The tick a robot arrives on its goal is kept too, so its last pose
+            is on its goal; when no pose is due then, that row holds the arriving robots'
+            poses alone (NaN for the others).
     """
 
     counts: TeamTrials
@@ -67,6 +75,8 @@ class TeamRobotTrials:
     robot_contacts: np.ndarray
     wall_contacts: np.ndarray
     orca_changes: np.ndarray
+    pose_times: list[np.ndarray] = field(default_factory=list, repr=False)
+    poses: list[np.ndarray] = field(default_factory=list, repr=False)
 
 
 class _Space:
@@ -144,6 +154,9 @@ def run_team_robot(
     seed: int,
     learned: TeamTrials | None = None,
     time_limit_s: float | None = None,
+    max_steps: int | None = None,
+    record_poses: bool = False,
+    progress: Callable[[int], None] | None = None,
 ) -> TeamRobotTrials:
     """Every robot of ``world`` on the continuous robot, ``trials`` trials, memory kept.
 
@@ -154,6 +167,10 @@ def run_team_robot(
         learned: a grid team run of this world to start from (its learned fields), or None
             for the world's own fields.
         time_limit_s: simulated seconds per trial (``[continuous] time_limit_s`` when None).
+        max_steps: a trial also ends once one robot has made this many decisions (as the
+            grid team's trial ends after ``max_steps`` lockstep steps); None: no such limit.
+        record_poses: keep each robot's poses (`TeamRobotTrials.poses`).
+        progress: called with 1 after each trial, or None.
 
     Returns:
         The `TeamRobotTrials`.
@@ -198,14 +215,52 @@ def run_team_robot(
     gens = seeding.streams(seed, n, seeding.PLANNER)
     cw = build(world, cont.cell_size)
     orca = None if pyrvo is None else Orca(pyrvo, robot, cont.physics_dt * cont.control_substeps)
+    steps_limit = math.inf if max_steps is None else int(max_steps)
     for t in range(trials):
-        _trial(team, cw, robot, ctl, cont, out, t, limit, v, patience, gens, orca)
+        trace = _Trace(cont.pose_period_s) if record_poses else None
+        _trial(team, cw, robot, ctl, cont, out, t, limit, v, patience, gens, orca, trace,
+               steps_limit)  # fmt: skip
+        if trace is not None:
+            out.pose_times.append(np.array(trace.times))
+            out.poses.append(np.array(trace.poses).reshape(len(trace.times), n, 3))
+        if progress is not None:
+            progress(1)
     return out
 
 
+class _Trace:
+    """A trial's kept poses: every ``period`` s of the trial's clock, from 0."""
+
+    def __init__(self, period: float):
+        self.period = period
+        self.next = 0.0
+        self.times: list[float] = []
+        self.poses: list[list[tuple[float, float, float]]] = []
+
+    def keep(
+        self, time_s: float, space: _Space, bots: list[_Robot], left: tuple[int, ...] = ()
+    ) -> None:
+        """The poses now if one is due; and the pose of each robot that ``left`` the world
+        this tick (its last, on its goal), alone in its row when no pose is due."""
+        due = time_s + 1e-9 >= self.next
+        if not due and not left:
+            return
+        if due:
+            self.next += self.period
+        self.times.append(time_s)
+        nan = (math.nan, math.nan, math.nan)
+        self.poses.append(
+            [
+                (b.position.x, b.position.y, b.angle) if (bot.active and due) or i in left else nan
+                for i, (b, bot) in enumerate(zip(space.bodies, bots, strict=True))
+            ]
+        )
+
+
 def _trial(
-    team, cw, robot, ctl, cont, out: TeamRobotTrials, t, limit, v, patience, gens, orca
-) -> None:
+    team, cw, robot, ctl, cont, out: TeamRobotTrials, t, limit, v, patience, gens, orca,
+    trace: _Trace | None = None, steps_limit: float = math.inf,
+) -> None:  # fmt: skip
     frame = cw.frame
     n = len(team.robots)
     bots = [_Robot(r.start) for r in team.robots]
@@ -219,7 +274,9 @@ def _trial(
     period = dt * sub
     time_s = 0.0
     counts = out.counts
-    while time_s < limit and any(b.active for b in bots):
+    if trace is not None:
+        trace.keep(time_s, space, bots)
+    while time_s < limit and any(b.active for b in bots) and counts.steps[:, t].max() < steps_limit:
         wanted: list[tuple[int, float, float]] = []  # (robot, v, omega) of the followers
         for i, b in enumerate(bots):
             if not b.active:
@@ -245,6 +302,7 @@ def _trial(
         for _ in range(sub):
             space.space.step(dt)
         time_s += period
+        arrived: list[int] = []
         for i, b in enumerate(bots):
             prev = transit[i]
             if not b.active or prev is None:
@@ -262,6 +320,9 @@ def _trial(
                 if not b.active:
                     out.time_s[i, t] = time_s
                     space.leave(i)
+                    arrived.append(i)
+        if trace is not None:
+            trace.keep(time_s, space, bots, tuple(arrived))
     for i, b in enumerate(bots):
         if b.active:
             out.time_s[i, t] = time_s

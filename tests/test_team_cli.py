@@ -1,0 +1,73 @@
+"""``apf-robot run`` on a team world in both modes (issue 26 item 4, docs/teams.md): the
+team's summary, the document's ``robots`` and ``team``, and what the robot team refuses."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from apf_robot import runs
+from apf_robot.cli import main
+from apf_robot.errors import InputError
+from apf_robot.maze.world import load_world
+
+SWAP = str(Path(__file__).resolve().parent.parent / "worlds" / "teams" / "corridor_swap.toml")
+
+
+def test_run_continuous_on_a_team_writes_robots_and_team(tmp_path, capsys):
+    out = tmp_path / "team.json"
+    argv = ["run", SWAP, "--mode", "continuous", "--trials", "1", "--out", str(out)]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "(continuous, seed 0, robot 1 of 2): 1 trials" in text
+    assert "  team            2 robots; all reached their goals in 1 of 1 trials" in text
+    assert "  team time       makespan trial 1 " in text
+    doc = json.loads(out.read_text())
+    assert doc["mode"] == "continuous"
+    assert [(r["name"], r["start"], r["goal"]) for r in doc["robots"]] == [
+        ("robot 1", [2, 1], [2, 11]),
+        ("robot 2", [2, 11], [2, 1]),
+    ]
+    assert doc["robots"][0]["trials"] == doc["trials"]  # the map's own robot's
+    (team,) = doc["team"]
+    assert team["all_reached"] and team["robot_contacts"] == 0
+    times = [r["trials"][0]["sim_time_s"] for r in doc["robots"]]
+    assert team["makespan_s"] == pytest.approx(max(times), abs=1e-3)
+    # each robot drives 10 cells of 0.5 m (counted on the map) at no more than max_speed
+    world = load_world(SWAP)
+    fewest = 10 * world.param("continuous", "cell_size") / world.param("robot", "max_speed")
+    assert min(times) >= fewest
+    assert all(r["trials"][0]["outcome"] == "reached" for r in doc["robots"])
+
+
+def test_run_grid_on_a_team_records_and_writes_robots_and_team(tmp_path, capsys):
+    out, rrd = tmp_path / "team.json", tmp_path / "team.rrd"
+    pytest.importorskip("rerun")
+    argv = ["run", SWAP, "--trials", "2", "--out", str(out), "--record", str(rrd), "--quiet"]
+    assert main(argv) == 0
+    doc = json.loads(out.read_text())
+    assert len(doc["robots"]) == 2 and len(doc["team"]) == 2
+    assert rrd.stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    "extra, args, words",
+    [
+        ("", ["--noise", "low"], "the robot team has no noise yet"),
+        ("[noise]\nwheel_bias = 0.01\n", [], "the robot team has no noise yet ([noise] wheel_bias"),
+        ('[estimator]\nkind = "constant_gain"\n', [], "the robot team has no pose estimator yet"),
+        ("[recovery]\nafter_s = 5.0\n", [], "the robot team has no recovery ladder yet"),
+    ],
+)
+def test_the_robot_team_refuses_what_it_does_not_model(tmp_path, capsys, extra, args, words):
+    world = tmp_path / "team.toml"
+    world.write_text(Path(SWAP).read_text() + "\n" + extra)
+    out, rrd = tmp_path / "x.json", tmp_path / "x.rrd"
+    argv = ["run", str(world), "--mode", "continuous", "--trials", "1", *args]
+    assert main([*argv, "--out", str(out), "--record", str(rrd)]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert words in err and "\n" not in err and captured.out == ""
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["team.toml"]  # nothing written
+    with pytest.raises(InputError, match="robot team has no"):
+        runs.run_robot(str(world), trials=1, noise=args[1] if args else None)

@@ -300,6 +300,10 @@ def refuse_for_mode(world: World, mode: str) -> None:
         from apf_robot.maze.events import refuse_movers
 
         refuse_movers(world, "a grid run")  # moving discs exist on the robot only
+        if world.robots:
+            from apf_robot.grid.team import refuse_grid_team
+
+            refuse_grid_team(world)
         return
     if world.robots:  # a team drives at noise none, on true poses (robot/team_run.py)
         from apf_robot.robot.team_run import refuse_robot_team

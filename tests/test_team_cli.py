@@ -71,3 +71,12 @@ def test_the_robot_team_refuses_what_it_does_not_model(tmp_path, capsys, extra, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["team.toml"]  # nothing written
     with pytest.raises(InputError, match="robot team has no"):
         runs.run_robot(str(world), trials=1, noise=args[1] if args else None)
+
+
+def test_a_team_on_an_unknown_map_is_refused_before_the_recording_opens(tmp_path, capsys):
+    pytest.importorskip("rerun")
+    out, rrd = tmp_path / "x.json", tmp_path / "x.rrd"
+    argv = ["run", SWAP, "--map", "unknown", "--trials", "1", "--out", str(out)]
+    assert main([*argv, "--record", str(rrd)]) == 2
+    assert 'map = "unknown" is not supported' in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

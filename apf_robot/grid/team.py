@@ -219,6 +219,23 @@ class _Team:
         return (rest // self.space.cols, rest % self.space.cols)
 
 
+def refuse_grid_team(world: World) -> None:
+    """Refuse, in one line and before any work, a team world the grid team does not run:
+    an unknown map, lava (`apf_robot.runs.refuse_for_mode` calls it before ``run`` opens
+    an output).
+
+    Raises:
+        InputError: naming the file and the fix.
+    """
+    if world.param("knowledge", "map") != "known":
+        raise InputError(
+            f'{world.source}: [[robots]] with [knowledge] map = "unknown" is not supported; '
+            "use a known map"
+        )
+    if world.lava:
+        raise InputError(f"{world.source}: [[robots]] on a world with lava is not supported")
+
+
 def run_team_grid(
     world: World,
     *,
@@ -249,13 +266,7 @@ def run_team_grid(
         InputError: a world the team runner does not take (an unknown map, lava).
         PotentialError: a raised potential past float64.
     """
-    if world.param("knowledge", "map") != "known":
-        raise InputError(
-            f'{world.source}: [[robots]] with [knowledge] map = "unknown" is not supported; '
-            "use a known map"
-        )
-    if world.lava:
-        raise InputError(f"{world.source}: [[robots]] on a world with lava is not supported")
+    refuse_grid_team(world)
     v = float(world.param("planner", "fill_speed") if fill_speed is None else fill_speed)
     v = P.argument("planner", "fill_speed", v)
     robots = team_of(world)

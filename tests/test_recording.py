@@ -381,6 +381,11 @@ RUNS = {
         "continuous",
         {"", "cells", "team"},
     ),
+    "team_lidar": (  # the team's lidars see the walls and the other robots
+        ["run", "TEAM_LIDAR", "--mode", "continuous", "--trials", "1"],
+        "continuous",
+        {"", "cells", "team", "team_lidar"},
+    ),
 }
 UNKNOWN_ROOM = (
     'name = "unknown_room"\nmap = """\n##########\n#S.......#\n#...##...#\n#...##..G#\n'
@@ -416,12 +421,15 @@ def recorded(tmp_path_factory):
     lidar.write_text((root / "worlds" / "key_door.toml").read_text() + LIDAR_TABLES)
     unknown = tmp / "unknown_room.toml"
     unknown.write_text(UNKNOWN_ROOM)
+    team_lidar = tmp / "corridor_swap_lidar.toml"
+    team_lidar.write_text((root / "worlds/teams/corridor_swap.toml").read_text() + "\n[lidar]\n")
     out = {}
     rr.set_strict_mode(True)
     try:
         for name, (argv, _, _) in RUNS.items():
             argv = [str(lidar) if a == "LIDAR" else a for a in argv]
             argv = [str(unknown) if a == "UNKNOWN" else a for a in argv]
+            argv = [str(team_lidar) if a == "TEAM_LIDAR" else a for a in argv]
             argv = [str(root / a) if a.startswith("worlds/") else a for a in argv]
             rrd = tmp / f"{name}.rrd"
             assert main([*argv, "--seed", "1", "--record", str(rrd), "--quiet"]) == 0, name

@@ -329,6 +329,17 @@ ROBOT_TRAJECTORY = Entity(
     "each robot's path in the trial, one line strip in its colour, logged at the trial's end",
     static=True,
 )
+ROBOT_SCAN = Entity(
+    f"world/robots/{ROBOT}/scan",
+    ("Points2D",),
+    ("trial", "sim_time"),
+    (CONTINUOUS,),
+    "team_lidar",
+    "each robot's kept scans (one per simulated second, as `world/robot/scan`), cast against "
+    "the walls and the other robots' discs, as world-frame points in the robot's colour "
+    "(its look logged once, static)",
+    static=True,
+)
 TEAM_SERIES = tuple(
     _per_trial(f"team/{name}", what, BOTH, "team")
     for name, what in (
@@ -368,6 +379,7 @@ ENTITIES: tuple[Entity, ...] = (
     ROBOT_GOAL,
     ROBOT_POSITION,
     ROBOT_TRAJECTORY,
+    ROBOT_SCAN,
     *TEAM_SERIES,
 )
 

@@ -356,7 +356,8 @@ class Recorder:
 
     def _static_world(self) -> None:
         w, s = self.world, self.frame.cell_size
-        if self.continuous and w.has_lidar:  # the scan's look, once: its points are sent bare
+        # the scan's look, once: its points are sent bare (a team's: files.team_recording)
+        if self.continuous and w.has_lidar and not w.robots:
             self.rec.log(
                 E.SCAN.path,
                 rr.Points2D.from_fields(radii=0.02, colors=[220, 40, 40]),

@@ -11,7 +11,9 @@ escaped as a rerun path part), as Rerun's own examples keep one entity per objec
   steps across the run) or its true position every ``ContinuousParams.pose_period_s`` (robot,
   timeline ``sim_time``: the simulated seconds across the run); its colour, radius and
   label are logged once, static, and the positions are sent bare (``send_columns``);
-- ``trajectory``: its path in each trial, one line strip logged at the trial's end.
+- ``trajectory``: its path in each trial, one line strip logged at the trial's end;
+- ``scan`` (a world with ``[lidar]``): its kept scans (one per simulated second), cast
+  against the walls and the other robots, as world-frame points.
 
 The colour is the robot's place in the team in `PALETTE` (16 fixed colours, one per
 robot a world may hold: `apf_robot.maze.team.MAX_ROBOTS`). Per trial, ``stats/team/``
@@ -63,7 +65,7 @@ def robot_path(entity: E.Entity, name: str) -> str:
     return entity.path.replace(E.ROBOT, rr.escape_entity_path_part(name))
 
 
-def _static(rec: Recorder, robots: Any) -> None:
+def _static(rec: Recorder, robots: Any, scans: bool = False) -> None:
     """Each robot's start, goal and the look of its position and trajectory, once."""
     s = rec.frame.cell_size
     for i, r in enumerate(robots):
@@ -90,6 +92,12 @@ def _static(rec: Recorder, robots: Any) -> None:
             rr.LineStrips2D.from_fields(colors=[colour], radii=0.03 * s),
             static=True,
         )
+        if scans:
+            rec.rec.log(
+                robot_path(E.ROBOT_SCAN, r.name),
+                rr.Points2D.from_fields(colors=[colour], radii=0.02),
+                static=True,
+            )
 
 
 def _trial_end(
@@ -171,10 +179,24 @@ def record_team_robot(rec: Recorder, run: TeamRobotTrials, field: Any) -> None:
     trials = run.makespan_s.size
     if len(run.poses) != trials:
         raise ValueError("record_team_robot: the run kept no poses; run it with record_poses=True")
-    _static(rec, counts.robots)
+    _static(rec, counts.robots, any(run.scans))
     offset = 0.0
     for t in range(trials):
         times, poses = run.pose_times[t], run.poses[t]
+        for i, r in enumerate(counts.robots):
+            kept = [k for k in run.scans[t] if k.robot == i]
+            if kept:
+                points = [k.scan.points(*k.poses[i]).astype(np.float32) for k in kept]
+                rec.rec.send_columns(
+                    robot_path(E.ROBOT_SCAN, r.name),
+                    indexes=[
+                        rr.TimeColumn("trial", sequence=np.full(len(kept), t + 1)),
+                        rr.TimeColumn("sim_time", duration=[offset + k.scan.t for k in kept]),
+                    ],
+                    columns=rr.Points2D.columns(
+                        positions=np.concatenate(points).reshape(-1, 2)
+                    ).partition([len(p) for p in points]),
+                )
         strips = []
         for i, r in enumerate(counts.robots):
             on = ~np.isnan(poses[:, i, 0])

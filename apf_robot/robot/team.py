@@ -18,8 +18,14 @@ it (the door's segments leave the space). A robot that arrives on its goal leave
 With ``[team] orca = "on"``, each tick's follower commands go through ORCA
 (`apf_robot.robot.orca`, pyrvo) against the other discs before they drive the discs.
 
-Not here (issue 26, still open): the lidar (robots are not cast against), noise and the
-estimators, the recovery ladder.
+With a ``[lidar]`` table each robot has a lidar (`apf_robot.robot.lidar.Lidar`, its own
+streams: simulation ``i``'s), whose rays are cast against the walls, the door while it is
+shut and the other robots' discs (`team_scan`). Nothing in the team's decisions reads the
+scans (a robot knows the others' cells, as on the grid): they are counted and, with
+``record_poses``, kept for the recording.
+
+Not here (issue 26, still open): noise and the estimators, the recovery ladder
+(`apf_robot.robot.team_run.refuse_robot_team` refuses their tables).
 """
 
 from __future__ import annotations
@@ -40,10 +46,33 @@ from apf_robot.maze.world import World
 from apf_robot.method import seeding
 from apf_robot.robot.control import wheel_speeds
 from apf_robot.robot.geometry import build
+from apf_robot.robot.lidar import Lidar, Scan
 from apf_robot.robot.orca import Orca, command, load_pyrvo
 from apf_robot.robot.physics import DOOR, SLOP, WALL, drive
 
 ROBOT = 4  # the team's discs (physics.ROBOT is the lone robot's)
+
+
+# a kept scan per robot per simulated second, as recordings keep a lone robot's
+# (`apf_robot.files.recording.SCAN_PERIOD_S`): every scan of 4 robots at 5 Hz would hold
+# about 58 MB per 1000 s trial in memory
+SCAN_KEEP_S = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class TeamScan:
+    """One robot's kept lidar scan.
+
+    Attributes:
+        robot: the robot's index in the team.
+        scan: the `apf_robot.robot.lidar.Scan` (its ``t``: seconds into the trial).
+        poses: ``(robots, 3)``: every robot's true ``(x, y, heading)`` (m, rad) when it was
+            taken; NaN for a robot that has left the world.
+    """
+
+    robot: int
+    scan: Scan
+    poses: np.ndarray
 
 
 @dataclass
@@ -67,6 +96,10 @@ class TeamRobotTrials:
             its goal). The tick a robot arrives on its goal is kept too, so its last pose
             is on its goal; when no pose is due then, that row holds the arriving robots'
             poses alone (NaN for the others).
+        scans_taken: ``(trials,)``: the lidar scans the robots took (0 without a
+            ``[lidar]`` table).
+        scans: with ``record_poses=True`` and a ``[lidar]``, per trial, each robot's first
+            scan after each `SCAN_KEEP_S` of the trial's clock (`TeamScan`).
     """
 
     counts: TeamTrials
@@ -75,8 +108,10 @@ class TeamRobotTrials:
     robot_contacts: np.ndarray
     wall_contacts: np.ndarray
     orca_changes: np.ndarray
+    scans_taken: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     pose_times: list[np.ndarray] = field(default_factory=list, repr=False)
     poses: list[np.ndarray] = field(default_factory=list, repr=False)
+    scans: list[list[TeamScan]] = field(default_factory=list, repr=False)
 
 
 class _Space:
@@ -179,10 +214,8 @@ def run_team_robot(
         InputError: a world the team does not take (as `apf_robot.grid.team.run_team_grid`),
             ``learned`` from another team, or ``[team] orca = "on"`` without pyrvo.
     """
-    if world.param("knowledge", "map") != "known" or world.lava or world.has_lidar:
-        raise InputError(
-            f"{world.source}: the robot team runs known maps without lava or lidar only"
-        )
+    if world.param("knowledge", "map") != "known" or world.lava:
+        raise InputError(f"{world.source}: the robot team runs known maps without lava only")
     pyrvo = load_pyrvo() if world.param("team", "orca") == "on" else None
     robots = team_of(world)
     team = _Team(world, robots, str(world.param("team", "memory")))
@@ -211,18 +244,22 @@ def run_team_robot(
         np.zeros(trials, np.int64),
         np.zeros(shape, np.int64),
         np.zeros(trials, np.int64),
+        np.zeros(trials, np.int64),
     )
     gens = seeding.streams(seed, n, seeding.PLANNER)
     cw = build(world, cont.cell_size)
     orca = None if pyrvo is None else Orca(pyrvo, robot, cont.physics_dt * cont.control_substeps)
+    # robot i's lidar draws from simulation i's lidar streams, as robot i plans from its own
+    lidars = [Lidar(world.lidar, cw, seed, i) for i in range(n)] if world.lidar else None
     steps_limit = math.inf if max_steps is None else int(max_steps)
     for t in range(trials):
         trace = _Trace(cont.pose_period_s) if record_poses else None
         _trial(team, cw, robot, ctl, cont, out, t, limit, v, patience, gens, orca, trace,
-               steps_limit)  # fmt: skip
+               steps_limit, lidars)  # fmt: skip
         if trace is not None:
             out.pose_times.append(np.array(trace.times))
             out.poses.append(np.array(trace.poses).reshape(len(trace.times), n, 3))
+            out.scans.append(trace.scans)
         if progress is not None:
             progress(1)
     return out
@@ -236,6 +273,18 @@ class _Trace:
         self.next = 0.0
         self.times: list[float] = []
         self.poses: list[list[tuple[float, float, float]]] = []
+        self.scans: list[TeamScan] = []
+        self.next_scan: dict[int, float] = {}
+
+    def scan(self, i: int, scan: Scan, space: _Space, bots: list[_Robot]) -> None:
+        """Robot ``i``'s scan, the first after each `SCAN_KEEP_S` of the trial's clock,
+        with every robot's pose."""
+        if scan.t + 1e-9 < self.next_scan.get(i, 0.0):
+            return
+        self.next_scan[i] = (math.floor(scan.t / SCAN_KEEP_S + 1e-9) + 1) * SCAN_KEEP_S
+        poses = np.array([_pose(b) if bot.active else (math.nan,) * 3
+                          for b, bot in zip(space.bodies, bots, strict=True)])  # fmt: skip
+        self.scans.append(TeamScan(i, scan, poses))
 
     def keep(
         self, time_s: float, space: _Space, bots: list[_Robot], left: tuple[int, ...] = ()
@@ -257,9 +306,29 @@ class _Trace:
         )
 
 
+def _pose(body: pymunk.Body) -> tuple[float, float, float]:
+    return (body.position.x, body.position.y, body.angle)
+
+
+def team_scan(
+    lidar: Lidar, i: int, time_s: float, space: _Space, bots: list[_Robot], radius: float
+) -> Scan | None:
+    """Robot ``i``'s lidar scan, if one is due at the trial's clock ``time_s``: cast against
+    the walls, the door while it is shut, and every other robot still in the world, a disc
+    of ``radius`` m at its true position (`apf_robot.robot.lidar.disc_ranges`)."""
+    discs = [
+        (b.position.x, b.position.y, radius)
+        for j, (b, bot) in enumerate(zip(space.bodies, bots, strict=True))
+        if j != i and bot.active
+    ]
+    x, y, heading = _pose(space.bodies[i])
+    return lidar.sense(time_s, x, y, heading, space.door_open, discs)
+
+
 def _trial(
     team, cw, robot, ctl, cont, out: TeamRobotTrials, t, limit, v, patience, gens, orca,
     trace: _Trace | None = None, steps_limit: float = math.inf,
+    lidars: list[Lidar] | None = None,
 ) -> None:  # fmt: skip
     frame = cw.frame
     n = len(team.robots)
@@ -274,6 +343,8 @@ def _trial(
     period = dt * sub
     time_s = 0.0
     counts = out.counts
+    for lidar in lidars or ():
+        lidar.start_trial()
     if trace is not None:
         trace.keep(time_s, space, bots)
     while time_s < limit and any(b.active for b in bots) and counts.steps[:, t].max() < steps_limit:
@@ -321,6 +392,13 @@ def _trial(
                     out.time_s[i, t] = time_s
                     space.leave(i)
                     arrived.append(i)
+        for i, lidar in enumerate(lidars or ()):
+            if bots[i].active:
+                scan = team_scan(lidar, i, time_s, space, bots, robot.radius)
+                if scan is not None:
+                    out.scans_taken[t] += 1
+                    if trace is not None:
+                        trace.scan(i, scan, space, bots)
         if trace is not None:
             trace.keep(time_s, space, bots, tuple(arrived))
     for i, b in enumerate(bots):

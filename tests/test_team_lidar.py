@@ -1,0 +1,82 @@
+"""The robot team's lidar sees the other robots (issue 26, docs/teams.md): each robot's
+scan is cast against the walls and the other robots' discs. Checked beam by beam against
+shapely, written out here from the map's cells and the robots' recorded poses."""
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+from apf_robot.maze.world import parse_world
+from apf_robot.robot.team import run_team_robot
+
+# two robots at the ends of a one-cell corridor with no bay: they drive towards each other
+# and stop a cell apart (an unresolved deadlock), facing each other
+CORRIDOR = """name = "facing"
+map = \"\"\"
+#########
+#S.....G#
+#########
+\"\"\"
+
+[[robots]]
+start = [1, 7]
+goal = [1, 1]
+
+[lidar]
+range_noise = 0.0
+"""
+
+
+def _world():
+    return parse_world(CORRIDOR)
+
+
+def _first_hit(x, y, angle, obstacles, reach):
+    """The distance from ``(x, y)`` along ``angle`` to the first point of ``obstacles``
+    (shapely), or inf."""
+    ray = shapely.LineString([(x, y), (x + reach * math.cos(angle), y + reach * math.sin(angle))])
+    hit = ray.intersection(obstacles)
+    return math.inf if hit.is_empty else shapely.Point(x, y).distance(hit)
+
+
+def test_each_robots_beam_ends_on_the_other_robot_as_shapely_finds():
+    world = _world()
+    cell = world.param("continuous", "cell_size")
+    radius = world.param("robot", "radius")
+    lidar = world.table("lidar")
+    run = run_team_robot(world, trials=1, seed=0, time_limit_s=12.0, record_poses=True)
+    assert run.scans_taken[0] > 0
+    walls = shapely.union_all(
+        [
+            shapely.box(c * cell, r * cell, (c + 1) * cell, (r + 1) * cell)
+            for r, c in zip(*np.nonzero(world.walls), strict=True)
+        ]  # fmt: skip
+    )
+    checked = 0
+    for kept in run.scans[0]:
+        i, scan, poses = kept.robot, kept.scan, kept.poses
+        j = 1 - i
+        (x, y, heading), (ox, oy, _) = poses[i], poses[j]
+        if math.isnan(ox):
+            continue
+        # facing each other: the other robot within 20 degrees of the heading
+        towards = math.atan2(oy - y, ox - x)
+        if abs(math.remainder(towards - heading, 2 * math.pi)) > math.radians(20):
+            continue
+        # the beam pointing nearest the other robot's centre
+        angles = heading + scan.angles
+        k = int(np.argmin(np.abs(np.remainder(angles - towards + math.pi, 2 * math.pi) - math.pi)))
+        disc = shapely.Point(ox, oy).buffer(radius, quad_segs=2048)
+        both = _first_hit(x, y, angles[k], shapely.union(walls, disc), lidar.range_max_m)
+        walls_only = _first_hit(x, y, angles[k], walls, lidar.range_max_m)
+        assert both < walls_only - 0.2  # the robot stands well before the wall behind it
+        assert scan.ranges[k] == pytest.approx(both, abs=1e-5)
+        # and a beam at a right angle to it ends on the corridor's wall
+        side = (k + scan.ranges.size // 4) % scan.ranges.size
+        expected = _first_hit(x, y, angles[side], walls, lidar.range_max_m)
+        assert scan.ranges[side] == pytest.approx(expected, abs=1e-5)
+        checked += 1
+    assert checked >= 4  # several seconds facing each other, robots 1 and 2 both
+    assert {k.robot for k in run.scans[0]} == {0, 1}

@@ -125,20 +125,21 @@ def team_lines(doc: dict) -> list[str]:
     if not team:
         return []
     n = len(team)
+    robot = "makespan_s" in team[0]  # the robot team's makespan is in seconds
+    key, unit = ("makespan_s", " s") if robot else ("makespan", " steps")
     return [
         f"  team            {len(doc['robots'])} robots; all reached their goals in "
         f"{sum(t['all_reached'] for t in team)} of {n} trials; makespan trial 1 "
-        f"{team[0]['makespan']} steps, trial {n} {team[-1]['makespan']} steps",
+        f"{team[0][key]:g}{unit}, trial {n} {team[-1][key]:g}{unit}",
         f"  team contacts   {sum(t['robot_contacts'] for t in team)} robot-robot; deadlocks "
         f"{sum(t['deadlocks'] for t in team)}, "
         f"{sum(t['unresolved_deadlocks'] for t in team)} unresolved",
         *(
-            [  # the robot team: its time and its discs' wall contacts
-                f"  team time       makespan trial 1 {team[0]['makespan_s']:.1f} s, trial {n} "
-                f"{team[-1]['makespan_s']:.1f} s; {sum(t['wall_contacts'] for t in team)} "
-                f"wall contact(s); {doc['real_time_factor']:.0f}x real time"
+            [  # the robot team: its discs' wall contacts, its speed
+                f"  team robots     {sum(t['wall_contacts'] for t in team)} wall contact(s); "
+                f"{doc['real_time_factor']:.0f}x real time ({doc['wall_time_s']:.1f} s)"
             ]
-            if "makespan_s" in team[0]
+            if robot
             else []
         ),
     ]

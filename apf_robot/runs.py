@@ -685,11 +685,12 @@ def run_robot(
         given = {"field": field is not None, "observer": observer is not None,
                  "known": known is not None, "simulation": simulation != 0,
                  "noise_seed": noise_seed is not None}  # fmt: skip
-        return run_robot_team(  # type: ignore[return-value]
-            world, trials=trials, seed=seed, max_steps=max_steps, parameters=parameters,
-            optimal_steps=model.optimal_steps, given=given, record_poses=record_poses,
-            progress=progress,
-        )  # fmt: skip
+        with E.using(engine, "run_robot"):  # the lidars' ray march
+            return run_robot_team(  # type: ignore[return-value]
+                world, trials=trials, seed=seed, max_steps=max_steps, parameters=parameters,
+                optimal_steps=model.optimal_steps, given=given, record_poses=record_poses,
+                progress=progress,
+            )  # fmt: skip
     if is_unknown(world) and isinstance(field, str | Path):  # read once, with its map
         field, remembered = read_field(
             field, world.name, model.grid_space, world_identity(world.cells)

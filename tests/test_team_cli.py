@@ -21,7 +21,7 @@ def test_run_continuous_on_a_team_writes_robots_and_team(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "(continuous, seed 0, robot 1 of 2): 1 trials" in text
     assert "  team            2 robots; all reached their goals in 1 of 1 trials" in text
-    assert "  team time       makespan trial 1 " in text
+    assert "  team robots     0 wall contact(s); " in text
     doc = json.loads(out.read_text())
     assert doc["mode"] == "continuous"
     assert [(r["name"], r["start"], r["goal"]) for r in doc["robots"]] == [
@@ -38,6 +38,21 @@ def test_run_continuous_on_a_team_writes_robots_and_team(tmp_path, capsys):
     fewest = 10 * world.param("continuous", "cell_size") / world.param("robot", "max_speed")
     assert min(times) >= fewest
     assert all(r["trials"][0]["outcome"] == "reached" for r in doc["robots"])
+    assert min(r["trials"][0]["steps"] for r in doc["robots"]) >= 10  # cell changes
+    line = next(x for x in text.splitlines() if x.startswith("  team    "))
+    assert f"makespan trial 1 {team['makespan_s']:g} s" in line
+
+
+def test_a_robot_teams_trial_ends_after_max_steps_cell_changes_of_one_robot():
+    # 8 cell changes: past the meeting in the corridor (where both wait, deciding again
+    # every tick), short of the 10 cells to either goal
+    run = runs.run_robot(SWAP, trials=1, max_steps=8)
+    doc = run.to_dict()
+    steps = [r["trials"][0]["steps"] for r in doc["robots"]]
+    assert max(steps) == 8
+    assert max(r["trials"][0]["decisions"] for r in doc["robots"]) > 8
+    assert [r["trials"][0]["outcome"] for r in doc["robots"]] == ["step_limit"] * 2
+    assert not doc["team"][0]["all_reached"]
 
 
 def test_run_grid_on_a_team_records_and_writes_robots_and_team(tmp_path, capsys):

@@ -98,6 +98,8 @@ class TeamRobotTrials:
             poses alone (NaN for the others).
         scans_taken: ``(trials,)``: the lidar scans the robots took (0 without a
             ``[lidar]`` table).
+        moves: ``(robots, trials)``: each robot's cell changes (the decisions that moved
+            it; ``counts.steps`` counts its waiting decisions too).
         scans: with ``record_poses=True`` and a ``[lidar]``, per trial, each robot's first
             scan after each `SCAN_KEEP_S` of the trial's clock (`TeamScan`).
     """
@@ -109,6 +111,7 @@ class TeamRobotTrials:
     wall_contacts: np.ndarray
     orca_changes: np.ndarray
     scans_taken: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    moves: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
     pose_times: list[np.ndarray] = field(default_factory=list, repr=False)
     poses: list[np.ndarray] = field(default_factory=list, repr=False)
     scans: list[list[TeamScan]] = field(default_factory=list, repr=False)
@@ -202,8 +205,10 @@ def run_team_robot(
         learned: a grid team run of this world to start from (its learned fields), or None
             for the world's own fields.
         time_limit_s: simulated seconds per trial (``[continuous] time_limit_s`` when None).
-        max_steps: a trial also ends once one robot has made this many decisions (as the
-            grid team's trial ends after ``max_steps`` lockstep steps); None: no such limit.
+        max_steps: a trial also ends once one robot has changed cells this many times (its
+            moves, as a lone robot's trial ends after ``max_steps`` cell changes; a robot
+            waiting at a cell's centre decides again every tick, so its decisions count
+            the waiting ticks too); None: no such limit.
         record_poses: keep each robot's poses (`TeamRobotTrials.poses`).
         progress: called with 1 after each trial, or None.
 
@@ -245,6 +250,7 @@ def run_team_robot(
         np.zeros(shape, np.int64),
         np.zeros(trials, np.int64),
         np.zeros(trials, np.int64),
+        np.zeros(shape, np.int64),
     )
     gens = seeding.streams(seed, n, seeding.PLANNER)
     cw = build(world, cont.cell_size)
@@ -347,7 +353,7 @@ def _trial(
         lidar.start_trial()
     if trace is not None:
         trace.keep(time_s, space, bots)
-    while time_s < limit and any(b.active for b in bots) and counts.steps[:, t].max() < steps_limit:
+    while time_s < limit and any(b.active for b in bots) and out.moves[:, t].max() < steps_limit:
         wanted: list[tuple[int, float, float]] = []  # (robot, v, omega) of the followers
         for i, b in enumerate(bots):
             if not b.active:
@@ -356,6 +362,7 @@ def _trial(
                 here = b.cell
                 counts.steps[i, t] += 1
                 if decide_one(team, bots, i, plane, held, counts, t, gens[i], v, vals, patience):
+                    out.moves[i, t] += 1
                     transit[i] = here
                     held[here] = i  # still held until the disc has left it
             body = space.bodies[i]

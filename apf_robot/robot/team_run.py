@@ -61,7 +61,7 @@ class TeamRobotRun:
         seed: the run's seed.
         parameters: what the document records (as `apf_robot.runs.RobotRun`'s).
         optimal_steps: the map's own robot's breadth-first optimum, or None.
-        max_steps: the decisions after which a trial ends (one robot's).
+        max_steps: the cell changes of one robot after which a trial ends.
         team: the `apf_robot.robot.team.TeamRobotTrials`.
         wall_time_s: the run's wall-clock seconds.
     """
@@ -83,17 +83,20 @@ class TeamRobotRun:
         c = self.team.counts
         if c.reached[i, t]:
             return REACHED
-        return STEP_LIMIT if c.steps[:, t].max() >= self.max_steps else TIME_LIMIT
+        return STEP_LIMIT if self.team.moves[:, t].max() >= self.max_steps else TIME_LIMIT
 
     def robot_trials(self, i: int) -> list[dict[str, Any]]:
-        """Robot ``i``'s trial records: ``trial``, ``steps`` (decisions), ``outcome``,
-        ``sim_time_s`` (until it reached its goal, else the trial's), ``collisions`` (new
-        contacts with a wall or the door), ``raised``, ``waits``."""
+        """Robot ``i``'s trial records: ``trial``, ``steps`` (its cell changes, as a lone
+        robot's steps are), ``decisions`` (these and every decision to wait: a waiting robot
+        decides again each control tick), ``outcome``, ``sim_time_s`` (until it reached
+        its goal, else the trial's), ``collisions`` (new contacts with a wall or the door),
+        ``raised``, ``waits``."""
         c, r = self.team.counts, self.team
         return [
             {
                 "trial": t + 1,
-                "steps": int(c.steps[i, t]),
+                "steps": int(r.moves[i, t]),
+                "decisions": int(c.steps[i, t]),
                 "outcome": self._outcome(i, t),
                 "sim_time_s": round(float(r.time_s[i, t]), 4),
                 "collisions": int(r.wall_contacts[i, t]),
@@ -109,7 +112,7 @@ class TeamRobotRun:
         doc = header(self.world.name, self.world.source, "continuous", self.seed, self.parameters)
         doc["optimal_steps"] = self.optimal_steps
         doc["trials"] = self.robot_trials(0)
-        doc["converged_trial"] = converged_trial(c.steps[0], c.reached[0], self.optimal_steps)
+        doc["converged_trial"] = converged_trial(r.moves[0], c.reached[0], self.optimal_steps)
         doc["decisions"] = int(c.steps.sum())
         doc["wall_time_s"] = round(self.wall_time_s, 4)
         simulated = float(r.makespan_s.sum())
@@ -123,7 +126,6 @@ class TeamRobotRun:
             {
                 "trial": t + 1,
                 "all_reached": bool(c.reached[:, t].all()),
-                "makespan": int(c.makespan[t]),
                 "makespan_s": round(float(r.makespan_s[t]), 4),
                 "robot_contacts": int(r.robot_contacts[t]),
                 "wall_contacts": int(r.wall_contacts[:, t].sum()),
@@ -154,7 +156,7 @@ def run_robot_team(
         world: the world, overrides applied, with ``[[robots]]``.
         trials: trials.
         seed: the run's seed.
-        max_steps: a trial ends once one robot has made this many decisions.
+        max_steps: a trial ends once one robot has changed cells this many times.
         parameters: the document's parameters.
         optimal_steps: the map's own robot's optimum.
         given: the arguments of `apf_robot.runs.run_robot` a team does not take, by name,

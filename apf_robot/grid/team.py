@@ -219,6 +219,23 @@ class _Team:
         return (rest // self.space.cols, rest % self.space.cols)
 
 
+def refuse_grid_team(world: World) -> None:
+    """Refuse, in one line and before any work, a team world the grid team does not run:
+    an unknown map, lava (`apf_robot.runs.refuse_for_mode` calls it before ``run`` opens
+    an output).
+
+    Raises:
+        InputError: naming the file and the fix.
+    """
+    if world.param("knowledge", "map") != "known":
+        raise InputError(
+            f'{world.source}: [[robots]] with [knowledge] map = "unknown" is not supported; '
+            "use a known map"
+        )
+    if world.lava:
+        raise InputError(f"{world.source}: [[robots]] on a world with lava is not supported")
+
+
 def run_team_grid(
     world: World,
     *,
@@ -249,13 +266,7 @@ def run_team_grid(
         InputError: a world the team runner does not take (an unknown map, lava).
         PotentialError: a raised potential past float64.
     """
-    if world.param("knowledge", "map") != "known":
-        raise InputError(
-            f'{world.source}: [[robots]] with [knowledge] map = "unknown" is not supported; '
-            "use a known map"
-        )
-    if world.lava:
-        raise InputError(f"{world.source}: [[robots]] on a world with lava is not supported")
+    refuse_grid_team(world)
     v = float(world.param("planner", "fill_speed") if fill_speed is None else fill_speed)
     v = P.argument("planner", "fill_speed", v)
     robots = team_of(world)
@@ -552,6 +563,7 @@ def team_run(
     max_steps: int,
     given: dict[str, Any],
     progress: Any = None,
+    record: bool = False,
 ) -> tuple[Any, TeamTrials]:
     """A team's run as `apf_robot.runs.run_grid` returns it: the map's own robot's
     batch (its trials are the document's ``trials``) and the `TeamTrials`.
@@ -566,6 +578,7 @@ def team_run(
         given: the run's other arguments that a team does not take, by name, when given
             (a field, an observer, recorded paths, known cells).
         progress: called with 1 after each trial, or None.
+        record: keep every trial's positions (`TeamTrials.positions`, for a recording).
 
     Raises:
         InputError: ``simulations`` above 1, or an argument a team run does not take.
@@ -582,7 +595,9 @@ def team_run(
             raise InputError(
                 f"{world.source}: a world with [[robots]] does not take {name} yet; leave it out"
             )
-    team = run_team_grid(world, trials=trials, max_steps=max_steps, seed=seed, progress=progress)
+    team = run_team_grid(
+        world, trials=trials, max_steps=max_steps, seed=seed, progress=progress, record=record
+    )
     pots = team.potentials(0)
     result = BatchResult(
         team.steps[:1].copy(),

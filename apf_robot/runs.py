@@ -228,6 +228,7 @@ class GridRun:
                 "raised": int(r.raised[sim, t]),
                 **self._discoveries(sim, t),
                 **self._changes(t),
+                **self._movers(sim, t),
             }
             for t, outcome in enumerate(r.outcomes(sim))
         ]
@@ -247,6 +248,17 @@ class GridRun:
         if ph.optimal_steps is None:
             out["goal_unreachable"] = True
         return out
+
+    def _movers(self, sim: int, t: int) -> dict[str, int]:
+        """A trial's ``mover_waits`` and ``mover_contacts`` in a world with ``[[movers]]``
+        (nothing without: `apf_robot.grid.movers`)."""
+        r = self.result
+        if r.mover_waits is None or r.mover_contacts is None:
+            return {}
+        return {
+            "mover_waits": int(r.mover_waits[sim, t]),
+            "mover_contacts": int(r.mover_contacts[sim, t]),
+        }
 
     def _discoveries(self, sim: int, t: int) -> dict[str, int]:
         """A trial's discoveries in an unknown world (nothing in a known one): the cells
@@ -289,17 +301,18 @@ class GridRun:
 
 def refuse_for_mode(world: World, mode: str) -> None:
     """Refuse, in one line and before any work, what a run of ``mode`` (``"grid"`` or
-    ``"continuous"``) does not model yet: movers on the grid; a team, and the events a robot
-    run does not apply (`apf_robot.robot.changing.check_robot_events`), on the robot. The
-    runs call it, and ``run`` before it opens an output.
+    ``"continuous"``) does not model yet: on the grid, movers on an unknown or occupancy map
+    or with events (`apf_robot.grid.movers.check_grid_movers`); a team, and the events a
+    robot run does not apply (`apf_robot.robot.changing.check_robot_events`), on the robot.
+    The runs call it, and ``run`` before it opens an output.
 
     Raises:
         WorldError: the world holds what ``mode`` does not model.
     """
     if mode == "grid":
-        from apf_robot.maze.events import refuse_movers
+        from apf_robot.grid.movers import check_grid_movers
 
-        refuse_movers(world, "a grid run")  # moving discs exist on the robot only
+        check_grid_movers(world)
         return
     single_robot(world, "the robot (continuous mode)")
     if world.events:
@@ -448,6 +461,18 @@ def run_grid(
         )  # fmt: skip
         optimum = plan[-1].optimal_steps
         return GridRun(name, source, seed, parameters, optimum, result, model, phases=tuple(plan))
+    if world is not None and world.movers:  # discs moving over the cells (grid/movers.py)
+        from apf_robot.grid.movers import run_movers, step_seconds
+
+        if observer is not None:
+            raise ArgumentError("observer: a grid run with [[movers]] is not recorded yet")
+        parameters["mover_step_s"] = step_seconds(world)
+        result = run_movers(
+            world, model, start, simulations=simulations, trials=trials, max_steps=max_steps,
+            seed=seed, fill_speed=pp.fill_speed, record_paths=record_paths, progress=progress,
+            engine=engine,
+        )  # fmt: skip
+        return GridRun(name, source, seed, parameters, model.optimal_steps, result, model)
     result = run_waterflow(
         model,
         start,

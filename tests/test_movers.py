@@ -44,15 +44,17 @@ def test_a_bad_mover_is_one_line_naming_it(entry, match):
     assert "[[movers]] 1" in str(e.value) and "\n" not in str(e.value)
 
 
-def test_the_grid_refuses_movers_rather_than_ignore_them():
+def test_the_grid_runs_movers_rather_than_refuse_them():
+    """The grid refused movers; it models them now (tests/test_grid_movers.py): the disc
+    standing on the corridor's cells [1, 1] to [1, 4] holds the agent up."""
     from apf_robot.runs import run_grid
 
     world = parse_world(
         CORRIDOR
         + "[[movers]]\nradius_m = 0.1\nspeed_mps = 0.2\npath = [[1.0, 0.75], [2.0, 0.75]]\n"
     )
-    with pytest.raises(WorldError, match=r"does not model \[\[movers\]\]"):
-        run_grid(world, trials=1)
+    trial = run_grid(world, trials=1).to_dict()["trials"][0]
+    assert trial["outcome"] == "reached" and trial["mover_waits"] > 0
 
 
 def test_a_mover_waits_short_of_the_robot_and_contacts_are_counted():
@@ -130,7 +132,8 @@ def test_movers_in_a_team_are_refused_before_any_entry_is_read():
 
 def test_a_grid_run_refuses_movers_before_it_writes_anything(tmp_path, capsys):
     """The refusal came inside run_grid, after the CLI had opened the recording: exit 2 with
-    a recording left behind. Refused before any output now."""
+    a recording left behind. Refused before any output now (the grid models movers on a
+    known map only)."""
     from apf_robot.cli import main
 
     world = tmp_path / "w.toml"
@@ -138,7 +141,7 @@ def test_a_grid_run_refuses_movers_before_it_writes_anything(tmp_path, capsys):
         CORRIDOR
         + "[[movers]]\nradius_m = 0.1\nspeed_mps = 0.2\npath = [[1.0, 0.75], [2.0, 0.75]]\n"
     )
-    out = ["--record", str(tmp_path / "x.rrd"), "--out", str(tmp_path / "x.json")]
+    out = ["--map", "unknown", "--out", str(tmp_path / "x.json")]
     assert main(["run", str(world), "--trials", "1", *out]) == 2
-    assert "does not model [[movers]]" in capsys.readouterr().err
+    assert "with [[movers]] takes a known map" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["w.toml"]

@@ -217,6 +217,8 @@ def cmd_run(args) -> int:
             )
     if world.robots and (args.load_field or args.record):
         raise UsageError("--load-field and --record do not take a world with [[robots]] yet")
+    if world.movers and args.record and not robot:
+        raise UsageError("--record does not take a grid run with [[movers]] yet")
     model, start, _ = prepare(world, start)  # the field file is read once, here
     desc = f"{world.name} (robot)" if robot else world.name
     with (

@@ -79,6 +79,10 @@ class BatchResult:
     discovered: np.ndarray | None = None
     obstacles_found: np.ndarray | None = None
     known: np.ndarray | None = None
+    # in a world with [[movers]] (apf_robot.grid.movers), else None: per trial the moves not
+    # taken into a covered cell and the contacts, (simulations, trials)
+    mover_waits: np.ndarray | None = None
+    mover_contacts: np.ndarray | None = None
 
     @property
     def fields(self) -> np.ndarray | None:
@@ -140,6 +144,14 @@ class Tables:
     kernel: str  # one of apf_robot.grid.kernels.MANY
     before: tuple  # arguments before the per-simulation ones
     scratch: int = 0
+    many: Callable[..., Any] | None = None  # a kernel of another module (``kernel`` names it)
+
+
+def _compiled(tables: Tables, parallel: bool) -> Any:
+    """numba's copy of ``tables``' kernel."""
+    if tables.many is not None:
+        return E.numba_copy(tables.many, parallel=parallel)
+    return K.compiled(tables.kernel, parallel)
 
 
 def run_kernel(
@@ -185,8 +197,8 @@ def run_kernel(
     out = np.zeros((simulations, K.OUT_ROWS * trials), dtype=np.int64)
     scratch = np.zeros((simulations, max(tables.scratch, 1)))
     parallel = parallel and simulations > 1  # one simulation: no threads to wake
-    kernel = K.compiled(tables.kernel, parallel) if current == "numba" else None
-    py_kernel = getattr(K, tables.kernel)
+    kernel = _compiled(tables, parallel) if current == "numba" else None
+    py_kernel = tables.many or getattr(K, tables.kernel)
     logs: list[list[np.ndarray]] = [[] for _ in range(simulations)]
     decisions = 0
     finished = 0
@@ -225,7 +237,7 @@ def run_kernel(
             progress(done - finished)
         finished = done
         if E.moves_to_numba(engine, current, decisions):
-            kernel, current = K.compiled(tables.kernel, parallel), "numba"
+            kernel, current = _compiled(tables, parallel), "numba"
     res = out.reshape(simulations, K.OUT_ROWS, trials)
     steps, reached = res[:, 0].copy(), res[:, 1].astype(bool)
     collisions, raised = res[:, 2].copy(), res[:, 3].copy()

@@ -367,14 +367,15 @@ def single_static(world: Any, what: str) -> None:
 
 
 def refuse_movers(world: Any, what: str) -> None:
-    """Refuse a world with ``[[movers]]`` where they are not modelled (everywhere but the
-    robot: `apf_robot.maze.movers`), rather than run it as if nothing moved.
+    """Refuse a world with ``[[movers]]`` where they are not modelled (everywhere but
+    ``run``'s robot and grid runs: `apf_robot.maze.movers`, `apf_robot.grid.movers`), rather
+    than run it as if nothing moved.
 
     Raises:
         WorldError: one line naming the file and what to run instead.
     """
     if getattr(world, "movers", ()):
         raise WorldError(
-            f"{world.source}: {what} does not model [[movers]] yet (they move on the robot "
-            "only: run --mode continuous, run_robot); remove them to run it here"
+            f"{world.source}: {what} does not model [[movers]] yet (they move in run, run_robot "
+            "and run_grid only); remove them to run it here"
         )

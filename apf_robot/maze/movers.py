@@ -11,9 +11,9 @@ A mover is a disc that goes back and forth along a path at a constant speed::
 from ``col * cell_size`` to ``(col + 1) * cell_size`` and y from ``row * cell_size`` to
 ``(row + 1) * cell_size`` (``[continuous] cell_size``); on an occupancy map, the map's own
 extent from its lower-left corner. The disc starts each trial at the path's first point,
-goes to its last and back, and again (`position`). Movers exist on the robot only
-(`apf_robot.robot.physics.Physics.add_movers`: kinematic pymunk bodies, seen by the lidar);
-the grid does not model them and refuses a world with them.
+goes to its last and back, and again (`position`). On the robot they are kinematic pymunk
+bodies, seen by the lidar (`apf_robot.robot.physics.Physics.add_movers`); on the grid, the
+cells they cover per step (`apf_robot.grid.movers`).
 
 [`parse_movers`][apf_robot.maze.movers.parse_movers] validates the table (a
 [`WorldError`][apf_robot.errors.WorldError] naming the file and the mover's 1-based index).

@@ -32,6 +32,9 @@ needs_numba = pytest.mark.skipif(
 )
 
 
+ACROSS = "[[2.25, 0.0], [2.25, 1.5]]"  # up across the corridor's column 4, and back
+
+
 def mover_text(radius: float, speed: float, path: str) -> str:
     return f"[[movers]]\nradius_m = {radius}\nspeed_mps = {speed}\npath = {path}\n"
 
@@ -100,18 +103,24 @@ def replay(m: Mover, dt: float, start: int, goal: int, row: int = 1) -> tuple[in
 
 
 @pytest.mark.parametrize(
-    ("speed", "waits", "contacts"),
+    ("speed", "waits", "contacts", "path"),
     # by hand, for the waits: dt = 0.5 / 0.22 s; at 0.1 m/s the disc (0.2 m, from y 0 up
     # column 4) covers row 1 (y 0.5 to 1.0) while its centre is in (0.3, 1.2) m, 3 to 12 s:
     # steps 2 to 5, and the agent reaches column 3 at step 2: 4 waits. At 0.05 m/s, from 6
     # s (step 3), onto the agent that entered column 4 at step 3: a contact. At 0.5 m/s (back
-    # and forth every 6 s) the replay alone counts
-    [(0.1, 4, 0), (0.05, 0, 1), (0.5, None, None)],
+    # and forth every 6 s) the replay alone counts; so it does for a disc going up and down
+    # the corridor from the start cell (covered at time 0: a contact)
+    [
+        (0.1, 4, 0, ACROSS),
+        (0.05, 0, 1, ACROSS),
+        (0.5, None, None, ACROSS),
+        (0.1, None, None, "[[1.0, 0.75], [2.6, 0.75]]"),
+    ],
 )
 def test_a_mover_crossing_a_corridor_makes_the_agent_wait_and_it_still_reaches_the_goal(
-    speed, waits, contacts
+    speed, waits, contacts, path
 ):
-    text = CORRIDOR + mover_text(0.2, speed, "[[2.25, 0.0], [2.25, 1.5]]")
+    text = CORRIDOR + mover_text(0.2, speed, path)
     world = parse_world(text)
     m = world.movers[0]
     dt = step_seconds(world)

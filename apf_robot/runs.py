@@ -178,7 +178,8 @@ class GridRun:
         seed: the run's seed (every simulation's stream derives from it).
         parameters: what the run's document records: ``rho0`` (cells), ``quadratic_radius``
             (cells), ``fill_speed``, a world's ``rewards``, ``max_steps`` (decisions per trial)
-            and ``load_field`` (the field file's path, or None).
+            and ``load_field`` (the field file's path, or None); in a world with
+            ``[[movers]]`` also ``mover_step_s`` (`apf_robot.grid.movers.step_seconds`).
         optimal_steps: the breadth-first optimum from the start (decisions), or None when the
             goal cannot be reached.
         result: the batch: ``steps``, ``reached``, ``collisions``, ``raised`` and ``failed``,

@@ -219,9 +219,9 @@ def check_grid_movers(world: Any) -> None:
 def movers_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, nrows, ncols, cell,
                  dt, px, py, seg, ptr, total, speed, radius, us, st, out, path,
                  vals):  # fmt: skip
-    """The water-flow method among movers (the module's rules): `apf_robot.grid.kernels.
-    waterflow_block`'s decision, then the move not taken into a covered cell (``st[8]``
-    counts the trial's waits) and the contacts after the step (``st[9]``)."""
+    """The water-flow method among movers (the module's rules): the decision of
+    `apf_robot.grid.kernels.waterflow_block`, then the move not taken into a covered cell
+    (``st[8]`` counts the trial's waits) and the contacts after the step (``st[9]``)."""
     s, count, hits, lifts = st[0], st[2], st[3], st[4]
     trials = len(limits)
     record = st[7] != 0

@@ -177,7 +177,8 @@ class GridRun:
         seed: the run's seed (every simulation's stream derives from it).
         parameters: what the run's document records: ``rho0`` (cells), ``quadratic_radius``
             (cells), ``fill_speed``, a world's ``rewards``, ``max_steps`` (decisions per trial)
-            and ``load_field`` (the field file's path, or None).
+            and ``load_field`` (the field file's path, or None); in a world with
+            ``[[movers]]`` also ``mover_step_s`` (`apf_robot.grid.movers.step_seconds`).
         optimal_steps: the breadth-first optimum from the start (decisions), or None when the
             goal cannot be reached.
         result: the batch: ``steps``, ``reached``, ``collisions``, ``raised`` and ``failed``,
@@ -227,6 +228,7 @@ class GridRun:
                 "raised": int(r.raised[sim, t]),
                 **self._discoveries(sim, t),
                 **self._changes(t),
+                **self._movers(sim, t),
             }
             for t, outcome in enumerate(r.outcomes(sim))
         ]
@@ -246,6 +248,17 @@ class GridRun:
         if ph.optimal_steps is None:
             out["goal_unreachable"] = True
         return out
+
+    def _movers(self, sim: int, t: int) -> dict[str, int]:
+        """A trial's ``mover_waits`` and ``mover_contacts`` in a world with ``[[movers]]``
+        (nothing without: `apf_robot.grid.movers`)."""
+        r = self.result
+        if r.mover_waits is None or r.mover_contacts is None:
+            return {}
+        return {
+            "mover_waits": int(r.mover_waits[sim, t]),
+            "mover_contacts": int(r.mover_contacts[sim, t]),
+        }
 
     def _discoveries(self, sim: int, t: int) -> dict[str, int]:
         """A trial's discoveries in an unknown world (nothing in a known one): the cells
@@ -288,18 +301,20 @@ class GridRun:
 
 def refuse_for_mode(world: World, mode: str) -> None:
     """Refuse, in one line and before any work, what a run of ``mode`` (``"grid"`` or
-    ``"continuous"``) does not model yet: movers on the grid; on the robot, what a team does
-    not model (`apf_robot.robot.team_run.refuse_robot_team`), and the events a robot
-    run does not apply (`apf_robot.robot.changing.check_robot_events`), on the robot. The
-    runs call it, and ``run`` before it opens an output.
+    ``"continuous"``) does not model yet: on the grid, movers on an unknown or occupancy map
+    or with events (`apf_robot.grid.movers.check_grid_movers`) and what a grid team does not
+    model (`apf_robot.grid.team.refuse_grid_team`); on the robot, what a team does not model
+    (`apf_robot.robot.team_run.refuse_robot_team`) and the events a robot run does not apply
+    (`apf_robot.robot.changing.check_robot_events`). The runs call it, and ``run`` before it
+    opens an output.
 
     Raises:
         WorldError: the world holds what ``mode`` does not model.
     """
     if mode == "grid":
-        from apf_robot.maze.events import refuse_movers
+        from apf_robot.grid.movers import check_grid_movers
 
-        refuse_movers(world, "a grid run")  # moving discs exist on the robot only
+        check_grid_movers(world)
         if world.robots:
             from apf_robot.grid.team import refuse_grid_team
 
@@ -455,6 +470,18 @@ def run_grid(
         )  # fmt: skip
         optimum = plan[-1].optimal_steps
         return GridRun(name, source, seed, parameters, optimum, result, model, phases=tuple(plan))
+    if world is not None and world.movers:  # discs moving over the cells (grid/movers.py)
+        from apf_robot.grid.movers import run_movers, step_seconds
+
+        if observer is not None:
+            raise ArgumentError("observer: a grid run with [[movers]] is not recorded yet")
+        parameters["mover_step_s"] = step_seconds(world)
+        result = run_movers(
+            world, model, start, simulations=simulations, trials=trials, max_steps=max_steps,
+            seed=seed, fill_speed=pp.fill_speed, record_paths=record_paths, progress=progress,
+            engine=engine,
+        )  # fmt: skip
+        return GridRun(name, source, seed, parameters, model.optimal_steps, result, model)
     result = run_waterflow(
         model,
         start,

@@ -39,6 +39,7 @@ from __future__ import annotations
 import argparse
 import gc
 import os
+import statistics
 import time
 
 from apf_robot.grid.runner import run_waterflow
@@ -137,9 +138,10 @@ def main() -> int:
 def paired(world, model, field, learned, pairs: int, trials: int) -> None:
     """Issue 24's 0.85, on adjacent pairs: per level, the median over ``pairs`` pairs (each
     on its own seed, learning and driving) of that level's real-time factor over the
-    noiseless robot's in the same pair."""
+    noiseless robot's in the same pair; by the wall clock (the issue's figure) and by the
+    process's CPU time (which leaves out the time other processes held the core)."""
 
-    def rate(level: str, start, n: int, seed: int) -> float:
+    def rate(level: str, start, n: int, seed: int) -> tuple[float, float]:
         gc.collect()
         run = run_continuous(
             world,
@@ -150,37 +152,44 @@ def paired(world, model, field, learned, pairs: int, trials: int) -> None:
             model=model,
             noise=NOISE_LEVELS[level],
         )
-        return run.real_time_factor
+        return run.real_time_factor, run.sim_time_s / run.cpu_time_s
 
     print(
         f"pairs: {pairs} seeds per level, each the noiseless robot and the level ({trials} "
         "learning trial(s) from the initial field, and 10 driving the learned one), in ABBA "
-        "order; the median ratio and its range over the pairs"
+        "order; the median ratio and its range over the pairs, by the wall clock and by CPU time"
     )
-    medians: dict[str, float] = {}
+    medians: dict[str, list[float]] = {}
     for level in ("none", *[lv for lv in NOISE_LEVELS if lv != "none"]):  # "none": A/A
-        ratios = []
+        wall: list[float] = []
+        cpu: list[float] = []
         for k in range(pairs):
             for start, n in ((field, trials), (learned, 10)):
-                first = rate("none" if k % 2 == 0 else level, start, n, k)
-                second = rate(level if k % 2 == 0 else "none", start, n, k)
-                ratios.append(second / first if k % 2 == 0 else first / second)
-        ratios.sort()
-        medians[level] = med = ratios[len(ratios) // 2]
+                a_ = rate("none" if k % 2 == 0 else level, start, n, k)
+                b_ = rate(level if k % 2 == 0 else "none", start, n, k)
+                base, it = (a_, b_) if k % 2 == 0 else (b_, a_)
+                wall.append(it[0] / base[0])
+                cpu.append(it[1] / base[1])
+        medians[level] = [statistics.median(wall), statistics.median(cpu)]
         name = "none (A/A)" if level == "none" else level
-        print(f"  {name:<11} median {med:.2f}  range {ratios[0]:.2f}-{ratios[-1]:.2f}")
-    aa = abs(medians.pop("none") - 1.0)
-    worst = min(medians.values())
-    if worst - aa >= 0.85:
-        verdict = "met"
-    elif worst + aa < 0.85:
-        verdict = "NOT met"
-    else:
-        verdict = f"not resolved (the A/A median is {aa:.2f} from 1)"
-    print(
-        "every noise level at 0.85 of the noiseless robot or more (issue 24), paired: "
-        f"worst median {worst:.2f} -> {verdict}"
-    )
+        print(
+            f"  {name:<11} wall median {medians[level][0]:.2f} ({min(wall):.2f}-{max(wall):.2f})"
+            f"   CPU median {medians[level][1]:.2f} ({min(cpu):.2f}-{max(cpu):.2f})"
+        )
+    aa = medians.pop("none")
+    for i, clock in enumerate(("wall clock", "CPU time")):
+        off = abs(aa[i] - 1.0)
+        worst = min(m[i] for m in medians.values())
+        if worst - off >= 0.85:
+            verdict = "met"
+        elif worst + off < 0.85:
+            verdict = "NOT met"
+        else:
+            verdict = f"not resolved (the A/A median is {off:.2f} from 1)"
+        print(
+            "every noise level at 0.85 of the noiseless robot or more (issue 24), paired, "
+            f"{clock}: worst median {worst:.2f} -> {verdict}"
+        )
 
 
 if __name__ == "__main__":

@@ -321,3 +321,23 @@ def test_baselines_table_text():
     # 9,997 of 10,000 is not shown as all, 1 of 10,000 not as none
     assert lines[5].startswith("| almost | 5,857 | 99.9 % (rest: step limit) |")
     assert lines[6].startswith("| rare | 5,857 | <0.1 % (rest: step limit) |")
+
+
+@pytest.mark.parametrize("baselines", [False, True])
+def test_table1_progress_counts_the_random_walk_too(capsys, baselines):
+    """table1's progress is told of every trial as it ends, the random walk's (run first, one
+    per simulation) included, so its last line reads 100 % of all of them: 3 simulations x
+    (1 walk trial + 5 trials per learner: 4 learning, 1 test), 1 learner or 4."""
+    n = 3 * (1 + (4 if baselines else 1) * 5)  # 18 or 63, by hand
+    calls: list[int] = []
+    world = load_world("u_trap")
+    model, field, optimal = prepare(world)
+    table1(
+        model, field, simulations=3, trials=4, max_steps=10000, test_step_limit=100, seed=2,
+        fill_speed=2.0, optimal=optimal, progress=calls.append, baselines=baselines,
+    )  # fmt: skip
+    assert sum(calls) == n and len(calls) > 1, calls
+    argv = ["table1", "u_trap", "--simulations", "3", "--trials", "4", "--seed", "2"]
+    assert main(argv + ["--baselines"] * baselines) == 0
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert f"{n}/{n} trials (100 %)" in last, last

@@ -28,7 +28,7 @@ from apf_robot.files.results import (
     write_json,
 )
 from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
-from apf_robot.grid.table1 import table1
+from apf_robot.grid.table1 import table1, table1_trials
 from apf_robot.maze.events import single_static
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.team import single_robot
@@ -312,8 +312,8 @@ def cmd_table1(args) -> int:
     check_map_outputs(args, world, "out")
     check_world(world, args.simulations, args.trials + 1)
     model, field, optimal = prepare(world)
-    runs = 4 if args.baselines else 1
-    with progress_bar(runs * args.simulations * (args.trials + 1), args.quiet, "table 1") as bar:
+    total = table1_trials(args.simulations, args.trials, args.baselines)
+    with progress_bar(total, args.quiet, "table 1") as bar:
         rows, _ = table1(
             model,
             field,

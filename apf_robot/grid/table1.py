@@ -59,6 +59,13 @@ PUBLISHED_TABLE1 = (
 )
 
 
+def table1_trials(simulations: int, trials: int, baselines: bool = False) -> int:
+    """The trials `table1` runs, for a progress display's total: the random walk's one per
+    simulation, then ``trials + 1`` per simulation for this method and, with ``baselines``,
+    for each of its three baselines. `table1`'s ``progress`` is told of each as it ends."""
+    return simulations * (1 + (4 if baselines else 1) * (trials + 1))
+
+
 def table1_row(
     method: str, step_limit: int, steps: np.ndarray, reached: np.ndarray, optimal: int | None
 ) -> dict:
@@ -106,12 +113,16 @@ def table1(
     ``test_step_limit``, per simulation. With ``baselines``, Q-learning and LRTA* (both
     heuristics; `apf_robot.grid.baselines`) follow this method's row under the same
     protocol, seed and limits; Q-learning's test trial is greedy. ``engine`` chooses the
-    kernels' copy for every learner (`apf_robot.engine`).
+    kernels' copy for every learner (`apf_robot.engine`). ``progress`` is called with the
+    number of trials that ended since its last call, `table1_trials` in all, the random
+    walk's included.
     """
     check_budget(model.n_states, simulations, trials + 1)  # both, before either runs
     check_budget(model.n_states, simulations, 1, fields=False)
+    # the walk runs first (10,000 steps a trial): its trials are told too, so a progress
+    # bar's total is every trial run and its count moves when the walk's trials end
     walk = run_random_walk(model, simulations=simulations, max_steps=random_step_limit, seed=seed,
-                           engine=engine)  # fmt: skip
+                           progress=progress, engine=engine)  # fmt: skip
     flow = run_waterflow(
         model,
         field,

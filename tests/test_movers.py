@@ -145,3 +145,31 @@ def test_a_grid_run_refuses_movers_before_it_writes_anything(tmp_path, capsys):
     assert main(["run", str(world), "--trials", "1", *out]) == 2
     assert "with [[movers]] takes a known map" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["w.toml"]
+
+
+@pytest.mark.parametrize(
+    ("mover", "small", "least", "match"),
+    [
+        # by hand: the corridor is 9 x 3 cells; path point 2 at x = 4 m needs 9 cells of at
+        # least 4 / 9 = 0.4444 m (0.445 rounded up to the mm); 0.4 m gives 3.6 m
+        ("radius_m = 0.1\nspeed_mps = 0.2\npath = [[1.0, 0.75], [4.0, 0.75]]", 0.4, 0.445,
+         r"\[\[movers\]\] 1: path point 2, \[4, 0.75\] m, is off the map \(x in \[0, 3.6\]"),
+        # a 0.7 m disc needs the 3 rows to be 1.4 m: cells of 1.4 / 3 = 0.4667 m (0.467)
+        ("radius_m = 0.7\nspeed_mps = 0.2\npath = [[1.0, 0.75], [2.0, 0.75]]", 0.45, 0.467,
+         r"\[\[movers\]\] 1: radius_m must be above 0 and at most 0.675, got 0.7"),
+    ],
+)  # fmt: skip
+def test_with_params_rechecks_the_movers_on_a_new_cell_size(mover, small, least, match):
+    """The paths are in metres: another cell size changes the map's extent under them, so
+    `with_params` checks them again as the file's load does, in one line naming the mover,
+    the cell size and the least one that fits."""
+    world = parse_world(CORRIDOR + "[[movers]]\n" + mover + "\n")
+    with pytest.raises(WorldError, match=match) as e:
+        world.with_params(continuous={"cell_size": small})
+    text = str(e.value)
+    assert "\n" not in text and f"cell_size = {small:g} m" in text
+    assert f"at least {least:g} m or move the path" in text
+    fits = world.with_params(continuous={"cell_size": least})  # the least one given fits
+    assert fits.movers == world.movers and fits.param("continuous", "cell_size") == least
+    with pytest.raises(WorldError, match=match.split(":")[0]):
+        world.with_params(continuous={"cell_size": least - 0.002})

@@ -95,6 +95,41 @@ def parse_movers(source: str, entries: Any, size: tuple[float, float]) -> tuple[
     return tuple(_mover(f"{source}: [[movers]] {i}", e, size, i) for i, e in enumerate(entries, 1))
 
 
+def recheck_movers(
+    source: str, movers: tuple[Mover, ...], size: tuple[float, float], why: str
+) -> None:
+    """`parse_movers`' checks again, on movers already read, against a new extent ``size``
+    (``(width, height)``, m): a copy of a world with another ``cell_size``
+    (`apf_robot.maze.world.World.with_params`), whose paths in metres may leave the map.
+
+    Args:
+        source: the file, for messages.
+        movers: the world's movers, in file order.
+        size: the new extent (m).
+        why: what changed the extent and the fix, appended to the message.
+
+    Raises:
+        WorldError: `parse_movers`' one line, naming the file and the mover, then ``why``.
+    """
+    entries = [
+        {"radius_m": m.radius_m, "speed_mps": m.speed_mps, "path": [list(p) for p in m.path]}
+        for m in movers
+    ]
+    try:
+        parse_movers(source, entries, size)
+    except WorldError as exc:
+        raise WorldError(f"{exc}; {why}") from None
+
+
+def least_cell_size(movers: tuple[Mover, ...], shape: tuple[int, int]) -> float:
+    """The least cell size (m) on which every mover's path lies on a ``(rows, cols)`` grid
+    and its disc fits (`parse_movers`' radius bound: at most half the shorter side)."""
+    rows, cols = shape
+    need = [2.0 * m.radius_m / min(rows, cols) for m in movers]
+    need += [max(x / cols, y / rows) for m in movers for x, y in m.path]
+    return max(need)
+
+
 def _number(where: str, key: str, value: Any, low: float, high: float) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise WorldError(f"{where}: {key} must be a number, got {cut(repr(value), 30)}")

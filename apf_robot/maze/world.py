@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import errno
+import math
 import os
 import stat
 import tomllib
@@ -179,7 +180,11 @@ class World:
     def with_params(self, **overrides: dict[str, Any]) -> World:
         """A copy with some parameters replaced: ``world.with_params(field={"rho0": 2.0})``.
 
-        Setting any ``[lidar]`` key gives the copy a lidar (`lidar`)."""
+        Setting any ``[lidar]`` key gives the copy a lidar (`lidar`). A new ``[continuous]
+        cell_size`` changes the map's extent in metres under the ``[[movers]]``' paths, so
+        they are checked again as the file's load checks them
+        (`apf_robot.maze.movers.recheck_movers`): a `WorldError` naming the mover and the
+        least cell size they fit."""
         params = {t: dict(v) for t, v in self.params.items()}
         for table, values in overrides.items():
             for key, value in values.items():
@@ -188,6 +193,17 @@ class World:
         _check_lidar(self.source, params)
         _check_knowledge(self.source, params)
         _check_estimator(self.source, params, self.has_lidar or bool(overrides.get("lidar")))
+        cell, was = params["continuous"]["cell_size"], self.params["continuous"]["cell_size"]
+        if self.movers and self.occupancy is None and cell != was:
+            # the paths are in metres and the map's extent is cells x cell_size: recheck
+            from apf_robot.maze.movers import least_cell_size, recheck_movers
+
+            least = math.ceil(least_cell_size(self.movers, self.shape) * 1000) / 1000  # mm up
+            recheck_movers(
+                self.source, self.movers, self.size_m(cell),
+                f"with [continuous] cell_size = {cell:g} m; give a cell_size of at least "
+                f"{least:g} m or move the path",
+            )  # fmt: skip
         if self.occupancy is not None and (
             params["continuous"]["cell_size"] != self.params["continuous"]["cell_size"]
             or params["robot"]["radius"] != self.params["robot"]["radius"]

@@ -82,8 +82,14 @@ def run_summary(doc: dict) -> str:
     unknown = knowledge.get("map") == "unknown" and "discovered" in trials[0]
     found = (
         [
-            f"  map learned     {sum(t['discovered'] for t in trials)} cells discovered, "
-            f"{sum(t['obstacles_discovered'] for t in trials)} of them obstacles"
+            f"  map learned     {sum(t['discovered'] for t in trials)} cells discovered "
+            f"({sensed_by(doc)}), {sum(t['obstacles_discovered'] for t in trials)} of them "
+            "obstacles"
+            + (
+                f", {sum(t['false_obstacles'] for t in trials)} false"
+                if "false_obstacles" in trials[0] and doc.get("parameters", {}).get("lidar")
+                else ""
+            )
         ]
         if unknown
         else []
@@ -116,6 +122,21 @@ def run_summary(doc: dict) -> str:
             *team_lines(doc),
         ]
     )
+
+
+def sensed_by(doc: dict) -> str:
+    """What sensed a run's discovered cells on an unknown map, for its summary: the counts
+    are not alike (docs/unknown-worlds.md#what-a-discovery-counts). A robot with a lidar
+    (its document's ``parameters.lidar``) counts the cells its occupancy map made
+    obstacles, and the free cells it sees are not counted (the free-space assumption
+    already believes them free); the grid, and a robot without a lidar, count every cell
+    within ``[knowledge] sense_radius`` that became known, free ones too."""
+    params = doc.get("parameters", {})
+    lidar = params.get("lidar")
+    if doc.get("mode") != "grid" and lidar:
+        return f"lidar, range {lidar['range_max_m']:g} m: the cells its map made obstacles"
+    radius = params.get("knowledge", {}).get("sense_radius")
+    return f"sense radius {radius}: the cells that became known, free ones too"
 
 
 def team_lines(doc: dict) -> list[str]:

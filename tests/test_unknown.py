@@ -339,10 +339,57 @@ def test_the_run_summary_says_the_map_was_unknown_and_what_was_found(capsys, tmp
     cells = sum(t["discovered"] for t in trials)
     walls = sum(t["obstacles_discovered"] for t in trials)
     assert "(grid, seed 0, map unknown)" in text.splitlines()[0]
-    assert f"map learned     {cells} cells discovered, {walls} of them obstacles" in text
+    assert (
+        f"map learned     {cells} cells discovered (sense radius 1: the cells that became "
+        f"known, free ones too), {walls} of them obstacles\n"
+    ) in text
     assert main(["run", "u_trap", "--trials", "5"]) == 0  # a known map: neither line
     known = capsys.readouterr().out
     assert "map unknown" not in known and "map learned" not in known
+
+
+def test_the_run_summary_says_what_sensed_the_cells_it_counts():
+    """A grid run counts every cell that became known within [knowledge] sense_radius, a
+    lidar robot only the cells its occupancy map made obstacles (docs/unknown-worlds.md): the
+    summary line says which, with the radius or the lidar's range."""
+    from apf_robot import report
+    from apf_robot.overrides import override
+
+    world = override(apf.load_world("u_trap"), map="unknown", sense_radius=2)
+    doc = run_grid(world, trials=2).to_dict()
+    line = report.run_summary(doc).splitlines()[-1]
+    cells = sum(t["discovered"] for t in doc["trials"])
+    assert line.startswith(f"  map learned     {cells} cells discovered (sense radius 2: ")
+    assert "false" not in line
+    blind = report.run_summary(dict(doc, mode="continuous"))  # a robot without a lidar
+    assert "cells discovered (sense radius 2: the cells that became known, free ones" in blind
+    # a lidar robot's document, as run_robot writes it (its trial records and parameters)
+    lidar = {"beams": 360.0, "range_min_m": 0.12, "range_max_m": 3.5, "rate_hz": 5.0}
+    robot = dict(doc, mode="continuous", parameters=dict(doc["parameters"], lidar=lidar))
+    robot["trials"] = [
+        dict(doc["trials"][0], discovered=24, obstacles_discovered=23, false_obstacles=1)
+    ]
+    assert report.run_summary(robot).splitlines()[-1] == (
+        "  map learned     24 cells discovered (lidar, range 3.5 m: the cells its map made "
+        "obstacles), 23 of them obstacles, 1 false"
+    )
+
+
+@pytest.mark.slow
+def test_a_lidar_robots_run_summary_says_the_lidar_sensed_them(capsys, tmp_path):
+    out = tmp_path / "r.json"
+    argv = ["run", "u_trap", "--map", "unknown", "--mode", "continuous", "--lidar"]
+    assert main([*argv, "--trials", "1", "--out", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    from apf_robot import report
+
+    t = doc["trials"][0]
+    assert doc["parameters"]["lidar"]["range_max_m"] == 3.5  # the LDS-01's (params.py)
+    assert report.run_summary(doc).splitlines()[5] == (
+        f"  map learned     {t['discovered']} cells discovered (lidar, range 3.5 m: the cells "
+        f"its map made obstacles), {t['obstacles_discovered']} of them obstacles, "
+        f"{t['false_obstacles']} false"
+    )
 
 
 def test_a_sense_radius_of_5001_digits_is_refused_by_its_size():

@@ -3,6 +3,7 @@ pymunk bodies seen by the lidar, their contacts with the robot counted."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
 
 import numpy as np
@@ -173,3 +174,28 @@ def test_with_params_rechecks_the_movers_on_a_new_cell_size(mover, small, least,
     assert fits.movers == world.movers and fits.param("continuous", "cell_size") == least
     with pytest.raises(WorldError, match=match.split(":")[0]):
         world.with_params(continuous={"cell_size": least - 0.002})
+
+
+@pytest.mark.parametrize("entry", ["movers", "events"])
+def test_the_environments_refuse_movers_and_events_alike(entry):
+    """`refuse_events_and_movers` (its name says both): the Gymnasium and PettingZoo
+    environments refuse a world with either, in one line, rather than run it unchanged."""
+    pytest.importorskip("gymnasium")
+    from apf_robot.gym.envs import MazeEnv, RobotEnv
+
+    extra = (
+        "[[movers]]\nradius_m = 0.1\nspeed_mps = 0.2\npath = [[1.0, 0.75], [2.0, 0.75]]\n"
+        if entry == "movers"
+        else "[[events]]\nat_trial = 2\nblock = [[1, 4]]\n"
+    )
+    world = parse_world(CORRIDOR + extra)
+    words = "does not model \\[\\[movers\\]\\]" if entry == "movers" else "does not apply"
+    makers = [MazeEnv, RobotEnv]
+    if importlib.util.find_spec("pettingzoo") is not None:
+        from apf_robot.gym.multi import MultiRobotEnv
+
+        makers.append(MultiRobotEnv)
+    for make in makers:
+        with pytest.raises(WorldError, match=words) as e:
+            make(world)
+        assert "\n" not in str(e.value), make

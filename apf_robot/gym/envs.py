@@ -38,10 +38,10 @@ ROBOT_CELL_PX = 24  # pixels per cell in Robot-v0's pictures (the robot is a sma
 
 
 def _world(world: World | str | Path) -> World:
-    from apf_robot.maze.events import refuse_events
+    from apf_robot.maze.events import refuse_events_and_movers
 
     out = world if isinstance(world, World) else load_world(world)
-    refuse_events(out, "a Gymnasium environment")
+    refuse_events_and_movers(out, "a Gymnasium environment")
     return out
 
 

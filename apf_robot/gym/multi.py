@@ -33,7 +33,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from apf_robot.errors import ArgumentError
-from apf_robot.maze.events import refuse_events
+from apf_robot.maze.events import refuse_events_and_movers
 from apf_robot.maze.model import ACTION_DELTAS, ACTIONS
 from apf_robot.maze.team import team_of
 from apf_robot.maze.world import World, load_world
@@ -59,7 +59,7 @@ class MultiRobotEnv(ParallelEnv[str, np.ndarray, int]):  # type: ignore[misc]
 
     def __init__(self, world: World | str | Path, max_cycles: int = TRIAL_STEPS):
         self.world = world if isinstance(world, World) else load_world(world)
-        refuse_events(self.world, "a PettingZoo environment")  # never run as if unchanged
+        refuse_events_and_movers(self.world, "a PettingZoo environment")  # never run unchanged
         if not _whole(max_cycles) or int(max_cycles) < 1:
             raise ArgumentError(f"max_cycles: must be a whole number >= 1, got {max_cycles!r}")
         self.max_cycles = int(max_cycles)

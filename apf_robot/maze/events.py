@@ -341,9 +341,10 @@ def time_events(events: tuple[Event, ...]) -> list[Event]:
     return sorted((e for e in events if e.trigger.kind == AT_TIME), key=lambda e: e.trigger.value)
 
 
-def refuse_events(world: Any, what: str) -> None:
-    """Refuse a world with ``[[events]]`` where they are not applied yet, rather than run it
-    as if it never changed (a grid run applies them; docs/changing-worlds.md).
+def refuse_events_and_movers(world: Any, what: str) -> None:
+    """Refuse a world with ``[[movers]]`` (`refuse_movers`) or ``[[events]]`` where they are
+    not modelled yet, rather than run it as if it never changed (a grid run applies events;
+    docs/changing-worlds.md).
 
     Raises:
         WorldError: one line naming the file and what to run instead.
@@ -359,11 +360,11 @@ def refuse_events(world: Any, what: str) -> None:
 def single_static(world: Any, what: str) -> None:
     """Refuse, in one line, a world that ``what`` (a command that runs one robot in a world
     that never changes: compare, study, baselines, table1) would run wrongly: a team
-    (`apf_robot.maze.team.single_robot`), events or movers (`refuse_events`)."""
+    (`apf_robot.maze.team.single_robot`), events or movers (`refuse_events_and_movers`)."""
     from apf_robot.maze.team import single_robot
 
     single_robot(world, what)
-    refuse_events(world, what)
+    refuse_events_and_movers(world, what)
 
 
 def refuse_movers(world: Any, what: str) -> None:

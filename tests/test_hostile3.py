@@ -13,6 +13,7 @@ import stat
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 
@@ -576,20 +577,38 @@ def test_two_sigterms_5_ms_apart_keep_a_whole_recording(tmp_path):
     from rerun.chunk import RrdReader
 
     rrd = tmp_path / "s.rrd"
+    # the run says on stdout when its first trial has ended: its handlers are installed
+    # (main does that first) and its recording holds a trial, so the signals land in the work
+    # however loaded the machine; 1,000 trials cannot all end before they do (the first
+    # takes seconds, each later one at least 83 cells of driving)
+    code = (
+        "import sys, apf_robot.cli.commands as C\n"
+        "update = C._Checked.update\n"
+        "def told(self, n=1):\n"
+        "    update(self, n)\n"
+        "    if not getattr(C, 'told', False):\n"
+        "        C.told = True\n"
+        "        print('trial ended', flush=True)\n"
+        "C._Checked.update = told\n"
+        "from apf_robot.cli import main\n"
+        "sys.exit(main(sys.argv[1:]))\n"
+    )
     proc = subprocess.Popen(
-        [sys.executable, "-m", "apf_robot", "run", "key_door", "--mode", "continuous",
-         "--trials", "100", "--record", str(rrd), "--quiet"],
-        stderr=subprocess.PIPE, text=True, env=ENV,
+        [sys.executable, "-c", code, "run", "key_door", "--mode", "continuous",
+         "--trials", "1000", "--record", str(rrd), "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
     )  # fmt: skip
-    deadline = time.monotonic() + 60
-    while not list(tmp_path.glob(".s.rrd.*partial")) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(1.5)
+    assert proc.stdout is not None
+    hung = threading.Timer(600, proc.kill)  # a run that hangs silent ends, and fails below
+    hung.start()
+    said = proc.stdout.readline()  # blocks until the first trial ended (or the run died)
+    hung.cancel()
+    assert said == "trial ended\n", (said, proc.communicate(timeout=120))
     proc.send_signal(signal.SIGTERM)
     time.sleep(0.005)
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143, err
+    rest, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and not rest, err
     assert len(err.strip().splitlines()) == 1, err
     assert rrd.exists() and not list(tmp_path.glob(".s.rrd.*")), list(tmp_path.iterdir())
     assert sum(1 for _ in RrdReader(str(rrd)).stream()) > 0

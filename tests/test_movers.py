@@ -116,6 +116,7 @@ def test_a_robot_run_with_a_mover_records_its_contacts():
     world = parse_world(text + "path = [[3.75, 0.75], [0.75, 0.75]]\n")
     doc = run_robot(world, trials=1, seed=0, max_steps=30).to_dict()
     assert doc["trials"][0]["mover_contacts"] >= 1
+    assert "mover_waits" not in doc["trials"][0]  # the robot never waits for a mover (docs)
     plain = run_robot(parse_world(CORRIDOR), trials=1, seed=0).to_dict()
     assert "mover_contacts" not in plain["trials"][0] and plain["trials"][0]["outcome"] == "reached"
 

@@ -395,11 +395,13 @@ def test_a_robot_run_applies_at_trial_events_its_physics_and_its_planner():
 def test_robot_events_not_applied_yet_are_refused():
     from apf_robot.runs import run_robot
 
-    unknown = world_from(
-        SMALL, "[knowledge]\nmap = 'unknown'\n[[events]]\nat_trial = 2\nblock = [[1, 3]]\n"
+    located = world_from(
+        SMALL,
+        "[lidar]\n[estimator]\nkind = 'particle'\nmeasurement = 'lidar'\n[[events]]\nat_trial = 2\n"
+        "block = [[1, 3]]\n",
     )
-    with pytest.raises(WorldError, match="does not know"):
-        run_robot(unknown, trials=1)
+    with pytest.raises(WorldError, match="lidar localisation"):
+        run_robot(located, trials=1)
 
 
 def test_on_an_occupancy_map_a_change_is_a_rectangle_in_metres(tmp_path):
@@ -524,13 +526,13 @@ def test_a_command_that_refuses_events_writes_nothing(tmp_path, capsys, command)
 
 
 def test_a_robot_run_refuses_its_events_before_it_writes_anything(tmp_path, capsys):
-    """Events on a map the robot does not know are refused by robot runs; the CLI opened
+    """Door events on an unknown map with a lidar are refused by robot runs; the CLI opened
     the recording first and left it behind the exit 2."""
     from pathlib import Path
 
-    path = Path(__file__).resolve().parent.parent / "worlds" / "changing" / "two_routes.toml"
+    path = Path(__file__).resolve().parent.parent / "worlds" / "changing" / "door_shut_open.toml"
     out = ["--record", str(tmp_path / "x.rrd"), "--out", str(tmp_path / "x.json")]
-    args = ["run", str(path), "--mode", "continuous", "--map", "unknown", "--trials", "1"]
-    assert main([*args, *out]) == 2
-    assert "does not know" in capsys.readouterr().err
+    args = ["run", str(path), "--mode", "continuous", "--map", "unknown", "--lidar"]
+    assert main([*args, "--trials", "1", *out]) == 2
+    assert "door events with a [lidar] on an unknown map" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []

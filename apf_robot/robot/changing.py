@@ -13,9 +13,10 @@ An ``at_time_s`` event is applied within every trial (`change_now`): the same mo
 planner and the lidar, and the trial's pymunk space rebuilt in place
 (`apf_robot.robot.physics.Physics.rebuild`); a change that would make a wall of a cell the
 disc overlaps waits until it is clear (`blocked_by_robot`), and the trial ends in the world
-it began in (`restore`). Not done here: an unknown map and the lidar localisation's
-likelihood field (``[estimator] measurement = "lidar"``): a robot run refuses a world with
-events in those cases.
+it began in (`restore`). On an unknown map the planner is not told: the robot senses the
+change (`apf_robot.robot.sensed_change`). Not done here: the lidar localisation's
+likelihood field (``[estimator] measurement = "lidar"``), and door events on an unknown map
+with a lidar: a robot run refuses a world with events in those cases.
 """
 
 from __future__ import annotations
@@ -43,9 +44,12 @@ def check_robot_events(world: World) -> None:
     if not world.events:
         return
     why = None
-    if world.table("knowledge").map == "unknown":
-        why = 'events on a map the robot does not know ([knowledge] map = "unknown") are not '
-        why += "applied by robot runs yet"
+    unknown = world.table("knowledge").map == "unknown"
+    if unknown and world.has_lidar and any(e.change.kind == DOOR for e in world.events):
+        # the lidar sees a door shut without the key whatever the event made of it, so the
+        # key plane of the field cannot be judged from scans (apf_robot.robot.sensed_change)
+        why = 'door events with a [lidar] on an unknown map (map = "unknown") are not applied '
+        why += "by robot runs: scans cannot tell a door the key opens from a shut one"
     elif world.table("estimator").measurement == "lidar":
         why = 'events with the lidar localisation ([estimator] measurement = "lidar") are '
         why += "not applied by robot runs yet"
@@ -104,7 +108,14 @@ def restore(loop: Any) -> None:
 
 def retarget(loop: Any, world: World) -> None:
     """Move a robot loop to ``world``: model, planner, continuous world, lidar caster,
-    free space, and the learned field with its memory carried (`carry_memory`)."""
+    free space, and the learned field with its memory carried (`carry_memory`). On an
+    unknown map the planner is not told (`apf_robot.robot.sensed_change.untold`)."""
+    if loop.belief is not None:
+        from apf_robot.robot.sensed_change import untold
+
+        untold(loop, world)
+        _truth(loop, world)
+        return
     f = world.table("field")
     model = maze_model(world)
     old = potential(loop.model, f.rho0, f.quadratic_radius)
@@ -115,6 +126,12 @@ def retarget(loop: Any, world: World) -> None:
     loop.learned.exponent[:] = carried.exponent[0]
     loop.world, loop.model = world, model
     loop.planner = WaterFlowPlanner.from_model(model, world.param("planner", "fill_speed"))
+    _truth(loop, world)
+
+
+def _truth(loop: Any, world: World) -> None:
+    """What the robot drives in and senses, ``world``'s: the continuous world (the next
+    trial's physics), the lidar's caster, the free space and the true free cells."""
     loop.cworld = build(world, loop.params.cell_size)
     if loop.lidar is not None:
         loop.lidar.caster = caster_of(loop.cworld)

@@ -80,6 +80,7 @@ from apf_robot.robot.mapping import OccupancyGrid
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.particle import lidar_map
 from apf_robot.robot.recovery import Recovery
+from apf_robot.robot.sensed_change import sensed_free
 from apf_robot.robot.trial import SERIES, ContinuousTrial
 
 __all__ = ["ContinuousRun", "ContinuousTrial", "run_continuous"]
@@ -293,6 +294,10 @@ class _Loop:
         self._mant, self._expo = self.learned.mantissa.data, self.learned.exponent.data
         self.belief = self._believe(known) if world.table("knowledge").map == "unknown" else None
         planning = self.belief.model() if self.belief is not None else model
+        # an unknown map in a world that changes (apf_robot.robot.sensed_change): the known
+        # cells the planner's moves are built from, and the changed cells to sense again
+        self.planning_known = self.belief.known.copy() if self.belief is not None else None
+        self.resense: np.ndarray | None = None
         self.planner = WaterFlowPlanner.from_model(planning, world.param("planner", "fill_speed"))
         self.trial_no = 0  # 1-based once a trial runs
         self.rng = seeding.stream(seed, simulation, seeding.PLANNER)
@@ -512,6 +517,8 @@ class _Loop:
         tr.ex, tr.ey, tr.eh = body.seen
         if body.scan is not None and self.omap is not None:
             self._discover_scan(tr, body.scan)
+            if self.resense is not None:  # changed cells the scans must find again
+                tr.counts["discovered"] += sensed_free(self)
             shown = getattr(self.observer, "occupancy", None)  # optional (a recording)
             if shown is not None:
                 shown(t, self.omap.probability)

@@ -19,7 +19,7 @@ from apf_robot.maze.generate import maze_world_text
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method.potentials import Potentials
-from apf_robot.runs import run_grid, run_robot
+from apf_robot.runs import run_grid
 from tests.helpers import bfs, world_from
 
 ROUTES = "worlds/changing/two_routes.toml"
@@ -421,12 +421,18 @@ def test_on_an_occupancy_map_a_change_is_a_rectangle_in_metres(tmp_path):
     corners = [occ.to_map(x * occ.cell, y * occ.cell) for x in (c, c + 1) for y in (r, r + 1)]
     xs, ys = zip(*corners, strict=True)
     assert min(xs) <= 6.0 <= max(xs) and min(ys) <= 1.0 <= max(ys)
-    # the robot drives in the map's polygons, which a block does not change: the review
-    # found the physics and the lidar unchanged by it, so a robot run refuses it, on the
-    # grid it runs
-    with pytest.raises(WorldError, match="not the polygons the robot drives in") as e:
-        run_robot(world, trials=1, max_steps=10)
-    assert "\n" not in str(e.value)
+    # the robot drives in the map's polygons: a robot run adds the rectangle to them
+    # (tests/test_robot_map_events.py), on the grid it changes the planning cells
+    import shapely
+
+    from apf_robot.robot.changing import robot_change
+    from apf_robot.robot.geometry import build
+
+    point = occ.to_internal(6.0, 1.0)
+    assert not shapely.contains_xy(build(world, occ.cell).walls, *point)
+    assert shapely.contains_xy(
+        build(robot_change(world, world.events[0].change), occ.cell).walls, *point
+    )
     assert run_grid(world, trials=2, max_steps=2000).result.reached.all()
     path.write_text(text + "\n[[events]]\nat_trial = 2\nblock = [[100, 100, 101, 101]]\n")
     with pytest.raises(WorldError, match=r"\[\[events\]\] 1: block entry 1, rectangle .* holds no"):

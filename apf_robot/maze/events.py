@@ -82,11 +82,15 @@ class Change:
             occupancy map, those whose centres lie in the rectangles), or the map's door
             cells for ``door``.
         door: ``"open"`` or ``"shut"`` for a door change, else ``""``.
+        rects: on an occupancy map, the ``block``/``free`` rectangles as written,
+            ``((x0, y0, x1, y1), ...)`` in metres in the map frame (what a robot run makes
+            walls of, `apf_robot.robot.changing.robot_change`); else ``()``.
     """
 
     kind: str
     cells: tuple[tuple[int, int], ...]
     door: str = ""
+    rects: tuple[tuple[float, float, float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -202,13 +206,15 @@ def _change(where: str, kind: str, value: Any, world: Any) -> Change:
         return Change(DOOR, tuple(world.doors), value)
     if not isinstance(value, list) or not value:
         raise WorldError(f"{where}: {kind} must be a non-empty list of {_entry_form(world)}")
+    rects: tuple[tuple[float, float, float, float], ...] = ()
     if world.occupancy is not None:
         cells = _rectangles(where, kind, value, world)
+        rects = tuple((float(a), float(b), float(c), float(d)) for a, b, c, d in value)
     else:
         cells = tuple(_cell(where, kind, i, v, world) for i, v in enumerate(value, 1))
     cells = tuple(dict.fromkeys(cells))  # a cell listed twice changes once
     _check_cells(where, kind, cells, world)
-    return Change(kind, cells)
+    return Change(kind, cells, rects=rects)
 
 
 def _entry_form(world: Any) -> str:

@@ -21,9 +21,11 @@ with a lidar: a robot run refuses a world with events in those cases.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
+import shapely
 
 from apf_robot.errors import WorldError
 from apf_robot.grid.changing import carry_memory
@@ -53,11 +55,6 @@ def check_robot_events(world: World) -> None:
     elif world.table("estimator").measurement == "lidar":
         why = 'events with the lidar localisation ([estimator] measurement = "lidar") are '
         why += "not applied by robot runs yet"
-    elif world.occupancy is not None and any(e.change.kind != DOOR for e in world.events):
-        # the robot drives in the map's own polygons: a block or free changes the planning
-        # cells only, and the physics and the lidar would never see it
-        why = "block and free events on an occupancy map change its planning cells, not the "
-        why += "polygons the robot drives in, so robot runs do not apply them yet"
     if why is not None:
         raise WorldError(f"{world.source}: {why}; run the world on the grid (run --mode grid)")
 
@@ -68,15 +65,47 @@ def change_world(loop: Any, events: list[Event]) -> None:
     the free space, and its learned field (in place: the planner reads the same arrays)."""
     world = loop.world
     for e in events:
-        world = apply_change(world, e.change)
+        world = robot_change(world, e.change)
     retarget(loop, world)
 
 
-def blocked_by_robot(change: Change, frame: Frame, x: float, y: float, radius: float) -> bool:
+def rect_polygons(world: World, change: Change) -> shapely.Geometry:
+    """An occupancy map's ``block``/``free`` rectangles (map frame) as one geometry in the
+    internal frame the robot drives in (`apf_robot.maze.map_world.OccupancyMap.
+    to_internal`: each corner moved, so a map with a yaw gives a turned rectangle)."""
+    occ = world.occupancy
+    assert occ is not None
+    corners = [((x0, y0), (x1, y0), (x1, y1), (x0, y1)) for x0, y0, x1, y1 in change.rects]
+    polys = [shapely.Polygon([occ.to_internal(x, y) for x, y in ring]) for ring in corners]
+    return shapely.union_all(polys)
+
+
+def robot_change(world: World, change: Change) -> World:
+    """The world after ``change`` as a robot drives in it: `apf_robot.maze.events.
+    apply_change` (the planning cells, as the grid applies it), and on an occupancy map the
+    polygons the robot drives in too: a ``block`` rectangle is added to the map's obstacle
+    geometry, a ``free`` one cut out of it, so that the physics, the lidar and the
+    penetration (all built from it, `apf_robot.robot.geometry.build`) see the change."""
+    out = apply_change(world, change)
+    if world.occupancy is None or not change.rects:
+        return out
+    occ = world.occupancy
+    rects = rect_polygons(world, change)
+    walls = occ.walls.union(rects) if change.kind != FREE else occ.walls.difference(rects)
+    return dataclasses.replace(out, occupancy=dataclasses.replace(occ, walls=walls))
+
+
+def blocked_by_robot(
+    change: Change, frame: Frame, x: float, y: float, radius: float, world: World | None = None
+) -> bool:
     """Whether a disc of ``radius`` at ``(x, y)`` (m) overlaps a cell ``change`` makes a wall
-    (a ``block``, or a door that shuts): such a change waits until the disc is clear."""
+    (a ``block``, or a door that shuts), or on an occupancy map ``world`` one of its
+    rectangles: such a change waits until the disc is clear."""
     if change.kind == FREE or (change.kind == DOOR and change.door == "open"):
         return False
+    if world is not None and world.occupancy is not None and change.rects:
+        if shapely.distance(shapely.Point(x, y), rect_polygons(world, change)) < radius:
+            return True
     for r, c in change.cells:
         x0, y0, x1, y1 = frame.bounds(r, c)
         dx = max(x0 - x, 0.0, x - x1)
@@ -93,7 +122,7 @@ def change_now(loop: Any, phys: Any, event: Event) -> None:
     the trial is kept in ``loop.base`` for `restore`."""
     if loop.base is None:
         loop.base = loop.world
-    retarget(loop, apply_change(loop.world, event.change))
+    retarget(loop, robot_change(loop.world, event.change))
     phys.rebuild(loop.cworld)
 
 

@@ -482,7 +482,7 @@ class _Loop:
         of a cell the disc overlaps waits (and those after it) until the disc is clear."""
         while tr.pending and tr.t >= tr.pending[0].trigger.value:
             e = tr.pending[0]
-            if blocked_by_robot(e.change, self.frame, tr.x, tr.y, self.robot.radius):
+            if blocked_by_robot(e.change, self.frame, tr.x, tr.y, self.robot.radius, self.world):
                 if e.index not in tr.waited:
                     tr.waited[e.index] = tr.t
                     self.note(f"event {e.index} waits: the robot is on a cell it blocks", tr.t)

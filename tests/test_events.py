@@ -398,9 +398,9 @@ def test_robot_events_not_applied_yet_are_refused():
     located = world_from(
         SMALL,
         "[lidar]\n[estimator]\nkind = 'particle'\nmeasurement = 'lidar'\n[[events]]\nat_trial = 2\n"
-        "block = [[1, 3]]\n",
+        "block = [[1, 3]]\n[knowledge]\nmap = 'unknown'\n",
     )
-    with pytest.raises(WorldError, match="lidar localisation"):
+    with pytest.raises(WorldError, match="unknown map with the lidar localisation"):
         run_robot(located, trials=1)
 
 

@@ -39,6 +39,7 @@ from apf_robot.robot.discretize import FreeSpace
 from apf_robot.robot.frame import Frame
 from apf_robot.robot.geometry import build
 from apf_robot.robot.lidar import caster_of
+from apf_robot.robot.particle import likelihood_field
 
 
 def check_robot_events(world: World) -> None:
@@ -52,9 +53,11 @@ def check_robot_events(world: World) -> None:
         # key plane of the field cannot be judged from scans (apf_robot.robot.sensed_change)
         why = 'door events with a [lidar] on an unknown map (map = "unknown") are not applied '
         why += "by robot runs: scans cannot tell a door the key opens from a shut one"
-    elif world.table("estimator").measurement == "lidar":
-        why = 'events with the lidar localisation ([estimator] measurement = "lidar") are '
-        why += "not applied by robot runs yet"
+    elif unknown and world.table("estimator").measurement == "lidar":
+        # it matches scans against the map: rebuilt at the event, it would tell the robot of
+        # the change; kept, its walls would not be the ones the scans meet
+        why = 'events on an unknown map with the lidar localisation (measurement = "lidar") '
+        why += "are not applied: it matches scans against the map, which would tell the change"
     if why is not None:
         raise WorldError(f"{world.source}: {why}; run the world on the grid (run --mode grid)")
 
@@ -115,15 +118,18 @@ def blocked_by_robot(
     return False
 
 
-def change_now(loop: Any, phys: Any, event: Event) -> None:
+def change_now(loop: Any, phys: Any, event: Event, pf: Any = None) -> None:
     """Apply an ``at_time_s`` event within a trial: the loop's world, model, planner and
     field as `change_world` does (the planner learns now), and the trial's pymunk space
-    (`apf_robot.robot.physics.Physics.rebuild`). The world before the first such event of
-    the trial is kept in ``loop.base`` for `restore`."""
+    (`apf_robot.robot.physics.Physics.rebuild`), and the likelihood field of the trial's
+    particle filter ``pf`` (the lidar localisation's, None without one). The world before the
+    first such event of the trial is kept in ``loop.base`` for `restore`."""
     if loop.base is None:
         loop.base = loop.world
     retarget(loop, robot_change(loop.world, event.change))
     phys.rebuild(loop.cworld)
+    if pf is not None:  # the trial's particle filter matches its next scan on the new map
+        pf.field = loop.where.field
 
 
 def restore(loop: Any) -> None:
@@ -166,4 +172,7 @@ def _truth(loop: Any, world: World) -> None:
         loop.lidar.caster = caster_of(loop.cworld)
     loop.free_truth = ~(world.walls | world.door_mask)
     loop.free = FreeSpace(loop.frame, world.walls, world.door_mask)
+    if loop.where is not None:  # the lidar localisation matches scans against the new map
+        field = likelihood_field(loop.cworld, loop.estimator, loop.where.range_max, world.source)
+        loop.where = dataclasses.replace(loop.where, field=field)  # its stream goes on
     assert np.array_equal(loop.frame.cell_size, loop.cworld.frame.cell_size)

@@ -488,7 +488,7 @@ class _Loop:
                     self.note(f"event {e.index} waits: the robot is on a cell it blocks", tr.t)
                 return
             tr.pending.pop(0)
-            change_now(self, tr.body.phys, e)
+            change_now(self, tr.body.phys, e, tr.body.filter)
             tr.applied.append((e.index, tr.t))
             self.note(f"event {e.index} applied at {tr.t:.3f} s", tr.t, kind="event")
 

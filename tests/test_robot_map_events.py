@@ -136,3 +136,19 @@ def test_a_robot_run_with_a_block_rectangle_goes_round_it_as_the_grid_does(tmp_p
             shapely.distance(shapely.Point(px, py), rect_internal()) for _, px, py, _ in t.poses
         )
         assert gap > r and t.collisions == 0
+
+
+def test_an_unknown_occupancy_map_finds_the_block_with_its_lidar(tmp_path):
+    """Map unknown, lidar: the block is found by the scans, as a wall drawn in the image
+    would be. A changed cell sensed free was made known at first: a planning cell walled by
+    the clearance has free space that beams cross, so the block's west column was judged
+    free, never found, and the robot pressed on the rectangle in trials 2-4 (96 contacts
+    each, recovery budget spent): red."""
+    unknown = "[knowledge]\nmap = 'unknown'\n"
+    world = room_world(tmp_path, unknown + f"[[events]]\nat_trial = 2\nblock = [{RECT}]\n", True)
+    run = run_robot(world, trials=3, seed=0, max_steps=300)
+    assert all(t.outcome == "reached" for t in run.run.trials)
+    assert sum(t.collisions for t in run.run.trials) == 0
+    # the rectangle's west face lies 0.075 m from the centres of column 6 (x 2.275 m), rows
+    # 2-6, within the clearance: those cells are the occupancy map's obstacles
+    assert run.run.obstacles[2:7, 6].all()

@@ -82,8 +82,9 @@ def test_a_freed_wall_is_sensed_free_by_the_lidar_and_its_route_is_taken():
     # With sensed_free made a no-op the cells stayed +inf and no trial took 12 steps.
     assert trials[3].steps == after
     assert np.isfinite(field_at(run, world, TOP)).all()
+    # sensed free, they stay unknown, as every free cell of the lidar's map does
     assert not run.run.obstacles[tuple(np.array(TOP).T)].any()
-    assert run.run.known[tuple(np.array(TOP).T)].all()
+    assert not run.run.known[tuple(np.array(TOP).T)].any()
 
 
 def test_without_a_lidar_the_robot_senses_the_block_as_the_grid_does():

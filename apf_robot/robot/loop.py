@@ -518,7 +518,7 @@ class _Loop:
         if body.scan is not None and self.omap is not None:
             self._discover_scan(tr, body.scan)
             if self.resense is not None:  # changed cells the scans must find again
-                tr.counts["discovered"] += sensed_free(self)
+                sensed_free(self)
             shown = getattr(self.observer, "occupancy", None)  # optional (a recording)
             if shown is not None:
                 shown(t, self.omap.probability)

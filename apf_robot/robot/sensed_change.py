@@ -21,9 +21,10 @@ believed free stays finite, the water memory untouched) until it senses the cell
   (`apf_robot.grid.belief.Belief.add_obstacles`); a freed cell is **sensed free** once its
   log-odds fall below ``-|logit(occupied_thresh)|`` (p < 0.35 with the defaults: the
   threshold mirrored, two misses with octomap's numbers), and a cell believed a wall is
-  then freed in the field (`remove_source`, `sensed_free`). Door events are refused with a
-  lidar: the lidar sees a door shut without the key whatever the event made of it, and
-  the field's key plane cannot be judged from the scans.
+  then freed in the field (`remove_source`, `sensed_free`); it stays unknown, as every free
+  cell of the lidar's map does, so a later hit can still make it an obstacle. Door events
+  are refused with a lidar: the lidar sees a door shut without the key whatever the event
+  made of it, and the field's key plane cannot be judged from the scans.
 
 A world without events never calls this module (`untold` is reached only from an event),
 so its runs are unchanged.
@@ -81,11 +82,17 @@ def untold(loop: Any, world: World) -> None:
 
 
 def sensed_free(loop: Any) -> int:
-    """After a scan went into the occupancy map: the changed cells still to be sensed again
-    (``loop.resense``) that the map now finds free (log-odds below the mirrored threshold)
-    become known, and every state of them believed a wall is freed in the field
-    (`apf_robot.grid.belief.remove_source`); those that became obstacles (and so known,
-    `apf_robot.robot.loop._Loop._discover_scan`) leave the set.
+    """After a scan went into the occupancy map: for the changed cells still to be sensed
+    again (``loop.resense``) that the map now finds free (log-odds below the mirrored
+    threshold), every state believed a wall is freed in the field
+    (`apf_robot.grid.belief.remove_source`), and they leave the set; those that became
+    obstacles (and so known, `apf_robot.robot.loop._Loop._discover_scan`) leave it too.
+
+    A cell sensed free stays *unknown*, as every free cell of the lidar's map does: a later
+    hit can still make it an obstacle (on a map world a planning cell that is a wall by the
+    clearance has free space in it, which beams cross before any ends within the clearance
+    of its centre; made known here, such a cell was never found and the robot pressed on
+    the new wall until its recovery budget ran out).
 
     Returns:
         How many cells were sensed free.
@@ -97,7 +104,6 @@ def sensed_free(loop: Any) -> int:
         return 0
     pending &= ~free
     cells = np.flatnonzero(free).astype(np.int64)
-    belief.known.reshape(-1)[cells] = True
     nothing = np.zeros(belief.sources.shape, dtype=bool)  # the scan says free: no source
     belief._reveal_with(nothing, cells, len(cells))
     return len(cells)

@@ -124,3 +124,23 @@ def test_door_events_on_an_unknown_map_with_a_lidar_are_refused_in_one_line():
     with pytest.raises(WorldError, match="door events with a .lidar. on an unknown map") as e:
         run_robot(world, trials=2)
     assert "\n" not in str(e.value)
+
+
+def test_without_a_lidar_a_freed_wall_is_re_sensed_free_as_on_the_grid():
+    from apf_robot.grid.belief import believed_field
+
+    pic = 'map = """\n#########\n#S.#...G#\n#.......#\n#########\n"""\n'
+    world = parse_world(pic + UNKNOWN + "[[events]]\nat_trial = 3\nfree = [[1, 3]]\n")
+    space = maze_model(world).space
+    cell = space.index(1, 3)
+    before = run_robot(world, trials=2, seed=0)
+    assert before.run.known[1, 3] and np.isinf(before.run.potentials.to_float()[cell])
+    run = run_robot(world, trials=4, seed=0)
+    assert [t.steps for t in run.run.trials] == run_grid(world, trials=4, seed=0).steps[0].tolist()
+    # sensed again from (2, 3) in trial 3: free, and never visited since, so its potential
+    # is the full field (eqs. 5-7) of what the robot now believes, computed from scratch
+    after = apply_change(world, world.events[0].change)
+    assert run.run.known[1, 3]
+    want = believed_field(after, run.run.known)[cell]
+    assert np.isfinite(want)
+    assert np.isclose(run.run.potentials.to_float()[cell], want, rtol=1e-12, atol=0)

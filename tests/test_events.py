@@ -19,7 +19,7 @@ from apf_robot.maze.generate import maze_world_text
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import load_world, parse_world
 from apf_robot.method.potentials import Potentials
-from apf_robot.runs import run_grid, run_robot
+from apf_robot.runs import run_grid
 from tests.helpers import bfs, world_from
 
 ROUTES = "worlds/changing/two_routes.toml"
@@ -395,11 +395,13 @@ def test_a_robot_run_applies_at_trial_events_its_physics_and_its_planner():
 def test_robot_events_not_applied_yet_are_refused():
     from apf_robot.runs import run_robot
 
-    unknown = world_from(
-        SMALL, "[knowledge]\nmap = 'unknown'\n[[events]]\nat_trial = 2\nblock = [[1, 3]]\n"
+    located = world_from(
+        SMALL,
+        "[lidar]\n[estimator]\nkind = 'particle'\nmeasurement = 'lidar'\n[[events]]\nat_trial = 2\n"
+        "block = [[1, 3]]\n[knowledge]\nmap = 'unknown'\n",
     )
-    with pytest.raises(WorldError, match="does not know"):
-        run_robot(unknown, trials=1)
+    with pytest.raises(WorldError, match="unknown map with the lidar localisation"):
+        run_robot(located, trials=1)
 
 
 def test_on_an_occupancy_map_a_change_is_a_rectangle_in_metres(tmp_path):
@@ -419,12 +421,18 @@ def test_on_an_occupancy_map_a_change_is_a_rectangle_in_metres(tmp_path):
     corners = [occ.to_map(x * occ.cell, y * occ.cell) for x in (c, c + 1) for y in (r, r + 1)]
     xs, ys = zip(*corners, strict=True)
     assert min(xs) <= 6.0 <= max(xs) and min(ys) <= 1.0 <= max(ys)
-    # the robot drives in the map's polygons, which a block does not change: the review
-    # found the physics and the lidar unchanged by it, so a robot run refuses it, on the
-    # grid it runs
-    with pytest.raises(WorldError, match="not the polygons the robot drives in") as e:
-        run_robot(world, trials=1, max_steps=10)
-    assert "\n" not in str(e.value)
+    # the robot drives in the map's polygons: a robot run adds the rectangle to them
+    # (tests/test_robot_map_events.py), on the grid it changes the planning cells
+    import shapely
+
+    from apf_robot.robot.changing import robot_change
+    from apf_robot.robot.geometry import build
+
+    point = occ.to_internal(6.0, 1.0)
+    assert not shapely.contains_xy(build(world, occ.cell).walls, *point)
+    assert shapely.contains_xy(
+        build(robot_change(world, world.events[0].change), occ.cell).walls, *point
+    )
     assert run_grid(world, trials=2, max_steps=2000).result.reached.all()
     path.write_text(text + "\n[[events]]\nat_trial = 2\nblock = [[100, 100, 101, 101]]\n")
     with pytest.raises(WorldError, match=r"\[\[events\]\] 1: block entry 1, rectangle .* holds no"):
@@ -524,13 +532,13 @@ def test_a_command_that_refuses_events_writes_nothing(tmp_path, capsys, command)
 
 
 def test_a_robot_run_refuses_its_events_before_it_writes_anything(tmp_path, capsys):
-    """Events on a map the robot does not know are refused by robot runs; the CLI opened
+    """Door events on an unknown map with a lidar are refused by robot runs; the CLI opened
     the recording first and left it behind the exit 2."""
     from pathlib import Path
 
-    path = Path(__file__).resolve().parent.parent / "worlds" / "changing" / "two_routes.toml"
+    path = Path(__file__).resolve().parent.parent / "worlds" / "changing" / "door_shut_open.toml"
     out = ["--record", str(tmp_path / "x.rrd"), "--out", str(tmp_path / "x.json")]
-    args = ["run", str(path), "--mode", "continuous", "--map", "unknown", "--trials", "1"]
-    assert main([*args, *out]) == 2
-    assert "does not know" in capsys.readouterr().err
+    args = ["run", str(path), "--mode", "continuous", "--map", "unknown", "--lidar"]
+    assert main([*args, "--trials", "1", *out]) == 2
+    assert "door events with a [lidar] on an unknown map" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []

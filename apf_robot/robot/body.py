@@ -12,6 +12,7 @@ noise does.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from apf_robot.params import ContinuousParams, EstimatorParams, RobotParams
@@ -37,6 +38,12 @@ class Body:
     measurement = "lidar"`` the estimator runs whatever the noise (``where``: the map and
     lidar it matches, `apf_robot.robot.particle.lidar_map`) and is corrected by the
     scans alone.
+
+    ``phys`` is the physics the body drives, its own `apf_robot.robot.physics.Physics`
+    space by default. A robot team (`apf_robot.robot.team_member`) hands each robot its
+    disc in the team's one space, which steps once for every robot: the team calls `move`
+    for each robot, steps the space, then `sense` for each (`tick` is both, for a robot
+    with a space of its own).
     """
 
     def __init__(
@@ -49,8 +56,9 @@ class Body:
         estimator: EstimatorParams | None = None,
         lidar: Lidar | None = None,
         where: LidarMap | None = None,
+        phys: Physics | None = None,
     ):
-        self.phys = Physics(cworld, robot, pose, params.physics_dt)
+        self.phys = Physics(cworld, robot, pose, params.physics_dt) if phys is None else phys
         self.robot, self.noise, self.lidar = robot, noise, lidar
         self.substeps = params.control_substeps
         self.dt = params.physics_dt * params.control_substeps
@@ -74,9 +82,20 @@ class Body:
         """One control step with the commanded wheel rim speeds (m/s); ``t`` is the trial
         clock at its end (s), for the pushes due by then. Returns the impulses ``(jx, jy)``
         (N s) of the pushes it received."""
+        return self.sense(left, right, self.move(left, right), t)
+
+    def move(self, left: float, right: float) -> tuple[float, float]:
+        """Drive the physics with the commanded wheel rim speeds (m/s) as the noisy wheels
+        turn them; returns the odometry ``(v, omega)`` (m/s, rad/s) they drove."""
+        return self.phys.step(*self.noise.wheels(left, right), self.substeps)
+
+    def sense(
+        self, left: float, right: float, odometry: tuple[float, float], t: float
+    ) -> Sequence[tuple[float, float]]:
+        """After the physics moved (`move`): the pushes due by ``t`` (trial clock, s), the
+        scan, the pose measurement and the estimate's update; returns the pushes' impulses
+        ``(jx, jy)`` (N s)."""
         phys, noise = self.phys, self.noise
-        wheels = noise.wheels(left, right)
-        odometry = phys.step(*wheels, self.substeps)
         # next_push is infinite without pushes: one comparison a tick instead of a call
         pushes = noise.pushes(t) if t >= noise.next_push else ()
         for jx, jy in pushes:

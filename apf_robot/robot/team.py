@@ -40,15 +40,18 @@ import pymunk
 
 from apf_robot import params as P
 from apf_robot.errors import InputError
-from apf_robot.grid.team import TeamTrials, _arrive, _Robot, _Team, decide_one
+from apf_robot.grid.team import TeamTrials, _arrive, _free, _Robot, _Team, decide_one
 from apf_robot.maze.team import team_of
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
 from apf_robot.robot.control import wheel_speeds
+from apf_robot.robot.discretize import FreeSpace
 from apf_robot.robot.geometry import build
 from apf_robot.robot.lidar import Lidar, Scan
+from apf_robot.robot.noise import Noise
 from apf_robot.robot.orca import Orca, command, load_pyrvo
 from apf_robot.robot.physics import DOOR, SLOP, WALL, drive
+from apf_robot.robot.team_member import Member
 
 ROBOT = 4  # the team's discs (physics.ROBOT is the lone robot's)
 
@@ -102,6 +105,14 @@ class TeamRobotTrials:
             it; ``counts.steps`` counts its waiting decisions too).
         scans: with ``record_poses=True`` and a ``[lidar]``, per trial, each robot's first
             scan after each `SCAN_KEEP_S` of the trial's clock (`TeamScan`).
+        recoveries: ``(robots, trials)``: the recovery ladder's phases each robot ran
+            (`apf_robot.robot.recovery`).
+        pushes: ``(robots, trials)``: the pushes each robot received (``[noise]``).
+        localization_failures: ``(robots, trials)``: the times each robot's estimate left
+            the free space and was put back into its reported cell.
+        deviations: ``(robots, trials)``: the times each robot's reported cell became one it
+            was not sent to.
+        stuck: ``(robots, trials)`` bool: the robot's recovery budget was spent (it stopped).
     """
 
     counts: TeamTrials
@@ -115,6 +126,11 @@ class TeamRobotTrials:
     pose_times: list[np.ndarray] = field(default_factory=list, repr=False)
     poses: list[np.ndarray] = field(default_factory=list, repr=False)
     scans: list[list[TeamScan]] = field(default_factory=list, repr=False)
+    recoveries: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
+    pushes: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
+    localization_failures: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
+    deviations: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
+    stuck: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))
 
 
 class _Space:
@@ -163,18 +179,36 @@ class _Space:
         self.space = space
         self.robot_contacts = 0
         self.wall_contacts = [0] * len(starts)
+        # the contacts each disc is in now (walls and the door; other discs): a robot
+        # pressed against either runs the recovery ladder (apf_robot.robot.team_member)
+        self.touching_walls = [0] * len(starts)
+        self.touching_robots = [0] * len(starts)
 
         def robots_touch(arbiter: Any, space: Any, data: Any) -> None:
             self.robot_contacts += 1
+            for shape in arbiter.shapes:
+                self.touching_robots[self.index[shape]] += 1
+
+        def robots_part(arbiter: Any, space: Any, data: Any) -> None:
+            for shape in arbiter.shapes:
+                i = self.index[shape]
+                self.touching_robots[i] = max(0, self.touching_robots[i] - 1)
 
         def wall_touch(arbiter: Any, space: Any, data: Any) -> None:
             for shape in arbiter.shapes:
                 if shape in self.index:
                     self.wall_contacts[self.index[shape]] += 1
+                    self.touching_walls[self.index[shape]] += 1
 
-        space.on_collision(ROBOT, ROBOT, begin=robots_touch)
+        def wall_part(arbiter: Any, space: Any, data: Any) -> None:
+            for shape in arbiter.shapes:
+                if shape in self.index:
+                    i = self.index[shape]
+                    self.touching_walls[i] = max(0, self.touching_walls[i] - 1)
+
+        space.on_collision(ROBOT, ROBOT, begin=robots_touch, separate=robots_part)
         for other in (WALL, DOOR):
-            space.on_collision(ROBOT, other, begin=wall_touch)
+            space.on_collision(ROBOT, other, begin=wall_touch, separate=wall_part)
 
     def open_door(self) -> None:
         if not self.door_open and self.door_shapes:
@@ -221,6 +255,11 @@ def run_team_robot(
     """
     if world.param("knowledge", "map") != "known" or world.lava:
         raise InputError(f"{world.source}: the robot team runs known maps without lava only")
+    if world.param("estimator", "measurement") == "lidar":
+        raise InputError(
+            f"{world.source}: the robot team does not localise from its scans yet "
+            '([estimator] measurement = "lidar"); use measurement = "pose"'
+        )
     pyrvo = load_pyrvo() if world.param("team", "orca") == "on" else None
     robots = team_of(world)
     team = _Team(world, robots, str(world.param("team", "memory")))
@@ -251,8 +290,14 @@ def run_team_robot(
         np.zeros(trials, np.int64),
         np.zeros(trials, np.int64),
         np.zeros(shape, np.int64),
+        recoveries=np.zeros(shape, np.int64),
+        pushes=np.zeros(shape, np.int64),
+        localization_failures=np.zeros(shape, np.int64),
+        deviations=np.zeros(shape, np.int64),
+        stuck=np.zeros(shape, bool),
     )
     gens = seeding.streams(seed, n, seeding.PLANNER)
+    crew = _Crew(world, team, seed)
     cw = build(world, cont.cell_size)
     orca = None if pyrvo is None else Orca(pyrvo, robot, cont.physics_dt * cont.control_substeps)
     # robot i's lidar draws from simulation i's lidar streams, as robot i plans from its own
@@ -261,7 +306,7 @@ def run_team_robot(
     for t in range(trials):
         trace = _Trace(cont.pose_period_s) if record_poses else None
         _trial(team, cw, robot, ctl, cont, out, t, limit, v, patience, gens, orca, trace,
-               steps_limit, lidars)  # fmt: skip
+               steps_limit, lidars, crew)  # fmt: skip
         if trace is not None:
             out.pose_times.append(np.array(trace.times))
             out.poses.append(np.array(trace.poses).reshape(len(trace.times), n, 3))
@@ -334,12 +379,14 @@ def team_scan(
 def _trial(
     team, cw, robot, ctl, cont, out: TeamRobotTrials, t, limit, v, patience, gens, orca,
     trace: _Trace | None = None, steps_limit: float = math.inf,
-    lidars: list[Lidar] | None = None,
+    lidars: list[Lidar] | None = None, crew: _Crew | None = None,
 ) -> None:  # fmt: skip
     frame = cw.frame
     n = len(team.robots)
     bots = [_Robot(r.start) for r in team.robots]
     space = _Space(cw, robot, [frame.centre(*r.start) for r in team.robots])
+    assert crew is not None
+    members = crew.members(space, cw)
     held = {b.cell: i for i, b in enumerate(bots)}
     transit: list[tuple[int, int] | None] = [None] * n
     plane = 0
@@ -353,42 +400,52 @@ def _trial(
         lidar.start_trial()
     if trace is not None:
         trace.keep(time_s, space, bots)
-    while time_s < limit and any(b.active for b in bots) and out.moves[:, t].max() < steps_limit:
+
+    def running() -> bool:
+        return any(b.active and not m.stuck for b, m in zip(bots, members, strict=True))
+
+    while time_s < limit and running() and out.moves[:, t].max() < steps_limit:
         wanted: list[tuple[int, float, float]] = []  # (robot, v, omega) of the followers
         for i, b in enumerate(bots):
-            if not b.active:
+            m = members[i]
+            if not b.active or m.stuck:
                 continue
-            if transit[i] is None:
-                here = b.cell
-                counts.steps[i, t] += 1
-                if decide_one(team, bots, i, plane, held, counts, t, gens[i], v, vals, patience):
-                    out.moves[i, t] += 1
-                    transit[i] = here
-                    held[here] = i  # still held until the disc has left it
-            body = space.bodies[i]
-            pose = (body.position.x, body.position.y, body.angle)
-            left, right = wheel_speeds(pose, frame.centre(*b.cell), robot, ctl)
-            wanted.append((i, *drive(left, right, robot)))
+            if m.rec.active:  # a recovery's phase drives the wheels; no decision meanwhile
+                m.wheels = m.rec.command(time_s, m.seen, frame.centre(*b.cell))
+            else:
+                if transit[i] is None:
+                    here = b.cell
+                    counts.steps[i, t] += 1
+                    if decide_one(team, bots, i, plane, held, counts, t, gens[i], v, vals,
+                                  patience):  # fmt: skip
+                        out.moves[i, t] += 1
+                        transit[i] = here
+                        held[here] = i  # still held until the disc has left it
+                m.wheels = wheel_speeds(m.seen, frame.centre(*b.cell), robot, ctl)
+            wanted.append((i, *drive(*m.wheels, robot)))
         applied = wanted
         if orca is not None and len(wanted) > 1:
             applied = _through_orca(orca, space, wanted, robot, ctl)
             out.orca_changes[t] += sum(a != b for a, b in zip(applied, wanted, strict=True))
-        for i, fwd, omega in applied:
-            a = space.bodies[i].angle
-            space.controls[i].velocity = (fwd * math.cos(a), fwd * math.sin(a))
-            space.controls[i].angular_velocity = omega
+        for (i, fwd, omega), want in zip(applied, wanted, strict=True):
+            if (i, fwd, omega) == want:
+                members[i].command(*members[i].wheels)
+            else:
+                members[i].command_motion(fwd, omega)
         for _ in range(sub):
             space.space.step(dt)
         time_s += period
         arrived: list[int] = []
         for i, b in enumerate(bots):
-            prev = transit[i]
-            if not b.active or prev is None:
+            m = members[i]
+            if not b.active or m.stuck:
                 continue
-            x, y = space.bodies[i].position
-            cx, cy = frame.centre(*b.cell)
-            if math.hypot(x - cx, y - cy) < ctl.tolerance:
+            if m.sense(time_s):
+                _reported(team, bots, i, m, plane, held, transit)
+            prev = transit[i]
+            if prev is not None and m.at(b.cell, ctl.tolerance):
                 transit[i] = None
+                m.rec.progress(time_s)
                 if held.get(prev) == i:
                     del held[prev]
                 was = plane
@@ -399,6 +456,8 @@ def _trial(
                     out.time_s[i, t] = time_s
                     space.leave(i)
                     arrived.append(i)
+                    continue
+            _recover(bots, i, m, held, transit, time_s)
         for i, lidar in enumerate(lidars or ()):
             if bots[i].active:
                 scan = team_scan(lidar, i, time_s, space, bots, robot.radius)
@@ -411,10 +470,93 @@ def _trial(
     for i, b in enumerate(bots):
         if b.active:
             out.time_s[i, t] = time_s
+    for i, m in enumerate(members):
+        out.recoveries[i, t] = m.rec.count
+        out.pushes[i, t] = m.pushes
+        out.localization_failures[i, t] = m.localization_failures
+        out.deviations[i, t] = m.deviations
+        out.stuck[i, t] = m.stuck
     out.makespan_s[t] = time_s
     out.robot_contacts[t] = space.robot_contacts
     out.wall_contacts[:, t] = space.wall_contacts
     counts.makespan[t] = int(counts.steps[:, t].max())
+
+
+class _Crew:
+    """What lasts across a team's trials for its robots on the robot: each robot's noise
+    (simulation ``i``'s streams), the free space its estimate may lie in."""
+
+    def __init__(self, world: World, team: _Team, seed: int):
+        self.world, self.team = world, team
+        noise = world.table("noise")
+        self.noises = [Noise(noise, seed, i) for i in range(len(team.robots))]
+        self.free = FreeSpace(build(world, world.param("continuous", "cell_size")).frame,
+                              world.walls, world.door_mask)  # fmt: skip
+
+    def members(self, space: _Space, cw: Any) -> list[Member]:
+        """Every robot's `apf_robot.robot.team_member.Member` for a new trial."""
+        return [
+            Member(i, self.noises[i], space, cw, self.world, self.team.space, self.free, r.start)
+            for i, r in enumerate(self.team.robots)
+        ]
+
+
+def _reported(team, bots, i: int, m: Member, plane: int, held: dict, transit) -> None:
+    """Robot ``i``'s reported cell changed. To a cell other than the one it holds and the one
+    it was sent to (a push, a recovery's back-up, its wheels' noise: a deviation, counted),
+    the robot is sent on to that cell's centre when it is free and no other robot holds it
+    (the cell it was sent to is freed, the one it leaves stays held until it arrives);
+    otherwise the follower drives it back to the cell it was sent to."""
+    b, cell = bots[i], m.report.cell
+    prev = transit[i]
+    if cell == b.cell or cell == prev:
+        return
+    m.deviations += 1
+    if not _free(team, cell, plane) or held.get(cell, i) != i:
+        return
+    keep = prev if prev is not None else b.cell
+    if held.get(b.cell) == i and b.cell != keep:
+        del held[b.cell]
+    held[keep] = i
+    held[cell] = i
+    b.cell = cell
+    transit[i] = keep
+    if b.yields_to >= 0:
+        b.path = []  # its walk began elsewhere: it holds where it is, then goes on
+
+
+def _recover(bots, i: int, m: Member, held: dict, transit, time_s: float) -> None:
+    """The lone robot's recovery ladder (`apf_robot.robot.recovery`) for robot ``i``: due
+    when it is pressed against a wall, the door or another robot for ``contact_s``, or when
+    it has been on its way to a cell for ``after_s`` without arriving. A robot waiting at its
+    cell's centre by the team's rules (on a robot, or holding off another's path) is not
+    stalled. A re-plan gives up a cell the robot has not entered, and the robot decides
+    again from the cell it is in. A spent budget ends the robot's trial ``stuck``: it stops
+    where it is and keeps its cells."""
+    rec = m.rec
+    if transit[i] is None and m.pressed_since is None and not rec.active:
+        rec.progress(time_s)  # waiting by the team's rule is not a lack of progress
+    if rec.spent(time_s):
+        m.stuck = True
+        m.disc.set(0.0, 0.0)
+        return
+    why = rec.due(time_s, m.pressed_since)
+    if why is None:
+        return
+    x, y, _ = m.seen
+    if rec.start(time_s, x, y) != "re-plan":
+        return
+    b, prev = bots[i], transit[i]
+    if prev is None or m.report.cell != prev:
+        return  # waiting robots decide again every tick; one in its new cell goes on
+    target = b.cell
+    if held.get(target) == i:
+        del held[target]
+    b.cell = prev
+    held[prev] = i
+    transit[i] = None
+    if b.yields_to >= 0:
+        b.path.insert(0, target)  # the step of its walk it gave up
 
 
 def _through_orca(

@@ -68,10 +68,12 @@ def test_run_grid_on_a_team_records_and_writes_robots_and_team(tmp_path, capsys)
 @pytest.mark.parametrize(
     "extra, args, words",
     [
-        ("", ["--noise", "low"], "the robot team has no noise yet"),
-        ("[noise]\nwheel_bias = 0.01\n", [], "the robot team has no noise yet ([noise] wheel_bias"),
-        ('[estimator]\nkind = "constant_gain"\n', [], "the robot team has no pose estimator yet"),
-        ("[recovery]\nafter_s = 5.0\n", [], "the robot team has no recovery ladder yet"),
+        ("", ["--lidar"], "the robot team does not localise from its lidar yet"),
+        (
+            '[lidar]\n[estimator]\nkind = "particle"\nmeasurement = "lidar"\n',
+            [],
+            "the robot team does not localise from its lidar yet",
+        ),
     ],
 )
 def test_the_robot_team_refuses_what_it_does_not_model(tmp_path, capsys, extra, args, words):
@@ -84,8 +86,12 @@ def test_the_robot_team_refuses_what_it_does_not_model(tmp_path, capsys, extra, 
     err = captured.err.strip()
     assert words in err and "\n" not in err and captured.out == ""
     assert sorted(p.name for p in tmp_path.iterdir()) == ["team.toml"]  # nothing written
-    with pytest.raises(InputError, match="robot team has no"):
-        runs.run_robot(str(world), trials=1, noise=args[1] if args else None)
+    with pytest.raises(InputError, match="robot team does not localise"):
+        runs.run_robot(
+            str(world),
+            trials=1,
+            **({"kind": "particle", "measurement": "lidar", "beams": 360} if args else {}),
+        )
 
 
 def test_a_team_on_an_unknown_map_is_refused_before_the_recording_opens(tmp_path, capsys):

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from apf_robot.params import ContinuousParams, EstimatorParams, RobotParams
 from apf_robot.robot.estimate import make_estimate
@@ -25,6 +25,7 @@ from apf_robot.robot.physics import Physics, drive
 if TYPE_CHECKING:
     from apf_robot.robot.lidar import Lidar, Scan
     from apf_robot.robot.particle import LidarMap
+    from apf_robot.robot.team_member import TeamDisc
 
 
 class Body:
@@ -56,9 +57,13 @@ class Body:
         estimator: EstimatorParams | None = None,
         lidar: Lidar | None = None,
         where: LidarMap | None = None,
-        phys: Physics | None = None,
+        phys: Physics | TeamDisc | None = None,
     ):
-        self.phys = Physics(cworld, robot, pose, params.physics_dt) if phys is None else phys
+        # a TeamDisc offers all of Physics that a Body calls (step, push, pose, door_open,
+        # in_contact, movers); the robot loop's own uses of ``phys`` are a lone Physics'
+        self.phys: Physics = (
+            Physics(cworld, robot, pose, params.physics_dt) if phys is None else cast(Physics, phys)
+        )
         self.robot, self.noise, self.lidar = robot, noise, lidar
         self.substeps = params.control_substeps
         self.dt = params.physics_dt * params.control_substeps

@@ -24,8 +24,15 @@ shut and the other robots' discs (`team_scan`). Nothing in the team's decisions 
 scans (a robot knows the others' cells, as on the grid): they are counted and, with
 ``record_poses``, kept for the recording.
 
-Not here (issue 26, still open): noise and the estimators, the recovery ladder
-(`apf_robot.robot.team_run.refuse_robot_team` refuses their tables).
+Each robot is the lone robot's `apf_robot.robot.body.Body` on its disc
+(`apf_robot.robot.team_member`): its wheels' noise, its pushes and its pose measurements from
+simulation ``i``'s streams, the estimate it acts on (the EKF by default), the reported cell
+(gated by the estimate's confidence) that its arrivals and so its decisions and reservations
+read, and the recovery ladder (`apf_robot.robot.recovery`). At noise ``none`` the estimate is
+the true pose and the team drives as it did before it had noise.
+
+Not here (issue 26, still open): localisation from the lidar (the particle filter;
+`apf_robot.robot.team_run.refuse_robot_team` refuses it).
 """
 
 from __future__ import annotations
@@ -113,6 +120,8 @@ class TeamRobotTrials:
         deviations: ``(robots, trials)``: the times each robot's reported cell became one it
             was not sent to.
         stuck: ``(robots, trials)`` bool: the robot's recovery budget was spent (it stopped).
+        replans: ``(robots, trials)``: the ladder's re-plans that gave up a cell the robot
+            had been sent to and not entered (it decided again from its cell).
     """
 
     counts: TeamTrials
@@ -131,6 +140,7 @@ class TeamRobotTrials:
     localization_failures: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
     deviations: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
     stuck: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))
+    replans: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
 
 
 class _Space:
@@ -295,6 +305,7 @@ def run_team_robot(
         localization_failures=np.zeros(shape, np.int64),
         deviations=np.zeros(shape, np.int64),
         stuck=np.zeros(shape, bool),
+        replans=np.zeros(shape, np.int64),
     )
     gens = seeding.streams(seed, n, seeding.PLANNER)
     crew = _Crew(world, team, seed)
@@ -476,6 +487,7 @@ def _trial(
         out.localization_failures[i, t] = m.localization_failures
         out.deviations[i, t] = m.deviations
         out.stuck[i, t] = m.stuck
+        out.replans[i, t] = m.replans
     out.makespan_s[t] = time_s
     out.robot_contacts[t] = space.robot_contacts
     out.wall_contacts[:, t] = space.wall_contacts
@@ -549,6 +561,7 @@ def _recover(bots, i: int, m: Member, held: dict, transit, time_s: float) -> Non
     b, prev = bots[i], transit[i]
     if prev is None or m.report.cell != prev:
         return  # waiting robots decide again every tick; one in its new cell goes on
+    m.replans += 1
     target = b.cell
     if held.get(target) == i:
         del held[target]

@@ -7,8 +7,7 @@ The document keeps a robot run's fields, which describe the map's own robot (``t
 (`apf_robot.grid.team.TeamTrials.to_dict`).
 
 What the robot team does not model is refused before any work (`refuse_robot_team`):
-noise, a pose estimator or recovery settings other than the defaults (the team drives on
-its true poses and has no recovery ladder), an unknown map, lava.
+localisation from the lidar (the particle filter), an unknown map, lava.
 """
 
 from __future__ import annotations
@@ -18,36 +17,32 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from apf_robot import params as P
 from apf_robot.errors import WorldError
 from apf_robot.files.results import header
 from apf_robot.maze.world import World
 from apf_robot.method.potentials import Potentials
-from apf_robot.outcomes import REACHED, STEP_LIMIT, TIME_LIMIT, converged_trial
+from apf_robot.outcomes import REACHED, STEP_LIMIT, STUCK, TIME_LIMIT, converged_trial
 from apf_robot.robot.team import TeamRobotTrials
 
 
 def refuse_robot_team(world: World) -> None:
     """Refuse, in one line and before any work, a robot team world with what the robot team
-    does not model: noise, an estimator, recovery settings, an unknown map, lava.
+    does not model: localisation from the lidar (the particle filter), an unknown map, lava.
+    Noise, the pose estimators (EKF, constant gain) and the recovery ladder it takes
+    (`apf_robot.robot.team_member`).
 
     Raises:
         WorldError: naming the table and the fix.
     """
     src = world.source or world.name
-    noisy = [k for k, v in world.params["noise"].items() if v]
-    if noisy:
+    if world.param("estimator", "kind") == "particle" or (
+        world.param("estimator", "measurement") == "lidar"
+    ):
         raise WorldError(
-            f"{src}: the robot team has no noise yet ([noise] {noisy[0]} = "
-            f"{world.params['noise'][noisy[0]]}); run it at noise none"
+            f"{src}: the robot team does not localise from its lidar yet ([estimator] "
+            'kind = "particle" / measurement = "lidar", or --lidar); use kind = "ekf" or '
+            '"constant_gain" with measurement = "pose"'
         )
-    for table in ("estimator", "recovery"):
-        if dict(world.params[table]) != P.defaults(table):
-            what = "pose estimator" if table == "estimator" else "recovery ladder"
-            raise WorldError(
-                f"{src}: the robot team has no {what} yet, and [{table}] is set; remove "
-                f"the [{table}] table"
-            )
     if world.param("knowledge", "map") != "known" or world.lava:
         raise WorldError(f"{src}: the robot team runs known maps without lava only")
 
@@ -83,6 +78,8 @@ class TeamRobotRun:
         c = self.team.counts
         if c.reached[i, t]:
             return REACHED
+        if self.team.stuck.size and self.team.stuck[i, t]:
+            return STUCK
         return STEP_LIMIT if self.team.moves[:, t].max() >= self.max_steps else TIME_LIMIT
 
     def robot_trials(self, i: int) -> list[dict[str, Any]]:
@@ -90,7 +87,9 @@ class TeamRobotRun:
         robot's steps are), ``decisions`` (these and every decision to wait: a waiting robot
         decides again each control tick), ``outcome``, ``sim_time_s`` (until it reached
         its goal, else the trial's), ``collisions`` (new contacts with a wall or the door),
-        ``raised``, ``waits``."""
+        ``raised``, ``waits``, ``recoveries`` (the recovery ladder's phases it ran),
+        ``pushes``, ``localization_failures``, ``deviations`` (reported cells it was not
+        sent to). ``outcome`` is ``stuck`` when its recovery budget was spent."""
         c, r = self.team.counts, self.team
         return [
             {
@@ -102,6 +101,10 @@ class TeamRobotRun:
                 "collisions": int(r.wall_contacts[i, t]),
                 "raised": int(c.raised[i, t]),
                 "waits": int(c.waits[i, t]),
+                "recoveries": int(r.recoveries[i, t]),
+                "pushes": int(r.pushes[i, t]),
+                "localization_failures": int(r.localization_failures[i, t]),
+                "deviations": int(r.deviations[i, t]),
             }
             for t in range(r.makespan_s.size)
         ]
@@ -132,6 +135,7 @@ class TeamRobotRun:
                 "deadlocks": int(c.deadlocks[t]),
                 "unresolved_deadlocks": int(c.unresolved[t]),
                 "orca_changes": int(r.orca_changes[t]),
+                "recoveries": int(r.recoveries[:, t].sum()),
             }
             for t in range(r.makespan_s.size)
         ]

@@ -120,8 +120,9 @@ class TeamRobotTrials:
         deviations: ``(robots, trials)``: the times each robot's reported cell became one it
             was not sent to.
         stuck: ``(robots, trials)`` bool: the robot's recovery budget was spent (it stopped).
-        replans: ``(robots, trials)``: the ladder's re-plans that gave up a cell the robot
-            had been sent to and not entered (it decided again from its cell).
+        replans: ``(robots, trials)``: the ladder's re-plans (its fourth rung).
+        gave_up: ``(robots, trials)``: the re-plans that gave up a cell the robot had been
+            sent to and not entered (it decided again from its cell).
     """
 
     counts: TeamTrials
@@ -141,6 +142,7 @@ class TeamRobotTrials:
     deviations: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
     stuck: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))
     replans: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
+    gave_up: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
 
 
 class _Space:
@@ -306,6 +308,7 @@ def run_team_robot(
         deviations=np.zeros(shape, np.int64),
         stuck=np.zeros(shape, bool),
         replans=np.zeros(shape, np.int64),
+        gave_up=np.zeros(shape, np.int64),
     )
     gens = seeding.streams(seed, n, seeding.PLANNER)
     crew = _Crew(world, team, seed)
@@ -488,6 +491,7 @@ def _trial(
         out.deviations[i, t] = m.deviations
         out.stuck[i, t] = m.stuck
         out.replans[i, t] = m.replans
+        out.gave_up[i, t] = m.gave_up
     out.makespan_s[t] = time_s
     out.robot_contacts[t] = space.robot_contacts
     out.wall_contacts[:, t] = space.wall_contacts
@@ -558,10 +562,11 @@ def _recover(bots, i: int, m: Member, held: dict, transit, time_s: float) -> Non
     x, y, _ = m.seen
     if rec.start(time_s, x, y) != "re-plan":
         return
+    m.replans += 1
     b, prev = bots[i], transit[i]
     if prev is None or m.report.cell != prev:
         return  # waiting robots decide again every tick; one in its new cell goes on
-    m.replans += 1
+    m.gave_up += 1
     target = b.cell
     if held.get(target) == i:
         del held[target]

@@ -125,6 +125,7 @@ class Member:
         self.pressed_since: float | None = None
         self.stuck = False
         self.pushes = self.localization_failures = self.deviations = self.replans = 0
+        self.gave_up = 0
         self.wheels = (0.0, 0.0)  # this tick's commanded wheel rim speeds (m/s)
         self.odometry = (0.0, 0.0)  # what they drove (m/s, rad/s)
 

@@ -1,0 +1,197 @@
+"""The robot team with noise, estimates and the recovery ladder (issue 26, docs/teams.md):
+each robot is the lone robot's Body on its disc in the team's one pymunk space."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pymunk")
+
+from apf_robot import params as P  # noqa: E402
+from apf_robot.maze.world import load_world, parse_world  # noqa: E402
+from apf_robot.robot.team import run_team_robot  # noqa: E402
+
+
+def _with(world, **tables):
+    """``world`` with the tables' keys replaced (``noise=`` a level name or a dict)."""
+    params = {t: dict(v) for t, v in world.params.items()}
+    for table, keys in tables.items():
+        if isinstance(keys, str):
+            keys = dataclasses.asdict(P.noise_level(keys))
+        params[table] = {**params[table], **keys}
+    return dataclasses.replace(world, params=params)
+
+
+def _digest(run) -> str:
+    h = hashlib.sha256()
+    c = run.counts
+    for a in (c.steps, c.reached, c.raised, c.waits, c.deadlocks, c.unresolved, *c.fields,
+              run.time_s, run.makespan_s, run.robot_contacts, run.wall_contacts, run.moves,
+              run.recoveries, run.pushes, run.localization_failures, run.deviations):  # fmt: skip
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def corridor(bay: int) -> str:
+    """The one-cell corridor of tests/test_team.py with its bay above column ``bay``."""
+    top = ["#"] * 13
+    top[bay] = "."
+    return (
+        f'map = """\n#############\n{"".join(top)}\n#S.........G#\n#############\n"""\n'
+        "[[robots]]\nstart = [2, 11]\ngoal = [2, 1]\n"
+    )
+
+
+@pytest.mark.parametrize("level", ["low", "medium"])
+def test_four_noisy_robots_swap_the_room_corners(level):
+    world = _with(load_world("worlds/teams/room_corners.toml"), noise=level)
+    run = run_team_robot(world, trials=2, seed=0, time_limit_s=600)
+    assert run.counts.reached.all()
+    assert not run.stuck.any()
+    assert run.robot_contacts.shape == (2,) and (run.robot_contacts >= 0).all()
+    assert (run.counts.unresolved == 0).all()
+    # no robot arrives sooner than its 13 breadth-first cells of 0.5 m at 0.22 m/s
+    assert (run.time_s >= 13 * 0.5 / 0.22).all()
+    if level == "medium":  # medium pushes (0.5 a minute): some robot was pushed
+        assert run.pushes.sum() > 0
+
+
+def test_a_robot_acts_on_its_estimate():
+    """Pose noise alone (the wheels turn as commanded): a robot (a team of one) drives east
+    along a one-cell corridor, where on its true pose its heading error is 0 and it never
+    leaves row 1's centre line. Acting on its estimate, it wanders off the line; the
+    corridor keeps it within 0.25 - 0.105 m of it (it touches no wall)."""
+    from apf_robot.robot.geometry import build
+
+    base = parse_world('map = """\n#############\n#S.........G#\n#############\n"""\n')
+    line = build(base, 0.5).frame.centre(1, 1)[1]
+    pose_only = {"pose": 0.01, "heading": 0.0087}
+    y_off = {}
+    for name, noise in (("none", {}), ("pose", pose_only)):
+        run = run_team_robot(_with(base, noise=noise), trials=1, seed=0, time_limit_s=600,
+                             record_poses=True)  # fmt: skip
+        assert run.counts.reached.all()
+        poses = run.poses[0][:, 0, :]  # the robot's true poses
+        poses = poses[~np.isnan(poses[:, 0])]
+        y_off[name] = float(np.abs(poses[:, 1] - line).max())
+        assert (run.wall_contacts == 0).all()
+    assert y_off["none"] < 1e-9
+    assert 1e-3 < y_off["pose"] < 0.25 - 0.105
+
+
+def test_the_same_seed_gives_the_same_noisy_run():
+    world = _with(parse_world(corridor(6)), noise="low")
+    a, b, c = (run_team_robot(world, trials=1, seed=s, time_limit_s=600) for s in (0, 0, 1))
+    assert _digest(a) == _digest(b)
+    assert _digest(a) != _digest(c)  # the noise is the seed's
+
+
+@pytest.mark.parametrize("level", ["none", "low"])
+def test_the_corridor_swap_deadlock_is_resolved_on_the_robot(level):
+    """Both robots meet in the corridor: a deadlock, resolved by the yielding rule, in each
+    trial; with the bay in the middle and at both ends (the other robot yields there:
+    tests/test_team.py's two branches). scripts/team_corridor_robot.py runs 20 seeds."""
+    for bay, seeds in ((6, (0, 1)), (2, (0,)), (10, (0,))):
+        world = _with(parse_world(corridor(bay)), noise=level)
+        for seed in seeds:
+            run = run_team_robot(world, trials=1, seed=seed, time_limit_s=600)
+            assert run.counts.reached.all(), (bay, seed)
+            assert (run.counts.deadlocks >= 1).all() and (run.counts.unresolved == 0).all()
+            assert (run.robot_contacts == 0).all()
+
+
+def test_the_recovery_ladder_runs_in_the_team_and_every_robot_still_arrives():
+    """With ``[recovery] after_s = 1`` s, shorter than a cell change that starts with a half
+    turn (pi / 2.84 rad/s = 1.1 s, then 0.3 m at most 0.22 m/s: 1.4 s more), the ladder runs
+    during the robots' moves (its waits and back-ups cost time), and the reservation still
+    keeps the discs apart."""
+    world = _with(parse_world(corridor(6)), recovery={"after_s": 1.0})
+    run = run_team_robot(world, trials=1, seed=0, time_limit_s=600)
+    assert (run.recoveries[:, 0] > 0).all()
+    assert run.counts.reached.all() and not run.stuck.any()
+    assert (run.robot_contacts == 0).all()
+    assert (run.counts.unresolved == 0).all()
+    plain = run_team_robot(parse_world(corridor(6)), trials=1, seed=0, time_limit_s=600)
+    assert plain.recoveries.sum() == 0
+    assert run.makespan_s[0] > plain.makespan_s[0]
+
+
+def test_a_robot_pressed_against_another_starts_the_ladder_after_contact_s():
+    from apf_robot.grid.team import _Robot
+    from apf_robot.maze.model import maze_model
+    from apf_robot.robot.discretize import FreeSpace
+    from apf_robot.robot.geometry import build
+    from apf_robot.robot.noise import Noise
+    from apf_robot.robot.recovery import WAITING
+    from apf_robot.robot.team import _recover, _Space
+    from apf_robot.robot.team_member import Member
+
+    world = load_world("worlds/teams/room_corners.toml")
+    cw = build(world, 0.5)
+    free = FreeSpace(cw.frame, world.walls, world.door_mask)
+    grid = maze_model(world).grid_space
+    # robot 1 at cell (3, 3)'s centre (1.75, 1.75), robot 2 0.15 m east of it: the discs
+    # (radius 0.105) overlap; robot 3 alone at (6, 6)
+    space = _Space(cw, world.table("robot"), [(1.75, 1.75), (1.9, 1.75), (3.25, 3.25)])
+    members = [
+        Member(i, Noise(world.table("noise"), 0, i), space, cw, world, grid, free, cell)
+        for i, cell in enumerate([(3, 3), (3, 3), (6, 6)])
+    ]
+    space.space.step(1 / 60)
+    bots = [_Robot((3, 3)), _Robot((3, 4)), _Robot((6, 6))]
+    held = {(3, 3): 0, (3, 4): 1, (6, 6): 2}
+    transit: list = [None, None, None]
+    contact_s = world.param("recovery", "contact_s")
+    for t in (0.05, 0.05 + contact_s - 0.1, 0.1 + contact_s):
+        for i, m in enumerate(members):
+            m.sense(t)
+            _recover(bots, i, m, held, transit, t)
+        pressed = [m.rec.active for m in members]
+        assert pressed == ([True, True, False] if t > 0.05 + contact_s else [False] * 3)
+    assert members[0].rec.phase == WAITING and members[0].rec.count == 1
+    # apart again: the press ends
+    space.bodies[1].position = (3.0, 1.75)
+    space.space.reindex_shapes_for_body(space.bodies[1])
+    space.space.step(1 / 60)
+    assert space.touching_robots == [0, 0, 0]
+
+
+def test_the_ladders_re_plan_gives_up_a_cell_the_robot_has_not_entered():
+    """Robot 1 was sent from (3, 3) to (3, 4) and is still in (3, 3) when its ladder reaches
+    its fourth rung: the re-plan frees (3, 4) and robot 1 decides again from (3, 3). Robot 2,
+    sent on from (5, 5) to (5, 6) and already reported in (5, 6), goes on."""
+    from apf_robot.grid.team import _Robot
+    from apf_robot.maze.model import maze_model
+    from apf_robot.robot.discretize import FreeSpace
+    from apf_robot.robot.geometry import build
+    from apf_robot.robot.noise import Noise
+    from apf_robot.robot.team import _recover, _Space
+    from apf_robot.robot.team_member import Member
+
+    world = load_world("worlds/teams/room_corners.toml")
+    cw = build(world, 0.5)
+    free = FreeSpace(cw.frame, world.walls, world.door_mask)
+    grid = maze_model(world).grid_space
+    starts = [cw.frame.centre(3, 3), cw.frame.centre(5, 6)]
+    space = _Space(cw, world.table("robot"), starts)
+    members = [
+        Member(i, Noise(world.table("noise"), 0, i), space, cw, world, grid, free, cell)
+        for i, cell in enumerate([(3, 3), (5, 6)])
+    ]
+    bots = [_Robot((3, 4)), _Robot((5, 6))]
+    held = {(3, 3): 0, (3, 4): 0, (5, 5): 1, (5, 6): 1}
+    transit: list = [(3, 3), (5, 5)]
+    after = world.param("recovery", "after_s")
+    for m in members:
+        m.rec.rung = 3  # wait, back up and rotate have run
+    for i, m in enumerate(members):
+        _recover(bots, i, m, held, transit, after)
+    assert [m.replans for m in members] == [1, 1]
+    assert [m.gave_up for m in members] == [1, 0]
+    assert bots[0].cell == (3, 3) and transit[0] is None
+    assert held == {(3, 3): 0, (5, 5): 1, (5, 6): 1}
+    assert bots[1].cell == (5, 6) and transit[1] == (5, 5)

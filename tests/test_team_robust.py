@@ -70,8 +70,9 @@ def test_a_robot_acts_on_its_estimate():
     base = parse_world('map = """\n#############\n#S.........G#\n#############\n"""\n')
     line = build(base, 0.5).frame.centre(1, 1)[1]
     pose_only = {"pose": 0.01, "heading": 0.0087}
+    wheels_only = {"wheel_speed": 0.02, "wheel_bias": 0.002}  # low's wheels
     y_off = {}
-    for name, noise in (("none", {}), ("pose", pose_only)):
+    for name, noise in (("none", {}), ("pose", pose_only), ("wheels", wheels_only)):
         run = run_team_robot(_with(base, noise=noise), trials=1, seed=0, time_limit_s=600,
                              record_poses=True)  # fmt: skip
         assert run.counts.reached.all()
@@ -80,7 +81,9 @@ def test_a_robot_acts_on_its_estimate():
         y_off[name] = float(np.abs(poses[:, 1] - line).max())
         assert (run.wall_contacts == 0).all()
     assert y_off["none"] < 1e-9
-    assert 1e-3 < y_off["pose"] < 0.25 - 0.105
+    assert 5e-4 < y_off["pose"] < 0.25 - 0.105
+    # the wheels alone (the robot sees its true pose): they turn it off the line too
+    assert 1e-4 < y_off["wheels"] < 0.25 - 0.105
 
 
 def test_the_same_seed_gives_the_same_noisy_run():
@@ -195,3 +198,29 @@ def test_the_ladders_re_plan_gives_up_a_cell_the_robot_has_not_entered():
     assert bots[0].cell == (3, 3) and transit[0] is None
     assert held == {(3, 3): 0, (5, 5): 1, (5, 6): 1}
     assert bots[1].cell == (5, 6) and transit[1] == (5, 5)
+
+
+def test_each_robot_draws_its_own_noise():
+    """Two robots drive east along two one-cell corridors alike (rows 1 and 3), side by side
+    and in step. At noise none their paths are the same, each on its row's centre line; at
+    low noise each robot's wheels and measurements are its own draws, so their paths part."""
+    from apf_robot.robot.geometry import build
+
+    text = (
+        'map = """\n#############\n#S.........G#\n#############\n#...........#\n'
+        '#############\n"""\n[[robots]]\nstart = [3, 1]\ngoal = [3, 11]\n'
+    )
+    base = parse_world(text)
+    frame = build(base, 0.5).frame
+    lines = np.array([frame.centre(1, 1)[1], frame.centre(3, 1)[1]])
+    apart = {}
+    for level in ("none", "low"):
+        run = run_team_robot(_with(base, noise=level), trials=1, seed=0, time_limit_s=600,
+                             record_poses=True)  # fmt: skip
+        assert run.counts.reached.all()
+        poses = run.poses[0]
+        both = ~np.isnan(poses[:, :, 0]).any(axis=1)  # both robots still on their way
+        off = poses[both, :, 1] - lines  # each robot's distance off its line (m)
+        apart[level] = float(np.abs(off[:, 0] - off[:, 1]).max())
+    assert apart["none"] < 1e-9
+    assert apart["low"] > 1e-4

@@ -8,6 +8,8 @@ detected and those left unresolved, robot-robot and wall contacts, the recovery 
 phases, robots stuck, and the CPU time.
 
     python scripts/team_corridor_robot.py [--seeds 20] [--trials 2] [--levels none,low]
+
+writes docs/generated/team_corridor_robot.md (and prints it).
 """
 
 from __future__ import annotations
@@ -15,12 +17,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from pathlib import Path
 
 import numpy as np
 
 from apf_robot import params as P
 from apf_robot.maze.world import parse_world
 from apf_robot.robot.team import run_team_robot
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def corridor(bay: int) -> str:
@@ -45,13 +50,17 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--side-seeds", type=int, default=2, help="seeds for bays 2, 3, 9, 10")
     ap.add_argument("--trials", type=int, default=2)
-    ap.add_argument("--levels", default="none,low")
-    a = ap.parse_args()
-    print(
-        "| bay | noise | seeds | all reached | deadlocks | unresolved | robot contacts "
-        "| wall contacts | recoveries | stuck | makespan s (range) | CPU s |"
+    ap.add_argument("--levels", default="none,low,medium")
+    ap.add_argument(
+        "--out", type=Path, default=ROOT / "docs" / "generated" / "team_corridor_robot.md"
     )
-    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|")
+    a = ap.parse_args()
+    t0 = time.process_time()
+    lines = [
+        "| bay column | noise | seeds | runs all reached | deadlocks | unresolved "
+        "| robot contacts | wall contacts | recoveries | stuck | makespan s (range) | CPU s |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
+    ]
     for bay in (6, 2, 3, 9, 10):
         seeds = a.seeds if bay == 6 else a.side_seeds
         for level in a.levels.split(","):
@@ -71,10 +80,19 @@ def main() -> None:
                 spans += r.makespan_s.tolist()
             cpu = time.process_time() - began
             lo, hi = float(np.min(spans)), float(np.max(spans))
-            print(
+            lines.append(
                 f"| {bay} | {level} | {seeds} | {ok} | {dl} | {un} | {rc} | {wc} | {rec} "
                 f"| {stuck} | {lo:.1f}-{hi:.1f} | {cpu:.0f} |"
             )
+    lines.append(
+        f"\n{a.trials} trials per run (600 simulated s each); a run counts as all reached "
+        "when every robot reached its goal in every trial; counts are sums over the runs. "
+        f"CPU time of the whole script {time.process_time() - t0:.0f} s."
+    )
+    text = "\n".join(lines) + "\n"
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(text)
+    print(text)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
     python scripts/team_table.py   # about 1-2 min on 2 cores (plain Python)
 
-writes docs/generated/team_table.md (and prints it). Rows:
+writes docs/generated/team_table.md and docs/generated/team_noise_table.md (and prints
+them). Rows:
 
 - ``key_door`` with 2, 4 and 8 robots, all bound for key_door's own goal ``G``: robot 1 on
   the map's ``S``, the others on free cells spread over the map (every k-th free cell in
@@ -27,6 +28,13 @@ team learned; success, makespan in simulated seconds, robot-robot and wall conta
 (pymunk's), deadlocks, each row with ORCA off and on (``[team] orca``; the on rows need
 pyrvo, the ``orca`` extra, and are left out without it), and with ORCA on, the robot-ticks
 whose command ORCA changed. A row's off and on runs start from the same learned fields.
+
+Then the robot team with noise (`apf_robot.robot.team_member`: each robot the lone robot's
+Body, acting on its own EKF estimate, with the recovery ladder), ORCA off, at noise none,
+low, medium and high, on the corridor swap and the room corners from the world's own field:
+success, makespans, robot-robot and wall contacts, the recovery ladder's phases, pushes,
+localisation failures, deadlocks and unresolved deadlocks, robots stuck. It is written to
+docs/generated/team_noise_table.md; ``--part noise`` runs and writes this table alone.
 """
 
 from __future__ import annotations
@@ -40,7 +48,7 @@ from pathlib import Path
 from apf_robot.grid.team import run_team_grid
 from apf_robot.maze.team import TeamRobot
 from apf_robot.maze.world import World, load_world
-from apf_robot.params import ORCA_TIME_HORIZON_S
+from apf_robot.params import ORCA_TIME_HORIZON_S, noise_level
 from apf_robot.robot.team import run_team_robot
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -125,6 +133,61 @@ def _robot_row(label: str, orca: str, learn: int, runs: list, seeds: int, trials
     }
 
 
+def with_noise(world: World, level: str) -> World:
+    params = {t: dict(v) for t, v in world.params.items()}
+    params["noise"] = dataclasses.asdict(noise_level(level))
+    return dataclasses.replace(world, params=params)
+
+
+def noise_rows(label: str, world: World, trials: int, seeds: int) -> list[dict]:
+    """The robot team (ORCA off) at noise none, low, medium and high, from the world's field."""
+    out = []
+    for level in ("none", "low", "medium", "high"):
+        w = with_noise(world, level)
+        began = time.process_time()
+        runs = [run_team_robot(w, trials=trials, seed=s) for s in range(seeds)]
+        r = _robot_row(label, "off", 0, runs, seeds, trials)
+        r.update(
+            level=level,
+            recoveries=sum(int(x.recoveries.sum()) for x in runs),
+            pushes=sum(int(x.pushes.sum()) for x in runs),
+            lost=sum(int(x.localization_failures.sum()) for x in runs),
+            unresolved=sum(int(x.counts.unresolved.sum()) for x in runs),
+            stuck=sum(int(x.stuck.sum()) for x in runs),
+            cpu=time.process_time() - began,
+        )
+        out.append(r)
+    return out
+
+
+def noise_table(corridor: World, room: World, trials: int, seeds: int) -> str:
+    """The markdown of the robot team with noise (docs/generated/team_noise_table.md)."""
+    t0 = time.process_time()
+    rows = [
+        *noise_rows("corridor swap", corridor, trials, seeds),
+        *noise_rows("room corners", room, trials, seeds),
+    ]
+    head = (
+        "| on the robot | robots | noise | all reached | makespan trial 1 (s) "
+        "| makespan last trial (s) | robot contacts | wall contacts | recoveries | pushes "
+        "| localisation failures | deadlocks | unresolved | stuck | CPU (s) |\n"
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+    )
+    body = "".join(
+        f"| {r['row']} | {r['robots']} | {r['level']} | {100 * r['success']:.0f} % | "
+        f"{r['first']:.1f} | {r['last']:.1f} | {r['contacts']} | {r['walls']} | "
+        f"{r['recoveries']} | {r['pushes']} | {r['lost']} | {r['deadlocks']} | "
+        f"{r['unresolved']} | {r['stuck']} | {r['cpu']:.0f} |\n"
+        for r in rows
+    )
+    note = (
+        f"\nWith noise: {seeds} seeds x {trials} trials per row, ORCA off, no lidar, the "
+        "world's own field, the EKF; makespans are medians over the seeds, counts sums. "
+        f"CPU time of this table {time.process_time() - t0:.0f} s.\n"
+    )
+    return head + body + note
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=20)
@@ -133,19 +196,31 @@ def main() -> int:
     ap.add_argument("--robot-trials", type=int, default=3)
     ap.add_argument("--robot-seeds", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "generated" / "team_table.md")
+    ap.add_argument("--noise-seeds", type=int, default=3)
+    ap.add_argument("--noise-trials", type=int, default=3)
+    ap.add_argument(
+        "--noise-out", type=Path, default=ROOT / "docs" / "generated" / "team_noise_table.md"
+    )
+    ap.add_argument("--part", choices=("all", "noise"), default="all")
     a = ap.parse_args()
     t0 = time.process_time()
+    corridor = load_world(ROOT / "worlds" / "teams" / "corridor_swap.toml")
+    room = load_world(ROOT / "worlds" / "teams" / "room_corners.toml")
+    noisy = noise_table(corridor, room, a.noise_trials, a.noise_seeds)
+    a.noise_out.parent.mkdir(parents=True, exist_ok=True)
+    a.noise_out.write_text(noisy)
+    print(noisy)
+    if a.part == "noise":
+        return 0
     key_door = load_world("key_door")
     rows = []
     for n in (2, 4, 8):
         for memory in ("private", "shared"):
             w = with_memory(spread(key_door, n), memory)
             rows.append(row(f"key_door, {n} robots to G", w, a.trials, a.seeds, a.max_steps))
-    corridor = load_world(ROOT / "worlds" / "teams" / "corridor_swap.toml")
     for memory in ("private", "shared"):
         w = with_memory(corridor, memory)
         rows.append(row("corridor swap", w, a.trials, a.seeds, a.max_steps))
-    room = load_world(ROOT / "worlds" / "teams" / "room_corners.toml")
     rows.append(row("room corners", room, a.trials, a.seeds, a.max_steps))
     office = load_world(ROOT / "worlds" / "teams" / "office_team.toml")
     for memory in ("private", "shared"):

@@ -135,8 +135,9 @@ def team_lines(doc: dict) -> list[str]:
         f"{sum(t['deadlocks'] for t in team)}, "
         f"{sum(t['unresolved_deadlocks'] for t in team)} unresolved",
         *(
-            [  # the robot team: its discs' wall contacts, its speed
+            [  # the robot team: its discs' wall contacts, its recoveries, its speed
                 f"  team robots     {sum(t['wall_contacts'] for t in team)} wall contact(s); "
+                f"{sum(t.get('recoveries', 0) for t in team)} recoveries; "
                 f"{doc['real_time_factor']:.0f}x real time ({doc['wall_time_s']:.1f} s)"
             ]
             if robot

@@ -320,7 +320,7 @@ def refuse_for_mode(world: World, mode: str) -> None:
 
             refuse_grid_team(world)
         return
-    if world.robots:  # a team drives at noise none, on true poses (robot/team_run.py)
+    if world.robots:  # what a robot team does not model yet (robot/team_run.py)
         from apf_robot.robot.team_run import refuse_robot_team
 
         refuse_robot_team(world)

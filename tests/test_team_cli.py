@@ -21,7 +21,7 @@ def test_run_continuous_on_a_team_writes_robots_and_team(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "(continuous, seed 0, robot 1 of 2): 1 trials" in text
     assert "  team            2 robots; all reached their goals in 1 of 1 trials" in text
-    assert "  team robots     0 wall contact(s); " in text
+    assert "  team robots     0 wall contact(s); 0 recoveries; " in text
     doc = json.loads(out.read_text())
     assert doc["mode"] == "continuous"
     assert [(r["name"], r["start"], r["goal"]) for r in doc["robots"]] == [

@@ -224,3 +224,13 @@ def test_each_robot_draws_its_own_noise():
         apart[level] = float(np.abs(off[:, 0] - off[:, 1]).max())
     assert apart["none"] < 1e-9
     assert apart["low"] > 1e-4
+
+
+def test_orca_drives_noisy_wheels():
+    """With ORCA on at noise medium, the commands ORCA changes go through each robot's noisy
+    wheels (`Member.command_motion`), and every robot still arrives without contact."""
+    pytest.importorskip("pyrvo")
+    world = _with(load_world("worlds/teams/room_corners.toml"), noise="medium", team={"orca": "on"})
+    run = run_team_robot(world, trials=1, seed=0, time_limit_s=600)
+    assert run.orca_changes.sum() > 0
+    assert run.counts.reached.all() and (run.robot_contacts == 0).all()

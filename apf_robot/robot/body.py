@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Protocol, cast
 
 from apf_robot.params import ContinuousParams, EstimatorParams, RobotParams
 from apf_robot.robot.estimate import make_estimate
@@ -25,7 +25,29 @@ from apf_robot.robot.physics import Physics, drive
 if TYPE_CHECKING:
     from apf_robot.robot.lidar import Lidar, Scan
     from apf_robot.robot.particle import LidarMap
-    from apf_robot.robot.team_member import TeamDisc
+
+
+class Drivable(Protocol):
+    """What a `Body` calls on its physics: a lone robot's `Physics`, or a team robot's disc
+    in the team's space (`apf_robot.robot.team_member.TeamDisc`)."""
+
+    @property
+    def movers(self) -> Sequence[object]: ...
+
+    @property
+    def door_open(self) -> bool: ...
+
+    @property
+    def in_contact(self) -> bool: ...
+
+    @property
+    def pose(self) -> tuple[float, float, float]: ...
+
+    def step(self, left: float, right: float, substeps: int = 1) -> tuple[float, float]: ...
+
+    def push(self, jx: float, jy: float) -> None: ...
+
+    def mover_discs(self) -> list[tuple[float, float, float]]: ...
 
 
 class Body:
@@ -57,10 +79,10 @@ class Body:
         estimator: EstimatorParams | None = None,
         lidar: Lidar | None = None,
         where: LidarMap | None = None,
-        phys: Physics | TeamDisc | None = None,
+        phys: Drivable | None = None,
     ):
-        # a TeamDisc offers all of Physics that a Body calls (step, push, pose, door_open,
-        # in_contact, movers); the robot loop's own uses of ``phys`` are a lone Physics'
+        # the robot loop's and Robot-v0's own uses of ``phys`` are a lone Physics' (movers,
+        # events, counts); a team's robots reach their discs through the team
         self.phys: Physics = (
             Physics(cworld, robot, pose, params.physics_dt) if phys is None else cast(Physics, phys)
         )

@@ -61,6 +61,10 @@ class TeamDisc:
         self.control.velocity = (v * math.cos(a), v * math.sin(a))
         self.control.angular_velocity = omega
 
+    def mover_discs(self) -> list[tuple[float, float, float]]:
+        """No movers: the robot team has none."""
+        return []
+
     def push(self, jx: float, jy: float) -> None:
         """An impulse ``(jx, jy)`` (N s) at the disc's centre."""
         self.body.apply_impulse_at_world_point((jx, jy), self.body.position)

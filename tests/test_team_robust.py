@@ -234,3 +234,41 @@ def test_orca_drives_noisy_wheels():
     run = run_team_robot(world, trials=1, seed=0, time_limit_s=600)
     assert run.orca_changes.sum() > 0
     assert run.counts.reached.all() and (run.robot_contacts == 0).all()
+
+
+def test_a_deviation_to_a_free_cell_moves_the_reservation_there():
+    """Robot 1 was sent from (3, 3) to (3, 4), and its reported cell becomes (4, 3), a free
+    cell it was not sent to: it is sent on to (4, 3), (3, 4) is freed and (3, 3) stays held
+    until it arrives. Robot 2, whose reported cell becomes (5, 6), held by robot 3, reserves
+    nothing and keeps its cell."""
+    from apf_robot.grid.team import _Robot, _Team
+    from apf_robot.maze.model import maze_model
+    from apf_robot.maze.team import team_of
+    from apf_robot.robot.discretize import FreeSpace
+    from apf_robot.robot.geometry import build
+    from apf_robot.robot.noise import Noise
+    from apf_robot.robot.team import _reported, _Space
+    from apf_robot.robot.team_member import Member
+
+    world = load_world("worlds/teams/room_corners.toml")
+    cw = build(world, 0.5)
+    free = FreeSpace(cw.frame, world.walls, world.door_mask)
+    grid = maze_model(world).grid_space
+    cells = [(4, 3), (5, 6), (5, 6)]  # where each robot's estimate is now
+    space = _Space(
+        cw, world.table("robot"), [cw.frame.centre(*c) for c in [(3, 3), (5, 5), (1, 1)]]
+    )
+    members = [
+        Member(i, Noise(world.table("noise"), 0, i), space, cw, world, grid, free, c)
+        for i, c in enumerate(cells)
+    ]
+    bots = [_Robot((3, 4)), _Robot((5, 5)), _Robot((5, 6))]
+    held = {(3, 3): 0, (3, 4): 0, (5, 5): 1, (5, 6): 2}
+    transit: list = [(3, 3), None, None]
+    team = _Team(world, team_of(world), "private")
+    for i in (0, 1):
+        _reported(team, bots, i, members[i], 0, held, transit)
+    assert [m.deviations for m in members[:2]] == [1, 1]
+    assert bots[0].cell == (4, 3) and transit[0] == (3, 3)
+    assert bots[1].cell == (5, 5) and transit[1] is None
+    assert held == {(3, 3): 0, (4, 3): 0, (5, 5): 1, (5, 6): 2}

@@ -272,3 +272,40 @@ def test_a_deviation_to_a_free_cell_moves_the_reservation_there():
     assert bots[0].cell == (4, 3) and transit[0] == (3, 3)
     assert bots[1].cell == (5, 5) and transit[1] is None
     assert held == {(3, 3): 0, (4, 3): 0, (5, 5): 1, (5, 6): 2}
+
+
+def test_a_robot_waiting_at_its_cell_is_not_stalled():
+    """A robot waiting at its cell's centre by the team's rules (not sent anywhere, not
+    pressed) for ten times ``after_s`` runs no recovery and has no stalled time; one on its
+    way to a cell for as long starts the ladder once ``after_s`` has passed."""
+    from apf_robot.grid.team import _Robot
+    from apf_robot.maze.model import maze_model
+    from apf_robot.robot.discretize import FreeSpace
+    from apf_robot.robot.geometry import build
+    from apf_robot.robot.noise import Noise
+    from apf_robot.robot.team import _recover, _Space
+    from apf_robot.robot.team_member import Member
+
+    world = load_world("worlds/teams/room_corners.toml")
+    cw = build(world, 0.5)
+    free = FreeSpace(cw.frame, world.walls, world.door_mask)
+    grid = maze_model(world).grid_space
+    space = _Space(cw, world.table("robot"), [cw.frame.centre(3, 3), cw.frame.centre(6, 6)])
+    members = [
+        Member(i, Noise(world.table("noise"), 0, i), space, cw, world, grid, free, c)
+        for i, c in enumerate([(3, 3), (6, 6)])
+    ]
+    bots = [_Robot((3, 3)), _Robot((6, 7))]
+    held = {(3, 3): 0, (6, 6): 1, (6, 7): 1}
+    transit: list = [None, (6, 6)]  # robot 1 waits; robot 2 is on its way to (6, 7)
+    after = world.param("recovery", "after_s")
+    started = None
+    for k in range(1, 201):
+        t = k * after / 20  # to ten times after_s
+        for i, m in enumerate(members):
+            _recover(bots, i, m, held, transit, t)
+        if started is None and members[1].rec.count:
+            started = t
+        assert not members[0].rec.active and members[0].rec.stalled(t) == 0
+    assert members[0].rec.count == 0
+    assert started is not None and after <= started < after + after / 20 + 1e-9

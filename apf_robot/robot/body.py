@@ -12,7 +12,8 @@ noise does.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Protocol, cast
 
 from apf_robot.params import ContinuousParams, EstimatorParams, RobotParams
 from apf_robot.robot.estimate import make_estimate
@@ -26,6 +27,29 @@ if TYPE_CHECKING:
     from apf_robot.robot.particle import LidarMap
 
 
+class Drivable(Protocol):
+    """What a `Body` calls on its physics: a lone robot's `Physics`, or a team robot's disc
+    in the team's space (`apf_robot.robot.team_member.TeamDisc`)."""
+
+    @property
+    def movers(self) -> Sequence[object]: ...
+
+    @property
+    def door_open(self) -> bool: ...
+
+    @property
+    def in_contact(self) -> bool: ...
+
+    @property
+    def pose(self) -> tuple[float, float, float]: ...
+
+    def step(self, left: float, right: float, substeps: int = 1) -> tuple[float, float]: ...
+
+    def push(self, jx: float, jy: float) -> None: ...
+
+    def mover_discs(self) -> list[tuple[float, float, float]]: ...
+
+
 class Body:
     """A robot at ``pose`` ``(x, y, heading)`` in ``cworld``; ``noise`` starts its trial here.
 
@@ -37,6 +61,12 @@ class Body:
     measurement = "lidar"`` the estimator runs whatever the noise (``where``: the map and
     lidar it matches, `apf_robot.robot.particle.lidar_map`) and is corrected by the
     scans alone.
+
+    ``phys`` is the physics the body drives, its own `apf_robot.robot.physics.Physics`
+    space by default. A robot team (`apf_robot.robot.team_member`) hands each robot its
+    disc in the team's one space, which steps once for every robot: the team calls `move`
+    for each robot, steps the space, then `sense` for each (`tick` is both, for a robot
+    with a space of its own).
     """
 
     def __init__(
@@ -49,8 +79,13 @@ class Body:
         estimator: EstimatorParams | None = None,
         lidar: Lidar | None = None,
         where: LidarMap | None = None,
+        phys: Drivable | None = None,
     ):
-        self.phys = Physics(cworld, robot, pose, params.physics_dt)
+        # the robot loop's and Robot-v0's own uses of ``phys`` are a lone Physics' (movers,
+        # events, counts); a team's robots reach their discs through the team
+        self.phys: Physics = (
+            Physics(cworld, robot, pose, params.physics_dt) if phys is None else cast(Physics, phys)
+        )
         self.robot, self.noise, self.lidar = robot, noise, lidar
         self.substeps = params.control_substeps
         self.dt = params.physics_dt * params.control_substeps
@@ -74,9 +109,20 @@ class Body:
         """One control step with the commanded wheel rim speeds (m/s); ``t`` is the trial
         clock at its end (s), for the pushes due by then. Returns the impulses ``(jx, jy)``
         (N s) of the pushes it received."""
+        return self.sense(left, right, self.move(left, right), t)
+
+    def move(self, left: float, right: float) -> tuple[float, float]:
+        """Drive the physics with the commanded wheel rim speeds (m/s) as the noisy wheels
+        turn them; returns the odometry ``(v, omega)`` (m/s, rad/s) they drove."""
+        return self.phys.step(*self.noise.wheels(left, right), self.substeps)
+
+    def sense(
+        self, left: float, right: float, odometry: tuple[float, float], t: float
+    ) -> Sequence[tuple[float, float]]:
+        """After the physics moved (`move`): the pushes due by ``t`` (trial clock, s), the
+        scan, the pose measurement and the estimate's update; returns the pushes' impulses
+        ``(jx, jy)`` (N s)."""
         phys, noise = self.phys, self.noise
-        wheels = noise.wheels(left, right)
-        odometry = phys.step(*wheels, self.substeps)
         # next_push is infinite without pushes: one comparison a tick instead of a call
         pushes = noise.pushes(t) if t >= noise.next_push else ()
         for jx, jy in pushes:

@@ -396,6 +396,46 @@ def baselines_markdown(doc: dict) -> str:
     return "\n".join(lines)
 
 
+def baselines_events_lines(doc: dict) -> list[str]:
+    """A ``baselines`` document's events (a world that changes), one line each as a run
+    summary prints them (`events_lines`), and the trials of each simulation whose world
+    leaves the goal unreachable."""
+    out = events_lines({"events": doc.get("events", [])})  # its trials are a count here
+    rows = doc["methods"][-1].get("phases", []) if doc["methods"] else []
+    cut = sum(p["trials"] for p in rows if p["optimal_steps"] is None)
+    if cut:
+        out.append(f"  goal unreachable in {cut} trial(s) (the world's events cut it off)")
+    return out
+
+
+def baselines_phases_markdown(doc: dict) -> str:
+    """A ``baselines`` document's rows phase by phase (a world that changes): per method and
+    phase, the share of the phase's trials that reached the goal and the trial by which the
+    median simulation settled on that phase's own optimum."""
+    methods = [m for m in doc["methods"] if m.get("phases")]
+    if not methods:
+        return ""
+    heads = []
+    for p in methods[0]["phases"]:
+        last = p["first_trial"] + p["trials"] - 1
+        opt = "goal cut off" if p["optimal_steps"] is None else f"optimal {p['optimal_steps']}"
+        heads.append(f"Trials {p['first_trial']}-{last} ({opt})")
+    lines = [
+        "| Method | " + " | ".join(heads) + " |",
+        "|---|" + "---:|" * len(heads),
+    ]
+    for m in methods:
+        cells = []
+        for p in m["phases"]:
+            total = sum(p["outcomes"].values())
+            hit = p["outcomes"]["reached"]
+            share = "100 %" if hit == total else f"{math.floor(1000 * hit / total) / 10:g} %"
+            settles = "never" if p["settled_trial"] is None else f"trial {p['settled_trial']}"
+            cells.append(f"reached {share}, settles {settles}")
+        lines.append(f"| {m['method']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 PROGRESS_S = 10.0  # seconds between progress lines when stderr is not a terminal
 
 

@@ -349,7 +349,6 @@ def test_lrta_and_dstar_find_the_other_route_after_the_block():
     [
         ["study", ROUTES, "--trials", "1", "--levels", "none"],
         ["compare", ROUTES, "--trials", "1"],
-        ["baselines", ROUTES, "--trials", "2"],
         ["table1", ROUTES, "--trials", "2"],
     ],
 )

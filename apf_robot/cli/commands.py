@@ -29,7 +29,7 @@ from apf_robot.files.results import (
 )
 from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
 from apf_robot.grid.table1 import table1
-from apf_robot.maze.events import single_static
+from apf_robot.maze.events import refuse_movers, single_static
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
@@ -485,9 +485,17 @@ def cmd_baselines(args) -> int:
             "pip install 'apf-robot[figures]'"
         )
     world = override(load_world(args.world), map=args.map)
-    single_static(world, "baselines")
+    # every learner runs across [[events]] (grid/changing_learners.py); movers and teams not
+    refuse_movers(world, "baselines")
+    single_robot(world, "baselines")
     check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
+    plan = None
+    if world.events:  # the optimum the rows settle on is the last version's
+        from apf_robot.grid.changing import phases
+
+        plan = phases(world, args.trials, model)
+        optimal = plan[-1].optimal_steps
     unknown = believed = None
     if is_unknown(world):  # the believed field (prepare's), the sensing, the believed model
         unknown = unknown_run(world, model)
@@ -511,8 +519,14 @@ def cmd_baselines(args) -> int:
             progress=bar.update,
             unknown=unknown,
             believed=believed,
+            world=world,
         )
     rows = [learner_row(r, optimal) for r in runs]
+    events = None
+    if plan is not None:
+        from apf_robot.grid.changing import events_summary
+
+        events = events_summary(plan)
     doc = baselines_document(
         world.name,
         args.seed,
@@ -521,6 +535,7 @@ def cmd_baselines(args) -> int:
         optimal,
         rows,
         knowledge_parameters(world),
+        events,
     )
     with output_set():  # the table and the plot: both or neither
         if args.out:
@@ -537,8 +552,13 @@ def cmd_baselines(args) -> int:
         say(
             f"{world.name}: {args.simulations} simulations of {args.trials} trials, seed "
             f"{args.seed}, step limit {args.max_steps}, optimal path {optimal} steps"
+            + (" (after the last event)" if plan is not None and len(plan) > 1 else "")
         )
+        if plan is not None:
+            say("\n".join(report.baselines_events_lines(doc)))
         say(report.baselines_markdown(doc))
+        if plan is not None and len(plan) > 1:
+            say(report.baselines_phases_markdown(doc))
         for label, path in (("results", args.out), ("plot", args.plot)):
             if path:
                 say(f"  {label:15s} {path}")

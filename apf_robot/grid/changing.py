@@ -340,10 +340,15 @@ def run_changing_lrta(
     seed: int,
     heuristic: str = "manhattan",
     engine: E.Engine = "auto",
+    heuristic_model: TabularModel | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> tuple[BatchResult, list[Phase]]:
     """LRTA* (`apf_robot.grid.baselines.run_lrta_star`, the map known) in a world that
     changes: at an event it moves on the new world's model and keeps its learned heuristic
-    table ``h`` (its memory), as the method keeps its raises.
+    table ``h`` (its memory), as the method keeps its raises. ``heuristic_model`` is the
+    model its initial ``h`` is computed on (on a map the agent does not know, the believed
+    one, as `run_lrta_star` takes it; the world's own by default); ``progress`` is told of
+    finished trials.
 
     Returns:
         ``(result, phases)``, as `run_changing`.
@@ -352,8 +357,9 @@ def run_changing_lrta(
     from apf_robot.grid.runner import Tables, run_batch, step_limits
 
     first = maze_model(world)
+    h0 = initial_heuristic(heuristic_model or first, heuristic)
     h = np.array(
-        np.broadcast_to(initial_heuristic(first, heuristic), (simulations, first.n_states)),
+        np.broadcast_to(h0, (simulations, first.n_states)),
         order="C",
     )
 
@@ -379,6 +385,7 @@ def run_changing_lrta(
             limits=limits,
             rngs=rngs,
             engine=engine,
+            progress=progress,
         )
 
     return _phase_loop(world, trials, simulations, seed, seeding.LRTA_STAR, run_phase)
@@ -393,6 +400,7 @@ def run_changing_dstar(
     max_steps: int,
     seed: int,
     engine: E.Engine = "auto",
+    progress: Callable[[int], None] | None = None,
 ) -> tuple[BatchResult, list[Phase]]:
     """D* Lite (`apf_robot.grid.baselines.run_dstar_lite`) in its native setting, the map
     unknown (the free-space assumption, ``[knowledge] sense_radius``), in a world that
@@ -402,6 +410,7 @@ def run_changing_dstar(
     again, so that sensing them reveals every move into and out of a changed cell anew (D*
     Lite reveals the moves into a sensed cell), and its search repairs as for any discovery.
     A world without events runs as `run_dstar_lite` does, bit for bit (tested).
+    ``progress`` is told of finished trials.
 
     Returns:
         ``(result, phases)``, as `run_changing`.
@@ -436,6 +445,7 @@ def run_changing_dstar(
             limits=limits,
             rngs=rngs,
             engine=engine,
+            progress=progress,
         )
 
     return _phase_loop(world, trials, simulations, seed, seeding.DSTAR_LITE, run_phase)

@@ -12,6 +12,7 @@ The water-flow row is `run_waterflow` with the same arguments
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -32,6 +33,9 @@ from apf_robot.grid.baselines import (
 )
 from apf_robot.grid.belief import Unknown
 from apf_robot.grid.runner import BatchResult, run_waterflow
+from apf_robot.maze.events import refuse_movers
+from apf_robot.maze.team import single_robot
+from apf_robot.maze.world import World
 from apf_robot.method.model import TabularModel
 from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT, converged_trial
 
@@ -55,7 +59,9 @@ class LearnerRun:
     ``(simulations, trials)``.
 
     ``seconds`` is the wall time of the batch (None for the optimum, which is computed, not
-    run); ``decisions`` the number of decisions it made.
+    run); ``decisions`` the number of decisions it made. In a world that changes
+    (``[[events]]``), ``phases`` are the run's phases (`apf_robot.grid.changing.Phase`), else
+    ``()``.
     """
 
     method: str
@@ -66,6 +72,11 @@ class LearnerRun:
     decisions: int
     seconds: float | None
     failed: np.ndarray | None = None  # entered a failure state (None: never)
+    phases: tuple[Any, ...] = ()  # a world with [[events]]: the run's phases
+
+    def with_phases(self, plan: list[Any]) -> LearnerRun:
+        """This run with the phases of the world it ran across."""
+        return dataclasses.replace(self, phases=tuple(plan))
 
     @classmethod
     def of(cls, method: str, parameters: dict, result: BatchResult, seconds: float):
@@ -105,8 +116,17 @@ def run_baselines(
     engine: E.Engine = "auto",
     unknown: Unknown | None = None,
     believed: TabularModel | None = None,
+    world: World | None = None,
 ) -> list[LearnerRun]:
     """Every method of `METHODS` on ``model``, in that order.
+
+    ``world``, when given, is the world ``model`` was built from; a world with
+    ``[[events]]`` is run across its events (`apf_robot.grid.changing_learners`: each
+    learner keeps its memory, each run's ``phases`` set; ``optimal``, ``unknown`` and
+    ``believed`` are then not read: the optimum row takes each phase's own, and the map's
+    knowledge is the world's ``[knowledge]``).
+    A world with ``[[movers]]`` or ``[[robots]]`` is refused (`WorldError`): the baselines
+    are single agents in a world where nothing moves.
 
     In a world the agent does not know (``unknown``, `apf_robot.grid.belief.unknown_run`,
     with ``believed`` the free-space model and ``field`` its field): the method senses and
@@ -123,6 +143,18 @@ def run_baselines(
     (``6 * simulations * trials`` in all, 5 in an unknown world; the optimum runs nothing).
     ``engine`` chooses the kernels' copy for every learner (`apf_robot.engine`).
     """
+    if world is not None:
+        refuse_movers(world, "baselines")
+        single_robot(world, "baselines")
+    if world is not None and world.events:
+        from apf_robot.grid.changing_learners import run_changing_baselines
+
+        runs, _ = run_changing_baselines(
+            world, model, field, simulations=simulations, trials=trials, seed=seed,
+            max_steps=max_steps, fill_speed=fill_speed, field_parameters=field_parameters,
+            q_params=q_params, progress=progress, engine=engine,
+        )  # fmt: skip
+        return runs
     fp = dict(field_parameters or {})
     q_params = q_params or QLearningParams()
     common: dict[str, Any] = dict(
@@ -211,7 +243,14 @@ def learner_row(run: LearnerRun, optimal: int | None) -> dict[str, Any]:
         },
         "outcomes": counts,
         "decisions_per_s": (run.decisions / run.seconds if run.seconds and run.decisions else None),
+        **({"phases": _phase_rows(run)} if run.phases else {}),
     }
+
+
+def _phase_rows(run: LearnerRun) -> list[dict[str, Any]]:
+    from apf_robot.grid.changing_learners import phase_rows
+
+    return phase_rows(run)
 
 
 def baselines_document(
@@ -222,9 +261,12 @@ def baselines_document(
     optimal: int | None,
     rows: list[dict],
     knowledge: dict[str, Any] | None = None,
+    events: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """The ``apf-robot baselines --out`` document; ``knowledge`` is the run's
-    ``[knowledge]`` (``{"map": "known"}`` when not given)."""
+    ``[knowledge]`` (``{"map": "known"}`` when not given); ``events``, in a world that
+    changes, its events as ``run`` lists them (`apf_robot.grid.changing.events_summary`:
+    ``optimal_steps`` is then the last version's)."""
     from apf_robot._version import __version__
 
     return {
@@ -236,4 +278,5 @@ def baselines_document(
         "optimal_steps": optimal,
         "knowledge": knowledge or {"map": "known"},
         "methods": rows,
+        **({"events": events} if events is not None else {}),
     }

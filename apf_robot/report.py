@@ -209,7 +209,10 @@ def robot_events(doc: dict) -> str:
 
 
 def compare_text(doc: dict) -> str:
-    """A ``compare`` document: the trials side by side, agreement, transfer."""
+    """A ``compare`` document: the trials side by side, agreement, transfer (a team's:
+    `team_compare_text`)."""
+    if "not_compared" in doc:
+        return team_compare_text(doc)
     cell = doc["continuous"]["parameters"]["continuous"]["cell_size"]
     lines = [
         f"{doc['world']}, seed {doc['seed']}: grid against robot (cell {cell} m), "
@@ -223,6 +226,15 @@ def compare_text(doc: dict) -> str:
             f"{g['trial']:>5} | {g['steps']:>10} {g['outcome']:<10} | {c['steps']:>11} "
             f"{c['outcome']:<10} {c['path_length_m']:>8.1f} {c['steps'] * cell:>12.1f} "
             f"{c['collisions']:>4} {c['deviations']:>4} {c['sim_time_s']:>8.0f}"
+        )
+    lines += events_lines(doc["grid"])  # a world that changed: both ran its at_trial events
+    grid_trials, robot_trials = doc["grid"]["trials"], doc["continuous"]["trials"]
+    if "mover_waits" in grid_trials[0]:  # a world with [[movers]]
+        lines.append(
+            f"movers: grid {sum(t['mover_waits'] for t in grid_trials)} waits, "
+            f"{sum(t['mover_contacts'] for t in grid_trials)} contacts; robot "
+            f"{sum(t.get('mover_contacts', 0) for t in robot_trials)} contacts "
+            "(decisions compared with the grid's waits left out)"
         )
     a = doc["agreement"]
     n = len(doc["grid"]["trials"])
@@ -254,6 +266,47 @@ def compare_text(doc: dict) -> str:
         f"({t['outcome']}), {t['path_length_m']:.1f} m, {t['collisions']} hits, "
         f"{t['sim_time_s']:.0f} s"
     )
+    return "\n".join(lines)
+
+
+def team_compare_text(doc: dict) -> str:
+    """A team's ``compare`` document: each robot's trials and the team's, grid against
+    robot, then the transfer, and what was not compared."""
+    g, c = doc["grid"], doc["continuous"]
+    lines = [
+        f"{doc['world']}, seed {doc['seed']}: grid team against robot team, "
+        f"{len(g['robots'])} robots",
+        f"{'trial':>5} | {'grid makespan':>13} {'all':>4} {'contacts':>8} | "
+        f"{'robot makespan s':>16} {'all':>4} {'contacts':>8} {'walls':>5}",
+    ]
+    for gt, ct in zip(g["team"], c["team"], strict=True):
+        lines.append(
+            f"{gt['trial']:>5} | {gt['makespan']:>13} {'yes' if gt['all_reached'] else 'no':>4} "
+            f"{gt['robot_contacts']:>8} | {ct['makespan_s']:>16.1f} "
+            f"{'yes' if ct['all_reached'] else 'no':>4} {ct['robot_contacts']:>8} "
+            f"{ct['wall_contacts']:>5}"
+        )
+    for gr, cr in zip(g["robots"], c["robots"], strict=True):
+        steps = ", ".join(  # the grid's steps less its waits: cell changes, as the robot's
+            f"{a['steps'] - a['waits']}/{b['steps']}"
+            for a, b in zip(gr["trials"], cr["trials"], strict=True)
+        )
+        reached = (
+            sum(t["outcome"] == "reached" for t in gr["trials"]),
+            sum(t["outcome"] == "reached" for t in cr["trials"]),
+        )
+        lines.append(
+            f"  {gr['name']}: cell moves grid/robot per trial {steps}; reached {reached[0]} and "
+            f"{reached[1]} of {len(gr['trials'])}"
+        )
+    t = doc["transfer"]["team"]
+    lines.append(
+        f"transfer: the grid team's fields on the robot team: all reached "
+        f"{'yes' if t['all_reached'] else 'no'}, makespan {t['makespan_s']:.1f} s, "
+        f"{t['robot_contacts']} robot contacts, {t['wall_contacts']} wall contacts"
+    )
+    for what, why in doc["not_compared"].items():
+        lines.append(f"not compared: {what}: {why}")
     return "\n".join(lines)
 
 

@@ -25,7 +25,6 @@ from apf_robot.files.fields import read_field, world_identity
 from apf_robot.files.results import header
 from apf_robot.grid.belief import believed_field, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
-from apf_robot.maze.events import single_static
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
 from apf_robot.messages import cut, cut_path
@@ -816,10 +815,16 @@ class Comparison:
     learning_trials: int
 
     def agreement(self) -> dict[str, Any]:
-        """How many planner decisions agree, trial by trial, and where they first part."""
-        return decision_agreement(
-            self.grid.result.recorded_paths()[0], self.robot.trials, self.grid.model.grid_space
-        )
+        """How many planner decisions agree, trial by trial, and where they first part. In a
+        world with ``[[movers]]`` the grid's waits (a move not taken: the agent stays, a
+        decision the robot, which waits in its physics, does not make) are left out of its
+        paths, so that the moves line up."""
+        paths = self.grid.result.recorded_paths()[0]
+        if self.grid.result.mover_waits is not None:
+            from apf_robot.compare_worlds import without_waits
+
+            paths = [without_waits(p) for p in paths]
+        return decision_agreement(paths, self.robot.trials, self.grid.model.grid_space)
 
     def to_dict(self) -> dict[str, Any]:
         """The ``compare --out`` document. Under noise (``noise_level`` set) it adds
@@ -873,7 +878,13 @@ def compare(
     """``trials`` trials on the grid and on the robot with one seed, then the grid-learned
     field driven once by the robot (both under ``noise``). On a map the agent does not know
     (``[knowledge] map = "unknown"``) both learning runs start from the free-space belief,
-    and the transfer drives the grid's field with the map the grid learned.
+    and the transfer drives the grid's field with the map the grid learned. In a world with
+    ``at_trial`` events both runs apply them and the transfer drives the version of the
+    world after the last event the run reached; with ``[[movers]]`` both runs meet them (the
+    grid's waits left out of the decisions compared); with ``[[robots]]`` the grid team and
+    the robot team run instead (`apf_robot.compare_worlds.TeamComparison` is returned).
+    What the two runs cannot put side by side is refused in one line
+    (`apf_robot.command_worlds.refuse_for_compare`).
 
     Args:
         world: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
@@ -902,8 +913,18 @@ def compare(
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
-    single_static(world, "compare")  # its robot would run the world as if it never changed
+    from apf_robot.command_worlds import refuse_for_compare
+
     with_noise(world, noise)  # a bad level is refused before the grid runs
+    refuse_for_compare(world, noise)  # what the two runs cannot put side by side (one line)
+    if world.robots:  # the grid team against the robot team (compare_worlds.py)
+        from apf_robot.compare_worlds import compare_team
+
+        refused = {"observer": observer is not None, "field": field is not None}
+        return compare_team(  # type: ignore[return-value]
+            world, trials=trials, seed=seed, max_steps=max_steps, progress=progress,
+            engine=engine, given=refused,
+        )  # fmt: skip
     if world.table("estimator").kind == "particle":  # so is a likelihood field too large
         from apf_robot.budget import check_likelihood_field
         from apf_robot.robot.particle import field_shape
@@ -937,14 +958,16 @@ def compare(
     )
     # on a map the agent did not know, the field travels with the map it learned with it
     learned_map = grid.result.known[0] if grid.result.known is not None else None
+    # in a world that changed, the field is driven in the version it was learned in last
+    last = grid.phases[-1].world if grid.phases else world
     transfer = run_robot(
-        world,
+        last,
         trials=1,
         seed=seed,
         max_steps=max_steps,
         field=grid.result.learned()[0],
         noise=noise,
-        model=model,
+        model=model if last is world else None,
         engine=engine,
         **({"known": learned_map} if learned_map is not None else {}),
     )

@@ -195,6 +195,9 @@ def study(
 ) -> Study:
     """Run the study (see the module docstring). ``progress(level, done, total)`` is called
     as each robot simulation finishes (``done`` counts that level's finished tasks)."""
+    from apf_robot.command_worlds import refuse_static
+
+    refuse_static(world, "study")  # one field in one world (docs/changing-worlds.md)
     t0 = time.perf_counter()
     model, start, optimal = prepare(world)  # on an unknown map, the believed field
     fill = world.param("planner", "fill_speed")

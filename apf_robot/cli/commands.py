@@ -15,6 +15,7 @@ from pathlib import Path
 from apf_robot import report
 from apf_robot.budget import check_baselines, check_workers, check_world
 from apf_robot.cli.parser import PROG
+from apf_robot.command_worlds import refuse_for_baselines, refuse_for_compare, refuse_static
 from apf_robot.errors import UsageError, WorldError
 from apf_robot.extras import require
 from apf_robot.files.fields import read_field, save_field, world_identity
@@ -29,7 +30,6 @@ from apf_robot.files.results import (
 )
 from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
 from apf_robot.grid.table1 import table1
-from apf_robot.maze.events import refuse_movers, single_static
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
@@ -274,9 +274,14 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     check_outputs(args, "out", "record", inputs={"the world file": input_file(args.world)})
     world = override(load_world(args.world), map=args.map)
-    single_static(world, "compare")  # before the recorder opens its file
     if args.lidar:
         world = with_lidar(world)
+    refuse_for_compare(world, args.noise)  # before the recorder opens its file
+    if world.robots and args.record:
+        raise UsageError(
+            f"--record {args.record}: compare on a world with [[robots]] is not recorded "
+            "yet; record the team with run --record"
+        )
     check_map_outputs(args, world, "out", "record")
     model, start, _ = prepare(world)
     with (
@@ -292,9 +297,9 @@ def cmd_compare(args) -> int:
             progress=bar.update,
             observer=rec,
             model=model,
-            field=start,
+            field=None if world.robots else start,  # a team starts from its own fields
         )
-        if rec is not None:  # the grid run beside the robot's, per trial
+        if rec is not None and not world.robots:  # the grid run beside the robot's
             rec.series("grid/steps", result.grid.steps[0])
             rec.series("grid/collisions", result.grid.result.collisions[0])
     doc = result.to_dict()
@@ -308,7 +313,7 @@ def cmd_compare(args) -> int:
 def cmd_table1(args) -> int:
     check_outputs(args, "out", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
-    single_static(world, "table1")
+    refuse_static(world, "table1")
     check_map_outputs(args, world, "out")
     check_world(world, args.simulations, args.trials + 1)
     model, field, optimal = prepare(world)
@@ -426,7 +431,7 @@ def cmd_study(args) -> int:
             {"the world file": input_file(args.world)},
         )
     world = override(load_world(args.world), map=args.map)
-    single_static(world, "study")
+    refuse_static(world, "study")
     if args.lidar:
         world = with_lidar(world)
     if out is not None:
@@ -486,8 +491,7 @@ def cmd_baselines(args) -> int:
         )
     world = override(load_world(args.world), map=args.map)
     # every learner runs across [[events]] (grid/changing_learners.py); movers and teams not
-    refuse_movers(world, "baselines")
-    single_robot(world, "baselines")
+    refuse_for_baselines(world)
     check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
     plan = None

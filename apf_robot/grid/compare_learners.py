@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from apf_robot import engine as E
+from apf_robot.command_worlds import refuse_for_baselines
 from apf_robot.grid.baselines import (
     QLearningParams,
     q_learning_parameters,
@@ -33,8 +34,6 @@ from apf_robot.grid.baselines import (
 )
 from apf_robot.grid.belief import Unknown
 from apf_robot.grid.runner import BatchResult, run_waterflow
-from apf_robot.maze.events import refuse_movers
-from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World
 from apf_robot.method.model import TabularModel
 from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT, converged_trial
@@ -144,8 +143,7 @@ def run_baselines(
     ``engine`` chooses the kernels' copy for every learner (`apf_robot.engine`).
     """
     if world is not None:
-        refuse_movers(world, "baselines")
-        single_robot(world, "baselines")
+        refuse_for_baselines(world)
     if world is not None and world.events:
         from apf_robot.grid.changing_learners import run_changing_baselines
 

@@ -12,7 +12,11 @@ file and why, before any work; the commands and their Python functions call them
   not ``at_time_s`` events (the grid has no time within a trial, so the two runs would be of
   different worlds), and what the grid run or the robot run of such a world refuses
   (`apf_robot.runs.refuse_for_mode`);
-- ``study`` and ``table1``: worlds that never change and hold one robot (`refuse_static`).
+- ``study``: ``at_trial`` events, as ``compare`` (the grid learns across them, each noise
+  level's robot drives them, the transfer drives the last version: `refuse_for_study`);
+  not teams, movers, nor ``at_time_s`` events;
+- ``table1``: worlds that never change and hold one robot (`refuse_static`): it is the
+  paper's Table 1 protocol.
 """
 
 from __future__ import annotations
@@ -43,22 +47,47 @@ def refuse_for_compare(world: Any, noise: Any = None) -> None:
     """
     from apf_robot.runs import refuse_for_mode, with_noise
 
-    timed = [e for e in world.events if e.trigger.kind == AT_TIME]
-    if timed:
-        raise WorldError(
-            f"{world.source}: compare cannot put [[events]] {timed[0].index} (at_time_s = "
-            f"{timed[0].trigger.value:g}) side by side: the robot applies it within every "
-            "trial and the grid, whose trials have no time, does not; use at_trial, or run "
-            "the robot alone (run --mode continuous)"
-        )
+    _refuse_timed(world, "compare")
     refuse_for_mode(world, "grid")
     refuse_for_mode(with_noise(world, noise)[0], "continuous")
 
 
+def refuse_for_study(world: Any) -> None:
+    """Refuse what ``study`` does not run (the module docstring): a team (the robot team
+    has no noise, and the study is its noise levels), movers (its grid half does not run
+    them yet), ``at_time_s`` events (as `refuse_for_compare`), and the events a robot run
+    does not apply (an unknown map, the lidar localisation).
+
+    Raises:
+        WorldError: one line naming the file and why.
+    """
+    from apf_robot.runs import refuse_for_mode
+
+    if world.robots:
+        raise WorldError(
+            f"{world.source}: study drives the learned field at each noise level, and the "
+            "robot team has no noise yet; compare the team at noise none (compare)"
+        )
+    refuse_movers(world, "study")
+    _refuse_timed(world, "study")
+    refuse_for_mode(world, "continuous")
+
+
+def _refuse_timed(world: Any, what: str) -> None:
+    """Refuse an ``at_time_s`` event where a grid run stands beside a robot run."""
+    timed = [e for e in world.events if e.trigger.kind == AT_TIME]
+    if timed:
+        raise WorldError(
+            f"{world.source}: {what} cannot put [[events]] {timed[0].index} (at_time_s = "
+            f"{timed[0].trigger.value:g}) side by side: the robot applies it within every "
+            "trial and the grid, whose trials have no time, does not; use at_trial, or run "
+            "the robot alone (run --mode continuous)"
+        )
+
+
 def refuse_static(world: Any, what: str) -> None:
-    """Refuse, in one line, a world ``what`` (``study`` or ``table1``) does not run: one
-    that changes, holds movers or several robots (the module docstring says why per
-    command).
+    """Refuse, in one line, a world ``what`` (``table1``) does not run: one that changes,
+    holds movers or several robots (the module docstring says why).
 
     Raises:
         WorldError: naming the file, the command's meaning and the fix.
@@ -80,12 +109,9 @@ def refuse_static(world: Any, what: str) -> None:
         )
 
 
-# why study and table1 take only static worlds of one robot (docs/changing-worlds.md)
+# why table1 takes only static worlds of one robot (docs/changing-worlds.md)
 STATIC_WHY = {
-    "study": "it drives the field the grid learned, in the world it learned it in, on the "
-    "robot at each noise level, and a changed world, movers or a team have no one such field "
-    "and world",
     "table1": "it is the paper's Table 1 protocol (learning trials, then one greedy test "
     "trial, in one world that never changes)",
 }
-STATIC_INSTEAD = {"study": "run or compare", "table1": "baselines or run"}
+STATIC_INSTEAD = {"table1": "baselines or run"}

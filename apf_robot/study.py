@@ -77,9 +77,14 @@ class _Task:
 
 
 def _summary(
-    trials_by_sim: list[list], grid_paths: list[list[np.ndarray]], space, optimal: int | None
+    trials_by_sim: list[list],
+    grid_paths: list[list[np.ndarray]],
+    space,
+    optimal: int | None | np.ndarray,
 ) -> dict[str, Any]:
-    """Per-level figures of one kind of run over its simulations."""
+    """Per-level figures of one kind of run over its simulations; ``optimal`` is the
+    breadth-first optimum, or in a world that changes each trial's ``(trials,)`` (NaN:
+    the goal cut off)."""
     steps = np.array([[t.steps for t in trials] for trials in trials_by_sim])
     reached = np.array([[t.outcome == REACHED for t in trials] for trials in trials_by_sim])
     outcomes = [t.outcome for trials in trials_by_sim for t in trials]
@@ -104,7 +109,19 @@ def _summary(
             "fraction": same / total if total else 1.0,
         },
     }
-    if optimal is not None:
+    if isinstance(optimal, np.ndarray):  # a world that changes: each trial's own optimum
+        opt = np.broadcast_to(optimal, steps.shape)
+        extra = (steps - opt)[reached & np.isfinite(opt)]
+        out["mean_extra_steps"] = float(extra.mean()) if extra.size else None
+        within = med <= (1 + WITHIN) * optimal  # False where the goal was cut off (NaN)
+        out["median_within_10pct_first_trial"] = (
+            int(np.argmax(within)) + 1 if within.any() else None
+        )
+        stays = np.flatnonzero(~within)
+        out["median_within_10pct_from_trial"] = (
+            None if not within[-1] else int(stays[-1]) + 2 if stays.size else 1
+        )
+    elif optimal is not None:
         hit = steps[reached]
         out["mean_extra_steps"] = float(hit.mean() - optimal) if hit.size else None
         within = med <= (1 + WITHIN) * optimal
@@ -132,6 +149,9 @@ class Study:
     levels: list[dict[str, Any]]
     grid: dict[str, Any]
     wall_time_s: float
+    # a world that changes: its events as run lists them (optimal_steps is the last
+    # version's, the learning figures each trial's own phase's), else None
+    events: list[dict[str, Any]] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         doc = header(
@@ -166,6 +186,8 @@ class Study:
             grid=self.grid,
             wall_time_s=round(self.wall_time_s, 2),
         )
+        if self.events is not None:
+            doc["events"] = self.events
         return doc
 
 
@@ -195,9 +217,9 @@ def study(
 ) -> Study:
     """Run the study (see the module docstring). ``progress(level, done, total)`` is called
     as each robot simulation finishes (``done`` counts that level's finished tasks)."""
-    from apf_robot.command_worlds import refuse_static
+    from apf_robot.command_worlds import refuse_for_study
 
-    refuse_static(world, "study")  # one field in one world (docs/changing-worlds.md)
+    refuse_for_study(world)  # teams, movers, at_time_s events (docs/changing-worlds.md)
     t0 = time.perf_counter()
     model, start, optimal = prepare(world)  # on an unknown map, the believed field
     fill = world.param("planner", "fill_speed")
@@ -205,20 +227,35 @@ def study(
     # from the map its simulation learned with the field (the robots too)
     unknown = unknown_run(world, model) if is_unknown(world) else None
     # the grid, once for every level: learning from scratch, then transfer of its fields
-    grid = run_waterflow(
-        model,
-        start,
-        simulations=simulations,
-        trials=trials,
-        max_steps=max_steps,
-        seed=seed,
-        fill_speed=fill,
-        record_paths=True,
-        unknown=unknown,
-    )
+    plan = None
+    if world.events:  # at_trial events (known map: refuse_for_study), as run applies them
+        from apf_robot.grid.changing import run_changing
+
+        grid, plan = run_changing(
+            world, model, start, simulations=simulations, trials=trials, max_steps=max_steps,
+            seed=seed, fill_speed=fill, unknown=False, record_paths=True,
+        )  # fmt: skip
+    else:
+        grid = run_waterflow(
+            model,
+            start,
+            simulations=simulations,
+            trials=trials,
+            max_steps=max_steps,
+            seed=seed,
+            fill_speed=fill,
+            record_paths=True,
+            unknown=unknown,
+        )
+    # the transfer drives the learned fields in the version of the world they ended in
+    learn_optimal: Any = optimal
+    moved_world, moved_model = world, model
+    if plan is not None:
+        learn_optimal = _trial_optima(plan, trials)
+        moved_world, moved_model, optimal = plan[-1].world, plan[-1].model, plan[-1].optimal_steps
     learned_maps = grid.known  # (simulations, rows, cols) on an unknown map, else None
     grid_transfer = run_waterflow(
-        model,
+        moved_model,
         grid.learned(),  # overflow-free: a field beyond float64 transfers as it is
         simulations=simulations,
         trials=transfer_trials,
@@ -244,7 +281,7 @@ def study(
         if task.kind == "learning":
             return (world, start, noise, trials, seed, task.simulation, max_steps)
         return (
-            world,
+            moved_world,
             grid.learned()[task.simulation],
             noise,
             transfer_trials,
@@ -279,18 +316,23 @@ def study(
     out = []
     for level in levels:
         entry: dict[str, Any] = {"level": level, "noise": dataclasses.asdict(P.noise_level(level))}
-        for kind, paths in (
-            ("learning", grid.recorded_paths()),
-            ("transfer", grid_transfer.recorded_paths()),
+        for kind, paths, opt in (
+            ("learning", grid.recorded_paths(), learn_optimal),
+            ("transfer", grid_transfer.recorded_paths(), optimal),
         ):
             by_sim = [results[_Task(level, kind, i)] for i in range(simulations)]
-            entry[kind] = _summary(by_sim, paths, model.space, optimal)
+            entry[kind] = _summary(by_sim, paths, model.space, opt)
         out.append(entry)
     q1, med, q3 = np.percentile(grid.steps, [25, 50, 75], axis=0)
     grid_summary = {
         "learning_steps": {"median": med.tolist(), "q1": q1.tolist(), "q3": q3.tolist()},
         "success_rate": float(grid.reached.mean()),
     }
+    events = None
+    if plan is not None:
+        from apf_robot.grid.changing import events_summary
+
+        events = events_summary(plan)
     return Study(
         world,
         seed,
@@ -302,4 +344,15 @@ def study(
         out,
         grid_summary,
         time.perf_counter() - t0,
+        events,
     )
+
+
+def _trial_optima(plan: list[Any], trials: int) -> np.ndarray:
+    """Each learning trial's breadth-first optimum in a world that changes, ``(trials,)``
+    float64: its phase's, NaN where the goal cannot be reached."""
+    out = np.full(trials, np.nan)
+    for ph in plan:
+        if ph.optimal_steps is not None:
+            out[ph.first_trial - 1 : ph.first_trial - 1 + ph.trials] = ph.optimal_steps
+    return out

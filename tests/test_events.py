@@ -347,12 +347,12 @@ def test_lrta_and_dstar_find_the_other_route_after_the_block():
 @pytest.mark.parametrize(
     "argv",
     [
-        ["study", ROUTES, "--trials", "1", "--levels", "none"],
         ["table1", ROUTES, "--trials", "2"],
     ],
 )
 def test_where_events_are_not_applied_yet_they_are_refused_not_ignored(argv, capsys):
-    # compare and baselines take them (tests/test_compare_worlds.py, test_baselines_events.py)
+    # compare, study and baselines take them (tests/test_compare_worlds.py,
+    # test_study_events.py, test_baselines_events.py)
     assert main([*argv, "--quiet"]) == 2
     assert f"{argv[0]} runs worlds without [[events]]" in capsys.readouterr().err
 
@@ -509,26 +509,21 @@ def test_the_summary_says_the_optimum_is_the_changed_worlds(capsys):
 def test_a_command_that_refuses_events_writes_nothing(tmp_path, capsys, command):
     """compare refused a world with events only after its recorder had opened: a 100 KB
     recording was left behind an exit 2. Refused before any output now (compare takes
-    at_trial events, and refuses an at_time_s one)."""
+    at_trial events, as study does, and both refuse an at_time_s one)."""
     from pathlib import Path
 
     path = Path(__file__).resolve().parent.parent / "worlds" / "changing" / "two_routes.toml"
-    if command == "compare":
-        timed = tmp_path / "timed" / "w.toml"
-        timed.parent.mkdir()
-        timed.write_text(path.read_text().replace("at_trial = 100", "at_time_s = 3.0"))
-        path = timed
+    timed = tmp_path / "timed" / "w.toml"
+    timed.parent.mkdir()
+    timed.write_text(path.read_text().replace("at_trial = 100", "at_time_s = 3.0"))
     outputs = (
         ["--record", str(tmp_path / "x.rrd"), "--out", str(tmp_path / "x.json")]
         if command == "compare"
         else ["--out-dir", str(tmp_path / "study")]
     )
-    assert main([command, str(path), "--trials", "2", *outputs]) == 2
-    words = "cannot put [[events]] 1 (at_time_s" if command == "compare" else "runs worlds without"
-    assert words in capsys.readouterr().err
-    assert sorted(p.name for p in tmp_path.rglob("*") if p.suffix != ".toml") == ["timed"] * (
-        command == "compare"
-    )
+    assert main([command, str(timed), "--trials", "2", *outputs]) == 2
+    assert f"{command} cannot put [[events]] 1 (at_time_s" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.suffix != ".toml") == ["timed"]
 
 
 def test_a_robot_run_refuses_its_events_before_it_writes_anything(tmp_path, capsys):

@@ -15,7 +15,12 @@ from pathlib import Path
 from apf_robot import report
 from apf_robot.budget import check_baselines, check_workers, check_world
 from apf_robot.cli.parser import PROG
-from apf_robot.command_worlds import refuse_for_baselines, refuse_for_compare, refuse_static
+from apf_robot.command_worlds import (
+    refuse_for_baselines,
+    refuse_for_compare,
+    refuse_for_study,
+    refuse_static,
+)
 from apf_robot.errors import UsageError, WorldError
 from apf_robot.extras import require
 from apf_robot.files.fields import read_field, save_field, world_identity
@@ -431,7 +436,7 @@ def cmd_study(args) -> int:
             {"the world file": input_file(args.world)},
         )
     world = override(load_world(args.world), map=args.map)
-    refuse_static(world, "study")
+    refuse_for_study(world)
     if args.lidar:
         world = with_lidar(world)
     if out is not None:

@@ -10,8 +10,8 @@ file and why, before any work; the commands and their Python functions call them
 - ``compare``: ``at_trial`` events (the grid learns across them, the robot drives them),
   movers (grid movers against robot movers), teams (the grid team against the robot team);
   not ``at_time_s`` events (the grid has no time within a trial, so the two runs would be of
-  different worlds), and what the grid run or the robot run of such a world refuses
-  (`apf_robot.runs.refuse_for_mode`);
+  different worlds: `refuse_timed`), and what the grid run or the robot run of such a
+  world refuses (`apf_robot.runs.refuse_for_compare`);
 - ``study``: ``at_trial`` events, as ``compare`` (the grid learns across them, each noise
   level's robot drives them, the transfer drives the last version: `refuse_for_study`);
   not teams, movers, nor ``at_time_s`` events;
@@ -38,43 +38,32 @@ def refuse_for_baselines(world: Any) -> None:
     single_robot(world, "baselines")
 
 
-def refuse_for_compare(world: Any, noise: Any = None) -> None:
-    """Refuse what ``compare`` cannot put side by side (the module docstring), before any
-    work; ``noise`` is the robot's, as `apf_robot.runs.compare` takes it.
-
-    Raises:
-        WorldError: one line naming the file and why.
-    """
-    from apf_robot.runs import refuse_for_mode, with_noise
-
-    _refuse_timed(world, "compare")
-    refuse_for_mode(world, "grid")
-    refuse_for_mode(with_noise(world, noise)[0], "continuous")
-
-
 def refuse_for_study(world: Any) -> None:
     """Refuse what ``study`` does not run (the module docstring): a team (the robot team
     has no noise, and the study is its noise levels), movers (its grid half does not run
-    them yet), ``at_time_s`` events (as `refuse_for_compare`), and the events a robot run
-    does not apply (an unknown map, the lidar localisation).
+    them yet) and ``at_time_s`` events (`refuse_timed`); the events a robot run does not
+    apply (an unknown map, the lidar localisation) are `apf_robot.runs.refuse_for_mode`'s,
+    which ``study`` calls next.
 
     Raises:
         WorldError: one line naming the file and why.
     """
-    from apf_robot.runs import refuse_for_mode
-
     if world.robots:
         raise WorldError(
             f"{world.source}: study drives the learned field at each noise level, and the "
             "robot team has no noise yet; compare the team at noise none (compare)"
         )
     refuse_movers(world, "study")
-    _refuse_timed(world, "study")
-    refuse_for_mode(world, "continuous")
+    refuse_timed(world, "study")
 
 
-def _refuse_timed(world: Any, what: str) -> None:
-    """Refuse an ``at_time_s`` event where a grid run stands beside a robot run."""
+def refuse_timed(world: Any, what: str) -> None:
+    """Refuse an ``at_time_s`` event where ``what`` (``compare``, ``study``) puts a grid
+    run beside a robot run.
+
+    Raises:
+        WorldError: one line naming the file, the event and why.
+    """
     timed = [e for e in world.events if e.trigger.kind == AT_TIME]
     if timed:
         raise WorldError(

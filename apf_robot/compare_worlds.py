@@ -13,7 +13,6 @@ the robot team does not record them one by one (the document says so in ``not_co
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -92,50 +91,51 @@ class TeamComparison:
         }
 
 
-@E.takes_engine
-def compare_team(
-    world: World,
-    *,
-    trials: int,
-    seed: int,
-    max_steps: int,
-    given: dict[str, bool],
-    progress: Callable[[int], None] | None = None,
-    engine: E.Engine = "auto",
-) -> TeamComparison:
-    """`apf_robot.runs.compare` on a world with ``[[robots]]``: ``trials`` trials of the
-    grid team and of the robot team, then one robot team trial from the grid team's fields.
-
-    Args:
-        world: the world, with ``[[robots]]`` (noise none, a known map: what
-            `apf_robot.runs.refuse_for_mode` refuses is refused before).
-        trials: learning trials of both runs.
-        seed: the seed of all three runs.
-        max_steps: a trial's step limit (a robot's cell changes).
-        given: the arguments of `apf_robot.runs.compare` a team does not take, True when
-            given (an observer, a starting field).
-        progress: called with the number of trials just finished (both learning runs).
-        engine: the copy of the robot's kernels (the lidars' ray march).
-
-    Returns:
-        The `TeamComparison`.
+def refuse_team_arguments(given: dict[str, bool]) -> None:
+    """Refuse the arguments of `apf_robot.runs.compare` a team does not take (True when
+    given: an observer, a starting field).
 
     Raises:
-        ArgumentError: an argument a team does not take.
+        ArgumentError: one line naming the argument.
     """
-    from apf_robot.robot.team import run_team_robot
-    from apf_robot.robot.team_run import TeamRobotRun
-    from apf_robot.runs import run_grid, run_robot
-
     for name, value in given.items():
         if value:
             raise ArgumentError(
                 f"{name}: compare on a world with [[robots]] does not take it yet; leave it out"
             )
-    grid = run_grid(world, trials=trials, seed=seed, max_steps=max_steps, progress=progress)
-    robot = run_robot(
-        world, trials=trials, seed=seed, max_steps=max_steps, progress=progress, engine=engine
-    )
+
+
+@E.takes_engine
+def compare_team(
+    world: World,
+    grid: Any,
+    robot: Any,
+    *,
+    trials: int,
+    seed: int,
+    max_steps: int,
+    engine: E.Engine = "auto",
+) -> TeamComparison:
+    """`apf_robot.runs.compare` on a world with ``[[robots]]``: the grid team's and the
+    robot team's ``trials`` trials (run by ``compare``), then one robot team trial from the
+    grid team's learned fields.
+
+    Args:
+        world: the world, with ``[[robots]]`` (noise none, a known map: what
+            `apf_robot.runs.refuse_for_compare` refuses is refused before).
+        grid: the grid team's run (`apf_robot.runs.GridRun`, ``team`` set).
+        robot: the robot team's run (`apf_robot.robot.team_run.TeamRobotRun`).
+        trials: learning trials of both runs.
+        seed: the seed of all three runs.
+        max_steps: a trial's step limit (a robot's cell changes).
+        engine: the copy of the robot's kernels (the lidars' ray march).
+
+    Returns:
+        The `TeamComparison`.
+    """
+    from apf_robot.robot.team import run_team_robot
+    from apf_robot.robot.team_run import TeamRobotRun
+
     with E.using(engine, "compare"):
         began = time.perf_counter()
         moved = run_team_robot(world, trials=1, seed=seed, learned=grid.team, max_steps=max_steps)

@@ -373,8 +373,7 @@ def study_text(doc: dict) -> str:
     lines = [
         f"{doc['world']}, seed {doc['seed']}: {doc['simulations']} simulations, "
         f"{doc['trials']} learning trials, {doc['transfer_trials']} transfer trials; optimal "
-        f"{opt} steps"
-        + (" (after the last event)" if doc.get("events") else ""),
+        f"{opt} steps" + (" (after the last event)" if doc.get("events") else ""),
         *events_lines({"events": doc.get("events", [])}),
         f"{'level':<7} {'run':<9} {'reached':>8} {'extra':>6} {'10% at':>6} {'dev/tr':>7} "
         f"{'mis/tr':>7} {'hit/tr':>7} {'rec/tr':>7} {'push/tr':>7} {'same':>6}",

@@ -329,6 +329,22 @@ def refuse_for_mode(world: World, mode: str) -> None:
         check_robot_events(world)
 
 
+def refuse_for_compare(world: World, noise: Any = None) -> None:
+    """Refuse, in one line and before any work, what ``compare`` cannot put side by side:
+    an ``at_time_s`` event (`apf_robot.command_worlds.refuse_timed`), and what the grid
+    run or the robot run (under ``noise``) of ``world`` refuses (`refuse_for_mode`);
+    docs/changing-worlds.md#which-commands-take-which-worlds.
+
+    Raises:
+        WorldError: one line naming the file and why.
+    """
+    from apf_robot.command_worlds import refuse_timed
+
+    refuse_timed(world, "compare")
+    refuse_for_mode(world, "grid")
+    refuse_for_mode(with_noise(world, noise)[0], "continuous")
+
+
 @E.takes_engine
 def run_grid(
     world_or_model: World | TabularModel | str | Path,
@@ -884,7 +900,7 @@ def compare(
     grid's waits left out of the decisions compared); with ``[[robots]]`` the grid team and
     the robot team run instead (`apf_robot.compare_worlds.TeamComparison` is returned).
     What the two runs cannot put side by side is refused in one line
-    (`apf_robot.command_worlds.refuse_for_compare`).
+    (`refuse_for_compare`).
 
     Args:
         world: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
@@ -913,17 +929,19 @@ def compare(
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
-    from apf_robot.command_worlds import refuse_for_compare
-
     with_noise(world, noise)  # a bad level is refused before the grid runs
     refuse_for_compare(world, noise)  # what the two runs cannot put side by side (one line)
     if world.robots:  # the grid team against the robot team (compare_worlds.py)
-        from apf_robot.compare_worlds import compare_team
+        from apf_robot.compare_worlds import compare_team, refuse_team_arguments
 
-        refused = {"observer": observer is not None, "field": field is not None}
+        refuse_team_arguments({"observer": observer is not None, "field": field is not None})
+        team_grid = run_grid(world, trials=trials, seed=seed, max_steps=max_steps,
+                             progress=progress)  # fmt: skip
+        team_robot = run_robot(world, trials=trials, seed=seed, max_steps=max_steps,
+                               progress=progress, engine=engine)  # fmt: skip
         return compare_team(  # type: ignore[return-value]
-            world, trials=trials, seed=seed, max_steps=max_steps, progress=progress,
-            engine=engine, given=refused,
+            world, team_grid, team_robot, trials=trials, seed=seed, max_steps=max_steps,
+            engine=engine,
         )  # fmt: skip
     if world.table("estimator").kind == "particle":  # so is a likelihood field too large
         from apf_robot.budget import check_likelihood_field

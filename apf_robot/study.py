@@ -35,7 +35,7 @@ from apf_robot.maze.world import World
 from apf_robot.method.potentials import Potentials
 from apf_robot.outcomes import OUTCOMES, REACHED
 from apf_robot.robot.trial import MAXIMA, robot_counts
-from apf_robot.runs import decision_agreement, knowledge_parameters, prepare
+from apf_robot.runs import decision_agreement, knowledge_parameters, prepare, refuse_for_mode
 
 LEVELS = tuple(P.NOISE_LEVELS)
 WITHIN = 0.10  # "within 10 % of the optimum"
@@ -220,6 +220,7 @@ def study(
     from apf_robot.command_worlds import refuse_for_study
 
     refuse_for_study(world)  # teams, movers, at_time_s events (docs/changing-worlds.md)
+    refuse_for_mode(world, "continuous")  # the events its robot runs do not apply
     t0 = time.perf_counter()
     model, start, optimal = prepare(world)  # on an unknown map, the believed field
     fill = world.param("planner", "fill_speed")

@@ -78,3 +78,20 @@ def test_study_refuses_in_one_line_before_any_work(tmp_path, capsys, extra, word
     err = capsys.readouterr().err.strip()
     assert words in err and "\n" not in err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        "[[events]]\nat_trial = 3\nblock = [[1, 4]]\n",
+        "[[movers]]\nradius_m = 0.2\nspeed_mps = 0.1\npath = [[0.75, 0.75], [2.5, 0.75]]\n",
+        "[[robots]]\nstart = [6, 1]\ngoal = [6, 7]\n",
+    ],
+)
+def test_table1_refuses_what_its_protocol_is_not_in_one_line(tmp_path, capsys, extra):
+    path = tmp_path / "w.toml"
+    path.write_text(f'map = """\n{ROUTES}\n"""\n{extra}')
+    assert main(["table1", str(path), "--trials", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "table1 runs worlds without [[" in err and "the paper's Table 1 protocol" in err
+    assert "\n" not in err

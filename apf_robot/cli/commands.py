@@ -15,12 +15,7 @@ from pathlib import Path
 from apf_robot import report
 from apf_robot.budget import check_baselines, check_workers, check_world
 from apf_robot.cli.parser import PROG
-from apf_robot.command_worlds import (
-    refuse_for_baselines,
-    refuse_for_compare,
-    refuse_for_study,
-    refuse_static,
-)
+from apf_robot.command_worlds import refuse_for_baselines, refuse_for_study, refuse_static
 from apf_robot.errors import UsageError, WorldError
 from apf_robot.extras import require
 from apf_robot.files.fields import read_field, save_field, world_identity
@@ -48,6 +43,7 @@ from apf_robot.runs import (
     grid_parameters,
     knowledge_parameters,
     prepare,
+    refuse_for_compare,
     refuse_for_mode,
     run_grid,
     run_robot,
@@ -436,7 +432,8 @@ def cmd_study(args) -> int:
             {"the world file": input_file(args.world)},
         )
     world = override(load_world(args.world), map=args.map)
-    refuse_for_study(world)
+    refuse_for_study(world)  # and the events its robot runs do not apply:
+    refuse_for_mode(world, "continuous")
     if args.lidar:
         world = with_lidar(world)
     if out is not None:

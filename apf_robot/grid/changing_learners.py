@@ -1,8 +1,8 @@
 """Every learner of the baselines table across a world's ``at_trial`` events (issue 26,
 docs/changing-worlds.md#the-commands-and-changing-worlds).
 
-`run_changing_baselines` is `apf_robot.grid.compare_learners.run_baselines` in a world
-with ``[[events]]``: the trials are cut into the world's phases
+`run_changing_learners` is what `apf_robot.grid.compare_learners.run_baselines` runs in a
+world with ``[[events]]``: the trials are cut into the world's phases
 (`apf_robot.grid.changing.phases`) and each learner moves, phase by phase, in the version of
 the world its trial runs in, keeping what it learned, on its own stream of random numbers
 continued across the phases (`apf_robot.grid.changing.Continued`):
@@ -27,8 +27,9 @@ continued across the phases (`apf_robot.grid.changing.Continued`):
   not reached).
 
 A learner's row then counts its settled trial against the optimum of the last version of
-the world (the one the run ends in, as ``run`` does), and `phase_rows` adds what it did in
-each phase against that phase's own optimum.
+the world (the one the run ends in, as ``run`` does), and
+`apf_robot.grid.compare_learners.phase_rows` adds what it did in each phase against that
+phase's own optimum.
 """
 
 from __future__ import annotations
@@ -58,13 +59,11 @@ from apf_robot.grid.changing import (
     run_changing_dstar,
     run_changing_lrta,
 )
-from apf_robot.grid.compare_learners import GRID_OUTCOMES, LearnerRun, median_settled_trial
 from apf_robot.grid.runner import BatchResult, Tables, run_batch, step_limits
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
 from apf_robot.method.field import potential
 from apf_robot.method.model import TabularModel
-from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT, converged_trial
 
 Progress = Callable[[int], None] | None
 RunPhase = Callable[[Phase, list[Continued]], BatchResult]
@@ -248,7 +247,7 @@ def _timed(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> tuple[Any, floa
 
 
 @E.takes_engine
-def run_changing_baselines(
+def run_changing_learners(
     world: World,
     model: TabularModel,
     field: np.ndarray,
@@ -262,10 +261,10 @@ def run_changing_baselines(
     q_params: QLearningParams | None = None,
     progress: Progress = None,
     engine: E.Engine = "auto",
-) -> tuple[list[LearnerRun], list[Phase]]:
-    """Every learner of `apf_robot.grid.compare_learners.METHODS` across ``world``'s events
-    (the module docstring), in that order; plain descent is left out on a map the agent does
-    not know, as without events.
+) -> tuple[list[tuple[str, dict[str, Any], BatchResult, float]], list[Phase]]:
+    """Every learner of `apf_robot.grid.compare_learners.METHODS` but the optimum across
+    ``world``'s events (the module docstring), in that order; plain descent is left out on a
+    map the agent does not know, as without events.
 
     Args:
         world: the world as drawn, with its ``[[events]]`` (``[knowledge] map`` applied).
@@ -284,8 +283,9 @@ def run_changing_baselines(
         engine: the kernels' copy.
 
     Returns:
-        ``(runs, phases)``: one `LearnerRun` per learner (``phases`` set on each) and the
-        run's phases.
+        ``(runs, phases)``: per learner ``(method, parameters, result, seconds)`` (the
+        optimum row is `phase_optima`'s; `apf_robot.grid.compare_learners.run_baselines`
+        makes the rows) and the run's phases.
     """
     f = world.table("field")
     fp = dict(field_parameters or {"rho0": f.rho0, "quadratic_radius": f.quadratic_radius})
@@ -296,10 +296,10 @@ def run_changing_baselines(
     common: dict[str, Any] = dict(
         simulations=simulations, max_steps=max_steps, seed=seed, progress=progress, engine=engine
     )
-    runs: list[LearnerRun] = []
+    runs: list[tuple[str, dict[str, Any], BatchResult, float]] = []
 
     def add(method: str, parameters: dict[str, Any], res: BatchResult, sec: float) -> None:
-        runs.append(LearnerRun.of(method, parameters, res, sec))
+        runs.append((method, parameters, res, sec))
 
     (res, _), sec = _timed(
         run_changing, world, model, field, trials=trials, fill_speed=fill_speed,
@@ -330,61 +330,17 @@ def run_changing_baselines(
         add("plain_apf", {**fp, "max_steps": max_steps}, res, sec)
     res, sec = _timed(random_walk_across, plan, **common)
     add("random_walk", {"max_steps": max_steps}, res, sec)
-    # the breadth-first optimum of each trial's phase, as if a learner took it every trial
+    return runs, plan
+
+
+def phase_optima(plan: list[Phase], simulations: int, trials: int) -> tuple[np.ndarray, np.ndarray]:
+    """The optimum row across the phases: ``(steps, reached)``, ``(simulations, trials)``,
+    each trial the breadth-first optimum of its own phase (no goal: 0 steps, not reached),
+    as if a learner took it every trial."""
     steps = np.zeros((simulations, trials), dtype=np.int64)
     reached = np.zeros((simulations, trials), dtype=bool)
     for ph in plan:
         span = slice(ph.first_trial - 1, ph.first_trial - 1 + ph.trials)
         steps[:, span] = ph.optimal_steps or 0
         reached[:, span] = ph.optimal_steps is not None
-    runs.append(
-        LearnerRun(
-            "optimal",
-            {"search": "breadth-first"},
-            steps,
-            reached,
-            np.zeros_like(reached),
-            0,
-            None,
-        )  # fmt: skip
-    )
-    return [r.with_phases(plan) for r in runs], plan
-
-
-def phase_rows(run: LearnerRun) -> list[dict[str, Any]]:
-    """What ``run`` did in each phase that holds trials, against that phase's own optimum:
-    its ``first_trial`` and ``trials``, its breadth-first ``optimal_steps`` (None: the goal
-    cannot be reached then), the median ``first_trial_steps`` of the phase's first trial,
-    its ``outcomes`` and the median simulation's ``settled_trial`` (the run's trial number
-    from which every trial of the phase takes the phase's optimum; None when fewer than half
-    do, or the goal cannot be reached)."""
-    failed = run.failed if run.failed is not None else np.zeros_like(run.reached)
-    out = []
-    for ph in run.phases:
-        if ph.trials == 0:
-            continue
-        span = slice(ph.first_trial - 1, ph.first_trial - 1 + ph.trials)
-        steps, reached = run.steps[:, span], run.reached[:, span]
-        stopped, fail = run.stopped[:, span], failed[:, span]
-        settled = []
-        for i in range(len(steps)):
-            t = converged_trial(steps[i], reached[i], ph.optimal_steps)
-            settled.append(None if t is None else t + ph.first_trial - 1)
-        counts = {
-            REACHED: int(reached.sum()),
-            STEP_LIMIT: int((~reached & ~stopped & ~fail).sum()),
-            LOCAL_MINIMUM: int(stopped.sum()),
-            FAILED: int(fail.sum()),
-        }
-        assert tuple(counts) == GRID_OUTCOMES
-        out.append(
-            {
-                "first_trial": ph.first_trial,
-                "trials": ph.trials,
-                "optimal_steps": ph.optimal_steps,
-                "first_trial_steps": float(np.median(steps[:, 0])),
-                "settled_trial": median_settled_trial(settled),
-                "outcomes": counts,
-            }
-        )
-    return out
+    return steps, reached

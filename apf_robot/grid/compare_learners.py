@@ -145,14 +145,27 @@ def run_baselines(
     if world is not None:
         refuse_for_baselines(world)
     if world is not None and world.events:
-        from apf_robot.grid.changing_learners import run_changing_baselines
+        from apf_robot.grid.changing_learners import phase_optima, run_changing_learners
 
-        runs, _ = run_changing_baselines(
+        done, plan = run_changing_learners(
             world, model, field, simulations=simulations, trials=trials, seed=seed,
             max_steps=max_steps, fill_speed=fill_speed, field_parameters=field_parameters,
             q_params=q_params, progress=progress, engine=engine,
         )  # fmt: skip
-        return runs
+        runs = [LearnerRun.of(*d) for d in done]
+        steps, reached = phase_optima(plan, simulations, trials)
+        runs.append(
+            LearnerRun(
+                "optimal",
+                {"search": "breadth-first"},
+                steps,
+                reached,
+                np.zeros_like(reached),
+                0,
+                None,
+            )  # fmt: skip
+        )
+        return [r.with_phases(plan) for r in runs]
     fp = dict(field_parameters or {})
     q_params = q_params or QLearningParams()
     common: dict[str, Any] = dict(
@@ -241,14 +254,47 @@ def learner_row(run: LearnerRun, optimal: int | None) -> dict[str, Any]:
         },
         "outcomes": counts,
         "decisions_per_s": (run.decisions / run.seconds if run.seconds and run.decisions else None),
-        **({"phases": _phase_rows(run)} if run.phases else {}),
+        **({"phases": phase_rows(run)} if run.phases else {}),
     }
 
 
-def _phase_rows(run: LearnerRun) -> list[dict[str, Any]]:
-    from apf_robot.grid.changing_learners import phase_rows
-
-    return phase_rows(run)
+def phase_rows(run: LearnerRun) -> list[dict[str, Any]]:
+    """What ``run`` did in each phase that holds trials, against that phase's own optimum:
+    its ``first_trial`` and ``trials``, its breadth-first ``optimal_steps`` (None: the goal
+    cannot be reached then), the median ``first_trial_steps`` of the phase's first trial,
+    its ``outcomes`` and the median simulation's ``settled_trial`` (the run's trial number
+    from which every trial of the phase takes the phase's optimum; None when fewer than half
+    do, or the goal cannot be reached)."""
+    failed = run.failed if run.failed is not None else np.zeros_like(run.reached)
+    out = []
+    for ph in run.phases:
+        if ph.trials == 0:
+            continue
+        span = slice(ph.first_trial - 1, ph.first_trial - 1 + ph.trials)
+        steps, reached = run.steps[:, span], run.reached[:, span]
+        stopped, fail = run.stopped[:, span], failed[:, span]
+        settled = []
+        for i in range(len(steps)):
+            t = converged_trial(steps[i], reached[i], ph.optimal_steps)
+            settled.append(None if t is None else t + ph.first_trial - 1)
+        counts = {
+            REACHED: int(reached.sum()),
+            STEP_LIMIT: int((~reached & ~stopped & ~fail).sum()),
+            LOCAL_MINIMUM: int(stopped.sum()),
+            FAILED: int(fail.sum()),
+        }
+        assert tuple(counts) == GRID_OUTCOMES
+        out.append(
+            {
+                "first_trial": ph.first_trial,
+                "trials": ph.trials,
+                "optimal_steps": ph.optimal_steps,
+                "first_trial_steps": float(np.median(steps[:, 0])),
+                "settled_trial": median_settled_trial(settled),
+                "outcomes": counts,
+            }
+        )
+    return out
 
 
 def baselines_document(

@@ -38,6 +38,7 @@ from apf_robot.overrides import GRID_TABLES, ROBOT_TABLES, model_params, with_ov
 from apf_robot.robot.trial import ContinuousTrial, robot_counts
 
 if TYPE_CHECKING:  # imported lazily at run time (pymunk)
+    from apf_robot.compare_worlds import TeamComparison
     from apf_robot.robot.loop import ContinuousRun
 
 
@@ -890,7 +891,7 @@ def compare(
     model: TabularModel | None = None,
     field: np.ndarray | Potentials | None = None,
     engine: E.Engine = "auto",
-) -> Comparison:
+) -> Comparison | TeamComparison:
     """``trials`` trials on the grid and on the robot with one seed, then the grid-learned
     field driven once by the robot (both under ``noise``). On a map the agent does not know
     (``[knowledge] map = "unknown"``) both learning runs start from the free-space belief,
@@ -920,7 +921,8 @@ def compare(
             ([`apf_robot.engine`][apf_robot.engine]).
 
     Returns:
-        The [`Comparison`][apf_robot.runs.Comparison]; its ``to_dict()`` is ``compare
+        The [`Comparison`][apf_robot.runs.Comparison] (on a world with ``[[robots]]``, a
+        `apf_robot.compare_worlds.TeamComparison`); its ``to_dict()`` is ``compare
         --out``'s document.
 
     Raises:
@@ -939,7 +941,7 @@ def compare(
                              progress=progress)  # fmt: skip
         team_robot = run_robot(world, trials=trials, seed=seed, max_steps=max_steps,
                                progress=progress, engine=engine)  # fmt: skip
-        return compare_team(  # type: ignore[return-value]
+        return compare_team(
             world, team_grid, team_robot, trials=trials, seed=seed, max_steps=max_steps,
             engine=engine,
         )  # fmt: skip

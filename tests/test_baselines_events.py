@@ -196,3 +196,23 @@ def test_a_phase_hands_the_next_the_numbers_it_did_not_use(stops):
     across_phases(plan, 1, 5, seeding.PLANNER, run_phase, stops=stops)
     want = seeding.streams(5, 1, seeding.PLANNER)[0].random(20)
     assert firsts == [want[0], want[3 + stops]]
+
+
+def test_an_at_time_s_event_is_listed_not_applied_and_every_row_is_the_static_worlds():
+    """A grid trial has no time: as run --mode grid, baselines lists an at_time_s event as
+    not applied, and every learner runs the world as drawn."""
+    text = open("worlds/u_trap.toml").read()
+    plain, timed = (
+        parse_world(text),
+        parse_world(text + "[[events]]\nat_time_s = 2.0\nblock = [[0, 3]]\n"),
+    )
+    kw = dict(simulations=2, trials=4, seed=3, max_steps=2000, fill_speed=2.0)
+    model, field, optimal = prepare(plain)
+    want = run_baselines(model, field, optimal=optimal, **kw)
+    got = run_baselines(*prepare(timed)[:2], world=timed, optimal=None, **kw)
+    assert [r.method for r in got] == [r.method for r in want]
+    for a, b in zip(got, want, strict=True):
+        assert np.array_equal(a.steps, b.steps) and np.array_equal(a.reached, b.reached), a.method
+    from apf_robot.grid.changing import events_summary
+
+    assert events_summary(list(got[0].phases))[0]["applied_before_trial"] is None

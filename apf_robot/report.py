@@ -231,7 +231,10 @@ def robot_events(doc: dict) -> str:
 
 
 def compare_text(doc: dict) -> str:
-    """A ``compare`` document: the trials side by side, agreement, transfer."""
+    """A ``compare`` document: the trials side by side, agreement, transfer (a team's:
+    `team_compare_text`)."""
+    if "not_compared" in doc:
+        return team_compare_text(doc)
     cell = doc["continuous"]["parameters"]["continuous"]["cell_size"]
     lines = [
         f"{doc['world']}, seed {doc['seed']}: grid against robot (cell {cell} m), "
@@ -245,6 +248,15 @@ def compare_text(doc: dict) -> str:
             f"{g['trial']:>5} | {g['steps']:>10} {g['outcome']:<10} | {c['steps']:>11} "
             f"{c['outcome']:<10} {c['path_length_m']:>8.1f} {c['steps'] * cell:>12.1f} "
             f"{c['collisions']:>4} {c['deviations']:>4} {c['sim_time_s']:>8.0f}"
+        )
+    lines += events_lines(doc["grid"])  # a world that changed: both ran its at_trial events
+    grid_trials, robot_trials = doc["grid"]["trials"], doc["continuous"]["trials"]
+    if "mover_waits" in grid_trials[0]:  # a world with [[movers]]
+        lines.append(
+            f"movers: grid {sum(t['mover_waits'] for t in grid_trials)} waits, "
+            f"{sum(t['mover_contacts'] for t in grid_trials)} contacts; robot "
+            f"{sum(t.get('mover_contacts', 0) for t in robot_trials)} contacts "
+            "(decisions compared with the grid's waits left out)"
         )
     a = doc["agreement"]
     n = len(doc["grid"]["trials"])
@@ -276,6 +288,47 @@ def compare_text(doc: dict) -> str:
         f"({t['outcome']}), {t['path_length_m']:.1f} m, {t['collisions']} hits, "
         f"{t['sim_time_s']:.0f} s"
     )
+    return "\n".join(lines)
+
+
+def team_compare_text(doc: dict) -> str:
+    """A team's ``compare`` document: each robot's trials and the team's, grid against
+    robot, then the transfer, and what was not compared."""
+    g, c = doc["grid"], doc["continuous"]
+    lines = [
+        f"{doc['world']}, seed {doc['seed']}: grid team against robot team, "
+        f"{len(g['robots'])} robots",
+        f"{'trial':>5} | {'grid makespan':>13} {'all':>4} {'contacts':>8} | "
+        f"{'robot makespan s':>16} {'all':>4} {'contacts':>8} {'walls':>5}",
+    ]
+    for gt, ct in zip(g["team"], c["team"], strict=True):
+        lines.append(
+            f"{gt['trial']:>5} | {gt['makespan']:>13} {'yes' if gt['all_reached'] else 'no':>4} "
+            f"{gt['robot_contacts']:>8} | {ct['makespan_s']:>16.1f} "
+            f"{'yes' if ct['all_reached'] else 'no':>4} {ct['robot_contacts']:>8} "
+            f"{ct['wall_contacts']:>5}"
+        )
+    for gr, cr in zip(g["robots"], c["robots"], strict=True):
+        steps = ", ".join(  # the grid's steps less its waits: cell changes, as the robot's
+            f"{a['steps'] - a['waits']}/{b['steps']}"
+            for a, b in zip(gr["trials"], cr["trials"], strict=True)
+        )
+        reached = (
+            sum(t["outcome"] == "reached" for t in gr["trials"]),
+            sum(t["outcome"] == "reached" for t in cr["trials"]),
+        )
+        lines.append(
+            f"  {gr['name']}: cell moves grid/robot per trial {steps}; reached {reached[0]} and "
+            f"{reached[1]} of {len(gr['trials'])}"
+        )
+    t = doc["transfer"]["team"]
+    lines.append(
+        f"transfer: the grid team's fields on the robot team: all reached "
+        f"{'yes' if t['all_reached'] else 'no'}, makespan {t['makespan_s']:.1f} s, "
+        f"{t['robot_contacts']} robot contacts, {t['wall_contacts']} wall contacts"
+    )
+    for what, why in doc["not_compared"].items():
+        lines.append(f"not compared: {what}: {why}")
     return "\n".join(lines)
 
 
@@ -342,7 +395,8 @@ def study_text(doc: dict) -> str:
     lines = [
         f"{doc['world']}, seed {doc['seed']}: {doc['simulations']} simulations, "
         f"{doc['trials']} learning trials, {doc['transfer_trials']} transfer trials; optimal "
-        f"{opt} steps",
+        f"{opt} steps" + (" (after the last event)" if doc.get("events") else ""),
+        *events_lines({"events": doc.get("events", [])}),
         f"{'level':<7} {'run':<9} {'reached':>8} {'extra':>6} {'10% at':>6} {'dev/tr':>7} "
         f"{'mis/tr':>7} {'hit/tr':>7} {'rec/tr':>7} {'push/tr':>7} {'same':>6}",
     ]
@@ -415,6 +469,46 @@ def baselines_markdown(doc: dict) -> str:
             + " | ".join(steps(m["steps_at"][t]) for t in at)
             + f" | {100 * m['settled_share']:.0f} % | {rate(m['decisions_per_s'])} |"
         )
+    return "\n".join(lines)
+
+
+def baselines_events_lines(doc: dict) -> list[str]:
+    """A ``baselines`` document's events (a world that changes), one line each as a run
+    summary prints them (`events_lines`), and the trials of each simulation whose world
+    leaves the goal unreachable."""
+    out = events_lines({"events": doc.get("events", [])})  # its trials are a count here
+    rows = doc["methods"][-1].get("phases", []) if doc["methods"] else []
+    cut = sum(p["trials"] for p in rows if p["optimal_steps"] is None)
+    if cut:
+        out.append(f"  goal unreachable in {cut} trial(s) (the world's events cut it off)")
+    return out
+
+
+def baselines_phases_markdown(doc: dict) -> str:
+    """A ``baselines`` document's rows phase by phase (a world that changes): per method and
+    phase, the share of the phase's trials that reached the goal and the trial by which the
+    median simulation settled on that phase's own optimum."""
+    methods = [m for m in doc["methods"] if m.get("phases")]
+    if not methods:
+        return ""
+    heads = []
+    for p in methods[0]["phases"]:
+        last = p["first_trial"] + p["trials"] - 1
+        opt = "goal cut off" if p["optimal_steps"] is None else f"optimal {p['optimal_steps']}"
+        heads.append(f"Trials {p['first_trial']}-{last} ({opt})")
+    lines = [
+        "| Method | " + " | ".join(heads) + " |",
+        "|---|" + "---:|" * len(heads),
+    ]
+    for m in methods:
+        cells = []
+        for p in m["phases"]:
+            total = sum(p["outcomes"].values())
+            hit = p["outcomes"]["reached"]
+            share = "100 %" if hit == total else f"{math.floor(1000 * hit / total) / 10:g} %"
+            settles = "never" if p["settled_trial"] is None else f"trial {p['settled_trial']}"
+            cells.append(f"reached {share}, settles {settles}")
+        lines.append(f"| {m['method']} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -25,7 +25,6 @@ from apf_robot.files.fields import read_field, world_identity
 from apf_robot.files.results import header
 from apf_robot.grid.belief import believed_field, border, is_unknown, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
-from apf_robot.maze.events import single_static
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World, load_world
 from apf_robot.messages import cut, cut_path
@@ -39,6 +38,7 @@ from apf_robot.overrides import GRID_TABLES, ROBOT_TABLES, model_params, with_ov
 from apf_robot.robot.trial import ContinuousTrial, robot_counts
 
 if TYPE_CHECKING:  # imported lazily at run time (pymunk)
+    from apf_robot.compare_worlds import TeamComparison
     from apf_robot.robot.loop import ContinuousRun
 
 
@@ -328,6 +328,22 @@ def refuse_for_mode(world: World, mode: str) -> None:
         from apf_robot.robot.changing import check_robot_events
 
         check_robot_events(world)
+
+
+def refuse_for_compare(world: World, noise: Any = None) -> None:
+    """Refuse, in one line and before any work, what ``compare`` cannot put side by side:
+    an ``at_time_s`` event (`apf_robot.command_worlds.refuse_timed`), and what the grid
+    run or the robot run (under ``noise``) of ``world`` refuses (`refuse_for_mode`);
+    docs/changing-worlds.md#which-commands-take-which-worlds.
+
+    Raises:
+        WorldError: one line naming the file and why.
+    """
+    from apf_robot.command_worlds import refuse_timed
+
+    refuse_timed(world, "compare")
+    refuse_for_mode(world, "grid")
+    refuse_for_mode(with_noise(world, noise)[0], "continuous")
 
 
 @E.takes_engine
@@ -816,10 +832,16 @@ class Comparison:
     learning_trials: int
 
     def agreement(self) -> dict[str, Any]:
-        """How many planner decisions agree, trial by trial, and where they first part."""
-        return decision_agreement(
-            self.grid.result.recorded_paths()[0], self.robot.trials, self.grid.model.grid_space
-        )
+        """How many planner decisions agree, trial by trial, and where they first part. In a
+        world with ``[[movers]]`` the grid's waits (a move not taken: the agent stays, a
+        decision the robot, which waits in its physics, does not make) are left out of its
+        paths, so that the moves line up."""
+        paths = self.grid.result.recorded_paths()[0]
+        if self.grid.result.mover_waits is not None:
+            from apf_robot.compare_worlds import without_waits
+
+            paths = [without_waits(p) for p in paths]
+        return decision_agreement(paths, self.robot.trials, self.grid.model.grid_space)
 
     def to_dict(self) -> dict[str, Any]:
         """The ``compare --out`` document. Under noise (``noise_level`` set) it adds
@@ -869,11 +891,17 @@ def compare(
     model: TabularModel | None = None,
     field: np.ndarray | Potentials | None = None,
     engine: E.Engine = "auto",
-) -> Comparison:
+) -> Comparison | TeamComparison:
     """``trials`` trials on the grid and on the robot with one seed, then the grid-learned
     field driven once by the robot (both under ``noise``). On a map the agent does not know
     (``[knowledge] map = "unknown"``) both learning runs start from the free-space belief,
-    and the transfer drives the grid's field with the map the grid learned.
+    and the transfer drives the grid's field with the map the grid learned. In a world with
+    ``at_trial`` events both runs apply them and the transfer drives the version of the
+    world after the last event the run reached; with ``[[movers]]`` both runs meet them (the
+    grid's waits left out of the decisions compared); with ``[[robots]]`` the grid team and
+    the robot team run instead (`apf_robot.compare_worlds.TeamComparison` is returned).
+    What the two runs cannot put side by side is refused in one line
+    (`refuse_for_compare`).
 
     Args:
         world: a [`World`][apf_robot.maze.world.World], a bundled world's name or a world
@@ -893,7 +921,8 @@ def compare(
             ([`apf_robot.engine`][apf_robot.engine]).
 
     Returns:
-        The [`Comparison`][apf_robot.runs.Comparison]; its ``to_dict()`` is ``compare
+        The [`Comparison`][apf_robot.runs.Comparison] (on a world with ``[[robots]]``, a
+        `apf_robot.compare_worlds.TeamComparison`); its ``to_dict()`` is ``compare
         --out``'s document.
 
     Raises:
@@ -902,8 +931,20 @@ def compare(
     """
     _counts(trials=trials, seed=seed, max_steps=max_steps)
     world = world if isinstance(world, World) else load_world(world)
-    single_static(world, "compare")  # its robot would run the world as if it never changed
     with_noise(world, noise)  # a bad level is refused before the grid runs
+    refuse_for_compare(world, noise)  # what the two runs cannot put side by side (one line)
+    if world.robots:  # the grid team against the robot team (compare_worlds.py)
+        from apf_robot.compare_worlds import compare_team, refuse_team_arguments
+
+        refuse_team_arguments({"observer": observer is not None, "field": field is not None})
+        team_grid = run_grid(world, trials=trials, seed=seed, max_steps=max_steps,
+                             progress=progress)  # fmt: skip
+        team_robot = run_robot(world, trials=trials, seed=seed, max_steps=max_steps,
+                               progress=progress, engine=engine)  # fmt: skip
+        return compare_team(
+            world, team_grid, team_robot, trials=trials, seed=seed, max_steps=max_steps,
+            engine=engine,
+        )  # fmt: skip
     if world.table("estimator").kind == "particle":  # so is a likelihood field too large
         from apf_robot.budget import check_likelihood_field
         from apf_robot.robot.particle import field_shape
@@ -937,14 +978,16 @@ def compare(
     )
     # on a map the agent did not know, the field travels with the map it learned with it
     learned_map = grid.result.known[0] if grid.result.known is not None else None
+    # in a world that changed, the field is driven in the version it was learned in last
+    last = grid.phases[-1].world if grid.phases else world
     transfer = run_robot(
-        world,
+        last,
         trials=1,
         seed=seed,
         max_steps=max_steps,
         field=grid.result.learned()[0],
         noise=noise,
-        model=model,
+        model=model if last is world else None,
         engine=engine,
         **({"known": learned_map} if learned_map is not None else {}),
     )

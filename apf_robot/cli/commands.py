@@ -15,6 +15,7 @@ from pathlib import Path
 from apf_robot import report
 from apf_robot.budget import check_baselines, check_workers, check_world
 from apf_robot.cli.parser import PROG
+from apf_robot.command_worlds import refuse_for_baselines, refuse_for_study, refuse_static
 from apf_robot.errors import UsageError, WorldError
 from apf_robot.extras import require
 from apf_robot.files.fields import read_field, save_field, world_identity
@@ -29,7 +30,6 @@ from apf_robot.files.results import (
 )
 from apf_robot.grid.belief import believed_model, is_unknown, unknown_run
 from apf_robot.grid.table1 import table1, table1_trials
-from apf_robot.maze.events import single_static
 from apf_robot.maze.model import figures, maze_space
 from apf_robot.maze.team import single_robot
 from apf_robot.maze.world import World, bundled_worlds, load_world, resolve_world
@@ -43,6 +43,7 @@ from apf_robot.runs import (
     grid_parameters,
     knowledge_parameters,
     prepare,
+    refuse_for_compare,
     refuse_for_mode,
     run_grid,
     run_robot,
@@ -274,9 +275,14 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     check_outputs(args, "out", "record", inputs={"the world file": input_file(args.world)})
     world = override(load_world(args.world), map=args.map)
-    single_static(world, "compare")  # before the recorder opens its file
     if args.lidar:
         world = with_lidar(world)
+    refuse_for_compare(world, args.noise)  # before the recorder opens its file
+    if world.robots and args.record:
+        raise UsageError(
+            f"--record {args.record}: compare on a world with [[robots]] is not recorded "
+            "yet; record the team with run --record"
+        )
     check_map_outputs(args, world, "out", "record")
     model, start, _ = prepare(world)
     with (
@@ -292,9 +298,9 @@ def cmd_compare(args) -> int:
             progress=bar.update,
             observer=rec,
             model=model,
-            field=start,
+            field=None if world.robots else start,  # a team starts from its own fields
         )
-        if rec is not None:  # the grid run beside the robot's, per trial
+        if rec is not None and not world.robots:  # the grid run beside the robot's
             rec.series("grid/steps", result.grid.steps[0])
             rec.series("grid/collisions", result.grid.result.collisions[0])
     doc = result.to_dict()
@@ -308,7 +314,7 @@ def cmd_compare(args) -> int:
 def cmd_table1(args) -> int:
     check_outputs(args, "out", inputs={"the world file": input_file(args.world)})
     world = load_world(args.world)
-    single_static(world, "table1")
+    refuse_static(world, "table1")
     check_map_outputs(args, world, "out")
     check_world(world, args.simulations, args.trials + 1)
     model, field, optimal = prepare(world)
@@ -426,7 +432,8 @@ def cmd_study(args) -> int:
             {"the world file": input_file(args.world)},
         )
     world = override(load_world(args.world), map=args.map)
-    single_static(world, "study")
+    refuse_for_study(world)  # and the events its robot runs do not apply:
+    refuse_for_mode(world, "continuous")
     if args.lidar:
         world = with_lidar(world)
     if out is not None:
@@ -485,9 +492,16 @@ def cmd_baselines(args) -> int:
             "pip install 'apf-robot[figures]'"
         )
     world = override(load_world(args.world), map=args.map)
-    single_static(world, "baselines")
+    # every learner runs across [[events]] (grid/changing_learners.py); movers and teams not
+    refuse_for_baselines(world)
     check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
+    plan = None
+    if world.events:  # the optimum the rows settle on is the last version's
+        from apf_robot.grid.changing import phases
+
+        plan = phases(world, args.trials, model)
+        optimal = plan[-1].optimal_steps
     unknown = believed = None
     if is_unknown(world):  # the believed field (prepare's), the sensing, the believed model
         unknown = unknown_run(world, model)
@@ -511,8 +525,14 @@ def cmd_baselines(args) -> int:
             progress=bar.update,
             unknown=unknown,
             believed=believed,
+            world=world,
         )
     rows = [learner_row(r, optimal) for r in runs]
+    events = None
+    if plan is not None:
+        from apf_robot.grid.changing import events_summary
+
+        events = events_summary(plan)
     doc = baselines_document(
         world.name,
         args.seed,
@@ -521,6 +541,7 @@ def cmd_baselines(args) -> int:
         optimal,
         rows,
         knowledge_parameters(world),
+        events,
     )
     with output_set():  # the table and the plot: both or neither
         if args.out:
@@ -537,8 +558,13 @@ def cmd_baselines(args) -> int:
         say(
             f"{world.name}: {args.simulations} simulations of {args.trials} trials, seed "
             f"{args.seed}, step limit {args.max_steps}, optimal path {optimal} steps"
+            + (" (after the last event)" if plan is not None and len(plan) > 1 else "")
         )
+        if plan is not None:
+            say("\n".join(report.baselines_events_lines(doc)))
         say(report.baselines_markdown(doc))
+        if plan is not None and len(plan) > 1:
+            say(report.baselines_phases_markdown(doc))
         for label, path in (("results", args.out), ("plot", args.plot)):
             if path:
                 say(f"  {label:15s} {path}")

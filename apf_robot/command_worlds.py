@@ -1,0 +1,106 @@
+"""Which worlds each command takes beyond ``run`` (issue 26 item 4, docs/changing-worlds.md
+#which-commands-take-which-worlds): the one home of the refusals of ``compare``, ``study``,
+``table1`` and ``baselines`` for worlds that change (``[[events]]``), hold moving obstacles
+(``[[movers]]``) or several robots (``[[robots]]``). Each refuses, in one line naming the
+file and why, before any work; the commands and their Python functions call them.
+
+- ``baselines``: events (every learner across them, `apf_robot.grid.changing_learners`);
+  not movers (its learners have no mover model: a wait needs the method's own rule) nor
+  teams (its learners are single agents);
+- ``compare``: ``at_trial`` events (the grid learns across them, the robot drives them),
+  movers (grid movers against robot movers), teams (the grid team against the robot team);
+  not ``at_time_s`` events (the grid has no time within a trial, so the two runs would be of
+  different worlds: `refuse_timed`), and what the grid run or the robot run of such a
+  world refuses (`apf_robot.runs.refuse_for_compare`);
+- ``study``: ``at_trial`` events, as ``compare`` (the grid learns across them, each noise
+  level's robot drives them, the transfer drives the last version: `refuse_for_study`);
+  not teams, movers, nor ``at_time_s`` events;
+- ``table1``: worlds that never change and hold one robot (`refuse_static`): it is the
+  paper's Table 1 protocol.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from apf_robot.errors import WorldError
+from apf_robot.maze.events import AT_TIME, refuse_movers
+from apf_robot.maze.team import single_robot
+
+
+def refuse_for_baselines(world: Any) -> None:
+    """Refuse what ``baselines`` does not run: movers and teams (events it runs).
+
+    Raises:
+        WorldError: one line naming the file and why.
+    """
+    refuse_movers(world, "baselines")
+    single_robot(world, "baselines")
+
+
+def refuse_for_study(world: Any) -> None:
+    """Refuse what ``study`` does not run (the module docstring): a team (the robot team
+    has no noise, and the study is its noise levels), movers (its grid half does not run
+    them yet) and ``at_time_s`` events (`refuse_timed`); the events a robot run does not
+    apply (an unknown map, the lidar localisation) are `apf_robot.runs.refuse_for_mode`'s,
+    which ``study`` calls next.
+
+    Raises:
+        WorldError: one line naming the file and why.
+    """
+    if world.robots:
+        raise WorldError(
+            f"{world.source}: study drives the learned field at each noise level, and the "
+            "robot team has no noise yet; compare the team at noise none (compare)"
+        )
+    refuse_movers(world, "study")
+    refuse_timed(world, "study")
+
+
+def refuse_timed(world: Any, what: str) -> None:
+    """Refuse an ``at_time_s`` event where ``what`` (``compare``, ``study``) puts a grid
+    run beside a robot run.
+
+    Raises:
+        WorldError: one line naming the file, the event and why.
+    """
+    timed = [e for e in world.events if e.trigger.kind == AT_TIME]
+    if timed:
+        raise WorldError(
+            f"{world.source}: {what} cannot put [[events]] {timed[0].index} (at_time_s = "
+            f"{timed[0].trigger.value:g}) side by side: the robot applies it within every "
+            "trial and the grid, whose trials have no time, does not; use at_trial, or run "
+            "the robot alone (run --mode continuous)"
+        )
+
+
+def refuse_static(world: Any, what: str) -> None:
+    """Refuse, in one line, a world ``what`` (``table1``) does not run: one that changes,
+    holds movers or several robots (the module docstring says why).
+
+    Raises:
+        WorldError: naming the file, the command's meaning and the fix.
+    """
+    why = STATIC_WHY[what]
+    kinds = [
+        k
+        for k, has in (
+            ("[[events]]", bool(world.events)),
+            ("[[movers]]", bool(getattr(world, "movers", ()))),
+            ("[[robots]]", bool(world.robots)),
+        )
+        if has
+    ]
+    if kinds:
+        raise WorldError(
+            f"{world.source}: {what} runs worlds without {', '.join(kinds)}: {why}; remove "
+            f"them, or run the world with {STATIC_INSTEAD[what]}"
+        )
+
+
+# why table1 takes only static worlds of one robot (docs/changing-worlds.md)
+STATIC_WHY = {
+    "table1": "it is the paper's Table 1 protocol (learning trials, then one greedy test "
+    "trial, in one world that never changes)",
+}
+STATIC_INSTEAD = {"table1": "baselines or run"}

@@ -109,7 +109,7 @@ class Physics:
 
         for other in (WALL, DOOR):
             space.on_collision(ROBOT, other, begin=begin, pre_solve=pre_solve, separate=separate)
-        self.clock = 0.0  # s: the space's own time, for the movers' paths
+        self.clock = 0.0  # s: the space's own time, for the movers' paths (kept with movers)
         self.movers: list = []  # (Mover, its kinematic body)
         self.mover_contacts = 0
         self.mover_clock: list[float] = []  # s: each mover's time along its path
@@ -213,6 +213,10 @@ class Physics:
         again."""
         v, omega = drive(left, right, self.robot)
         body, control, dt, travel = self.body, self.control, self.dt, self.travel
+        # without movers a substep is pymunk's step alone: `_advance` reads the disc's
+        # position (a Vec2d) and updates the movers' clock, about an eighth of a control
+        # tick's instructions, for nothing
+        advance = self._advance if self.movers else self.space.step
         top = MAX_SPLIT * travel / dt  # m/s: the fastest the substeps resolve
         for _ in range(substeps):
             a = body.angle
@@ -220,7 +224,7 @@ class Physics:
             control.angular_velocity = omega
             vx, vy = body.velocity
             if max(math.hypot(vx, vy), abs(v)) * dt <= self.split_above:  # the usual case
-                self._advance(dt)
+                advance(dt)
                 continue
             # equal substeps sized from the speed now; should the solver speed the disc up
             # beyond what they resolve, it is slowed back (counted)
@@ -231,7 +235,7 @@ class Physics:
             h = dt / n
             limit = travel / h
             for _ in range(n):
-                self._advance(h)
+                advance(h)
                 vx, vy = body.velocity
                 if vx * vx + vy * vy > limit * limit:
                     self._clip(limit)

@@ -39,22 +39,29 @@ def refuse_for_baselines(world: Any) -> None:
 
 
 def refuse_for_study(world: Any) -> None:
-    """Refuse what ``study`` does not run (the module docstring): a team (the robot team
-    has no noise, and the study is its noise levels), movers (its grid half does not run
-    them yet) and ``at_time_s`` events (`refuse_timed`); the events a robot run does not
-    apply (an unknown map, the lidar localisation) are `apf_robot.runs.refuse_for_mode`'s,
-    which ``study`` calls next.
+    """Refuse what ``study`` does not run (the module docstring): a team (the study's
+    learning and noise sweep are one robot's; a team's study is not built), movers (its
+    grid half does not run them yet), ``at_time_s`` events (`refuse_timed`) and events on
+    an unknown map (its robots would start from the true map's field, learned before the
+    change, which a robot that does not know the map refuses); the events a robot run does
+    not apply are `apf_robot.runs.refuse_for_mode`'s, which ``study`` calls next.
 
     Raises:
         WorldError: one line naming the file and why.
     """
     if world.robots:
         raise WorldError(
-            f"{world.source}: study drives the learned field at each noise level, and the "
-            "robot team has no noise yet; compare the team at noise none (compare)"
+            f"{world.source}: study's learning and noise sweep are one robot's, and a "
+            "team's study is not built yet; compare the team (compare --noise LEVEL)"
         )
     refuse_movers(world, "study")
     refuse_timed(world, "study")
+    if world.events and world.param("knowledge", "map") == "unknown":
+        raise WorldError(
+            f"{world.source}: study on an unknown map that changes ([[events]] with "
+            '[knowledge] map = "unknown") is not built yet; run it (run --mode grid or '
+            "continuous), or study the known map"
+        )
 
 
 def refuse_timed(world: Any, what: str) -> None:

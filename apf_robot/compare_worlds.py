@@ -2,7 +2,7 @@
 docs/teams.md#compare-a-team): the grid team against the robot team, and the grid's waits
 among movers left out of its decisions.
 
-A team's comparison (`compare_team`, noise none: the robot team has no noise) puts side by
+A team's comparison (`compare_team`, the robot team under compare's noise level) puts side by
 side, trial by trial, what both runs record of every robot (its steps, its outcome) and of
 the team (all reached, the makespan, robot-robot contacts, deadlocks), and drives the grid
 team's learned fields once on the robot team (the transfer,
@@ -121,7 +121,7 @@ def compare_team(
     grid team's learned fields.
 
     Args:
-        world: the world, with ``[[robots]]`` (noise none, a known map: what
+        world: the world, with ``[[robots]]`` (a known map: what
             `apf_robot.runs.refuse_for_compare` refuses is refused before).
         grid: the grid team's run (`apf_robot.runs.GridRun`, ``team`` set).
         robot: the robot team's run (`apf_robot.robot.team_run.TeamRobotRun`).
@@ -138,7 +138,10 @@ def compare_team(
 
     with E.using(engine, "compare"):
         began = time.perf_counter()
-        moved = run_team_robot(world, trials=1, seed=seed, learned=grid.team, max_steps=max_steps)
+        # robot.world: the world the robot team ran, under compare's noise level
+        moved = run_team_robot(
+            robot.world, trials=1, seed=seed, learned=grid.team, max_steps=max_steps
+        )
         wall = time.perf_counter() - began
     transfer = TeamRobotRun(
         robot.world, seed, robot.parameters, robot.optimal_steps, max_steps, moved, wall

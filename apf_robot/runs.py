@@ -940,7 +940,7 @@ def compare(
         team_grid = run_grid(world, trials=trials, seed=seed, max_steps=max_steps,
                              progress=progress)  # fmt: skip
         team_robot = run_robot(world, trials=trials, seed=seed, max_steps=max_steps,
-                               progress=progress, engine=engine)  # fmt: skip
+                               noise=noise, progress=progress, engine=engine)  # fmt: skip
         return compare_team(
             world, team_grid, team_robot, trials=trials, seed=seed, max_steps=max_steps,
             engine=engine,

@@ -116,7 +116,6 @@ def test_compare_on_a_team_puts_every_robot_and_the_team_side_by_side(tmp_path, 
 @pytest.mark.parametrize(
     ("extra", "words"),
     [
-        (["--noise", "low"], "the robot team has no noise yet"),
         (["--record", "x.rrd"], "compare on a world with [[robots]] is not recorded yet"),
         (["--map", "unknown"], '[[robots]] with [knowledge] map = "unknown" is not supported'),
     ],
@@ -131,6 +130,42 @@ def test_compare_on_a_team_refuses_in_one_line_writing_nothing(tmp_path, capsys,
     assert list(tmp_path.iterdir()) == []
 
 
+def test_compare_on_a_team_drives_the_robot_team_under_its_noise_level(tmp_path):
+    # the robot team takes noise (each robot on its own estimate): compare's --noise must
+    # reach its learning run and its transfer, not leave them noiseless
+    from apf_robot.params import NOISE_LEVELS
+
+    out = tmp_path / "t.json"
+    argv = ["compare", "worlds/teams/corridor_swap.toml", "--trials", "1", "--out", str(out)]
+    assert main([*argv, "--noise", "low", "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    low = NOISE_LEVELS["low"]
+    assert doc["continuous"]["parameters"]["noise"]["pose"] == low.pose > 0
+    assert doc["continuous"]["parameters"]["noise_level"] == "low"
+    # the transfer: a robot team trial whose estimates are not the true poses
+    quiet = compare("worlds/teams/corridor_swap.toml", trials=1, seed=0).to_dict()
+    noisy = compare("worlds/teams/corridor_swap.toml", trials=1, seed=0, noise="low").to_dict()
+    assert noisy["transfer"]["team"] != quiet["transfer"]["team"]
+
+
 def test_the_python_compare_refuses_a_field_on_a_team():
     with pytest.raises(InputError, match="does not take it yet"):
         compare("worlds/teams/corridor_swap.toml", trials=1, field=np.zeros(3))
+
+
+def test_compare_across_a_block_on_an_unknown_map_makes_the_grids_decisions():
+    # robot runs sense a change on a map they do not know (robot/sensed_change.py): at noise
+    # none the robot makes the grid's decisions across the block, and every trial after it
+    # takes the new breadth-first optimum or more
+    routes = (
+        "#########\n#.......#\n#.#####.#\n#S#####G#\n#.#####.#\n#.#####.#\n#.......#\n#########"
+    )
+    world = world_from(
+        routes, '[[events]]\nat_trial = 3\nblock = [[1, 4]]\n[knowledge]\nmap = "unknown"\n'
+    )
+    after = world.cells.copy()
+    after[1, 4] = "#"
+    doc = compare(world, trials=5, seed=0).to_dict()
+    assert doc["agreement"]["fraction"] == 1.0 and doc["agreement"]["decisions_compared"] > 0
+    steps = [t["steps"] for t in doc["grid"]["trials"]]
+    assert min(steps[2:]) >= bfs(after) == 12

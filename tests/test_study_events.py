@@ -44,7 +44,7 @@ def test_study_across_a_block_scores_each_trial_against_its_own_optimum():
 @pytest.mark.parametrize(
     ("extra", "words"),
     [
-        ("[[robots]]\nstart = [6, 1]\ngoal = [6, 7]\n", "the robot team has no noise yet"),
+        ("[[robots]]\nstart = [6, 1]\ngoal = [6, 7]\n", "a team's study is not built yet"),
         (
             "[[movers]]\nradius_m = 0.2\nspeed_mps = 0.1\npath = [[0.75, 0.75], [2.5, 0.75]]\n",
             "study does not model [[movers]]",
@@ -55,7 +55,7 @@ def test_study_across_a_block_scores_each_trial_against_its_own_optimum():
         ),
         (
             '[[events]]\nat_trial = 3\nblock = [[1, 4]]\n[knowledge]\nmap = "unknown"\n',
-            "not applied by robot runs yet",
+            "study on an unknown map that changes",
         ),
     ],
 )

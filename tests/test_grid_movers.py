@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import shapely
 
+from apf_robot.cli import main
 from apf_robot.errors import InputError, WorldError
 from apf_robot.grid.movers import (
     cells_covered,
@@ -73,6 +74,13 @@ def test_the_cells_covered_at_a_step_are_the_squares_shapely_finds_within_the_ra
             assert got  # a disc's centre lies on the map: it covers its own cell
 
 
+def test_a_disc_that_only_touches_a_cells_edge_does_not_cover_it():
+    # centre (1.25, 0.75) m, radius 0.25 m: its edge touches x = 1.0 and 1.5 and y = 0.5 and
+    # 1.0 exactly (all binary fractions), the four sides of cell [1, 2]; that cell alone
+    m = Mover(1, 0.25, 0.1, ((1.25, 0.75), (1.25, 2.0)))
+    assert cells_covered([m], 0, 1.0, CS, (4, 5)) == {(1, 2)}
+
+
 def test_the_kernels_position_is_the_movers_own():
     m = Mover(1, 0.1, 0.37, ((0.2, 0.3), (2.9, 0.3), (2.9, 1.7), (0.4, 2.2)))
     a = mover_arrays([m])
@@ -107,13 +115,14 @@ def replay(m: Mover, dt: float, start: int, goal: int, row: int = 1) -> tuple[in
     # by hand, for the waits: dt = 0.5 / 0.22 s; at 0.1 m/s the disc (0.2 m, from y 0 up
     # column 4) covers row 1 (y 0.5 to 1.0) while its centre is in (0.3, 1.2) m, 3 to 12 s:
     # steps 2 to 5, and the agent reaches column 3 at step 2: 4 waits. At 0.05 m/s, from 6
-    # s (step 3), onto the agent that entered column 4 at step 3: a contact. At 0.5 m/s (back
-    # and forth every 6 s) the replay alone counts; so it does for a disc going up and down
-    # the corridor from the start cell (covered at time 0: a contact)
+    # s (step 3), onto the agent that entered column 4 at step 3: a contact. At 0.22 m/s
+    # (max_speed: a cell per step, the fastest a grid run takes) the replay alone counts; so
+    # it does for a disc going up and down the corridor from the start cell (covered at
+    # time 0: a contact)
     [
         (0.1, 4, 0, ACROSS),
         (0.05, 0, 1, ACROSS),
-        (0.5, None, None, ACROSS),
+        (0.22, None, None, ACROSS),
         (0.1, None, None, "[[1.0, 0.75], [2.6, 0.75]]"),
     ],
 )
@@ -149,7 +158,7 @@ def test_a_mover_that_never_covers_a_chosen_cell_changes_nothing():
     base = load_world("key_door")
     width = base.shape[1] * CS
     world = dataclasses.replace(
-        base, movers=(Mover(1, 0.2, 0.3, ((0.2, 0.2), (width - 0.2, 0.2))),)
+        base, movers=(Mover(1, 0.2, 0.2, ((0.2, 0.2), (width - 0.2, 0.2))),)
     )
     a = run_grid(world, trials=4, simulations=2, seed=3, engine="python")
     b = run_grid(base, trials=4, simulations=2, seed=3, engine="python")
@@ -190,6 +199,8 @@ def test_both_engines_make_the_same_decisions_among_movers_bit_for_bit():
         ('[knowledge]\nmap = "unknown"\n', "takes a known map"),
         ("[robot]\nmax_speed = 0\n", "max_speed is 0"),
         ("[[events]]\nat_trial = 2\nblock = [[1, 4]]\n", r"does not apply \[\[events\]\] too"),
+        # a tiny max_speed makes a step long: the 0.1 m/s disc moves 1 m (2 cells) a step
+        ("[robot]\nmax_speed = 0.05\n", "mover 1 moves 1 m per grid step"),
     ],
 )
 def test_what_a_grid_run_with_movers_does_not_model_is_refused_in_one_line(extra, match):
@@ -199,9 +210,30 @@ def test_what_a_grid_run_with_movers_does_not_model_is_refused_in_one_line(extra
     assert "\n" not in str(e.value)
 
 
-def test_the_cli_runs_a_grid_world_with_movers_and_refuses_a_bad_one(tmp_path, capsys):
-    from apf_robot.cli import main
+def test_a_mover_faster_than_a_cell_per_step_is_refused_not_undercounted(tmp_path, capsys):
+    """Seen once a step, a 1 m/s disc going up and down the corridor's whole length jumps
+    over the agent: in 9 steps of 2.27 s it crosses the 3.9 m corridor 5 times, and the
+    agent, which is always in it, must be met each time (counted here from the path's
+    length); the sampled rule found 1 contact. Such a mover is refused, in one line, exit 2,
+    before any output; one at max_speed (a cell per step) runs."""
+    along = "[[4.2, 0.75], [0.3, 0.75]]"
+    fast = parse_world(CORRIDOR + mover_text(0.2, 1.0, along))
+    dt = 0.5 / 0.22
+    assert math.floor(9 * dt * 1.0 / 3.9) == 5  # the crossings in 9 steps
+    with pytest.raises(WorldError, match=r"mover 1 moves 2.27 m per grid step .* at most"):
+        run_grid(fast, trials=1)
+    world = tmp_path / "fast.toml"
+    world.write_text(CORRIDOR + mover_text(0.2, 1.0, along))
+    out = tmp_path / "r.json"
+    assert main(["run", str(world), "--trials", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "more than a cell (0.5 m)" in err and "\n" not in err
+    assert not out.exists()
+    doc = run_grid(parse_world(CORRIDOR + mover_text(0.2, 0.22, along)), trials=1).to_dict()
+    assert doc["trials"][0]["outcome"] == "reached"
 
+
+def test_the_cli_runs_a_grid_world_with_movers_and_refuses_a_bad_one(tmp_path, capsys):
     good = tmp_path / "w.toml"
     good.write_text(CORRIDOR + mover_text(0.2, 0.1, "[[2.25, 0.0], [2.25, 1.5]]"))
     out = tmp_path / "r.json"

@@ -57,6 +57,30 @@ def test_the_grid_runs_movers_rather_than_refuse_them():
     assert trial["outcome"] == "reached" and trial["mover_waits"] > 0
 
 
+def test_a_path_off_the_map_after_cell_size_is_changed_is_refused():
+    """The path is in metres, checked against the extent the file's cell_size gives (the
+    corridor: 4.5 x 1.5 m). An override to 0.2 m cells makes it 1.8 x 0.6 m, and the disc's
+    path at x = 2.25 m lies off it: the disc would never meet the map (a run as if nothing
+    moved, exit 0, before this was checked). Refused in one line, on the grid and the robot."""
+    from apf_robot.runs import run_robot
+
+    text = (
+        CORRIDOR
+        + "[[movers]]\nradius_m = 0.1\nspeed_mps = 0.1\npath = [[2.25, 0.0], [2.25, 1.5]]\n"
+    )
+    world = parse_world(text)
+    small = {"cell_size": 0.2, "hysteresis": 0.02}
+    with pytest.raises(
+        WorldError, match=r"\[\[movers\]\] 1: path point 1, \[2.25, 0\] m, is off"
+    ) as e:
+        world.with_params(continuous=small, robot={"radius": 0.08})
+    assert "extent 1.8 x 0.6 m" in str(e.value) and "\n" not in str(e.value)
+    with pytest.raises(WorldError, match="is off the map"):
+        run_robot(world, trials=1, cell_size=0.2, hysteresis=0.02, radius=0.08)
+    # a larger cell keeps the path on the map: allowed, and the same parameters otherwise
+    assert world.with_params(continuous={"cell_size": 0.6}).movers == world.movers
+
+
 def test_a_mover_waits_short_of_the_robot_and_contacts_are_counted():
     world = parse_world(CORRIDOR)
     robot = world.table("robot")

@@ -15,7 +15,9 @@ metres) on the grid are **the cells they cover per step**:
   cell_size`` and y ``row * cell_size`` to ``(row + 1) * cell_size`` (the robot's frame),
   within distance strictly below ``radius_m`` of the disc's centre (`cells_covered`; a disc
   that only touches a cell's edge does not cover it). Wall cells may be covered too; it
-  changes nothing there.
+  changes nothing there. A mover is seen once a step, so one faster than ``[robot]
+  max_speed`` (more than a cell per step) would jump over cells, the agent's among them:
+  it is refused (`check_grid_movers`).
 - **A wait.** The agent decides by eq. 8 on the world as it is, movers left out
   (`apf_robot.method.planner.decide_scaled`: the same call and the same draw as without
   movers). If the cell it chose is covered at this step, the move is not taken: the agent
@@ -199,7 +201,10 @@ def cells_covered(
 
 def check_grid_movers(world: Any) -> None:
     """Refuse, in one line, what a grid run with movers does not model: an unknown map, an
-    occupancy map, events with movers; and a bad ``max_speed`` (`step_seconds`).
+    occupancy map, events with movers; a bad ``max_speed`` (`step_seconds`); a mover faster
+    than ``[robot] max_speed``, which would move more than a cell per step and jump over the
+    cells between (contacts and waits missed: a 1 m/s disc going up and down a one-cell
+    corridor crossed the agent 5 times in the agent's 9 steps, and 1 contact was counted).
 
     Raises:
         WorldError: naming the file and the fix.
@@ -213,7 +218,18 @@ def check_grid_movers(world: Any) -> None:
         raise WorldError(f"{where} takes a grid of cells, not an occupancy map, yet")
     if world.events:
         raise WorldError(f"{where} does not apply [[events]] too yet; remove one of the two")
-    step_seconds(world)
+    dt = step_seconds(world)
+    top = float(world.param("robot", "max_speed"))
+    for m in world.movers:
+        # seen once a step, a disc that moves more than a cell per step jumps over cells
+        # (the agent's too): its waits and contacts would be silently too few
+        if m.speed_mps > top:
+            raise WorldError(
+                f"{where}: mover {m.index} moves {m.speed_mps * dt:.3g} m per grid step "
+                f"({dt:.3g} s = cell_size / max_speed), more than a cell "
+                f"({world.param('continuous', 'cell_size'):g} m), and would jump over "
+                f"cells; give it speed_mps at most [robot] max_speed ({top:g} m/s)"
+            )
 
 
 def movers_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, nrows, ncols, cell,

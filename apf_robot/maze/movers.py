@@ -136,13 +136,42 @@ def _mover(where: str, entry: dict[str, Any], size: tuple[float, float], index: 
                 f"got {cut(repr(p), 40)}"
             )
         x, y = float(p[0]), float(p[1])
-        if not (0.0 <= x <= w and 0.0 <= y <= h):
-            raise WorldError(
-                f"{where}: path point {i}, [{x:g}, {y:g}] m, is off the map (x in [0, {w:g}], "
-                f"y in [0, {h:g}] m)"
-            )
+        _on_map(where, i, x, y, size)
         points.append((x, y))
     mover = Mover(index, radius, speed, tuple(points))
     if mover.length_m <= 0.0:
         raise WorldError(f"{where}: path has length 0 (its points are all the same); move one")
     return mover
+
+
+def _on_map(where: str, i: int, x: float, y: float, size: tuple[float, float]) -> None:
+    w, h = size
+    if not (0.0 <= x <= w and 0.0 <= y <= h):
+        raise WorldError(
+            f"{where}: path point {i}, [{x:g}, {y:g}] m, is off the map (x in [0, {w:g}], "
+            f"y in [0, {h:g}] m)"
+        )
+
+
+def check_movers_fit(source: str, movers: tuple[Mover, ...], size: tuple[float, float]) -> None:
+    """Refuse movers that no longer fit a world of ``size`` (m): a world whose ``[continuous]
+    cell_size`` was changed after the file was read (an override) has another extent in
+    metres, and a path off it would run a disc that never meets the map (a silent no-op).
+
+    Raises:
+        WorldError: one line naming the file, the mover and the fix.
+    """
+    w, h = size
+    for m in movers:
+        where = f"{source}: [[movers]] {m.index}"
+        hint = f" with the world's extent {w:g} x {h:g} m (set after the file was read)"
+        if m.radius_m > 0.5 * min(w, h):
+            raise WorldError(
+                f"{where}: radius_m {m.radius_m:g} is above half the world's extent{hint}; "
+                "keep cell_size or move the movers"
+            )
+        for i, (x, y) in enumerate(m.path, 1):
+            try:
+                _on_map(where, i, x, y, size)
+            except WorldError as e:
+                raise WorldError(f"{e}{hint}; keep cell_size or move the movers") from None

@@ -196,6 +196,11 @@ class World:
                 f"{self.source}: the planning cells of an occupancy map are fixed when it is "
                 "loaded; set [occupancy] cell and [robot] radius in the world file instead"
             )
+        cell = params["continuous"]["cell_size"]
+        if self.movers and cell != self.params["continuous"]["cell_size"]:
+            from apf_robot.maze.movers import check_movers_fit  # paths in metres: re-checked
+
+            check_movers_fit(self.source, self.movers, self.size_m(cell))
         return World(
             self.name,
             self.description,

@@ -26,10 +26,11 @@ row's best-of-3 swings by a third (the noiseless robot measured twice, the table
 again`` row, came out at 0.72 of itself). ``--pairs N`` runs, for each pose-noise level, N
 adjacent pairs (the noiseless robot and that level, the same seed and trials, in ABBA order
 from pair to pair so a drift of the machine's speed cancels), and takes each pair's ratio;
-the figure is the median over the pairs, with its range. An A/A pair (the noiseless robot
-against itself) runs the same way: its median is the benchmark's own resolution, and the
-verdict says "not resolved" when the A/A median is further from 1 than a level is from 0.85
-(the machine was too noisy for the figure to mean anything).
+the figure is the median over the pairs, with a distribution-free 95 % interval and its
+range. The verdict (`verdict`) is "met" when every level's interval lies at 0.85 or above,
+"NOT met" when one lies below, else "not resolved" (the machine was too noisy for the
+pairs to tell). A/A pairs (the noiseless robot against itself) run interleaved with the
+levels' and check the pairing: their median's interval must hold 1.
 
     python scripts/bench_continuous.py [--trials 3] [--repeat 3] [--pairs 15]
 """
@@ -38,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import math
 import os
 import statistics
 import time
@@ -135,11 +137,63 @@ def main() -> int:
     return 0
 
 
+def median_interval(xs: list[float], confidence: float = 0.95) -> tuple[float, float]:
+    """A distribution-free interval for the median that ``xs`` were drawn from (the sign
+    test's): the order statistics ``x_(k)`` and ``x_(n + 1 - k)``, ``k`` the largest with
+    ``P(B < k) <= (1 - confidence) / 2`` for ``B ~ Binomial(n, 1/2)`` (n = 30 at 95 %: the
+    10th and the 21st).
+
+    Returns:
+        ``(low, high)``; ``(-inf, inf)`` when ``xs`` are too few for any such interval.
+    """
+    s = sorted(xs)
+    n = len(s)
+    tail = (1.0 - confidence) / 2.0
+    k, below = 0, 0.0  # below: P(B < k)
+    while k < n and below + math.comb(n, k) / 2.0**n <= tail:
+        below += math.comb(n, k) / 2.0**n
+        k += 1
+    return (-math.inf, math.inf) if k == 0 else (s[k - 1], s[n - k])
+
+
+def verdict(levels: dict[str, list[float]], aa: list[float], target: float = 0.85) -> str:
+    """Whether every level's ratio is at ``target`` or more, from each level's pair ratios
+    and the A/A pairs' (the noiseless robot against itself).
+
+    Each level's median gets its own 95 % interval (`median_interval`, at 1 - 0.05 / levels
+    per level, so that the verdict on all of them together errs at most 5 % of the time):
+    "met" when every interval lies at ``target`` or above, "NOT met" when one lies below it,
+    else "not resolved". The pairs' noise is in each level's own ratios, so it widens the
+    intervals; the A/A pairs check the pairing: their interval must hold 1, or the verdict
+    is "not resolved" (the two places of a pair are not alike). The A/A median's distance
+    from 1 is not a resolution: it is one draw of the median's error, near 0 half the time
+    however noisy the pairs (with log-normal pairs of sigma 0.3, 30 a level, that rule said
+    "met" for a true 0.83 in 15 % of draws, and "NOT met" for a true 0.87 in 15 %).
+    """
+    lo, hi = median_interval(aa)
+    if not lo <= 1.0 <= hi:
+        return f"not resolved (the A/A pairs' median lies in {lo:.2f}-{hi:.2f}, not about 1)"
+    confidence = 1.0 - 0.05 / max(len(levels), 1)
+    bounds = {name: median_interval(r, confidence) for name, r in levels.items()}
+    if all(low >= target for low, _ in bounds.values()):
+        return "met"
+    below = [name for name, (_, high) in bounds.items() if high < target]
+    if below:
+        low, high = bounds[below[0]]
+        return f"NOT met ({below[0]}: its median lies in {low:.2f}-{high:.2f})"
+    shown = ", ".join(f"{name} {low:.2f}-{high:.2f}" for name, (low, high) in bounds.items())
+    return f"not resolved (the medians lie in: {shown})"
+
+
 def paired(world, model, field, learned, pairs: int, trials: int) -> None:
-    """Issue 24's 0.85, on adjacent pairs: per level, the median over ``pairs`` pairs (each
-    on its own seed, learning and driving) of that level's real-time factor over the
-    noiseless robot's in the same pair; by the wall clock (the issue's figure) and by the
-    process's CPU time (which leaves out the time other processes held the core)."""
+    """Issue 24's 0.85, on adjacent pairs: per level, ``pairs`` pairs (each on its own seed,
+    learning and driving) of that level's real-time factor over the noiseless robot's in
+    the same pair, the median with its 95 % interval, and the verdict (`verdict`); by the
+    wall clock (the issue's figure) and by the process's CPU time (which leaves out the time
+    other processes held the core). The levels' pairs interleave, seed after seed, so a
+    change of the machine's load falls on every level and on the A/A pairs alike. A seed's
+    learning pair and driving pair count as two ratios though they share the seed and the
+    moment: the intervals are somewhat narrower than independent pairs would give."""
 
     def rate(level: str, start, n: int, seed: int) -> tuple[float, float]:
         gc.collect()
@@ -157,38 +211,36 @@ def paired(world, model, field, learned, pairs: int, trials: int) -> None:
     print(
         f"pairs: {pairs} seeds per level, each the noiseless robot and the level ({trials} "
         "learning trial(s) from the initial field, and 10 driving the learned one), in ABBA "
-        "order; the median ratio and its range over the pairs, by the wall clock and by CPU time"
+        "order; the median ratio, its 95 % interval and its range, by the wall clock and by "
+        "CPU time"
     )
-    medians: dict[str, list[float]] = {}
-    for level in ("none", *[lv for lv in NOISE_LEVELS if lv != "none"]):  # "none": A/A
-        wall: list[float] = []
-        cpu: list[float] = []
-        for k in range(pairs):
+    order = ("none", *[lv for lv in NOISE_LEVELS if lv != "none"])  # "none": A/A
+    wall: dict[str, list[float]] = {lv: [] for lv in order}
+    cpu: dict[str, list[float]] = {lv: [] for lv in order}
+    for k in range(pairs):
+        for level in order:
             for start, n in ((field, trials), (learned, 10)):
                 a_ = rate("none" if k % 2 == 0 else level, start, n, k)
                 b_ = rate(level if k % 2 == 0 else "none", start, n, k)
                 base, it = (a_, b_) if k % 2 == 0 else (b_, a_)
-                wall.append(it[0] / base[0])
-                cpu.append(it[1] / base[1])
-        medians[level] = [statistics.median(wall), statistics.median(cpu)]
+                wall[level].append(it[0] / base[0])
+                cpu[level].append(it[1] / base[1])
+    for level in order:
         name = "none (A/A)" if level == "none" else level
-        print(
-            f"  {name:<11} wall median {medians[level][0]:.2f} ({min(wall):.2f}-{max(wall):.2f})"
-            f"   CPU median {medians[level][1]:.2f} ({min(cpu):.2f}-{max(cpu):.2f})"
-        )
-    aa = medians.pop("none")
-    for i, clock in enumerate(("wall clock", "CPU time")):
-        off = abs(aa[i] - 1.0)
-        worst = min(m[i] for m in medians.values())
-        if worst - off >= 0.85:
-            verdict = "met"
-        elif worst + off < 0.85:
-            verdict = "NOT met"
-        else:
-            verdict = f"not resolved (the A/A median is {off:.2f} from 1)"
+        cells = []
+        for r in (wall[level], cpu[level]):
+            lo, hi = median_interval(r)
+            cells.append(
+                f"median {statistics.median(r):.2f} [{lo:.2f}, {hi:.2f}] "
+                f"({min(r):.2f}-{max(r):.2f})"
+            )
+        print(f"  {name:<11} wall {cells[0]}   CPU {cells[1]}")
+    for clock, ratios in (("wall clock", wall), ("CPU time", cpu)):
+        levels = {lv: r for lv, r in ratios.items() if lv != "none"}
+        worst = min(statistics.median(r) for r in levels.values())
         print(
             "every noise level at 0.85 of the noiseless robot or more (issue 24), paired, "
-            f"{clock}: worst median {worst:.2f} -> {verdict}"
+            f"{clock}: worst median {worst:.2f} -> {verdict(levels, ratios['none'])}"
         )
 
 

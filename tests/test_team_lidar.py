@@ -80,3 +80,54 @@ def test_each_robots_beam_ends_on_the_other_robot_as_shapely_finds():
         checked += 1
     assert checked >= 4  # several seconds facing each other, robots 1 and 2 both
     assert {k.robot for k in run.scans[0]} == {0, 1}
+
+
+# robot 2 steps one cell and arrives within seconds; robot 1 then drives on past its goal
+ROOM = """name = "room"
+map = \"\"\"
+###########
+#S.......G#
+#.........#
+###########
+\"\"\"
+
+[[robots]]
+start = [2, 3]
+goal = [2, 4]
+
+[lidar]
+range_noise = 0.0
+"""
+
+
+def test_a_robot_that_has_reached_its_goal_is_not_seen():
+    """Once robot 2 has arrived (left the world, its pose NaN), robot 1's beam towards robot
+    2's goal ends on the wall behind it, as shapely finds with the walls alone (a disc on the
+    goal would stop it a radius before the goal's centre)."""
+    world = parse_world(ROOM)
+    cell = world.param("continuous", "cell_size")
+    radius = world.param("robot", "radius")
+    lidar = world.table("lidar")
+    run = run_team_robot(world, trials=1, seed=0, record_poses=True)
+    walls = shapely.union_all(
+        [
+            shapely.box(c * cell, r * cell, (c + 1) * cell, (r + 1) * cell)
+            for r, c in zip(*np.nonzero(world.walls), strict=True)
+        ]  # fmt: skip
+    )
+    gx, gy = 4.5 * cell, 2.5 * cell  # robot 2's goal, [2, 4], its centre (m)
+    checked = 0
+    for kept in run.scans[0]:
+        if kept.robot != 0 or not math.isnan(kept.poses[1][0]):
+            continue  # robot 1's scans after robot 2 has left
+        x, y, heading = kept.poses[0]
+        towards = math.atan2(gy - y, gx - x)
+        angles = heading + kept.scan.angles
+        k = int(np.argmin(np.abs(np.remainder(angles - towards + math.pi, 2 * math.pi) - math.pi)))
+        reach = _first_hit(x, y, angles[k], walls, lidar.range_max_m)
+        if reach > lidar.range_max_m:
+            continue  # no wall within range behind the goal: a beam with nothing to tell
+        assert math.hypot(gx - x, gy - y) + radius < reach  # a disc there would be hit
+        assert kept.scan.ranges[k] == pytest.approx(reach, abs=1e-5)
+        checked += 1
+    assert checked >= 3

@@ -119,3 +119,72 @@ def test_a_robot_team_recording_has_each_robot_its_colour_and_trajectory(tmp_pat
         assert np.allclose(strip, [xy for _, xy in rows])
         colours.add(_colour(found[f"{base}/position"], "Points2D"))
     assert len(colours) == len(doc["robots"]) == 2
+
+
+ROOM = """name = "room"
+map = \"\"\"
+###########
+#S.......G#
+#.........#
+###########
+\"\"\"
+
+[[robots]]
+start = [2, 3]
+goal = [2, 4]
+
+[lidar]
+range_noise = 0.0
+"""
+
+
+def test_a_robot_teams_scans_and_later_trials_are_where_and_when_they_were(tmp_path):
+    """Two trials of a robot team with a lidar: each robot's scan points lie on a wall's
+    edge or on the other robot's disc somewhere along its recorded track (shapely), so they
+    were placed from that robot's own pose; trial 2's poses and scans start at trial 1's
+    makespan on ``sim_time`` (the run's clock) and end within trial 2's."""
+    shapely = pytest.importorskip("shapely")
+    world_file = tmp_path / "room.toml"
+    world_file.write_text(ROOM)
+    rrd, out = tmp_path / "team.rrd", tmp_path / "team.json"
+    argv = ["run", str(world_file), "--mode", "continuous", "--trials", "2", "--quiet"]
+    assert main([*argv, "--record", str(rrd), "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    found = _read(rrd)
+    world = load_world(str(world_file))
+    cell = world.param("continuous", "cell_size")
+    radius = world.param("robot", "radius")
+    edges = shapely.union_all(
+        [
+            shapely.box(c * cell, r * cell, (c + 1) * cell, (r + 1) * cell)
+            for r, c in zip(*np.nonzero(world.walls), strict=True)
+        ]  # fmt: skip
+    ).boundary
+    first = doc["team"][0]["makespan_s"]
+    names = [r["name"] for r in doc["robots"]]
+    tracks = {
+        name: shapely.LineString(
+            [xy for _, xy in _positions(found[f"{_robot(name)}/position"], "sim_time")]
+        )
+        for name in names
+    }
+    for i, name in enumerate(names):
+        other = tracks[names[1 - i]]
+        scan = found[f"{_robot(name)}/scan"]
+        points = [p for b in scan if "Points2D:positions" in b.schema.names
+                  for row in b.column("Points2D:positions").to_pylist() for p in row]  # fmt: skip
+        assert len(points) > 100
+        for x, y in points:
+            on_wall = edges.distance(shapely.Point(x, y)) < 1e-4
+            on_disc = other.distance(shapely.Point(x, y)) < radius + 1e-3
+            assert on_wall or on_disc, (name, x, y)
+        rows = _positions(found[f"{_robot(name)}/position"], "sim_time")
+        second = [ti / 1e9 for (tr, ti), _ in rows if tr == 2]
+        assert second[0] == pytest.approx(first, abs=1e-3)
+        assert second[-1] <= first + doc["team"][1]["makespan_s"] + 1e-3
+        times = [t / 1e9 for b in scan if "sim_time" in b.schema.names
+                 for t in b.column("sim_time").cast("int64").to_pylist()]  # fmt: skip
+        trials = [t for b in scan if "trial" in b.schema.names
+                  for t in b.column("trial").cast("int64").to_pylist()]  # fmt: skip
+        assert {2} <= set(trials)
+        assert all(t >= first - 1e-3 for t, tr in zip(times, trials, strict=True) if tr == 2)

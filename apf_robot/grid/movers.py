@@ -6,9 +6,9 @@ metres) on the grid are **the cells they cover per step**:
 - **Time.** Grid step ``k`` of a trial (``k`` decisions made in it, waits included) is the
   time ``k * dt_step`` since the trial began, with ``dt_step = [continuous] cell_size /
   [robot] max_speed`` (`step_seconds`): the time the robot needs to cross one cell at its
-  top speed. So a grid agent and the robot meet the same movers per cell crossed (the robot,
-  which accelerates and turns, is a little slower: on the grid the movers move a little
-  less per cell than they do against the robot). Every trial starts with each mover at its
+  top speed. So a grid agent and the robot meet the movers at about the same times per cell
+  crossed (on ``key_door``, noise none, seed 0, the robot's first 3 trials took 2.20-2.25 s
+  per cell change, 1-3 % less than ``dt_step``). Every trial starts with each mover at its
   path's first point, as on the robot.
 - **Cells.** At step ``k`` a mover covers every cell its open disc meets at time
   ``k * dt_step``: the cell ``[row, col]`` spanning x ``col * cell_size`` to ``(col + 1) *

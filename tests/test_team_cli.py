@@ -2,6 +2,7 @@
 team's summary, the document's ``robots`` and ``team``, and what the robot team refuses."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -95,3 +96,29 @@ def test_a_team_on_an_unknown_map_is_refused_before_the_recording_opens(tmp_path
     assert main([*argv, "--record", str(rrd)]) == 2
     assert 'map = "unknown" is not supported' in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("kw", "words"),
+    [
+        ({"trials": 0}, "trials=0: must be between 1"),
+        ({"trials": -1}, "trials=-1: must be between 1"),  # was numpy's bare ValueError
+        ({"seed": -1}, "seed=-1: must be between 0"),  # was numpy's bare ValueError
+        ({"seed": 1.5}, "seed=1.5"),  # was numpy's bare TypeError
+        ({"max_steps": 0}, "max_steps=0: must be between 1"),  # was an empty trial
+        ({"time_limit_s": -1.0}, "time_limit_s=-1"),  # was a trial of 0 s, exit 0
+        ({"time_limit_s": float("nan")}, "time_limit_s=nan"),
+    ],
+)
+def test_the_team_runners_refuse_a_bad_argument_by_name(kw, words):
+    from apf_robot.grid.team import run_team_grid
+    from apf_robot.robot.team import run_team_robot
+
+    world = load_world(SWAP)
+    args = {"trials": 1, "seed": 0, **kw}
+    with pytest.raises(InputError, match=re.escape(words)) as e:
+        run_team_robot(world, **args)
+    assert "\n" not in str(e.value)
+    if "time_limit_s" not in kw:
+        with pytest.raises(InputError, match=re.escape(words)):
+            run_team_grid(world, **{"max_steps": 10, **args})

@@ -263,9 +263,13 @@ def run_team_grid(
         The `TeamTrials`.
 
     Raises:
-        InputError: a world the team runner does not take (an unknown map, lava).
+        InputError: a world the team runner does not take (an unknown map, lava); a count
+            or seed out of its range (an `apf_robot.errors.ArgumentError`).
         PotentialError: a raised potential past float64.
     """
+    P.count("trials", trials)  # an ArgumentError naming the keyword, before any work
+    P.count("max_steps", max_steps)
+    P.count("seed", seed)
     refuse_grid_team(world)
     v = float(world.param("planner", "fill_speed") if fill_speed is None else fill_speed)
     v = P.argument("planner", "fill_speed", v)

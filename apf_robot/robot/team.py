@@ -217,8 +217,15 @@ def run_team_robot(
 
     Raises:
         InputError: a world the team does not take (as `apf_robot.grid.team.run_team_grid`),
-            ``learned`` from another team, or ``[team] orca = "on"`` without pyrvo.
+            ``learned`` from another team, or ``[team] orca = "on"`` without pyrvo; a count,
+            seed or time limit out of its range (an `apf_robot.errors.ArgumentError`).
     """
+    P.count("trials", trials)  # an ArgumentError naming the keyword, before any work
+    P.count("seed", seed)
+    if max_steps is not None:
+        P.count("max_steps", max_steps)
+    if time_limit_s is not None:
+        P.argument("continuous", "time_limit_s", time_limit_s)
     if world.param("knowledge", "map") != "known" or world.lava:
         raise InputError(f"{world.source}: the robot team runs known maps without lava only")
     pyrvo = load_pyrvo() if world.param("team", "orca") == "on" else None

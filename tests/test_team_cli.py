@@ -11,6 +11,7 @@ from apf_robot import runs
 from apf_robot.cli import main
 from apf_robot.errors import InputError
 from apf_robot.maze.world import load_world
+from apf_robot.overrides import with_lidar
 
 SWAP = str(Path(__file__).resolve().parent.parent / "worlds" / "teams" / "corridor_swap.toml")
 
@@ -73,6 +74,8 @@ def test_run_grid_on_a_team_records_and_writes_robots_and_team(tmp_path, capsys)
         ("[noise]\nwheel_bias = 0.01\n", [], "the robot team has no noise yet ([noise] wheel_bias"),
         ('[estimator]\nkind = "constant_gain"\n', [], "the robot team has no pose estimator yet"),
         ("[recovery]\nafter_s = 5.0\n", [], "the robot team has no recovery ladder yet"),
+        # the file has no [estimator] table: the refusal names --lidar, not a table
+        ("", ["--lidar"], "--lidar localises with a particle filter, which the robot team"),
     ],
 )
 def test_the_robot_team_refuses_what_it_does_not_model(tmp_path, capsys, extra, args, words):
@@ -85,8 +88,10 @@ def test_the_robot_team_refuses_what_it_does_not_model(tmp_path, capsys, extra, 
     err = captured.err.strip()
     assert words in err and "\n" not in err and captured.out == ""
     assert sorted(p.name for p in tmp_path.iterdir()) == ["team.toml"]  # nothing written
-    with pytest.raises(InputError, match="robot team has no"):
-        runs.run_robot(str(world), trials=1, noise=args[1] if args else None)
+    noise = args[1] if args[:1] == ["--noise"] else None
+    given = with_lidar(load_world(str(world))) if args == ["--lidar"] else str(world)
+    with pytest.raises(InputError, match="robot team has no"):  # the Python API's refusal
+        runs.run_robot(given, trials=1, noise=noise)
 
 
 def test_a_team_on_an_unknown_map_is_refused_before_the_recording_opens(tmp_path, capsys):

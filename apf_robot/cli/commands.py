@@ -199,6 +199,11 @@ def cmd_run(args) -> int:
     world = override(
         load_world(args.world), rho0=args.rho0, fill_speed=args.fill_speed, map=args.map
     )
+    if args.lidar and world.robots:  # refuse_for_mode would name an [estimator] table
+        raise UsageError(
+            "--lidar localises with a particle filter, which the robot team has not yet; "
+            "leave --lidar out (a [lidar] table in the world file gives each robot a lidar)"
+        )
     if args.lidar:
         world = with_lidar(world)
     # before any output is opened (with --noise applied: a robot team refuses noise)

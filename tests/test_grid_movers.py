@@ -262,3 +262,37 @@ def test_the_python_api_refuses_an_observer_with_movers():
     with pytest.raises(InputError, match="not recorded yet"):
         run_grid(world, trials=1, observer=Observer())
     assert math.isfinite(step_seconds(world))
+
+
+@pytest.mark.parametrize(
+    "paths",
+    [  # (speed, path) of two discs of 0.2 m along the corridor, found where counting per
+        # mover gives more contacts than counting the movers together
+        ((0.028, "[[2.78, 0.75], [1.35, 0.75]]"), (0.203, "[[0.36, 0.75], [3.47, 0.75]]")),
+        ((0.026, "[[1.47, 0.75], [1.95, 0.75]]"), (0.149, "[[0.78, 0.75], [2.92, 0.75]]")),
+    ],
+)
+def test_several_movers_count_one_contact_when_the_agents_cell_becomes_covered(paths):
+    """The contact rule with two movers, replayed along the agent's recorded cells with
+    shapely's cover: a contact is the agent's cell covered by any disc after a step whose
+    cell before was covered by none; counted per disc it would be more."""
+    text = CORRIDOR + "".join(mover_text(0.2, s, p) for s, p in paths)
+    world = parse_world(text)
+    run = run_grid(world, trials=1, seed=0, engine="python", record_paths=True, max_steps=200)
+    trial = run.to_dict()["trials"][0]
+    cols = [int(s) % 9 for s in run.result.recorded_paths()[0][0]]  # row 1 of 9 columns
+    assert cols[0] == 1 and len(cols) == trial["steps"] + 1  # the start, then each step
+    dt = step_seconds(world)
+
+    def cov(m, col, k):
+        return shapely_covers(m, k * dt, 1, col) < 0
+
+    ms = world.movers
+    together = int(any(cov(m, cols[0], 0) for m in ms))
+    each = sum(cov(m, cols[0], 0) for m in ms)
+    for k in range(1, len(cols)):
+        before = any(cov(m, cols[k - 1], k - 1) for m in ms)
+        together += not before and any(cov(m, cols[k], k) for m in ms)
+        each += sum(not cov(m, cols[k - 1], k - 1) and cov(m, cols[k], k) for m in ms)
+    assert trial["mover_contacts"] == together
+    assert each > together  # the case tells the two rules apart

@@ -30,11 +30,12 @@ metres) on the grid are **the cells they cover per step**:
   and that raise would outlive the mover: the water memory would keep, forever, a wall that
   was there for a few steps. Waiting is what the team's robots do for one another
   (`apf_robot.grid.team`, rule 2) for the same reason.
-- **A contact.** After each step (the last one of a trial too), a mover that covers the
-  agent's cell while it did not cover the agent's cell before that step is a
-  ``mover_contacts`` event (one per contact, however long it lasts; a start cell covered at
-  time 0 is one). It only counts: the agent is not pushed, and stays or moves on as it
-  decides.
+- **A contact.** After each step (the last one of a trial too), the agent's cell covered
+  (by any mover) when its cell before that step was covered by none is a ``mover_contacts``
+  event (one per contact, however long it lasts; a start cell covered at time 0 is one).
+  The movers count together: two arriving at once are one contact, and one arriving while
+  another still covers the agent (or the cell it leaves) is none. It only counts: the agent
+  is not pushed, and stays or moves on as it decides.
 
 A world with no movers never comes here (`apf_robot.runs.run_grid` runs it as before, bit for
 bit). The kernel (`movers_block`) is plain scalar code, run by the engine in plain Python or

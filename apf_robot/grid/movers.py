@@ -6,16 +6,18 @@ metres) on the grid are **the cells they cover per step**:
 - **Time.** Grid step ``k`` of a trial (``k`` decisions made in it, waits included) is the
   time ``k * dt_step`` since the trial began, with ``dt_step = [continuous] cell_size /
   [robot] max_speed`` (`step_seconds`): the time the robot needs to cross one cell at its
-  top speed. So a grid agent and the robot meet the same movers per cell crossed (the robot,
-  which accelerates and turns, is a little slower: on the grid the movers move a little
-  less per cell than they do against the robot). Every trial starts with each mover at its
+  top speed. So a grid agent and the robot meet the movers at about the same times per cell
+  crossed (on ``key_door``, noise none, seed 0, the robot's first 3 trials took 2.20-2.25 s
+  per cell change, 1-3 % less than ``dt_step``). Every trial starts with each mover at its
   path's first point, as on the robot.
 - **Cells.** At step ``k`` a mover covers every cell its open disc meets at time
   ``k * dt_step``: the cell ``[row, col]`` spanning x ``col * cell_size`` to ``(col + 1) *
   cell_size`` and y ``row * cell_size`` to ``(row + 1) * cell_size`` (the robot's frame),
   within distance strictly below ``radius_m`` of the disc's centre (`cells_covered`; a disc
   that only touches a cell's edge does not cover it). Wall cells may be covered too; it
-  changes nothing there.
+  changes nothing there. A mover is seen once a step, so one faster than ``[robot]
+  max_speed`` (more than a cell per step) would jump over cells, the agent's among them:
+  it is refused (`check_grid_movers`).
 - **A wait.** The agent decides by eq. 8 on the world as it is, movers left out
   (`apf_robot.method.planner.decide_scaled`: the same call and the same draw as without
   movers). If the cell it chose is covered at this step, the move is not taken: the agent
@@ -28,11 +30,12 @@ metres) on the grid are **the cells they cover per step**:
   and that raise would outlive the mover: the water memory would keep, forever, a wall that
   was there for a few steps. Waiting is what the team's robots do for one another
   (`apf_robot.grid.team`, rule 2) for the same reason.
-- **A contact.** After each step (the last one of a trial too), a mover that covers the
-  agent's cell while it did not cover the agent's cell before that step is a
-  ``mover_contacts`` event (one per contact, however long it lasts; a start cell covered at
-  time 0 is one). It only counts: the agent is not pushed, and stays or moves on as it
-  decides.
+- **A contact.** After each step (the last one of a trial too), the agent's cell covered
+  (by any mover) when its cell before that step was covered by none is a ``mover_contacts``
+  event (one per contact, however long it lasts; a start cell covered at time 0 is one).
+  The movers count together: two arriving at once are one contact, and one arriving while
+  another still covers the agent (or the cell it leaves) is none. It only counts: the agent
+  is not pushed, and stays or moves on as it decides.
 
 A world with no movers never comes here (`apf_robot.runs.run_grid` runs it as before, bit for
 bit). The kernel (`movers_block`) is plain scalar code, run by the engine in plain Python or
@@ -199,7 +202,10 @@ def cells_covered(
 
 def check_grid_movers(world: Any) -> None:
     """Refuse, in one line, what a grid run with movers does not model: an unknown map, an
-    occupancy map, events with movers; and a bad ``max_speed`` (`step_seconds`).
+    occupancy map, events with movers; a bad ``max_speed`` (`step_seconds`); a mover faster
+    than ``[robot] max_speed``, which would move more than a cell per step and jump over the
+    cells between (contacts and waits missed: a 1 m/s disc going up and down a one-cell
+    corridor crossed the agent 5 times in the agent's 9 steps, and 1 contact was counted).
 
     Raises:
         WorldError: naming the file and the fix.
@@ -213,7 +219,18 @@ def check_grid_movers(world: Any) -> None:
         raise WorldError(f"{where} takes a grid of cells, not an occupancy map, yet")
     if world.events:
         raise WorldError(f"{where} does not apply [[events]] too yet; remove one of the two")
-    step_seconds(world)
+    dt = step_seconds(world)
+    top = float(world.param("robot", "max_speed"))
+    for m in world.movers:
+        # seen once a step, a disc that moves more than a cell per step jumps over cells
+        # (the agent's too): its waits and contacts would be silently too few
+        if m.speed_mps > top:
+            raise WorldError(
+                f"{where}: mover {m.index} moves {m.speed_mps * dt:.3g} m per grid step "
+                f"({dt:.3g} s = cell_size / max_speed), more than a cell "
+                f"({world.param('continuous', 'cell_size'):g} m), and would jump over "
+                f"cells; give it speed_mps at most [robot] max_speed ({top:g} m/s)"
+            )
 
 
 def movers_block(nxt, blk, terminal, mant, expo, n_actions, start, limits, v, nrows, ncols, cell,

@@ -171,13 +171,18 @@ def _mover(where: str, entry: dict[str, Any], size: tuple[float, float], index: 
                 f"got {cut(repr(p), 40)}"
             )
         x, y = float(p[0]), float(p[1])
-        if not (0.0 <= x <= w and 0.0 <= y <= h):
-            raise WorldError(
-                f"{where}: path point {i}, [{x:g}, {y:g}] m, is off the map (x in [0, {w:g}], "
-                f"y in [0, {h:g}] m)"
-            )
+        _on_map(where, i, x, y, size)
         points.append((x, y))
     mover = Mover(index, radius, speed, tuple(points))
     if mover.length_m <= 0.0:
         raise WorldError(f"{where}: path has length 0 (its points are all the same); move one")
     return mover
+
+
+def _on_map(where: str, i: int, x: float, y: float, size: tuple[float, float]) -> None:
+    w, h = size
+    if not (0.0 <= x <= w and 0.0 <= y <= h):
+        raise WorldError(
+            f"{where}: path point {i}, [{x:g}, {y:g}] m, is off the map (x in [0, {w:g}], "
+            f"y in [0, {h:g}] m)"
+        )

@@ -284,6 +284,10 @@ def parameter_tables(draw):
     know = {**P.defaults("knowledge"), **tables.get("knowledge", {})}
     if ok:
         ok = float(know["clamp_min"]) < float(know["occupied_thresh"]) < float(know["clamp_max"])
+    # [team] sets how a team runs: these worlds have no [[robots]], so it is refused, not
+    # ignored (maze/world.py)
+    if "team" in tables:
+        ok = False
     return tables, ok
 
 

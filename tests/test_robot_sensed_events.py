@@ -144,3 +144,39 @@ def test_without_a_lidar_a_freed_wall_is_re_sensed_free_as_on_the_grid():
     want = believed_field(after, run.run.known)[cell]
     assert np.isfinite(want)
     assert np.isclose(run.run.potentials.to_float()[cell], want, rtol=1e-12, atol=0)
+
+
+def test_a_freed_cell_is_sensed_free_after_two_misses_not_at_the_event():
+    """The mirrored threshold by hand (octomap's numbers: a miss logit(0.4), the threshold
+    logit(0.65)): a freed cell made unknown at the event (log-odds 0) is not free yet, nor
+    after one miss (-0.41 > -0.62), and is after two (-0.81): only then is its +inf removed
+    from the field. With the rule made ``logodds <= 0`` the whole file stayed green."""
+    from types import SimpleNamespace
+
+    from apf_robot.grid.belief import believe
+    from apf_robot.robot.sensed_change import sensed_free, untold
+
+    world = parse_world('map = """\n#######\n#S.#.G#\n#.....#\n#######\n"""\n'
+                        "[[events]]\nat_trial = 2\nfree = [[1, 3]]\n")  # fmt: skip
+    after = apply_change(world, world.events[0].change)
+    known = np.zeros(world.shape, dtype=bool)
+    known[0, :] = known[-1, :] = known[:, 0] = known[:, -1] = True
+    known[1, 3] = True  # the wall was found before the event
+    belief = believe(world, known)
+    at = maze_model(world).space.index(1, 3)
+    assert np.isinf(belief.field[at])
+    omap = SimpleNamespace(
+        logodds=np.zeros(world.shape),
+        obstacle=np.zeros(world.shape, dtype=bool),
+        threshold=np.log(0.65 / 0.35),
+    )
+    loop = SimpleNamespace(world=world, model=None, belief=belief, omap=omap, resense=None,
+                           planning_known=known.copy(), planner=None)  # fmt: skip
+    untold(loop, after)
+    assert not loop.belief.known[1, 3] and loop.resense[1, 3]
+    miss = np.log(0.4 / 0.6)
+    for logodds, freed in ((0.0, 0), (miss, 0), (2 * miss, 1)):
+        omap.logodds[1, 3] = logodds
+        assert sensed_free(loop) == freed
+        assert np.isfinite(loop.belief.field[at]) == bool(freed)
+    assert not loop.resense[1, 3] and not loop.belief.known[1, 3]  # free, still unknown

@@ -24,16 +24,18 @@ H, W, RES = 60, 100, 0.05  # a 3 m x 5 m room of 0.05 m pixels, walls one pixel 
 RECT = [2.2, 0.7, 2.8, 2.3]  # x0, y0, x1, y1 (map frame, y up): across the room's middle
 
 
-def room_world(tmp_path, events: str, lidar: bool = False):
+def room_world(tmp_path, events: str, lidar: bool = False, origin=(0.0, 0.0)):
     a = np.full((H, W), 254, np.uint8)
     a[[0, -1], :] = 0
     a[:, [0, -1]] = 0
     (tmp_path / "r.pgm").write_bytes(f"P5\n{W} {H}\n255\n".encode() + a.tobytes())
     (tmp_path / "r.yaml").write_text(
-        "image: r.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+        f"image: r.pgm\nresolution: 0.05\norigin: [{origin[0]}, {origin[1]}, 0.0]\nnegate: 0\n"
         "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
     )
-    text = '[occupancy]\nyaml = "r.yaml"\nstart = [0.75, 1.5]\ngoal = [4.25, 1.5]\n'
+    ox, oy = origin
+    text = f'[occupancy]\nyaml = "r.yaml"\nstart = [{0.75 + ox}, {1.5 + oy}]\n'
+    text += f"goal = [{4.25 + ox}, {1.5 + oy}]\n"
     path = tmp_path / "r.toml"
     path.write_text(text + ("[lidar]\n" if lidar else "") + events)
     return load_world(path)
@@ -152,3 +154,35 @@ def test_an_unknown_occupancy_map_finds_the_block_with_its_lidar(tmp_path):
     # the rectangle's west face lies 0.075 m from the centres of column 6 (x 2.275 m), rows
     # 2-6, within the clearance: those cells are the occupancy map's obstacles
     assert run.run.obstacles[2:7, 6].all()
+
+
+def test_a_rectangle_off_the_maps_centre_line_with_an_origin_lands_where_shapely_puts_it(tmp_path):
+    """The map frame by hand: origin (1.0, 0.5), no yaw, so the internal frame is
+    ``(x - 1.0, 3 - (y - 0.5))``; a rectangle not symmetric about the room's middle row (the
+    one above is, so a frame that skipped the map's y flip and origin passed it)."""
+    world = room_world(tmp_path, "[[events]]\nat_trial = 2\nblock = [[3.2, 1.0, 3.8, 2.0]]\n",
+                       origin=(1.0, 0.5))  # fmt: skip
+    loop = make_loop(world, maze_model(world).reward * 0.0)
+    change_world(loop, list(world.events))
+    box = shapely.box(3.2 - 1.0, 3 - (2.0 - 0.5), 3.8 - 1.0, 3 - (1.0 - 0.5))
+    assert loop.cworld.walls.equals(world.occupancy.walls.union(box))
+
+
+def test_a_disc_overlapping_a_rectangle_beyond_its_cells_holds_the_change_back(tmp_path):
+    """A block rectangle reaching past its planning cells (x to 2.9 m; the cells' centres in
+    it end at column 7, x 2.8 m): a disc half its radius east of the rectangle overlaps it
+    (shapely here) though not its cells, and the change waits; one radius and a half off,
+    it does not."""
+    from apf_robot.robot.changing import blocked_by_robot
+
+    world = room_world(tmp_path, "[[events]]\nat_time_s = 0.5\nblock = [[2.2, 0.7, 2.9, 2.3]]\n")
+    loop = make_loop(world, maze_model(world).reward * 0.0)
+    change, r = world.events[0].change, world.table("robot").radius
+    rect = shapely.box(2.2, H * RES - 2.3, 2.9, H * RES - 0.7)
+    near, far = (2.9 + 0.5 * r, 1.5), (2.9 + 1.5 * r, 1.5)
+    assert (
+        shapely.distance(shapely.Point(near), rect) < r < shapely.distance(shapely.Point(far), rect)
+    )
+    assert not blocked_by_robot(change, loop.frame, *near, r)  # its cells alone: clear
+    assert blocked_by_robot(change, loop.frame, *near, r, world)
+    assert not blocked_by_robot(change, loop.frame, *far, r, world)

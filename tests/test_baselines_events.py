@@ -78,6 +78,17 @@ def test_every_learner_runs_across_the_block_and_reports_each_phase(mp):
         (1, 5, before),
         (6, 9, after),
     ]
+    # each phase's first trial is trial 1 and trial 6 (the event's), read from the runs here
+    firsts = {
+        name: [p["first_trial_steps"] for p in learner_row(r, after)["phases"]]
+        for name, r in runs.items()
+    }
+    assert firsts == {
+        name: [float(np.median(r.steps[:, 0])), float(np.median(r.steps[:, 5]))]
+        for name, r in runs.items()
+    }
+    assert firsts["optimal"] == [before, after]
+    assert firsts["waterflow"][1] > after  # it meets the block unannounced: not a last trial
     opt = learner_row(runs["optimal"], after)
     assert opt["settled_trial"] == 6 and [p["settled_trial"] for p in opt["phases"]] == [1, 6]
     # the method's row is run's grid run across the events, bit for bit

@@ -169,3 +169,24 @@ def test_compare_across_a_block_on_an_unknown_map_makes_the_grids_decisions():
     assert doc["agreement"]["fraction"] == 1.0 and doc["agreement"]["decisions_compared"] > 0
     steps = [t["steps"] for t in doc["grid"]["trials"]]
     assert min(steps[2:]) >= bfs(after) == 12
+
+
+def test_compare_with_the_lidar_localisation_applies_an_at_trial_block_in_both_runs():
+    # docs/changing-worlds.md's table: compare takes at_trial events with the lidar
+    # localisation (the particle filter's likelihood field rebuilt at the event); on a map
+    # the robot does not know the two together are refused in one line
+    from apf_robot.errors import WorldError
+    from apf_robot.overrides import override, with_lidar
+
+    world = with_lidar(world_from(ROUTES, "[[events]]\nat_trial = 2\nblock = [[1, 4]]\n"))
+    after = world.cells.copy()
+    after[1, 4] = "#"
+    doc = compare(world, trials=3, seed=0, max_steps=200).to_dict()
+    assert doc["continuous"]["parameters"]["estimator"]["kind"] == "particle"
+    for side in ("grid", "continuous"):
+        assert [e["applied_before_trial"] for e in doc[side]["events"]] == [2]
+        assert all(t["outcome"] == "reached" for t in doc[side]["trials"])
+        assert min(t["steps"] for t in doc[side]["trials"][1:]) >= bfs(after) == 12
+    with pytest.raises(WorldError, match="unknown map with the lidar localisation") as e:
+        compare(override(world, map="unknown"), trials=1, seed=0)
+    assert "\n" not in str(e.value)

@@ -93,7 +93,7 @@ class TeamComparison:
 
 def refuse_team_arguments(given: dict[str, bool]) -> None:
     """Refuse the arguments of `apf_robot.runs.compare` a team does not take (True when
-    given: an observer, a starting field).
+    given: an observer, a starting field, a model).
 
     Raises:
         ArgumentError: one line naming the argument.

@@ -936,7 +936,10 @@ def compare(
     if world.robots:  # the grid team against the robot team (compare_worlds.py)
         from apf_robot.compare_worlds import compare_team, refuse_team_arguments
 
-        refuse_team_arguments({"observer": observer is not None, "field": field is not None})
+        refuse_team_arguments(  # each team's model is its own run's: a given one is not used
+            {"observer": observer is not None, "field": field is not None,
+             "model": model is not None}
+        )  # fmt: skip
         team_grid = run_grid(world, trials=trials, seed=seed, max_steps=max_steps,
                              progress=progress)  # fmt: skip
         team_robot = run_robot(world, trials=trials, seed=seed, max_steps=max_steps,

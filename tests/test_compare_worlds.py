@@ -153,6 +153,17 @@ def test_the_python_compare_refuses_a_field_on_a_team():
         compare("worlds/teams/corridor_swap.toml", trials=1, field=np.zeros(3))
 
 
+def test_the_python_compare_refuses_a_model_on_a_team_rather_than_ignore_it():
+    # the team's grid and robot runs build their own models: a model handed in was dropped
+    from apf_robot.maze.model import maze_model
+    from apf_robot.maze.world import load_world
+
+    world = load_world("worlds/teams/corridor_swap.toml")
+    with pytest.raises(InputError, match="model: compare on a world with") as e:
+        compare(world, trials=1, model=maze_model(world))
+    assert "\n" not in str(e.value)
+
+
 def test_compare_across_a_block_on_an_unknown_map_makes_the_grids_decisions():
     # robot runs sense a change on a map they do not know (robot/sensed_change.py): at noise
     # none the robot makes the grid's decisions across the block, and every trial after it

@@ -297,7 +297,7 @@ def cmd_compare(args) -> int:
             noise=args.noise,
             progress=bar.update,
             observer=rec,
-            model=model,
+            model=None if world.robots else model,  # a team's runs build their own
             field=None if world.robots else start,  # a team starts from its own fields
         )
         if rec is not None and not world.robots:  # the grid run beside the robot's

@@ -36,6 +36,12 @@ def test_study_across_a_block_scores_each_trial_against_its_own_optimum():
     steps = np.array(learning["steps"]["median"])  # one simulation: its steps
     assert learning["success_rate"] == 1.0 and (steps[2:] >= bfs(after)).all()
     assert learning["mean_extra_steps"] == pytest.approx(float((steps - optima).mean()))
+    # within 10 % of each trial's own optimum, trial by trial (1-based), counted here
+    within = [i + 1 for i in range(5) if steps[i] <= 1.1 * optima[i]]
+    assert learning["median_within_10pct_first_trial"] == within[0]
+    outside = [i + 1 for i in range(5) if i + 1 not in within]
+    assert learning["median_within_10pct_from_trial"] == (outside[-1] + 1 if outside else 1)
+    assert outside, "a trial outside 10 % keeps the from-trial check meaningful"
     assert transfer["mean_extra_steps"] == pytest.approx(
         float(np.mean(transfer["steps"]["median"])) - bfs(after)
     )

@@ -78,6 +78,17 @@ def test_every_learner_runs_across_the_block_and_reports_each_phase(mp):
         (1, 5, before),
         (6, 9, after),
     ]
+    # each phase's first trial is trial 1 and trial 6 (the event's), read from the runs here
+    firsts = {
+        name: [p["first_trial_steps"] for p in learner_row(r, after)["phases"]]
+        for name, r in runs.items()
+    }
+    assert firsts == {
+        name: [float(np.median(r.steps[:, 0])), float(np.median(r.steps[:, 5]))]
+        for name, r in runs.items()
+    }
+    assert firsts["optimal"] == [before, after]
+    assert firsts["waterflow"][1] > after  # it meets the block unannounced: not a last trial
     opt = learner_row(runs["optimal"], after)
     assert opt["settled_trial"] == 6 and [p["settled_trial"] for p in opt["phases"]] == [1, 6]
     # the method's row is run's grid run across the events, bit for bit
@@ -172,6 +183,8 @@ def test_baselines_still_refuses_movers_and_teams_in_one_line(capsys):
         with pytest.raises(WorldError, match=words.replace("[", r"\[").replace("]", r"\]")) as e:
             run_baselines(model, field, world=world, **KW)
         assert "\n" not in str(e.value)
+        if extra is movers:  # the commands that do run them (compare since issue 26)
+            assert "they move in run and compare only" in str(e.value)
 
 
 @pytest.mark.parametrize("stops", [False, True])

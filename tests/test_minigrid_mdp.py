@@ -345,6 +345,7 @@ def test_the_minigrid_command_takes_minigrid_actions(tmp_path, capsys):
     assert method["optimal_moves"] == minigrid_optimum("MiniGrid-DoorKey-5x5-v0", 1) == 7
     assert method["success"] and method["env_steps"] == 7
     assert "| MiniGrid-DoorKey-5x5-v0 | 1 | waterflow | yes | 0.975 | 7 |" in text
+    assert "LRTA* is left out with --actions minigrid" in text  # said, not silently dropped
     assert main([*argv, "--actions", "turns"]) == 2
     assert "invalid choice: 'turns'" in capsys.readouterr().err
 

@@ -641,6 +641,11 @@ def cmd_minigrid(args) -> int:
         f"played in MiniGrid ({args.actions} actions)"
     )
     say(table_markdown(doc))
+    if args.actions == "minigrid":  # the table has no LRTA* row: say why, not leave it out
+        say(
+            "  LRTA* is left out with --actions minigrid: its Manhattan heuristic needs cells "
+            "on a grid (docs/minigrid.md)"
+        )
     if args.out:
         say(f"  {'results':15s} {args.out}")
     return 0

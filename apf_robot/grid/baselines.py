@@ -564,6 +564,40 @@ def run_dstar_lite(
 # ------------------------------------------------------------------------ plain descent
 
 
+def plain_descent_arguments(
+    model: TabularModel, u: np.ndarray, limits: np.ndarray
+) -> tuple[Any, ...]:
+    """The ``plain_descent_many`` kernel's arguments before the streams, for the potential
+    ``u`` ``(n_states,)``: each state's neighbours' potentials (a blocked action's
+    neighbour is ``+inf``, as in the planner), their least, and the strict local minima
+    where a trial stops."""
+    nbr_u = np.where(model.blocked, np.inf, u[model.next_state])
+    low = nbr_u.min(axis=1)
+    pit = ((u < low) & ~model.terminal) | ~np.isfinite(low)  # strict local minima
+    return (
+        np.ascontiguousarray(model.next_state).reshape(-1),
+        model.ends,
+        np.ascontiguousarray(nbr_u).reshape(-1),
+        low,
+        pit,
+        model.n_actions,
+        int(model.start),
+        limits,
+    )
+
+
+def random_walk_arguments(model: TabularModel, limits: np.ndarray) -> tuple[Any, ...]:
+    """The ``random_walk_many`` kernel's arguments before the streams."""
+    return (
+        np.ascontiguousarray(model.next_state).reshape(-1),
+        np.ascontiguousarray(model.blocked).reshape(-1),
+        model.ends,
+        model.n_actions,
+        int(model.start),
+        limits,
+    )
+
+
 @E.takes_engine
 def run_plain_apf(
     model: TabularModel,
@@ -595,21 +629,8 @@ def run_plain_apf(
     if u_field.shape != (model.n_states,):
         raise ValueError(f"field must have shape ({model.n_states},), got {u_field.shape}")
 
-    # a blocked action's neighbour is +inf (as in the planner); precomputed per state
-    nbr_u = np.where(model.blocked, np.inf, u_field[model.next_state])
-    low = nbr_u.min(axis=1)
-    pit = ((u_field < low) & ~model.terminal) | ~np.isfinite(low)  # strict local minima
     limits = step_limits(trials, max_steps)
-    before = (
-        np.ascontiguousarray(model.next_state).reshape(-1),
-        model.ends,
-        np.ascontiguousarray(nbr_u).reshape(-1),
-        low,
-        pit,
-        model.n_actions,
-        int(model.start),
-        limits,
-    )
+    before = plain_descent_arguments(model, u_field, limits)
     rngs = seeding.streams(seed, simulations, seeding.PLANNER)
     return run_batch(
         model,
@@ -642,14 +663,7 @@ def run_random_walk(
     check_budget(model.n_states, simulations, trials, fields=False)
     rngs = seeding.streams(seed, simulations, seeding.RANDOM_WALK)
     limits = step_limits(trials, max_steps)
-    before = (
-        np.ascontiguousarray(model.next_state).reshape(-1),
-        np.ascontiguousarray(model.blocked).reshape(-1),
-        model.ends,
-        model.n_actions,
-        int(model.start),
-        limits,
-    )
+    before = random_walk_arguments(model, limits)
     return run_batch(
         model,
         Tables("random_walk_many", before),

@@ -34,7 +34,6 @@ phase's own optimum.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -47,7 +46,9 @@ from apf_robot.grid.baselines import (
     dstar_arguments,
     dstar_memory,
     dstar_tables,
+    plain_descent_arguments,
     q_learning_parameters,
+    random_walk_arguments,
 )
 from apf_robot.grid.belief import believed_model, border, is_unknown
 from apf_robot.grid.changing import (
@@ -59,7 +60,7 @@ from apf_robot.grid.changing import (
     run_changing_dstar,
     run_changing_lrta,
 )
-from apf_robot.grid.runner import BatchResult, Tables, run_batch, step_limits
+from apf_robot.grid.runner import BatchResult, Tables, run_batch, step_limits, timed
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
 from apf_robot.method.field import potential
@@ -167,15 +168,8 @@ def plain_apf_across(
     def run_phase(ph: Phase, rngs: list[Continued]) -> BatchResult:
         model = ph.model
         u = field if ph.first_trial == 1 else potential(model, rho0, quadratic_radius)
-        nbr_u = np.where(model.blocked, np.inf, u[model.next_state])
-        low = nbr_u.min(axis=1)
-        pit = ((u < low) & ~model.terminal) | ~np.isfinite(low)  # strict local minima
         limits = step_limits(ph.trials, max_steps)
-        before = (
-            np.ascontiguousarray(model.next_state).reshape(-1), model.ends,
-            np.ascontiguousarray(nbr_u).reshape(-1), low, pit, model.n_actions,
-            int(model.start), limits,
-        )  # fmt: skip
+        before = plain_descent_arguments(model, u, limits)
         return run_batch(
             model, Tables("plain_descent_many", before), stops=True, simulations=simulations,
             limits=limits, rngs=rngs, progress=progress, engine=engine,
@@ -199,11 +193,7 @@ def random_walk_across(
     def run_phase(ph: Phase, rngs: list[Continued]) -> BatchResult:
         model = ph.model
         limits = step_limits(ph.trials, max_steps)
-        before = (
-            np.ascontiguousarray(model.next_state).reshape(-1),
-            np.ascontiguousarray(model.blocked).reshape(-1),
-            model.ends, model.n_actions, int(model.start), limits,
-        )  # fmt: skip
+        before = random_walk_arguments(model, limits)
         return run_batch(
             model, Tables("random_walk_many", before), simulations=simulations, limits=limits,
             rngs=rngs, progress=progress, engine=engine,
@@ -238,12 +228,6 @@ def dstar_known_across(
         )  # fmt: skip
 
     return across_phases(plan, simulations, seed, seeding.DSTAR_LITE, run_phase)
-
-
-def _timed(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> tuple[Any, float]:
-    t = time.perf_counter()
-    out = fn(*args, **kwargs)
-    return out, time.perf_counter() - t
 
 
 @E.takes_engine
@@ -301,34 +285,34 @@ def run_changing_learners(
     def add(method: str, parameters: dict[str, Any], res: BatchResult, sec: float) -> None:
         runs.append((method, parameters, res, sec))
 
-    (res, _), sec = _timed(
+    (res, _), sec = timed(
         run_changing, world, model, field, trials=trials, fill_speed=fill_speed,
         unknown=unknown, **common,
     )  # fmt: skip
     add("waterflow", {**fp, "fill_speed": fill_speed, "max_steps": max_steps}, res, sec)
-    res, sec = _timed(q_learning_across, plan, params=q_params, **common)
+    res, sec = timed(q_learning_across, plan, params=q_params, **common)
     add("q_learning", {**q_learning_parameters(q_params), "max_steps": max_steps}, res, sec)
     guess = believed_model(world, border(world.shape)) if unknown else None
     for heuristic in ("manhattan", "zero"):
-        (res, _), sec = _timed(
+        (res, _), sec = timed(
             run_changing_lrta, world, trials=trials, heuristic=heuristic,
             heuristic_model=guess, **common,
         )  # fmt: skip
         params = {"heuristic": heuristic, "cost": 1, "max_steps": max_steps}
         add(f"lrta_star_{heuristic}", params, res, sec)
     if unknown:
-        (res, _), sec = _timed(run_changing_dstar, world, trials=trials, **common)
+        (res, _), sec = timed(run_changing_dstar, world, trials=trials, **common)
     else:
-        res, sec = _timed(dstar_known_across, plan, **common)
+        res, sec = timed(dstar_known_across, plan, **common)
     params = {"cost": 1, "heuristic": "manhattan", "ties": "action order", "max_steps": max_steps}
     add("dstar_lite", params, res, sec)
     if not unknown:
-        res, sec = _timed(
+        res, sec = timed(
             plain_apf_across, plan, np.asarray(field, dtype=float), rho0=float(fp["rho0"]),
             quadratic_radius=float(fp["quadratic_radius"]), **common,
         )  # fmt: skip
         add("plain_apf", {**fp, "max_steps": max_steps}, res, sec)
-    res, sec = _timed(random_walk_across, plan, **common)
+    res, sec = timed(random_walk_across, plan, **common)
     add("random_walk", {"max_steps": max_steps}, res, sec)
     return runs, plan
 

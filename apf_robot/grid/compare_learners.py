@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -33,7 +32,7 @@ from apf_robot.grid.baselines import (
     run_random_walk,
 )
 from apf_robot.grid.belief import Unknown
-from apf_robot.grid.runner import BatchResult, run_waterflow
+from apf_robot.grid.runner import BatchResult, run_waterflow, timed
 from apf_robot.maze.world import World
 from apf_robot.method.model import TabularModel
 from apf_robot.outcomes import FAILED, LOCAL_MINIMUM, REACHED, STEP_LIMIT, converged_trial
@@ -90,12 +89,6 @@ class LearnerRun:
             seconds,
             result.failed,
         )
-
-
-def _timed(fn, *args, **kwargs) -> tuple[BatchResult, float]:
-    t = time.perf_counter()
-    result = fn(*args, **kwargs)
-    return result, time.perf_counter() - t
 
 
 @E.takes_engine
@@ -172,7 +165,7 @@ def run_baselines(
         simulations=simulations, trials=trials, max_steps=max_steps, seed=seed, engine=engine
     )
     runs = []
-    res, sec = _timed(
+    res, sec = timed(
         run_waterflow, model, field, fill_speed=fill_speed, progress=progress, unknown=unknown,
         **common,
     )  # fmt: skip
@@ -181,27 +174,27 @@ def run_baselines(
             "waterflow", {**fp, "fill_speed": fill_speed, "max_steps": max_steps}, res, sec
         )
     )
-    res, sec = _timed(run_q_learning, model, params=q_params, progress=progress, **common)
+    res, sec = timed(run_q_learning, model, params=q_params, progress=progress, **common)
     runs.append(
         LearnerRun.of(
             "q_learning", {**q_learning_parameters(q_params), "max_steps": max_steps}, res, sec
         )
     )
     for heuristic in ("manhattan", "zero"):
-        res, sec = _timed(
+        res, sec = timed(
             run_lrta_star, model, heuristic=heuristic, progress=progress,
             heuristic_model=believed if unknown is not None else None, **common,
         )  # fmt: skip
         params = {"heuristic": heuristic, "cost": 1, "max_steps": max_steps}
         runs.append(LearnerRun.of(f"lrta_star_{heuristic}", params, res, sec))
-    res, sec = _timed(run_dstar_lite, model, unknown=unknown, progress=progress, **common)
+    res, sec = timed(run_dstar_lite, model, unknown=unknown, progress=progress, **common)
     params = {"cost": 1, "heuristic": "manhattan", "ties": "action order", "max_steps": max_steps}
     runs.append(LearnerRun.of("dstar_lite", params, res, sec))
     if unknown is None:
-        res, sec = _timed(run_plain_apf, model, field, progress=progress, **common)
+        res, sec = timed(run_plain_apf, model, field, progress=progress, **common)
         runs.append(LearnerRun.of("plain_apf", {**fp, "max_steps": max_steps}, res, sec))
     # the random walk's own trials are independent; it is run for every trial all the same
-    res, sec = _timed(run_random_walk, model, progress=progress, **common)
+    res, sec = timed(run_random_walk, model, progress=progress, **common)
     runs.append(LearnerRun.of("random_walk", {"max_steps": max_steps}, res, sec))
     # the breadth-first optimum as if a learner took it every trial (no goal: 0 steps, missed)
     shape = (simulations, trials)

@@ -23,6 +23,7 @@ exponent reaching its limit, stops it with [`PotentialFault`][apf_robot.errors.P
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -126,6 +127,13 @@ def _limits(trials: int, max_steps: int, test_step_limit: int | None) -> np.ndar
     if test_step_limit is not None:
         limits[-1] = test_step_limit
     return limits
+
+
+def timed(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> tuple[Any, float]:
+    """``fn(*args, **kwargs)`` and the wall time it took (s): a learner's row in a table."""
+    t = time.perf_counter()
+    out = fn(*args, **kwargs)
+    return out, time.perf_counter() - t
 
 
 def step_limits(trials: int, max_steps: int, test_step_limit: int | None = None) -> np.ndarray:

@@ -68,13 +68,7 @@ class TeamComparison:
         run's own document, with ``robots`` and ``team``), ``transfer`` (the robot team's
         trial from the grid's fields: ``robots``, each with its one trial record, and
         ``team``) and ``not_compared``."""
-        params = {k: v for k, v in self.grid.parameters.items() if k != "load_field"}
-        grid_doc = self.grid.to_dict()
-        grid_doc["parameters"] = dict(params)
-        robot_doc = self.robot.to_dict()
-        robot_doc["parameters"] = {
-            k: v for k, v in robot_doc["parameters"].items() if k != "load_field"
-        }
+        params, grid_doc, robot_doc = side_by_side(self.grid, self.robot)
         moved = self.transfer.to_dict()
         transfer = {
             "learned_on": "grid",
@@ -89,6 +83,21 @@ class TeamComparison:
             "transfer": transfer,
             "not_compared": dict(NOT_COMPARED),
         }
+
+
+def side_by_side(grid: Any, robot: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The two runs' documents as ``compare --out`` holds them (a lone robot's comparison,
+    `apf_robot.runs.Comparison`, and a team's): the grid run's parameters, and the grid's
+    and the robot's own documents, each without ``load_field`` (compare starts both runs
+    from one field, never a file)."""
+    params = {k: v for k, v in grid.parameters.items() if k != "load_field"}
+    grid_doc = grid.to_dict()
+    grid_doc["parameters"] = dict(params)
+    robot_doc = robot.to_dict()
+    robot_doc["parameters"] = {
+        k: v for k, v in robot_doc["parameters"].items() if k != "load_field"
+    }
+    return params, grid_doc, robot_doc
 
 
 def refuse_team_arguments(given: dict[str, bool]) -> None:

@@ -853,13 +853,9 @@ class Comparison:
             "optimal_steps": self.grid.optimal_steps,
             **t.to_dict(),
         }
-        params = {k: v for k, v in self.grid.parameters.items() if k != "load_field"}
-        grid_doc = self.grid.to_dict()
-        grid_doc["parameters"] = dict(params)
-        robot_doc = self.robot.to_dict()
-        robot_doc["parameters"] = {
-            k: v for k, v in robot_doc["parameters"].items() if k != "load_field"
-        }
+        from apf_robot.compare_worlds import side_by_side
+
+        params, grid_doc, robot_doc = side_by_side(self.grid, self.robot)
         doc = {
             **header(self.world.name, self.world.source, "compare", self.seed, params),
             "grid": grid_doc,

@@ -143,14 +143,7 @@ def record_team_grid(rec: Recorder, team: TeamTrials, field: Any) -> None:
             last = int(np.flatnonzero(on)[-1]) + 1 if on.any() else 0
             k = np.arange(min(last + 1, len(pos)))
             xy = np.stack([pos[k, i, 1] + 0.5, pos[k, i, 0] + 0.5], 1) * rec.frame.cell_size
-            rec.rec.send_columns(
-                robot_path(E.ROBOT_POSITION, r.name),
-                indexes=[
-                    rr.TimeColumn("trial", sequence=np.full(k.size, t + 1)),
-                    rr.TimeColumn("step", sequence=base + k),
-                ],
-                columns=rr.Points2D.columns(positions=xy),
-            )
+            _positions(rec, r.name, t, rr.TimeColumn("step", sequence=base + k), xy)
             strips.append(xy)
         base += int(team.makespan[t])
         rec.rec.set_time("trial", sequence=t + 1)
@@ -201,14 +194,7 @@ def record_team_robot(rec: Recorder, run: TeamRobotTrials, field: Any) -> None:
         for i, r in enumerate(counts.robots):
             on = ~np.isnan(poses[:, i, 0])
             xy = poses[on, i, :2]
-            rec.rec.send_columns(
-                robot_path(E.ROBOT_POSITION, r.name),
-                indexes=[
-                    rr.TimeColumn("trial", sequence=np.full(xy.shape[0], t + 1)),
-                    rr.TimeColumn("sim_time", duration=offset + times[on]),
-                ],
-                columns=rr.Points2D.columns(positions=xy),
-            )
+            _positions(rec, r.name, t, rr.TimeColumn("sim_time", duration=offset + times[on]), xy)
             strips.append(xy)
         offset += float(run.makespan_s[t])
         rec.rec.set_time("trial", sequence=t + 1)
@@ -220,6 +206,16 @@ def record_team_robot(rec: Recorder, run: TeamRobotTrials, field: Any) -> None:
              "reached": counts.reached[:, t], "unit": " s"},
         )  # fmt: skip
     rec.log_field(field)
+
+
+def _positions(rec: Recorder, name: str, t: int, when: Any, xy: np.ndarray) -> None:
+    """Robot ``name``'s positions ``xy`` (m, ``(n, 2)``) in trial ``t`` (0-based), on the
+    trial timeline and ``when`` (the grid's ``step`` or the robot's ``sim_time`` column)."""
+    rec.rec.send_columns(
+        robot_path(E.ROBOT_POSITION, name),
+        indexes=[rr.TimeColumn("trial", sequence=np.full(len(xy), t + 1)), when],
+        columns=rr.Points2D.columns(positions=xy),
+    )
 
 
 def record_team(rec: Recorder, run: Any) -> None:

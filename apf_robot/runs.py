@@ -304,7 +304,7 @@ def refuse_for_mode(world: World, mode: str) -> None:
     ``"continuous"``) does not model yet: on the grid, movers on an unknown or occupancy map
     or with events (`apf_robot.grid.movers.check_grid_movers`) and what a grid team does not
     model (`apf_robot.grid.team.refuse_grid_team`); on the robot, what a team does not model
-    (`apf_robot.robot.team_run.refuse_robot_team`) and the events a robot run does not apply
+    (`apf_robot.robot.team.refuse_robot_team`) and the events a robot run does not apply
     (`apf_robot.robot.changing.check_robot_events`). The runs call it, and ``run`` before it
     opens an output.
 
@@ -321,7 +321,7 @@ def refuse_for_mode(world: World, mode: str) -> None:
             refuse_grid_team(world)
         return
     if world.robots:  # what a robot team does not model yet (robot/team_run.py)
-        from apf_robot.robot.team_run import refuse_robot_team
+        from apf_robot.robot.team import refuse_robot_team
 
         refuse_robot_team(world)
     if world.events:

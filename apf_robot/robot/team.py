@@ -32,7 +32,7 @@ read, and the recovery ladder (`apf_robot.robot.recovery`). At noise ``none`` th
 the true pose and the team drives as it did before it had noise.
 
 Not here (issue 26, still open): localisation from the lidar (the particle filter;
-`apf_robot.robot.team_run.refuse_robot_team` refuses it).
+`refuse_robot_team` refuses it).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ import numpy as np
 import pymunk
 
 from apf_robot import params as P
-from apf_robot.errors import InputError
+from apf_robot.errors import InputError, WorldError
 from apf_robot.grid.team import TeamTrials, _arrive, _free, _Robot, _Team, decide_one
 from apf_robot.maze.team import team_of
 from apf_robot.maze.world import World
@@ -231,6 +231,28 @@ class _Space:
         self.space.remove(*self.parts[i])
 
 
+def refuse_robot_team(world: World) -> None:
+    """Refuse, in one line and before any work, a robot team world with what the robot team
+    does not model: localisation from the lidar (the particle filter), an unknown map, lava.
+    Noise, the pose estimators (EKF, constant gain) and the recovery ladder it takes
+    (`apf_robot.robot.team_member`).
+
+    Raises:
+        WorldError: naming the table and the fix.
+    """
+    src = world.source or world.name
+    if world.param("estimator", "kind") == "particle" or (
+        world.param("estimator", "measurement") == "lidar"
+    ):
+        raise WorldError(
+            f"{src}: the robot team does not localise from its lidar yet ([estimator] "
+            'kind = "particle" / measurement = "lidar", or --lidar); use kind = "ekf" or '
+            '"constant_gain" with measurement = "pose"'
+        )
+    if world.param("knowledge", "map") != "known" or world.lava:
+        raise WorldError(f"{src}: the robot team runs known maps without lava only")
+
+
 def run_team_robot(
     world: World,
     *,
@@ -272,13 +294,7 @@ def run_team_robot(
         P.count("max_steps", max_steps)
     if time_limit_s is not None:
         P.argument("continuous", "time_limit_s", time_limit_s)
-    if world.param("knowledge", "map") != "known" or world.lava:
-        raise InputError(f"{world.source}: the robot team runs known maps without lava only")
-    if world.param("estimator", "measurement") == "lidar":
-        raise InputError(
-            f"{world.source}: the robot team does not localise from its scans yet "
-            '([estimator] measurement = "lidar"); use measurement = "pose"'
-        )
+    refuse_robot_team(world)
     pyrvo = load_pyrvo() if world.param("team", "orca") == "on" else None
     robots = team_of(world)
     team = _Team(world, robots, str(world.param("team", "memory")))

@@ -22,29 +22,7 @@ from apf_robot.files.results import header
 from apf_robot.maze.world import World
 from apf_robot.method.potentials import Potentials
 from apf_robot.outcomes import REACHED, STEP_LIMIT, STUCK, TIME_LIMIT, converged_trial
-from apf_robot.robot.team import TeamRobotTrials
-
-
-def refuse_robot_team(world: World) -> None:
-    """Refuse, in one line and before any work, a robot team world with what the robot team
-    does not model: localisation from the lidar (the particle filter), an unknown map, lava.
-    Noise, the pose estimators (EKF, constant gain) and the recovery ladder it takes
-    (`apf_robot.robot.team_member`).
-
-    Raises:
-        WorldError: naming the table and the fix.
-    """
-    src = world.source or world.name
-    if world.param("estimator", "kind") == "particle" or (
-        world.param("estimator", "measurement") == "lidar"
-    ):
-        raise WorldError(
-            f"{src}: the robot team does not localise from its lidar yet ([estimator] "
-            'kind = "particle" / measurement = "lidar", or --lidar); use kind = "ekf" or '
-            '"constant_gain" with measurement = "pose"'
-        )
-    if world.param("knowledge", "map") != "known" or world.lava:
-        raise WorldError(f"{src}: the robot team runs known maps without lava only")
+from apf_robot.robot.team import TeamRobotTrials, refuse_robot_team
 
 
 @dataclass(frozen=True, eq=False)

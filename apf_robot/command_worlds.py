@@ -24,6 +24,7 @@ from __future__ import annotations
 from typing import Any
 
 from apf_robot.errors import WorldError
+from apf_robot.grid.belief import is_unknown
 from apf_robot.maze.events import AT_TIME, refuse_movers
 from apf_robot.maze.team import single_robot
 
@@ -56,7 +57,7 @@ def refuse_for_study(world: Any) -> None:
         )
     refuse_movers(world, "study")
     refuse_timed(world, "study")
-    if world.events and world.param("knowledge", "map") == "unknown":
+    if world.events and is_unknown(world):
         raise WorldError(
             f"{world.source}: study on an unknown map that changes ([[events]] with "
             '[knowledge] map = "unknown") is not built yet; run it (run --mode grid or '

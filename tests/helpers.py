@@ -101,3 +101,22 @@ def bfs(cells: np.ndarray) -> int:
                 seen.add((nr, nc, nk))
                 queue.append((nr, nc, nk, d + 1))
     raise AssertionError("no path")
+
+
+# two robots in a two-row room with a lidar (no range noise): robot 2 steps one cell and
+# arrives within seconds, robot 1 drives on past it (test_team_lidar.py, test_team_recording.py)
+TEAM_ROOM = """name = "room"
+map = \"\"\"
+###########
+#S.......G#
+#.........#
+###########
+\"\"\"
+
+[[robots]]
+start = [2, 3]
+goal = [2, 4]
+
+[lidar]
+range_noise = 0.0
+"""

@@ -10,6 +10,7 @@ import shapely
 
 from apf_robot.maze.world import parse_world
 from apf_robot.robot.team import run_team_robot
+from tests.helpers import TEAM_ROOM as ROOM
 
 # two robots at the ends of a one-cell corridor with no bay: they drive towards each other
 # and stop a cell apart (an unresolved deadlock), facing each other
@@ -80,24 +81,6 @@ def test_each_robots_beam_ends_on_the_other_robot_as_shapely_finds():
         checked += 1
     assert checked >= 4  # several seconds facing each other, robots 1 and 2 both
     assert {k.robot for k in run.scans[0]} == {0, 1}
-
-
-# robot 2 steps one cell and arrives within seconds; robot 1 then drives on past its goal
-ROOM = """name = "room"
-map = \"\"\"
-###########
-#S.......G#
-#.........#
-###########
-\"\"\"
-
-[[robots]]
-start = [2, 3]
-goal = [2, 4]
-
-[lidar]
-range_noise = 0.0
-"""
 
 
 def test_a_robot_that_has_reached_its_goal_is_not_seen():

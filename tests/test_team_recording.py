@@ -13,6 +13,7 @@ from rerun.chunk import RrdReader  # noqa: E402
 from apf_robot.cli import main  # noqa: E402
 from apf_robot.grid.team import run_team_grid  # noqa: E402
 from apf_robot.maze.world import load_world  # noqa: E402
+from tests.helpers import TEAM_ROOM as ROOM  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SWAP = str(ROOT / "worlds" / "teams" / "corridor_swap.toml")
@@ -119,23 +120,6 @@ def test_a_robot_team_recording_has_each_robot_its_colour_and_trajectory(tmp_pat
         assert np.allclose(strip, [xy for _, xy in rows])
         colours.add(_colour(found[f"{base}/position"], "Points2D"))
     assert len(colours) == len(doc["robots"]) == 2
-
-
-ROOM = """name = "room"
-map = \"\"\"
-###########
-#S.......G#
-#.........#
-###########
-\"\"\"
-
-[[robots]]
-start = [2, 3]
-goal = [2, 4]
-
-[lidar]
-range_noise = 0.0
-"""
 
 
 def test_a_robot_teams_scans_and_later_trials_are_where_and_when_they_were(tmp_path):

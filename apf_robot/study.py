@@ -310,7 +310,11 @@ def study(
         except BaseException:  # Ctrl-C, SIGTERM, a failed task: stop the workers now
             for proc in list(getattr(pool, "_processes", {}).values()):
                 proc.terminate()
-            pool.shutdown(wait=False, cancel_futures=True)
+            # and wait for the pool's manager thread, which ends once it sees the workers
+            # gone (milliseconds): left running, it closes its wake-up pipe while the
+            # interpreter's exit hook writes to it, and Python prints "Exception ignored
+            # ... OSError: [Errno 9] Bad file descriptor" after our one line (CI, once)
+            pool.shutdown(wait=True, cancel_futures=True)
             raise
         pool.shutdown()
 

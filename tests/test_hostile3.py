@@ -758,6 +758,25 @@ def test_ctrl_c_during_study_with_workers_prints_no_worker_tracebacks(tmp_path):
     assert err.strip().splitlines()[-1] == "apf-robot: interrupted", err
 
 
+def test_a_study_stopped_with_workers_leaves_no_pool_thread_behind():
+    """A stopped study waits for its pool's manager thread. One left running closes its
+    wake-up pipe while Python's exit hook writes to it: "Exception ignored ... Bad file
+    descriptor" after the CLI's one line (the Ctrl-C test above failed so in CI, once)."""
+    from concurrent.futures.process import _ExecutorManagerThread
+
+    import apf_robot as apf
+    from apf_robot.study import study
+
+    def stop(level, done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        study(apf.load_world("u_trap"), levels=("none",), trials=5, simulations=4,
+              transfer_trials=2, workers=2, progress=stop)  # fmt: skip
+    left = [t for t in threading.enumerate() if isinstance(t, _ExecutorManagerThread)]
+    assert not any(t.is_alive() for t in left), left
+
+
 # ------------------------------------------------------------------- a newcomer's trial
 
 

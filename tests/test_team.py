@@ -154,10 +154,6 @@ def test_the_cli_refuses_a_bad_entry_with_exit_2(tmp_path, capsys):
     assert main(["run", str(bad), "--trials", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert "entry 1: start [0, 3] is on a wall" in err and "\n" not in err
-    team = tmp_path / "room.toml"
-    team.write_text(ROOM)
-    assert main(["run", str(team), "--mode", "continuous", "--trials", "1", "--lidar"]) == 2
-    assert "the robot team does not localise from its lidar yet" in capsys.readouterr().err
 
 
 # -------------------------------------------------------------------- without [[robots]]

@@ -67,32 +67,45 @@ def test_run_grid_on_a_team_records_and_writes_robots_and_team(tmp_path, capsys)
 
 
 @pytest.mark.parametrize(
-    "extra, args, words",
+    "extra, args",
     [
-        ("", ["--lidar"], "the robot team does not localise from its lidar yet"),
-        (
-            '[lidar]\n[estimator]\nkind = "particle"\nmeasurement = "lidar"\n',
-            [],
-            "the robot team does not localise from its lidar yet",
-        ),
+        ("", ["--lidar"]),
+        ('[lidar]\n[estimator]\nkind = "particle"\nmeasurement = "lidar"\n', []),
     ],
+    ids=["--lidar", "tables"],
 )
-def test_the_robot_team_refuses_what_it_does_not_model(tmp_path, capsys, extra, args, words):
+def test_the_robot_team_localises_from_its_lidars(tmp_path, capsys, extra, args):
+    """``--lidar`` or the tables: every robot scans and runs its own particle filter; each
+    robot's records carry its localisation error, which a robot on its true pose would
+    read as 0."""
     world = tmp_path / "team.toml"
     world.write_text(Path(SWAP).read_text() + "\n" + extra)
+    out = tmp_path / "x.json"
+    argv = ["run", str(world), "--mode", "continuous", "--trials", "1", "--quiet", *args]
+    assert main([*argv, "--out", str(out)]) == 0, capsys.readouterr().err
+    doc = json.loads(out.read_text())
+    assert doc["parameters"]["estimator"]["kind"] == "particle"
+    errors = [r["trials"][0]["localization_error_mean_m"] for r in doc["robots"]]
+    assert len(errors) == 2 and all(0 < e < 0.05 for e in errors), errors
+    assert doc["team"][0]["all_reached"]
+    run = runs.run_robot(
+        str(world),
+        trials=1,
+        **({"kind": "particle", "measurement": "lidar", "beams": 360} if args else {}),
+    )
+    assert run.team.localization_error_mean_m.shape == (2, 1)
+
+
+def test_a_robot_team_whose_estimator_cannot_run_is_refused_before_any_work(tmp_path, capsys):
+    world = tmp_path / "team.toml"
+    world.write_text(Path(SWAP).read_text() + '\n[estimator]\nkind = "particle"\n')
     out, rrd = tmp_path / "x.json", tmp_path / "x.rrd"
-    argv = ["run", str(world), "--mode", "continuous", "--trials", "1", *args]
+    argv = ["run", str(world), "--mode", "continuous", "--trials", "1"]
     assert main([*argv, "--out", str(out), "--record", str(rrd)]) == 2
     captured = capsys.readouterr()
     err = captured.err.strip()
-    assert words in err and "\n" not in err and captured.out == ""
+    assert 'set measurement = "lidar"' in err and "\n" not in err and captured.out == ""
     assert sorted(p.name for p in tmp_path.iterdir()) == ["team.toml"]  # nothing written
-    with pytest.raises(InputError, match="robot team does not localise"):
-        runs.run_robot(
-            str(world),
-            trials=1,
-            **({"kind": "particle", "measurement": "lidar", "beams": 360} if args else {}),
-        )
 
 
 def test_a_team_on_an_unknown_map_is_refused_before_the_recording_opens(tmp_path, capsys):

@@ -1,6 +1,8 @@
 """The robot team's lidar sees the other robots (issue 26, docs/teams.md): each robot's
 scan is cast against the walls and the other robots' discs. Checked beam by beam against
-shapely, written out here from the map's cells and the robots' recorded poses."""
+shapely, written out here from the map's cells and the robots' recorded poses; with pose
+measurements (the team's own scan) and with each robot localising from its lidar (its
+`Body`'s scan, the particle filter's input)."""
 
 import math
 
@@ -30,8 +32,13 @@ range_noise = 0.0
 """
 
 
-def _world():
-    return parse_world(CORRIDOR)
+# each robot localises from its lidar: its Body scans, the particle filter matches the scans
+PARTICLE = '\n[estimator]\nkind = "particle"\nmeasurement = "lidar"\n'
+ESTIMATORS = pytest.mark.parametrize("estimator", ["", PARTICLE], ids=["pose", "particle"])
+
+
+def _world(estimator=""):
+    return parse_world(CORRIDOR + estimator)
 
 
 def _first_hit(x, y, angle, obstacles, reach):
@@ -42,13 +49,18 @@ def _first_hit(x, y, angle, obstacles, reach):
     return math.inf if hit.is_empty else shapely.Point(x, y).distance(hit)
 
 
-def test_each_robots_beam_ends_on_the_other_robot_as_shapely_finds():
-    world = _world()
+@ESTIMATORS
+def test_each_robots_beam_ends_on_the_other_robot_as_shapely_finds(estimator):
+    world = _world(estimator)
     cell = world.param("continuous", "cell_size")
     radius = world.param("robot", "radius")
     lidar = world.table("lidar")
     run = run_team_robot(world, trials=1, seed=0, time_limit_s=12.0, record_poses=True)
     assert run.scans_taken[0] > 0
+    # at noise none a robot with pose measurements acts on its true pose; one that localises
+    # acts on its particle filter's estimate: off by something, and by less than 5 cm
+    err = run.localization_error_mean_m[:, 0]
+    assert (0 < err).all() and (err < 0.05).all() if estimator else (err == 0).all(), err
     walls = shapely.union_all(
         [
             shapely.box(c * cell, r * cell, (c + 1) * cell, (r + 1) * cell)
@@ -83,11 +95,12 @@ def test_each_robots_beam_ends_on_the_other_robot_as_shapely_finds():
     assert {k.robot for k in run.scans[0]} == {0, 1}
 
 
-def test_a_robot_that_has_reached_its_goal_is_not_seen():
+@ESTIMATORS
+def test_a_robot_that_has_reached_its_goal_is_not_seen(estimator):
     """Once robot 2 has arrived (left the world, its pose NaN), robot 1's beam towards robot
     2's goal ends on the wall behind it, as shapely finds with the walls alone (a disc on the
     goal would stop it a radius before the goal's centre)."""
-    world = parse_world(ROOM)
+    world = parse_world(ROOM + estimator)
     cell = world.param("continuous", "cell_size")
     radius = world.param("robot", "radius")
     lidar = world.table("lidar")

@@ -57,6 +57,7 @@ from apf_robot.robot.geometry import build
 from apf_robot.robot.lidar import Lidar, Scan
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.orca import Orca, command, load_pyrvo
+from apf_robot.robot.particle import LidarMap, lidar_map
 from apf_robot.robot.physics import DOOR, SLOP, WALL, drive
 from apf_robot.robot.team_member import Member
 
@@ -123,6 +124,10 @@ class TeamRobotTrials:
         replans: ``(robots, trials)``: the ladder's re-plans (its fourth rung).
         gave_up: ``(robots, trials)``: the re-plans that gave up a cell the robot had been
             sent to and not entered (it decided again from its cell).
+        localization_error_mean_m: ``(robots, trials)``: the mean, over the robot's control
+            ticks, of the distance (m) from the position it acts on to its true one (0 at
+            noise none with pose measurements: it acts on the truth).
+        localization_error_max_m: ``(robots, trials)``: its largest.
     """
 
     counts: TeamTrials
@@ -143,6 +148,8 @@ class TeamRobotTrials:
     stuck: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))
     replans: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
     gave_up: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
+    localization_error_mean_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    localization_error_max_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 class _Space:
@@ -195,6 +202,7 @@ class _Space:
         # pressed against either runs the recovery ladder (apf_robot.robot.team_member)
         self.touching_walls = [0] * len(starts)
         self.touching_robots = [0] * len(starts)
+        self.present = [True] * len(starts)  # False once the robot left the world (`leave`)
 
         def robots_touch(arbiter: Any, space: Any, data: Any) -> None:
             self.robot_contacts += 1
@@ -229,26 +237,41 @@ class _Space:
 
     def leave(self, i: int) -> None:
         self.space.remove(*self.parts[i])
+        self.present[i] = False
+
+    def others(self, i: int, radius: float) -> list[tuple[float, float, float]]:
+        """Every robot but ``i`` still in the world, as a disc ``(x, y, radius)`` (m) at
+        its true position: what robot ``i``'s lidar sees of them."""
+        return [
+            (b.position.x, b.position.y, radius)
+            for j, b in enumerate(self.bodies)
+            if j != i and self.present[j]
+        ]
 
 
 def refuse_robot_team(world: World) -> None:
     """Refuse, in one line and before any work, a robot team world with what the robot team
-    does not model: localisation from the lidar (the particle filter), an unknown map, lava.
-    Noise, the pose estimators (EKF, constant gain) and the recovery ladder it takes
+    does not model: an unknown map, lava; and an ``[estimator]`` that cannot run (the lone
+    robot's rule, `apf_robot.params.estimator_problem`). Noise, the pose estimators (EKF,
+    constant gain), localisation from each robot's lidar (the particle filter, the other
+    robots seen as moving discs) and the recovery ladder it takes
     (`apf_robot.robot.team_member`).
 
     Raises:
         WorldError: naming the table and the fix.
     """
     src = world.source or world.name
-    if world.param("estimator", "kind") == "particle" or (
-        world.param("estimator", "measurement") == "lidar"
-    ):
-        raise WorldError(
-            f"{src}: the robot team does not localise from its lidar yet ([estimator] "
-            'kind = "particle" / measurement = "lidar", or --lidar); use kind = "ekf" or '
-            '"constant_gain" with measurement = "pose"'
-        )
+    est, lidar = world.table("estimator"), world.lidar
+    problem = P.estimator_problem(
+        est.kind,
+        est.measurement,
+        lidar is not None,
+        max_beams=est.max_beams,
+        beams=lidar.beams if lidar else 1,
+        dropout=lidar.dropout if lidar else 0.0,
+    )
+    if problem:
+        raise WorldError(f"{src}: {problem}")
     if world.param("knowledge", "map") != "known" or world.lava:
         raise WorldError(f"{src}: the robot team runs known maps without lava only")
 
@@ -332,13 +355,15 @@ def run_team_robot(
         stuck=np.zeros(shape, bool),
         replans=np.zeros(shape, np.int64),
         gave_up=np.zeros(shape, np.int64),
+        localization_error_mean_m=np.zeros(shape),
+        localization_error_max_m=np.zeros(shape),
     )
     gens = seeding.streams(seed, n, seeding.PLANNER)
-    crew = _Crew(world, team, seed)
     cw = build(world, cont.cell_size)
     orca = None if pyrvo is None else Orca(pyrvo, robot, cont.physics_dt * cont.control_substeps)
     # robot i's lidar draws from simulation i's lidar streams, as robot i plans from its own
     lidars = [Lidar(world.lidar, cw, seed, i) for i in range(n)] if world.lidar else None
+    crew = _Crew(world, team, seed, cw, lidars)
     steps_limit = math.inf if max_steps is None else int(max_steps)
     for t in range(trials):
         trace = _Trace(cont.pose_period_s) if record_poses else None
@@ -404,13 +429,8 @@ def team_scan(
     """Robot ``i``'s lidar scan, if one is due at the trial's clock ``time_s``: cast against
     the walls, the door while it is shut, and every other robot still in the world, a disc
     of ``radius`` m at its true position (`apf_robot.robot.lidar.disc_ranges`)."""
-    discs = [
-        (b.position.x, b.position.y, radius)
-        for j, (b, bot) in enumerate(zip(space.bodies, bots, strict=True))
-        if j != i and bot.active
-    ]
     x, y, heading = _pose(space.bodies[i])
-    return lidar.sense(time_s, x, y, heading, space.door_open, discs)
+    return lidar.sense(time_s, x, y, heading, space.door_open, space.others(i, radius))
 
 
 def _trial(
@@ -479,6 +499,10 @@ def _trial(
                 continue
             if m.sense(time_s):
                 _reported(team, bots, i, m, plane, held, transit)
+            if crew.localises and m.body.scan is not None:  # its Body scanned this tick
+                out.scans_taken[t] += 1
+                if trace is not None:
+                    trace.scan(i, m.body.scan, space, bots)
             prev = transit[i]
             if prev is not None and m.at(b.cell, ctl.tolerance):
                 transit[i] = None
@@ -495,7 +519,7 @@ def _trial(
                     arrived.append(i)
                     continue
             _recover(bots, i, m, held, transit, time_s)
-        for i, lidar in enumerate(lidars or ()):
+        for i, lidar in enumerate(() if crew.localises else lidars or ()):
             if bots[i].active:
                 scan = team_scan(lidar, i, time_s, space, bots, robot.radius)
                 if scan is not None:
@@ -515,6 +539,8 @@ def _trial(
         out.stuck[i, t] = m.stuck
         out.replans[i, t] = m.replans
         out.gave_up[i, t] = m.gave_up
+        out.localization_error_mean_m[i, t] = m.err_sum / m.ticks if m.ticks else 0.0
+        out.localization_error_max_m[i, t] = m.err_max
     out.makespan_s[t] = time_s
     out.robot_contacts[t] = space.robot_contacts
     out.wall_contacts[:, t] = space.wall_contacts
@@ -523,19 +549,42 @@ def _trial(
 
 class _Crew:
     """What lasts across a team's trials for its robots on the robot: each robot's noise
-    (simulation ``i``'s streams), the free space its estimate may lie in."""
+    (simulation ``i``'s streams), the free space its estimate may lie in and, when the
+    robots localise from their lidars (``localises``: ``[estimator] measurement =
+    "lidar"``), each robot's lidar and the map its particle filter matches (simulation
+    ``i``'s `apf_robot.robot.particle.lidar_map`: its own localisation stream, the world's
+    one likelihood field)."""
 
-    def __init__(self, world: World, team: _Team, seed: int):
+    def __init__(self, world: World, team: _Team, seed: int, cw: Any, lidars: list[Lidar] | None):
         self.world, self.team = world, team
         noise = world.table("noise")
-        self.noises = [Noise(noise, seed, i) for i in range(len(team.robots))]
+        n = len(team.robots)
+        self.noises = [Noise(noise, seed, i) for i in range(n)]
         self.free = FreeSpace(build(world, world.param("continuous", "cell_size")).frame,
                               world.walls, world.door_mask)  # fmt: skip
+        est, params = world.table("estimator"), world.lidar
+        self.localises = est.measurement == "lidar" and lidars is not None and params is not None
+        self.lidars: list[Lidar | None] = [None] * n
+        self.wheres: list[LidarMap | None] = [None] * n
+        if self.localises and lidars is not None and params is not None:
+            self.lidars = list(lidars)
+            self.wheres = [lidar_map(cw, est, params, seed, i, world.source) for i in range(n)]
 
     def members(self, space: _Space, cw: Any) -> list[Member]:
         """Every robot's `apf_robot.robot.team_member.Member` for a new trial."""
         return [
-            Member(i, self.noises[i], space, cw, self.world, self.team.space, self.free, r.start)
+            Member(
+                i,
+                self.noises[i],
+                space,
+                cw,
+                self.world,
+                self.team.space,
+                self.free,
+                r.start,
+                self.lidars[i],
+                self.wheres[i],
+            )  # fmt: skip
             for i, r in enumerate(self.team.robots)
         ]
 

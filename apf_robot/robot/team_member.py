@@ -27,7 +27,9 @@ from apf_robot.params import RobotParams
 from apf_robot.robot.body import Body
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
+from apf_robot.robot.lidar import Lidar
 from apf_robot.robot.noise import Noise
+from apf_robot.robot.particle import LidarMap
 from apf_robot.robot.physics import drive
 from apf_robot.robot.recovery import Recovery
 
@@ -41,11 +43,17 @@ class TeamDisc:
     `Body.move` (`apf_robot.robot.physics.Physics.step` steps a lone robot's own space).
     """
 
-    movers: tuple[()] = ()  # the robot team has no [[movers]]
-
     def __init__(self, space: Any, i: int, robot: RobotParams):
         self.space, self.i, self.robot = space, i, robot
         self.body, self.control = space.bodies[i], space.controls[i]
+
+    @property
+    def movers(self) -> tuple[int, ...]:
+        """The other robots still in the world: to this robot's lidar (a `Body`'s, with
+        lidar localisation) they are moving discs, as ``[[movers]]`` are to a lone robot's.
+        The robot team has no ``[[movers]]`` of its own."""
+        present = self.space.present
+        return tuple(j for j in range(len(present)) if j != self.i and present[j])
 
     def step(self, left: float, right: float, substeps: int = 1) -> tuple[float, float]:
         """Drive the disc with wheel rim speeds ``left``, ``right`` (m/s, clipped as the lone
@@ -62,8 +70,9 @@ class TeamDisc:
         self.control.angular_velocity = omega
 
     def mover_discs(self) -> list[tuple[float, float, float]]:
-        """No movers: the robot team has none."""
-        return []
+        """The other robots still in the world, as discs ``(x, y, radius)`` (m) at their
+        true positions (`movers`)."""
+        return self.space.others(self.i, self.robot.radius)
 
     def push(self, jx: float, jy: float) -> None:
         """An impulse ``(jx, jy)`` (N s) at the disc's centre."""
@@ -102,6 +111,12 @@ class Member:
         grid_space: the state space the discretizer numbers cells in.
         free: where an estimate may lie.
         start: the robot's start cell ``(row, col)``.
+        lidar: the robot's lidar when it localises from its scans (``[estimator]
+            measurement = "lidar"``), else None: the `Body` scans each tick a scan is due,
+            the other robots seen as moving discs (`TeamDisc.movers`), and its particle
+            filter matches the scans against ``where``.
+        where: the map and lidar the particle filter matches
+            (`apf_robot.robot.particle.lidar_map`, simulation ``i``'s), with ``lidar``.
     """
 
     def __init__(
@@ -114,13 +129,15 @@ class Member:
         grid_space: Any,
         free: FreeSpace,
         start: tuple[int, int],
+        lidar: Lidar | None = None,
+        where: LidarMap | None = None,
     ):
         cont, robot = world.table("continuous"), world.table("robot")
         frame = cworld.frame
         x, y = frame.centre(*start)
         self.disc = TeamDisc(space, i, robot)
         est = world.table("estimator")
-        self.body = Body(cworld, robot, cont, noise, (x, y, 0.0), est, None, None, self.disc)
+        self.body = Body(cworld, robot, cont, noise, (x, y, 0.0), est, lidar, where, self.disc)
         self.confidence = est.confidence_m
         self.report = Discretizer(frame, grid_space, world.key, cont.hysteresis, x, y)
         self.reloc = Relocaliser(free, cont.hysteresis)
@@ -130,6 +147,8 @@ class Member:
         self.stuck = False
         self.pushes = self.localization_failures = self.deviations = self.replans = 0
         self.gave_up = 0
+        self.err_sum = self.err_max = 0.0  # m: the estimate's distance from the truth
+        self.ticks = 0
         self.wheels = (0.0, 0.0)  # this tick's commanded wheel rim speeds (m/s)
         self.odometry = (0.0, 0.0)  # what they drove (m/s, rad/s)
 
@@ -166,6 +185,12 @@ class Member:
         fix = self.reloc.check(body, self.report.cell, self.disc.door_open)
         if fix is not None and fix[2]:
             self.localization_failures += 1
+        # what the robot acts on against the truth, after the put-back (the lone robot's)
+        err = math.hypot(body.seen[0] - body.true[0], body.seen[1] - body.true[1])
+        self.err_sum += err
+        self.ticks += 1
+        if err > self.err_max:
+            self.err_max = err
         if self.disc.pressed:
             if self.pressed_since is None:
                 self.pressed_since = t

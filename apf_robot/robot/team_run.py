@@ -67,7 +67,9 @@ class TeamRobotRun:
         its goal, else the trial's), ``collisions`` (new contacts with a wall or the door),
         ``raised``, ``waits``, ``recoveries`` (the recovery ladder's phases it ran),
         ``pushes``, ``localization_failures``, ``deviations`` (reported cells it was not
-        sent to). ``outcome`` is ``stuck`` when its recovery budget was spent."""
+        sent to), ``localization_error_mean_m`` and ``localization_error_max_m`` (the
+        position it acted on against its true one, m, as a lone robot's). ``outcome`` is
+        ``stuck`` when its recovery budget was spent."""
         c, r = self.team.counts, self.team
         return [
             {
@@ -83,6 +85,8 @@ class TeamRobotRun:
                 "pushes": int(r.pushes[i, t]),
                 "localization_failures": int(r.localization_failures[i, t]),
                 "deviations": int(r.deviations[i, t]),
+                "localization_error_mean_m": round(float(r.localization_error_mean_m[i, t]), 6),
+                "localization_error_max_m": round(float(r.localization_error_max_m[i, t]), 6),
             }
             for t in range(r.makespan_s.size)
         ]

@@ -112,3 +112,33 @@ STATIC_WHY = {
     "trial, in one world that never changes)",
 }
 STATIC_INSTEAD = {"table1": "baselines or run"}
+
+
+def refuse_for_env(world: Any, env_id: str) -> None:
+    """Refuse what a single-agent Gymnasium environment does not run (`apf_robot.gym.envs`,
+    docs/gymnasium.md#worlds-that-change): ``at_time_s`` events (both: an episode applies
+    ``at_trial`` events only), and on ``apf_robot/Maze-v0`` movers on an occupancy map and
+    a mover faster than ``[robot] max_speed`` (as a grid run,
+    `apf_robot.grid.movers.check_mover_speeds`).
+
+    Args:
+        world: the world.
+        env_id: ``apf_robot/Maze-v0`` or ``apf_robot/Robot-v0``.
+
+    Raises:
+        WorldError: one line naming the file and the fix.
+    """
+    timed = [e for e in world.events if e.trigger.kind == AT_TIME]
+    if timed:
+        raise WorldError(
+            f"{world.source}: {env_id} applies at_trial events (before an episode) only, not "
+            f"[[events]] {timed[0].index} (at_time_s = {timed[0].trigger.value:g}); use "
+            "at_trial, or run the world (run --mode continuous)"
+        )
+    if env_id.endswith("Maze-v0") and world.movers:
+        where = f"{world.source}: {env_id} with [[movers]]"
+        if world.occupancy is not None:
+            raise WorldError(f"{where} takes a grid of cells, not an occupancy map, yet")
+        from apf_robot.grid.movers import check_mover_speeds
+
+        check_mover_speeds(world, where)

@@ -219,6 +219,21 @@ def check_grid_movers(world: Any) -> None:
         raise WorldError(f"{where} takes a grid of cells, not an occupancy map, yet")
     if world.events:
         raise WorldError(f"{where} does not apply [[events]] too yet; remove one of the two")
+    check_mover_speeds(world, where)
+
+
+def check_mover_speeds(world: Any, where: str) -> None:
+    """Refuse a bad ``max_speed`` (`step_seconds`) and a mover faster than ``[robot]
+    max_speed``, which a grid that sees the movers once a step would let jump over cells
+    (`check_grid_movers`; ``apf_robot/Maze-v0`` calls it too).
+
+    Args:
+        world: the world with its movers.
+        where: the message's start, naming the file and what runs the movers.
+
+    Raises:
+        WorldError: naming the file and the fix.
+    """
     dt = step_seconds(world)
     top = float(world.param("robot", "max_speed"))
     for m in world.movers:

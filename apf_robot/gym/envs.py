@@ -20,10 +20,14 @@ import numpy as np
 from gymnasium import spaces
 
 from apf_robot.errors import ArgumentError
-from apf_robot.gym.render import AGENT, HEADING, draw_disc, draw_segment, maze_image
-from apf_robot.maze.model import ACTIONS, maze_model
+from apf_robot.grid.movers import cells_covered, mover_arrays, step_seconds
+from apf_robot.gym.changing import EpisodeWorlds
+from apf_robot.gym.render import AGENT, HEADING, MOVER, draw_disc, draw_segment, maze_image
+from apf_robot.maze.events import apply_change
+from apf_robot.maze.model import ACTIONS
 from apf_robot.maze.world import World, load_world
 from apf_robot.robot.body import Body
+from apf_robot.robot.changing import robot_change
 from apf_robot.robot.control import wrap
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
@@ -37,11 +41,11 @@ MAZE_CELL_PX = 16  # pixels per cell in Maze-v0's pictures
 ROBOT_CELL_PX = 24  # pixels per cell in Robot-v0's pictures (the robot is a small disc)
 
 
-def _world(world: World | str | Path) -> World:
-    from apf_robot.maze.events import refuse_events_and_movers
+def _world(world: World | str | Path, env_id: str) -> World:
+    from apf_robot.command_worlds import refuse_for_env
 
     out = world if isinstance(world, World) else load_world(world)
-    refuse_events_and_movers(out, "a Gymnasium environment")
+    refuse_for_env(out, env_id)  # at_time_s events; on Maze-v0 movers it cannot model
     return out
 
 
@@ -64,7 +68,22 @@ class MazeEnv(gym.Env):
     - **start**: always the world's start cell; ``reset(seed=...)`` seeds ``np_random`` all
       the same (nothing in the maze is random);
     - **info**: ``cell`` ``(row, col)``, ``has_key``, ``blocked`` (the last move's) and
-      ``failed`` (the agent entered a failure state).
+      ``failed`` (the agent entered a failure state);
+    - **at_trial events** (docs/gymnasium.md#worlds-that-change): episode ``K`` is trial
+      ``K`` and runs in the world with every event ``at_trial <= K`` applied
+      (`apf_robot.gym.changing`); its transitions (``env.unwrapped.model``) and pictures are
+      that world's, the observation keeps its numbering (a change never alters the state
+      space). Episodes count from the first reset; ``reset(seed=...)`` begins again at
+      trial 1 (the same seed, the same episodes), ``reset(options={"trial": K})`` starts
+      trial ``K``. ``info["trial"]`` and ``info["events"]`` (the events applied just before
+      this episode, 1-based as in the file) in such a world;
+    - **movers** (`apf_robot.grid.movers`, the grid run's rules): at the episode's step
+      ``k`` (steps taken so far) the movers cover `cells_covered` at ``k * dt_step``; a move
+      into a covered cell is not taken (the agent stays, ``blocked``, ``obstacle`` reward,
+      counted in ``info["mover_waits"]``), and after a step the agent's cell covered when
+      its cell before was covered by none is a contact (``info["mover_contacts"]``, a start
+      covered at reset is one; each pays ``obstacle`` too). The observation does not show
+      them; ``info["mover_cells"]`` holds the cells covered now, which the next move meets.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8}
@@ -72,8 +91,12 @@ class MazeEnv(gym.Env):
     def __init__(self, world: World | str | Path = "key_door", render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ArgumentError(f"render_mode must be one of {self.metadata['render_modes']}")
-        self.world = _world(world)
-        self.model = maze_model(self.world)
+        drawn = _world(world, "apf_robot/Maze-v0")
+        self.versions = EpisodeWorlds(drawn, apply_change)
+        self._trial = 0  # the episode's trial; 0 before the first reset
+        self._applied: list[int] = []
+        self.world = self.versions.world(1)
+        self.model = self.versions.model(1)
         self.space = self.model.space
         self.render_mode = render_mode
         self.observation_space = spaces.Discrete(self.model.n_states)
@@ -81,6 +104,11 @@ class MazeEnv(gym.Env):
         self._goal = float(self.world.param("rewards", "goal"))
         self._obstacle = float(self.world.param("rewards", "obstacle"))
         self._state = self.model.start
+        self._movers = mover_arrays(drawn.movers) if drawn.movers else None
+        self._dt = step_seconds(drawn) if drawn.movers else 0.0
+        self._k = 0  # steps taken in the episode (the movers' clock)
+        self._waits = self._contacts = 0
+        self._covered: frozenset[tuple[int, int]] = frozenset()
 
     @property
     def state(self) -> int:
@@ -90,13 +118,38 @@ class MazeEnv(gym.Env):
 
     def _info(self, blocked: bool) -> dict[str, Any]:
         r, c, key = self.model.grid_space.cell(self._state)
-        return {"cell": (int(r), int(c)), "has_key": bool(key), "blocked": blocked}
+        info: dict[str, Any] = {"cell": (int(r), int(c)), "has_key": bool(key), "blocked": blocked}
+        if self.versions.drawn.events:
+            info["trial"] = self._trial
+            info["events"] = list(self._applied)
+        if self._movers is not None:
+            info["mover_waits"] = self._waits
+            info["mover_contacts"] = self._contacts
+            info["mover_cells"] = tuple(sorted(self._covered))
+        return info
+
+    def _cover(self) -> frozenset[tuple[int, int]]:
+        """The cells the movers cover at the episode's step ``_k`` (none without movers)."""
+        if self._movers is None:
+            return frozenset()
+        return cells_covered(
+            self._movers, self._k, self._dt, self.world.param("continuous", "cell_size"),
+            self.world.shape,
+        )  # fmt: skip
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
+        self._trial = EpisodeWorlds.trial_of(self._trial, seed, options)
+        self._applied = [e.index for e in self.versions.applied_before(self._trial)]
+        self.world = self.versions.world(self._trial)
+        self.model = self.versions.model(self._trial)
         self._state = self.model.start
+        self._k = self._waits = self._contacts = 0
+        self._covered = self._cover()
+        start = self.model.grid_space.cell(self._state)[:2]
+        self._contacts = int(tuple(int(v) for v in start) in self._covered)  # as the grid run
         info = self._info(False)
         info["failed"] = False
         return int(self._state), info
@@ -105,15 +158,31 @@ class MazeEnv(gym.Env):
         if not self.action_space.contains(action):
             raise ValueError(f"action must be in {self.action_space}, got {action!r}")
         a = int(action)
-        blocked = bool(self.model.blocked[self._state, a])
-        self._state = int(self.model.next_state[self._state, a])
+        s = self._state
+        blocked = bool(self.model.blocked[s, a])
+        nxt = int(self.model.next_state[s, a])
+        contact = False
+        if self._movers is not None:  # the grid run's rules (apf_robot.grid.movers)
+            space = self.model.grid_space
+            here = tuple(int(v) for v in space.cell(s)[:2])
+            there = tuple(int(v) for v in space.cell(nxt)[:2])
+            was = here in self._covered
+            if there != here and there in self._covered:  # not taken: a wait
+                nxt, there, blocked = s, here, True
+                self._waits += 1
+            self._k += 1
+            self._covered = self._cover()
+            contact = not was and there in self._covered
+            self._contacts += int(contact)
+        self._state = nxt
         goal = bool(self.model.terminal[self._state])
         failure = self.model.failure
         failed = failure is not None and bool(failure[self._state])  # a punishing end (lava)
-        reward = self._goal if goal else self._obstacle if blocked or failed else 0.0
+        hits = int(blocked or failed) + int(contact)
+        reward = self._goal if goal else self._obstacle * hits
         info = self._info(blocked)
         info["failed"] = failed
-        return int(self._state), reward, goal or failed, False, info
+        return int(self._state), float(reward), goal or failed, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
@@ -121,6 +190,11 @@ class MazeEnv(gym.Env):
         r, c, key = self.model.grid_space.cell(self._state)
         px = MAZE_CELL_PX
         img = maze_image(self.world, px, door_open=bool(key), key_taken=bool(key))
+        if self._movers is not None:  # each disc where it is at the episode's step
+            scale = px / self.world.param("continuous", "cell_size")
+            for m in self.world.movers:
+                x, y = m.position(self._k * self._dt)
+                draw_disc(img, x * scale, y * scale, m.radius_m * scale, MOVER)
         draw_disc(img, (c + 0.5) * px, (r + 0.5) * px, 0.35 * px, AGENT)
         return img
 
@@ -166,7 +240,19 @@ class RobotEnv(gym.Env):
       unless ``measurement = "lidar"`` makes it the particle filter's estimate, above);
     - **info**: ``state`` (the planner's state index), ``cell``, ``has_key``, ``collisions``
       (so far this episode), ``pushes``, ``localization_failures`` (so far this episode),
-      ``sim_time_s``, ``true_pose``.
+      ``sim_time_s``, ``true_pose``;
+    - **at_trial events** (docs/gymnasium.md#worlds-that-change): episode ``K`` is trial
+      ``K``, run in the world with every event ``at_trial <= K`` applied as a robot run
+      applies them (`apf_robot.robot.changing.robot_change`: the cells, and on an occupancy
+      map the polygons): its walls in the physics, the lidar and the particle filter's map,
+      its cells, key and goal in the discretizer. Episodes count from the first reset;
+      ``reset(seed=...)`` begins again at trial 1, ``reset(options={"trial": K})`` starts
+      trial ``K``; ``info["trial"]`` and ``info["events"]`` in such a world. ``at_time_s``
+      events are refused;
+    - **movers**: kinematic discs in the physics and seen by the lidar, as in a robot run
+      (`apf_robot.robot.physics.Physics.add_movers`, from their paths' first points each
+      episode; a mover waits short of the robot); each new robot-mover contact pays
+      ``obstacle`` and counts in ``info["mover_contacts"]`` (not in ``collisions``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -179,9 +265,13 @@ class RobotEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ArgumentError(f"render_mode must be one of {self.metadata['render_modes']}")
-        self.world, self.noise_level = with_noise(_world(world), noise)
+        drawn, self.noise_level = with_noise(_world(world, "apf_robot/Robot-v0"), noise)
+        self.versions = EpisodeWorlds(drawn, robot_change)
+        self._trial = 0  # the episode's trial; 0 before the first reset
+        self._applied: list[int] = []
+        self.world = self.versions.world(1)
         self.noise_params = self.world.table("noise")
-        self.model = maze_model(self.world)
+        self.model = self.versions.model(1)
         self.params = self.world.table("continuous")
         self.robot = self.world.table("robot")
         self.estimator = self.world.table("estimator")  # as the robot loop: the world's own
@@ -199,6 +289,19 @@ class RobotEnv(gym.Env):
         self._obstacle = float(self.world.param("rewards", "obstacle"))
         self._new_episode(0)
 
+    def _to_trial(self, trial: int) -> None:
+        """Move to the world trial ``trial`` runs in: what the episode builds from it (the
+        physics, lidar and particle filter from ``cworld``), the model and the free space."""
+        world = self.versions.world(trial)
+        self._trial = trial
+        self._applied = [e.index for e in self.versions.applied_before(trial)]
+        if world is self.world:
+            return
+        self.world = world
+        self.model = self.versions.model(trial)
+        self.cworld = build(world, self.params.cell_size)
+        self._free = FreeSpace(self.cworld.frame, world.walls, world.door_mask)
+
     def _new_episode(self, noise_seed: int) -> None:
         frame = self.cworld.frame
         x0, y0 = frame.centre(*self.world.start)
@@ -214,6 +317,9 @@ class RobotEnv(gym.Env):
             self.cworld, self.robot, self.params, noise, (x0, y0, 0.0), self.estimator, lidar, where
         )
         self.physics = self.body.phys
+        if self.world.movers:  # as the robot loop: from their paths' first points
+            self.physics.add_movers(self.world.movers)
+        self._mover_hits = 0
         self.discretizer = Discretizer(
             frame, self.model.grid_space, self.world.key, self.params.hysteresis, x0, y0
         )
@@ -231,7 +337,7 @@ class RobotEnv(gym.Env):
 
     def _info(self) -> dict[str, Any]:
         d = self.discretizer
-        return {
+        info: dict[str, Any] = {
             "state": int(d.state),
             "cell": (int(d.cell[0]), int(d.cell[1])),
             "has_key": bool(d.has_key),
@@ -241,11 +347,18 @@ class RobotEnv(gym.Env):
             "sim_time_s": self._steps * self.params.physics_dt * self.params.control_substeps,
             "true_pose": tuple(float(v) for v in self.physics.pose),
         }
+        if self.versions.drawn.events:
+            info["trial"] = self._trial
+            info["events"] = list(self._applied)
+        if self.world.movers:
+            info["mover_contacts"] = int(self.physics.mover_contacts)
+        return info
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
+        self._to_trial(EpisodeWorlds.trial_of(self._trial, seed, options))
         self._new_episode(int(self.np_random.integers(0, 2**63 - 1)))
         return self._obs(), self._info()
 
@@ -266,6 +379,9 @@ class RobotEnv(gym.Env):
             phys.open_door()
         new_hits = phys.collisions - self._hits
         self._hits = phys.collisions
+        if phys.movers:  # a new contact with a mover pays as one with a wall
+            new_hits += phys.mover_contacts - self._mover_hits
+            self._mover_hits = phys.mover_contacts
         terminated = bool(self.model.terminal[disc.state])
         reward = new_hits * self._obstacle + (self._goal if terminated else 0.0)
         return self._obs(), float(reward), terminated, False, self._info()
@@ -278,6 +394,8 @@ class RobotEnv(gym.Env):
         img = maze_image(
             self.world, px, door_open=self.physics.door_open, key_taken=self.discretizer.has_key
         )
+        for mx, my, mr in self.physics.mover_discs():
+            draw_disc(img, mx * scale, my * scale, mr * scale, MOVER)
         x, y, heading = self.physics.pose
         r = self.robot.radius * scale
         draw_disc(img, x * scale, y * scale, r, AGENT)

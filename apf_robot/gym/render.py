@@ -21,6 +21,7 @@ GOAL = (40, 170, 60)
 START = (160, 195, 235)
 AGENT = (215, 40, 40)
 HEADING = (255, 255, 255)
+MOVER = (120, 60, 200)  # a [[movers]] disc
 
 
 def maze_image(world: World, cell_px: int, door_open: bool, key_taken: bool) -> np.ndarray:

@@ -1,0 +1,305 @@
+"""Maze-v0 and Robot-v0 in worlds that change (``at_trial`` events) and hold movers.
+
+The references are written here: a breadth-first search over the map picture with the
+event's cells made walls, the movers' centres back and forth along their paths by hand and
+the cells they cover by shapely's distance from each cell's square, and the robot's
+clearance from a blocked cell or a disc by shapely.
+"""
+
+import math
+import warnings
+from collections import deque
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+import shapely  # noqa: E402
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+from helpers import world_from  # noqa: E402
+
+from apf_robot.errors import ArgumentError, WorldError  # noqa: E402
+from apf_robot.gym import MAZE_ID, ROBOT_ID  # noqa: E402
+from apf_robot.gym.envs import MazeEnv, RobotEnv  # noqa: E402
+
+# two routes round a block of wall, 10 and 12 steps (worlds/changing/two_routes.toml); the
+# event closes the top one before trial 2
+ROUTES = """
+#########
+#.......#
+#.#####.#
+#S#####G#
+#.#####.#
+#.#####.#
+#.......#
+#########
+"""
+BLOCK = "[[events]]\nat_trial = 2\nblock = [[1, 4]]\n"
+DELTAS = ((1, 0), (-1, 0), (0, 1), (0, -1))  # the paper's order: down, up, right, left
+
+# an open room of 0.5 m cells; a disc of 0.2 m goes along row 2 (y = 1.25 m) and back
+ROOM = """
+#######
+#S....#
+#.....#
+#....G#
+#######
+"""
+MOVER = "[[movers]]\nradius_m = 0.2\nspeed_mps = 0.2\npath = [[0.75, 1.25], [3.25, 1.25]]\n"
+CORRIDOR = """
+#########
+#S.....G#
+#########
+"""
+
+
+def bfs_actions(cells: np.ndarray) -> list[int]:
+    """The actions of a shortest path from S to G over the cells that are not '#'."""
+    start = tuple(int(v) for v in np.argwhere(cells == "S")[0])
+    back: dict = {start: None}
+    queue = deque([start])
+    while queue:
+        rc = queue.popleft()
+        if cells[rc] == "G":
+            out = []
+            while back[rc] is not None:
+                rc, a = back[rc]
+                out.append(a)
+            return out[::-1]
+        for a, (dr, dc) in enumerate(DELTAS):
+            nxt = (rc[0] + dr, rc[1] + dc)
+            if cells[nxt] != "#" and nxt not in back:
+                back[nxt] = (rc, a)
+                queue.append(nxt)
+    raise AssertionError("no path")
+
+
+def picture(text: str) -> np.ndarray:
+    return np.array([list(row) for row in text.strip("\n").splitlines()])
+
+
+def walk(env, actions):
+    """Step ``actions``; the (cell, reward, terminated, blocked) of each step."""
+    out = []
+    for a in actions:
+        _, reward, term, trunc, info = env.step(a)
+        out.append((info["cell"], reward, term, info["blocked"]))
+        if term:
+            break
+    return out
+
+
+def test_maze_applies_an_at_trial_event_before_its_episode():
+    """Episode 1 runs the world as drawn, episode 2 the world with [1, 4] a wall: the BFS
+    paths of the two pictures, written here, reach the goal in 10 and 12 steps; the old
+    path is blocked at (1, 3) in episode 2. A seeded reset begins at trial 1 again."""
+    drawn = picture(ROUTES)
+    changed = drawn.copy()
+    changed[1, 4] = "#"
+    short, long = bfs_actions(drawn), bfs_actions(changed)
+    assert (len(short), len(long)) == (10, 12)
+    env = MazeEnv(world_from(ROUTES, BLOCK))
+    _, info = env.reset()
+    assert (info["trial"], info["events"]) == (1, [])
+    steps = walk(env, short)
+    assert len(steps) == 10 and steps[-1][2] and steps[-1][1] == 10.0
+
+    _, info = env.reset()  # trial 2: the event applied just before it
+    assert (info["trial"], info["events"]) == (2, [1])
+    steps = walk(env, short)
+    # up twice to (1, 1), right twice to (1, 3), then right into the new wall: stays
+    assert steps[4] == ((1, 3), -1.0, False, True)
+    assert not any(s[2] for s in steps)
+    env.reset()
+    steps = walk(env, long)
+    assert len(steps) == 12 and steps[-1][2]
+    assert all(not blocked for *_, blocked in steps)
+
+    _, info = env.reset(seed=3)  # a new run: trial 1, the world as drawn
+    assert info["trial"] == 1 and len(walk(env, short)) == 10
+    _, info = env.reset(options={"trial": 7})
+    assert info["trial"] == 7 and walk(env, short)[4][3]
+    assert env.unwrapped.world.cells[1, 4] == "#"
+
+
+def test_maze_events_in_file_order_and_a_door_that_shuts_and_opens():
+    """A door shut before trial 2 and opened before trial 3: the key_door-like world's BFS
+    (key then door) is the drawn one in trials 1 and 3, and the goal cannot be reached in
+    trial 2 (every move into the door blocked)."""
+    pic = """
+    #######
+    #S.K#.#
+    #...D.#
+    #####G#
+    #######
+    """
+    extra = '[[events]]\nat_trial = 2\ndoor = "shut"\n[[events]]\nat_trial = 3\ndoor = "open"\n'
+    env = MazeEnv(world_from(pic, extra))
+    # by hand: right twice to the key, down, right into the door (2, 4), right, down
+    path = [2, 2, 0, 2, 2, 0]
+    env.reset()
+    assert len(walk(env, path)) == 6
+    env.reset()
+    steps = walk(env, path)
+    assert steps[3] == ((2, 3), -1.0, False, True) and not any(s[2] for s in steps)
+    assert env.unwrapped.world.cells[2, 4] == "#"
+    _, info = env.reset()
+    assert info["events"] == [2] and walk(env, path)[-1][2]
+
+
+def by_hand(t: float, a=(0.75, 1.25), b=(3.25, 1.25), v=0.2) -> tuple[float, float]:
+    """The disc's centre at ``t`` s: out along a-b at ``v`` and back, again."""
+    length = math.dist(a, b)
+    s = (v * t) % (2 * length)
+    s = 2 * length - s if s > length else s
+    return a[0] + s / length * (b[0] - a[0]), a[1] + s / length * (b[1] - a[1])
+
+
+def covered_by_shapely(t: float, shape, cell=0.5, radius=0.2) -> set:
+    x, y = by_hand(t)
+    disc_centre = shapely.Point(x, y)
+    rows, cols = shape
+    return {
+        (r, c)
+        for r in range(rows)
+        for c in range(cols)
+        if shapely.box(c * cell, r * cell, (c + 1) * cell, (r + 1) * cell).distance(disc_centre)
+        < radius
+    }
+
+
+def test_maze_movers_replay_the_grid_rules_with_shapely():
+    """300 random steps in the room with a disc going along row 2: every step's cell,
+    reward, blocked, waits, contacts and covered cells against a replay written here (a
+    move into a covered cell not taken; a contact when the agent's cell becomes covered
+    while it was not), with step k at k * 0.5 m / 0.22 m/s."""
+    cells = picture(ROOM)
+    env = MazeEnv(world_from(ROOM, MOVER))
+    dt = 0.5 / 0.22  # cell_size / max_speed
+    rng = np.random.default_rng(5)
+    _, info = env.reset(seed=0)
+    here = (1, 1)
+    cov = covered_by_shapely(0.0, cells.shape)
+    assert set(info["mover_cells"]) == cov and info["mover_contacts"] == int(here in cov)
+    waits, contacts, j = 0, info["mover_contacts"], 0  # j: the episode's steps so far
+    seen = [0, 0]  # waits and contacts over every episode
+    for k in range(300):
+        a = int(rng.integers(4))
+        there = (here[0] + DELTAS[a][0], here[1] + DELTAS[a][1])
+        blocked = cells[there] == "#"
+        if blocked:
+            there = here
+        elif there in cov:
+            there, blocked = here, True
+            waits += 1
+        j += 1
+        new_cov = covered_by_shapely(j * dt, cells.shape)
+        contact = here not in cov and there in new_cov
+        contacts += contact
+        goal = cells[there] == "G"
+        want = 10.0 if goal else -1.0 * (int(blocked) + int(contact))
+        _, reward, term, _, info = env.step(a)
+        got = (info["cell"], reward, term, info["blocked"], info["mover_waits"])
+        assert got == (there, want, goal, blocked, waits), k
+        assert info["mover_contacts"] == contacts and set(info["mover_cells"]) == new_cov, k
+        here, cov = there, new_cov
+        if term:
+            seen = [seen[0] + waits, seen[1] + contacts]
+            _, info = env.reset()
+            here, cov, waits, j = (1, 1), covered_by_shapely(0.0, cells.shape), 0, 0
+            contacts = int(here in cov)
+    seen = [seen[0] + waits, seen[1] + contacts]
+    assert seen[0] >= 3 and seen[1] >= 3, seen  # the rules were exercised
+
+
+def test_maze_mover_blocks_the_corridor_and_counts():
+    """A disc across a one-cell corridor at column 3 (x 1.75 m), barely moving: the agent
+    walking right is held at (1, 2), every move a wait paying `obstacle`, 5 waits in 5
+    steps, and no contact (its cell is never covered)."""
+    mover = "[[movers]]\nradius_m = 0.2\nspeed_mps = 0.001\npath = [[1.75, 0.75], [1.75, 0.8]]\n"
+    env = MazeEnv(world_from(CORRIDOR, mover))
+    env.reset()
+    walk(env, [2])  # to (1, 2)
+    steps = walk(env, [2] * 5)
+    assert steps == [((1, 2), -1.0, False, True)] * 5
+    _, _, _, _, info = env.step(3)
+    assert (info["mover_waits"], info["mover_contacts"]) == (5, 0)
+
+
+def test_robot_applies_an_at_trial_event_to_its_walls():
+    """Both wheels at 0.2 m/s for 15 s down the corridor: in episode 1 the robot passes
+    column 4 (x beyond 2.5 m), in episode 2 (column 4 blocked before trial 2) it stops short
+    of the cell's square, its disc's clearance from it (shapely) at least the radius less
+    1 cm, with a wall contact paid."""
+    env = RobotEnv(world_from(CORRIDOR, "[[events]]\nat_trial = 2\nblock = [[1, 4]]\n"))
+    radius = env.robot.radius
+    square = shapely.box(2.0, 0.5, 2.5, 1.0)
+    env.reset(seed=0)
+    xs = [env.step([0.2, 0.2])[4]["true_pose"][0] for _ in range(300)]
+    assert max(xs) > 2.5
+    env.reset()
+    paid, closest = 0.0, math.inf
+    for _ in range(300):
+        _, reward, _, _, info = env.step([0.2, 0.2])
+        paid += reward
+        x, y, _ = info["true_pose"]
+        closest = min(closest, square.distance(shapely.Point(x, y)))
+    assert info["trial"] == 2 and info["events"] == [1]
+    assert radius - 0.01 <= closest < radius + 0.01
+    assert info["collisions"] >= 1 and paid == -1.0 * info["collisions"]
+
+
+def test_robot_meets_a_mover_in_its_physics():
+    """A disc of 0.15 m at x 2.25 m in the corridor, barely moving: the robot driving at it
+    comes no nearer than the two radii less 1 cm to the disc's centre, and a new contact
+    with it (`mover_contacts`, apart from the walls' `collisions`) pays `obstacle`."""
+    mover = "[[movers]]\nradius_m = 0.15\nspeed_mps = 0.001\npath = [[2.25, 0.75], [2.25, 0.8]]\n"
+    env = RobotEnv(world_from(CORRIDOR, mover))
+    radius = env.robot.radius
+    env.reset(seed=0)
+    paid, closest = 0.0, math.inf
+    for _ in range(300):
+        _, reward, _, _, info = env.step([0.2, 0.2])
+        paid += reward
+        (mx, my, _), x, y = env.physics.mover_discs()[0], *info["true_pose"][:2]
+        closest = min(closest, math.dist((x, y), (mx, my)))
+    # it slides round the disc into the wall: one contact of each, each paid
+    assert (info["mover_contacts"], info["collisions"]) == (1, 1) and paid == -2.0
+    assert 0.15 + radius - 0.01 <= closest <= 0.15 + radius + 0.01
+
+
+@pytest.mark.parametrize(
+    ("env_id", "picture_", "extra"),
+    [
+        (MAZE_ID, ROUTES, BLOCK),
+        (MAZE_ID, ROOM, MOVER),
+        (ROBOT_ID, CORRIDOR, "[[events]]\nat_trial = 2\nblock = [[1, 4]]\n"),
+        (ROBOT_ID, ROOM, MOVER),
+    ],
+    ids=["maze-events", "maze-movers", "robot-events", "robot-movers"],
+)
+def test_check_env_passes_on_changing_worlds(env_id, picture_, extra):
+    """Gymnasium's checker with warnings as errors (as tests/test_gym.py runs it)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gym.make(env_id, world=world_from(picture_, extra)).unwrapped)
+
+
+def test_what_the_envs_still_refuse():
+    """``at_time_s`` events (both), a mover faster than max_speed (Maze-v0), and a bad
+    ``options["trial"]``: one line each."""
+    timed = world_from(CORRIDOR, "[[events]]\nat_time_s = 5\nblock = [[1, 4]]\n")
+    for make in (MazeEnv, RobotEnv):
+        with pytest.raises(WorldError, match="at_trial events .* only") as e:
+            make(timed)
+        assert "\n" not in str(e.value)
+    fast = MOVER.replace("speed_mps = 0.2", "speed_mps = 0.5")
+    with pytest.raises(WorldError, match="would jump over cells") as e:
+        MazeEnv(world_from(ROOM, fast))
+    assert "\n" not in str(e.value)
+    RobotEnv(world_from(ROOM, fast))  # the robot's physics moves it every physics step
+    env = MazeEnv(world_from(ROUTES, BLOCK))
+    for bad in (0, 1.5, True, "2"):
+        with pytest.raises(ArgumentError, match="options\\['trial'\\]"):
+            env.reset(options={"trial": bad})

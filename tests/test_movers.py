@@ -3,7 +3,6 @@ pymunk bodies seen by the lidar, their contacts with the robot counted."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import numpy as np
@@ -203,8 +202,9 @@ def test_with_params_rechecks_the_movers_on_a_new_cell_size(mover, small, least,
 
 @pytest.mark.parametrize("entry", ["movers", "events"])
 def test_the_environments_refuse_movers_and_events_alike(entry):
-    """`refuse_events_and_movers` (its name says both): the Gymnasium and PettingZoo
-    environments refuse a world with either, in one line, rather than run it unchanged."""
+    """`refuse_events_and_movers` (its name says both): the PettingZoo environment refuses a
+    world with either, in one line, rather than run it unchanged; the single-agent
+    Gymnasium ones run both (tests/test_gym_changing.py)."""
     pytest.importorskip("gymnasium")
     from apf_robot.gym.envs import MazeEnv, RobotEnv
 
@@ -215,12 +215,11 @@ def test_the_environments_refuse_movers_and_events_alike(entry):
     )
     world = parse_world(CORRIDOR + extra)
     words = "does not model \\[\\[movers\\]\\]" if entry == "movers" else "does not apply"
-    makers = [MazeEnv, RobotEnv]
-    if importlib.util.find_spec("pettingzoo") is not None:
-        from apf_robot.gym.multi import MultiRobotEnv
+    for accepts in (MazeEnv, RobotEnv):
+        accepts(world).reset(seed=0)
+    pytest.importorskip("pettingzoo")
+    from apf_robot.gym.multi import MultiRobotEnv
 
-        makers.append(MultiRobotEnv)
-    for make in makers:
-        with pytest.raises(WorldError, match=words) as e:
-            make(world)
-        assert "\n" not in str(e.value), make
+    with pytest.raises(WorldError, match=words) as e:
+        MultiRobotEnv(world)
+    assert "\n" not in str(e.value)

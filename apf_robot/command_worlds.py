@@ -16,7 +16,9 @@ file and why, before any work; the commands and their Python functions call them
   level's robot drives them, the transfer drives the last version: `refuse_for_study`);
   not teams, movers, nor ``at_time_s`` events;
 - ``table1``: worlds that never change and hold one robot (`refuse_static`): it is the
-  paper's Table 1 protocol.
+  paper's Table 1 protocol;
+- ``apf_robot/Maze-v0`` and ``apf_robot/Robot-v0`` (`refuse_for_env`): ``at_trial`` events
+  and movers; not ``at_time_s`` events nor teams.
 """
 
 from __future__ import annotations
@@ -116,10 +118,10 @@ STATIC_INSTEAD = {"table1": "baselines or run"}
 
 def refuse_for_env(world: Any, env_id: str) -> None:
     """Refuse what a single-agent Gymnasium environment does not run (`apf_robot.gym.envs`,
-    docs/gymnasium.md#worlds-that-change): ``at_time_s`` events (both: an episode applies
-    ``at_trial`` events only), and on ``apf_robot/Maze-v0`` movers on an occupancy map and
-    a mover faster than ``[robot] max_speed`` (as a grid run,
-    `apf_robot.grid.movers.check_mover_speeds`).
+    docs/gymnasium.md#worlds-that-change): a team (``[[robots]]``) and ``at_time_s``
+    events (both: an episode applies ``at_trial`` events only), and on
+    ``apf_robot/Maze-v0`` movers on an occupancy map and a mover faster than ``[robot]
+    max_speed`` (as a grid run, `apf_robot.grid.movers.check_mover_speeds`).
 
     Args:
         world: the world.
@@ -128,6 +130,8 @@ def refuse_for_env(world: Any, env_id: str) -> None:
     Raises:
         WorldError: one line naming the file and the fix.
     """
+    # a team is never run silently as its first robot alone
+    single_robot(world, f"{env_id} (one agent; apf_robot.gym.MultiRobotEnv is a team's)")
     timed = [e for e in world.events if e.trigger.kind == AT_TIME]
     if timed:
         raise WorldError(

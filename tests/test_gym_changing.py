@@ -287,8 +287,8 @@ def test_check_env_passes_on_changing_worlds(env_id, picture_, extra):
 
 
 def test_what_the_envs_still_refuse():
-    """``at_time_s`` events (both), a mover faster than max_speed (Maze-v0), and a bad
-    ``options["trial"]``: one line each."""
+    """``at_time_s`` events (both), a mover faster than max_speed (Maze-v0), a team (both),
+    and a bad ``options["trial"]``: one line each."""
     timed = world_from(CORRIDOR, "[[events]]\nat_time_s = 5\nblock = [[1, 4]]\n")
     for make in (MazeEnv, RobotEnv):
         with pytest.raises(WorldError, match="at_trial events .* only") as e:
@@ -299,6 +299,11 @@ def test_what_the_envs_still_refuse():
         MazeEnv(world_from(ROOM, fast))
     assert "\n" not in str(e.value)
     RobotEnv(world_from(ROOM, fast))  # the robot's physics moves it every physics step
+    team = world_from(ROOM, "[[robots]]\nstart = [2, 1]\ngoal = [2, 5]\n")
+    for make in (MazeEnv, RobotEnv):  # never run as its first robot alone
+        with pytest.raises(WorldError, match="runs one robot, and the world has 1 ") as e:
+            make(team)
+        assert "\n" not in str(e.value)
     env = MazeEnv(world_from(ROUTES, BLOCK))
     for bad in (0, 1.5, True, "2"):
         with pytest.raises(ArgumentError, match="options\\['trial'\\]"):

@@ -183,8 +183,8 @@ def test_baselines_still_refuses_movers_and_teams_in_one_line(capsys):
         with pytest.raises(WorldError, match=words.replace("[", r"\[").replace("]", r"\]")) as e:
             run_baselines(model, field, world=world, **KW)
         assert "\n" not in str(e.value)
-        if extra is movers:  # the commands that do run them (compare since issue 26)
-            assert "they move in run and compare only" in str(e.value)
+        if extra is movers:  # what does run them (compare and the Gymnasium envs since 26)
+            assert "they move in run, compare and the Gymnasium envs only" in str(e.value)
 
 
 @pytest.mark.parametrize("stops", [False, True])

@@ -227,6 +227,21 @@ def test_maze_mover_blocks_the_corridor_and_counts():
     assert (info["mover_waits"], info["mover_contacts"]) == (5, 0)
 
 
+def test_maze_takes_movers_and_events_together():
+    """The corridor's disc holds the agent at (1, 2) in trial 1; before trial 2 the event
+    walls (1, 2) itself, so the same first move is a wall's block (no wait counted)."""
+    mover = "[[movers]]\nradius_m = 0.2\nspeed_mps = 0.001\npath = [[1.75, 0.75], [1.75, 0.8]]\n"
+    env = MazeEnv(world_from(CORRIDOR, mover + "[[events]]\nat_trial = 2\nblock = [[1, 2]]\n"))
+    env.reset(seed=0)
+    assert walk(env, [2, 2]) == [((1, 2), 0.0, False, False), ((1, 2), -1.0, False, True)]
+    _, _, _, _, info = env.step(3)
+    assert info["mover_waits"] == 1
+    env.reset()
+    assert walk(env, [2]) == [((1, 1), -1.0, False, True)]
+    _, _, _, _, info = env.step(3)
+    assert (info["mover_waits"], info["trial"], info["events"]) == (0, 2, [1])
+
+
 def test_robot_applies_an_at_trial_event_to_its_walls():
     """Both wheels at 0.2 m/s for 15 s down the corridor: in episode 1 the robot passes
     column 4 (x beyond 2.5 m), in episode 2 (column 4 blocked before trial 2) it stops short
@@ -274,10 +289,11 @@ def test_robot_meets_a_mover_in_its_physics():
     [
         (MAZE_ID, ROUTES, BLOCK),
         (MAZE_ID, ROOM, MOVER),
+        (MAZE_ID, ROOM, MOVER + "[[events]]\nat_trial = 2\nblock = [[3, 1]]\n"),
         (ROBOT_ID, CORRIDOR, "[[events]]\nat_trial = 2\nblock = [[1, 4]]\n"),
         (ROBOT_ID, ROOM, MOVER),
     ],
-    ids=["maze-events", "maze-movers", "robot-events", "robot-movers"],
+    ids=["maze-events", "maze-movers", "maze-both", "robot-events", "robot-movers"],
 )
 def test_check_env_passes_on_changing_worlds(env_id, picture_, extra):
     """Gymnasium's checker with warnings as errors (as tests/test_gym.py runs it)."""

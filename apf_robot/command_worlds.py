@@ -18,7 +18,7 @@ file and why, before any work; the commands and their Python functions call them
 - ``table1``: worlds that never change and hold one robot (`refuse_static`): it is the
   paper's Table 1 protocol;
 - ``apf_robot/Maze-v0`` and ``apf_robot/Robot-v0`` (`refuse_for_env`): ``at_trial`` events
-  and movers; not ``at_time_s`` events nor teams.
+  and movers, ``at_time_s`` events on ``Robot-v0``; not teams.
 """
 
 from __future__ import annotations
@@ -118,10 +118,10 @@ STATIC_INSTEAD = {"table1": "baselines or run"}
 
 def refuse_for_env(world: Any, env_id: str) -> None:
     """Refuse what a single-agent Gymnasium environment does not run (`apf_robot.gym.envs`,
-    docs/gymnasium.md#worlds-that-change): a team (``[[robots]]``) and ``at_time_s``
-    events (both: an episode applies ``at_trial`` events only), and on
-    ``apf_robot/Maze-v0`` movers on an occupancy map and a mover faster than ``[robot]
-    max_speed`` (as a grid run, `apf_robot.grid.movers.check_mover_speeds`).
+    docs/gymnasium.md#worlds-that-change): a team (``[[robots]]``), and on
+    ``apf_robot/Maze-v0`` ``at_time_s`` events (its steps have no time), movers on an
+    occupancy map and a mover faster than ``[robot] max_speed`` (as a grid run,
+    `apf_robot.grid.movers.check_mover_speeds`).
 
     Args:
         world: the world.
@@ -133,11 +133,11 @@ def refuse_for_env(world: Any, env_id: str) -> None:
     # a team is never run silently as its first robot alone
     single_robot(world, f"{env_id} (one agent; apf_robot.gym.MultiRobotEnv is a team's)")
     timed = [e for e in world.events if e.trigger.kind == AT_TIME]
-    if timed:
+    if timed and env_id.endswith("Maze-v0"):  # Robot-v0 applies them within an episode
         raise WorldError(
             f"{world.source}: {env_id} applies at_trial events (before an episode) only, not "
-            f"[[events]] {timed[0].index} (at_time_s = {timed[0].trigger.value:g}); use "
-            "at_trial, or run the world (run --mode continuous)"
+            f"[[events]] {timed[0].index} (at_time_s = {timed[0].trigger.value:g}): its steps "
+            "have no time; use at_trial, or Robot-v0"
         )
     if env_id.endswith("Maze-v0") and world.movers:
         where = f"{world.source}: {env_id} with [[movers]]"

@@ -265,6 +265,41 @@ def test_robot_applies_an_at_trial_event_to_its_walls():
     assert info["collisions"] >= 1 and paid == -1.0 * info["collisions"]
 
 
+def test_robot_applies_an_at_time_s_event_within_every_episode():
+    """Column 4 blocked at 2 s of every episode: the robot (at x about 1.15 m then) stops
+    short of the square as if the wall had been drawn, the event applied at the first step
+    ending at or after 2 s, and the next episode begins in the world as drawn."""
+    env = RobotEnv(world_from(CORRIDOR, "[[events]]\nat_time_s = 2\nblock = [[1, 4]]\n"))
+    radius = env.robot.radius
+    square = shapely.box(2.0, 0.5, 2.5, 1.0)
+    for episode in range(2):
+        _, info = env.reset(seed=0) if episode == 0 else env.reset()
+        assert info["time_events"] == () and env.unwrapped.world.cells[1, 4] == "."
+        closest = math.inf
+        for _ in range(300):
+            _, _, _, _, info = env.step([0.2, 0.2])
+            x, y, _ = info["true_pose"]
+            closest = min(closest, square.distance(shapely.Point(x, y)))
+        ((index, t),) = info["time_events"]
+        assert index == 1 and 2.0 <= t < 2.0 + 0.05 + 1e-9
+        assert radius - 0.01 <= closest < radius + 0.01 and info["collisions"] >= 1
+
+
+def test_robot_time_event_waits_until_the_disc_is_clear():
+    """Column 2 (x 1.0-1.5 m) blocked at 3 s, when the robot is on it (x about 1.35 m): the
+    change waits until the disc has left the square, at about (1.5 + radius - 0.75) / 0.2 s
+    by hand, and the wall then stands behind it (no contact)."""
+    env = RobotEnv(world_from(CORRIDOR, "[[events]]\nat_time_s = 3\nblock = [[1, 2]]\n"))
+    radius = env.robot.radius
+    env.reset(seed=0)
+    for _ in range(120):  # 6 s
+        _, _, _, _, info = env.step([0.2, 0.2])
+    ((_, t),) = info["time_events"]
+    clear = (1.5 + radius - 0.75) / 0.2
+    assert clear - 0.1 <= t <= clear + 0.1 and info["collisions"] == 0
+    assert env.unwrapped.world.cells[1, 2] == "#"
+
+
 def test_robot_meets_a_mover_in_its_physics():
     """A disc of 0.15 m at x 2.25 m in the corridor, barely moving: the robot driving at it
     comes no nearer than the two radii less 1 cm to the disc's centre, and a new contact
@@ -292,8 +327,9 @@ def test_robot_meets_a_mover_in_its_physics():
         (MAZE_ID, ROOM, MOVER + "[[events]]\nat_trial = 2\nblock = [[3, 1]]\n"),
         (ROBOT_ID, CORRIDOR, "[[events]]\nat_trial = 2\nblock = [[1, 4]]\n"),
         (ROBOT_ID, ROOM, MOVER),
+        (ROBOT_ID, CORRIDOR, "[[events]]\nat_time_s = 0.5\nblock = [[1, 4]]\n"),
     ],
-    ids=["maze-events", "maze-movers", "maze-both", "robot-events", "robot-movers"],
+    ids=["maze-events", "maze-movers", "maze-both", "robot-events", "robot-movers", "robot-timed"],
 )
 def test_check_env_passes_on_changing_worlds(env_id, picture_, extra):
     """Gymnasium's checker with warnings as errors (as tests/test_gym.py runs it)."""
@@ -303,13 +339,13 @@ def test_check_env_passes_on_changing_worlds(env_id, picture_, extra):
 
 
 def test_what_the_envs_still_refuse():
-    """``at_time_s`` events (both), a mover faster than max_speed (Maze-v0), a team (both),
-    and a bad ``options["trial"]``: one line each."""
+    """``at_time_s`` events (Maze-v0), a mover faster than max_speed (Maze-v0), a team
+    (both), and a bad ``options["trial"]``: one line each."""
     timed = world_from(CORRIDOR, "[[events]]\nat_time_s = 5\nblock = [[1, 4]]\n")
-    for make in (MazeEnv, RobotEnv):
-        with pytest.raises(WorldError, match="at_trial events .* only") as e:
-            make(timed)
-        assert "\n" not in str(e.value)
+    with pytest.raises(WorldError, match="at_trial events .* only") as e:
+        MazeEnv(timed)
+    assert "\n" not in str(e.value)
+    RobotEnv(timed)  # applies them within an episode
     fast = MOVER.replace("speed_mps = 0.2", "speed_mps = 0.5")
     with pytest.raises(WorldError, match="would jump over cells") as e:
         MazeEnv(world_from(ROOM, fast))

@@ -23,18 +23,18 @@ from apf_robot.errors import ArgumentError
 from apf_robot.grid.movers import cells_covered, mover_arrays, step_seconds
 from apf_robot.gym.changing import EpisodeWorlds
 from apf_robot.gym.render import AGENT, HEADING, MOVER, draw_disc, draw_segment, maze_image
-from apf_robot.maze.events import apply_change
-from apf_robot.maze.model import ACTIONS
+from apf_robot.maze.events import apply_change, time_events
+from apf_robot.maze.model import ACTIONS, maze_model
 from apf_robot.maze.world import World, load_world
 from apf_robot.robot.body import Body
-from apf_robot.robot.changing import robot_change
+from apf_robot.robot.changing import blocked_by_robot, robot_change
 from apf_robot.robot.control import wrap
 from apf_robot.robot.discretize import Discretizer, FreeSpace, Relocaliser
 from apf_robot.robot.estimate import confident
 from apf_robot.robot.geometry import build
-from apf_robot.robot.lidar import Lidar
+from apf_robot.robot.lidar import Lidar, caster_of
 from apf_robot.robot.noise import Noise
-from apf_robot.robot.particle import lidar_map
+from apf_robot.robot.particle import lidar_map, likelihood_field
 from apf_robot.runs import with_noise
 
 MAZE_CELL_PX = 16  # pixels per cell in Maze-v0's pictures
@@ -247,8 +247,13 @@ class RobotEnv(gym.Env):
       map the polygons): its walls in the physics, the lidar and the particle filter's map,
       its cells, key and goal in the discretizer. Episodes count from the first reset;
       ``reset(seed=...)`` begins again at trial 1, ``reset(options={"trial": K})`` starts
-      trial ``K``; ``info["trial"]`` and ``info["events"]`` in such a world. ``at_time_s``
-      events are refused;
+      trial ``K``; ``info["trial"]`` and ``info["events"]`` in such a world;
+    - **at_time_s events**: applied within every episode at that simulated time, as a robot
+      run applies them (`apf_robot.robot.changing`): the physics' walls rebuilt in place,
+      the lidar and the particle filter on the new map; one that would make a wall of a cell
+      the disc overlaps waits until it is clear, and the next episode begins in the world
+      its trial's ``at_trial`` events make. ``info["time_events"]``: ``(index, time_s)`` of
+      those applied so far in the episode;
     - **movers**: kinematic discs in the physics and seen by the lidar, as in a robot run
       (`apf_robot.robot.physics.Physics.add_movers`, from their paths' first points each
       episode; a mover waits short of the robot); each new robot-mover contact pays
@@ -324,6 +329,9 @@ class RobotEnv(gym.Env):
             frame, self.model.grid_space, self.world.key, self.params.hysteresis, x0, y0
         )
         self.relocaliser = Relocaliser(self._free, self.params.hysteresis)
+        self._where = where
+        self._pending = time_events(self.versions.drawn.events)  # the episode's to apply
+        self._timed: list[tuple[int, float]] = []
         self._hits = 0
         self._pushes = 0
         self._steps = 0
@@ -350,9 +358,36 @@ class RobotEnv(gym.Env):
         if self.versions.drawn.events:
             info["trial"] = self._trial
             info["events"] = list(self._applied)
+        if self._pending or self._timed:
+            info["time_events"] = tuple(self._timed)
         if self.world.movers:
             info["mover_contacts"] = int(self.physics.mover_contacts)
         return info
+
+    def _change_now(self, t: float) -> None:
+        """Apply the ``at_time_s`` events due by ``t`` (s), in order, as the robot loop
+        does: one that would make a wall of a cell the disc overlaps waits (and those after
+        it) until the disc is clear (`blocked_by_robot`)."""
+        body, phys = self.body, self.physics
+        while self._pending and t >= self._pending[0].trigger.value:
+            e = self._pending[0]
+            x, y, _ = phys.pose
+            if blocked_by_robot(e.change, self.cworld.frame, x, y, self.robot.radius, self.world):
+                return
+            self._pending.pop(0)
+            world = robot_change(self.world, e.change)
+            self.world, self.model = world, maze_model(world)
+            self.cworld = build(world, self.params.cell_size)
+            self._free = FreeSpace(self.cworld.frame, world.walls, world.door_mask)
+            self.relocaliser.free = self._free  # its excursion state goes on
+            phys.rebuild(self.cworld)
+            if body.lidar is not None:
+                body.lidar.caster = caster_of(self.cworld)
+            if body.filter is not None and self._where is not None:  # matches the new map
+                body.filter.field = likelihood_field(
+                    self.cworld, self.estimator, self._where.range_max, world.source
+                )
+            self._timed.append((e.index, t))
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -369,6 +404,8 @@ class RobotEnv(gym.Env):
         phys, disc, body = self.physics, self.discretizer, self.body
         self._steps += 1
         self._pushes += len(body.tick(float(a[0]), float(a[1]), self._steps * body.dt))
+        if self._pending:  # at_time_s events due (apf_robot.robot.changing)
+            self._change_now(self._steps * body.dt)
         # an estimate outside the free space is put back into the reported cell (the loop's)
         fix = self.relocaliser.check(body, disc.cell, phys.door_open)
         if fix is not None and fix[2]:

@@ -285,6 +285,31 @@ def test_robot_applies_an_at_time_s_event_within_every_episode():
         assert radius - 0.01 <= closest < radius + 0.01 and info["collisions"] >= 1
 
 
+def test_robot_lidar_sees_a_time_event_wall():
+    """With a noiseless lidar, beam 0 (along the heading, +x) ranges to the east wall
+    (x 4.0 m) before the 2 s block of column 4 and to its face (x 2.0 m) after: the range
+    against 4.0 - x and 2.0 - x of the true pose, by hand."""
+    env = RobotEnv(
+        world_from(
+            CORRIDOR, "[[events]]\nat_time_s = 2\nblock = [[1, 4]]\n[lidar]\nrange_noise = 0\n"
+        )
+    )
+    env.reset(seed=0)
+    seen = []
+    for _ in range(60):  # 3 s
+        _, _, _, _, info = env.step([0.2, 0.2])
+        scan = env.unwrapped.body.scan
+        if scan is not None:
+            # a scan is taken in the step, before a change due at its end
+            done = info["time_events"] and scan.t > info["time_events"][0][1]
+            seen.append((done, info["true_pose"][0], scan.ranges[0]))
+    before = [(x, r) for after, x, r in seen if not after]
+    after = [(x, r) for after, x, r in seen if after]
+    assert before and after
+    assert all(abs(r - (4.0 - x)) < 0.02 for x, r in before)
+    assert all(abs(r - (2.0 - x)) < 0.02 for x, r in after)
+
+
 def test_robot_time_event_waits_until_the_disc_is_clear():
     """Column 2 (x 1.0-1.5 m) blocked at 3 s, when the robot is on it (x about 1.35 m): the
     change waits until the disc has left the square, at about (1.5 + radius - 0.75) / 0.2 s

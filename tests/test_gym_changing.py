@@ -385,3 +385,27 @@ def test_what_the_envs_still_refuse():
     for bad in (0, 1.5, True, "2"):
         with pytest.raises(ArgumentError, match="options\\['trial'\\]"):
             env.reset(options={"trial": bad})
+
+
+def test_robot_event_on_an_occupancy_map_walls_its_rectangle(tmp_path):
+    """An occupancy room (tests/test_robot_map_events.py) with a block rectangle across its
+    middle before trial 2: driving east from the start at 0.2 m/s for 12 s, episode 1 passes
+    the rectangle's west side (internal x 2.2 m), episode 2 stops short of it, its clearance
+    from the rectangle written here with shapely at least the radius less 1 cm."""
+    pytest.importorskip("PIL")
+    pytest.importorskip("yaml")
+    from tests.test_robot_map_events import RECT, rect_internal, room_world
+
+    env = RobotEnv(room_world(tmp_path, f"[[events]]\nat_trial = 2\nblock = [{RECT}]\n"))
+    radius = env.robot.radius
+    env.reset(seed=0)
+    xs = [env.step([0.2, 0.2])[4]["true_pose"][0] for _ in range(240)]
+    assert max(xs) > 2.2 + radius
+    env.reset()
+    closest = math.inf
+    for _ in range(240):
+        _, _, _, _, info = env.step([0.2, 0.2])
+        x, y, _ = info["true_pose"]
+        closest = min(closest, rect_internal().distance(shapely.Point(x, y)))
+    assert info["events"] == [1] and info["collisions"] >= 1
+    assert radius - 0.01 <= closest < radius + 0.01

@@ -104,6 +104,7 @@ def test_maze_applies_an_at_trial_event_before_its_episode():
     assert (info["trial"], info["events"]) == (1, [])
     steps = walk(env, short)
     assert len(steps) == 10 and steps[-1][2] and steps[-1][1] == 10.0
+    assert math.copysign(1.0, steps[0][1]) == 1.0  # a free move pays 0.0, not -0.0
 
     _, info = env.reset()  # trial 2: the event applied just before it
     assert (info["trial"], info["events"]) == (2, [1])
@@ -198,10 +199,11 @@ def test_maze_movers_replay_the_grid_rules_with_shapely():
         contact = here not in cov and there in new_cov
         contacts += contact
         goal = cells[there] == "G"
-        want = 10.0 if goal else -1.0 * (int(blocked) + int(contact))
+        want = 10.0 if goal else -1.0 * (int(blocked) + int(contact)) or 0.0
         _, reward, term, _, info = env.step(a)
         got = (info["cell"], reward, term, info["blocked"], info["mover_waits"])
         assert got == (there, want, goal, blocked, waits), k
+        assert math.copysign(1.0, reward) == math.copysign(1.0, want), k  # no -0.0
         assert info["mover_contacts"] == contacts and set(info["mover_cells"]) == new_cov, k
         here, cov = there, new_cov
         if term:

@@ -45,7 +45,7 @@ def _world(world: World | str | Path, env_id: str) -> World:
     from apf_robot.command_worlds import refuse_for_env
 
     out = world if isinstance(world, World) else load_world(world)
-    refuse_for_env(out, env_id)  # at_time_s events; on Maze-v0 movers it cannot model
+    refuse_for_env(out, env_id)  # a team; on Maze-v0 at_time_s events, movers it cannot model
     return out
 
 
@@ -179,7 +179,7 @@ class MazeEnv(gym.Env):
         failure = self.model.failure
         failed = failure is not None and bool(failure[self._state])  # a punishing end (lava)
         hits = int(blocked or failed) + int(contact)
-        reward = self._goal if goal else self._obstacle * hits
+        reward = self._goal if goal else self._obstacle * hits if hits else 0.0  # not -0.0
         info = self._info(blocked)
         info["failed"] = failed
         return int(self._state), float(reward), goal or failed, False, info

@@ -411,3 +411,19 @@ def test_robot_event_on_an_occupancy_map_walls_its_rectangle(tmp_path):
         closest = min(closest, rect_internal().distance(shapely.Point(x, y)))
     assert info["events"] == [1] and info["collisions"] >= 1
     assert radius - 0.01 <= closest < radius + 0.01
+
+
+def test_pictures_show_the_movers_where_they_are():
+    """The disc's centre at the episode's step, by hand, is drawn in the mover's colour on
+    both pictures (16 and 24 pixels a 0.5 m cell)."""
+    from apf_robot.gym.render import MOVER as COLOUR
+
+    maze = MazeEnv(world_from(ROOM, MOVER), render_mode="rgb_array")
+    maze.reset(seed=0)
+    for _ in range(3):
+        maze.step(0)
+    x, y = by_hand(3 * 0.5 / 0.22)
+    assert tuple(maze.render()[int(y * 32), int(x * 32)]) == COLOUR
+    robot = RobotEnv(world_from(ROOM, MOVER), render_mode="rgb_array")
+    robot.reset(seed=0)
+    assert tuple(robot.render()[int(1.25 * 48), int(0.75 * 48)]) == COLOUR

@@ -169,3 +169,30 @@ def test_the_lidar_sees_the_change_and_the_world_is_restored_after_the_trial():
     assert loop.trial().time_events[0][0] == 1
     assert loop.world.cells[1, 4] == "." and loop.base is None
     assert not shapely.contains_xy(loop.cworld.walls, *loop.frame.centre(1, 4))
+
+
+def test_an_estimate_in_a_cell_blocked_within_the_trial_is_put_back():
+    """The trial's relocaliser checks estimates against the walls of now: after the block of
+    cell [1, 3] at 1 s, an estimate at that cell's centre is off the free space and is put
+    back into the reported cell, [1, 2] (its square by hand)."""
+    from types import SimpleNamespace
+
+    from apf_robot.robot.discretize import Relocaliser
+
+    text = 'map = """\n#######\n#S...G#\n#######\n"""\n'
+    world = parse_world(text + "[[events]]\nat_time_s = 1.0\nblock = [[1, 3]]\n")
+    loop = make_loop(world, untouched(world))
+    s = world.table("continuous").cell_size
+    x, y = 1.5 * s, 1.5 * s  # the robot's true position: the start cell, clear of [1, 3]
+    phys = Physics(loop.cworld, world.table("robot"), (x, y, 0.0))
+    reloc = Relocaliser(loop.free, world.table("continuous").hysteresis)
+    body = SimpleNamespace(phys=phys, filter=None, seen=(3.5 * s, 1.5 * s, 0.0))
+    body.relocate = lambda bx, by: setattr(body, "seen", (bx, by, 0.0))
+    assert reloc.check(body, (1, 2), False) is None  # before the event: free space
+    tr = SimpleNamespace(pending=list(world.events), t=1.0, x=x, y=y, waited={}, applied=[],
+                         body=body, reloc=reloc)  # fmt: skip
+    loop._change_now(tr)
+    assert tr.applied and loop.world.cells[1, 3] == "#"
+    fix = reloc.check(body, (1, 2), False)
+    assert fix is not None and fix[2]  # put back, a localisation failure
+    assert 2 * s <= fix[0] <= 3 * s and s <= fix[1] <= 2 * s  # inside cell [1, 2]

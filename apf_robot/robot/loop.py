@@ -489,6 +489,7 @@ class _Loop:
                 return
             tr.pending.pop(0)
             change_now(self, tr.body.phys, e, tr.body.filter)
+            tr.reloc.free = self.free  # an estimate in a new wall is put back (its state goes on)
             tr.applied.append((e.index, tr.t))
             self.note(f"event {e.index} applied at {tr.t:.3f} s", tr.t, kind="event")
 

@@ -18,6 +18,7 @@ from apf_robot.errors import InputError
 from apf_robot.maze.world import World
 from apf_robot.messages import cut
 from apf_robot.method.space import StateSpace
+from apf_robot.outcomes import REACHED
 
 
 def info_text(f: dict) -> str:
@@ -111,6 +112,10 @@ def run_summary(doc: dict) -> str:
             + (
                 settled_text(conv, len(trials), doc["optimal_steps"])
                 if conv
+                else f"robot 1 took {steps[-1]} steps in the last trial, {doc['optimal_steps']} "
+                "alone: a team's robot is not held to its lone optimum (the team's waits and "
+                "yields); the team's settling is below"
+                if doc.get("team") and steps[-1] != doc["optimal_steps"]
                 else f"not settled within {len(trials)} trials: the last took {steps[-1]} "
                 f"steps (optimal {doc['optimal_steps']})"
                 if steps[-1] != doc["optimal_steps"]
@@ -152,9 +157,11 @@ def team_lines(doc: dict) -> list[str]:
         f"  team            {len(doc['robots'])} robots; all reached their goals in "
         f"{sum(t['all_reached'] for t in team)} of {n} trials; makespan trial 1 "
         f"{team[0][key]:g}{unit}, trial {n} {team[-1][key]:g}{unit}",
-        f"  team contacts   {sum(t['robot_contacts'] for t in team)} robot-robot; deadlocks "
-        f"{sum(t['deadlocks'] for t in team)}, "
-        f"{sum(t['unresolved_deadlocks'] for t in team)} unresolved",
+        f"  team settled    {team_settled_text(doc)}",
+        f"  team contacts   {sum(t['robot_contacts'] for t in team)} robot-robot; "
+        + deadlocks_text(
+            sum(t["deadlocks"] for t in team), sum(t["unresolved_deadlocks"] for t in team)
+        ),
         *(
             [  # the robot team: its discs' wall contacts, its recoveries, its speed
                 f"  team robots     {sum(t['wall_contacts'] for t in team)} wall contact(s); "
@@ -165,6 +172,67 @@ def team_lines(doc: dict) -> list[str]:
             else []
         ),
     ]
+
+
+def team_settled_trial(doc: dict) -> int | None:
+    """The trial from which a team's run repeats itself up to the last: in each of those
+    trials every robot reached its goal, and each robot took the same steps as in the last
+    (lockstep steps on the grid, cell changes on the robot). None when the last trial does
+    not have every robot reach. A team has no breadth-first optimum to settle on (its
+    robots' lone optima are lower bounds the waits and yields may keep it above), so the
+    team settles when it stops changing (docs/changing-worlds.md#teams).
+
+    Args:
+        doc: a run document with ``robots`` and ``team``.
+
+    Returns:
+        The 1-based first trial of the repeating run, or None.
+    """
+    per_trial = list(
+        zip(
+            *([(t["steps"], t["outcome"]) for t in r["trials"]] for r in doc["robots"]), strict=True
+        )
+    )
+    last = per_trial[-1]
+    if not all(o == REACHED for _, o in last):
+        return None
+    first = len(per_trial)
+    while first > 1 and per_trial[first - 2] == last:
+        first -= 1
+    return first
+
+
+def team_settled_text(doc: dict) -> str:
+    """A team's settling in words (`team_settled_trial`): settled when the last
+    `SETTLED_TRIALS` trials (or more) repeat."""
+    n = len(doc["team"])
+    first = team_settled_trial(doc)
+    if first is None:
+        return f"not settled: not every robot reached its goal in trial {n}"
+    run = n - first + 1
+    if run < SETTLED_TRIALS:
+        return (
+            f"not settled: only the last {run} trial(s) repeat (every robot reaching its goal "
+            f"in the same steps); settled needs {SETTLED_TRIALS} in a row"
+        )
+    steps = ", ".join(str(r["trials"][-1]["steps"]) for r in doc["robots"])
+    return (
+        f"every trial from {first} on repeats ({run} trials): every robot reaches its goal, "
+        f"each in the same steps ({steps})"
+    )
+
+
+def deadlocks_text(found: int, unresolved: int) -> str:
+    """A team's deadlocks in words: how many were detected and how the yielding rule
+    (docs/teams.md, rule 4) ended them. A standoff is one deadlock however long it lasts."""
+    if not found:
+        return "no deadlock"
+    if not unresolved:
+        return f"deadlocks {found} detected, each resolved by a robot yielding"
+    return (
+        f"deadlocks {found} detected, {found - unresolved} resolved by a robot yielding, "
+        f"{unresolved} unresolved (neither robot could yield: both waited)"
+    )
 
 
 def events_lines(doc: dict) -> list[str]:

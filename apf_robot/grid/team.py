@@ -73,8 +73,10 @@ class TeamTrials:
         waits: ``(robots, trials)`` int, steps the robot waited on another.
         makespan: ``(trials,)`` int, steps until the last robot reached (the step limit
             when one did not).
-        deadlocks: ``(trials,)`` int, deadlocks detected (each resolved by a yield or not).
-        unresolved: ``(trials,)`` int, deadlocks neither robot could yield in.
+        deadlocks: ``(trials,)`` int, deadlocks detected (each resolved by a yield or not),
+            a standoff counted once however long it lasts.
+        unresolved: ``(trials,)`` int, deadlocks neither robot could yield in (no yield
+            ended them).
         robot_contacts: ``(trials,)`` int, moves into a cell another robot held at that
             moment: the reservation allows none (counted, not assumed).
         fields: the learned fields' mantissas, one per memory array (``memory[i]`` is robot
@@ -161,6 +163,7 @@ class _Robot:
     path: list[tuple[int, int]] = field(default_factory=list)  # a yield's walk
     yields_to: int = -1  # the robot it yields to, -1 when not yielding
     held: int = 0  # steps held off the other's path
+    stuck_with: int = -1  # the robot of an unresolved deadlock it is still in, -1 when none
 
 
 class _Team:
@@ -371,7 +374,7 @@ def decide_one(
         if b.waits_on >= 0 and b.waited >= patience and bots[b.waits_on].waited >= 1:
             _deadlock(team, bots, i, b.waits_on, plane, held, out, t)
         return False
-    b.waited, b.waits_on = 0, -1
+    b.waited, b.waits_on, b.stuck_with = 0, -1, -1  # a move ends any standoff it was in
     _move(bots, i, target, held)
     return True
 
@@ -492,17 +495,29 @@ def greedy_path(team: _Team, i: int, cell: tuple[int, int], plane: int) -> list[
 
 def _deadlock(team, bots, i: int, j: int, plane: int, held: dict, out: TeamTrials, t: int):
     """Robots ``i`` and ``j`` wait on each other (rule 4): the lower priority (the higher
-    index) yields if it can, else the other; else the deadlock is unresolved."""
-    out.deadlocks[t] += 1
+    index) yields if it can, else the other; else the deadlock is unresolved.
+
+    A standoff is one deadlock however often it is tried again: an unresolved one is
+    re-tried every ``patience`` waits (a bay may have cleared) but counted once, until one
+    of the two moves; a yield found on a later try resolves it (``unresolved`` counts the
+    standoffs no yield ended)."""
+    again = bots[i].stuck_with == j and bots[j].stuck_with == i
+    if not again:
+        out.deadlocks[t] += 1
     low, high = max(i, j), min(i, j)
     for y, p in ((low, high), (high, low)):
         walk = _bay(team, bots, y, p, plane, held)
         if walk is not None:
             bots[y].path, bots[y].yields_to, bots[y].held = walk, p, 0
             bots[i].waited = bots[j].waited = 0
+            bots[i].stuck_with = bots[j].stuck_with = -1
+            if again:
+                out.unresolved[t] -= 1  # counted when first tried; a yield ended it
             return
-    out.unresolved[t] += 1
+    if not again:
+        out.unresolved[t] += 1
     bots[i].waited = bots[j].waited = 0
+    bots[i].stuck_with, bots[j].stuck_with = j, i
 
 
 def _bay(team, bots, y: int, p: int, plane: int, held: dict) -> list[tuple[int, int]] | None:

@@ -307,6 +307,7 @@ def compare_text(doc: dict) -> str:
     lines = [
         f"{doc['world']}, seed {doc['seed']}: grid against robot (cell {cell} m), "
         f"optimal {doc['grid']['optimal_steps']} steps",
+        noise_text(doc["continuous"]["parameters"]),
         f"{'trial':>5} | {'grid steps':>10} {'outcome':<10} | {'robot steps':>11} "
         f"{'outcome':<10} {'path m':>8} {'steps x cell':>12} {'hits':>4} {'dev':>4} "
         f"{'sim s':>8}",
@@ -359,6 +360,20 @@ def compare_text(doc: dict) -> str:
     return "\n".join(lines)
 
 
+def noise_text(params: dict) -> str:
+    """The robot's noise in a ``compare`` report, from its run's ``parameters``: the level
+    ``--noise`` named, or the world's own ``[noise]`` table (its nonzero keys). The grid
+    has no noise."""
+    level = params.get("noise_level")
+    if level is not None:
+        return f"robot noise: level {level} (the grid has none)"
+    nonzero = {k: v for k, v in params.get("noise", {}).items() if v}
+    if not nonzero:
+        return "robot noise: none (the world's [noise] table is all 0; the grid has none)"
+    keys = ", ".join(f"{k} {v:g}" for k, v in nonzero.items())
+    return f"robot noise: the world's [noise] table, {keys} (the grid has none)"
+
+
 def team_compare_text(doc: dict) -> str:
     """A team's ``compare`` document: each robot's trials and the team's, grid against
     robot, then the transfer, and what was not compared."""
@@ -366,6 +381,7 @@ def team_compare_text(doc: dict) -> str:
     lines = [
         f"{doc['world']}, seed {doc['seed']}: grid team against robot team, "
         f"{len(g['robots'])} robots",
+        noise_text(c["parameters"]),
         f"{'trial':>5} | {'grid makespan':>13} {'all':>4} {'contacts':>8} | "
         f"{'robot makespan s':>16} {'all':>4} {'contacts':>8} {'walls':>5}",
     ]

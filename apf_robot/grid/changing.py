@@ -39,7 +39,7 @@ import numpy as np
 from apf_robot import engine as E
 from apf_robot.grid.belief import opaque_cells, unknown_run
 from apf_robot.grid.runner import BatchResult, run_waterflow
-from apf_robot.maze.events import Event, apply_change, trial_events
+from apf_robot.maze.events import Event, apply_change, changed_cells, trial_events
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method import seeding
@@ -239,18 +239,18 @@ def run_changing(
     f = world.table("field")
     untouched = potential(model, f.rho0, f.quadratic_radius) if not unknown else None
     parts: list[BatchResult] = []
+    drawn = plan[0].world  # the world the last phase ran in
     for ph in plan:
         if ph.events:
             if unknown:
                 assert maps is not None
-                for e in ph.events:  # a changed cell must be sensed again
-                    for rc in e.change.cells:
-                        maps[(slice(None), *rc)] = False
+                maps[:, changed_cells(drawn, ph.world)] = False  # sensed again
             else:
                 new = potential(ph.model, f.rho0, f.quadratic_radius)
                 assert untouched is not None
                 pots = carry_memory(pots, untouched, new)
                 untouched = new
+        drawn = ph.world
         if ph.trials == 0:
             continue
         res = run_waterflow(

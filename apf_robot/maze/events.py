@@ -333,6 +333,24 @@ def apply_change(world: Any, change: Change) -> Any:
     return dataclasses.replace(world, cells=cells, doors=tuple(doors), events=())
 
 
+def changed_cells(before: Any, after: Any) -> np.ndarray:
+    """The cells a change made different, ``(rows, cols)`` bool: those whose drawing (wall,
+    free, door) differs between the two worlds. The one home of "the cells an event
+    changed", which an agent that does not know the map must sense again (the grid's and
+    the robot's unknown maps, docs/changing-worlds.md): a ``block`` on a cell that is
+    already a wall, or a ``free`` on a free one, changes nothing, and nothing is forgotten.
+
+    Args:
+        before: the world before the change (or changes).
+        after: the world after them, of the same shape.
+
+    Returns:
+        ``(rows, cols)`` bool.
+    """
+    out: np.ndarray = before.cells != after.cells
+    return out
+
+
 def trial_events(events: tuple[Event, ...]) -> dict[int, list[Event]]:
     """The ``at_trial`` events by trial (1-based), each trial's in file order."""
     out: dict[int, list[Event]] = {}

@@ -38,15 +38,10 @@ from typing import Any
 import numpy as np
 
 from apf_robot.grid.belief import believed_model, opaque_cells
+from apf_robot.maze.events import changed_cells
 from apf_robot.maze.model import maze_model
 from apf_robot.maze.world import World
 from apf_robot.method.planner import WaterFlowPlanner
-
-
-def changed_cells(before: World, after: World) -> np.ndarray:
-    """``(rows, cols)`` bool: the cells whose drawing (wall, free, door) differs."""
-    out: np.ndarray = before.cells != after.cells
-    return out
 
 
 def untold(loop: Any, world: World) -> None:

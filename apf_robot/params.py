@@ -611,6 +611,13 @@ class TeamParams:
 # brake for a robot two cells away.
 ORCA_TIME_HORIZON_S = 2.0
 
+# s of simulated time: a recording keeps the first lidar scan (its point cloud, its map)
+# after each period, and the robot team keeps each robot's likewise for its recording. A
+# scan is 360 points: all of the sensor's 5 a second made a key_door recording about 40 MB
+# per simulated hour instead of about 8 MB (measured), and 4 robots' about 58 MB per
+# 1000 s trial in memory.
+SCAN_PERIOD_S = 1.0
+
 
 # The world-file tables, in the order they are documented and written.
 TABLES: dict[str, type] = {

@@ -13,7 +13,7 @@ of each trial, and while water fills (at most once per `FIELD_EVERY` filled mini
 stops a run, whatever the size of its potentials. Of a trial's filled minima at most
 `EVENTS_PER_TRIAL` are logged one by one as events, the rest are counted (a value beyond
 float64 is written ``2^1100.3``). A lidar's scans and the particle filter's cloud are kept
-once per `SCAN_PERIOD_S` (1 s) of simulated time.
+once per `apf_robot.params.SCAN_PERIOD_S` (1 s) of simulated time.
 
 With ``spawn=True`` a native rerun viewer is started and fed live from the same stream as
 the file (it needs a screen; the CLI checks for one first).
@@ -57,6 +57,7 @@ from apf_robot.grid.belief import opaque_cells
 from apf_robot.maze.model import maze_space  # noqa: E402
 from apf_robot.maze.world import World  # noqa: E402
 from apf_robot.method.potentials import Potentials, as_potentials  # noqa: E402
+from apf_robot.params import SCAN_PERIOD_S  # noqa: E402  # one scan kept per period
 from apf_robot.robot.frame import Frame  # noqa: E402
 from apf_robot.signals import shielded
 
@@ -67,9 +68,6 @@ CLOSE_TIMEOUT_S = 60.0  # rerun's writer blocks for ever once a write has failed
 
 FIELD_EVERY = 250  # filled minima between field snapshots while water fills
 EVENTS_PER_TRIAL = 20
-# a lidar scan is 360 points: one kept per simulated second (of the sensor's 5) makes a
-# recording about 8 MB per simulated hour larger instead of about 40 MB (key_door, measured)
-SCAN_PERIOD_S = 1.0
 WARN_KINDS = ("push", "misreport", "recovery", "mapping")
 DECADES_ABOVE = 12.0  # the colour range spans this many decades above the start's minimum
 

@@ -63,12 +63,6 @@ from apf_robot.robot.team_member import Member
 ROBOT = 4  # the team's discs (physics.ROBOT is the lone robot's)
 
 
-# a kept scan per robot per simulated second, as recordings keep a lone robot's
-# (`apf_robot.files.recording.SCAN_PERIOD_S`): every scan of 4 robots at 5 Hz would hold
-# about 58 MB per 1000 s trial in memory
-SCAN_KEEP_S = 1.0
-
-
 @dataclass(frozen=True, eq=False)
 class TeamScan:
     """One robot's kept lidar scan.
@@ -111,7 +105,7 @@ class TeamRobotTrials:
         moves: ``(robots, trials)``: each robot's cell changes (the decisions that moved
             it; ``counts.steps`` counts its waiting decisions too).
         scans: with ``record_poses=True`` and a ``[lidar]``, per trial, each robot's first
-            scan after each `SCAN_KEEP_S` of the trial's clock (`TeamScan`).
+            scan after each `apf_robot.params.SCAN_PERIOD_S` of the trial's clock (`TeamScan`).
         recoveries: ``(robots, trials)``: the recovery ladder's phases each robot ran
             (`apf_robot.robot.recovery`).
         pushes: ``(robots, trials)``: the pushes each robot received (``[noise]``).
@@ -365,11 +359,11 @@ class _Trace:
         self.next_scan: dict[int, float] = {}
 
     def scan(self, i: int, scan: Scan, space: _Space, bots: list[_Robot]) -> None:
-        """Robot ``i``'s scan, the first after each `SCAN_KEEP_S` of the trial's clock,
-        with every robot's pose."""
+        """Robot ``i``'s scan, the first after each `apf_robot.params.SCAN_PERIOD_S` of the
+        trial's clock, with every robot's pose."""
         if scan.t + 1e-9 < self.next_scan.get(i, 0.0):
             return
-        self.next_scan[i] = (math.floor(scan.t / SCAN_KEEP_S + 1e-9) + 1) * SCAN_KEEP_S
+        self.next_scan[i] = (math.floor(scan.t / P.SCAN_PERIOD_S + 1e-9) + 1) * P.SCAN_PERIOD_S
         poses = np.array([_pose(b) if bot.active else (math.nan,) * 3
                           for b, bot in zip(space.bodies, bots, strict=True)])  # fmt: skip
         self.scans.append(TeamScan(i, scan, poses))

@@ -361,6 +361,7 @@ def run_grid(
     model: TabularModel | None = None,
     engine: E.Engine = "auto",
     known: np.ndarray | None = None,
+    team_partial: list[Any] | None = None,
     **overrides: Any,
 ) -> GridRun:
     """Learn on the grid: ``simulations`` independent simulations of ``trials`` trials.
@@ -393,6 +394,9 @@ def run_grid(
             at the start, ``(rows, cols)`` bool (a field file's memory,
             `apf_robot.files.fields.load_known`); by default what ``field``'s file remembers,
             else the map's border (docs/unknown-worlds.md).
+        team_partial: in a world with ``[[robots]]``, a list the team's trials
+            (`apf_robot.grid.team.TeamTrials`) are appended to before the first trial: what
+            finished when the run fails partway (the CLI records it); unused otherwise.
         **overrides: parameters by key name: ``rho0`` (cells), ``quadratic_radius`` (cells),
             ``fill_speed``, and for a world also ``goal`` and ``obstacle`` (rewards) and
             ``map`` (``"known"`` or ``"unknown"``) and ``sense_radius`` (cells).
@@ -465,6 +469,7 @@ def run_grid(
         result, team = team_run(
             world, model, trials=trials, simulations=simulations, seed=seed,
             max_steps=max_steps, given=refused, progress=progress, record=record_paths,
+            partial=team_partial,
         )  # fmt: skip
         parameters = grid_parameters(world, fp, pp, max_steps)
         parameters["load_field"] = None
@@ -642,6 +647,7 @@ def run_robot(
     observer: Observer | None = None,
     engine: E.Engine = "auto",
     known: np.ndarray | None = None,
+    team_partial: list[Any] | None = None,
     **overrides: Any,
 ) -> RobotRun:
     """Drive (and learn on) the simulated robot: ``trials`` trials of one simulation.
@@ -676,6 +682,10 @@ def run_robot(
             ([`apf_robot.engine`][apf_robot.engine]).
         known: on an unknown map, the cells known at the start, ``(rows, cols)`` bool (a
             field file's memory); by default the map's border.
+        team_partial: in a world with ``[[robots]]``, a list the team's trials
+            (`apf_robot.robot.team.TeamRobotTrials`) are appended to before the first
+            trial: what finished when the run fails partway (the CLI records it); unused
+            otherwise.
         **overrides: any key of the ``[field]``, ``[planner]``, ``[continuous]``,
             ``[robot]``, ``[controller]``, ``[recovery]``, ``[estimator]`` or ``[lidar]``
             tables (``kind="constant_gain"``, ``cell_size=0.4`` in metres, ``beams=180``;
@@ -732,7 +742,7 @@ def run_robot(
             return run_robot_team(  # type: ignore[return-value]
                 world, trials=trials, seed=seed, max_steps=max_steps, parameters=parameters,
                 optimal_steps=model.optimal_steps, given=given, record_poses=record_poses,
-                progress=progress,
+                progress=progress, partial=team_partial,
             )  # fmt: skip
     if is_unknown(world) and isinstance(field, str | Path):  # read once, with its map
         field, remembered = read_field(

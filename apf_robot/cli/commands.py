@@ -238,9 +238,18 @@ def cmd_run(args) -> int:
         )
         if unknown:
             kw["known"] = known
+        partial: list = []  # a team's trials so far, recorded if the run fails partway
         if world.robots and rec is not None:
             kw["record_poses" if robot else "record_paths"] = True
-        run = run_robot(world, noise=args.noise, **kw) if robot else run_grid(world, **kw)
+            kw["team_partial"] = partial
+        try:
+            run = run_robot(world, noise=args.noise, **kw) if robot else run_grid(world, **kw)
+        except BaseException:
+            if partial and rec is not None:
+                from apf_robot.files.team_recording import record_partial_team
+
+                record_partial_team(rec, partial[0])
+            raise
         if world.robots and rec is not None:
             from apf_robot.files.team_recording import record_team
 

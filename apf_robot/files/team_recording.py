@@ -118,7 +118,9 @@ def _trial_end(
     )
 
 
-def record_team_grid(rec: Recorder, team: TeamTrials, field: Any) -> None:
+def record_team_grid(
+    rec: Recorder, team: TeamTrials, field: Any, trials: int | None = None
+) -> None:
     """A grid team run (`apf_robot.grid.team.run_team_grid` with ``record=True``) into
     ``rec``, a grid recording of the team's world.
 
@@ -126,16 +128,17 @@ def record_team_grid(rec: Recorder, team: TeamTrials, field: Any) -> None:
         rec: the open recorder (cells as units).
         team: the run, with its positions.
         field: the map's own robot's learned field, logged at the end.
+        trials: the first trials to record (a run that failed partway), or None: all.
 
     Raises:
         ValueError: the run kept no positions (a run without ``record=True``).
     """
-    trials = team.makespan.size
-    if len(team.positions) != trials:
+    trials = team.makespan.size if trials is None else trials
+    if len(team.positions) < trials:
         raise ValueError("record_team_grid: the run kept no positions; run it with record=True")
     _static(rec, team.robots)
     base = 0
-    for t, pos in enumerate(team.positions):
+    for t, pos in enumerate(team.positions[:trials]):
         strips = []
         for i, r in enumerate(team.robots):
             # the steps it was on the map, and the one it arrived on its goal (flag 0 there)
@@ -156,7 +159,9 @@ def record_team_grid(rec: Recorder, team: TeamTrials, field: Any) -> None:
     rec.log_field(field)
 
 
-def record_team_robot(rec: Recorder, run: TeamRobotTrials, field: Any) -> None:
+def record_team_robot(
+    rec: Recorder, run: TeamRobotTrials, field: Any, trials: int | None = None
+) -> None:
     """A robot team run (`apf_robot.robot.team.run_team_robot` with ``record_poses=True``)
     into ``rec``, a continuous recording of the team's world.
 
@@ -164,13 +169,14 @@ def record_team_robot(rec: Recorder, run: TeamRobotTrials, field: Any) -> None:
         rec: the open recorder (metres).
         run: the run, with its poses.
         field: the map's own robot's learned field, logged at the end.
+        trials: the first trials to record (a run that failed partway), or None: all.
 
     Raises:
         ValueError: the run kept no poses (a run without ``record_poses=True``).
     """
     counts = run.counts
-    trials = run.makespan_s.size
-    if len(run.poses) != trials:
+    trials = run.makespan_s.size if trials is None else trials
+    if len(run.poses) < trials:
         raise ValueError("record_team_robot: the run kept no poses; run it with record_poses=True")
     _static(rec, counts.robots, any(run.scans))
     offset = 0.0
@@ -216,6 +222,34 @@ def _positions(rec: Recorder, name: str, t: int, when: Any, xy: np.ndarray) -> N
         indexes=[rr.TimeColumn("trial", sequence=np.full(len(xy), t + 1)), when],
         columns=rr.Points2D.columns(positions=xy),
     )
+
+
+def record_partial_team(rec: Recorder, out: TeamTrials | TeamRobotTrials) -> int:
+    """The trials that finished of a team run that failed partway (an error, Ctrl-C) into
+    ``rec``, as a lone robot's recording keeps what ran: ``out`` is what the team runner
+    handed its ``partial`` list (`apf_robot.grid.team.run_team_grid`,
+    `apf_robot.robot.team.run_team_robot`), run with its positions or poses kept. Each
+    finished trial is logged as `record_team` logs it; the trial that failed is not (its
+    positions are kept at its end), and an event says so. The field logged is the map's
+    own robot's as the run left it, the failed trial's raises included.
+
+    Returns:
+        The number of trials recorded.
+    """
+    from apf_robot.robot.team import TeamRobotTrials
+
+    if isinstance(out, TeamRobotTrials):
+        done = len(out.poses)
+        record_team_robot(rec, out, out.counts.potentials(0), trials=done)
+    else:
+        done = len(out.positions)
+        record_team_grid(rec, out, out.potentials(0), trials=done)
+    rec.event(
+        f"the team's run failed in trial {done + 1}: its {done} finished trial(s) are "
+        "recorded, that trial is not",
+        "ERROR",
+    )
+    return done
 
 
 def record_team(rec: Recorder, run: Any) -> None:

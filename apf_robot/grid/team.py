@@ -248,6 +248,7 @@ def run_team_grid(
     fill_speed: float | None = None,
     progress: Any = None,
     record: bool = False,
+    partial: list[Any] | None = None,
 ) -> TeamTrials:
     """Every robot of ``world`` (`apf_robot.maze.team.team_of`) for ``trials`` trials in
     lockstep (the module's rule), memory kept across trials.
@@ -261,6 +262,9 @@ def run_team_grid(
         fill_speed: ``v`` of eq. 8 (the world's ``[planner] fill_speed`` when None).
         progress: called with 1 after each trial, or None.
         record: keep every trial's positions (`TeamTrials.positions`).
+        partial: a list the `TeamTrials` is appended to before the first trial, so that a
+            caller keeps the trials that finished when the run fails partway (a recording
+            logs them: `apf_robot.files.team_recording.record_partial_team`), or None.
 
     Returns:
         The `TeamTrials`.
@@ -296,6 +300,8 @@ def run_team_grid(
         team.expo,
         team.memory,
     )
+    if partial is not None:
+        partial.append(out)
     for t in range(trials):
         _trial(team, out, t, max_steps, v, gens, patience, record)
         if progress is not None:
@@ -583,6 +589,7 @@ def team_run(
     given: dict[str, Any],
     progress: Any = None,
     record: bool = False,
+    partial: list[Any] | None = None,
 ) -> tuple[Any, TeamTrials]:
     """A team's run as `apf_robot.runs.run_grid` returns it: the map's own robot's
     batch (its trials are the document's ``trials``) and the `TeamTrials`.
@@ -598,6 +605,7 @@ def team_run(
             (a field, an observer, recorded paths, known cells).
         progress: called with 1 after each trial, or None.
         record: keep every trial's positions (`TeamTrials.positions`, for a recording).
+        partial: as `run_team_grid`'s.
 
     Raises:
         InputError: ``simulations`` above 1, or an argument a team run does not take.
@@ -615,8 +623,9 @@ def team_run(
                 f"{world.source}: a world with [[robots]] does not take {name} yet; leave it out"
             )
     team = run_team_grid(
-        world, trials=trials, max_steps=max_steps, seed=seed, progress=progress, record=record
-    )
+        world, trials=trials, max_steps=max_steps, seed=seed, progress=progress, record=record,
+        partial=partial,
+    )  # fmt: skip
     pots = team.potentials(0)
     result = BatchResult(
         team.steps[:1].copy(),

@@ -257,6 +257,7 @@ def run_team_robot(
     max_steps: int | None = None,
     record_poses: bool = False,
     progress: Callable[[int], None] | None = None,
+    partial: list[Any] | None = None,
 ) -> TeamRobotTrials:
     """Every robot of ``world`` on the continuous robot, ``trials`` trials, memory kept.
 
@@ -273,6 +274,9 @@ def run_team_robot(
             the waiting ticks too); None: no such limit.
         record_poses: keep each robot's poses (`TeamRobotTrials.poses`).
         progress: called with 1 after each trial, or None.
+        partial: a list the `TeamRobotTrials` is appended to before the first trial, so
+            that a caller keeps the trials that finished when the run fails partway (a
+            recording logs them: `apf_robot.files.team_recording.record_partial_team`).
 
     Returns:
         The `TeamRobotTrials`.
@@ -334,6 +338,8 @@ def run_team_robot(
     # robot i's lidar draws from simulation i's lidar streams, as robot i plans from its own
     lidars = [Lidar(world.lidar, cw, seed, i) for i in range(n)] if world.lidar else None
     steps_limit = math.inf if max_steps is None else int(max_steps)
+    if partial is not None:
+        partial.append(out)
     for t in range(trials):
         trace = _Trace(cont.pose_period_s) if record_poses else None
         _trial(team, cw, robot, ctl, cont, out, t, limit, v, patience, gens, orca, trace,

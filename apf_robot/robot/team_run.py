@@ -131,6 +131,7 @@ def run_robot_team(
     given: dict[str, bool],
     record_poses: bool = False,
     progress: Callable[[int], None] | None = None,
+    partial: list[Any] | None = None,
 ) -> TeamRobotRun:
     """The robot team's run of `apf_robot.runs.run_robot`.
 
@@ -145,6 +146,7 @@ def run_robot_team(
             True when given.
         record_poses: keep every robot's poses (for a recording).
         progress: called with 1 after each trial.
+        partial: as `apf_robot.robot.team.run_team_robot`'s.
 
     Raises:
         WorldError: what `refuse_robot_team` refuses, or an argument a team does not take.
@@ -161,7 +163,7 @@ def run_robot_team(
     began = time.perf_counter()
     team = run_team_robot(
         world, trials=trials, seed=seed, max_steps=max_steps, record_poses=record_poses,
-        progress=progress,
+        progress=progress, partial=partial,
     )  # fmt: skip
     wall = time.perf_counter() - began
     return TeamRobotRun(world, seed, parameters, optimal_steps, max_steps, team, wall)

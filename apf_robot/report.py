@@ -124,6 +124,7 @@ def run_summary(doc: dict) -> str:
             ),
             *found,
             *events_lines(doc),
+            *movers_lines(doc),
             *team_lines(doc),
         ]
     )
@@ -260,6 +261,27 @@ def events_lines(doc: dict) -> list[str]:
     if cut:
         out.append(f"  goal unreachable in {cut} trial(s) (the world's events cut it off)")
     return out
+
+
+def movers_lines(doc: dict) -> list[str]:
+    """A world with ``[[movers]]`` in a run summary (none without): what the trial records
+    hold of them, summed over the run, and the trials they touched. On the grid,
+    ``mover_waits`` (moves held while a mover covered the cell chosen: the agent stays, a
+    step of its trial) and ``mover_contacts`` (the agent's cell newly covered); on the
+    robot, ``mover_contacts`` (new touches of its disc and a mover's, from pymunk)."""
+    trials = doc.get("trials", [])
+    if not trials or "mover_contacts" not in trials[0]:
+        return []
+    contacts = sum(t["mover_contacts"] for t in trials)
+    touched = sum(bool(t["mover_contacts"]) for t in trials)
+    said = f"{contacts} contact(s) with a mover, in {touched} of {len(trials)} trial(s)"
+    if "mover_waits" not in trials[0]:
+        return [f"  movers          {said}"]
+    waits = sum(t["mover_waits"] for t in trials)
+    return [
+        f"  movers          {waits} wait(s) (moves held while a mover covered the cell "
+        f"chosen: counted in the steps above); {said}"
+    ]
 
 
 def robot_speed(doc: dict) -> str:

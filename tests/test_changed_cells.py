@@ -45,3 +45,17 @@ def test_a_block_on_walls_changes_nothing_on_the_robots_unknown_map():
     got = [(t.steps, t.discovered) for t in moved.run.trials]
     assert got == [(t.steps, t.discovered) for t in plain.run.trials]
     assert (moved.run.known == plain.run.known).all()
+
+
+def test_a_block_on_walls_changes_nothing_for_d_star_lite():
+    """D* Lite (map unknown) senses each changed cell and its four neighbours anew: none
+    here. With the event's cells forgotten instead (its rule before), it found them again."""
+    from apf_robot.grid.changing import run_changing_dstar
+
+    def run(text):
+        res, _ = run_changing_dstar(
+            parse_world(text), simulations=2, trials=3, max_steps=200, seed=0
+        )
+        return res.steps.tolist(), res.known.tolist()
+
+    assert run(PIC + UNKNOWN + ON_WALLS) == run(PIC + UNKNOWN)

@@ -427,13 +427,15 @@ def run_changing_dstar(
     memory = dstar_memory(first, t0, start.known, simulations)
     known = memory[0]
 
+    drawn = [world]  # the world the last phase ran in
+
     def run_phase(ph: Phase, rngs: list[Continued], events: tuple[Event, ...]) -> BatchResult:
         model = ph.model
-        for e in events:
-            for r, c in e.change.cells:
-                for dr, dc in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)):
-                    if 0 <= r + dr < rows and 0 <= c + dc < cols:
-                        known[:, r + dr, c + dc] = False
+        for r, c in np.argwhere(changed_cells(drawn[0], ph.world)):
+            for dr, dc in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)):
+                if 0 <= r + dr < rows and 0 <= c + dc < cols:
+                    known[:, r + dr, c + dc] = False
+        drawn[0] = ph.world
         t = dstar_tables(model) if ph.first_trial > 1 or events else t0
         limits = step_limits(ph.trials, max_steps)
         before = dstar_arguments(model, t, opaque_cells(ph.world), radius, limits, memory)

@@ -4,17 +4,19 @@
 (``[[movers]]``) or several robots (``[[robots]]``). Each refuses, in one line naming the
 file and why, before any work; the commands and their Python functions call them.
 
-- ``baselines``: events (every learner across them, `apf_robot.grid.changing_learners`);
-  not movers (its learners have no mover model: a wait needs the method's own rule) nor
-  teams (its learners are single agents);
+- ``baselines``: events (every learner across them, `apf_robot.grid.changing_learners`),
+  movers (every learner among them, `apf_robot.grid.movers_learners`, where a grid run takes
+  them: `apf_robot.grid.movers.check_grid_movers`); not teams (its learners are single
+  agents);
 - ``compare``: ``at_trial`` events (the grid learns across them, the robot drives them),
   movers (grid movers against robot movers), teams (the grid team against the robot team);
   not ``at_time_s`` events (the grid has no time within a trial, so the two runs would be of
   different worlds: `refuse_timed`), and what the grid run or the robot run of such a
   world refuses (`apf_robot.runs.refuse_for_compare`);
 - ``study``: ``at_trial`` events, as ``compare`` (the grid learns across them, each noise
-  level's robot drives them, the transfer drives the last version: `refuse_for_study`);
-  not teams, movers, nor ``at_time_s`` events;
+  level's robot drives them, the transfer drives the last version: `refuse_for_study`),
+  movers (the grid half among their covered cells, each robot among its kinematic discs),
+  where a grid run takes them; not teams nor ``at_time_s`` events;
 - ``table1``: worlds that never change and hold one robot (`refuse_static`): it is the
   paper's Table 1 protocol.
 """
@@ -25,27 +27,32 @@ from typing import Any
 
 from apf_robot.errors import WorldError
 from apf_robot.grid.belief import is_unknown
-from apf_robot.maze.events import AT_TIME, refuse_movers
+from apf_robot.maze.events import AT_TIME
 from apf_robot.maze.team import single_robot
 
 
 def refuse_for_baselines(world: Any) -> None:
-    """Refuse what ``baselines`` does not run: movers and teams (events it runs).
+    """Refuse what ``baselines`` does not run: teams, and movers where a grid run does not
+    take them (`apf_robot.grid.movers.check_grid_movers`); events and movers it runs.
 
     Raises:
         WorldError: one line naming the file and why.
     """
-    refuse_movers(world, "baselines")
+    from apf_robot.grid.movers import check_grid_movers
+
     single_robot(world, "baselines")
+    check_grid_movers(world)
 
 
 def refuse_for_study(world: Any) -> None:
     """Refuse what ``study`` does not run (the module docstring): a team (the study's
-    learning and noise sweep are one robot's; a team's study is not built), movers (its
-    grid half does not run them yet), ``at_time_s`` events (`refuse_timed`) and events on
-    an unknown map (its robots would start from the true map's field, learned before the
-    change, which a robot that does not know the map refuses); the events a robot run does
-    not apply are `apf_robot.runs.refuse_for_mode`'s, which ``study`` calls next.
+    learning and noise sweep are one robot's; a team's study is not built), movers where a
+    grid run does not take them (`apf_robot.grid.movers.check_grid_movers`: an unknown or
+    occupancy map, events with movers, a mover faster than ``max_speed``), ``at_time_s``
+    events (`refuse_timed`) and events on an unknown map (its robots would start from the
+    true map's field, learned before the change, which a robot that does not know the map
+    refuses); the events a robot run does not apply are `apf_robot.runs.refuse_for_mode`'s,
+    which ``study`` calls next.
 
     Raises:
         WorldError: one line naming the file and why.
@@ -55,8 +62,10 @@ def refuse_for_study(world: Any) -> None:
             f"{world.source}: study's learning and noise sweep are one robot's, and a "
             "team's study is not built yet; compare the team (compare --noise LEVEL)"
         )
-    refuse_movers(world, "study")
+    from apf_robot.grid.movers import check_grid_movers
+
     refuse_timed(world, "study")
+    check_grid_movers(world)  # movers where a grid run takes them (its grid half runs them)
     if world.events and is_unknown(world):
         raise WorldError(
             f"{world.source}: study on an unknown map that changes ([[events]] with "

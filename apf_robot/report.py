@@ -414,12 +414,34 @@ def study_text(doc: dict) -> str:
                 f"{per['recoveries']:>7.2f} {per['pushes']:>7.2f} "
                 f"{100 * k['agreement']['fraction']:>5.1f}%"
             )
+    lines.extend(study_movers_lines(doc))
     lines.append(
         "extra: mean steps above the optimum of the trials that reached the goal; "
         "10% at: the trial from which the median trial stays within 10 % of the "
         "optimum; same: planner decisions equal to the grid's with the same seed"
     )
     return "\n".join(lines)
+
+
+def study_movers_lines(doc: dict) -> list[str]:
+    """A study's mover contacts per trial (a world with ``[[movers]]``), per level the
+    robot's, then the grid's contacts and waits; nothing without movers."""
+    movers = doc["grid"].get("movers")
+    if movers is None:
+        return []
+    out = [
+        f"{lv['level']:<7} mover contacts per trial: learning "
+        f"{lv['learning']['per_trial']['mover_contacts']:.2f}, transfer "
+        f"{lv['transfer']['per_trial']['mover_contacts']:.2f}"
+        for lv in doc["levels"]
+    ]
+    for kind in ("learning", "transfer"):
+        m = movers[kind]
+        out.append(
+            f"grid    {kind}: mover contacts per trial {m['mover_contacts_per_trial']:.2f}, "
+            f"waits per trial {m['mover_waits_per_trial']:.2f}"
+        )
+    return out
 
 
 def baselines_markdown(doc: dict) -> str:
@@ -482,6 +504,20 @@ def baselines_events_lines(doc: dict) -> list[str]:
     if cut:
         out.append(f"  goal unreachable in {cut} trial(s) (the world's events cut it off)")
     return out
+
+
+def baselines_movers_markdown(doc: dict) -> str:
+    """A ``baselines`` document's counts among movers (a world with ``[[movers]]``): per
+    method the mean contacts and waits per trial (`apf_robot.grid.movers_learners`)."""
+    methods = [m for m in doc["methods"] if "mover_contacts" in m]
+    if not methods:
+        return ""
+    lines = ["| Method | Mover contacts per trial | Mover waits per trial |", "|---|---:|---:|"]
+    for m in methods:
+        n = sum(len(t) for t in m["mover_contacts"]["per_trial"])
+        c, w = m["mover_contacts"]["total"] / n, m["mover_waits"]["total"] / n
+        lines.append(f"| {m['method']} | {c:.2f} | {w:.2f} |")
+    return "\n".join(lines)
 
 
 def baselines_phases_markdown(doc: dict) -> str:

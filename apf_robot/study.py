@@ -109,6 +109,10 @@ def _summary(
             "fraction": same / total if total else 1.0,
         },
     }
+    movers = [t.mover_contacts for tr in trials_by_sim for t in tr]
+    if movers and movers[0] is not None:  # a world with [[movers]]: the robot's contacts
+        out["mover_contacts"] = int(sum(movers))
+        out["per_trial"]["mover_contacts"] = sum(movers) / n_trials
     if isinstance(optimal, np.ndarray):  # a world that changes: each trial's own optimum
         opt = np.broadcast_to(optimal, steps.shape)
         extra = (steps - opt)[reached & np.isfinite(opt)]
@@ -219,7 +223,7 @@ def study(
     as each robot simulation finishes (``done`` counts that level's finished tasks)."""
     from apf_robot.command_worlds import refuse_for_study
 
-    refuse_for_study(world)  # teams, movers, at_time_s events (docs/changing-worlds.md)
+    refuse_for_study(world)  # teams, at_time_s events, movers a grid run does not take
     refuse_for_mode(world, "continuous")  # the events its robot runs do not apply
     t0 = time.perf_counter()
     model, start, optimal = prepare(world)  # on an unknown map, the believed field
@@ -235,6 +239,13 @@ def study(
         grid, plan = run_changing(
             world, model, start, simulations=simulations, trials=trials, max_steps=max_steps,
             seed=seed, fill_speed=fill, unknown=False, record_paths=True,
+        )  # fmt: skip
+    elif world.movers:  # the grid among the movers' covered cells, as run --mode grid
+        from apf_robot.grid.movers import run_movers
+
+        grid = run_movers(
+            world, model, start, simulations=simulations, trials=trials, max_steps=max_steps,
+            seed=seed, fill_speed=fill, record_paths=True,
         )  # fmt: skip
     else:
         grid = run_waterflow(
@@ -255,18 +266,26 @@ def study(
         learn_optimal = _trial_optima(plan, trials)
         moved_world, moved_model, optimal = plan[-1].world, plan[-1].model, plan[-1].optimal_steps
     learned_maps = grid.known  # (simulations, rows, cols) on an unknown map, else None
-    grid_transfer = run_waterflow(
-        moved_model,
-        grid.learned(),  # overflow-free: a field beyond float64 transfers as it is
-        simulations=simulations,
-        trials=transfer_trials,
-        max_steps=max_steps,
-        seed=seed,
-        fill_speed=fill,
-        record_paths=True,
-        unknown=unknown,
-        known=learned_maps,
-    )
+    if world.movers:  # the transfer among the movers too (a known map: check_grid_movers)
+        from apf_robot.grid.movers import run_movers
+
+        grid_transfer = run_movers(
+            world, model, grid.learned(), simulations=simulations, trials=transfer_trials,
+            max_steps=max_steps, seed=seed, fill_speed=fill, record_paths=True,
+        )  # fmt: skip
+    else:
+        grid_transfer = run_waterflow(
+            moved_model,
+            grid.learned(),  # overflow-free: a field beyond float64 transfers as it is
+            simulations=simulations,
+            trials=transfer_trials,
+            max_steps=max_steps,
+            seed=seed,
+            fill_speed=fill,
+            record_paths=True,
+            unknown=unknown,
+            known=learned_maps,
+        )
     tasks = [
         _Task(level, kind, i)
         for level in levels
@@ -322,8 +341,8 @@ def study(
     for level in levels:
         entry: dict[str, Any] = {"level": level, "noise": dataclasses.asdict(P.noise_level(level))}
         for kind, paths, opt in (
-            ("learning", grid.recorded_paths(), learn_optimal),
-            ("transfer", grid_transfer.recorded_paths(), optimal),
+            ("learning", _moves(grid), learn_optimal),
+            ("transfer", _moves(grid_transfer), optimal),
         ):
             by_sim = [results[_Task(level, kind, i)] for i in range(simulations)]
             entry[kind] = _summary(by_sim, paths, model.space, opt)
@@ -333,6 +352,11 @@ def study(
         "learning_steps": {"median": med.tolist(), "q1": q1.tolist(), "q3": q3.tolist()},
         "success_rate": float(grid.reached.mean()),
     }
+    if world.movers:  # the grid's waits and contacts among the movers (grid/movers.py)
+        grid_summary["movers"] = {
+            kind: _mover_counts(res.mover_waits, res.mover_contacts)
+            for kind, res in (("learning", grid), ("transfer", grid_transfer))
+        }
     events = None
     if plan is not None:
         from apf_robot.grid.changing import events_summary
@@ -351,6 +375,31 @@ def study(
         time.perf_counter() - t0,
         events,
     )
+
+
+def _moves(grid: Any) -> list[list[np.ndarray]]:
+    """A grid run's recorded paths as the robot's decisions are compared with them: among
+    movers without the grid's waits (a move not taken, a decision the robot, which waits in
+    its physics, does not make: `apf_robot.compare_worlds.without_waits`, as ``compare``)."""
+    paths = grid.recorded_paths()
+    if grid.mover_waits is None:
+        return paths
+    from apf_robot.compare_worlds import without_waits
+
+    return [[without_waits(p) for p in sim] for sim in paths]
+
+
+def _mover_counts(waits: np.ndarray | None, contacts: np.ndarray | None) -> dict[str, Any]:
+    """The grid's ``mover_waits`` and ``mover_contacts`` ``(simulations, trials)``: totals
+    and means per trial."""
+    assert waits is not None and contacts is not None  # a run among movers sets both
+    n = contacts.size
+    return {
+        "mover_waits": int(waits.sum()),
+        "mover_contacts": int(contacts.sum()),
+        "mover_waits_per_trial": float(waits.sum() / n),
+        "mover_contacts_per_trial": float(contacts.sum() / n),
+    }
 
 
 def _trial_optima(plan: list[Any], trials: int) -> np.ndarray:

@@ -173,18 +173,19 @@ def test_the_command_on_a_door_that_shuts_and_opens(tmp_path, capsys):
     assert dstar["phases"][2]["first_trial_steps"] == opt
 
 
-def test_baselines_still_refuses_movers_and_teams_in_one_line(capsys):
+def test_baselines_still_refuses_teams_and_movers_a_grid_run_does_not_take_in_one_line(capsys):
     pic = "#######\n#S...G#\n#.....#\n#######"
+    # movers it runs (tests/test_baselines_movers.py), but not on an unknown map, as a grid
+    # run does not
     movers = "[[movers]]\nradius_m = 0.2\nspeed_mps = 0.1\npath = [[0.75, 0.75], [2.5, 0.75]]\n"
+    unknown = '[knowledge]\nmap = "unknown"\n' + movers
     robots = "[[robots]]\nstart = [2, 1]\ngoal = [2, 5]\n"
-    for extra, words in ((movers, "does not model [[movers]]"), (robots, "runs one robot")):
+    for extra, words in ((unknown, "[[movers]] takes a known map"), (robots, "runs one robot")):
         world = world_from(pic, extra)
         model, field, _ = prepare(world)
         with pytest.raises(WorldError, match=words.replace("[", r"\[").replace("]", r"\]")) as e:
             run_baselines(model, field, world=world, **KW)
         assert "\n" not in str(e.value)
-        if extra is movers:  # the commands that do run them (compare since issue 26)
-            assert "they move in run and compare only" in str(e.value)
 
 
 @pytest.mark.parametrize("stops", [False, True])

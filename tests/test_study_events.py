@@ -52,8 +52,10 @@ def test_study_across_a_block_scores_each_trial_against_its_own_optimum():
     [
         ("[[robots]]\nstart = [6, 1]\ngoal = [6, 7]\n", "a team's study is not built yet"),
         (
-            "[[movers]]\nradius_m = 0.2\nspeed_mps = 0.1\npath = [[0.75, 0.75], [2.5, 0.75]]\n",
-            "study does not model [[movers]]",
+            # movers it runs (tests/test_study_movers.py), where a grid run takes them
+            "[[movers]]\nradius_m = 0.2\nspeed_mps = 0.1\npath = [[0.75, 0.75], [2.5, 0.75]]\n"
+            '[knowledge]\nmap = "unknown"\n',
+            "a grid run with [[movers]] takes a known map",
         ),
         (
             "[[events]]\nat_time_s = 3.0\nblock = [[1, 4]]\n",

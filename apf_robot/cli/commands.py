@@ -492,7 +492,8 @@ def cmd_baselines(args) -> int:
             "pip install 'apf-robot[figures]'"
         )
     world = override(load_world(args.world), map=args.map)
-    # every learner runs across [[events]] (grid/changing_learners.py); movers and teams not
+    # every learner runs across [[events]] (grid/changing_learners.py) and among [[movers]]
+    # (grid/movers_learners.py); teams not
     refuse_for_baselines(world)
     check_map_outputs(args, world, "out", "plot")
     model, field, optimal = prepare(world)  # the model's own budget is checked in prepare
@@ -565,6 +566,8 @@ def cmd_baselines(args) -> int:
         say(report.baselines_markdown(doc))
         if plan is not None and len(plan) > 1:
             say(report.baselines_phases_markdown(doc))
+        if world.movers:
+            say(report.baselines_movers_markdown(doc))
         for label, path in (("results", args.out), ("plot", args.plot)):
             if path:
                 say(f"  {label:15s} {path}")

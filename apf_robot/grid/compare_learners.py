@@ -71,6 +71,10 @@ class LearnerRun:
     seconds: float | None
     failed: np.ndarray | None = None  # entered a failure state (None: never)
     phases: tuple[Any, ...] = ()  # a world with [[events]]: the run's phases
+    # a world with [[movers]] (apf_robot.grid.movers_learners), else None: per trial the
+    # moves not taken into a covered cell and the contacts, (simulations, trials)
+    mover_waits: np.ndarray | None = None
+    mover_contacts: np.ndarray | None = None
 
     def with_phases(self, plan: list[Any]) -> LearnerRun:
         """This run with the phases of the world it ran across."""
@@ -88,6 +92,8 @@ class LearnerRun:
             result.decisions,
             seconds,
             result.failed,
+            mover_waits=result.mover_waits,
+            mover_contacts=result.mover_contacts,
         )
 
 
@@ -117,8 +123,11 @@ def run_baselines(
     learner keeps its memory, each run's ``phases`` set; ``optimal``, ``unknown`` and
     ``believed`` are then not read: the optimum row takes each phase's own, and the map's
     knowledge is the world's ``[knowledge]``).
-    A world with ``[[movers]]`` or ``[[robots]]`` is refused (`WorldError`): the baselines
-    are single agents in a world where nothing moves.
+    A world with ``[[movers]]`` runs every learner among them
+    (`apf_robot.grid.movers_learners`: each decides as without movers and waits when its
+    move enters a covered cell; each run's ``mover_waits`` and ``mover_contacts`` set; the
+    optimum row the breadth-first optimum without movers). A world with ``[[robots]]`` is
+    refused (`WorldError`): the baselines are single agents.
 
     In a world the agent does not know (``unknown``, `apf_robot.grid.belief.unknown_run`,
     with ``believed`` the free-space model and ``field`` its field): the method senses and
@@ -159,6 +168,28 @@ def run_baselines(
             )  # fmt: skip
         )
         return [r.with_phases(plan) for r in runs]
+    if world is not None and world.movers:
+        from apf_robot.grid.movers_learners import run_learners_among_movers
+
+        done_m = run_learners_among_movers(
+            world, model, field, simulations=simulations, trials=trials, seed=seed,
+            max_steps=max_steps, fill_speed=fill_speed, field_parameters=field_parameters,
+            q_params=q_params, progress=progress, engine=engine,
+        )  # fmt: skip
+        runs = [LearnerRun.of(*d) for d in done_m]
+        shape = (simulations, trials)
+        runs.append(
+            LearnerRun(
+                "optimal",
+                {"search": "breadth-first", "movers": "left out"},
+                np.full(shape, optimal or 0, dtype=np.int64),
+                np.full(shape, optimal is not None),
+                np.zeros(shape, dtype=bool),
+                0,
+                None,
+            )  # fmt: skip
+        )
+        return runs
     fp = dict(field_parameters or {})
     q_params = q_params or QLearningParams()
     common: dict[str, Any] = dict(
@@ -248,6 +279,18 @@ def learner_row(run: LearnerRun, optimal: int | None) -> dict[str, Any]:
         "outcomes": counts,
         "decisions_per_s": (run.decisions / run.seconds if run.seconds and run.decisions else None),
         **({"phases": phase_rows(run)} if run.phases else {}),
+        **(mover_counts(run) if run.mover_contacts is not None else {}),
+    }
+
+
+def mover_counts(run: LearnerRun) -> dict[str, Any]:
+    """A row's counts among movers (`apf_robot.grid.movers_learners`): ``mover_contacts``
+    and ``mover_waits``, each ``{"total", "per_trial"}`` with ``per_trial`` the counts of
+    every trial, one list per simulation."""
+    assert run.mover_contacts is not None and run.mover_waits is not None
+    return {
+        name: {"total": int(a.sum()), "per_trial": a.astype(int).tolist()}
+        for name, a in (("mover_contacts", run.mover_contacts), ("mover_waits", run.mover_waits))
     }
 
 

@@ -176,7 +176,9 @@ BEFORE_TEAMS = {
 
 
 def test_a_world_without_robots_gives_the_records_of_the_tree_before_teams():
-    assert sorted(bundled_worlds()) == sorted(BEFORE_TEAMS)
+    # every bundled world but those with [[movers]] (worlds/door_movers.toml, issue 26)
+    static = [n for n, p in bundled_worlds().items() if not load_world(p).movers]
+    assert sorted(static) == sorted(BEFORE_TEAMS)
     for name, digest in BEFORE_TEAMS.items():
         doc = run_grid(name, trials=4, simulations=2, seed=3, max_steps=2000).to_dict()
         assert "robots" not in doc and "team" not in doc

@@ -143,6 +143,9 @@ def test_baselines_rows_count_the_movers_per_trial_and_the_cli_runs_them(
     d = rows["dstar_lite"]
     assert d["mover_waits"] == {"total": 2 * 3 * waits, "per_trial": [[waits] * 3] * 2}
     assert d["mover_contacts"]["per_trial"] == [[contacts] * 3] * 2
+    # settled on the route from trial 1: its moves (steps less waits) are the optimum, 6
+    assert doc["optimal_steps"] == 6 and d["first_trial_steps"] == 6 + waits
+    assert d["settled_trial"] == 1 and d["settled_share"] == 1.0
     for name in ("waterflow", "q_learning", "lrta_star_zero", "plain_apf", "random_walk"):
         assert len(rows[name]["mover_contacts"]["per_trial"]) == 2
     assert "mover_contacts" not in rows["optimal"]  # the optimum is computed, not run

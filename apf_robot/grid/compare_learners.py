@@ -244,8 +244,11 @@ def run_baselines(
 
 
 def settled_trials(run: LearnerRun, optimal: int | None) -> list[int | None]:
-    """Each simulation's settling trial (`converged_trial`)."""
-    return [converged_trial(run.steps[i], run.reached[i], optimal) for i in range(len(run.steps))]
+    """Each simulation's settling trial (`converged_trial`). Among movers a trial's moves
+    are scored, its waits left out (``steps - mover_waits``): a trial that took the optimal
+    route is optimal, whatever time the movers cost it (a wait is no move of the route)."""
+    steps = run.steps if run.mover_waits is None else run.steps - run.mover_waits
+    return [converged_trial(steps[i], run.reached[i], optimal) for i in range(len(steps))]
 
 
 def median_settled_trial(settled: list[int | None]) -> int | None:

@@ -365,14 +365,16 @@ def refuse_events_and_movers(world: Any, what: str) -> None:
 
 def refuse_movers(world: Any, what: str) -> None:
     """Refuse a world with ``[[movers]]`` where they are not modelled (everywhere but
-    ``run``'s robot and grid runs, `apf_robot.maze.movers`, `apf_robot.grid.movers`, and
-    ``compare``, which runs both), rather than run it as if nothing moved.
+    ``run``'s robot and grid runs, `apf_robot.maze.movers`, `apf_robot.grid.movers`,
+    ``compare`` and ``study``, which run both, and ``baselines``,
+    `apf_robot.grid.movers_learners`), rather than run it as if nothing moved.
 
     Raises:
         WorldError: one line naming the file and what to run instead.
     """
     if getattr(world, "movers", ()):
         raise WorldError(
-            f"{world.source}: {what} does not model [[movers]] yet (they move in run and "
-            "compare only); remove them to run it here, or run or compare the world"
+            f"{world.source}: {what} does not model [[movers]] yet (they move in run, "
+            "compare, study and baselines only); remove them to run it here, or run or "
+            "compare the world"
         )

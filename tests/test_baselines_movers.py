@@ -218,3 +218,39 @@ def test_both_engines_make_the_same_moves_among_movers_bit_for_bit():
             assert np.array_equal(getattr(a, key), getattr(b, key)), (name, key)
         for pa, pb in zip(a.paths, b.paths, strict=True):
             assert all(np.array_equal(x, y) for x, y in zip(pa, pb, strict=True)), name
+
+
+def test_q_learning_updates_nothing_for_a_move_not_taken():
+    """Greedy Q-learning whose table favours "right" everywhere walks east; at column 3 it
+    waits 4 steps for the disc. Its update (alpha 0.5, gamma 0.9) is made once per move
+    taken: every right entry of the route is 1 + 0.5 (0.9 - 1), the last one, into the goal,
+    1 + 0.5 (10 - 1). Updated as stays, column 3's would be lower."""
+    from apf_robot.grid.baselines import blocked_reward
+    from apf_robot.grid.movers_learners import mover_tables, q_movers_many
+    from apf_robot.grid.runner import Tables, run_kernel, step_limits
+    from apf_robot.method import seeding
+
+    world = parse_world(CORRIDOR + MOVER)
+    model, _, _ = prepare(world)
+    n, n_a = model.n_states, model.n_actions
+    right = model.action_names.index("right")
+    q = np.zeros((1, n * n_a))
+    q[0, right::n_a] = 1.0
+    limits = step_limits(1, 60)
+    reward_of = np.where(model.blocked, blocked_reward(model), model.reward[model.next_state])
+    before = (
+        np.ascontiguousarray(model.next_state).reshape(-1),
+        np.ascontiguousarray(model.blocked).reshape(-1),
+        model.ends, q, reward_of.reshape(-1), np.where(model.ends != 0, 0.0, 0.9), n_a,
+        int(model.start), limits, 0.5, 0.0, *mover_tables(world, model),
+    )  # fmt: skip
+    extra: dict = {}
+    steps, reached, *_ = run_kernel(
+        model, Tables("q_movers_many", before, scratch=n_a, many=q_movers_many),
+        simulations=1, limits=limits, rngs=seeding.streams(0, 1, seeding.Q_LEARNING),
+        engine="python", extra=extra,
+    )  # fmt: skip
+    assert reached[0, 0] and steps[0, 0] == 10 and extra["discovered"][0, 0] == 4  # 4 waits
+    route = [9 + c for c in range(1, 7)]  # row 1 of 9 columns, columns 1 to 6
+    got = [q[0, s * n_a + right] for s in route]
+    assert got == pytest.approx([1 + 0.5 * (0.9 - 1)] * 5 + [1 + 0.5 * (10 - 1)], abs=1e-12)

@@ -427,3 +427,15 @@ def test_pictures_show_the_movers_where_they_are():
     robot = RobotEnv(world_from(ROOM, MOVER), render_mode="rgb_array")
     robot.reset(seed=0)
     assert tuple(robot.render()[int(1.25 * 48), int(0.75 * 48)]) == COLOUR
+
+
+def test_maze_start_covered_at_reset_is_a_contact():
+    """A disc of 0.2 m parked on the start cell's centre (0.75, 0.75) m: the start is covered
+    at time 0, which the grid run counts as one contact (`apf_robot.grid.movers`); a reset
+    reports it, and the agent's move out of the covered cell is no new contact."""
+    mover = "[[movers]]\nradius_m = 0.2\nspeed_mps = 0.001\npath = [[0.75, 0.75], [0.75, 0.8]]\n"
+    env = MazeEnv(world_from(CORRIDOR, mover))
+    _, info = env.reset(seed=0)
+    assert (1, 1) in info["mover_cells"] and info["mover_contacts"] == 1
+    _, _, _, _, info = env.step(2)  # to (1, 2), not covered
+    assert info["cell"] == (1, 2) and info["mover_contacts"] == 1

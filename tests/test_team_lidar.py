@@ -56,7 +56,9 @@ def test_each_robots_beam_ends_on_the_other_robot_as_shapely_finds(estimator):
     radius = world.param("robot", "radius")
     lidar = world.table("lidar")
     run = run_team_robot(world, trials=1, seed=0, time_limit_s=12.0, record_poses=True)
-    assert run.scans_taken[0] > 0
+    # neither robot arrives (the deadlock): each scans every 1 / rate_hz s for the 12 s
+    assert not run.counts.reached.any()
+    assert run.scans_taken[0] == 2 * round(12.0 * lidar.rate_hz)
     # at noise none a robot with pose measurements acts on its true pose; one that localises
     # acts on its particle filter's estimate: off by something, and by less than 5 cm
     err = run.localization_error_mean_m[:, 0]
@@ -127,3 +129,38 @@ def test_a_robot_that_has_reached_its_goal_is_not_seen(estimator):
         assert kept.scan.ranges[k] == pytest.approx(reach, abs=1e-5)
         checked += 1
     assert checked >= 3
+
+
+def test_each_robots_localisation_error_is_its_ticks_distances(monkeypatch):
+    """Each robot's ``localization_error_mean_m`` and ``_max_m`` are the mean and the
+    largest, over its control ticks, of the distance from the position it acts on to its
+    true one: both written here from the poses after every tick (`Member.sense`)."""
+    from apf_robot.robot import team_member
+
+    seen: dict[int, list[float]] = {0: [], 1: []}
+    sense = team_member.Member.sense
+
+    def spy(self, t):
+        out = sense(self, t)
+        (x, y, _), (tx, ty, _) = self.body.seen, self.body.true
+        seen[self.disc.i].append(math.hypot(x - tx, y - ty))
+        return out
+
+    monkeypatch.setattr(team_member.Member, "sense", spy)
+    run = run_team_robot(_world(PARTICLE), trials=1, seed=0, time_limit_s=6.0)
+    for i, errs in seen.items():
+        assert len(errs) >= 120 and max(errs) > 0  # 6 s of 0.05 s ticks, both robots
+        assert run.localization_error_mean_m[i, 0] == pytest.approx(np.mean(errs), rel=1e-9)
+        assert run.localization_error_max_m[i, 0] == pytest.approx(max(errs), rel=1e-9)
+
+
+def test_a_localising_robot_scans_every_lidar_period_until_it_arrives():
+    """With each robot's particle filter on, a robot scans every 1 / rate_hz s (5 Hz: 0.2
+    s) while it is in the world, its arrival tick included (it senses, then arrives)."""
+    world = parse_world(ROOM + PARTICLE)
+    run = run_team_robot(world, trials=2, seed=0)
+    assert run.counts.reached.all()
+    rate = world.table("lidar").rate_hz
+    for t in range(2):
+        want = sum(math.floor(arrived * rate + 1e-6) for arrived in run.time_s[:, t])
+        assert run.scans_taken[t] == want

@@ -387,6 +387,15 @@ def test_what_the_envs_still_refuse():
     for bad in (0, 1.5, True, "2"):
         with pytest.raises(ArgumentError, match="options\\['trial'\\]"):
             env.reset(options={"trial": bad})
+    # a misspelt key would silently run the next trial; options that are no dict, a TypeError
+    for make in (MazeEnv, RobotEnv):
+        env = make(world_from(CORRIDOR, "[[events]]\nat_trial = 2\nblock = [[1, 4]]\n"))
+        for bad, words in (({"trail": 2}, "takes 'trial' only"), (["trial"], "must be a dict")):
+            with pytest.raises(ArgumentError, match=words) as e:
+                env.reset(options=bad)
+            assert "\n" not in str(e.value)
+        _, info = env.reset(options={})
+        assert info["trial"] == 1
 
 
 def test_robot_event_on_an_occupancy_map_walls_its_rectangle(tmp_path):

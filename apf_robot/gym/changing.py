@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import bisect
 import numbers
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from apf_robot.errors import ArgumentError
@@ -78,9 +78,22 @@ class EpisodeWorlds:
         ``previous`` (0 before the first reset).
 
         Raises:
-            ArgumentError: an ``options["trial"]`` that is not a whole number from 1 to
-                the largest trial count a run takes.
+            ArgumentError: ``options`` that is not a dict or holds a key other than
+                ``"trial"`` (a misspelt key would silently start the next trial), or an
+                ``options["trial"]`` that is not a whole number from 1 to the largest trial
+                count a run takes.
         """
+        if options is not None and not isinstance(options, Mapping):
+            raise ArgumentError(
+                f"reset: options must be a dict such as {{'trial': 2}} or None, not "
+                f"{type(options).__name__}"
+            )
+        unknown = sorted(str(k) for k in (options or {}) if k != "trial")
+        if unknown:
+            raise ArgumentError(
+                f"reset: options takes 'trial' only (the episode's trial, 1-based), not "
+                f"{', '.join(repr(k) for k in unknown):.60}; remove or correct it"
+            )
         if options is not None and "trial" in options:
             k = options["trial"]
             ok = isinstance(k, numbers.Integral) and not isinstance(k, bool)

@@ -20,9 +20,12 @@ With ``[team] orca = "on"``, each tick's follower commands go through ORCA
 
 With a ``[lidar]`` table each robot has a lidar (`apf_robot.robot.lidar.Lidar`, its own
 streams: simulation ``i``'s), whose rays are cast against the walls, the door while it is
-shut and the other robots' discs (`team_scan`). Nothing in the team's decisions reads the
-scans (a robot knows the others' cells, as on the grid): they are counted and, with
-``record_poses``, kept for the recording.
+shut and the other robots' discs (`team_scan`). With pose measurements nothing in the
+team's decisions reads the scans (a robot knows the others' cells, as on the grid): they are
+counted and, with ``record_poses``, kept for the recording. With ``[estimator] measurement =
+"lidar"`` (``kind = "particle"``) each robot's `Body` scans instead, the other robots seen
+as moving discs (`apf_robot.robot.team_member.TeamDisc.movers`), and its own particle
+filter matches the scans against the map (`_Crew`); they are counted and kept alike.
 
 Each robot is the lone robot's `apf_robot.robot.body.Body` on its disc
 (`apf_robot.robot.team_member`): its wheels' noise, its pushes and its pose measurements from
@@ -30,9 +33,6 @@ simulation ``i``'s streams, the estimate it acts on (the EKF by default), the re
 (gated by the estimate's confidence) that its arrivals and so its decisions and reservations
 read, and the recovery ladder (`apf_robot.robot.recovery`). At noise ``none`` the estimate is
 the true pose and the team drives as it did before it had noise.
-
-Not here (issue 26, still open): localisation from the lidar (the particle filter;
-`refuse_robot_team` refuses it).
 """
 
 from __future__ import annotations
@@ -251,27 +251,17 @@ class _Space:
 
 def refuse_robot_team(world: World) -> None:
     """Refuse, in one line and before any work, a robot team world with what the robot team
-    does not model: an unknown map, lava; and an ``[estimator]`` that cannot run (the lone
-    robot's rule, `apf_robot.params.estimator_problem`). Noise, the pose estimators (EKF,
-    constant gain), localisation from each robot's lidar (the particle filter, the other
-    robots seen as moving discs) and the recovery ladder it takes
-    (`apf_robot.robot.team_member`).
+    does not model: an unknown map, lava. Noise, the pose estimators (EKF, constant gain),
+    localisation from each robot's lidar (the particle filter, the other robots seen as
+    moving discs) and the recovery ladder it takes (`apf_robot.robot.team_member`). An
+    ``[estimator]`` that cannot run (``kind = "particle"`` without ``measurement = "lidar"``,
+    say) never reaches here: the world refuses it when it is loaded or its parameters are
+    set, as every world (`apf_robot.params.estimator_problem`).
 
     Raises:
         WorldError: naming the table and the fix.
     """
     src = world.source or world.name
-    est, lidar = world.table("estimator"), world.lidar
-    problem = P.estimator_problem(
-        est.kind,
-        est.measurement,
-        lidar is not None,
-        max_beams=est.max_beams,
-        beams=lidar.beams if lidar else 1,
-        dropout=lidar.dropout if lidar else 0.0,
-    )
-    if problem:
-        raise WorldError(f"{src}: {problem}")
     if world.param("knowledge", "map") != "known" or world.lava:
         raise WorldError(f"{src}: the robot team runs known maps without lava only")
 

@@ -448,3 +448,40 @@ def test_maze_start_covered_at_reset_is_a_contact():
     assert (1, 1) in info["mover_cells"] and info["mover_contacts"] == 1
     _, _, _, _, info = env.step(2)  # to (1, 2), not covered
     assert info["cell"] == (1, 2) and info["mover_contacts"] == 1
+
+
+def test_robot_time_event_moves_the_filter_and_the_put_back_to_the_new_walls():
+    """A robot localising from its lidar, column 4 (x 2.0-2.5 m) blocked at 1 s: after the
+    change the particle filter's likelihood field scores an end point on the new wall's
+    face (2.0, 0.75) as a hit (log(z_hit + z_rand / range_max) within the raster's
+    half-diagonal, by hand), where before it was 0.25 m from any wall; and an estimate put
+    at the blocked cell's centre is off the free space and put back (the relocaliser's)."""
+    extra = (
+        "[[events]]\nat_time_s = 1\nblock = [[1, 4]]\n[lidar]\n"
+        '[estimator]\nkind = "particle"\nmeasurement = "lidar"\n'
+    )
+    env = RobotEnv(world_from(CORRIDOR, extra))
+    est = env.unwrapped.estimator
+    range_max = env.unwrapped.world.lidar.range_max_m
+
+    def log_p(d):  # table 6.3's factor, Nav2's unnormalised Gaussian, by hand
+        return math.log(
+            est.z_hit * math.exp(-(d * d) / (2 * est.sigma_hit**2)) + est.z_rand / range_max
+        )
+
+    def at(x, y):
+        f = env.unwrapped.body.filter.field
+        return f.log_p[0][int((y - f.y0) // f.res), int((x - f.x0) // f.res)]
+
+    env.reset(seed=0)
+    assert at(2.0, 0.75) < log_p(0.2)  # 0.25 m from the corridor's walls
+    for _ in range(25):  # 1.25 s
+        _, _, _, _, info = env.step([0.0, 0.0])
+    ((index, t),) = info["time_events"]
+    assert index == 1 and 1.0 <= t < 1.0 + 0.05 + 1e-9
+    assert at(2.0, 0.75) > log_p(0.025 * math.sqrt(2) / 2 + 1e-9)
+    body = env.unwrapped.body
+    body.relocate(2.25, 0.75)  # the blocked cell's centre
+    fix = env.unwrapped.relocaliser.check(body, env.unwrapped.discretizer.cell, False)
+    assert fix is not None and fix[2]  # put back, a localisation failure
+    assert 0.5 <= fix[0] <= 1.0 and 0.5 <= fix[1] <= 1.0  # into the reported cell, [1, 1]

@@ -309,3 +309,24 @@ def test_a_robot_waiting_at_its_cell_is_not_stalled():
         assert not members[0].rec.active and members[0].rec.stalled(t) == 0
     assert members[0].rec.count == 0
     assert started is not None and after <= started < after + after / 20 + 1e-9
+
+
+def test_violent_pushes_never_fling_a_team_robot_through_the_walls():
+    """At high*8 (pushes of 12 N s, 16 a minute) every disc stays inside the map's frame,
+    its bounds written here from the map's size: the team's physics steps are split as a
+    lone robot's are. Unsplit, robots of this run left the map by metres (x -15 m)."""
+    import dataclasses
+
+    from apf_robot.maze.world import load_world
+    from apf_robot.params import noise_level
+    from apf_robot.robot.team import run_team_robot
+
+    world = load_world("worlds/teams/corridor_swap.toml")
+    world = world.with_params(noise=dataclasses.asdict(noise_level("high*8")))
+    s = world.param("continuous", "cell_size")
+    rows, cols = world.shape
+    run = run_team_robot(world, trials=1, seed=0, time_limit_s=120.0, record_poses=True)
+    x, y = run.poses[0][:, :, 0], run.poses[0][:, :, 1]
+    seen = ~np.isnan(x)
+    assert seen.sum() > 500 and run.counts.robots and run.pushes.sum() > 20
+    assert ((x[seen] > 0) & (x[seen] < cols * s) & (y[seen] > 0) & (y[seen] < rows * s)).all()

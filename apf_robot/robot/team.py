@@ -58,7 +58,7 @@ from apf_robot.robot.lidar import Lidar, Scan
 from apf_robot.robot.noise import Noise
 from apf_robot.robot.orca import Orca, command, load_pyrvo
 from apf_robot.robot.particle import LidarMap, lidar_map
-from apf_robot.robot.physics import DOOR, SLOP, WALL, drive
+from apf_robot.robot.physics import DOOR, MAX_SPLIT, SLOP, SPLIT_ABOVE, TRAVEL, WALL, drive
 from apf_robot.robot.team_member import Member
 
 ROBOT = 4  # the team's discs (physics.ROBOT is the lone robot's)
@@ -122,6 +122,8 @@ class TeamRobotTrials:
             ticks, of the distance (m) from the position it acts on to its true one (0 at
             noise none with pose measurements: it acts on the truth).
         localization_error_max_m: ``(robots, trials)``: its largest.
+        speed_clips: ``(trials,)``: the times a disc was slowed to what the split physics
+            steps resolve (`_Space.step`; violent pushes only).
     """
 
     counts: TeamTrials
@@ -144,6 +146,7 @@ class TeamRobotTrials:
     gave_up: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
     localization_error_mean_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     localization_error_max_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    speed_clips: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
 
 class _Space:
@@ -197,6 +200,10 @@ class _Space:
         self.touching_walls = [0] * len(starts)
         self.touching_robots = [0] * len(starts)
         self.present = [True] * len(starts)  # False once the robot left the world (`leave`)
+        # against tunnelling, the lone robot's thresholds (apf_robot.robot.physics)
+        self.travel = min(TRAVEL, 0.5 * robot.radius)
+        self.split_above = min(SPLIT_ABOVE, 0.5 * robot.radius)
+        self.speed_clips = 0
 
         def robots_touch(arbiter: Any, space: Any, data: Any) -> None:
             self.robot_contacts += 1
@@ -228,6 +235,39 @@ class _Space:
         if not self.door_open and self.door_shapes:
             self.space.remove(*self.door_shapes)
         self.door_open = True
+
+    def step(self, dt: float) -> None:
+        """One physics step of ``dt`` s for every disc, split against tunnelling as a lone
+        robot's is (`apf_robot.robot.physics`): when a disc still in the world would move
+        more than the split threshold, the step is cut into equal substeps for the fastest
+        one, each disc faster than they resolve slowed to what they do (counted in
+        ``speed_clips``). At the robots' own speeds a step is pymunk's step alone."""
+        fastest = 0.0
+        for body, control, here in zip(self.bodies, self.controls, self.present, strict=True):
+            if here:
+                vx, vy = body.velocity
+                cx, cy = control.velocity
+                fastest = max(fastest, math.hypot(vx, vy), math.hypot(cx, cy))
+        if fastest * dt <= self.split_above:  # the usual case
+            self.space.step(dt)
+            return
+        n = math.ceil(fastest * dt / self.travel)
+        if n > MAX_SPLIT:
+            self._clip(MAX_SPLIT * self.travel / dt)
+            n = MAX_SPLIT
+        h = dt / n
+        for _ in range(n):
+            self.space.step(h)
+            self._clip(self.travel / h)
+
+    def _clip(self, top: float) -> None:
+        """Slow every disc still in the world that is faster than ``top`` m/s to it."""
+        for body, here in zip(self.bodies, self.present, strict=True):
+            vx, vy = body.velocity
+            speed = math.hypot(vx, vy)
+            if here and speed > top:
+                body.velocity = (vx * top / speed, vy * top / speed)
+                self.speed_clips += 1
 
     def leave(self, i: int) -> None:
         self.space.remove(*self.parts[i])
@@ -345,6 +385,7 @@ def run_team_robot(
         gave_up=np.zeros(shape, np.int64),
         localization_error_mean_m=np.zeros(shape),
         localization_error_max_m=np.zeros(shape),
+        speed_clips=np.zeros(trials, np.int64),
     )
     gens = seeding.streams(seed, n, seeding.PLANNER)
     cw = build(world, cont.cell_size)
@@ -480,7 +521,7 @@ def _trial(
             else:
                 members[i].command_motion(fwd, omega)
         for _ in range(sub):
-            space.space.step(dt)
+            space.step(dt)
         time_s += period
         arrived: list[int] = []
         for i, b in enumerate(bots):
@@ -533,6 +574,7 @@ def _trial(
         out.localization_error_max_m[i, t] = m.err_max
     out.makespan_s[t] = time_s
     out.robot_contacts[t] = space.robot_contacts
+    out.speed_clips[t] = space.speed_clips
     out.wall_contacts[:, t] = space.wall_contacts
     counts.makespan[t] = int(counts.steps[:, t].max())
 

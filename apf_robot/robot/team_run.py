@@ -118,6 +118,7 @@ class TeamRobotRun:
                 "unresolved_deadlocks": int(c.unresolved[t]),
                 "orca_changes": int(r.orca_changes[t]),
                 "recoveries": int(r.recoveries[:, t].sum()),
+                "speed_clips": int(r.speed_clips[t]),
             }
             for t in range(r.makespan_s.size)
         ]

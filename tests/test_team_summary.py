@@ -80,3 +80,37 @@ def test_the_team_settles_when_its_trials_repeat():
     doc = _doc([(15, 12)] * 6, reached=[True] * 5 + [False])
     assert team_settled_trial(doc) is None
     assert team_settled_text(doc) == "not settled: not every robot reached its goal in trial 6"
+
+
+def test_a_standoff_resolved_on_a_later_try_is_one_deadlock_none_unresolved(monkeypatch):
+    """Rule 4 by hand: a standoff no robot can yield in at its first try (no bay), still
+    none at its second, then a bay at its third, is one deadlock, resolved (the yield found
+    on a later try ends it: ``unresolved`` counts the standoffs no yield ended). A bay is
+    stood in for `_bay`, so that the counting alone is under test."""
+    from types import SimpleNamespace
+
+    from apf_robot.grid import team as T
+
+    bays = iter([None, None, None, None, [(2, 2)]])  # two tries a call find no bay, then one
+    monkeypatch.setattr(T, "_bay", lambda *a: next(bays))
+    bots = [T._Robot((1, 1)), T._Robot((1, 2))]
+    out = SimpleNamespace(deadlocks=np.zeros(1, dtype=int), unresolved=np.zeros(1, dtype=int))
+    T._deadlock(None, bots, 0, 1, 0, {}, out, 0)
+    assert (out.deadlocks[0], out.unresolved[0]) == (1, 1)  # tried once: unresolved
+    T._deadlock(None, bots, 1, 0, 0, {}, out, 0)
+    assert (out.deadlocks[0], out.unresolved[0]) == (1, 1)  # the same standoff, once
+    T._deadlock(None, bots, 0, 1, 0, {}, out, 0)
+    assert (out.deadlocks[0], out.unresolved[0]) == (1, 0)  # the third try's bay ended it
+    assert bots[0].stuck_with == bots[1].stuck_with == -1
+    assert bots[1].path == [(2, 2)] and bots[1].yields_to == 0  # the higher index yields
+
+
+def test_a_team_is_settled_only_on_settled_trials_repeats_reached_each_time():
+    """The boundary by hand: 4 repeats of 5 needed is not settled; a trial with the same
+    steps in which a robot did not reach (its step limit) is no repeat of a reached one."""
+    doc = _doc([(30, 20), *[(15, 12)] * 4])
+    assert team_settled_trial(doc) == 2
+    assert "only the last 4 trial(s) repeat" in team_settled_text(doc)
+    doc = _doc([(15, 12)] * 6, reached=[True, False, True, True, True, True])
+    assert team_settled_trial(doc) == 3
+    assert "only the last 4 trial(s) repeat" in team_settled_text(doc)

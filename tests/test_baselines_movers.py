@@ -254,3 +254,38 @@ def test_q_learning_updates_nothing_for_a_move_not_taken():
     route = [9 + c for c in range(1, 7)]  # row 1 of 9 columns, columns 1 to 6
     got = [q[0, s * n_a + right] for s in route]
     assert got == pytest.approx([1 + 0.5 * (0.9 - 1)] * 5 + [1 + 0.5 * (10 - 1)], abs=1e-12)
+
+
+def test_a_start_cell_covered_at_time_0_is_one_contact_for_every_learner():
+    """A 0.2 m disc on the start cell (1, 1) at time 0, moving up and back at 0.05 m/s
+    (0.75 m to 1.25 m, over the wall): the agent starts in contact, once a trial (the
+    grid's rule: a covered start is one contact), and the disc never reaches column 2
+    (x 1.0 m), so no move east waits. Each learner's contacts are those of its recorded path
+    against that cover, by shapely here, and at least the one of each start."""
+
+    def on_start(t: float, row: int, col: int) -> bool:
+        s = (0.05 * t) % 1.0
+        y = 0.75 + (s if s <= 0.5 else 1.0 - s)
+        square = shapely.box(col * CS, row * CS, (col + 1) * CS, (row + 1) * CS)
+        return square.distance(shapely.Point(0.75, y)) < 0.2
+
+    mover = "[[movers]]\nradius_m = 0.2\nspeed_mps = 0.05\npath = [[0.75, 0.75], [0.75, 1.25]]\n"
+    world = parse_world(CORRIDOR + mover)
+    model, field, _ = prepare(world)
+    runs = run_learners_among_movers(
+        world, model, field, simulations=2, trials=2, seed=0, max_steps=40, fill_speed=0.2,
+        engine="python", record_paths=True,
+    )  # fmt: skip
+    assert on_start(0.0, 1, 1) and not any(on_start(0.1 * k, 1, 2) for k in range(400))
+    for name, _, res, _ in runs:
+        if name in ("waterflow", "lrta_star_manhattan", "dstar_lite"):  # straight east
+            assert (res.mover_waits == 0).all(), name
+        for sim, trials in enumerate(res.paths):
+            for t, states in enumerate(trials):
+                cols = [int(s) % 9 for s in states]
+                want = int(on_start(0.0, 1, cols[0])) + sum(
+                    not on_start((k - 1) * DT, 1, cols[k - 1]) and on_start(k * DT, 1, cols[k])
+                    for k in range(1, len(cols))
+                )
+                assert want >= 1
+                assert res.mover_contacts[sim, t] == want, (name, sim, t)

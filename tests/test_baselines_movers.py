@@ -289,3 +289,28 @@ def test_a_start_cell_covered_at_time_0_is_one_contact_for_every_learner():
                 )
                 assert want >= 1
                 assert res.mover_contacts[sim, t] == want, (name, sim, t)
+
+
+@pytest.mark.parametrize(
+    ("kw", "said"),
+    [
+        ({"trials": 0}, "trials=0: must be between 1 and"),
+        ({"simulations": 0}, "simulations=0: must be between 1 and"),
+        ({"max_steps": -1}, "max_steps=-1: must be between 1 and"),
+        ({"fill_speed": -1.0}, "fill_speed=-1.0: [planner] fill_speed must be in"),
+        ({"seed": -1}, "seed=-1: must be between 0 and"),
+    ],
+)
+def test_run_baselines_refuses_bad_numbers_before_any_work(kw, said):
+    """The Python API among movers (and without): 0 trials or simulations ran nothing and
+    returned empty rows, a negative ``max_steps`` or ``fill_speed`` ran as if given; a
+    negative seed was numpy's bare ValueError. Each is an `ArgumentError` naming the
+    keyword, in the command line's words."""
+    from apf_robot.errors import ArgumentError
+
+    world = parse_world(CORRIDOR + MOVER)
+    model, field, opt = prepare(world)
+    args = {**dict(simulations=1, trials=1, seed=0, max_steps=20, fill_speed=0.2), **kw}
+    with pytest.raises(ArgumentError) as got:
+        run_baselines(model, field, optimal=opt, world=world, engine="python", **args)
+    assert str(got.value).startswith(said)

@@ -143,7 +143,15 @@ def run_baselines(
     what it was built with, for the documents. ``progress`` is told of finished trials
     (``6 * simulations * trials`` in all, 5 in an unknown world; the optimum runs nothing).
     ``engine`` chooses the kernels' copy for every learner (`apf_robot.engine`).
+
+    Raises:
+        ArgumentError: ``simulations``, ``trials``, ``seed`` or ``max_steps`` out of
+            `apf_robot.params.COUNTS`' range, or ``fill_speed`` out of ``[planner]
+            fill_speed``'s, before any work (the kernels would run 0 trials, or a negative
+            ``v``, silently).
+        WorldError: what ``baselines`` does not run (`refuse_for_baselines`).
     """
+    _check_arguments(simulations, trials, seed, max_steps, fill_speed)
     if world is not None:
         refuse_for_baselines(world)
     if world is not None and world.events:
@@ -241,6 +249,23 @@ def run_baselines(
         )
     )
     return runs
+
+
+def _check_arguments(
+    simulations: int, trials: int, seed: int, max_steps: int, fill_speed: float
+) -> None:
+    """`run_baselines`' numbers checked as every entry point checks them (the command
+    line's words for the same mistake)."""
+    from apf_robot import params as P
+    from apf_robot.errors import ArgumentError
+
+    counts = (("simulations", simulations), ("trials", trials), ("seed", seed))
+    for name, value in (*counts, ("max_steps", max_steps)):
+        P.count(name, value)
+    try:
+        P.check("planner", "fill_speed", fill_speed)
+    except ValueError as e:  # params' one-line rule, as the keyword's
+        raise ArgumentError(f"fill_speed={fill_speed!r}: {e}") from None
 
 
 def settled_trials(run: LearnerRun, optimal: int | None) -> list[int | None]:

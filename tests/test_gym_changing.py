@@ -380,7 +380,8 @@ def test_what_the_envs_still_refuse():
     RobotEnv(world_from(ROOM, fast))  # the robot's physics moves it every physics step
     team = world_from(ROOM, "[[robots]]\nstart = [2, 1]\ngoal = [2, 5]\n")
     for make in (MazeEnv, RobotEnv):  # never run as its first robot alone
-        with pytest.raises(WorldError, match="runs one robot, and the world has 1 ") as e:
+        # two robots: the map's own and one [[robots]] entry
+        with pytest.raises(WorldError, match=r"the world has 2 \(the map.s and 1 \[\[robots") as e:
             make(team)
         assert "\n" not in str(e.value)
     env = MazeEnv(world_from(ROUTES, BLOCK))

@@ -193,6 +193,7 @@ def single_robot(world: World, what: str) -> None:
     """
     if world.robots:
         raise WorldError(
-            f"{world.source}: {what} runs one robot, and the world has {len(world.robots)} "
-            "[[robots]] entries; run it with 'run --mode grid', or remove the entries"
+            f"{world.source}: {what} runs one robot, and the world has "
+            f"{len(world.robots) + 1} (the map's and {len(world.robots)} [[robots]] "
+            "entries); run it with 'run --mode grid', or remove the entries"
         )

@@ -122,7 +122,7 @@ def test_the_robots_lidar_scans_the_movers_discs():
     lidar = Lidar(world.lidar, build(world, 0.5), 0, 0)
     # from x 0.75 m looking east (beam 0): the frame wall at x 4.0 m, or a disc at x 2.0 m
     plain = lidar.sense(1.0, 0.75, 0.75, 0.0, False)
-    seen = lidar.sense(2.0, 0.75, 0.75, 0.0, False, [(2.0, 0.75, 0.25)])
+    seen = lidar.sense(2.0, 0.75, 0.75, 0.0, False, lambda: [(2.0, 0.75, 0.25)])
     assert plain is not None and seen is not None
     assert math.isclose(plain.ranges[0], 4.0 - 0.75, abs_tol=1e-9)
     assert math.isclose(seen.ranges[0], 2.0 - 0.25 - 0.75, abs_tol=1e-9)

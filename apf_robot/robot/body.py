@@ -32,9 +32,6 @@ class Drivable(Protocol):
     in the team's space (`apf_robot.robot.team_member.TeamDisc`)."""
 
     @property
-    def movers(self) -> Sequence[object]: ...
-
-    @property
     def door_open(self) -> bool: ...
 
     @property
@@ -131,8 +128,8 @@ class Body:
                 self.estimate.pushed(math.hypot(jx, jy))
         x, y, heading = self.true = phys.pose
         if self.lidar is not None:
-            discs = phys.mover_discs() if phys.movers else None  # [[movers]]: seen too
-            self.scan = self.lidar.sense(t, x, y, heading, phys.door_open, discs)
+            # [[movers]] (a team robot: the other robots) are seen too
+            self.scan = self.lidar.sense(t, x, y, heading, phys.door_open, phys.mover_discs)
         est, pf = self.estimate, self.filter
         if est is None:
             self.seen = self.true

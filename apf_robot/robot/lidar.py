@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -375,20 +376,22 @@ class Lidar:
         y: float,
         heading: float,
         door_open: bool,
-        discs: list[tuple[float, float, float]] | None = None,
+        discs: Callable[[], list[tuple[float, float, float]]] | None = None,
     ) -> Scan | None:
         """A scan from the true pose ``(x, y, heading)`` if one is due at the trial's clock
-        ``t`` (s), else None. ``discs`` (``(x, y, radius)``, m: the movers now) are seen
-        as the walls are (`disc_ranges`)."""
+        ``t`` (s), else None. ``discs`` returns the moving discs now (``(x, y, radius)``, m:
+        movers, other robots), seen as the walls are (`disc_ranges`); it is asked only when
+        a scan is due (one control tick in four at 5 Hz), not every tick."""
         p = self.params
         due = math.floor(t * p.rate_hz + 1e-6)  # scans due by now; 1e-6 absorbs the clock's
         if due <= self.taken:  # rounding (each scan is at least one 0.05 s tick apart)
             return None
         self.taken = due
         true = self.caster.scan(x, y, heading, p.beams, p.range_max_m, door_open)
-        if discs:
+        seen = discs() if discs is not None else None
+        if seen:
             angles = heading + self.increment * np.arange(p.beams)
-            true = np.minimum(true, disc_ranges(x, y, angles, discs))
+            true = np.minimum(true, disc_ranges(x, y, angles, seen))
         return Scan(t, self.measure(true), 0.0, self.increment, p.range_min_m, p.range_max_m)
 
     def measure(self, true: np.ndarray) -> np.ndarray:

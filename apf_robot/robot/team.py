@@ -24,7 +24,7 @@ shut and the other robots' discs (`team_scan`). With pose measurements nothing i
 team's decisions reads the scans (a robot knows the others' cells, as on the grid): they are
 counted and, with ``record_poses``, kept for the recording. With ``[estimator] measurement =
 "lidar"`` (``kind = "particle"``) each robot's `Body` scans instead, the other robots seen
-as moving discs (`apf_robot.robot.team_member.TeamDisc.movers`), and its own particle
+as moving discs (`apf_robot.robot.team_member.TeamDisc.mover_discs`), and its own particle
 filter matches the scans against the map (`_Crew`); they are counted and kept alike.
 
 Each robot is the lone robot's `apf_robot.robot.body.Body` on its disc
@@ -461,7 +461,7 @@ def team_scan(
     the walls, the door while it is shut, and every other robot still in the world, a disc
     of ``radius`` m at its true position (`apf_robot.robot.lidar.disc_ranges`)."""
     x, y, heading = _pose(space.bodies[i])
-    return lidar.sense(time_s, x, y, heading, space.door_open, space.others(i, radius))
+    return lidar.sense(time_s, x, y, heading, space.door_open, lambda: space.others(i, radius))
 
 
 def _trial(

@@ -47,14 +47,6 @@ class TeamDisc:
         self.space, self.i, self.robot = space, i, robot
         self.body, self.control = space.bodies[i], space.controls[i]
 
-    @property
-    def movers(self) -> tuple[int, ...]:
-        """The other robots still in the world: to this robot's lidar (a `Body`'s, with
-        lidar localisation) they are moving discs, as ``[[movers]]`` are to a lone robot's.
-        The robot team has no ``[[movers]]`` of its own."""
-        present = self.space.present
-        return tuple(j for j in range(len(present)) if j != self.i and present[j])
-
     def step(self, left: float, right: float, substeps: int = 1) -> tuple[float, float]:
         """Drive the disc with wheel rim speeds ``left``, ``right`` (m/s, clipped as the lone
         robot's); returns the odometry ``(v, omega)`` (m/s, rad/s)."""
@@ -71,7 +63,9 @@ class TeamDisc:
 
     def mover_discs(self) -> list[tuple[float, float, float]]:
         """The other robots still in the world, as discs ``(x, y, radius)`` (m) at their
-        true positions (`movers`)."""
+        true positions: to this robot's lidar (a `Body`'s, with lidar localisation) they
+        are moving discs, as ``[[movers]]`` are to a lone robot's (the team has none of its
+        own)."""
         return self.space.others(self.i, self.robot.radius)
 
     def push(self, jx: float, jy: float) -> None:
@@ -113,7 +107,7 @@ class Member:
         start: the robot's start cell ``(row, col)``.
         lidar: the robot's lidar when it localises from its scans (``[estimator]
             measurement = "lidar"``), else None: the `Body` scans each tick a scan is due,
-            the other robots seen as moving discs (`TeamDisc.movers`), and its particle
+            the other robots seen as moving discs (`TeamDisc.mover_discs`), and its particle
             filter matches the scans against ``where``.
         where: the map and lidar the particle filter matches
             (`apf_robot.robot.particle.lidar_map`, simulation ``i``'s), with ``lidar``.
